@@ -1,0 +1,181 @@
+"""The backend interface: set up once, update the numbers, solve, check.
+
+A concrete backend implements ``_setup`` (build its workspace from a :class:`QP`)
+and ``_solve`` (solve from that workspace); it may override ``_update`` to refresh
+only the changed numbers of a fixed structure. The base class validates, times,
+computes the residuals itself and decides ``found``.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+import qpsolvers
+
+from solvers.qp import QP
+from solvers.settings import Settings, get_settings
+from solvers.solution import Solution, Status
+from workbench.errors import WorkbenchError
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What a backend can take and do.
+
+    Attributes:
+        dense: accepts dense matrices natively.
+        sparse: accepts sparse matrices natively.
+        warm_start: uses the previous solution to start the next solve.
+        update: refreshes numbers of a fixed structure without a rebuild.
+        needs_pd: requires P positive definite (not only semidefinite).
+        certifies_infeasible: reports primal infeasibility itself.
+        certifies_unbounded: reports dual infeasibility (an unbounded QP) itself.
+    """
+
+    dense: bool
+    sparse: bool
+    warm_start: bool
+    update: bool
+    needs_pd: bool = False
+    certifies_infeasible: bool = True
+    certifies_unbounded: bool = True
+
+
+class RawResult(NamedTuple):
+    """A backend's own answer, before the workbench checks it."""
+
+    x: np.ndarray | None
+    duals: np.ndarray | None
+    z_box: np.ndarray | None
+    status: Status
+    iterations: int = -1
+
+
+class Backend(ABC):
+    """A QP solver with a persistent workspace.
+
+    Args:
+        settings: a preset name (``low``, ``default``, ``mid``, ``high``) or a Settings.
+        **options: backend-specific options passed through to the solver,
+            overriding what the preset maps to.
+
+    Usage::
+
+        backend = get_backend("osqp", settings="mid")
+        backend.setup(problem)          # validate, build the workspace
+        sol = backend.solve()
+        backend.update(q=q_new)         # same structure, new numbers
+        sol = backend.solve()           # warm-started where the backend can
+    """
+
+    name: ClassVar[str]
+    capabilities: ClassVar[Capabilities]
+    package: ClassVar[str]
+
+    def __init__(self, settings: str | Settings = "mid", **options: Any) -> None:
+        self.settings = get_settings(settings)
+        self.options = options
+        self.qp: QP | None = None
+        self._setup_time = 0.0
+        self._prev: RawResult | None = None
+
+    # -- the interface ------------------------------------------------------
+    def setup(self, problem: qpsolvers.Problem | QP) -> None:
+        """Validate a problem and build the workspace for it.
+
+        Raises:
+            ProblemError: the problem is malformed (see :class:`QP`).
+        """
+        qp = problem if isinstance(problem, QP) else QP(problem)
+        t0 = time.perf_counter()
+        self.qp = qp
+        self._prev = None
+        self._setup(qp)
+        self._setup_time = time.perf_counter() - t0
+
+    def update(self, **fields: Any) -> None:
+        """Change numbers of the set-up problem, keeping its structure.
+
+        Raises:
+            ProblemError: a field that fails validation or changes the structure.
+            WorkbenchError: no problem has been set up.
+        """
+        qp = self._require_qp()
+        changed = qp.update(**fields)
+        t0 = time.perf_counter()
+        self._update(changed)
+        self._setup_time = time.perf_counter() - t0
+
+    def solve(self, warm_start: bool = True) -> Solution:
+        """Solve the set-up problem and check the answer against its residuals.
+
+        Args:
+            warm_start: start from the previous solution where the backend can.
+        """
+        qp = self._require_qp()
+        t0 = time.perf_counter()
+        raw = self._solve(warm_start and self._prev is not None)
+        solve_time = time.perf_counter() - t0
+        sol = self._check(qp, raw, solve_time)
+        self._prev = raw if sol.found else None
+        return sol
+
+    # -- for subclasses ------------------------------------------------------
+    @abstractmethod
+    def _setup(self, qp: QP) -> None:
+        """Build the workspace for ``qp``."""
+
+    @abstractmethod
+    def _solve(self, warm_start: bool) -> RawResult:
+        """Solve from the workspace; ``warm_start`` means ``self._prev`` holds a solution."""
+
+    def _update(self, changed: tuple[str, ...]) -> None:
+        """Refresh the workspace after ``changed`` fields of ``self.qp`` changed (default: rebuild)."""
+        self._setup(self._require_qp())
+
+    # -- helpers ---------------------------------------------------------------
+    def _require_qp(self) -> QP:
+        if self.qp is None:
+            raise WorkbenchError(f"backend {self.name!r}: call setup(problem) before solve or update")
+        return self.qp
+
+    def _check(self, qp: QP, raw: RawResult, solve_time: float) -> Solution:
+        """Compute residuals from the problem data and decide ``found``."""
+        n, m = qp.n, qp.m
+        status = raw.status
+        x = raw.x
+        if x is None or x.shape != (n,) or not np.isfinite(x).all():
+            if status is Status.SOLVED:
+                status = Status.NUMERICAL_ERROR
+            x = np.full(n, np.nan)
+            duals = np.full(m, np.nan)
+            z_box = np.full(n, np.nan)
+            return Solution(
+                x, duals, z_box, status, False, np.nan, np.inf, np.inf, np.inf,
+                raw.iterations, self._setup_time, solve_time, self.name, qp.m_ineq,
+            )
+        duals = raw.duals if raw.duals is not None else np.zeros(m)
+        z_box = raw.z_box if raw.z_box is not None else np.zeros(n)
+        if not (np.isfinite(duals).all() and np.isfinite(z_box).all()):
+            duals = np.nan_to_num(duals, nan=0.0, posinf=0.0, neginf=0.0)
+            z_box = np.nan_to_num(z_box, nan=0.0, posinf=0.0, neginf=0.0)
+        rp, rd, gap = qp.residuals(x, duals, z_box)
+        found = False
+        if status is Status.SOLVED:
+            s = self.settings
+            tol = s.eps_abs
+            if rp > tol or rd > tol or gap > tol:
+                sp_, sd, sg = qp.scales(x, duals, z_box)
+                found = s.accepts(rp, sp_) and s.accepts(rd, sd) and s.accepts(gap, sg)
+            else:
+                found = True
+            if not found:
+                status = Status.INACCURATE
+        return Solution(
+            x, duals, z_box, status, found, qp.objective(x), rp, rd, gap,
+            raw.iterations, self._setup_time, solve_time, self.name, qp.m_ineq,
+        )

@@ -1,0 +1,386 @@
+"""The checked canonical QP that every backend solves.
+
+    minimise    1/2 x'Px + q'x
+    subject to  Gx <= h,  Ax = b,  lb <= x <= ub
+
+The exchange type is :class:`qpsolvers.Problem`; :class:`QP` wraps one after
+validating it, stacks the general constraints as ``l <= C x <= u`` with
+``C = [G; A]`` (the form most backends take), and keeps that stacked copy
+up to date when the numbers change with the structure fixed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from workbench.errors import ProblemError
+
+Matrix = np.ndarray | sp.csc_matrix
+
+VECTOR_FIELDS = ("q", "h", "b", "lb", "ub")
+MATRIX_FIELDS = ("P", "G", "A")
+FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub")
+
+
+def _first_bad(mask: np.ndarray) -> Any:
+    """Index of the first True of a boolean array, as a plain tuple or int."""
+    idx = np.argwhere(mask)[0]
+    return int(idx[0]) if idx.size == 1 else tuple(int(i) for i in idx)
+
+
+def _values(m: Matrix) -> np.ndarray:
+    return m.data if sp.issparse(m) else m
+
+
+def _check_finite(name: str, arr: np.ndarray) -> None:
+    """Raise ProblemError on NaN or inf in a matrix or a vector that admits neither."""
+    if not np.isfinite(arr.sum()):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            raise ProblemError(
+                f"{name} has a non-finite entry ({arr[bad][0]}) at index {_first_bad(bad)}; "
+                f"{name} must be finite everywhere",
+                field=name,
+                index=_first_bad(bad),
+            )
+
+
+def _check_bound(name: str, arr: np.ndarray, allowed: float) -> None:
+    """Raise ProblemError on NaN, or on an infinity other than ``allowed`` (the missing bound)."""
+    bad = np.isnan(arr) | (np.isinf(arr) & (arr != allowed))
+    if bad.any():
+        i = _first_bad(bad)
+        raise ProblemError(
+            f"{name}[{i}] = {arr[bad][0]}; {name} must be a number or {allowed} "
+            f"(a missing bound)",
+            field=name,
+            index=i,
+        )
+
+
+def _as_vector(name: str, v: Any, n: int) -> np.ndarray:
+    arr = np.asarray(v, dtype=float)
+    if arr.ndim == 2 and 1 in arr.shape:
+        arr = arr.reshape(-1)
+    if arr.shape != (n,):
+        raise ProblemError(
+            f"{name} has shape {np.shape(v)}; expected ({n},) to match the other fields",
+            field=name,
+        )
+    return arr
+
+
+def _as_matrix(name: str, M: Any, rows: int | None, cols: int) -> Matrix:
+    if sp.issparse(M):
+        M = sp.csc_matrix(M, dtype=float)
+    else:
+        M = np.asarray(M, dtype=float)
+        if M.ndim == 1 and name != "P":
+            M = M.reshape(1, -1)
+    if M.ndim != 2 or M.shape[1] != cols or (rows is not None and M.shape[0] != rows):
+        want = f"({rows if rows is not None else 'm'}, {cols})"
+        raise ProblemError(
+            f"{name} has shape {M.shape}; expected {want} to match the other fields", field=name
+        )
+    return M
+
+
+def _check_psd(P: Matrix, tol: float = 1e-9) -> None:
+    """Raise ProblemError if P is not symmetric or not positive semidefinite."""
+    Pd = P.toarray() if sp.issparse(P) else P
+    asym = np.abs(Pd - Pd.T)
+    scale = max(1.0, float(np.abs(Pd).max(initial=0.0)))
+    if asym.max(initial=0.0) > 1e-9 * scale:
+        i = _first_bad(asym == asym.max())
+        raise ProblemError(
+            f"P is not symmetric: |P - P'| = {asym.max():.3g} at index {i}; pass a symmetric P",
+            field="P",
+            index=i,
+        )
+    if Pd.shape[0] == 0:
+        return
+    if Pd.shape[0] <= 2000:
+        lam_min = float(np.linalg.eigvalsh(Pd)[0])
+    else:  # pragma: no cover - large sparse problems
+        import scipy.sparse.linalg as spla
+
+        lam_min = float(spla.eigsh(sp.csc_matrix(P), k=1, which="SA")[0][0])
+    if lam_min < -tol * scale:
+        raise ProblemError(
+            f"P is not positive semidefinite: its smallest eigenvalue is {lam_min:.3g}; "
+            "a convex QP needs P >= 0",
+            field="P",
+        )
+
+
+class QP:
+    """A validated QP with its general constraints stacked as ``l <= C x <= u``.
+
+    Args:
+        problem: the canonical problem; its arrays are copied.
+        check_psd: check that P is positive semidefinite (an eigenvalue
+            computation, done once here and on each update of P).
+
+    Raises:
+        ProblemError: naming the field (and index) of NaN, inf other than a
+            missing bound, shapes that disagree, lb > ub, P not symmetric or not PSD.
+    """
+
+    def __init__(self, problem: qpsolvers.Problem, check_psd: bool = True) -> None:
+        if not isinstance(problem, qpsolvers.Problem):
+            raise ProblemError(
+                f"expected a qpsolvers.Problem, got {type(problem).__name__}; "
+                "build one with qpsolvers.Problem(P, q, G, h, A, b, lb, ub)"
+            )
+        self.check_psd = check_psd
+        q = np.asarray(problem.q, dtype=float).reshape(-1)
+        n = q.shape[0]
+        self.n = n
+        self.P: Matrix = _as_matrix("P", problem.P, n, n)
+        self.q = _as_vector("q", q, n)
+        if (problem.G is None) != (problem.h is None):
+            raise ProblemError("G and h must be given together", field="G" if problem.G is None else "h")
+        if (problem.A is None) != (problem.b is None):
+            raise ProblemError("A and b must be given together", field="A" if problem.A is None else "b")
+        self.G: Matrix | None = None
+        self.h: np.ndarray | None = None
+        self.A: Matrix | None = None
+        self.b: np.ndarray | None = None
+        if problem.G is not None:
+            self.G = _as_matrix("G", problem.G, None, n)
+            self.h = _as_vector("h", problem.h, self.G.shape[0])
+        if problem.A is not None:
+            self.A = _as_matrix("A", problem.A, None, n)
+            self.b = _as_vector("b", problem.b, self.A.shape[0])
+        self.lb = np.full(n, -np.inf) if problem.lb is None else _as_vector("lb", problem.lb, n).copy()
+        self.ub = np.full(n, np.inf) if problem.ub is None else _as_vector("ub", problem.ub, n).copy()
+        self.has_bounds = problem.lb is not None or problem.ub is not None
+        self.m_ineq = 0 if self.G is None else self.G.shape[0]
+        self.m_eq = 0 if self.A is None else self.A.shape[0]
+        self.m = self.m_ineq + self.m_eq
+        self.sparse = any(sp.issparse(M) for M in (self.P, self.G, self.A) if M is not None)
+        self._stack()
+        for name in FIELDS:
+            self._validate(name)
+        if check_psd:
+            _check_psd(self.P)
+
+    # -- structure ---------------------------------------------------------
+    def _stack(self) -> None:
+        """Build C = [G; A], l, u (copies, so that updates can write in place)."""
+        blocks = [M for M in (self.G, self.A) if M is not None]
+        if self.sparse:
+            self.P = sp.csc_matrix(self.P)
+            self.C: Matrix = (
+                sp.csc_matrix(sp.vstack([sp.csc_matrix(M) for M in blocks]))
+                if blocks
+                else sp.csc_matrix((0, self.n))
+            )
+        else:
+            self.C = np.vstack(blocks) if blocks else np.zeros((0, self.n))
+        self.l = np.concatenate([np.full(self.m_ineq, -np.inf), self.b if self.b is not None else []])
+        self.u = np.concatenate([self.h if self.h is not None else [], self.b if self.b is not None else []])
+
+    def problem(self) -> qpsolvers.Problem:
+        """The current numbers as a qpsolvers.Problem (views, not copies)."""
+        return qpsolvers.Problem(
+            self.P,
+            self.q,
+            self.G,
+            self.h,
+            self.A,
+            self.b,
+            self.lb if self.has_bounds else None,
+            self.ub if self.has_bounds else None,
+        )
+
+    # -- validation --------------------------------------------------------
+    def _validate(self, name: str) -> None:
+        value = getattr(self, name)
+        if value is None:
+            return
+        if name in MATRIX_FIELDS or name == "q" or name == "b":
+            _check_finite(name, _values(value))
+        elif name == "h" or name == "ub":
+            _check_bound(name, value, np.inf)
+        elif name == "lb":
+            _check_bound(name, value, -np.inf)
+        if name in ("lb", "ub") and np.any(self.lb > self.ub):
+            i = _first_bad(self.lb > self.ub)
+            raise ProblemError(
+                f"lb[{i}] = {self.lb[i]} > ub[{i}] = {self.ub[i]}; each lower bound must not "
+                "exceed its upper bound",
+                field="lb",
+                index=i,
+            )
+
+    def update(self, **fields: Any) -> tuple[str, ...]:
+        """Write new numbers into the fixed structure, validating each changed field.
+
+        Args:
+            **fields: any of P, q, G, h, A, b, lb, ub, with the shapes (and, for
+                sparse matrices, the sparsity pattern) given at construction.
+
+        Returns:
+            The names of the fields that changed.
+
+        Raises:
+            ProblemError: a field that is unknown, absent from the structure,
+                of another shape or pattern, or that fails validation.
+        """
+        for name, value in fields.items():
+            if name not in FIELDS:
+                raise ProblemError(
+                    f"unknown QP field {name!r}; valid fields: {', '.join(FIELDS)}", field=name
+                )
+            if name in ("lb", "ub") and not self.has_bounds:
+                raise ProblemError(
+                    f"{name} was not in the problem's structure; set up the problem with bounds",
+                    field=name,
+                )
+            cur = getattr(self, name)
+            if cur is None:
+                raise ProblemError(
+                    f"{name} was not in the problem's structure; set up a new problem instead",
+                    field=name,
+                )
+            if name in MATRIX_FIELDS:
+                self._write_matrix(name, cur, value)
+            else:
+                arr = np.asarray(value, dtype=float)
+                if arr.shape != cur.shape:
+                    arr = _as_vector(name, arr, cur.shape[0])
+                np.copyto(cur, arr)
+            self._validate(name)
+        if "P" in fields and self.check_psd:
+            _check_psd(self.P)
+        self._restack(fields)
+        return tuple(fields)
+
+    def _write_matrix(self, name: str, cur: Matrix, value: Any) -> None:
+        if sp.issparse(cur):
+            new = sp.csc_matrix(value) if not sp.isspmatrix_csc(value) else value
+            if (
+                new.shape != cur.shape
+                or new.nnz != cur.nnz
+                or not np.array_equal(new.indptr, cur.indptr)
+                or not np.array_equal(new.indices, cur.indices)
+            ):
+                raise ProblemError(
+                    f"{name}'s sparsity pattern changed; an update keeps the structure fixed "
+                    "(set up a new problem instead)",
+                    field=name,
+                )
+            np.copyto(cur.data, new.data)
+        else:
+            arr = np.asarray(value.toarray() if sp.issparse(value) else value, dtype=float)
+            if arr.shape != cur.shape:
+                raise ProblemError(
+                    f"{name} has shape {arr.shape}; expected {cur.shape} (the set-up shape)",
+                    field=name,
+                )
+            np.copyto(cur, arr)
+
+    def _restack(self, fields: Mapping[str, Any]) -> None:
+        mi = self.m_ineq
+        if "h" in fields:
+            self.u[:mi] = self.h
+        if "b" in fields:
+            self.u[mi:] = self.b
+            self.l[mi:] = self.b
+        if ("G" in fields or "A" in fields) and self.m:
+            if self.sparse:
+                self._stack()
+            else:
+                if self.G is not None:
+                    self.C[:mi] = self.G
+                if self.A is not None:
+                    self.C[mi:] = self.A
+
+    # -- residuals ---------------------------------------------------------
+    def residuals(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:
+        """Primal residual, dual residual and duality gap of a primal-dual point.
+
+        The duals follow qpsolvers' sign convention on the stacked rows: ``y[i] > 0``
+        pushes against ``u[i]``, ``y[i] < 0`` against ``l[i]``; ``z_box`` likewise
+        for the bounds. Stationarity is ``Px + q + C'y + z_box = 0``.
+
+        Returns:
+            (primal, dual, gap): the largest constraint violation [inf-norm], the
+            largest of the stationarity error and the dual sign violations, and
+            ``|x'Px + q'x + u'y+ - l'y- + ub'z+ - lb'z-|``.
+        """
+        C = self.C
+        Px = self.P @ x
+        Cx = C @ x
+        primal = 0.0
+        dual_vec = Px + self.q
+        gap = float(x @ Px + self.q @ x)
+        dual_sign = 0.0
+        if self.m:
+            viol = max(float(np.max(Cx - self.u)), float(np.max(self.l - Cx)))
+            primal = max(primal, viol)
+            dual_vec += C.T @ y
+            yp = np.maximum(y, 0.0)
+            yn = np.minimum(y, 0.0)
+            uf = np.isfinite(self.u)
+            lf = np.isfinite(self.l)
+            gap += float(self.u[uf] @ yp[uf] + self.l[lf] @ yn[lf])
+            dual_sign = max(float(np.max(yp[~uf], initial=0.0)), float(-np.min(yn[~lf], initial=0.0)))
+        if self.has_bounds:
+            primal = max(primal, float(np.max(x - self.ub)), float(np.max(self.lb - x)))
+            dual_vec += z_box
+            zp = np.maximum(z_box, 0.0)
+            zn = np.minimum(z_box, 0.0)
+            uf = np.isfinite(self.ub)
+            lf = np.isfinite(self.lb)
+            gap += float(self.ub[uf] @ zp[uf] + self.lb[lf] @ zn[lf])
+            dual_sign = max(
+                dual_sign,
+                float(np.max(zp[~uf], initial=0.0)),
+                float(-np.min(zn[~lf], initial=0.0)),
+            )
+        dual = max(float(np.max(np.abs(dual_vec), initial=0.0)), dual_sign)
+        return max(primal, 0.0), dual, abs(gap)
+
+    def scales(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:
+        """Magnitudes that the residuals are judged relative to (primal, dual, gap)."""
+        Px = self.P @ x
+        sp_ = max(
+            float(np.max(np.abs(self.C @ x), initial=0.0)),
+            float(np.max(np.abs(self.u[np.isfinite(self.u)]), initial=0.0)),
+            float(np.max(np.abs(x), initial=0.0)) if self.has_bounds else 0.0,
+        )
+        sd = max(
+            float(np.max(np.abs(Px), initial=0.0)),
+            float(np.max(np.abs(self.q), initial=0.0)),
+            float(np.max(np.abs(self.C.T @ y), initial=0.0)) if self.m else 0.0,
+            float(np.max(np.abs(z_box), initial=0.0)),
+        )
+        sg = max(abs(float(x @ Px)), abs(float(self.q @ x)))
+        return sp_, sd, sg
+
+    def objective(self, x: np.ndarray) -> float:
+        """The cost 1/2 x'Px + q'x at x."""
+        return float(0.5 * x @ (self.P @ x) + self.q @ x)
+
+    def split_duals(self, y: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The stacked duals as (z for G, y for A), each None where the block is absent."""
+        z = y[: self.m_ineq] if self.G is not None else None
+        ye = y[self.m_ineq :] if self.A is not None else None
+        return z, ye
+
+    def dense(self, name: str) -> np.ndarray:
+        """A matrix field as a dense array."""
+        M = getattr(self, name)
+        return M.toarray() if sp.issparse(M) else np.asarray(M)
+
+    def csc(self, name: str) -> sp.csc_matrix:
+        """A matrix field as CSC (for sparse backends)."""
+        M = getattr(self, name)
+        return sp.csc_matrix(M)
