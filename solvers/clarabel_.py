@@ -1,0 +1,122 @@
+"""Clarabel (interior point, sparse): conic form ``A x + s = b``, data updated in place."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from solvers.backend import Backend, Capabilities, RawResult
+from solvers.qp import QP
+from solvers.solution import Status
+from solvers.sparse_pattern import FixedPattern, bound_rows, selector
+
+_STATUS = {
+    "Solved": Status.SOLVED,
+    "AlmostSolved": Status.INACCURATE,
+    "PrimalInfeasible": Status.INFEASIBLE,
+    "AlmostPrimalInfeasible": Status.INFEASIBLE,
+    "DualInfeasible": Status.UNBOUNDED,
+    "AlmostDualInfeasible": Status.UNBOUNDED,
+    "MaxIterations": Status.MAX_ITERATIONS,
+    "MaxTime": Status.MAX_ITERATIONS,
+}
+
+
+class ClarabelBackend(Backend):
+    """Clarabel with rows ``[A; G_finite; I_ub; -I_lb]`` in a zero cone and a nonnegative cone.
+
+    Rows with an infinite right-hand side are left out; if an update changes which
+    are finite, the workspace is rebuilt.
+    """
+
+    name = "clarabel"
+    package = "clarabel"
+    capabilities = Capabilities(dense=False, sparse=True, warm_start=False, update=True)
+
+    def _settings(self) -> Any:
+        s = self.settings
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        st.presolve_enable = False  # keeps data updates allowed
+        if not s.native:
+            st.tol_gap_abs = st.tol_feas = s.eps_abs * 0.1
+            st.tol_gap_rel = s.eps_rel * 0.1
+            st.tol_infeas_abs = st.tol_infeas_rel = min(1e-8, s.eps_abs)
+            st.max_iter = min(s.max_iter, 500)
+        for k, v in self.options.items():
+            setattr(st, k, v)
+        return st
+
+    def _rows(self, qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        h = qp.h if qp.h is not None else np.zeros(0)
+        ih = np.flatnonzero(np.isfinite(h))
+        iub, ilb = bound_rows(qp.lb, qp.ub)
+        return ih, iub, ilb
+
+    def _stack(self, qp: QP) -> sp.csc_matrix:
+        n = qp.n
+        blocks = []
+        if qp.A is not None:
+            blocks.append(sp.csc_matrix(qp.A))
+        if qp.G is not None:
+            blocks.append(sp.csc_matrix(qp.G)[self._ih])
+        blocks += [selector(self._iub, n), selector(self._ilb, n, -1.0)]
+        return sp.csc_matrix(sp.vstack(blocks, format="csc"))
+
+    def _rhs(self, qp: QP) -> np.ndarray:
+        parts = [
+            qp.b if qp.b is not None else [],
+            qp.h[self._ih] if qp.h is not None else [],
+            qp.ub[self._iub],
+            -qp.lb[self._ilb],
+        ]
+        return np.concatenate(parts)
+
+    def _setup(self, qp: QP) -> None:
+        self._ih, self._iub, self._ilb = self._rows(qp)
+        self.Ppat = FixedPattern(qp.P if qp.sparse else FixedPattern(qp.P).csc, "upper")
+        Acl = self._stack(qp)
+        self.Apat = FixedPattern(Acl if qp.sparse else FixedPattern(Acl.toarray()).csc)
+        self.b_cl = self._rhs(qp)
+        cones = [clarabel.ZeroConeT(qp.m_eq), clarabel.NonnegativeConeT(len(self.b_cl) - qp.m_eq)]
+        self.solver = clarabel.DefaultSolver(
+            self.Ppat.csc, qp.q, self.Apat.csc, self.b_cl, cones, self._settings()
+        )
+
+    def _update(self, changed: tuple[str, ...]) -> None:
+        qp = self._require_qp()
+        rows = self._rows(qp)
+        if any(not np.array_equal(a, b) for a, b in zip(rows, (self._ih, self._iub, self._ilb), strict=True)):
+            self._setup(qp)
+            return
+        kw: dict[str, Any] = {}
+        if "P" in changed:
+            self.Ppat.refresh(qp.P if qp.sparse else qp.dense("P"))
+            kw["P"] = self.Ppat.csc
+        if "q" in changed:
+            kw["q"] = qp.q
+        if "G" in changed or "A" in changed:
+            Acl = self._stack(qp)
+            self.Apat.refresh(Acl if qp.sparse else Acl.toarray())
+            kw["A"] = self.Apat.csc
+        if {"h", "b", "lb", "ub"}.intersection(changed):
+            self.b_cl = self._rhs(qp)
+            kw["b"] = self.b_cl
+        self.solver.update(**kw)
+
+    def _solve(self, warm_start: bool) -> RawResult:
+        qp = self._require_qp()
+        sol = self.solver.solve()
+        status = _STATUS.get(str(sol.status), Status.NUMERICAL_ERROR)
+        z = np.asarray(sol.z)
+        me, nh, nu = qp.m_eq, len(self._ih), len(self._iub)
+        duals = np.zeros(qp.m)
+        duals[self._ih] = z[me : me + nh]
+        duals[qp.m_ineq :] = z[:me]
+        z_box = np.zeros(qp.n)
+        z_box[self._iub] += z[me + nh : me + nh + nu]
+        z_box[self._ilb] -= z[me + nh + nu :]
+        return RawResult(np.array(sol.x), duals, z_box, status, int(sol.iterations))

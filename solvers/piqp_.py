@@ -1,0 +1,98 @@
+"""PIQP (proximal interior point), dense and sparse, two-sided inequalities and bounds native."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import piqp
+import scipy.sparse as sp
+
+from solvers.backend import Backend, Capabilities, RawResult
+from solvers.qp import QP
+from solvers.solution import Status
+
+_STATUS = {
+    piqp.PIQP_SOLVED: Status.SOLVED,
+    piqp.PIQP_MAX_ITER_REACHED: Status.MAX_ITERATIONS,
+    piqp.PIQP_PRIMAL_INFEASIBLE: Status.INFEASIBLE,
+    piqp.PIQP_DUAL_INFEASIBLE: Status.UNBOUNDED,
+}
+
+
+class _Piqp(Backend):
+    """Shared by the dense and sparse PIQP backends."""
+
+    package = "piqp"
+    sparse_mode: bool
+
+    def _mat(self, qp: QP, name: str) -> Any:
+        if getattr(qp, name) is None:
+            return None
+        if self.sparse_mode:
+            return sp.csc_matrix(getattr(qp, name))
+        return np.asfortranarray(qp.dense(name))
+
+    def _data(self, qp: QP, fields: tuple[str, ...] | None = None) -> dict[str, Any]:
+        every = fields is None
+        d: dict[str, Any] = {}
+        if every or "P" in fields:  # type: ignore[operator]
+            d["P"] = self._mat(qp, "P")
+        if every or "q" in fields:  # type: ignore[operator]
+            d["c"] = qp.q
+        if qp.A is not None:
+            if every or "A" in fields:  # type: ignore[operator]
+                d["A"] = self._mat(qp, "A")
+            if every or "b" in fields:  # type: ignore[operator]
+                d["b"] = qp.b
+        if qp.G is not None:
+            if every or "G" in fields:  # type: ignore[operator]
+                d["G"] = self._mat(qp, "G")
+            if every or "h" in fields:  # type: ignore[operator]
+                d["h_u"] = qp.h
+        if qp.has_bounds and (every or {"lb", "ub"}.intersection(fields)):  # type: ignore[arg-type]
+            d["x_l"] = qp.lb
+            d["x_u"] = qp.ub
+        return d
+
+    def _setup(self, qp: QP) -> None:
+        self.solver = piqp.SparseSolver() if self.sparse_mode else piqp.DenseSolver()
+        st = self.solver.settings
+        st.verbose = False
+        s = self.settings
+        if not s.native:
+            st.eps_abs = s.eps_abs * 0.1
+            st.eps_rel = s.eps_rel * 0.1
+            st.max_iter = min(s.max_iter, 500)
+        for k, v in self.options.items():
+            setattr(st, k, v)
+        self.solver.setup(**self._data(qp))
+
+    def _update(self, changed: tuple[str, ...]) -> None:
+        qp = self._require_qp()
+        self.solver.update(**self._data(qp, changed))
+
+    def _solve(self, warm_start: bool) -> RawResult:
+        qp = self._require_qp()
+        status = _STATUS.get(self.solver.solve(), Status.NUMERICAL_ERROR)
+        r = self.solver.result
+        z = np.asarray(r.z_u) - np.asarray(r.z_l) if qp.G is not None else np.zeros(0)
+        y = np.asarray(r.y) if qp.A is not None else np.zeros(0)
+        z_box = np.asarray(r.z_bu) - np.asarray(r.z_bl) if qp.has_bounds else np.zeros(qp.n)
+        return RawResult(np.array(r.x), np.concatenate([z, y]), z_box, status, int(r.info.iter))
+
+
+class PiqpDenseBackend(_Piqp):
+    """PIQP's dense solver."""
+
+    name = "piqp"
+    sparse_mode = False
+    capabilities = Capabilities(dense=True, sparse=False, warm_start=False, update=True)
+
+
+class PiqpSparseBackend(_Piqp):
+    """PIQP's sparse solver."""
+
+    name = "piqp_sparse"
+    sparse_mode = True
+    capabilities = Capabilities(dense=False, sparse=True, warm_start=False, update=True)

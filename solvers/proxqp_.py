@@ -1,0 +1,133 @@
+"""ProxQP (proximal augmented Lagrangian), dense and sparse, with its update and warm start."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from proxsuite import proxqp
+
+from solvers.backend import Backend, Capabilities, RawResult
+from solvers.qp import QP
+from solvers.solution import Status
+
+_STATUS = {
+    proxqp.PROXQP_SOLVED: Status.SOLVED,
+    proxqp.PROXQP_MAX_ITER_REACHED: Status.MAX_ITERATIONS,
+    proxqp.PROXQP_PRIMAL_INFEASIBLE: Status.INFEASIBLE,
+    proxqp.PROXQP_DUAL_INFEASIBLE: Status.UNBOUNDED,
+}
+if hasattr(proxqp, "PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE"):
+    _STATUS[proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE] = Status.INFEASIBLE
+
+
+class _Proxqp(Backend):
+    """Shared by the dense and sparse ProxQP backends: inequalities ``l <= G x <= u``."""
+
+    package = "proxsuite"
+    sparse_mode: bool
+
+    def _configure(self) -> None:
+        s = self.settings
+        st = self.solver.settings
+        st.verbose = False
+        if not s.native:
+            st.eps_abs = s.eps_abs * 0.1
+            st.eps_rel = 0.0
+            st.max_iter = s.max_iter
+        st.check_duality_gap = True
+        for k, v in self.options.items():
+            setattr(st, k, v)
+
+    def _ineq(self, qp: QP) -> tuple[Any, np.ndarray, np.ndarray]:
+        """(C_in, l_in, u_in): G's rows, plus bounds as rows for the sparse solver."""
+        G = qp.G if qp.G is not None else (sp.csc_matrix((0, qp.n)) if self.sparse_mode else np.zeros((0, qp.n)))
+        l_in = np.full(qp.m_ineq, -np.inf)
+        u_in = qp.h if qp.h is not None else np.zeros(0)
+        if self.sparse_mode:
+            G = sp.csc_matrix(G)
+            if qp.has_bounds:
+                G = sp.csc_matrix(sp.vstack([G, sp.identity(qp.n, format="csc")]))
+                l_in = np.concatenate([l_in, qp.lb])
+                u_in = np.concatenate([u_in, qp.ub])
+        else:
+            G = qp.dense("G") if qp.G is not None else G
+        return G, l_in, u_in
+
+    def _eq(self, qp: QP) -> Any:
+        if qp.A is None:
+            return sp.csc_matrix((0, qp.n)) if self.sparse_mode else np.zeros((0, qp.n))
+        return sp.csc_matrix(qp.A) if self.sparse_mode else qp.dense("A")
+
+    def _P(self, qp: QP) -> Any:
+        return sp.csc_matrix(qp.P) if self.sparse_mode else qp.dense("P")
+
+    def _box(self, qp: QP) -> dict[str, Any]:
+        if self.sparse_mode or not qp.has_bounds:
+            return {}
+        return {"l_box": qp.lb, "u_box": qp.ub}
+
+    def _setup(self, qp: QP) -> None:
+        G, l_in, u_in = self._ineq(qp)
+        n_in = G.shape[0]
+        self._n_in = n_in
+        if self.sparse_mode:
+            self.solver = proxqp.sparse.QP(qp.n, qp.m_eq, n_in)
+        else:
+            self.solver = proxqp.dense.QP(qp.n, qp.m_eq, n_in, qp.has_bounds)
+        self._configure()
+        b = qp.b if qp.b is not None else np.zeros(0)
+        self.solver.init(self._P(qp), qp.q, self._eq(qp), b, G, l_in, u_in, **self._box(qp))
+
+    def _update(self, changed: tuple[str, ...]) -> None:
+        qp = self._require_qp()
+        kw: dict[str, Any] = {}
+        if "P" in changed:
+            kw["H"] = self._P(qp)
+        if "q" in changed:
+            kw["g"] = qp.q
+        if "A" in changed:
+            kw["A"] = self._eq(qp)
+        if "b" in changed:
+            kw["b"] = qp.b
+        if {"G", "h", "lb", "ub"}.intersection(changed):
+            G, l_in, u_in = self._ineq(qp)
+            if "G" in changed or (self.sparse_mode and {"lb", "ub"}.intersection(changed)):
+                kw["C"] = G
+            kw["l"] = l_in
+            kw["u"] = u_in
+            kw.update(self._box(qp))
+        self.solver.update(**kw)
+
+    def _solve(self, warm_start: bool) -> RawResult:
+        qp = self._require_qp()
+        if warm_start:
+            self.solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        elif self.solver.settings.initial_guess != proxqp.InitialGuess.NO_INITIAL_GUESS:
+            # proxsuite 0.8: switching to NO_INITIAL_GUESS after an update() that followed a
+            # warm-started solve leaves stale iterates (measured: max_iter, wrong x); rebuild.
+            self._setup(qp)
+        self.solver.solve()
+        r = self.solver.results
+        status = _STATUS.get(r.info.status, Status.NUMERICAL_ERROR)
+        z = np.asarray(r.z)
+        duals = np.concatenate([z[: qp.m_ineq], np.asarray(r.y)])
+        z_box = z[qp.m_ineq : qp.m_ineq + qp.n] if qp.has_bounds else np.zeros(qp.n)
+        return RawResult(np.array(r.x), duals, np.array(z_box), status, int(r.info.iter))
+
+
+class ProxqpDenseBackend(_Proxqp):
+    """ProxQP's dense solver, with box constraints native."""
+
+    name = "proxqp"
+    sparse_mode = False
+    capabilities = Capabilities(dense=True, sparse=False, warm_start=True, update=True)
+
+
+class ProxqpSparseBackend(_Proxqp):
+    """ProxQP's sparse solver, bounds as identity rows."""
+
+    name = "proxqp_sparse"
+    sparse_mode = True
+    capabilities = Capabilities(dense=False, sparse=True, warm_start=True, update=True)

@@ -1,0 +1,86 @@
+"""quadprog (Goldfarb-Idnani dual active set, dense); needs P positive definite; no warm start."""
+
+from __future__ import annotations
+
+import numpy as np
+import quadprog
+
+from solvers.backend import Backend, Capabilities, RawResult
+from solvers.qp import QP
+from solvers.solution import Status
+
+
+class QuadprogBackend(Backend):
+    """quadprog's ``solve_qp``: constraints ``C'x >= b`` with the equalities first.
+
+    The constraint matrix is preallocated at set-up with one column per equality,
+    per finite inequality and per finite bound; updates refill it in place. A
+    bound or ``h`` entry that changes between finite and infinite rebuilds it.
+    """
+
+    name = "quadprog"
+    package = "quadprog"
+    capabilities = Capabilities(
+        dense=True, sparse=False, warm_start=False, update=True, needs_pd=True,
+        certifies_unbounded=False,
+    )
+
+    def _setup(self, qp: QP) -> None:
+        self._masks = self._finite_masks(qp)
+        fin_h, fin_ub, fin_lb = self._masks
+        self._ih = np.flatnonzero(fin_h)
+        self._iub = np.flatnonzero(fin_ub)
+        self._ilb = np.flatnonzero(fin_lb)
+        k = qp.m_eq + len(self._ih) + len(self._iub) + len(self._ilb)
+        self.Ct = np.zeros((qp.n, k))
+        self.bq = np.zeros(k)
+        self.H = np.array(qp.dense("P"))
+        self._fill(qp, matrices=True)
+
+    @staticmethod
+    def _finite_masks(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        h = qp.h if qp.h is not None else np.zeros(0)
+        return np.isfinite(h), np.isfinite(qp.ub), np.isfinite(qp.lb)
+
+    def _fill(self, qp: QP, matrices: bool) -> None:
+        me, nh, nu = qp.m_eq, len(self._ih), len(self._iub)
+        if matrices:
+            if qp.A is not None:
+                self.Ct[:, :me] = qp.dense("A").T
+            if nh:
+                self.Ct[:, me : me + nh] = -qp.dense("G")[self._ih].T
+            self.Ct[self._iub, me + nh + np.arange(nu)] = -1.0
+            self.Ct[self._ilb, me + nh + nu + np.arange(len(self._ilb))] = 1.0
+        if qp.b is not None:
+            self.bq[:me] = qp.b
+        if nh:
+            self.bq[me : me + nh] = -qp.h[self._ih]  # type: ignore[index]
+        self.bq[me + nh : me + nh + nu] = -qp.ub[self._iub]
+        self.bq[me + nh + nu :] = qp.lb[self._ilb]
+
+    def _update(self, changed: tuple[str, ...]) -> None:
+        qp = self._require_qp()
+        masks = self._finite_masks(qp)
+        if any(not np.array_equal(a, b) for a, b in zip(masks, self._masks, strict=True)):
+            self._setup(qp)
+            return
+        if "P" in changed:
+            np.copyto(self.H, qp.dense("P"))
+        self._fill(qp, matrices="G" in changed or "A" in changed)
+
+    def _solve(self, warm_start: bool) -> RawResult:
+        qp = self._require_qp()
+        try:
+            x, _, _, iters, lam, _ = quadprog.solve_qp(self.H, -qp.q, self.Ct, self.bq, qp.m_eq)
+        except ValueError as e:
+            msg = str(e)
+            status = Status.INFEASIBLE if "inconsistent" in msg else Status.NUMERICAL_ERROR
+            return RawResult(None, None, None, status)
+        me, nh, nu = qp.m_eq, len(self._ih), len(self._iub)
+        duals = np.zeros(qp.m)
+        duals[self._ih] = lam[me : me + nh]
+        duals[qp.m_ineq :] = -lam[:me]
+        z_box = np.zeros(qp.n)
+        z_box[self._iub] += lam[me + nh : me + nh + nu]
+        z_box[self._ilb] -= lam[me + nh + nu :]
+        return RawResult(x, duals, z_box, Status.SOLVED, int(iters[0]))
