@@ -16,10 +16,14 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 import qpsolvers
 
+from solvers.diagnose import diagnose
 from solvers.qp import QP
 from solvers.settings import Settings, get_settings
 from solvers.solution import Solution, Status
 from workbench.errors import WorkbenchError
+
+
+_CERTIFIED = (Status.INFEASIBLE, Status.UNBOUNDED)
 
 
 @dataclass(frozen=True)
@@ -34,6 +38,10 @@ class Capabilities:
         needs_pd: requires P positive definite (not only semidefinite).
         certifies_infeasible: reports primal infeasibility itself.
         certifies_unbounded: reports dual infeasibility (an unbounded QP) itself.
+
+    Where a backend certifies neither and a solve fails, the workbench classifies the
+    failure itself (:mod:`solvers.diagnose`), so every backend reports INFEASIBLE and
+    UNBOUNDED.
     """
 
     dense: bool
@@ -121,6 +129,10 @@ class Backend(ABC):
         raw = self._solve(warm_start and self._prev is not None)
         solve_time = time.perf_counter() - t0
         sol = self._check(qp, raw, solve_time)
+        if not sol.found and sol.status not in _CERTIFIED:
+            certified = diagnose(qp)
+            if certified is not None:
+                sol = sol._replace(status=certified)
         self._prev = raw if sol.found else None
         return sol
 

@@ -35,6 +35,8 @@ class _Proxqp(Backend):
         if not s.native:
             st.eps_abs = s.eps_abs * 0.1
             st.eps_rel = 0.0
+            st.eps_duality_gap_abs = s.eps_abs * 0.1
+            st.eps_duality_gap_rel = 0.0
             st.max_iter = s.max_iter
         st.check_duality_gap = True
         for k, v in self.options.items():

@@ -138,11 +138,13 @@ class QP:
                 "build one with qpsolvers.Problem(P, q, G, h, A, b, lb, ub)"
             )
         self.check_psd = check_psd
-        q = np.asarray(problem.q, dtype=float).reshape(-1)
-        n = q.shape[0]
+        shape = problem.P.shape if hasattr(problem.P, "shape") else np.shape(problem.P)
+        if len(shape) != 2 or shape[0] != shape[1]:
+            raise ProblemError(f"P has shape {shape}; P must be a square matrix", field="P")
+        n = int(shape[0])
         self.n = n
         self.P: Matrix = _as_matrix("P", problem.P, n, n)
-        self.q = _as_vector("q", q, n)
+        self.q = _as_vector("q", problem.q, n)
         if (problem.G is None) != (problem.h is None):
             raise ProblemError("G and h must be given together", field="G" if problem.G is None else "h")
         if (problem.A is None) != (problem.b is None):

@@ -1,0 +1,142 @@
+"""Every installed backend against QPs whose optimum and status are known in closed form."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+
+import solvers
+from solvers import Status
+
+BACKENDS = solvers.installed_backends() + ["qpsolvers:daqp"]
+
+
+def kkt_solve(P, q, A, b):
+    """Closed-form optimum of an equality-constrained QP from its KKT system."""
+    n, m = P.shape[0], A.shape[0]
+    K = np.block([[P, A.T], [A, np.zeros((m, m))]])
+    sol = np.linalg.solve(K, np.concatenate([-q, b]))
+    return sol[:n], sol[n:]
+
+
+@pytest.fixture(params=BACKENDS)
+def backend(request):
+    return solvers.get_backend(request.param, settings="mid")
+
+
+def test_equality_only(backend):
+    rng = np.random.default_rng(0)
+    M = rng.standard_normal((6, 6))
+    P = M @ M.T + np.eye(6)
+    q = rng.standard_normal(6)
+    A = rng.standard_normal((2, 6))
+    b = rng.standard_normal(2)
+    x_ref, y_ref = kkt_solve(P, q, A, b)
+    backend.setup(qpsolvers.Problem(P, q, A=A, b=b))
+    sol = backend.solve()
+    assert sol.found and sol.status is Status.SOLVED
+    np.testing.assert_allclose(sol.x, x_ref, atol=1e-5)
+    np.testing.assert_allclose(sol.y, y_ref, atol=1e-4)
+    assert sol.primal_residual < 1e-5
+
+
+def test_bounds_only_diagonal(backend):
+    """Diagonal P with a box: the optimum is the unconstrained minimiser clipped to the box."""
+    d = np.array([1.0, 2.0, 4.0, 0.5])
+    q = np.array([-3.0, 1.5, 0.2, 0.4])
+    lb, ub = np.full(4, -0.5), np.full(4, 1.0)
+    x_ref = np.clip(-q / d, lb, ub)
+    backend.setup(qpsolvers.Problem(np.diag(d), q, lb=lb, ub=ub))
+    sol = backend.solve()
+    assert sol.found
+    np.testing.assert_allclose(sol.x, x_ref, atol=1e-5)
+    # multipliers of active bounds: d x + q + z_box = 0
+    np.testing.assert_allclose(sol.z_box, -(d * x_ref + q), atol=1e-4)
+    assert sol.objective == pytest.approx(0.5 * x_ref @ (d * x_ref) + q @ x_ref, abs=1e-6)
+
+
+def test_degenerate_redundant_constraints(backend):
+    """Two copies of one active inequality plus a weakly active bound (LICQ fails)."""
+    P = np.eye(2)
+    q = np.array([-2.0, -2.0])
+    G = np.array([[1.0, 1.0], [1.0, 1.0], [2.0, 2.0]])
+    h = np.array([1.0, 1.0, 2.0])
+    backend.setup(qpsolvers.Problem(P, q, G, h, lb=np.array([0.7, -np.inf]), ub=np.full(2, np.inf)))
+    sol = backend.solve()
+    assert sol.found
+    np.testing.assert_allclose(sol.x, [0.7, 0.3], atol=1e-5)
+    # the copies share the multiplier 1.7 of x0 + x1 <= 1 (rows weighted 1, 1, 2)
+    assert sol.z @ np.array([1.0, 1.0, 2.0]) == pytest.approx(1.7, abs=1e-4)
+    assert sol.z_box[0] == pytest.approx(-0.4, abs=1e-4)
+    assert sol.dual_residual < 1e-5
+
+
+def test_infeasible(backend):
+    P = np.eye(2)
+    q = np.ones(2)
+    G = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    h = np.array([-1.0, -1.0])  # x0 <= -1 and x0 >= 1
+    backend.setup(qpsolvers.Problem(P, q, G, h))
+    sol = backend.solve()
+    assert not sol.found
+    assert sol.status is Status.INFEASIBLE
+
+
+def test_unbounded(backend):
+    P = np.diag([1.0, 0.0])
+    q = np.array([0.0, -1.0])  # x1 -> +inf decreases the cost without bound
+    G = np.array([[1.0, 0.0]])
+    h = np.array([1.0])
+    backend.setup(qpsolvers.Problem(P, q, G, h))
+    sol = backend.solve()
+    assert not sol.found
+    assert sol.status is Status.UNBOUNDED
+
+
+def test_warm_equals_cold(backend):
+    rng = np.random.default_rng(3)
+    M = rng.standard_normal((8, 8))
+    P = M @ M.T + 0.1 * np.eye(8)
+    G = rng.standard_normal((10, 8))
+    h = rng.uniform(0.1, 1.0, 10)
+    backend.setup(qpsolvers.Problem(P, rng.standard_normal(8), G, h, lb=-np.ones(8), ub=np.ones(8)))
+    backend.solve()
+    for _ in range(3):
+        q = rng.standard_normal(8)
+        backend.update(q=q)
+        warm = backend.solve(warm_start=True)
+        cold = backend.solve(warm_start=False)
+        assert warm.found and cold.found
+        np.testing.assert_allclose(warm.x, cold.x, atol=1e-5)
+        ref = solvers.solve(qpsolvers.Problem(P, q, G, h, lb=-np.ones(8), ub=np.ones(8)), "clarabel", "high")
+        np.testing.assert_allclose(warm.x, ref.x, atol=1e-5)
+
+
+def test_found_rejects_inaccurate_answer():
+    """OSQP at its own defaults on a force-scale QP: the workbench does not call it found at 1e-9."""
+    rng = np.random.default_rng(1)
+    M = rng.standard_normal((12, 12))
+    P = M @ M.T + np.eye(12)
+    q = 100.0 * rng.standard_normal(12)
+    G = rng.standard_normal((20, 12))
+    h = rng.uniform(1.0, 5.0, 20)
+    prob = qpsolvers.Problem(P, q, G, h)
+    loose = solvers.solve(prob, "osqp", solvers.Settings("strict-check", 1e-9, 1e-9, native=True))
+    exact = solvers.solve(prob, "daqp", "high")
+    assert exact.found
+    assert not loose.found and loose.status is Status.INACCURATE
+    assert np.abs(loose.x - exact.x).max() > 1e-6
+
+
+def test_unknown_backend_lists_known():
+    with pytest.raises(solvers.SolverNotFound if hasattr(solvers, "SolverNotFound") else Exception) as e:
+        solvers.get_backend("gurobi-ish")
+    assert "known backends: daqp" in str(e.value)
+
+
+def test_solve_before_setup_is_an_error():
+    from workbench.errors import WorkbenchError
+
+    with pytest.raises(WorkbenchError, match="call setup"):
+        solvers.get_backend("daqp").solve()

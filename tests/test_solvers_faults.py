@@ -1,0 +1,96 @@
+"""Malformed problems raise ProblemError naming the field, before any backend runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+
+import solvers
+from workbench.errors import ProblemError
+
+BACKENDS = solvers.installed_backends() + ["qpsolvers:daqp"]
+
+
+def base() -> dict:
+    return {
+        "P": np.diag([1.0, 2.0, 3.0]),
+        "q": np.array([1.0, -1.0, 0.5]),
+        "G": np.array([[1.0, 1.0, 1.0], [-1.0, 0.0, 0.0]]),
+        "h": np.array([-1.0, 2.0]),
+        "A": np.array([[1.0, -1.0, 0.0]]),
+        "b": np.array([0.2]),
+        "lb": np.full(3, -5.0),
+        "ub": np.full(3, 5.0),
+    }
+
+
+def with_(**change) -> qpsolvers.Problem:
+    d = base()
+    for k, v in change.items():
+        d[k] = v
+    return qpsolvers.Problem(**d)
+
+
+def nan_at(name, idx):
+    a = base()[name].copy()
+    a[idx] = np.nan
+    return {name: a}
+
+
+FAULTS = {
+    "nan in active h": (nan_at("h", 0), "h", r"h\[0\] = nan"),
+    "nan in P": (nan_at("P", (1, 1)), "P", r"P has a non-finite entry \(nan\) at index \(1, 1\)"),
+    "inf in q": ({"q": np.array([1.0, np.inf, 0.0])}, "q", "q has a non-finite entry"),
+    "nan in b": (nan_at("b", 0), "b", "b has a non-finite entry"),
+    "-inf in h": ({"h": np.array([-np.inf, 2.0])}, "h", r"h\[0\] = -inf; h must be a number or inf"),
+    "+inf in lb": ({"lb": np.array([np.inf, 0.0, 0.0])}, "lb", r"lb\[0\] = inf"),
+    "nan in G": (nan_at("G", (0, 2)), "G", "G has a non-finite entry"),
+    "wrong length q": ({"q": np.ones(4)}, "q", r"q has shape \(4,\); expected \(3,\)"),
+    "non-square P": ({"P": np.ones((3, 2))}, "P", r"P has shape \(3, 2\); P must be a square matrix"),
+    "wrong width G": ({"G": np.ones((2, 4))}, "G", r"G has shape \(2, 4\); expected \(m, 3\)"),
+    "wrong length h": ({"h": np.ones(3)}, "h", r"h has shape \(3,\); expected \(2,\)"),
+    "lb > ub": ({"lb": np.array([0.0, 6.0, 0.0])}, "lb", r"lb\[1\] = 6.0 > ub\[1\] = 5.0"),
+    "asymmetric P": ({"P": np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])}, "P", "not symmetric"),
+    "indefinite P": ({"P": np.diag([1.0, -1.0, 1.0])}, "P", "not positive semidefinite"),
+}
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("fault", list(FAULTS))
+def test_fault_raises_problem_error(backend, fault):
+    change, field, message = FAULTS[fault]
+    b = solvers.get_backend(backend)
+    with pytest.raises(ProblemError, match=message) as e:
+        b.setup(with_(**change))
+    assert e.value.field == field
+    assert b.qp is None  # nothing was set up
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_fault_in_update_raises_and_names_field(backend):
+    b = solvers.get_backend(backend)
+    b.setup(with_())
+    with pytest.raises(ProblemError, match=r"h\[1\] = nan") as e:
+        b.update(h=np.array([1.0, np.nan]))
+    assert e.value.field == "h"
+    with pytest.raises(ProblemError, match="unknown QP field 'c'; valid fields: P, q"):
+        b.update(c=np.zeros(3))
+    with pytest.raises(ProblemError, match=r"q has shape \(2,\); expected \(3,\)"):
+        b.update(q=np.zeros(2))
+
+
+def test_not_a_problem():
+    with pytest.raises(ProblemError, match="expected a qpsolvers.Problem, got dict"):
+        solvers.get_backend("daqp").setup(base())  # type: ignore[arg-type]
+
+
+def test_sparse_pattern_change_is_refused():
+    import scipy.sparse as sp
+
+    d = base()
+    d["P"] = sp.csc_matrix(d["P"])
+    b = solvers.get_backend("osqp")
+    b.setup(qpsolvers.Problem(**d))
+    with pytest.raises(ProblemError, match="sparsity pattern changed"):
+        b.update(P=sp.csc_matrix(np.ones((3, 3))))
