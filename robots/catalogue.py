@@ -7,6 +7,7 @@ from functools import cache
 
 from robots.mjcf_import import load_mjcf
 from robots.robot import Robot
+from robots.urdf_import import ContactPoint, load_urdf
 from workbench.errors import ModelError
 
 
@@ -21,8 +22,57 @@ def _skidsteer4wd() -> Robot:
     )
 
 
+def _feet(names: tuple[str, ...], radius: float, sphere_z: float = 0.0) -> list[ContactPoint]:
+    """Point feet: a sphere of ``radius`` at each foot frame (centre ``sphere_z`` above it)."""
+    return [ContactPoint(n, n, radius, sphere_offset=(0.0, 0.0, sphere_z)) for n in names]
+
+
+def _solo12() -> Robot:
+    """ODRI Solo12; torque limit 2.7 N m (0.025 N m/A x 9:1 gear x 12 A), the URDF says 1000."""
+    feet = ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
+    return load_urdf("solo12", "solo12", _feet(feet, 0.016), "standing", torque_limit=2.7)
+
+
+def _go2() -> Robot:
+    """Unitree Go2; foot spheres of radius 0.022 m at the foot frames."""
+    feet = ("FL_foot", "FR_foot", "RL_foot", "RR_foot")
+    return load_urdf("go2", "go2", _feet(feet, 0.022), "standing")
+
+
+def _anymal() -> Robot:
+    """ANYmal B; the URDF's own foot spheres (radius 0.031 m, centre 0.02325 m above the frame)."""
+    feet = ("LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT")
+    return load_urdf("anymal", "anymal", _feet(feet, 0.031, 0.02325), "standing")
+
+
+TALOS_SOLE_CORNERS = ((0.10, 0.062), (0.10, -0.062), (-0.11, 0.062), (-0.11, -0.062))
+"""Sole corner positions (x, y) [m] in Talos' sole frames: inside the footprint of the foot mesh
+(x from -0.116 to 0.105 m, y +-0.067 m, measured on the leg_*_6_link mesh)."""
+
+
+def _talos() -> Robot:
+    """PAL Talos (reduced URDF); four spheres of radius 5 mm inside each sole's corners."""
+    radius = 0.005
+    corners = [
+        ContactPoint(
+            f"{side}_sole_{tag}",
+            f"{side}_sole_link",
+            radius,
+            offset=(x, y, 0.0),
+            sphere_offset=(0.0, 0.0, radius),
+        )
+        for side in ("left", "right")
+        for tag, (x, y) in zip(("fl", "fr", "rl", "rr"), TALOS_SOLE_CORNERS, strict=True)
+    ]
+    return load_urdf("talos", "talos", corners, "half_sitting")
+
+
 _BUILDERS: dict[str, Callable[[], Robot]] = {
+    "anymal": _anymal,
+    "go2": _go2,
     "skidsteer4wd": _skidsteer4wd,
+    "solo12": _solo12,
+    "talos": _talos,
 }
 
 

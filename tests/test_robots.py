@@ -20,7 +20,8 @@ import pinocchio as pin
 import pytest
 
 import robots
-from robots.plant import full_mass_matrix
+from robots import actuators
+from robots.plant import full_mass_matrix, lowest_point
 from workbench.errors import ModelError
 
 TOL = 1e-6
@@ -136,10 +137,41 @@ def test_home_pose_rests_on_the_floor(robot: robots.Robot) -> None:
     d = robot.make_mj_data()
     q, _ = robot.mj_to_pin(d.qpos, d.qvel)
     np.testing.assert_array_equal(q, robot.q0)
-    mujoco.mj_forward(robot.mj_model, d)
-    penetration = [c.dist for c in d.contact[: d.ncon]]
-    assert d.ncon >= 1
-    assert max(abs(p) for p in penetration) < 1e-9
+    geoms = robot.mj_contact_geoms.values()
+    assert lowest_point(robot.mj_model, d.qpos, geoms) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_plant_stands_under_gravity(robot: robots.Robot) -> None:
+    """0.5 s on the floor, actuated joints held at home by saturated position servos.
+
+    Stiffness 10 m g h (h: home base height) per joint, critical damping from the mass matrix.
+    """
+    d0 = robot.make_mj_data()
+    dof = [robot.mj_model.joint(j).dofadr[0] for j in robot.actuated_joints]
+    qadr = [robot.mj_model.joint(j).qposadr[0] for j in robot.actuated_joints]
+    weight = robot.mass * -robot.mj_model.opt.gravity[2]
+    height0 = d0.qpos[2]
+    kp = 10.0 * weight * height0
+    kv = 2.0 * np.sqrt(kp * np.diag(full_mass_matrix(robot.mj_model, d0))[dof])
+    spec = robot.mj_spec()
+    actuators.use_position_servos(spec, kp, robot.torque_limits, kv=kv)
+    m = spec.compile()
+    d = robot.make_mj_data(m)
+    d.ctrl[:] = d.qpos[qadr]
+    steps = int(round(0.5 / m.opt.timestep))
+    normal = []
+    force = np.zeros(6)
+    for step in range(steps):
+        mujoco.mj_step(m, d)
+        if step >= steps - 100:
+            total = 0.0
+            for i in range(d.ncon):
+                mujoco.mj_contactForce(m, d, i, force)
+                total += force[0] * d.contact[i].frame[2]
+            normal.append(total)
+    assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+    assert d.qpos[2] > 0.5 * height0
+    assert np.mean(normal) == pytest.approx(weight, rel=0.25)
 
 
 def test_mj_spec_is_fresh(robot: robots.Robot) -> None:
