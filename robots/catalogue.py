@@ -22,6 +22,19 @@ def _skidsteer4wd() -> Robot:
     )
 
 
+def _minihumanoid() -> Robot:
+    """The Bioloid-scale biped of 001_f61f3f659a58f28f.txt; contact at the 4 sole corners of eq. (12)."""
+    corners = [f"{side}_sole_f{i}" for side in ("l", "r") for i in range(1, 5)]
+    return load_mjcf(
+        "minihumanoid",
+        contact_frames={c: c for c in corners},
+        home_joints={},
+        notes=(
+            "link lengths, masses and inertias are not in 001; chosen for m = 1.5 kg, zc = 0.18 m",
+        ),
+    )
+
+
 def _feet(names: tuple[str, ...], radius: float, sphere_z: float = 0.0) -> list[ContactPoint]:
     """Point feet: a sphere of ``radius`` at each foot frame (centre ``sphere_z`` above it)."""
     return [ContactPoint(n, n, radius, sphere_offset=(0.0, 0.0, sphere_z)) for n in names]
@@ -70,6 +83,7 @@ def _talos() -> Robot:
 _BUILDERS: dict[str, Callable[[], Robot]] = {
     "anymal": _anymal,
     "go2": _go2,
+    "minihumanoid": _minihumanoid,
     "skidsteer4wd": _skidsteer4wd,
     "solo12": _solo12,
     "talos": _talos,

@@ -27,6 +27,9 @@ def add_world(spec: mujoco.MjSpec) -> None:
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[0.0, 0.0, 0.05],
         friction=list(FLOOR_FRICTION),
+        contype=1,
+        conaffinity=1,
+        group=0,
         rgba=[0.8, 0.8, 0.8, 1.0],
     )
     spec.worldbody.add_light(name="sun", pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0])
