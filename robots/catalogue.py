@@ -23,7 +23,7 @@ def _skidsteer4wd() -> Robot:
 
 
 def _minihumanoid() -> Robot:
-    """The Bioloid-scale biped of 001_f61f3f659a58f28f.txt; contact at the 4 sole corners of eq. (12)."""
+    """The Bioloid-scale biped of 001_f61f3f659a58f28f.txt; contact at the sole corners of (12)."""
     corners = [f"{side}_sole_f{i}" for side in ("l", "r") for i in range(1, 5)]
     return load_mjcf(
         "minihumanoid",
