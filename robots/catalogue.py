@@ -22,6 +22,22 @@ def _skidsteer4wd() -> Robot:
     )
 
 
+def _lwr() -> Robot:
+    """The legged-wheeled quadruped of 002_af88d1007f7aae78.txt; contact at 8 wheel centres."""
+    legs = ("fl", "fr", "rl", "rr")
+    contacts = {f"{leg}_{w}_center": f"{leg}_{w}" for leg in legs for w in ("wheel", "omni")}
+    return load_mjcf(
+        "lwr",
+        contact_frames=contacts,
+        home_joints={},
+        notes=(
+            "Pinocchio has no joint springs: the non-rigid joints' spring-dampers (Table 4.2) act "
+            "in the MuJoCo plant only, as passive forces outside the bias forces",
+            "omni wheels: passive roller + spin joints with a sphere, not anisotropic friction",
+        ),
+    )
+
+
 def _minihumanoid() -> Robot:
     """The Bioloid-scale biped of 001_f61f3f659a58f28f.txt; contact at the sole corners of (12)."""
     corners = [f"{side}_sole_f{i}" for side in ("l", "r") for i in range(1, 5)]
@@ -83,6 +99,7 @@ def _talos() -> Robot:
 _BUILDERS: dict[str, Callable[[], Robot]] = {
     "anymal": _anymal,
     "go2": _go2,
+    "lwr": _lwr,
     "minihumanoid": _minihumanoid,
     "skidsteer4wd": _skidsteer4wd,
     "solo12": _solo12,
