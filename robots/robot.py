@@ -28,7 +28,8 @@ class Robot:
 
     Attributes:
         name: the catalogue name.
-        description_path: the URDF or MJCF file both models are built from.
+        description_path: the URDF or MJCF file both models are built from (a URDF is first
+            rewritten once by ``urdf_import.prepare_urdf`` and both read the rewritten text).
         model: Pinocchio model, free-flyer root if ``floating``; armature copied from MuJoCo.
         data: Pinocchio data for ``model``.
         mj_model: the compiled default plant: robot, flat floor, torque motors, home keyframe.
