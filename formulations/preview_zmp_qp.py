@@ -1,0 +1,200 @@
+"""Preview ZMP control as a finite-horizon condensed QP with the ZMP in the support polygon.
+
+The index (15) of 001_f61f3f659a58f28f.txt over a finite horizon of ``N`` steps, on
+the cart-table model (14), (17) (see :mod:`formulations.preview_control`), with the
+jerks ``U = (u(k), ..., u(k+N-1))`` as decision variables::
+
+    minimise    Qe sum_{i=1}^{N} (p(k+i) - p_ref(k+i))^2 + R sum_{i=0}^{N-1} (u(k+i) - u(k+i-1))^2
+    subject to  p_min(k+i) <= p(k+i) <= p_max(k+i),  i = 1..N
+
+with ``p = Z x(k) + Zu U`` the condensed ZMP predictions. ``P`` and ``G`` are
+precomputed (the cost scaled by :attr:`PreviewZmpQP.cost_scale` to make ``P`` of order
+one, the rows of ``G`` to unit norm); per tick only ``q`` (state, previous jerk, reference) and ``h`` (the
+support intervals) change. With ``Qx = 0`` and no constraint active this is the
+index (15) behind the LQ law (16) truncated at ``N`` steps, so for a long horizon
+(the reference held at its last value beyond the preview) the first jerk equals the
+LQ law's. ``P`` is positive definite (the jerk increments' weight ``R D'D`` is), so
+no regularisation is needed. One axis per instance; the x and y axes of the
+cart-table model are independent, as are their per-axis support intervals.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import qpsolvers
+
+from formulations._checks import array, positive
+from formulations.cvxpy_form import CvxpyForm
+from formulations.formulation import Formulation
+from formulations.preview_control import CartTable
+from workbench.errors import ProblemError
+
+
+class ZmpCommand(NamedTuple):
+    """The first jerk of the plan and what the plan predicts.
+
+    Attributes:
+        jerk: ``u(k)`` to apply [m/s^3].
+        zmp: predicted ZMP ``p(k+1..k+N)`` [m].
+        states: predicted states ``x(k+1..k+N)``, shape (N, 3) [m, m/s, m/s^2].
+    """
+
+    jerk: float
+    zmp: np.ndarray
+    states: np.ndarray
+
+
+def condensed_matrices(model: CartTable, horizon: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The condensed predictions ``X = Sx x0 + Su U`` over ``horizon`` steps.
+
+    Returns:
+        ``(Sx, Su, Cn)``: ``Sx`` (3N, 3) and ``Su`` (3N, N) stack the states
+        ``x(k+1..k+N)``; ``Cn = I_N kron C`` (N, 3N) maps them to the ZMPs, so that
+        ``p = Cn Sx x0 + Cn Su U``.
+    """
+    A, B = model.A, model.B
+    N = horizon
+    Sx = np.zeros((3 * N, 3))
+    Su = np.zeros((3 * N, N))
+    Ai = np.eye(3)
+    AiB = [B]
+    for i in range(N):
+        Ai = A @ Ai
+        Sx[3 * i : 3 * i + 3] = Ai
+        if i > 0:
+            AiB.append(A @ AiB[-1])
+    for i in range(N):
+        for j in range(i + 1):
+            Su[3 * i : 3 * i + 3, j] = AiB[i - j]
+    return Sx, Su, np.kron(np.eye(N), model.C[None, :])
+
+
+class PreviewZmpQP(Formulation):
+    """Finite-horizon preview ZMP control with the ZMP inside per-tick support intervals.
+
+    Args:
+        model: the cart-table model (:func:`formulations.preview_control.cart_table`).
+        horizon: ``N`` steps (160 = 1.6 s at 10 ms).
+        Qe: weight on the ZMP error [1/m^2].
+        R: weight on the jerk increments [s^6/m^2].
+
+    Raises:
+        ProblemError: a horizon or weight outside its valid range.
+    """
+
+    def __init__(
+        self, model: CartTable, horizon: int = 160, Qe: float = 1.0, R: float = 1e-6
+    ) -> None:
+        if horizon < 1:
+            raise ProblemError(f"horizon = {horizon}; need at least 1 step", field="horizon")
+        self.model = model
+        self.horizon = N = int(horizon)
+        self.Qe, self.R = positive("Qe", Qe), positive("R", R)
+        Sx, Su, Cn = condensed_matrices(model, N)
+        self._Sx, self._Su = Sx, Su
+        self._Z = Cn @ Sx  # (N, 3)
+        self._Zu = Cn @ Su  # (N, N)
+        D = np.eye(N) - np.eye(N, k=-1)  # jerk increments D U - e1 u_prev
+        P = self.Qe * self._Zu.T @ self._Zu + self.R * D.T @ D
+        # Scale the cost to order one (the optimum is unchanged): with the document's
+        # weights P's entries are ~1e-6, below the absolute tolerances of some backends.
+        self.cost_scale = 1.0 / float(np.max(np.diag(P)))
+        self._P = self.cost_scale * 0.5 * (P + P.T)
+        self._QeZuT = self.cost_scale * self.Qe * self._Zu.T
+        self._RD0 = self.cost_scale * self.R * D[0]  # D' e1 = first row of D
+        self._q = np.zeros(N)
+        # Rows of G scaled to unit norm (h likewise in update): Zu's entries are
+        # 1e-4..1e-2 m per m/s^3, which some backends mistake for infeasibility.
+        self._row_scale = 1.0 / np.linalg.norm(self._Zu, axis=1)
+        s2 = np.concatenate([self._row_scale, self._row_scale])
+        self._G = s2[:, None] * np.vstack([self._Zu, -self._Zu])
+        self._h = np.zeros(2 * N)
+        self._p_free = np.zeros(N)
+        self._tmp = np.zeros(N)
+        self._problem = qpsolvers.Problem(self._P, self._q, self._G, self._h)
+        self._ref = np.zeros(N)
+        self._x0 = np.zeros(3)
+        self._u_prev = 0.0
+
+    @property
+    def problem(self) -> qpsolvers.Problem:
+        """The condensed QP (arrays owned by this object, refilled by :meth:`update`)."""
+        return self._problem
+
+    def update(
+        self,
+        x: np.ndarray,
+        u_prev: float,
+        p_ref: np.ndarray,
+        p_min: np.ndarray,
+        p_max: np.ndarray,
+    ) -> dict[str, np.ndarray]:
+        """Refill ``q`` and ``h`` for the current state and the preview window.
+
+        Args:
+            x: state ``(x, xd, xdd)`` at tick k [m, m/s, m/s^2].
+            u_prev: jerk applied at tick k-1 [m/s^3].
+            p_ref: ZMP reference ``p_ref(k+1..k+N)`` [m], shape (N,).
+            p_min: lower support bound on ``p(k+1..k+N)`` [m], shape (N,).
+            p_max: upper support bound [m], shape (N,).
+
+        Returns:
+            ``{"q": ..., "h": ...}``.
+
+        Raises:
+            ProblemError: shapes that disagree with the horizon, or ``p_min > p_max``.
+        """
+        N = self.horizon
+        np.copyto(self._x0, array("x", x, (3,)))
+        np.copyto(self._ref, array("p_ref", p_ref, (N,)))
+        lo = array("p_min", p_min, (N,))
+        hi = array("p_max", p_max, (N,))
+        if np.any(lo > hi):
+            i = int(np.argmax(lo > hi))
+            raise ProblemError(
+                f"p_min[{i}] = {lo[i]} > p_max[{i}] = {hi[i]}", field="p_min", index=i
+            )
+        self._u_prev = float(u_prev)
+        np.matmul(self._Z, self._x0, out=self._p_free)
+        np.subtract(self._p_free, self._ref, out=self._tmp)
+        np.matmul(self._QeZuT, self._tmp, out=self._q)
+        self._q -= self._RD0 * self._u_prev
+        np.subtract(hi, self._p_free, out=self._h[:N])
+        np.subtract(self._p_free, lo, out=self._h[N:])
+        self._h[:N] *= self._row_scale
+        self._h[N:] *= self._row_scale
+        return {"q": self._q, "h": self._h}
+
+    def command(self, x: np.ndarray) -> ZmpCommand:
+        """The first jerk and the predicted ZMP and states of a QP solution ``x`` (= U)."""
+        states = (self._Sx @ self._x0 + self._Su @ x).reshape(self.horizon, 3)
+        return ZmpCommand(float(x[0]), self._p_free + self._Zu @ x, states)
+
+    def cvxpy_form(self) -> CvxpyForm:
+        """The same QP in cvxpy, written on the dynamics (14) as constraints (not condensed).
+
+        Parameters ``x0``, ``u_prev``, ``p_ref``, ``p_min``, ``p_max`` take the values of
+        the last :meth:`update`. The cost carries a constant offset relative to the
+        matrix form's ``1/2 U'PU + q'U``.
+        """
+        import cvxpy as cp
+
+        N, m = self.horizon, self.model
+        U = cp.Variable(N, name="U")
+        X = cp.Variable((N + 1, 3), name="X")
+        x0 = cp.Parameter(3, name="x0", value=self._x0.copy())
+        u_prev = cp.Parameter(name="u_prev", value=self._u_prev)
+        p_ref = cp.Parameter(N, name="p_ref", value=self._ref.copy())
+        lo = cp.Parameter(N, name="p_min", value=self._p_free - self._h[N:] / self._row_scale)
+        hi = cp.Parameter(N, name="p_max", value=self._h[:N] / self._row_scale + self._p_free)
+        p = X[1:] @ m.C  # (1): p = x - zc/g xdd
+        dU = cp.hstack([U[0] - u_prev, U[1:] - U[:-1]])
+        cost = self.Qe * cp.sum_squares(p - p_ref) + self.R * cp.sum_squares(dU)  # (15)
+        constraints = [X[0] == x0, p >= lo, p <= hi]
+        constraints += [
+            X[1:] == X[:-1] @ m.A.T + cp.reshape(U, (N, 1), order="C") @ m.B[None, :]
+        ]  # (14)
+        params = {"x0": x0, "u_prev": u_prev, "p_ref": p_ref, "p_min": lo, "p_max": hi}
+        return CvxpyForm(cp.Problem(cp.Minimize(0.5 * cost), constraints), U, params)

@@ -1,0 +1,186 @@
+"""Preview ZMP control (001, (1), (2), (14)-(17)): gains, tracking, QP = LQ, push recovery, plan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import solvers
+from formulations.footstep_plan import footstep_plan
+from formulations.preview_control import (
+    PreviewController,
+    augmented_system,
+    cart_table,
+    gains_from_riccati,
+    preview_gains,
+)
+from formulations.preview_zmp_qp import PreviewZmpQP
+from workbench.errors import ProblemError
+
+BACKENDS = solvers.installed_backends()
+MODEL = cart_table(zc=0.18, g=9.81, T=0.01)  # 001, Table I
+NL = 160
+GAINS = preview_gains(MODEL, NL)
+SOLE = 0.035  # half of 001's 7 cm sole
+
+
+def backend_for(problem, name: str = "daqp"):
+    b = solvers.get_backend(name, settings="mid")
+    b.setup(problem)
+    return b
+
+
+def test_cart_table_matrices_eq17():
+    T, zc, g = 0.01, 0.18, 9.81
+    x = np.array([0.1, 0.2, 0.3])
+    u = 4.0
+    xn = MODEL.A @ x + MODEL.B * u
+    assert xn[2] == pytest.approx(0.3 + u * T)
+    assert xn[1] == pytest.approx(0.2 + 0.3 * T + u * T**2 / 2)
+    assert xn[0] == pytest.approx(0.1 + 0.2 * T + 0.3 * T**2 / 2 + u * T**3 / 6)
+    assert MODEL.C @ x == pytest.approx(0.1 - zc / g * 0.3)  # (1)
+
+
+def test_gains_match_an_iterated_riccati_recursion():
+    At, Bt = augmented_system(MODEL)
+    Q = np.diag([1.0, 0.0, 0.0, 0.0])
+    R = 1e-6
+    P = np.eye(4)
+    for _ in range(200_000):
+        PB = P @ Bt
+        Pn = Q + At.T @ P @ At - np.outer(At.T @ PB, At.T @ PB) / (R + Bt @ PB)
+        if np.max(np.abs(Pn - P)) <= 1e-13 * np.max(np.abs(P)):
+            break
+        P = Pn
+    else:
+        pytest.fail("Riccati recursion did not converge")
+    ref = gains_from_riccati(At, Bt, Pn, R, NL)
+    assert GAINS.Gi == pytest.approx(ref.Gi, rel=1e-6)
+    np.testing.assert_allclose(GAINS.Gx, ref.Gx, rtol=1e-6)
+    np.testing.assert_allclose(GAINS.Gp, ref.Gp, rtol=1e-5, atol=1e-6 * abs(ref.Gi))
+    # the preview gains decay: the far future matters little
+    assert abs(GAINS.Gp[-1]) < 1e-4 * abs(GAINS.Gp[0])
+
+
+def test_zero_steady_state_zmp_error_on_a_step():
+    ctl = PreviewController(MODEL, GAINS)
+    ref = np.r_[np.zeros(50), np.full(1000, 0.03)]
+    x = np.zeros(3)
+    for k in range(600):
+        p = MODEL.C @ x
+        x = MODEL.A @ x + MODEL.B * ctl.control(x, p, ref[k : k + NL + 1])
+    assert MODEL.C @ x == pytest.approx(0.03, abs=1e-9)
+    assert x[1] == pytest.approx(0.0, abs=1e-8)
+
+
+def test_qp_first_jerk_equals_lq_law_without_active_constraints():
+    """Run the LQ law from rest; at several ticks the long-horizon QP's first jerk agrees."""
+    N = 2 * NL
+    qp = PreviewZmpQP(MODEL, N)
+    b = backend_for(qp.problem)
+    ctl = PreviewController(MODEL, GAINS)
+    plan = footstep_plan(3)
+    ref = np.r_[plan.x_ref, np.full(N + NL, plan.x_ref[-1])]
+    x, u_prev = np.zeros(3), 0.0
+    checked = 0
+    for k in range(200):
+        u = ctl.control(x, MODEL.C @ x, ref[k : k + NL + 1])
+        if k % 40 == 20:
+            window = ref[k + 1 : k + 1 + N].copy()
+            window[NL:] = ref[k + NL]  # the LQ law assumes the reference held beyond NL
+            b.update(**qp.update(x, u_prev, window, np.full(N, -1.0), np.full(N, 1.0)))
+            sol = b.solve()
+            assert sol.found
+            assert qp.command(sol.x).jerk == pytest.approx(u, rel=1e-5, abs=1e-6)
+            checked += 1
+        x, u_prev = MODEL.A @ x + MODEL.B * u, u
+    assert checked == 5
+
+
+def test_push_lq_leaves_the_sole_qp_stays_inside():
+    v0 = 0.2  # [m/s] CoM velocity after a push, standing on one 7 x 5 cm sole
+    steps = 250
+    ctl = PreviewController(MODEL, GAINS)
+    x = np.array([0.0, v0, 0.0])
+    p_lq = []
+    for _ in range(steps):
+        p = MODEL.C @ x
+        p_lq.append(p)
+        x = MODEL.A @ x + MODEL.B * ctl.control(x, p, np.zeros(NL + 1))
+    assert max(np.abs(p_lq)) > 2 * SOLE  # the LQ law asks for a ZMP off the sole
+
+    for bound, expect_inside in ((SOLE, True), (1.0, False)):
+        qp = PreviewZmpQP(MODEL, NL)
+        b = backend_for(qp.problem)
+        x, u_prev = np.array([0.0, v0, 0.0]), 0.0
+        p_qp = []
+        for _ in range(steps):
+            p_qp.append(MODEL.C @ x)
+            b.update(**qp.update(x, u_prev, np.zeros(NL), np.full(NL, -bound), np.full(NL, bound)))
+            sol = b.solve()
+            assert sol.found
+            u_prev = qp.command(sol.x).jerk
+            x = MODEL.A @ x + MODEL.B * u_prev
+        inside = bool(max(np.abs(p_qp)) <= SOLE + 1e-7)
+        assert inside is expect_inside  # the constraint, not the cost, keeps it on the sole
+        np.testing.assert_allclose(x, 0.0, atol=1e-5)  # and the CoM is stopped
+
+
+def test_walking_plan_zmp_stays_in_support_and_tracks():
+    plan = footstep_plan(4)
+    N = 100
+    qp = PreviewZmpQP(MODEL, N)
+    b = backend_for(qp.problem)
+    x, u_prev = np.zeros(3), 0.0
+    err = []
+    for k in range(plan.t.shape[0] - 1):
+        p = MODEL.C @ x
+        assert plan.x_min[k] - 1e-7 <= p <= plan.x_max[k] + 1e-7
+        err.append(abs(p - plan.x_ref[k]))
+        w = plan.window(k, N)
+        b.update(**qp.update(x, u_prev, w.x_ref, w.x_min, w.x_max))
+        sol = b.solve()
+        assert sol.found
+        u_prev = qp.command(sol.x).jerk
+        x = MODEL.A @ x + MODEL.B * u_prev
+    assert np.mean(err) < 5e-3
+    assert MODEL.C @ x == pytest.approx(plan.x_ref[-1], abs=1e-3)
+
+
+def test_footstep_plan_reference_inside_its_support():
+    plan = footstep_plan(5, step_length=0.05, step_width=0.08)
+    for ref, lo, hi in ((plan.x_ref, plan.x_min, plan.x_max), (plan.y_ref, plan.y_min, plan.y_max)):
+        assert np.all(lo <= ref + 1e-12) and np.all(ref <= hi + 1e-12)
+    ss = plan.single_support
+    np.testing.assert_allclose((plan.x_max - plan.x_min)[ss], 0.07)
+    np.testing.assert_allclose((plan.y_max - plan.y_min)[ss], 0.05)
+    np.testing.assert_allclose(plan.footsteps[-2:, 0], 0.25)  # feet together at the end
+    assert plan.x_ref[-1] == pytest.approx(0.25) and plan.y_ref[-1] == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_cvxpy_form_reaches_the_same_optimum(backend):
+    N = 40
+    qp = PreviewZmpQP(MODEL, N)
+    x0 = np.array([0.0, 0.15, 0.0])
+    ref = np.linspace(0.0, 0.02, N)
+    qp.update(x0, 0.0, ref, np.full(N, -SOLE), np.full(N, 0.01))  # upper bound active
+    form = qp.cvxpy_form()
+    form.problem.solve(solver="CLARABEL")
+    sol = backend_for(qp.problem, backend).solve()
+    assert sol.found, sol.status
+    np.testing.assert_allclose(qp.command(sol.x).zmp, qp.command(form.x.value).zmp, atol=1e-5)
+    assert np.max(qp.command(sol.x).zmp) == pytest.approx(0.01, abs=1e-5)
+
+
+def test_bad_inputs_raise_clear_errors():
+    qp = PreviewZmpQP(MODEL, 10)
+    with pytest.raises(ProblemError, match=r"p_ref has shape \(9,\); expected \(10,\)"):
+        qp.update(np.zeros(3), 0.0, np.zeros(9), np.zeros(10), np.ones(10))
+    with pytest.raises(ProblemError, match=r"p_min\[0\] = 1.0 > p_max\[0\] = 0.0"):
+        qp.update(np.zeros(3), 0.0, np.zeros(10), np.ones(10), np.zeros(10))
+    with pytest.raises(ProblemError, match="double_support = 0.7 >= step_duration = 0.6"):
+        footstep_plan(2, double_support=0.7)
+    ctl = PreviewController(MODEL, GAINS)
+    with pytest.raises(ProblemError, match=r"expected \(161,\) = p_ref\(k..k\+NL\)"):
+        ctl.control(np.zeros(3), 0.0, np.zeros(NL))
