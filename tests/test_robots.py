@@ -170,7 +170,7 @@ def test_plant_stands_under_gravity(robot: robots.Robot) -> None:
                 total += force[0] * d.contact[i].frame[2]
             normal.append(total)
     assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-    assert d.qpos[2] > 0.5 * height0
+    assert d.qpos[2] > 0.9 * height0
     assert np.mean(normal) == pytest.approx(weight, rel=0.25)
 
 
