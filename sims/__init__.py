@@ -1,0 +1,21 @@
+"""Closed-loop scenarios: a plant, a controller, a reference, disturbances and metrics."""
+
+from sims.api import names, run, scenario_class
+from sims.registry import SCENARIOS
+from sims.report import skidsteer_report
+from sims.runner import RunResult, run_scenario
+from sims.scenario import Command, Fallback, Physics, Scenario
+
+__all__ = [
+    "SCENARIOS",
+    "Command",
+    "Fallback",
+    "Physics",
+    "RunResult",
+    "Scenario",
+    "names",
+    "run",
+    "run_scenario",
+    "scenario_class",
+    "skidsteer_report",
+]

@@ -1,0 +1,70 @@
+"""The Python entry points the CLI calls: ``names()`` and ``run(...)``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from sims.registry import SCENARIOS
+from sims.runner import RunResult, run_scenario
+from sims.scenario import Scenario
+from workbench.errors import ScenarioError
+
+
+def names() -> list[str]:
+    """The registered scenario names, sorted."""
+    return sorted(SCENARIOS)
+
+
+def scenario_class(name: str) -> type[Scenario]:
+    """The scenario class registered under ``name``.
+
+    Raises:
+        ScenarioError: an unknown name; the message lists the valid ones.
+    """
+    cls = SCENARIOS.get(name)
+    if cls is None:
+        raise ScenarioError(f"unknown scenario {name!r}; valid scenarios: {', '.join(names())}")
+    return cls
+
+
+def run(
+    name: str,
+    controller: str | None = None,
+    backend: str = "daqp",
+    settings: Any = "mid",
+    duration: float | None = None,
+    seed: int = 0,
+    out: Path | str | None = None,
+    plot: bool = False,
+    video: bool = False,
+    progress: bool = False,
+    **options: Any,
+) -> RunResult:
+    """Run a registered scenario in closed loop.
+
+    Args:
+        name: a scenario name (:func:`names`).
+        controller: one of the scenario's controllers; None for its default.
+        backend: QP backend name (``solvers.installed_backends()``).
+        settings: solver accuracy preset (``low``, ``default``, ``mid``, ``high``) or Settings.
+        duration: simulated time [s]; None for the scenario's default.
+        seed: seed of the one random generator passed through every hook.
+        out: folder for the log, ``summary.json``, plots and video; None saves nothing.
+        plot: write PNG plots into ``out``.
+        video: write ``video.gif`` into ``out``.
+        progress: show a progress bar.
+        **options: scenario options (fields of its ``Params``).
+
+    Returns:
+        The run's result (status, reason, metrics, out, log).
+
+    Raises:
+        ScenarioError: unknown scenario, controller or option, a negative duration, or a
+            control period that is not a whole multiple of the physics step.
+        SolverNotFound: an unknown or uninstalled backend.
+    """
+    scenario = scenario_class(name)(
+        controller=controller, backend=backend, settings=settings, duration=duration, **options
+    )
+    return run_scenario(scenario, seed=seed, out=out, plot=plot, video=video, progress=progress)

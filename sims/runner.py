@@ -1,0 +1,290 @@
+"""The closed-loop runner: steps a :class:`~sims.scenario.Scenario`, catches faults, logs, reports.
+
+Per control tick: ``before_step`` computes the command (timed: the tick's compute time);
+if its QP failed, the scenario's fallback replaces it and the tick is counted; ``disturb``
+writes external forces; the physics advances ``control_period / timestep`` steps; the
+runner checks MuJoCo's warning counters and the state for NaN; ``after_step`` returns
+the log row. MuJoCo's automatic reset on a bad state is disabled (``mjDSBL_AUTORESET``),
+so a divergence ends the run as ``failed`` with its reason instead of silently
+restarting the episode.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from sims.log import Log
+from sims.metrics import solver_metrics
+from sims.scenario import Fallback, Physics, Scenario
+from sims.video import VideoRecorder
+from workbench.errors import ScenarioError
+
+OK = "ok"
+FAILED = "failed"
+
+WARNING_NAMES = {
+    int(w): name[len("mjWARN_") :]
+    for name, w in mujoco.mjtWarning.__members__.items()
+    if name.startswith("mjWARN_")
+}
+"""MuJoCo warning index -> short name (BADQACC, CONTACTFULL, ...); every one ends a run."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The outcome of one run.
+
+    Attributes:
+        scenario: registry name.
+        controller: controller name.
+        backend: QP backend name.
+        seed: the random seed.
+        status: ``"ok"`` or ``"failed"``.
+        reason: why a failed run ended (empty when ok).
+        metrics: flat named metrics (tracking, chattering, solver timing, fallbacks).
+        out: the output folder, or None when nothing was saved.
+        log: the time series.
+        files: files written (log, summary, plots, video).
+    """
+
+    scenario: str
+    controller: str
+    backend: str
+    seed: int
+    status: str
+    reason: str
+    metrics: dict[str, float]
+    out: Path | None
+    log: Log
+    files: tuple[Path, ...] = field(default=())
+
+    @property
+    def columns(self) -> dict[str, np.ndarray]:
+        """The log's columns."""
+        return self.log.columns
+
+
+def substeps(control_period: float, timestep: float) -> int:
+    """Physics steps per control tick.
+
+    Raises:
+        ScenarioError: the control period is not a whole multiple of the timestep.
+    """
+    ratio = control_period / timestep
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * max(ratio, 1.0):
+        raise ScenarioError(
+            f"control period {control_period} s is not a whole multiple of the physics "
+            f"timestep {timestep} s"
+        )
+    return n
+
+
+def _fault(physics: Physics) -> str:
+    """The reason the plant state is unusable, or ``""``."""
+    data = physics.data
+    for index, name in WARNING_NAMES.items():
+        if data.warning[index].number > 0:
+            return f"MuJoCo warning {name} at t = {data.time:.3f} s"
+    if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+        return f"non-finite state (NaN or inf in qpos/qvel) at t = {data.time:.3f} s"
+    return ""
+
+
+def run_scenario(
+    scenario: Scenario,
+    seed: int = 0,
+    out: Path | str | None = None,
+    plot: bool = False,
+    video: bool = False,
+    progress: bool = False,
+) -> RunResult:
+    """Run a configured scenario in closed loop.
+
+    Args:
+        scenario: the scenario (one instance per run).
+        seed: seeds the one ``np.random.Generator`` passed through every hook.
+        out: folder for ``log.parquet``/``log.csv``, ``summary.json``, plots and video;
+            None writes nothing.
+        plot: write the scenario's PNG plots to ``out``.
+        video: write ``video.gif`` (MuJoCo's offscreen renderer) to ``out``.
+        progress: show a rich progress bar.
+
+    Returns:
+        The result; ``status`` is ``"failed"`` with a reason when the plant diverged.
+
+    Raises:
+        ScenarioError: the control period is not a whole multiple of the physics step, or
+            plot/video were asked without ``out``.
+    """
+    if (plot or video) and out is None:
+        raise ScenarioError("plot and video need an output folder (out)")
+    rng = np.random.default_rng(seed)
+    physics = scenario.build_physics(rng)
+    n_sub = substeps(scenario.control_period, physics.timestep)
+    physics.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    scenario.initialize_episode(physics, rng)
+    data = physics.data
+    for index in WARNING_NAMES:
+        data.warning[index].number = 0
+
+    period = scenario.control_period
+    n_ticks = int(math.floor(scenario.duration / period + 1e-9))
+    log = Log(n_ticks)
+    recorder = VideoRecorder(physics, period) if video else None
+    last_ctrl = data.ctrl.copy()
+    reason = ""
+    bar = _progress(progress, scenario, n_ticks)
+    t_wall = time.perf_counter()
+    try:
+        for _ in range(n_ticks):
+            t = data.time
+            t0 = time.perf_counter()
+            command = scenario.before_step(physics, rng)
+            compute_time = time.perf_counter() - t0
+            fell_back = not command.qp_found
+            if fell_back:
+                ctrl = last_ctrl if scenario.fallback is Fallback.HOLD else scenario.safe_command(
+                    physics
+                )
+            else:
+                ctrl = command.ctrl
+            data.ctrl[:] = ctrl
+            last_ctrl = data.ctrl.copy()
+            scenario.disturb(physics, rng)
+            mujoco.mj_step(physics.model, data, n_sub)
+            reason = _fault(physics)
+            if reason:
+                break
+            row = {
+                "t": t,
+                "ctrl": last_ctrl,
+                "qp_found": float(command.qp_found),
+                "qp_status": command.qp_status,
+                "iterations": float(command.iterations),
+                "solve_time": command.solve_time,
+                "compute_time": compute_time,
+                "fallback": float(fell_back),
+            }
+            row.update(scenario.after_step(physics, rng, command))
+            log.append(row)
+            if recorder is not None:
+                recorder.capture(physics)
+            if bar is not None:
+                bar.advance()
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t_wall
+
+    columns = log.columns
+    metrics: dict[str, float] = {}
+    if log.n:
+        metrics.update(scenario.metrics(columns))
+        metrics.update(solver_metrics(columns, period))
+    simulated = log.n * period
+    metrics["simulated_time"] = simulated
+    metrics["wall_time"] = wall
+    metrics["realtime_factor"] = simulated / wall if wall > 0 else float("nan")
+    status = FAILED if reason else OK
+
+    files: list[Path] = []
+    folder = Path(out) if out is not None else None
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        if log.n:
+            files.append(log.save(folder))
+        summary = {
+            "scenario": scenario.name,
+            "controller": scenario.controller,
+            "backend": scenario.backend,
+            "settings": str(getattr(scenario.settings, "name", scenario.settings)),
+            "seed": seed,
+            "status": status,
+            "reason": reason,
+            "duration": scenario.duration,
+            "control_period": period,
+            "timestep": physics.timestep,
+            "options": _jsonable(vars(scenario.params)),
+            "metrics": {k: _finite_or_none(v) for k, v in metrics.items()},
+        }
+        path = folder / "summary.json"
+        path.write_text(json.dumps(summary, indent=2) + "\n")
+        files.append(path)
+        if plot and log.n:
+            files.extend(scenario.plot(columns, folder))
+        if recorder is not None:
+            files.append(recorder.save(folder / "video.gif"))
+    if recorder is not None:
+        recorder.close()
+    return RunResult(
+        scenario=scenario.name,
+        controller=scenario.controller,
+        backend=scenario.backend,
+        seed=seed,
+        status=status,
+        reason=reason,
+        metrics=metrics,
+        out=folder,
+        log=log,
+        files=tuple(files),
+    )
+
+
+def _finite_or_none(v: float) -> float | None:
+    """JSON has no NaN: missing metrics become null."""
+    return float(v) if math.isfinite(v) else None
+
+
+def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
+    """Scenario options as JSON values (tuples become lists, others their repr)."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, bool | int | float | str) or v is None:
+            out[k] = v
+        elif isinstance(v, tuple | list):
+            out[k] = list(v)
+        else:
+            out[k] = repr(v)
+    return out
+
+
+class _Bar:
+    """A rich progress bar over the ticks of one run."""
+
+    def __init__(self, scenario: Scenario, n_ticks: int) -> None:
+        from rich.progress import (
+            BarColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self._progress = Progress(
+            TextColumn(f"{scenario.name} [{scenario.controller}, {scenario.backend}]"),
+            BarColumn(),
+            TextColumn("{task.percentage:>3.0f}%"),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+        )
+        self._task = self._progress.add_task("run", total=n_ticks)
+        self._progress.start()
+
+    def advance(self) -> None:
+        self._progress.advance(self._task)
+
+    def close(self) -> None:
+        self._progress.stop()
+
+
+def _progress(enabled: bool, scenario: Scenario, n_ticks: int) -> _Bar | None:
+    return _Bar(scenario, n_ticks) if enabled else None

@@ -1,0 +1,187 @@
+"""The scenario interface: a plant, a controller, a reference, disturbances and metrics.
+
+The hooks follow dm_control's composer: :meth:`Scenario.initialize_episode` once,
+then per control tick :meth:`Scenario.before_step` (computes the command),
+:meth:`Scenario.disturb` (writes external forces for the tick) and, after the physics
+steps, :meth:`Scenario.after_step` (returns the tick's log row). One seeded
+``np.random.Generator`` goes through every hook; a scenario draws all its
+randomness from it, so a run is reproduced by its seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+from typing import Any, ClassVar, NamedTuple
+
+import mujoco
+import numpy as np
+
+import solvers
+from workbench.errors import ScenarioError
+
+
+class Fallback(StrEnum):
+    """What the runner applies when the controller's QP fails in the loop.
+
+    Attributes:
+        HOLD: hold the last applied command.
+        STOP: the scenario's safe-stop command (:meth:`Scenario.safe_command`).
+    """
+
+    HOLD = "hold"
+    STOP = "stop"
+
+
+@dataclass
+class Physics:
+    """The plant: a compiled MuJoCo model and its data.
+
+    Attributes:
+        model: the compiled model (robot, terrain, actuators).
+        data: its data.
+    """
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+
+    @property
+    def timestep(self) -> float:
+        """Physics step [s]."""
+        return float(self.model.opt.timestep)
+
+
+class Command(NamedTuple):
+    """One control tick's output.
+
+    Attributes:
+        ctrl: actuator command, written to ``data.ctrl`` (``nu``,).
+        qp_found: the tick's QP was solved with checked residuals (True for a tick without QP).
+        qp_status: the backend's status name, ``""`` for a tick without QP.
+        iterations: the backend's iteration count (-1 where none).
+        solve_time: the backend's solve time [s] (NaN for a tick without QP).
+    """
+
+    ctrl: np.ndarray
+    qp_found: bool = True
+    qp_status: str = ""
+    iterations: int = -1
+    solve_time: float = float("nan")
+
+
+LogRow = Mapping[str, float | np.ndarray]
+"""One tick's named values: scalars or 1-D arrays of a fixed length per name."""
+
+
+class Scenario(ABC):
+    """A closed-loop experiment, configured by name and options and stepped by the runner.
+
+    A subclass sets the class attributes, a frozen dataclass ``Params`` of its options
+    with defaults, and the abstract hooks. Adding a scenario is one file in ``sims/``
+    plus one line in :data:`sims.registry.SCENARIOS`.
+
+    Args:
+        controller: a name in ``controllers``; default ``default_controller``.
+        backend: QP backend name (``solvers.installed_backends()``).
+        settings: solver accuracy preset or a ``solvers.Settings``.
+        duration: simulated time [s]; default ``default_duration``.
+        **options: fields of ``Params`` to override.
+
+    Raises:
+        ScenarioError: an unknown controller or option, or a negative duration; the
+            message lists what is valid.
+        SolverNotFound: an unknown or uninstalled backend (lists the installed ones).
+
+    Attributes:
+        name: registry name.
+        summary: one line for ``workbench list scenarios``.
+        controllers: the valid controller names.
+        default_controller: used when ``controller`` is None.
+        default_duration: [s].
+        control_period: [s]; a whole multiple of the physics timestep.
+        fallback: what a failed QP tick applies.
+        Params: the options dataclass.
+    """
+
+    name: ClassVar[str]
+    summary: ClassVar[str]
+    controllers: ClassVar[tuple[str, ...]]
+    default_controller: ClassVar[str]
+    default_duration: ClassVar[float]
+    control_period: ClassVar[float]
+    fallback: ClassVar[Fallback] = Fallback.HOLD
+    Params: ClassVar[type]
+
+    def __init__(
+        self,
+        controller: str | None = None,
+        backend: str = "daqp",
+        settings: Any = "mid",
+        duration: float | None = None,
+        **options: Any,
+    ) -> None:
+        controller = self.default_controller if controller is None else controller
+        if controller not in self.controllers:
+            raise ScenarioError(
+                f"unknown controller {controller!r} for scenario {self.name!r}; "
+                f"valid controllers: {', '.join(self.controllers)}"
+            )
+        duration = self.default_duration if duration is None else float(duration)
+        if not duration >= 0.0:
+            raise ScenarioError(
+                f"duration must be a non-negative number of seconds, got {duration}"
+            )
+        fields = [f.name for f in dataclasses.fields(self.Params)]
+        unknown = sorted(set(options) - set(fields))
+        if unknown:
+            raise ScenarioError(
+                f"unknown option(s) {', '.join(unknown)} for scenario {self.name!r}; "
+                f"valid options: {', '.join(fields)}"
+            )
+        solvers.get_backend(backend, settings=settings)  # SolverNotFound before any work
+        self.controller = controller
+        self.backend = backend
+        self.settings = settings
+        self.duration = duration
+        self.params = self.Params(**options)
+
+    # -- hooks ------------------------------------------------------------------
+    @abstractmethod
+    def build_physics(self, random_state: np.random.Generator) -> Physics:
+        """Compile the plant (robot spec plus terrain) for one episode."""
+
+    def initialize_episode(  # noqa: B027 (an optional hook)
+        self, physics: Physics, random_state: np.random.Generator
+    ) -> None:
+        """Set the initial state and build the controller (default: nothing)."""
+
+    @abstractmethod
+    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
+        """Compute the tick's command from the plant state at ``physics.data.time``."""
+
+    def disturb(  # noqa: B027 (an optional hook)
+        self, physics: Physics, random_state: np.random.Generator
+    ) -> None:
+        """Write the tick's external forces (``xfrc_applied``, ``qfrc_applied``); default none."""
+
+    @abstractmethod
+    def after_step(
+        self, physics: Physics, random_state: np.random.Generator, command: Command
+    ) -> LogRow:
+        """The tick's log row (state, reference, internals), read after the physics steps."""
+
+    def safe_command(self, physics: Physics) -> np.ndarray:
+        """The safe-stop command of :attr:`Fallback.STOP` (default: zero actuation)."""
+        return np.zeros(physics.model.nu)
+
+    @abstractmethod
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """Flat named metrics of a run from its log columns."""
+
+    def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
+        """PNG plots of a run into ``out``; returns the files (default: none)."""
+        return []

@@ -1,0 +1,449 @@
+"""The three skid-steer controllers of 003_bb7750d12d53ccc7.txt, Section IV.B.
+
+- C1 ``kinematic``: the kinematic ARC law (20)-(23) gives ``v_d``, (24) the wheel speeds,
+  a PI loop on each wheel speed (``k_p = 5.6``, ``k_i = 56``, ``k_d = 0``) the torques.
+- C2 ``arc``: the dynamic ARC law (25)-(33) with discontinuous-projection adaptation
+  (15)-(16) gives the virtual force and moment ``u_d``; the torque allocation QP of
+  (34)-(38) (``formulations.WheelAllocation``, solved by the chosen backend every tick)
+  splits them into wheel forces, and (39) adds the wheel dynamics.
+- C3 ``arc_slip``: C2 plus the slip compensation (40)-(41), ``k_s = 2``.
+
+Both levels use the output redefinition (7), ``z = (x + L cos phi, y + L sin phi)``.
+
+What the extracted text garbles and is derived here (the derivations are in the
+docstrings of the functions that use them):
+
+- (9): differentiating (7) with (2)-(3) gives ``z' = R(phi) [v_x, L omega + v_y]``, so
+  ``A_2 = (-sin phi, cos phi)``, the opposite sign of the text.
+- (10)-(12), (27)-(28): the dynamics in ``z`` is written in the heading frame, where
+  the inertia is ``diag(m, J / L^2)``; ``sigma = T^-1 s`` is the sliding variable that
+  makes ``V = 1/2 sigma' diag(m, J) sigma`` decrease, and ``u_d = T^-1 u_t`` of (30) is
+  kept. With ``L = sqrt(J / m)`` the two inertias are equal and the rotation of the
+  frame adds no cross term.
+- (40): ``tau_ri2 = k_s e_si`` with ``e_si = omega_ri - omega_di`` is positive
+  feedback; the compensation that limits the wheel speed (Remark 2) is
+  ``tau_ri2 = -k_s e_si``.
+- Units: the document's gains act on motor-driver volts; here they are read as rates,
+  so the feedback gains ``K_2`` and the disturbance adaptation rates are multiplied by
+  the nominal mass and inertia (``u_s = -diag(m, J) K_2 sigma``; ``s' = -K_2 s`` in
+  nominal closed loop; the disturbance adaptation of rate 56 with ``K_2 = 5.6`` gives
+  ``s'' + 5.6 s' + 56 s = 0``, a PI-like pair of poles at ``-2.8 +- 6.9j``). The wheel
+  PI gains of C1 and ``k_s`` are used as N m/(rad/s) and N m/rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+import solvers
+from formulations.wheel_allocation import WheelAllocation, nominal_normal_forces
+from sims.scenario import Command
+from sims.skidsteer_plant import (
+    HALF_WIDTH,
+    LEFT,
+    LF,
+    LR,
+    MASS,
+    RADIUS,
+    WHEEL_COULOMB,
+    WHEEL_DAMPING,
+    WHEEL_POSITIONS,
+    YAW_INERTIA,
+    PlanarState,
+)
+
+CONTROLLERS = ("C1", "C2", "C3")
+"""C1: kinematic + wheel PI; C2: ARC + allocation QP; C3: C2 + slip compensation."""
+
+
+class Reference(NamedTuple):
+    """The desired motion at one instant.
+
+    Attributes:
+        p: desired position of ``o_r`` [m].
+        phi: desired heading [rad].
+        omega: desired yaw rate [rad/s].
+        z: desired redefined output (7) ``p + L (cos phi, sin phi)`` [m].
+        dz: its velocity [m/s].
+        ddz: its acceleration [m/s^2].
+    """
+
+    p: np.ndarray
+    phi: float
+    omega: float
+    z: np.ndarray
+    dz: np.ndarray
+    ddz: np.ndarray
+
+
+@dataclass(frozen=True)
+class ArcReference:
+    """A point moving on a circle with the heading turning at a constant rate.
+
+    ``p(t) = c + R e(rate t + phase)``, ``phi(t) = heading0 + rate t``, with
+    ``e(a) = (cos a, sin a)``. Set 1 (42): ``c = (0, 1)``, ``R = 1``, ``rate = 0.1``,
+    ``phase = -pi/2``, ``heading0 = 0`` (the heading is the tangent). Set 2: ``R = 0``
+    (rotation on the spot).
+
+    Attributes:
+        center: ``c`` [m].
+        radius: ``R`` [m].
+        rate: [rad/s].
+        phase: [rad].
+        heading0: [rad].
+        L: the output redefinition length of (7) [m].
+    """
+
+    center: tuple[float, float]
+    radius: float
+    rate: float
+    phase: float
+    heading0: float
+    L: float
+
+    def __call__(self, t: float) -> Reference:
+        """The reference and the derivatives of its redefined output (7) at ``t`` [s]."""
+        a = self.rate * t + self.phase
+        phi = self.heading0 + self.rate * t
+        ea, eh = np.array([np.cos(a), np.sin(a)]), np.array([np.cos(phi), np.sin(phi)])
+        perp = np.array([[0.0, -1.0], [1.0, 0.0]])
+        p = np.asarray(self.center) + self.radius * ea
+        z = p + self.L * eh
+        dz = self.rate * (self.radius * perp @ ea + self.L * perp @ eh)
+        ddz = -self.rate**2 * (self.radius * ea + self.L * eh)
+        return Reference(p, phi, self.rate, z, dz, ddz)
+
+
+def project(theta: np.ndarray, rate: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Discontinuous projection (16): zero the rate components that push past a bound.
+
+    Args:
+        theta: the current estimate (inside ``[lo, hi]``).
+        rate: the unprojected adaptation rate ``Gamma eta`` of (15).
+        lo: ``theta_min`` of (13).
+        hi: ``theta_max`` of (13).
+
+    Returns:
+        ``Proj(rate)``: 0 where ``theta_i >= hi_i`` and ``rate_i > 0`` or
+        ``theta_i <= lo_i`` and ``rate_i < 0``, else ``rate_i``.
+    """
+    blocked = ((theta >= hi) & (rate > 0.0)) | ((theta <= lo) & (rate < 0.0))
+    return np.where(blocked, 0.0, rate)
+
+
+def adapt(theta: np.ndarray, rate: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float) -> None:
+    """One Euler step of (15), ``theta += dt Proj(rate)``, in place, kept in ``Omega`` (13).
+
+    A step that would cross a bound stops on it, the sampled-data form of (16) that keeps
+    property P1 (17); an estimate on a bound with its rate pointing out stays there.
+    """
+    theta += dt * project(theta, rate, lo, hi)
+    np.minimum(np.maximum(theta, lo, out=theta), hi, out=theta)
+
+
+def smooth_sign(v: np.ndarray | float) -> np.ndarray:
+    """``S_f(v) = 2/pi arctan(900 v)``, the smooth sign function of Section IV.B."""
+    return 2.0 / np.pi * np.arctan(900.0 * np.asarray(v))
+
+
+def heading_matrix(phi: float, L: float) -> np.ndarray:
+    """``T`` of (9): ``z' = T v + A_2 v_y`` with ``v = (v_x, omega)``."""
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([[c, -L * s], [s, L * c]])
+
+
+def heading_matrix_inv(phi: float, L: float) -> np.ndarray:
+    """``T^-1``: ``[[cos, sin], [-sin/L, cos/L]]``."""
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([[c, s], [-s / L, c / L]])
+
+
+def output(state: PlanarState, L: float) -> tuple[np.ndarray, np.ndarray]:
+    """The redefined output (7) and its velocity (8): ``z' = R(phi) (v_x, L omega + v_y)``."""
+    c, s = np.cos(state.phi), np.sin(state.phi)
+    z = np.array([state.x + L * c, state.y + L * s])
+    bx, by = state.vx, L * state.omega + state.vy
+    return z, np.array([c * bx - s * by, s * bx + c * by])
+
+
+@dataclass
+class Gains:
+    """Gains of Section IV.B and the projection bounds of (13).
+
+    Attributes:
+        L: output redefinition length of (7) [m]; ``sqrt(J / M)`` by default (see the module).
+        Kk: ``K_k`` of (21), kinematic feedback [1/s].
+        gamma_k: adaptation rates of ``d_kx, d_ky`` in (15), (23) (``Gamma = diag[25, 25, 0...]``).
+        dk_bound: ``|d_k| <= dk_bound`` [m/s], the bound of (13) on the kinematic disturbance.
+        kp: wheel speed PI, proportional [N m/(rad/s)].
+        ki: wheel speed PI, integral [N m/rad].
+        Lam: ``Lambda`` of (25) [1/s].
+        K2: ``K_2`` of the robust term ``u_s = -K_2 s`` [1/s] (scaled by ``diag(m, J)``).
+        gamma_inertia: adaptation rates of ``m, J`` (``Gamma`` entries 1, 1).
+        gamma_dist: adaptation rates of the lumped force and moment (``Gamma`` entries 56, 56)
+            [1/s^2] (scaled by the nominal mass and inertia).
+        theta_min: ``theta_min`` of (13) for ``(m, J, d_x, d_phi)`` [kg, kg m^2, N, N m].
+        theta_max: ``theta_max`` of (13).
+        mu_hat: friction coefficient assumed by the lateral-force estimate and the
+            allocation bounds.
+        ks: slip compensation gain of (40) [N m/(rad/s)].
+    """
+
+    L: float = float(np.sqrt(YAW_INERTIA / MASS))
+    Kk: tuple[float, float] = (10.0, 10.0)
+    gamma_k: tuple[float, float] = (25.0, 25.0)
+    dk_bound: float = 0.2
+    kp: float = 5.6
+    ki: float = 56.0
+    Lam: tuple[float, float] = (5.0, 5.0)
+    K2: tuple[float, float] = (5.6, 5.6)
+    gamma_inertia: tuple[float, float] = (1.0, 1.0)
+    gamma_dist: tuple[float, float] = (56.0, 56.0)
+    theta_min: tuple[float, float, float, float] = (60.0, 2.5, -600.0, -600.0)
+    theta_max: tuple[float, float, float, float] = (240.0, 20.0, 600.0, 600.0)
+    mu_hat: float = 1.0
+    ks: float = 2.0
+
+
+class KinematicLaw:
+    """The kinematic ARC law (20)-(23) and the wheel speeds (24).
+
+    ``e = z - z_d``; with ``d_k`` the unknown kinematic disturbance of (19) (``Psi_k = I``),
+    ``u_v = z_d' - A_2 v_y - d_k_hat - K_k e`` (20)-(21) gives ``e' = -K_k e - d_k_tilde``,
+    and ``d_k_hat' = Proj(Gamma_k e)`` (15), (23) makes ``V = e'e/2 + d~' Gamma^-1 d~ / 2``
+    decrease (the text's ``+Psi_k theta_hat`` is this with ``theta = -d_k``). No
+    ``u_vs2`` is used (Section IV.B's experiments merge it into the linear gain).
+
+    Args:
+        gains: the gains.
+        dt: the control period [s].
+    """
+
+    def __init__(self, gains: Gains, dt: float) -> None:
+        self.g = gains
+        self.dt = dt
+        self.dk_hat = np.zeros(2)
+        self._hi = np.full(2, gains.dk_bound)
+        self._lo = -self._hi
+
+    def __call__(self, state: PlanarState, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
+        """The desired body velocity ``v_d = (v_xd, omega_d)`` (20) and wheel speeds (24)."""
+        g = self.g
+        z, _ = output(state, g.L)
+        e = z - ref.z
+        a2 = np.array([-np.sin(state.phi), np.cos(state.phi)])
+        u_v = ref.dz - a2 * state.vy - self.dk_hat - np.asarray(g.Kk) * e
+        v_d = heading_matrix_inv(state.phi, g.L) @ u_v
+        adapt(self.dk_hat, np.asarray(g.gamma_k) * e, self._lo, self._hi, self.dt)
+        return v_d, wheel_speeds(v_d)
+
+
+def wheel_speeds(v_d: np.ndarray) -> np.ndarray:
+    """(24): ``omega_di = (v_xd -+ omega_d w) / r``, minus on the left (wheels 1, 3)."""
+    side = np.where(LEFT, -1.0, 1.0)
+    return (v_d[0] + side * v_d[1] * HALF_WIDTH) / RADIUS
+
+
+class DynamicLaw:
+    """The dynamic ARC law (25)-(33): the virtual force and moment ``u_d = (u_xd, u_phid)``.
+
+    In the heading frame, with ``b = R(phi)' (z_d'' - Lambda e')``, reaching
+    ``z'' = z_d'' - Lambda e'`` (so ``s' = 0``, (25)) needs, from (4)-(5),
+
+        u_x   = m (b_1 + L omega^2) - d_x
+        u_phi = J (b_2 - omega v_x) / L - d_phi
+
+    (the lateral acceleration ``v_y' `` of Assumption 1 is left to the lumped term).
+    This is ``u_a = Y theta_hat`` of (28), (30) with ``theta = (m, J, -d_x, -d_phi)`` and
+    regressor ``Y = [[b_1 + L omega^2, 0, 1, 0], [0, (b_2 - omega v_x)/L, 0, 1]]``. With
+    ``sigma = T^-1 s`` and ``u_s = -diag(m, J) K_2 sigma`` (32),
+    ``V = 1/2 sigma' diag(m, J) sigma + 1/2 theta~' Gamma^-1 theta~`` (26) gives
+    ``V' = -sigma' diag(m, J) K_2 sigma`` with the adaptation function ``eta = -Y' sigma``
+    and ``theta_hat' = Proj(Gamma eta)`` (15)-(16), (29)-(31).
+
+    Args:
+        gains: the gains.
+        dt: the control period [s].
+    """
+
+    def __init__(self, gains: Gains, dt: float) -> None:
+        self.g = gains
+        self.dt = dt
+        self.theta = np.array([MASS, YAW_INERTIA, 0.0, 0.0])
+        self._lo = np.asarray(gains.theta_min, dtype=float)
+        self._hi = np.asarray(gains.theta_max, dtype=float)
+        self._gamma = np.array([
+            gains.gamma_inertia[0], gains.gamma_inertia[1],
+            gains.gamma_dist[0] * MASS, gains.gamma_dist[1] * YAW_INERTIA,
+        ])
+        self._kd = np.array([MASS, YAW_INERTIA]) * np.asarray(gains.K2)
+
+    def __call__(self, state: PlanarState, ref: Reference) -> np.ndarray:
+        """The virtual input ``u_d`` [N, N m] of (30)."""
+        g = self.g
+        L = g.L
+        z, dz = output(state, L)
+        e, de = z - ref.z, dz - ref.dz
+        s = de + np.asarray(g.Lam) * e
+        c, sn = np.cos(state.phi), np.sin(state.phi)
+        a = ref.ddz - np.asarray(g.Lam) * de
+        b1, b2 = c * a[0] + sn * a[1], -sn * a[0] + c * a[1]
+        y = np.array([b1 + L * state.omega**2, (b2 - state.omega * state.vx) / L])
+        sigma = heading_matrix_inv(state.phi, L) @ s
+        u_a = y * self.theta[:2] + self.theta[2:]
+        u_d = u_a - self._kd * sigma
+        eta = -np.concatenate([y * sigma, sigma])
+        adapt(self.theta, self._gamma * eta, self._lo, self._hi, self.dt)
+        return u_d
+
+
+def lateral_forces(state: PlanarState, normal: np.ndarray, mu: float) -> np.ndarray:
+    """Estimated lateral tyre forces for ``M_d`` of (37): Coulomb friction against sliding.
+
+    The contact of wheel ``i`` slides sideways at ``v_y + x_i omega``; its lateral force
+    is ``-mu N_i S_f(v_y + x_i omega)`` with the smooth sign ``S_f`` of Section IV.B
+    (the model of the document's reference [1], Kozlowski and Pazderski).
+    """
+    slip = state.vy + WHEEL_POSITIONS[:, 0] * state.omega
+    return -mu * normal * smooth_sign(slip)
+
+
+class SkidSteerController:
+    """C1, C2 or C3 of Section IV.B: planar state and reference in, wheel torques out.
+
+    Args:
+        name: ``"C1"``, ``"C2"`` or ``"C3"``.
+        backend: QP backend for the allocation (C2, C3).
+        settings: its accuracy preset.
+        gains: the gains.
+        dt: the control period [s].
+        wheel_inertia: ``J_ri`` of (39) [kg m^2] (identified from the plant).
+        torque_limit: motor torque limit per wheel [N m].
+        saturate: clip ``u_d`` to what the allocation bounds can produce before the QP, so
+            that the equalities (37) stay feasible; without it a request beyond the bounds
+            makes the QP infeasible and the runner's fallback acts.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        backend: str,
+        settings: Any,
+        gains: Gains,
+        dt: float,
+        wheel_inertia: np.ndarray,
+        torque_limit: np.ndarray,
+        saturate: bool = True,
+    ) -> None:
+        self.name = name
+        self.g = gains
+        self.dt = dt
+        self.torque_limit = np.asarray(torque_limit, dtype=float)
+        self.kinematic = KinematicLaw(gains, dt)
+        self.saturate = saturate
+        self.integral = np.zeros(4)
+        self.omega_d_prev: np.ndarray | None = None
+        self.u_d = np.zeros(2)
+        self.u_request = np.zeros(2)
+        self.fx = np.zeros(4)
+        self.fy = np.zeros(4)
+        self.residual = np.zeros(2)
+        self.omega_d = np.zeros(4)
+        self.normal = nominal_normal_forces(MASS, LF, LR)
+        self.wheel_inertia = np.asarray(wheel_inertia, dtype=float)
+        if name == "C1":
+            return
+        self.dynamic = DynamicLaw(gains, dt)
+        # Positions relative to the centre of mass: o_r is between the axles and the
+        # centre of mass of skidsteer4wd is above it (lf = lr).
+        self.allocation = WheelAllocation(WHEEL_POSITIONS, RADIUS, gains.mu_hat, self.torque_limit)
+        self.backend = solvers.get_backend(backend, settings=settings)
+        self.backend.setup(self.allocation.problem)
+
+    def __call__(self, state: PlanarState, ref: Reference) -> Command:
+        """The wheel torques for this tick (and the QP's status for C2, C3)."""
+        v_d, omega_d = self.kinematic(state, ref)
+        prev = omega_d if self.omega_d_prev is None else self.omega_d_prev
+        domega_d = (omega_d - prev) / self.dt
+        self.omega_d_prev = omega_d
+        self.omega_d = omega_d
+        if self.name == "C1":
+            return Command(self._wheel_pi(omega_d, state.wheel_speed))
+        return self._allocate(state, ref, omega_d, domega_d)
+
+    def _wheel_pi(self, omega_d: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """C1's wheel loop: ``tau_i = k_p e_i + k_i int e_i``, ``e_i = omega_di - omega_ri``.
+
+        The integral is clamped to what the motor can deliver (anti-windup, not in the
+        document), so a saturated wheel does not wind the loop up.
+        """
+        g = self.g
+        err = omega_d - omega
+        self.integral += err * self.dt
+        lim = self.torque_limit / g.ki
+        np.clip(self.integral, -lim, lim, out=self.integral)
+        return np.clip(g.kp * err + g.ki * self.integral, -self.torque_limit, self.torque_limit)
+
+    def _allocate(
+        self, state: PlanarState, ref: Reference, omega_d: np.ndarray, domega_d: np.ndarray
+    ) -> Command:
+        """C2/C3: ARC virtual input, allocation QP (34)-(38), wheel dynamics (39), (40)-(41)."""
+        g = self.g
+        u_d = self.dynamic(state, ref)
+        self.u_request = u_d
+        fy = lateral_forces(state, self.normal, g.mu_hat)
+        # (39): tau_ri1 = F_xi r + J_ri omega_di' + c_ri omega_di + f_ri.
+        ff = (self.wheel_inertia * domega_d + np.asarray(WHEEL_DAMPING) * omega_d
+              + np.asarray(WHEEL_COULOMB) * smooth_sign(omega_d))
+        changed = self.allocation.update(
+            np.array([u_d[0], 0.0, u_d[1]]), self.normal, None, lateral_forces=fy, feedforward=ff
+        )
+        if self.saturate:
+            u_sat = self._attainable(u_d, fy)
+            if u_sat is not None:
+                changed = self.allocation.update(
+                    np.array([u_sat[0], 0.0, u_sat[1]]), self.normal, None,
+                    lateral_forces=fy, feedforward=ff,
+                )
+                u_d = u_sat
+        self.u_d = u_d
+        self.fy = fy
+        self.backend.update(**changed)
+        sol = self.backend.solve()
+        if not sol.found:
+            return Command(np.zeros(4), False, sol.status.value, sol.iterations, sol.solve_time)
+        cmd = self.allocation.command(sol.x)
+        self.fx = cmd.fx
+        self.residual = cmd.residual
+        tau = cmd.torques
+        if self.name == "C3":
+            # (40)-(41) with the sign that limits the wheel speed (see the module).
+            tau = tau - g.ks * (state.wheel_speed - omega_d)
+        return Command(
+            np.clip(tau, -self.torque_limit, self.torque_limit),
+            True, sol.status.value, sol.iterations, sol.solve_time,
+        )
+
+    def _attainable(self, u_d: np.ndarray, fy: np.ndarray) -> np.ndarray | None:
+        """``u_d`` clipped to the set the bounds of the last update can produce, or None if inside.
+
+        With ``L = F_x1 + F_x3`` and ``R = F_x2 + F_x4`` the equalities (37) read
+        ``u_xd = L + R`` and ``M_d = w (R - L)``; each side sum lies between the sums of
+        its wheels' bounds, so clipping ``L`` and ``R`` there gives the nearest request the
+        QP can meet.
+        """
+        lb, ub = self.allocation.problem.lb, self.allocation.problem.ub
+        moment_fy = float(WHEEL_POSITIONS[:, 0] @ fy)
+        m_d = u_d[1] - moment_fy
+        left = 0.5 * (u_d[0] - m_d / HALF_WIDTH)
+        right = 0.5 * (u_d[0] + m_d / HALF_WIDTH)
+        lo_l, hi_l = lb[0] + lb[2], ub[0] + ub[2]
+        lo_r, hi_r = lb[1] + lb[3], ub[1] + ub[3]
+        if lo_l <= left <= hi_l and lo_r <= right <= hi_r:
+            return None
+        left = min(max(left, lo_l), hi_l)
+        right = min(max(right, lo_r), hi_r)
+        return np.array([left + right, HALF_WIDTH * (right - left) + moment_fy])
