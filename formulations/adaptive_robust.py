@@ -1,4 +1,6 @@
-"""Adaptive robust control with discontinuous projection, (13)-(16), (25)-(33) of 003_bb7750d12d53ccc7.txt.
+"""Adaptive robust control with discontinuous projection (003, (13)-(16), (25)-(33)).
+
+Source: 003_bb7750d12d53ccc7.txt.
 
 The error dynamics (12) of the skid-steer base are linear in the parameters
 ``theta`` (13), bounded in ``[theta_min, theta_max]``, up to a bounded lumped
@@ -117,7 +119,7 @@ class AdaptiveRobustControl:
         )
 
     def gain_bound(self, Psi: np.ndarray) -> float:
-        """``h = |Psi| |theta_max - theta_min| + |delta_d|`` bounding ``|Psi theta_tilde - Delta|``."""
+        """``h = |Psi| |theta_max - theta_min| + |delta_d|``, bounding ``|Psi theta~ - Delta|``."""
         return float(
             np.linalg.norm(Psi, 2) * np.linalg.norm(self.theta_max - self.theta_min)
             + np.linalg.norm(self.delta_d)

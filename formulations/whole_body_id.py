@@ -348,7 +348,7 @@ class WholeBodyID(Formulation):
         """
         import cvxpy as cp
 
-        nv, na, nc, w = self.nv, self.na, self.n_contacts, self.w
+        nv, nc, w = self.nv, self.n_contacts, self.w
         vdot = cp.Variable(nv, name="vdot")
         f = cp.Variable(3 * nc, name="f")
         s = cp.Variable(3 * nc, name="contact_acc")
@@ -375,7 +375,8 @@ class WholeBodyID(Formulation):
         for i in range(nc):
             fi, si = f[3 * i : 3 * i + 3], s[3 * i : 3 * i + 3]
             if self._stance[i]:
-                cons += [si == 0, cp.abs(fi[0]) <= self.mu * fi[2], cp.abs(fi[1]) <= self.mu * fi[2],
+                cons += [si == 0, cp.abs(fi[0]) <= self.mu * fi[2],
+                         cp.abs(fi[1]) <= self.mu * fi[2],
                          fi[2] >= self.fz_min, fi[2] <= self.fz_max]  # fmt: skip
             else:
                 cons += [fi == 0]

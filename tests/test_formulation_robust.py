@@ -1,4 +1,4 @@
-"""Robust terms (000 (8)-(11), (24)-(29)), ARC with projection (003 (15)-(16), (25)-(33)), robust CLF-QP."""
+"""Robust terms (000), ARC with projection (003 (15)-(16), (25)-(33)), robust CLF-QP."""
 
 from __future__ import annotations
 
