@@ -18,6 +18,7 @@ import qpsolvers
 
 from solvers.diagnose import diagnose
 from solvers.qp import QP
+from solvers.residuals import ResidualCheck
 from solvers.settings import Settings, get_settings
 from solvers.solution import Solution, Status
 from workbench.errors import WorkbenchError
@@ -68,6 +69,9 @@ class Backend(ABC):
 
     Args:
         settings: a preset name (``low``, ``default``, ``mid``, ``high``) or a Settings.
+        check_psd: check that P is positive semidefinite at set-up and on each update
+            of P (an eigenvalue computation); a formulation whose P is PSD by
+            construction (``J'J + reg I``) may turn it off for the control loop.
         **options: backend-specific options passed through to the solver,
             overriding what the preset maps to.
 
@@ -84,8 +88,11 @@ class Backend(ABC):
     capabilities: ClassVar[Capabilities]
     package: ClassVar[str]
 
-    def __init__(self, settings: str | Settings = "mid", **options: Any) -> None:
+    def __init__(
+        self, settings: str | Settings = "mid", check_psd: bool = True, **options: Any
+    ) -> None:
         self.settings = get_settings(settings)
+        self.check_psd = check_psd
         self.options = options
         self.qp: QP | None = None
         self._setup_time = 0.0
@@ -98,11 +105,13 @@ class Backend(ABC):
         Raises:
             ProblemError: the problem is malformed (see :class:`QP`).
         """
-        qp = problem if isinstance(problem, QP) else QP(problem)
+        qp = problem if isinstance(problem, QP) else QP(problem, check_psd=self.check_psd)
         t0 = time.perf_counter()
-        self.qp = qp
+        self.qp = None
         self._prev = None
         self._setup(qp)
+        self._residuals = ResidualCheck(qp)
+        self.qp = qp
         self._setup_time = time.perf_counter() - t0
 
     def update(self, **fields: Any) -> None:
@@ -116,6 +125,7 @@ class Backend(ABC):
         changed = qp.update(**fields)
         t0 = time.perf_counter()
         self._update(changed)
+        self._residuals.refresh(changed)
         self._setup_time = time.perf_counter() - t0
 
     def solve(self, warm_start: bool = True) -> Solution:
@@ -160,34 +170,32 @@ class Backend(ABC):
         n, m = qp.n, qp.m
         status = raw.status
         x = raw.x
-        if x is None or x.shape != (n,) or not np.isfinite(x).all():
-            if status is Status.SOLVED:
-                status = Status.NUMERICAL_ERROR
-            x = np.full(n, np.nan)
-            duals = np.full(m, np.nan)
-            z_box = np.full(n, np.nan)
+        if x is None or x.shape != (n,):
             return Solution(
-                x, duals, z_box, status, False, np.nan, np.inf, np.inf, np.inf,
-                raw.iterations, self._setup_time, solve_time, self.name, qp.m_ineq,
+                np.full(n, np.nan), np.full(m, np.nan), np.full(n, np.nan),
+                Status.NUMERICAL_ERROR if status is Status.SOLVED else status, False,
+                np.nan, np.inf, np.inf, np.inf, raw.iterations, self._setup_time, solve_time,
+                self.name, qp.m_ineq,
             )
         duals = raw.duals if raw.duals is not None else np.zeros(m)
         z_box = raw.z_box if raw.z_box is not None else np.zeros(n)
-        if not (np.isfinite(duals).all() and np.isfinite(z_box).all()):
-            duals = np.nan_to_num(duals, nan=0.0, posinf=0.0, neginf=0.0)
-            z_box = np.nan_to_num(z_box, nan=0.0, posinf=0.0, neginf=0.0)
-        rp, rd, gap = qp.residuals(x, duals, z_box)
+        if status is Status.SOLVED:
+            rp, rd, gap, obj = self._residuals(x, duals, z_box)
+        else:  # a failed solve may return huge or NaN iterates: no warnings for those
+            with np.errstate(all="ignore"):
+                rp, rd, gap, obj = self._residuals(x, duals, z_box)
         found = False
         if status is Status.SOLVED:
             s = self.settings
             tol = s.eps_abs
-            if rp > tol or rd > tol or gap > tol:
+            if rp <= tol and rd <= tol and gap <= tol:
+                found = True
+            elif rp == rp and rd == rd and gap == gap:  # not NaN: judge relative to magnitudes
                 sp_, sd, sg = qp.scales(x, duals, z_box)
                 found = s.accepts(rp, sp_) and s.accepts(rd, sd) and s.accepts(gap, sg)
-            else:
-                found = True
             if not found:
-                status = Status.INACCURATE
+                status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
         return Solution(
-            x, duals, z_box, status, found, qp.objective(x), rp, rd, gap,
+            x, duals, z_box, status, found, obj, rp, rd, gap,
             raw.iterations, self._setup_time, solve_time, self.name, qp.m_ineq,
         )

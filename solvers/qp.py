@@ -11,6 +11,7 @@ up to date when the numbers change with the structure fixed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -39,7 +40,7 @@ def _values(m: Matrix) -> np.ndarray:
 
 def _check_finite(name: str, arr: np.ndarray) -> None:
     """Raise ProblemError on NaN or inf in a matrix or a vector that admits neither."""
-    if not np.isfinite(arr.sum()):
+    if not math.isfinite(arr.sum()):  # one reduction on the fast path
         bad = ~np.isfinite(arr)
         if bad.any():
             raise ProblemError(
@@ -52,15 +53,18 @@ def _check_finite(name: str, arr: np.ndarray) -> None:
 
 def _check_bound(name: str, arr: np.ndarray, allowed: float) -> None:
     """Raise ProblemError on NaN, or on an infinity other than ``allowed`` (the missing bound)."""
+    if arr.size == 0:
+        return
+    v = arr.min() if allowed > 0 else arr.max()  # NaN propagates; the wrong infinity shows
+    if v == v and v != -allowed:
+        return
     bad = np.isnan(arr) | (np.isinf(arr) & (arr != allowed))
-    if bad.any():
-        i = _first_bad(bad)
-        raise ProblemError(
-            f"{name}[{i}] = {arr[bad][0]}; {name} must be a number or {allowed} "
-            f"(a missing bound)",
-            field=name,
-            index=i,
-        )
+    i = _first_bad(bad)
+    raise ProblemError(
+        f"{name}[{i}] = {arr[bad][0]}; {name} must be a number or {allowed} (a missing bound)",
+        field=name,
+        index=i,
+    )
 
 
 def _as_vector(name: str, v: Any, n: int) -> np.ndarray:
@@ -308,47 +312,36 @@ class QP:
     def residuals(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:
         """Primal residual, dual residual and duality gap of a primal-dual point.
 
-        The duals follow qpsolvers' sign convention on the stacked rows: ``y[i] > 0``
-        pushes against ``u[i]``, ``y[i] < 0`` against ``l[i]``; ``z_box`` likewise
-        for the bounds. Stationarity is ``Px + q + C'y + z_box = 0``.
+        The plain statement of what :class:`solvers.residuals.ResidualCheck` computes
+        fused. The duals follow qpsolvers' sign convention on the stacked rows: ``y[i] > 0``
+        pushes against ``u[i]``, ``y[i] < 0`` against ``l[i]``; ``z_box`` likewise for
+        the bounds. Stationarity is ``Px + q + C'y + z_box = 0``.
 
         Returns:
-            (primal, dual, gap): the largest constraint violation [inf-norm], the
-            largest of the stationarity error and the dual sign violations, and
-            ``|x'Px + q'x + u'y+ - l'y- + ub'z+ - lb'z-|``.
+            (primal, dual, gap): the largest constraint violation [inf-norm]; the largest
+            of the stationarity error and the dual sign violations (a multiplier pushing
+            against an infinite bound); and ``|x'Px + q'x + h'z + b'y + ub'z+ + lb'z-|``
+            as qpsolvers defines it (a one-sided bound takes all of its multiplier).
         """
-        C = self.C
         Px = self.P @ x
-        Cx = C @ x
-        primal = 0.0
-        dual_vec = Px + self.q
-        gap = float(x @ Px + self.q @ x)
-        dual_sign = 0.0
-        if self.m:
-            viol = max(float(np.max(Cx - self.u)), float(np.max(self.l - Cx)))
-            primal = max(primal, viol)
-            dual_vec += C.T @ y
-            yp = np.maximum(y, 0.0)
-            yn = np.minimum(y, 0.0)
-            uf = np.isfinite(self.u)
-            lf = np.isfinite(self.l)
-            gap += float(self.u[uf] @ yp[uf] + self.l[lf] @ yn[lf])
-            dual_sign = max(float(np.max(yp[~uf], initial=0.0)), float(-np.min(yn[~lf], initial=0.0)))
+        Cx = self.C @ x
+        uf, lf = np.isfinite(self.u), np.isfinite(self.l)
+        ubf, lbf = np.isfinite(self.ub), np.isfinite(self.lb)
+        stationarity = Px + self.q + self.C.T @ y
+        violations = [0.0, np.max(Cx - self.u, initial=0.0), np.max(self.l - Cx, initial=0.0)]
+        sign = [0.0, np.max(y[~uf], initial=0.0), np.max(-y[~lf], initial=0.0)]
+        support = float(np.where(uf, self.u, np.where(lf, self.l, 0.0)) @ y)
         if self.has_bounds:
-            primal = max(primal, float(np.max(x - self.ub)), float(np.max(self.lb - x)))
-            dual_vec += z_box
-            zp = np.maximum(z_box, 0.0)
-            zn = np.minimum(z_box, 0.0)
-            uf = np.isfinite(self.ub)
-            lf = np.isfinite(self.lb)
-            gap += float(self.ub[uf] @ zp[uf] + self.lb[lf] @ zn[lf])
-            dual_sign = max(
-                dual_sign,
-                float(np.max(zp[~uf], initial=0.0)),
-                float(-np.min(zn[~lf], initial=0.0)),
-            )
-        dual = max(float(np.max(np.abs(dual_vec), initial=0.0)), dual_sign)
-        return max(primal, 0.0), dual, abs(gap)
+            stationarity = stationarity + z_box
+            violations += [np.max(x - self.ub), np.max(self.lb - x)]
+            sign += [np.max(z_box[~ubf], initial=0.0), np.max(-z_box[~lbf], initial=0.0)]
+            both = ubf & lbf
+            upper = np.where(both, np.maximum(z_box, 0.0), z_box) * np.where(ubf, self.ub, 0.0)
+            lower = np.where(both, np.minimum(z_box, 0.0), z_box) * np.where(lbf, self.lb, 0.0)
+            support += float(upper.sum() + lower.sum())
+        dual = max(float(np.max(np.abs(stationarity), initial=0.0)), *map(float, sign))
+        gap = abs(float(x @ Px + self.q @ x) + support)
+        return max(map(float, violations)), dual, gap
 
     def scales(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:
         """Magnitudes that the residuals are judged relative to (primal, dual, gap)."""

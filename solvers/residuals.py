@@ -1,0 +1,209 @@
+"""The workbench's own check of a primal-dual point, fused into one matrix-vector product.
+
+With ``w = [x; y; z_box; 1]`` one product ``r = S w`` yields, block by block,
+
+    +-(Px + q + C'y + z_box)            stationarity, both signs       (n + n rows)
+    Cx - u, l - Cx, x - ub, lb - x      primal violations             (2m + 2n rows)
+    -y (rows with l = -inf), ...        dual sign violations          (rows as needed)
+    Px                                  for x'Px                      (n rows)
+    u'y+ - ... linear support terms     for the duality gap           (1 row)
+
+so that one ``maximum.reduceat`` gives the dual, primal and sign residuals and two
+dots give the gap and the objective. Infinite bounds stay in the product as
+``-inf`` (they never bind); the finite parts of ``u, l, ub, lb`` enter the gap row.
+This costs a few microseconds on a robot-sized QP, which is what lets the check run
+on every control tick.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+from solvers.qp import QP
+
+
+class Residuals(NamedTuple):
+    """Primal residual, dual residual, duality gap and objective of a point."""
+
+    primal: float
+    dual: float
+    gap: float
+    objective: float
+
+
+def _finite_or_zero(v: np.ndarray) -> np.ndarray:
+    return np.where(np.isfinite(v), v, 0.0)
+
+
+class ResidualCheck:
+    """Residuals of points for one :class:`QP`, refreshed when its numbers change.
+
+    Args:
+        qp: the problem; the check reads its arrays on :meth:`refresh`.
+    """
+
+    def __init__(self, qp: QP) -> None:
+        self.qp = qp
+        self._build()
+
+    # -- structure -----------------------------------------------------------
+    def _masks(self) -> tuple[bytes, bytes, bytes, bytes]:
+        qp = self.qp
+        return (
+            np.isinf(qp.u).tobytes(),
+            np.isinf(qp.l).tobytes(),
+            np.isinf(qp.ub).tobytes(),
+            np.isinf(qp.lb).tobytes(),
+        )
+
+    def _build(self) -> None:
+        qp = self.qp
+        n, m = qp.n, qp.m
+        nb = n if qp.has_bounds else 0
+        self.nb = nb
+        N = n + m + nb + 1
+        self.N = N
+        self.w = np.zeros(N)
+        self.w[-1] = 1.0
+        self._mask = self._masks()
+        u_inf, l_inf = np.isinf(qp.u), np.isinf(qp.l)
+        ub_inf, lb_inf = np.isinf(qp.ub), np.isinf(qp.lb)
+        # dual sign rows: y_i <= 0 where u_i = inf, y_i >= 0 where l_i = -inf (likewise z_box)
+        sign_y_pos = np.flatnonzero(u_inf)  # rows giving +y_i (must be <= 0)
+        sign_y_neg = np.flatnonzero(l_inf)  # rows giving -y_i
+        sign_z_pos = np.flatnonzero(ub_inf) if nb else np.zeros(0, dtype=int)
+        sign_z_neg = np.flatnonzero(lb_inf) if nb else np.zeros(0, dtype=int)
+        ns = len(sign_y_pos) + len(sign_y_neg) + len(sign_z_pos) + len(sign_z_neg)
+        rows_stat = 2 * n
+        rows_viol = 2 * m + 2 * nb
+        self.offsets = np.array([0, rows_stat, rows_stat + rows_viol], dtype=np.intp)
+        self._has_sign = ns > 0
+        n_rows = rows_stat + rows_viol + max(ns, 1) + n + 1
+        self._o_px = rows_stat + rows_viol + max(ns, 1)
+        self._o_gap = self._o_px + n
+        dense = not qp.sparse
+        P = qp.dense("P") if dense else sp.csc_matrix(qp.P)
+        C = qp.dense("C") if dense else sp.csc_matrix(qp.C)
+        cy, cz, c1 = n, n + m, N - 1
+        if dense:
+            S = np.zeros((n_rows, N))
+            S[:n, :n] = P
+            S[:n, cy:cz] = C.T
+            if nb:
+                S[:n, cz:c1] = np.eye(n)
+            S[n:2 * n] = -S[:n]
+            o = rows_stat
+            S[o : o + m, :n] = C
+            S[o + m : o + 2 * m, :n] = -C
+            if nb:
+                S[o + 2 * m : o + 2 * m + n, :n] = np.eye(n)
+                S[o + 2 * m + n : o + 2 * m + 2 * n, :n] = -np.eye(n)
+            o = self.offsets[2]
+            for idx, col0, sign in (
+                (sign_y_pos, cy, 1.0), (sign_y_neg, cy, -1.0),
+                (sign_z_pos, cz, 1.0), (sign_z_neg, cz, -1.0),
+            ):
+                for k, i in enumerate(idx):
+                    S[o + k, col0 + i] = sign
+                o += len(idx)
+            S[self._o_px : self._o_px + n, :n] = P
+            self.S: np.ndarray | sp.csr_matrix = S
+        else:
+            I_n = sp.identity(n, format="csc")
+            stat = sp.hstack([P, C.T, I_n if nb else sp.csc_matrix((n, 0)), sp.csc_matrix((n, 1))])
+            viol_blocks = [
+                sp.hstack([C, sp.csc_matrix((m, N - n))]),
+                sp.hstack([-C, sp.csc_matrix((m, N - n))]),
+            ]
+            if nb:
+                viol_blocks += [
+                    sp.hstack([I_n, sp.csc_matrix((n, N - n))]),
+                    sp.hstack([-I_n, sp.csc_matrix((n, N - n))]),
+                ]
+            sign_rows = []
+            for idx, col0, sign in (
+                (sign_y_pos, cy, 1.0), (sign_y_neg, cy, -1.0),
+                (sign_z_pos, cz, 1.0), (sign_z_neg, cz, -1.0),
+            ):
+                k = len(idx)
+                sign_rows.append(sp.csc_matrix((np.full(k, sign), (np.arange(k), col0 + idx)), shape=(k, N)))
+            if not self._has_sign:
+                sign_rows.append(sp.csc_matrix((1, N)))
+            pxb = sp.hstack([P, sp.csc_matrix((n, N - n))])
+            S = sp.vstack([stat, -stat, *viol_blocks, *sign_rows, pxb, sp.csc_matrix((1, N))], format="lil")
+            self.S = S
+        self._half = np.zeros(nb)
+        self.refresh_vectors()
+
+    def refresh(self, changed: tuple[str, ...]) -> None:
+        """Follow the QP after ``changed`` fields were updated."""
+        if "P" in changed or "G" in changed or "A" in changed:
+            self._build()
+        elif changed:
+            self.refresh_vectors()
+
+    def refresh_vectors(self) -> None:
+        """Copy q and the bounds into the product's last column and the gap row."""
+        qp = self.qp
+        if self._masks() != self._mask:
+            self._build()
+            return
+        n, m, nb = qp.n, qp.m, self.nb
+        S = self.S
+        o = self.offsets[1]
+        col = S[:, -1] if isinstance(S, np.ndarray) else None
+        if col is not None:
+            col[:n] = qp.q
+            col[n : 2 * n] = -qp.q
+            np.negative(qp.u, out=col[o : o + m])
+            col[o + m : o + 2 * m] = qp.l
+            if nb:
+                np.negative(qp.ub, out=col[o + 2 * m : o + 2 * m + n])
+                col[o + 2 * m + n : o + 2 * m + 2 * n] = qp.lb
+        else:
+            vals = np.concatenate([qp.q, -qp.q, -qp.u, qp.l] + ([-qp.ub, qp.lb] if nb else []))
+            S[: len(vals), -1] = vals.reshape(-1, 1)
+        # gap row: y_i u_i for rows bound above, y_i l_i for rows bound below (one is finite
+        # unless the dual must vanish); equality rows have u = l = b.
+        uf, lf = _finite_or_zero(qp.u), _finite_or_zero(qp.l)
+        support_y = np.where(np.isinf(qp.u), lf, uf)
+        gap_row = np.zeros(self.N)
+        gap_row[n : n + m] = support_y
+        if nb:
+            ubf, lbf = _finite_or_zero(qp.ub), _finite_or_zero(qp.lb)
+            both = np.isfinite(qp.ub) & np.isfinite(qp.lb)
+            mid = np.where(both, 0.5 * (ubf + lbf), ubf + lbf)
+            gap_row[n + m : n + m + nb] = mid
+            self._half = np.where(both, 0.5 * (ubf - lbf), 0.0)
+        if isinstance(S, np.ndarray):
+            S[self._o_gap] = gap_row
+            self._S_dense = S
+        else:
+            S[self._o_gap] = gap_row
+            self._S_csr = sp.csr_matrix(S)
+
+    # -- evaluation ------------------------------------------------------------
+    def __call__(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> Residuals:
+        """Residuals of the point (NaN anywhere in it gives NaN residuals)."""
+        n, m, nb = self.qp.n, self.qp.m, self.nb
+        w = self.w
+        w[:n] = x
+        w[n : n + m] = y
+        if nb:
+            w[n + m : n + m + nb] = z_box
+        S = self._S_dense if isinstance(self.S, np.ndarray) else self._S_csr
+        r = S @ w
+        dual, primal, sign = np.maximum.reduceat(r[: self._o_px], self.offsets)
+        if not self._has_sign:
+            sign = 0.0
+        xPx = float(x @ r[self._o_px : self._o_gap])
+        qx = float(self.qp.q @ x)
+        gap = xPx + qx + float(r[self._o_gap])
+        if nb:
+            gap += float(self._half @ np.abs(z_box))
+        return Residuals(
+            max(float(primal), 0.0), max(float(dual), float(sign), 0.0), abs(gap), 0.5 * xPx + qx
+        )
