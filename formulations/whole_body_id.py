@@ -284,18 +284,13 @@ class WholeBodyID(Formulation):
                 model, data, fid, pin.LOCAL_WORLD_ALIGNED
             ).linear
         Jcom = data.Jcom
-        acom0 = data.acom[0]
         iv, if_ = self._iv, self._if
         # cost
         Pvv = self._P[iv, iv]
         np.matmul(Jcom.T, Jcom, out=Pvv)
         Pvv *= w.com
         Pvv[np.diag_indices(nv)] += self._diag_v
-        qv = self._q[iv]
-        np.matmul(Jcom.T, w.com * (acom0 - tasks.com), out=qv)
-        qv[3:6] -= w.orientation * np.asarray(tasks.orientation)
-        qv[6:] -= w.posture * np.asarray(tasks.posture)
-        self._q[self._is] = -w.swing * np.asarray(tasks.swing).reshape(-1)
+        self.set_tasks(tasks)
         # equalities: floating-base dynamics, contact accelerations
         A = self._A
         A[:6, iv] = M[:6]
@@ -331,6 +326,24 @@ class WholeBodyID(Formulation):
                 self._h[r : r + 4] = 1.0  # relaxed: the force is fixed at zero by its bounds
         return {"P": self._P, "q": self._q, "G": self._G, "h": self._h, "A": self._A, "b": self._b,
                 "lb": self._lb, "ub": self._ub}  # fmt: skip
+
+    def set_tasks(self, tasks: Tasks) -> dict[str, np.ndarray]:
+        """Refill only the cost's linear term for new task references at the last update's state.
+
+        Lets a controller compute its task references from the kinematics of an
+        :meth:`update` at the current state (``data.com``, ``data.oMf`` ...) without a
+        second update.
+
+        Returns:
+            ``{"q": ...}``.
+        """
+        w, data = self.w, self.data
+        qv = self._q[self._iv]
+        np.matmul(data.Jcom.T, w.com * (data.acom[0] - tasks.com), out=qv)
+        qv[3:6] -= w.orientation * np.asarray(tasks.orientation)
+        qv[6:] -= w.posture * np.asarray(tasks.posture)
+        self._q[self._is] = -w.swing * np.asarray(tasks.swing).reshape(-1)
+        return {"q": self._q}
 
     def command(self, x: np.ndarray) -> WholeBodyCommand:
         """Torques, accelerations and forces of a QP solution."""
