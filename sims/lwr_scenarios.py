@@ -1,0 +1,363 @@
+"""The experiments of 002_af88d1007f7aae78.txt, section 4.6, on the MuJoCo ``lwr`` plant.
+
+- ``lwr-joint-step`` (section 4.6.1): the body fixed in the air, the reference of joint 1
+  of the front-left leg steps from 0 to 1 rad; controller ``4.9`` (tuned gains, about
+  7.5 % overshoot in the thesis, Fig. 4.23) or ``4.45`` (Pinto et al., about 14.7 %,
+  Fig. 4.22).
+- ``lwr-line`` / ``lwr-curve`` (section 4.6.4, Tables 4.10-4.13): from (-0.601, 0.266) at
+  -10 deg, follow the line (0, 0) -> (3, 4) or the arc (0, 0) -> (1.5, -2.5) about
+  (0.75, -1.25) and stop within 3 cm of the target.
+- ``lwr-climb`` (section 4.6.2): drive in wheeled mode over two 0.200 x 0.400 m obstacles,
+  4 cm and 6 cm high.
+
+Every scenario runs the low level of :mod:`sims.lwr_lowlevel` at 10 ms; the wheeled ones
+run the motion control of :mod:`sims.lwr_tracking` every 40 ms through
+:class:`sims.lwr_drive.WheeledDrive`.
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+from sims.lwr_drive import WheeledDrive
+from sims.lwr_lowlevel import SS_GAINS, LowLevel
+from sims.lwr_plant import (
+    CONTROL_PERIOD,
+    LEGS,
+    MOTION_PERIOD,
+    LwrPlant,
+    PlanarPose,
+    build,
+    world_geom,
+)
+from sims.lwr_tracking import (
+    TOL_DIST,
+    BodyVelocity,
+    Curve,
+    Line,
+    PathTracker,
+    SpeedProfile,
+    TrackerOutput,
+    Trajectory,
+)
+from sims.metrics import wrap_angle
+from sims.scenario import Command, LogRow, Physics, Scenario
+from workbench.errors import ScenarioError
+
+START = (-0.601, 0.266, np.radians(-10.0))
+"""Start pose of the line and curve runs (section 4.6.4): (x [m], y [m], heading [rad])."""
+CONVERGED = 0.05
+"""A run has converged (Table 4.13) from the tick after which |dist| stays below this [m]."""
+
+
+def set_planar_pose(physics: Physics, x: float, y: float, theta: float) -> None:
+    """Place the free-floating robot at ``(x, y)`` with heading ``theta`` (height kept)."""
+    data = physics.data
+    data.qpos[0:2] = (x, y)
+    data.qpos[3:7] = (np.cos(theta / 2), 0.0, 0.0, np.sin(theta / 2))
+    data.qvel[:] = 0.0
+    mujoco.mj_forward(physics.model, data)
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, ref: float, t_step: float,
+                  band: float = 0.02) -> float:  # fmt: skip
+    """Time from ``t_step`` after which ``y`` stays within ``band * |ref|`` of ``ref`` [s].
+
+    NaN if it never settles within the record.
+    """
+    outside = np.abs(y - ref) > band * abs(ref)
+    if outside[-1]:
+        return float("nan")
+    idx = np.flatnonzero(outside)
+    last = t[idx[-1] + 1] if idx.size else t[0]
+    return float(max(last - t_step, 0.0))
+
+
+@dataclass(frozen=True)
+class JointStepParams:
+    """Options of ``lwr-joint-step``.
+
+    Attributes:
+        step: reference after the step [rad] (1 in section 4.6.1).
+        step_time: time of the step [s].
+        leg: the leg whose joint 1 steps (``fl``, ``fr``, ``rl``, ``rr``).
+    """
+
+    step: float = 1.0
+    step_time: float = 0.1
+    leg: str = "fl"
+
+
+class LwrJointStep(Scenario):
+    """Section 4.6.1: a 0 -> 1 rad step of a non-rigid joint with the body fixed."""
+
+    name: ClassVar[str] = "lwr-joint-step"
+    summary: ClassVar[str] = "002 4.6.1: non-rigid joint step 0 -> 1 rad, state-space control"
+    controllers: ClassVar[tuple[str, ...]] = tuple(SS_GAINS)
+    default_controller: ClassVar[str] = "4.9"
+    default_duration: ClassVar[float] = 3.0
+    control_period: ClassVar[float] = CONTROL_PERIOD
+    Params: ClassVar[type] = JointStepParams
+    params: JointStepParams
+
+    def build_physics(self, random_state: np.random.Generator) -> Physics:
+        """The robot welded in the air, legs hanging free."""
+        if self.params.leg not in LEGS:
+            raise ScenarioError(f"unknown leg {self.params.leg!r}; valid legs: {', '.join(LEGS)}")
+        return build(fixed_base=True)
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """The low level with the chosen gains, every reference at 0."""
+        self.plant = LwrPlant(physics)
+        self.low = LowLevel(self.plant, SS_GAINS[self.controller])
+        self.leg = LEGS.index(self.params.leg)
+
+    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
+        """Step the joint-1 reference at ``step_time``."""
+        on = physics.data.time >= self.params.step_time - 1e-9
+        self.low.joint_ref[self.leg, 0] = self.params.step if on else 0.0
+        return Command(self.low(physics))
+
+    def after_step(self, physics: Physics, random_state: np.random.Generator,
+                   command: Command) -> LogRow:  # fmt: skip
+        """Reference, absolute and relative angle of the joint, its voltage and x_a."""
+        th_rel, _, th_abs, _ = self.plant.nonrigid_state(physics)
+        return {
+            "ref": float(self.low.joint_ref[self.leg, 0]),
+            "theta_abs": float(th_abs[self.leg, 0]),
+            "theta_rel": float(th_rel[self.leg, 0]),
+            "voltage": float(command.ctrl[4 * self.leg + 1]),
+            "x_a": float(self.low.joints.x_a[self.leg, 0]),
+        }
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """``overshoot`` [%], ``settling_time`` (2 %) [s], ``final_error`` [rad], ``peak`` [rad]."""
+        t = columns["t"] + self.control_period  # the state is read after the tick's physics
+        y = columns["theta_abs"]
+        after = t > self.params.step_time
+        peak = float(np.max(y[after]))
+        step = self.params.step
+        return {
+            "overshoot": 100.0 * (peak - step) / step,
+            "settling_time": settling_time(t[after], y[after], step, self.params.step_time),
+            "final_error": float(step - y[-1]),
+            "peak": peak,
+        }
+
+    def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
+        """Figs. 4.22 / 4.23: the joint angle against its step reference."""
+        from sims.lwr_plots import joint_step_figure
+
+        return [joint_step_figure(columns, self.controller, out / "joint_step.png")]
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """Options of the wheeled scenarios.
+
+    Attributes:
+        v_nom: cruise speed of (4.13) [m/s] (0.70).
+        v_final: arrival speed of (4.13) [m/s] (0.20).
+        tol: stop tolerance [m] (TOL_DIST, 3 cm).
+        start: start pose (x [m], y [m], heading [rad]).
+    """
+
+    v_nom: float = 0.70
+    v_final: float = 0.20
+    tol: float = TOL_DIST
+    start: tuple[float, float, float] = START
+
+
+class LwrWheeled(Scenario):
+    """A wheeled-mode run: the motion control every 40 ms, the low level every 10 ms."""
+
+    controllers: ClassVar[tuple[str, ...]] = ("thesis",)
+    default_controller: ClassVar[str] = "thesis"
+    control_period: ClassVar[float] = CONTROL_PERIOD
+    Params: ClassVar[type] = TrackingParams
+    params: TrackingParams
+
+    def world(self, spec: mujoco.MjSpec) -> None:  # noqa: B027 (optional hook)
+        """Add walls or obstacles to the spec (default: the bare floor)."""
+
+    @abstractmethod
+    def make_path(self) -> Sequence[Trajectory]:
+        """The trajectories to follow."""
+
+    def make_tracker(self) -> PathTracker:
+        """The state machine of Fig. 4.14 over :meth:`make_path`."""
+        p = self.params
+        return PathTracker(self.make_path(), MOTION_PERIOD,
+                           SpeedProfile(p.v_nom, p.v_final), tol=p.tol)  # fmt: skip
+
+    def build_physics(self, random_state: np.random.Generator) -> Physics:
+        """The plant with this scenario's world."""
+        return build(self.world)
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """Place the robot at the start pose; build the drive and the tracker."""
+        self.plant = LwrPlant(physics)
+        set_planar_pose(physics, *self.params.start)
+        self.drive = WheeledDrive(self.plant)
+        self.tracker = self.make_tracker()
+        self._every = round(MOTION_PERIOD / self.control_period)
+        self._tick = 0
+        self._out: TrackerOutput | None = None
+
+    def motion(self, physics: Physics, random_state: np.random.Generator,
+               out: TrackerOutput) -> BodyVelocity:  # fmt: skip
+        """The body velocity sent to the robot (default: the tracker's command)."""
+        return out.command
+
+    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
+        """Every fourth tick the motion control; every tick the low level."""
+        if self._tick % self._every == 0:
+            self._out = self.tracker(self.plant.pose(physics))
+            self._cmd = self.motion(physics, random_state, self._out)
+            self.drive.set_velocity(self._cmd)
+        self._tick += 1
+        return Command(self.drive(physics))
+
+    def after_step(self, physics: Physics, random_state: np.random.Generator,
+                   command: Command) -> LogRow:  # fmt: skip
+        """Pose, command, tracking errors, references and measured joint values."""
+        pose = self.plant.pose(physics)
+        err = self.tracker.path[self.tracker.segment].errors(pose)
+        low = self.drive.low
+        return {
+            "pose": np.array(pose),
+            "command": np.array(self._cmd),
+            "e_dist": err.e_dist,
+            "dist": err.dist,
+            "e_theta": err.e_theta,
+            "segment": float(self.tracker.segment),
+            "done": float(self.tracker.done),
+            "hip_ref": low.hip_ref.copy(),
+            "hip": self.plant.hip_angles(physics).copy(),
+            "wheel_ref": low.wheel_ref.copy(),
+            "wheel": self.plant.wheel_rates(physics).copy(),
+            "height": float(physics.data.xpos[self.plant.body_id, 2]),
+            "world_contacts": float(self.plant.world_contacts(physics)),
+        }
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """Tables 4.12 and 4.13 and the run's own figures.
+
+        ``final_e_dist`` [m]: distance to the final target at the end of the run;
+        ``final_e_theta`` [rad]: the reference heading at the target minus the final
+        heading; ``mean_dist``, ``mean_e_theta``: averages over the last trajectory from the
+        tick after which ``|dist|`` stays below 5 cm (convergence) to the stop (Table 4.13);
+        ``max_abs_dist`` [m]: largest distance to the trajectory over the run;
+        ``time_to_target`` [s] (NaN if never reached); ``reached`` (1 or 0);
+        ``wall_contact_ticks``: ticks with a robot-wall or robot-obstacle contact.
+        """
+        pose = columns["pose"]
+        final = self.tracker.path[-1]
+        end = final.errors(_pose(pose[-1]))
+        done = columns["done"] > 0
+        t = columns["t"] + self.control_period
+        last = columns["segment"] == len(self.tracker.path) - 1
+        moving = last & ~done
+        away = np.flatnonzero(moving & (np.abs(columns["dist"]) >= CONVERGED))
+        window = moving.copy()
+        if away.size:
+            window[: away[-1] + 1] = False
+        return {
+            "final_e_dist": end.e_dist,
+            "final_e_theta": float(wrap_angle(end.alpha - pose[-1, 2])),
+            "mean_dist": float(np.mean(columns["dist"][window])) if window.any() else float("nan"),
+            "mean_e_theta": (float(np.mean(columns["e_theta"][window])) if window.any()
+                             else float("nan")),  # fmt: skip
+            "max_abs_dist": float(np.max(np.abs(columns["dist"]))),
+            "time_to_target": float(t[np.argmax(done)]) if done.any() else float("nan"),
+            "reached": float(done.any()),
+            "wall_contact_ticks": float(np.count_nonzero(columns["world_contacts"])),
+        }
+
+    def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
+        """Figs. 4.29 and 4.30: position, heading and the tracking errors against time."""
+        from sims.lwr_plots import tracking_figures
+
+        return tracking_figures(columns, self.tracker.path, self.name, out)
+
+
+def _pose(row: np.ndarray) -> PlanarPose:
+    """A logged pose row as a :class:`PlanarPose`."""
+    return PlanarPose(float(row[0]), float(row[1]), float(row[2]))
+
+
+class LwrLine(LwrWheeled):
+    """Table 4.10: the line (0, 0) -> (3.0, 4.0), inclination 0.927 rad."""
+
+    name: ClassVar[str] = "lwr-line"
+    summary: ClassVar[str] = "002 4.6.4: line tracking (0, 0) -> (3, 4), P laws of Table 4.7"
+    default_duration: ClassVar[float] = 12.0
+
+    def make_path(self) -> Sequence[Trajectory]:
+        """One line."""
+        return [Line((0.0, 0.0), (3.0, 4.0))]
+
+
+CURVE_VIA = (0.75 + 1.4577 * 0.8575, -1.25 + 1.4577 * 0.5145)
+"""The intermediate point of the curve [m]: Table 4.11 gives start, target, centre and
+radius but no intermediate point; this is the middle of the clockwise half-circle, the
+one whose end tangent is Table 4.12's target angle -2.608 rad."""
+
+
+class LwrCurve(LwrWheeled):
+    """Table 4.11: the half-circle (0, 0) -> (1.5, -2.5), centre (0.75, -1.25), r 1.458 m."""
+
+    name: ClassVar[str] = "lwr-curve"
+    summary: ClassVar[str] = "002 4.6.4: curve tracking (0, 0) -> (1.5, -2.5), PD laws of Table 4.8"
+    default_duration: ClassVar[float] = 12.0
+
+    def make_path(self) -> Sequence[Trajectory]:
+        """One arc."""
+        return [Curve((0.0, 0.0), (1.5, -2.5), CURVE_VIA)]
+
+
+OBSTACLES = ((1.3, 0.04), (2.6, 0.06))
+"""The climbing obstacles: front face x [m] and height [m]; 0.200 x 0.400 m each (4.6.2).
+Fig. 4.24 gives their positions only as a picture; these are chosen on a straight run."""
+
+
+class LwrClimb(LwrWheeled):
+    """Section 4.6.2: straight over two 0.200 x 0.400 m obstacles, 4 and 6 cm high."""
+
+    name: ClassVar[str] = "lwr-climb"
+    summary: ClassVar[str] = "002 4.6.2: climb 4 cm and 6 cm obstacles in wheeled mode"
+    default_duration: ClassVar[float] = 14.0
+
+    def world(self, spec: mujoco.MjSpec) -> None:
+        """The two obstacles across the robot's path."""
+        for i, (x, h) in enumerate(OBSTACLES):
+            world_geom(spec, spec.worldbody, f"obstacle{i + 1}", [0.1, 0.2, h / 2],
+                       [x + 0.1, 0.0, h / 2], [0.8, 0.35, 0.2, 1.0])  # fmt: skip
+
+    def make_path(self) -> Sequence[Trajectory]:
+        """A straight line from the start over both obstacles to x = 3.6 m."""
+        return [Line((0.0, 0.0), (3.6, 0.0))]
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """The tracking metrics plus ``obstacles_passed`` and ``time_past_obstacles`` [s].
+
+        An obstacle is passed when the rear wheels (0.25 m behind the body centre, plus the
+        0.16 m of the omni bar and wheel) are beyond its far edge.
+        """
+        out = super().metrics(columns)
+        x = columns["pose"][:, 0]
+        rear = x - 0.25 - 0.16
+        passed = [bool(np.any(rear > ox + 0.2)) for ox, _ in OBSTACLES]
+        out["obstacles_passed"] = float(sum(passed))
+        beyond = rear > OBSTACLES[-1][0] + 0.2
+        t = columns["t"] + self.control_period
+        out["time_past_obstacles"] = float(t[np.argmax(beyond)]) if beyond.any() else float("nan")
+        out["max_height_change"] = float(np.max(columns["height"]) - columns["height"][0])
+        return out
