@@ -1,0 +1,322 @@
+"""Preview-ZMP walking experiments of 001_f61f3f659a58f28f.txt, section VII (minihumanoid, talos).
+
+- ``humanoid-walk``: 12 steps on level ground (Fig. 6): the measured ZMP (12) against
+  its reference, inside the support polygon, no fall.
+- ``humanoid-slope``: the same on a slope (20 deg in 001, Fig. 7), ``slope_deg`` > 0
+  uphill, < 0 downhill.
+- ``humanoid-push``: a lateral push on the torso in single support; the LQ law (16)
+  plans ZMPs outside the sole, the constrained QP keeps its plan inside.
+- ``humanoid-servo``: the joints as AX-12 position servos (section III.C) driven
+  through the position-to-torque converter (:mod:`sims.servo_converter`), ``open``
+  (datasheet gain) or ``adaptive``.
+
+Controllers: the CoM planner, ``lq`` (16) or ``qp`` (constrained), for the first three;
+``open`` / ``adaptive`` converters for ``humanoid-servo`` (its planner is an option).
+The whole-body QP runs at 1 kHz on the run's backend; the CoM plan every ``T``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+import robots
+from formulations.whole_body_id import TaskWeights
+from robots.actuators import AX12_DEAD_ZONE_DEG, kp_from_proportional_zone
+from sims.metrics import max_abs, rms
+from sims.scenario import Command, LogRow, Physics, Scenario
+from sims.servo_converter import AdaptiveTorqueConverter
+from sims.walking_com_planner import PLANNERS
+from sims.walking_controller import WalkingController, make_plan, standing_pose
+from sims.walking_plant import (
+    WALKERS,
+    GroundFrame,
+    build_physics,
+    dead_zone,
+    ground_rotation,
+    sole_sites,
+    torque_sensor,
+)
+from sims.walking_zmp_measure import ContactZmp, SoleSensors, support_margin
+from workbench.errors import ScenarioError
+
+FALL_HEIGHT = 0.6
+"""The robot has fallen when its CoM is below this fraction of ``zc`` [-]."""
+
+LOADED = 0.05
+"""A foot carrying less than this fraction of the total normal force is not in the polygon."""
+
+KNEE_BEND = {"minihumanoid": {"knee": 0.6, "hip_pitch": -0.3, "ankle_pitch": -0.3}}
+"""Joint angles [rad] the standing-pose search starts from (knees bent), by robot."""
+
+
+@dataclass(frozen=True)
+class WalkingParams:
+    """Options of the walking scenarios.
+
+    Attributes:
+        robot: ``minihumanoid`` or ``talos``.
+        n_steps: forward steps.
+        slope_deg: ground slope [deg], > 0 uphill along +x.
+        friction: sliding friction of floor and soles; None: the description's (1.0).
+        mu: friction coefficient the whole-body QP assumes.
+        feedback: re-read the CoM state from the plant every planning tick (False: the
+            plan runs open loop, Kajita's original scheme).
+        zmp_margin: the QP planner keeps its ZMP this far inside the sole [m].
+        push_force: lateral force on the torso [N] (0: none).
+        push_time: start of the push [s].
+        push_duration: [s].
+        planner: CoM planner of ``humanoid-servo`` (``lq`` or ``qp``).
+        posture_weight: posture task weight of the whole-body QP.
+        orientation_weight: base orientation task weight.
+    """
+
+    robot: str = "minihumanoid"
+    n_steps: int = 12
+    slope_deg: float = 0.0
+    friction: float | None = None
+    mu: float = 0.6
+    feedback: bool = True
+    zmp_margin: float = 0.005
+    push_force: float = 0.0
+    push_time: float = 1.25
+    push_duration: float = 0.1
+    planner: str = "qp"
+    posture_weight: float = 1e-4
+    orientation_weight: float = 1.0
+
+
+class HumanoidWalk(Scenario):
+    """Level walking (001, Fig. 6); the other walking scenarios change its defaults."""
+
+    name: ClassVar[str] = "humanoid-walk"
+    summary: ClassVar[str] = "001: preview-ZMP walking, 12 steps on level ground (Fig. 6)"
+    controllers: ClassVar[tuple[str, ...]] = PLANNERS
+    default_controller: ClassVar[str] = "qp"
+    default_duration: ClassVar[float] = 9.4
+    control_period: ClassVar[float] = 0.001
+    Params: ClassVar[type] = WalkingParams
+    defaults: ClassVar[dict[str, object]] = {}
+    servo: ClassVar[bool] = False
+
+    params: WalkingParams
+
+    def __init__(self, controller: str | None = None, backend: str = "daqp",
+                 settings: object = "mid", duration: float | None = None,
+                 **options: object) -> None:  # fmt: skip
+        merged = {**self.defaults, **options}
+        super().__init__(controller, backend, settings, duration, **merged)
+        p = self.params
+        if p.robot not in WALKERS:
+            raise ScenarioError(f"unknown walker {p.robot!r}; valid: {', '.join(WALKERS)}")
+        if p.planner not in PLANNERS:
+            raise ScenarioError(f"unknown planner {p.planner!r}; valid: {', '.join(PLANNERS)}")
+
+    @property
+    def planner(self) -> str:
+        """The CoM planner of the run."""
+        return self.params.planner if self.servo else self.controller
+
+    def build_physics(self, random_state: np.random.Generator) -> Physics:
+        """The robot on level or sloped ground, torque motors or position servos."""
+        p = self.params
+        self.robot = robots.load(p.robot)
+        self.walker = WALKERS[p.robot]
+        self.Rg = ground_rotation(p.slope_deg)
+        kp = None
+        if self.servo:
+            kp = np.array([kp_from_proportional_zone(t) for t in self.robot.torque_limits])
+        self.servo_kp = kp
+        return build_physics(self.robot, self.walker, p.slope_deg, kp, p.friction)
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """Stand on both feet (knees bent, CoM at ``zc``), build plan, controller, sensors."""
+        p, r, w = self.params, self.robot, self.walker
+        model, data = physics.model, physics.data
+        gravity = self.Rg.T @ model.opt.gravity
+        self.gravity = gravity
+        offset = w.com_height * gravity[:2] / -gravity[2]
+        q_init = r.q0.copy()
+        for joint, angle in KNEE_BEND.get(p.robot, {}).items():
+            for side in ("l", "r"):
+                q_init[r.model.joints[r.model.getJointId(f"{side}_{joint}")].idx_q] = angle
+        cmodel = pin.Model(r.model)
+        cmodel.gravity = pin.Motion(gravity, np.zeros(3))
+        com0 = np.array([-offset[0], -offset[1], w.com_height])
+        q_stand = standing_pose(cmodel, w, q_init, com0, self.Rg.T)
+        self.frame = GroundFrame(r, self.Rg)
+        qpos, qvel = self.frame.to_mj(q_stand, np.zeros(r.model.nv))
+        data.qpos[:] = qpos
+        data.qvel[:] = qvel
+        if self.servo:
+            data.ctrl[:] = qpos[7:]
+        mujoco.mj_forward(model, data)
+        self.plan = make_plan(w, p.n_steps)
+        weights = TaskWeights(orientation=p.orientation_weight, posture=p.posture_weight)
+        self.ctl = WalkingController(
+            r, w, self.plan, self.planner, gravity, self.Rg.T, q_stand,
+            model.dof_damping[6:], self.backend, self.settings, p.mu,
+            zmp_margin=p.zmp_margin, weights=weights, feedback=p.feedback,
+        )  # fmt: skip
+        self.sensors = SoleSensors(model, sole_sites(w), w.corners, self.Rg)
+        self.contact_zmp = ContactZmp(
+            model, [r.mj_contact_geoms[c] for foot in w.corners for c in foot], self.Rg
+        )
+        self.corner_sites = np.array(
+            [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, c) for f in w.corners for c in f]
+        )
+        self.tau_adr = np.array([
+            model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, torque_sensor(j))]
+            for j in r.actuated_joints
+        ])  # fmt: skip
+        self.torso = int(model.jnt_bodyid[0])  # the free-floating base
+        self.tick = 0
+        self.zmp = np.full(2, np.nan)
+        self._dz = np.zeros(r.model.nv - 6)
+        if self.servo:
+            self.converter = AdaptiveTorqueConverter(self.servo_kp,
+                                                     adaptive=self.controller == "adaptive")
+
+    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
+        """Measured ZMP (12), plan, whole-body QP; on servos, the converter's positions."""
+        data = physics.data
+        self.zmp = self.sensors.measure(data).zmp
+        self._q, self._v = self.frame.to_pin(data.qpos, data.qvel)
+        tau, sol = self.ctl.step(self.tick, data.time, self._q, self._v, self.zmp)
+        self.tick += 1
+        self.tau_d = tau.copy()
+        ctrl = self.converter.command(tau, self._q[7:], self._v[6:]) if self.servo else tau
+        return Command(ctrl.copy(), sol.found, sol.status.name, sol.iterations, sol.solve_time)
+
+    def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """The push on the torso; on servos, the dead zone of their position error."""
+        p, data = self.params, physics.data
+        data.xfrc_applied[self.torso, :3] = 0.0
+        if p.push_force and p.push_time <= data.time < p.push_time + p.push_duration:
+            data.xfrc_applied[self.torso, :3] = self.Rg @ np.array([0.0, p.push_force, 0.0])
+        if self.servo:
+            q = data.qpos[7:]
+            data.ctrl[:] = q + dead_zone(data.ctrl - q, np.radians(AX12_DEAD_ZONE_DEG), self._dz)
+
+    def after_step(
+        self, physics: Physics, random_state: np.random.Generator, command: Command
+    ) -> LogRow:
+        """ZMPs (measured, plant check, planned, reference), support, CoM, torques."""
+        data, ctl, plan = physics.data, self.ctl, self.plan
+        k = ctl.k
+        meas = self.sensors.measure(data)
+        check = self.contact_zmp.measure(physics.model, data)
+        total = meas.force.sum()
+        pts = []
+        for f in range(2):
+            if total > 0 and meas.force[f] > LOADED * total:
+                for i in range(4):
+                    pts.append((self.Rg.T @ data.site_xpos[self.corner_sites[4 * f + i]])[:2])
+        margin = support_margin(np.array(pts), meas.zmp) if pts else float("nan")
+        tau = data.sensordata[self.tau_adr]
+        if self.servo:
+            self.converter.observe(data.time, tau, data.ctrl, self._q[7:], self._v[6:],
+                                   self.control_period)  # fmt: skip
+        com = ctl.wbid.data.com[0]
+        R = self.Rg @ data.xmat[1].reshape(3, 3)
+        return {
+            "zmp": meas.zmp,
+            "zmp_contact": check,
+            "zmp_ref": np.array([plan.x_ref[k], plan.y_ref[k]]),
+            "zmp_plan": ctl.cart.zmp,
+            "support": np.array([plan.x_min[k], plan.x_max[k], plan.y_min[k], plan.y_max[k]]),
+            "support_margin": margin,
+            "com": com.copy(),
+            "com_ref": ctl.com_ref[:, 0].copy(),
+            "foot_force": meas.force,
+            "tau_d": self.tau_d,
+            "tau": tau.copy(),
+            "tilt": float(np.arccos(np.clip(R[2, 2], -1.0, 1.0))),
+            "plan_found": float(ctl.cart.qp_found),
+        }
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """ZMP tracking and support metrics, fall, torque tracking.
+
+        ``rms/max_zmp_error_x/y``: measured ZMP (12) minus reference [m];
+        ``rms_zmp_check``: eq. (12) against the plant's contact-force CoP [m];
+        ``zmp_outside_fraction``: share of ticks with the measured ZMP more than 1 mm
+        outside the loaded soles' convex hull; ``min_support_margin`` [m] (negative:
+        outside); ``plan_outside_fraction``: share of planning ticks whose *planned*
+        ZMP leaves the support interval by more than 1 mm; ``max_plan_excursion``: its
+        largest distance outside [m]; ``fell``: 1 if the CoM dropped below 60 % of
+        ``zc`` or the torso tilted past 45 deg; ``distance``: CoM travel along x [m];
+        ``rms_torque_error``: servo output minus commanded torque [N m].
+        """
+        t = columns["t"]
+        ok = (t >= 0.05) & np.all(np.isfinite(columns["zmp"]), axis=1)
+        err = columns["zmp"][ok] - columns["zmp_ref"][ok]
+        chk = columns["zmp"][ok] - columns["zmp_contact"][ok]
+        chk = chk[np.all(np.isfinite(chk), axis=1)]
+        margin = columns["support_margin"][ok]
+        margin = margin[np.isfinite(margin)]
+        plan, sup = columns["zmp_plan"], columns["support"]
+        out_x = np.maximum(sup[:, 0] - plan[:, 0], plan[:, 0] - sup[:, 1])
+        out_y = np.maximum(sup[:, 2] - plan[:, 1], plan[:, 1] - sup[:, 3])
+        excursion = np.maximum(out_x, out_y)
+        zc = self.walker.com_height
+        fell = bool(np.any(columns["com"][:, 2] < FALL_HEIGHT * zc) or np.any(
+            columns["tilt"] > np.pi / 4))  # fmt: skip
+        return {
+            "rms_zmp_error_x": rms(err[:, 0]),
+            "rms_zmp_error_y": rms(err[:, 1]),
+            "max_zmp_error_x": max_abs(err[:, 0]),
+            "max_zmp_error_y": max_abs(err[:, 1]),
+            "rms_zmp_check": rms(np.linalg.norm(chk, axis=1)) if chk.size else float("nan"),
+            "zmp_outside_fraction": float(np.mean(margin < -1e-3)) if margin.size else 1.0,
+            "min_support_margin": float(margin.min()) if margin.size else float("nan"),
+            "plan_outside_fraction": float(np.mean(excursion > 1e-3)),
+            "max_plan_excursion": float(max(excursion.max(), 0.0)),
+            "fell": float(fell),
+            "distance": float(columns["com"][-1, 0] - columns["com"][0, 0]),
+            "rms_torque_error": rms(columns["tau"] - columns["tau_d"]),
+            "plan_failures": float(np.sum(columns["plan_found"] == 0)),
+        }
+
+    def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
+        """ZMP tracking on x and y (as Figs. 6 and 7 of 001) and, on servos, joint torques."""
+        from sims.walking_plots import torque_figure, zmp_figure
+
+        title = f"{self.name} [{self.controller}, {self.backend}] slope {self.params.slope_deg} deg"
+        files = [zmp_figure(columns, title, out / "zmp.png")]
+        if self.servo:
+            files.append(torque_figure(columns, title, out / "torques.png"))
+        return files
+
+
+class HumanoidSlope(HumanoidWalk):
+    """Walking on a slope (001, Fig. 7): 20 deg uphill by default, negative for downhill."""
+
+    name: ClassVar[str] = "humanoid-slope"
+    summary: ClassVar[str] = "001: preview-ZMP walking on a 20 deg slope (Fig. 7)"
+    defaults: ClassVar[dict[str, object]] = {"slope_deg": 20.0}
+
+
+class HumanoidPush(HumanoidWalk):
+    """A lateral push in single support: LQ (16) against the constrained QP."""
+
+    name: ClassVar[str] = "humanoid-push"
+    summary: ClassVar[str] = "001: lateral push in single support, LQ preview vs constrained QP"
+    default_duration: ClassVar[float] = 3.0
+    defaults: ClassVar[dict[str, object]] = {"push_force": 3.0, "n_steps": 4}
+
+
+class HumanoidServo(HumanoidWalk):
+    """Walking on AX-12 position servos through the position-to-torque converter."""
+
+    name: ClassVar[str] = "humanoid-servo"
+    summary: ClassVar[str] = "001: walking on P-servos through the position-to-torque converter"
+    controllers: ClassVar[tuple[str, ...]] = ("open", "adaptive")
+    default_controller: ClassVar[str] = "adaptive"
+    servo: ClassVar[bool] = True

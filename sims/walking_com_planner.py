@@ -1,0 +1,185 @@
+"""The CoM plan of 001_f61f3f659a58f28f.txt: preview ZMP control, LQ law (16) or constrained QP.
+
+Both planners run the cart-table model (1), (14), (17) per horizontal axis with period
+``T`` and return the jerk ``u(k)`` of the tick; the state is re-read every tick from the
+plant (CoM position and velocity from the robot's model and the measured joint state, as
+001's IMU and kinematics give them; the acceleration is the plan's own, which an IMU
+would only give noisily), so a push shows up as a state error the planner answers.
+
+- ``lq``: the preview law (16), gains from the Riccati equation
+  (:mod:`formulations.preview_control`); the summed ZMP error uses the *measured* ZMP,
+  ``e(k) = p_mes(k) - p_ref(k)`` as 001 defines it after (14). Nothing bounds the ZMP
+  it plans.
+- ``qp``: the index (15) over a finite horizon with the ZMP kept inside the support
+  interval (:mod:`formulations.preview_zmp_qp`), solved by a swappable backend and warm
+  started tick to tick.
+
+On a slope the ground frame's gravity ``(gx, 0, gz)`` tilts the cart-table: the ZMP on
+the plane is ``p = c - zc (cdd - gx)/(-gz)``, which is (1) with ``g' = -gz = g cos(a)``
+for the shifted variable ``x = c + zc gx/(-gz)`` (derived here from the moment balance
+about the ZMP; 001 does not write the sloped model). The CoM stands ``zc tan(a)``
+uphill of the ZMP.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+import solvers
+from formulations.footstep_plan import ZmpPlan
+from formulations.preview_control import PreviewController, cart_table, preview_gains
+from formulations.preview_zmp_qp import PreviewZmpQP
+from workbench.errors import ScenarioError
+
+PLANNERS = ("lq", "qp")
+"""The selectable CoM planners."""
+
+
+class CartState(NamedTuple):
+    """The planned cart-table state of both axes after a planning tick.
+
+    Attributes:
+        x: (2, 3) per axis (position, velocity, acceleration) of the cart [m, m/s, m/s^2].
+        jerk: (2,) the jerk applied over the next period [m/s^3].
+        zmp: (2,) the ZMP the plan asks for now, ``C x`` [m].
+        qp_found: the QP planner's answer passed its residual checks (True for ``lq``).
+    """
+
+    x: np.ndarray
+    jerk: np.ndarray
+    zmp: np.ndarray
+    qp_found: bool
+
+
+class ComPlanner:
+    """Preview ZMP control of the CoM along x and y, LQ (16) or constrained QP.
+
+    Args:
+        plan: the ZMP reference and support intervals, sampled every ``T``.
+        kind: ``"lq"`` or ``"qp"``.
+        zc: CoM height above the ground [m].
+        gravity: (3,) gravity in the ground frame [m/s^2].
+        T: planning period [s] (10 ms in 001).
+        horizon: preview steps (``NL`` of (16), ``N`` of the QP).
+        backend: QP backend for ``qp``.
+        settings: its accuracy preset.
+        margin: the QP keeps the ZMP this far inside the support interval [m].
+
+    Raises:
+        ScenarioError: an unknown planner kind or a plan sampled at another period.
+    """
+
+    def __init__(
+        self,
+        plan: ZmpPlan,
+        kind: str,
+        zc: float,
+        gravity: np.ndarray,
+        T: float,
+        horizon: int,
+        backend: str = "daqp",
+        settings: str = "mid",
+        margin: float = 0.0,
+        feedback: bool = True,
+    ) -> None:
+        if kind not in PLANNERS:
+            raise ScenarioError(f"unknown CoM planner {kind!r}; valid: {', '.join(PLANNERS)}")
+        if plan.t.shape[0] < 2 or abs(plan.t[1] - plan.t[0] - T) > 1e-9:
+            raise ScenarioError(f"the ZMP plan must be sampled every T = {T} s")
+        self.kind = kind
+        self.feedback = feedback
+        self.plan = plan
+        self.T = T
+        self.horizon = horizon
+        g = np.asarray(gravity, dtype=float)
+        self.g_normal = -float(g[2])
+        self.zc = zc
+        # x = c + offset: the cart of (1) on a tilted plane (module docstring)
+        self.offset = zc * g[:2] / self.g_normal
+        self.model = cart_table(zc, self.g_normal, T)
+        self.refs = (plan.x_ref, plan.y_ref)
+        self.lows = (plan.x_min + margin, plan.y_min + margin)
+        self.highs = (plan.x_max - margin, plan.y_max - margin)
+        self.x = np.zeros((2, 3))
+        self.jerk = np.zeros(2)
+        self._last = len(plan.t) - 1
+        if kind == "lq":
+            gains = preview_gains(self.model, horizon)
+            self.lq = [PreviewController(self.model, gains) for _ in range(2)]
+        else:
+            self.qp = [PreviewZmpQP(self.model, horizon) for _ in range(2)]
+            self.backends = [solvers.get_backend(backend, settings=settings) for _ in range(2)]
+            self._U = [np.zeros(horizon) for _ in range(2)]
+            for qp, b in zip(self.qp, self.backends, strict=True):
+                qp.update(np.zeros(3), 0.0, np.zeros(horizon), -np.ones(horizon), np.ones(horizon))
+                b.setup(qp.problem)
+        self.failures = 0
+        self._zmp = np.zeros(2)
+
+    def _window(self, k: int, n: int, first: int) -> np.ndarray:
+        return np.minimum(np.arange(k + first, k + first + n), self._last)
+
+    def step(
+        self, k: int, com: np.ndarray, vcom: np.ndarray, zmp_measured: np.ndarray
+    ) -> CartState:
+        """One planning tick: re-read the state, compute the jerk, advance the plan.
+
+        Args:
+            k: planning tick (index into the plan).
+            com: (2,) measured CoM in the ground frame [m].
+            vcom: (2,) measured CoM velocity [m/s].
+            zmp_measured: (2,) measured ZMP (12) [m] (used by ``lq``'s summed error).
+
+        Returns:
+            The planned state after the tick and its jerk.
+        """
+        found = True
+        A, B, C = self.model.A, self.model.B, self.model.C
+        for a in range(2):
+            x = self.x[a]
+            if self.feedback:
+                x[0] = com[a] + self.offset[a]
+                x[1] = vcom[a]
+            if self.kind == "lq":
+                idx = self._window(k, self.horizon + 1, 0)
+                p = float(zmp_measured[a])  # the ZMP of the shifted cart is the real one
+                if not (self.feedback and np.isfinite(p)):
+                    p = float(C @ x)
+                u = self.lq[a].control(x, p, self.refs[a][idx])
+            else:
+                idx = self._window(k, self.horizon, 1)
+                qp, b = self.qp[a], self.backends[a]
+                changed = qp.update(x, self.jerk[a], self.refs[a][idx], self.lows[a][idx],
+                                    self.highs[a][idx])  # fmt: skip
+                b.update(**changed)
+                sol = b.solve()
+                if sol.found:
+                    self._U[a][:] = sol.x
+                    u = float(sol.x[0])
+                else:  # hold the previous plan, shifted by one tick
+                    found = False
+                    self.failures += 1
+                    self._U[a][:-1] = self._U[a][1:]
+                    u = float(self._U[a][0])
+            self.jerk[a] = u
+            zmp = float(C @ x)
+            self.x[a] = A @ x + B * u
+            self._zmp[a] = zmp
+        return CartState(self.x.copy(), self.jerk.copy(), self._zmp.copy(), found)
+
+    def com_reference(self, tau: float, out: np.ndarray) -> np.ndarray:
+        """The planned CoM ``(c, cd, cdd)`` per axis ``tau`` seconds into the current period.
+
+        Integrates the last jerk over ``tau`` from the state at the start of the period
+        and removes the slope offset. ``out`` is (2, 3), written in place.
+        """
+        # self.x is the state at the end of the period; step back by T - tau
+        s = tau - self.T
+        for a in range(2):
+            x, u = self.x[a], self.jerk[a]
+            out[a, 2] = x[2] + u * s
+            out[a, 1] = x[1] + x[2] * s + u * s * s / 2.0
+            out[a, 0] = x[0] + x[1] * s + x[2] * s * s / 2.0 + u * s**3 / 6.0 - self.offset[a]
+        return out

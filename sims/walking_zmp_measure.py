@@ -1,0 +1,214 @@
+"""The measured ZMP: four sole-corner force sensors per foot, eq. (12) of 001_f61f3f659a58f28f.txt.
+
+Each 7 x 5 cm sole of 001 (section IV.A, Figs. 4-5) carries four strain gauges at its
+corners, ``l1`` from the sole centre ``o`` along x and ``l2`` along y. With the
+numbering f1 rear-left, f2 front-left, f3 rear-right, f4 front-right (the numbering the
+minihumanoid description reads from (12)), ``sum tau_o = 0`` gives the local ZMP::
+
+    px = l1 (f2 + f4 - f1 - f3) / (f1 + f2 + f3 + f4)
+    py = l2 (f1 + f2 - f3 - f4) / (f1 + f2 + f3 + f4)                       (12)
+
+The extracted px of (12) is garbled (``f2 + f4 - f2 - f1`` over ``f2 + f4 + f2 + f1``);
+the form above is the one the sum of moments about ``o`` gives for that numbering.
+In double support the two feet's local ZMPs are combined, weighted by their normal
+forces, into one point in the ground frame (the standard two-foot ZMP). The plant's
+contact forces (``mj_contactForce``) give the same point as an independent check.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+from workbench.errors import ScenarioError
+
+
+def zmp_eq12(f: np.ndarray, l1: float, l2: float) -> tuple[float, float]:
+    """The local ZMP (12) of one sole from its four corner forces.
+
+    Args:
+        f: normal forces ``(f1, f2, f3, f4)`` [N] (rear-left, front-left, rear-right,
+            front-right).
+        l1: sensor distance from the sole centre along x [m].
+        l2: sensor distance from the sole centre along y [m].
+
+    Returns:
+        ``(px, py)`` in the sole frame [m]; ``(0, 0)`` for an unloaded sole.
+    """
+    total = f[0] + f[1] + f[2] + f[3]
+    if total <= 0.0:
+        return 0.0, 0.0
+    return l1 * (f[1] + f[3] - f[0] - f[2]) / total, l2 * (f[0] + f[1] - f[2] - f[3]) / total
+
+
+class ZmpMeasurement(NamedTuple):
+    """One tick's measured ZMP.
+
+    Attributes:
+        zmp: (2,) the combined ZMP in the ground frame [m] (NaN when nothing is loaded).
+        local: (n_feet, 2) each sole's ZMP (12) in its own frame [m].
+        force: (n_feet,) each sole's summed normal force [N].
+    """
+
+    zmp: np.ndarray
+    local: np.ndarray
+    force: np.ndarray
+
+
+class SoleSensors:
+    """The corner sensors of every sole of a plant, read into the measured ZMP (12).
+
+    Args:
+        model: the compiled plant.
+        soles: per foot, the MuJoCo site of the sole centre ``o``.
+        corners: per foot, the four touch-sensor names in the order f1..f4 of (12).
+        ground_rotation: (3, 3) world-from-ground rotation; the ZMP is expressed in the
+            ground frame (identity on flat ground).
+
+    Raises:
+        ScenarioError: an unknown site or sensor, or corners that are not a rectangle
+            centred on the sole in the order of (12).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        soles: Sequence[str],
+        corners: Sequence[Sequence[str]],
+        ground_rotation: np.ndarray,
+    ) -> None:
+        self.n_feet = len(soles)
+        self.sole_sites = np.array([_id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in soles])
+        adr = []
+        for names in corners:
+            if len(names) != 4:
+                raise ScenarioError(f"each sole needs four corner sensors f1..f4, got {names}")
+            ids = [_id(model, mujoco.mjtObj.mjOBJ_SENSOR, n) for n in names]
+            adr.append([model.sensor_adr[i] for i in ids])
+        self.adr = np.array(adr)
+        # l1, l2 from the sensor sites' positions in the sole frame
+        self.l1 = np.zeros(self.n_feet)
+        self.l2 = np.zeros(self.n_feet)
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        signs = np.array([[-1, 1], [1, 1], [-1, -1], [1, -1]])  # f1..f4 of (12)
+        for k, names in enumerate(corners):
+            R = data.site_xmat[self.sole_sites[k]].reshape(3, 3)
+            o = data.site_xpos[self.sole_sites[k]]
+            ids = [model.sensor_objid[_id(model, mujoco.mjtObj.mjOBJ_SENSOR, n)] for n in names]
+            local = np.array([R.T @ (data.site_xpos[i] - o) for i in ids])[:, :2]
+            half = np.abs(local).mean(axis=0)
+            if not np.allclose(local, signs * half, atol=1e-4):
+                raise ScenarioError(
+                    f"corner sensors {list(names)} are not at (-l1, l2), (l1, l2), (-l1, -l2), "
+                    f"(l1, -l2) about sole {soles[k]!r}: {local.round(4).tolist()}"
+                )
+            self.l1[k], self.l2[k] = half
+        self.Rg = np.asarray(ground_rotation, dtype=float)
+        self._local = np.zeros((self.n_feet, 2))
+        self._force = np.zeros(self.n_feet)
+
+    def corner_forces(self, data: mujoco.MjData) -> np.ndarray:
+        """(n_feet, 4) corner normal forces f1..f4 [N]."""
+        return data.sensordata[self.adr]
+
+    def measure(self, data: mujoco.MjData) -> ZmpMeasurement:
+        """The measured ZMP (12) of every sole and their force-weighted combination."""
+        f = self.corner_forces(data)
+        zmp = np.zeros(3)
+        total = 0.0
+        for k in range(self.n_feet):
+            px, py = zmp_eq12(f[k], self.l1[k], self.l2[k])
+            self._local[k] = px, py
+            fk = float(f[k].sum())
+            self._force[k] = fk
+            site = self.sole_sites[k]
+            R = data.site_xmat[site].reshape(3, 3)
+            zmp += fk * (data.site_xpos[site] + R[:, 0] * px + R[:, 1] * py)
+            total += fk
+        point = self.Rg.T @ zmp / total if total > 0.0 else np.full(3, np.nan)
+        return ZmpMeasurement(point[:2].copy(), self._local.copy(), self._force.copy())
+
+
+class ContactZmp:
+    """The centre of pressure of the plant's own contact forces, in the ground frame (the check).
+
+    Args:
+        model: the compiled plant.
+        geoms: names of the robot's contact geoms.
+        ground_rotation: (3, 3) world-from-ground rotation.
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, geoms: Sequence[str], ground_rotation: np.ndarray
+    ) -> None:
+        self.geoms = np.array([_id(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in geoms])
+        self._is_robot = np.zeros(model.ngeom, dtype=bool)
+        self._is_robot[self.geoms] = True
+        self.Rg = np.asarray(ground_rotation, dtype=float)
+        self._f6 = np.zeros(6)
+
+    def measure(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """(2,) the CoP of the contacts on the robot's contact geoms [m] (NaN without contact)."""
+        num = np.zeros(3)
+        total = 0.0
+        normal = self.Rg[:, 2]
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if not (self._is_robot[c.geom1] or self._is_robot[c.geom2]):
+                continue
+            mujoco.mj_contactForce(model, data, i, self._f6)
+            frame = c.frame.reshape(3, 3)  # rows: contact normal, tangents (world)
+            fz = abs(float(normal @ (frame.T @ self._f6[:3])))
+            num += fz * c.pos
+            total += fz
+        if total <= 0.0:
+            return np.full(2, np.nan)
+        return (self.Rg.T @ (num / total))[:2]
+
+
+def support_margin(points: np.ndarray, zmp: np.ndarray) -> float:
+    """Signed distance [m] of ``zmp`` to the convex hull of ``points`` (positive inside).
+
+    Args:
+        points: (n, 2) the loaded soles' corners, n >= 3.
+        zmp: (2,) the point.
+    """
+    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
+    if len(pts) < 3 or not np.all(np.isfinite(zmp)):
+        return float("nan")
+
+    def cross(o: tuple, a: tuple, b: tuple) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple] = []
+    upper: list[tuple] = []
+    for p in pts:  # Andrew's monotone chain, counter-clockwise
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    hull = np.array(lower[:-1] + upper[:-1])
+    edges = np.roll(hull, -1, axis=0) - hull
+    lengths = np.linalg.norm(edges, axis=1)
+    rel = zmp - hull
+    inside = (edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]) / lengths  # left of each edge
+    if np.all(inside >= 0.0):
+        return float(inside.min())
+    # outside: distance to the nearest edge segment
+    s = np.clip(np.einsum("ij,ij->i", rel, edges) / lengths**2, 0.0, 1.0)
+    nearest = hull + s[:, None] * edges
+    return -float(np.min(np.linalg.norm(zmp - nearest, axis=1)))
+
+
+def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+    i = mujoco.mj_name2id(model, kind, name)
+    if i < 0:
+        raise ScenarioError(f"the plant has no {kind.name[6:].lower()} named {name!r}")
+    return i
