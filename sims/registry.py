@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from sims.lwr_scenarios import LwrClimb, LwrCurve, LwrJointStep, LwrLine
+from sims.lwr_ward import LwrWard, LwrWardAvoid
 from sims.quadruped import QuadrupedCrawl, QuadrupedPush, QuadrupedStand
 from sims.scenario import Scenario
 from sims.skidsteer import SkidsteerCircle, SkidsteerRotate
+from sims.walking import HumanoidPush, HumanoidServo, HumanoidSlope, HumanoidWalk
 
 SCENARIOS: dict[str, type[Scenario]] = {
     SkidsteerCircle.name: SkidsteerCircle,
@@ -17,5 +19,11 @@ SCENARIOS: dict[str, type[Scenario]] = {
     LwrLine.name: LwrLine,
     LwrCurve.name: LwrCurve,
     LwrClimb.name: LwrClimb,
+    LwrWard.name: LwrWard,
+    LwrWardAvoid.name: LwrWardAvoid,
+    HumanoidWalk.name: HumanoidWalk,
+    HumanoidSlope.name: HumanoidSlope,
+    HumanoidPush.name: HumanoidPush,
+    HumanoidServo.name: HumanoidServo,
 }
 """Registry name -> scenario class."""

@@ -1,0 +1,492 @@
+"""The torque-controlled quadruped of 000_98b9b23efc42d050.txt: stand, push recovery, crawl.
+
+Scenarios (robot ``solo12`` or ``go2``, 1 kHz control, MuJoCo plant with model error on
+purpose, see :mod:`sims.quadruped_plant`):
+
+- ``quadruped-stand``: stand and track trunk height, roll, pitch and yaw sinusoids, with or
+  without the payload (option ``payload``, a fraction of the trunk mass);
+- ``quadruped-push``: stand still and take an impulse on the trunk (options ``impulse``
+  [N s], ``direction`` lateral/frontal); :func:`largest_impulse` bisects for the largest one
+  survived;
+- ``quadruped-crawl``: the statically stable crawl of :mod:`sims.quadruped_gait`
+  (options ``direction`` forward/backward/sideways/turning, ``distance``, ``terrain``
+  flat/rough).
+
+Controllers: ``nominal`` (the whole-body QP alone, robust term off), ``discontinuous``
+(10)-(11), ``continuous`` (24)-(25) and ``clf`` (the robust CLF-QP), see
+:mod:`sims.quadruped_controller`.
+
+What the plant says about the feet: each tick, every foot's MuJoCo contact force (not the
+controller's belief) is checked against the friction pyramid of the plant's own
+coefficient, ``|f . t_x| <= mu f_n`` and ``|f . t_y| <= mu f_n`` with ``t_x``, ``t_y`` the
+world x and y axes projected on the contact plane (000 section 2.1); a stance foot
+whose contact point slides faster than ``SLIP_SPEED`` is counted as slipping.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+import robots
+from sims.metrics import chattering_index, max_abs, rms, wrap_angle
+from sims.quadruped_controller import Gains, QuadrupedController, RobustMode
+from sims.quadruped_gait import BodyFootReference, CrawlGait, PoseSinusoids, support_margin
+from sims.quadruped_plant import ModelMismatch, build_plant
+from sims.quadruped_plots import torque_figures, tracking_figure
+from sims.quadruped_terrain import Terrain
+from sims.scenario import Command, LogRow, Physics, Scenario
+from sims.skidsteer_plant import ground_height
+from workbench.errors import ScenarioError
+
+CONTROLLERS = {
+    "nominal": RobustMode.OFF,
+    "discontinuous": RobustMode.DISCONTINUOUS,
+    "continuous": RobustMode.CONTINUOUS,
+    "clf": RobustMode.CLF,
+}
+"""Controller name -> robust term."""
+
+ROBOTS = ("solo12", "go2")
+"""The quadrupeds these scenarios run."""
+
+SLIP_SPEED = 0.02
+"""A stance foot whose contact point slides faster than this is slipping [m/s]."""
+
+FALL_HEIGHT = 0.5
+"""A trunk lower than this fraction of its standing height above the ground has fallen."""
+
+FALL_TILT = 0.7
+"""A trunk rolled or pitched more than this has fallen [rad]."""
+
+DIRECTIONS = {
+    "forward": (1.0, 0.0, 0.0),
+    "backward": (-1.0, 0.0, 0.0),
+    "sideways": (0.0, 1.0, 0.0),
+    "turning": (1.0, 0.0, 1.0),
+}
+"""Crawl direction -> (vx, vy, yaw rate) per unit ``speed`` (turning: yaw rate in rad/m)."""
+
+PUSH_DIRECTIONS = {"frontal": np.array([1.0, 0.0, 0.0]), "lateral": np.array([0.0, 1.0, 0.0])}
+"""Push direction -> unit force direction (world frame)."""
+
+
+@dataclass(frozen=True)
+class QuadrupedParams:
+    """Options every quadruped scenario has.
+
+    Attributes:
+        robot: ``solo12`` or ``go2``.
+        payload: payload as a fraction of the trunk mass (0 .. 0.3 in the issue).
+        link_mass_error: largest relative error of every link's mass [-].
+        friction_scale: plant foot friction / the controller's ``mu`` [-].
+        mu: friction coefficient the controller assumes [-].
+        bound_scale: multiplies the robust bounds rho and w computed from the mismatch.
+        terrain: ``flat`` or ``rough``.
+        step_height: block height of the rough terrain [m].
+    """
+
+    robot: str = "solo12"
+    payload: float = 0.0
+    link_mass_error: float = 0.1
+    friction_scale: float = 0.75
+    mu: float = 0.6
+    bound_scale: float = 1.0
+    terrain: str = "flat"
+    step_height: float = 0.02
+
+
+@dataclass(frozen=True)
+class StandParams(QuadrupedParams):
+    """Options of ``quadruped-stand``.
+
+    Attributes:
+        amplitude: (height [m], roll, pitch, yaw [rad]) of the sinusoids.
+        frequency: their frequencies [Hz].
+    """
+
+    amplitude: tuple[float, float, float, float] = (0.02, 0.08, 0.08, 0.1)
+    frequency: tuple[float, float, float, float] = (0.5, 0.7, 0.6, 0.4)
+
+
+@dataclass(frozen=True)
+class PushParams(QuadrupedParams):
+    """Options of ``quadruped-push``.
+
+    Attributes:
+        impulse: the push [N s] (a constant force over ``push_duration``).
+        direction: ``lateral`` (+y) or ``frontal`` (+x).
+        push_time: when the push starts [s].
+        push_duration: how long it lasts [s].
+    """
+
+    impulse: float = 1.0
+    direction: str = "lateral"
+    push_time: float = 0.3
+    push_duration: float = 0.05
+
+
+@dataclass(frozen=True)
+class CrawlParams(QuadrupedParams):
+    """Options of ``quadruped-crawl``.
+
+    Attributes:
+        direction: ``forward``, ``backward``, ``sideways`` or ``turning`` (an arc).
+        speed: progress speed [m/s] (turning: also the yaw rate in rad/s per m/s).
+        distance: planned path length [m] (the gait is planned for it; ``duration`` None
+            runs the whole plan).
+        shift_time: trunk shift phase [s].
+        swing_time: swing phase [s].
+        swing_height: foot clearance [m].
+        margin: stability margin of the planned CoM in the support triangle [m].
+    """
+
+    direction: str = "forward"
+    speed: float = 0.06
+    distance: float = 2.0
+    shift_time: float = 0.35
+    swing_time: float = 0.3
+    swing_height: float = 0.04
+    margin: float = 0.03
+
+
+class QuadrupedScenario(Scenario):
+    """What the three quadruped scenarios share: plant, controller, logging, metrics, plots."""
+
+    controllers: ClassVar[tuple[str, ...]] = tuple(CONTROLLERS)
+    default_controller: ClassVar[str] = "continuous"
+    control_period: ClassVar[float] = 0.001
+    Params: ClassVar[type] = QuadrupedParams
+    params: QuadrupedParams
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        p = self.params
+        if p.robot not in ROBOTS:
+            raise ScenarioError(f"unknown robot {p.robot!r}; valid robots: {', '.join(ROBOTS)}")
+        self.robot = robots.load(p.robot)
+        self.mismatch = ModelMismatch(
+            payload=p.payload, link_mass_error=p.link_mass_error, friction_scale=p.friction_scale
+        )
+        self.terrain = Terrain(kind=p.terrain, step_height=p.step_height)
+
+    # -- hooks ------------------------------------------------------------------------
+    def build_physics(self, random_state: np.random.Generator) -> Physics:
+        """The robot with payload, scaled links, joint friction and lower foot friction."""
+        model, self.mass_factors = build_plant(
+            self.robot, self.mismatch, self.terrain, self.params.mu, random_state
+        )
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, model.key(robots.HOME_KEY).id)
+        mujoco.mj_forward(model, data)
+        return Physics(model, data)
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """Build the controller and the reference; index the plant's feet."""
+        robot, p = self.robot, self.params
+        self.physics = physics
+        self.ctl = QuadrupedController(
+            robot, self.backend, self.settings, CONTROLLERS[self.controller],
+            self.mismatch.bounds(robot, p.bound_scale), p.mu, self.control_period,
+            gains=self.gains(),
+        )
+        model = physics.model
+        self.foot_geoms = np.array(
+            [model.geom(robot.mj_contact_geoms[f]).id for f in robot.contact_frames]
+        )
+        self._foot_of = {int(g): i for i, g in enumerate(self.foot_geoms)}
+        self.mu_plant = p.mu * p.friction_scale
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, robot.q0)
+        self.feet0 = np.array(
+            [data.oMf[robot.model.getFrameId(f)].translation for f in robot.contact_frames]
+        )
+        self.base0 = robot.q0[:3].copy()
+        self.stand_height = float(self.base0[2] - self.feet0[:, 2].mean())
+        self.reference = self.make_reference(physics)
+        self._ref: BodyFootReference = self.reference(0.0)
+        self._force = np.zeros(6)
+        self._vel = np.zeros(6)
+        self._q_idx = robot.state_map.q_from_qpos
+
+    def gains(self) -> Gains:
+        """The controller gains (robot-independent: the task laws are in accelerations)."""
+        return Gains()
+
+    def make_reference(self, physics: Physics) -> Any:
+        """The body-pose and foot plan (a callable of time)."""
+        return PoseSinusoids(self.base0, self.feet0, amplitude=(0.0, 0.0, 0.0, 0.0))
+
+    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
+        """Plant state -> Pinocchio state -> plan -> whole-body QP + robust term."""
+        data = physics.data
+        q, v = self.robot.mj_to_pin(data.qpos, data.qvel)
+        self._ref = self.reference(data.time)
+        out = self.ctl(q, v, self._ref)
+        self._out = out
+        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time)
+
+    def after_step(
+        self, physics: Physics, random_state: np.random.Generator, command: Command
+    ) -> LogRow:
+        """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin."""
+        data, ref, out = physics.data, self._ref, self._out
+        rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
+        fn, util, slip = self.foot_contacts(physics)
+        com = data.subtree_com[1]
+        feet = np.array([data.geom_xpos[g] for g in self.foot_geoms])
+        down = ref.stance & (fn > 0.5)
+        margin = support_margin(com[:2], feet[down, :2]) if down.sum() >= 3 else float("nan")
+        ground = ground_height(physics, data.qpos[0], data.qpos[1])
+        return {
+            "base_pos": data.qpos[:3].copy(),
+            "base_rpy": rpy,
+            "ref_pos": ref.base_pos,
+            "ref_rpy": ref.rpy,
+            "height": float(data.qpos[2] - ground),
+            "tau": out.tau,
+            "tau_nominal": out.tau_nominal,
+            "u_rho": float(np.linalg.norm(out.u_rho)),
+            "u_d": float(np.linalg.norm(out.u_d)),
+            "joint_error": float(np.linalg.norm(out.q_des - data.qpos[self._q_idx])),
+            "stance": ref.stance.astype(float),
+            "foot_fn": fn,
+            "friction_use": util,
+            "slip_speed": slip,
+            "com": com.copy(),
+            "support_margin": margin,
+            "n_stance": float(down.sum()),
+            "clf_failed": float(out.clf_failed),
+        }
+
+    def foot_contacts(self, physics: Physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per foot, from MuJoCo's contacts: normal force [N], pyramid use, slip speed [m/s].
+
+        Pyramid use is ``max(|f . t_x|, |f . t_y|) / (mu f_n)`` with the plant's ``mu``
+        (> 1: outside the pyramid); slip is the speed of the contact point of the foot
+        sphere along the ground (0 for a foot off the ground).
+        """
+        model, data = physics.model, physics.data
+        fn, slip, tx, ty = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
+        for i in range(data.ncon):
+            c = data.contact[i]
+            leg = self._foot_of.get(int(c.geom[1]))
+            sign = 1.0  # the frame's normal points from geom1 to geom2: up if the foot is geom2
+            if leg is None:
+                leg, sign = self._foot_of.get(int(c.geom[0])), -1.0
+            if leg is None:
+                continue
+            mujoco.mj_contactForce(model, data, i, self._force)
+            frame = c.frame.reshape(3, 3)
+            f = sign * (frame.T @ self._force[:3])  # on the foot, world frame
+            nrm = sign * frame[0]
+            for axis, acc in ((0, tx), (1, ty)):
+                e = -nrm[axis] * nrm
+                e[axis] += 1.0
+                acc[leg] += f @ e / np.linalg.norm(e)
+            fn[leg] += self._force[0]
+            g = int(self.foot_geoms[leg])
+            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, g, self._vel, 0)
+            w, r = self._vel[:3], c.pos - data.geom_xpos[g]
+            v_cp = self._vel[3:] + (
+                w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]
+            )
+            v_t = v_cp - (v_cp @ nrm) * nrm
+            slip[leg] = max(slip[leg], float(np.linalg.norm(v_t)))
+        ft = np.maximum(np.abs(tx), np.abs(ty))
+        util = np.where(fn > 1e-6, ft / (self.mu_plant * np.maximum(fn, 1e-6)), 0.0)
+        return fn, util, slip
+
+    # -- metrics ------------------------------------------------------------------------
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """Tracking, falls, plant-side friction and slip, torques."""
+        pos, ref = columns["base_pos"], columns["ref_pos"]
+        rpy, rref = columns["base_rpy"], columns["ref_rpy"]
+        err_rpy = wrap_angle(rpy - rref)
+        stance = columns["stance"] > 0.5
+        loaded = stance & (columns["foot_fn"] > 0.5)
+        fell = bool(
+            np.any(columns["height"] < FALL_HEIGHT * self.stand_height)
+            or np.any(np.abs(rpy[:, :2]) > FALL_TILT)
+        )
+        tau = columns["tau"]
+        return {
+            "rms_height_error": rms(pos[:, 2] - ref[:, 2]),
+            "rms_xy_error": rms(np.linalg.norm(pos[:, :2] - ref[:, :2], axis=1)),
+            "rms_roll_error": rms(err_rpy[:, 0]),
+            "rms_pitch_error": rms(err_rpy[:, 1]),
+            "rms_yaw_error": rms(err_rpy[:, 2]),
+            "max_height_error": max_abs(pos[:, 2] - ref[:, 2]),
+            "rms_joint_error": rms(columns["joint_error"]),
+            "fell": float(fell),
+            "pyramid_violations": float(np.sum(loaded & (columns["friction_use"] > 1.0 + 1e-3))),
+            "slip_ticks": float(np.sum(np.any(loaded & (columns["slip_speed"] > SLIP_SPEED), 1))),
+            "max_friction_use": float(np.max(np.where(loaded, columns["friction_use"], 0.0))),
+            "peak_torque_ratio": float(np.max(np.abs(tau) / self.robot.torque_limits)),
+            "chattering_index": chattering_index(tau, self.control_period),
+            "rms_u_rho": rms(columns["u_rho"]),
+            "clf_failures": float(np.sum(columns["clf_failed"])),
+        }
+
+    def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
+        """Trunk tracking and Figs. 5-7 of 000 (torques per leg and joint, stance shaded)."""
+        title = f"{self.name} {self.params.robot} [{self.controller}, {self.backend}]"
+        joints = ("abduction (HAA)", "hip (HFE)", "knee (KFE)")
+        return [tracking_figure(columns, title, out / "tracking.png"),
+                *torque_figures(columns, title, joints, self.robot.torque_limits, out)]  # fmt: skip
+
+
+class QuadrupedStand(QuadrupedScenario):
+    """Stand and track trunk pose sinusoids (height, roll, pitch, yaw)."""
+
+    name: ClassVar[str] = "quadruped-stand"
+    summary: ClassVar[str] = "quadruped stands and tracks trunk pose sinusoids (000, robust term)"
+    default_duration: ClassVar[float] = 6.0
+    Params: ClassVar[type] = StandParams
+    params: StandParams
+
+    def make_reference(self, physics: Physics) -> PoseSinusoids:
+        """The sinusoids around the home pose."""
+        p = self.params
+        return PoseSinusoids(self.base0, self.feet0, p.amplitude, p.frequency)
+
+
+class QuadrupedPush(QuadrupedScenario):
+    """Stand still and take an impulse on the trunk."""
+
+    name: ClassVar[str] = "quadruped-push"
+    summary: ClassVar[str] = "quadruped push recovery: an impulse on the trunk (000)"
+    default_duration: ClassVar[float] = 1.5
+    Params: ClassVar[type] = PushParams
+    params: PushParams
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        p = self.params
+        if p.direction not in PUSH_DIRECTIONS:
+            raise ScenarioError(
+                f"unknown push direction {p.direction!r}; valid: {', '.join(PUSH_DIRECTIONS)}"
+            )
+        if not (p.impulse >= 0 and p.push_duration > 0):
+            raise ScenarioError("impulse must be >= 0 N s and push_duration > 0 s")
+
+    def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """A constant force ``impulse / push_duration`` on the trunk during the push."""
+        p, data = self.params, physics.data
+        on = p.push_time <= data.time < p.push_time + p.push_duration
+        force = PUSH_DIRECTIONS[p.direction] * (p.impulse / p.push_duration) if on else 0.0
+        data.xfrc_applied[1, :3] = force
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """The shared metrics plus the largest trunk excursion and the final pose error."""
+        out = super().metrics(columns)
+        d = columns["base_pos"] - columns["ref_pos"]
+        out["max_excursion"] = float(np.max(np.linalg.norm(d, axis=1)))
+        out["final_error"] = float(np.linalg.norm(d[-1]))
+        out["impulse"] = self.params.impulse
+        return out
+
+
+class QuadrupedCrawl(QuadrupedScenario):
+    """The statically stable one-leg-at-a-time crawl, flat or rough ground."""
+
+    name: ClassVar[str] = "quadruped-crawl"
+    summary: ClassVar[str] = "quadruped statically stable crawl, omnidirectional, flat/rough (000)"
+    default_duration: ClassVar[float] = math.inf
+    Params: ClassVar[type] = CrawlParams
+    params: CrawlParams
+
+    def __init__(self, *args: Any, duration: float | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, duration=0.0 if duration is None else duration, **kwargs)
+        p = self.params
+        if p.direction not in DIRECTIONS:
+            raise ScenarioError(
+                f"unknown crawl direction {p.direction!r}; valid: {', '.join(DIRECTIONS)}"
+            )
+        if not (p.speed > 0 and p.distance > 0):
+            raise ScenarioError("speed and distance must be > 0")
+        cycle = 4.0 * (p.shift_time + p.swing_time)
+        self.cycles = max(1, math.ceil(p.distance / (p.speed * cycle)))
+        self.plan_duration = 0.3 + self.cycles * cycle + p.shift_time + 0.3
+        if duration is None:
+            self.duration = self.plan_duration
+
+    def make_reference(self, physics: Physics) -> CrawlGait:
+        """The crawl plan on the plant's ground."""
+        p, robot = self.params, self.robot
+        data = robot.model.createData()
+        pin.centerOfMass(robot.model, data, robot.q0)
+        com_offset = data.com[0][:2] - self.base0[:2]
+        vx, vy, wz = DIRECTIONS[p.direction]
+        return CrawlGait(
+            self.base0, self.feet0, com_offset, (vx * p.speed, vy * p.speed, wz * p.speed),
+            self.cycles, p.shift_time, p.swing_time, p.swing_height, p.margin,
+            height_map=lambda x, y: ground_height(physics, x, y),
+        )
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """The shared metrics plus distance walked and the CoM's support margin in the plant."""
+        out = super().metrics(columns)
+        pos = columns["base_pos"]
+        three = columns["n_stance"] == 3
+        margin = columns["support_margin"][three]
+        out["distance"] = float(np.linalg.norm(pos[-1, :2] - pos[0, :2]))
+        out["path_length"] = float(np.sum(np.linalg.norm(np.diff(pos[:, :2], axis=0), axis=1)))
+        out["min_support_margin"] = float(np.min(margin)) if margin.size else float("nan")
+        out["com_outside_ticks"] = float(np.sum(margin < 0.0))
+        return out
+
+
+def largest_impulse(
+    direction: str = "lateral",
+    controller: str = "continuous",
+    backend: str = "daqp",
+    low: float = 0.0,
+    high: float = 10.0,
+    iterations: int = 6,
+    seed: int = 0,
+    **options: Any,
+) -> tuple[float, list[dict[str, float]]]:
+    """The largest impulse [N s] the robot survives, by bisection on ``quadruped-push`` runs.
+
+    Args:
+        direction: ``lateral`` or ``frontal``.
+        controller: the quadruped controller name.
+        backend: QP backend.
+        low: an impulse survived [N s] (not checked).
+        high: the upper end of the search [N s] (returned if survived).
+        iterations: bisection steps.
+        seed: the runs' seed.
+        **options: other ``quadruped-push`` options (robot, payload, ...).
+
+    Returns:
+        The largest impulse survived found, and one row per run (impulse, fell, excursion).
+    """
+    from sims.api import run
+
+    rows: list[dict[str, float]] = []
+
+    def survives(impulse: float) -> bool:
+        res = run("quadruped-push", controller=controller, backend=backend, seed=seed,
+                  impulse=impulse, direction=direction, **options)  # fmt: skip
+        fell = res.status != "ok" or res.metrics["fell"] > 0
+        rows.append({"impulse": impulse, "fell": float(fell),
+                     "max_excursion": res.metrics.get("max_excursion", float("nan"))})  # fmt: skip
+        return not fell
+
+    if survives(high):
+        return high, rows
+    for _ in range(iterations):
+        mid = 0.5 * (low + high)
+        if survives(mid):
+            low = mid
+        else:
+            high = mid
+    return low, rows

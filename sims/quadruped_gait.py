@@ -1,0 +1,318 @@
+"""Body-pose and foot plans of the quadruped: pose sinusoids while standing, and the crawl.
+
+The crawl is the statically stable, one-leg-at-a-time, omnidirectional free gait that
+000_98b9b23efc42d050.txt (section 1) claims on irregular terrain. Each quarter cycle has
+two phases:
+
+1. shift (four feet down): the trunk moves so that the centre of mass goes to the point
+   of the support triangle of the next three stance feet, shrunk by ``margin``, closest to
+   the centroid of the four feet (min-jerk interpolation), and turns to the next heading;
+2. swing (three feet down): the next leg of the sequence (hind-right, front-right,
+   hind-left, front-left) moves to its foothold, the nominal foot offset around the
+   progress pose half a cycle ahead (min-jerk in x-y, a bump of ``swing_height`` above
+   the higher of lift-off and touch-down in z); the trunk holds.
+
+The progress pose advances by ``velocity * cycle_time`` per cycle (body frame
+``(vx, vy, yaw rate)``), so a velocity gives forward, sideways or turning walks.
+Footholds are placed on the ground height given by a height map (the terrain), the foot
+frame ``foot_z`` above it.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from workbench.errors import ScenarioError
+
+SEQUENCE = (3, 1, 2, 0)
+"""Swing order as contact indices (FL, FR, HL, HR = 0..3): HR, FR, HL, FL (lateral sequence)."""
+
+
+class BodyFootReference(NamedTuple):
+    """The plan at one instant (world frame).
+
+    Attributes:
+        base_pos: trunk position (3,) [m].
+        base_vel: its velocity (3,) [m/s].
+        rpy: trunk roll, pitch, yaw (Z-Y-X Euler angles, 000 section 2.1) (3,) [rad].
+        rpy_rate: their rates (3,) [rad/s].
+        feet: foot positions (4, 3) [m].
+        feet_vel: (4, 3) [m/s].
+        feet_acc: (4, 3) [m/s^2].
+        stance: (4,) True for a foot on the ground.
+    """
+
+    base_pos: np.ndarray
+    base_vel: np.ndarray
+    rpy: np.ndarray
+    rpy_rate: np.ndarray
+    feet: np.ndarray
+    feet_vel: np.ndarray
+    feet_acc: np.ndarray
+    stance: np.ndarray
+
+
+def min_jerk(tau: float) -> tuple[float, float, float]:
+    """``s = 10 tau^3 - 15 tau^4 + 6 tau^5`` and its first two derivatives in ``tau``."""
+    tau = min(max(tau, 0.0), 1.0)
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    return s, ds, dds
+
+
+def bump(tau: float) -> tuple[float, float, float]:
+    """``b = 64 tau^3 (1 - tau)^3`` (1 at mid-swing, flat at both ends) and two derivatives."""
+    tau = min(max(tau, 0.0), 1.0)
+    u = 1.0 - tau
+    b = 64.0 * tau**3 * u**3
+    db = 192.0 * tau**2 * u**2 * (u - tau)
+    ddb = 384.0 * tau * u * (u * u - 3.0 * tau * u + tau * tau)
+    return b, db, ddb
+
+
+def polygon_ccw(points: np.ndarray) -> np.ndarray:
+    """The points (k, 2) of a convex polygon sorted counter-clockwise around their centroid."""
+    c = points.mean(axis=0)
+    order = np.argsort(np.arctan2(points[:, 1] - c[1], points[:, 0] - c[0]))
+    return points[order]
+
+
+def support_margin(point: np.ndarray, feet_xy: np.ndarray) -> float:
+    """Signed distance [m] from ``point`` (2,) to the edges of the support polygon.
+
+    Positive inside, negative outside; the polygon is the convex one through ``feet_xy``
+    (k >= 3, each a vertex, as for three or four feet of a crawl). NaN for fewer than
+    three feet.
+    """
+    if feet_xy.shape[0] < 3:
+        return float("nan")
+    poly = polygon_ccw(feet_xy)
+    edges = np.roll(poly, -1, axis=0) - poly
+    normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)  # inward for ccw
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return float(np.min(np.einsum("ij,ij->i", point - poly, normals)))
+
+
+def closest_in_shrunk_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> np.ndarray:
+    """The point of the triangle ``tri`` (3, 2), shrunk inward by ``margin``, closest to ``point``.
+
+    The inward offset of all edges by ``margin`` is the homothety about the incentre with
+    ratio ``(r - margin) / r`` (``r`` the inradius).
+
+    Raises:
+        ScenarioError: the margin is not smaller than the inradius.
+    """
+    a = np.linalg.norm(tri[1] - tri[2])
+    b = np.linalg.norm(tri[2] - tri[0])
+    c = np.linalg.norm(tri[0] - tri[1])
+    incentre = (a * tri[0] + b * tri[1] + c * tri[2]) / (a + b + c)
+    area = 0.5 * abs(
+        (tri[1, 0] - tri[0, 0]) * (tri[2, 1] - tri[0, 1])
+        - (tri[2, 0] - tri[0, 0]) * (tri[1, 1] - tri[0, 1])
+    )
+    r = 2.0 * area / (a + b + c)
+    if margin >= r:
+        raise ScenarioError(
+            f"stability margin {margin:.3f} m is not below the support triangle's inradius "
+            f"{r:.3f} m; use a smaller margin or wider footholds"
+        )
+    shrunk = incentre + (tri - incentre) * (r - margin) / r
+    if support_margin(point, shrunk) >= 0.0:
+        return np.array(point, dtype=float)
+    best, dist = shrunk[0], np.inf
+    for i in range(3):
+        p0, p1 = shrunk[i], shrunk[(i + 1) % 3]
+        d = p1 - p0
+        s = float(np.clip((point - p0) @ d / (d @ d), 0.0, 1.0))
+        cand = p0 + s * d
+        dc = float(np.linalg.norm(point - cand))
+        if dc < dist:
+            best, dist = cand, dc
+    return best
+
+
+def _rot2(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+@dataclass(frozen=True)
+class PoseSinusoids:
+    """Stand and track a body pose: height, roll, pitch and yaw sinusoids, feet fixed.
+
+    Attributes:
+        base0: trunk position at rest (3,) [m].
+        feet0: foot positions (4, 3) [m].
+        amplitude: (height [m], roll, pitch, yaw [rad]).
+        frequency: (height, roll, pitch, yaw) [Hz].
+        start: time the motion starts [s] (a smooth ramp of the amplitude over 0.5 s).
+    """
+
+    base0: np.ndarray
+    feet0: np.ndarray
+    amplitude: tuple[float, float, float, float] = (0.02, 0.08, 0.08, 0.1)
+    frequency: tuple[float, float, float, float] = (0.5, 0.7, 0.6, 0.4)
+    start: float = 0.2
+
+    def __call__(self, t: float) -> BodyFootReference:
+        """The reference at ``t`` [s]."""
+        tt = max(t - self.start, 0.0)
+        ramp, dramp, _ = min_jerk(tt / 0.5)
+        w = 2.0 * np.pi * np.asarray(self.frequency)
+        a = np.asarray(self.amplitude)
+        val = ramp * a * np.sin(w * tt)
+        rate = a * (dramp / 0.5 * np.sin(w * tt) + ramp * w * np.cos(w * tt))
+        zeros = np.zeros((4, 3))
+        return BodyFootReference(
+            self.base0 + np.array([0.0, 0.0, val[0]]), np.array([0.0, 0.0, rate[0]]),
+            val[1:].copy(), rate[1:].copy(), self.feet0, zeros, zeros, np.ones(4, dtype=bool),
+        )
+
+
+class _Phase(NamedTuple):
+    t0: float
+    t1: float
+    leg: int  # -1 for a shift phase
+    base0: np.ndarray  # (x, y, z, yaw)
+    base1: np.ndarray
+    feet: np.ndarray  # footholds at the start of the phase (4, 3)
+    foot1: np.ndarray  # touch-down point of the swing leg (3,)
+    height: float  # swing bump height [m]
+
+
+class CrawlGait:
+    """The crawl plan (see the module docstring).
+
+    Args:
+        base0: trunk position at rest (3,) [m] (heading 0).
+        feet0: foot positions at rest (4, 3) [m].
+        com_offset: centre of mass minus trunk position in the trunk frame, x-y (2,) [m].
+        velocity: ``(vx, vy, yaw rate)`` in the body frame [m/s, m/s, rad/s].
+        cycles: number of gait cycles (four steps each).
+        shift_time: duration of a shift phase [s].
+        swing_time: duration of a swing phase [s].
+        swing_height: foot clearance [m].
+        margin: stability margin of the CoM target inside the support triangle [m].
+        height_map: ground height [m] at a world ``(x, y)``.
+        start: time the first shift starts [s].
+
+    Raises:
+        ScenarioError: non-positive durations or a margin the triangles cannot hold.
+    """
+
+    def __init__(
+        self,
+        base0: np.ndarray,
+        feet0: np.ndarray,
+        com_offset: np.ndarray,
+        velocity: tuple[float, float, float],
+        cycles: int,
+        shift_time: float = 0.3,
+        swing_time: float = 0.3,
+        swing_height: float = 0.04,
+        margin: float = 0.03,
+        height_map: Callable[[float, float], float] = lambda x, y: 0.0,
+        start: float = 0.3,
+    ) -> None:
+        if shift_time <= 0 or swing_time <= 0 or cycles < 1:
+            raise ScenarioError("shift_time and swing_time must be > 0 and cycles >= 1")
+        self.feet0 = np.array(feet0, dtype=float)
+        self.base0 = np.array(base0, dtype=float)
+        self.com_offset = np.asarray(com_offset, dtype=float)
+        self.offsets = self.feet0[:, :2] - self.base0[:2]
+        self.foot_z = float(self.feet0[:, 2].mean() - height_map(*self.base0[:2]))
+        self.height = float(self.base0[2] - self.feet0[:, 2].mean())
+        self.margin = margin
+        self.height_map = height_map
+        step = np.asarray(velocity, dtype=float) * (shift_time + swing_time)  # per quarter
+        # progress poses P(j), j quarter cycles
+        n_phase = 4 * cycles
+        poses = [np.array([self.base0[0], self.base0[1], 0.0])]
+        for _ in range(n_phase + 2):
+            x, y, yaw = poses[-1]
+            mid = yaw + 0.5 * step[2]
+            dxy = _rot2(mid) @ step[:2]
+            poses.append(np.array([x + dxy[0], y + dxy[1], yaw + step[2]]))
+        self.poses = poses
+        self.phases: list[_Phase] = []
+        feet = self.feet0.copy()
+        base = np.array([*self.base0, 0.0])
+        t = start
+        for k in range(n_phase):
+            leg = SEQUENCE[k % 4]
+            yaw = poses[k + 1][2]
+            target = self._shift_target(feet, [i for i in range(4) if i != leg], yaw)
+            self.phases.append(_Phase(t, t + shift_time, -1, base, target, feet.copy(),
+                                      feet[leg].copy(), 0.0))  # fmt: skip
+            t += shift_time
+            base = target
+            p = poses[k + 2]
+            xy = p[:2] + _rot2(p[2]) @ self.offsets[leg]
+            foot1 = np.array([xy[0], xy[1], height_map(*xy) + self.foot_z])
+            h = swing_height + max(0.0, foot1[2] - feet[leg, 2])
+            self.phases.append(_Phase(t, t + swing_time, leg, base, base, feet.copy(), foot1, h))
+            t += swing_time
+            feet[leg] = foot1
+        final = self._shift_target(feet, [0, 1, 2, 3], poses[n_phase][2])
+        self.phases.append(_Phase(t, t + shift_time, -1, base, final, feet.copy(),
+                                  feet[0].copy(), 0.0))  # fmt: skip
+        self.end_time = t + shift_time
+        self._starts = [ph.t0 for ph in self.phases]
+        self.distance = float(np.linalg.norm(final[:2] - self.phases[0].base0[:2]))
+
+    def _shift_target(self, feet: np.ndarray, stance: list[int], yaw: float) -> np.ndarray:
+        """Trunk (x, y, z, yaw) putting the CoM in the stance triangle (or quad), with margin."""
+        centroid = feet[:, :2].mean(axis=0)
+        com = (
+            closest_in_shrunk_triangle(centroid, feet[stance, :2], self.margin)
+            if len(stance) == 3
+            else centroid
+        )
+        xy = com - _rot2(yaw) @ self.com_offset
+        ground = float(np.mean([feet[i, 2] for i in range(4)])) - self.foot_z
+        return np.array([xy[0], xy[1], ground + self.foot_z + self.height, yaw])
+
+    def __call__(self, t: float) -> BodyFootReference:
+        """The reference at ``t`` [s] (holds the first pose before the start, the last after)."""
+        k = bisect.bisect_right(self._starts, t) - 1
+        if k < 0:
+            ph = self.phases[0]
+            return self._pose(ph.base0, np.zeros(4), ph.feet, -1, 0.0, ph)
+        ph = self.phases[k]
+        dur = ph.t1 - ph.t0
+        tau = (t - ph.t0) / dur
+        s, ds, _ = min_jerk(tau)
+        base = ph.base0 + s * (ph.base1 - ph.base0)
+        dbase = ds / dur * (ph.base1 - ph.base0)
+        return self._pose(base, dbase, ph.feet, ph.leg if t < ph.t1 else -1, tau, ph)
+
+    def _pose(
+        self, base: np.ndarray, dbase: np.ndarray, feet: np.ndarray, leg: int, tau: float,
+        ph: _Phase,
+    ) -> BodyFootReference:
+        feet = feet.copy()
+        vel = np.zeros((4, 3))
+        acc = np.zeros((4, 3))
+        stance = np.ones(4, dtype=bool)
+        if leg >= 0:
+            dur = ph.t1 - ph.t0
+            p0, p1 = ph.feet[leg], ph.foot1
+            s, ds, dds = min_jerk(tau)
+            b, db, ddb = bump(tau)
+            feet[leg] = p0 + s * (p1 - p0)
+            feet[leg, 2] += ph.height * b
+            vel[leg] = ds / dur * (p1 - p0)
+            vel[leg, 2] += ph.height * db / dur
+            acc[leg] = dds / dur**2 * (p1 - p0)
+            acc[leg, 2] += ph.height * ddb / dur**2
+            stance[leg] = False
+        return BodyFootReference(
+            base[:3].copy(), dbase[:3].copy(), np.array([0.0, 0.0, base[3]]),
+            np.array([0.0, 0.0, dbase[3]]), feet, vel, acc, stance,
+        )
