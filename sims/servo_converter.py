@@ -24,9 +24,11 @@ theta)``. It is written here on the servo's torque map rather than the joint's m
 - control (9): ``u = q + dz^-1((tau_d + kv_hat qd - b_hat) / kp_hat)``, the inverse of
   the model, limited to the proportional zone (outside it the servo saturates and
   "the original actuator controller will take care of the servo");
-- adaptation (10): ``theta_hat' = gamma phi e / (1 + phi' phi)`` with the prediction
-  error ``e = tau - phi' theta_hat``: the scalar-``P`` (``F' P = 1``) normalised form of
-  the readable law, with ``kp_hat`` kept above half its datasheet value (projection).
+- adaptation (10): ``theta_hat' = P phi e`` with the prediction error
+  ``e = tau - phi' theta_hat`` and ``P`` the least-squares covariance (started from the
+  identification's, updated recursively with forgetting rate ``gamma``): the readable
+  law's ``gamma P`` in its least-squares form, with ``kp_hat`` kept above half its
+  datasheet value (projection).
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ class AdaptiveTorqueConverter:
         dead_zone_deg: the servo's dead zone [deg] (0.29 in 001).
         zone_deg: the proportional (AC) zone [deg] (18.56 in 001).
         identify_time: length of the least-squares window (8) [s].
-        gamma: adaptation gain of (10) [1/s].
+        gamma: forgetting rate of the adaptive law (10) [1/s] (memory ``1/gamma``).
         prior: weight pulling the identification toward the datasheet values.
 
     Raises:
@@ -64,8 +66,8 @@ class AdaptiveTorqueConverter:
         dead_zone_deg: float = AX12_DEAD_ZONE_DEG,
         zone_deg: float = AX12_PROPORTIONAL_ZONE_DEG,
         identify_time: float = 0.5,
-        gamma: float = 50.0,
-        prior: float = 1e-4,
+        gamma: float = 0.5,
+        prior: float = 1e-6,
     ) -> None:
         kp = np.asarray(kp_nominal, dtype=float)
         if np.any(kp <= 0.0) or zone_deg <= 0.0 or dead_zone_deg < 0.0 or gamma < 0.0:
@@ -90,6 +92,7 @@ class AdaptiveTorqueConverter:
         self._g = np.zeros((n, N_PARAMS))  # sum phi tau
         self._phi = np.zeros((n, N_PARAMS))
         self._phi[:, 2] = 1.0
+        self._P = np.zeros((n, N_PARAMS, N_PARAMS))  # the covariance of (10)
         self._identified = False
         self.u = np.zeros(n)
         self.error = np.zeros(n)
@@ -141,6 +144,14 @@ class AdaptiveTorqueConverter:
             for j in range(self.n):
                 A = self._H[j] + scale[j] * np.eye(N_PARAMS)
                 self.theta[j] = np.linalg.solve(A, self._g[j] + scale[j] * self._nominal[j])
-        norm = 1.0 + np.einsum("ij,ij->i", phi, phi)
-        self.theta += (self.gamma * dt) * phi * (self.error / norm)[:, None]
+                self._P[j] = np.linalg.inv(A)
+        # (10) with P the least-squares covariance, forgetting over 1/gamma seconds
+        lam = 1.0 - min(self.gamma * dt, 0.5)
+        P = self._P
+        Pphi = np.einsum("ijk,ik->ij", P, phi)
+        den = lam + np.einsum("ij,ij->i", phi, Pphi)
+        gain = Pphi / den[:, None]
+        self.theta += gain * self.error[:, None]
+        P -= gain[:, :, None] * Pphi[:, None, :]
+        P /= lam
         np.maximum(self.theta[:, 0], 0.5 * self.kp_nominal, out=self.theta[:, 0])

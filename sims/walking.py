@@ -177,7 +177,7 @@ class HumanoidWalk(Scenario):
         ])  # fmt: skip
         self.torso = int(model.jnt_bodyid[0])  # the free-floating base
         self.tick = 0
-        self.zmp = np.full(2, np.nan)
+        self.zmp = self.sensors.measure(data).zmp  # read again after every tick
         self._dz = np.zeros(r.model.nv - 6)
         if self.servo:
             self.converter = AdaptiveTorqueConverter(self.servo_kp,
@@ -186,7 +186,6 @@ class HumanoidWalk(Scenario):
     def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
         """Measured ZMP (12), plan, whole-body QP; on servos, the converter's positions."""
         data = physics.data
-        self.zmp = self.sensors.measure(data).zmp
         self._q, self._v = self.frame.to_pin(data.qpos, data.qvel)
         tau, sol = self.ctl.step(self.tick, data.time, self._q, self._v, self.zmp)
         self.tick += 1
@@ -211,14 +210,9 @@ class HumanoidWalk(Scenario):
         data, ctl, plan = physics.data, self.ctl, self.plan
         k = ctl.k
         meas = self.sensors.measure(data)
+        self.zmp = meas.zmp
         check = self.contact_zmp.measure(physics.model, data)
-        total = meas.force.sum()
-        pts = []
-        for f in range(2):
-            if total > 0 and meas.force[f] > LOADED * total:
-                for i in range(4):
-                    pts.append((self.Rg.T @ data.site_xpos[self.corner_sites[4 * f + i]])[:2])
-        margin = support_margin(np.array(pts), meas.zmp) if pts else float("nan")
+        corners = (data.site_xpos[self.corner_sites] @ self.Rg)[:, :2]
         tau = data.sensordata[self.tau_adr]
         if self.servo:
             self.converter.observe(data.time, tau, data.ctrl, self._q[7:], self._v[6:],
@@ -231,7 +225,7 @@ class HumanoidWalk(Scenario):
             "zmp_ref": np.array([plan.x_ref[k], plan.y_ref[k]]),
             "zmp_plan": ctl.cart.zmp,
             "support": np.array([plan.x_min[k], plan.x_max[k], plan.y_min[k], plan.y_max[k]]),
-            "support_margin": margin,
+            "corners": corners.reshape(-1),
             "com": com.copy(),
             "com_ref": ctl.com_ref[:, 0].copy(),
             "foot_force": meas.force,
@@ -259,8 +253,8 @@ class HumanoidWalk(Scenario):
         err = columns["zmp"][ok] - columns["zmp_ref"][ok]
         chk = columns["zmp"][ok] - columns["zmp_contact"][ok]
         chk = chk[np.all(np.isfinite(chk), axis=1)]
-        margin = columns["support_margin"][ok]
-        margin = margin[np.isfinite(margin)]
+        margin = support_margins(columns["corners"][ok], columns["foot_force"][ok],
+                                 columns["zmp"][ok])  # fmt: skip
         plan, sup = columns["zmp_plan"], columns["support"]
         out_x = np.maximum(sup[:, 0] - plan[:, 0], plan[:, 0] - sup[:, 1])
         out_y = np.maximum(sup[:, 2] - plan[:, 1], plan[:, 1] - sup[:, 3])
@@ -295,6 +289,24 @@ class HumanoidWalk(Scenario):
         return files
 
 
+def support_margins(corners: np.ndarray, force: np.ndarray, zmp: np.ndarray) -> np.ndarray:
+    """Per tick, the ZMP's signed distance to the loaded soles' convex hull [m] (> 0 inside).
+
+    Args:
+        corners: (n, 16) the eight sole corners' (x, y) in the ground frame, left foot first.
+        force: (n, 2) each foot's normal force [N]; a foot under 5 % of the total is unloaded.
+        zmp: (n, 2) the measured ZMP.
+    """
+    out = np.full(corners.shape[0], np.nan)
+    pts = corners.reshape(-1, 8, 2)
+    loaded = force > LOADED * force.sum(axis=1, keepdims=True)
+    for i in range(corners.shape[0]):
+        sel = np.repeat(loaded[i], 4)
+        if sel.any():
+            out[i] = support_margin(pts[i, sel], zmp[i])
+    return out[np.isfinite(out)]
+
+
 class HumanoidSlope(HumanoidWalk):
     """Walking on a slope (001, Fig. 7): 20 deg uphill by default, negative for downhill."""
 
@@ -309,7 +321,7 @@ class HumanoidPush(HumanoidWalk):
     name: ClassVar[str] = "humanoid-push"
     summary: ClassVar[str] = "001: lateral push in single support, LQ preview vs constrained QP"
     default_duration: ClassVar[float] = 3.0
-    defaults: ClassVar[dict[str, object]] = {"push_force": 3.0, "n_steps": 4}
+    defaults: ClassVar[dict[str, object]] = {"push_force": 1.5, "n_steps": 4}
 
 
 class HumanoidServo(HumanoidWalk):

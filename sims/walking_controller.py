@@ -215,7 +215,10 @@ class SoleContactWBID(WholeBodyID):
     def update(
         self, q: np.ndarray, v: np.ndarray, tasks: Tasks, stance: np.ndarray
     ) -> dict[str, np.ndarray]:
-        """:meth:`WholeBodyID.update`, then the stance corners' accelerations made soft."""
+        """:meth:`WholeBodyID.update`, then the stance corners' accelerations made soft.
+
+        Call :meth:`set_tasks` after it: the cost's linear term uses the new weights.
+        """
         fields = super().update(q, v, tasks, stance)
         if not hasattr(self, "_ws"):  # the base constructor's first update
             return fields
@@ -228,7 +231,6 @@ class SoleContactWBID(WholeBodyID):
                 self._ub[s0 + 3 * i : s0 + 3 * i + 3] = np.inf
         ps = self._P[self._is, self._is]
         ps[np.diag_indices(3 * self.n_contacts)] = self._ws
-        self.set_tasks(tasks)
         return fields
 
     def set_tasks(self, tasks: Tasks) -> dict[str, np.ndarray]:

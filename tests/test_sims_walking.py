@@ -1,0 +1,108 @@
+"""Preview-ZMP walking (001): ZMP (12), converter, short closed-loop runs with thresholds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sims
+from sims.servo_converter import AdaptiveTorqueConverter
+from sims.walking_controller import gait_schedule, make_plan, swing_point
+from sims.walking_plant import WALKERS, dead_zone
+from sims.walking_zmp_measure import support_margin, zmp_eq12
+from workbench.errors import ScenarioError
+
+
+def test_eq12_puts_the_zmp_at_the_loaded_corner_and_at_the_centre_when_even():
+    l1, l2 = 0.035, 0.025
+    assert zmp_eq12(np.array([1.0, 1.0, 1.0, 1.0]), l1, l2) == (0.0, 0.0)
+    # f2 front-left alone: (+l1, +l2); f3 rear-right alone: (-l1, -l2)
+    assert zmp_eq12(np.array([0.0, 2.0, 0.0, 0.0]), l1, l2) == pytest.approx((l1, l2))
+    assert zmp_eq12(np.array([0.0, 0.0, 3.0, 0.0]), l1, l2) == pytest.approx((-l1, -l2))
+    # front pair 3:1 over the rear pair: px = l1 (3 - 1) / 4
+    assert zmp_eq12(np.array([0.5, 1.5, 0.5, 1.5]), l1, l2) == pytest.approx((l1 / 2, 0.0))
+
+
+def test_support_margin_of_a_rectangle():
+    rect = np.array([[-0.035, -0.025], [0.035, -0.025], [0.035, 0.025], [-0.035, 0.025]])
+    assert support_margin(rect, np.zeros(2)) == pytest.approx(0.025)
+    assert support_margin(rect, np.array([0.045, 0.0])) == pytest.approx(-0.01)
+    assert support_margin(rect, np.array([0.0, 0.02])) == pytest.approx(0.005)
+
+
+def test_gait_schedule_alternates_feet_and_swing_ends_on_the_footstep():
+    walker = WALKERS["minihumanoid"]
+    plan = make_plan(walker, 4)
+    swings = gait_schedule(plan)
+    assert len(swings) == 5  # 4 steps and the closing step
+    assert [s.foot for s in swings] == [0, 1, 0, 1, 0]
+    for s in swings:
+        p0, v0, _ = swing_point(s, s.t0, 0.02)
+        p1, v1, _ = swing_point(s, s.t1, 0.02)
+        pm, _, _ = swing_point(s, 0.5 * (s.t0 + s.t1), 0.02)
+        np.testing.assert_allclose(p0[:2], s.start)
+        np.testing.assert_allclose(p1[:2], s.end)
+        assert p0[2] == p1[2] == 0.0 and pm[2] == pytest.approx(0.02)
+        np.testing.assert_allclose(v0, 0.0, atol=1e-12)
+        np.testing.assert_allclose(v1, 0.0, atol=1e-12)
+
+
+def test_dead_zone():
+    out = np.zeros(3)
+    dead_zone(np.array([0.001, -0.01, 0.01]), 0.005, out)
+    np.testing.assert_allclose(out, [0.0, -0.005, 0.005])
+
+
+def test_converter_identifies_a_servo_with_back_emf_and_inverts_it():
+    """Least squares (8) then adaptation (10) on a simulated servo tau = kp dz(u-q) - kv qd + b."""
+    kp_true, kv_true, b_true = 4.0, 0.24, 0.02
+    conv = AdaptiveTorqueConverter(np.array([4.63]), identify_time=0.5)
+    rng = np.random.default_rng(0)
+    dt = 1e-3
+    for k in range(6000):
+        t = k * dt
+        q = np.array([0.3 * np.sin(3 * t)])
+        qd = np.array([0.9 * np.cos(3 * t)])
+        tau_d = np.array([0.3 * np.sin(5 * t) + 0.05 * rng.normal()])
+        u = conv.command(tau_d, q, qd).copy()
+        e = np.zeros(1)
+        dead_zone(u - q, conv.dead, e)
+        tau = kp_true * e - kv_true * qd + b_true
+        conv.observe(t, tau, u, q, qd, dt)
+    np.testing.assert_allclose(conv.theta[0], [kp_true, kv_true, b_true], rtol=0.02, atol=2e-3)
+    # the inverted model gives the torque asked for
+    q, qd, tau_d = np.array([0.1]), np.array([0.5]), np.array([0.2])
+    u = conv.command(tau_d, q, qd)
+    dead_zone(u - q, conv.dead, e)
+    assert kp_true * e[0] - kv_true * qd[0] + b_true == pytest.approx(0.2, abs=0.01)
+
+
+def test_unknown_walker_is_refused():
+    with pytest.raises(ScenarioError, match="unknown walker 'asimo'; valid: minihumanoid, talos"):
+        sims.scenario_class("humanoid-walk")(robot="asimo")
+
+
+@pytest.mark.parametrize("planner", ["lq", "qp"])
+def test_level_walk_tracks_the_zmp_reference_inside_the_support(planner):
+    res = sims.run("humanoid-walk", controller=planner, duration=2.0, n_steps=2)
+    m = res.metrics
+    assert res.status == "ok", res.reason
+    assert m["fell"] == 0.0
+    assert m["rms_zmp_error_x"] < 0.01 and m["rms_zmp_error_y"] < 0.01
+    assert m["max_zmp_error_y"] < 0.025
+    assert m["zmp_outside_fraction"] == 0.0 and m["min_support_margin"] > 0.0
+    assert m["rms_zmp_check"] < 1e-3  # eq. (12) agrees with the plant's contact forces
+    assert m["fallbacks"] == 0.0
+    assert m["distance"] > 0.03  # it walked forward
+
+
+def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside():
+    runs = {
+        planner: sims.run("humanoid-push", controller=planner, duration=1.8, n_steps=2).metrics
+        for planner in ("lq", "qp")
+    }
+    lq, qp = runs["lq"], runs["qp"]
+    assert lq["plan_outside_fraction"] > 0.05 and lq["max_plan_excursion"] > 0.02
+    assert qp["plan_outside_fraction"] == 0.0 and qp["max_plan_excursion"] == 0.0
+    assert qp["rms_zmp_error_y"] < lq["rms_zmp_error_y"]
+    assert qp["fell"] == 0.0
