@@ -8,7 +8,6 @@ from sims.quadruped import QuadrupedCrawl, QuadrupedPush, QuadrupedStand
 from sims.scenario import Scenario
 from sims.skidsteer import SkidsteerCircle, SkidsteerRotate
 from sims.walking import HumanoidPush, HumanoidServo, HumanoidSlope, HumanoidWalk
-from sims.walking import HumanoidPush, HumanoidServo, HumanoidSlope, HumanoidWalk
 
 SCENARIOS: dict[str, type[Scenario]] = {
     SkidsteerCircle.name: SkidsteerCircle,
@@ -22,10 +21,6 @@ SCENARIOS: dict[str, type[Scenario]] = {
     LwrClimb.name: LwrClimb,
     LwrWard.name: LwrWard,
     LwrWardAvoid.name: LwrWardAvoid,
-    HumanoidWalk.name: HumanoidWalk,
-    HumanoidSlope.name: HumanoidSlope,
-    HumanoidPush.name: HumanoidPush,
-    HumanoidServo.name: HumanoidServo,
     HumanoidWalk.name: HumanoidWalk,
     HumanoidSlope.name: HumanoidSlope,
     HumanoidPush.name: HumanoidPush,
