@@ -186,6 +186,8 @@ class QuadrupedController:
         self._Jb = np.zeros((self.nc, 3, 6))
         self._err = np.zeros((self.nc, 3))
         self._v_des = np.zeros(self.nv)
+        self._warm = False
+        self._stance = np.zeros(self.nc, dtype=bool)
         self.q_des = robot.q0.copy()
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
@@ -227,8 +229,8 @@ class QuadrupedController:
     def desired(self, ref: BodyFootReference) -> tuple[np.ndarray, np.ndarray]:
         """``(q_d, v_d)`` (Pinocchio conventions) realising the plan's trunk pose and feet.
 
-        Two Newton steps per tick on every leg at once, warm-started from the last tick's
-        solution (the plan moves by millimetres per tick).
+        One Newton step per tick on every leg at once, warm-started from the last tick's
+        solution (the plan moves by millimetres per tick, so the step converges it).
         """
         model, data, q = self.model, self.ikdata, self.q_des
         R = pin.rpy.rpyToMatrix(*ref.rpy)
@@ -237,7 +239,7 @@ class QuadrupedController:
         Jl, err, Jb = self._Jl, self._err, self._Jb
         for it in range(3):
             pin.computeJointJacobians(model, data, q)
-            if it == 2:
+            if it == 2 or (it == 1 and self._warm):
                 break
             pin.updateFramePlacements(model, data)
             for i, fid in enumerate(self.fids):
@@ -256,6 +258,7 @@ class QuadrupedController:
             Jb[i] = J[:, :6]
         err[:] = ref.feet_vel - Jb @ v[:6]
         v[self._v_legs] = np.linalg.solve(Jl, err[..., None])[..., 0].ravel()
+        self._warm = True
         return q, v
 
     # -- the tick -----------------------------------------------------------------------
@@ -300,6 +303,9 @@ class QuadrupedController:
                 )
         tasks = wb.zero_tasks()._replace(com=a_com, orientation=a_ori, posture=a_post, swing=swing)
         fields = wb.update(q, v, tasks, ref.stance)
+        if np.array_equal(self._stance, ref.stance):
+            del fields["lb"], fields["ub"]  # the bounds change only with the contact schedule
+        self._stance[:] = ref.stance
         self.backend.update(**fields)
         sol = self.backend.solve()
         solve_time, iterations = sol.solve_time, max(sol.iterations, 0)
@@ -353,8 +359,8 @@ class QuadrupedController:
             return Ya
         Jc = np.vstack(rows)
         Jb, Ja = Jc[:, :6], Jc[:, 6:]
-        X = Jb @ np.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Yb)
-        return Ya - Ja.T @ X
+        T = np.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja).T  # Ja' Jb (Jb'Jb)^-1
+        return Ya - T @ Yb
 
     def _clf(
         self, clf: RobustClfQP, tau0: np.ndarray, e: np.ndarray, ed: np.ndarray,

@@ -35,6 +35,10 @@ from workbench.errors import ScenarioError
 PAYLOAD_BODY = "payload"
 """Name of the payload body in the plant."""
 
+FOOT_SOLREF = (0.004, 1.0)
+"""MuJoCo contact time constant [s] and damping ratio of the feet: stiffer than the default
+(0.02, 1), whose soft contact lets a loaded foot creep by centimetres per second."""
+
 
 class RobustBounds(NamedTuple):
     """The uncertainty bounds of (2)-(4), on scaled parameters.
@@ -217,5 +221,6 @@ def build_plant(
         geom = spec.geom(robot.mj_contact_geoms[frame])
         geom.friction = [mu * mismatch.friction_scale, 0.005, 0.0001]
         geom.priority = 2
+        geom.solref = list(FOOT_SOLREF)
     terrain.add_to(spec, random_state)
     return spec.compile(), factors

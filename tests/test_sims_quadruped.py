@@ -1,0 +1,195 @@
+"""The quadruped of 000: plant mismatch, crawl geometry, regressor, closed-loop stand/push/crawl."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import robots
+import sims
+from sims.compare import compare
+from sims.quadruped_controller import QuadrupedController
+from sims.quadruped_gait import CrawlGait, closest_in_shrunk_triangle, support_margin
+from sims.quadruped_plant import PAYLOAD_BODY, ModelMismatch, build_plant
+from sims.quadruped_terrain import Terrain
+from workbench.errors import ScenarioError
+
+# -- plant, bounds, geometry (no closed loop) ----------------------------------------------
+
+
+def test_plant_carries_the_mismatch() -> None:
+    robot = robots.load("solo12")
+    mm = ModelMismatch(payload=0.3, link_mass_error=0.1, friction_scale=0.75)
+    model, factors = build_plant(robot, mm, Terrain(), 0.6, np.random.default_rng(3))
+    trunk = robot.model.inertias[1].mass
+    assert model.body(PAYLOAD_BODY).mass[0] == pytest.approx(0.3 * trunk)
+    assert np.all(np.abs(factors - 1.0) <= 0.1) and np.ptp(factors) > 0.01
+    plant_mass = float(model.body_subtreemass[1])
+    assert plant_mass == pytest.approx(
+        1.3 * trunk + sum(robot.model.inertias[j].mass * f for j, f in enumerate(factors, 2))
+    )
+    for frame in robot.contact_frames:
+        assert model.geom(robot.mj_contact_geoms[frame]).friction[0] == pytest.approx(0.45)
+    knee = model.joint(robot.actuated_joints[2])
+    assert knee.frictionloss[0] == pytest.approx(0.004 * robot.torque_limits[2])
+
+
+def test_bounds_grow_with_the_payload() -> None:
+    robot = robots.load("go2")
+    none, full = ModelMismatch(payload=0.0).bounds(robot), ModelMismatch(payload=0.3).bounds(robot)
+    assert full.rho > none.rho > 0.0
+    assert none.w[0] == pytest.approx(np.linalg.norm(0.004 * robot.torque_limits))
+    assert full.scale.shape == (10 * (robot.model.njoints - 1),)
+
+
+def test_mismatch_and_terrain_refuse_bad_values() -> None:
+    with pytest.raises(ScenarioError, match=r"payload = 1.5; valid range \[0.0, 1.0\]"):
+        ModelMismatch(payload=1.5)
+    with pytest.raises(ScenarioError, match="unknown terrain 'ice'; valid terrains: flat, rough"):
+        Terrain(kind="ice")
+
+
+def test_rough_terrain_has_steps_and_a_flat_start() -> None:
+    t = Terrain(kind="rough", step_height=0.03)
+    h = t.heights(np.random.default_rng(0))
+    axis = np.linspace(-t.half_size, t.half_size, t.cells)
+    near = np.hypot(axis[None, :], axis[:, None]) < t.flat_radius
+    assert np.all(h[near] == 0.0) and 0.025 < h.max() <= 0.03
+    assert len(np.unique(np.round(h[~near], 6))) > 100
+
+
+def test_support_margin_of_a_square() -> None:
+    square = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+    assert support_margin(np.zeros(2), square) == pytest.approx(1.0)
+    assert support_margin(np.array([1.5, 0.0]), square) == pytest.approx(-0.5)
+    tri = square[:3]
+    p = closest_in_shrunk_triangle(np.array([1.0, -1.0]), tri, 0.1)
+    assert support_margin(p, tri) == pytest.approx(0.1)
+    with pytest.raises(ScenarioError, match="not below the support triangle's inradius"):
+        closest_in_shrunk_triangle(np.zeros(2), tri, 1.0)
+
+
+@pytest.mark.parametrize("velocity", [(0.06, 0.0, 0.0), (0.0, 0.06, 0.0), (0.06, 0.0, 0.06)])
+def test_crawl_plan_keeps_the_com_inside_each_triangle(velocity: tuple[float, ...]) -> None:
+    robot = robots.load("solo12")
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q0)
+    feet = np.array([data.oMf[robot.model.getFrameId(f)].translation for f in robot.contact_frames])
+    offset = np.array([0.01, -0.005])
+    gait = CrawlGait(robot.q0[:3], feet, offset, velocity, cycles=3, margin=0.03)
+    for ph in gait.phases:
+        if ph.leg < 0:
+            continue
+        ref = gait(0.5 * (ph.t0 + ph.t1))
+        assert ref.stance.sum() == 3 and not ref.stance[ph.leg]
+        yaw = ref.rpy[2]
+        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        com = ref.base_pos[:2] + rot @ offset
+        assert support_margin(com, ref.feet[ref.stance, :2]) >= 0.03 - 1e-9
+        assert ref.feet[ph.leg, 2] > feet[ph.leg, 2] + 0.01  # lifted mid-swing
+    assert gait.distance > 0.3
+
+
+def test_regressor_gives_the_least_norm_stance_torques() -> None:
+    """``Y_s K0_s`` (module docstring of quadruped_controller) against a pseudo-inverse."""
+    robot = robots.load("solo12")
+    ctl = QuadrupedController(
+        robot, "daqp", "mid", "continuous", ModelMismatch(payload=0.3).bounds(robot), 0.6, 1e-3
+    )
+    rng = np.random.default_rng(1)
+    q = pin.integrate(robot.model, robot.q0, rng.normal(scale=0.05, size=robot.model.nv))
+    v, a = rng.normal(size=robot.model.nv), rng.normal(size=robot.model.nv)
+    stance = np.array([True, True, False, True])
+    pin.computeAllTerms(robot.model, ctl.wbid.data, q, v)
+    Y = ctl.regressor(q, v, a, stance)
+    rnea = pin.rnea(robot.model, robot.model.createData(), q, v, a)
+    d = robot.model.createData()
+    pin.computeJointJacobians(robot.model, d, q)
+    Jc = np.vstack([
+        pin.getFrameJacobian(robot.model, d, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        for fid, s in zip(ctl.fids, stance, strict=True) if s
+    ])  # fmt: skip
+    f = np.linalg.pinv(Jc[:, :6].T) @ rnea[:6]
+    np.testing.assert_allclose(Y @ ctl.K0, rnea[6:] - Jc[:, 6:].T @ f, atol=1e-6)
+
+
+# -- closed loop ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def stand_payload() -> dict[str, sims.RunResult]:
+    return {
+        c: sims.run("quadruped-stand", controller=c, duration=1.5, payload=0.3)
+        for c in ("nominal", "continuous", "clf")
+    }
+
+
+def test_stand_with_payload_robust_term_tracks_better(stand_payload: dict) -> None:
+    off, on, clf = (stand_payload[c].metrics for c in ("nominal", "continuous", "clf"))
+    for m in (off, on, clf):
+        assert m["fell"] == 0 and m["fallbacks"] == 0
+    assert off["rms_height_error"] > 0.008  # the payload sags the nominal controller
+    assert on["rms_height_error"] < 0.5 * off["rms_height_error"]
+    assert on["rms_pitch_error"] < off["rms_pitch_error"]
+    assert clf["rms_height_error"] < 0.2 * off["rms_height_error"]
+    assert clf["clf_failures"] == 0
+
+
+def test_discontinuous_law_chatters_more_than_the_boundary_layer(stand_payload: dict) -> None:
+    disc = sims.run("quadruped-stand", controller="discontinuous", duration=0.8, payload=0.3)
+    assert disc.status == "ok"
+    cont = stand_payload["continuous"].metrics["chattering_index"]
+    assert disc.metrics["chattering_index"] > 50.0 * cont
+
+
+def test_crawl_forward_on_flat_ground() -> None:
+    res = sims.run("quadruped-crawl", controller="continuous", duration=3.2)
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0
+    assert m["distance"] > 0.1  # the first steps of the 2 m plan
+    assert m["min_support_margin"] > 0.005 and m["com_outside_ticks"] == 0
+    assert m["pyramid_violations"] == 0
+    assert m["slip_ticks"] < 0.15 * 3200
+    assert m["rms_xy_error"] < 0.01 and m["rms_height_error"] < 0.005
+    stance = res.columns["stance"]
+    assert stance.sum(axis=1).min() == 3  # one leg at a time
+
+
+def test_push_small_survived_large_falls() -> None:
+    small = sims.run("quadruped-push", impulse=0.3, direction="lateral", duration=1.0)
+    large = sims.run("quadruped-push", impulse=8.0, direction="frontal", duration=1.0)
+    assert small.metrics["fell"] == 0 and small.metrics["final_error"] < 0.03
+    assert large.metrics["fell"] == 1 or large.status == "failed"
+
+
+def test_scenario_options_are_checked() -> None:
+    with pytest.raises(ScenarioError, match="unknown robot 'anymal'; valid robots: solo12, go2"):
+        sims.run("quadruped-stand", robot="anymal", duration=0.0)
+    with pytest.raises(ScenarioError, match="unknown crawl direction 'up'; valid: forward"):
+        sims.run("quadruped-crawl", direction="up", duration=0.0)
+    with pytest.raises(ScenarioError, match="unknown push direction 'down'"):
+        sims.run("quadruped-push", direction="down", duration=0.0)
+
+
+def test_compare_runs_the_same_seeded_scenario_on_each_backend() -> None:
+    comp = compare("quadruped-stand", ["daqp", "quadprog"], duration=0.3, payload=0.3)
+    rows = {r["backend"]: r for r in comp.rows()}
+    assert set(rows) == {"daqp", "quadprog"}
+    for r in rows.values():
+        assert r["status"] == "ok" and r["qp_failures"] == 0
+        assert r["solve_time_median"] > 0
+    assert rows["daqp"]["rms_height_error"] == pytest.approx(
+        rows["quadprog"]["rms_height_error"], rel=1e-3, abs=1e-6
+    )
+    table = comp.markdown()
+    assert table.splitlines()[0].startswith("| backend | status | rms_height_error")
+    assert "| daqp | ok |" in table and "| quadprog | ok |" in table
+
+
+def test_plant_payload_changes_the_mujoco_mass() -> None:
+    res_model = build_plant(
+        robots.load("solo12"), ModelMismatch(payload=0.0), Terrain(), 0.6, np.random.default_rng(0)
+    )[0]
+    assert mujoco.mj_name2id(res_model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY) == -1
