@@ -1,0 +1,362 @@
+"""The inpatient-unit runs: the path of Table 4.15 in 002, and past it, with obstacles.
+
+- ``lwr-ward`` (section 4.6.4.1): the 11 trajectories of Table 4.15 through the ward of
+  :mod:`sims.lwr_ward_map`, handing over at 21 cm and stopping at 3 cm from
+  (0.710, 4.555); the thesis reached it in about 60 s with 0.005 m and -0.027 rad error.
+- ``lwr-ward-avoid`` (beyond the thesis): the same path blocked by a bed in the west leg of
+  the corridor and a trolley in the south leg, and walked by people (seeded lanes, speeds
+  and phases). The path follower's body velocity goes through the control-barrier-function
+  filter of ``formulations.CbfSafetyFilter`` (one QP per 40 ms motion period on the chosen
+  backend), which keeps the robot's covering disc ``clearance`` away from every wall,
+  piece of furniture, obstacle and person. Controller ``cbf`` filters; ``none`` runs the
+  same world unfiltered, to show what the filter prevents.
+
+Moving people enter the barrier condition with their velocity ``w``:
+``dh/dt = grad h' (R u - w) >= -alpha h`` (the filter's static condition plus
+``grad h' w``). People make way: near the robot a person stops and steps aside (a
+person standing still on the path in front of the robot would deadlock a filter that
+only ever changes the nominal velocity minimally).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+import solvers
+from formulations.cbf_safety_filter import CbfSafetyFilter
+from sims.lwr_plant import MOTION_PERIOD, world_geom
+from sims.lwr_scenarios import LwrWheeled, TrackingParams
+from sims.lwr_tracking import BodyVelocity, TrackerOutput, Trajectory
+from sims.lwr_ward_map import (
+    ROOMS,
+    START,
+    WALL_THICKNESS,
+    Box,
+    add_ward,
+    furniture,
+    walls,
+    ward_path,
+)
+from sims.scenario import Command, Fallback, LogRow, Physics
+
+ROBOT_RADIUS = 0.45
+"""Radius of the disc covering the robot whatever its hip angles [m]: hip at
+|(0.25, 0.15)| = 0.29 m from the centre, plus the 0.11 m omni bar and the 0.05 m wheel."""
+PERSON_RADIUS = 0.25
+"""A person as a cylinder [m]."""
+PERSON_STOP = 0.35
+"""A person makes way while the robot's disc is within this of them [m]."""
+SIDESTEP_SPEED = 0.4
+"""How fast a person steps aside [m/s]."""
+SIDESTEP_MAX = 0.9
+"""How far a person steps aside from their lane at most [m] (the corridor is 2.96 m)."""
+OBSTACLES = (
+    Box("bed", -4.80, 6.10, -3.90, 8.20, 0.60),
+    Box("trolley", -1.10, -1.95, -0.30, -1.30, 0.90),
+)
+"""Static obstacles in the robot's way: a bed along the west leg of the corridor, a trolley
+in the south leg, each overlapping the disc the robot sweeps along the path."""
+
+
+@dataclass(frozen=True)
+class Lane:
+    """A person walking back and forth between two points.
+
+    Attributes:
+        a, b: the ends (x, y) [m].
+        speed: [m/s].
+        phase: start position as a fraction of the way from ``a`` to ``b`` and back (0-1).
+    """
+
+    a: tuple[float, float]
+    b: tuple[float, float]
+    speed: float
+    phase: float
+
+
+def people_lanes(random_state: np.random.Generator, n: int) -> list[Lane]:
+    """``n`` seeded lanes along the legs of the corridor ring (east, north, west, ...)."""
+    base = (((1.6, -0.6), (1.6, 6.4)), ((-3.0, 8.6), (2.8, 8.6)), ((-3.2, 0.0), (-3.2, 5.5)))
+    lanes = []
+    for i in range(n):
+        (ax, ay), (bx, by) = base[i % len(base)]
+        dx, dy = (0.0, 0.0)
+        off = random_state.uniform(-0.4, 0.4)
+        if ax == bx:
+            dx = off
+        else:
+            dy = off
+        lanes.append(Lane((ax + dx, ay + dy), (bx + dx, by + dy),
+                          float(random_state.uniform(0.3, 0.6)),
+                          float(random_state.uniform(0.0, 1.0))))  # fmt: skip
+    return lanes
+
+
+class People:
+    """People walking their lanes (mocap bodies) who make way for the robot.
+
+    A person whose gap to the robot's disc is below ``PERSON_STOP`` stops and steps
+    sideways, away from the robot, at ``SIDESTEP_SPEED`` and at most ``SIDESTEP_MAX`` off
+    the lane; once clear they walk on and drift back to the lane.
+
+    Args:
+        lanes: one per person.
+    """
+
+    def __init__(self, lanes: Sequence[Lane]) -> None:
+        self.lanes = list(lanes)
+        n = len(self.lanes)
+        self.s = np.array([ln.phase for ln in self.lanes]) * 2.0  # arc parameter in [0, 2)
+        self.side = np.zeros(n)  # lateral offset from the lane [m]
+        self.pos = np.zeros((n, 2))
+        self.vel = np.zeros((n, 2))
+        self._place()
+
+    def _frame(self, i: int) -> tuple[np.ndarray, np.ndarray, float]:
+        ln = self.lanes[i]
+        a, b = np.asarray(ln.a), np.asarray(ln.b)
+        length = float(np.hypot(*(b - a)))
+        return a, (b - a) / length, length
+
+    def _place(self) -> None:
+        for i in range(len(self.lanes)):
+            a, u, length = self._frame(i)
+            f = self.s[i] if self.s[i] <= 1.0 else 2.0 - self.s[i]
+            self.pos[i] = a + f * length * u + self.side[i] * np.array([-u[1], u[0]])
+
+    def step(self, dt: float, robot_xy: np.ndarray) -> None:
+        """Advance ``dt`` [s]."""
+        old = self.pos.copy()
+        for i, ln in enumerate(self.lanes):
+            a, u, length = self._frame(i)
+            n = np.array([-u[1], u[0]])
+            gap = float(np.hypot(*(self.pos[i] - robot_xy))) - PERSON_RADIUS - ROBOT_RADIUS
+            if gap < PERSON_STOP:
+                away = 1.0 if float(n @ (self.pos[i] - robot_xy)) >= 0 else -1.0
+                self.side[i] = np.clip(self.side[i] + away * SIDESTEP_SPEED * dt,
+                                       -SIDESTEP_MAX, SIDESTEP_MAX)  # fmt: skip
+                continue
+            self.side[i] -= np.clip(self.side[i], -SIDESTEP_SPEED * dt, SIDESTEP_SPEED * dt)
+            self.s[i] = (self.s[i] + ln.speed * dt / length) % 2.0
+        self._place()
+        self.vel = (self.pos - old) / dt
+
+    def circles(self) -> np.ndarray:
+        """``(x, y, radius)`` rows [m], (n, 3)."""
+        return np.column_stack([self.pos, np.full(len(self.lanes), PERSON_RADIUS)])
+
+
+@dataclass(frozen=True)
+class WardParams(TrackingParams):
+    """Options of ``lwr-ward``: the tracking ones, starting at (2.604, 10.444), -90 deg."""
+
+    start: tuple[float, float, float] = START
+
+
+class LwrWard(LwrWheeled):
+    """Section 4.6.4.1: the path of Table 4.15 through the inpatient unit."""
+
+    name: ClassVar[str] = "lwr-ward"
+    summary: ClassVar[str] = "002 4.6.4.1: the 11-segment path through the inpatient unit"
+    default_duration: ClassVar[float] = 70.0
+    obstacles: ClassVar[tuple[Box, ...]] = ()
+    Params: ClassVar[type] = WardParams
+
+    def world(self, spec: mujoco.MjSpec) -> None:
+        """Walls, doors, furniture (Table 4.14) and this scenario's obstacles."""
+        add_ward(spec, self.obstacles)
+
+    def make_path(self) -> Sequence[Trajectory]:
+        """Table 4.15."""
+        return ward_path()
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """The wheeled start plus the wall segments for the clearance metric."""
+        super().initialize_episode(physics, random_state)
+        boxes = [*furniture(), *self.obstacles]
+        self.segments = np.vstack([walls(), *(b.segments() for b in boxes)])
+        # wall centre lines are half a thickness from the wall face; boxes are faces
+        self.seg_offset = np.concatenate([np.full(len(walls()), WALL_THICKNESS / 2),
+                                          np.zeros(4 * len(boxes))])  # fmt: skip
+
+    def clearance(self, x: float, y: float, circles: np.ndarray) -> float:
+        """Gap [m] between the robot's covering disc and the nearest wall, box or person."""
+        from formulations.cbf_safety_filter import closest_on_segments
+
+        p = np.array([x, y])
+        d = np.hypot(*(closest_on_segments(p, self.segments) - p).T) - self.seg_offset
+        gap = float(np.min(d))
+        if circles.size:
+            gap = min(gap, float(np.min(np.hypot(*(circles[:, :2] - p).T) - circles[:, 2])))
+        return gap - ROBOT_RADIUS
+
+    def after_step(self, physics: Physics, random_state: np.random.Generator,
+                   command: Command) -> LogRow:  # fmt: skip
+        """The wheeled row plus the clearance."""
+        row = dict(super().after_step(physics, random_state, command))
+        pose = row["pose"]
+        row["clearance"] = self.clearance(float(pose[0]), float(pose[1]), np.zeros((0, 3)))
+        return row
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """The tracking metrics plus ``min_clearance`` [m] of the covering disc."""
+        out = super().metrics(columns)
+        out["min_clearance"] = float(np.min(columns["clearance"]))
+        return out
+
+    def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
+        """Fig. 4.35 (the path over the floor plan) and the Figs. 4.29-4.30 charts."""
+        from sims.lwr_plots import tracking_figures, ward_figure
+
+        seg = np.vstack([walls(), *(b.segments() for b in (*furniture(), *self.obstacles))])
+        files = [ward_figure(columns, self.tracker.path, seg, ROOMS,
+                             f"{self.name}: path over the floor plan (Fig. 4.35)", out,
+                             self.obstacle_tracks(columns))]  # fmt: skip
+        return files + tracking_figures(columns, self.tracker.path, self.name, out)
+
+    def obstacle_tracks(self, columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Moving obstacles' logged tracks (none here)."""
+        return {}
+
+
+@dataclass(frozen=True)
+class WardAvoidParams(WardParams):
+    """Options of ``lwr-ward-avoid`` (besides the tracking ones).
+
+    Attributes:
+        clearance: kept between the robot's covering disc and everything [m].
+        alpha: class-K gain of the barrier condition [1/s] (``alpha * 0.04 s <= 1``).
+        people: number of people walking the corridor.
+        static_obstacles: put the bed and the trolley on the path.
+        vn_max: bound on the nominal lateral speed [m/s] while the filter is acting (it was
+            at the last motion period): the P law (4.17) asks 7 m/s per
+            metre off the path, which, pressed against an obstacle beside the path, cancels
+            the forward speed that carries the filtered robot round it (a deadlock).
+    """
+
+    clearance: float = 0.10
+    alpha: float = 2.0
+    people: int = 3
+    static_obstacles: bool = True
+    vn_max: float = 0.2
+
+
+class LwrWardAvoid(LwrWard):
+    """Beyond the thesis: the ward path with obstacles and people, through a CBF filter."""
+
+    name: ClassVar[str] = "lwr-ward-avoid"
+    summary: ClassVar[str] = "beyond 002: ward path with a bed, a trolley and people; CBF filter"
+    controllers: ClassVar[tuple[str, ...]] = ("cbf", "none")
+    default_controller: ClassVar[str] = "cbf"
+    default_duration: ClassVar[float] = 90.0
+    fallback: ClassVar[Fallback] = Fallback.STOP
+    Params: ClassVar[type] = WardAvoidParams
+    params: WardAvoidParams
+
+    @property
+    def obstacles(self) -> tuple[Box, ...]:  # type: ignore[override]
+        """The bed and the trolley, or none."""
+        return OBSTACLES if self.params.static_obstacles else ()
+
+    def build_physics(self, random_state: np.random.Generator) -> Physics:
+        """The ward with the obstacles and one mocap body per person, lanes drawn from the seed."""
+        self.people = People(people_lanes(random_state, self.params.people))
+        return super().build_physics(random_state)
+
+    def world(self, spec: mujoco.MjSpec) -> None:
+        """The ward, the obstacles and the people."""
+        super().world(spec)
+        for i, (x, y) in enumerate(self.people.pos):
+            body = spec.worldbody.add_body(name=f"person{i}", mocap=True, pos=[x, y, 0.85])
+            world_geom(spec, body, f"person{i}", [PERSON_RADIUS, 0.85], [0.0, 0.0, 0.0],
+                       [0.6, 0.2, 0.6, 1.0], mujoco.mjtGeom.mjGEOM_CYLINDER)  # fmt: skip
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """The ward run plus the filter QP, set up once on the backend."""
+        super().initialize_episode(physics, random_state)
+        n_p = len(self.people.lanes)
+        self.filter = CbfSafetyFilter(
+            n_circles=n_p, n_segments=len(self.segments), robot_radius=ROBOT_RADIUS,
+            margin=self.params.clearance, alpha=self.params.alpha, v_max=1.0, omega_max=2.0,
+        )  # fmt: skip
+        self.qp = solvers.get_backend(self.backend, settings=self.settings)
+        self._mocap = [int(physics.model.body(f"person{i}").mocapid[0]) for i in range(n_p)]
+        self._qp_set = False
+        self._active = False
+        self._qp = Command(np.zeros(0))
+
+    def motion(self, physics: Physics, random_state: np.random.Generator,
+               out: TrackerOutput) -> BodyVelocity:  # fmt: skip
+        """Move the people, then filter the tracker's velocity (controller ``cbf``)."""
+        pose = self.plant.pose(physics)
+        self.people.step(MOTION_PERIOD, np.array([pose.x, pose.y]))
+        for i, mid in enumerate(self._mocap):
+            physics.data.mocap_pos[mid, :2] = self.people.pos[i]
+        cmd = out.command
+        if self._active:  # against an obstacle: limit the pull back to the path
+            cmd = cmd._replace(v_n=float(np.clip(cmd.v_n, -self.params.vn_max,
+                                                 self.params.vn_max)))  # fmt: skip
+        self._active = False
+        if self.controller == "none":
+            self._qp = Command(np.zeros(0))
+            return cmd
+        circles = self.people.circles()
+        fields = self.filter.update(np.array(pose), np.array(cmd), circles, self.segments)
+        # the filter measures to a wall's centre line: take off the half thickness
+        n_c = len(circles)
+        fields["h"][n_c:] -= self.filter.alpha * self.seg_offset
+        if n_c:  # moving people: + grad h' w
+            diff = np.array([pose.x, pose.y]) - circles[:, :2]
+            grad = diff / np.maximum(np.hypot(*diff.T), 1e-12)[:, None]
+            fields["h"][:n_c] -= np.einsum("ij,ij->i", grad, self.people.vel)
+        if not self._qp_set:
+            self.qp.setup(self.filter.problem)
+            self._qp_set = True
+        else:
+            self.qp.update(**fields)
+        sol = self.qp.solve()
+        self._qp = Command(np.zeros(0), sol.found, sol.status.name, sol.iterations,
+                           sol.solve_time)  # fmt: skip
+        if not sol.found:
+            return BodyVelocity(0.0, 0.0, 0.0)
+        safe = self.filter.command(sol.x)
+        slack = fields["h"] - fields["G"] @ sol.x  # a barrier row holds with equality
+        self._active = bool(np.min(slack) < 1e-6)
+        return BodyVelocity(safe.v, safe.v_n, safe.omega)
+
+    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
+        """The wheeled tick, carrying the filter QP's outcome on motion ticks."""
+        motion_tick = self._tick % self._every == 0
+        cmd = super().before_step(physics, random_state)
+        if motion_tick and self._qp.qp_status:
+            return Command(cmd.ctrl, self._qp.qp_found, self._qp.qp_status,
+                           self._qp.iterations, self._qp.solve_time)  # fmt: skip
+        return cmd
+
+    def after_step(self, physics: Physics, random_state: np.random.Generator,
+                   command: Command) -> LogRow:  # fmt: skip
+        """The ward row with people, the clearance to them and the filter's activity."""
+        row = dict(super().after_step(physics, random_state, command))
+        pose = row["pose"]
+        circles = self.people.circles()
+        row["clearance"] = self.clearance(float(pose[0]), float(pose[1]), circles)
+        row["filter_active"] = float(self._active)
+        row["people"] = circles.ravel().copy()
+        return row
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """The ward metrics plus ``filter_active_fraction`` (share of ticks filtered)."""
+        out = super().metrics(columns)
+        out["filter_active_fraction"] = float(np.mean(columns["filter_active"]))
+        return out
+
+    def obstacle_tracks(self, columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Each person's logged ``(x, y, radius)`` track."""
+        ppl = columns["people"].reshape(len(columns["t"]), -1, 3)
+        return {f"person {i}": ppl[:, i, :] for i in range(ppl.shape[1])}
