@@ -3,7 +3,7 @@
 The comparison figures follow Figs. 5-14 of 003_bb7750d12d53ccc7.txt: Set 1 trajectory
 (Fig. 5), x, y and heading errors (Figs. 6-8), wheel torques (Fig. 9) and wheel speeds
 (Fig. 10); Set 2 yaw rate and its error (Figs. 11-12), wheel torques (Fig. 13) and wheel
-speeds (Fig. 14), the last with the measured wheel loads, which show when a wheel lifts.
+speeds (Fig. 14), and the measured wheel loads, which show when a wheel lifts.
 """
 
 from __future__ import annotations
@@ -54,17 +54,13 @@ def run_figure(columns: Columns, title: str, path: Path) -> Path:
 
 
 def _per_controller(runs: Mapping[str, Columns], key: str, ylabel: str, title: str,
-                    path: Path, lifted_shading: bool = False) -> Path:
+                    path: Path) -> Path:
     """One row per controller, the four wheels' ``key`` against time."""
     fig, ax = plt.subplots(len(runs), 1, figsize=(10, 2.6 * len(runs)), sharex=True, squeeze=False)
     for row, (name, cols) in enumerate(runs.items()):
         a = ax[row, 0]
         for i in range(4):
             a.plot(cols["t"], cols[key][:, i], lw=0.8, label=WHEELS[i])
-        if lifted_shading:
-            lifted = (cols["normal"] < 5.0).sum(axis=1) >= 2
-            a.fill_between(cols["t"], 0, 1, where=lifted, transform=a.get_xaxis_transform(),
-                           color="0.85", label="two wheels < 5 N")
         a.set(ylabel=ylabel, title=f"{name}")
     ax[0, 0].legend(fontsize=8, ncol=5, loc="upper right")
     ax[-1, 0].set_xlabel("t [s]")
@@ -132,7 +128,9 @@ def set2_figures(runs: Mapping[str, Columns], out: Path) -> list[Path]:
     plt.close(fig)
     p13 = _per_controller(runs, "ctrl", "torque [N m]", "Set 2: wheel torques (Fig. 13)",
                           out / "set2_torques.png")
-    p14 = _per_controller(runs, "wheel_speed", "[rad/s]",
-                          "Set 2: wheel speeds (Fig. 14); grey: two or more wheels unloaded",
-                          out / "set2_wheel_speeds.png", lifted_shading=True)
-    return [p11, p13, p14]
+    p14 = _per_controller(runs, "wheel_speed", "[rad/s]", "Set 2: wheel speeds (Fig. 14)",
+                          out / "set2_wheel_speeds.png")
+    p_load = _per_controller(runs, "normal", "[N]",
+                             "Set 2: measured wheel loads (0: the wheel is off the ground)",
+                             out / "set2_wheel_loads.png")
+    return [p11, p13, p14, p_load]

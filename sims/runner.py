@@ -30,12 +30,12 @@ from workbench.errors import ScenarioError
 OK = "ok"
 FAILED = "failed"
 
-WARNING_NAMES = {
-    int(w): name[len("mjWARN_") :]
-    for name, w in mujoco.mjtWarning.__members__.items()
-    if name.startswith("mjWARN_")
-}
-"""MuJoCo warning index -> short name (BADQACC, CONTACTFULL, ...); every one ends a run."""
+WARNING_ORDER = ("BADQACC", "BADQVEL", "BADQPOS", "BADCTRL", "CONTACTFULL", "CNSTRFULL", "INERTIA")
+"""MuJoCo's warnings (``mjWARN_*``), the cause of a divergence first; every one ends a run."""
+
+WARNINGS = tuple(
+    (name, int(mujoco.mjtWarning.__members__[f"mjWARN_{name}"])) for name in WARNING_ORDER
+)
 
 
 @dataclass(frozen=True)
@@ -91,9 +91,10 @@ def substeps(control_period: float, timestep: float) -> int:
 def _fault(physics: Physics) -> str:
     """The reason the plant state is unusable, or ``""``."""
     data = physics.data
-    for index, name in WARNING_NAMES.items():
-        if data.warning[index].number > 0:
-            return f"MuJoCo warning {name} at t = {data.time:.3f} s"
+    raised = [name for name, index in WARNINGS if data.warning[index].number > 0]
+    if raised:
+        also = f" (also {', '.join(raised[1:])})" if len(raised) > 1 else ""
+        return f"MuJoCo warning {raised[0]}{also} at t = {data.time:.3f} s"
     if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
         return f"non-finite state (NaN or inf in qpos/qvel) at t = {data.time:.3f} s"
     return ""
@@ -133,7 +134,7 @@ def run_scenario(
     physics.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
     scenario.initialize_episode(physics, rng)
     data = physics.data
-    for index in WARNING_NAMES:
+    for _, index in WARNINGS:
         data.warning[index].number = 0
 
     period = scenario.control_period
@@ -221,7 +222,7 @@ def run_scenario(
         files.append(path)
         if plot and log.n:
             files.extend(scenario.plot(columns, folder))
-        if recorder is not None:
+        if recorder is not None and log.n:
             files.append(recorder.save(folder / "video.gif"))
     if recorder is not None:
         recorder.close()

@@ -1,0 +1,264 @@
+"""The closed-loop runner: configuration errors, faults, fallbacks, logs, backends, metrics."""
+
+from __future__ import annotations
+
+import json
+
+import hypothesis.strategies as st
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+import sims
+import solvers
+from sims import log as simlog
+from sims.metrics import chattering_index, max_abs, rms, solver_metrics, wrap_angle
+from sims.runner import run_scenario, substeps
+from sims.scenario import Fallback, Physics
+from sims.skidsteer import SkidsteerCircle
+from sims.skidsteer_controllers import project
+from workbench.errors import ScenarioError, SolverNotFound
+
+# -- configuration errors ---------------------------------------------------------------
+
+
+def test_names_lists_the_registry() -> None:
+    assert {"skidsteer-circle", "skidsteer-rotate"} <= set(sims.names())
+    assert sims.names() == sorted(sims.SCENARIOS)
+
+
+def test_unknown_scenario_message_lists_valid_names() -> None:
+    with pytest.raises(ScenarioError) as err:
+        sims.run("skidsteer-square")
+    assert str(err.value) == (
+        f"unknown scenario 'skidsteer-square'; valid scenarios: {', '.join(sims.names())}"
+    )
+
+
+def test_negative_duration_is_refused() -> None:
+    with pytest.raises(ScenarioError) as err:
+        sims.run("skidsteer-circle", duration=-1.0)
+    assert str(err.value) == "duration must be a non-negative number of seconds, got -1.0"
+
+
+def test_unknown_controller_message_lists_valid_ones() -> None:
+    with pytest.raises(ScenarioError) as err:
+        sims.run("skidsteer-rotate", controller="C4")
+    assert str(err.value) == (
+        "unknown controller 'C4' for scenario 'skidsteer-rotate'; valid controllers: C1, C2, C3"
+    )
+
+
+def test_unknown_option_message_lists_valid_ones() -> None:
+    with pytest.raises(ScenarioError, match=r"unknown option\(s\) gain for scenario "
+                       r"'skidsteer-circle'; valid options: timestep, rate, saturate"):
+        sims.run("skidsteer-circle", gain=3.0)
+
+
+def test_unknown_backend_is_solver_not_found() -> None:
+    with pytest.raises(SolverNotFound, match="unknown backend 'gurobi'"):
+        sims.run("skidsteer-circle", backend="gurobi", duration=0.1)
+
+
+def test_control_period_must_be_a_multiple_of_the_timestep() -> None:
+    with pytest.raises(ScenarioError) as err:
+        sims.run("skidsteer-circle", duration=0.1, timestep=0.005)
+    assert str(err.value) == (
+        "control period 0.012 s is not a whole multiple of the physics timestep 0.005 s"
+    )
+    assert substeps(0.012, 0.002) == 6
+    assert substeps(0.012, 0.001) == 12
+
+
+def test_zero_duration_runs_no_tick() -> None:
+    result = sims.run("skidsteer-circle", duration=0.0)
+    assert result.status == "ok"
+    assert result.log.n == 0
+    assert result.metrics["simulated_time"] == 0.0
+
+
+# -- faults -------------------------------------------------------------------------------
+
+
+class Blowup(SkidsteerCircle):
+    """Set 1 with an absurd generalised force on the chassis from t = 0.1 s."""
+
+    def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
+        self.physics = physics
+        if physics.data.time >= 0.1:
+            physics.data.qfrc_applied[2] = 1e40
+
+
+def test_divergence_ends_the_run_as_failed_without_reset() -> None:
+    scenario = Blowup(controller="C1", duration=2.0)
+    result = run_scenario(scenario)
+    assert result.status == "failed"
+    assert result.reason.startswith("MuJoCo warning BADQACC (also BADQVEL, BADQPOS")
+    assert result.reason.endswith("at t = 0.120 s")
+    ticks_before = int(np.ceil(0.1 / 0.012 - 1e-9))
+    assert result.log.n == ticks_before  # the failed tick is not logged
+    data = scenario.physics.data
+    assert scenario.physics.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    assert data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+    # Not reset to the home keyframe: the clock went on past the push.
+    assert data.time > 0.1
+
+
+def test_nan_command_ends_the_run_as_failed() -> None:
+    class NanTorque(SkidsteerCircle):
+        def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
+            if physics.data.time >= 0.05:
+                physics.data.ctrl[0] = np.nan
+
+    result = run_scenario(NanTorque(controller="C2", duration=1.0))
+    assert result.status == "failed"
+    assert result.reason.startswith("MuJoCo warning BADCTRL at t = 0.0")
+
+
+def test_failed_qp_triggers_the_hold_fallback_and_is_counted() -> None:
+    # Friction bounds of 0.2 * N_i without clipping the request: many ticks ask for more
+    # than the wheels can give, so the allocation QP is infeasible there.
+    result = sims.run("skidsteer-circle", controller="C2", duration=3.0, saturate=False, mu_hat=0.2)
+    cols = result.columns
+    failed = cols["qp_found"] == 0
+    assert result.status == "ok"
+    assert 0 < failed.sum() < result.log.n
+    assert result.metrics["fallbacks"] == failed.sum()
+    assert set(cols["qp_status"][failed]) == {"infeasible"}
+    assert set(cols["qp_status"][~failed]) == {"solved"}
+    assert SkidsteerCircle.fallback is Fallback.HOLD
+    held = np.flatnonzero(failed)
+    held = held[held > 0]
+    np.testing.assert_array_equal(cols["ctrl"][held], cols["ctrl"][held - 1])
+    if failed[0]:
+        np.testing.assert_array_equal(cols["ctrl"][0], np.zeros(4))
+
+
+def test_saturated_request_keeps_the_qp_feasible() -> None:
+    result = sims.run("skidsteer-circle", controller="C2", duration=3.0, mu_hat=0.2)
+    assert result.metrics["fallbacks"] == 0
+    assert result.metrics["saturated_fraction"] > 0
+
+
+# -- logs, summary, plots, video --------------------------------------------------------
+
+
+def test_outputs_are_written_and_read_back(tmp_path) -> None:
+    result = sims.run("skidsteer-circle", controller="C3", duration=0.6, seed=3, out=tmp_path,
+                      plot=True, video=True)
+    names = {p.name for p in result.files}
+    assert {"summary.json", "run.png", "video.gif"} <= names
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["scenario"] == "skidsteer-circle"
+    assert summary["controller"] == "C3"
+    assert summary["backend"] == "daqp"
+    assert summary["seed"] == 3
+    assert summary["status"] == "ok"
+    for key in ("rms_error_x", "max_error_heading", "solve_time_p95", "chattering_index",
+                "peak_wheel_speed", "deadline_misses", "fallbacks"):
+        assert summary["metrics"][key] == pytest.approx(result.metrics[key])
+    log_file = next(p for p in result.files if p.stem == "log")
+    back = simlog.load(log_file)
+    np.testing.assert_allclose(back["t"], result.columns["t"])
+    np.testing.assert_allclose(back["pose[2]"], result.columns["pose"][:, 2])
+    assert list(back["qp_status"]) == list(result.columns["qp_status"])
+
+
+def test_csv_log_round_trip(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(simlog, "HAS_PYARROW", False)
+    log = simlog.Log(3)
+    for k in range(3):
+        log.append({"t": 0.1 * k, "v": np.array([k, -k]), "status": "solved"})
+    path = log.save(tmp_path)
+    assert path.suffix == ".csv"
+    back = simlog.load(path)
+    np.testing.assert_allclose(back["v[1]"], [0, -1, -2])
+    assert list(back["status"]) == ["solved"] * 3
+
+
+def test_plot_without_out_is_refused() -> None:
+    with pytest.raises(ScenarioError, match="plot and video need an output folder"):
+        sims.run("skidsteer-circle", duration=0.1, plot=True)
+
+
+# -- reproducibility and backends -------------------------------------------------------
+
+
+def test_same_seed_same_run_other_seed_other_terrain() -> None:
+    a = sims.run("skidsteer-rotate", controller="C3", duration=0.5, seed=1)
+    b = sims.run("skidsteer-rotate", controller="C3", duration=0.5, seed=1)
+    c = sims.run("skidsteer-rotate", controller="C3", duration=0.5, seed=2)
+    np.testing.assert_array_equal(a.columns["pose"], b.columns["pose"])
+    assert np.abs(a.columns["normal"] - c.columns["normal"]).max() > 1.0
+
+
+BROKEN = {
+    "clarabel": "solvers/clarabel_.py: updating P fails with a shape mismatch in "
+                "sparse_pattern.FixedPattern.refresh (diagonal P of the allocation QP)",
+}
+
+
+def _backend_params() -> list:
+    out = []
+    for name in solvers.installed_backends():
+        if name == "daqp":
+            continue
+        marks = [pytest.mark.xfail(reason=BROKEN[name], strict=True)] if name in BROKEN else []
+        out.append(pytest.param(name, marks=marks))
+    return out
+
+
+@pytest.fixture(scope="module")
+def daqp_circle() -> sims.RunResult:
+    return sims.run("skidsteer-circle", controller="C3", duration=2.0, backend="daqp")
+
+
+@pytest.mark.parametrize("backend", _backend_params())
+def test_backends_give_the_same_trajectory(backend: str, daqp_circle: sims.RunResult) -> None:
+    """C3 on Set 1 for 2 s: every backend at the 'mid' preset follows daqp's trajectory."""
+    other = sims.run("skidsteer-circle", controller="C3", duration=2.0, backend=backend)
+    assert other.metrics["fallbacks"] == 0
+    np.testing.assert_allclose(other.columns["pose"], daqp_circle.columns["pose"], atol=1e-6)
+    np.testing.assert_allclose(other.columns["ctrl"], daqp_circle.columns["ctrl"], atol=1e-3)
+
+
+# -- metrics ------------------------------------------------------------------------------
+
+
+def test_metric_functions_on_known_signals() -> None:
+    assert rms(np.array([3.0, -3.0, 3.0, -3.0])) == pytest.approx(3.0)
+    assert max_abs(np.array([1.0, -4.0, 2.0])) == 4.0
+    np.testing.assert_allclose(wrap_angle(np.array([3 * np.pi / 2, -3 * np.pi / 2])),
+                               [-np.pi / 2, np.pi / 2])
+    # A square wave of amplitude 1 switching every tick: variation 2 per tick per channel.
+    u = np.tile(np.array([[1.0, -1.0], [-1.0, 1.0]]), (5, 1))
+    assert chattering_index(u, 0.01) == pytest.approx(2 * 2 / 0.01)
+    assert chattering_index(np.ones((10, 3)), 0.01) == 0.0
+    cols = {
+        "solve_time": np.array([1e-5, 2e-5, np.nan, 3e-5]),
+        "compute_time": np.array([1e-3, 2e-2, 1e-3, 1e-3]),
+        "fallback": np.array([0.0, 1.0, 0.0, 1.0]),
+    }
+    m = solver_metrics(cols, 0.012)
+    assert m["solve_time_median"] == pytest.approx(2e-5)
+    assert m["deadline_misses"] == 1.0
+    assert m["fallbacks"] == 2.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    theta=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
+    true=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
+    eta=st.lists(st.floats(-100.0, 100.0), min_size=4, max_size=4),
+    at_bound=st.lists(st.sampled_from([-1, 0, 1]), min_size=4, max_size=4),
+)
+def test_projection_keeps_p1_and_p2(theta, true, eta, at_bound) -> None:
+    """(16)-(18): the projected rate never leaves Omega and theta~'(Gamma^-1 Proj - eta) <= 0."""
+    lo, hi = -np.ones(4), np.ones(4)
+    th = np.where(np.array(at_bound) == 1, hi, np.where(np.array(at_bound) == -1, lo, theta))
+    gamma = np.array([1.0, 2.0, 25.0, 56.0])
+    rate = project(th, gamma * np.array(eta), lo, hi)
+    assert np.all(rate[th >= hi] <= 0.0) and np.all(rate[th <= lo] >= 0.0)
+    tilde = th - np.array(true)
+    assert tilde @ (rate / gamma - np.array(eta)) <= 1e-9
