@@ -106,3 +106,14 @@ def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside():
     assert qp["plan_outside_fraction"] == 0.0 and qp["max_plan_excursion"] == 0.0
     assert qp["rms_zmp_error_y"] < lq["rms_zmp_error_y"]
     assert qp["fell"] == 0.0
+
+
+def test_servo_walking_adaptive_converter_tracks_torque_better_than_the_datasheet_inverse():
+    runs = {
+        c: sims.run("humanoid-servo", controller=c, duration=2.0, n_steps=2).metrics
+        for c in ("open", "adaptive")
+    }
+    assert runs["adaptive"]["fell"] == 0.0
+    assert runs["adaptive"]["rms_torque_error"] < 0.05
+    assert runs["adaptive"]["rms_torque_error"] < 0.5 * runs["open"]["rms_torque_error"]
+    assert runs["adaptive"]["rms_zmp_error_y"] < 0.015

@@ -1,0 +1,56 @@
+"""Speed of preview-ZMP walking (001): real-time factor of level walking per robot and planner.
+
+Run: ``.venv/bin/python bench/walking_speed.py [--duration S] [--robots minihumanoid talos]``.
+Prints one row per robot x planner x backend: status, simulated time, wall time, real-time
+factor (simulated / wall), median and p95 controller time per 1 ms tick, and the
+ZMP tracking error, as a long-format CSV on stdout. BLAS is pinned to one thread: on a
+loaded 2-core machine a multithreaded BLAS made one 1300 x 481 matrix-vector product
+(the residual check of the 160-step ZMP QP) 50x slower.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+
+import sims  # noqa: E402
+import solvers  # noqa: E402
+
+FIELDS = ("robot", "planner", "backend", "status", "simulated_time", "wall_time",
+          "realtime_factor", "compute_time_median", "compute_time_p95", "rms_zmp_error_x",
+          "rms_zmp_error_y", "fell")  # fmt: skip
+
+
+def main() -> None:
+    """Run the level walk for each robot and planner and print the table."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
+    ap.add_argument("--robots", nargs="+", default=["minihumanoid", "talos"])
+    ap.add_argument("--planners", nargs="+", default=["lq", "qp"])
+    ap.add_argument("--backend", default="daqp")
+    args = ap.parse_args()
+    print(f"# {platform.processor() or platform.machine()}, python {platform.python_version()}, "
+          f"{args.backend} {solvers.version(args.backend)}", file=sys.stderr)  # fmt: skip
+    out = csv.DictWriter(sys.stdout, FIELDS)
+    out.writeheader()
+    for robot in args.robots:
+        for planner in args.planners:
+            res = sims.run("humanoid-walk", controller=planner, backend=args.backend,
+                           duration=args.duration, robot=robot, n_steps=4)  # fmt: skip
+            m = res.metrics
+            row = {"robot": robot, "planner": planner, "backend": args.backend,
+                   "status": res.status}  # fmt: skip
+            row.update({k: f"{m.get(k, float('nan')):.4g}" for k in FIELDS[4:]})
+            out.writerow(row)
+            sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
