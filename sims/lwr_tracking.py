@@ -137,6 +137,10 @@ class Trajectory(ABC):
     def points(self, n: int = 100) -> np.ndarray:
         """``n`` points along the trajectory, (n, 2) [m] (for plots)."""
 
+    @abstractmethod
+    def passed(self, pose: PlanarPose) -> bool:
+        """Whether the robot is beyond the target along the trajectory."""
+
     @property
     @abstractmethod
     def length(self) -> float:
@@ -177,6 +181,11 @@ class Line(Trajectory):
         """(4.17)-(4.18)."""
         g = self.gains
         return BodyVelocity(v, g.k_vn * err.dist, g.k_omega * err.e_theta)
+
+    def passed(self, pose: PlanarPose) -> bool:
+        """Beyond the perpendicular to the line through the target."""
+        return float((pose.x - self.target[0]) * self.u[0]
+                     + (pose.y - self.target[1]) * self.u[1]) > 0.0  # fmt: skip
 
     def points(self, n: int = 100) -> np.ndarray:
         """Points on the segment."""
@@ -263,6 +272,14 @@ class Curve(Trajectory):
         omega = omega_nom + g.k_omega * (err.e_theta + g.td_omega * d_theta)  # (4.36)
         return BodyVelocity(v, v_n, omega)
 
+    def passed(self, pose: PlanarPose) -> bool:
+        """Beyond the target's radius, in the direction of travel (within half the gap)."""
+        xc, yc, _ = self.circle
+        beta = float(np.arctan2(pose.y - yc, pose.x - xc))
+        progress = ((beta - self.beta_start) * self.d_r) % (2 * np.pi)
+        sweep = abs(self.sweep)
+        return sweep < progress < sweep + (2 * np.pi - sweep) / 2
+
     def points(self, n: int = 100) -> np.ndarray:
         """Points along the arc from start to target."""
         xc, yc, r = self.circle
@@ -304,6 +321,9 @@ class PathTracker:
         profile: the speed profile (4.13).
         tol: stop tolerance at the final target [m].
         handover: tolerance at intermediate targets [m].
+        handover_on_pass: also hand over when the robot is beyond an intermediate target
+            (:meth:`Trajectory.passed`), as a robot pushed aside by an obstacle may never
+            come within ``handover`` of it (not in the thesis; off by default).
 
     Raises:
         ScenarioError: an empty path, or a non-positive period or tolerance.
@@ -311,7 +331,8 @@ class PathTracker:
 
     def __init__(self, path: Sequence[Trajectory], period: float,
                  profile: SpeedProfile = SpeedProfile(), tol: float = TOL_DIST,
-                 handover: float = PATH_TOL) -> None:  # fmt: skip
+                 handover: float = PATH_TOL, handover_on_pass: bool = False
+                 ) -> None:  # fmt: skip
         if not path:
             raise ScenarioError("a path needs at least one trajectory")
         if not (period > 0 and tol > 0 and handover > 0):
@@ -319,6 +340,7 @@ class PathTracker:
                                 f"{handover}")  # fmt: skip
         self.path = list(path)
         self.period, self.profile, self.tol, self.handover = period, profile, tol, handover
+        self.handover_on_pass = handover_on_pass
         self.segment = 0
         self.done = False
         self._prev: TrackingErrors | None = None
@@ -328,7 +350,8 @@ class PathTracker:
         traj = self.path[self.segment]
         err = traj.errors(pose)
         last = self.segment == len(self.path) - 1
-        while not last and err.e_dist < self.handover:
+        while not last and (err.e_dist < self.handover
+                            or (self.handover_on_pass and traj.passed(pose))):  # fmt: skip
             self.segment += 1
             self._prev = None
             traj = self.path[self.segment]

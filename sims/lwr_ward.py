@@ -32,7 +32,7 @@ import solvers
 from formulations.cbf_safety_filter import CbfSafetyFilter
 from sims.lwr_plant import MOTION_PERIOD, world_geom
 from sims.lwr_scenarios import LwrWheeled, TrackingParams
-from sims.lwr_tracking import BodyVelocity, TrackerOutput, Trajectory
+from sims.lwr_tracking import BodyVelocity, PathTracker, TrackerOutput, Trajectory
 from sims.lwr_ward_map import (
     ROOMS,
     START,
@@ -254,7 +254,7 @@ class LwrWardAvoid(LwrWard):
     summary: ClassVar[str] = "beyond 002: ward path with a bed, a trolley and people; CBF filter"
     controllers: ClassVar[tuple[str, ...]] = ("cbf", "none")
     default_controller: ClassVar[str] = "cbf"
-    default_duration: ClassVar[float] = 90.0
+    default_duration: ClassVar[float] = 120.0
     fallback: ClassVar[Fallback] = Fallback.STOP
     Params: ClassVar[type] = WardAvoidParams
     params: WardAvoidParams
@@ -263,6 +263,12 @@ class LwrWardAvoid(LwrWard):
     def obstacles(self) -> tuple[Box, ...]:  # type: ignore[override]
         """The bed and the trolley, or none."""
         return OBSTACLES if self.params.static_obstacles else ()
+
+    def make_tracker(self) -> PathTracker:
+        """Table 4.15's path, handing over also once past a target (obstacles push aside)."""
+        tracker = super().make_tracker()
+        tracker.handover_on_pass = True
+        return tracker
 
     def build_physics(self, random_state: np.random.Generator) -> Physics:
         """The ward with the obstacles and one mocap body per person, lanes drawn from the seed."""
