@@ -159,6 +159,7 @@ class SkidsteerScenario(Scenario):
             "u_request": ctl.u_request,
             "u_d": ctl.u_d,
             "fx": ctl.fx,
+            "fy": ctl.fy,
             "alloc_residual": ctl.residual,
             "normal": self.plant.normal_forces(physics),
         }

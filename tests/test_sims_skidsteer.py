@@ -1,0 +1,225 @@
+"""The skid-steer experiments of 003_bb7750d12d53ccc7.txt: C1, C2, C3 on Set 1 and Set 2.
+
+Short horizons (Set 1: 8 s of the 62.8 s circle; Set 2: 5 s of rotation) with thresholds
+on the metrics, the document's three findings, and the allocation (34)-(39) checked in
+the loop against its equalities, its bounds and the Lagrange solution (38).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+import sims
+from formulations.wheel_allocation import closed_form, nominal_normal_forces
+from sims.skidsteer_controllers import (
+    ArcReference,
+    heading_matrix,
+    heading_matrix_inv,
+    output,
+    smooth_sign,
+    wheel_speeds,
+)
+from sims.skidsteer_plant import (
+    CONTROL_PERIOD,
+    HALF_WIDTH,
+    LF,
+    LR,
+    MASS,
+    RADIUS,
+    WHEEL_COULOMB,
+    WHEEL_DAMPING,
+    WHEEL_POSITIONS,
+    PlanarState,
+)
+
+HORIZON = {"skidsteer-circle": 8.0, "skidsteer-rotate": 5.0}
+
+
+@cache
+def result(scenario: str, controller: str) -> sims.RunResult:
+    """One short run per (scenario, controller), shared by the tests below."""
+    return sims.run(scenario, controller=controller, duration=HORIZON[scenario], seed=0)
+
+
+# -- thresholds per run ---------------------------------------------------------------------
+
+SET1_LIMITS = {
+    # rms x [m], rms y [m], max heading [rad], peak wheel speed [rad/s]
+    "C1": (0.012, 0.012, 0.10, 25.0),
+    "C2": (0.008, 0.010, 0.30, 120.0),
+    "C3": (0.003, 0.003, 0.03, 20.0),
+}
+
+
+@pytest.mark.parametrize("controller", ["C1", "C2", "C3"])
+def test_set1_circle_tracking(controller: str) -> None:
+    res = result("skidsteer-circle", controller)
+    m = res.metrics
+    rx, ry, heading, speed = SET1_LIMITS[controller]
+    assert res.status == "ok", res.reason
+    assert m["simulated_time"] == pytest.approx(8.0, abs=0.012)
+    assert m["fallbacks"] == 0
+    assert m["rms_error_x"] < rx
+    assert m["rms_error_y"] < ry
+    assert m["max_error_heading"] < heading
+    assert m["peak_wheel_speed"] < speed
+    # The robot went a good part of the way round (eq. (42): 0.8 rad in 8 s).
+    assert res.columns["ref_pose"][-1, 2] == pytest.approx(0.8, abs=0.012)
+    assert res.columns["pose"][-1, 2] == pytest.approx(0.8, abs=heading)
+
+
+SET2_LIMITS = {
+    # rms yaw rate error [rad/s], largest distance from the start [m]
+    "C1": (0.45, 0.35),
+    "C2": (1.20, 0.35),
+    "C3": (0.50, 0.35),
+}
+
+
+@pytest.mark.parametrize("controller", ["C1", "C2", "C3"])
+def test_set2_rotation_on_rough_ground(controller: str) -> None:
+    res = result("skidsteer-rotate", controller)
+    m = res.metrics
+    omega_err, drift = SET2_LIMITS[controller]
+    assert res.status == "ok", res.reason
+    assert m["fallbacks"] == 0
+    assert m["rms_error_omega"] < omega_err
+    assert m["max_drift"] < drift
+    # The rigid chassis cannot keep four wheels on the field: wheels lose contact.
+    assert m["lift_fraction"] > 0.5
+    assert (res.columns["normal"] < 1.0).any(axis=0).sum() >= 2
+
+
+def test_set2_rotation_turns_the_robot() -> None:
+    """C1 and C3 turn at least half the commanded 2.5 rad in 5 s."""
+    for controller in ("C1", "C3"):
+        yaw = np.unwrap(result("skidsteer-rotate", controller).columns["pose"][:, 2])
+        assert yaw[-1] - yaw[0] > 1.25
+
+
+# -- the document's findings ---------------------------------------------------------------
+
+
+def test_finding_c3_tracks_set1_best() -> None:
+    """Figs. 6-7: C3 has the smallest x and y error on the circle."""
+    m = {c: result("skidsteer-circle", c).metrics for c in ("C1", "C2", "C3")}
+    for other in ("C1", "C2"):
+        assert m["C3"]["rms_error_x"] < m[other]["rms_error_x"]
+        assert m["C3"]["rms_error_y"] < m[other]["rms_error_y"]
+
+
+def test_finding_c2_wheel_speed_runs_away_on_rough_ground() -> None:
+    """Fig. 14: without the compensation (40)-(41) unloaded wheels spin up; with it they do not."""
+    c2 = result("skidsteer-rotate", "C2").metrics["peak_wheel_speed"]
+    c3 = result("skidsteer-rotate", "C3").metrics["peak_wheel_speed"]
+    assert c2 > 100.0
+    assert c2 > 3.0 * c3
+
+
+@pytest.mark.parametrize("scenario", list(HORIZON))
+def test_finding_c1_chatters_more_than_c3(scenario: str) -> None:
+    """Figs. 9 and 13: the wheel-speed PI loops of C1 vary the torques far more than C3."""
+    c1 = result(scenario, "C1").metrics["chattering_index"]
+    c3 = result(scenario, "C3").metrics["chattering_index"]
+    assert c1 > 3.0 * c3
+
+
+# -- the allocation in the loop -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("scenario", list(HORIZON))
+@pytest.mark.parametrize("controller", ["C2", "C3"])
+def test_allocation_equalities_hold_whenever_the_bounds_allow(
+    scenario: str, controller: str
+) -> None:
+    """(37) on every tick whose request fits the bounds; the clipped request on the others."""
+    cols = result(scenario, controller).columns
+    fx, fy, u_d, u_req = cols["fx"], cols["fy"], cols["u_d"], cols["u_request"]
+    within = np.all(u_req == u_d, axis=1)
+    assert within.any()
+    sum_fx = fx.sum(axis=1)
+    moment = HALF_WIDTH * (-fx[:, 0] + fx[:, 1] - fx[:, 2] + fx[:, 3]) + fy @ WHEEL_POSITIONS[:, 0]
+    np.testing.assert_allclose(sum_fx[within], u_req[within, 0], atol=1e-6)
+    np.testing.assert_allclose(moment[within], u_req[within, 1], atol=1e-6)
+    # Where the request was clipped, the QP still meets the clipped one exactly.
+    np.testing.assert_allclose(sum_fx, u_d[:, 0], atol=1e-6)
+    np.testing.assert_allclose(moment, u_d[:, 1], atol=1e-6)
+    # Friction bounds |Fx_i| <= mu N_i with the nominal loads (35), mu = the ground's.
+    mu = 1.0 if scenario == "skidsteer-circle" else 0.6
+    assert np.all(np.abs(fx) <= mu * nominal_normal_forces(MASS, LF, LR) + 1e-6)
+    if scenario == "skidsteer-rotate":
+        assert (~within).any()  # the bounds were reached and the request clipped
+
+
+def test_allocation_in_the_loop_is_the_lagrange_solution() -> None:
+    """(38): inside its bounds the QP's forces equal the closed-form multiplier solution."""
+    cols = result("skidsteer-circle", "C3").columns
+    normal = nominal_normal_forces(MASS, LF, LR)
+    bound = normal * 1.0
+    checked = 0
+    for k in range(0, len(cols["t"]), 25):
+        request = np.array([cols["u_d"][k, 0], 0.0, cols["u_d"][k, 1]])
+        fx_cf, _ = closed_form(WHEEL_POSITIONS, request, normal, np.ones(4),
+                               lateral_forces=cols["fy"][k])
+        if np.all(np.abs(fx_cf) < bound - 1.0):
+            np.testing.assert_allclose(cols["fx"][k], fx_cf, atol=1e-5)
+            checked += 1
+    assert checked > 10
+
+
+@pytest.mark.parametrize(("controller", "ks"), [("C2", 0.0), ("C3", 2.0)])
+def test_wheel_torques_are_eq39_plus_eq40(controller: str, ks: float) -> None:
+    """(39)-(41): tau_i = r Fx_i + J_ri omega_di' + c_ri omega_di + A_fi S_f(omega_di)
+    - k_s (omega_ri - omega_di), on every tick the motor limit does not clip."""
+    cols = result("skidsteer-rotate", controller).columns
+    wd = cols["wheel_speed_d"]
+    dwd = np.vstack([np.zeros((1, 4)), np.diff(wd, axis=0) / CONTROL_PERIOD])
+    ff = 0.0356 * dwd + np.asarray(WHEEL_DAMPING) * wd + np.asarray(WHEEL_COULOMB) * smooth_sign(wd)
+    tau = RADIUS * cols["fx"] + ff - ks * (cols["wheel_speed"] - wd)
+    unclipped = np.all(np.abs(tau) < 50.0, axis=1)
+    assert unclipped.mean() > 0.5
+    np.testing.assert_allclose(cols["ctrl"][unclipped], tau[unclipped], atol=1e-9)
+    np.testing.assert_allclose(cols["ctrl"][~unclipped], np.clip(tau[~unclipped], -50, 50),
+                               atol=1e-9)
+
+
+# -- kinematics of the controllers ---------------------------------------------------------
+
+
+def test_reference_derivatives_match_finite_differences() -> None:
+    ref = ArcReference((0.0, 1.0), 1.0, 0.1, -np.pi / 2, 0.0, 0.2)
+    h = 1e-5
+    for t in (0.0, 7.3, 40.0):
+        r0, rp, rm = ref(t), ref(t + h), ref(t - h)
+        np.testing.assert_allclose(r0.dz, (rp.z - rm.z) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(r0.ddz, (rp.dz - rm.dz) / (2 * h), atol=1e-8)
+    # (42) at t = 0: the robot's start, heading along +x.
+    np.testing.assert_allclose(ref(0.0).p, [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(ref(5 * np.pi).p, [1.0, 1.0], atol=1e-12)
+
+
+def test_output_velocity_is_the_derivative_of_the_output() -> None:
+    """(7)-(9): z' = T v + A_2 v_y with A_2 = (-sin phi, cos phi)."""
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        x, y, phi, vx, vy, w = rng.normal(size=6)
+        L, h = 0.2, 1e-6
+        s0 = PlanarState(x, y, phi, vx, vy, w, np.zeros(4))
+        c, s = np.cos(phi), np.sin(phi)
+        xdot, ydot = c * vx - s * vy, s * vx + c * vy
+        s1 = PlanarState(x + h * xdot, y + h * ydot, phi + h * w, vx, vy, w, np.zeros(4))
+        z0, dz = output(s0, L)
+        z1, _ = output(s1, L)
+        np.testing.assert_allclose(dz, (z1 - z0) / h, atol=1e-5)
+        np.testing.assert_allclose(dz, heading_matrix(phi, L) @ [vx, w] + vy * np.array([-s, c]))
+        np.testing.assert_allclose(heading_matrix_inv(phi, L) @ heading_matrix(phi, L), np.eye(2),
+                                   atol=1e-12)
+
+
+def test_wheel_speeds_of_eq24() -> None:
+    np.testing.assert_allclose(wheel_speeds(np.array([0.16, 0.0])), np.ones(4))
+    w = wheel_speeds(np.array([0.0, 1.0]))
+    np.testing.assert_allclose(w, np.array([-1, 1, -1, 1]) * HALF_WIDTH / RADIUS)
