@@ -19,7 +19,7 @@ def max_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else float("nan")
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
+def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 

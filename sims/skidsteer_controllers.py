@@ -33,8 +33,9 @@ docstrings of the functions that use them):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
@@ -106,14 +107,15 @@ class ArcReference:
 
     def __call__(self, t: float) -> Reference:
         """The reference and the derivatives of its redefined output (7) at ``t`` [s]."""
-        a = self.rate * t + self.phase
-        phi = self.heading0 + self.rate * t
-        ea, eh = np.array([np.cos(a), np.sin(a)]), np.array([np.cos(phi), np.sin(phi)])
-        perp = np.array([[0.0, -1.0], [1.0, 0.0]])
-        p = np.asarray(self.center) + self.radius * ea
-        z = p + self.L * eh
-        dz = self.rate * (self.radius * perp @ ea + self.L * perp @ eh)
-        ddz = -self.rate**2 * (self.radius * ea + self.L * eh)
+        w, R, L = self.rate, self.radius, self.L
+        a = w * t + self.phase
+        phi = self.heading0 + w * t
+        ca, sa, ch, sh = math.cos(a), math.sin(a), math.cos(phi), math.sin(phi)
+        p = np.array([self.center[0] + R * ca, self.center[1] + R * sa])
+        z = np.array([p[0] + L * ch, p[1] + L * sh])
+        # d/dt e(a) = w e(a)_perp with e_perp = (-sin, cos); d2/dt2 e = -w^2 e.
+        dz = np.array([-w * (R * sa + L * sh), w * (R * ca + L * ch)])
+        ddz = np.array([-w * w * (R * ca + L * ch), -w * w * (R * sa + L * sh)])
         return Reference(p, phi, self.rate, z, dz, ddz)
 
 
@@ -149,24 +151,15 @@ def smooth_sign(v: np.ndarray | float) -> np.ndarray:
     return 2.0 / np.pi * np.arctan(900.0 * np.asarray(v))
 
 
-def heading_matrix(phi: float, L: float) -> np.ndarray:
-    """``T`` of (9): ``z' = T v + A_2 v_y`` with ``v = (v_x, omega)``."""
-    c, s = np.cos(phi), np.sin(phi)
-    return np.array([[c, -L * s], [s, L * c]])
+def output(state: PlanarState, L: float) -> tuple[float, float, float, float]:
+    """The redefined output (7) and its velocity (8)-(9), ``(z_1, z_2, z_1', z_2')``.
 
-
-def heading_matrix_inv(phi: float, L: float) -> np.ndarray:
-    """``T^-1``: ``[[cos, sin], [-sin/L, cos/L]]``."""
-    c, s = np.cos(phi), np.sin(phi)
-    return np.array([[c, s], [-s / L, c / L]])
-
-
-def output(state: PlanarState, L: float) -> tuple[np.ndarray, np.ndarray]:
-    """The redefined output (7) and its velocity (8): ``z' = R(phi) (v_x, L omega + v_y)``."""
-    c, s = np.cos(state.phi), np.sin(state.phi)
-    z = np.array([state.x + L * c, state.y + L * s])
-    bx, by = state.vx, L * state.omega + state.vy
-    return z, np.array([c * bx - s * by, s * bx + c * by])
+    ``z' = T v + A_2 v_y = R(phi) (v_x, L omega + v_y)`` with
+    ``T = [[cos, -L sin], [sin, L cos]]`` and ``A_2 = (-sin phi, cos phi)``.
+    """
+    c, s = math.cos(state.phi), math.sin(state.phi)
+    by = L * state.omega + state.vy
+    return (state.x + L * c, state.y + L * s, c * state.vx - s * by, s * state.vx + c * by)
 
 
 @dataclass
@@ -232,12 +225,16 @@ class KinematicLaw:
     def __call__(self, state: PlanarState, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
         """The desired body velocity ``v_d = (v_xd, omega_d)`` (20) and wheel speeds (24)."""
         g = self.g
-        z, _ = output(state, g.L)
-        e = z - ref.z
-        a2 = np.array([-np.sin(state.phi), np.cos(state.phi)])
-        u_v = ref.dz - a2 * state.vy - self.dk_hat - np.asarray(g.Kk) * e
-        v_d = heading_matrix_inv(state.phi, g.L) @ u_v
-        adapt(self.dk_hat, np.asarray(g.gamma_k) * e, self._lo, self._hi, self.dt)
+        L, phi = g.L, state.phi
+        c, sn = math.cos(phi), math.sin(phi)
+        z0, z1, _, _ = output(state, L)
+        e0, e1 = z0 - ref.z[0], z1 - ref.z[1]
+        # u_v = z_d' - A_2 v_y - d_k_hat - K_k e, A_2 = (-sin phi, cos phi); v_d = T^-1 u_v.
+        u0 = ref.dz[0] + sn * state.vy - self.dk_hat[0] - g.Kk[0] * e0
+        u1 = ref.dz[1] - c * state.vy - self.dk_hat[1] - g.Kk[1] * e1
+        v_d = np.array([c * u0 + sn * u1, (-sn * u0 + c * u1) / L])
+        adapt(self.dk_hat, np.array([g.gamma_k[0] * e0, g.gamma_k[1] * e1]), self._lo, self._hi,
+              self.dt)
         return v_d, wheel_speeds(v_d)
 
 
@@ -284,18 +281,22 @@ class DynamicLaw:
     def __call__(self, state: PlanarState, ref: Reference) -> np.ndarray:
         """The virtual input ``u_d`` [N, N m] of (30)."""
         g = self.g
-        L = g.L
-        z, dz = output(state, L)
-        e, de = z - ref.z, dz - ref.dz
-        s = de + np.asarray(g.Lam) * e
-        c, sn = np.cos(state.phi), np.sin(state.phi)
-        a = ref.ddz - np.asarray(g.Lam) * de
-        b1, b2 = c * a[0] + sn * a[1], -sn * a[0] + c * a[1]
-        y = np.array([b1 + L * state.omega**2, (b2 - state.omega * state.vx) / L])
-        sigma = heading_matrix_inv(state.phi, L) @ s
-        u_a = y * self.theta[:2] + self.theta[2:]
-        u_d = u_a - self._kd * sigma
-        eta = -np.concatenate([y * sigma, sigma])
+        L, phi, w = g.L, state.phi, state.omega
+        c, sn = math.cos(phi), math.sin(phi)
+        z0, z1, dz0, dz1 = output(state, L)
+        e0, e1 = z0 - ref.z[0], z1 - ref.z[1]
+        de0, de1 = dz0 - ref.dz[0], dz1 - ref.dz[1]
+        s0, s1 = de0 + g.Lam[0] * e0, de1 + g.Lam[1] * e1  # (25)
+        a0, a1 = ref.ddz[0] - g.Lam[0] * de0, ref.ddz[1] - g.Lam[1] * de1
+        b1, b2 = c * a0 + sn * a1, -sn * a0 + c * a1
+        y0, y1 = b1 + L * w * w, (b2 - w * state.vx) / L
+        sig0, sig1 = c * s0 + sn * s1, (-sn * s0 + c * s1) / L  # sigma = T^-1 s
+        th = self.theta
+        u_d = np.array([
+            y0 * th[0] + th[2] - self._kd[0] * sig0,
+            y1 * th[1] + th[3] - self._kd[1] * sig1,
+        ])
+        eta = np.array([-y0 * sig0, -y1 * sig1, -sig0, -sig1])
         adapt(self.theta, self._gamma * eta, self._lo, self._hi, self.dt)
         return u_d
 
@@ -435,7 +436,9 @@ class SkidSteerController:
         its wheels' bounds, so clipping ``L`` and ``R`` there gives the nearest request the
         QP can meet.
         """
-        lb, ub = self.allocation.problem.lb, self.allocation.problem.ub
+        problem = self.allocation.problem
+        # WheelAllocation always has bounds (its own lb, ub arrays).
+        lb, ub = cast(np.ndarray, problem.lb), cast(np.ndarray, problem.ub)
         moment_fy = float(WHEEL_POSITIONS[:, 0] @ fy)
         m_d = u_d[1] - moment_fy
         left = 0.5 * (u_d[0] - m_d / HALF_WIDTH)
