@@ -40,6 +40,7 @@ from typing import Any, NamedTuple, cast
 import numpy as np
 
 import solvers
+from formulations.adaptive_robust import projection
 from formulations.wheel_allocation import WheelAllocation, nominal_normal_forces
 from sims.scenario import Command
 from sims.skidsteer_plant import (
@@ -119,30 +120,15 @@ class ArcReference:
         return Reference(p, phi, self.rate, z, dz, ddz)
 
 
-def project(theta: np.ndarray, rate: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Discontinuous projection (16): zero the rate components that push past a bound.
-
-    Args:
-        theta: the current estimate (inside ``[lo, hi]``).
-        rate: the unprojected adaptation rate ``Gamma eta`` of (15).
-        lo: ``theta_min`` of (13).
-        hi: ``theta_max`` of (13).
-
-    Returns:
-        ``Proj(rate)``: 0 where ``theta_i >= hi_i`` and ``rate_i > 0`` or
-        ``theta_i <= lo_i`` and ``rate_i < 0``, else ``rate_i``.
-    """
-    blocked = ((theta >= hi) & (rate > 0.0)) | ((theta <= lo) & (rate < 0.0))
-    return np.where(blocked, 0.0, rate)
-
-
 def adapt(theta: np.ndarray, rate: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float) -> None:
     """One Euler step of (15), ``theta += dt Proj(rate)``, in place, kept in ``Omega`` (13).
+
+    ``Proj`` is the discontinuous projection (16) of ``formulations.adaptive_robust``.
 
     A step that would cross a bound stops on it, the sampled-data form of (16) that keeps
     property P1 (17); an estimate on a bound with its rate pointing out stays there.
     """
-    theta += dt * project(theta, rate, lo, hi)
+    theta += dt * projection(theta, rate, lo, hi)
     np.minimum(np.maximum(theta, lo, out=theta), hi, out=theta)
 
 

@@ -17,7 +17,7 @@ from sims.metrics import chattering_index, max_abs, rms, solver_metrics, wrap_an
 from sims.runner import run_scenario, substeps
 from sims.scenario import Fallback, Physics
 from sims.skidsteer import SkidsteerCircle
-from sims.skidsteer_controllers import project
+from sims.skidsteer_controllers import adapt
 from workbench.errors import ScenarioError, SolverNotFound
 
 # -- configuration errors ---------------------------------------------------------------
@@ -249,16 +249,16 @@ def test_metric_functions_on_known_signals() -> None:
 @settings(max_examples=200, deadline=None)
 @given(
     theta=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
-    true=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
-    eta=st.lists(st.floats(-100.0, 100.0), min_size=4, max_size=4),
-    at_bound=st.lists(st.sampled_from([-1, 0, 1]), min_size=4, max_size=4),
+    rate=st.lists(st.floats(-1e3, 1e3), min_size=4, max_size=4),
 )
-def test_projection_keeps_p1_and_p2(theta, true, eta, at_bound) -> None:
-    """(16)-(18): the projected rate never leaves Omega and theta~'(Gamma^-1 Proj - eta) <= 0."""
+def test_adaptation_step_stays_in_omega(theta, rate) -> None:
+    """(15)-(17): a projected Euler step stays in [theta_min, theta_max]; inside, it is Euler."""
     lo, hi = -np.ones(4), np.ones(4)
-    th = np.where(np.array(at_bound) == 1, hi, np.where(np.array(at_bound) == -1, lo, theta))
-    gamma = np.array([1.0, 2.0, 25.0, 56.0])
-    rate = project(th, gamma * np.array(eta), lo, hi)
-    assert np.all(rate[th >= hi] <= 0.0) and np.all(rate[th <= lo] >= 0.0)
-    tilde = th - np.array(true)
-    assert tilde @ (rate / gamma - np.array(eta)) <= 1e-9
+    th = np.array(theta)
+    before = th.copy()
+    adapt(th, np.array(rate), lo, hi, 0.012)
+    assert np.all(th >= lo) and np.all(th <= hi)
+    free = np.abs(before + 0.012 * np.array(rate)) < 1.0
+    np.testing.assert_allclose(th[free], (before + 0.012 * np.array(rate))[free])
+    stuck_hi = (before >= 1.0) & (np.array(rate) > 0)
+    np.testing.assert_array_equal(th[stuck_hi], 1.0)
