@@ -221,3 +221,14 @@ def test_wheel_speeds_of_eq24() -> None:
     np.testing.assert_allclose(wheel_speeds(np.array([0.16, 0.0])), np.ones(4))
     w = wheel_speeds(np.array([0.0, 1.0]))
     np.testing.assert_allclose(w, np.array([-1, 1, -1, 1]) * HALF_WIDTH / RADIUS)
+
+
+def test_push_disturbance_is_rejected_best_by_c3() -> None:
+    """A constant 150 N push along world x from t = 1 s on Set 1: C3's ARC absorbs it."""
+    m = {c: sims.run("skidsteer-circle", controller=c, duration=5.0, push=150.0,
+                     push_time=1.0).metrics for c in ("C1", "C3")}
+    calm = result("skidsteer-circle", "C3").metrics
+    assert m["C3"]["rms_error_x"] > 3.0 * calm["rms_error_x"]  # the push is felt
+    assert m["C3"]["max_error_x"] < 0.06
+    assert m["C3"]["max_error_y"] < 0.06
+    assert m["C3"]["rms_error_x"] < m["C1"]["rms_error_x"]
