@@ -1,12 +1,12 @@
 """The three skid-steer controllers of 003_bb7750d12d53ccc7.txt, Section IV.B.
 
-- C1 ``kinematic``: the kinematic ARC law (20)-(23) gives ``v_d``, (24) the wheel speeds,
+- C1: the kinematic ARC law (20)-(23) gives ``v_d``, (24) the wheel speeds,
   a PI loop on each wheel speed (``k_p = 5.6``, ``k_i = 56``, ``k_d = 0``) the torques.
-- C2 ``arc``: the dynamic ARC law (25)-(33) with discontinuous-projection adaptation
+- C2: the dynamic ARC law (25)-(33) with discontinuous-projection adaptation
   (15)-(16) gives the virtual force and moment ``u_d``; the torque allocation QP of
   (34)-(38) (``formulations.WheelAllocation``, solved by the chosen backend every tick)
   splits them into wheel forces, and (39) adds the wheel dynamics.
-- C3 ``arc_slip``: C2 plus the slip compensation (40)-(41), ``k_s = 2``.
+- C3: C2 plus the slip compensation (40)-(41), ``k_s = 2``.
 
 Both levels use the output redefinition (7), ``z = (x + L cos phi, y + L sin phi)``.
 
@@ -148,7 +148,7 @@ def output(state: PlanarState, L: float) -> tuple[float, float, float, float]:
     return (state.x + L * c, state.y + L * s, c * state.vx - s * by, s * state.vx + c * by)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Gains:
     """Gains of Section IV.B and the projection bounds of (13).
 

@@ -193,20 +193,7 @@ def test_same_seed_same_run_other_seed_other_terrain() -> None:
     assert np.abs(a.columns["normal"] - c.columns["normal"]).max() > 1.0
 
 
-BROKEN = {
-    "clarabel": "solvers/clarabel_.py: updating P fails with a shape mismatch in "
-                "sparse_pattern.FixedPattern.refresh (diagonal P of the allocation QP)",
-}
-
-
-def _backend_params() -> list:
-    out = []
-    for name in solvers.installed_backends():
-        if name == "daqp":
-            continue
-        marks = [pytest.mark.xfail(reason=BROKEN[name], strict=True)] if name in BROKEN else []
-        out.append(pytest.param(name, marks=marks))
-    return out
+OTHER_BACKENDS = [b for b in solvers.installed_backends() if b != "daqp"]
 
 
 @pytest.fixture(scope="module")
@@ -214,7 +201,7 @@ def daqp_circle() -> sims.RunResult:
     return sims.run("skidsteer-circle", controller="C3", duration=2.0, backend="daqp")
 
 
-@pytest.mark.parametrize("backend", _backend_params())
+@pytest.mark.parametrize("backend", OTHER_BACKENDS)
 def test_backends_give_the_same_trajectory(backend: str, daqp_circle: sims.RunResult) -> None:
     """C3 on Set 1 for 2 s: every backend at the 'mid' preset follows daqp's trajectory."""
     other = sims.run("skidsteer-circle", controller="C3", duration=2.0, backend=backend)
