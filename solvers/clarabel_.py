@@ -77,9 +77,9 @@ class ClarabelBackend(Backend):
 
     def _setup(self, qp: QP) -> None:
         self._ih, self._iub, self._ilb = self._rows(qp)
-        self.Ppat = FixedPattern(qp.P if qp.sparse else FixedPattern(qp.P).csc, "upper")
+        self.Ppat = FixedPattern(qp.P, "upper")  # full pattern if P is dense
         Acl = self._stack(qp)
-        self.Apat = FixedPattern(Acl if qp.sparse else FixedPattern(Acl.toarray()).csc)
+        self.Apat = FixedPattern(Acl if qp.sparse else Acl.toarray())
         self.b_cl = self._rhs(qp)
         cones = [clarabel.ZeroConeT(qp.m_eq), clarabel.NonnegativeConeT(len(self.b_cl) - qp.m_eq)]
         self.solver = clarabel.DefaultSolver(
@@ -94,7 +94,7 @@ class ClarabelBackend(Backend):
             return
         kw: dict[str, Any] = {}
         if "P" in changed:
-            self.Ppat.refresh(qp.P if qp.sparse else qp.dense("P"))
+            self.Ppat.refresh(qp.P)
             kw["P"] = self.Ppat.csc
         if "q" in changed:
             kw["q"] = qp.q

@@ -36,12 +36,12 @@ class OsqpBackend(Backend):
         s = self.settings
         opts: dict[str, Any] = {"verbose": False}
         if not s.native:
-            # tighter than the check, with polishing: OSQP's criteria are scaled differently
+            # tighter than the check: OSQP's criteria are scaled differently. No polishing:
+            # osqp 1.1 prints "Polishing not needed" to stdout whatever `verbose` says.
             opts.update(
                 eps_abs=s.eps_abs * 0.1,
                 eps_rel=s.eps_rel * 0.1,
                 max_iter=s.max_iter,
-                polishing=True,
                 eps_prim_inf=1e-9,
                 eps_dual_inf=1e-9,
             )
@@ -53,8 +53,7 @@ class OsqpBackend(Backend):
         nb = n if qp.has_bounds else 0
         self._nb = nb
         self.Ppat = FixedPattern(qp.P, "upper")
-        C = qp.C if qp.sparse else FixedPattern(qp.C).csc
-        self.Cpat = FixedPattern(C)  # C's own pattern (full if C was dense)
+        self.Cpat = FixedPattern(qp.C)  # C's own pattern (full if C is dense)
         blocks = [self.Cpat.csc] + ([sp.identity(n, format="csc")] if nb else [])
         Afull = sp.csc_matrix(sp.vstack(blocks, format="csc"))
         Afull.sort_indices()

@@ -6,11 +6,11 @@ from typing import Any
 
 import numpy as np
 import piqp
-import scipy.sparse as sp
 
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
 from solvers.solution import Status
+from solvers.sparse_pattern import FixedPattern
 
 _STATUS = {
     piqp.PIQP_SOLVED: Status.SOLVED,
@@ -27,10 +27,16 @@ class _Piqp(Backend):
     sparse_mode: bool
 
     def _mat(self, qp: QP, name: str) -> Any:
-        if getattr(qp, name) is None:
+        M = getattr(qp, name)
+        if M is None:
             return None
-        if self.sparse_mode:
-            return sp.csc_matrix(getattr(qp, name))
+        if self.sparse_mode:  # a fixed pattern (full for a dense source), refreshed in place
+            pat = self._patterns.get(name)
+            if pat is None:
+                pat = self._patterns[name] = FixedPattern(M)
+            else:
+                pat.refresh(M)
+            return pat.csc
         return np.asfortranarray(qp.dense(name))
 
     def _data(self, qp: QP, fields: tuple[str, ...] | None = None) -> dict[str, Any]:
@@ -56,6 +62,7 @@ class _Piqp(Backend):
         return d
 
     def _setup(self, qp: QP) -> None:
+        self._patterns: dict[str, FixedPattern] = {}
         self.solver = piqp.SparseSolver() if self.sparse_mode else piqp.DenseSolver()
         st = self.solver.settings
         st.verbose = False

@@ -11,6 +11,7 @@ from proxsuite import proxqp
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
 from solvers.solution import Status
+from solvers.sparse_pattern import FixedPattern
 
 _STATUS = {
     proxqp.PROXQP_SOLVED: Status.SOLVED,
@@ -42,28 +43,40 @@ class _Proxqp(Backend):
         for k, v in self.options.items():
             setattr(st, k, v)
 
+    def _sparse(self, name: str, M: Any) -> sp.csc_matrix:
+        """M in a pattern fixed at set-up (full for a dense source), refreshed in place."""
+        pat = self._patterns.get(name)
+        if pat is None:
+            pat = self._patterns[name] = FixedPattern(M)
+        else:
+            pat.refresh(M)
+        return pat.csc
+
     def _ineq(self, qp: QP) -> tuple[Any, np.ndarray, np.ndarray]:
         """(C_in, l_in, u_in): G's rows, plus bounds as rows for the sparse solver."""
-        G = qp.G if qp.G is not None else (sp.csc_matrix((0, qp.n)) if self.sparse_mode else np.zeros((0, qp.n)))
         l_in = np.full(qp.m_ineq, -np.inf)
         u_in = qp.h if qp.h is not None else np.zeros(0)
-        if self.sparse_mode:
-            G = sp.csc_matrix(G)
-            if qp.has_bounds:
-                G = sp.csc_matrix(sp.vstack([G, sp.identity(qp.n, format="csc")]))
-                l_in = np.concatenate([l_in, qp.lb])
-                u_in = np.concatenate([u_in, qp.ub])
-        else:
-            G = qp.dense("G") if qp.G is not None else G
-        return G, l_in, u_in
+        if not self.sparse_mode:
+            return (qp.dense("G") if qp.G is not None else np.zeros((0, qp.n))), l_in, u_in
+        G = sp.csc_matrix(qp.G) if qp.G is not None else sp.csc_matrix((0, qp.n))
+        if qp.has_bounds:
+            l_in = np.concatenate([l_in, qp.lb])
+            u_in = np.concatenate([u_in, qp.ub])
+        if qp.G is not None and not qp.sparse:
+            G = qp.dense("G")
+            rows = np.vstack([G, np.eye(qp.n)]) if qp.has_bounds else G
+            return self._sparse("C", rows), l_in, u_in
+        if qp.has_bounds:
+            G = sp.vstack([G, sp.identity(qp.n, format="csc")], format="csc")
+        return self._sparse("C", G), l_in, u_in
 
     def _eq(self, qp: QP) -> Any:
         if qp.A is None:
             return sp.csc_matrix((0, qp.n)) if self.sparse_mode else np.zeros((0, qp.n))
-        return sp.csc_matrix(qp.A) if self.sparse_mode else qp.dense("A")
+        return self._sparse("A", qp.A) if self.sparse_mode else qp.dense("A")
 
     def _P(self, qp: QP) -> Any:
-        return sp.csc_matrix(qp.P) if self.sparse_mode else qp.dense("P")
+        return self._sparse("P", qp.P) if self.sparse_mode else qp.dense("P")
 
     def _box(self, qp: QP) -> dict[str, Any]:
         if self.sparse_mode or not qp.has_bounds:
@@ -71,6 +84,7 @@ class _Proxqp(Backend):
         return {"l_box": qp.lb, "u_box": qp.ub}
 
     def _setup(self, qp: QP) -> None:
+        self._patterns: dict[str, FixedPattern] = {}
         G, l_in, u_in = self._ineq(qp)
         n_in = G.shape[0]
         self._n_in = n_in
@@ -95,12 +109,14 @@ class _Proxqp(Backend):
             kw["b"] = qp.b
         if {"G", "h", "lb", "ub"}.intersection(changed):
             G, l_in, u_in = self._ineq(qp)
-            if "G" in changed or (self.sparse_mode and {"lb", "ub"}.intersection(changed)):
+            if "G" in changed:
                 kw["C"] = G
             kw["l"] = l_in
             kw["u"] = u_in
             kw.update(self._box(qp))
-        self.solver.update(**kw)
+        # a matrix change with the old equilibration measured here as 60 million inner
+        # iterations (195 s) on a 3-variable QP: re-equilibrate whenever a matrix changes
+        self.solver.update(**kw, update_preconditioner=bool({"P", "G", "A"}.intersection(changed)))
 
     def _solve(self, warm_start: bool) -> RawResult:
         qp = self._require_qp()

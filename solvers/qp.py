@@ -125,8 +125,12 @@ def _check_psd(P: Matrix, tol: float = 1e-9) -> None:
 class QP:
     """A validated QP with its general constraints stacked as ``l <= C x <= u``.
 
+    The arrays are copied. For a dense problem ``G`` and ``A`` are views into the
+    rows of ``C``, and ``h`` and ``b`` views into ``u``, so an update writes each
+    number once.
+
     Args:
-        problem: the canonical problem; its arrays are copied.
+        problem: the canonical problem.
         check_psd: check that P is positive semidefinite (an eigenvalue
             computation, done once here and on each update of P).
 
@@ -147,50 +151,58 @@ class QP:
             raise ProblemError(f"P has shape {shape}; P must be a square matrix", field="P")
         n = int(shape[0])
         self.n = n
-        self.P: Matrix = _as_matrix("P", problem.P, n, n)
-        self.q = _as_vector("q", problem.q, n)
         if (problem.G is None) != (problem.h is None):
             raise ProblemError("G and h must be given together", field="G" if problem.G is None else "h")
         if (problem.A is None) != (problem.b is None):
             raise ProblemError("A and b must be given together", field="A" if problem.A is None else "b")
-        self.G: Matrix | None = None
-        self.h: np.ndarray | None = None
-        self.A: Matrix | None = None
-        self.b: np.ndarray | None = None
-        if problem.G is not None:
-            self.G = _as_matrix("G", problem.G, None, n)
-            self.h = _as_vector("h", problem.h, self.G.shape[0])
-        if problem.A is not None:
-            self.A = _as_matrix("A", problem.A, None, n)
-            self.b = _as_vector("b", problem.b, self.A.shape[0])
-        self.lb = np.full(n, -np.inf) if problem.lb is None else _as_vector("lb", problem.lb, n).copy()
-        self.ub = np.full(n, np.inf) if problem.ub is None else _as_vector("ub", problem.ub, n).copy()
+        P = _as_matrix("P", problem.P, n, n)
+        q = _as_vector("q", problem.q, n)
+        G = None if problem.G is None else _as_matrix("G", problem.G, None, n)
+        A = None if problem.A is None else _as_matrix("A", problem.A, None, n)
+        h = None if G is None else _as_vector("h", problem.h, G.shape[0])
+        b = None if A is None else _as_vector("b", problem.b, A.shape[0])
         self.has_bounds = problem.lb is not None or problem.ub is not None
-        self.m_ineq = 0 if self.G is None else self.G.shape[0]
-        self.m_eq = 0 if self.A is None else self.A.shape[0]
+        lb = np.full(n, -np.inf) if problem.lb is None else _as_vector("lb", problem.lb, n)
+        ub = np.full(n, np.inf) if problem.ub is None else _as_vector("ub", problem.ub, n)
+        self.m_ineq = 0 if G is None else G.shape[0]
+        self.m_eq = 0 if A is None else A.shape[0]
         self.m = self.m_ineq + self.m_eq
-        self.sparse = any(sp.issparse(M) for M in (self.P, self.G, self.A) if M is not None)
-        self._stack()
-        for name in FIELDS:
-            self._validate(name)
+        self.sparse = any(sp.issparse(M) for M in (P, G, A) if M is not None)
+        values = {"P": P, "q": q, "G": G, "h": h, "A": A, "b": b, "lb": lb, "ub": ub}
+        for name, value in values.items():
+            if value is not None:
+                self._check(name, value)
+        self._check_order(lb, ub)
         if check_psd:
-            _check_psd(self.P)
+            _check_psd(P)
+        self._allocate(values)
 
     # -- structure ---------------------------------------------------------
-    def _stack(self) -> None:
-        """Build C = [G; A], l, u (copies, so that updates can write in place)."""
-        blocks = [M for M in (self.G, self.A) if M is not None]
+    def _allocate(self, v: dict[str, Any]) -> None:
+        """Own copies: C = [G; A], u = [h; b], l = [-inf; b], with G, A, h, b views where dense."""
+        mi, n = self.m_ineq, self.n
+        self.q = np.array(v["q"], dtype=float)
+        self.lb = np.array(v["lb"], dtype=float)
+        self.ub = np.array(v["ub"], dtype=float)
+        self.u = np.concatenate([v["h"] if v["h"] is not None else [], v["b"] if v["b"] is not None else []])
+        self.l = np.concatenate([np.full(mi, -np.inf), v["b"] if v["b"] is not None else []])
+        self.h: np.ndarray | None = self.u[:mi] if v["h"] is not None else None
+        self.b: np.ndarray | None = self.u[mi:] if v["b"] is not None else None
+        blocks = [M for M in (v["G"], v["A"]) if M is not None]
         if self.sparse:
-            self.P = sp.csc_matrix(self.P)
-            self.C: Matrix = (
-                sp.csc_matrix(sp.vstack([sp.csc_matrix(M) for M in blocks]))
-                if blocks
-                else sp.csc_matrix((0, self.n))
-            )
+            self.P: Matrix = sp.csc_matrix(v["P"], copy=True)
+            self.G: Matrix | None = None if v["G"] is None else sp.csc_matrix(v["G"], copy=True)
+            self.A: Matrix | None = None if v["A"] is None else sp.csc_matrix(v["A"], copy=True)
+            self._stack_sparse()
         else:
-            self.C = np.vstack(blocks) if blocks else np.zeros((0, self.n))
-        self.l = np.concatenate([np.full(self.m_ineq, -np.inf), self.b if self.b is not None else []])
-        self.u = np.concatenate([self.h if self.h is not None else [], self.b if self.b is not None else []])
+            self.P = np.array(v["P"], dtype=float)
+            self.C: Matrix = np.vstack(blocks) if blocks else np.zeros((0, n))
+            self.G = self.C[:mi] if v["G"] is not None else None
+            self.A = self.C[mi:] if v["A"] is not None else None
+
+    def _stack_sparse(self) -> None:
+        blocks = [sp.csc_matrix(M) for M in (self.G, self.A) if M is not None]
+        self.C = sp.csc_matrix(sp.vstack(blocks)) if blocks else sp.csc_matrix((0, self.n))
 
     def problem(self) -> qpsolvers.Problem:
         """The current numbers as a qpsolvers.Problem (views, not copies)."""
@@ -206,27 +218,33 @@ class QP:
         )
 
     # -- validation --------------------------------------------------------
-    def _validate(self, name: str) -> None:
-        value = getattr(self, name)
-        if value is None:
-            return
-        if name in MATRIX_FIELDS or name == "q" or name == "b":
-            _check_finite(name, _values(value))
-        elif name == "h" or name == "ub":
+    @staticmethod
+    def _check(name: str, value: Any) -> None:
+        """Validate one field's numbers (not its shape)."""
+        if name == "h" or name == "ub":
             _check_bound(name, value, np.inf)
         elif name == "lb":
             _check_bound(name, value, -np.inf)
-        if name in ("lb", "ub") and np.any(self.lb > self.ub):
-            i = _first_bad(self.lb > self.ub)
+        else:
+            _check_finite(name, value if type(value) is np.ndarray else _values(value))
+
+    @staticmethod
+    def _check_order(lb: np.ndarray, ub: np.ndarray) -> None:
+        bad = lb > ub
+        if bad.any():
+            i = _first_bad(bad)
             raise ProblemError(
-                f"lb[{i}] = {self.lb[i]} > ub[{i}] = {self.ub[i]}; each lower bound must not "
+                f"lb[{i}] = {lb[i]} > ub[{i}] = {ub[i]}; each lower bound must not "
                 "exceed its upper bound",
                 field="lb",
                 index=i,
             )
 
     def update(self, **fields: Any) -> tuple[str, ...]:
-        """Write new numbers into the fixed structure, validating each changed field.
+        """Write new numbers into the fixed structure, validating each field first.
+
+        Nothing is written unless every field passes, so a refused update leaves the
+        problem as it was.
 
         Args:
             **fields: any of P, q, G, h, A, b, lb, ub, with the shapes (and, for
@@ -239,38 +257,47 @@ class QP:
             ProblemError: a field that is unknown, absent from the structure,
                 of another shape or pattern, or that fails validation.
         """
+        staged = []
         for name, value in fields.items():
-            if name not in FIELDS:
-                raise ProblemError(
-                    f"unknown QP field {name!r}; valid fields: {', '.join(FIELDS)}", field=name
-                )
-            if name in ("lb", "ub") and not self.has_bounds:
-                raise ProblemError(
-                    f"{name} was not in the problem's structure; set up the problem with bounds",
-                    field=name,
-                )
-            cur = getattr(self, name)
-            if cur is None:
+            cur = getattr(self, name, None) if name in FIELDS else None
+            if cur is None or (name in ("lb", "ub") and not self.has_bounds):
+                if name not in FIELDS:
+                    raise ProblemError(
+                        f"unknown QP field {name!r}; valid fields: {', '.join(FIELDS)}",
+                        field=name,
+                    )
                 raise ProblemError(
                     f"{name} was not in the problem's structure; set up a new problem instead",
                     field=name,
                 )
-            if name in MATRIX_FIELDS:
-                self._write_matrix(name, cur, value)
-            else:
-                arr = np.asarray(value, dtype=float)
-                if arr.shape != cur.shape:
-                    arr = _as_vector(name, arr, cur.shape[0])
-                np.copyto(cur, arr)
-            self._validate(name)
+            new = self._conform(name, cur, value)
+            self._check(name, new)
+            staged.append((name, cur, new))
+        if "lb" in fields or "ub" in fields:
+            self._check_order(
+                np.asarray(fields.get("lb", self.lb), dtype=float),
+                np.asarray(fields.get("ub", self.ub), dtype=float),
+            )
         if "P" in fields and self.check_psd:
-            _check_psd(self.P)
-        self._restack(fields)
+            _check_psd(staged[list(fields).index("P")][2])
+        for name, cur, new in staged:
+            if type(cur) is np.ndarray:
+                np.copyto(cur, new)
+            else:
+                np.copyto(cur.data, new.data)
+        if self.sparse and ("G" in fields or "A" in fields):
+            self._stack_sparse()
+        if "b" in fields:
+            self.l[self.m_ineq :] = self.b
         return tuple(fields)
 
-    def _write_matrix(self, name: str, cur: Matrix, value: Any) -> None:
+    @staticmethod
+    def _conform(name: str, cur: Matrix, value: Any) -> Any:
+        """The new value as an array of the set-up shape (and pattern), or ProblemError."""
+        if type(value) is np.ndarray and value.shape == cur.shape and value.dtype == np.float64:
+            return value  # the control loop's case: a preallocated array of the right shape
         if sp.issparse(cur):
-            new = sp.csc_matrix(value) if not sp.isspmatrix_csc(value) else value
+            new = value if sp.isspmatrix_csc(value) else sp.csc_matrix(value)
             if (
                 new.shape != cur.shape
                 or new.nnz != cur.nnz
@@ -282,31 +309,16 @@ class QP:
                     "(set up a new problem instead)",
                     field=name,
                 )
-            np.copyto(cur.data, new.data)
-        else:
-            arr = np.asarray(value.toarray() if sp.issparse(value) else value, dtype=float)
-            if arr.shape != cur.shape:
-                raise ProblemError(
-                    f"{name} has shape {arr.shape}; expected {cur.shape} (the set-up shape)",
-                    field=name,
-                )
-            np.copyto(cur, arr)
-
-    def _restack(self, fields: Mapping[str, Any]) -> None:
-        mi = self.m_ineq
-        if "h" in fields:
-            self.u[:mi] = self.h
-        if "b" in fields:
-            self.u[mi:] = self.b
-            self.l[mi:] = self.b
-        if ("G" in fields or "A" in fields) and self.m:
-            if self.sparse:
-                self._stack()
-            else:
-                if self.G is not None:
-                    self.C[:mi] = self.G
-                if self.A is not None:
-                    self.C[mi:] = self.A
+            return new
+        new = np.asarray(value.toarray() if sp.issparse(value) else value, dtype=float)
+        if new.shape != cur.shape:
+            if cur.ndim == 1 and new.size == cur.size:
+                return new.reshape(cur.shape)
+            raise ProblemError(
+                f"{name} has shape {new.shape}; expected {cur.shape} (the set-up shape)",
+                field=name,
+            )
+        return new
 
     # -- residuals ---------------------------------------------------------
     def residuals(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:

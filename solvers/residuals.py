@@ -66,9 +66,12 @@ class ResidualCheck:
         self.nb = nb
         N = n + m + nb + 1
         self.N = N
+        self._nm = n + m
+        self._dense = not qp.sparse
         self.w = np.zeros(N)
         self.w[-1] = 1.0
         self._mask = self._masks()
+        self._all_finite = not any(b"\x01" in mk for mk in self._mask)
         u_inf, l_inf = np.isinf(qp.u), np.isinf(qp.l)
         ub_inf, lb_inf = np.isinf(qp.ub), np.isinf(qp.lb)
         # dual sign rows: y_i <= 0 where u_i = inf, y_i >= 0 where l_i = -inf (likewise z_box)
@@ -139,23 +142,52 @@ class ResidualCheck:
         self.refresh_vectors()
 
     def refresh(self, changed: tuple[str, ...]) -> None:
-        """Follow the QP after ``changed`` fields were updated."""
-        if "P" in changed or "G" in changed or "A" in changed:
+        """Follow the QP after ``changed`` fields were updated (in place where dense)."""
+        dense = isinstance(self.S, np.ndarray)
+        if not dense and {"P", "G", "A"}.intersection(changed):
             self._build()
-        elif changed:
+            return
+        qp = self.qp
+        n, m, nb = qp.n, qp.m, self.nb
+        S = self.S
+        if "P" in changed:
+            P = qp.P
+            S[:n, :n] = P
+            np.negative(P, out=S[n : 2 * n, :n])
+            S[self._o_px : self._o_px + n, :n] = P
+        if "G" in changed or "A" in changed:
+            C = qp.C
+            o = self.offsets[1]
+            S[:n, n : n + m] = C.T
+            np.negative(C.T, out=S[n : 2 * n, n : n + m])
+            S[o : o + m, :n] = C
+            np.negative(C, out=S[o + m : o + 2 * m, :n])
+        if "q" in changed:
+            if dense:
+                S[:n, -1] = qp.q
+                np.negative(qp.q, out=S[n : 2 * n, -1])
+            else:
+                self.refresh_vectors()
+                return
+        if {"h", "b", "lb", "ub"}.intersection(changed):
             self.refresh_vectors()
 
     def refresh_vectors(self) -> None:
         """Copy q and the bounds into the product's last column and the gap row."""
         qp = self.qp
-        if self._masks() != self._mask:
+        # fast path: no infinite entry now nor at build time, so no mask can have changed
+        all_finite = (
+            (qp.m == 0 or (qp.u.max() < np.inf and qp.l.min() > -np.inf))
+            and (not self.nb or (qp.ub.max() < np.inf and qp.lb.min() > -np.inf))
+        )
+        if not (all_finite and self._all_finite) and self._masks() != self._mask:
             self._build()
             return
         n, m, nb = qp.n, qp.m, self.nb
         S = self.S
         o = self.offsets[1]
-        col = S[:, -1] if isinstance(S, np.ndarray) else None
-        if col is not None:
+        if isinstance(S, np.ndarray):
+            col = S[:, -1]
             col[:n] = qp.q
             col[n : 2 * n] = -qp.q
             np.negative(qp.u, out=col[o : o + m])
@@ -163,47 +195,54 @@ class ResidualCheck:
             if nb:
                 np.negative(qp.ub, out=col[o + 2 * m : o + 2 * m + n])
                 col[o + 2 * m + n : o + 2 * m + 2 * n] = qp.lb
+            gap_row = S[self._o_gap]
         else:
             vals = np.concatenate([qp.q, -qp.q, -qp.u, qp.l] + ([-qp.ub, qp.lb] if nb else []))
             S[: len(vals), -1] = vals.reshape(-1, 1)
+            gap_row = np.zeros(self.N)
         # gap row: y_i u_i for rows bound above, y_i l_i for rows bound below (one is finite
         # unless the dual must vanish); equality rows have u = l = b.
-        uf, lf = _finite_or_zero(qp.u), _finite_or_zero(qp.l)
-        support_y = np.where(np.isinf(qp.u), lf, uf)
-        gap_row = np.zeros(self.N)
-        gap_row[n : n + m] = support_y
-        if nb:
-            ubf, lbf = _finite_or_zero(qp.ub), _finite_or_zero(qp.lb)
-            both = np.isfinite(qp.ub) & np.isfinite(qp.lb)
-            mid = np.where(both, 0.5 * (ubf + lbf), ubf + lbf)
-            gap_row[n + m : n + m + nb] = mid
-            self._half = np.where(both, 0.5 * (ubf - lbf), 0.0)
-        if isinstance(S, np.ndarray):
-            S[self._o_gap] = gap_row
-            self._S_dense = S
+        if all_finite:
+            gap_row[n : n + m] = qp.u
+            if nb:
+                np.add(qp.ub, qp.lb, out=gap_row[n + m : n + m + nb])
+                gap_row[n + m : n + m + nb] *= 0.5
+                np.subtract(qp.ub, qp.lb, out=self._half)
+                self._half *= 0.5
         else:
+            uf, lf = _finite_or_zero(qp.u), _finite_or_zero(qp.l)
+            gap_row[n : n + m] = np.where(np.isinf(qp.u), lf, uf)
+            if nb:
+                ubf, lbf = _finite_or_zero(qp.ub), _finite_or_zero(qp.lb)
+                both = np.isfinite(qp.ub) & np.isfinite(qp.lb)
+                gap_row[n + m : n + m + nb] = np.where(both, 0.5 * (ubf + lbf), ubf + lbf)
+                self._half[:] = np.where(both, 0.5 * (ubf - lbf), 0.0)
+        if not isinstance(S, np.ndarray):
             S[self._o_gap] = gap_row
             self._S_csr = sp.csr_matrix(S)
 
     # -- evaluation ------------------------------------------------------------
     def __call__(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> Residuals:
         """Residuals of the point (NaN anywhere in it gives NaN residuals)."""
-        n, m, nb = self.qp.n, self.qp.m, self.nb
+        n, nm, nb = self.qp.n, self._nm, self.nb
         w = self.w
         w[:n] = x
-        w[n : n + m] = y
+        w[n:nm] = y
         if nb:
-            w[n + m : n + m + nb] = z_box
-        S = self._S_dense if isinstance(self.S, np.ndarray) else self._S_csr
-        r = S @ w
-        dual, primal, sign = np.maximum.reduceat(r[: self._o_px], self.offsets)
+            w[nm : nm + nb] = z_box
+        r = self.S @ w if self._dense else self._S_csr @ w
+        o_px, o_gap = self._o_px, self._o_gap
+        dual, primal, sign = np.maximum.reduceat(r[:o_px], self.offsets)
+        xPx = x @ r[o_px:o_gap]
+        qx = self.qp.q @ x
+        gap = xPx + qx + r[o_gap]
+        if nb:
+            gap += self._half @ np.abs(z_box)
         if not self._has_sign:
             sign = 0.0
-        xPx = float(x @ r[self._o_px : self._o_gap])
-        qx = float(self.qp.q @ x)
-        gap = xPx + qx + float(r[self._o_gap])
-        if nb:
-            gap += float(self._half @ np.abs(z_box))
         return Residuals(
-            max(float(primal), 0.0), max(float(dual), float(sign), 0.0), abs(gap), 0.5 * xPx + qx
+            primal if primal > 0.0 else 0.0,
+            max(dual, sign, 0.0),
+            gap if gap >= 0.0 else -gap,
+            0.5 * xPx + qx,
         )

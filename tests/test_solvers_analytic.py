@@ -140,3 +140,37 @@ def test_solve_before_setup_is_an_error():
 
     with pytest.raises(WorkbenchError, match="call setup"):
         solvers.get_backend("daqp").solve()
+
+
+def test_update_fills_entries_that_were_zero(backend):
+    """A dense problem's zeros at set-up may become nonzero later: the structure is dense."""
+    P0 = np.diag([2.0, 1.0, 1.0])
+    G0 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    h = np.array([1.0, 1.0])
+    A0 = np.array([[1.0, 0.0, 0.0]])
+    b = np.array([0.5])
+    backend.setup(qpsolvers.Problem(P0, -np.ones(3), G0, h, A0, b))
+    backend.solve()
+    P1 = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, 0.3], [0.0, 0.3, 1.0]])
+    G1 = np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]])
+    A1 = np.array([[1.0, 1.0, 1.0]])
+    backend.update(P=P1, G=G1, A=A1)
+    sol = backend.solve()
+    ref = solvers.solve(qpsolvers.Problem(P1, -np.ones(3), G1, h, A1, b), "clarabel", "high")
+    assert sol.found
+    np.testing.assert_allclose(sol.x, ref.x, atol=1e-5)
+
+
+def test_fixed_variables_lb_equals_ub(backend):
+    """Variables pinned by lb == ub (how a formulation switches a contact off)."""
+    P = np.eye(4)
+    q = -np.arange(1.0, 5.0)
+    lb = np.array([0.0, -1.0, 0.0, -10.0])
+    ub = np.array([0.0, 10.0, 0.0, 10.0])
+    G = np.array([[1.0, 1.0, 1.0, 1.0]])
+    h = np.array([5.0])
+    backend.setup(qpsolvers.Problem(P, q, G, h, lb=lb, ub=ub))
+    sol = backend.solve()
+    assert sol.found
+    # x0 = x2 = 0; x1 + x3 <= 5 with the unconstrained optimum (2, 4): projection gives (1.5, 3.5)
+    np.testing.assert_allclose(sol.x, [0.0, 1.5, 0.0, 3.5], atol=1e-5)

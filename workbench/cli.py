@@ -1,0 +1,159 @@
+"""The ``workbench`` command: list, run, bench, compare, demo.
+
+Every subcommand is a thin layer over a Python function of the same name, so
+what the CLI does a script can do too (see the README).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from workbench.errors import WorkbenchError
+
+
+def _list(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    if args.what == "backends":
+        from workbench.listing import backend_rows
+
+        table = Table("backend", "version", "dense", "sparse", "warm start", "update", "note")
+        for row in backend_rows():
+            table.add_row(*row)
+    elif args.what == "robots":
+        import robots
+
+        table = Table("robot", "DoF (nv)", "mass [kg]", "contact frames")
+        for r in robots.catalogue_table():
+            table.add_row(r["name"], str(r["dof"]), f"{r['mass']:.3f}", ", ".join(r["contact_frames"]))
+    elif args.what == "scenarios":
+        import sims
+
+        table = Table("scenario", "controllers", "summary")
+        for name in sims.names():
+            cls = sims.scenario_class(name)
+            doc = (cls.__doc__ or "").strip().splitlines()
+            table.add_row(name, ", ".join(getattr(cls, "controllers", ())), doc[0] if doc else "")
+    else:
+        from workbench.testsets import TESTSETS
+
+        table = Table("test set", "source")
+        for name, fn in TESTSETS.items():
+            table.add_row(name, (fn.__doc__ or "").strip().splitlines()[0])
+    console.print(table)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from workbench.bench import bench
+
+    backends = args.backends.split(",") if args.backends else None
+    report = bench(
+        args.testset, path=args.path, backends=backends, settings=args.settings,
+        out=Path(args.out), progress=True,
+    )  # fmt: skip
+    print(report.summary)
+    print(f"results in {report.out}")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    import sims
+
+    result = sims.run(
+        args.scenario, controller=args.controller, backend=args.backend, settings=args.settings,
+        duration=args.duration, seed=args.seed, out=args.out, plot=args.plot, video=args.video,
+        progress=True,
+    )  # fmt: skip
+    print(f"{args.scenario}: {result.status}" + (f" ({result.reason})" if result.reason else ""))
+    for k, v in result.metrics.items():
+        print(f"  {k:32s} {v:.6g}" if isinstance(v, float) else f"  {k:32s} {v}")
+    if result.out is not None:
+        print(f"log, summary.json and plots in {result.out}")
+    return 0 if result.status == "ok" else 1
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from sims.compare import compare
+
+    backends = args.backends.split(",")
+    table = compare(
+        args.scenario, backends=backends, controller=args.controller, settings=args.settings,
+        duration=args.duration, seed=args.seed, out=args.out,
+    )  # fmt: skip
+    print(table.markdown if hasattr(table, "markdown") else table)
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from workbench.demo import demo
+
+    print(demo(Path(args.out)))
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``workbench`` command."""
+    p = argparse.ArgumentParser(prog="workbench", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    ls = sub.add_parser("list", help="list backends, robots, scenarios or test sets")
+    ls.add_argument("what", choices=["backends", "robots", "scenarios", "testsets"])
+    ls.set_defaults(func=_list)
+
+    b = sub.add_parser("bench", help="run a QP test set through backends")
+    b.add_argument("--testset", required=True, choices=["builtin", "maros-meszaros", "mpc"])
+    b.add_argument("--path", default=None, help="folder of the test set's files")
+    b.add_argument("--backends", default=None, help="comma-separated; default: all installed")
+    b.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
+    b.add_argument("--out", default="results/bench")
+    b.set_defaults(func=_bench)
+
+    r = sub.add_parser("run", help="run a scenario in closed loop")
+    r.add_argument("scenario")
+    r.add_argument("--controller", default=None)
+    r.add_argument("--backend", default="daqp")
+    r.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
+    r.add_argument("--duration", type=float, default=None, help="simulated time [s]")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--out", default=None)
+    r.add_argument("--plot", action="store_true")
+    r.add_argument("--video", action="store_true")
+    r.set_defaults(func=_run)
+
+    c = sub.add_parser("compare", help="one seeded scenario on several backends, side by side")
+    c.add_argument("scenario")
+    c.add_argument("--backends", required=True, help="comma-separated backend names")
+    c.add_argument("--controller", default=None)
+    c.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
+    c.add_argument("--duration", type=float, default=None)
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--out", default=None)
+    c.set_defaults(func=_compare)
+
+    d = sub.add_parser("demo", help="the main job: skid-steer Set 1 with C1, C2, C3")
+    d.add_argument("--out", default="results/demo")
+    d.set_defaults(func=_demo)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; a WorkbenchError becomes a one-line message and exit status 2."""
+    args = parser().parse_args(argv)
+    if getattr(args, "duration", None) is not None and args.duration <= 0:
+        print(f"workbench: error: --duration must be positive, got {args.duration}", file=sys.stderr)
+        return 2
+    try:
+        return int(args.func(args))
+    except WorkbenchError as e:
+        print(f"workbench: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
