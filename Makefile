@@ -1,5 +1,9 @@
 # Two commands do all the set-up on a fresh clone: `make demo` and `make test`.
 PYTHON ?= python3
+# one BLAS thread: on two shared cores threaded BLAS made small products 50x slower
+export OPENBLAS_NUM_THREADS = 1
+export OMP_NUM_THREADS = 1
+export MUJOCO_GL = egl
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -11,23 +15,23 @@ $(PY):
 	$(PY) -m pip install --quiet --upgrade pip
 
 $(STAMP): $(PY) pyproject.toml
-	$(PY) -m pip install --quiet -e ".[test,dev]"
+	$(PY) -m pip install --quiet -e ".[test,dev,ray]"
 	touch $(STAMP)
 
 install: $(STAMP)
 
 demo: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/workbench demo
+	$(VENV)/bin/workbench demo
 
 test: $(STAMP)
-	MUJOCO_GL=egl $(PY) -m pytest -q
+	$(PY) -m pytest -q
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy workbench robots formulations solvers sims
 
 bench: $(STAMP)
-	$(PY) bench/solver_overhead.py
+	for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) .pytest_cache results

@@ -18,7 +18,7 @@ def _list(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = Console() if sys.stdout.isatty() else Console(width=200)
     if args.what == "backends":
         from workbench.listing import backend_rows
 
@@ -37,8 +37,7 @@ def _list(args: argparse.Namespace) -> int:
         table = Table("scenario", "controllers", "summary")
         for name in sims.names():
             cls = sims.scenario_class(name)
-            doc = (cls.__doc__ or "").strip().splitlines()
-            table.add_row(name, ", ".join(getattr(cls, "controllers", ())), doc[0] if doc else "")
+            table.add_row(name, ", ".join(getattr(cls, "controllers", ())), cls.summary)
     else:
         from workbench.testsets import TESTSETS
 
@@ -91,9 +90,10 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from workbench.demo import demo
+    import sims
 
-    print(demo(Path(args.out)))
+    print(sims.skidsteer_report(Path(args.out), backend=args.backend))
+    print(f"logs, report.md and the Fig. 5-14 plots in {args.out}")
     return 0
 
 
@@ -138,6 +138,7 @@ def parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the main job: skid-steer Set 1 with C1, C2, C3")
     d.add_argument("--out", default="results/demo")
+    d.add_argument("--backend", default="daqp")
     d.set_defaults(func=_demo)
     return p
 

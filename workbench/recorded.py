@@ -33,6 +33,7 @@ import solvers
 from solvers.backend import Backend
 from solvers.qp import FIELDS, QP
 from solvers.solution import Solution
+from workbench.bench import shifted_geometric_mean
 from workbench.errors import WorkbenchError
 from workbench.testsets import NamedProblem
 
@@ -40,7 +41,8 @@ MODES = ("cold", "warm")
 """Replay modes: the workspace is kept in both; ``warm`` also starts from the last solution."""
 
 TIME_SHIFT = 1e-5
-"""Shift of the shifted geometric mean of solve times [s] (10 us)."""
+"""Shift of the shifted geometric mean of solve times [s]: 10 us, as a control tick's QPs
+take tens of microseconds (the static bench's 1 ms would wash their differences out)."""
 
 REPLAY_COLUMNS = (
     "sequence", "tick", "backend", "mode", "status", "found", "recorded_status",
@@ -336,12 +338,6 @@ class ReplayReport:
         return "\n".join(lines)
 
 
-def shifted_geomean(values: np.ndarray, shift: float) -> float:
-    """``exp(mean(log(v + shift))) - shift`` (NaN for no values)."""
-    v = np.asarray(values, dtype=float)
-    return float(np.exp(np.mean(np.log(v + shift))) - shift) if v.size else math.nan
-
-
 def _replay_one(seq: Recorded, backend: str, settings: str, mode: str) -> list[dict[str, Any]]:
     """One sequence through one backend in one mode, workspace kept as in the loop."""
     b = solvers.get_backend(backend, settings=settings, check_psd=seq.check_psd)
@@ -364,7 +360,8 @@ def _replay_one(seq: Recorded, backend: str, settings: str, mode: str) -> list[d
     return rows
 
 
-def _summaries(rows: list[dict[str, Any]]) -> list[ReplaySummary]:
+def summarise(rows: list[dict[str, Any]]) -> list[ReplaySummary]:
+    """One summary per backend x mode of replay rows (:data:`REPLAY_COLUMNS`)."""
     keys = list(dict.fromkeys((r["backend"], r["mode"]) for r in rows))
     out = []
     for backend, mode in keys:
@@ -375,7 +372,7 @@ def _summaries(rows: list[dict[str, Any]]) -> list[ReplaySummary]:
         out.append(ReplaySummary(
             backend=backend, mode=mode, ticks=len(mine), found=sum(bool(r["found"]) for r in mine),
             solve_median=float(np.median(t)), solve_p95=float(np.percentile(t, 95)),
-            solve_max=float(t.max()), solve_sgm=shifted_geomean(t, TIME_SHIFT),
+            solve_max=float(t.max()), solve_sgm=shifted_geometric_mean(t, TIME_SHIFT),
             iterations_median=float(np.median([r["iterations"] for r in mine])),
             x_error_max=float(errs.max()) if errs.size else math.nan,
         ))  # fmt: skip
@@ -419,7 +416,7 @@ def replay(
         for name in names:
             for mode in modes:
                 rows.extend(_replay_one(seq, name, settings or seq.settings, mode))
-    report = ReplayReport(rows, _summaries(rows), Path(out) if out is not None else None)
+    report = ReplayReport(rows, summarise(rows), Path(out) if out is not None else None)
     if report.out is not None:
         report.out.mkdir(parents=True, exist_ok=True)
         with (report.out / "replay.csv").open("w", newline="") as fh:

@@ -1,0 +1,64 @@
+"""The workbench command: listings, bench output files and one-line errors."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from workbench.cli import main
+
+
+def test_list_backends_shows_versions_and_capabilities(capsys):
+    assert main(["list", "backends"]) == 0
+    out = capsys.readouterr().out
+    import solvers
+
+    for name in solvers.installed_backends():
+        assert name in out
+    assert solvers.version("daqp") in out
+
+
+def test_list_robots_and_scenarios(capsys):
+    assert main(["list", "robots"]) == 0
+    out = capsys.readouterr().out
+    assert "skidsteer4wd" in out and "120.000" in out and "solo12" in out
+    assert main(["list", "scenarios"]) == 0
+    assert "skidsteer-circle" in capsys.readouterr().out
+
+
+def test_bench_builtin_writes_table_report_and_plot(tmp_path, capsys):
+    assert main(["bench", "--testset", "builtin", "--backends", "daqp,osqp", "--out", str(tmp_path)]) == 0
+    with (tmp_path / "results.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 * 15
+    for col in ("problem", "backend", "settings", "status", "found", "objective", "primal_residual",
+                "dual_residual", "duality_gap", "setup_time", "solve_time", "iterations"):  # fmt: skip
+        assert col in rows[0]
+    assert all(r["found"] == "True" for r in rows if r["backend"] == "daqp")
+    report = (tmp_path / "report.md").read_text()
+    assert "| daqp | " in report and "shifted geo. mean" in report
+    assert (tmp_path / "plot.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["bench", "--testset", "builtin", "--backends", "nosuch"], "unknown backend 'nosuch'; known backends: daqp"),
+        (["run", "nosuch"], "unknown scenario 'nosuch'; valid scenarios:"),
+        (["run", "skidsteer-circle", "--duration", "-1"], "--duration must be positive, got -1.0"),
+        (["bench", "--testset", "mpc", "--path", "/nonexistent"], "test set folder /nonexistent not found"),
+    ],
+)
+def test_errors_are_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err
+    assert "\n" not in err and "Traceback" not in err
+
+
+def test_unknown_option_lists_choices(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["list", "nosuch"])
+    assert e.value.code == 2
+    assert "choose from 'backends', 'robots', 'scenarios', 'testsets'" in capsys.readouterr().err

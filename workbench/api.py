@@ -1,0 +1,142 @@
+"""The Python API: one function per ``workbench`` subcommand, with the same arguments.
+
+    from workbench import api
+
+    api.run("skidsteer-circle", backend="osqp", duration=5.0, out="results/run", plot=True)
+    api.compare("quadruped-stand", ["daqp", "osqp"], duration=1.0, out="results/cmp")
+    api.record("skidsteer-circle", "results/rec", controller="C2", duration=2.0)
+    api.bench_recorded("results/rec", backends=["daqp", "osqp"], out="results/replay")
+    api.sweep("sweep.toml", out="results/sweep", executor="ray")
+    api.report("results/sweep")
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import sims
+from sims.compare import Comparison
+from sims.runner import RunResult
+from workbench.executors import get_executor
+from workbench.recorded import ReplayReport, recording, replay
+from workbench.report import report
+from workbench.sweep import Spec, SweepResult
+from workbench.sweep import sweep as _sweep
+
+__all__ = ["bench_recorded", "compare", "record", "report", "run", "sweep"]
+
+
+def run(
+    scenario: str,
+    controller: str | None = None,
+    backend: str = "daqp",
+    settings: Any = "mid",
+    duration: float | None = None,
+    seed: int = 0,
+    out: Path | str | None = None,
+    plot: bool = False,
+    video: bool = False,
+    progress: bool = False,
+    viewer: bool = False,
+    record: Path | str | None = None,
+    **options: Any,
+) -> RunResult:
+    """``workbench run``: a scenario in closed loop (:func:`sims.run`).
+
+    Args:
+        scenario, controller, backend, settings, duration, seed, out, plot, video,
+            progress, options: as :func:`sims.run`.
+        viewer: step the run in MuJoCo's interactive viewer (:func:`workbench.viewer.view`).
+        record: a folder to save every QP the run solved in (:func:`workbench.recorded.recording`).
+
+    Raises:
+        ScenarioError, SolverNotFound: as :func:`sims.run`.
+        WorkbenchError: ``viewer`` where no display exists.
+    """
+    kwargs = dict(controller=controller, backend=backend, settings=settings,
+                  duration=duration, seed=seed, out=out, plot=plot, video=video,
+                  progress=progress, **options)  # fmt: skip
+    if record is None:
+        return _run(scenario, viewer, kwargs)
+    with recording(record, prefix=f"{scenario}-"):
+        return _run(scenario, viewer, kwargs)
+
+
+def _run(scenario: str, viewer: bool, kwargs: dict[str, Any]) -> RunResult:
+    if viewer:
+        from workbench.viewer import view
+
+        return view(scenario, **kwargs)
+    return sims.run(scenario, **kwargs)
+
+
+def record(scenario: str, out: Path | str, **kwargs: Any) -> list[Path]:
+    """Run a scenario and save every QP it solved into ``out``; returns the sequence files.
+
+    Args:
+        scenario: a scenario name.
+        out: the folder of the ``.npz`` sequences.
+        **kwargs: arguments of :func:`sims.run`.
+    """
+    with recording(out, prefix=f"{scenario}-") as files:
+        sims.run(scenario, **kwargs)
+    return files
+
+
+def compare(
+    scenario: str,
+    backends: Sequence[str],
+    executor: str | None = None,
+    address: str | None = None,
+    workers: int | None = None,
+    **kwargs: Any,
+) -> Comparison:
+    """``workbench compare``: one seeded scenario on each backend (:func:`sims.compare.compare`).
+
+    Args:
+        scenario: a scenario name.
+        backends: backend names.
+        executor: None runs the backends one after the other; ``local`` in a process
+            pool; ``ray`` on Ray.
+        address: the Ray cluster's address (``ray`` only).
+        workers: parallel runs (None: every core, or Ray's scheduling).
+        **kwargs: the other arguments of :func:`sims.compare.compare`.
+    """
+    from sims.compare import compare as _compare
+
+    pool = None if executor is None else get_executor(executor, address, workers)
+    return _compare(scenario, backends, executor=pool, **kwargs)
+
+
+def bench_recorded(
+    folder: Path | str,
+    backends: Sequence[str] | None = None,
+    settings: str | None = None,
+    out: Path | str | None = None,
+) -> ReplayReport:
+    """``workbench bench --recorded DIR``: recorded sequences through backends, cold and warm.
+
+    See :func:`workbench.recorded.replay`.
+    """
+    return replay(folder, backends=backends, settings=settings, out=out)
+
+
+def sweep(
+    spec: Spec | Mapping[str, Any] | Path | str,
+    out: Path | str,
+    executor: str = "local",
+    address: str | None = None,
+    workers: int | None = None,
+) -> SweepResult:
+    """``workbench sweep SPEC``: every cell of a spec, resumable (:func:`workbench.sweep.sweep`).
+
+    Args:
+        spec: a spec file (``.json``/``.toml``), its dict form or a Spec.
+        out: the sweep folder.
+        executor: ``local`` (a process pool, every core) or ``ray``.
+        address: the Ray cluster's address (``ray`` only).
+        workers: parallel runs (None: every core, or Ray's scheduling).
+    """
+    return _sweep(spec, out, get_executor(executor, address, workers))

@@ -1,0 +1,56 @@
+"""The built-in test set: QPs of this project's formulations at representative states."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import qpsolvers
+
+from formulations import (
+    FrictionPyramid,
+    PreviewZmpQP,
+    WheelAllocation,
+    cart_table,
+    footstep_plan,
+    nominal_normal_forces,
+    skid_steer_positions,
+)
+from workbench.testsets import NamedProblem
+
+FEET = np.array([[0.2, 0.15, -0.25], [0.2, -0.15, -0.25], [-0.2, 0.15, -0.25], [-0.2, -0.15, -0.25]])
+
+
+def _copy(p: qpsolvers.Problem) -> qpsolvers.Problem:
+    c = lambda a: None if a is None else np.array(a)  # noqa: E731
+    return qpsolvers.Problem(c(p.P), c(p.q), c(p.G), c(p.h), c(p.A), c(p.b), c(p.lb), c(p.ub))
+
+
+def builtin_problems(count: int = 5, seed: int = 0) -> Iterator[NamedProblem]:
+    """``count`` instances each of the force, allocation and preview-ZMP QPs.
+
+    - ``force-k``: 12-variable friction-pyramid force distribution of four feet
+      (000 section 2.1) for a random wrench around the weight of a 20 kg trunk;
+    - ``alloc-k``: 4-variable wheel torque allocation of the skid-steer robot of 003
+      (eqs. (34)-(39)) for a random virtual force and moment;
+    - ``zmp160-k``: the 160-step condensed preview-ZMP QP of 001 at successive
+      windows of a footstep plan.
+    """
+    rng = np.random.default_rng(seed)
+    fp = FrictionPyramid(4, 0.6, 5.0, 150.0)
+    for k in range(count):
+        w = rng.normal(size=6) * [10, 10, 5, 1, 1, 1] + [0, 0, 200, 0, 0, 0]
+        fp.update(w, FEET + rng.normal(scale=0.01, size=FEET.shape))
+        yield NamedProblem(f"force-{k}", _copy(fp.problem))
+    al = WheelAllocation(skid_steer_positions(0.25, 0.2, 0.2), 0.16, 0.6, 30.0)
+    normal = nominal_normal_forces(120.0, 0.2, 0.2)
+    for k in range(count):
+        al.update(rng.normal(size=3) * [60.0, 0.0, 15.0], normal)
+        yield NamedProblem(f"alloc-{k}", _copy(al.problem))
+    zmp = PreviewZmpQP(cart_table(), 160)
+    plan = footstep_plan(8)
+    stride = max(1, (plan.t.shape[0] - 1) // count)
+    for k in range(count):
+        w = plan.window(k * stride, 160)
+        zmp.update(np.zeros(3), 0.0, w.x_ref, w.x_min, w.x_max)
+        yield NamedProblem(f"zmp160-{k}", _copy(zmp.problem))

@@ -1,0 +1,137 @@
+"""``workbench run SCENARIO --viewer``: a closed-loop run shown in MuJoCo's interactive viewer.
+
+The run is the runner's own loop (:func:`sims.run_scenario`); after each tick the
+viewer is synchronised and the loop waits for the wall clock, so the robot moves in
+real time. Closing the window ends the run. For the legged-wheeled robot (``lwr-*``
+wheeled scenarios) the keyboard replaces the motion control, the manual mode of
+section 4.4.2.3 of 002_af88d1007f7aae78.txt: the up and down arrows set ``v``, the
+left and right arrows ``v_n``; ``omega`` is on Page Up / Page Down, because the
+thesis's Tab and Backspace hide the viewer's panel and reset its simulation. End stops.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sims.api import scenario_class
+from sims.lwr_scenarios import LwrWheeled
+from sims.lwr_tracking import BodyVelocity, TrackerOutput
+from sims.runner import RunResult, run_scenario
+from sims.scenario import Physics
+from workbench.errors import WorkbenchError
+
+KEY_UP, KEY_DOWN, KEY_LEFT, KEY_RIGHT = 265, 264, 263, 262
+KEY_PAGE_UP, KEY_PAGE_DOWN, KEY_END = 266, 267, 269
+"""GLFW key codes, as MuJoCo's viewer passes them to ``key_callback``."""
+
+STEPS = {
+    KEY_UP: (0.05, 0.0, 0.0), KEY_DOWN: (-0.05, 0.0, 0.0),
+    KEY_LEFT: (0.0, 0.05, 0.0), KEY_RIGHT: (0.0, -0.05, 0.0),
+    KEY_PAGE_UP: (0.0, 0.0, 0.1), KEY_PAGE_DOWN: (0.0, 0.0, -0.1),
+}  # fmt: skip
+"""Key -> change of (v [m/s], v_n [m/s], omega [rad/s]) per press."""
+
+LIMITS = np.array([0.5, 0.5, 1.0])
+"""Largest |v| [m/s], |v_n| [m/s], |omega| [rad/s] the keyboard can set."""
+
+
+def display_available() -> bool:
+    """True where an X11 or Wayland display exists (``DISPLAY`` or ``WAYLAND_DISPLAY``)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+class KeyboardDrive:
+    """The manual mode: arrow and page keys step the body velocity, End stops."""
+
+    def __init__(self) -> None:
+        self.velocity = np.zeros(3)
+
+    def key(self, keycode: int) -> None:
+        """The viewer's ``key_callback``."""
+        if keycode == KEY_END:
+            self.velocity[:] = 0.0
+        elif keycode in STEPS:
+            self.velocity = np.clip(self.velocity + STEPS[keycode], -LIMITS, LIMITS)
+
+    def motion(self, physics: Physics, random_state: np.random.Generator,
+               out: TrackerOutput) -> BodyVelocity:  # fmt: skip
+        """Replaces :meth:`LwrWheeled.motion`: the keyboard's velocity, not the tracker's."""
+        v, v_n, omega = self.velocity
+        return BodyVelocity(float(v), float(v_n), float(omega))
+
+
+class ViewerSession:
+    """The runner's ``on_tick``: opens the passive viewer on the first tick, then syncs it.
+
+    Args:
+        keyboard: the manual drive whose ``key`` receives the viewer's key presses, or None.
+    """
+
+    def __init__(self, keyboard: KeyboardDrive | None = None) -> None:
+        self.keyboard = keyboard
+        self.handle: Any = None
+        self.t0 = 0.0
+
+    def __call__(self, physics: Physics) -> bool:
+        if self.handle is None:
+            import mujoco.viewer
+
+            callback = self.keyboard.key if self.keyboard is not None else None
+            self.handle = mujoco.viewer.launch_passive(physics.model, physics.data,
+                                                       key_callback=callback)  # fmt: skip
+            self.t0 = time.perf_counter() - physics.data.time
+        if not self.handle.is_running():
+            return False
+        self.handle.sync()
+        ahead = self.t0 + physics.data.time - time.perf_counter()
+        if ahead > 0:
+            time.sleep(ahead)
+        return True
+
+    def close(self) -> None:
+        """Close the window."""
+        if self.handle is not None:
+            self.handle.close()
+
+
+def view(
+    scenario: str,
+    controller: str | None = None,
+    backend: str = "daqp",
+    settings: Any = "mid",
+    duration: float | None = None,
+    seed: int = 0,
+    out: Path | str | None = None,
+    plot: bool = False,
+    video: bool = False,
+    progress: bool = False,
+    **options: Any,
+) -> RunResult:
+    """Run a scenario in closed loop in MuJoCo's viewer (arguments as :func:`sims.run`).
+
+    Raises:
+        WorkbenchError: no display (neither ``DISPLAY`` nor ``WAYLAND_DISPLAY`` is set).
+        ScenarioError, SolverNotFound: as :func:`sims.run`.
+    """
+    if not display_available():
+        raise WorkbenchError(
+            "--viewer needs a display, but neither DISPLAY nor WAYLAND_DISPLAY is set; "
+            "run without --viewer (add --video for a GIF)"
+        )
+    sc = scenario_class(scenario)(controller=controller, backend=backend, settings=settings,
+                                  duration=duration, **options)  # fmt: skip
+    keyboard = None
+    if isinstance(sc, LwrWheeled):
+        keyboard = KeyboardDrive()
+        sc.motion = keyboard.motion  # type: ignore[method-assign]
+    session = ViewerSession(keyboard)
+    try:
+        return run_scenario(sc, seed=seed, out=out, plot=plot, video=video, progress=progress,
+                            on_tick=session)  # fmt: skip
+    finally:
+        session.close()
