@@ -10,10 +10,10 @@ median and p95, missed control deadlines, QP failures and fallbacks).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from sims.api import run, scenario_class
 from sims.runner import RunResult
@@ -22,6 +22,7 @@ from workbench.errors import ScenarioError
 SOLVER_COLUMNS = (
     ("solve median [us]", "solve_time_median", 1e6),
     ("solve p95 [us]", "solve_time_p95", 1e6),
+    ("solve max [us]", "solve_time_max", 1e6),
     ("tick p95 [us]", "compute_time_p95", 1e6),
     ("missed deadlines", "deadline_misses", 1.0),
     ("QP failures", "qp_failures", 1.0),
@@ -29,6 +30,22 @@ SOLVER_COLUMNS = (
     ("realtime factor", "realtime_factor", 1.0),
 )
 """Solver metrics of the table: title, metric name, scale."""
+
+
+class Mapper(Protocol):
+    """Runs ``fn(*a)`` for each argument tuple, in order (``workbench.executors.Executor``)."""
+
+    def map(self, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]: ...
+
+
+class _Serial:
+    def map(self, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]:
+        return [fn(*a) for a in args]
+
+
+def _run(scenario: str, kwargs: dict[str, Any]) -> RunResult:
+    """One run of the comparison (module level, so that a process pool can pickle it)."""
+    return run(scenario, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -85,6 +102,8 @@ def compare(
     seed: int = 0,
     out: Path | str | None = None,
     control_metrics: Sequence[str] | None = None,
+    plot: bool = False,
+    executor: Mapper | None = None,
     **options: Any,
 ) -> Comparison:
     """Run one seeded scenario on each backend and tabulate control and solver metrics.
@@ -100,6 +119,9 @@ def compare(
             ``out/comparison.md``. None saves nothing.
         control_metrics: the scenario metrics to show; None for all of them except the
             solver and timing ones.
+        plot: write each run's PNG plots into ``out/<backend>``.
+        executor: runs the backends' runs (a ``workbench.executors`` pool or Ray); None
+            runs them one after the other here.
         **options: scenario options.
 
     Returns:
@@ -115,11 +137,12 @@ def compare(
     for b in backends:  # fail on a bad backend or option before the first run
         cls(controller=controller, backend=b, settings=settings, duration=0.0, **options)
     folder = Path(out) if out is not None else None
+    jobs = [(scenario, dict(
+        controller=controller, backend=b, settings=settings, duration=duration, seed=seed,
+        out=None if folder is None else folder / b.replace(":", "_"), plot=plot, **options,
+    )) for b in backends]  # fmt: skip
     results: dict[str, RunResult] = {}
-    for b in backends:
-        sub = None if folder is None else folder / b.replace(":", "_")
-        res = run(scenario, controller=controller, backend=b, settings=settings,
-                  duration=duration, seed=seed, out=sub, **options)  # fmt: skip
+    for b, res in zip(backends, (executor or _Serial()).map(_run, jobs), strict=True):
         failures = res.columns["qp_found"] if res.log.n else []
         res.metrics["qp_failures"] = float(sum(1 for f in failures if f == 0))
         results[b] = res

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -107,6 +108,7 @@ def run_scenario(
     plot: bool = False,
     video: bool = False,
     progress: bool = False,
+    on_tick: Callable[[Physics], bool] | None = None,
 ) -> RunResult:
     """Run a configured scenario in closed loop.
 
@@ -118,6 +120,8 @@ def run_scenario(
         plot: write the scenario's PNG plots to ``out``.
         video: write ``video.gif`` (MuJoCo's offscreen renderer) to ``out``.
         progress: show a rich progress bar.
+        on_tick: called with the plant after each tick (an interactive viewer); returning
+            False ends the run there (status ok).
 
     Returns:
         The result; ``status`` is ``"failed"`` with a reason when the plant diverged.
@@ -181,6 +185,8 @@ def run_scenario(
                 recorder.capture(physics)
             if bar is not None:
                 bar.advance()
+            if on_tick is not None and not on_tick(physics):
+                break
     finally:
         if bar is not None:
             bar.close()

@@ -216,10 +216,17 @@ class SweepResult:
 
 
 def _read(path: Path) -> tuple[list[str], list[dict[str, str]]]:
-    """The header and rows of a results table; a torn last line (killed mid-write) is dropped."""
+    """The header and rows of a results table.
+
+    A sweep killed while writing a cell leaves a torn last line: that cell's rows are
+    dropped (from the file too), so that a resumed sweep runs it again.
+    """
     text = path.read_text()
     if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
+        cut = text.rfind("\n") + 1
+        torn = text[cut:].split(",", 1)[0]
+        lines = text[:cut].splitlines(keepends=True)
+        text = "".join(line for line in lines if not line.startswith(f"{torn},"))
         path.write_text(text)
     reader = csv.DictReader(text.splitlines())
     rows = list(reader)
