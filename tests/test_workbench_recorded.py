@@ -1,0 +1,100 @@
+"""Recorded QP sequences: recorded in the loop, replayed to the same solutions, cold and warm."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import solvers
+from workbench import api
+from workbench.errors import WorkbenchError
+from workbench.recorded import (
+    BUILTIN_RUNS,
+    RecordingBackend,
+    load,
+    record_builtin,
+    recorded_problems,
+    recording,
+    replay,
+    sequences,
+)
+
+
+@pytest.fixture(scope="module")
+def builtin(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("recorded")
+    record_builtin(out)
+    return out
+
+
+def test_builtin_set_records_every_scenario_of_its_list(builtin: Path) -> None:
+    names = {f.name.split("-seq")[0] for f in builtin.glob("*.npz")}
+    assert names == {s for s, _, _ in BUILTIN_RUNS}
+    skid = load(builtin / "skidsteer-circle-seq000.npz")
+    assert skid.backend == "daqp" and skid.settings == "mid"
+    assert len(skid.problems) == 83  # 1 s at 12 ms
+    assert skid.x.shape == (83, 4) and all(skid.found)
+    assert set(skid.changed[0]) == {"P", "q", "A", "b", "lb", "ub"}
+    assert len(skid.changed[1]) < len(skid.changed[0])  # only what the controller updated
+
+
+def test_a_recorded_sequence_replays_to_the_solutions_it_recorded(builtin: Path) -> None:
+    report = replay(builtin, backends=["daqp"])
+    assert {r["mode"] for r in report.rows} == {"cold", "warm"}
+    n = sum(len(s.problems) for s in sequences(builtin))
+    assert len(report.rows) == 2 * n
+    for r in report.rows:
+        assert r["status"] == r["recorded_status"] == "solved", r
+        assert r["x_error"] <= 1e-9, r
+    for s in report.summaries:
+        assert s.found == s.ticks == n and s.x_error_max <= 1e-9
+
+
+def test_other_backends_replay_to_the_recorded_optimum(builtin: Path, tmp_path: Path) -> None:
+    skid = builtin / "skidsteer-circle-seq000.npz"
+    seq_dir = tmp_path / "one"
+    seq_dir.mkdir()
+    (seq_dir / skid.name).write_bytes(skid.read_bytes())
+    report = replay(seq_dir, backends=["quadprog", "osqp"], settings="high", out=tmp_path / "r")
+    for s in report.summaries:
+        assert s.found == s.ticks == 83
+        assert s.x_error_max < (1e-6 if s.backend == "quadprog" else 1e-3)
+    assert (tmp_path / "r" / "replay.csv").read_text().startswith("sequence,tick,backend,mode,")
+    md = (tmp_path / "r" / "replay.md").read_text()
+    assert "| quadprog | cold | 83/83 |" in md and "| osqp | warm | 83/83 |" in md
+
+
+def test_recorded_problems_are_a_static_test_set(builtin: Path) -> None:
+    problems = list(recorded_problems(builtin))
+    assert len(problems) == sum(len(s.problems) for s in sequences(builtin))
+    first = next(p for p in problems if p.name == "skidsteer-circle-seq000/00000")
+    backend = solvers.get_backend("daqp")
+    backend.setup(first.problem)
+    sol = backend.solve()
+    np.testing.assert_allclose(sol.x, load(builtin / "skidsteer-circle-seq000.npz").x[0],
+                               atol=1e-9)  # fmt: skip
+
+
+def test_run_with_record_wraps_every_backend_and_restores_get_backend(tmp_path: Path) -> None:
+    original = solvers.get_backend
+    res = api.run("skidsteer-circle", controller="C3", duration=0.5, record=tmp_path)
+    assert solvers.get_backend is original
+    (seq,) = sequences(tmp_path)
+    assert seq.name == "skidsteer-circle-seq000" and len(seq.problems) == res.log.n == 41
+    assert list(seq.status) == list(res.columns["qp_status"])
+    with recording(tmp_path / "none") as files:
+        b = solvers.get_backend("daqp")
+        assert isinstance(b, RecordingBackend) and b.name == "daqp"
+    assert files == []  # a backend that never solved writes nothing
+
+
+def test_replay_refuses_what_it_cannot_replay(tmp_path: Path) -> None:
+    with pytest.raises(WorkbenchError, match=r"no recorded sequences \(\*.npz\) in"):
+        replay(tmp_path)
+    with pytest.raises(WorkbenchError, match="unknown replay mode.s. hot; valid modes: cold, warm"):
+        replay(tmp_path, modes=["hot"])
+    np.savez(tmp_path / "other.npz", a=np.zeros(2))
+    with pytest.raises(WorkbenchError, match="is not a recorded QP sequence"):
+        replay(tmp_path, backends=["daqp"])
