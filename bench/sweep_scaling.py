@@ -1,0 +1,63 @@
+"""Sweep scaling: 16 short closed-loop runs on 1 worker, then on 2 (target: >= 1.7x on 2 cores).
+
+Each cell is a skid-steer circle (003, C2, daqp) of ``--duration`` simulated seconds,
+16 cells (4 friction estimates x 4 seeds). The wall time includes starting the pool
+(spawned workers import the workbench), as a user sees it.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/sweep_scaling.py [--duration 20] [--ray]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from workbench.executors import Executor, LocalExecutor, RayExecutor
+from workbench.sweep import sweep
+
+
+def spec(duration: float) -> dict:
+    """The 16 cells."""
+    return {
+        "scenario": "skidsteer-circle",
+        "controller": "C2",
+        "backend": "daqp",
+        "duration": duration,
+        "grid": {"mu_hat": [0.6, 0.7, 0.8, 0.9], "seed": [0, 1, 2, 3]},
+    }
+
+
+def timed(executor: Executor, duration: float) -> float:
+    """Wall time [s] of the whole sweep into a fresh folder."""
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        res = sweep(spec(duration), Path(out), executor)
+        wall = time.perf_counter() - t0
+    if res.ran != 16 or res.errors():
+        raise SystemExit(f"sweep did not run 16 clean cells: {res.errors()}")
+    return wall
+
+
+def main() -> None:
+    """Print the wall times and the speed-up."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--duration", type=float, default=20.0, help="simulated time per run [s]")
+    p.add_argument("--ray", action="store_true", help="also time Ray with 1 and 2 tasks in flight")
+    args = p.parse_args()
+    rows = [("local", LocalExecutor)]
+    if args.ray:
+        import ray
+
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        rows.append(("ray", lambda n: RayExecutor(workers=n)))
+    for name, make in rows:
+        one = timed(make(1), args.duration)
+        two = timed(make(2), args.duration)
+        print(f"{name}: 16 runs of {args.duration:g} s: 1 worker {one:.2f} s, "
+              f"2 workers {two:.2f} s, speed-up {one / two:.2f}x")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
