@@ -112,7 +112,7 @@ class _Sequence:
         arrays["iterations"] = np.array([s.iterations for s in sols], dtype=np.int64)
         arrays["solve_time"] = np.array([s.solve_time for s in sols])
         arrays["warm_start"] = np.array(self.warm)
-        np.savez_compressed(path, **arrays)
+        np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # numpy's stub
         return path
 
 
@@ -242,7 +242,7 @@ def load(path: Path | str) -> Recorded:
                 current[f] = values
                 pos[f] += 1
                 now.append(f)
-        problems.append(qpsolvers.Problem(*(current.get(f) for f in FIELDS)))
+        problems.append(qpsolvers.Problem(**{f: current.get(f) for f in FIELDS}))  # type: ignore[arg-type]
         changed.append(tuple(now))
     return Recorded(
         name=path.stem,
@@ -372,7 +372,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[ReplaySummary]:
         out.append(ReplaySummary(
             backend=backend, mode=mode, ticks=len(mine), found=sum(bool(r["found"]) for r in mine),
             solve_median=float(np.median(t)), solve_p95=float(np.percentile(t, 95)),
-            solve_max=float(t.max()), solve_sgm=shifted_geometric_mean(t, TIME_SHIFT),
+            solve_max=float(t.max()), solve_sgm=shifted_geometric_mean(t.tolist(), TIME_SHIFT),
             iterations_median=float(np.median([r["iterations"] for r in mine])),
             x_error_max=float(errs.max()) if errs.size else math.nan,
         ))  # fmt: skip

@@ -173,7 +173,8 @@ def run_cell(params: dict[str, Any]) -> dict[str, Any]:
     """
     import sims
 
-    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
+    kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                              for k, v in params.items()}  # fmt: skip
     try:
         res = sims.run(kwargs.pop("scenario"), **kwargs)
     except Exception as e:  # noqa: BLE001 - a failing cell is recorded, not fatal
