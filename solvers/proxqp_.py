@@ -34,11 +34,13 @@ class _Proxqp(Backend):
         st = self.solver.settings
         st.verbose = False
         if not s.native:
+            # relative parts too: with eps_rel = 0 its gap test is absolute, which a QP with
+            # forces of hundreds of newtons never meets (measured: 3 million inner iterations)
             st.eps_abs = s.eps_abs * 0.1
-            st.eps_rel = 0.0
+            st.eps_rel = s.eps_rel * 0.1
             st.eps_duality_gap_abs = s.eps_abs * 0.1
-            st.eps_duality_gap_rel = 0.0
-            st.max_iter = s.max_iter
+            st.eps_duality_gap_rel = s.eps_rel * 0.1
+            st.max_iter = min(s.max_iter, 10_000)
         st.check_duality_gap = True
         for k, v in self.options.items():
             setattr(st, k, v)
