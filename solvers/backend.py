@@ -186,13 +186,14 @@ class Backend(ABC):
                 rp, rd, gap, obj = self._residuals(x, duals, z_box)
         found = False
         if status is Status.SOLVED:
-            s = self.settings
+            s, rc = self.settings, self._residuals
             tol = s.eps_abs
-            if rp <= tol and rd <= tol and gap <= tol:
-                found = True
-            elif rp == rp and rd == rd and gap == gap:  # not NaN: judge relative to magnitudes
-                sp_, sd, sg = qp.scales(x, duals, z_box)
-                found = s.accepts(rp, sp_) and s.accepts(rd, sd) and s.accepts(gap, sg)
+            # absolute test first; a magnitude only where it fails (NaN fails both)
+            found = (
+                (rp <= tol or s.accepts(rp, rc.primal_scale(x)))
+                and (rd <= tol or s.accepts(rd, rc.dual_scale(z_box)))
+                and (gap <= tol or s.accepts(gap, rc.gap_scale()))
+            )
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
         return Solution(

@@ -84,9 +84,12 @@ class ResidualCheck:
         rows_viol = 2 * m + 2 * nb
         self.offsets = np.array([0, rows_stat, rows_stat + rows_viol], dtype=np.intp)
         self._has_sign = ns > 0
-        n_rows = rows_stat + rows_viol + max(ns, 1) + n + 1
+        # after the sign rows: Px, Cx and C'y (for x'Px and the magnitudes), then the gap row
         self._o_px = rows_stat + rows_viol + max(ns, 1)
-        self._o_gap = self._o_px + n
+        self._o_cx = self._o_px + n
+        self._o_cty = self._o_cx + m
+        self._o_gap = self._o_cty + n
+        n_rows = self._o_gap + 1
         dense = not qp.sparse
         P = qp.dense("P") if dense else sp.csc_matrix(qp.P)
         C = qp.dense("C") if dense else sp.csc_matrix(qp.C)
@@ -113,6 +116,8 @@ class ResidualCheck:
                     S[o + k, col0 + i] = sign
                 o += len(idx)
             S[self._o_px : self._o_px + n, :n] = P
+            S[self._o_cx : self._o_cty, :n] = C
+            S[self._o_cty : self._o_gap, cy:cz] = C.T
             self.S: np.ndarray | sp.csr_matrix = S
         else:
             I_n = sp.identity(n, format="csc")
@@ -136,7 +141,12 @@ class ResidualCheck:
             if not self._has_sign:
                 sign_rows.append(sp.csc_matrix((1, N)))
             pxb = sp.hstack([P, sp.csc_matrix((n, N - n))])
-            S = sp.vstack([stat, -stat, *viol_blocks, *sign_rows, pxb, sp.csc_matrix((1, N))], format="lil")
+            cxb = sp.hstack([C, sp.csc_matrix((m, N - n))])
+            ctyb = sp.hstack([sp.csc_matrix((n, n)), C.T, sp.csc_matrix((n, N - n - m))])
+            S = sp.vstack(
+                [stat, -stat, *viol_blocks, *sign_rows, pxb, cxb, ctyb, sp.csc_matrix((1, N))],
+                format="lil",
+            )
             self.S = S
         self._half = np.zeros(nb)
         self.refresh_vectors()
@@ -162,6 +172,8 @@ class ResidualCheck:
             np.negative(C.T, out=S[n : 2 * n, n : n + m])
             S[o : o + m, :n] = C
             np.negative(C, out=S[o + m : o + 2 * m, :n])
+            S[self._o_cx : self._o_cty, :n] = C
+            S[self._o_cty : self._o_gap, n : n + m] = C.T
         if "q" in changed:
             if dense:
                 S[:n, -1] = qp.q
@@ -231,10 +243,12 @@ class ResidualCheck:
         if nb:
             w[nm : nm + nb] = z_box
         r = self.S @ w if self._dense else self._S_csr @ w
+        self._r = r
         o_px, o_gap = self._o_px, self._o_gap
         dual, primal, sign = np.maximum.reduceat(r[:o_px], self.offsets)
-        xPx = x @ r[o_px:o_gap]
+        xPx = x @ r[o_px : self._o_cx]
         qx = self.qp.q @ x
+        self._xPx, self._qx = xPx, qx
         gap = xPx + qx + r[o_gap]
         if nb:
             gap += self._half @ np.abs(z_box)
@@ -246,3 +260,29 @@ class ResidualCheck:
             gap if gap >= 0.0 else -gap,
             0.5 * xPx + qx,
         )
+
+    def primal_scale(self, x: np.ndarray) -> float:
+        """max(|Cx|, |finite u, l|, |x| if bounded) at the last evaluated point."""
+        qp = self.qp
+        cx = float(np.abs(self._r[self._o_cx : self._o_cty]).max(initial=0.0))
+        bounds = np.concatenate([qp.u, qp.l])
+        scale = max(cx, float(np.abs(bounds[np.isfinite(bounds)]).max(initial=0.0)))
+        return max(scale, float(np.abs(x).max(initial=0.0))) if self.nb else scale
+
+    def dual_scale(self, z_box: np.ndarray) -> float:
+        """max(|Px|, |q|, |C'y|, |z_box|) at the last evaluated point."""
+        r = self._r
+        return max(
+            float(np.abs(r[self._o_px : self._o_cx]).max(initial=0.0)),
+            float(np.abs(r[self._o_cty : self._o_gap]).max(initial=0.0)),
+            float(np.abs(self.qp.q).max(initial=0.0)),
+            float(np.abs(z_box).max(initial=0.0)),
+        )
+
+    def gap_scale(self) -> float:
+        """max(|x'Px|, |q'x|) at the last evaluated point."""
+        return max(abs(float(self._xPx)), abs(float(self._qx)))
+
+    def scales(self, x: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:
+        """(primal, dual, gap) magnitudes at the last evaluated point (see the three above)."""
+        return self.primal_scale(x), self.dual_scale(z_box), self.gap_scale()

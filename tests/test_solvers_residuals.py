@@ -56,3 +56,14 @@ def test_refresh_follows_updates():
     changed = qp.update(q=rng.standard_normal(qp.n), h=h, ub=np.full(qp.n, 2.0))
     check.refresh(changed)
     np.testing.assert_allclose(check(x, y, z)[:3], qp.residuals(x, y, z), rtol=1e-10)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), sparse=st.booleans())
+def test_fused_scales_equal_reference(seed, sparse):
+    qp = random_qp(seed, sparse)
+    check = ResidualCheck(qp)
+    rng = np.random.default_rng(seed + 1)
+    x, y, z = rng.standard_normal(qp.n), rng.standard_normal(qp.m), rng.standard_normal(qp.n)
+    check(x, y, z)
+    np.testing.assert_allclose(check.scales(x, z), qp.scales(x, y, z), rtol=1e-12)
