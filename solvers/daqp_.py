@@ -1,8 +1,10 @@
-"""DAQP (dual active-set, dense): preallocated arrays, warm-started from the last active set.
+"""DAQP (dual active-set, dense): its ``Model`` workspace while the matrices stay, the
+stateless ``solve`` on preallocated arrays on ticks where they change.
 
-DAQP's stateless ``solve`` on preallocated arrays measured faster here than its
-``Model`` workspace (3.8 vs 5.1 us per re-solve of a 12-variable force QP), so the
-backend keeps the arrays, not a model, and warm-starts by marking the previous
+Measured here: with new matrices every tick (force and whole-body QPs) the stateless
+call is the faster (3.8 vs 5.1 us on the 12-variable force QP); with fixed matrices
+(the 160-step preview-ZMP QP, only q and h change) the model keeps its factorisation
+and working set (23 vs 355 us). Stateless solves warm-start by marking the previous
 solution's active constraints in ``sense``.
 """
 
@@ -62,6 +64,8 @@ class DaqpBackend(Backend):
         sense[nb + qp.m_ineq :] = EQUALITY
         self.sense = sense
         self._warm = sense.copy()
+        self._model: daqp.Model | None = None
+        self._matrices_changed = True
         self._inequality = sense == 0
         self._nz = np.zeros(nb + qp.m, dtype=bool)
         self._opts = self._options()
@@ -78,21 +82,38 @@ class DaqpBackend(Backend):
         qp = self._require_qp()
         if "P" in changed:
             np.copyto(self.H, qp.P)
+            self._matrices_changed = True
         if "G" in changed or "A" in changed:
             np.copyto(self.A, qp.C)
-        if "h" in changed or "b" in changed or "lb" in changed or "ub" in changed:
+            self._matrices_changed = True
+        vectors = "h" in changed or "b" in changed or "lb" in changed or "ub" in changed
+        if vectors:
             self._fill_bounds(qp)
+        if self._model is not None and not self._matrices_changed:
+            kw = {"f": qp.q} if "q" in changed else {}
+            if vectors:
+                kw.update(bupper=self.bu, blower=self.bl)
+            self._model.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
         qp = self._require_qp()
-        sense = self.sense
-        if warm_start:  # mark the inequalities active at the last solution (ACTIVE = 1)
-            nz = self._nz
-            np.not_equal(self._lam, 0.0, out=nz)
-            nz &= self._inequality
-            sense = self._warm
-            np.add(self.sense, nz, out=sense, casting="unsafe")
-        x, _, flag, info = daqp.solve(self.H, qp.q, self.A, self.bu, self.bl, sense, **self._opts)
+        if self._matrices_changed:  # stateless on these ticks; a model only pays off later
+            self._model = None
+            sense = self.sense
+            if warm_start:  # mark the inequalities active at the last solution (ACTIVE = 1)
+                nz = self._nz
+                np.not_equal(self._lam, 0.0, out=nz)
+                nz &= self._inequality
+                sense = self._warm
+                np.add(self.sense, nz, out=sense, casting="unsafe")
+            x, _, flag, info = daqp.solve(self.H, qp.q, self.A, self.bu, self.bl, sense, **self._opts)
+            self._matrices_changed = False
+        else:
+            if self._model is None or not warm_start:
+                self._model = daqp.Model()
+                self._model.setup(self.H, qp.q, self.A, self.bu, self.bl, self.sense)
+                self._model.settings = self._opts
+            x, _, flag, info = self._model.solve()
         lam = np.asarray(info["lam"])
         self._lam = lam
         nb = self._nb

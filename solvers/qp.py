@@ -321,7 +321,14 @@ class QP:
         return new
 
     # -- residuals ---------------------------------------------------------
-    def residuals(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:
+    def products(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Px, Cx, C'y): the matrix products the residuals and their magnitudes share."""
+        return self.P @ x, self.C @ x, self.C.T @ y
+
+    def residuals(
+        self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray,
+        products: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[float, float, float]:
         """Primal residual, dual residual and duality gap of a primal-dual point.
 
         The plain statement of what :class:`solvers.residuals.ResidualCheck` computes
@@ -335,11 +342,10 @@ class QP:
             against an infinite bound); and ``|x'Px + q'x + h'z + b'y + ub'z+ + lb'z-|``
             as qpsolvers defines it (a one-sided bound takes all of its multiplier).
         """
-        Px = self.P @ x
-        Cx = self.C @ x
+        Px, Cx, Cty = products if products is not None else self.products(x, y)
         uf, lf = np.isfinite(self.u), np.isfinite(self.l)
         ubf, lbf = np.isfinite(self.ub), np.isfinite(self.lb)
-        stationarity = Px + self.q + self.C.T @ y
+        stationarity = Px + self.q + Cty
         violations = [0.0, np.max(Cx - self.u, initial=0.0), np.max(self.l - Cx, initial=0.0)]
         sign = [0.0, np.max(y[~uf], initial=0.0), np.max(-y[~lf], initial=0.0)]
         support = float(np.where(uf, self.u, np.where(lf, self.l, 0.0)) @ y)
@@ -355,18 +361,21 @@ class QP:
         gap = abs(float(x @ Px + self.q @ x) + support)
         return max(map(float, violations)), dual, gap
 
-    def scales(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:
+    def scales(
+        self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray,
+        products: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[float, float, float]:
         """Magnitudes that the residuals are judged relative to (primal, dual, gap)."""
-        Px = self.P @ x
+        Px, Cx, Cty = products if products is not None else self.products(x, y)
         sp_ = max(
-            float(np.max(np.abs(self.C @ x), initial=0.0)),
+            float(np.max(np.abs(Cx), initial=0.0)),
             float(np.max(np.abs(self.u[np.isfinite(self.u)]), initial=0.0)),
             float(np.max(np.abs(x), initial=0.0)) if self.has_bounds else 0.0,
         )
         sd = max(
             float(np.max(np.abs(Px), initial=0.0)),
             float(np.max(np.abs(self.q), initial=0.0)),
-            float(np.max(np.abs(self.C.T @ y), initial=0.0)) if self.m else 0.0,
+            float(np.max(np.abs(Cty), initial=0.0)),
             float(np.max(np.abs(z_box), initial=0.0)),
         )
         sg = max(abs(float(x @ Px)), abs(float(self.q @ x)))

@@ -90,6 +90,11 @@ class ResidualCheck:
         self._o_cty = self._o_cx + m
         self._o_gap = self._o_cty + n
         n_rows = self._o_gap + 1
+        # the fused product repeats C six times: past ~80k extra entries (e.g. the 160-step
+        # ZMP QP: 275 us fused vs 35 us plain) the plain formulas of QP.residuals win
+        self._lean = n_rows * N - (n * n + 2 * m * n) > 80_000
+        if self._lean:
+            return
         dense = not qp.sparse
         P = qp.dense("P") if dense else sp.csc_matrix(qp.P)
         C = qp.dense("C") if dense else sp.csc_matrix(qp.C)
@@ -153,6 +158,8 @@ class ResidualCheck:
 
     def refresh(self, changed: tuple[str, ...]) -> None:
         """Follow the QP after ``changed`` fields were updated (in place where dense)."""
+        if self._lean:
+            return  # the plain formulas read the QP's arrays as they are
         dense = isinstance(self.S, np.ndarray)
         if not dense and {"P", "G", "A"}.intersection(changed):
             self._build()
@@ -236,6 +243,13 @@ class ResidualCheck:
     # -- evaluation ------------------------------------------------------------
     def __call__(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> Residuals:
         """Residuals of the point (NaN anywhere in it gives NaN residuals)."""
+        if self._lean:
+            qp = self.qp
+            prods = qp.products(x, y)
+            self._point = (x, y, z_box, prods)
+            self._lean_scales: tuple[float, float, float] | None = None
+            primal, dual, gap = qp.residuals(x, y, z_box, prods)
+            return Residuals(primal, dual, gap, float(0.5 * x @ prods[0] + qp.q @ x))
         n, nm, nb = self.qp.n, self._nm, self.nb
         w = self.w
         w[:n] = x
@@ -264,6 +278,8 @@ class ResidualCheck:
     def primal_scale(self, x: np.ndarray) -> float:
         """max(|Cx|, |finite u, l|, |x| if bounded) at the last evaluated point."""
         qp = self.qp
+        if self._lean:
+            return self._scales_of_point()[0]
         cx = float(np.abs(self._r[self._o_cx : self._o_cty]).max(initial=0.0))
         bounds = np.concatenate([qp.u, qp.l])
         scale = max(cx, float(np.abs(bounds[np.isfinite(bounds)]).max(initial=0.0)))
@@ -271,6 +287,8 @@ class ResidualCheck:
 
     def dual_scale(self, z_box: np.ndarray) -> float:
         """max(|Px|, |q|, |C'y|, |z_box|) at the last evaluated point."""
+        if self._lean:
+            return self._scales_of_point()[1]
         r = self._r
         return max(
             float(np.abs(r[self._o_px : self._o_cx]).max(initial=0.0)),
@@ -279,8 +297,16 @@ class ResidualCheck:
             float(np.abs(z_box).max(initial=0.0)),
         )
 
+    def _scales_of_point(self) -> tuple[float, float, float]:
+        if self._lean_scales is None:
+            x, y, z_box, prods = self._point
+            self._lean_scales = self.qp.scales(x, y, z_box, prods)
+        return self._lean_scales
+
     def gap_scale(self) -> float:
         """max(|x'Px|, |q'x|) at the last evaluated point."""
+        if self._lean:
+            return self._scales_of_point()[2]
         return max(abs(float(self._xPx)), abs(float(self._qx)))
 
     def scales(self, x: np.ndarray, z_box: np.ndarray) -> tuple[float, float, float]:
