@@ -45,7 +45,9 @@ warnings.filterwarnings("ignore", message="Converted")  # qpsolvers' dense-to-sp
 def force_sequence(ticks: int) -> tuple[qpsolvers.Problem, list[dict[str, np.ndarray]]]:
     """The friction-pyramid QP and, per tick, the fields its update changed (copied)."""
     rng = np.random.default_rng(0)
-    pos = np.array([[0.2, 0.15, -0.25], [0.2, -0.15, -0.25], [-0.2, 0.15, -0.25], [-0.2, -0.15, -0.25]])
+    pos = np.array(
+        [[0.2, 0.15, -0.25], [0.2, -0.15, -0.25], [-0.2, 0.15, -0.25], [-0.2, -0.15, -0.25]]
+    )
     fp = FrictionPyramid(4, 0.6, 5.0, 150.0)
     fp.update(np.array([0.0, 0, 200, 0, 0, 0]), pos)
     first = copy_problem(fp.problem)
@@ -186,7 +188,16 @@ def native_proxqp(first: qpsolvers.Problem, seq: list[dict]) -> Callable[[int], 
     s.init(first.P, first.q, first.A, first.b, first.G, lin, first.h,
            **({"l_box": first.lb, "u_box": first.ub} if box else {}))  # fmt: skip
     s.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-    names = {"P": "H", "q": "g", "A": "A", "b": "b", "G": "C", "h": "u", "lb": "l_box", "ub": "u_box"}
+    names = {
+        "P": "H",
+        "q": "g",
+        "A": "A",
+        "b": "b",
+        "G": "C",
+        "h": "u",
+        "lb": "l_box",
+        "ub": "u_box",
+    }
 
     def tick(k: int) -> object:
         s.update(**{names[key]: v for key, v in seq[k].items()})
@@ -230,12 +241,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=2000)
     ticks = parser.parse_args().ticks
-    print(f"# {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
-          f"python {platform.python_version()}, numpy {np.__version__}, "
-          + ", ".join(f"{b} {solvers.version(b)}" for b in NATIVE) + f", qpsolvers {qpsolvers.__version__}")  # fmt: skip
+    versions = ", ".join(f"{b} {solvers.version(b)}" for b in NATIVE)
+    print(
+        f"# {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
+        f"python {platform.python_version()}, numpy {np.__version__}, {versions}, "
+        f"qpsolvers {qpsolvers.__version__}"
+    )
     print(f"{'problem':22s} {'backend':8s} {'native':>8s} {'workbench':>10s} {'qpsolvers':>10s} "
           f"{'wb/native':>10s} {'wb/qpsolv':>10s} {'found':>6s}")  # fmt: skip
-    for label, make in (("force QP (n=12)", force_sequence), ("solo12 whole-body", wholebody_sequence)):
+    for label, make in (
+        ("force QP (n=12)", force_sequence),
+        ("solo12 whole-body", wholebody_sequence),
+    ):
         first, seq = make(ticks)
         label = f"{label.split(' (')[0]} (n={first.q.shape[0]})"
         for name in NATIVE:
@@ -243,9 +260,15 @@ def main() -> None:
             wb = workbench(name, first, seq)
             t_wb = median_us(wb, ticks)
             t_qps = median_us(stateless(name, first, seq), ticks)
-            print(f"{label:22s} {name:8s} {t_native:8.1f} {t_wb:10.1f} {t_qps:10.1f} "
-                  f"{t_wb / t_native:10.2f} {t_wb / t_qps:10.2f} {wb.stats['found'] / ticks:6.0%}")  # fmt: skip
-    print("medians [us] per tick; workbench = Backend.update + Backend.solve (validated, residual-checked)")
+            found = wb.stats["found"] / ticks
+            print(
+                f"{label:22s} {name:8s} {t_native:8.1f} {t_wb:10.1f} {t_qps:10.1f} "
+                f"{t_wb / t_native:10.2f} {t_wb / t_qps:10.2f} {found:6.0%}"
+            )
+    print(
+        "medians [us] per tick; workbench = Backend.update + Backend.solve "
+        "(validated, residual-checked)"
+    )
 
 
 if __name__ == "__main__":

@@ -10,8 +10,8 @@ jerks ``U = (u(k), ..., u(k+N-1))`` as decision variables::
 with ``p = Z x(k) + Zu U`` the condensed ZMP predictions. ``P`` and ``G`` are
 precomputed (the cost scaled by :attr:`PreviewZmpQP.cost_scale` to make ``P`` of order
 one, the rows of ``G`` to unit norm); per tick only ``q`` (state, previous jerk,
-reference) and ``h`` (the support intervals) change. With ``Qx = 0`` and no constraint active this is the
-index (15) behind the LQ law (16) truncated at ``N`` steps, so for a long horizon
+reference) and ``h`` (the support intervals) change. With ``Qx = 0`` and no constraint
+active this is the index (15) behind the LQ law (16) truncated at ``N`` steps, so for a long horizon
 (the reference held at its last value beyond the preview) the first jerk equals the
 LQ law's. ``P`` is positive definite (the jerk increments' weight ``R D'D`` is), so
 no regularisation is needed. One axis per instance; the x and y axes of the

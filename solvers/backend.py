@@ -23,7 +23,6 @@ from solvers.settings import Settings, get_settings
 from solvers.solution import Solution, Status
 from workbench.errors import WorkbenchError
 
-
 _CERTIFIED = (Status.INFEASIBLE, Status.UNBOUNDED)
 
 
@@ -156,13 +155,16 @@ class Backend(ABC):
         """Solve from the workspace; ``warm_start`` means ``self._prev`` holds a solution."""
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        """Refresh the workspace after ``changed`` fields of ``self.qp`` changed (default: rebuild)."""
+        """Refresh the workspace after ``changed`` fields of ``self.qp`` changed (default:
+        rebuild)."""
         self._setup(self._require_qp())
 
     # -- helpers ---------------------------------------------------------------
     def _require_qp(self) -> QP:
         if self.qp is None:
-            raise WorkbenchError(f"backend {self.name!r}: call setup(problem) before solve or update")
+            raise WorkbenchError(
+                f"backend {self.name!r}: call setup(problem) before solve or update"
+            )
         return self.qp
 
     def _check(self, qp: QP, raw: RawResult, solve_time: float) -> Solution:
@@ -172,10 +174,20 @@ class Backend(ABC):
         x = raw.x
         if x is None or x.shape != (n,):
             return Solution(
-                np.full(n, np.nan), np.full(m, np.nan), np.full(n, np.nan),
-                Status.NUMERICAL_ERROR if status is Status.SOLVED else status, False,
-                np.nan, np.inf, np.inf, np.inf, raw.iterations, self._setup_time, solve_time,
-                self.name, qp.m_ineq,
+                np.full(n, np.nan),
+                np.full(m, np.nan),
+                np.full(n, np.nan),
+                Status.NUMERICAL_ERROR if status is Status.SOLVED else status,
+                False,
+                np.nan,
+                np.inf,
+                np.inf,
+                np.inf,
+                raw.iterations,
+                self._setup_time,
+                solve_time,
+                self.name,
+                qp.m_ineq,
             )
         duals = raw.duals if raw.duals is not None else np.zeros(m)
         z_box = raw.z_box if raw.z_box is not None else np.zeros(n)
@@ -197,6 +209,18 @@ class Backend(ABC):
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
         return Solution(
-            x, duals, z_box, status, found, obj, rp, rd, gap,
-            raw.iterations, self._setup_time, solve_time, self.name, qp.m_ineq,
+            x,
+            duals,
+            z_box,
+            status,
+            found,
+            obj,
+            rp,
+            rd,
+            gap,
+            raw.iterations,
+            self._setup_time,
+            solve_time,
+            self.name,
+            qp.m_ineq,
         )

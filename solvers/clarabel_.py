@@ -89,7 +89,10 @@ class ClarabelBackend(Backend):
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
         rows = self._rows(qp)
-        if any(not np.array_equal(a, b) for a, b in zip(rows, (self._ih, self._iub, self._ilb), strict=True)):
+        if any(
+            not np.array_equal(a, b)
+            for a, b in zip(rows, (self._ih, self._iub, self._ilb), strict=True)
+        ):
             self._setup(qp)
             return
         kw: dict[str, Any] = {}

@@ -68,7 +68,10 @@ class CvxpyBackend(Backend):
         qp = self._require_qp()
         masks_same = (qp.h is None or np.array_equal(np.isfinite(qp.h), self._hfin)) and (
             not qp.has_bounds
-            or (np.array_equal(np.isfinite(qp.ub), self._ubfin) and np.array_equal(np.isfinite(qp.lb), self._lbfin))
+            or (
+                np.array_equal(np.isfinite(qp.ub), self._ubfin)
+                and np.array_equal(np.isfinite(qp.lb), self._lbfin)
+            )
         )
         if {"P", "G", "A"}.intersection(changed) or not masks_same:
             self._setup(qp)

@@ -55,7 +55,9 @@ class CvxpyModel:
         ids = {v.id for v in self.problem.variables()}
         # the last reduction's layout is the solver's x (earlier ones precede auxiliaries)
         self._offsets = [
-            i.var_offsets for i in inverse if hasattr(i, "var_offsets") and ids <= set(i.var_offsets)
+            i.var_offsets
+            for i in inverse
+            if hasattr(i, "var_offsets") and ids <= set(i.var_offsets)
         ][-1]
         self.constant = float(data["param_prob"].apply_parameters(quad_obj=True)[2])
         P = data["P"].tocsc()
@@ -63,11 +65,15 @@ class CvxpyModel:
         self._last = (P, np.asarray(data["q"], dtype=float))
         G = data["F"] if data["F"].shape[0] else None
         A = data["A"] if data["A"].shape[0] else None
+        vec = lambda key: np.asarray(data[key], dtype=float)  # noqa: E731
         return qpsolvers.Problem(
-            P.tocsc(), np.asarray(data["q"], dtype=float),
-            None if G is None else G.tocsc(), None if G is None else np.asarray(data["G"], dtype=float),
-            None if A is None else A.tocsc(), None if A is None else np.asarray(data["b"], dtype=float),
-        )  # fmt: skip
+            P.tocsc(),
+            vec("q"),
+            None if G is None else G.tocsc(),
+            None if G is None else vec("G"),
+            None if A is None else A.tocsc(),
+            None if A is None else vec("b"),
+        )
 
     def values(self, x: np.ndarray) -> dict[Any, np.ndarray]:
         """The model's variables at a canonical solution ``x`` (cvxpy's column-major order)."""

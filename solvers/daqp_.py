@@ -38,16 +38,24 @@ class DaqpBackend(Backend):
     name = "daqp"
     package = "daqp"
     capabilities = Capabilities(
-        dense=True, sparse=False, warm_start=True, update=True, needs_pd=True,
+        dense=True,
+        sparse=False,
+        warm_start=True,
+        update=True,
+        needs_pd=True,
         certifies_unbounded=False,
     )
 
     def _options(self) -> dict[str, float]:
         s = self.settings
-        opts: dict[str, float] = {} if s.native else {
-            "primal_tol": max(s.eps_abs * 0.1, 1e-12),
-            "iter_limit": s.max_iter,
-        }
+        opts: dict[str, float] = (
+            {}
+            if s.native
+            else {
+                "primal_tol": max(s.eps_abs * 0.1, 1e-12),
+                "iter_limit": s.max_iter,
+            }
+        )
         opts.update(self.options)
         return opts
 
@@ -106,7 +114,9 @@ class DaqpBackend(Backend):
                 nz &= self._inequality
                 sense = self._warm
                 np.add(self.sense, nz, out=sense, casting="unsafe")
-            x, _, flag, info = daqp.solve(self.H, qp.q, self.A, self.bu, self.bl, sense, **self._opts)
+            x, _, flag, info = daqp.solve(
+                self.H, qp.q, self.A, self.bu, self.bl, sense, **self._opts
+            )
             self._matrices_changed = False
         else:
             if self._model is None or not warm_start:

@@ -43,7 +43,6 @@ def is_infeasible(qp: QP, tol: float = 1e-9) -> bool:
 
 def is_unbounded(qp: QP, tol: float = 1e-7) -> bool:
     """True if a feasible QP has a direction d with Pd = 0, q'd < 0 in the recession cone."""
-    n = qp.n
     P = sp.csr_matrix(qp.P)
     rows_eq = [P]
     if qp.A is not None:

@@ -1,4 +1,4 @@
-"""HiGHS (active-set QP, sparse): the model is passed once; costs and bounds are changed in place."""
+"""HiGHS (active-set QP, sparse): the model is passed once; costs and bounds change in place."""
 
 from __future__ import annotations
 
@@ -87,7 +87,6 @@ class HighsBackend(Backend):
             self.h.changeRowsBounds(qp.m, self._ridx, self._inf(qp.l), self._inf(qp.u))
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
         if not warm_start:
             self.h.clearSolver()
         self.h.run()

@@ -12,7 +12,6 @@ up to date when the numbers change with the structure fixed.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -152,9 +151,13 @@ class QP:
         n = int(shape[0])
         self.n = n
         if (problem.G is None) != (problem.h is None):
-            raise ProblemError("G and h must be given together", field="G" if problem.G is None else "h")
+            raise ProblemError(
+                "G and h must be given together", field="G" if problem.G is None else "h"
+            )
         if (problem.A is None) != (problem.b is None):
-            raise ProblemError("A and b must be given together", field="A" if problem.A is None else "b")
+            raise ProblemError(
+                "A and b must be given together", field="A" if problem.A is None else "b"
+            )
         P = _as_matrix("P", problem.P, n, n)
         q = _as_vector("q", problem.q, n)
         G = None if problem.G is None else _as_matrix("G", problem.G, None, n)
@@ -184,7 +187,9 @@ class QP:
         self.q = np.array(v["q"], dtype=float)
         self.lb = np.array(v["lb"], dtype=float)
         self.ub = np.array(v["ub"], dtype=float)
-        self.u = np.concatenate([v["h"] if v["h"] is not None else [], v["b"] if v["b"] is not None else []])
+        self.u = np.concatenate(
+            [v["h"] if v["h"] is not None else [], v["b"] if v["b"] is not None else []]
+        )
         self.l = np.concatenate([np.full(mi, -np.inf), v["b"] if v["b"] is not None else []])
         self.h: np.ndarray | None = self.u[:mi] if v["h"] is not None else None
         self.b: np.ndarray | None = self.u[mi:] if v["b"] is not None else None
@@ -280,7 +285,7 @@ class QP:
             )
         if "P" in fields and self.check_psd:
             _check_psd(staged[list(fields).index("P")][2])
-        for name, cur, new in staged:
+        for _, cur, new in staged:
             if type(cur) is np.ndarray:
                 np.copyto(cur, new)
             else:
@@ -326,7 +331,10 @@ class QP:
         return self.P @ x, self.C @ x, self.C.T @ y
 
     def residuals(
-        self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray,
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        z_box: np.ndarray,
         products: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> tuple[float, float, float]:
         """Primal residual, dual residual and duality gap of a primal-dual point.
@@ -362,7 +370,10 @@ class QP:
         return max(map(float, violations)), dual, gap
 
     def scales(
-        self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray,
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        z_box: np.ndarray,
         products: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> tuple[float, float, float]:
         """Magnitudes that the residuals are judged relative to (primal, dual, gap)."""

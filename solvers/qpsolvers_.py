@@ -23,8 +23,12 @@ class QpsolversBackend(Backend):
     name = "qpsolvers"
     package = "qpsolvers"
     capabilities = Capabilities(
-        dense=True, sparse=True, warm_start=True, update=False,
-        certifies_infeasible=False, certifies_unbounded=False,
+        dense=True,
+        sparse=True,
+        warm_start=True,
+        update=False,
+        certifies_infeasible=False,
+        certifies_unbounded=False,
     )
 
     def __init__(self, solver: str, settings: str | Settings = "mid", **options: Any) -> None:
@@ -47,4 +51,6 @@ class QpsolversBackend(Backend):
         z = sol.z if sol.z is not None and qp.G is not None else np.zeros(qp.m_ineq)
         y = sol.y if sol.y is not None and qp.A is not None else np.zeros(qp.m_eq)
         z_box = sol.z_box if sol.z_box is not None and qp.has_bounds else np.zeros(qp.n)
-        return RawResult(np.asarray(sol.x), np.concatenate([z, y]), np.asarray(z_box), Status.SOLVED)
+        return RawResult(
+            np.asarray(sol.x), np.concatenate([z, y]), np.asarray(z_box), Status.SOLVED
+        )

@@ -21,7 +21,11 @@ class QuadprogBackend(Backend):
     name = "quadprog"
     package = "quadprog"
     capabilities = Capabilities(
-        dense=True, sparse=False, warm_start=False, update=True, needs_pd=True,
+        dense=True,
+        sparse=False,
+        warm_start=False,
+        update=True,
+        needs_pd=True,
         certifies_unbounded=False,
     )
 

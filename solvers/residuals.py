@@ -105,7 +105,7 @@ class ResidualCheck:
             S[:n, cy:cz] = C.T
             if nb:
                 S[:n, cz:c1] = np.eye(n)
-            S[n:2 * n] = -S[:n]
+            S[n : 2 * n] = -S[:n]
             o = rows_stat
             S[o : o + m, :n] = C
             S[o + m : o + 2 * m, :n] = -C
@@ -114,8 +114,10 @@ class ResidualCheck:
                 S[o + 2 * m + n : o + 2 * m + 2 * n, :n] = -np.eye(n)
             o = self.offsets[2]
             for idx, col0, sign in (
-                (sign_y_pos, cy, 1.0), (sign_y_neg, cy, -1.0),
-                (sign_z_pos, cz, 1.0), (sign_z_neg, cz, -1.0),
+                (sign_y_pos, cy, 1.0),
+                (sign_y_neg, cy, -1.0),
+                (sign_z_pos, cz, 1.0),
+                (sign_z_neg, cz, -1.0),
             ):
                 for k, i in enumerate(idx):
                     S[o + k, col0 + i] = sign
@@ -138,11 +140,15 @@ class ResidualCheck:
                 ]
             sign_rows = []
             for idx, col0, sign in (
-                (sign_y_pos, cy, 1.0), (sign_y_neg, cy, -1.0),
-                (sign_z_pos, cz, 1.0), (sign_z_neg, cz, -1.0),
+                (sign_y_pos, cy, 1.0),
+                (sign_y_neg, cy, -1.0),
+                (sign_z_pos, cz, 1.0),
+                (sign_z_neg, cz, -1.0),
             ):
                 k = len(idx)
-                sign_rows.append(sp.csc_matrix((np.full(k, sign), (np.arange(k), col0 + idx)), shape=(k, N)))
+                sign_rows.append(
+                    sp.csc_matrix((np.full(k, sign), (np.arange(k), col0 + idx)), shape=(k, N))
+                )
             if not self._has_sign:
                 sign_rows.append(sp.csc_matrix((1, N)))
             pxb = sp.hstack([P, sp.csc_matrix((n, N - n))])
@@ -165,7 +171,7 @@ class ResidualCheck:
             self._build()
             return
         qp = self.qp
-        n, m, nb = qp.n, qp.m, self.nb
+        n, m = qp.n, qp.m
         S = self.S
         if "P" in changed:
             P = qp.P
@@ -195,9 +201,8 @@ class ResidualCheck:
         """Copy q and the bounds into the product's last column and the gap row."""
         qp = self.qp
         # fast path: no infinite entry now nor at build time, so no mask can have changed
-        all_finite = (
-            (qp.m == 0 or (qp.u.max() < np.inf and qp.l.min() > -np.inf))
-            and (not self.nb or (qp.ub.max() < np.inf and qp.lb.min() > -np.inf))
+        all_finite = (qp.m == 0 or (qp.u.max() < np.inf and qp.l.min() > -np.inf)) and (
+            not self.nb or (qp.ub.max() < np.inf and qp.lb.min() > -np.inf)
         )
         if not (all_finite and self._all_finite) and self._masks() != self._mask:
             self._build()

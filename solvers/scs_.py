@@ -50,12 +50,14 @@ class ScsBackend(Backend):
         return (np.flatnonzero(np.isfinite(h)), *bound_rows(qp.lb, qp.ub))
 
     def _rhs(self, qp: QP) -> np.ndarray:
-        return np.concatenate([
-            qp.b if qp.b is not None else [],
-            qp.h[self._ih] if qp.h is not None else [],
-            qp.ub[self._iub],
-            -qp.lb[self._ilb],
-        ])
+        return np.concatenate(
+            [
+                qp.b if qp.b is not None else [],
+                qp.h[self._ih] if qp.h is not None else [],
+                qp.ub[self._iub],
+                -qp.lb[self._ilb],
+            ]
+        )
 
     def _setup(self, qp: QP) -> None:
         n = qp.n
@@ -67,7 +69,12 @@ class ScsBackend(Backend):
             blocks.append(sp.csc_matrix(qp.G)[self._ih])
         blocks += [selector(self._iub, n), selector(self._ilb, n, -1.0)]
         Acl = sp.csc_matrix(sp.vstack(blocks, format="csc"))
-        data = {"P": sp.triu(sp.csc_matrix(qp.P), format="csc"), "A": Acl, "b": self._rhs(qp), "c": qp.q.copy()}
+        data = {
+            "P": sp.triu(sp.csc_matrix(qp.P), format="csc"),
+            "A": Acl,
+            "b": self._rhs(qp),
+            "c": qp.q.copy(),
+        }
         cone = {"z": qp.m_eq, "l": Acl.shape[0] - qp.m_eq}
         self.solver = scs.SCS(data, cone, **self._options())
         self._last: dict[str, np.ndarray] | None = None
@@ -75,7 +82,10 @@ class ScsBackend(Backend):
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
         rows = self._rows(qp)
-        same = all(np.array_equal(a, b) for a, b in zip(rows, (self._ih, self._iub, self._ilb), strict=True))
+        same = all(
+            np.array_equal(a, b)
+            for a, b in zip(rows, (self._ih, self._iub, self._ilb), strict=True)
+        )
         if not same or {"P", "G", "A"}.intersection(changed):
             self._setup(qp)
             return

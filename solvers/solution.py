@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 from typing import NamedTuple
 
 import numpy as np
 
 
-class Status(str, Enum):
-    """How a solve ended. ``INACCURATE``: the backend said solved but the residuals say otherwise."""
+class Status(StrEnum):
+    """How a solve ended. ``INACCURATE``: the backend said solved, the residuals say otherwise."""
 
     SOLVED = "solved"
     INACCURATE = "inaccurate"

@@ -12,7 +12,10 @@ from solvers.solution import Solution
 
 
 def solve(
-    problem: qpsolvers.Problem, backend: str = "daqp", settings: str | Settings = "mid", **options: Any
+    problem: qpsolvers.Problem,
+    backend: str = "daqp",
+    settings: str | Settings = "mid",
+    **options: Any,
 ) -> Solution:
     """Solve one problem on a backend by name (for repeated solves keep a Backend instead)."""
     b = get_backend(backend, settings, **options)

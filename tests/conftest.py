@@ -7,7 +7,11 @@ from pathlib import Path
 
 import pytest
 
-TESTSETS = Path(os.environ.get("WORKBENCH_TESTSETS", Path(__file__).resolve().parents[1] / ".." / "shared" / "testsets"))
+TESTSETS = Path(
+    os.environ.get(
+        "WORKBENCH_TESTSETS", Path(__file__).resolve().parents[1] / ".." / "shared" / "testsets"
+    )
+)
 
 
 @pytest.fixture(scope="session")

@@ -28,12 +28,15 @@ def test_list_robots_and_scenarios(capsys):
 
 
 def test_bench_builtin_writes_table_report_and_plot(tmp_path, capsys):
-    assert main(["bench", "--testset", "builtin", "--backends", "daqp,osqp", "--out", str(tmp_path)]) == 0
+    assert (
+        main(["bench", "--testset", "builtin", "--backends", "daqp,osqp", "--out", str(tmp_path)])
+        == 0
+    )
     with (tmp_path / "results.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 2 * 15
-    for col in ("problem", "backend", "settings", "status", "found", "objective", "primal_residual",
-                "dual_residual", "duality_gap", "setup_time", "solve_time", "iterations"):  # fmt: skip
+    columns = "problem backend settings status found objective primal_residual dual_residual"
+    for col in (columns + " duality_gap setup_time solve_time iterations").split():
         assert col in rows[0]
     assert all(r["found"] == "True" for r in rows if r["backend"] == "daqp")
     report = (tmp_path / "report.md").read_text()
@@ -44,10 +47,16 @@ def test_bench_builtin_writes_table_report_and_plot(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["bench", "--testset", "builtin", "--backends", "nosuch"], "unknown backend 'nosuch'; known backends: daqp"),
+        (
+            ["bench", "--testset", "builtin", "--backends", "nosuch"],
+            "unknown backend 'nosuch'; known backends: daqp",
+        ),
         (["run", "nosuch"], "unknown scenario 'nosuch'; valid scenarios:"),
         (["run", "skidsteer-circle", "--duration", "-1"], "--duration must be positive, got -1.0"),
-        (["bench", "--testset", "mpc", "--path", "/nonexistent"], "test set folder /nonexistent not found"),
+        (
+            ["bench", "--testset", "mpc", "--path", "/nonexistent"],
+            "test set folder /nonexistent not found",
+        ),
     ],
 )
 def test_errors_are_one_line(argv, message, capsys):

@@ -109,12 +109,14 @@ def test_warm_equals_cold(backend):
         cold = backend.solve(warm_start=False)
         assert warm.found and cold.found
         np.testing.assert_allclose(warm.x, cold.x, atol=1e-5)
-        ref = solvers.solve(qpsolvers.Problem(P, q, G, h, lb=-np.ones(8), ub=np.ones(8)), "clarabel", "high")
+        ref = solvers.solve(
+            qpsolvers.Problem(P, q, G, h, lb=-np.ones(8), ub=np.ones(8)), "clarabel", "high"
+        )
         np.testing.assert_allclose(warm.x, ref.x, atol=1e-5)
 
 
 def test_found_rejects_inaccurate_answer():
-    """OSQP at its own defaults on a force-scale QP: the workbench does not call it found at 1e-9."""
+    """OSQP at its own defaults on a force-scale QP: not found when judged at 1e-9."""
     rng = np.random.default_rng(1)
     M = rng.standard_normal((12, 12))
     P = M @ M.T + np.eye(12)
@@ -130,7 +132,9 @@ def test_found_rejects_inaccurate_answer():
 
 
 def test_unknown_backend_lists_known():
-    with pytest.raises(solvers.SolverNotFound if hasattr(solvers, "SolverNotFound") else Exception) as e:
+    with pytest.raises(
+        solvers.SolverNotFound if hasattr(solvers, "SolverNotFound") else Exception
+    ) as e:
         solvers.get_backend("gurobi-ish")
     assert "known backends: daqp" in str(e.value)
 

@@ -43,15 +43,27 @@ FAULTS = {
     "nan in P": (nan_at("P", (1, 1)), "P", r"P has a non-finite entry \(nan\) at index \(1, 1\)"),
     "inf in q": ({"q": np.array([1.0, np.inf, 0.0])}, "q", "q has a non-finite entry"),
     "nan in b": (nan_at("b", 0), "b", "b has a non-finite entry"),
-    "-inf in h": ({"h": np.array([-np.inf, 2.0])}, "h", r"h\[0\] = -inf; h must be a number or inf"),
+    "-inf in h": (
+        {"h": np.array([-np.inf, 2.0])},
+        "h",
+        r"h\[0\] = -inf; h must be a number or inf",
+    ),
     "+inf in lb": ({"lb": np.array([np.inf, 0.0, 0.0])}, "lb", r"lb\[0\] = inf"),
     "nan in G": (nan_at("G", (0, 2)), "G", "G has a non-finite entry"),
     "wrong length q": ({"q": np.ones(4)}, "q", r"q has shape \(4,\); expected \(3,\)"),
-    "non-square P": ({"P": np.ones((3, 2))}, "P", r"P has shape \(3, 2\); P must be a square matrix"),
+    "non-square P": (
+        {"P": np.ones((3, 2))},
+        "P",
+        r"P has shape \(3, 2\); P must be a square matrix",
+    ),
     "wrong width G": ({"G": np.ones((2, 4))}, "G", r"G has shape \(2, 4\); expected \(m, 3\)"),
     "wrong length h": ({"h": np.ones(3)}, "h", r"h has shape \(3,\); expected \(2,\)"),
     "lb > ub": ({"lb": np.array([0.0, 6.0, 0.0])}, "lb", r"lb\[1\] = 6.0 > ub\[1\] = 5.0"),
-    "asymmetric P": ({"P": np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])}, "P", "not symmetric"),
+    "asymmetric P": (
+        {"P": np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])},
+        "P",
+        "not symmetric",
+    ),
     "indefinite P": ({"P": np.diag([1.0, -1.0, 1.0])}, "P", "not positive semidefinite"),
 }
 

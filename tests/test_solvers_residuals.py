@@ -43,7 +43,10 @@ def test_fused_equals_reference(seed, sparse, point):
     fused = check(x, y, z)
     ref = qp.residuals(x, y, z)
     np.testing.assert_allclose(fused[:3], ref, rtol=1e-10, atol=1e-10)
-    assert fused.objective == np.float64(qp.objective(x)) or abs(fused.objective - qp.objective(x)) < 1e-10
+    assert (
+        fused.objective == np.float64(qp.objective(x))
+        or abs(fused.objective - qp.objective(x)) < 1e-10
+    )
 
 
 def test_refresh_follows_updates():

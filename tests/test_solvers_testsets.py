@@ -16,12 +16,18 @@ NONCONVEX = {"VALUES"}  # P has eigenvalue -1.3e-5 (relative to max |P| = 1)
 
 
 def size(p) -> int:
-    return p.problem.q.shape[0] + sum(M.shape[0] for M in (p.problem.G, p.problem.A) if M is not None)
+    return p.problem.q.shape[0] + sum(
+        M.shape[0] for M in (p.problem.G, p.problem.A) if M is not None
+    )
 
 
 @pytest.fixture(scope="module")
 def maros(testsets_dir):
-    return [p for p in load_testset("maros-meszaros", testsets_dir / "maros_meszaros") if size(p) <= SMALL]
+    return [
+        p
+        for p in load_testset("maros-meszaros", testsets_dir / "maros_meszaros")
+        if size(p) <= SMALL
+    ]
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -49,7 +55,11 @@ def test_maros_meszaros_found_means_optimal(backend, maros):
 
 
 def test_maros_meszaros_rejects_the_nonconvex_one(testsets_dir):
-    values = [p for p in load_testset("maros-meszaros", testsets_dir / "maros_meszaros") if p.name == "VALUES"]
+    values = [
+        p
+        for p in load_testset("maros-meszaros", testsets_dir / "maros_meszaros")
+        if p.name == "VALUES"
+    ]
     with pytest.raises(ProblemError, match="not positive semidefinite"):
         solvers.get_backend("clarabel").setup(values[0].problem)
 
@@ -63,7 +73,10 @@ def test_mpc_problems_agree_across_backends(testsets_dir):
         for name in ("daqp", "osqp", "proxqp", "piqp"):
             sol = solvers.solve(p.problem, name, "mid")
             if sol.found:
-                assert sol.objective == pytest.approx(ref.objective, rel=1e-4, abs=1e-5), (p.name, name)
+                assert sol.objective == pytest.approx(ref.objective, rel=1e-4, abs=1e-5), (
+                    p.name,
+                    name,
+                )
         assert solvers.solve(p.problem, "daqp", "mid").found, p.name
 
 

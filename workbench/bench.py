@@ -111,7 +111,9 @@ def bench(
         if progress:
             from rich.progress import track
 
-            tasks_iter = track(tasks, description=f"{testset}: {len(problems)} problems x {len(names)} backends")
+            tasks_iter = track(
+                tasks, description=f"{testset}: {len(problems)} problems x {len(names)} backends"
+            )
         else:
             tasks_iter = tasks
         for p, b in tasks_iter:
@@ -177,12 +179,19 @@ def markdown_report(rows: list[dict], testset: str, settings: str, names: Sequen
     wrong = [r for r in rows if r["found"] and not math.isnan(r.get("objective_error", math.nan))
              and r["objective_error"] > 1e-4 * max(1.0, abs(r["objective"]))]  # fmt: skip
     if wrong:
-        lines += ["", "Found, but objective differs from the published optimum by more than 1e-4 (relative):"]
-        lines += [f"- {r['problem']} on {r['backend']}: error {r['objective_error']:.3g}" for r in wrong]
-    rejected = sorted({(r["problem"], r["status"]) for r in rows if str(r["status"]).startswith("rejected")})
+        lines += [
+            "",
+            "Found, but objective differs from the published optimum by more than 1e-4 (relative):",
+        ]
+        lines += [
+            f"- {r['problem']} on {r['backend']}: error {r['objective_error']:.3g}" for r in wrong
+        ]
+    rejected = sorted(
+        {(r["problem"], r["status"]) for r in rows if str(r["status"]).startswith("rejected")}
+    )
     if rejected:
         lines += ["", "Rejected by validation (on every backend):"]
-        lines += [f"- {p}: {s[len('rejected: '):]}" for p, s in rejected]
+        lines += [f"- {p}: {s[len('rejected: ') :]}" for p, s in rejected]
     return "\n".join(lines) + "\n"
 
 

@@ -18,7 +18,9 @@ from formulations import (
 )
 from workbench.testsets import NamedProblem
 
-FEET = np.array([[0.2, 0.15, -0.25], [0.2, -0.15, -0.25], [-0.2, 0.15, -0.25], [-0.2, -0.15, -0.25]])
+FEET = np.array(
+    [[0.2, 0.15, -0.25], [0.2, -0.15, -0.25], [-0.2, 0.15, -0.25], [-0.2, -0.15, -0.25]]
+)
 
 
 def _copy(p: qpsolvers.Problem) -> qpsolvers.Problem:

@@ -30,7 +30,9 @@ def _list(args: argparse.Namespace) -> int:
 
         table = Table("robot", "DoF (nv)", "mass [kg]", "contact frames")
         for r in robots.catalogue_table():
-            table.add_row(r["name"], str(r["dof"]), f"{r['mass']:.3f}", ", ".join(r["contact_frames"]))
+            table.add_row(
+                r["name"], str(r["dof"]), f"{r['mass']:.3f}", ", ".join(r["contact_frames"])
+            )
     elif args.what == "scenarios":
         import sims
 
@@ -147,7 +149,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; a WorkbenchError becomes a one-line message and exit status 2."""
     args = parser().parse_args(argv)
     if getattr(args, "duration", None) is not None and args.duration <= 0:
-        print(f"workbench: error: --duration must be positive, got {args.duration}", file=sys.stderr)
+        print(
+            f"workbench: error: --duration must be positive, got {args.duration}", file=sys.stderr
+        )
         return 2
     try:
         return int(args.func(args))

@@ -80,7 +80,13 @@ def maros_meszaros(path: Path | str | None = None) -> Iterator[NamedProblem]:
 def mpc(path: Path | str | None = None) -> Iterator[NamedProblem]:
     """The robotics MPC problems (``.npz`` in qpsolvers' format) in ``path``."""
     folder = _folder(path, "mpc_qpbenchmark")
-    for f in sorted(folder.glob("*.npz"), key=lambda p: (p.stem.rstrip("0123456789"), int("0" + p.stem[len(p.stem.rstrip("0123456789")):]))):
+    for f in sorted(
+        folder.glob("*.npz"),
+        key=lambda p: (
+            p.stem.rstrip("0123456789"),
+            int("0" + p.stem[len(p.stem.rstrip("0123456789")) :]),
+        ),
+    ):
         yield NamedProblem(f.stem, qpsolvers.Problem.load(str(f)))
 
 
