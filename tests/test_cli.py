@@ -71,3 +71,28 @@ def test_unknown_option_lists_choices(capsys):
         main(["list", "nosuch"])
     assert e.value.code == 2
     assert "choose from 'backends', 'robots', 'scenarios', 'testsets'" in capsys.readouterr().err
+
+
+def test_compare_sweep_and_report_through_the_cli(tmp_path, capsys):
+    import json
+
+    cmp_out = tmp_path / "cmp"
+    argv = ["compare", "skidsteer-circle", "--backends", "daqp,quadprog", "--controller", "C2",
+            "--duration", "0.5", "--out", str(cmp_out)]  # fmt: skip
+    assert main(argv) == 0
+    table = capsys.readouterr().out
+    assert "| daqp |" in table and "| quadprog |" in table
+    spec = tmp_path / "spec.json"
+    cells = {"backend": ["daqp", "nosuch"]}
+    spec.write_text(
+        json.dumps({"scenario": "skidsteer-circle", "controller": "C2", "duration": 0.3, "grid": cells})
+    )
+    sweep_out = tmp_path / "sweep"
+    assert main(["sweep", str(spec), "--workers", "1", "--out", str(sweep_out)]) == 0
+    out = capsys.readouterr().out
+    assert "2 cells: 2 run, 0 already done, 1 failed" in out and "nosuch" in out
+    assert main(["sweep", str(spec), "--workers", "1", "--out", str(sweep_out)]) == 0
+    assert "0 run, 2 already done" in capsys.readouterr().out
+    assert main(["report", str(cmp_out)]) == 0
+    html = capsys.readouterr().out.strip()
+    assert html.endswith(".html") and "daqp" in open(html).read()

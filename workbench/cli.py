@@ -54,6 +54,17 @@ def _bench(args: argparse.Namespace) -> int:
     from workbench.bench import bench
 
     backends = args.backends.split(",") if args.backends else None
+    if args.recorded is not None:
+        from workbench.api import bench_recorded
+
+        replayed = bench_recorded(args.recorded, backends=backends, settings=args.settings,
+                                  out=args.out)  # fmt: skip
+        print(replayed.markdown())
+        print(f"results in {replayed.out}")
+        return 0
+    if args.testset is None:
+        print("workbench: error: bench needs --testset NAME or --recorded DIR", file=sys.stderr)
+        return 2
     report = bench(
         args.testset, path=args.path, backends=backends, settings=args.settings,
         out=Path(args.out), progress=True,
@@ -64,12 +75,12 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import sims
+    from workbench.api import run
 
-    result = sims.run(
+    result = run(
         args.scenario, controller=args.controller, backend=args.backend, settings=args.settings,
         duration=args.duration, seed=args.seed, out=args.out, plot=args.plot, video=args.video,
-        progress=True,
+        progress=not args.viewer, viewer=args.viewer, record=args.record,
     )  # fmt: skip
     print(f"{args.scenario}: {result.status}" + (f" ({result.reason})" if result.reason else ""))
     for k, v in result.metrics.items():
@@ -80,14 +91,34 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from sims.compare import compare
+    from workbench.api import compare
 
     backends = args.backends.split(",")
     table = compare(
         args.scenario, backends=backends, controller=args.controller, settings=args.settings,
-        duration=args.duration, seed=args.seed, out=args.out,
+        duration=args.duration, seed=args.seed, out=args.out, plot=args.out is not None,
+        executor=args.executor, address=args.address, workers=args.workers,
     )  # fmt: skip
-    print(table.markdown if hasattr(table, "markdown") else table)
+    print(table.markdown())
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from workbench.api import sweep
+
+    res = sweep(args.spec, out=args.out, executor=args.executor, address=args.address,
+                workers=args.workers)  # fmt: skip
+    print(f"{res.cells} cells: {res.ran} run, {res.skipped} already done, "
+          f"{len(res.errors())} failed; results in {res.out / 'results.csv'}")  # fmt: skip
+    for cell, reason in res.errors():
+        print(f"  {cell}: {reason}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from workbench.api import report
+
+    print(report(args.dir))
     return 0
 
 
@@ -109,7 +140,13 @@ def parser() -> argparse.ArgumentParser:
     ls.set_defaults(func=_list)
 
     b = sub.add_parser("bench", help="run a QP test set through backends")
-    b.add_argument("--testset", required=True, choices=["builtin", "maros-meszaros", "mpc"])
+    b.add_argument("--testset", default=None, choices=["builtin", "maros-meszaros", "mpc"])
+    b.add_argument(
+        "--recorded",
+        default=None,
+        metavar="DIR",
+        help="replay the recorded QP sequences in DIR, cold and warm",
+    )
     b.add_argument("--path", default=None, help="folder of the test set's files")
     b.add_argument("--backends", default=None, help="comma-separated; default: all installed")
     b.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
@@ -126,6 +163,13 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None)
     r.add_argument("--plot", action="store_true")
     r.add_argument("--video", action="store_true")
+    r.add_argument("--viewer", action="store_true", help="show the run in MuJoCo's viewer")
+    r.add_argument(
+        "--record",
+        default=None,
+        metavar="DIR",
+        help="save every QP the run solves in DIR (for bench --recorded)",
+    )
     r.set_defaults(func=_run)
 
     c = sub.add_parser("compare", help="one seeded scenario on several backends, side by side")
@@ -136,7 +180,27 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--duration", type=float, default=None)
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--out", default=None)
+    c.add_argument(
+        "--executor",
+        default=None,
+        choices=["local", "ray"],
+        help="run the backends in parallel (default: one after the other)",
+    )
+    c.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
+    c.add_argument("--workers", type=int, default=None, help="parallel runs")
     c.set_defaults(func=_compare)
+
+    s = sub.add_parser("sweep", help="a grid or random sample over scenario parameters")
+    s.add_argument("spec", help="a .json or .toml sweep spec (see workbench.sweep)")
+    s.add_argument("--executor", default="local", choices=["local", "ray"])
+    s.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
+    s.add_argument("--workers", type=int, default=None, help="parallel runs; default every core")
+    s.add_argument("--out", default="results/sweep")
+    s.set_defaults(func=_sweep)
+
+    rp = sub.add_parser("report", help="HTML report of a run, comparison, sweep or replay folder")
+    rp.add_argument("dir")
+    rp.set_defaults(func=_report)
 
     d = sub.add_parser("demo", help="the main job: skid-steer Set 1 with C1, C2, C3")
     d.add_argument("--out", default="results/demo")
