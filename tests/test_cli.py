@@ -85,7 +85,9 @@ def test_compare_sweep_and_report_through_the_cli(tmp_path, capsys):
     spec = tmp_path / "spec.json"
     cells = {"backend": ["daqp", "nosuch"]}
     spec.write_text(
-        json.dumps({"scenario": "skidsteer-circle", "controller": "C2", "duration": 0.3, "grid": cells})
+        json.dumps(
+            {"scenario": "skidsteer-circle", "controller": "C2", "duration": 0.3, "grid": cells}
+        )
     )
     sweep_out = tmp_path / "sweep"
     assert main(["sweep", str(spec), "--workers", "1", "--out", str(sweep_out)]) == 0
