@@ -6,12 +6,12 @@ from typing import Any
 
 import clarabel
 import numpy as np
-import scipy.sparse as sp
 
 from solvers.backend import Backend, Capabilities, RawResult
+from solvers.conic_rows import ConicRows
 from solvers.qp import QP
 from solvers.solution import Status
-from solvers.sparse_pattern import FixedPattern, bound_rows, selector
+from solvers.sparse_pattern import FixedPattern
 
 _STATUS = {
     "Solved": Status.SOLVED,
@@ -50,37 +50,12 @@ class ClarabelBackend(Backend):
             setattr(st, k, v)
         return st
 
-    def _rows(self, qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        h = qp.h if qp.h is not None else np.zeros(0)
-        ih = np.flatnonzero(np.isfinite(h))
-        iub, ilb = bound_rows(qp.lb, qp.ub)
-        return ih, iub, ilb
-
-    def _stack(self, qp: QP) -> sp.csc_matrix:
-        n = qp.n
-        blocks = []
-        if qp.A is not None:
-            blocks.append(sp.csc_matrix(qp.A))
-        if qp.G is not None:
-            blocks.append(sp.csc_matrix(qp.G)[self._ih])
-        blocks += [selector(self._iub, n), selector(self._ilb, n, -1.0)]
-        return sp.csc_matrix(sp.vstack(blocks, format="csc"))
-
-    def _rhs(self, qp: QP) -> np.ndarray:
-        parts = [
-            qp.b if qp.b is not None else [],
-            qp.h[self._ih] if qp.h is not None else [],
-            qp.ub[self._iub],
-            -qp.lb[self._ilb],
-        ]
-        return np.concatenate(parts)
-
     def _setup(self, qp: QP) -> None:
-        self._ih, self._iub, self._ilb = self._rows(qp)
+        self.rows = ConicRows(qp)
         self.Ppat = FixedPattern(qp.P, "upper")  # full pattern if P is dense
-        Acl = self._stack(qp)
+        Acl = self.rows.matrix(qp)
         self.Apat = FixedPattern(Acl if qp.sparse else Acl.toarray())
-        self.b_cl = self._rhs(qp)
+        self.b_cl = self.rows.rhs(qp)
         cones = [clarabel.ZeroConeT(qp.m_eq), clarabel.NonnegativeConeT(len(self.b_cl) - qp.m_eq)]
         self.solver = clarabel.DefaultSolver(
             self.Ppat.csc, qp.q, self.Apat.csc, self.b_cl, cones, self._settings()
@@ -88,11 +63,7 @@ class ClarabelBackend(Backend):
 
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
-        rows = self._rows(qp)
-        if any(
-            not np.array_equal(a, b)
-            for a, b in zip(rows, (self._ih, self._iub, self._ilb), strict=True)
-        ):
+        if not self.rows.same(qp):
             self._setup(qp)
             return
         kw: dict[str, Any] = {}
@@ -102,11 +73,11 @@ class ClarabelBackend(Backend):
         if "q" in changed:
             kw["q"] = qp.q
         if "G" in changed or "A" in changed:
-            Acl = self._stack(qp)
+            Acl = self.rows.matrix(qp)
             self.Apat.refresh(Acl if qp.sparse else Acl.toarray())
             kw["A"] = self.Apat.csc
         if {"h", "b", "lb", "ub"}.intersection(changed):
-            self.b_cl = self._rhs(qp)
+            self.b_cl = self.rows.rhs(qp)
             kw["b"] = self.b_cl
         self.solver.update(**kw)
 
@@ -114,12 +85,5 @@ class ClarabelBackend(Backend):
         qp = self._require_qp()
         sol = self.solver.solve()
         status = _STATUS.get(str(sol.status), Status.NUMERICAL_ERROR)
-        z = np.asarray(sol.z)
-        me, nh, nu = qp.m_eq, len(self._ih), len(self._iub)
-        duals = np.zeros(qp.m)
-        duals[self._ih] = z[me : me + nh]
-        duals[qp.m_ineq :] = z[:me]
-        z_box = np.zeros(qp.n)
-        z_box[self._iub] += z[me + nh : me + nh + nu]
-        z_box[self._ilb] -= z[me + nh + nu :]
+        duals, z_box = self.rows.duals(qp, np.asarray(sol.z))
         return RawResult(np.array(sol.x), duals, z_box, status, int(sol.iterations))
