@@ -22,8 +22,6 @@ from workbench.errors import ProblemError
 
 Matrix = np.ndarray | sp.csc_matrix
 
-VECTOR_FIELDS = ("q", "h", "b", "lb", "ub")
-MATRIX_FIELDS = ("P", "G", "A")
 FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub")
 
 
@@ -396,18 +394,7 @@ class QP:
         """The cost 1/2 x'Px + q'x at x."""
         return float(0.5 * x @ (self.P @ x) + self.q @ x)
 
-    def split_duals(self, y: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """The stacked duals as (z for G, y for A), each None where the block is absent."""
-        z = y[: self.m_ineq] if self.G is not None else None
-        ye = y[self.m_ineq :] if self.A is not None else None
-        return z, ye
-
     def dense(self, name: str) -> np.ndarray:
         """A matrix field as a dense array."""
         M = getattr(self, name)
         return M.toarray() if sp.issparse(M) else np.asarray(M)
-
-    def csc(self, name: str) -> sp.csc_matrix:
-        """A matrix field as CSC (for sparse backends)."""
-        M = getattr(self, name)
-        return sp.csc_matrix(M)
