@@ -46,6 +46,8 @@ class ClarabelBackend(Backend):
             st.tol_gap_rel = s.eps_rel * 0.1
             st.tol_infeas_abs = st.tol_infeas_rel = min(1e-8, s.eps_abs)
             st.max_iter = min(s.max_iter, 500)
+        if s.time_limit is not None:
+            st.time_limit = s.time_limit
         for k, v in self.options.items():
             setattr(st, k, v)
         return st

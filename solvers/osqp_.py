@@ -45,6 +45,8 @@ class OsqpBackend(Backend):
                 eps_prim_inf=1e-9,
                 eps_dual_inf=1e-9,
             )
+        if s.time_limit is not None:
+            opts["time_limit"] = s.time_limit
         opts.update(self.options)
         return opts
 

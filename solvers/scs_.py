@@ -42,6 +42,8 @@ class ScsBackend(Backend):
         opts: dict[str, Any] = {"verbose": False}
         if not s.native:
             opts.update(eps_abs=s.eps_abs * 0.1, eps_rel=s.eps_rel * 0.1, max_iters=s.max_iter * 10)
+        if s.time_limit is not None:
+            opts["time_limit_secs"] = s.time_limit
         opts.update(self.options)
         return opts
 

@@ -22,7 +22,8 @@ class Settings:
         eps_abs: absolute tolerance on primal residual, dual residual and gap.
         eps_rel: relative tolerance, times the magnitude of the terms each residual sums.
         max_iter: iteration cap passed to iterative backends.
-        time_limit: wall-time cap [s] passed to backends that take one (None: no cap).
+        time_limit: wall-time cap [s] passed to backends that take one (osqp, scs,
+            clarabel, highs; None: no cap). Active-set and dense backends cannot be stopped.
         native: use the backend's own default options instead of mapping eps_abs and
             eps_rel into them; the residuals are still judged at eps_abs and eps_rel.
     """

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import platform
 import time
@@ -52,11 +53,11 @@ def shifted_geometric_mean(times: Sequence[float], shift: float = SHIFT) -> floa
     return float(np.exp(np.mean(np.log(t + shift))) - shift) if t.size else math.nan
 
 
-def solve_row(p: NamedProblem, backend: str, settings: str) -> dict:
+def solve_row(p: NamedProblem, backend: str, settings: solvers.Settings) -> dict:
     """Set up and solve one problem on one backend; a ProblemError becomes a row too."""
     n = p.problem.q.shape[0]
     m = sum(M.shape[0] for M in (p.problem.G, p.problem.A) if M is not None)
-    row = {"problem": p.name, "backend": backend, "settings": settings, "n": n, "m": m}
+    row = {"problem": p.name, "backend": backend, "settings": settings.name, "n": n, "m": m}
     b = solvers.get_backend(backend, settings)
     try:
         b.setup(p.problem)
@@ -80,6 +81,7 @@ def bench(
     settings: str = "mid",
     out: Path | str = "results/bench",
     progress: bool = False,
+    time_limit: float | None = PENALTY,
 ) -> BenchReport:
     """Run every problem of a test set on every backend; write results.csv, report.md, plot.png.
 
@@ -90,12 +92,13 @@ def bench(
         settings: accuracy preset.
         out: output folder.
         progress: show a progress bar.
+        time_limit: per-solve wall-time cap [s] for the backends that take one.
 
     Raises:
         WorkbenchError: unknown test set, missing folder, unknown settings.
         SolverNotFound: an unknown or uninstalled backend (checked before any solve).
     """
-    solvers.get_settings(settings)
+    preset = dataclasses.replace(solvers.get_settings(settings), time_limit=time_limit)
     names = list(backends) if backends else solvers.installed_backends()
     for name in names:
         solvers.get_backend(name)  # fail early, before hours of solving
@@ -117,7 +120,7 @@ def bench(
         else:
             tasks_iter = tasks
         for p, b in tasks_iter:
-            rows.append(solve_row(p, b, settings))
+            rows.append(solve_row(p, b, preset))
     write_csv(rows, out / "results.csv")
     summary = markdown_report(rows, testset, settings, names)
     (out / "report.md").write_text(summary)

@@ -67,7 +67,7 @@ def _bench(args: argparse.Namespace) -> int:
         return 2
     report = bench(
         args.testset, path=args.path, backends=backends, settings=args.settings,
-        out=Path(args.out), progress=True,
+        out=Path(args.out), progress=True, time_limit=args.time_limit,
     )  # fmt: skip
     print(report.summary)
     print(f"results in {report.out}")
@@ -151,6 +151,10 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--backends", default=None, help="comma-separated; default: all installed")
     b.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
     b.add_argument("--out", default="results/bench")
+    b.add_argument(
+        "--time-limit", type=float, default=10.0,
+        help="per-solve cap [s] for backends that take one (osqp, scs, clarabel, highs)",
+    )  # fmt: skip
     b.set_defaults(func=_bench)
 
     r = sub.add_parser("run", help="run a scenario in closed loop")
