@@ -2,7 +2,8 @@
 
 Each cell is a skid-steer circle (003, C2, daqp) of ``--duration`` simulated seconds,
 16 cells (4 friction estimates x 4 seeds). The wall time includes starting the pool
-(spawned workers import the workbench), as a user sees it. The mean wall time of one
+(workers forked from a fork server that imported the workbench once,
+before timing). The mean wall time of one
 run inside its worker is printed beside it: when it grows from 1 to 2 workers, the two
 cores were not free (another process shared them).
 
@@ -59,8 +60,17 @@ def main() -> None:
         ray.shutdown()
 
 
+def _identity(x: int) -> int:
+    return x
+
+
 def report(name: str, make: Callable[[int], Executor], duration: float) -> None:
-    """Time the sweep on 1 and 2 workers and print the speed-up."""
+    """Time the sweep on 1 and 2 workers and print the speed-up.
+
+    One throw-away run first starts what both share (the local fork server, or Ray), so
+    that neither timing carries it alone.
+    """
+    make(2).map(_identity, [(1,), (2,)])
     one, run1 = timed(make(1), duration)
     two, run2 = timed(make(2), duration)
     print(f"{name}: 16 runs of {duration:g} s: 1 worker {one:.2f} s, 2 workers {two:.2f} s, "

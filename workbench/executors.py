@@ -59,8 +59,22 @@ def _worker_env() -> Iterator[None]:
                 os.environ[k] = old
 
 
+def _context() -> multiprocessing.context.BaseContext:
+    """Workers forked from a server that imported the scenarios once (``forkserver``).
+
+    A spawned worker re-imports MuJoCo, Pinocchio and the scenarios (about 1.1 s per pool
+    here), which two workers cannot share; the fork server pays it once per process. Where
+    there is no fork server (not POSIX), workers are spawned.
+    """
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["sims", "workbench.sweep"])
+    return ctx
+
+
 class LocalExecutor(Executor):
-    """A pool of spawned processes on this machine.
+    """A pool of worker processes on this machine (forked from a fork server, else spawned).
 
     Args:
         workers: number of processes; None for every core (``os.cpu_count()``).
@@ -80,9 +94,7 @@ class LocalExecutor(Executor):
         if not args:
             return
         n = min(self.workers, len(args))
-        with _worker_env(), ProcessPoolExecutor(
-            n, mp_context=multiprocessing.get_context("spawn")
-        ) as pool:
+        with _worker_env(), ProcessPoolExecutor(n, mp_context=_context()) as pool:
             pending = {pool.submit(fn, *a): i for i, a in enumerate(args)}
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
