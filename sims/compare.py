@@ -23,6 +23,8 @@ SOLVER_COLUMNS = (
     ("solve median [us]", "solve_time_median", 1e6),
     ("solve p95 [us]", "solve_time_p95", 1e6),
     ("solve max [us]", "solve_time_max", 1e6),
+    ("max primal residual", "primal_residual_max", 1.0),
+    ("max dual residual", "dual_residual_max", 1.0),
     ("tick p95 [us]", "compute_time_p95", 1e6),
     ("missed deadlines", "deadline_misses", 1.0),
     ("QP failures", "qp_failures", 1.0),

@@ -327,8 +327,7 @@ class LwrWardAvoid(LwrWard):
         else:
             self.qp.update(**fields)
         sol = self.qp.solve()
-        self._qp = Command(np.zeros(0), sol.found, sol.status.name, sol.iterations,
-                           sol.solve_time)  # fmt: skip
+        self._qp = Command.from_solution(np.zeros(0), sol)
         if not sol.found:
             return BodyVelocity(0.0, 0.0, 0.0)
         safe = self.filter.command(sol.x)
@@ -341,8 +340,7 @@ class LwrWardAvoid(LwrWard):
         motion_tick = self._tick % self._every == 0
         cmd = super().before_step(physics, random_state)
         if motion_tick and self._qp.qp_status:
-            return Command(cmd.ctrl, self._qp.qp_found, self._qp.qp_status,
-                           self._qp.iterations, self._qp.solve_time)  # fmt: skip
+            return self._qp._replace(ctrl=cmd.ctrl)
         return cmd
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,

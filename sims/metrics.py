@@ -52,7 +52,9 @@ def solver_metrics(columns: Mapping[str, np.ndarray], period: float) -> dict[str
         ``solve_time_median``, ``solve_time_p95``, ``solve_time_max`` [s] over ticks with a QP
         (NaN without), ``compute_time_median``, ``compute_time_p95`` [s] (the whole
         controller tick), ``deadline_misses`` (ticks whose controller took longer than
-        the period) and ``fallbacks`` (ticks whose QP failed and the fallback was applied).
+        the period), ``fallbacks`` (ticks whose QP failed and the fallback was applied),
+        ``primal_residual_max`` and ``dual_residual_max`` (the workbench's residuals of the
+        tick QPs, NaN where the scenario reports none).
     """
     solve = np.asarray(columns["solve_time"], dtype=float)
     solve = solve[np.isfinite(solve)]
@@ -66,4 +68,8 @@ def solver_metrics(columns: Mapping[str, np.ndarray], period: float) -> dict[str
         "deadline_misses": float(np.sum(compute > period)),
         "fallbacks": float(np.sum(np.asarray(columns["fallback"]) != 0)),
     }
+    for name in ("primal_residual", "dual_residual"):  # the workbench's, over ticks with a QP
+        r = np.asarray(columns.get(name, []), dtype=float)
+        r = r[np.isfinite(r)]
+        out[f"{name}_max"] = float(np.max(r)) if r.size else float("nan")
     return out

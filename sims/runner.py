@@ -176,6 +176,8 @@ def run_scenario(
                 "qp_status": command.qp_status,
                 "iterations": float(command.iterations),
                 "solve_time": command.solve_time,
+                "primal_residual": command.primal_residual,
+                "dual_residual": command.dual_residual,
                 "compute_time": compute_time,
                 "fallback": float(fell_back),
             }

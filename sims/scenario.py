@@ -64,6 +64,8 @@ class Command(NamedTuple):
         qp_status: the backend's status name, ``""`` for a tick without QP.
         iterations: the backend's iteration count (-1 where none).
         solve_time: the backend's solve time [s] (NaN for a tick without QP).
+        primal_residual: the workbench's primal residual of the tick's QP (NaN without).
+        dual_residual: its dual residual (NaN without).
     """
 
     ctrl: np.ndarray
@@ -71,6 +73,14 @@ class Command(NamedTuple):
     qp_status: str = ""
     iterations: int = -1
     solve_time: float = float("nan")
+    primal_residual: float = float("nan")
+    dual_residual: float = float("nan")
+
+    @classmethod
+    def from_solution(cls, ctrl: np.ndarray, sol: solvers.Solution) -> Command:
+        """The command ``ctrl`` with the QP outcome of ``sol``."""
+        return cls(ctrl, sol.found, sol.status.value, sol.iterations, sol.solve_time,
+                   sol.primal_residual, sol.dual_residual)  # fmt: skip
 
 
 LogRow = Mapping[str, float | np.ndarray]

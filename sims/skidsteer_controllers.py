@@ -401,7 +401,7 @@ class SkidSteerController:
         self.backend.update(**changed)
         sol = self.backend.solve()
         if not sol.found:
-            return Command(np.zeros(4), False, sol.status.value, sol.iterations, sol.solve_time)
+            return Command.from_solution(np.zeros(4), sol)
         cmd = self.allocation.command(sol.x)
         self.fx = cmd.fx
         self.residual = cmd.residual
@@ -409,10 +409,7 @@ class SkidSteerController:
         if self.name == "C3":
             # (40)-(41) with the sign that limits the wheel speed (see the module).
             tau = tau - g.ks * (state.wheel_speed - omega_d)
-        return Command(
-            np.clip(tau, -self.torque_limit, self.torque_limit),
-            True, sol.status.value, sol.iterations, sol.solve_time,
-        )
+        return Command.from_solution(np.clip(tau, -self.torque_limit, self.torque_limit), sol)
 
     def _attainable(self, u_d: np.ndarray, fy: np.ndarray) -> np.ndarray | None:
         """``u_d`` clipped to the set the bounds of the last update can produce, or None if inside.

@@ -191,7 +191,7 @@ class HumanoidWalk(Scenario):
         self.tick += 1
         self.tau_d = tau.copy()
         ctrl = self.converter.command(tau, self._q[7:], self._v[6:]) if self.servo else tau
-        return Command(ctrl.copy(), sol.found, sol.status.name, sol.iterations, sol.solve_time)
+        return Command.from_solution(ctrl.copy(), sol)
 
     def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
         """The push on the torso; on servos, the dead zone of their position error."""

@@ -98,3 +98,15 @@ def test_compare_sweep_and_report_through_the_cli(tmp_path, capsys):
     assert main(["report", str(cmp_out)]) == 0
     html = capsys.readouterr().out.strip()
     assert html.endswith(".html") and "daqp" in open(html).read()
+
+
+def test_compare_reports_the_workbench_residuals():
+    from sims.compare import compare
+
+    table = compare("skidsteer-circle", backends=["daqp", "osqp"], controller="C2", duration=0.5)
+    for row in table.rows():
+        assert 0.0 <= row["primal_residual_max"] < 1e-5, row["backend"]
+        assert 0.0 <= row["dual_residual_max"] < 1e-3, row["backend"]
+    daqp, osqp = table.rows()
+    assert daqp["primal_residual_max"] < osqp["primal_residual_max"] + 1e-12  # active set: exact
+    assert "max primal residual" in table.markdown()
