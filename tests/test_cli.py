@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import csv
+import os
+import shutil
+import subprocess
+import sys
 
 import pytest
 
@@ -110,3 +114,23 @@ def test_compare_reports_the_workbench_residuals():
     daqp, osqp = table.rows()
     assert daqp["primal_residual_max"] < osqp["primal_residual_max"] + 1e-12  # active set: exact
     assert "max primal residual" in table.markdown()
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs Xvfb (apt-get install xvfb)")
+def test_viewer_opens_a_window_on_a_virtual_display():
+    env = {**os.environ, "MUJOCO_GL": "glfw"}
+    env.pop("DISPLAY", None)
+    cmd = ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", sys.executable, "-m", "workbench.cli",
+           "run", "lwr-line", "--viewer", "--duration", "0.3"]  # fmt: skip
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "lwr-line: ok" in done.stdout
+    assert "simulated_time                   0.3" in done.stdout
+
+
+def test_viewer_without_a_display_says_so():
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    cmd = [sys.executable, "-m", "workbench.cli", "run", "lwr-line", "--viewer"]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    assert "--viewer needs a display" in done.stderr and "Traceback" not in done.stderr
