@@ -12,6 +12,7 @@ thesis's Tab and Backspace hide the viewer's panel and reset its simulation. End
 from __future__ import annotations
 
 import os
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -75,6 +76,7 @@ class ViewerSession:
     def __init__(self, keyboard: KeyboardDrive | None = None) -> None:
         self.keyboard = keyboard
         self.handle: Any = None
+        self._threads: list[threading.Thread] = []
         self.t0 = 0.0
 
     def __call__(self, physics: Physics) -> bool:
@@ -82,8 +84,10 @@ class ViewerSession:
             import mujoco.viewer
 
             callback = self.keyboard.key if self.keyboard is not None else None
+            before = set(threading.enumerate())
             self.handle = mujoco.viewer.launch_passive(physics.model, physics.data,
                                                        key_callback=callback)  # fmt: skip
+            self._threads = [t for t in threading.enumerate() if t not in before]
             self.t0 = time.perf_counter() - physics.data.time
         if not self.handle.is_running():
             return False
@@ -94,9 +98,16 @@ class ViewerSession:
         return True
 
     def close(self) -> None:
-        """Close the window."""
+        """Close the window and join the viewer's render thread (up to 5 s).
+
+        ``launch_passive`` runs it as a daemon thread it does not expose; left running into
+        interpreter shutdown it raced glfw.terminate and segfaulted the process after a
+        finished run (exit 139 on about half the runs under Xvfb).
+        """
         if self.handle is not None:
             self.handle.close()
+            for t in self._threads:
+                t.join(timeout=5.0)
 
 
 def view(
