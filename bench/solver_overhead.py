@@ -38,6 +38,7 @@ from proxsuite import proxqp
 import solvers
 from formulations.friction_pyramid import FrictionPyramid
 from formulations.whole_body_id import WholeBodyID, pd_tasks
+from workbench.builtin_problems import copy_problem
 
 warnings.filterwarnings("ignore", message="Converted")  # qpsolvers' dense-to-sparse notices
 
@@ -77,11 +78,6 @@ def wholebody_sequence(ticks: int) -> tuple[qpsolvers.Problem, list[dict[str, np
         ch = wb.update(q, rng.normal(scale=0.05, size=model.nv), tasks, stance)
         seq.append({k: np.array(v) for k, v in ch.items()})
     return first, seq
-
-
-def copy_problem(p: qpsolvers.Problem) -> qpsolvers.Problem:
-    c = lambda a: None if a is None else np.array(a)  # noqa: E731
-    return qpsolvers.Problem(c(p.P), c(p.q), c(p.G), c(p.h), c(p.A), c(p.b), c(p.lb), c(p.ub))
 
 
 def apply(p: qpsolvers.Problem, fields: dict[str, np.ndarray]) -> None:

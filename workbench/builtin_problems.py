@@ -23,7 +23,8 @@ FEET = np.array(
 )
 
 
-def _copy(p: qpsolvers.Problem) -> qpsolvers.Problem:
+def copy_problem(p: qpsolvers.Problem) -> qpsolvers.Problem:
+    """A problem with its own copies of the arrays (formulations refill theirs in place)."""
     c = lambda a: None if a is None else np.array(a)  # noqa: E731
     return qpsolvers.Problem(c(p.P), c(p.q), c(p.G), c(p.h), c(p.A), c(p.b), c(p.lb), c(p.ub))
 
@@ -43,16 +44,16 @@ def builtin_problems(count: int = 5, seed: int = 0) -> Iterator[NamedProblem]:
     for k in range(count):
         w = rng.normal(size=6) * [10, 10, 5, 1, 1, 1] + [0, 0, 200, 0, 0, 0]
         fp.update(w, FEET + rng.normal(scale=0.01, size=FEET.shape))
-        yield NamedProblem(f"force-{k}", _copy(fp.problem))
+        yield NamedProblem(f"force-{k}", copy_problem(fp.problem))
     al = WheelAllocation(skid_steer_positions(0.25, 0.2, 0.2), 0.16, 0.6, 30.0)
     normal = nominal_normal_forces(120.0, 0.2, 0.2)
     for k in range(count):
         al.update(rng.normal(size=3) * [60.0, 0.0, 15.0], normal)
-        yield NamedProblem(f"alloc-{k}", _copy(al.problem))
+        yield NamedProblem(f"alloc-{k}", copy_problem(al.problem))
     zmp = PreviewZmpQP(cart_table(), 160)
     plan = footstep_plan(8)
     stride = max(1, (plan.t.shape[0] - 1) // count)
     for k in range(count):
         w = plan.window(k * stride, 160)
         zmp.update(np.zeros(3), 0.0, w.x_ref, w.x_min, w.x_max)
-        yield NamedProblem(f"zmp160-{k}", _copy(zmp.problem))
+        yield NamedProblem(f"zmp160-{k}", copy_problem(zmp.problem))
