@@ -49,6 +49,13 @@ from workbench.errors import ScenarioError
 FALL_HEIGHT = 0.6
 """The robot has fallen when its CoM is below this fraction of ``zc`` [-]."""
 
+FORCE_WEIGHT = 0.0216
+"""Force regularisation times the squared robot weight [-]: 1e-4 /N^2 on the 1.5 kg minihumanoid.
+
+A fixed weight in 1/N^2 does not scale: on 90 kg talos 1e-4 /N^2 made even corner forces
+(the CoP at the sole centre) cheaper than the CoM acceleration the plan asks for, so the
+measured ZMP stuck to the sole centres whatever the plan said."""
+
 LOADED = 0.05
 """A foot carrying less than this fraction of the total normal force is not in the polygon."""
 
@@ -75,6 +82,9 @@ class WalkingParams:
         planner: CoM planner of ``humanoid-servo`` (``lq`` or ``qp``).
         posture_weight: posture task weight of the whole-body QP.
         orientation_weight: base orientation task weight.
+        force_weight: regularisation of the contact forces [1/N^2]; None:
+            ``FORCE_WEIGHT / (m g)^2``, the same trade-off against the (mass-independent)
+            acceleration tasks for every robot's weight.
     """
 
     robot: str = "minihumanoid"
@@ -90,6 +100,7 @@ class WalkingParams:
     planner: str = "qp"
     posture_weight: float = 1e-4
     orientation_weight: float = 1.0
+    force_weight: float | None = None
 
 
 class HumanoidWalk(Scenario):
@@ -158,10 +169,14 @@ class HumanoidWalk(Scenario):
             data.ctrl[:] = qpos[7:]
         mujoco.mj_forward(model, data)
         self.plan = make_plan(w, p.n_steps)
-        weights = TaskWeights(orientation=p.orientation_weight, posture=p.posture_weight)
+        force = p.force_weight
+        if force is None:
+            force = FORCE_WEIGHT / (r.mass * float(np.linalg.norm(gravity))) ** 2
+        weights = TaskWeights(orientation=p.orientation_weight, posture=p.posture_weight,
+                              force=force)  # fmt: skip
         self.ctl = WalkingController(
             r, w, self.plan, self.planner, gravity, self.Rg.T, q_stand,
-            model.dof_damping[6:], self.backend, self.settings, p.mu,
+            model.dof_damping[r.state_map.v_from_qvel], self.backend, self.settings, p.mu,
             zmp_margin=p.zmp_margin, weights=weights, feedback=p.feedback,
         )  # fmt: skip
         self.sensors = SoleSensors(model, sole_sites(w), w.corners, self.Rg)

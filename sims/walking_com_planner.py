@@ -12,7 +12,16 @@ would only give noisily), so a push shows up as a state error the planner answer
   it plans.
 - ``qp``: the index (15) over a finite horizon with the ZMP kept inside the support
   interval (:mod:`formulations.preview_zmp_qp`), solved by a swappable backend and warm
-  started tick to tick.
+  started tick to tick, plus a terminal cost on the divergent component of motion
+  (:class:`TerminalDcmQP`): the ZMP of (1) does not see the cart's unstable mode
+  ``x ~ exp(w t)``, ``w = sqrt(g/zc)`` (its ``x - zc/g xdd`` is zero), so the truncated
+  index (15) only pays for it through the jerk increments. For a 0.165 m minihumanoid
+  (``w = 7.7 /s``) that is enough; for talos' 0.8 m (``w = 3.5 /s``, T = 5 ms) the
+  optimum tracks the reference greedily and lets the CoM diverge beyond the horizon.
+  The LQ law (16) does not have the problem: its infinite-horizon Riccati solution is
+  stabilising. The terminal cost is the standard repair (capture point / DCM at the
+  end of the preview equal to the last reference ZMP, as in Wieber-style and
+  "intrinsically stable" MPC); it is not in 001.
 
 On a slope the ground frame's gravity ``(gx, 0, gz)`` tilts the cart-table: the ZMP on
 the plane is ``p = c - zc (cdd - gx)/(-gz)``, which is (1) with ``g' = -gz = g cos(a)``
@@ -29,12 +38,50 @@ import numpy as np
 
 import solvers
 from formulations.footstep_plan import ZmpPlan
-from formulations.preview_control import PreviewController, cart_table, preview_gains
+from formulations.preview_control import CartTable, PreviewController, cart_table, preview_gains
 from formulations.preview_zmp_qp import PreviewZmpQP
 from workbench.errors import ScenarioError
 
 PLANNERS = ("lq", "qp")
 """The selectable CoM planners."""
+
+
+TERMINAL_WEIGHT = 100.0
+"""Weight of the terminal DCM error, relative to one step's ZMP error weight ``Qe`` [-]."""
+
+
+class TerminalDcmQP(PreviewZmpQP):
+    """:class:`PreviewZmpQP` plus ``1/2 Wt (xi(k+N) - p_ref(k+N))^2`` on the DCM at the horizon.
+
+    ``xi = x + xd / w`` (``w = sqrt(g/zc)``) is the cart's divergent component; keeping it
+    on the last reference ZMP bounds the plan (module docstring). ``P`` gets the constant
+    ``Wt g g'`` once, ``q`` the state- and reference-dependent ``Wt g (xi_free - p_ref)``
+    each tick (same cost scale as the base class).
+
+    Args:
+        model: the cart-table model.
+        horizon: ``N`` steps.
+        terminal_weight: ``Wt / Qe``.
+    """
+
+    def __init__(self, model: CartTable, horizon: int, terminal_weight: float = TERMINAL_WEIGHT
+                 ) -> None:  # fmt: skip
+        super().__init__(model, horizon)
+        e = np.array([1.0, 1.0 / np.sqrt(model.g / model.zc), 0.0])
+        self._gx = e @ self._Sx[-3:]
+        self._gu = e @ self._Su[-3:]
+        self._wt = self.cost_scale * terminal_weight * self.Qe
+        self._P += self._wt * np.outer(self._gu, self._gu)
+
+    def update(
+        self, x: np.ndarray, u_prev: float, p_ref: np.ndarray, p_min: np.ndarray,
+        p_max: np.ndarray,
+    ) -> dict[str, np.ndarray]:  # fmt: skip
+        """:meth:`PreviewZmpQP.update` plus the terminal term's share of ``q``."""
+        out = super().update(x, u_prev, p_ref, p_min, p_max)
+        xi_free = float(self._gx @ self._x0)
+        self._q += (self._wt * (xi_free - float(p_ref[-1]))) * self._gu
+        return out
 
 
 class CartState(NamedTuple):
@@ -109,7 +156,7 @@ class ComPlanner:
             gains = preview_gains(self.model, horizon)
             self.lq = [PreviewController(self.model, gains) for _ in range(2)]
         else:
-            self.qp = [PreviewZmpQP(self.model, horizon) for _ in range(2)]
+            self.qp = [TerminalDcmQP(self.model, horizon) for _ in range(2)]
             self.backends = [solvers.get_backend(backend, settings=settings) for _ in range(2)]
             self._U = [np.zeros(horizon) for _ in range(2)]
             for qp, b in zip(self.qp, self.backends, strict=True):
