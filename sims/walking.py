@@ -85,6 +85,8 @@ class WalkingParams:
         force_weight: regularisation of the contact forces [1/N^2]; None:
             ``FORCE_WEIGHT / (m g)^2``, the same trade-off against the (mass-independent)
             acceleration tasks for every robot's weight.
+        momentum_weight: the whole-body QP's angular-momentum task, relative to the CoM
+            task in ZMP terms (0: off; :class:`sims.walking_controller.SoleContactWBID`).
     """
 
     robot: str = "minihumanoid"
@@ -101,6 +103,7 @@ class WalkingParams:
     posture_weight: float = 1e-4
     orientation_weight: float = 1.0
     force_weight: float | None = None
+    momentum_weight: float = 1.0
 
 
 class HumanoidWalk(Scenario):
@@ -178,6 +181,7 @@ class HumanoidWalk(Scenario):
             r, w, self.plan, self.planner, gravity, self.Rg.T, q_stand,
             model.dof_damping[r.state_map.v_from_qvel], self.backend, self.settings, p.mu,
             zmp_margin=p.zmp_margin, weights=weights, feedback=p.feedback,
+            momentum_weight=p.momentum_weight,
         )  # fmt: skip
         self.sensors = SoleSensors(model, sole_sites(w), w.corners, self.Rg)
         self.contact_zmp = ContactZmp(

@@ -47,12 +47,14 @@ class Gains:
         orientation: base orientation.
         swing: swing-foot corners.
         posture: joints toward the standing posture.
+        momentum: damping of the centroidal angular momentum [1/s].
     """
 
     com: tuple[float, float] = (100.0, 20.0)
     orientation: tuple[float, float] = (200.0, 28.0)
     swing: tuple[float, float] = (900.0, 60.0)
     posture: tuple[float, float] = (50.0, 14.0)
+    momentum: float = 10.0
 
 
 class Swing(NamedTuple):
@@ -201,16 +203,33 @@ class SoleContactWBID(WholeBodyID):
     its bounds; its force keeps the stance bounds and friction pyramid. The floating-base
     dynamics stay exact.
 
+    A second addition: a centroidal angular-momentum task ``w_L |Ldot - Ldot*|^2`` with
+    ``Ldot = A_g,ang vdot + (dA_g v)_ang`` (Pinocchio's centroidal map, Orin and Goswami)
+    and ``Ldot* = -k_L L``. The ZMP is ``p = c - zc/g cdd - (Ldot_y, -Ldot_x)/(m g)``: the
+    CoM task alone fixes only the first two terms, and on a 90 kg robot the swinging leg's
+    angular momentum moved the measured ZMP by several cm from the plan. With
+    ``w_L = w_com / (m zc)^2`` a ZMP shift costs the same whether it comes from the CoM or
+    from the momentum.
+
     Args:
         *args: as :class:`WholeBodyID`.
         contact_weight: weight of a stance corner's acceleration task [1/(m/s^2)^2].
+        momentum_weight: ``w_L`` [1/(N m)^2] (0: no momentum task).
+        momentum_gain: ``k_L`` [1/s].
         **kwargs: as :class:`WholeBodyID`.
     """
 
-    def __init__(self, *args: object, contact_weight: float = 1e3, **kwargs: object) -> None:
+    def __init__(self, *args: object, contact_weight: float = 1e3, momentum_weight: float = 0.0,
+                 momentum_gain: float = 10.0, **kwargs: object) -> None:  # fmt: skip
         self.contact_weight = contact_weight
+        self.momentum_weight = float(momentum_weight)
+        self.momentum_gain = float(momentum_gain)
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self._ws = np.full(3 * self.n_contacts, self.w.swing)
+        self._mdata = self.model.createData()
+        self._zero_a = np.zeros(self.nv)
+        self._ldot_drift = np.zeros(3)
+        self._ldot_ref = np.zeros(3)
 
     def update(
         self, q: np.ndarray, v: np.ndarray, tasks: Tasks, stance: np.ndarray
@@ -219,9 +238,18 @@ class SoleContactWBID(WholeBodyID):
 
         Call :meth:`set_tasks` after it: the cost's linear term uses the new weights.
         """
+        momentum = hasattr(self, "_ws") and self.momentum_weight > 0.0
+        if momentum:  # (dA_g v)_ang before the base update calls set_tasks
+            dh = pin.computeCentroidalMomentumTimeVariation(self.model, self._mdata, q, v,
+                                                            self._zero_a)  # fmt: skip
+            self._ldot_drift[:] = dh.angular
         fields = super().update(q, v, tasks, stance)
         if not hasattr(self, "_ws"):  # the base constructor's first update
             return fields
+        if momentum:
+            Ag = self.data.Ag[3:6]
+            Pvv = self._P[self._iv, self._iv]
+            Pvv += self.momentum_weight * (Ag.T @ Ag)
         s0 = self.nv + 3 * self.n_contacts
         for i in range(self.n_contacts):
             w = self.contact_weight if stance[i] else self.w.swing
@@ -238,7 +266,15 @@ class SoleContactWBID(WholeBodyID):
         out = super().set_tasks(tasks)
         if hasattr(self, "_ws"):
             np.multiply(np.asarray(tasks.swing).reshape(-1), -self._ws, out=self._q[self._is])
+            if self.momentum_weight > 0.0 and self._mdata is not None:
+                self._add_momentum_q()
         return out
+
+    def _add_momentum_q(self) -> None:
+        """The momentum task's share of the cost's linear term (after the base ``set_tasks``)."""
+        np.multiply(self.data.hg.angular, -self.momentum_gain, out=self._ldot_ref)
+        err = self._ldot_drift - self._ldot_ref
+        self._q[self._iv] += self.momentum_weight * (self.data.Ag[3:6].T @ err)
 
 
 class WalkingController:
@@ -261,6 +297,9 @@ class WalkingController:
         gains: task gains.
         weights: task weights.
         control_period: whole-body period [s].
+        feedback: re-read the CoM state every planning tick.
+        momentum_weight: the angular-momentum task's weight scaled to ZMP terms,
+            ``w_L = momentum_weight w_com / (m zc)^2`` (:class:`SoleContactWBID`; 0: off).
     """
 
     def __init__(
@@ -282,6 +321,7 @@ class WalkingController:
         weights: TaskWeights | None = None,
         control_period: float = 0.001,
         feedback: bool = True,
+        momentum_weight: float = 1.0,
     ) -> None:
         self.robot = robot
         self.walker = walker
@@ -298,9 +338,12 @@ class WalkingController:
         self.com_planner = ComPlanner(plan, planner, walker.com_height, gravity, T, horizon,
                                       backend, settings, zmp_margin, feedback)  # fmt: skip
         corners = [c for foot in walker.corners for c in foot]
+        w_com = (TaskWeights() if weights is None else weights).com
+        w_l = momentum_weight * w_com / (robot.mass * walker.com_height) ** 2
         self.wbid = SoleContactWBID(self.model, corners, mu=mu, fz_min=0.02 * robot.mass,
-                                    torque_limits=robot.torque_limits,
-                                    weights=weights)  # fmt: skip
+                                    torque_limits=robot.torque_limits, weights=weights,
+                                    momentum_weight=w_l,
+                                    momentum_gain=self.gains.momentum)  # fmt: skip
         # P = J'J + diag > 0 by construction: skip the per-tick eigenvalue check
         self.backend = solvers.get_backend(backend, settings=settings, check_psd=False)
         self.backend.setup(self.wbid.problem)
