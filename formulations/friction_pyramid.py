@@ -30,6 +30,7 @@ from typing import NamedTuple
 import numpy as np
 import qpsolvers
 
+from formulations import _kernels
 from formulations._checks import array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
@@ -137,7 +138,9 @@ class FrictionPyramid(Formulation):
             else array("rotations", rotations, (n, 3, 3)).copy()
         )
         self.weights = (
-            np.ones(6) if wrench_weights is None else array("wrench_weights", wrench_weights, (6,))
+            np.ones(6)
+            if wrench_weights is None
+            else array("wrench_weights", wrench_weights, (6,)).copy()
         )
         if (self.weights <= 0).any():
             raise ProblemError("wrench_weights must be > 0", field="wrench_weights")
@@ -162,6 +165,7 @@ class FrictionPyramid(Formulation):
         self._G = np.zeros((rows, nx))
         self._h = np.zeros(rows)
         self._wdes = np.zeros(6)
+        self._have_positions = False
         for i in range(n):
             self._G[6 * i : 6 * i + 6, 3 * i : 3 * i + 3] = pyramid_rows(self.mu, self.rotations[i])
             self._h[6 * i + 4] = self.fz_max
@@ -192,37 +196,50 @@ class FrictionPyramid(Formulation):
             torque_map: ``T`` (m, 3n) with ``tau = T f`` [m]; None keeps the last one.
 
         Returns:
-            The changed QP fields.
+            The changed QP fields: ``q`` always, ``P`` when ``positions`` are given, ``G``
+            when ``torque_map`` is given (``h`` is constant).
 
         Raises:
             ProblemError: a shape that disagrees, a NaN, or no positions ever given.
         """
         n = self.n_contacts
-        changed: dict[str, np.ndarray] = {}
-        np.copyto(self._wdes, array("wrench", wrench, (6,)))
+        if type(wrench) is not np.ndarray or wrench.dtype != np.float64 or wrench.shape != (6,):
+            wrench = array("wrench", wrench, (6,))
+        have = positions is not None
+        pos = self._W  # a placeholder of the kernel's type when no positions are given
         if positions is not None:
-            wrench_map(array("positions", positions, (n, 3)), out=self._W)
-            np.multiply(self.weights[:, None], self._W, out=self._SW)
-            np.matmul(self._SW.T, self._SW, out=self._P)
-            reg = self.reg * float(self._P.diagonal().max())
-            self._P.flat[:: 3 * n + 1] += reg
-            changed["P"] = self._P
-        elif not self._W.any():
+            pos = positions
+            if type(pos) is not np.ndarray or pos.dtype != np.float64 or pos.shape != (n, 3):
+                pos = array("positions", positions, (n, 3))
+        elif not self._have_positions:
             raise ProblemError("positions must be given on the first update", field="positions")
+        T = None
         if torque_map is not None:
             if self.n_torques == 0:
                 raise ProblemError(
                     "torque_map given but the formulation has no torque_limits", field="torque_map"
                 )
             T = array("torque_map", torque_map, (self.n_torques, 3 * n))
+        status = _kernels.force_update(
+            wrench, pos, have, self.weights, self.reg, self._wdes, self._W, self._SW, self._P,
+            self._q,
+        )  # fmt: skip
+        if status != _kernels.OK:  # a NaN or inf: raise the plain validation's error
+            array("wrench", wrench, (6,))
+            array("positions", pos, (n, 3))
+            raise AssertionError("force_update rejected inputs that the validation accepts")
+        if T is not None:
             self._G[6 * n : 6 * n + self.n_torques] = T
             self._G[6 * n + self.n_torques :] = -T
-            changed["G"] = self._G
-        # q = -W'S'S w_des
-        np.matmul(self._SW.T, self.weights * self._wdes, out=self._q)
-        np.negative(self._q, out=self._q)
-        changed["q"] = self._q
-        return changed
+        # P changes only with the positions, G only with the torque map.
+        if have:
+            self._have_positions = True
+            if T is not None:
+                return {"P": self._P, "G": self._G, "q": self._q}
+            return {"P": self._P, "q": self._q}
+        if T is not None:
+            return {"G": self._G, "q": self._q}
+        return {"q": self._q}
 
     def command(self, x: np.ndarray) -> ForceCommand:
         """The forces of a QP solution and whether they reproduce the wrench."""

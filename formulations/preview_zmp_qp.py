@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 import qpsolvers
 
+from formulations import _kernels
 from formulations._checks import array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
@@ -102,7 +103,12 @@ class PreviewZmpQP(Formulation):
         # weights P's entries are ~1e-6, below the absolute tolerances of some backends.
         self.cost_scale = 1.0 / float(np.max(np.diag(P)))
         self._P = self.cost_scale * 0.5 * (P + P.T)
-        self._QeZuT = self.cost_scale * self.Qe * self._Zu.T
+        # q = cost_scale Qe Zu' (p_free - p_ref) - RD0 u_prev; the update applies Zu' by a
+        # backward recursion on the model (formulations._kernels.zmp_update), not as a matrix.
+        self._qscale = self.cost_scale * self.Qe
+        self._A = np.ascontiguousarray(model.A, dtype=float)
+        self._B = np.ascontiguousarray(model.B, dtype=float).reshape(3)
+        self._C = np.ascontiguousarray(model.C, dtype=float).reshape(3)
         self._RD0 = self.cost_scale * self.R * D[0]  # D' e1 = first row of D
         self._q = np.zeros(N)
         # Rows of G scaled to unit norm (h likewise in update): Zu's entries are
@@ -112,7 +118,6 @@ class PreviewZmpQP(Formulation):
         self._G = s2[:, None] * np.vstack([self._Zu, -self._Zu])
         self._h = np.zeros(2 * N)
         self._p_free = np.zeros(N)
-        self._tmp = np.zeros(N)
         self._problem = qpsolvers.Problem(self._P, self._q, self._G, self._h)
         self._ref = np.zeros(N)
         self._x0 = np.zeros(3)
@@ -146,9 +151,31 @@ class PreviewZmpQP(Formulation):
         Raises:
             ProblemError: shapes that disagree with the horizon, or ``p_min > p_max``.
         """
+        f = np.float64
+        if not (
+            type(x) is np.ndarray and x.dtype == f and type(p_ref) is np.ndarray
+            and p_ref.dtype == f and type(p_min) is np.ndarray and p_min.dtype == f
+            and type(p_max) is np.ndarray and p_max.dtype == f
+        ):  # fmt: skip
+            x, p_ref, p_min, p_max = self._validate(x, p_ref, p_min, p_max)
+        u = float(u_prev)
+        status = _kernels.zmp_update(
+            x, u, p_ref, p_min, p_max, self._A, self._B, self._C, self._qscale, self._Z,
+            self._RD0, self._row_scale, self._x0, self._ref, self._p_free, self._q, self._h,
+        )  # fmt: skip
+        if status != _kernels.OK:
+            self._validate(x, p_ref, p_min, p_max)  # raises the error
+            raise AssertionError("zmp_update rejected inputs that the validation accepts")
+        self._u_prev = u
+        return {"q": self._q, "h": self._h}
+
+    def _validate(
+        self, x: np.ndarray, p_ref: np.ndarray, p_min: np.ndarray, p_max: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The inputs of :meth:`update` as float arrays; raises the error of the first bad one."""
         N = self.horizon
-        np.copyto(self._x0, array("x", x, (3,)))
-        np.copyto(self._ref, array("p_ref", p_ref, (N,)))
+        x = array("x", x, (3,))
+        p_ref = array("p_ref", p_ref, (N,))
         lo = array("p_min", p_min, (N,))
         hi = array("p_max", p_max, (N,))
         if np.any(lo > hi):
@@ -156,16 +183,7 @@ class PreviewZmpQP(Formulation):
             raise ProblemError(
                 f"p_min[{i}] = {lo[i]} > p_max[{i}] = {hi[i]}", field="p_min", index=i
             )
-        self._u_prev = float(u_prev)
-        np.matmul(self._Z, self._x0, out=self._p_free)
-        np.subtract(self._p_free, self._ref, out=self._tmp)
-        np.matmul(self._QeZuT, self._tmp, out=self._q)
-        self._q -= self._RD0 * self._u_prev
-        np.subtract(hi, self._p_free, out=self._h[:N])
-        np.subtract(self._p_free, lo, out=self._h[N:])
-        self._h[:N] *= self._row_scale
-        self._h[N:] *= self._row_scale
-        return {"q": self._q, "h": self._h}
+        return x, p_ref, lo, hi
 
     def command(self, x: np.ndarray) -> ZmpCommand:
         """The first jerk and the predicted ZMP and states of a QP solution ``x`` (= U)."""

@@ -24,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 import qpsolvers
 
+from formulations import _kernels
 from formulations._checks import array, nonnegative_array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
@@ -61,6 +62,19 @@ class ClosedForm(NamedTuple):
     fx: np.ndarray
     fy: np.ndarray
     multipliers: np.ndarray
+
+
+def _f64(value: object, shape: tuple[int, ...]) -> np.ndarray | None:
+    """``value`` if it is already a contiguous float array of ``shape`` (the kernel checks
+    its numbers), else None (the caller validates and converts it)."""
+    if (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.shape == shape
+        and value.flags.c_contiguous
+    ):
+        return value
+    return None
 
 
 def skid_steer_positions(half_width: float, lf: float, lr: float) -> np.ndarray:
@@ -172,6 +186,9 @@ class WheelAllocation(Formulation):
         self._ff = np.zeros(n)
         self._normal = np.full(n, np.nan)
         self._weights = np.full(n, np.nan)
+        self._ones = np.ones(n)
+        self._x = np.ascontiguousarray(self.positions[:, 0])
+        self._cos_half = float(np.cos(np.pi / self.polygon_sides))
         self._G: np.ndarray | None = None
         self._h: np.ndarray | None = None
         if self.lateral:
@@ -183,6 +200,7 @@ class WheelAllocation(Formulation):
                 G[i * k : (i + 1) * k, n + i] = np.sin(ang)
             self._G = G
             self._h = np.zeros(k * n)
+        self._h_k = np.zeros(0) if self._h is None else self._h  # the kernel's h
         self._problem = qpsolvers.Problem(
             self._P, self._q, self._G, self._h, self._A, self._b, self._lb, self._ub
         )
@@ -216,69 +234,73 @@ class WheelAllocation(Formulation):
                 saturation bounds on ``Fx_i``.
 
         Returns:
-            The changed QP fields (``P`` only when normal forces or weights changed).
+            The changed QP fields: ``b`` always; ``P`` when the normal forces or weights
+            differ from the last update's; ``lb``, ``ub`` (and ``h`` with lateral
+            allocation) when the normal forces changed or a ``feedforward`` is given (a
+            given feedforward always counts as changed, so that of two updates in one tick
+            the second still reports the bounds the first one moved).
 
         Raises:
             ProblemError: a shape or value outside its valid range.
         """
         n = self.n_wheels
-        fd = array("F_des", F_des, (3,))
-        N = nonnegative_array("normal_forces", normal_forces, (n,))
-        W = np.ones(n) if weights is None else array("weights", weights, (n,))
-        if (W <= 0).any():
-            raise ProblemError("weights must be > 0 (W_i of (34))", field="weights")
-        if lateral_forces is not None:
-            self._fy_given[:] = array("lateral_forces", lateral_forces, (n,))
-        if feedforward is not None:
-            self._ff[:] = array("feedforward", feedforward, (n,))
+        fd, N = _f64(F_des, (3,)), _f64(normal_forces, (n,))
+        W = self._ones if weights is None else _f64(weights, (n,))
+        fy = None if lateral_forces is None else _f64(lateral_forces, (n,))
+        ff = None if feedforward is None else _f64(feedforward, (n,))
+        if (
+            fd is None
+            or N is None
+            or W is None
+            or (fy is None and lateral_forces is not None)
+            or (ff is None and feedforward is not None)
+        ):
+            fd, N, W, fy, ff = self._validate(F_des, normal_forces, weights, lateral_forces,
+                                              feedforward)  # fmt: skip
+        status = _kernels.allocation_update(
+            fd, N, W, self._fy_given if fy is None else fy, fy is not None,
+            self._ff if ff is None else ff, ff is not None, self._x, self.tau_max, self.radius,
+            self.mu, self.lift_threshold, self.polygon_sides, self._cos_half, self._normal,
+            self._weights, self._fy_given, self._ff, self._P, self._lb, self._ub, self._b,
+            self._h_k,
+        )  # fmt: skip
+        if status < 0:
+            self._validate(F_des, normal_forces, weights, lateral_forces, feedforward)
+            raise ProblemError(
+                "every wheel is lifted (all normal forces 0); nothing can carry force",
+                field="normal_forces",
+            )
+        if status == 0:
+            return {"b": self._b}
         changed: dict[str, np.ndarray] = {}
-        lifted = N <= self.lift_threshold
-        if not (np.array_equal(N, self._normal) and np.array_equal(W, self._weights)):
-            self._normal[:] = N
-            self._weights[:] = W
-            if lifted.all():
-                raise ProblemError(
-                    "every wheel is lifted (all normal forces 0); nothing can carry force",
-                    field="normal_forces",
-                )
-            n_ref = float(np.mean(N[~lifted]))
-            # A lifted wheel's force is fixed to zero by its bounds; its weight only
-            # keeps P positive definite, so use the mean normal force instead of 0.
-            ratio = n_ref / np.where(lifted, n_ref, N)
-            diag = 2.0 * W * ratio * ratio
-            d = np.concatenate([diag, diag]) if self.lateral else diag
-            np.fill_diagonal(self._P, d)
+        if status & _kernels.P_CHANGED:
             changed["P"] = self._P
-        # Bounds on Fx from friction and from torque saturation through (39).
-        fmax = self.mu * N
-        lo_t = (-self.tau_max - self._ff) / self.radius
-        hi_t = (self.tau_max - self._ff) / self.radius
-        lo = np.maximum(-fmax, lo_t)
-        hi = np.minimum(fmax, hi_t)
-        # Torque limits win when friction and torque intervals do not meet.
-        empty = lo > hi
-        lo = np.where(empty, np.clip(0.0, lo_t, hi_t), lo)
-        hi = np.where(empty, lo, hi)
-        lo[lifted] = 0.0
-        hi[lifted] = 0.0
-        self._lb[:n] = lo
-        self._ub[:n] = hi
         if self._h is not None:
-            self._lb[n:] = -fmax
-            self._ub[n:] = fmax
-            # A lifted wheel is fixed at zero by its bounds; its polygon rows are relaxed
-            # (h = 1 N) so that no redundant constraint is active there (quadprog needs
-            # linearly independent active constraints).
-            radius = np.where(lifted, 1.0, fmax * np.cos(np.pi / self.polygon_sides))
-            self._h[:] = np.repeat(radius, self.polygon_sides)
-            self._b[:] = fd
             changed["h"] = self._h
-        else:
-            x = self.positions[:, 0]
-            self._b[0] = fd[0]
-            self._b[1] = fd[2] - float(x @ self._fy_given)
         changed.update(b=self._b, lb=self._lb, ub=self._ub)
         return changed
+
+    def _validate(
+        self,
+        F_des: np.ndarray,
+        normal_forces: np.ndarray,
+        weights: np.ndarray | None,
+        lateral_forces: np.ndarray | None,
+        feedforward: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """The inputs of :meth:`update` as float arrays; raises the error of the first bad one."""
+        n = self.n_wheels
+        fd = np.ascontiguousarray(array("F_des", F_des, (3,)))
+        N = np.ascontiguousarray(nonnegative_array("normal_forces", normal_forces, (n,)))
+        W = self._ones if weights is None else np.ascontiguousarray(array("weights", weights, (n,)))
+        if (W <= 0).any():
+            raise ProblemError("weights must be > 0 (W_i of (34))", field="weights")
+        fy = ff = None
+        if lateral_forces is not None:
+            fy = np.ascontiguousarray(array("lateral_forces", lateral_forces, (n,)))
+        if feedforward is not None:
+            ff = np.ascontiguousarray(array("feedforward", feedforward, (n,)))
+        return fd, N, W, fy, ff
 
     def command(self, x: np.ndarray) -> AllocationCommand:
         """Wheel forces and the motor torques of (39) from a QP solution ``x``."""

@@ -1,0 +1,253 @@
+"""Small compiled loops behind the formulations' per-tick updates.
+
+Each formulation's ``update`` refills a preallocated QP of a few dozen numbers; with
+numpy every step is a separate call of about half a microsecond, so an update made
+of twenty of them costs ten. These kernels (``numba.njit(cache=True)``: compiled once,
+later processes load the machine code from ``__pycache__``) do a whole update's
+arithmetic in one call, writing in place into the problem's arrays. They also check
+their inputs (finite, bounds ordered) before writing anything and return a status, so
+that the caller raises the same :class:`~workbench.errors.ProblemError` as the plain
+validation (which it runs only on failure) and leaves the QP untouched.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+OK = 0
+BAD = 1  # an input failed its check: re-run the plain validation to raise its error
+
+
+@numba.njit(cache=True)
+def _finite(x: np.ndarray) -> bool:
+    for v in x.flat:
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def force_update(
+    wrench: np.ndarray,
+    positions: np.ndarray,
+    have_positions: bool,
+    weights: np.ndarray,
+    reg: float,
+    wdes: np.ndarray,
+    W: np.ndarray,
+    SW: np.ndarray,
+    P: np.ndarray,
+    q: np.ndarray,
+) -> int:
+    """:meth:`FrictionPyramid.update` without a torque map: ``W``, ``S W``, ``P`` (when
+    ``have_positions``), ``w_des`` and ``q = -W'S'S w_des``."""
+    if not _finite(wrench):
+        return BAD
+    if have_positions and not _finite(positions):
+        return BAD
+    for k in range(6):
+        wdes[k] = wrench[k]
+    nx = W.shape[1]
+    if have_positions:
+        n = positions.shape[0]
+        for i in range(n):
+            x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
+            c = 3 * i
+            W[0, c] = 1.0
+            W[1, c + 1] = 1.0
+            W[2, c + 2] = 1.0
+            W[3, c + 1] = -z
+            W[3, c + 2] = y
+            W[4, c] = z
+            W[4, c + 2] = -x
+            W[5, c] = -y
+            W[5, c + 1] = x
+        for r in range(6):
+            s = weights[r]
+            for c in range(nx):
+                SW[r, c] = s * W[r, c]
+        dmax = -np.inf
+        for i in range(nx):
+            for j in range(i, nx):
+                acc = 0.0
+                for r in range(6):
+                    acc += SW[r, i] * SW[r, j]
+                P[i, j] = acc
+                P[j, i] = acc
+            if P[i, i] > dmax:
+                dmax = P[i, i]
+        r_abs = reg * dmax
+        for i in range(nx):
+            P[i, i] += r_abs
+    for c in range(nx):
+        acc = 0.0
+        for r in range(6):
+            acc += SW[r, c] * (weights[r] * wdes[r])
+        q[c] = -acc
+    return OK
+
+
+ALL_LIFTED = 2  # every wheel's normal force is below the lift threshold
+P_CHANGED = 1  # bits of a successful allocation_update's status ...
+BOUNDS_CHANGED = 2  # ... lb, ub (and h) were recomputed
+
+
+@numba.njit(cache=True)
+def allocation_update(
+    fd: np.ndarray,
+    N: np.ndarray,
+    Wt: np.ndarray,
+    fy: np.ndarray,
+    have_fy: bool,
+    ff: np.ndarray,
+    have_ff: bool,
+    x: np.ndarray,
+    tau_max: np.ndarray,
+    radius: float,
+    mu: float,
+    lift: float,
+    sides: int,
+    cos_half: float,
+    normal: np.ndarray,
+    weights: np.ndarray,
+    fy_given: np.ndarray,
+    ff_given: np.ndarray,
+    P: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    b: np.ndarray,
+    h: np.ndarray,
+) -> int:
+    """:meth:`WheelAllocation.update`; returns -BAD, -ALL_LIFTED or the changed bits.
+
+    ``h`` has length zero without lateral allocation.
+    """
+    n = N.shape[0]
+    if not (_finite(fd) and _finite(N) and _finite(Wt)):
+        return -BAD
+    if (have_fy and not _finite(fy)) or (have_ff and not _finite(ff)):
+        return -BAD
+    for i in range(n):
+        if N[i] < 0.0 or Wt[i] <= 0.0:
+            return -BAD
+    lateral = h.shape[0] > 0
+    new_p = False
+    for i in range(n):
+        # NaN in the stored values (before the first update) compares unequal
+        if N[i] != normal[i] or Wt[i] != weights[i]:
+            new_p = True
+    status = 0
+    if new_p:
+        total = 0.0
+        count = 0
+        for i in range(n):
+            if N[i] > lift:
+                total += N[i]
+                count += 1
+        if count == 0:
+            return -ALL_LIFTED
+        n_ref = total / count
+        for i in range(n):
+            normal[i] = N[i]
+            weights[i] = Wt[i]
+            ratio = 1.0 if N[i] <= lift else n_ref / N[i]
+            d = 2.0 * Wt[i] * ratio * ratio
+            P[i, i] = d
+            if lateral:
+                P[n + i, n + i] = d
+        status |= P_CHANGED
+    if have_fy:
+        for i in range(n):
+            fy_given[i] = fy[i]
+    if have_ff:
+        for i in range(n):
+            ff_given[i] = ff[i]
+    if new_p or have_ff:
+        for i in range(n):
+            fmax = mu * N[i]
+            lo_t = (-tau_max[i] - ff_given[i]) / radius
+            hi_t = (tau_max[i] - ff_given[i]) / radius
+            lo = max(-fmax, lo_t)
+            hi = min(fmax, hi_t)
+            if lo > hi:  # torque limits win when the intervals do not meet
+                lo = min(max(0.0, lo_t), hi_t)
+                hi = lo
+            if N[i] <= lift:
+                lo = 0.0
+                hi = 0.0
+            lb[i] = lo
+            ub[i] = hi
+            if lateral:
+                lb[n + i] = -fmax
+                ub[n + i] = fmax
+                r = 1.0 if N[i] <= lift else fmax * cos_half
+                for k in range(sides):
+                    h[i * sides + k] = r
+        status |= BOUNDS_CHANGED
+    if lateral:
+        for k in range(3):
+            b[k] = fd[k]
+    else:
+        acc = 0.0
+        for i in range(n):
+            acc += x[i] * fy_given[i]
+        b[0] = fd[0]
+        b[1] = fd[2] - acc
+    return status
+
+
+@numba.njit(cache=True)
+def zmp_update(
+    x: np.ndarray,
+    u_prev: float,
+    p_ref: np.ndarray,
+    p_min: np.ndarray,
+    p_max: np.ndarray,
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    scale: float,
+    Z: np.ndarray,
+    RD0: np.ndarray,
+    row_scale: np.ndarray,
+    x0: np.ndarray,
+    ref: np.ndarray,
+    p_free: np.ndarray,
+    q: np.ndarray,
+    h: np.ndarray,
+) -> int:
+    """:meth:`PreviewZmpQP.update`: ``q = scale Zu' (Z x0 - p_ref) - RD0 u_prev`` and the
+    scaled support rows of ``h``.
+
+    ``Zu[j, i] = C A^(j-i) B`` (``j >= i``, zero above the diagonal) is never formed: with
+    ``e = p_free - p_ref``, ``(Zu' e)_i = B' y_i`` where ``y_i = sum_{j>=i} (A')^(j-i) C' e_j``
+    obeys ``y_i = C' e_i + A' y_{i+1}`` (``y_N = 0``), so ``q`` costs ``O(N)`` instead of
+    the ``O(N^2)`` product (same numbers to rounding: the predictions' own powers of ``A``).
+    Returns BAD (nothing written) on a wrong shape, a non-finite entry or ``p_min > p_max``.
+    """
+    N = q.shape[0]
+    if x.shape[0] != 3 or p_ref.shape[0] != N or p_min.shape[0] != N or p_max.shape[0] != N:
+        return BAD
+    if not (_finite(x) and _finite(p_ref) and _finite(p_min) and _finite(p_max)):
+        return BAD
+    for i in range(N):
+        if p_min[i] > p_max[i]:
+            return BAD
+    for k in range(3):
+        x0[k] = x[k]
+    for i in range(N):
+        ref[i] = p_ref[i]
+        p = Z[i, 0] * x0[0] + Z[i, 1] * x0[1] + Z[i, 2] * x0[2]
+        p_free[i] = p
+        h[i] = (p_max[i] - p) * row_scale[i]
+        h[N + i] = (p - p_min[i]) * row_scale[i]
+    y0 = y1 = y2 = 0.0
+    for i in range(N - 1, -1, -1):
+        e = p_free[i] - p_ref[i]
+        n0 = C[0] * e + A[0, 0] * y0 + A[1, 0] * y1 + A[2, 0] * y2
+        n1 = C[1] * e + A[0, 1] * y0 + A[1, 1] * y1 + A[2, 1] * y2
+        n2 = C[2] * e + A[0, 2] * y0 + A[1, 2] * y1 + A[2, 2] * y2
+        y0, y1, y2 = n0, n1, n2
+        q[i] = scale * (B[0] * y0 + B[1] * y1 + B[2] * y2) - RD0[i] * u_prev
+    return OK
