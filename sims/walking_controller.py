@@ -292,7 +292,7 @@ class WalkingController:
         backend: QP backend of both QPs (CoM plan and whole-body).
         settings: accuracy preset.
         mu: friction coefficient of the whole-body QP's pyramids.
-        horizon: preview steps (1.6 s by default, as Kajita's).
+        horizon: preview steps (default the walker's ``preview``).
         zmp_margin: the QP planner keeps the ZMP this far inside the soles [m].
         gains: task gains.
         weights: task weights.
@@ -334,7 +334,7 @@ class WalkingController:
         if abs(self.ratio * control_period - T) > 1e-9:
             raise ScenarioError(f"the plan period {T} s is not a multiple of {control_period} s")
         self.dt = control_period
-        horizon = int(round(1.6 / T)) if horizon is None else horizon
+        horizon = int(round(walker.preview / T)) if horizon is None else horizon
         self.com_planner = ComPlanner(plan, planner, walker.com_height, gravity, T, horizon,
                                       backend, settings, zmp_margin, feedback)  # fmt: skip
         corners = [c for foot in walker.corners for c in foot]

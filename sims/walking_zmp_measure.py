@@ -152,22 +152,33 @@ class ContactZmp:
         self._f6 = np.zeros(6)
 
     def measure(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-        """(2,) the CoP of the contacts on the robot's contact geoms [m] (NaN without contact)."""
-        num = np.zeros(3)
-        total = 0.0
+        """(2,) the CoP of the contacts on the robot's contact geoms [m] (NaN without contact).
+
+        With pyramidal friction cones (MuJoCo's default) and condim 3 the normal force of a
+        contact is the sum of its four pyramid-edge forces, read from ``efc_force`` for all
+        contacts at once; otherwise :func:`mujoco.mj_contactForce` per contact.
+        """
+        n = data.ncon
+        if n == 0:
+            return np.full(2, np.nan)
+        con = data.contact
+        geom = con.geom[:n]
+        sel = self._is_robot[geom[:, 0]] | self._is_robot[geom[:, 1]]
         normal = self.Rg[:, 2]
-        for i in range(data.ncon):
-            c = data.contact[i]
-            if not (self._is_robot[c.geom1] or self._is_robot[c.geom2]):
-                continue
-            mujoco.mj_contactForce(model, data, i, self._f6)
-            frame = c.frame.reshape(3, 3)  # rows: contact normal, tangents (world)
-            fz = abs(float(normal @ (frame.T @ self._f6[:3])))
-            num += fz * c.pos
-            total += fz
+        frames = con.frame[:n][sel].reshape(-1, 3, 3)  # rows: contact normal, tangents (world)
+        if model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and np.all(con.dim[:n] == 3):
+            rows = con.efc_address[:n][sel][:, None] + np.arange(4)
+            fn = data.efc_force[rows].sum(axis=1)
+            fz = np.abs(fn * (frames[:, 0] @ normal))
+        else:
+            fz = np.zeros(frames.shape[0])
+            for j, i in enumerate(np.flatnonzero(sel)):
+                mujoco.mj_contactForce(model, data, int(i), self._f6)
+                fz[j] = abs(float(normal @ (frames[j].T @ self._f6[:3])))
+        total = float(fz.sum())
         if total <= 0.0:
             return np.full(2, np.nan)
-        return (self.Rg.T @ (num / total))[:2]
+        return (self.Rg.T @ (fz @ con.pos[:n][sel] / total))[:2]
 
 
 def support_margin(points: np.ndarray, zmp: np.ndarray) -> float:
