@@ -16,6 +16,11 @@ Controllers: ``nominal`` (the whole-body QP alone, robust term off), ``discontin
 (10)-(11), ``continuous`` (24)-(25) and ``clf`` (the robust CLF-QP), see
 :mod:`sims.quadruped_controller`.
 
+Friction: the plant's contacts are Coulomb's circular cone (MuJoCo's elliptic cone) of
+``mu * friction_scale``; the controller assumes ``mu`` and plans its forces in the
+pyramid of ``mu * friction_margin`` (option ``friction_margin``), whose corners lie
+inside the cone of the lowest friction it is built for.
+
 What the plant says about the feet: each tick, every foot's MuJoCo contact force (not the
 controller's belief) is checked against the friction pyramid of the plant's own
 coefficient, ``|f . t_x| <= mu f_n`` and ``|f . t_y| <= mu f_n`` with ``t_x``, ``t_y`` the
@@ -88,6 +93,10 @@ class QuadrupedParams:
         link_mass_error: largest relative error of every link's mass [-].
         friction_scale: plant foot friction / the controller's ``mu`` [-].
         mu: friction coefficient the controller assumes [-].
+        friction_margin: the whole-body QP keeps the forces in the pyramid of
+            ``mu * friction_margin`` [-]: the pyramid's corners (``sqrt(2)`` times its
+            coefficient off the axes) then stay inside Coulomb's cone of ``0.71 mu``,
+            friction 30 % lower than assumed (the plant has 25 % lower).
         bound_scale: multiplies the robust bounds rho and w computed from the mismatch.
         terrain: ``flat`` or ``rough``.
         step_height: block height of the rough terrain [m].
@@ -98,6 +107,7 @@ class QuadrupedParams:
     link_mass_error: float = 0.1
     friction_scale: float = 0.75
     mu: float = 0.6
+    friction_margin: float = 0.5
     bound_scale: float = 1.0
     terrain: str = "flat"
     step_height: float = 0.02
@@ -146,6 +156,8 @@ class CrawlParams(QuadrupedParams):
         swing_time: swing phase [s].
         swing_height: foot clearance [m].
         margin: stability margin of the planned CoM in the support triangle [m].
+        replan: re-plan each shift around the feet as measured when it starts
+            (:meth:`sims.quadruped_gait.CrawlGait.anchor`); False keeps the open-loop plan.
     """
 
     direction: str = "forward"
@@ -155,6 +167,7 @@ class CrawlParams(QuadrupedParams):
     swing_time: float = 0.3
     swing_height: float = 0.04
     margin: float = 0.03
+    replan: bool = True
 
 
 class QuadrupedScenario(Scenario):
@@ -194,7 +207,8 @@ class QuadrupedScenario(Scenario):
         self.physics = physics
         self.ctl = QuadrupedController(
             robot, self.backend, self.settings, CONTROLLERS[self.controller],
-            self.mismatch.bounds(robot, p.bound_scale), p.mu, self.control_period,
+            self.mismatch.bounds(robot, p.bound_scale), p.mu * p.friction_margin,
+            self.control_period,
             gains=self.gains(),
         )
         model = physics.model
@@ -231,7 +245,8 @@ class QuadrupedScenario(Scenario):
         self._ref = self.reference(data.time)
         out = self.ctl(q, v, self._ref)
         self._out = out
-        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time)
+        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
+                       out.primal_residual, out.dual_residual)  # fmt: skip
 
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
@@ -431,9 +446,58 @@ class QuadrupedCrawl(QuadrupedScenario):
             height_map=lambda x, y: ground_height(physics, x, y),
         )
 
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """The shared set-up, and the phase tracker of the re-planning."""
+        super().initialize_episode(physics, random_state)
+        self._phase = -1
+        self._fk = self.robot.model.createData()
+
+    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
+        """As a shift phase starts, re-plan it around the measured feet; then the command."""
+        gait: CrawlGait = self.reference
+        k = gait.phase_index(physics.data.time)
+        if k != self._phase and k >= 0 and gait.phases[k].leg < 0 and self.params.replan:
+            q, _ = self.robot.mj_to_pin(physics.data.qpos, physics.data.qvel)
+            model, fk = self.robot.model, self._fk
+            pin.framesForwardKinematics(model, fk, q)
+            gait.anchor(k, np.array([fk.oMf[f].translation for f in self.ctl.fids]))
+        self._phase = k
+        return super().before_step(physics, random_state)
+
+    def after_step(
+        self, physics: Physics, random_state: np.random.Generator, command: Command
+    ) -> LogRow:
+        """The shared row plus the plant CoM's margin in the triangle of the swing phase."""
+        row = dict(super().after_step(physics, random_state, command))
+        stance = self._ref.stance
+        margin = float("nan")
+        if stance.sum() == 3:
+            feet = physics.data.geom_xpos[self.foot_geoms[stance], :2]
+            margin = support_margin(physics.data.subtree_com[1, :2], feet)
+        row["swing_margin"] = margin
+        return row
+
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
-        """The shared metrics plus distance walked and the CoM's support margin in the plant."""
+        """The shared metrics plus distance walked and the CoM's support margin in the plant.
+
+        ``min_swing_margin`` is the smallest margin [m] of the plant's CoM (MuJoCo's
+        ``subtree_com`` of the trunk: payload and scaled links included) inside the
+        triangle of the three stance feet where MuJoCo has them, over the ticks the plan
+        swings one leg; ``swing_outside_ticks`` counts those ticks with the CoM outside;
+        ``unloaded_stance_ticks`` those with a planned stance foot off the ground
+        (normal force < 0.5 N). ``min_support_margin`` / ``com_outside_ticks`` take
+        every tick with three loaded stance feet (also a four-foot shift with one foot
+        unloaded).
+        """
         out = super().metrics(columns)
+        swing = columns["swing_margin"]
+        swing = swing[np.isfinite(swing)]
+        out["min_swing_margin"] = float(np.min(swing)) if swing.size else float("nan")
+        out["swing_outside_ticks"] = float(np.sum(swing < 0.0))
+        single = columns["stance"].sum(axis=1) == 3
+        loaded = columns["foot_fn"] > 0.5
+        stance = columns["stance"] > 0.5
+        out["unloaded_stance_ticks"] = float(np.sum(single & np.any(stance & ~loaded, axis=1)))
         pos = columns["base_pos"]
         three = columns["n_stance"] == 3
         margin = columns["support_margin"][three]

@@ -37,14 +37,24 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+import qpsolvers
 
 import solvers
-from formulations import RobustClfQP, TaskWeights, WholeBodyID
+from formulations import RobustClfQP, Tasks, TaskWeights, WholeBodyID
 from formulations.robust_terms import boundary_layer_terms, discontinuous_terms, uncertainty_basis
 from robots import Robot
 from sims.quadruped_gait import BodyFootReference
 from sims.quadruped_plant import RobustBounds, nominal_parameters
 from workbench.errors import ScenarioError
+
+FIXED_AS_ROWS = frozenset({"quadprog"})
+"""Backends that get the schedule-fixed variables as equality rows, not as ``lb == ub``.
+
+quadprog (Goldfarb-Idnani) takes a bound pair ``lb == ub`` as two opposite inequality
+columns; when rounding makes the second one look violated while the first is active, its
+normal is the negative of an active one, the dual step is unbounded and it reports
+"constraints are inconsistent" on a feasible QP (14-23 % of the crawl's ticks). As
+equality rows they are handled exactly. The other backends take fixed bounds natively."""
 
 
 class RobustMode(StrEnum):
@@ -111,6 +121,9 @@ class ControlOutput(NamedTuple):
         iterations: the backend's iterations (sum over the tick's QPs).
         solve_time: the backends' solve time (sum over the tick's QPs) [s].
         clf_failed: the CLF-QP failed and the nominal command was kept.
+        primal_residual: the workbench's primal residual of the tick's QPs (the larger of
+            the whole-body QP's and the CLF-QP's).
+        dual_residual: their dual residual (the larger).
     """
 
     tau: np.ndarray
@@ -124,6 +137,8 @@ class ControlOutput(NamedTuple):
     iterations: int
     solve_time: float
     clf_failed: bool
+    primal_residual: float = float("nan")
+    dual_residual: float = float("nan")
 
 
 class QuadrupedController:
@@ -173,8 +188,9 @@ class QuadrupedController:
             weights=weights or TaskWeights(posture=1e-2, swing=10.0),
         )
         self.backend = solvers.get_backend(backend, settings=settings)
-        self.backend.setup(solvers.QP(self.wbid.problem, check_psd=False))
         self.nv, self.na, self.nc = model.nv, model.nv - 6, len(robot.contact_frames)
+        self.fixed_rows = backend in FIXED_AS_ROWS
+        self.backend.setup(solvers.QP(self._qp_problem(), check_psd=False))
         self.fids = list(self.wbid.frame_ids)
         self.limits = np.asarray(robot.torque_limits, dtype=float)
         self.ikdata = model.createData()
@@ -194,6 +210,8 @@ class QuadrupedController:
         self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._a = np.zeros(self.nv)
         self._zero_na = np.zeros(self.na)
+        self._zero_tasks = self.wbid.zero_tasks()
+        self._swing = np.zeros((self.nc, 3))
         pin.computeAllTerms(model, self.wbid.data, robot.q0, np.zeros(self.nv))
         y0 = self.regressor(robot.q0, np.zeros(self.nv), np.zeros(self.nv), np.ones(self.nc, bool))
         sigma = float(np.linalg.svd(y0, compute_uv=False)[0])
@@ -212,6 +230,43 @@ class QuadrupedController:
             self.clf_backend = solvers.get_backend(backend, settings=settings)
             self.clf_backend.setup(solvers.QP(self.clf.problem, check_psd=False))
 
+    def _qp_problem(self) -> qpsolvers.Problem:
+        """The whole-body QP as the backend gets it (see :data:`FIXED_AS_ROWS`).
+
+        With ``fixed_rows`` the variables the contact schedule fixes (a stance foot's
+        acceleration, a swing foot's force: three per contact, whatever the schedule) are
+        fixed by ``3 nc`` equality rows below ``A`` instead of by ``lb == ub``; their bounds
+        become infinite. Same optimum, same shapes every tick.
+        """
+        prob = self.wbid.problem
+        if not self.fixed_rows:
+            return prob
+        ne, nx = prob.A.shape
+        self._ne = ne
+        self._A = np.zeros((ne + 3 * self.nc, nx))
+        self._b = np.zeros(ne + 3 * self.nc)
+        self._lb = prob.lb.copy()
+        self._ub = prob.ub.copy()
+        self._fixed_rows(np.ones(self.nc, dtype=bool))
+        return qpsolvers.Problem(prob.P, prob.q, prob.G, prob.h, self._A, self._b, self._lb,
+                                 self._ub)  # fmt: skip
+
+    def _fixed_rows(self, stance: np.ndarray) -> dict[str, np.ndarray]:
+        """Refill the extended ``A, b, lb, ub`` of :meth:`_qp_problem` from the last update."""
+        prob, ne, nv, nc = self.wbid.problem, self._ne, self.nv, self.nc
+        self._A[:ne] = prob.A
+        self._b[:ne] = prob.b
+        rows = self._A[ne:]
+        rows[:] = 0.0
+        np.copyto(self._lb, prob.lb)
+        np.copyto(self._ub, prob.ub)
+        for i in range(nc):
+            c0 = nv + 3 * nc + 3 * i if stance[i] else nv + 3 * i  # slack or force
+            rows[3 * i : 3 * i + 3, c0 : c0 + 3] = np.eye(3)
+            self._lb[c0 : c0 + 3] = -np.inf
+            self._ub[c0 : c0 + 3] = np.inf
+        return {"A": self._A, "b": self._b, "lb": self._lb, "ub": self._ub}
+
     def _leg_columns(self) -> list[np.ndarray]:
         """The velocity indices of the joints that move each foot."""
         data = self.ikdata
@@ -229,33 +284,29 @@ class QuadrupedController:
     def desired(self, ref: BodyFootReference) -> tuple[np.ndarray, np.ndarray]:
         """``(q_d, v_d)`` (Pinocchio conventions) realising the plan's trunk pose and feet.
 
-        One Newton step per tick on every leg at once, warm-started from the last tick's
-        solution (the plan moves by millimetres per tick, so the step converges it).
+        One Newton step per tick on every leg at once (three on the first tick),
+        warm-started from the last tick's solution (the plan moves by millimetres per tick,
+        so the step converges it).
         """
         model, data, q = self.model, self.ikdata, self.q_des
         R = pin.rpy.rpyToMatrix(*ref.rpy)
         q[:3] = ref.base_pos
         q[3:7] = pin.Quaternion(R).coeffs()
         Jl, err, Jb = self._Jl, self._err, self._Jb
-        for it in range(3):
+        for _ in range(1 if self._warm else 3):
             pin.computeJointJacobians(model, data, q)
-            if it == 2 or (it == 1 and self._warm):
-                break
             pin.updateFramePlacements(model, data)
             for i, fid in enumerate(self.fids):
                 err[i] = ref.feet[i] - data.oMf[fid].translation
-                Jl[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[
-                    :3, self.legs[i]
-                ]
+                J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+                Jl[i] = J[:, self.legs[i]]
+                Jb[i] = J[:, :6]
             q[self._q_legs] += np.linalg.solve(Jl, err[..., None])[..., 0].ravel()
+        # v_d through the Jacobians before the step (it moves q_d by milliradians at most)
         omega_world = _euler_rate_matrix(ref.rpy) @ ref.rpy_rate
         v = self._v_des
         v[:3] = R.T @ ref.base_vel
         v[3:6] = R.T @ omega_world
-        for i, fid in enumerate(self.fids):
-            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-            Jl[i] = J[:, self.legs[i]]
-            Jb[i] = J[:, :6]
         err[:] = ref.feet_vel - Jb @ v[:6]
         v[self._v_legs] = np.linalg.solve(Jl, err[..., None])[..., 0].ravel()
         self._warm = True
@@ -277,12 +328,12 @@ class QuadrupedController:
             a_ang_d = (vd[3:6] - pw) / dt
         self._prev = (vd.copy(), vcom_d, vd[3:6].copy())
 
-        # tasks from the last update's kinematics at this state
+        # the QP at this state first, then the tasks from its kinematics (CoM, feet)
         wb = self.wbid
         data = wb.data
+        fields = wb.update(q, v, self._zero_tasks, ref.stance)
         R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         Rd = pin.Quaternion(qd[6], qd[3], qd[4], qd[5]).toRotationMatrix()
-        pin.centerOfMass(model, data, q, v)
         e_j = qd[7:] - q[7:]
         ed_j = vd[6:] - v[6:]
         a_com = a_com_d + g.kp_body * (com_d - data.com[0]) + g.kd_body * (vcom_d - data.vcom[0])
@@ -291,8 +342,8 @@ class QuadrupedController:
             + g.kd_body * (R.T @ (Rd @ vd[3:6]) - v[3:6])
         )
         a_post = acc_j + g.kp_joint * e_j + g.kd_joint * ed_j
-        pin.forwardKinematics(model, data, q, v)
-        swing = np.zeros((self.nc, 3))
+        swing = self._swing
+        swing[:] = 0.0
         for i, fid in enumerate(self.fids):
             if not ref.stance[i]:
                 p = pin.updateFramePlacement(model, data, fid).translation
@@ -301,9 +352,16 @@ class QuadrupedController:
                     ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - p)
                     + g.kd_swing * (ref.feet_vel[i] - vel)
                 )
-        tasks = wb.zero_tasks()._replace(com=a_com, orientation=a_ori, posture=a_post, swing=swing)
-        fields = wb.update(q, v, tasks, ref.stance)
-        if np.array_equal(self._stance, ref.stance):
+        wb.set_tasks(Tasks(a_com, a_ori, a_post, swing))  # refills fields["q"] in place
+        same = np.array_equal(self._stance, ref.stance)
+        if self.fixed_rows:
+            if same:
+                self._A[: self._ne] = fields["A"]
+                self._b[: self._ne] = fields["b"]
+                fields["A"], fields["b"] = self._A, self._b
+            else:
+                fields.update(self._fixed_rows(ref.stance))
+        if same:
             del fields["lb"], fields["ub"]  # the bounds change only with the contact schedule
         self._stance[:] = ref.stance
         self.backend.update(**fields)
@@ -314,11 +372,13 @@ class QuadrupedController:
             return ControlOutput(
                 zero, zero, zero, zero, np.zeros((self.nc, 3)), qd[7:].copy(), False,
                 sol.status.value, sol.iterations, solve_time, False,
+                sol.primal_residual, sol.dual_residual,
             )
         cmd = wb.command(sol.x)
         tau0 = cmd.tau
         u_rho = u_d = self._zero_na
         clf_failed = False
+        rp, rd = sol.primal_residual, sol.dual_residual
         if self.mode is not RobustMode.OFF:
             r = ed_j + g.Lambda * e_j
             self._a[:6] = cmd.vdot[:6]
@@ -330,15 +390,16 @@ class QuadrupedController:
             elif self.mode is RobustMode.CONTINUOUS:
                 u_rho, u_d = boundary_layer_terms(Y, r, self.bounds.rho, wq, self.eps, self.delta)
             elif self.clf is not None:
-                tau_f, ok, st, it = self._clf(self.clf, tau0, e_j, ed_j, Y, q, v)
-                solve_time += st
-                iterations += it
+                tau_f, ok, csol = self._clf(self.clf, tau0, e_j, ed_j, Y, q, v)
+                solve_time += csol.solve_time
+                iterations += max(csol.iterations, 0)
+                rp, rd = max(rp, csol.primal_residual), max(rd, csol.dual_residual)
                 clf_failed = not ok
                 u_rho = tau_f - tau0
         tau = np.clip(tau0 + u_rho + u_d, -self.limits, self.limits)
         return ControlOutput(tau, tau0, np.asarray(u_rho), np.asarray(u_d), cmd.forces,
                              qd[7:].copy(), True, sol.status.value, iterations, solve_time,
-                             clf_failed)  # fmt: skip
+                             clf_failed, rp, rd)  # fmt: skip
 
     def regressor(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray
@@ -365,17 +426,16 @@ class QuadrupedController:
     def _clf(
         self, clf: RobustClfQP, tau0: np.ndarray, e: np.ndarray, ed: np.ndarray,
         Y: np.ndarray, q: np.ndarray, v: np.ndarray,
-    ) -> tuple[np.ndarray, bool, float, int]:
-        """The robust CLF-QP filter of ``tau0``: (torque, solved, solve time, iterations)."""
+    ) -> tuple[np.ndarray, bool, solvers.Solution]:
+        """The robust CLF-QP filter of ``tau0``: (torque, solved, the CLF-QP's solution)."""
         M = self.wbid.data.M
         Maa = np.triu(M[6:, 6:]) + np.triu(M[6:, 6:], 1).T
         fields = clf.update(tau0, e, ed, Maa, Y, q[7:], v[6:])
         self.clf_backend.update(**fields)
         sol = self.clf_backend.solve()
-        it = max(sol.iterations, 0)
         if not sol.found:
-            return tau0, False, sol.solve_time, it
-        return clf.command(sol.x).tau, True, sol.solve_time, it
+            return tau0, False, sol
+        return clf.command(sol.x).tau, True, sol
 
 
 def _euler_rate_matrix(rpy: np.ndarray) -> np.ndarray:

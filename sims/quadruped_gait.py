@@ -229,6 +229,7 @@ class CrawlGait:
         self.foot_z = float(self.feet0[:, 2].mean() - height_map(*self.base0[:2]))
         self.height = float(self.base0[2] - self.feet0[:, 2].mean())
         self.margin = margin
+        self.swing_height = swing_height
         self.height_map = height_map
         step = np.asarray(velocity, dtype=float) * (shift_time + swing_time)  # per quarter
         # progress poses P(j), j quarter cycles
@@ -266,6 +267,42 @@ class CrawlGait:
         self._starts = [ph.t0 for ph in self.phases]
         self.distance = float(np.linalg.norm(final[:2] - self.phases[0].base0[:2]))
 
+    def phase_index(self, t: float) -> int:
+        """Index of the phase under way at ``t`` [s] (-1 before the first)."""
+        return bisect.bisect_right(self._starts, t) - 1
+
+    def anchor(self, k: int, feet: np.ndarray) -> None:
+        """Re-plan the shift phase ``k`` and the swing after it around the measured feet.
+
+        Call it as the shift starts (its start pose is kept, so the reference stays
+        continuous): the footholds become ``feet`` (4, 3) [m], where the feet are rather
+        than where the plan put them, the CoM target is recomputed in the triangle of
+        the measured stance feet, the swing keeps its planned touch-down point, and the
+        next shift starts from the new target. Without this a foot that landed short or
+        slid leaves the CoM target in the planned triangle, not the real one, and the
+        stance feet's references pull against the ground.
+
+        Raises:
+            ScenarioError: ``k`` is not a shift phase.
+        """
+        ph = self.phases[k]
+        if ph.leg >= 0:
+            raise ScenarioError(f"phase {k} is a swing phase; anchor a shift phase")
+        feet = np.array(feet, dtype=float)
+        nxt = self.phases[k + 1] if k + 1 < len(self.phases) else None
+        leg = -1 if nxt is None else nxt.leg
+        target = self._shift_target(feet, [i for i in range(4) if i != leg], float(ph.base1[3]))
+        self.phases[k] = ph._replace(base1=target, feet=feet.copy())
+        if nxt is None:
+            return
+        h = self.swing_height + max(0.0, float(nxt.foot1[2] - feet[leg, 2]))
+        self.phases[k + 1] = nxt._replace(base0=target, base1=target, feet=feet.copy(), height=h)
+        if k + 2 < len(self.phases):
+            after = self.phases[k + 2]
+            landed = feet.copy()
+            landed[leg] = nxt.foot1
+            self.phases[k + 2] = after._replace(base0=target, feet=landed)
+
     def _shift_target(self, feet: np.ndarray, stance: list[int], yaw: float) -> np.ndarray:
         """Trunk (x, y, z, yaw) putting the CoM in the stance triangle (or quad), with margin."""
         centroid = feet[:, :2].mean(axis=0)
@@ -280,7 +317,7 @@ class CrawlGait:
 
     def __call__(self, t: float) -> BodyFootReference:
         """The reference at ``t`` [s] (holds the first pose before the start, the last after)."""
-        k = bisect.bisect_right(self._starts, t) - 1
+        k = self.phase_index(t)
         if k < 0:
             ph = self.phases[0]
             return self._pose(ph.base0, np.zeros(4), ph.feet, -1, 0.0, ph)

@@ -11,7 +11,11 @@ a real robot does (000_98b9b23efc42d050.txt, (1)-(4)):
 - joint stick-slip friction the controller does not model (Coulomb ``joint_friction``,
   viscous ``joint_damping``, both relative to each joint's torque limit), the
   unstructured ``F(q, qd, t)`` / ``tau_d`` of (1), (3);
-- foot friction ``friction_scale`` times the coefficient the controller assumes.
+- foot friction ``friction_scale`` times the coefficient the controller assumes, as
+  Coulomb's circular cone (MuJoCo's elliptic cone: the default pyramidal cone with
+  ``condim`` 3 is the diamond ``|f_x| + |f_y| <= mu f_n``, which holds only ``0.71 mu``
+  diagonally, and its soft-constraint creep let loaded feet slide by centimetres in a
+  sideways crawl).
 
 :meth:`ModelMismatch.bounds` turns these into the bounds of the robust term: ``rho`` of
 (2) on ``|K - K0|`` (the payload's inertial parameters plus ``link_mass_error`` times
@@ -222,5 +226,6 @@ def build_plant(
         geom.friction = [mu * mismatch.friction_scale, 0.005, 0.0001]
         geom.priority = 2
         geom.solref = list(FOOT_SOLREF)
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     terrain.add_to(spec, random_state)
     return spec.compile(), factors

@@ -92,6 +92,32 @@ def test_crawl_plan_keeps_the_com_inside_each_triangle(velocity: tuple[float, ..
     assert gait.distance > 0.3
 
 
+def test_anchor_replans_the_shift_around_the_measured_feet() -> None:
+    robot = robots.load("solo12")
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q0)
+    feet = np.array([data.oMf[robot.model.getFrameId(f)].translation for f in robot.contact_frames])
+    gait = CrawlGait(robot.q0[:3], feet, np.zeros(2), (0.0, 0.06, 0.0), cycles=1, margin=0.03)
+    k = 2  # the second shift: one foot has landed
+    ph = gait.phases[k]
+    before = gait(ph.t0)
+    measured = ph.feet.copy()
+    measured[:, 1] -= 0.02  # every foot 2 cm short of its planned foothold
+    measured[gait.phases[k + 1].leg, 0] += 0.01
+    gait.anchor(k, measured)
+    after = gait(ph.t0)
+    np.testing.assert_allclose(after.base_pos, before.base_pos)  # continuous at the start
+    np.testing.assert_allclose(after.feet, measured)
+    swing = gait.phases[k + 1]
+    mid = gait(0.5 * (swing.t0 + swing.t1))
+    assert support_margin(mid.base_pos[:2], measured[mid.stance, :2]) >= 0.03 - 1e-9
+    assert support_margin(mid.base_pos[:2], ph.feet[mid.stance, :2]) < 0.03 - 1e-3  # moved
+    np.testing.assert_allclose(gait(swing.t1 - 1e-9).feet[swing.leg], swing.foot1, atol=1e-6)
+    np.testing.assert_allclose(gait.phases[k + 2].base0, swing.base1)
+    with pytest.raises(ScenarioError, match="phase 1 is a swing phase; anchor a shift phase"):
+        gait.anchor(1, measured)
+
+
 def test_regressor_gives_the_least_norm_stance_torques() -> None:
     """``Y_s K0_s`` (module docstring of quadruped_controller) against a pseudo-inverse."""
     robot = robots.load("solo12")
@@ -150,11 +176,24 @@ def test_crawl_forward_on_flat_ground() -> None:
     assert res.status == "ok" and m["fell"] == 0
     assert m["distance"] > 0.1  # the first steps of the 2 m plan
     assert m["min_support_margin"] > 0.005 and m["com_outside_ticks"] == 0
+    assert m["min_swing_margin"] > 0.01 and m["swing_outside_ticks"] == 0
     assert m["pyramid_violations"] == 0
     assert m["slip_ticks"] < 0.15 * 3200
     assert m["rms_xy_error"] < 0.01 and m["rms_height_error"] < 0.005
     stance = res.columns["stance"]
     assert stance.sum(axis=1).min() == 3  # one leg at a time
+
+
+def test_crawl_sideways_keeps_the_plant_com_inside_the_triangle() -> None:
+    """The true CoM (payload included) in the triangle of the feet where MuJoCo has them."""
+    res = sims.run("quadruped-crawl", direction="sideways", payload=0.3, duration=3.2)
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0
+    assert m["min_swing_margin"] > 0.008 and m["swing_outside_ticks"] == 0
+    assert m["unloaded_stance_ticks"] < 20
+    margin = res.columns["swing_margin"]
+    assert np.isfinite(margin).sum() > 1000  # three swings of 0.3 s measured
+    assert m["primal_residual_max"] < 1e-5
 
 
 def test_push_small_survived_large_falls() -> None:
@@ -186,6 +225,19 @@ def test_compare_runs_the_same_seeded_scenario_on_each_backend() -> None:
     table = comp.markdown()
     assert table.splitlines()[0].startswith("| backend | status | rms_height_error")
     assert "| daqp | ok |" in table and "| quadprog | ok |" in table
+
+
+def test_compare_crawl_quadprog_solves_every_tick() -> None:
+    """The schedule-fixed variables as equality rows: quadprog no longer fails in swing."""
+    comp = compare("quadruped-crawl", ["daqp", "quadprog"], duration=1.0, payload=0.3)
+    rows = {r["backend"]: r for r in comp.rows()}
+    for r in rows.values():
+        assert r["status"] == "ok" and r["qp_failures"] == 0 and r["fallbacks"] == 0
+        assert 0.0 <= r["primal_residual_max"] < 1e-5 and 0.0 <= r["dual_residual_max"] < 1e-5
+    assert rows["daqp"]["rms_xy_error"] == pytest.approx(
+        rows["quadprog"]["rms_xy_error"], rel=1e-3, abs=1e-6
+    )
+    assert "| quadprog | ok |" in comp.markdown()
 
 
 def test_plant_payload_changes_the_mujoco_mass() -> None:
