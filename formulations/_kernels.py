@@ -251,3 +251,176 @@ def zmp_update(
         y0, y1, y2 = n0, n1, n2
         q[i] = scale * (B[0] * y0 + B[1] * y1 + B[2] * y2) - RD0[i] * u_prev
     return OK
+
+
+@numba.njit(cache=True)
+def finite2(a: np.ndarray, b: np.ndarray) -> bool:
+    """Both arrays finite."""
+    return _finite(a) and _finite(b)
+
+
+STANCE_CHANGED = 1  # bit of wbid_update's status: lb, ub and the pyramid rows of h rewritten
+
+
+@numba.njit(cache=True)
+def wbid_layout(nv: int, nc: int) -> tuple[int, ...]:
+    """Offsets in :class:`WholeBodyID`'s one float workspace (one kernel argument instead of
+    fifteen): P, A, b, G, h, lb, ub, (unused), h_nle, drift, JtJ, Jframes, acc, diag_v, end.
+
+    The mass matrix is not copied: its rows are A's first six and G's first ``nv - 6``."""
+    nf = 3 * nc
+    nx = nv + 2 * nf
+    ne = 6 + nf
+    ng = 2 * (nv - 6) + 4 * nc
+    sizes = (nx * nx, ne * nx, ne, ng * nx, ng, nx, nx, 0, nv, nf, nv * nv, nc * 6 * nv,
+             nf, nv)  # fmt: skip
+    out = [0]
+    for size in sizes:
+        out.append(out[-1] + size)
+    return (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9],
+            out[10], out[11], out[12], out[13], out[14])  # fmt: skip
+
+
+@numba.njit(cache=True)
+def wbid_update(
+    M: np.ndarray,
+    nle: np.ndarray,
+    stance: np.ndarray,
+    stance_now: np.ndarray,
+    bounds_set: bool,
+    limits: np.ndarray,
+    w_com: float,
+    fz_min: float,
+    fz_max: float,
+    ws: np.ndarray,
+) -> int:
+    """The state-dependent blocks of :meth:`WholeBodyID.update` from Pinocchio's results.
+
+    ``ws`` is the workspace of :func:`wbid_layout`. ``M`` is read from its upper triangle
+    only (what CRBA fills); the workspace's ``JtJ`` holds ``Jcom' Jcom`` from numpy (BLAS:
+    the same rounding as before, which matters: quadprog's answer on this QP, with its
+    ``lb == ub`` bounds, flips with 1e-17 changes of ``P``), ``Jframes`` (nc, 6, nv) the
+    contact frames' Jacobians (``LOCAL_WORLD_ALIGNED``) and ``acc`` (nc, 3) their
+    classical accelerations at zero ``vdot``. The contact schedule's bounds are rewritten
+    only when ``stance`` differs from ``stance_now`` (or ``bounds_set`` is False); returns
+    STANCE_CHANGED then, else 0.
+    """
+    nv = M.shape[0]
+    na = nv - 6
+    nc = stance.shape[0]
+    nf = 3 * nc
+    nx = nv + 2 * nf
+    ne = 6 + nf
+    ng = 2 * na + 4 * nc
+    o = wbid_layout(nv, nc)
+    P = ws[o[0] : o[1]].reshape((nx, nx))
+    A = ws[o[1] : o[2]].reshape((ne, nx))
+    b = ws[o[2] : o[3]]
+    G = ws[o[3] : o[4]].reshape((ng, nx))
+    h = ws[o[4] : o[5]]
+    lb = ws[o[5] : o[6]]
+    ub = ws[o[6] : o[7]]
+    h_nle = ws[o[8] : o[9]]
+    drift = ws[o[9] : o[10]]
+    JtJ = ws[o[10] : o[11]].reshape((nv, nv))
+    Jframes = ws[o[11] : o[12]].reshape((nc, 6, nv))
+    acc = ws[o[12] : o[13]]
+    diag_v = ws[o[13] : o[14]]
+    for r in range(nv):
+        h_nle[r] = nle[r]
+    # cost: w_com Jcom'Jcom + diag on the accelerations
+    for i in range(nv):
+        for j in range(nv):
+            P[i, j] = JtJ[i, j] * w_com
+        P[i, i] += diag_v[i]
+    # equalities: floating-base rows M_b vdot - J_b' f = -h_b; contacts J vdot - s = -Jdot v
+    for r in range(6):
+        for c in range(nv):
+            A[r, c] = M[r, c] if r <= c else M[c, r]
+        b[r] = -nle[r]
+    for i in range(nc):
+        for k in range(3):
+            row = 6 + 3 * i + k
+            for c in range(nv):
+                A[row, c] = Jframes[i, k, c]
+            drift[3 * i + k] = acc[3 * i + k]
+            b[row] = -acc[3 * i + k]
+    for r in range(6):
+        for j in range(nf):
+            A[r, nv + j] = -A[6 + j, r]
+    # torque limits: +-(M_a vdot - J_a' f) <= limits -+ h_a
+    for r in range(na):
+        for c in range(nv):
+            G[r, c] = M[6 + r, c] if 6 + r <= c else M[c, 6 + r]
+        for j in range(nf):
+            G[r, nv + j] = -A[6 + j, 6 + r]
+        for c in range(nv + nf):
+            G[na + r, c] = -G[r, c]
+        h[r] = limits[r] - nle[6 + r]
+        h[na + r] = limits[r] + nle[6 + r]
+    changed = not bounds_set
+    for i in range(nc):
+        if stance[i] != stance_now[i]:
+            changed = True
+    if not changed:
+        return 0
+    inf = np.inf
+    for i in range(nc):
+        stance_now[i] = stance[i]
+        f0 = nv + 3 * i
+        s0 = nv + nf + 3 * i
+        r0 = 2 * na + 4 * i
+        if stance[i]:
+            lb[f0], lb[f0 + 1], lb[f0 + 2] = -inf, -inf, fz_min
+            ub[f0], ub[f0 + 1], ub[f0 + 2] = inf, inf, fz_max
+            for k in range(3):
+                lb[s0 + k] = 0.0
+                ub[s0 + k] = 0.0
+            for k in range(4):
+                h[r0 + k] = 0.0
+        else:
+            for k in range(3):
+                lb[f0 + k] = 0.0
+                ub[f0 + k] = 0.0
+                lb[s0 + k] = -inf
+                ub[s0 + k] = inf
+            for k in range(4):
+                h[r0 + k] = 1.0  # relaxed: the force is fixed at zero by its bounds
+    return STANCE_CHANGED
+
+
+@numba.njit(cache=True)
+def wbid_tasks(
+    Jcom: np.ndarray,
+    acom: np.ndarray,
+    com: np.ndarray,
+    orientation: np.ndarray,
+    posture: np.ndarray,
+    swing: np.ndarray,
+    w_com: float,
+    w_ori: float,
+    w_post: float,
+    w_swing: float,
+    q: np.ndarray,
+) -> int:
+    """:meth:`WholeBodyID.set_tasks`: the cost's linear term; BAD on a wrong task shape."""
+    nv = Jcom.shape[1]
+    ns = swing.size
+    if com.size != 3 or orientation.size != 3 or posture.size != nv - 6:
+        return BAD
+    if nv + 2 * ns != q.shape[0]:
+        return BAD
+    e0 = w_com * (acom[0] - com[0])
+    e1 = w_com * (acom[1] - com[1])
+    e2 = w_com * (acom[2] - com[2])
+    for c in range(nv):
+        q[c] = Jcom[0, c] * e0 + Jcom[1, c] * e1 + Jcom[2, c] * e2
+    for k in range(3):
+        q[3 + k] -= w_ori * orientation[k]
+    for k in range(nv - 6):
+        q[6 + k] -= w_post * posture[k]
+    k = nv + ns
+    for s in swing.flat:
+        q[k] = -w_swing * s
+        k += 1
+    return OK

@@ -20,9 +20,11 @@ and a backend keeps its structure. The pyramid is 000's linearised one
 ``reg`` and ``w_force`` make ``P`` positive definite, as daqp and quadprog need.
 
 The dynamics come from Pinocchio: ``computeAllTerms`` (M, h, joint Jacobians, CoM
-Jacobian), ``forwardKinematics`` with zero acceleration and
-``getFrameClassicalAcceleration`` for ``Jdot v``, ``centerOfMass`` at the acceleration
-level for the CoM drift, ``getFrameJacobian`` in ``LOCAL_WORLD_ALIGNED``.
+Jacobian, centroidal map; its forward pass leaves the joint accelerations at zero
+``vdot`` in ``data.a``), ``getFrameClassicalAcceleration`` of those for ``Jdot v``,
+``centerOfMass`` at the acceleration level for the CoM drift, ``getFrameJacobian`` in
+``LOCAL_WORLD_ALIGNED``. The QP's blocks are then written in place by one compiled
+kernel (:func:`formulations._kernels.wbid_update`).
 """
 
 from __future__ import annotations
@@ -35,10 +37,19 @@ import numpy as np
 import pinocchio as pin
 import qpsolvers
 
+from formulations import _kernels
 from formulations._checks import array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
 from workbench.errors import ProblemError
+
+_LWA = pin.LOCAL_WORLD_ALIGNED
+_ND, _F64 = np.ndarray, np.dtype(np.float64)
+
+
+def _f64(x: object) -> np.ndarray:
+    """``x`` as a float array."""
+    return np.asarray(x, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -193,16 +204,28 @@ class WholeBodyID(Formulation):
         nf = 3 * nc
         nx = self.nx = nv + 2 * nf
         self._iv, self._if, self._is = slice(0, nv), slice(nv, nv + nf), slice(nv + nf, nx)
-        self._P = np.zeros((nx, nx))
-        self._q = np.zeros(nx)
         ne = 6 + nf
-        self._A = np.zeros((ne, nx))
-        self._b = np.zeros(ne)
         ng = 2 * na + 4 * nc
-        self._G = np.zeros((ng, nx))
-        self._h = np.zeros(ng)
-        self._lb = np.full(nx, -np.inf)
-        self._ub = np.full(nx, np.inf)
+        # Every per-tick array is a view into one workspace: the update kernel then takes
+        # one argument for all of them (formulations._kernels.wbid_layout).
+        o = _kernels.wbid_layout(nv, nc)
+        self._ws = ws = np.zeros(o[-1])
+        self._P = ws[o[0] : o[1]].reshape(nx, nx)
+        self._q = np.zeros(nx)
+        self._A = ws[o[1] : o[2]].reshape(ne, nx)
+        self._b = ws[o[2] : o[3]]
+        self._G = ws[o[3] : o[4]].reshape(ng, nx)
+        self._h = ws[o[4] : o[5]]
+        self._lb = ws[o[5] : o[6]]
+        self._ub = ws[o[6] : o[7]]
+        self._lb[:] = -np.inf
+        self._ub[:] = np.inf
+        self._h_nle = ws[o[8] : o[9]]
+        self._drift = ws[o[9] : o[10]]
+        self._JtJ = ws[o[10] : o[11]].reshape(nv, nv)
+        self._Jframes = ws[o[11] : o[12]].reshape(nc, 6, nv)  # the frames' Jacobians
+        self._acc = ws[o[12] : o[13]].reshape(nc, 3)  # their classical accelerations
+        self._diag_v = ws[o[13] : o[14]]
         # constant parts: -I on the slacks, friction rows on the forces
         self._A[6:, self._is] = -np.eye(nf)
         for i in range(nc):
@@ -217,14 +240,13 @@ class WholeBodyID(Formulation):
         ps[np.diag_indices(nf)] = self.w.swing
         pf = self._P[self._if, self._if]
         pf[np.diag_indices(nf)] = self.w.force
-        self._Jc = np.zeros((nf, nv))
-        self._drift = np.zeros(nf)
-        self._M = np.zeros((nv, nv))
-        self._h_nle = np.zeros(nv)
+        # the contact Jacobians live in A's contact rows, the mass matrix in A's first six
+        # rows and G's first nv - 6 (the torque rows)
+        self._Jc = self._A[6:, :nv]
         self._stance = np.ones(nc, dtype=bool)
-        self._zero = np.zeros(nv)
-        self._tril = np.tril_indices(nv, -1)
-        self._diag_v = np.full(nv, self.w.reg)
+        self._bounds_set = False  # the schedule's bounds are written on the first update
+        self._frames = list(zip(self.frame_ids, self._Jframes, self._acc, strict=True))
+        self._diag_v[:] = self.w.reg
         self._diag_v[3:6] += self.w.orientation
         self._diag_v[6:] += self.w.posture
         self._problem = qpsolvers.Problem(
@@ -253,77 +275,45 @@ class WholeBodyID(Formulation):
             stance: per contact, True for a stance (rigid) contact, False for swing.
 
         Returns:
-            Every QP field (all change with the state).
+            Every QP field. All but ``lb``, ``ub`` change with the state; those change only
+            with ``stance`` (and are rewritten only then) but stay in the dict, as callers
+            (``sims.quadruped_controller``) remove them themselves when the schedule holds.
 
         Raises:
             ProblemError: shapes that disagree.
         """
-        model, data, w = self.model, self.data, self.w
-        nv, na, nc = self.nv, self.na, self.n_contacts
-        q = array("q", q, (model.nq,))
-        v = array("v", v, (nv,))
-        stance = np.asarray(stance, dtype=bool)
-        if stance.shape != (nc,):
+        model, data = self.model, self.data
+        if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != (model.nq,):
+            q = array("q", q, (model.nq,))
+        if type(v) is not np.ndarray or v.dtype != np.float64 or v.shape != (self.nv,):
+            v = array("v", v, (self.nv,))
+        if not _kernels.finite2(q, v):
+            array("q", q, (model.nq,))
+            array("v", v, (self.nv,))
+            raise AssertionError("finite2 rejected a state that the validation accepts")
+        if type(stance) is not np.ndarray or stance.dtype != np.bool_:
+            stance = np.asarray(stance, dtype=bool)
+        if stance.shape != (self.n_contacts,):
             raise ProblemError(
-                f"stance has shape {stance.shape}; expected ({nc},), one per contact",
+                f"stance has shape {stance.shape}; expected ({self.n_contacts},), one per contact",
                 field="stance",
             )
+        # computeAllTerms: M (upper triangle), nle, joint Jacobians, CoM, Jcom, centroidal
+        # map; its forward pass leaves data.a at zero vdot, the drift of the accelerations.
         pin.computeAllTerms(model, data, q, v)
-        pin.forwardKinematics(model, data, q, v, self._zero)
         pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
-        M = self._M
-        np.copyto(M, data.M)
-        M[self._tril] = M.T[self._tril]  # crba fills the upper triangle
-        np.copyto(self._h_nle, data.nle)
-        Jc, drift = self._Jc, self._drift
-        for i, fid in enumerate(self.frame_ids):
-            Jc[3 * i : 3 * i + 3] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[
-                :3
-            ]
-            drift[3 * i : 3 * i + 3] = pin.getFrameClassicalAcceleration(
-                model, data, fid, pin.LOCAL_WORLD_ALIGNED
-            ).linear
+        gj, ga, lwa = pin.getFrameJacobian, pin.getFrameClassicalAcceleration, _LWA
+        for fid, J, a in self._frames:
+            J[...] = gj(model, data, fid, lwa)
+            a[...] = ga(model, data, fid, lwa).linear
         Jcom = data.Jcom
-        iv, if_ = self._iv, self._if
-        # cost
-        Pvv = self._P[iv, iv]
-        np.matmul(Jcom.T, Jcom, out=Pvv)
-        Pvv *= w.com
-        Pvv[np.diag_indices(nv)] += self._diag_v
+        np.matmul(Jcom.T, Jcom, out=self._JtJ)
+        _kernels.wbid_update(
+            data.M, data.nle, stance, self._stance, self._bounds_set, self.torque_limits,
+            self.w.com, self.fz_min, self.fz_max, self._ws,
+        )  # fmt: skip
+        self._bounds_set = True
         self.set_tasks(tasks)
-        # equalities: floating-base dynamics, contact accelerations
-        A = self._A
-        A[:6, iv] = M[:6]
-        A[:6, if_] = -Jc[:, :6].T
-        self._b[:6] = -self._h_nle[:6]
-        A[6:, iv] = Jc
-        self._b[6:] = -drift
-        # inequalities: torque limits, friction pyramids
-        G = self._G
-        G[:na, iv] = M[6:]
-        G[:na, if_] = -Jc[:, 6:].T
-        G[na : 2 * na, iv] = -M[6:]
-        G[na : 2 * na, if_] = Jc[:, 6:].T
-        self._h[:na] = self.torque_limits - self._h_nle[6:]
-        self._h[na : 2 * na] = self.torque_limits + self._h_nle[6:]
-        # contact schedule through bounds only
-        self._stance[:] = stance
-        for i in range(nc):
-            fs = slice(nv + 3 * i, nv + 3 * i + 3)
-            ss = slice(nv + 3 * nc + 3 * i, nv + 3 * nc + 3 * i + 3)
-            r = 2 * na + 4 * i
-            if stance[i]:
-                self._lb[fs] = (-np.inf, -np.inf, self.fz_min)
-                self._ub[fs] = (np.inf, np.inf, self.fz_max)
-                self._lb[ss] = 0.0
-                self._ub[ss] = 0.0
-                self._h[r : r + 4] = 0.0
-            else:
-                self._lb[fs] = 0.0
-                self._ub[fs] = 0.0
-                self._lb[ss] = -np.inf
-                self._ub[ss] = np.inf
-                self._h[r : r + 4] = 1.0  # relaxed: the force is fixed at zero by its bounds
         return {"P": self._P, "q": self._q, "G": self._G, "h": self._h, "A": self._A, "b": self._b,
                 "lb": self._lb, "ub": self._ub}  # fmt: skip
 
@@ -338,18 +328,31 @@ class WholeBodyID(Formulation):
             ``{"q": ...}``.
         """
         w, data = self.w, self.data
-        qv = self._q[self._iv]
-        np.matmul(data.Jcom.T, w.com * (data.acom[0] - tasks.com), out=qv)
-        qv[3:6] -= w.orientation * np.asarray(tasks.orientation)
-        qv[6:] -= w.posture * np.asarray(tasks.posture)
-        self._q[self._is] = -w.swing * np.asarray(tasks.swing).reshape(-1)
+        com, ori, post, swing = tasks.com, tasks.orientation, tasks.posture, tasks.swing
+        if not (
+            type(com) is _ND and com.dtype is _F64 and type(ori) is _ND and ori.dtype is _F64
+            and type(post) is _ND and post.dtype is _F64 and type(swing) is _ND
+            and swing.dtype is _F64
+        ):  # fmt: skip
+            com, ori, post, swing = _f64(com), _f64(ori), _f64(post), _f64(swing)
+        status = _kernels.wbid_tasks(
+            data.Jcom, data.acom[0], com, ori, post, swing, w.com, w.orientation, w.posture,
+            w.swing, self._q,
+        )  # fmt: skip
+        if status != _kernels.OK:
+            raise ProblemError(
+                f"task shapes com {com.shape}, orientation {ori.shape}, posture {post.shape}, "
+                f"swing {swing.shape}; expected (3,), (3,), ({self.na},), "
+                f"({self.n_contacts}, 3)",
+                field="tasks",
+            )
         return {"q": self._q}
 
     def command(self, x: np.ndarray) -> WholeBodyCommand:
         """Torques, accelerations and forces of a QP solution."""
         vdot = np.array(x[self._iv])
         f = np.array(x[self._if])
-        tau = self._M[6:] @ vdot + self._h_nle[6:] - self._Jc[:, 6:].T @ f
+        tau = self._G[: self.na, self._iv] @ vdot + self._h_nle[6:] - self._Jc[:, 6:].T @ f
         return WholeBodyCommand(tau, vdot, f.reshape(-1, 3), np.array(x[self._is]).reshape(-1, 3))
 
     def cvxpy_form(self, tasks: Tasks) -> CvxpyForm:
@@ -365,7 +368,8 @@ class WholeBodyID(Formulation):
         vdot = cp.Variable(nv, name="vdot")
         f = cp.Variable(3 * nc, name="f")
         s = cp.Variable(3 * nc, name="contact_acc")
-        M = cp.Parameter((nv, nv), name="M", value=self._M.copy())
+        M_rows = np.vstack([self._A[:6, :nv], self._G[: self.na, :nv]])  # the mass matrix
+        M = cp.Parameter((nv, nv), name="M", value=M_rows)
         h = cp.Parameter(nv, name="h", value=self._h_nle.copy())
         Jc = cp.Parameter((3 * nc, nv), name="Jc", value=self._Jc.copy())
         drift = cp.Parameter(3 * nc, name="drift", value=self._drift.copy())
