@@ -215,7 +215,8 @@ class QuadrupedScenario(Scenario):
         self.foot_geoms = np.array(
             [model.geom(robot.mj_contact_geoms[f]).id for f in robot.contact_frames]
         )
-        self._foot_of = {int(g): i for i, g in enumerate(self.foot_geoms)}
+        self._leg_of_geom = np.full(model.ngeom, -1, dtype=int)
+        self._leg_of_geom[self.foot_geoms] = np.arange(len(self.foot_geoms))
         self.mu_plant = p.mu * p.friction_scale
         data = robot.model.createData()
         pin.framesForwardKinematics(robot.model, data, robot.q0)
@@ -290,31 +291,37 @@ class QuadrupedScenario(Scenario):
         """
         model, data = physics.model, physics.data
         fn, slip, tx, ty = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
-        for i in range(data.ncon):
-            c = data.contact[i]
-            leg = self._foot_of.get(int(c.geom[1]))
-            sign = 1.0  # the frame's normal points from geom1 to geom2: up if the foot is geom2
-            if leg is None:
-                leg, sign = self._foot_of.get(int(c.geom[0])), -1.0
-            if leg is None:
-                continue
-            mujoco.mj_contactForce(model, data, i, self._force)
-            frame = c.frame.reshape(3, 3)
-            f = sign * (frame.T @ self._force[:3])  # on the foot, world frame
-            nrm = sign * frame[0]
-            for axis, acc in ((0, tx), (1, ty)):
-                e = -nrm[axis] * nrm
-                e[axis] += 1.0
-                acc[leg] += f @ e / np.linalg.norm(e)
-            fn[leg] += self._force[0]
-            g = int(self.foot_geoms[leg])
-            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, g, self._vel, 0)
-            w, r = self._vel[:3], c.pos - data.geom_xpos[g]
-            v_cp = self._vel[3:] + (
-                w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]
-            )
-            v_t = v_cp - (v_cp @ nrm) * nrm
-            slip[leg] = max(slip[leg], float(np.linalg.norm(v_t)))
+        ncon = data.ncon
+        if ncon == 0:
+            return fn, np.zeros(4), slip
+        con = data.contact
+        geom = con.geom[:ncon]
+        leg2, leg1 = self._leg_of_geom[geom[:, 1]], self._leg_of_geom[geom[:, 0]]
+        # the frame's normal points from geom1 to geom2: up if the foot is geom2
+        sign = np.where(leg2 >= 0, 1.0, -1.0)
+        leg = np.where(leg2 >= 0, leg2, leg1)
+        idx = np.flatnonzero(leg >= 0)
+        if idx.size == 0:
+            return fn, np.zeros(4), slip
+        leg, sign = leg[idx], sign[idx]
+        force = np.empty((idx.size, 6))
+        for k, i in enumerate(idx):
+            mujoco.mj_contactForce(model, data, int(i), force[k])
+        frame = con.frame[idx].reshape(-1, 3, 3)
+        f = sign[:, None] * np.einsum("kji,kj->ki", frame, force[:, :3])  # on the foot, world
+        nrm = sign[:, None] * frame[:, 0]
+        for axis, acc in ((0, tx), (1, ty)):
+            e = -nrm[:, axis, None] * nrm
+            e[:, axis] += 1.0
+            np.add.at(acc, leg, np.einsum("ki,ki->k", f, e) / np.linalg.norm(e, axis=1))
+        np.add.at(fn, leg, force[:, 0])
+        vel = self._vel
+        for k, i in enumerate(idx):
+            g = int(self.foot_geoms[leg[k]])
+            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, g, vel, 0)
+            v_cp = vel[3:] + np.cross(vel[:3], con.pos[i] - data.geom_xpos[g])
+            v_t = v_cp - (v_cp @ nrm[k]) * nrm[k]
+            slip[leg[k]] = max(slip[leg[k]], float(np.sqrt(v_t @ v_t)))
         ft = np.maximum(np.abs(tx), np.abs(ty))
         util = np.where(fn > 1e-6, ft / (self.mu_plant * np.maximum(fn, 1e-6)), 0.0)
         return fn, util, slip

@@ -21,6 +21,7 @@ frame ``foot_z`` above it.
 from __future__ import annotations
 
 import bisect
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -88,15 +89,23 @@ def support_margin(point: np.ndarray, feet_xy: np.ndarray) -> float:
 
     Positive inside, negative outside; the polygon is the convex one through ``feet_xy``
     (k >= 3, each a vertex, as for three or four feet of a crawl). NaN for fewer than
-    three feet.
+    three feet. (Plain floats: it runs twice per control tick on three or four points.)
     """
-    if feet_xy.shape[0] < 3:
+    n = len(feet_xy)
+    if n < 3:
         return float("nan")
-    poly = polygon_ccw(feet_xy)
-    edges = np.roll(poly, -1, axis=0) - poly
-    normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)  # inward for ccw
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return float(np.min(np.einsum("ij,ij->i", point - poly, normals)))
+    pts = feet_xy.tolist() if isinstance(feet_xy, np.ndarray) else [list(p) for p in feet_xy]
+    cx = sum(p[0] for p in pts) / n
+    cy = sum(p[1] for p in pts) / n
+    pts.sort(key=lambda p: math.atan2(p[1] - cy, p[0] - cx))  # counter-clockwise
+    px, py = float(point[0]), float(point[1])
+    best = math.inf
+    for i in range(n):
+        x0, y0 = pts[i]
+        x1, y1 = pts[(i + 1) % n]
+        ex, ey = x1 - x0, y1 - y0
+        best = min(best, (ex * (py - y0) - ey * (px - x0)) / math.hypot(ex, ey))  # inward
+    return best
 
 
 def closest_in_shrunk_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> np.ndarray:
