@@ -424,3 +424,79 @@ def wbid_tasks(
         q[k] = -w_swing * s
         k += 1
     return OK
+
+
+@numba.njit(cache=True)
+def clf_update(
+    tau_nominal: np.ndarray,
+    e: np.ndarray,
+    e_dot: np.ndarray,
+    M: np.ndarray,
+    Y: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    Lambda: np.ndarray,
+    K_V: np.ndarray,
+    K0: np.ndarray,
+    rho: float,
+    w: np.ndarray,
+    decay: float,
+    r: np.ndarray,
+    qvec: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+) -> tuple[int, float, float]:
+    """:meth:`RobustClfQP.update`; returns ``(status, V, free)`` (BAD: nothing written)."""
+    n = Lambda.shape[0]
+    m = K0.shape[0]
+    vectors = tau_nominal.shape[0] == n and e.shape[0] == n and e_dot.shape[0] == n
+    if not (vectors and M.shape == (n, n) and Y.shape == (n, m)):
+        return BAD, 0.0, 0.0
+    if not (_finite(tau_nominal) and _finite(e) and _finite(e_dot) and _finite(M)):
+        return BAD, 0.0, 0.0
+    if not _finite(Y):
+        return BAD, 0.0, 0.0
+    for i in range(n):
+        r[i] = e_dot[i] + Lambda[i] * e[i]
+    nq = 0.0
+    for x in q.flat:
+        nq += x * x
+    nqd = 0.0
+    for x in qd.flat:
+        nqd += x * x
+    wQ = w[0] * 1.0 + w[1] * np.sqrt(nq) + w[2] * np.sqrt(nqd)
+    # V = 1/2 r'M r + e' (Lambda K_V e)
+    rMr = 0.0
+    for j in range(n):
+        acc = 0.0
+        for i in range(n):
+            acc += r[i] * M[i, j]
+        rMr += acc * r[j]
+    eLe = 0.0
+    eLed = 0.0
+    rr = 0.0
+    for i in range(n):
+        lk = Lambda[i] * K_V[i]
+        eLe += e[i] * (lk * e[i])
+        eLed += e[i] * (lk * e_dot[i])
+        rr += r[i] * r[i]
+    V = 0.5 * rMr + eLe
+    # free = r'Y K0 + rho |Y'r| + wQ |r| + 2 e' Lambda K_V e_dot
+    rYK = 0.0
+    Ytr2 = 0.0
+    for k in range(m):
+        yk = 0.0
+        for i in range(n):
+            yk += Y[i, k] * r[i]
+        Ytr2 += yk * yk
+    for i in range(n):
+        acc = 0.0
+        for k in range(m):
+            acc += Y[i, k] * K0[k]
+        rYK += r[i] * acc
+    free = rYK + rho * np.sqrt(Ytr2) + wQ * np.sqrt(rr) + 2.0 * eLed
+    for i in range(n):
+        qvec[i] = -tau_nominal[i]
+        G[0, i] = -r[i]
+    h[0] = -decay * V - free
+    return OK, V, free

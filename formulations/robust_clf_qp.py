@@ -27,11 +27,13 @@ from typing import NamedTuple
 import numpy as np
 import qpsolvers
 
+from formulations import _kernels
 from formulations._checks import array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
-from formulations.robust_terms import uncertainty_basis
 from workbench.errors import ProblemError
+
+_ND, _F64 = np.ndarray, np.dtype(np.float64)
 
 
 class ClfCommand(NamedTuple):
@@ -137,25 +139,36 @@ class RobustClfQP(Formulation):
         Returns:
             The changed fields ``q``, ``G``, ``h``.
         """
+        f = _F64
+        if not (
+            type(tau_nominal) is _ND and tau_nominal.dtype is f and type(e) is _ND
+            and e.dtype is f and type(e_dot) is _ND and e_dot.dtype is f and type(M) is _ND
+            and M.dtype is f and type(Y) is _ND and Y.dtype is f and type(q) is _ND
+            and q.dtype is f and type(qd) is _ND and qd.dtype is f
+        ):  # fmt: skip
+            tau_nominal, e, e_dot, M, Y = self._validate(tau_nominal, e, e_dot, M, Y)
+            q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        status, V, free = _kernels.clf_update(
+            tau_nominal, e, e_dot, M, Y, q, qd, self.Lambda, self.K_V, self.K0, self.rho,
+            self.w, self.decay, self._r, self._q, self._G, self._h,
+        )  # fmt: skip
+        if status != _kernels.OK:
+            self._validate(tau_nominal, e, e_dot, M, Y)  # raises the error
+            raise AssertionError("clf_update rejected inputs that the validation accepts")
+        self._V, self._free = V, free
+        return {"q": self._q, "G": self._G, "h": self._h}
+
+    def _validate(
+        self, tau_nominal: np.ndarray, e: np.ndarray, e_dot: np.ndarray, M: np.ndarray,
+        Y: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+        """The inputs of :meth:`update` as float arrays; raises the error of the first bad one."""
         n = self.n
         tn = array("tau_nominal", tau_nominal, (n,))
         e, e_dot = array("e", e, (n,)), array("e_dot", e_dot, (n,))
         M = array("M", M, (n, n))
         Y = array("Y", Y, (n, self.K0.shape[0]))
-        r = e_dot + self.Lambda * e
-        self._r[:] = r
-        wQ = float(self.w @ uncertainty_basis(q, qd))
-        self._V = float(0.5 * r @ M @ r + e @ (self.Lambda * self.K_V * e))
-        self._free = float(
-            r @ (Y @ self.K0)
-            + self.rho * np.linalg.norm(Y.T @ r)
-            + wQ * np.linalg.norm(r)
-            + 2.0 * e @ (self.Lambda * self.K_V * e_dot)
-        )
-        self._q[:n] = -tn
-        self._G[0, :n] = -r
-        self._h[0] = -self.decay * self._V - self._free
-        return {"q": self._q, "G": self._G, "h": self._h}
+        return tn, e, e_dot, M, Y
 
     def command(self, x: np.ndarray) -> ClfCommand:
         """The torque of a QP solution, with its slack and worst-case rate."""
