@@ -291,37 +291,35 @@ class QuadrupedScenario(Scenario):
         """
         model, data = physics.model, physics.data
         fn, slip, tx, ty = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
-        ncon = data.ncon
-        if ncon == 0:
-            return fn, np.zeros(4), slip
-        con = data.contact
-        geom = con.geom[:ncon]
-        leg2, leg1 = self._leg_of_geom[geom[:, 1]], self._leg_of_geom[geom[:, 0]]
-        # the frame's normal points from geom1 to geom2: up if the foot is geom2
-        sign = np.where(leg2 >= 0, 1.0, -1.0)
-        leg = np.where(leg2 >= 0, leg2, leg1)
-        idx = np.flatnonzero(leg >= 0)
-        if idx.size == 0:
-            return fn, np.zeros(4), slip
-        leg, sign = leg[idx], sign[idx]
-        force = np.empty((idx.size, 6))
-        for k, i in enumerate(idx):
-            mujoco.mj_contactForce(model, data, int(i), force[k])
-        frame = con.frame[idx].reshape(-1, 3, 3)
-        f = sign[:, None] * np.einsum("kji,kj->ki", frame, force[:, :3])  # on the foot, world
-        nrm = sign[:, None] * frame[:, 0]
-        for axis, acc in ((0, tx), (1, ty)):
-            e = -nrm[:, axis, None] * nrm
-            e[:, axis] += 1.0
-            np.add.at(acc, leg, np.einsum("ki,ki->k", f, e) / np.linalg.norm(e, axis=1))
-        np.add.at(fn, leg, force[:, 0])
-        vel = self._vel
-        for k, i in enumerate(idx):
-            g = int(self.foot_geoms[leg[k]])
+        leg_of, force, vel = self._leg_of_geom, self._force, self._vel
+        for i in range(data.ncon):
+            c = data.contact[i]
+            g1, g2 = c.geom
+            leg, sign = int(leg_of[g2]), 1.0  # the normal points from geom1 to geom2
+            if leg < 0:
+                leg, sign = int(leg_of[g1]), -1.0
+            if leg < 0:
+                continue
+            mujoco.mj_contactForce(model, data, i, force)
+            frame = c.frame.reshape(3, 3)
+            f = sign * (frame.T @ force[:3])  # on the foot, world frame
+            nx, ny, nz = (sign * frame[0]).tolist()
+            fx, fy, fz = f.tolist()
+            fdn = fx * nx + fy * ny + fz * nz
+            # f along the world x and y axes projected on the contact plane
+            tx[leg] += (fx - nx * fdn) / math.sqrt(max(1.0 - nx * nx, 1e-12))
+            ty[leg] += (fy - ny * fdn) / math.sqrt(max(1.0 - ny * ny, 1e-12))
+            fn[leg] += force[0]
+            g = int(self.foot_geoms[leg])
             mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, g, vel, 0)
-            v_cp = vel[3:] + np.cross(vel[:3], con.pos[i] - data.geom_xpos[g])
-            v_t = v_cp - (v_cp @ nrm[k]) * nrm[k]
-            slip[leg[k]] = max(slip[leg[k]], float(np.sqrt(v_t @ v_t)))
+            wx, wy, wz, vx, vy, vz = vel.tolist()
+            rx, ry, rz = (c.pos - data.geom_xpos[g]).tolist()
+            vx += wy * rz - wz * ry
+            vy += wz * rx - wx * rz
+            vz += wx * ry - wy * rx
+            vn = vx * nx + vy * ny + vz * nz
+            v_t = math.sqrt(max((vx * vx + vy * vy + vz * vz) - vn * vn, 0.0))
+            slip[leg] = max(slip[leg], v_t)
         ft = np.maximum(np.abs(tx), np.abs(ty))
         util = np.where(fn > 1e-6, ft / (self.mu_plant * np.maximum(fn, 1e-6)), 0.0)
         return fn, util, slip
