@@ -129,6 +129,9 @@ class HumanoidWalk(Scenario):
         p = self.params
         if p.robot not in WALKERS:
             raise ScenarioError(f"unknown walker {p.robot!r}; valid: {', '.join(WALKERS)}")
+        if duration is None:  # the default is minihumanoid's; others take as much longer
+            end = make_plan(WALKERS[p.robot], p.n_steps).t[-1]
+            self.duration += end - make_plan(WALKERS["minihumanoid"], p.n_steps).t[-1]
         if p.planner not in PLANNERS:
             raise ScenarioError(f"unknown planner {p.planner!r}; valid: {', '.join(PLANNERS)}")
 
@@ -183,6 +186,8 @@ class HumanoidWalk(Scenario):
             zmp_margin=p.zmp_margin, weights=weights, feedback=p.feedback,
             momentum_weight=p.momentum_weight,
         )  # fmt: skip
+        if not self.servo:
+            self.sink = settle(physics, self.ctl.standing_torques(q_stand), self.Rg[:, 2])
         self.sensors = SoleSensors(model, sole_sites(w), w.corners, self.Rg)
         self.contact_zmp = ContactZmp(
             model, [r.mj_contact_geoms[c] for foot in w.corners for c in foot], self.Rg
@@ -196,7 +201,7 @@ class HumanoidWalk(Scenario):
         ])  # fmt: skip
         self.torso = int(model.jnt_bodyid[0])  # the free-floating base
         self.tick = 0
-        self.zmp = self.sensors.measure(data).zmp  # read again after every tick
+        self.zmp = np.full(2, np.nan)  # no sensor reading before the first step; then every tick
         self._dz = np.zeros(r.model.nv - 6)
         if self.servo:
             self.converter = AdaptiveTorqueConverter(self.servo_kp,
@@ -306,6 +311,49 @@ class HumanoidWalk(Scenario):
         if self.servo:
             files.append(torque_figure(columns, title, out / "torques.png"))
         return files
+
+
+def settle(physics: Physics, ctrl: np.ndarray, normal: np.ndarray, iterations: int = 40) -> float:
+    """Lower the robot along the ground normal until its soft contacts carry it; the depth [m].
+
+    MuJoCo's contacts are soft: a robot placed with its soles just touching drops by the
+    contacts' static penetration (about 1 mm for talos' 90 kg) in its first ~15 ms, an
+    impact that shows in the measured ZMP and, through its summed error, in the LQ law
+    (16). Here, with the standing torques ``ctrl`` applied, a bisection on the depth finds
+    where ``mj_forward``'s contact forces along ``normal`` carry the robot's weight.
+
+    Args:
+        physics: the plant at the standing pose (``qpos`` written, velocities zero).
+        ctrl: the actuators' command to hold while settling (left in ``data.ctrl``).
+        normal: (3,) the ground normal in the world.
+        iterations: bisection steps.
+    """
+    model, data = physics.model, physics.data
+    data.ctrl[:] = ctrl
+    base = data.qpos[0:3].copy()
+    weight = float(np.sum(model.body_mass)) * abs(float(model.opt.gravity @ normal))
+    f6 = np.zeros(6)
+
+    def excess(depth: float) -> float:
+        data.qpos[0:3] = base - depth * normal
+        mujoco.mj_forward(model, data)
+        total = 0.0
+        for i in range(data.ncon):
+            mujoco.mj_contactForce(model, data, i, f6)
+            total += abs(float(normal @ (data.contact[i].frame.reshape(3, 3).T @ f6[:3])))
+        return total - weight
+
+    lo, hi = 0.0, 0.002
+    while excess(hi) < 0.0 and hi < 0.02:
+        hi *= 2.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if excess(mid) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    excess(hi)
+    return hi
 
 
 def support_margins(corners: np.ndarray, force: np.ndarray, zmp: np.ndarray) -> np.ndarray:

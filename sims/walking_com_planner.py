@@ -46,8 +46,22 @@ PLANNERS = ("lq", "qp")
 """The selectable CoM planners."""
 
 
+R_DOC = 1e-6
+"""001's weight on the jerk increments of (15) at its T = 10 ms [s^6/m^2]."""
+
 TERMINAL_WEIGHT = 100.0
 """Weight of the terminal DCM error, relative to one step's ZMP error weight ``Qe`` [-]."""
+
+
+def jerk_weight(T: float) -> float:
+    """The weight ``R`` of (15) at period ``T`` that keeps 001's trade-off at 10 ms.
+
+    ``sum_k Qe e^2 + R du^2`` with ``du = T dot(u)`` is ``(1/T) int Qe e^2 + R T^2 dot(u)^2
+    dt``: the same continuous-time index at another period needs ``R = R_DOC (0.01/T)^2``.
+    At T = 5 ms with 001's 1e-6 the LQ law's gains doubled and talos' closed loop rang at
+    about 10 Hz. (Our reading; 001 only uses T = 10 ms.)
+    """
+    return R_DOC * (0.01 / T) ** 2
 
 
 class TerminalDcmQP(PreviewZmpQP):
@@ -64,9 +78,9 @@ class TerminalDcmQP(PreviewZmpQP):
         terminal_weight: ``Wt / Qe``.
     """
 
-    def __init__(self, model: CartTable, horizon: int, terminal_weight: float = TERMINAL_WEIGHT
-                 ) -> None:  # fmt: skip
-        super().__init__(model, horizon)
+    def __init__(self, model: CartTable, horizon: int, terminal_weight: float = TERMINAL_WEIGHT,
+                 R: float = 1e-6) -> None:  # fmt: skip
+        super().__init__(model, horizon, R=R)
         e = np.array([1.0, 1.0 / np.sqrt(model.g / model.zc), 0.0])
         self._gx = e @ self._Sx[-3:]
         self._gu = e @ self._Su[-3:]
@@ -146,6 +160,7 @@ class ComPlanner:
         # x = c + offset: the cart of (1) on a tilted plane (module docstring)
         self.offset = zc * g[:2] / self.g_normal
         self.model = cart_table(zc, self.g_normal, T)
+        self.R = jerk_weight(T)
         self.refs = (plan.x_ref, plan.y_ref)
         self.lows = (plan.x_min + margin, plan.y_min + margin)
         self.highs = (plan.x_max - margin, plan.y_max - margin)
@@ -153,10 +168,10 @@ class ComPlanner:
         self.jerk = np.zeros(2)
         self._last = len(plan.t) - 1
         if kind == "lq":
-            gains = preview_gains(self.model, horizon)
+            gains = preview_gains(self.model, horizon, R=self.R)
             self.lq = [PreviewController(self.model, gains) for _ in range(2)]
         else:
-            self.qp = [TerminalDcmQP(self.model, horizon) for _ in range(2)]
+            self.qp = [TerminalDcmQP(self.model, horizon, R=self.R) for _ in range(2)]
             self.backends = [solvers.get_backend(backend, settings=settings) for _ in range(2)]
             self._U = [np.zeros(horizon) for _ in range(2)]
             for qp, b in zip(self.qp, self.backends, strict=True):

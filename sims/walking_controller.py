@@ -125,6 +125,7 @@ def make_plan(walker: WalkerSpec, n_steps: int) -> ZmpPlan:
     return footstep_plan(
         n_steps, walker.step_length, walker.step_width, walker.step_duration,
         walker.double_support, walker.plan_period, walker.foot_length, walker.foot_width,
+        initial_time=walker.initial_time,
     )  # fmt: skip
 
 
@@ -224,12 +225,14 @@ class SoleContactWBID(WholeBodyID):
         self.contact_weight = contact_weight
         self.momentum_weight = float(momentum_weight)
         self.momentum_gain = float(momentum_gain)
+        self._sc_ready = False  # the base constructor's first update runs the base parts only
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
-        self._ws = np.full(3 * self.n_contacts, self.w.swing)
-        self._mdata = self.model.createData()
-        self._zero_a = np.zeros(self.nv)
-        self._ldot_drift = np.zeros(3)
-        self._ldot_ref = np.zeros(3)
+        self._sc_w = np.full(3 * self.n_contacts, self.w.swing)
+        self._sc_mdata = self.model.createData()
+        self._sc_zero_a = np.zeros(self.nv)
+        self._sc_ldot_drift = np.zeros(3)
+        self._sc_ldot_ref = np.zeros(3)
+        self._sc_ready = True
 
     def update(
         self, q: np.ndarray, v: np.ndarray, tasks: Tasks, stance: np.ndarray
@@ -238,14 +241,14 @@ class SoleContactWBID(WholeBodyID):
 
         Call :meth:`set_tasks` after it: the cost's linear term uses the new weights.
         """
-        momentum = hasattr(self, "_ws") and self.momentum_weight > 0.0
+        if not self._sc_ready:
+            return super().update(q, v, tasks, stance)
+        momentum = self.momentum_weight > 0.0
         if momentum:  # (dA_g v)_ang before the base update calls set_tasks
-            dh = pin.computeCentroidalMomentumTimeVariation(self.model, self._mdata, q, v,
-                                                            self._zero_a)  # fmt: skip
-            self._ldot_drift[:] = dh.angular
+            dh = pin.computeCentroidalMomentumTimeVariation(self.model, self._sc_mdata, q, v,
+                                                            self._sc_zero_a)  # fmt: skip
+            self._sc_ldot_drift[:] = dh.angular
         fields = super().update(q, v, tasks, stance)
-        if not hasattr(self, "_ws"):  # the base constructor's first update
-            return fields
         if momentum:
             Ag = self.data.Ag[3:6]
             Pvv = self._P[self._iv, self._iv]
@@ -253,27 +256,27 @@ class SoleContactWBID(WholeBodyID):
         s0 = self.nv + 3 * self.n_contacts
         for i in range(self.n_contacts):
             w = self.contact_weight if stance[i] else self.w.swing
-            self._ws[3 * i : 3 * i + 3] = w
+            self._sc_w[3 * i : 3 * i + 3] = w
             if stance[i]:
                 self._lb[s0 + 3 * i : s0 + 3 * i + 3] = -np.inf
                 self._ub[s0 + 3 * i : s0 + 3 * i + 3] = np.inf
         ps = self._P[self._is, self._is]
-        ps[np.diag_indices(3 * self.n_contacts)] = self._ws
+        ps[np.diag_indices(3 * self.n_contacts)] = self._sc_w
         return fields
 
     def set_tasks(self, tasks: Tasks) -> dict[str, np.ndarray]:
         """:meth:`WholeBodyID.set_tasks` with the per-corner acceleration weights."""
         out = super().set_tasks(tasks)
-        if hasattr(self, "_ws"):
-            np.multiply(np.asarray(tasks.swing).reshape(-1), -self._ws, out=self._q[self._is])
-            if self.momentum_weight > 0.0 and self._mdata is not None:
+        if self._sc_ready:
+            np.multiply(np.asarray(tasks.swing).reshape(-1), -self._sc_w, out=self._q[self._is])
+            if self.momentum_weight > 0.0:
                 self._add_momentum_q()
         return out
 
     def _add_momentum_q(self) -> None:
         """The momentum task's share of the cost's linear term (after the base ``set_tasks``)."""
-        np.multiply(self.data.hg.angular, -self.momentum_gain, out=self._ldot_ref)
-        err = self._ldot_drift - self._ldot_ref
+        np.multiply(self.data.hg.angular, -self.momentum_gain, out=self._sc_ldot_ref)
+        err = self._sc_ldot_drift - self._sc_ldot_ref
         self._q[self._iv] += self.momentum_weight * (self.data.Ag[3:6].T @ err)
 
 
@@ -367,6 +370,18 @@ class WalkingController:
         self.k = 0
         self.tau = np.zeros(self.wbid.na)
         self._post = np.zeros(self.wbid.na)
+
+    def standing_torques(self, q: np.ndarray) -> np.ndarray:
+        """Joint torques holding configuration ``q`` at rest on both feet (zero tasks).
+
+        Solves the whole-body QP once on the controller's backend; the planner's state is
+        left alone. Zeros when the QP fails.
+        """
+        wb = self.wbid
+        fields = wb.update(q, np.zeros(self.model.nv), wb.zero_tasks(), np.ones(8, dtype=bool))
+        self.backend.update(**fields)
+        sol = self.backend.solve()
+        return wb.command(sol.x).tau if sol.found else np.zeros(wb.na)
 
     def _swing_now(self, t: float) -> Swing | None:
         while self.swing_index < len(self.swings) and t >= self.swings[self.swing_index].t1:

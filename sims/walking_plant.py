@@ -50,6 +50,7 @@ class WalkerSpec:
         plan_period: the preview controller's period T [s].
         servo_damping: back-EMF damping of the servos [N m s/rad].
         preview: the CoM planners' preview horizon [s] (1.6 s as Kajita's).
+        initial_time: standing on both feet before the first step [s].
     """
 
     robot: str
@@ -66,6 +67,7 @@ class WalkerSpec:
     plan_period: float
     servo_damping: float
     preview: float = 1.6
+    initial_time: float = 0.5
 
 
 WALKERS: dict[str, WalkerSpec] = {
@@ -86,7 +88,7 @@ WALKERS: dict[str, WalkerSpec] = {
          ("right_sole_rl", "right_sole_fl", "right_sole_rr", "right_sole_fr")),
         foot_length=0.21, foot_width=0.124, com_height=0.80, step_length=0.15,
         step_width=0.17, step_duration=0.8, double_support=0.2, swing_height=0.05,
-        plan_period=0.005, servo_damping=0.0, preview=1.2,
+        plan_period=0.005, servo_damping=0.0, preview=1.2, initial_time=1.2,
     ),
 }  # fmt: skip
 """Walker parameters by robot name."""

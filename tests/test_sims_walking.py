@@ -7,6 +7,7 @@ import pytest
 
 import sims
 from sims.servo_converter import AdaptiveTorqueConverter
+from sims.walking_com_planner import ComPlanner, jerk_weight
 from sims.walking_controller import gait_schedule, make_plan, swing_point
 from sims.walking_plant import WALKERS, dead_zone
 from sims.walking_zmp_measure import support_margin, zmp_eq12
@@ -117,3 +118,44 @@ def test_servo_walking_adaptive_converter_tracks_torque_better_than_the_datashee
     assert runs["adaptive"]["rms_torque_error"] < 0.05
     assert runs["adaptive"]["rms_torque_error"] < 0.5 * runs["open"]["rms_torque_error"]
     assert runs["adaptive"]["rms_zmp_error_y"] < 0.015
+
+
+@pytest.mark.parametrize("kind", ["qp", "lq"])
+def test_talos_cart_plan_stays_bounded_and_tracks_the_reference(kind):
+    """Open loop at T = 5 ms, zc = 0.8 m: without the terminal DCM cost the QP's CoM diverged."""
+    walker = WALKERS["talos"]
+    T = walker.plan_period
+    plan = make_plan(walker, 4)
+    cp = ComPlanner(plan, kind, walker.com_height, np.array([0.0, 0.0, -9.81]), T,
+                    int(round(walker.preview / T)), margin=0.005, feedback=False)  # fmt: skip
+    x = np.zeros((2, 3))
+    zmp, com = [], []
+    for k in range(len(plan.t)):
+        st = cp.step(k, x[:, 0], x[:, 1], np.full(2, np.nan))
+        x = st.x.copy()
+        zmp.append(st.zmp)
+        com.append(x[:, 0])
+    err = np.array(zmp) - np.c_[plan.x_ref, plan.y_ref]
+    assert np.abs(err).max() < 0.025
+    assert np.abs(np.array(com)[:, 1]).max() < 0.07  # between the feet (+-0.085 m)
+    assert np.array(com)[-1, 0] == pytest.approx(plan.x_ref[-1], abs=0.01)
+
+
+def test_jerk_weight_keeps_the_documents_trade_off_at_other_periods():
+    assert jerk_weight(0.01) == pytest.approx(1e-6)
+    assert jerk_weight(0.005) == pytest.approx(4e-6)
+
+
+@pytest.mark.parametrize("planner", ["qp", "lq"])
+def test_talos_walks_two_steps_tracking_the_zmp_inside_the_support(planner):
+    """90 kg talos at T = 5 ms: 1.2 s stand, then two 0.8 s steps of 0.15 m (3.6 s)."""
+    res = sims.run("humanoid-walk", controller=planner, duration=3.6, robot="talos", n_steps=2)
+    m = res.metrics
+    assert res.status == "ok", res.reason
+    assert m["fell"] == 0.0
+    assert m["rms_zmp_error_x"] < 0.01 and m["rms_zmp_error_y"] < 0.015
+    assert m["max_zmp_error_x"] < 0.04 and m["max_zmp_error_y"] < 0.04
+    assert m["zmp_outside_fraction"] == 0.0 and m["min_support_margin"] > 0.02
+    assert m["rms_zmp_check"] < 1e-3
+    assert m["fallbacks"] == 0.0
+    assert m["distance"] > 0.15
