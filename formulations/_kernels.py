@@ -132,11 +132,15 @@ def allocation_update(
         if N[i] < 0.0 or Wt[i] <= 0.0:
             return -BAD
     lateral = h.shape[0] > 0
+    new_n = False
     new_p = False
     for i in range(n):
         # NaN in the stored values (before the first update) compares unequal
-        if N[i] != normal[i] or Wt[i] != weights[i]:
+        if N[i] != normal[i]:
+            new_n = True
+        if Wt[i] != weights[i]:
             new_p = True
+    new_p = new_p or new_n
     status = 0
     if new_p:
         total = 0.0
@@ -163,7 +167,7 @@ def allocation_update(
     if have_ff:
         for i in range(n):
             ff_given[i] = ff[i]
-    if new_p or have_ff:
+    if new_n or have_ff:  # the bounds depend on N and the feedforward only
         for i in range(n):
             fmax = mu * N[i]
             lo_t = (-tau_max[i] - ff_given[i]) / radius
@@ -303,7 +307,7 @@ def wbid_update(
     contact frames' Jacobians (``LOCAL_WORLD_ALIGNED``) and ``acc`` (nc, 3) their
     classical accelerations at zero ``vdot``. The contact schedule's bounds are rewritten
     only when ``stance`` differs from ``stance_now`` (or ``bounds_set`` is False); returns
-    STANCE_CHANGED then, else 0.
+    STANCE_CHANGED then, else 0 (-BAD, nothing written, when the sizes disagree).
     """
     nv = M.shape[0]
     na = nv - 6
@@ -313,6 +317,9 @@ def wbid_update(
     ne = 6 + nf
     ng = 2 * na + 4 * nc
     o = wbid_layout(nv, nc)
+    sizes_ok = ws.shape[0] == o[14] and stance_now.shape[0] == nc and nle.shape[0] == nv
+    if not (sizes_ok and M.shape[1] == nv and limits.shape[0] == na):
+        return -BAD  # not this formulation's workspace (an attribute overwritten?)
     P = ws[o[0] : o[1]].reshape((nx, nx))
     A = ws[o[1] : o[2]].reshape((ne, nx))
     b = ws[o[2] : o[3]]

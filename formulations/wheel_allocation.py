@@ -275,9 +275,11 @@ class WheelAllocation(Formulation):
         changed: dict[str, np.ndarray] = {}
         if status & _kernels.P_CHANGED:
             changed["P"] = self._P
-        if self._h is not None:
-            changed["h"] = self._h
-        changed.update(b=self._b, lb=self._lb, ub=self._ub)
+        changed["b"] = self._b
+        if status & _kernels.BOUNDS_CHANGED:
+            if self._h is not None:
+                changed["h"] = self._h
+            changed.update(lb=self._lb, ub=self._ub)
         return changed
 
     def _validate(

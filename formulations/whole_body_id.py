@@ -209,7 +209,7 @@ class WholeBodyID(Formulation):
         # Every per-tick array is a view into one workspace: the update kernel then takes
         # one argument for all of them (formulations._kernels.wbid_layout).
         o = _kernels.wbid_layout(nv, nc)
-        self._ws = ws = np.zeros(o[-1])
+        self._work = ws = np.zeros(o[-1])
         self._P = ws[o[0] : o[1]].reshape(nx, nx)
         self._q = np.zeros(nx)
         self._A = ws[o[1] : o[2]].reshape(ne, nx)
@@ -308,10 +308,15 @@ class WholeBodyID(Formulation):
             a[...] = ga(model, data, fid, lwa).linear
         Jcom = data.Jcom
         np.matmul(Jcom.T, Jcom, out=self._JtJ)
-        _kernels.wbid_update(
+        status = _kernels.wbid_update(
             data.M, data.nle, stance, self._stance, self._bounds_set, self.torque_limits,
-            self.w.com, self.fz_min, self.fz_max, self._ws,
+            self.w.com, self.fz_min, self.fz_max, self._work,
         )  # fmt: skip
+        if status < 0:
+            raise RuntimeError(
+                "WholeBodyID's workspace or torque_limits no longer match the model "
+                f"(torque_limits must stay shape ({self.na},))"
+            )
         self._bounds_set = True
         self.set_tasks(tasks)
         return {"P": self._P, "q": self._q, "G": self._G, "h": self._h, "A": self._A, "b": self._b,

@@ -160,3 +160,36 @@ def test_bad_inputs_raise_clear_errors():
         al.update(np.zeros(3), np.zeros(4))
     with pytest.raises(ProblemError, match="mu = 0; mu must be finite and > 0"):
         WheelAllocation(POS, R, 0, TAU)
+
+
+@pytest.mark.parametrize("lateral", [False, True])
+def test_update_returns_only_the_fields_that_changed(lateral):
+    al = WheelAllocation(POS, R, MU, TAU, lateral=lateral)
+    h = {"h"} if lateral else set()
+    assert set(al.update(np.array([50.0, 0.0, 5.0]), N_NOM)) == {"P", "b", "lb", "ub"} | h
+    lb0, P0 = al.problem.lb.copy(), al.problem.P.copy()
+    assert set(al.update(np.array([40.0, 0.0, -3.0]), N_NOM)) == {"b"}
+    np.testing.assert_array_equal(al.problem.lb, lb0)
+    np.testing.assert_array_equal(al.problem.P, P0)
+    # a given feedforward moves the torque bounds: always reported, even when repeated
+    # (a controller that updates twice in one tick passes the second call's dict on)
+    ff = np.array([1.0, -1.0, 0.5, 0.0])
+    for _ in range(2):
+        assert (
+            set(al.update(np.array([40.0, 0.0, -3.0]), N_NOM, feedforward=ff))
+            == {"b", "lb", "ub"} | h
+        )
+    assert set(al.update(np.array([40.0, 0.0, -3.0]), N_NOM, np.full(4, 2.0))) == {"P", "b"}
+    N = N_NOM.copy()
+    N[2] = 0.0
+    assert set(al.update(np.zeros(3), N, np.full(4, 2.0))) == {"P", "b", "lb", "ub"} | h
+    assert al.problem.lb[2] == al.problem.ub[2] == 0.0
+
+
+def test_lists_and_arrays_give_the_same_problem():
+    a, b = WheelAllocation(POS, R, MU, TAU), WheelAllocation(POS, R, MU, TAU)
+    fy, ff = [1.0, 2.0, -1.0, 0.0], [0.1, 0.2, 0.3, 0.4]
+    a.update(np.array([30.0, 0.0, 4.0]), N_NOM, np.ones(4), np.array(fy), np.array(ff))
+    b.update([30, 0, 4], N_NOM.tolist(), [1, 1, 1, 1], fy, ff)
+    for f in ("P", "b", "lb", "ub"):
+        np.testing.assert_array_equal(getattr(a.problem, f), getattr(b.problem, f))

@@ -149,3 +149,31 @@ def test_bad_inputs_raise_clear_errors():
         ProblemError, match="torque_map given but the formulation has no torque_limits"
     ):
         fp.update(np.zeros(6), POS, torque_map=np.zeros((12, 12)))
+
+
+def test_update_returns_only_the_fields_that_changed():
+    fp = FrictionPyramid(
+        4, MU, FZ_MIN, FZ_MAX, torque_limits=(np.full(12, -20.0), np.full(12, 20.0))
+    )
+    G0, h0 = fp.problem.G.copy(), fp.problem.h.copy()
+    assert set(fp.update(np.array([0, 0, 100.0, 0, 0, 0]), POS)) == {"P", "q"}
+    P0 = fp.problem.P.copy()
+    assert set(fp.update(np.array([5.0, 0, 90.0, 0, 1, 0]))) == {"q"}  # positions held
+    np.testing.assert_array_equal(fp.problem.P, P0)
+    np.testing.assert_array_equal(fp.problem.G, G0)
+    np.testing.assert_array_equal(fp.problem.h, h0)
+    T = np.random.default_rng(3).normal(size=(12, 12))
+    assert set(fp.update(np.zeros(6), torque_map=T)) == {"G", "q"}
+    np.testing.assert_array_equal(fp.problem.h, h0)  # h never changes
+
+
+def test_lists_and_arrays_give_the_same_problem():
+    a, b = FrictionPyramid(4, MU), FrictionPyramid(4, MU)
+    w = [3.0, -2.0, 120.0, 0.5, -1.0, 0.2]
+    a.update(np.array(w), POS)
+    b.update(w, POS.tolist())
+    for f in ("P", "q", "G", "h"):
+        np.testing.assert_array_equal(getattr(a.problem, f), getattr(b.problem, f))
+    with pytest.raises(ProblemError, match="wrench has a non-finite entry"):
+        a.update(np.array([np.nan, 0, 0, 0, 0, 0]), POS)
+    np.testing.assert_array_equal(a.problem.q, b.problem.q)  # nothing written on an error

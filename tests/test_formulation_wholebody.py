@@ -147,3 +147,28 @@ def test_bad_inputs_raise_clear_errors():
     wb = WholeBodyID(MODEL, FEET, torque_limits=TAU_MAX)
     with pytest.raises(ProblemError, match=r"stance has shape \(3,\); expected \(4,\)"):
         wb.update(ROBOT.q0, np.zeros(MODEL.nv), wb.zero_tasks(), np.ones(3, dtype=bool))
+
+
+def test_contact_schedule_bounds_follow_the_stance_and_fields_are_all_returned():
+    wb = WholeBodyID(MODEL, FEET, mu=0.6, fz_min=0.5, torque_limits=TAU_MAX)
+    q, v = perturbed_state(7)
+    fields = wb.update(q, v, wb.zero_tasks(), np.array([True, False, True, True]))
+    assert set(fields) == {"P", "q", "G", "h", "A", "b", "lb", "ub"}
+    nv, nc, na = wb.nv, wb.n_contacts, wb.na
+    f1, s1 = slice(nv + 3, nv + 6), slice(nv + 3 * nc + 3, nv + 3 * nc + 6)
+    np.testing.assert_array_equal(wb.problem.lb[f1], 0.0)
+    assert np.isinf(wb.problem.lb[s1]).all()
+    np.testing.assert_array_equal(wb.problem.h[2 * na + 4 : 2 * na + 8], 1.0)
+    wb.update(q, v, wb.zero_tasks(), [True, True, True, True])  # a list is fine too
+    np.testing.assert_array_equal(wb.problem.lb[f1], (-np.inf, -np.inf, 0.5))
+    np.testing.assert_array_equal(wb.problem.lb[s1], 0.0)
+    np.testing.assert_array_equal(wb.problem.h[2 * na + 4 : 2 * na + 8], 0.0)
+    # the QP blocks equal Pinocchio's quantities
+    data = MODEL.createData()
+    pin.computeAllTerms(MODEL, data, q, v)
+    M = np.triu(data.M) + np.triu(data.M, 1).T
+    np.testing.assert_allclose(wb.problem.A[:6, :nv], M[:6], rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(wb.problem.G[:na, :nv], M[6:], rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(wb.problem.b[:6], -data.nle[:6], rtol=1e-14, atol=1e-14)
+    with pytest.raises(ProblemError, match="task shapes"):
+        wb.set_tasks(wb.zero_tasks()._replace(posture=np.zeros(3)))

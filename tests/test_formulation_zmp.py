@@ -184,3 +184,20 @@ def test_bad_inputs_raise_clear_errors():
     ctl = PreviewController(MODEL, GAINS)
     with pytest.raises(ProblemError, match=r"expected \(161,\) = p_ref\(k..k\+NL\)"):
         ctl.control(np.zeros(3), 0.0, np.zeros(NL))
+
+
+def test_q_by_recursion_equals_the_condensed_product():
+    # update applies Zu' by a backward recursion on the model; check it against the matrix
+    N = 60
+    qp = PreviewZmpQP(cart_table(), N)
+    rng = np.random.default_rng(4)
+    x, u = rng.normal(size=3) * 0.05, 0.3
+    ref, lo = rng.normal(size=N) * 0.05, np.full(N, -0.1)
+    qp.update(x, u, ref, lo, np.full(N, 0.1))
+    p_free = qp._Z @ x
+    q = qp.cost_scale * qp.Qe * qp._Zu.T @ (p_free - ref) - qp._RD0 * u
+    np.testing.assert_allclose(qp.problem.q, q, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(qp.problem.h[N:], (p_free - lo) * qp._row_scale, rtol=1e-14)
+    b = PreviewZmpQP(cart_table(), N)
+    b.update(x.tolist(), u, ref.tolist(), lo.tolist(), [0.1] * N)
+    np.testing.assert_array_equal(b.problem.q, qp.problem.q)
