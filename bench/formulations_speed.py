@@ -115,6 +115,34 @@ def bench_wholebody(name: str, feet: list[str], ticks: int) -> Timing:
     return run(wb, lambda k: (qs[k % 64], vs[k % 64], tasks, stance), ticks)
 
 
+def pinocchio_floor(name: str, feet: list[str], ticks: int) -> float:
+    """Median [us] of the Pinocchio calls alone of one whole-body update (same states).
+
+    ``computeAllTerms``, ``centerOfMass`` at the acceleration level and per contact
+    ``getFrameJacobian`` + ``getFrameClassicalAcceleration``: what ``WholeBodyID.update``
+    cannot go below with these algorithms.
+    """
+    robot = example_robot_data.load(name)
+    model = robot.model
+    data = model.createData()
+    fids = [model.getFrameId(f) for f in feet]
+    rng = np.random.default_rng(1)
+    qs = [pin.integrate(model, robot.q0, rng.normal(scale=0.01, size=model.nv)) for _ in range(64)]
+    vs = rng.normal(scale=0.05, size=(64, model.nv))
+    lwa, acc = pin.LOCAL_WORLD_ALIGNED, pin.KinematicLevel.ACCELERATION
+    t = np.empty(ticks)
+    for k in range(ticks):
+        q, v = qs[k % 64], vs[k % 64]
+        t0 = time.perf_counter()
+        pin.computeAllTerms(model, data, q, v)
+        pin.centerOfMass(model, data, acc, False)
+        for fid in fids:
+            pin.getFrameJacobian(model, data, fid, lwa)
+            pin.getFrameClassicalAcceleration(model, data, fid, lwa)
+        t[k] = time.perf_counter() - t0
+    return float(np.median(t) * 1e6)
+
+
 def bench_zmp(ticks: int) -> Timing:
     model = cart_table()
     N = 160
@@ -166,6 +194,15 @@ def main() -> None:
     print("us per tick, medians: update = Formulation.update (Pinocchio included); solver = daqp's")
     print(
         "solve call; tick = update + Backend.update + Backend.solve (validation, residual check)."
+    )
+    floors = {
+        "solo12": pinocchio_floor("solo12", ["FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"], n),
+        "talos": pinocchio_floor("talos", ["left_sole_link", "right_sole_link"], n),
+    }
+    print(
+        "Pinocchio calls alone of a whole-body update (computeAllTerms, centerOfMass, per "
+        "contact getFrameJacobian + getFrameClassicalAcceleration): "
+        + ", ".join(f"{k} {v:.1f} us" for k, v in floors.items())
     )
 
 

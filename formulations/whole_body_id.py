@@ -44,7 +44,8 @@ from formulations.formulation import Formulation
 from workbench.errors import ProblemError
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
-_ND, _F64 = np.ndarray, np.dtype(np.float64)
+_ACC = pin.KinematicLevel.ACCELERATION
+_ND, _F64, _BOOL = np.ndarray, np.dtype(np.float64), np.dtype(np.bool_)
 
 
 def _f64(x: object) -> np.ndarray:
@@ -246,6 +247,8 @@ class WholeBodyID(Formulation):
         self._stance = np.ones(nc, dtype=bool)
         self._bounds_set = False  # the schedule's bounds are written on the first update
         self._frames = list(zip(self.frame_ids, self._Jframes, self._acc, strict=True))
+        self._q_shape, self._v_shape = (model.nq,), (nv,)
+        self._views_of: object = None  # the Data whose views _data_views cached
         self._diag_v[:] = self.w.reg
         self._diag_v[3:6] += self.w.orientation
         self._diag_v[6:] += self.w.posture
@@ -283,33 +286,34 @@ class WholeBodyID(Formulation):
             ProblemError: shapes that disagree.
         """
         model, data = self.model, self.data
-        if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != (model.nq,):
+        if type(q) is not _ND or q.dtype is not _F64 or q.shape != self._q_shape:
             q = array("q", q, (model.nq,))
-        if type(v) is not np.ndarray or v.dtype != np.float64 or v.shape != (self.nv,):
+        if type(v) is not _ND or v.dtype is not _F64 or v.shape != self._v_shape:
             v = array("v", v, (self.nv,))
         if not _kernels.finite2(q, v):
             array("q", q, (model.nq,))
             array("v", v, (self.nv,))
             raise AssertionError("finite2 rejected a state that the validation accepts")
-        if type(stance) is not np.ndarray or stance.dtype != np.bool_:
+        if type(stance) is not _ND or stance.dtype is not _BOOL:
             stance = np.asarray(stance, dtype=bool)
-        if stance.shape != (self.n_contacts,):
+        if stance.shape != self._stance.shape:
             raise ProblemError(
                 f"stance has shape {stance.shape}; expected ({self.n_contacts},), one per contact",
                 field="stance",
             )
+        if data is not self._views_of:
+            self._data_views()
         # computeAllTerms: M (upper triangle), nle, joint Jacobians, CoM, Jcom, centroidal
         # map; its forward pass leaves data.a at zero vdot, the drift of the accelerations.
         pin.computeAllTerms(model, data, q, v)
-        pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
+        pin.centerOfMass(model, data, _ACC, False)
         gj, ga, lwa = pin.getFrameJacobian, pin.getFrameClassicalAcceleration, _LWA
         for fid, J, a in self._frames:
             J[...] = gj(model, data, fid, lwa)
             a[...] = ga(model, data, fid, lwa).linear
-        Jcom = data.Jcom
-        np.matmul(Jcom.T, Jcom, out=self._JtJ)
+        np.matmul(self._dJcomT, self._dJcom, out=self._JtJ)
         status = _kernels.wbid_update(
-            data.M, data.nle, stance, self._stance, self._bounds_set, self.torque_limits,
+            self._dM, self._dnle, stance, self._stance, self._bounds_set, self.torque_limits,
             self.w.com, self.fz_min, self.fz_max, self._work,
         )  # fmt: skip
         if status < 0:
@@ -332,7 +336,9 @@ class WholeBodyID(Formulation):
         Returns:
             ``{"q": ...}``.
         """
-        w, data = self.w, self.data
+        w = self.w
+        if self.data is not self._views_of:
+            self._data_views()
         com, ori, post, swing = tasks.com, tasks.orientation, tasks.posture, tasks.swing
         if not (
             type(com) is _ND and com.dtype is _F64 and type(ori) is _ND and ori.dtype is _F64
@@ -341,7 +347,7 @@ class WholeBodyID(Formulation):
         ):  # fmt: skip
             com, ori, post, swing = _f64(com), _f64(ori), _f64(post), _f64(swing)
         status = _kernels.wbid_tasks(
-            data.Jcom, data.acom[0], com, ori, post, swing, w.com, w.orientation, w.posture,
+            self._dJcom, self._dacom, com, ori, post, swing, w.com, w.orientation, w.posture,
             w.swing, self._q,
         )  # fmt: skip
         if status != _kernels.OK:
@@ -352,6 +358,14 @@ class WholeBodyID(Formulation):
                 field="tasks",
             )
         return {"q": self._q}
+
+    def _data_views(self) -> None:
+        """Numpy views of ``self.data``'s M, nle, Jcom and acom (they alias its memory, so
+        they follow every Pinocchio call; each attribute access would build a new view).
+        Refreshed whenever ``self.data`` is another object; the old one is kept alive."""
+        data = self._views_of = self.data
+        self._dM, self._dnle, self._dJcom = data.M, data.nle, data.Jcom
+        self._dJcomT, self._dacom = self._dJcom.T, data.acom[0]
 
     def command(self, x: np.ndarray) -> WholeBodyCommand:
         """Torques, accelerations and forces of a QP solution."""
