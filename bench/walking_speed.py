@@ -1,9 +1,12 @@
 """Speed of preview-ZMP walking (001): real-time factor of level walking per robot and planner.
 
-Run: ``.venv/bin/python bench/walking_speed.py [--duration S] [--robots minihumanoid talos]``.
-Prints one row per robot x planner x backend: status, simulated time, wall time, real-time
-factor (simulated / wall), median and p95 controller time per 1 ms tick, and the
-ZMP tracking error, as a long-format CSV on stdout. BLAS is pinned to one thread: on a
+Run: ``.venv/bin/python bench/walking_speed.py [--duration S] [--robots minihumanoid talos]
+[--repeat N]``. Prints one row per robot x planner x backend: status, simulated time, wall
+time, real-time factor (simulated / wall), median and p95 controller time per 1 ms tick,
+and the ZMP tracking error, as a long-format CSV on stdout; with ``--repeat N`` the fastest
+of N runs (on a shared machine the others measure the neighbours' load). The walk has
+``--n-steps`` steps (4), of 0.6 s on minihumanoid and 0.8 s on talos (CoM plan at T = 10
+and 5 ms), after a stand of 0.5 and 1.2 s. BLAS is pinned to one thread: on a
 loaded 2-core machine a multithreaded BLAS made one 1300 x 481 matrix-vector product
 (the residual check of the 160-step ZMP QP) 50x slower.
 """
@@ -35,6 +38,8 @@ def main() -> None:
     ap.add_argument("--robots", nargs="+", default=["minihumanoid", "talos"])
     ap.add_argument("--planners", nargs="+", default=["lq", "qp"])
     ap.add_argument("--backend", default="daqp")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per row; the fastest is kept")
+    ap.add_argument("--n-steps", type=int, default=4)
     args = ap.parse_args()
     print(f"# {platform.processor() or platform.machine()}, python {platform.python_version()}, "
           f"{args.backend} {solvers.version(args.backend)}", file=sys.stderr)  # fmt: skip
@@ -42,8 +47,12 @@ def main() -> None:
     out.writeheader()
     for robot in args.robots:
         for planner in args.planners:
-            res = sims.run("humanoid-walk", controller=planner, backend=args.backend,
-                           duration=args.duration, robot=robot, n_steps=4)  # fmt: skip
+            runs = [
+                sims.run("humanoid-walk", controller=planner, backend=args.backend,
+                         duration=args.duration, robot=robot, n_steps=args.n_steps)
+                for _ in range(max(args.repeat, 1))
+            ]  # fmt: skip
+            res = max(runs, key=lambda r: r.metrics.get("realtime_factor", 0.0))
             m = res.metrics
             row = {"robot": robot, "planner": planner, "backend": args.backend,
                    "status": res.status}  # fmt: skip

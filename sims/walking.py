@@ -10,6 +10,11 @@
   through the position-to-torque converter (:mod:`sims.servo_converter`), ``open``
   (datasheet gain) or ``adaptive``.
 
+Robots: ``minihumanoid`` (001's scale: 1.5 kg, zc 0.165 m, T = 10 ms, 0.6 s steps of
+4 cm) and ``talos`` (90 kg, zc 0.8 m, T = 5 ms, 0.8 s steps of 15 cm after a 1.2 s
+stand, preview 1.2 s); the gait can be changed per run (``step_length``,
+``step_duration``, ``double_support``, ``com_height``).
+
 Controllers: the CoM planner, ``lq`` (16) or ``qp`` (constrained), for the first three;
 ``open`` / ``adaptive`` converters for ``humanoid-servo`` (its planner is an option).
 The whole-body QP runs at 1 kHz on the run's backend; the CoM plan every ``T``.
@@ -17,6 +22,7 @@ The whole-body QP runs at 1 kHz on the run's backend; the CoM plan every ``T``.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +43,7 @@ from sims.walking_controller import WalkingController, make_plan, standing_pose
 from sims.walking_plant import (
     WALKERS,
     GroundFrame,
+    WalkerSpec,
     build_physics,
     dead_zone,
     ground_rotation,
@@ -87,6 +94,10 @@ class WalkingParams:
             acceleration tasks for every robot's weight.
         momentum_weight: the whole-body QP's angular-momentum task, relative to the CoM
             task in ZMP terms (0: off; :class:`sims.walking_controller.SoleContactWBID`).
+        step_length: [m]; None: the walker's (:data:`sims.walking_plant.WALKERS`).
+        step_duration: single plus double support [s]; None: the walker's.
+        double_support: [s]; None: the walker's.
+        com_height: ``zc`` above the sole plane (along its normal) [m]; None: the walker's.
     """
 
     robot: str = "minihumanoid"
@@ -104,6 +115,16 @@ class WalkingParams:
     orientation_weight: float = 1.0
     force_weight: float | None = None
     momentum_weight: float = 1.0
+    step_length: float | None = None
+    step_duration: float | None = None
+    double_support: float | None = None
+    com_height: float | None = None
+
+    def walker(self) -> WalkerSpec:
+        """The robot's :class:`WalkerSpec` with this run's gait overrides."""
+        gait = ("step_length", "step_duration", "double_support", "com_height")
+        changes = {k: getattr(self, k) for k in gait if getattr(self, k) is not None}
+        return dataclasses.replace(WALKERS[self.robot], **changes)
 
 
 class HumanoidWalk(Scenario):
@@ -117,6 +138,8 @@ class HumanoidWalk(Scenario):
     control_period: ClassVar[float] = 0.001
     Params: ClassVar[type] = WalkingParams
     defaults: ClassVar[dict[str, object]] = {}
+    robot_defaults: ClassVar[dict[str, dict[str, object]]] = {}
+    """Per robot, defaults over ``defaults`` (options given to the run still win)."""
     servo: ClassVar[bool] = False
 
     params: WalkingParams
@@ -124,13 +147,14 @@ class HumanoidWalk(Scenario):
     def __init__(self, controller: str | None = None, backend: str = "daqp",
                  settings: object = "mid", duration: float | None = None,
                  **options: object) -> None:  # fmt: skip
-        merged = {**self.defaults, **options}
+        robot = str(options.get("robot", WalkingParams.robot))
+        merged = {**self.defaults, **self.robot_defaults.get(robot, {}), **options}
         super().__init__(controller, backend, settings, duration, **merged)
         p = self.params
         if p.robot not in WALKERS:
             raise ScenarioError(f"unknown walker {p.robot!r}; valid: {', '.join(WALKERS)}")
         if duration is None:  # the default is minihumanoid's; others take as much longer
-            end = make_plan(WALKERS[p.robot], p.n_steps).t[-1]
+            end = make_plan(p.walker(), p.n_steps).t[-1]
             self.duration += end - make_plan(WALKERS["minihumanoid"], p.n_steps).t[-1]
         if p.planner not in PLANNERS:
             raise ScenarioError(f"unknown planner {p.planner!r}; valid: {', '.join(PLANNERS)}")
@@ -144,7 +168,7 @@ class HumanoidWalk(Scenario):
         """The robot on level or sloped ground, torque motors or position servos."""
         p = self.params
         self.robot = robots.load(p.robot)
-        self.walker = WALKERS[p.robot]
+        self.walker = p.walker()
         self.Rg = ground_rotation(p.slope_deg)
         kp = None
         if self.servo:
@@ -380,6 +404,12 @@ class HumanoidSlope(HumanoidWalk):
     name: ClassVar[str] = "humanoid-slope"
     summary: ClassVar[str] = "001: preview-ZMP walking on a 20 deg slope (Fig. 7)"
     defaults: ClassVar[dict[str, object]] = {"slope_deg": 20.0}
+    # Upright in the world on a 20 deg slope, talos' CoM stands zc tan(20 deg) = 0.29 m
+    # uphill of the ZMP: with 0.15 m steps at zc = 0.8 m the rear leg straightens (knee at
+    # its 0 limit) before lift-off. 0.10 m steps at zc = 0.75 m keep both knees bent.
+    robot_defaults: ClassVar[dict[str, dict[str, object]]] = {
+        "talos": {"step_length": 0.10, "com_height": 0.75},
+    }
 
 
 class HumanoidPush(HumanoidWalk):

@@ -13,9 +13,15 @@ sole-corner contacts, friction pyramids and torque limits. Per control tick (1 m
    velocity (height held at ``zc``); base upright in the world (on a slope, tilted in
    the ground frame); each swing-foot corner on a minimum-jerk step with a
    ``64 h s^3 (1 - s)^3`` lift (which fixes the foot's position and orientation); the
-   standing posture, weakly;
+   standing posture, weakly; the centroidal angular momentum damped
+   (:class:`SoleContactWBID`), so that the ZMP follows the CoM plan;
 3. the QP, on the stance schedule of the plan, gives the torques; the joints' viscous
-   damping of the plant is added (Pinocchio does not model it).
+   damping of the plant is added (Pinocchio does not model it), in Pinocchio's joint
+   order (MuJoCo orders talos' joints differently).
+
+Weights that carry units of force are scaled by the robot's weight (see
+:data:`sims.walking.FORCE_WEIGHT`), so the same tasks serve the 1.5 kg minihumanoid and
+the 90 kg talos.
 
 Everything is expressed in the ground frame (:class:`sims.walking_plant.GroundFrame`):
 on a slope the controller's Pinocchio model gets the tilted gravity.
@@ -232,6 +238,8 @@ class SoleContactWBID(WholeBodyID):
         self._sc_zero_a = np.zeros(self.nv)
         self._sc_ldot_drift = np.zeros(3)
         self._sc_ldot_ref = np.zeros(3)
+        s0 = self.nv + 3 * self.n_contacts
+        self._sc_diag = (np.arange(s0, s0 + 3 * self.n_contacts),) * 2  # slack block diagonal
         self._sc_ready = True
 
     def update(
@@ -253,15 +261,11 @@ class SoleContactWBID(WholeBodyID):
             Ag = self.data.Ag[3:6]
             Pvv = self._P[self._iv, self._iv]
             Pvv += self.momentum_weight * (Ag.T @ Ag)
-        s0 = self.nv + 3 * self.n_contacts
-        for i in range(self.n_contacts):
-            w = self.contact_weight if stance[i] else self.w.swing
-            self._sc_w[3 * i : 3 * i + 3] = w
-            if stance[i]:
-                self._lb[s0 + 3 * i : s0 + 3 * i + 3] = -np.inf
-                self._ub[s0 + 3 * i : s0 + 3 * i + 3] = np.inf
-        ps = self._P[self._is, self._is]
-        ps[np.diag_indices(3 * self.n_contacts)] = self._sc_w
+        rows = np.repeat(np.asarray(stance, dtype=bool), 3)
+        np.copyto(self._sc_w, np.where(rows, self.contact_weight, self.w.swing))
+        self._lb[self._is][rows] = -np.inf  # the base fixed the stance slacks at zero
+        self._ub[self._is][rows] = np.inf
+        self._P[self._sc_diag] = self._sc_w
         return fields
 
     def set_tasks(self, tasks: Tasks) -> dict[str, np.ndarray]:
