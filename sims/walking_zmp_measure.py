@@ -108,29 +108,31 @@ class SoleSensors:
                 )
             self.l1[k], self.l2[k] = half
         self.Rg = np.asarray(ground_rotation, dtype=float)
-        self._local = np.zeros((self.n_feet, 2))
-        self._force = np.zeros(self.n_feet)
 
     def corner_forces(self, data: mujoco.MjData) -> np.ndarray:
         """(n_feet, 4) corner normal forces f1..f4 [N]."""
         return data.sensordata[self.adr]
 
     def measure(self, data: mujoco.MjData) -> ZmpMeasurement:
-        """The measured ZMP (12) of every sole and their force-weighted combination."""
+        """The measured ZMP (12) of every sole and their force-weighted combination.
+
+        :func:`zmp_eq12` for all soles at once (same numbers, fewer numpy calls per tick).
+        """
         f = self.corner_forces(data)
-        zmp = np.zeros(3)
-        total = 0.0
-        for k in range(self.n_feet):
-            px, py = zmp_eq12(f[k], self.l1[k], self.l2[k])
-            self._local[k] = px, py
-            fk = float(f[k].sum())
-            self._force[k] = fk
-            site = self.sole_sites[k]
-            R = data.site_xmat[site].reshape(3, 3)
-            zmp += fk * (data.site_xpos[site] + R[:, 0] * px + R[:, 1] * py)
-            total += fk
-        point = self.Rg.T @ zmp / total if total > 0.0 else np.full(3, np.nan)
-        return ZmpMeasurement(point[:2].copy(), self._local.copy(), self._force.copy())
+        total = f.sum(axis=1)
+        loaded = total > 0.0
+        inv = np.divide(1.0, total, out=np.zeros_like(total), where=loaded)
+        px = self.l1 * (f[:, 1] + f[:, 3] - f[:, 0] - f[:, 2]) * inv
+        py = self.l2 * (f[:, 0] + f[:, 1] - f[:, 2] - f[:, 3]) * inv
+        R = data.site_xmat[self.sole_sites].reshape(-1, 3, 3)
+        points = data.site_xpos[self.sole_sites] + R[:, :, 0] * px[:, None]
+        points += R[:, :, 1] * py[:, None]
+        force = float(total.sum())
+        if force > 0.0:
+            zmp = (self.Rg.T @ (total @ points / force))[:2]
+        else:
+            zmp = np.full(2, np.nan)
+        return ZmpMeasurement(zmp, np.stack([px, py], axis=1), total)
 
 
 class ContactZmp:
