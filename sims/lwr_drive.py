@@ -7,6 +7,20 @@ and wheel speed references of every leg; every 10 ms the low-level controllers
 (:mod:`sims.lwr_lowlevel`) turn them into voltages. The non-rigid joints are held at the
 wheeled-mode pose (joints 1 and 2 at 0, see :mod:`sims.lwr_plant`). A body velocity of
 exactly zero keeps the last hip angles ((3.12) has no angle for a wheel at rest).
+
+Two options, not in the thesis, for commands that change quickly (``lwr-ward-avoid``):
+
+- ``hysteresis``: the hip PD of Table 4.5 steers slowly (a time constant of about 0.7 s:
+  4 V/rad against the motor's back-emf ``k^2 / R = 4.8 N m s``); the hip angle keeps the
+  representation (``theta`` or ``theta -+ pi`` with the wheel speed reversed, the latter
+  held at the +-90 deg limit when within ``FLIP_HYSTERESIS`` of it) nearest the present
+  reference, so that a lateral command whose ``v_x`` changes sign does not swing a wheel
+  through 180 deg while it keeps driving;
+- ``accel``: the wheels' ground-speed references change by at most ``accel`` [m/s^2].
+  A step of a wheel reference goes through the feedforward Kf straight to the motor:
+  0.3 m/s (6 rad/s) is 3.3 V, 0.9 N m at the wheel, 17 N at the contact and about 5 N m on
+  the non-rigid joints above it, beyond their springs' range (0.35 rad x 11.92 N m/rad =
+  4.2 N m); repeated, the joints' controllers saturate, the legs fold and the robot tips.
 """
 
 from __future__ import annotations
@@ -15,9 +29,13 @@ import numpy as np
 
 from formulations.omni_kinematics import OmniKinematics
 from sims.lwr_lowlevel import K_TUNED, LowLevel
-from sims.lwr_plant import WHEEL_RADIUS, LwrPlant, wheel_positions
+from sims.lwr_plant import CONTROL_PERIOD, WHEEL_RADIUS, LwrPlant, wheel_positions
 from sims.lwr_tracking import BodyVelocity
 from sims.scenario import Physics
+
+FLIP_HYSTERESIS = 0.35
+"""How far beyond the +-90 deg hip limit [rad] a wheel direction may be and still be
+held at the limit rather than flipped by 180 deg (``hysteresis``)."""
 
 
 class WheeledDrive:
@@ -26,19 +44,42 @@ class WheeledDrive:
     Args:
         plant: index maps of the compiled plant.
         ss_gains: K of the non-rigid joints ((4.9) by default).
+        hysteresis: keep the hip representation nearest the present reference.
+        accel: bound on the change of a wheel's ground-speed reference [m/s^2], applied
+            every 10 ms (None: steps, as the thesis).
     """
 
-    def __init__(self, plant: LwrPlant, ss_gains: np.ndarray = K_TUNED) -> None:
+    def __init__(self, plant: LwrPlant, ss_gains: np.ndarray = K_TUNED,
+                 hysteresis: bool = False, accel: float | None = None) -> None:  # fmt: skip
         self.kinematics = OmniKinematics(wheel_positions(), WHEEL_RADIUS)
         self.low = LowLevel(plant, ss_gains)
+        self.hysteresis = hysteresis
+        self._step = None if accel is None else accel * CONTROL_PERIOD / WHEEL_RADIUS
+        self._target = np.zeros(len(self.kinematics.positions))
 
     def set_velocity(self, cmd: BodyVelocity) -> None:
         """New hip and wheel references from a body velocity (one motion period)."""
         w = self.kinematics.wheel_commands(cmd.v, cmd.v_n, cmd.omega)
-        if cmd.v or cmd.v_n or cmd.omega:
+        rate = w.rate
+        if (cmd.v or cmd.v_n or cmd.omega) and self.hysteresis:
+            lim = self.kinematics.hip_limit
+            other = w.angle - np.where(w.angle >= 0, np.pi, -np.pi)  # the same line, reversed
+            held = np.clip(other, -lim, lim)
+            cur = self.low.hip_ref
+            use = (np.abs(other - held) <= FLIP_HYSTERESIS) & (
+                np.abs(held - cur) < np.abs(w.angle - cur)
+            )
+            self.low.hip_ref[:] = np.where(use, held, w.angle)
+            rate = np.where(use, -w.rate, w.rate)
+        elif cmd.v or cmd.v_n or cmd.omega:
             self.low.hip_ref[:] = w.angle
-        self.low.wheel_ref[:] = w.rate
+        self._target[:] = rate
+        if self._step is None:
+            self.low.wheel_ref[:] = rate
 
     def __call__(self, physics: Physics) -> np.ndarray:
         """The 16 voltages of this 10 ms period."""
+        if self._step is not None:
+            ref = self.low.wheel_ref
+            ref += np.clip(self._target - ref, -self._step, self._step)
         return self.low(physics)

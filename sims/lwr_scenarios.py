@@ -332,16 +332,34 @@ OBSTACLES = ((1.3, 0.04), (2.6, 0.06))
 Fig. 4.24 gives their positions only as a picture; these are chosen on a straight run."""
 
 
+@dataclass(frozen=True)
+class ClimbParams(TrackingParams):
+    """Options of ``lwr-climb`` (besides the tracking ones).
+
+    Attributes:
+        heights: heights of obstacles 1 and 2 [m] (4 and 6 cm in section 4.6.2).
+    """
+
+    heights: tuple[float, float] = (OBSTACLES[0][1], OBSTACLES[1][1])
+
+
 class LwrClimb(LwrWheeled):
     """Section 4.6.2: straight over two 0.200 x 0.400 m obstacles, 4 and 6 cm high."""
 
     name: ClassVar[str] = "lwr-climb"
     summary: ClassVar[str] = "002 4.6.2: climb 4 cm and 6 cm obstacles in wheeled mode"
     default_duration: ClassVar[float] = 14.0
+    Params: ClassVar[type] = ClimbParams
+    params: ClimbParams
+
+    @property
+    def obstacles(self) -> tuple[tuple[float, float], ...]:
+        """Front face x [m] and height [m] of each obstacle."""
+        return tuple((x, h) for (x, _), h in zip(OBSTACLES, self.params.heights, strict=True))
 
     def world(self, spec: mujoco.MjSpec) -> None:
         """The two obstacles across the robot's path."""
-        for i, (x, h) in enumerate(OBSTACLES):
+        for i, (x, h) in enumerate(self.obstacles):
             world_geom(spec, spec.worldbody, f"obstacle{i + 1}", [0.1, 0.2, h / 2],
                        [x + 0.1, 0.0, h / 2], [0.8, 0.35, 0.2, 1.0])  # fmt: skip
 
@@ -358,9 +376,11 @@ class LwrClimb(LwrWheeled):
         out = super().metrics(columns)
         x = columns["pose"][:, 0]
         rear = x - 0.25 - 0.16
-        passed = [bool(np.any(rear > ox + 0.2)) for ox, _ in OBSTACLES]
+        passed = [bool(np.any(rear > ox + 0.2)) for ox, _ in self.obstacles]
         out["obstacles_passed"] = float(sum(passed))
-        beyond = rear > OBSTACLES[-1][0] + 0.2
+        out["first_obstacle_passed"] = float(passed[0])
+        out["second_obstacle_passed"] = float(passed[1])
+        beyond = rear > self.obstacles[-1][0] + 0.2
         t = columns["t"] + self.control_period
         out["time_past_obstacles"] = float(t[np.argmax(beyond)]) if beyond.any() else float("nan")
         out["max_height_change"] = float(np.max(columns["height"]) - columns["height"][0])

@@ -30,9 +30,10 @@ import numpy as np
 
 import solvers
 from formulations.cbf_safety_filter import CbfSafetyFilter
-from sims.lwr_plant import MOTION_PERIOD, world_geom
+from sims.lwr_drive import WheeledDrive
+from sims.lwr_plant import MOTION_PERIOD, PlanarPose, world_geom
 from sims.lwr_scenarios import LwrWheeled, TrackingParams
-from sims.lwr_tracking import BodyVelocity, PathTracker, TrackerOutput, Trajectory
+from sims.lwr_tracking import BodyVelocity, Curve, PathTracker, TrackerOutput, Trajectory
 from sims.lwr_ward_map import (
     ROOMS,
     START,
@@ -234,17 +235,62 @@ class WardAvoidParams(WardParams):
         alpha: class-K gain of the barrier condition [1/s] (``alpha * 0.04 s <= 1``).
         people: number of people walking the corridor.
         static_obstacles: put the bed and the trolley on the path.
-        vn_max: bound on the nominal lateral speed [m/s] while the filter is acting (it was
-            at the last motion period): the P law (4.17) asks 7 m/s per
+        vn_max: bound on the nominal lateral speed [m/s]: the P law (4.17) asks 7 m/s per
             metre off the path, which, pressed against an obstacle beside the path, cancels
-            the forward speed that carries the filtered robot round it (a deadlock).
+            the forward speed that carries the filtered robot round it (a deadlock), and,
+            once an obstacle has pushed the robot half a metre off the path, swings the
+            slowly steered wheels from side to side until the robot tips over.
+        hysteresis: the drive keeps the hip representation nearest its reference instead
+            of swinging a wheel through 180 deg (:class:`sims.lwr_drive.WheeledDrive`).
+        lag: the robot's velocity follows the command this late [s] (steering and the
+            wheel PI loop): the filter takes ``lag`` times the measured speed towards each
+            obstacle off its gap, the distance covered before a new command takes hold.
+            Off by default: fed back from the measured velocity, 0.5 s made the robot
+            stop and go at doors and corners (it tipped on two seeds of four); the lag is
+            taken instead in ``alpha`` (1/s, below ``1 / (4 tau)`` for the 0.2-0.25 s
+            the wheel loop and the 40 ms hold take) and in ``lag_margin``.
+        lag_margin: extra margin the filter keeps [m] for what ``lag`` does not cover.
+        tangential: share of the blocked part of the nominal velocity turned along the
+            obstacle (0 to 1) within ``tangential_range`` of its margin: the way round an
+            obstacle (a person) straight ahead, where the plain filter stops (the CBF-QP's
+            local minimum).
+        tangential_range: [m].
+        accel: the drive's bound on the change of the wheels' speed references [m/s^2].
+        yaw_accel: bound on the change of the nominal yaw rate [rad/s^2]: the PD law
+            (4.36) with its derivative over one 40 ms period, saturated at ``omega_max``
+            far off the path, otherwise swings the yaw rate between its bounds every few
+            periods, which the slowly steered wheels cannot follow (the legs fold). The
+            barriers do not depend on the yaw rate, so this does not touch safety.
+        capture: within this of the final target, or once past it, the omnidirectional
+            base drives straight at it (at most ``v_final``), where the line law (4.17)
+            would pass beside it when the filter has pushed the robot off the line.
     """
 
     clearance: float = 0.10
-    alpha: float = 2.0
+    alpha: float = 1.0
     people: int = 3
     static_obstacles: bool = True
-    vn_max: float = 0.2
+    vn_max: float = 0.25
+    hysteresis: bool = True
+    lag: float = 0.0
+    lag_margin: float = 0.05
+    omega_max: float = 1.0
+    v_max: float = 0.7
+    accel: float = 1.5
+    yaw_accel: float = 1.5
+    tangential: float = 1.0
+    tangential_range: float = 0.4
+    capture: float = 0.5
+
+
+STALL_TIME = 3.0
+"""[s] (see :meth:`LwrWardAvoid._unstick`)."""
+STALL_DISTANCE = 0.1
+"""[m]."""
+PATH_SIDE_MIN = 0.1
+"""An obstacle whose nearest point is this far off the path [m] is passed on the path's side."""
+CAPTURE_GAIN = 1.0
+"""Gain of the final approach [1/s]: speed ``min(v_final, gain * distance)``."""
 
 
 class LwrWardAvoid(LwrWard):
@@ -286,16 +332,117 @@ class LwrWardAvoid(LwrWard):
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
         """The ward run plus the filter QP, set up once on the backend."""
         super().initialize_episode(physics, random_state)
+        p = self.params
+        self.drive = WheeledDrive(self.plant, hysteresis=p.hysteresis, accel=p.accel)
         n_p = len(self.people.lanes)
         self.filter = CbfSafetyFilter(
             n_circles=n_p, n_segments=len(self.segments), robot_radius=ROBOT_RADIUS,
-            margin=self.params.clearance, alpha=self.params.alpha, v_max=1.0, omega_max=2.0,
+            margin=p.clearance + p.lag_margin, alpha=p.alpha, v_max=p.v_max,
+            omega_max=p.omega_max,
         )  # fmt: skip
         self.qp = solvers.get_backend(self.backend, settings=self.settings)
         self._mocap = [int(physics.model.body(f"person{i}").mocapid[0]) for i in range(n_p)]
         self._qp_set = False
         self._active = False
+        self._side: dict[int, float] = {}
+        self._trail: list[tuple[float, float]] = []
+        self.stalls = 0
         self._qp = Command(np.zeros(0))
+
+    def _gaps(self, p: np.ndarray, circles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gaps to the filter's margin [m] (walls to their faces) and unit gradients."""
+        h, grad = self.filter.barriers(p, circles, self.segments)
+        h[len(circles):] -= self.seg_offset
+        return h, grad
+
+    def _capture(self, pose: PlanarPose, cmd: BodyVelocity) -> BodyVelocity | None:
+        """Straight at the final target once within ``capture`` of it or past it."""
+        tr = self.tracker
+        if tr.done or tr.segment != len(tr.path) - 1:
+            return None
+        final = tr.path[-1]
+        err = final.errors(pose)
+        if err.e_dist > self.params.capture and not final.passed(pose):
+            return None
+        to = final.target - np.array([pose.x, pose.y])
+        dist = float(np.hypot(*to))
+        speed = min(self.params.v_final, CAPTURE_GAIN * dist)
+        vw = to / max(dist, 1e-9) * speed
+        c, s = np.cos(pose.theta), np.sin(pose.theta)
+        return BodyVelocity(c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], cmd.omega)
+
+    def _go_round(self, pose: PlanarPose, cmd: BodyVelocity, circles: np.ndarray
+                  ) -> BodyVelocity:  # fmt: skip
+        """Turn the part of ``cmd`` that pushes into the nearest blocking obstacle along it.
+
+        Within ``tangential_range`` of an obstacle's margin, the share ``tangential *
+        (1 - gap / range)`` of the velocity component into it is added along its boundary.
+        The side: the one the planned path passes the obstacle on (the path of Table 4.15
+        runs beside the bed and the trolley); for an obstacle on the path (a person), the
+        side the command already leans to or, head-on, the side with more room. The side
+        is kept while the obstacle stays in range.
+        """
+        p = np.array([pose.x, pose.y])
+        rng, k = self.params.tangential_range, self.params.tangential
+        h, grad = self._gaps(p, circles)
+        for i in [i for i in self._side if h[i] > rng]:
+            del self._side[i]
+        c, s = np.cos(pose.theta), np.sin(pose.theta)
+        vw = np.array([c * cmd.v - s * cmd.v_n, s * cmd.v + c * cmd.v_n])
+        into = -(grad @ vw)
+        weight = np.clip(1.0 - h / rng, 0.0, 1.0) * np.maximum(into, 0.0)
+        i = int(np.argmax(weight))
+        if k <= 0 or weight[i] <= 0:
+            return cmd
+        t = np.array([-grad[i, 1], grad[i, 0]])
+        if i not in self._side:
+            self._side[i] = self._pick_side(p, i, t, vw, circles)
+        vw = vw + k * weight[i] * self._side[i] * t
+        return BodyVelocity(c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], cmd.omega)
+
+    def _unstick(self, pose: PlanarPose) -> None:
+        """Go round the other way after ``STALL_TIME`` with less than ``STALL_DISTANCE`` made.
+
+        The side picked for an obstacle can lead into a corner (another obstacle, a wall,
+        a person standing aside there); the filter then holds the robot still.
+        """
+        self._trail.append((pose.x, pose.y))
+        n = round(STALL_TIME / MOTION_PERIOD)
+        if len(self._trail) <= n:
+            return
+        self._trail = self._trail[-n - 1 :]
+        moved = float(np.hypot(self._trail[-1][0] - self._trail[0][0],
+                               self._trail[-1][1] - self._trail[0][1]))  # fmt: skip
+        if moved < STALL_DISTANCE and self._side:
+            self._side = {i: -sd for i, sd in self._side.items()}
+            self._trail = self._trail[-1:]
+            self.stalls += 1
+
+    def _pick_side(self, p: np.ndarray, i: int, t: np.ndarray, vw: np.ndarray,
+                   circles: np.ndarray) -> float:  # fmt: skip
+        """+1 to go round obstacle ``i`` along ``t``, -1 along ``-t``."""
+        n_c = len(circles)
+        if i < n_c:
+            near = circles[i, :2]
+        else:
+            from formulations.cbf_safety_filter import closest_on_segments
+
+            near = closest_on_segments(p, self.segments[i - n_c : i - n_c + 1])[0]
+        traj = self.tracker.path[self.tracker.segment]
+        err = traj.errors(PlanarPose(float(near[0]), float(near[1]), 0.0))
+        # the path's normal at the obstacle, pointing from it to the path
+        a = err.alpha
+        normal = np.array([-np.sin(a), np.cos(a)]) * np.sign(err.dist)  # dist < 0: left
+        if isinstance(traj, Curve):
+            normal = np.sign(err.dist) * (near - np.array(traj.circle[:2])) / max(
+                float(np.hypot(*(near - np.array(traj.circle[:2])))), 1e-9)
+        if abs(err.dist) > PATH_SIDE_MIN and abs(float(t @ normal)) > 0.1:
+            return float(np.sign(t @ normal))
+        lean = float(t @ vw)
+        if abs(lean) > 0.3 * float(np.hypot(*vw)):
+            return float(np.sign(lean))
+        room = [float(np.min(self._gaps(p + 0.5 * sd * t, circles)[0])) for sd in (1, -1)]
+        return 1.0 if room[0] >= room[1] else -1.0
 
     def motion(self, physics: Physics, random_state: np.random.Generator,
                out: TrackerOutput) -> BodyVelocity:  # fmt: skip
@@ -305,28 +452,51 @@ class LwrWardAvoid(LwrWard):
         for i, mid in enumerate(self._mocap):
             physics.data.mocap_pos[mid, :2] = self.people.pos[i]
         cmd = out.command
-        if self._active:  # against an obstacle: limit the pull back to the path
-            cmd = cmd._replace(v_n=float(np.clip(cmd.v_n, -self.params.vn_max,
-                                                 self.params.vn_max)))  # fmt: skip
+        cmd = cmd._replace(v_n=float(np.clip(cmd.v_n, -self.params.vn_max, self.params.vn_max)))
         self._active = False
         if self.controller == "none":
             self._qp = Command(np.zeros(0))
             return cmd
         circles = self.people.circles()
+        speed = float(np.hypot(cmd.v, cmd.v_n))
+        w_prev = float(self._cmd.omega) if self._tick > 1 else 0.0
+        dw = self.params.yaw_accel * MOTION_PERIOD
+        cmd = cmd._replace(omega=float(np.clip(cmd.omega, w_prev - dw, w_prev + dw)))
+        v_top = self.params.v_max
+        if speed > v_top:  # the P law's lateral pull can ask for metres a second
+            cmd = cmd._replace(v=cmd.v * v_top / speed, v_n=cmd.v_n * v_top / speed)
+        captured = self._capture(pose, cmd)
+        if captured is not None:
+            cmd = captured
+        elif not out.done:
+            self._unstick(pose)
+            cmd = self._go_round(pose, cmd, circles)
         fields = self.filter.update(np.array(pose), np.array(cmd), circles, self.segments)
         # the filter measures to a wall's centre line: take off the half thickness
         n_c = len(circles)
         fields["h"][n_c:] -= self.filter.alpha * self.seg_offset
-        if n_c:  # moving people: + grad h' w
-            diff = np.array([pose.x, pose.y]) - circles[:, :2]
-            grad = diff / np.maximum(np.hypot(*diff.T), 1e-12)[:, None]
-            fields["h"][:n_c] -= np.einsum("ij,ij->i", grad, self.people.vel)
+        _, grad = self.filter.barriers(np.array([pose.x, pose.y]), circles, self.segments)
+        # moving people: + grad h' w, counted only when they come closer (a person walking
+        # away may stop at once, and the robot cannot)
+        toward = np.zeros(len(grad))
+        if n_c:
+            toward[:n_c] = np.maximum(np.einsum("ij,ij->i", grad[:n_c], self.people.vel), 0.0)
+            fields["h"][:n_c] -= toward[:n_c]
+        if self.params.lag > 0:  # the approach the lag carries on: off the gap
+            approach = np.maximum(toward - grad @ physics.data.qvel[0:2], 0.0)
+            fields["h"] -= self.filter.alpha * self.params.lag * approach
         if not self._qp_set:
             self.qp.setup(self.filter.problem)
             self._qp_set = True
         else:
             self.qp.update(**fields)
         sol = self.qp.solve()
+        if not sol.found and np.any(fields["h"] < 0):
+            # inside a margin and unable to leave it this period (the wheels point
+            # elsewhere): ask only not to go deeper
+            np.maximum(fields["h"], 0.0, out=fields["h"])
+            self.qp.update(h=fields["h"])
+            sol = self.qp.solve()
         self._qp = Command.from_solution(np.zeros(0), sol)
         if not sol.found:
             return BodyVelocity(0.0, 0.0, 0.0)
@@ -355,9 +525,11 @@ class LwrWardAvoid(LwrWard):
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
-        """The ward metrics plus ``filter_active_fraction`` (share of ticks filtered)."""
+        """The ward metrics plus ``filter_active_fraction`` (share of ticks filtered) and
+        ``side_flips`` (times a stalled robot turned to go round the other way)."""
         out = super().metrics(columns)
         out["filter_active_fraction"] = float(np.mean(columns["filter_active"]))
+        out["side_flips"] = float(self.stalls)
         return out
 
     def obstacle_tracks(self, columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:

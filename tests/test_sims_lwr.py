@@ -108,12 +108,61 @@ def test_ward_path_followed_without_touching_a_wall() -> None:
     assert m["min_clearance"] > 0.0
 
 
-def test_cbf_keeps_clearance_past_the_bed_and_people() -> None:
-    r = sims.run("lwr-ward-avoid", duration=25.0, seed=1)
+def test_cbf_ward_run_reaches_the_goal_past_bed_trolley_and_people() -> None:
+    r = sims.run("lwr-ward-avoid", duration=66.0, seed=3)
     c, m = r.columns, r.metrics
+    assert m["reached"] == 1.0  # within 3 cm of (0.710, 4.555)
+    assert m["time_to_target"] < 66.0  # 62.7 s; 62-88 s on seeds 0-5
     assert m["fallbacks"] == 0.0
-    assert m["filter_active_fraction"] > 0.05
     assert m["wall_contact_ticks"] == 0.0
-    assert np.min(c["clearance"]) > 0.0  # the covering disc never reaches anything
-    # past the bed (y from 6.10 to 8.20 beside the path) and still going south
-    assert np.min(c["pose"][:, 1]) < 6.0
+    assert m["filter_active_fraction"] > 0.05
+    # the covering disc keeps clear of everything; the 0.10 m margin itself is not kept
+    # on every seed (down to 0.04 m), see the README
+    assert m["min_clearance"] > 0.03
+    assert np.min(c["height"]) > 0.5  # standing: the legs did not fold
+    x, y = c["pose"][:, 0], c["pose"][:, 1]
+    beside = (x > -1.10) & (x < -0.30) & (y < 0.36)  # beside the trolley, in the south leg
+    assert beside.any()
+    assert np.min(y[beside]) > -1.30 + 0.45  # round its north side (the south is too narrow)
+
+
+def test_hysteresis_keeps_a_lateral_wheel_from_swinging_round() -> None:
+    from sims.lwr_drive import WheeledDrive
+    from sims.lwr_plant import LwrPlant, build
+    from sims.lwr_tracking import BodyVelocity
+
+    drive = WheeledDrive(LwrPlant(build()), hysteresis=True)
+    drive.set_velocity(BodyVelocity(0.01, 0.3, 0.0))  # left, a little forward
+    first = drive.low.hip_ref.copy()
+    drive.set_velocity(BodyVelocity(-0.01, 0.3, 0.0))  # left, a little back
+    assert np.allclose(drive.low.hip_ref, np.clip(first, -np.pi / 2, np.pi / 2), atol=0.1)
+    assert np.all(np.abs(drive.low.hip_ref - first) < 0.1)  # not swung by pi
+    thesis = WheeledDrive(LwrPlant(build()))
+    thesis.set_velocity(BodyVelocity(0.01, 0.3, 0.0))
+    thesis.set_velocity(BodyVelocity(-0.01, 0.3, 0.0))
+    assert np.all(np.abs(thesis.low.hip_ref - first) > 3.0)  # the thesis's flip
+
+
+def test_drive_bounds_the_wheel_reference_change() -> None:
+    from sims.lwr_drive import WheeledDrive
+    from sims.lwr_plant import LwrPlant, build
+    from sims.lwr_tracking import BodyVelocity
+
+    physics = build()
+    drive = WheeledDrive(LwrPlant(physics), accel=1.5)
+    drive.set_velocity(BodyVelocity(0.5, 0.0, 0.0))
+    drive(physics)
+    assert np.allclose(drive.low.wheel_ref, 1.5 * 0.01 / 0.05)  # one 10 ms step
+
+
+def test_climb_passes_4_cm_not_6_cm() -> None:
+    """4.6.2: the passive omni wheel (radius 5 cm) leads each front leg; over a 6 cm step
+    its contact is above its axle, so no push lifts it (the thesis climbs both)."""
+    m = sims.run("lwr-climb").metrics
+    assert m["first_obstacle_passed"] == 1.0  # 4 cm
+    assert m["second_obstacle_passed"] == 0.0  # 6 cm
+    r = sims.run("lwr-climb", heights=(0.03, 0.05))
+    low = r.metrics
+    assert low["obstacles_passed"] == 2.0  # up to the omni wheel's radius both pass
+    assert low["time_past_obstacles"] < 10.8  # thesis: 10.8 s for 4 and 6 cm
+    assert np.min(r.columns["height"]) > 0.5
