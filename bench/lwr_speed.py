@@ -29,7 +29,7 @@ def main() -> None:
     print(f"cpu: {platform.processor() or platform.machine()}, cores: {os.cpu_count()}, "
           f"load: {os.getloadavg()[0]:.2f}")  # fmt: skip
     print(f"{'scenario':16s} {'sim [s]':>8s} {'wall [s]':>9s} {'rt factor':>10s} {'reached':>8s}")
-    for name, duration in (("lwr-ward", 60.0), ("lwr-ward-avoid", 60.0)):
+    for name, duration in (("lwr-ward", 60.0), ("lwr-ward-avoid", 90.0)):
         rts, walls, reached = [], [], []
         for _ in range(args.repeat):
             m = sims.run(name, duration=duration, timestep=args.timestep).metrics

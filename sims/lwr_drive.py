@@ -57,25 +57,43 @@ class WheeledDrive:
         self._step = None if accel is None else accel * CONTROL_PERIOD / WHEEL_RADIUS
         self._target = np.zeros(len(self.kinematics.positions))
 
-    def set_velocity(self, cmd: BodyVelocity) -> None:
-        """New hip and wheel references from a body velocity (one motion period)."""
+    def plan(self, cmd: BodyVelocity) -> tuple[np.ndarray, np.ndarray]:
+        """The hip angle and wheel rate references [rad, rad/s] a body velocity gives."""
         w = self.kinematics.wheel_commands(cmd.v, cmd.v_n, cmd.omega)
-        rate = w.rate
-        if (cmd.v or cmd.v_n or cmd.omega) and self.hysteresis:
-            lim = self.kinematics.hip_limit
-            other = w.angle - np.where(w.angle >= 0, np.pi, -np.pi)  # the same line, reversed
-            held = np.clip(other, -lim, lim)
-            cur = self.low.hip_ref
-            use = (np.abs(other - held) <= FLIP_HYSTERESIS) & (
-                np.abs(held - cur) < np.abs(w.angle - cur)
-            )
-            self.low.hip_ref[:] = np.where(use, held, w.angle)
-            rate = np.where(use, -w.rate, w.rate)
-        elif cmd.v or cmd.v_n or cmd.omega:
-            self.low.hip_ref[:] = w.angle
-        self._target[:] = rate
+        if not (cmd.v or cmd.v_n or cmd.omega):
+            return self.low.hip_ref.copy(), w.rate
+        if not self.hysteresis:
+            return w.angle, w.rate
+        lim = self.kinematics.hip_limit
+        other = w.angle - np.where(w.angle >= 0, np.pi, -np.pi)  # the same line, reversed
+        held = np.clip(other, -lim, lim)
+        cur = self.low.hip_ref
+        use = (np.abs(other - held) <= FLIP_HYSTERESIS) & (
+            np.abs(held - cur) < np.abs(w.angle - cur)
+        )
+        return np.where(use, held, w.angle), np.where(use, -w.rate, w.rate)
+
+    def realized(self, cmd: BodyVelocity, hip: np.ndarray) -> np.ndarray:
+        """The body velocity ``(v, v_n, omega)`` the wheels give right after ``cmd``.
+
+        The wheels spin up in a few periods but turn in about a second: they run at the
+        commanded rates along the directions ``hip`` they point now (least squares over
+        the four wheels, ``OmniKinematics.body_velocity``).
+        """
+        _, rate = self.plan(cmd)
+        return self.kinematics.body_velocity(hip, rate * self.kinematics.wheel_radius)
+
+    def set_velocity(self, cmd: BodyVelocity, speed_scale: float = 1.0) -> None:
+        """New hip and wheel references from a body velocity (one motion period).
+
+        ``speed_scale`` (0 to 1) scales the wheel rates only: the hips still turn towards
+        ``cmd``.
+        """
+        angle, rate = self.plan(cmd)
+        self.low.hip_ref[:] = angle
+        self._target[:] = rate * speed_scale
         if self._step is None:
-            self.low.wheel_ref[:] = rate
+            self.low.wheel_ref[:] = self._target
 
     def __call__(self, physics: Physics) -> np.ndarray:
         """The 16 voltages of this 10 ms period."""

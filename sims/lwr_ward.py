@@ -261,6 +261,10 @@ class WardAvoidParams(WardParams):
             far off the path, otherwise swings the yaw rate between its bounds every few
             periods, which the slowly steered wheels cannot follow (the legs fold). The
             barriers do not depend on the yaw rate, so this does not touch safety.
+        steer_check: check the filtered command also as the wheels realise it at once
+            (commanded rates along the directions they point now,
+            :meth:`sims.lwr_drive.WheeledDrive.realized`) and scale the wheel rates down
+            until that meets every barrier row, while the hips turn.
         capture: within this of the final target, or once past it, the omnidirectional
             base drives straight at it (at most ``v_final``), where the line law (4.17)
             would pass beside it when the filter has pushed the robot off the line.
@@ -278,6 +282,7 @@ class WardAvoidParams(WardParams):
     v_max: float = 0.7
     accel: float = 1.5
     yaw_accel: float = 1.5
+    steer_check: bool = True
     tangential: float = 1.0
     tangential_range: float = 0.4
     capture: float = 0.5
@@ -345,6 +350,7 @@ class LwrWardAvoid(LwrWard):
         self._qp_set = False
         self._active = False
         self._side: dict[int, float] = {}
+        self._scale = 1.0
         self._trail: list[tuple[float, float]] = []
         self.stalls = 0
         self._qp = Command(np.zeros(0))
@@ -503,12 +509,28 @@ class LwrWardAvoid(LwrWard):
         safe = self.filter.command(sol.x)
         slack = fields["h"] - fields["G"] @ sol.x  # a barrier row holds with equality
         self._active = bool(np.min(slack) < 1e-6)
-        return BodyVelocity(safe.v, safe.v_n, safe.omega)
+        out_cmd = BodyVelocity(safe.v, safe.v_n, safe.omega)
+        self._scale = 1.0
+        if self.params.steer_check:
+            # the wheels turn slowly: the velocity they give at once must meet the barrier
+            # rows too, or the speed (quick to change) waits for the direction
+            real = self.drive.realized(out_cmd, self.plant.hip_angles(physics))
+            lhs = fields["G"] @ real
+            over = lhs > np.maximum(fields["h"], 0.0) + 1e-9
+            if over.any():
+                ratio = np.maximum(fields["h"][over], 0.0) / lhs[over]
+                self._scale = float(np.clip(np.min(ratio), 0.0, 1.0))
+        return out_cmd
 
     def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
         """The wheeled tick, carrying the filter QP's outcome on motion ticks."""
         motion_tick = self._tick % self._every == 0
-        cmd = super().before_step(physics, random_state)
+        if motion_tick:
+            self._out = self.tracker(self.plant.pose(physics))
+            self._cmd = self.motion(physics, random_state, self._out)
+            self.drive.set_velocity(self._cmd, self._scale)
+        self._tick += 1
+        cmd = Command(self.drive(physics))
         if motion_tick and self._qp.qp_status:
             return self._qp._replace(ctrl=cmd.ctrl)
         return cmd
@@ -521,6 +543,7 @@ class LwrWardAvoid(LwrWard):
         circles = self.people.circles()
         row["clearance"] = self.clearance(float(pose[0]), float(pose[1]), circles)
         row["filter_active"] = float(self._active)
+        row["speed_scale"] = self._scale
         row["people"] = circles.ravel().copy()
         return row
 

@@ -109,16 +109,15 @@ def test_ward_path_followed_without_touching_a_wall() -> None:
 
 
 def test_cbf_ward_run_reaches_the_goal_past_bed_trolley_and_people() -> None:
-    r = sims.run("lwr-ward-avoid", duration=66.0, seed=3)
+    r = sims.run("lwr-ward-avoid", duration=68.0, seed=4)
     c, m = r.columns, r.metrics
     assert m["reached"] == 1.0  # within 3 cm of (0.710, 4.555)
-    assert m["time_to_target"] < 66.0  # 62.7 s; 62-88 s on seeds 0-5
+    assert m["time_to_target"] < 68.0  # 66.9 s; 66-85 s on seeds 0-5
     assert m["fallbacks"] == 0.0
     assert m["wall_contact_ticks"] == 0.0
     assert m["filter_active_fraction"] > 0.05
-    # the covering disc keeps clear of everything; the 0.10 m margin itself is not kept
-    # on every seed (down to 0.04 m), see the README
-    assert m["min_clearance"] > 0.03
+    assert m["min_clearance"] > 0.10  # the margin, in the plant (0.145-0.194 on seeds 0-5)
+    assert np.any(c["speed_scale"] < 1.0)  # the wheels' direction held the speed back
     assert np.min(c["height"]) > 0.5  # standing: the legs did not fold
     x, y = c["pose"][:, 0], c["pose"][:, 1]
     beside = (x > -1.10) & (x < -0.30) & (y < 0.36)  # beside the trolley, in the south leg
