@@ -116,23 +116,34 @@ class SoleSensors:
     def measure(self, data: mujoco.MjData) -> ZmpMeasurement:
         """The measured ZMP (12) of every sole and their force-weighted combination.
 
-        :func:`zmp_eq12` for all soles at once (same numbers, fewer numpy calls per tick).
+        :func:`zmp_eq12` per sole in plain floats (a handful of numbers: numpy's per-call
+        overhead would dominate), then the force-weighted mean of the soles' points.
         """
-        f = self.corner_forces(data)
-        total = f.sum(axis=1)
-        loaded = total > 0.0
-        inv = np.divide(1.0, total, out=np.zeros_like(total), where=loaded)
-        px = self.l1 * (f[:, 1] + f[:, 3] - f[:, 0] - f[:, 2]) * inv
-        py = self.l2 * (f[:, 0] + f[:, 1] - f[:, 2] - f[:, 3]) * inv
-        R = data.site_xmat[self.sole_sites].reshape(-1, 3, 3)
-        points = data.site_xpos[self.sole_sites] + R[:, :, 0] * px[:, None]
-        points += R[:, :, 1] * py[:, None]
-        force = float(total.sum())
-        if force > 0.0:
-            zmp = (self.Rg.T @ (total @ points / force))[:2]
+        f = self.corner_forces(data).tolist()
+        xpos = data.site_xpos[self.sole_sites].tolist()
+        xmat = data.site_xmat[self.sole_sites].tolist()
+        local = np.zeros((self.n_feet, 2))
+        force = np.zeros(self.n_feet)
+        sx = sy = sz = total = 0.0
+        for k in range(self.n_feet):
+            f0, f1, f2, f3 = f[k]
+            fk = f0 + f1 + f2 + f3
+            px = py = 0.0
+            if fk > 0.0:
+                px = self.l1[k] * (f1 + f3 - f0 - f2) / fk
+                py = self.l2[k] * (f0 + f1 - f2 - f3) / fk
+            local[k] = px, py
+            force[k] = fk
+            o, R = xpos[k], xmat[k]  # R row-major: columns 0 and 1 are R[0::3], R[1::3]
+            sx += fk * (o[0] + R[0] * px + R[1] * py)
+            sy += fk * (o[1] + R[3] * px + R[4] * py)
+            sz += fk * (o[2] + R[6] * px + R[7] * py)
+            total += fk
+        if total > 0.0:
+            zmp = (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
         else:
             zmp = np.full(2, np.nan)
-        return ZmpMeasurement(zmp, np.stack([px, py], axis=1), total)
+        return ZmpMeasurement(zmp, local, force)
 
 
 class ContactZmp:
@@ -152,6 +163,7 @@ class ContactZmp:
         self._is_robot[self.geoms] = True
         self.Rg = np.asarray(ground_rotation, dtype=float)
         self._f6 = np.zeros(6)
+        self._edges = np.arange(4)  # a condim-3 pyramid's four efc rows
 
     def measure(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(2,) the CoP of the contacts on the robot's contact geoms [m] (NaN without contact).
@@ -164,23 +176,30 @@ class ContactZmp:
         if n == 0:
             return np.full(2, np.nan)
         con = data.contact
-        geom = con.geom[:n]
-        sel = self._is_robot[geom[:, 0]] | self._is_robot[geom[:, 1]]
         normal = self.Rg[:, 2]
-        frames = con.frame[:n][sel].reshape(-1, 3, 3)  # rows: contact normal, tangents (world)
+        cos = (con.frame[:n, :3] @ normal).tolist()  # contact normal . ground normal
         if model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and np.all(con.dim[:n] == 3):
-            rows = con.efc_address[:n][sel][:, None] + np.arange(4)
-            fn = data.efc_force[rows].sum(axis=1)
-            fz = np.abs(fn * (frames[:, 0] @ normal))
+            fn = data.efc_force[con.efc_address[:n, None] + self._edges].sum(axis=1).tolist()
         else:
-            fz = np.zeros(frames.shape[0])
-            for j, i in enumerate(np.flatnonzero(sel)):
-                mujoco.mj_contactForce(model, data, int(i), self._f6)
-                fz[j] = abs(float(normal @ (frames[j].T @ self._f6[:3])))
-        total = float(fz.sum())
+            fn = []
+            for i in range(n):
+                mujoco.mj_contactForce(model, data, i, self._f6)
+                frame = con.frame[i].reshape(3, 3)  # rows: contact normal, tangents (world)
+                fn.append(float(normal @ (frame.T @ self._f6[:3])) / (cos[i] or 1.0))
+        robot = self._is_robot[con.geom[:n]].any(axis=1).tolist()
+        pos = con.pos[:n].tolist()
+        sx = sy = sz = total = 0.0
+        for i in range(n):
+            if robot[i]:
+                fz = abs(fn[i] * cos[i])
+                p = pos[i]
+                sx += fz * p[0]
+                sy += fz * p[1]
+                sz += fz * p[2]
+                total += fz
         if total <= 0.0:
             return np.full(2, np.nan)
-        return (self.Rg.T @ (fz @ con.pos[:n][sel] / total))[:2]
+        return (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
 
 
 def support_margin(points: np.ndarray, zmp: np.ndarray) -> float:
