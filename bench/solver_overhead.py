@@ -40,6 +40,9 @@ from formulations.friction_pyramid import FrictionPyramid
 from formulations.whole_body_id import WholeBodyID, pd_tasks
 from workbench.builtin_problems import copy_problem
 
+# the workbench's "mid" preset for OSQP, given to the native and qpsolvers paths too
+OSQP_SETTINGS = {"eps_abs": 1e-7, "eps_rel": 1e-7, "check_termination": 10}
+
 warnings.filterwarnings("ignore", message="Converted")  # qpsolvers' dense-to-sparse notices
 
 
@@ -149,7 +152,7 @@ def native_osqp(first: qpsolvers.Problem, seq: list[dict]) -> Callable[[int], ob
     P0 = sp.csc_matrix((np.asarray(first.P)[rp, cp], rp, indptr(cp, n)), shape=(n, n))
     C0 = sp.csc_matrix((C[rc, cc], rc, indptr(cc, n)), shape=C.shape)
     s = osqp.OSQP()
-    s.setup(P0, first.q, C0, lo, hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7)
+    s.setup(P0, first.q, C0, lo, hi, verbose=False, **OSQP_SETTINGS)
     cur = copy_problem(first)
 
     def tick(k: int) -> object:
@@ -220,7 +223,7 @@ def workbench(name: str, first: qpsolvers.Problem, seq: list[dict]) -> Callable[
 
 def stateless(name: str, first: qpsolvers.Problem, seq: list[dict]) -> Callable[[int], object]:
     cur = copy_problem(first)
-    opts = {"osqp": {"eps_abs": 1e-7, "eps_rel": 1e-7},
+    opts = {"osqp": OSQP_SETTINGS,
             "proxqp": {"eps_abs": 1e-7, "eps_rel": 0.0}}.get(name, {})  # fmt: skip
 
     def tick(k: int) -> object:

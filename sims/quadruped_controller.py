@@ -37,7 +37,6 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-import qpsolvers
 
 import solvers
 from formulations import RobustClfQP, Tasks, TaskWeights, WholeBodyID
@@ -46,15 +45,6 @@ from robots import Robot
 from sims.quadruped_gait import BodyFootReference
 from sims.quadruped_plant import RobustBounds, nominal_parameters
 from workbench.errors import ScenarioError
-
-FIXED_AS_ROWS = frozenset({"quadprog"})
-"""Backends that get the schedule-fixed variables as equality rows, not as ``lb == ub``.
-
-quadprog (Goldfarb-Idnani) takes a bound pair ``lb == ub`` as two opposite inequality
-columns; when rounding makes the second one look violated while the first is active, its
-normal is the negative of an active one, the dual step is unbounded and it reports
-"constraints are inconsistent" on a feasible QP (14-23 % of the crawl's ticks). As
-equality rows they are handled exactly. The other backends take fixed bounds natively."""
 
 
 class RobustMode(StrEnum):
@@ -189,8 +179,7 @@ class QuadrupedController:
         )
         self.backend = solvers.get_backend(backend, settings=settings)
         self.nv, self.na, self.nc = model.nv, model.nv - 6, len(robot.contact_frames)
-        self.fixed_rows = backend in FIXED_AS_ROWS
-        self.backend.setup(solvers.QP(self._qp_problem(), check_psd=False))
+        self.backend.setup(solvers.QP(self.wbid.problem, check_psd=False))
         self.fids = list(self.wbid.frame_ids)
         self.limits = np.asarray(robot.torque_limits, dtype=float)
         self.ikdata = model.createData()
@@ -229,43 +218,6 @@ class QuadrupedController:
             )
             self.clf_backend = solvers.get_backend(backend, settings=settings)
             self.clf_backend.setup(solvers.QP(self.clf.problem, check_psd=False))
-
-    def _qp_problem(self) -> qpsolvers.Problem:
-        """The whole-body QP as the backend gets it (see :data:`FIXED_AS_ROWS`).
-
-        With ``fixed_rows`` the variables the contact schedule fixes (a stance foot's
-        acceleration, a swing foot's force: three per contact, whatever the schedule) are
-        fixed by ``3 nc`` equality rows below ``A`` instead of by ``lb == ub``; their bounds
-        become infinite. Same optimum, same shapes every tick.
-        """
-        prob = self.wbid.problem
-        if not self.fixed_rows:
-            return prob
-        ne, nx = prob.A.shape
-        self._ne = ne
-        self._A = np.zeros((ne + 3 * self.nc, nx))
-        self._b = np.zeros(ne + 3 * self.nc)
-        self._lb = prob.lb.copy()
-        self._ub = prob.ub.copy()
-        self._fixed_rows(np.ones(self.nc, dtype=bool))
-        return qpsolvers.Problem(prob.P, prob.q, prob.G, prob.h, self._A, self._b, self._lb,
-                                 self._ub)  # fmt: skip
-
-    def _fixed_rows(self, stance: np.ndarray) -> dict[str, np.ndarray]:
-        """Refill the extended ``A, b, lb, ub`` of :meth:`_qp_problem` from the last update."""
-        prob, ne, nv, nc = self.wbid.problem, self._ne, self.nv, self.nc
-        self._A[:ne] = prob.A
-        self._b[:ne] = prob.b
-        rows = self._A[ne:]
-        rows[:] = 0.0
-        np.copyto(self._lb, prob.lb)
-        np.copyto(self._ub, prob.ub)
-        for i in range(nc):
-            c0 = nv + 3 * nc + 3 * i if stance[i] else nv + 3 * i  # slack or force
-            rows[3 * i : 3 * i + 3, c0 : c0 + 3] = np.eye(3)
-            self._lb[c0 : c0 + 3] = -np.inf
-            self._ub[c0 : c0 + 3] = np.inf
-        return {"A": self._A, "b": self._b, "lb": self._lb, "ub": self._ub}
 
     def _leg_columns(self) -> list[np.ndarray]:
         """The velocity indices of the joints that move each foot."""
@@ -353,16 +305,9 @@ class QuadrupedController:
                     + g.kd_swing * (ref.feet_vel[i] - vel)
                 )
         wb.set_tasks(Tasks(a_com, a_ori, a_post, swing))  # refills fields["q"] in place
-        same = np.array_equal(self._stance, ref.stance)
-        if self.fixed_rows:
-            if same:
-                self._A[: self._ne] = fields["A"]
-                self._b[: self._ne] = fields["b"]
-                fields["A"], fields["b"] = self._A, self._b
-            else:
-                fields.update(self._fixed_rows(ref.stance))
-        if same:
-            del fields["lb"], fields["ub"]  # the bounds change only with the contact schedule
+        if np.array_equal(self._stance, ref.stance):  # the bounds change only with the schedule
+            fields.pop("lb", None)
+            fields.pop("ub", None)
         self._stance[:] = ref.stance
         self.backend.update(**fields)
         sol = self.backend.solve()

@@ -124,7 +124,6 @@ class Backend(ABC):
         changed = qp.update(**fields)
         t0 = time.perf_counter()
         self._update(changed)
-        self._residuals.refresh(changed)
         self._setup_time = time.perf_counter() - t0
 
     def solve(self, warm_start: bool = True) -> Solution:
@@ -198,14 +197,17 @@ class Backend(ABC):
                 rp, rd, gap, obj = self._residuals(x, duals, z_box)
         found = False
         if status is Status.SOLVED:
-            s, rc = self.settings, self._residuals
+            s = self.settings
             tol = s.eps_abs
             # absolute test first; a magnitude only where it fails (NaN fails both)
-            found = (
-                (rp <= tol or s.accepts(rp, rc.primal_scale(x)))
-                and (rd <= tol or s.accepts(rd, rc.dual_scale(z_box)))
-                and (gap <= tol or s.accepts(gap, rc.gap_scale()))
-            )
+            found = rp <= tol and rd <= tol and gap <= tol
+            if not found:
+                sp_, sd, sg = self._residuals.scales()
+                found = (
+                    (rp <= tol or s.accepts(rp, sp_))
+                    and (rd <= tol or s.accepts(rd, sd))
+                    and (gap <= tol or s.accepts(gap, sg))
+                )
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
         return Solution(

@@ -13,6 +13,7 @@ from __future__ import annotations
 import daqp
 import numpy as np
 
+from solvers import kernels
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
 from solvers.solution import Status
@@ -60,14 +61,16 @@ class DaqpBackend(Backend):
         return opts
 
     def _setup(self, qp: QP) -> None:
-        n = qp.n
-        self._nb = n if qp.has_bounds else 0
-        nb = self._nb
-        self.H = np.array(qp.dense("P"))
-        self.A = np.array(qp.dense("C"))
-        self.bu = np.empty(nb + qp.m)
-        self.bl = np.empty(nb + qp.m)
-        self._fill_bounds(qp)
+        """Point at the QP's own arrays: its dense P and C, and ``[ub; u]``, ``[lb; l]``
+        (contiguous in its vector buffer), so an update writes each number once."""
+        nb = qp.n if qp.has_bounds else 0
+        self._nb = nb
+        if qp.sparse:
+            self.H, self.A = qp.dense("P"), qp.dense("C")
+        else:
+            self.H, self.A = qp.P, qp.C
+        self.bu = qp.upper if nb else qp.u
+        self.bl = qp.lower if nb else qp.l
         sense = np.zeros(nb + qp.m, dtype=np.intc)
         sense[nb + qp.m_ineq :] = EQUALITY
         self.sense = sense
@@ -75,31 +78,19 @@ class DaqpBackend(Backend):
         self._model: daqp.Model | None = None
         self._matrices_changed = True
         self._inequality = sense == 0
-        self._nz = np.zeros(nb + qp.m, dtype=bool)
         self._opts = self._options()
-
-    def _fill_bounds(self, qp: QP) -> None:
-        nb = self._nb
-        if nb:
-            self.bu[:nb] = qp.ub
-            self.bl[:nb] = qp.lb
-        self.bu[nb:] = qp.u
-        self.bl[nb:] = qp.l
+        self._no_box = np.zeros(qp.n)
 
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
-        if "P" in changed:
-            np.copyto(self.H, qp.P)
+        matrices = "P" in changed or "G" in changed or "A" in changed
+        if matrices:
+            if qp.sparse:
+                self.H, self.A = qp.dense("P"), qp.dense("C")
             self._matrices_changed = True
-        if "G" in changed or "A" in changed:
-            np.copyto(self.A, qp.C)
-            self._matrices_changed = True
-        vectors = "h" in changed or "b" in changed or "lb" in changed or "ub" in changed
-        if vectors:
-            self._fill_bounds(qp)
-        if self._model is not None and not self._matrices_changed:
+        elif self._model is not None:
             kw = {"f": qp.q} if "q" in changed else {}
-            if vectors:
+            if "h" in changed or "b" in changed or "lb" in changed or "ub" in changed:
                 kw.update(bupper=self.bu, blower=self.bl)
             self._model.update(**kw)
 
@@ -109,11 +100,8 @@ class DaqpBackend(Backend):
             self._model = None
             sense = self.sense
             if warm_start:  # mark the inequalities active at the last solution (ACTIVE = 1)
-                nz = self._nz
-                np.not_equal(self._lam, 0.0, out=nz)
-                nz &= self._inequality
                 sense = self._warm
-                np.add(self.sense, nz, out=sense, casting="unsafe")
+                kernels.mark_active(self._lam, self.sense, self._inequality, sense)
             x, _, flag, info = daqp.solve(
                 self.H, qp.q, self.A, self.bu, self.bl, sense, **self._opts
             )
@@ -124,9 +112,9 @@ class DaqpBackend(Backend):
                 self._model.setup(self.H, qp.q, self.A, self.bu, self.bl, self.sense)
                 self._model.settings = self._opts
             x, _, flag, info = self._model.solve()
-        lam = np.asarray(info["lam"])
+        lam = info["lam"]
         self._lam = lam
         nb = self._nb
-        status = _STATUS.get(int(flag), Status.NUMERICAL_ERROR)
-        z_box = lam[:nb] if nb else np.zeros(qp.n)
-        return RawResult(np.asarray(x), lam[nb:], z_box, status, int(info["iterations"]))
+        status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
+        z_box = lam[:nb] if nb else self._no_box
+        return RawResult(x, lam[nb:], z_box, status, info["iterations"])

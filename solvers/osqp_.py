@@ -38,9 +38,13 @@ class OsqpBackend(Backend):
         if not s.native:
             # tighter than the check: OSQP's criteria are scaled differently. No polishing:
             # osqp 1.1 prints "Polishing not needed" to stdout whatever `verbose` says.
+            # Termination checked every 10 iterations, not 25: a warm-started control-loop
+            # re-solve converges in a few tens (solo12 whole-body QP: median 30 instead of
+            # 50 iterations, 453 instead of 556 us).
             opts.update(
                 eps_abs=s.eps_abs * 0.1,
                 eps_rel=s.eps_rel * 0.1,
+                check_termination=10,
                 max_iter=s.max_iter,
                 eps_prim_inf=1e-9,
                 eps_dual_inf=1e-9,

@@ -97,6 +97,7 @@ class _Proxqp(Backend):
         self._configure()
         b = qp.b if qp.b is not None else np.zeros(0)
         self.solver.init(self._P(qp), qp.q, self._eq(qp), b, G, l_in, u_in, **self._box(qp))
+        self._stale_scaling = False
 
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
@@ -116,9 +117,10 @@ class _Proxqp(Backend):
             kw["l"] = l_in
             kw["u"] = u_in
             kw.update(self._box(qp))
-        # a matrix change with the old equilibration measured here as 60 million inner
-        # iterations (195 s) on a 3-variable QP: re-equilibrate whenever a matrix changes
-        self.solver.update(**kw, update_preconditioner=bool({"P", "G", "A"}.intersection(changed)))
+        # re-equilibrating costs 4-5x the solve (47 of 59 us on the force QP); a matrix
+        # update keeps the old scaling, and _solve re-equilibrates only if that fails
+        self.solver.update(**kw, update_preconditioner=False)
+        self._stale_scaling = bool({"P", "G", "A"}.intersection(changed))
 
     def _solve(self, warm_start: bool) -> RawResult:
         qp = self._require_qp()
@@ -131,6 +133,12 @@ class _Proxqp(Backend):
         self.solver.solve()
         r = self.solver.results
         status = _STATUS.get(r.info.status, Status.NUMERICAL_ERROR)
+        if status is not Status.SOLVED and self._stale_scaling:
+            self.solver.update(update_preconditioner=True)
+            self.solver.solve()
+            r = self.solver.results
+            status = _STATUS.get(r.info.status, Status.NUMERICAL_ERROR)
+        self._stale_scaling = False
         z = np.asarray(r.z)
         duals = np.concatenate([z[: qp.m_ineq], np.asarray(r.y)])
         z_box = z[qp.m_ineq : qp.m_ineq + qp.n] if qp.has_bounds else np.zeros(qp.n)

@@ -11,13 +11,13 @@ up to date when the numbers change with the structure fixed.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
+from solvers import kernels
 from workbench.errors import ProblemError
 
 Matrix = np.ndarray | sp.csc_matrix
@@ -35,33 +35,33 @@ def _values(m: Matrix) -> np.ndarray:
     return m.data if sp.issparse(m) else m
 
 
+def _flat_to_index(shape: tuple[int, ...], i: int) -> Any:
+    idx = np.unravel_index(i, shape)
+    return int(idx[0]) if len(idx) == 1 else tuple(int(k) for k in idx)
+
+
 def _check_finite(name: str, arr: np.ndarray) -> None:
     """Raise ProblemError on NaN or inf in a matrix or a vector that admits neither."""
-    if not math.isfinite(arr.sum()):  # one reduction on the fast path
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            raise ProblemError(
-                f"{name} has a non-finite entry ({arr[bad][0]}) at index {_first_bad(bad)}; "
-                f"{name} must be finite everywhere",
-                field=name,
-                index=_first_bad(bad),
-            )
+    i = kernels.first_nonfinite(arr)
+    if i >= 0:
+        idx = _flat_to_index(arr.shape, i)
+        raise ProblemError(
+            f"{name} has a non-finite entry ({arr.ravel()[i]}) at index {idx}; "
+            f"{name} must be finite everywhere",
+            field=name,
+            index=idx,
+        )
 
 
 def _check_bound(name: str, arr: np.ndarray, allowed: float) -> None:
     """Raise ProblemError on NaN, or on an infinity other than ``allowed`` (the missing bound)."""
-    if arr.size == 0:
-        return
-    v = arr.min() if allowed > 0 else arr.max()  # NaN propagates; the wrong infinity shows
-    if v == v and v != -allowed:
-        return
-    bad = np.isnan(arr) | (np.isinf(arr) & (arr != allowed))
-    i = _first_bad(bad)
-    raise ProblemError(
-        f"{name}[{i}] = {arr[bad][0]}; {name} must be a number or {allowed} (a missing bound)",
-        field=name,
-        index=i,
-    )
+    i = kernels.first_bad_bound(arr, allowed)
+    if i >= 0:
+        raise ProblemError(
+            f"{name}[{i}] = {arr[i]}; {name} must be a number or {allowed} (a missing bound)",
+            field=name,
+            index=i,
+        )
 
 
 def _as_vector(name: str, v: Any, n: int) -> np.ndarray:
@@ -180,15 +180,31 @@ class QP:
 
     # -- structure ---------------------------------------------------------
     def _allocate(self, v: dict[str, Any]) -> None:
-        """Own copies: C = [G; A], u = [h; b], l = [-inf; b], with G, A, h, b views where dense."""
-        mi, n = self.m_ineq, self.n
-        self.q = np.array(v["q"], dtype=float)
-        self.lb = np.array(v["lb"], dtype=float)
-        self.ub = np.array(v["ub"], dtype=float)
-        self.u = np.concatenate(
-            [v["h"] if v["h"] is not None else [], v["b"] if v["b"] is not None else []]
-        )
-        self.l = np.concatenate([np.full(mi, -np.inf), v["b"] if v["b"] is not None else []])
+        """Own copies: C = [G; A], u = [h; b], l = [-inf; b], with G, A, h, b views where dense.
+
+        The vectors share one buffer ``V = [q, ub, u, lb, l]``, so that ``[ub; u]`` and
+        ``[lb; l]`` are contiguous (DAQP's layout, used without a copy) and the residual
+        kernel takes them in one argument.
+        """
+        mi, n, m = self.m_ineq, self.n, self.m
+        V = np.empty(3 * n + 2 * m)
+        self.V = V
+        self.q = V[:n]
+        self.ub = V[n : 2 * n]
+        self.u = V[2 * n : 2 * n + m]
+        self.lb = V[2 * n + m : 3 * n + m]
+        self.l = V[3 * n + m :]
+        self.upper = V[n : 2 * n + m]
+        self.lower = V[2 * n + m :]
+        self.q[:] = v["q"]
+        self.ub[:] = v["ub"]
+        self.lb[:] = v["lb"]
+        self.l[:mi] = -np.inf
+        if v["h"] is not None:
+            self.u[:mi] = v["h"]
+        if v["b"] is not None:
+            self.u[mi:] = v["b"]
+            self.l[mi:] = v["b"]
         self.h: np.ndarray | None = self.u[:mi] if v["h"] is not None else None
         self.b: np.ndarray | None = self.u[mi:] if v["b"] is not None else None
         blocks = [M for M in (v["G"], v["A"]) if M is not None]
@@ -202,6 +218,13 @@ class QP:
             self.C: Matrix = np.vstack(blocks) if blocks else np.zeros((0, n))
             self.G = self.C[:mi] if v["G"] is not None else None
             self.A = self.C[mi:] if v["A"] is not None else None
+        # per updatable field: its array and the infinity it admits (0: none)
+        allowed = {"h": np.inf, "ub": np.inf, "lb": -np.inf}
+        self._slots = {
+            name: (getattr(self, name), allowed.get(name, 0.0))
+            for name in FIELDS
+            if getattr(self, name) is not None and (self.has_bounds or name not in ("lb", "ub"))
+        }
 
     def _stack_sparse(self) -> None:
         blocks = [sp.csc_matrix(M) for M in (self.G, self.A) if M is not None]
@@ -233,9 +256,8 @@ class QP:
 
     @staticmethod
     def _check_order(lb: np.ndarray, ub: np.ndarray) -> None:
-        bad = lb > ub
-        if bad.any():
-            i = _first_bad(bad)
+        i = kernels.first_greater(lb, ub)
+        if i >= 0:
             raise ProblemError(
                 f"lb[{i}] = {lb[i]} > ub[{i}] = {ub[i]}; each lower bound must not "
                 "exceed its upper bound",
@@ -261,21 +283,21 @@ class QP:
                 of another shape or pattern, or that fails validation.
         """
         staged = []
+        slots = self._slots
         for name, value in fields.items():
-            cur = getattr(self, name, None) if name in FIELDS else None
-            if cur is None or (name in ("lb", "ub") and not self.has_bounds):
-                if name not in FIELDS:
-                    raise ProblemError(
-                        f"unknown QP field {name!r}; valid fields: {', '.join(FIELDS)}",
-                        field=name,
-                    )
-                raise ProblemError(
-                    f"{name} was not in the problem's structure; set up a new problem instead",
-                    field=name,
-                )
-            new = self._conform(name, cur, value)
-            self._check(name, new)
-            staged.append((name, cur, new))
+            slot = slots.get(name)
+            if slot is None:
+                self._refuse(name)
+            cur, allowed = slot
+            if not (
+                type(value) is np.ndarray and value.shape == cur.shape and value.dtype == np.float64
+            ):
+                value = self._conform(name, cur, value)
+            if allowed == 0.0:
+                _check_finite(name, value if type(value) is np.ndarray else value.data)
+            else:
+                _check_bound(name, value, allowed)
+            staged.append((name, cur, value))
         if "lb" in fields or "ub" in fields:
             self._check_order(
                 np.asarray(fields.get("lb", self.lb), dtype=float),
@@ -294,11 +316,19 @@ class QP:
             self.l[self.m_ineq :] = self.b
         return tuple(fields)
 
+    def _refuse(self, name: str) -> None:
+        if name not in FIELDS:
+            raise ProblemError(
+                f"unknown QP field {name!r}; valid fields: {', '.join(FIELDS)}", field=name
+            )
+        raise ProblemError(
+            f"{name} was not in the problem's structure; set up a new problem instead",
+            field=name,
+        )
+
     @staticmethod
     def _conform(name: str, cur: Matrix, value: Any) -> Any:
         """The new value as an array of the set-up shape (and pattern), or ProblemError."""
-        if type(value) is np.ndarray and value.shape == cur.shape and value.dtype == np.float64:
-            return value  # the control loop's case: a preallocated array of the right shape
         if sp.issparse(cur):
             new = value if sp.isspmatrix_csc(value) else sp.csc_matrix(value)
             if (

@@ -178,3 +178,10 @@ def test_fixed_variables_lb_equals_ub(backend):
     assert sol.found
     # x0 = x2 = 0; x1 + x3 <= 5 with the unconstrained optimum (2, 4): projection gives (1.5, 3.5)
     np.testing.assert_allclose(sol.x, [0.0, 1.5, 0.0, 3.5], atol=1e-5)
+    # a contact switch: x0 freed, x3 pinned (quadprog rebuilds its equality columns)
+    backend.update(lb=np.array([-10.0, -1.0, 0.0, 1.0]), ub=np.array([10.0, 10.0, 0.0, 1.0]))
+    sol = backend.solve()
+    assert sol.found
+    # x2 = 0, x3 = 1; x0 + x1 <= 4 with the unconstrained optimum (1, 2): inside
+    np.testing.assert_allclose(sol.x, [1.0, 2.0, 0.0, 1.0], atol=1e-5)
+    np.testing.assert_allclose(sol.z_box[[2, 3]], [3.0, 3.0], atol=1e-5)

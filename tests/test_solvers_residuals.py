@@ -1,8 +1,9 @@
-"""The fused residual check equals the plain formulas, dense and sparse, with infinite bounds."""
+"""The compiled residual check equals the plain formulas, dense and sparse, with infinite bounds."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import qpsolvers
 import scipy.sparse as sp
 from hypothesis import given, settings
@@ -33,7 +34,7 @@ def random_qp(seed: int, sparse: bool) -> QP:
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10_000), sparse=st.booleans(), point=st.integers(0, 10_000))
-def test_fused_equals_reference(seed, sparse, point):
+def test_compiled_equals_reference(seed, sparse, point):
     qp = random_qp(seed, sparse)
     check = ResidualCheck(qp)
     rng = np.random.default_rng(point)
@@ -49,24 +50,41 @@ def test_fused_equals_reference(seed, sparse, point):
     )
 
 
-def test_refresh_follows_updates():
-    qp = random_qp(1, sparse=False)
+@pytest.mark.parametrize("sparse", [False, True])
+def test_check_follows_updates(sparse):
+    qp = random_qp(1, sparse=sparse)
     check = ResidualCheck(qp)
     rng = np.random.default_rng(2)
     x, y, z = rng.standard_normal(qp.n), rng.standard_normal(qp.m), rng.standard_normal(qp.n)
+    before = check(x, y, z)
     h = qp.h.copy()
-    h[np.isinf(h)] = 0.5  # finite pattern changes: the check rebuilds
-    changed = qp.update(q=rng.standard_normal(qp.n), h=h, ub=np.full(qp.n, 2.0))
-    check.refresh(changed)
-    np.testing.assert_allclose(check(x, y, z)[:3], qp.residuals(x, y, z), rtol=1e-10)
+    h[np.isinf(h)] = 0.5  # which bounds are infinite changes too
+    G = qp.G.toarray() * 2.0 if sparse else qp.G * 2.0
+    qp.update(q=rng.standard_normal(qp.n), h=h, ub=np.full(qp.n, 2.0),
+              G=sp.csc_matrix(G) if sparse else G)  # fmt: skip
+    after = check(x, y, z)
+    np.testing.assert_allclose(after[:3], qp.residuals(x, y, z), rtol=1e-10)
+    assert after[:3] != before[:3]
+
+
+@pytest.mark.parametrize("bad", ["x", "y", "z"])
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+def test_nonfinite_point_gives_nan_residuals(bad, value):
+    qp = random_qp(3, sparse=False)
+    rng = np.random.default_rng(4)
+    point = {"x": rng.standard_normal(qp.n), "y": rng.standard_normal(qp.m),
+             "z": rng.standard_normal(qp.n)}  # fmt: skip
+    point[bad][0] = value
+    r = ResidualCheck(qp)(point["x"], point["y"], point["z"])
+    assert all(np.isnan(v) for v in r)
 
 
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 10_000), sparse=st.booleans())
-def test_fused_scales_equal_reference(seed, sparse):
+def test_compiled_scales_equal_reference(seed, sparse):
     qp = random_qp(seed, sparse)
     check = ResidualCheck(qp)
     rng = np.random.default_rng(seed + 1)
     x, y, z = rng.standard_normal(qp.n), rng.standard_normal(qp.m), rng.standard_normal(qp.n)
     check(x, y, z)
-    np.testing.assert_allclose(check.scales(x, z), qp.scales(x, y, z), rtol=1e-12)
+    np.testing.assert_allclose(check.scales(), qp.scales(x, y, z), rtol=1e-12)

@@ -1,0 +1,226 @@
+"""Compiled kernels of the per-tick checks: validation of new numbers and the residuals.
+
+On a control-loop QP (12 to 60 variables) each numpy call costs about a microsecond
+whatever its size, so the checks written as numpy expressions cost more than DAQP's
+whole solve. These loops, compiled once by numba (``cache=True``: later processes load
+them from ``__pycache__``), do each check in one call and one pass over the data.
+
+The residuals follow :meth:`solvers.qp.QP.residuals`, the plain statement that the tests
+hold them to: stationarity ``Px + q + C'y + z = 0`` with sign conditions on multipliers
+of infinite bounds, the largest violation of ``l <= Cx <= u`` and ``lb <= x <= ub``,
+and qpsolvers' duality gap.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+INF = np.inf
+
+# -- validation -----------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def first_nonfinite(a: np.ndarray) -> int:
+    """Flat index of the first NaN or inf of ``a``, or -1."""
+    flat = a.ravel()
+    for i in range(flat.size):
+        if not abs(flat[i]) < INF:
+            return i
+    return -1
+
+
+@numba.njit(cache=True)
+def first_bad_bound(a: np.ndarray, allowed: float) -> int:
+    """Index of the first NaN, or infinity other than ``allowed``, of the vector ``a``; or -1."""
+    for i in range(a.size):
+        v = a[i]
+        if v != v or v == -allowed:
+            return i
+    return -1
+
+
+@numba.njit(cache=True)
+def first_greater(lo: np.ndarray, hi: np.ndarray) -> int:
+    """Index of the first ``lo[i] > hi[i]``, or -1."""
+    for i in range(lo.size):
+        if lo[i] > hi[i]:
+            return i
+    return -1
+
+
+# -- residuals -------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _finish(
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    Px: np.ndarray,
+    Cx: np.ndarray,
+    stat: np.ndarray,
+    V: np.ndarray,
+    has_bounds: bool,
+    out: np.ndarray,
+) -> None:
+    """Residuals and their magnitudes from ``Px``, ``Cx`` and ``stat = Px + C'y``.
+
+    ``V = [q, ub, u, lb, l]`` (the QP's vector buffer). Writes into ``out``: primal,
+    dual, gap, objective, then the primal, dual and gap magnitudes.
+    """
+    n = x.size
+    m = y.size
+    q = V[:n]
+    ub = V[n : 2 * n]
+    u = V[2 * n : 2 * n + m]
+    lb = V[2 * n + m : 3 * n + m]
+    lo = V[3 * n + m :]
+    primal = 0.0
+    dual = 0.0
+    s_primal = 0.0
+    s_dual = 0.0
+    support = 0.0
+    probe = 0.0  # NaN if the point holds a NaN or an infinity
+    for k in range(m):
+        probe += y[k] * 0.0
+        c = Cx[k]
+        if abs(c) > s_primal:
+            s_primal = abs(c)
+        uk, lk, yk = u[k], lo[k], y[k]
+        if uk < INF:
+            primal = max(primal, c - uk)
+            s_primal = max(s_primal, abs(uk))
+            support += yk * uk
+        elif yk > dual:  # a multiplier pushing against an infinite bound
+            dual = yk
+        if lk > -INF:
+            primal = max(primal, lk - c)
+            s_primal = max(s_primal, abs(lk))
+            if not uk < INF:
+                support += yk * lk
+        elif -yk > dual:
+            dual = -yk
+    xPx = 0.0
+    qx = 0.0
+    for i in range(n):
+        xi, zi = x[i], z[i]
+        probe += (xi + zi) * 0.0
+        xPx += xi * Px[i]
+        qx += q[i] * xi
+        s_dual = max(s_dual, abs(Px[i]), abs(q[i]), abs(stat[i] - Px[i]))
+        r = stat[i] + q[i]
+        if has_bounds:
+            r += zi
+            s_dual = max(s_dual, abs(zi))
+            s_primal = max(s_primal, abs(xi))
+            ui, li = ub[i], lb[i]
+            if ui < INF:
+                primal = max(primal, xi - ui)
+                support += (zi if zi > 0.0 or not li > -INF else 0.0) * ui
+            elif zi > dual:
+                dual = zi
+            if li > -INF:
+                primal = max(primal, li - xi)
+                support += (zi if zi < 0.0 or not ui < INF else 0.0) * li
+            elif -zi > dual:
+                dual = -zi
+        dual = max(dual, abs(r))
+    gap = xPx + qx + support
+    if probe != probe:
+        out[:] = np.nan
+        return
+    out[0] = primal
+    out[1] = dual
+    out[2] = abs(gap)
+    out[3] = 0.5 * xPx + qx
+    out[4] = s_primal
+    out[5] = s_dual
+    out[6] = max(abs(xPx), abs(qx))
+
+
+@numba.njit(cache=True)
+def residuals_dense(
+    P: np.ndarray,
+    C: np.ndarray,
+    V: np.ndarray,
+    has_bounds: bool,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    work: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Residuals of a dense QP at ``(x, y, z)`` into ``out`` (see :func:`_finish`).
+
+    ``work`` holds ``2n + m`` floats of scratch.
+    """
+    n = x.size
+    m = y.size
+    Px = work[:n]
+    stat = work[n : 2 * n]
+    Cx = work[2 * n : 2 * n + m]
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += P[i, j] * x[j]
+        Px[i] = s
+        stat[i] = s
+    for k in range(m):
+        s = 0.0
+        yk = y[k]
+        for j in range(n):
+            c = C[k, j]
+            s += c * x[j]
+            stat[j] += c * yk
+        Cx[k] = s
+    _finish(x, y, z, Px, Cx, stat, V, has_bounds, out)
+
+
+@numba.njit(cache=True)
+def residuals_csc(
+    P_data: np.ndarray,
+    P_indices: np.ndarray,
+    P_indptr: np.ndarray,
+    C_data: np.ndarray,
+    C_indices: np.ndarray,
+    C_indptr: np.ndarray,
+    V: np.ndarray,
+    has_bounds: bool,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    work: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Residuals of a QP whose P and C are CSC arrays (P full, not a triangle)."""
+    n = x.size
+    m = y.size
+    Px = work[:n]
+    stat = work[n : 2 * n]
+    Cx = work[2 * n : 2 * n + m]
+    Px[:] = 0.0
+    Cx[:] = 0.0
+    for j in range(n):
+        xj = x[j]
+        for k in range(P_indptr[j], P_indptr[j + 1]):
+            Px[P_indices[k]] += P_data[k] * xj
+    for j in range(n):
+        xj = x[j]
+        s = 0.0
+        for k in range(C_indptr[j], C_indptr[j + 1]):
+            r = C_indices[k]
+            Cx[r] += C_data[k] * xj
+            s += C_data[k] * y[r]
+        stat[j] = Px[j] + s
+    _finish(x, y, z, Px, Cx, stat, V, has_bounds, out)
+
+
+@numba.njit(cache=True)
+def mark_active(
+    lam: np.ndarray, sense: np.ndarray, inequality: np.ndarray, out: np.ndarray
+) -> None:
+    """DAQP's warm start: ``sense`` with the inequalities of nonzero ``lam`` marked active (1)."""
+    for i in range(sense.size):
+        out[i] = sense[i] + (1 if inequality[i] and lam[i] != 0.0 else 0)
