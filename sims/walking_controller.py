@@ -367,7 +367,7 @@ class WalkingController:
             for i, c in enumerate(foot):
                 self.offsets[k, i] = sole.actInv(data.oMf[self.model.getFrameId(c)].translation)
         self.stance = np.ones(8, dtype=bool)
-        self._last_stance = np.zeros(8, dtype=bool)  # differs: the first tick sends the bounds
+        self._last_swing: Swing | None | bool = False  # not a swing: the first tick sends bounds
         self.tasks = self.wbid.zero_tasks()
         self.com_ref = np.zeros((2, 3))
         self.cart = CartState(np.zeros((2, 3)), np.zeros(2), np.zeros(2), True)
@@ -450,10 +450,10 @@ class WalkingController:
                     pv - vel
                 )
         wb.set_tasks(self.tasks)  # refills fields["q"] in place
-        if np.array_equal(self.stance, self._last_stance):  # bounds change with the schedule only
-            fields = {k: f for k, f in fields.items() if k not in ("lb", "ub")}
+        if sw is self._last_swing:  # the bounds change with the stance schedule only
+            del fields["lb"], fields["ub"]
         else:
-            self._last_stance[:] = self.stance
+            self._last_swing = sw
         self.backend.update(**fields)
         sol = self.backend.solve()
         if sol.found:
