@@ -56,6 +56,12 @@ class WheeledDrive:
         self.hysteresis = hysteresis
         self._step = None if accel is None else accel * CONTROL_PERIOD / WHEEL_RADIUS
         self._target = np.zeros(len(self.kinematics.positions))
+        x, y = self.kinematics.positions.T
+        n = len(x)
+        A = np.zeros((2 * n, 3))  # OmniKinematics.body_velocity's least squares, once
+        A[:n, 0], A[:n, 2] = 1.0, -y
+        A[n:, 1], A[n:, 2] = 1.0, x
+        self._pinv = np.linalg.pinv(A)
 
     def plan(self, cmd: BodyVelocity) -> tuple[np.ndarray, np.ndarray]:
         """The hip angle and wheel rate references [rad, rad/s] a body velocity gives."""
@@ -81,7 +87,8 @@ class WheeledDrive:
         the four wheels, ``OmniKinematics.body_velocity``).
         """
         _, rate = self.plan(cmd)
-        return self.kinematics.body_velocity(hip, rate * self.kinematics.wheel_radius)
+        speed = rate * self.kinematics.wheel_radius
+        return self._pinv @ np.concatenate([speed * np.cos(hip), speed * np.sin(hip)])
 
     def set_velocity(self, cmd: BodyVelocity, speed_scale: float = 1.0) -> None:
         """New hip and wheel references from a body velocity (one motion period).

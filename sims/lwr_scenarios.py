@@ -96,7 +96,19 @@ class JointStepParams:
 
 
 class LwrJointStep(Scenario):
-    """Section 4.6.1: a 0 -> 1 rad step of a non-rigid joint with the body fixed."""
+    """Section 4.6.1: a 0 -> 1 rad step of a non-rigid joint with the body fixed.
+
+    Overshoot with (4.9) / (4.45): 1.5 / 12.5 % here, 7.53 / 14.7 % in the thesis. No
+    documented parameter read otherwise closes the gap for (4.9) without breaking
+    (4.45) (measured on this plant): armature (J1, not given) 0.001-0.05 kg m^2 gives
+    1.4-1.6 / 12.4-13.1 %; the spring damper of Table 4.9 (0.239 instead of Table 4.2's
+    0.477 N m s) 1.6 / 12.7 %; no spring limit, the same; the controller every 20 ms
+    -1.0 / 1.6 %, every 5 ms 12.8 / 31.6 %. What moves both is the load the joint lifts,
+    which the thesis does not give (pose of the fixed body, joint 2, the omni bar): half
+    gravity 3.1 / 18.4 %, none 5.8 / 26.6 %, joint 2 held at +-1.5 rad 2.7-2.9 /
+    14.8-16.3 %. In every case (4.9) stays 2-5 times below 7.5 % while (4.45) brackets
+    14.7 %: the two figures are not one setting of this model.
+    """
 
     name: ClassVar[str] = "lwr-joint-step"
     summary: ClassVar[str] = "002 4.6.1: non-rigid joint step 0 -> 1 rad, state-space control"
@@ -344,7 +356,22 @@ class ClimbParams(TrackingParams):
 
 
 class LwrClimb(LwrWheeled):
-    """Section 4.6.2: straight over two 0.200 x 0.400 m obstacles, 4 and 6 cm high."""
+    """Section 4.6.2: straight over two 0.200 x 0.400 m obstacles, 4 and 6 cm high.
+
+    The thesis passes both in 10.8 s ("up to 1.2 times higher than the wheels' radius").
+    Here the 4 cm one is passed (rear wheels beyond it at 5.7 s) and the 6 cm one is not:
+    on each front leg the passive omni wheel (radius 5 cm, 0.11 m ahead of the driving
+    wheel) meets the step first. A free wheel pushed against a step edge at height ``h``
+    is lifted only through the edge's normal, at ``acos((r - h) / r)`` from the vertical:
+    78 deg for 4 cm (a push of about 5 times the wheel's load lifts it) and at or below
+    the axle for ``h >= r``, where no push lifts it and, free to turn, it gets no lift
+    from friction on the face. Measured (``heights``): 3 + 5 cm both passed (8.4 s);
+    4.5 + 5 cm and 5 + 5.5 cm pass the first and stop at the second; against a step it
+    cannot climb, the wheel PI drives at 12 V, the load folds the non-rigid joints and the
+    robot tips over (6.5 s with 6 cm). The thesis's description leaves the omni wheels'
+    place and the wheeled pose's effect open (its -65/130 deg pose lifts the omni wheel
+    here, see :mod:`sims.lwr_plant`).
+    """
 
     name: ClassVar[str] = "lwr-climb"
     summary: ClassVar[str] = "002 4.6.2: climb 4 cm and 6 cm obstacles in wheeled mode"

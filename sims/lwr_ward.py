@@ -13,9 +13,34 @@
 
 Moving people enter the barrier condition with their velocity ``w``:
 ``dh/dt = grad h' (R u - w) >= -alpha h`` (the filter's static condition plus
-``grad h' w``). People make way: near the robot a person stops and steps aside (a
-person standing still on the path in front of the robot would deadlock a filter that
-only ever changes the nominal velocity minimally).
+``grad h' w``), counted only while they come closer (a person walking away may stop at
+once). People make way: near the robot a person stops and steps aside.
+
+The filter assumes the robot realises its command at once; this robot does not. Its
+hips steer slowly (the PD of Table 4.5 against the motor's back-emf: a time constant of
+about 0.7 s) while its wheels spin up in a few periods, so right after the command turns
+the wheels drive at the new speed along the old directions. What makes the run reach the
+goal with the margin kept, each measured on seeds 0-5:
+
+- the filtered command is checked again as the wheels realise it now (commanded rates
+  along the measured hip directions, :meth:`sims.lwr_drive.WheeledDrive.realized`) and
+  the wheel rates are scaled down until that velocity meets every barrier row too; the
+  hips keep turning towards the command (without it the plant's clearance fell to
+  0.04 m against the filter's 0.15 m);
+- ``alpha`` 1/s, under ``1 / (4 tau)`` for the 0.2-0.25 s the wheel loop and the 40 ms
+  hold take (2/s oscillated), and ``lag_margin``;
+- the drive keeps a wheel at the +-90 deg hip limit rather than swinging it through
+  180 deg when the sign of ``v_x`` wavers, and bounds the change of the wheel references
+  (steps through the feedforward fold the non-rigid legs: the robot tipped over);
+- the nominal lateral pull of (4.17) and the change of the nominal yaw rate are bounded
+  (far off the path they swung the wheels side to side and the yaw rate between its
+  bounds until the robot tipped);
+- round an obstacle in the way (the CBF-QP's local minimum: a filter that changes the
+  nominal velocity minimally stops in front of it) part of the blocked velocity is
+  turned along its boundary, on the side the planned path passes it, flipped when the
+  robot stalls;
+- within 0.5 m of the goal, or past it, the omnidirectional base drives straight at it
+  (the line law passes beside a goal the filter has pushed the robot off).
 """
 
 from __future__ import annotations
@@ -202,8 +227,12 @@ class LwrWard(LwrWheeled):
         """The wheeled row plus the clearance."""
         row = dict(super().after_step(physics, random_state, command))
         pose = row["pose"]
-        row["clearance"] = self.clearance(float(pose[0]), float(pose[1]), np.zeros((0, 3)))
+        row["clearance"] = self.clearance(float(pose[0]), float(pose[1]), self.moving_obstacles())
         return row
+
+    def moving_obstacles(self) -> np.ndarray:
+        """``(x, y, radius)`` rows of the people [m] (none here)."""
+        return np.zeros((0, 3))
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
         """The tracking metrics plus ``min_clearance`` [m] of the covering disc."""
@@ -377,8 +406,8 @@ class LwrWardAvoid(LwrWard):
         c, s = np.cos(pose.theta), np.sin(pose.theta)
         return BodyVelocity(c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], cmd.omega)
 
-    def _go_round(self, pose: PlanarPose, cmd: BodyVelocity, circles: np.ndarray
-                  ) -> BodyVelocity:  # fmt: skip
+    def _go_round(self, pose: PlanarPose, cmd: BodyVelocity, circles: np.ndarray,
+                  h: np.ndarray, grad: np.ndarray) -> BodyVelocity:  # fmt: skip
         """Turn the part of ``cmd`` that pushes into the nearest blocking obstacle along it.
 
         Within ``tangential_range`` of an obstacle's margin, the share ``tangential *
@@ -390,7 +419,6 @@ class LwrWardAvoid(LwrWard):
         """
         p = np.array([pose.x, pose.y])
         rng, k = self.params.tangential_range, self.params.tangential
-        h, grad = self._gaps(p, circles)
         for i in [i for i in self._side if h[i] > rng]:
             del self._side[i]
         c, s = np.cos(pose.theta), np.sin(pose.theta)
@@ -476,12 +504,14 @@ class LwrWardAvoid(LwrWard):
             cmd = captured
         elif not out.done:
             self._unstick(pose)
-            cmd = self._go_round(pose, cmd, circles)
+            cmd = self._go_round(pose, cmd, circles, *self._gaps(np.array([pose.x, pose.y]),
+                                                                 circles))  # fmt: skip
         fields = self.filter.update(np.array(pose), np.array(cmd), circles, self.segments)
         # the filter measures to a wall's centre line: take off the half thickness
         n_c = len(circles)
         fields["h"][n_c:] -= self.filter.alpha * self.seg_offset
-        _, grad = self.filter.barriers(np.array([pose.x, pose.y]), circles, self.segments)
+        c, s = np.cos(pose.theta), np.sin(pose.theta)  # grad from G = -grad' R
+        grad = -(fields["G"][:, :2] @ np.array([[c, s], [-s, c]]))
         # moving people: + grad h' w, counted only when they come closer (a person walking
         # away may stop at once, and the robot cannot)
         toward = np.zeros(len(grad))
@@ -539,9 +569,7 @@ class LwrWardAvoid(LwrWard):
                    command: Command) -> LogRow:  # fmt: skip
         """The ward row with people, the clearance to them and the filter's activity."""
         row = dict(super().after_step(physics, random_state, command))
-        pose = row["pose"]
         circles = self.people.circles()
-        row["clearance"] = self.clearance(float(pose[0]), float(pose[1]), circles)
         row["filter_active"] = float(self._active)
         row["speed_scale"] = self._scale
         row["people"] = circles.ravel().copy()
@@ -554,6 +582,10 @@ class LwrWardAvoid(LwrWard):
         out["filter_active_fraction"] = float(np.mean(columns["filter_active"]))
         out["side_flips"] = float(self.stalls)
         return out
+
+    def moving_obstacles(self) -> np.ndarray:
+        """The people as ``(x, y, radius)`` rows [m]."""
+        return self.people.circles()
 
     def obstacle_tracks(self, columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Each person's logged ``(x, y, radius)`` track."""

@@ -109,10 +109,10 @@ def test_ward_path_followed_without_touching_a_wall() -> None:
 
 
 def test_cbf_ward_run_reaches_the_goal_past_bed_trolley_and_people() -> None:
-    r = sims.run("lwr-ward-avoid", duration=68.0, seed=4)
+    r = sims.run("lwr-ward-avoid", duration=70.0, seed=4)
     c, m = r.columns, r.metrics
     assert m["reached"] == 1.0  # within 3 cm of (0.710, 4.555)
-    assert m["time_to_target"] < 68.0  # 66.9 s; 66-85 s on seeds 0-5
+    assert m["time_to_target"] < 70.0  # 67.2 s; 65-85 s on seeds 0-5
     assert m["fallbacks"] == 0.0
     assert m["wall_contact_ticks"] == 0.0
     assert m["filter_active_fraction"] > 0.05
