@@ -210,6 +210,7 @@ class HumanoidWalk(Scenario):
             zmp_margin=p.zmp_margin, weights=weights, feedback=p.feedback,
             momentum_weight=p.momentum_weight,
         )  # fmt: skip
+        self.sink = 0.0  # on servos the plant starts from the position commands, unsettled
         if not self.servo:
             self.sink = settle(physics, self.ctl.standing_torques(q_stand), self.Rg[:, 2])
         self.sensors = SoleSensors(model, sole_sites(w), w.corners, self.Rg)
