@@ -278,9 +278,8 @@ class WholeBodyID(Formulation):
             stance: per contact, True for a stance (rigid) contact, False for swing.
 
         Returns:
-            Every QP field. All but ``lb``, ``ub`` change with the state; those change only
-            with ``stance`` (and are rewritten only then) but stay in the dict, as callers
-            (``sims.quadruped_controller``) remove them themselves when the schedule holds.
+            The QP fields that changed: every field but ``lb``, ``ub`` changes with the
+            state; those two change only with ``stance`` and are in the dict only then.
 
         Raises:
             ProblemError: shapes that disagree.
@@ -323,8 +322,11 @@ class WholeBodyID(Formulation):
             )
         self._bounds_set = True
         self.set_tasks(tasks)
-        return {"P": self._P, "q": self._q, "G": self._G, "h": self._h, "A": self._A, "b": self._b,
-                "lb": self._lb, "ub": self._ub}  # fmt: skip
+        fields = {"P": self._P, "q": self._q, "G": self._G, "h": self._h, "A": self._A,
+                  "b": self._b}  # fmt: skip
+        if status & _kernels.STANCE_CHANGED:
+            fields["lb"], fields["ub"] = self._lb, self._ub
+        return fields
 
     def set_tasks(self, tasks: Tasks) -> dict[str, np.ndarray]:
         """Refill only the cost's linear term for new task references at the last update's state.

@@ -192,7 +192,6 @@ class QuadrupedController:
         self._err = np.zeros((self.nc, 3))
         self._v_des = np.zeros(self.nv)
         self._warm = False
-        self._stance = np.zeros(self.nc, dtype=bool)
         self.q_des = robot.q0.copy()
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
@@ -305,10 +304,6 @@ class QuadrupedController:
                     + g.kd_swing * (ref.feet_vel[i] - vel)
                 )
         wb.set_tasks(Tasks(a_com, a_ori, a_post, swing))  # refills fields["q"] in place
-        if np.array_equal(self._stance, ref.stance):  # the bounds change only with the schedule
-            fields.pop("lb", None)
-            fields.pop("ub", None)
-        self._stance[:] = ref.stance
         self.backend.update(**fields)
         sol = self.backend.solve()
         solve_time, iterations = sol.solve_time, max(sol.iterations, 0)

@@ -240,6 +240,7 @@ class SoleContactWBID(WholeBodyID):
         self._sc_ldot_ref = np.zeros(3)
         s0 = self.nv + 3 * self.n_contacts
         self._sc_diag = (np.arange(s0, s0 + 3 * self.n_contacts),) * 2  # slack block diagonal
+        self._sc_bounds_sent = False  # the first soft-corner bounds differ from the base's
         self._sc_ready = True
 
     def update(
@@ -266,6 +267,9 @@ class SoleContactWBID(WholeBodyID):
         self._lb[self._is][rows] = -np.inf  # the base fixed the stance slacks at zero
         self._ub[self._is][rows] = np.inf
         self._P[self._sc_diag] = self._sc_w
+        if not self._sc_bounds_sent:  # the base sends them only when the stance changes
+            fields["lb"], fields["ub"] = self._lb, self._ub
+            self._sc_bounds_sent = True
         return fields
 
     def set_tasks(self, tasks: Tasks) -> dict[str, np.ndarray]:
@@ -367,7 +371,6 @@ class WalkingController:
             for i, c in enumerate(foot):
                 self.offsets[k, i] = sole.actInv(data.oMf[self.model.getFrameId(c)].translation)
         self.stance = np.ones(8, dtype=bool)
-        self._last_swing: Swing | None | bool = False  # not a swing: the first tick sends bounds
         self.tasks = self.wbid.zero_tasks()
         self.com_ref = np.zeros((2, 3))
         self.cart = CartState(np.zeros((2, 3)), np.zeros(2), np.zeros(2), True)
@@ -450,10 +453,6 @@ class WalkingController:
                     pv - vel
                 )
         wb.set_tasks(self.tasks)  # refills fields["q"] in place
-        if sw is self._last_swing:  # the bounds change with the stance schedule only
-            del fields["lb"], fields["ub"]
-        else:
-            self._last_swing = sw
         self.backend.update(**fields)
         sol = self.backend.solve()
         if sol.found:

@@ -1,11 +1,17 @@
 """DAQP (dual active-set, dense): its ``Model`` workspace while the matrices stay, the
-stateless ``solve`` on preallocated arrays on ticks where they change.
+stateless ``solve`` on the QP's own arrays on ticks where they change.
 
 Measured here: with new matrices every tick (force and whole-body QPs) the stateless
 call is the faster (3.8 vs 5.1 us on the 12-variable force QP); with fixed matrices
 (the 160-step preview-ZMP QP, only q and h change) the model keeps its factorisation
-and working set (23 vs 355 us). Stateless solves warm-start by marking the previous
-solution's active constraints in ``sense``.
+and working set (23 vs 355 us). Marking the previous solution's active set in
+``sense`` did not speed up the stateless solves (force 9.0 vs 8.4 us, solo12
+whole-body 45.9 vs 45.2), so they start cold.
+
+Variables fixed by ``lb == ub`` (how the whole-body QP switches contacts) are
+eliminated before a stateless solve (:func:`solvers.kernels.eliminate_fixed`): the
+solo12 whole-body QP has 12 of its 42 fixed, and DAQP solves the remaining 30 in 21
+instead of 41 us. The workbench's residuals are still those of the full QP.
 """
 
 from __future__ import annotations
@@ -63,7 +69,8 @@ class DaqpBackend(Backend):
     def _setup(self, qp: QP) -> None:
         """Point at the QP's own arrays: its dense P and C, and ``[ub; u]``, ``[lb; l]``
         (contiguous in its vector buffer), so an update writes each number once."""
-        nb = qp.n if qp.has_bounds else 0
+        n, m = qp.n, qp.m
+        nb = n if qp.has_bounds else 0
         self._nb = nb
         if qp.sparse:
             self.H, self.A = qp.dense("P"), qp.dense("C")
@@ -71,15 +78,23 @@ class DaqpBackend(Backend):
             self.H, self.A = qp.P, qp.C
         self.bu = qp.upper if nb else qp.u
         self.bl = qp.lower if nb else qp.l
-        sense = np.zeros(nb + qp.m, dtype=np.intc)
-        sense[nb + qp.m_ineq :] = EQUALITY
-        self.sense = sense
-        self._warm = sense.copy()
+        self.sense = self._sense(nb, qp)
         self._model: daqp.Model | None = None
         self._matrices_changed = True
-        self._inequality = sense == 0
         self._opts = self._options()
-        self._no_box = np.zeros(qp.n)
+        self._no_box = np.zeros(n)
+        if nb:  # workspace of the reduced QP (fixed variables eliminated)
+            self._free = np.zeros(n, dtype=np.intp)
+            self._Hr = np.zeros(n * n)
+            self._Ar = np.zeros(m * n)
+            self._vr = np.zeros(3 * n + 2 * m)
+            self._senses: dict[int, np.ndarray] = {}
+
+    @staticmethod
+    def _sense(nb: int, qp: QP) -> np.ndarray:
+        sense = np.zeros(nb + qp.m, dtype=np.intc)
+        sense[nb + qp.m_ineq :] = EQUALITY
+        return sense
 
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
@@ -98,14 +113,14 @@ class DaqpBackend(Backend):
         qp = self._require_qp()
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later
             self._model = None
-            sense = self.sense
-            if warm_start:  # mark the inequalities active at the last solution (ACTIVE = 1)
-                sense = self._warm
-                kernels.mark_active(self._lam, self.sense, self._inequality, sense)
-            x, _, flag, info = daqp.solve(
-                self.H, qp.q, self.A, self.bu, self.bl, sense, **self._opts
-            )
             self._matrices_changed = False
+            if self._nb:
+                reduced = self._solve_reduced(qp)
+                if reduced is not None:
+                    return reduced
+            x, _, flag, info = daqp.solve(
+                self.H, qp.q, self.A, self.bu, self.bl, self.sense, **self._opts
+            )
         else:
             if self._model is None or not warm_start:
                 self._model = daqp.Model()
@@ -113,8 +128,27 @@ class DaqpBackend(Backend):
                 self._model.settings = self._opts
             x, _, flag, info = self._model.solve()
         lam = info["lam"]
-        self._lam = lam
         nb = self._nb
         status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
         z_box = lam[:nb] if nb else self._no_box
         return RawResult(x, lam[nb:], z_box, status, info["iterations"])
+
+    def _solve_reduced(self, qp: QP) -> RawResult | None:
+        """Solve with the fixed variables eliminated; None if none is fixed (or all are)."""
+        P, C, V, free = qp.P if not qp.sparse else self.H, self.A, qp.V, self._free
+        nr = kernels.eliminate_fixed(P, C, V, free, self._Hr, self._Ar, self._vr)
+        n, m = qp.n, qp.m
+        if nr == n or nr == 0:
+            return None
+        sense = self._senses.get(nr)
+        if sense is None:
+            sense = self._senses[nr] = self._sense(nr, qp)
+        vr = self._vr
+        xr, _, flag, info = daqp.solve(
+            self._Hr[: nr * nr].reshape(nr, nr), vr[:nr], self._Ar[: m * nr].reshape(m, nr),
+            vr[nr : 2 * nr + m], vr[2 * nr + m : 3 * nr + 2 * m], sense, **self._opts,
+        )  # fmt: skip
+        status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
+        x, y, z = np.empty(n), np.empty(m), np.empty(n)
+        kernels.restore_fixed(P, C, V, free, nr, xr, info["lam"], x, y, z)
+        return RawResult(x, y, z, status, info["iterations"])

@@ -154,27 +154,17 @@ def residuals_dense(
 ) -> None:
     """Residuals of a dense QP at ``(x, y, z)`` into ``out`` (see :func:`_finish`).
 
-    ``work`` holds ``2n + m`` floats of scratch.
+    The three products go to BLAS (``np.dot``): on the 160-step ZMP QP (320 x 160)
+    plain loops took 43 us.
     """
-    n = x.size
     m = y.size
-    Px = work[:n]
-    stat = work[n : 2 * n]
-    Cx = work[2 * n : 2 * n + m]
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += P[i, j] * x[j]
-        Px[i] = s
-        stat[i] = s
-    for k in range(m):
-        s = 0.0
-        yk = y[k]
-        for j in range(n):
-            c = C[k, j]
-            s += c * x[j]
-            stat[j] += c * yk
-        Cx[k] = s
+    Px = np.dot(P, x)
+    if m:
+        Cx = np.dot(C, x)
+        stat = Px + np.dot(C.T, y)
+    else:
+        Cx = work[:0]
+        stat = Px
     _finish(x, y, z, Px, Cx, stat, V, has_bounds, out)
 
 
@@ -217,10 +207,100 @@ def residuals_csc(
     _finish(x, y, z, Px, Cx, stat, V, has_bounds, out)
 
 
+# -- fixed variables (lb == ub) eliminated before a dense solve ---------------------------
+
+
 @numba.njit(cache=True)
-def mark_active(
-    lam: np.ndarray, sense: np.ndarray, inequality: np.ndarray, out: np.ndarray
+def eliminate_fixed(
+    P: np.ndarray,
+    C: np.ndarray,
+    V: np.ndarray,
+    free: np.ndarray,
+    Hr: np.ndarray,
+    Ar: np.ndarray,
+    vr: np.ndarray,
+) -> int:
+    """The QP over the free variables, with every ``lb[i] == ub[i]`` fixed at that value.
+
+    Writes, for the ``nr`` free variables listed into ``free[:nr]``: ``Hr`` (nr*nr,
+    row-major) = P restricted; ``Ar`` (m*nr) = C's free columns; ``vr`` = ``[f, bu, bl]``
+    with ``f = q_r + P_rf x_f`` and ``bu = [ub_r; u - C_f x_f]``, ``bl = [lb_r; l - C_f x_f]``
+    (DAQP's layout). Returns ``nr``.
+    """
+    m = C.shape[0]
+    n = P.shape[0]
+    q = V[:n]
+    ub = V[n : 2 * n]
+    u = V[2 * n : 2 * n + m]
+    lb = V[2 * n + m : 3 * n + m]
+    lo = V[3 * n + m :]
+    nr = 0
+    for i in range(n):
+        if lb[i] != ub[i]:
+            free[nr] = i
+            nr += 1
+    if nr == n or nr == 0:  # nothing to eliminate, or nothing left: the full QP is solved
+        return nr
+    f = vr[:nr]
+    bu = vr[nr : 2 * nr + m]
+    bl = vr[2 * nr + m : 3 * nr + 2 * m]
+    for a in range(nr):
+        i = free[a]
+        s = q[i]
+        for j in range(n):
+            if lb[j] == ub[j]:
+                s += P[i, j] * lb[j]
+        f[a] = s
+        for b in range(nr):
+            Hr[a * nr + b] = P[i, free[b]]
+        bu[a] = ub[i]
+        bl[a] = lb[i]
+    for k in range(m):
+        off = 0.0
+        for j in range(n):
+            if lb[j] == ub[j]:
+                off += C[k, j] * lb[j]
+        for a in range(nr):
+            Ar[k * nr + a] = C[k, free[a]]
+        bu[nr + k] = u[k] - off
+        bl[nr + k] = lo[k] - off
+    return nr
+
+
+@numba.njit(cache=True)
+def restore_fixed(
+    P: np.ndarray,
+    C: np.ndarray,
+    V: np.ndarray,
+    free: np.ndarray,
+    nr: int,
+    xr: np.ndarray,
+    lam: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
 ) -> None:
-    """DAQP's warm start: ``sense`` with the inequalities of nonzero ``lam`` marked active (1)."""
-    for i in range(sense.size):
-        out[i] = sense[i] + (1 if inequality[i] and lam[i] != 0.0 else 0)
+    """The full point from the reduced solution ``xr`` and DAQP's ``lam = [box_r; rows]``:
+    fixed variables at their value, their bound multipliers from stationarity,
+    ``z_f = -(Px + q + C'y)_f``."""
+    m = C.shape[0]
+    n = P.shape[0]
+    q = V[:n]
+    ub = V[n : 2 * n]
+    lb = V[2 * n + m : 3 * n + m]
+    for i in range(n):
+        x[i] = lb[i]
+        z[i] = 0.0
+    for a in range(nr):
+        x[free[a]] = xr[a]
+        z[free[a]] = lam[a]
+    for k in range(m):
+        y[k] = lam[nr + k]
+    for i in range(n):
+        if lb[i] == ub[i]:
+            s = q[i]
+            for j in range(n):
+                s += P[i, j] * x[j]
+            for k in range(m):
+                s += C[k, i] * y[k]
+            z[i] = -s

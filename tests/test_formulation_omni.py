@@ -86,6 +86,7 @@ def test_barrier_never_negative_in_discrete_closed_loop(seed):
     circles = np.column_stack(
         [rng.uniform(1.5, 4.5, nc), rng.uniform(-1, 1, nc), rng.uniform(0.2, 0.6, nc)]
     )
+    circles[0, 1] = goal[1] * circles[0, 0] / goal[0]  # one disc on the straight way to the goal
     x0 = rng.uniform(1.5, 4.5, ns)
     walls = np.column_stack(
         [x0, rng.uniform(-2, 0, ns), x0 + rng.uniform(-0.5, 0.5, ns), rng.uniform(0, 2, ns)]
