@@ -190,11 +190,7 @@ class Backend(ABC):
             )
         duals = raw.duals if raw.duals is not None else np.zeros(m)
         z_box = raw.z_box if raw.z_box is not None else np.zeros(n)
-        if status is Status.SOLVED:
-            rp, rd, gap, obj = self._residuals(x, duals, z_box)
-        else:  # a failed solve may return huge or NaN iterates: no warnings for those
-            with np.errstate(all="ignore"):
-                rp, rd, gap, obj = self._residuals(x, duals, z_box)
+        rp, rd, gap, obj = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
         found = False
         if status is Status.SOLVED:
             s = self.settings

@@ -304,3 +304,99 @@ def restore_fixed(
             for k in range(m):
                 s += C[k, i] * y[k]
             z[i] = -s
+
+
+# -- the update of a dense QP, validated then written, in one call ----------------------
+
+
+@numba.njit(cache=True, fastmath={"reassoc"})
+def _bad_matrix(M: np.ndarray, rows: int, cols: int) -> bool:
+    """Wrong shape, or a NaN or inf (``x * 0`` is NaN only for those; reassociating the
+    sum lets it vectorise, and NaN still propagates)."""
+    if M.shape[0] != rows or M.shape[1] != cols:
+        return True
+    s = 0.0
+    for i in range(rows):
+        for j in range(cols):
+            s += M[i, j] * 0.0
+    return s != s
+
+
+@numba.njit(cache=True)
+def _bad_vector(v: np.ndarray, size: int, allowed: float) -> bool:
+    """Wrong size, NaN, or an infinity other than ``allowed`` (0: none allowed)."""
+    if v.size != size:
+        return True
+    for i in range(size):
+        x = v[i]
+        if x != x or (not abs(x) < INF and x != allowed):
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def update_dense(
+    bits: int,
+    P: np.ndarray,
+    q: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    P_qp: np.ndarray,
+    C_qp: np.ndarray,
+    V: np.ndarray,
+    mi: int,
+) -> int:
+    """:meth:`QP.update` of a dense QP: the fields of ``bits`` (bit i for the i-th of
+    P, q, G, h, A, b, lb, ub) checked for shape and numbers, then written into the QP's
+    ``P``, ``C = [G; A]`` and ``V = [q, ub, u, lb, l]``.
+
+    Returns -1 when written, else the index of the first field that fails (nothing
+    written; the caller's plain checks then name what is wrong).
+    """
+    n = P_qp.shape[0]
+    m = C_qp.shape[0]
+    me = m - mi
+    if bits & 1 and _bad_matrix(P, n, n):
+        return 0
+    if bits & 2 and _bad_vector(q, n, 0.0):
+        return 1
+    if bits & 4 and _bad_matrix(G, mi, n):
+        return 2
+    if bits & 8 and _bad_vector(h, mi, INF):
+        return 3
+    if bits & 16 and _bad_matrix(A, me, n):
+        return 4
+    if bits & 32 and _bad_vector(b, me, 0.0):
+        return 5
+    if bits & 64 and _bad_vector(lb, n, -INF):
+        return 6
+    if bits & 128 and _bad_vector(ub, n, INF):
+        return 7
+    if bits & 192:
+        for i in range(n):
+            lo = lb[i] if bits & 64 else V[2 * n + m + i]
+            hi = ub[i] if bits & 128 else V[n + i]
+            if lo > hi:
+                return 6
+    if bits & 1:
+        P_qp[:, :] = P
+    if bits & 2:
+        V[:n] = q
+    if bits & 4:
+        C_qp[:mi, :] = G
+    if bits & 8:
+        V[2 * n : 2 * n + mi] = h
+    if bits & 16:
+        C_qp[mi:, :] = A
+    if bits & 32:
+        V[2 * n + mi : 2 * n + m] = b
+        V[3 * n + m + mi :] = b
+    if bits & 64:
+        V[2 * n + m : 3 * n + m] = lb
+    if bits & 128:
+        V[n : 2 * n] = ub
+    return -1

@@ -23,6 +23,9 @@ from workbench.errors import ProblemError
 Matrix = np.ndarray | sp.csc_matrix
 
 FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub")
+_FIELD_BIT = {name: i for i, name in enumerate(FIELDS)}
+_NDIM = (2, 1, 2, 1, 2, 1, 1, 1)
+_F64 = np.dtype(np.float64)
 
 
 def _first_bad(mask: np.ndarray) -> Any:
@@ -225,6 +228,13 @@ class QP:
             for name in FIELDS
             if getattr(self, name) is not None and (self.has_bounds or name not in ("lb", "ub"))
         }
+        # for _fast_update: which fields exist, and typed stand-ins for those that don't
+        self._present = sum(1 << i for i, name in enumerate(FIELDS) if name in self._slots)
+        empty = {"G": np.zeros((0, n)), "A": np.zeros((0, n)), "h": np.zeros(0), "b": np.zeros(0)}
+        self._own = [
+            getattr(self, name) if getattr(self, name) is not None else empty[name]
+            for name in FIELDS
+        ]
 
     def _stack_sparse(self) -> None:
         blocks = [sp.csc_matrix(M) for M in (self.G, self.A) if M is not None]
@@ -282,6 +292,8 @@ class QP:
             ProblemError: a field that is unknown, absent from the structure,
                 of another shape or pattern, or that fails validation.
         """
+        if self._fast_update(fields):
+            return tuple(fields)
         staged = []
         slots = self._slots
         for name, value in fields.items():
@@ -315,6 +327,28 @@ class QP:
         if "b" in fields:
             self.l[self.m_ineq :] = self.b
         return tuple(fields)
+
+    def _fast_update(self, fields: dict[str, Any]) -> bool:
+        """The control loop's case in one compiled call (:func:`kernels.update_dense`): a
+        dense QP, numpy arrays, no PSD check due. False where the plain path must run,
+        which then writes the update or names what is wrong."""
+        if self.sparse or len(fields) < 3 or (self.check_psd and "P" in fields):
+            return False  # below 3 fields the call's 13 arguments cost more than it saves
+        args = list(self._own)
+        bits = 0
+        for name, value in fields.items():
+            i = _FIELD_BIT.get(name)
+            if (
+                i is None
+                or type(value) is not np.ndarray
+                or value.dtype is not _F64
+                or value.ndim != _NDIM[i]
+                or not self._present >> i & 1
+            ):
+                return False
+            args[i] = value
+            bits |= 1 << i
+        return kernels.update_dense(bits, *args, self.P, self.C, self.V, self.m_ineq) < 0
 
     def _refuse(self, name: str) -> None:
         if name not in FIELDS:

@@ -44,14 +44,14 @@ class ResidualCheck:
     def __call__(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> Residuals:
         """Residuals of the point (NaN or inf anywhere in it gives NaN residuals)."""
         qp, out = self.qp, self._out
-        if qp.sparse:
+        if not qp.sparse:  # P, C and V are fixed arrays of a dense QP
+            kernels.residuals_dense(qp.P, qp.C, qp.V, qp.has_bounds, x, y, z_box, self._work, out)
+        else:
             P, C = qp.P, qp.C
             kernels.residuals_csc(
                 P.data, P.indices, P.indptr, C.data, C.indices, C.indptr,
                 qp.V, qp.has_bounds, x, y, z_box, self._work, out,
             )  # fmt: skip
-        else:
-            kernels.residuals_dense(qp.P, qp.C, qp.V, qp.has_bounds, x, y, z_box, self._work, out)
         r = out.tolist()
         return Residuals(r[0], r[1], r[2], r[3])
 
