@@ -41,9 +41,10 @@ import numpy as np
 import pinocchio as pin
 
 import robots
+from sims import quadruped_kernels as _k
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.quadruped_controller import Gains, QuadrupedController, RobustMode
-from sims.quadruped_gait import BodyFootReference, CrawlGait, PoseSinusoids, support_margin
+from sims.quadruped_gait import BodyFootReference, CrawlGait, PoseSinusoids
 from sims.quadruped_plant import ModelMismatch, build_plant
 from sims.quadruped_plots import torque_figures, tracking_figure
 from sims.quadruped_terrain import Terrain
@@ -228,8 +229,25 @@ class QuadrupedScenario(Scenario):
         self.reference = self.make_reference(physics)
         self._ref: BodyFootReference = self.reference(0.0)
         self._force = np.zeros(6)
-        self._vel = np.zeros(6)
-        self._q_idx = robot.state_map.q_from_qpos
+        self._q_idx = np.asarray(robot.state_map.q_from_qpos, dtype=np.int64)
+        self._v_idx = np.asarray(robot.state_map.v_from_qvel, dtype=np.int64)
+        self._floating = robot.state_map.floating and robot.state_map.nq == 7 + self._q_idx.size
+        self._elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self._geom_body = np.asarray(model.geom_bodyid, dtype=np.int64)
+        self._body_root = np.asarray(model.body_rootid, dtype=np.int64)
+        self._contacts = np.zeros((3, len(self.foot_geoms)))
+        self._no_forces = np.zeros((0, 6))
+        self._after = np.zeros(4)  # support margin, swing margin, joint error, loaded feet
+        self._rpy = np.zeros(3)
+
+    def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's state in Pinocchio's conventions (``robot.mj_to_pin``), new arrays."""
+        data = physics.data
+        if not self._floating:
+            return self.robot.mj_to_pin(data.qpos, data.qvel)
+        q, v = np.empty(self.robot.model.nq), np.empty(self.robot.model.nv)
+        _k.mj_state(data.qpos, data.qvel, self._q_idx, self._v_idx, q, v)
+        return q, v
 
     def gains(self) -> Gains:
         """The controller gains (robot-independent: the task laws are in accelerations)."""
@@ -242,7 +260,7 @@ class QuadrupedScenario(Scenario):
     def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
         """Plant state -> Pinocchio state -> plan -> whole-body QP + robust term."""
         data = physics.data
-        q, v = self.robot.mj_to_pin(data.qpos, data.qvel)
+        q, v = self.plant_state(physics)
         self._ref = self.reference(data.time)
         out = self.ctl(q, v, self._ref)
         self._out = out
@@ -257,28 +275,34 @@ class QuadrupedScenario(Scenario):
         rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
         fn, util, slip = self.foot_contacts(physics)
         com = data.subtree_com[1]
-        feet = np.array([data.geom_xpos[g] for g in self.foot_geoms])
-        down = ref.stance & (fn > 0.5)
-        margin = support_margin(com[:2], feet[down, :2]) if down.sum() >= 3 else float("nan")
-        ground = ground_height(physics, data.qpos[0], data.qpos[1])
+        stance = ref.stance
+        after = self._after
+        _k.after_step_metrics(
+            com, data.geom_xpos, self.foot_geoms, stance, fn, out.q_des, data.qpos,
+            self._q_idx, after,
+        )  # fmt: skip
+        qpos = data.qpos
+        ground = ground_height(physics, qpos[0], qpos[1])
+        u_rho, u_d = out.u_rho, out.u_d
+        # (the log copies every value into its own columns: views are enough here)
         return {
-            "base_pos": data.qpos[:3].copy(),
+            "base_pos": qpos[:3],
             "base_rpy": rpy,
             "ref_pos": ref.base_pos,
             "ref_rpy": ref.rpy,
-            "height": float(data.qpos[2] - ground),
+            "height": float(qpos[2] - ground),
             "tau": out.tau,
             "tau_nominal": out.tau_nominal,
-            "u_rho": float(np.linalg.norm(out.u_rho)),
-            "u_d": float(np.linalg.norm(out.u_d)),
-            "joint_error": float(np.linalg.norm(out.q_des - data.qpos[self._q_idx])),
-            "stance": ref.stance.astype(float),
+            "u_rho": math.sqrt(u_rho @ u_rho),
+            "u_d": math.sqrt(u_d @ u_d),
+            "joint_error": float(after[2]),
+            "stance": stance.astype(float),
             "foot_fn": fn,
             "friction_use": util,
             "slip_speed": slip,
-            "com": com.copy(),
-            "support_margin": margin,
-            "n_stance": float(down.sum()),
+            "com": com,
+            "support_margin": float(after[0]),
+            "n_stance": float(after[3]),
             "clf_failed": float(out.clf_failed),
         }
 
@@ -287,42 +311,24 @@ class QuadrupedScenario(Scenario):
 
         Pyramid use is ``max(|f . t_x|, |f . t_y|) / (mu f_n)`` with the plant's ``mu``
         (> 1: outside the pyramid); slip is the speed of the contact point of the foot
-        sphere along the ground (0 for a foot off the ground).
+        sphere along the ground (0 for a foot off the ground). One compiled pass over the
+        contacts that involve a foot (:func:`sims.quadruped_kernels.foot_contacts`); the
+        contact force is ``mj_contactForce``'s, the velocity ``mj_objectVelocity``'s.
         """
         model, data = physics.model, physics.data
-        fn, slip, tx, ty = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
-        leg_of, force, vel = self._leg_of_geom, self._force, self._vel
-        for i in range(data.ncon):
-            c = data.contact[i]
-            g1, g2 = c.geom
-            leg, sign = int(leg_of[g2]), 1.0  # the normal points from geom1 to geom2
-            if leg < 0:
-                leg, sign = int(leg_of[g1]), -1.0
-            if leg < 0:
-                continue
-            mujoco.mj_contactForce(model, data, i, force)
-            frame = c.frame.reshape(3, 3)
-            f = sign * (frame.T @ force[:3])  # on the foot, world frame
-            nx, ny, nz = (sign * frame[0]).tolist()
-            fx, fy, fz = f.tolist()
-            fdn = fx * nx + fy * ny + fz * nz
-            # f along the world x and y axes projected on the contact plane
-            tx[leg] += (fx - nx * fdn) / math.sqrt(max(1.0 - nx * nx, 1e-12))
-            ty[leg] += (fy - ny * fdn) / math.sqrt(max(1.0 - ny * ny, 1e-12))
-            fn[leg] += force[0]
-            g = int(self.foot_geoms[leg])
-            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, g, vel, 0)
-            wx, wy, wz, vx, vy, vz = vel.tolist()
-            rx, ry, rz = (c.pos - data.geom_xpos[g]).tolist()
-            vx += wy * rz - wz * ry
-            vy += wz * rx - wx * rz
-            vz += wx * ry - wy * rx
-            vn = vx * nx + vy * ny + vz * nz
-            v_t = math.sqrt(max((vx * vx + vy * vy + vz * vz) - vn * vn, 0.0))
-            slip[leg] = max(slip[leg], v_t)
-        ft = np.maximum(np.abs(tx), np.abs(ty))
-        util = np.where(fn > 1e-6, ft / (self.mu_plant * np.maximum(fn, 1e-6)), 0.0)
-        return fn, util, slip
+        con = data.contact
+        forces = self._no_forces
+        if not self._elliptic:  # pyramidal cones: MuJoCo decodes the forces
+            forces = np.zeros((data.ncon, 6))
+            for i in range(data.ncon):
+                mujoco.mj_contactForce(model, data, i, forces[i])
+        out = self._contacts
+        _k.foot_contacts(
+            con.geom, con.efc_address, con.dim, con.frame, con.pos, data.efc_force, forces,
+            self._elliptic, self._leg_of_geom, self.foot_geoms, self._geom_body,
+            self._body_root, data.cvel, data.subtree_com, data.geom_xpos, self.mu_plant, out,
+        )  # fmt: skip
+        return out[0].copy(), out[1].copy(), out[2].copy()
 
     # -- metrics ------------------------------------------------------------------------
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
@@ -462,7 +468,7 @@ class QuadrupedCrawl(QuadrupedScenario):
         gait: CrawlGait = self.reference
         k = gait.phase_index(physics.data.time)
         if k != self._phase and k >= 0 and gait.phases[k].leg < 0 and self.params.replan:
-            q, _ = self.robot.mj_to_pin(physics.data.qpos, physics.data.qvel)
+            q, _ = self.plant_state(physics)
             model, fk = self.robot.model, self._fk
             pin.framesForwardKinematics(model, fk, q)
             gait.anchor(k, np.array([fk.oMf[f].translation for f in self.ctl.fids]))
@@ -474,12 +480,7 @@ class QuadrupedCrawl(QuadrupedScenario):
     ) -> LogRow:
         """The shared row plus the plant CoM's margin in the triangle of the swing phase."""
         row = dict(super().after_step(physics, random_state, command))
-        stance = self._ref.stance
-        margin = float("nan")
-        if stance.sum() == 3:
-            feet = physics.data.geom_xpos[self.foot_geoms[stance], :2]
-            margin = support_margin(physics.data.subtree_com[1, :2], feet)
-        row["swing_margin"] = margin
+        row["swing_margin"] = float(self._after[1])  # computed with the shared row
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:

@@ -40,8 +40,8 @@ import pinocchio as pin
 
 import solvers
 from formulations import RobustClfQP, Tasks, TaskWeights, WholeBodyID
-from formulations.robust_terms import boundary_layer_terms, discontinuous_terms, uncertainty_basis
 from robots import Robot
+from sims import quadruped_kernels as _k
 from sims.quadruped_gait import BodyFootReference
 from sims.quadruped_plant import RobustBounds, nominal_parameters
 from workbench.errors import ScenarioError
@@ -187,19 +187,38 @@ class QuadrupedController:
         self.legs = self._leg_columns()
         self._v_legs = np.concatenate(self.legs)
         self._q_legs = self._v_legs + 1  # revolute joints: q index = v index + 1
+        self._legs = np.array(self.legs, dtype=np.int64)  # (nc, 3) velocity indices
         self._Jl = np.zeros((self.nc, 3, 3))
         self._Jb = np.zeros((self.nc, 3, 6))
+        self._Jc = np.zeros((self.nc, 3, self.nv))
         self._err = np.zeros((self.nc, 3))
+        self._feet = np.zeros((self.nc, 3))
+        self._quat = np.zeros(4)
         self._v_des = np.zeros(self.nv)
         self._warm = False
         self.q_des = robot.q0.copy()
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
-        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._w = np.asarray(bounds.w, dtype=float)
+        g = self.g
+        self._gains = np.array([g.kp_body, g.kd_body, g.kp_swing, g.kd_swing, g.kp_joint,
+                                g.kd_joint, g.Lambda, period])  # fmt: skip
+        # the last tick's (vd[6:], vcom_d, vd[3:6]) and a flag set after the first tick
+        self._prev = np.zeros(self.na + 7)
         self._a = np.zeros(self.nv)
         self._zero_na = np.zeros(self.na)
         self._zero_tasks = self.wbid.zero_tasks()
+        self._acom, self._aori = np.zeros(3), np.zeros(3)
+        self._apost = np.zeros(self.na)
         self._swing = np.zeros((self.nc, 3))
+        self._tasks = Tasks(self._acom, self._aori, self._apost, self._swing)
+        self._errs = np.zeros((4, self.na))  # e, e_dot, desired joint acc., r
+        self._swing_pos = np.zeros((self.nc, 3))
+        self._swing_vel = np.zeros((self.nc, 3))
+        # views into Pinocchio's data (they alias its memory and follow every call)
+        self._ikJ = self.ikdata.J
+        self._ik_com, self._ik_vcom = self.ikdata.com[0], self.ikdata.vcom[0]
+        self._views_of: object = None  # the whole-body QP's Data that _wb_com views
         pin.computeAllTerms(model, self.wbid.data, robot.q0, np.zeros(self.nv))
         y0 = self.regressor(robot.q0, np.zeros(self.nv), np.zeros(self.nv), np.ones(self.nc, bool))
         sigma = float(np.linalg.svd(y0, compute_uv=False)[0])
@@ -237,73 +256,64 @@ class QuadrupedController:
 
         One Newton step per tick on every leg at once (three on the first tick),
         warm-started from the last tick's solution (the plan moves by millimetres per tick,
-        so the step converges it).
+        so the step converges it). The returned arrays are the controller's own, refilled
+        every tick.
         """
         model, data, q = self.model, self.ikdata, self.q_des
-        R = pin.rpy.rpyToMatrix(*ref.rpy)
+        rpy = ref.rpy
+        R = pin.rpy.rpyToMatrix(rpy[0], rpy[1], rpy[2])
         q[:3] = ref.base_pos
-        q[3:7] = pin.Quaternion(R).coeffs()
-        Jl, err, Jb = self._Jl, self._err, self._Jb
+        _k.quat_from_matrix(R, self._quat)
+        q[3:7] = self._quat
+        Jl, err, Jb, feet, J, oMf = self._Jl, self._err, self._Jb, self._feet, self._ikJ, data.oMf
         for _ in range(1 if self._warm else 3):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
             for i, fid in enumerate(self.fids):
-                err[i] = ref.feet[i] - data.oMf[fid].translation
-                J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-                Jl[i] = J[:, self.legs[i]]
-                Jb[i] = J[:, :6]
-            q[self._q_legs] += np.linalg.solve(Jl, err[..., None])[..., 0].ravel()
+                feet[i] = oMf[fid].translation
+            _k.ik_step(q, ref.feet, feet, J, self._legs, Jl, Jb, err)
         # v_d through the Jacobians before the step (it moves q_d by milliradians at most)
-        omega_world = _euler_rate_matrix(ref.rpy) @ ref.rpy_rate
         v = self._v_des
-        v[:3] = R.T @ ref.base_vel
-        v[3:6] = R.T @ omega_world
-        err[:] = ref.feet_vel - Jb @ v[:6]
-        v[self._v_legs] = np.linalg.solve(Jl, err[..., None])[..., 0].ravel()
+        _k.desired_velocity(R, rpy, ref.rpy_rate, ref.base_vel, ref.feet_vel, Jl, Jb,
+                            self._legs, v, err)  # fmt: skip
         self._warm = True
         return q, v
 
     # -- the tick -----------------------------------------------------------------------
     def __call__(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
         """The command for the measured state ``(q, v)`` (Pinocchio conventions)."""
-        model, g, dt = self.model, self.g, self.period
+        model = self.model
         qd, vd = self.desired(ref)
-        pin.centerOfMass(model, self.ikdata, qd, vd)
-        com_d, vcom_d = self.ikdata.com[0].copy(), self.ikdata.vcom[0].copy()
-        if self._prev is None:
-            acc_j, a_com_d, a_ang_d = np.zeros(self.na), np.zeros(3), np.zeros(3)
-        else:
-            pv, pvcom, pw = self._prev
-            acc_j = (vd[6:] - pv[6:]) / dt
-            a_com_d = (vcom_d - pvcom) / dt
-            a_ang_d = (vd[3:6] - pw) / dt
-        self._prev = (vd.copy(), vcom_d, vd[3:6].copy())
+        ik = self.ikdata
+        pin.centerOfMass(model, ik, qd, vd)
+        com_d, vcom_d = self._ik_com, self._ik_vcom
 
         # the QP at this state first, then the tasks from its kinematics (CoM, feet)
         wb = self.wbid
         data = wb.data
-        fields = wb.update(q, v, self._zero_tasks, ref.stance)
-        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-        Rd = pin.Quaternion(qd[6], qd[3], qd[4], qd[5]).toRotationMatrix()
-        e_j = qd[7:] - q[7:]
-        ed_j = vd[6:] - v[6:]
-        a_com = a_com_d + g.kp_body * (com_d - data.com[0]) + g.kd_body * (vcom_d - data.vcom[0])
-        a_ori = (
-            a_ang_d + g.kp_body * pin.log3(R.T @ Rd)
-            + g.kd_body * (R.T @ (Rd @ vd[3:6]) - v[3:6])
-        )
-        a_post = acc_j + g.kp_joint * e_j + g.kd_joint * ed_j
-        swing = self._swing
-        swing[:] = 0.0
-        for i, fid in enumerate(self.fids):
-            if not ref.stance[i]:
-                p = pin.updateFramePlacement(model, data, fid).translation
-                vel = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-                swing[i] = (
-                    ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - p)
-                    + g.kd_swing * (ref.feet_vel[i] - vel)
-                )
-        wb.set_tasks(Tasks(a_com, a_ori, a_post, swing))  # refills fields["q"] in place
+        if data is not self._views_of:
+            self._views_of = data
+            self._wb_com, self._wb_vcom = data.com[0], data.vcom[0]
+        stance = ref.stance
+        fields = wb.update(q, v, self._zero_tasks, stance)
+        if not stance.all():
+            sp, sv, lwa = self._swing_pos, self._swing_vel, pin.LOCAL_WORLD_ALIGNED
+            for i, fid in enumerate(self.fids):
+                if not stance[i]:
+                    sp[i] = pin.updateFramePlacement(model, data, fid).translation
+                    sv[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
+        a_com, a_ori, a_post = self._acom, self._aori, self._apost
+        swing, errs = self._swing, self._errs
+        status = _k.tasks(
+            q, v, qd, vd, com_d, vcom_d, self._wb_com, self._wb_vcom, self._prev, self._gains,
+            ref.feet, ref.feet_vel, ref.feet_acc, stance, self._swing_pos, self._swing_vel,
+            a_com, a_ori, a_post, swing, errs,
+        )  # fmt: skip
+        if status == _k.LOG3_NEAR_PI:  # the orientation error is near pi: Pinocchio's log3
+            R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+            Rd = pin.Quaternion(qd[6], qd[3], qd[4], qd[5]).toRotationMatrix()
+            a_ori += self.g.kp_body * pin.log3(R.T @ Rd)
+        wb.set_tasks(self._tasks)  # refills fields["q"] in place
         self.backend.update(**fields)
         sol = self.backend.solve()
         solve_time, iterations = sol.solve_time, max(sol.iterations, 0)
@@ -316,30 +326,36 @@ class QuadrupedController:
             )
         cmd = wb.command(sol.x)
         tau0 = cmd.tau
-        u_rho = u_d = self._zero_na
         clf_failed = False
         rp, rd = sol.primal_residual, sol.dual_residual
-        if self.mode is not RobustMode.OFF:
-            r = ed_j + g.Lambda * e_j
-            self._a[:6] = cmd.vdot[:6]
-            self._a[6:] = acc_j + g.Lambda * ed_j
-            Y = self.regressor(q, v, self._a, ref.stance)
-            wq = float(self.bounds.w @ uncertainty_basis(q[7:], v[6:]))
-            if self.mode is RobustMode.DISCONTINUOUS:
-                u_rho, u_d = discontinuous_terms(Y, r, self.bounds.rho, wq)
-            elif self.mode is RobustMode.CONTINUOUS:
-                u_rho, u_d = boundary_layer_terms(Y, r, self.bounds.rho, wq, self.eps, self.delta)
-            elif self.clf is not None:
+        tau = np.empty(self.na)
+        if self.mode is RobustMode.OFF:
+            u_rho = u_d = self._zero_na
+            _k.clip_torque(tau0, u_rho, u_d, self.limits, tau)
+        else:
+            e_j, ed_j, acc_j, r = errs
+            a = self._a
+            a[:6] = cmd.vdot[:6]
+            np.add(acc_j, self.g.Lambda * ed_j, out=a[6:])
+            Y = self.regressor(q, v, a, stance)
+            if self.clf is None:
+                u_rho, u_d = np.empty(self.na), np.empty(self.na)
+                _k.robust_torque(
+                    Y, r, self.bounds.rho, self._w, q[7:], v[6:], self.eps, self.delta,
+                    self.mode is RobustMode.CONTINUOUS, tau0, self.limits, u_rho, u_d, tau,
+                )  # fmt: skip
+            else:
+                u_d = self._zero_na
                 tau_f, ok, csol = self._clf(self.clf, tau0, e_j, ed_j, Y, q, v)
                 solve_time += csol.solve_time
                 iterations += max(csol.iterations, 0)
                 rp, rd = max(rp, csol.primal_residual), max(rd, csol.dual_residual)
                 clf_failed = not ok
                 u_rho = tau_f - tau0
-        tau = np.clip(tau0 + u_rho + u_d, -self.limits, self.limits)
-        return ControlOutput(tau, tau0, np.asarray(u_rho), np.asarray(u_d), cmd.forces,
-                             qd[7:].copy(), True, sol.status.value, iterations, solve_time,
-                             clf_failed, rp, rd)  # fmt: skip
+                _k.clip_torque(tau0, u_rho, u_d, self.limits, tau)
+        return ControlOutput(tau, tau0, u_rho, u_d, cmd.forces, qd[7:].copy(), True,
+                             sol.status.value, iterations, solve_time, clf_failed,
+                             rp, rd)  # fmt: skip
 
     def regressor(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray
@@ -347,21 +363,15 @@ class QuadrupedController:
         """``Y_s`` of (6) for the joints of a robot on its stance feet (module docstring).
 
         Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped_plant.RobustBounds`); uses
-        the contact Jacobians of the whole-body QP's last update.
+        the contact Jacobians of the whole-body QP's last update. Returns a new array.
         """
-        model, data = self.model, self.wbid.data
-        Yf = pin.computeJointTorqueRegressor(model, self.rdata, q, v, a) * self.scale
-        Ya, Yb = Yf[6:], Yf[:6]
-        rows = [
-            pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-            for fid, down in zip(self.fids, stance, strict=True) if down
-        ]
-        if len(rows) < 3:
-            return Ya
-        Jc = np.vstack(rows)
-        Jb, Ja = Jc[:, :6], Jc[:, 6:]
-        T = np.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja).T  # Ja' Jb (Jb'Jb)^-1
-        return Ya - T @ Yb
+        model, data, Jc = self.model, self.wbid.data, self._Jc
+        Yf = pin.computeJointTorqueRegressor(model, self.rdata, q, v, a)
+        for i, fid in enumerate(self.fids):
+            Jc[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        Y = np.empty((self.na, Yf.shape[1]))
+        _k.regressor_y(Yf, self.scale, Jc, np.asarray(stance, dtype=bool), Y)
+        return Y
 
     def _clf(
         self, clf: RobustClfQP, tau0: np.ndarray, e: np.ndarray, ed: np.ndarray,
@@ -376,11 +386,3 @@ class QuadrupedController:
         if not sol.found:
             return tau0, False, sol
         return clf.command(sol.x).tau, True, sol
-
-
-def _euler_rate_matrix(rpy: np.ndarray) -> np.ndarray:
-    """``E`` with ``omega_world = E d(rpy)/dt`` for ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    _, p, y = rpy
-    cy, sy, cp, sp = np.cos(y), np.sin(y), np.cos(p), np.sin(p)
-    return np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
-
