@@ -329,36 +329,36 @@ class CrawlGait:
         k = self.phase_index(t)
         if k < 0:
             ph = self.phases[0]
-            return self._pose(ph.base0, np.zeros(4), ph.feet, -1, 0.0, ph)
+            return self._pose(ph.base0.tolist(), [0.0] * 4, -1, 0.0, ph)
         ph = self.phases[k]
         dur = ph.t1 - ph.t0
         tau = (t - ph.t0) / dur
         s, ds, _ = min_jerk(tau)
-        base = ph.base0 + s * (ph.base1 - ph.base0)
-        dbase = ds / dur * (ph.base1 - ph.base0)
-        return self._pose(base, dbase, ph.feet, ph.leg if t < ph.t1 else -1, tau, ph)
+        # plain floats on the (x, y, z, yaw) 4-vectors: the same IEEE operations as numpy's
+        b0, b1 = ph.base0.tolist(), ph.base1.tolist()
+        base = [p + s * (q - p) for p, q in zip(b0, b1, strict=True)]
+        dbase = [ds / dur * (q - p) for p, q in zip(b0, b1, strict=True)]
+        return self._pose(base, dbase, ph.leg if t < ph.t1 else -1, tau, ph)
 
     def _pose(
-        self, base: np.ndarray, dbase: np.ndarray, feet: np.ndarray, leg: int, tau: float,
-        ph: _Phase,
+        self, base: list[float], dbase: list[float], leg: int, tau: float, ph: _Phase
     ) -> BodyFootReference:
-        feet = feet.copy()
+        feet = ph.feet.copy()
         vel = np.zeros((4, 3))
         acc = np.zeros((4, 3))
         stance = np.ones(4, dtype=bool)
         if leg >= 0:
             dur = ph.t1 - ph.t0
-            p0, p1 = ph.feet[leg], ph.foot1
             s, ds, dds = min_jerk(tau)
             b, db, ddb = bump(tau)
-            feet[leg] = p0 + s * (p1 - p0)
-            feet[leg, 2] += ph.height * b
-            vel[leg] = ds / dur * (p1 - p0)
-            vel[leg, 2] += ph.height * db / dur
-            acc[leg] = dds / dur**2 * (p1 - p0)
-            acc[leg, 2] += ph.height * ddb / dur**2
+            h, kv, ka = ph.height, ds / dur, dds / dur**2
+            d = [q - p for p, q in zip(ph.feet[leg].tolist(), ph.foot1.tolist(), strict=True)]
+            p0 = ph.feet[leg].tolist()
+            feet[leg] = [p0[0] + s * d[0], p0[1] + s * d[1], p0[2] + s * d[2] + h * b]
+            vel[leg] = [kv * d[0], kv * d[1], kv * d[2] + h * db / dur]
+            acc[leg] = [ka * d[0], ka * d[1], ka * d[2] + h * ddb / dur**2]
             stance[leg] = False
         return BodyFootReference(
-            base[:3].copy(), dbase[:3].copy(), np.array([0.0, 0.0, base[3]]),
+            np.array(base[:3]), np.array(dbase[:3]), np.array([0.0, 0.0, base[3]]),
             np.array([0.0, 0.0, dbase[3]]), feet, vel, acc, stance,
         )

@@ -245,3 +245,86 @@ def test_plant_payload_changes_the_mujoco_mass() -> None:
         robots.load("solo12"), ModelMismatch(payload=0.0), Terrain(), 0.6, np.random.default_rng(0)
     )[0]
     assert mujoco.mj_name2id(res_model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY) == -1
+
+
+# -- compiled per-tick kernels against the library calls they replace ---------------------
+
+
+def test_kernels_match_pinocchio_quaternion_log3_and_state_map() -> None:
+    from sims import quadruped_kernels as k
+
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        R = pin.rpy.rpyToMatrix(*rng.uniform(-3.0, 3.0, 3))
+        quat = np.zeros(4)
+        k.quat_from_matrix(R, quat)
+        np.testing.assert_allclose(quat, pin.Quaternion(R).coeffs(), atol=1e-15)
+    for scale in (1e-9, 1e-6, 1e-3, 0.3, 2.5):
+        R = pin.exp3(rng.normal(size=3) * scale)
+        out = np.zeros(3)
+        assert k._log3(R, out)
+        np.testing.assert_allclose(out, pin.log3(R), rtol=1e-13, atol=1e-20)
+    assert not k._log3(pin.exp3(np.array([0.0, 0.0, np.pi - 1e-7])), np.zeros(3))
+    robot = robots.load("solo12")
+    sm = robot.state_map
+    qpos = np.concatenate([rng.normal(size=3), rng.normal(size=4), rng.normal(size=12)])
+    qvel = rng.normal(size=18)
+    q, v = np.empty(19), np.empty(18)
+    k.mj_state(qpos, qvel, np.asarray(sm.q_from_qpos), np.asarray(sm.v_from_qvel), q, v)
+    q_ref, v_ref = robot.mj_to_pin(qpos, qvel)
+    np.testing.assert_allclose(q, q_ref, atol=1e-15)
+    np.testing.assert_allclose(v, v_ref, atol=1e-14)
+
+
+def test_kernel_support_margin_matches_the_gait_function() -> None:
+    from sims import quadruped_kernels as k
+
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        xy = rng.normal(size=(4, 2))
+        mask = rng.random(4) < 0.8
+        p = rng.normal(size=2)
+        want = support_margin(p, xy[mask]) if mask.sum() >= 3 else float("nan")
+        got = k.support_margin(p[0], p[1], xy, mask)
+        assert got == pytest.approx(want, abs=1e-15, nan_ok=True)
+
+
+def test_plant_contact_kernel_matches_mujoco_calls() -> None:
+    """foot_contacts against mj_contactForce / mj_objectVelocity per contact (the formulas of
+    QuadrupedScenario.foot_contacts), on a crawl state with its feet loaded and moving."""
+    sc = sims.api.scenario_class("quadruped-crawl")(duration=0.5)
+    seen: dict[str, object] = {}
+
+    def grab(physics: object) -> bool:
+        seen["physics"] = physics
+        return True
+
+    sims.runner.run_scenario(sc, on_tick=grab)
+    physics = seen["physics"]
+    model, data = physics.model, physics.data  # type: ignore[attr-defined]
+    fn, util, slip = sc.foot_contacts(physics)  # type: ignore[arg-type]
+    want = np.zeros((4, 4))  # fn, tx, ty, slip
+    force, vel = np.zeros(6), np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        leg, sign = int(sc._leg_of_geom[c.geom[1]]), 1.0
+        if leg < 0:
+            leg, sign = int(sc._leg_of_geom[c.geom[0]]), -1.0
+        if leg < 0:
+            continue
+        mujoco.mj_contactForce(model, data, i, force)
+        frame = c.frame.reshape(3, 3)
+        f, n = sign * (frame.T @ force[:3]), sign * frame[0]
+        ft = f - n * (f @ n)
+        want[0, leg] += force[0]
+        want[1, leg] += ft[0] / np.sqrt(1.0 - n[0] ** 2)
+        want[2, leg] += ft[1] / np.sqrt(1.0 - n[1] ** 2)
+        g = int(sc.foot_geoms[leg])
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, g, vel, 0)
+        vp = vel[3:] + np.cross(vel[:3], c.pos - data.geom_xpos[g])
+        want[3, leg] = max(want[3, leg], np.linalg.norm(vp - n * (vp @ n)))
+    assert np.sum(want[0] > 0.5) >= 3
+    np.testing.assert_allclose(fn, want[0], rtol=1e-12, atol=1e-12)
+    use = np.maximum(np.abs(want[1]), np.abs(want[2])) / (sc.mu_plant * np.maximum(want[0], 1e-6))
+    np.testing.assert_allclose(util, np.where(want[0] > 1e-6, use, 0.0), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(slip, want[3], rtol=1e-8, atol=1e-12)
