@@ -154,17 +154,23 @@ def residuals_dense(
 ) -> None:
     """Residuals of a dense QP at ``(x, y, z)`` into ``out`` (see :func:`_finish`).
 
-    The three products go to BLAS (``np.dot``): on the 160-step ZMP QP (320 x 160)
-    plain loops took 43 us.
+    ``Px`` and ``Cx`` go to BLAS (``np.dot``: on the 160-step ZMP QP, 320 x 160, plain
+    loops took 43 us); ``C'y`` adds only the rows whose multiplier is nonzero, which for an
+    active-set answer is a handful.
     """
     m = y.size
     Px = np.dot(P, x)
+    stat = Px.copy()
     if m:
         Cx = np.dot(C, x)
-        stat = Px + np.dot(C.T, y)
+        n = x.size
+        for k in range(m):
+            yk = y[k]
+            if yk != 0.0:
+                for j in range(n):
+                    stat[j] += yk * C[k, j]
     else:
         Cx = work[:0]
-        stat = Px
     _finish(x, y, z, Px, Cx, stat, V, has_bounds, out)
 
 
