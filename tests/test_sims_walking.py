@@ -109,6 +109,19 @@ def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside():
     assert qp["fell"] == 0.0
 
 
+def test_talos_push_lq_plan_leaves_the_sole_qp_plan_stays_inside():
+    """150 N for 0.1 s on the torso of the 90 kg robot in its first single support."""
+    runs = {
+        planner: sims.run("humanoid-push", robot="talos", controller=planner, push_force=150.0,
+                          push_time=1.6, duration=2.4).metrics  # fmt: skip
+        for planner in ("lq", "qp")
+    }
+    lq, qp = runs["lq"], runs["qp"]
+    assert lq["plan_outside_fraction"] > 0.1 and lq["max_plan_excursion"] > 0.1
+    assert qp["plan_outside_fraction"] == 0.0 and qp["zmp_outside_fraction"] == 0.0
+    assert qp["fell"] == 0.0 and qp["rms_zmp_error_y"] < lq["rms_zmp_error_y"]
+
+
 def test_servo_walking_adaptive_converter_tracks_torque_better_than_the_datasheet_inverse():
     runs = {
         c: sims.run("humanoid-servo", controller=c, duration=2.0, n_steps=2).metrics
