@@ -11,7 +11,7 @@ up to date when the numbers change with the structure fixed.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 import qpsolvers
@@ -20,7 +20,7 @@ import scipy.sparse as sp
 from solvers import kernels
 from workbench.errors import ProblemError
 
-Matrix = np.ndarray | sp.csc_matrix
+Matrix: TypeAlias = np.ndarray | sp.csc_matrix
 
 FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub")
 _FIELD_BIT = {name: i for i, name in enumerate(FIELDS)}
@@ -348,7 +348,10 @@ class QP:
                 return False
             args[i] = value
             bits |= 1 << i
-        return kernels.update_dense(bits, *args, self.P, self.C, self.V, self.m_ineq) < 0
+        status: int = kernels.update_dense(  # type: ignore[call-arg]
+            bits, *args, self.P, self.C, self.V, self.m_ineq  # type: ignore[arg-type]
+        )
+        return status < 0
 
     def _refuse(self, name: str) -> None:
         if name not in FIELDS:
@@ -361,7 +364,7 @@ class QP:
         )
 
     @staticmethod
-    def _conform(name: str, cur: Matrix, value: Any) -> Any:
+    def _conform(name: str, cur: Any, value: Any) -> Any:
         """The new value as an array of the set-up shape (and pattern), or ProblemError."""
         if sp.issparse(cur):
             new = value if sp.isspmatrix_csc(value) else sp.csc_matrix(value)

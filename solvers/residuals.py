@@ -11,9 +11,10 @@ expressions took 8 us.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
+import scipy.sparse as sp
 
 from solvers import kernels
 from solvers.qp import QP
@@ -47,7 +48,7 @@ class ResidualCheck:
         if not qp.sparse:  # P, C and V are fixed arrays of a dense QP
             kernels.residuals_dense(qp.P, qp.C, qp.V, qp.has_bounds, x, y, z_box, self._work, out)
         else:
-            P, C = qp.P, qp.C
+            P, C = cast(sp.csc_matrix, qp.P), cast(sp.csc_matrix, qp.C)
             kernels.residuals_csc(
                 P.data, P.indices, P.indptr, C.data, C.indices, C.indptr,
                 qp.V, qp.has_bounds, x, y, z_box, self._work, out,
