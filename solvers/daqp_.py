@@ -39,6 +39,66 @@ _STATUS = {
 }
 
 
+class _MergedRows:
+    """Inequality rows that negate an earlier one, merged into two-sided DAQP rows.
+
+    A formulation that bounds an expression from both sides writes ``[S; -S] x <= [hi; -lo]``
+    (the preview-ZMP QP: 320 rows for 160 steps). DAQP takes ``lo <= S x <= hi`` natively;
+    half the rows halve its ``Model.update`` (an O(mn) product) and its factorisation work.
+    Used on the ``Model`` path, whose matrices stay fixed; the duals are split back onto
+    the original rows (``y_i = max(lam, 0)``, ``y_j = max(-lam, 0)``).
+    """
+
+    def __init__(self, qp: QP, nb: int, keep: np.ndarray, kp: np.ndarray, jp: np.ndarray) -> None:
+        self.keep, self.kp, self.jp, self.nb = keep, kp, jp, nb
+        self.A = np.ascontiguousarray(qp.C[keep] if not qp.sparse else qp.dense("C")[keep])
+        self.bu = np.empty(nb + keep.size)
+        self.bl = np.empty(nb + keep.size)
+        self.sense = np.zeros(nb + keep.size, dtype=np.intc)
+        self.sense[nb + int(np.searchsorted(keep, qp.m_ineq)) :] = EQUALITY
+        self.fill(qp)
+
+    @classmethod
+    def of(cls, qp: QP, nb: int) -> _MergedRows | None:
+        """The merge for ``qp``'s current G, or None where no row negates another."""
+        C = qp.dense("C")
+        seen: dict[bytes, int] = {}
+        partner: dict[int, int] = {}
+        for i in range(qp.m_ineq):
+            row = C[i] + 0.0  # -0.0 -> 0.0, so that bytes compare as numbers
+            first = seen.get((-row + 0.0).tobytes())
+            if first is not None and first not in partner:
+                partner[first] = i
+                del seen[(-row + 0.0).tobytes()]
+            else:
+                seen.setdefault(row.tobytes(), i)
+        if not partner:
+            return None
+        dropped = np.fromiter(partner.values(), dtype=np.intp)
+        keep = np.setdiff1d(np.arange(qp.m), dropped)
+        kp = np.searchsorted(keep, np.fromiter(partner.keys(), dtype=np.intp))
+        return cls(qp, nb, keep, kp, dropped)
+
+    def fill(self, qp: QP) -> None:
+        """Refill the merged rows' limits (and the bounds) from the QP."""
+        nb = self.nb
+        if nb:
+            self.bu[:nb] = qp.ub
+            self.bl[:nb] = qp.lb
+        np.take(qp.u, self.keep, out=self.bu[nb:])
+        np.take(qp.l, self.keep, out=self.bl[nb:])
+        self.bl[nb + self.kp] = -qp.u[self.jp]
+
+    def duals(self, lam: np.ndarray, m: int) -> np.ndarray:
+        """DAQP's row multipliers on the original rows of ``[G; A]``."""
+        y = np.zeros(m)
+        y[self.keep] = lam
+        lk = lam[self.kp]
+        y[self.keep[self.kp]] = np.maximum(lk, 0.0)
+        y[self.jp] = np.maximum(-lk, 0.0)
+        return y
+
+
 class DaqpBackend(Backend):
     """DAQP on ``[bounds; C]`` rows with two-sided limits; equality rows flagged in ``sense``."""
 
@@ -80,6 +140,7 @@ class DaqpBackend(Backend):
         self.bl = qp.lower if nb else qp.l
         self.sense = self._sense(nb, qp)
         self._model: daqp.Model | None = None
+        self._merged: _MergedRows | None = None
         self._matrices_changed = True
         self._opts = self._options()
         self._no_box = np.zeros(n)
@@ -106,7 +167,11 @@ class DaqpBackend(Backend):
         elif self._model is not None:
             kw = {"f": qp.q} if "q" in changed else {}
             if "h" in changed or "b" in changed or "lb" in changed or "ub" in changed:
-                kw.update(bupper=self.bu, blower=self.bl)
+                if self._merged is None:
+                    kw.update(bupper=self.bu, blower=self.bl)
+                else:
+                    self._merged.fill(qp)
+                    kw.update(bupper=self._merged.bu, blower=self._merged.bl)
             self._model.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
@@ -123,10 +188,23 @@ class DaqpBackend(Backend):
             )
         else:
             if self._model is None or not warm_start:
+                self._merged = _MergedRows.of(qp, self._nb)
+                m = self._merged
+                A, bu, bl, sense = (
+                    (self.A, self.bu, self.bl, self.sense) if m is None
+                    else (m.A, m.bu, m.bl, m.sense)
+                )  # fmt: skip
                 self._model = daqp.Model()
-                self._model.setup(self.H, qp.q, self.A, self.bu, self.bl, self.sense)
+                self._model.setup(self.H, qp.q, A, bu, bl, sense)
                 self._model.settings = self._opts
             x, _, flag, info = self._model.solve()
+            if self._merged is not None:
+                lam = info["lam"]
+                nb = self._nb
+                status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
+                z_box = lam[:nb] if nb else self._no_box
+                y = self._merged.duals(lam[nb:], qp.m)
+                return RawResult(x, y, z_box, status, info["iterations"])
         lam = info["lam"]
         nb = self._nb
         status = _STATUS.get(flag, Status.NUMERICAL_ERROR)

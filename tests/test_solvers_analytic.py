@@ -185,3 +185,31 @@ def test_fixed_variables_lb_equals_ub(backend):
     # x2 = 0, x3 = 1; x0 + x1 <= 4 with the unconstrained optimum (1, 2): inside
     np.testing.assert_allclose(sol.x, [1.0, 2.0, 0.0, 1.0], atol=1e-5)
     np.testing.assert_allclose(sol.z_box[[2, 3]], [3.0, 3.0], atol=1e-5)
+
+
+def test_two_sided_rows_written_as_opposite_pairs(backend):
+    """lo <= S x <= hi as [S; -S] x <= [hi; -lo] (how the ZMP QP bounds its predictions),
+    with an equality and bounds; vector updates move which side is active."""
+    P = np.diag([1.0, 2.0, 3.0])
+    S = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
+    G = np.vstack([S, -S, [[0.0, 0.0, 1.0]]])  # one unpaired row too
+    A = np.array([[1.0, 1.0, 1.0]])
+    lb, ub = np.full(3, -5.0), np.full(3, 5.0)
+    # x = argmin 1/2 x'Px + q'x, lo <= S x <= hi, x3 <= 10, sum(x) = 1
+    cases = [
+        (np.array([-4.0, 0.0, 0.0]), np.array([0.5, 2.0]), np.array([-2.0, -2.0])),  # x1 at hi
+        (np.array([4.0, 0.0, 0.0]), np.array([2.0, 2.0]), np.array([-0.5, -2.0])),  # x1 at lo
+        (np.array([0.0, -4.0, -4.0]), np.array([2.0, 1.5]), np.array([-2.0, -2.0])),  # S2 at hi
+    ]
+    q, hi, lo = cases[0]
+    backend.setup(qpsolvers.Problem(P, q, G, np.r_[hi, -lo, 10.0], A, np.ones(1), lb, ub))
+    for q, hi, lo in cases:
+        backend.update(q=q, h=np.r_[hi, -lo, 10.0])
+        sol = backend.solve()
+        ref = solvers.solve(
+            qpsolvers.Problem(P, q, G, np.r_[hi, -lo, 10.0], A, np.ones(1), lb, ub),
+            "clarabel", "high",
+        )
+        assert sol.found
+        np.testing.assert_allclose(sol.x, ref.x, atol=1e-5)
+        np.testing.assert_allclose(sol.z, ref.z, atol=1e-4)  # duals split back onto each row
