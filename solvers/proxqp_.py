@@ -98,6 +98,7 @@ class _Proxqp(Backend):
         b = qp.b if qp.b is not None else np.zeros(0)
         self.solver.init(self._P(qp), qp.q, self._eq(qp), b, G, l_in, u_in, **self._box(qp))
         self._stale_scaling = False
+        self._warm_mode = False
 
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
@@ -124,9 +125,7 @@ class _Proxqp(Backend):
 
     def _solve(self, warm_start: bool) -> RawResult:
         qp = self._require_qp()
-        if warm_start:
-            self.solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        elif self.solver.settings.initial_guess != proxqp.InitialGuess.NO_INITIAL_GUESS:
+        if not warm_start and self._warm_mode:
             # proxsuite 0.8: switching to NO_INITIAL_GUESS after an update() that followed a
             # warm-started solve leaves stale iterates (measured: max_iter, wrong x); rebuild.
             self._setup(qp)
@@ -139,6 +138,11 @@ class _Proxqp(Backend):
             r = self.solver.results
             status = _STATUS.get(r.info.status, Status.NUMERICAL_ERROR)
         self._stale_scaling = False
+        # warm mode from here on, before the next update(): switched after an update that
+        # ran in the initial-guess mode, the force QP's next solve took 1137 iterations
+        # instead of 1, and 91,000 (1 s) at the high preset
+        self.solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        self._warm_mode = True
         z = np.asarray(r.z)
         duals = np.concatenate([z[: qp.m_ineq], np.asarray(r.y)])
         z_box = z[qp.m_ineq : qp.m_ineq + qp.n] if qp.has_bounds else np.zeros(qp.n)
