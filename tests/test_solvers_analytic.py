@@ -213,3 +213,27 @@ def test_two_sided_rows_written_as_opposite_pairs(backend):
         assert sol.found
         np.testing.assert_allclose(sol.x, ref.x, atol=1e-5)
         np.testing.assert_allclose(sol.z, ref.z, atol=1e-4)  # duals split back onto each row
+
+
+@pytest.mark.parametrize("settings", ["default", "mid", "high"])
+@pytest.mark.parametrize("name", [b for b in ("proxqp", "proxqp_sparse") if b in BACKENDS])
+def test_proxqp_matrix_update_after_the_first_solve_converges_fast(name, settings):
+    """The force QP's P changes after the first (cold) solve: the warm-started re-solve
+    took 1137 (mid) to 91,000 (high) iterations when warm mode was switched on after the
+    update instead of before it."""
+    from formulations.friction_pyramid import FrictionPyramid
+
+    pos = np.array([[0.2, 0.15, -0.25], [0.2, -0.15, -0.25], [-0.2, 0.15, -0.25],
+                    [-0.2, -0.15, -0.25]])  # fmt: skip
+    fp = FrictionPyramid(4, 0.6, 5.0, 150.0)
+    fp.update(np.array([0.0, 0, 200, 0, 0, 0]), pos)
+    b = solvers.get_backend(name, settings=settings, check_psd=False)
+    b.setup(fp.problem)
+    assert b.solve().found
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        w = rng.normal(size=6) * [10, 10, 5, 1, 1, 1] + [0, 0, 200, 0, 0, 0]
+        b.update(**fp.update(w, pos + rng.normal(scale=0.01, size=(4, 3))))
+        sol = b.solve()
+        assert sol.found
+        assert sol.iterations < 100
