@@ -81,8 +81,9 @@ def tracking_figure(columns: Columns, title: str, path: Path) -> Path:
     ax[0, 2].plot(ref[:, 0], ref[:, 1], "k--", label="reference")
     ax[0, 2].plot(pos[:, 0], pos[:, 1], label="trunk")
     ax[0, 2].plot(columns["com"][:, 0], columns["com"][:, 1], lw=0.6, label="CoM (plant)")
-    ax[0, 2].set(xlabel="x [m]", ylabel="y [m]", title="trunk path", aspect="equal")
-    ax[0, 2].legend()
+    ax[0, 2].set(xlabel="x [m]", ylabel="y [m]", title="trunk path")
+    ax[0, 2].set_aspect("equal", adjustable="datalim")  # a narrow path keeps a full-size panel
+    ax[0, 2].legend(fontsize=7)
     for leg in range(4):
         ax[1, 0].plot(t, columns["foot_fn"][:, leg], lw=0.7, label=LEGS[leg])
         ax[1, 1].plot(t, columns["friction_use"][:, leg], lw=0.7, label=LEGS[leg])
