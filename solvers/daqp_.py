@@ -66,10 +66,11 @@ class _MergedRows:
         partner: dict[int, int] = {}
         for i in range(qp.m_ineq):
             row = C[i] + 0.0  # -0.0 -> 0.0, so that bytes compare as numbers
-            first = seen.get((-row + 0.0).tobytes())
-            if first is not None and first not in partner:
+            negated = (-row + 0.0).tobytes()
+            first = seen.get(negated)
+            if first is not None:  # removed from seen below: each row pairs once
                 partner[first] = i
-                del seen[(-row + 0.0).tobytes()]
+                del seen[negated]
             else:
                 seen.setdefault(row.tobytes(), i)
         if not partner:
@@ -176,6 +177,7 @@ class DaqpBackend(Backend):
 
     def _solve(self, warm_start: bool) -> RawResult:
         qp = self._require_qp()
+        merged = None
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later
             self._model = None
             self._matrices_changed = False
@@ -198,18 +200,13 @@ class DaqpBackend(Backend):
                 self._model.setup(self.H, qp.q, A, bu, bl, sense)
                 self._model.settings = self._opts
             x, _, flag, info = self._model.solve()
-            if self._merged is not None:
-                lam = info["lam"]
-                nb = self._nb
-                status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
-                z_box = lam[:nb] if nb else self._no_box
-                y = self._merged.duals(lam[nb:], qp.m)
-                return RawResult(x, y, z_box, status, info["iterations"])
+            merged = self._merged
         lam = info["lam"]
         nb = self._nb
         status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
         z_box = lam[:nb] if nb else self._no_box
-        return RawResult(x, lam[nb:], z_box, status, info["iterations"])
+        rows = lam[nb:] if merged is None else merged.duals(lam[nb:], qp.m)
+        return RawResult(x, rows, z_box, status, info["iterations"])
 
     def _solve_reduced(self, qp: QP) -> RawResult | None:
         """Solve with the fixed variables eliminated; None if none is fixed (or all are)."""

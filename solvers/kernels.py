@@ -22,21 +22,13 @@ INF = np.inf
 
 
 @numba.njit(cache=True)
-def first_nonfinite(a: np.ndarray) -> int:
-    """Flat index of the first NaN or inf of ``a``, or -1."""
+def first_bad(a: np.ndarray, allowed: float) -> int:
+    """Flat index of the first NaN, or infinity other than ``allowed`` (0: none allowed,
+    ``inf`` or ``-inf``: a missing upper or lower bound), of ``a``; or -1."""
     flat = a.ravel()
     for i in range(flat.size):
-        if not abs(flat[i]) < INF:
-            return i
-    return -1
-
-
-@numba.njit(cache=True)
-def first_bad_bound(a: np.ndarray, allowed: float) -> int:
-    """Index of the first NaN, or infinity other than ``allowed``, of the vector ``a``; or -1."""
-    for i in range(a.size):
-        v = a[i]
-        if v != v or v == -allowed:
+        x = flat[i]
+        if x != x or (not abs(x) < INF and x != allowed):
             return i
     return -1
 
@@ -330,14 +322,8 @@ def _bad_matrix(M: np.ndarray, rows: int, cols: int) -> bool:
 
 @numba.njit(cache=True)
 def _bad_vector(v: np.ndarray, size: int, allowed: float) -> bool:
-    """Wrong size, NaN, or an infinity other than ``allowed`` (0: none allowed)."""
-    if v.size != size:
-        return True
-    for i in range(size):
-        x = v[i]
-        if x != x or (not abs(x) < INF and x != allowed):
-            return True
-    return False
+    """Wrong size, NaN, or an infinity other than ``allowed`` (see :func:`first_bad`)."""
+    return v.size != size or first_bad(v, allowed) >= 0
 
 
 @numba.njit(cache=True)

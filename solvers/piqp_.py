@@ -10,7 +10,7 @@ import piqp
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
 from solvers.solution import Status
-from solvers.sparse_pattern import FixedPattern
+from solvers.sparse_pattern import PatternCache
 
 _STATUS = {
     piqp.PIQP_SOLVED: Status.SOLVED,
@@ -31,12 +31,7 @@ class _Piqp(Backend):
         if M is None:
             return None
         if self.sparse_mode:  # a fixed pattern (full for a dense source), refreshed in place
-            pat = self._patterns.get(name)
-            if pat is None:
-                pat = self._patterns[name] = FixedPattern(M)
-            else:
-                pat.refresh(M)
-            return pat.csc
+            return self._patterns.csc(name, M)
         return np.asfortranarray(qp.dense(name))
 
     def _data(self, qp: QP, fields: tuple[str, ...] | None = None) -> dict[str, Any]:
@@ -62,7 +57,7 @@ class _Piqp(Backend):
         return d
 
     def _setup(self, qp: QP) -> None:
-        self._patterns: dict[str, FixedPattern] = {}
+        self._patterns = PatternCache()
         self.solver = piqp.SparseSolver() if self.sparse_mode else piqp.DenseSolver()
         st = self.solver.settings
         st.verbose = False

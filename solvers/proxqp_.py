@@ -11,7 +11,7 @@ from proxsuite import proxqp
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
 from solvers.solution import Status
-from solvers.sparse_pattern import FixedPattern
+from solvers.sparse_pattern import PatternCache
 
 _STATUS = {
     proxqp.PROXQP_SOLVED: Status.SOLVED,
@@ -47,12 +47,7 @@ class _Proxqp(Backend):
 
     def _sparse(self, name: str, M: Any) -> sp.csc_matrix:
         """M in a pattern fixed at set-up (full for a dense source), refreshed in place."""
-        pat = self._patterns.get(name)
-        if pat is None:
-            pat = self._patterns[name] = FixedPattern(M)
-        else:
-            pat.refresh(M)
-        return pat.csc
+        return self._patterns.csc(name, M)
 
     def _ineq(self, qp: QP) -> tuple[Any, np.ndarray, np.ndarray]:
         """(C_in, l_in, u_in): G's rows, plus bounds as rows for the sparse solver."""
@@ -86,7 +81,7 @@ class _Proxqp(Backend):
         return {"l_box": qp.lb, "u_box": qp.ub}
 
     def _setup(self, qp: QP) -> None:
-        self._patterns: dict[str, FixedPattern] = {}
+        self._patterns = PatternCache()
         G, l_in, u_in = self._ineq(qp)
         n_in = G.shape[0]
         self._n_in = n_in

@@ -28,43 +28,33 @@ _NDIM = (2, 1, 2, 1, 2, 1, 1, 1)
 _F64 = np.dtype(np.float64)
 
 
-def _first_bad(mask: np.ndarray) -> Any:
-    """Index of the first True of a boolean array, as a plain tuple or int."""
-    idx = np.argwhere(mask)[0]
-    return int(idx[0]) if idx.size == 1 else tuple(int(i) for i in idx)
-
-
-def _values(m: Matrix) -> np.ndarray:
-    return m.data if sp.issparse(m) else m
-
-
 def _flat_to_index(shape: tuple[int, ...], i: int) -> Any:
+    """A flat index as a plain int (vectors) or tuple (matrices)."""
     idx = np.unravel_index(i, shape)
     return int(idx[0]) if len(idx) == 1 else tuple(int(k) for k in idx)
 
 
-def _check_finite(name: str, arr: np.ndarray) -> None:
-    """Raise ProblemError on NaN or inf in a matrix or a vector that admits neither."""
-    i = kernels.first_nonfinite(arr)
-    if i >= 0:
-        idx = _flat_to_index(arr.shape, i)
-        raise ProblemError(
-            f"{name} has a non-finite entry ({arr.ravel()[i]}) at index {idx}; "
-            f"{name} must be finite everywhere",
-            field=name,
-            index=idx,
-        )
+_ALLOWED = {"h": np.inf, "ub": np.inf, "lb": -np.inf}
+"""The infinity each field may hold (a missing bound); the others must be finite."""
 
 
-def _check_bound(name: str, arr: np.ndarray, allowed: float) -> None:
-    """Raise ProblemError on NaN, or on an infinity other than ``allowed`` (the missing bound)."""
-    i = kernels.first_bad_bound(arr, allowed)
-    if i >= 0:
-        raise ProblemError(
-            f"{name}[{i}] = {arr[i]}; {name} must be a number or {allowed} (a missing bound)",
-            field=name,
-            index=i,
+def _check_values(name: str, value: Any) -> None:
+    """Raise ProblemError on NaN, or on an infinity other than the field's missing bound."""
+    allowed = _ALLOWED.get(name, 0.0)
+    arr = value if type(value) is np.ndarray else value.data  # a sparse matrix's entries
+    i = kernels.first_bad(arr, allowed)
+    if i < 0:
+        return
+    idx = _flat_to_index(arr.shape, i)
+    bad = arr.ravel()[i]
+    if allowed == 0.0:
+        msg = (
+            f"{name} has a non-finite entry ({bad}) at index {idx}; "
+            f"{name} must be finite everywhere"
         )
+    else:
+        msg = f"{name}[{i}] = {bad}; {name} must be a number or {allowed} (a missing bound)"
+    raise ProblemError(msg, field=name, index=idx)
 
 
 def _as_vector(name: str, v: Any, n: int) -> np.ndarray:
@@ -100,7 +90,7 @@ def _check_psd(P: Matrix, tol: float = 1e-9) -> None:
     asym = np.abs(Pd - Pd.T)
     scale = max(1.0, float(np.abs(Pd).max(initial=0.0)))
     if asym.max(initial=0.0) > 1e-9 * scale:
-        i = _first_bad(asym == asym.max())
+        i = _flat_to_index(asym.shape, int(np.argmax(asym)))
         raise ProblemError(
             f"P is not symmetric: |P - P'| = {asym.max():.3g} at index {i}; pass a symmetric P",
             field="P",
@@ -175,7 +165,7 @@ class QP:
         values = {"P": P, "q": q, "G": G, "h": h, "A": A, "b": b, "lb": lb, "ub": ub}
         for name, value in values.items():
             if value is not None:
-                self._check(name, value)
+                _check_values(name, value)
         self._check_order(lb, ub)
         if check_psd:
             _check_psd(P)
@@ -221,10 +211,9 @@ class QP:
             self.C: Matrix = np.vstack(blocks) if blocks else np.zeros((0, n))
             self.G = self.C[:mi] if v["G"] is not None else None
             self.A = self.C[mi:] if v["A"] is not None else None
-        # per updatable field: its array and the infinity it admits (0: none)
-        allowed = {"h": np.inf, "ub": np.inf, "lb": -np.inf}
+        # per updatable field: its array
         self._slots = {
-            name: (getattr(self, name), allowed.get(name, 0.0))
+            name: getattr(self, name)
             for name in FIELDS
             if getattr(self, name) is not None and (self.has_bounds or name not in ("lb", "ub"))
         }
@@ -254,16 +243,6 @@ class QP:
         )
 
     # -- validation --------------------------------------------------------
-    @staticmethod
-    def _check(name: str, value: Any) -> None:
-        """Validate one field's numbers (not its shape)."""
-        if name == "h" or name == "ub":
-            _check_bound(name, value, np.inf)
-        elif name == "lb":
-            _check_bound(name, value, -np.inf)
-        else:
-            _check_finite(name, value if type(value) is np.ndarray else _values(value))
-
     @staticmethod
     def _check_order(lb: np.ndarray, ub: np.ndarray) -> None:
         i = kernels.first_greater(lb, ub)
@@ -300,16 +279,11 @@ class QP:
             slot = slots.get(name)
             if slot is None:
                 self._refuse(name)
-            cur, allowed = slot
-            if not (
-                type(value) is np.ndarray and value.shape == cur.shape and value.dtype == np.float64
-            ):
-                value = self._conform(name, cur, value)
-            if allowed == 0.0:
-                _check_finite(name, value if type(value) is np.ndarray else value.data)
-            else:
-                _check_bound(name, value, allowed)
-            staged.append((name, cur, value))
+            ready = type(value) is np.ndarray and value.dtype is _F64
+            if not (ready and value.shape == slot.shape):
+                value = self._conform(name, slot, value)
+            _check_values(name, value)
+            staged.append((name, slot, value))
         if "lb" in fields or "ub" in fields:
             self._check_order(
                 np.asarray(fields.get("lb", self.lb), dtype=float),
@@ -405,7 +379,8 @@ class QP:
         """Primal residual, dual residual and duality gap of a primal-dual point.
 
         The plain statement of what :class:`solvers.residuals.ResidualCheck` computes
-        fused. The duals follow qpsolvers' sign convention on the stacked rows: ``y[i] > 0``
+        in one compiled pass (and what the tests hold it to). The duals follow qpsolvers'
+        sign convention on the stacked rows: ``y[i] > 0``
         pushes against ``u[i]``, ``y[i] < 0`` against ``l[i]``; ``z_box`` likewise for
         the bounds. Stationarity is ``Px + q + C'y + z_box = 0``.
 

@@ -70,3 +70,20 @@ def selector(idx: np.ndarray, n: int, sign: float = 1.0) -> sp.csc_matrix:
     """Rows ``sign * e_i'`` for i in idx, as a CSC matrix of shape (len(idx), n)."""
     k = len(idx)
     return sp.csc_matrix((np.full(k, sign), (np.arange(k), idx)), shape=(k, n))
+
+
+class PatternCache:
+    """One :class:`FixedPattern` per name: the first matrix of a name fixes its pattern,
+    later ones refresh its numbers."""
+
+    def __init__(self) -> None:
+        self._patterns: dict[str, FixedPattern] = {}
+
+    def csc(self, name: str, M: Matrix) -> sp.csc_matrix:
+        """``M`` in the pattern fixed for ``name``."""
+        pat = self._patterns.get(name)
+        if pat is None:
+            pat = self._patterns[name] = FixedPattern(M)
+        else:
+            pat.refresh(M)
+        return pat.csc
