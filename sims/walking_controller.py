@@ -240,7 +240,7 @@ class SoleContactWBID(WholeBodyID):
         self._sc_ldot_ref = np.zeros(3)
         s0 = self.nv + 3 * self.n_contacts
         self._sc_diag = (np.arange(s0, s0 + 3 * self.n_contacts),) * 2  # slack block diagonal
-        self._sc_bounds_sent = False  # the first soft-corner bounds differ from the base's
+        self._soften(self._stance)  # the problem a backend is set up on is the soft one
         self._sc_ready = True
 
     def update(
@@ -262,15 +262,17 @@ class SoleContactWBID(WholeBodyID):
             Ag = self.data.Ag[3:6]
             Pvv = self._P[self._iv, self._iv]
             Pvv += self.momentum_weight * (Ag.T @ Ag)
+        self._soften(stance)  # lb, ub change with the stance only, when the base sends them
+        return fields
+
+    def _soften(self, stance: np.ndarray) -> None:
+        """Free the stance corners' accelerations (the base fixes them at zero) and weight
+        them ``contact_weight`` in P."""
         rows = np.repeat(np.asarray(stance, dtype=bool), 3)
         np.copyto(self._sc_w, np.where(rows, self.contact_weight, self.w.swing))
-        self._lb[self._is][rows] = -np.inf  # the base fixed the stance slacks at zero
+        self._lb[self._is][rows] = -np.inf
         self._ub[self._is][rows] = np.inf
         self._P[self._sc_diag] = self._sc_w
-        if not self._sc_bounds_sent:  # the base sends them only when the stance changes
-            fields["lb"], fields["ub"] = self._lb, self._ub
-            self._sc_bounds_sent = True
-        return fields
 
     def set_tasks(self, tasks: Tasks) -> dict[str, np.ndarray]:
         """:meth:`WholeBodyID.set_tasks` with the per-corner acceleration weights."""
