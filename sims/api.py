@@ -37,8 +37,9 @@ def run(
     seed: int = 0,
     out: Path | str | None = None,
     plot: bool = False,
-    video: bool = False,
+    video: bool | str = False,
     progress: bool = False,
+    log_format: str = "parquet",
     **options: Any,
 ) -> RunResult:
     """Run a registered scenario in closed loop.
@@ -52,8 +53,9 @@ def run(
         seed: seed of the one random generator passed through every hook.
         out: folder for the log, ``summary.json``, plots and video; None saves nothing.
         plot: write PNG plots into ``out``.
-        video: write ``video.gif`` into ``out``.
+        video: write a video into ``out``: True or ``mp4`` (H.264), ``gif``.
         progress: show a progress bar.
+        log_format: ``parquet`` (typed columns) or ``csv``.
         **options: scenario options (fields of its ``Params``).
 
     Returns:
@@ -67,4 +69,5 @@ def run(
     scenario = scenario_class(name)(
         controller=controller, backend=backend, settings=settings, duration=duration, **options
     )
-    return run_scenario(scenario, seed=seed, out=out, plot=plot, video=video, progress=progress)
+    return run_scenario(scenario, seed=seed, out=out, plot=plot, video=video, progress=progress,
+                        log_format=log_format)  # fmt: skip

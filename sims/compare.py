@@ -106,6 +106,8 @@ def compare(
     control_metrics: Sequence[str] | None = None,
     plot: bool = False,
     executor: Mapper | None = None,
+    video: bool | str = False,
+    log_format: str = "parquet",
     **options: Any,
 ) -> Comparison:
     """Run one seeded scenario on each backend and tabulate control and solver metrics.
@@ -122,6 +124,8 @@ def compare(
         control_metrics: the scenario metrics to show; None for all of them except the
             solver and timing ones.
         plot: write each run's PNG plots into ``out/<backend>``.
+        video: write each run's video into ``out/<backend>`` (:func:`sims.run`).
+        log_format: ``parquet`` or ``csv`` (:func:`sims.run`).
         executor: runs the backends' runs (a ``workbench.executors`` pool or Ray); None
             runs them one after the other here.
         **options: scenario options.
@@ -141,7 +145,8 @@ def compare(
     folder = Path(out) if out is not None else None
     jobs = [(scenario, dict(
         controller=controller, backend=b, settings=settings, duration=duration, seed=seed,
-        out=None if folder is None else folder / b.replace(":", "_"), plot=plot, **options,
+        out=None if folder is None else folder / b.replace(":", "_"), plot=plot, video=video,
+        log_format=log_format, **options,
     )) for b in backends]  # fmt: skip
     results: dict[str, RunResult] = {}
     for b, res in zip(backends, (executor or _Serial()).map(_run, jobs), strict=True):

@@ -1,20 +1,30 @@
-"""A run's time series: preallocated named columns, saved as Parquet (pyarrow) or CSV.
+"""A run's time series: preallocated named columns, saved as Parquet (pyarrow, default) or CSV.
 
 A column holds one scalar or one fixed-length vector per tick. On disk each vector
-column ``name`` of width k becomes k flat columns ``name[0] .. name[k-1]``, and string
-columns (QP status) are kept as text.
+column ``name`` of width k becomes k flat columns ``name[0] .. name[k-1]``. Parquet keeps
+the types: flags (:data:`BOOLEAN`) as booleans, counts (:data:`INTEGER`) as integers, the
+QP status as a dictionary-encoded string, the rest as float64 (zstd-compressed).
 """
 
 from __future__ import annotations
 
 import csv
-import importlib.util
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-HAS_PYARROW = importlib.util.find_spec("pyarrow") is not None
+from workbench.errors import WorkbenchError
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+FORMATS = ("parquet", "csv")
+BOOLEAN = ("qp_found", "fallback", "plan_found", "done", "clf_failed", "filter_active")
+"""Columns the runner and scenarios log as 0/1 floats; saved as booleans."""
+INTEGER = ("iterations", "segment", "n_stance", "world_contacts")
+"""Columns of whole numbers; saved as int64 (-1 where none)."""
 
 
 class Log:
@@ -59,19 +69,21 @@ class Log:
                 out[key] = col
         return out
 
-    def save(self, folder: Path, stem: str = "log") -> Path:
-        """Write the log to ``folder/stem.parquet`` if pyarrow is installed, else ``.csv``."""
+    def save(self, folder: Path, stem: str = "log", fmt: str = "parquet") -> Path:
+        """Write the log to ``folder/stem.parquet`` (typed columns) or ``folder/stem.csv``.
+
+        Raises:
+            WorkbenchError: an unknown format.
+        """
+        if fmt not in FORMATS:
+            raise WorkbenchError(f"unknown log format {fmt!r}; valid: {', '.join(FORMATS)}")
         folder.mkdir(parents=True, exist_ok=True)
         flat = self.flat()
-        if HAS_PYARROW:
-            import pyarrow as pa
+        if fmt == "parquet":
             import pyarrow.parquet as pq
 
             path = folder / f"{stem}.parquet"
-            table = pa.table(
-                {k: (v.astype(str) if v.dtype == object else v) for k, v in flat.items()}
-            )
-            pq.write_table(table, path)
+            pq.write_table(_table(flat), path, compression="zstd")
             return path
         path = folder / f"{stem}.csv"
         with path.open("w", newline="") as fh:
@@ -79,6 +91,23 @@ class Log:
             writer.writerow(flat)
             writer.writerows(zip(*flat.values(), strict=True))
         return path
+
+
+def _table(flat: Mapping[str, np.ndarray]) -> pa.Table:
+    """The flat columns as a typed pyarrow table."""
+    import pyarrow as pa
+
+    arrays = {}
+    for key, col in flat.items():
+        if col.dtype == object:
+            arrays[key] = pa.array(col.astype(str)).dictionary_encode()
+        elif key in BOOLEAN and np.isin(col, (0.0, 1.0)).all():
+            arrays[key] = pa.array(col != 0)
+        elif key in INTEGER and np.isfinite(col).all() and (col == np.round(col)).all():
+            arrays[key] = pa.array(col.astype(np.int64))
+        else:
+            arrays[key] = pa.array(col)
+    return pa.table(arrays)
 
 
 def load(path: Path) -> dict[str, np.ndarray]:
@@ -99,3 +128,11 @@ def load(path: Path) -> dict[str, np.ndarray]:
         except ValueError:
             out[name] = np.array(values, dtype=object)
     return out
+
+
+def log_file(folder: Path) -> Path | None:
+    """The run's log in ``folder`` (``log.parquet`` or ``log.csv``), None where none."""
+    for name in ("log.parquet", "log.csv"):
+        if (folder / name).is_file():
+            return folder / name
+    return None

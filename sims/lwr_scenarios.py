@@ -117,6 +117,10 @@ class LwrJointStep(Scenario):
     default_duration: ClassVar[float] = 3.0
     control_period: ClassVar[float] = CONTROL_PERIOD
     Params: ClassVar[type] = JointStepParams
+    key_metrics: ClassVar[tuple[str, ...]] = ("overshoot", "settling_time", "final_error")
+    outcome: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("theta_abs", "joint angle [rad]"), ("voltage", "motor voltage [V]"),
+    )  # fmt: skip
     params: JointStepParams
 
     def build_physics(self, random_state: np.random.Generator) -> Physics:
@@ -198,6 +202,13 @@ class LwrWheeled(Scenario):
     default_controller: ClassVar[str] = "thesis"
     control_period: ClassVar[float] = CONTROL_PERIOD
     Params: ClassVar[type] = TrackingParams
+    key_metrics: ClassVar[tuple[str, ...]] = (
+        "reached", "time_to_target", "final_e_dist", "max_abs_dist"
+    )  # fmt: skip
+    outcome: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("dist", "distance to the path [m]"), ("e_theta", "heading error [rad]"),
+        ("e_dist", "distance to go [m]"),
+    )  # fmt: skip
     params: TrackingParams
 
     def world(self, spec: mujoco.MjSpec) -> None:  # noqa: B027 (optional hook)

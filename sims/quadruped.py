@@ -178,6 +178,13 @@ class QuadrupedScenario(Scenario):
     default_controller: ClassVar[str] = "continuous"
     control_period: ClassVar[float] = 0.001
     Params: ClassVar[type] = QuadrupedParams
+    key_metrics: ClassVar[tuple[str, ...]] = (
+        "fell", "rms_height_error", "rms_xy_error", "pyramid_violations", "slip_ticks"
+    )  # fmt: skip
+    outcome: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("height", "trunk height [m]"), ("base_rpy[0]", "roll [rad]"),
+        ("base_rpy[1]", "pitch [rad]"), ("base_pos[0]", "trunk x [m]"),
+    )  # fmt: skip
     params: QuadrupedParams
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:

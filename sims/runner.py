@@ -22,7 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from sims.log import Log
+from sims.log import FORMATS, Log
 from sims.metrics import solver_metrics
 from sims.scenario import Fallback, Physics, Scenario
 from sims.video import VideoRecorder
@@ -106,9 +106,10 @@ def run_scenario(
     seed: int = 0,
     out: Path | str | None = None,
     plot: bool = False,
-    video: bool = False,
+    video: bool | str = False,
     progress: bool = False,
     on_tick: Callable[[Physics], bool] | None = None,
+    log_format: str = "parquet",
 ) -> RunResult:
     """Run a configured scenario in closed loop.
 
@@ -118,10 +119,12 @@ def run_scenario(
         out: folder for ``log.parquet``/``log.csv``, ``summary.json``, plots and video;
             None writes nothing.
         plot: write the scenario's PNG plots to ``out``.
-        video: write ``video.gif`` (MuJoCo's offscreen renderer) to ``out``.
+        video: write a video (:class:`sims.video.VideoRecorder`) to ``out``: True or
+            ``mp4`` (H.264), ``gif``.
         progress: show a rich progress bar.
         on_tick: called with the plant after each tick (an interactive viewer); returning
             False ends the run there (status ok).
+        log_format: ``parquet`` (typed columns) or ``csv``.
 
     Returns:
         The result; ``status`` is ``"failed"`` with a reason when the plant diverged.
@@ -132,6 +135,8 @@ def run_scenario(
     """
     if (plot or video) and out is None:
         raise ScenarioError("plot and video need an output folder (out)")
+    if log_format not in FORMATS:
+        raise ScenarioError(f"unknown log format {log_format!r}; valid: {', '.join(FORMATS)}")
     rng = np.random.default_rng(seed)
     physics = scenario.build_physics(rng)
     n_sub = substeps(scenario.control_period, physics.timestep)
@@ -144,7 +149,7 @@ def run_scenario(
     period = scenario.control_period
     n_ticks = int(math.floor(scenario.duration / period + 1e-9))
     log = Log(n_ticks)
-    recorder = VideoRecorder(physics, period) if video else None
+    recorder = VideoRecorder(physics, period, scenario, fmt=video) if video else None
     last_ctrl = data.ctrl.copy()
     reason = ""
     bar = _progress(progress, scenario, n_ticks)
@@ -210,7 +215,7 @@ def run_scenario(
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
         if log.n:
-            files.append(log.save(folder))
+            files.append(log.save(folder, fmt=log_format))
         summary = {
             "scenario": scenario.name,
             "controller": scenario.controller,
@@ -223,6 +228,8 @@ def run_scenario(
             "control_period": period,
             "timestep": physics.timestep,
             "options": _jsonable(vars(scenario.params)),
+            "key_metrics": list(scenario.key_metrics),
+            "outcome": [list(o) for o in scenario.outcome],
             "metrics": {k: _finite_or_none(v) for k, v in metrics.items()},
         }
         path = folder / "summary.json"
@@ -231,7 +238,7 @@ def run_scenario(
         if plot and log.n:
             files.extend(scenario.plot(columns, folder))
         if recorder is not None and log.n:
-            files.append(recorder.save(folder / "video.gif"))
+            files.append(recorder.save(folder))
     if recorder is not None:
         recorder.close()
     return RunResult(

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 import solvers
+from sims.options import Option, options
 from workbench.errors import ScenarioError
 
 
@@ -114,7 +115,11 @@ class Scenario(ABC):
         default_duration: [s].
         control_period: [s]; a whole multiple of the physics timestep.
         fallback: what a failed QP tick applies.
-        Params: the options dataclass.
+        Params: the options dataclass; its docstring's ``Attributes:`` lines document
+            the options (meaning and ``[unit]``, listed by :meth:`options`).
+        key_metrics: the metrics a comparison shows first (the report's headline).
+        outcome: ``(log column, label)`` of the control outcome a comparison overlays
+            across runs; a vector column's entry ``j`` is ``name[j]``.
     """
 
     name: ClassVar[str]
@@ -125,6 +130,13 @@ class Scenario(ABC):
     control_period: ClassVar[float]
     fallback: ClassVar[Fallback] = Fallback.HOLD
     Params: ClassVar[type]
+    key_metrics: ClassVar[tuple[str, ...]] = ()
+    outcome: ClassVar[tuple[tuple[str, str], ...]] = ()
+
+    @classmethod
+    def options(cls) -> list[Option]:
+        """The scenario's options: name, type, default, unit, meaning (from ``Params``)."""
+        return options(cls.Params, getattr(cls, "defaults", None))
 
     def __init__(
         self,

@@ -137,6 +137,12 @@ class HumanoidWalk(Scenario):
     default_duration: ClassVar[float] = 9.4
     control_period: ClassVar[float] = 0.001
     Params: ClassVar[type] = WalkingParams
+    key_metrics: ClassVar[tuple[str, ...]] = (
+        "fell", "distance", "rms_zmp_error_x", "rms_zmp_error_y", "zmp_outside_fraction"
+    )  # fmt: skip
+    outcome: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("zmp[0]", "ZMP x [m]"), ("zmp[1]", "ZMP y [m]"), ("com[2]", "CoM height [m]"),
+    )  # fmt: skip
     defaults: ClassVar[dict[str, object]] = {}
     robot_defaults: ClassVar[dict[str, dict[str, object]]] = {}
     """Per robot, defaults over ``defaults`` (options given to the run still win)."""

@@ -37,17 +37,18 @@ def run(
     seed: int = 0,
     out: Path | str | None = None,
     plot: bool = False,
-    video: bool = False,
+    video: bool | str = False,
     progress: bool = False,
     viewer: bool = False,
     record: Path | str | None = None,
+    log_format: str = "parquet",
     **options: Any,
 ) -> RunResult:
     """``workbench run``: a scenario in closed loop (:func:`sims.run`).
 
     Args:
         scenario, controller, backend, settings, duration, seed, out, plot, video,
-            progress, options: as :func:`sims.run`.
+            progress, log_format, options: as :func:`sims.run`.
         viewer: step the run in MuJoCo's interactive viewer (:func:`workbench.viewer.view`).
         record: a folder to save every QP the run solved in (:func:`workbench.recorded.recording`).
 
@@ -57,7 +58,7 @@ def run(
     """
     kwargs = dict(controller=controller, backend=backend, settings=settings,
                   duration=duration, seed=seed, out=out, plot=plot, video=video,
-                  progress=progress, **options)  # fmt: skip
+                  progress=progress, log_format=log_format, **options)  # fmt: skip
     if record is None:
         return _run(scenario, viewer, kwargs)
     with recording(record, prefix=f"{scenario}-"):

@@ -1,4 +1,4 @@
-"""The ``workbench`` command: list, run, bench, compare, demo.
+"""The ``workbench`` command: list, run, bench, compare, sweep, report, demo.
 
 Every subcommand is a thin layer over a Python function of the same name, so
 what the CLI does a script can do too (see the README).
@@ -10,6 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from workbench.errors import WorkbenchError
 
@@ -33,6 +34,17 @@ def _list(args: argparse.Namespace) -> int:
             table.add_row(
                 r["name"], str(r["dof"]), f"{r['mass']:.3f}", ", ".join(r["contact_frames"])
             )
+    elif args.what == "options":
+        import sims
+
+        if args.scenario is None:
+            print("workbench: error: list options needs a scenario: workbench list options "
+                  f"SCENARIO ({', '.join(sims.names())})", file=sys.stderr)  # fmt: skip
+            return 2
+        table = Table("option", "type", "default", "unit", "meaning",
+                      title=f"{args.scenario}: --set option=value")  # fmt: skip
+        for o in sims.scenario_class(args.scenario).options():
+            table.add_row(o.name, o.type, repr(o.default), o.unit, o.meaning)
     elif args.what == "scenarios":
         import sims
 
@@ -74,13 +86,28 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--set key=value`` pairs typed against the scenario's options."""
+    import sims
+    from sims.options import parse_assignments
+
+    cls = sims.scenario_class(args.scenario)
+    try:
+        return parse_assignments(cls.Params, args.set)
+    except WorkbenchError as e:
+        raise WorkbenchError(
+            f"{e} (scenario {args.scenario}; see workbench list options {args.scenario})"
+        ) from None
+
+
 def _run(args: argparse.Namespace) -> int:
     from workbench.api import run
 
     result = run(
         args.scenario, controller=args.controller, backend=args.backend, settings=args.settings,
-        duration=args.duration, seed=args.seed, out=args.out, plot=args.plot, video=args.video,
-        progress=not args.viewer, viewer=args.viewer, record=args.record,
+        duration=args.duration, seed=args.seed, out=args.out, plot=args.plot,
+        video=args.video or False, progress=not args.viewer, viewer=args.viewer,
+        record=args.record, log_format=args.log_format, **_options(args),
     )  # fmt: skip
     print(f"{args.scenario}: {result.status}" + (f" ({result.reason})" if result.reason else ""))
     for k, v in result.metrics.items():
@@ -98,8 +125,13 @@ def _compare(args: argparse.Namespace) -> int:
         args.scenario, backends=backends, controller=args.controller, settings=args.settings,
         duration=args.duration, seed=args.seed, out=args.out, plot=args.out is not None,
         executor=args.executor, address=args.address, workers=args.workers,
+        video=args.video or False, log_format=args.log_format, **_options(args),
     )  # fmt: skip
     print(table.markdown())
+    if args.out is not None:
+        from workbench.api import report
+
+        print(f"runs in {args.out}; report: {report(args.out)}")
     return 0
 
 
@@ -125,9 +157,25 @@ def _report(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     import sims
 
+    from workbench.api import report
+
     print(sims.skidsteer_report(Path(args.out), backend=args.backend))
     print(f"logs, report.md and the Fig. 5-14 plots in {args.out}")
+    print(f"HTML report (open it in a browser): {report(args.out)}")
     return 0
+
+
+def _scenario_arguments(p: argparse.ArgumentParser) -> None:
+    """``--set``, ``--video`` and ``--log-format`` of ``run`` and ``compare``."""
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="a scenario option, typed and checked (workbench list options SCENARIO); repeatable",
+    )  # fmt: skip
+    p.add_argument(
+        "--video", nargs="?", const="mp4", default=None, choices=["mp4", "gif"],
+        help="write a video of the run (default mp4: H.264 720p 30 fps; gif)",
+    )  # fmt: skip
+    p.add_argument("--log-format", default="parquet", choices=["parquet", "csv"])
 
 
 def parser() -> argparse.ArgumentParser:
@@ -136,7 +184,8 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     ls = sub.add_parser("list", help="list backends, robots, scenarios or test sets")
-    ls.add_argument("what", choices=["backends", "robots", "scenarios", "testsets"])
+    ls.add_argument("what", choices=["backends", "robots", "scenarios", "testsets", "options"])
+    ls.add_argument("scenario", nargs="?", default=None, help="the scenario of list options")
     ls.set_defaults(func=_list)
 
     b = sub.add_parser("bench", help="run a QP test set through backends")
@@ -166,7 +215,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--out", default=None)
     r.add_argument("--plot", action="store_true")
-    r.add_argument("--video", action="store_true")
+    _scenario_arguments(r)
     r.add_argument("--viewer", action="store_true", help="show the run in MuJoCo's viewer")
     r.add_argument(
         "--record",
@@ -192,6 +241,7 @@ def parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
     c.add_argument("--workers", type=int, default=None, help="parallel runs")
+    _scenario_arguments(c)
     c.set_defaults(func=_compare)
 
     s = sub.add_parser("sweep", help="a grid or random sample over scenario parameters")

@@ -119,8 +119,9 @@ def view(
     seed: int = 0,
     out: Path | str | None = None,
     plot: bool = False,
-    video: bool = False,
+    video: bool | str = False,
     progress: bool = False,
+    log_format: str = "parquet",
     **options: Any,
 ) -> RunResult:
     """Run a scenario in closed loop in MuJoCo's viewer (arguments as :func:`sims.run`).
@@ -143,6 +144,6 @@ def view(
     session = ViewerSession(keyboard)
     try:
         return run_scenario(sc, seed=seed, out=out, plot=plot, video=video, progress=progress,
-                            on_tick=session)  # fmt: skip
+                            on_tick=session, log_format=log_format)  # fmt: skip
     finally:
         session.close()
