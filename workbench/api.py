@@ -8,24 +8,66 @@
     api.bench_recorded("results/rec", backends=["daqp", "osqp"], out="results/replay")
     api.sweep("sweep.toml", out="results/sweep", executor="ray")
     api.report("results/sweep")
+    log, summary = api.load("results/run")
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import sims
 from sims.compare import Comparison
 from sims.runner import RunResult
+from workbench.errors import WorkbenchError
 from workbench.executors import get_executor
 from workbench.recorded import ReplayReport, recording, replay
 from workbench.report import report
 from workbench.sweep import Spec, SweepResult
 from workbench.sweep import sweep as _sweep
 
-__all__ = ["bench_recorded", "compare", "record", "report", "run", "sweep"]
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+__all__ = ["Loaded", "bench_recorded", "compare", "load", "record", "report", "run", "sweep"]
+
+
+class Loaded(NamedTuple):
+    """A saved run read back (:func:`load`).
+
+    Attributes:
+        log: the log as a pyarrow Table, one typed column per logged scalar (vectors as
+            ``name[j]``); ``log.to_pandas()`` where pandas is installed.
+        summary: ``summary.json``: scenario, controller, backend, status, options, metrics.
+    """
+
+    log: pa.Table
+    summary: dict[str, Any]
+
+
+def load(run_dir: Path | str) -> Loaded:
+    """Read a run folder (``workbench run --out``): its log as a table and its summary.
+
+    Raises:
+        WorkbenchError: the folder holds no ``summary.json``, or no log.
+    """
+    import pyarrow as pa
+    import pyarrow.csv
+    import pyarrow.parquet as pq
+
+    from sims.log import log_file
+
+    folder = Path(run_dir)
+    summary = folder / "summary.json"
+    if not summary.is_file():
+        raise WorkbenchError(f"load: {folder} holds no summary.json (not a run folder)")
+    path = log_file(folder)
+    if path is None:
+        raise WorkbenchError(f"load: {folder} holds no log.parquet or log.csv")
+    table = pq.read_table(path) if path.suffix == ".parquet" else pa.csv.read_csv(path)
+    return Loaded(table, json.loads(summary.read_text()))
 
 
 def run(
