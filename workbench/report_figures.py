@@ -113,9 +113,10 @@ def outcome_figure(runs: Mapping[str, Columns], outcome: Sequence[tuple[str, str
                 a.plot(cols["t"], np.asarray(cols[key], dtype=float), color=c[label], lw=0.9,
                        label=label)  # fmt: skip
         n = min(len(v) for v in series)
-        spread = float(np.nanmax(np.ptp([v[:n] for v in series], axis=0))) if n else math.nan
-        a.set(ylabel=ylabel, title=f"largest spread across runs {spread:.3g}")
-        a.title.set_fontsize(9)
+        a.set(ylabel=ylabel)
+        if len(series) > 1 and n:
+            spread = float(np.nanmax(np.ptp([v[:n] for v in series], axis=0)))
+            a.set_title(f"largest spread across runs {spread:.3g}", fontsize=9)
         a.grid(True, alpha=0.3)
     for a in ax.flat[len(shown):]:
         a.set_visible(False)
