@@ -21,7 +21,7 @@ $(STAMP): $(PY) pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/workbench demo
+	$(VENV)/bin/workbench demo --out results/demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q

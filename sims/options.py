@@ -130,12 +130,15 @@ def _parse(text: str, tp: Any, name: str) -> Any:
     if tp is bool:
         if value.lower() in _TRUE + _FALSE:
             return value.lower() in _TRUE
-        raise ScenarioError(f"option {name} is true or false, got {text!r}")
+        raise ScenarioError(f"option {name} takes true or false, got {text!r}")
     if tp in (int, float):
         try:
             return tp(value)
         except ValueError:
-            raise ScenarioError(f"option {name} is a {tp.__name__}, got {text!r}") from None
+            article = "an" if tp is int else "a"
+            raise ScenarioError(
+                f"option {name} takes {article} {tp.__name__}, got {text!r}"
+            ) from None
     if tp is str:
         return value
     raise ScenarioError(f"option {name} of type {_type_name(tp)} cannot be set from text")

@@ -113,7 +113,7 @@ class VideoRecorder:
         self.frames = 0
 
     def capture(self, physics: Physics) -> None:
-        """Render the plant once per ``1 / fps`` s of simulated time (repeated if a tick is longer)."""
+        """Render the plant every ``1 / fps`` s of simulated time (repeated for a longer tick)."""
         t = float(physics.data.time)
         if t + 1e-9 < self._next:
             return

@@ -134,3 +134,51 @@ def test_viewer_without_a_display_says_so():
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 2
     assert "--viewer needs a display" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_list_options_gives_type_default_unit_and_meaning(capsys):
+    assert main(["list", "options", "skidsteer-circle"]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if " ks " in line)
+    for cell in ("float", "2.0", "N m/(rad/s)", "slip compensation gain of (40) (C3)"):
+        assert cell in row
+    assert main(["list", "options"]) == 2
+    assert "list options needs a scenario" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("pair", "message"),
+    [
+        ("ks=fast", "option ks takes a float, got 'fast'"),
+        ("saturate=maybe", "option saturate takes true or false, got 'maybe'"),
+        ("nosuch=1", "unknown option 'nosuch'; valid options: timestep, rate, saturate, mu_hat"),
+        ("ks", "--set takes key=value, got 'ks'"),
+    ],
+)
+def test_set_is_typed_and_checked_against_the_scenarios_options(pair, message, capsys):
+    assert main(["run", "skidsteer-circle", "--duration", "0.1", "--set", pair]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "see workbench list options skidsteer-circle" in err
+    assert "\n" not in err
+
+
+def test_run_and_compare_take_scenario_options(tmp_path, capsys):
+    import json
+
+    argv = ["run", "skidsteer-circle", "--controller", "C3", "--duration", "0.3", "--out",
+            str(tmp_path / "run"), "--set", "ks=0", "--set", "saturate=no", "--set", "rate=none",
+            "--log-format", "csv"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["options"]["ks"] == 0.0 and summary["options"]["saturate"] is False
+    assert summary["options"]["rate"] is None
+    assert (tmp_path / "run" / "log.csv").is_file()
+    argv = ["compare", "skidsteer-circle", "--backends", "daqp,quadprog", "--duration", "0.3",
+            "--out", str(tmp_path / "cmp"), "--set", "ks=0"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert f"report: {tmp_path / 'cmp' / 'report.html'}" in out
+    for b in ("daqp", "quadprog"):
+        summary = json.loads((tmp_path / "cmp" / b / "summary.json").read_text())
+        assert summary["options"]["ks"] == 0.0
+        assert (tmp_path / "cmp" / b / "log.parquet").is_file()

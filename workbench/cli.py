@@ -156,7 +156,6 @@ def _report(args: argparse.Namespace) -> int:
 
 def _demo(args: argparse.Namespace) -> int:
     import sims
-
     from workbench.api import report
 
     print(sims.skidsteer_report(Path(args.out), backend=args.backend))

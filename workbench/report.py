@@ -63,9 +63,11 @@ img { max-width: 100%; margin: 2px 0; display: block; }
 details { margin: 6px 0; } summary { cursor: pointer; color: #225; }
 """
 
-SOLVER_METRICS = ("solve_time_median", "solve_time_p95", "solve_time_max", "compute_time_median",
-                  "compute_time_p95", "deadline_misses", "fallbacks", "primal_residual_max",
-                  "dual_residual_max", "simulated_time", "wall_time", "realtime_factor")  # fmt: skip
+SOLVER_METRICS = (
+    "solve_time_median", "solve_time_p95", "solve_time_max", "compute_time_median",
+    "compute_time_p95", "deadline_misses", "fallbacks", "primal_residual_max",
+    "dual_residual_max", "simulated_time", "wall_time", "realtime_factor",
+)  # fmt: skip
 RUN_KEYS = ("backend", "controller", "settings", "seed")
 """What may tell the runs of a group apart (the first that differs labels them)."""
 
@@ -292,7 +294,8 @@ def _sweep_body(folder: Path, tmp: Path) -> str:
     metrics = list(dict.fromkeys(k for r in wide for k in r if k not in
                                  {"cell", "status", "reason", *params}))  # fmt: skip
     varying = [p for p in params if len({r.get(p) for r in wide}) > 1]
-    numeric = [p for p in varying if p != "seed" and all(math.isfinite(_num(r.get(p))) for r in wide)]
+    numeric = [p for p in varying
+               if p != "seed" and all(math.isfinite(_num(r.get(p))) for r in wide)]  # fmt: skip
     x = numeric[0] if numeric else ("seed" if "seed" in varying else None)
     groups = [p for p in varying if p != x]
     scenario = str(spec["fixed"].get("scenario", ""))
@@ -343,7 +346,8 @@ def _bench_body(folder: Path, tmp: Path) -> str:
     order = sorted(names, key=lambda b: stats[b]["sgm"])
     n = len({r["problem"] for r in rows})
     head = ["backend", "version", "solved", "success [%]", "shifted geo. mean (x best)",
-            "sgm [ms]", "median [ms]", "p95 [ms]", "median primal res.", "median dual res."]  # fmt: skip
+            "sgm [ms]", "median [ms]", "p95 [ms]", "median primal res.",
+            "median dual res."]  # fmt: skip
     table = [[b, solvers.version(b) or "-",
               f"{sum(r['found'] for r in rows if r['backend'] == b)}/{n}",
               stats[b]["success"] * 100, stats[b]["sgm"] / best, stats[b]["sgm"] * 1e3,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -34,7 +35,7 @@ def colors(labels: Sequence[str]) -> dict[str, str]:
     return {label: cycle[i % len(cycle)] for i, label in enumerate(labels)}
 
 
-def _ecdf(ax: plt.Axes, values: np.ndarray, **kw: object) -> None:
+def _ecdf(ax: plt.Axes, values: np.ndarray, **kw: Any) -> None:
     v = np.sort(values[np.isfinite(values)])
     if v.size:
         ax.step(v, np.arange(1, v.size + 1) / v.size, where="post", **kw)
