@@ -148,7 +148,7 @@ def test_outputs_are_written_and_read_back(tmp_path) -> None:
     result = sims.run("skidsteer-circle", controller="C3", duration=0.6, seed=3, out=tmp_path,
                       plot=True, video=True)
     names = {p.name for p in result.files}
-    assert {"summary.json", "run.png", "video.gif"} <= names
+    assert {"summary.json", "run.png", "video.mp4", "log.parquet"} <= names
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["scenario"] == "skidsteer-circle"
     assert summary["controller"] == "C3"
@@ -165,12 +165,11 @@ def test_outputs_are_written_and_read_back(tmp_path) -> None:
     assert list(back["qp_status"]) == list(result.columns["qp_status"])
 
 
-def test_csv_log_round_trip(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr(simlog, "HAS_PYARROW", False)
+def test_csv_log_round_trip(tmp_path) -> None:
     log = simlog.Log(3)
     for k in range(3):
         log.append({"t": 0.1 * k, "v": np.array([k, -k]), "status": "solved"})
-    path = log.save(tmp_path)
+    path = log.save(tmp_path, fmt="csv")
     assert path.suffix == ".csv"
     back = simlog.load(path)
     np.testing.assert_allclose(back["v[1]"], [0, -1, -2])
