@@ -3,7 +3,8 @@
 A column holds one scalar or one fixed-length vector per tick. On disk each vector
 column ``name`` of width k becomes k flat columns ``name[0] .. name[k-1]``. Parquet keeps
 the types: flags (:data:`BOOLEAN`) as booleans, counts (:data:`INTEGER`) as integers, the
-QP status as a dictionary-encoded string, the rest as float64 (zstd-compressed).
+QP status as a dictionary-encoded string, the rest as float64 (byte-stream split, then
+zstd-compressed).
 """
 
 from __future__ import annotations
@@ -83,7 +84,12 @@ class Log:
             import pyarrow.parquet as pq
 
             path = folder / f"{stem}.parquet"
-            pq.write_table(_table(flat), path, compression="zstd")
+            table = _table(flat)
+            floats = [f.name for f in table.schema if f.type == "double"]
+            others = [f.name for f in table.schema if f.type != "double"]
+            # floats byte-split before zstd: a 3 s crawl 1.2 MB instead of 1.8 (CSV 4.4)
+            pq.write_table(table, path, compression="zstd", use_byte_stream_split=floats,
+                           use_dictionary=others)  # fmt: skip
             return path
         path = folder / f"{stem}.csv"
         with path.open("w", newline="") as fh:

@@ -9,7 +9,7 @@
   missed deadlines, QP failures, fallbacks, real-time factor), the solver figure (per-tick
   solve-time ECDF with the control period drawn, iterations, residuals), the outcome of
   every run overlaid in one figure, the full table (one column per run), then each
-  run's own plots (folded) and videos;
+  run's videos and its own plots (folded where there are several runs);
 - a sweep (``results.csv`` and ``spec.json``): metrics against the swept parameter, one
   line per backend or controller;
 - a bench (``results.csv`` of a test set): success rate and shifted geometric mean per
@@ -214,13 +214,14 @@ def _runs_section(title: str, folders: Sequence[Path], root: Path, tmp: Path, in
     if reasons:
         parts.insert(3, _table(["run", "why it failed"], reasons))
     parts += ["<h3>Control outcome, one line per run</h3>",
-              _png(outcome_png, "outcome", "control outcome"), "<h3>All metrics</h3>",
+              _png(outcome_png, "outcome", "control outcome"),
+              _videos(list(zip(labels, folders, strict=True)), root), "<h3>All metrics</h3>",
               _full_table(labels, summaries, logs)]  # fmt: skip
-    parts.append(_videos(list(zip(labels, folders, strict=True)), root))
+    fold = " open" if len(folders) == 1 else ""  # one run: its plots shown
     for label, d in zip(labels, folders, strict=True):
         pngs = sorted(d.glob("*.png"))
         if pngs:
-            parts.append(f"<details><summary>{html.escape(label)}: the scenario's plots "
+            parts.append(f"<details{fold}><summary>{html.escape(label)}: the scenario's plots "
                          f"({len(pngs)})</summary>{''.join(_png(p) for p in pngs)}</details>")
     return "\n".join(parts)
 
