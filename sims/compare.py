@@ -122,7 +122,7 @@ def compare(
         out: folder; each run is saved in ``out/<backend>`` and the table in
             ``out/comparison.md``. None saves nothing.
         control_metrics: the scenario metrics to show; None for all of them except the
-            solver and timing ones.
+            solver and timing ones, the scenario's ``key_metrics`` first.
         plot: write each run's PNG plots into ``out/<backend>``.
         video: write each run's video into ``out/<backend>`` (:func:`sims.run`).
         log_format: ``parquet`` or ``csv`` (:func:`sims.run`).
@@ -156,9 +156,10 @@ def compare(
     solver_keys = {k for _, k, _ in SOLVER_COLUMNS} | {
         "solve_time_max", "compute_time_median", "simulated_time", "wall_time"
     }
-    if control_metrics is None:
+    if control_metrics is None:  # the scenario's key metrics first
         first = results[backends[0]].metrics
-        control_metrics = [k for k in first if k not in solver_keys]
+        keys = [k for k in cls.key_metrics if k in first]
+        control_metrics = keys + [k for k in first if k not in solver_keys and k not in keys]
     comp = Comparison(scenario, tuple(backends), results, tuple(control_metrics))
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)

@@ -71,9 +71,10 @@ def _type_name(tp: Any) -> str:
 
 
 def _meaning(text: str, limit: int = 110) -> str:
-    """The first sentence without the unit bracket, cut at ``limit`` characters."""
+    """The first sentence as plain text without the unit bracket, cut at ``limit`` characters."""
     first = re.split(r"(?<=[a-z0-9)`])\. ", _UNIT.sub("", text, count=1).strip(), maxsplit=1)[0]
     first = re.sub(r"\s+([,;:)])", r"\1", re.sub(r"\s+", " ", first)).strip(" ,;:.")
+    first = re.sub(r":\w+:`([^`]*)`", r"\1", first).replace("``", "")  # reST to text
     return first if len(first) <= limit else first[: first.rfind(" ", 0, limit)] + " ..."
 
 
