@@ -135,7 +135,10 @@ class Scenario(ABC):
 
     @classmethod
     def options(cls) -> list[Option]:
-        """The scenario's options: name, type, default, unit, meaning (from ``Params``)."""
+        """The scenario's options: name, type, default, unit, meaning (from ``Params``).
+
+        A class attribute ``defaults`` (the walking scenarios') overrides the dataclass's.
+        """
         return options(cls.Params, getattr(cls, "defaults", None))
 
     def __init__(

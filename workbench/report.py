@@ -60,7 +60,7 @@ img { max-width: 100%; margin: 2px 0; display: block; }
 .failed, .error { color: #b00; } .bad { background: #fdd; }
 .videos { display: flex; flex-wrap: wrap; gap: 8px; }
 .videos figure { margin: 0; } video { width: 660px; max-width: 100%; }
-details { margin: 6px 0; } summary { cursor: pointer; color: #225; }
+details { margin: 6px 0; } .wide { overflow-x: auto; } summary { cursor: pointer; color: #225; }
 """
 
 SOLVER_METRICS = (
@@ -91,7 +91,8 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[Any]], cls: str = "") ->
         bad = any(isinstance(v, str) and v in ("failed", "error") for v in row)
         out.append(f'<tr class="{"failed" if bad else ""}">{cells}</tr>')
     out.append("</table>")
-    return "\n".join(out)
+    text = "\n".join(out)
+    return f'<div class="wide">{text}</div>' if cls == "full" else text
 
 
 def _machine() -> str:
@@ -320,7 +321,7 @@ def _sweep_body(folder: Path, tmp: Path) -> str:
         table.append([label, len(mine), len(good), len(mine) - len(good), *(med(k) for k in keys),
                       med("solve_time_median") * 1e6])  # fmt: skip
     body.append(_table(head, table, "headline"))
-    if x is not None and ok:
+    if ok:
         shown = [(k, k, 1.0) for k in keys] + [("solve_time_median", "solve median [us]", 1e6)]
         path = figures.sweep_figure(ok, x, groups, shown, tmp / "sweep.png")
         body.append(_png(path, "solve-time", "metrics against the swept parameter"))

@@ -181,13 +181,14 @@ def ecdf_figure(groups: Mapping[str, np.ndarray], path: Path, xlabel: str, title
     return _save(fig, path)
 
 
-def sweep_figure(rows: Sequence[Mapping[str, object]], x: str, groups: Sequence[str],
+def sweep_figure(rows: Sequence[Mapping[str, object]], x: str | None, groups: Sequence[str],
                  metrics: Sequence[tuple[str, str, float]], path: Path) -> Path:  # fmt: skip
     """Each metric against the swept ``x``, one line per combination of ``groups``.
 
     Args:
         rows: one dict per cell (parameters and metrics).
-        x: the numeric parameter on the horizontal axis.
+        x: the numeric parameter on the horizontal axis; None (only categories swept):
+            one bar per group, the median of its cells.
         groups: parameters whose values make the lines (backend, controller, ...).
         metrics: ``(metric, axis label, scale)``; cells repeated at one ``x`` (seeds)
             give their median, the spread shown as points.
@@ -198,19 +199,25 @@ def sweep_figure(rows: Sequence[Mapping[str, object]], x: str, groups: Sequence[
     c = colors(labels)
     ncol = min(len(metrics), 3)
     nrow = math.ceil(len(metrics) / ncol)
-    fig, ax = plt.subplots(nrow, ncol, figsize=(WIDTH, 3.3 * nrow), squeeze=False,
-                           layout="constrained")  # fmt: skip
+    fig, ax = plt.subplots(nrow, ncol, figsize=(WIDTH, (3.3 if x else 2.6) * nrow),
+                           squeeze=False, layout="constrained")  # fmt: skip
     for i, (metric, ylabel, scale) in enumerate(metrics):
         a = ax.flat[i]
-        for key, label in zip(keys, labels, strict=True):
+        for k, (key, label) in enumerate(zip(keys, labels, strict=True)):
             mine = [r for r in rows if tuple(str(r.get(g)) for g in groups) == key]
+            if x is None:
+                v = [float(r.get(metric, math.nan)) * scale for r in mine]  # type: ignore[arg-type]
+                a.bar(k, float(np.nanmedian(v)), color=c[label], label=label)
+                continue
             pts = sorted((float(r[x]), float(r.get(metric, math.nan)) * scale)  # type: ignore[arg-type]
                          for r in mine)  # fmt: skip
             xs = sorted({p[0] for p in pts})
             med = [float(np.nanmedian([v for u, v in pts if u == xv] or [math.nan])) for xv in xs]
             a.plot([p[0] for p in pts], [p[1] for p in pts], ".", color=c[label], alpha=0.4)
             a.plot(xs, med, "-o", color=c[label], ms=4, label=label)
-        a.set(xlabel=x, ylabel=ylabel)
+        a.set(xlabel=x or "", ylabel=ylabel)
+        if x is None:
+            a.set_xticks(range(len(labels)), labels, rotation=30, ha="right", fontsize=8)
         a.grid(True, alpha=0.3)
     for a in ax.flat[len(metrics):]:
         a.set_visible(False)
