@@ -4,19 +4,36 @@ PYTHON ?= python3
 export OPENBLAS_NUM_THREADS = 1
 export OMP_NUM_THREADS = 1
 export MUJOCO_GL = egl
+comma := ,
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# exact versions with hashes, what the suite was run with; `make lock` refreshes it from pyproject's ranges
+LOCK := requirements.lock
+EXTRAS := test,dev,ray
 
-.PHONY: demo test install lint bench clean
+.PHONY: demo test install lint bench clean lock test-latest
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-$(STAMP): $(PY) pyproject.toml
-	$(PY) -m pip install --quiet -e ".[test,dev,ray]"
+$(STAMP): $(PY) pyproject.toml $(LOCK)
+	$(PY) -m pip install --quiet --require-hashes -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
+
+lock: $(PY)
+	$(PY) -m pip install --quiet uv
+	$(VENV)/bin/uv pip compile pyproject.toml $(addprefix --extra ,$(subst $(comma), ,$(EXTRAS))) \
+		--universal --python-version 3.11 --generate-hashes --upgrade --quiet -o $(LOCK)
+
+# the suite on the newest versions pyproject's ranges allow (a break upstream shows here first)
+test-latest:
+	$(PYTHON) -m venv .venv-latest
+	.venv-latest/bin/python -m pip install --quiet --upgrade pip
+	.venv-latest/bin/python -m pip install --quiet --upgrade -e ".[$(EXTRAS)]"
+	.venv-latest/bin/python -m pytest -q
 
 install: $(STAMP)
 
@@ -34,4 +51,4 @@ bench: $(STAMP)
 	for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) .pytest_cache results
+	rm -rf $(VENV) .venv-latest .pytest_cache results

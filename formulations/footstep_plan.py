@@ -130,8 +130,8 @@ def footstep_plan(
     t0 = 0.0
     for duration, a, b, under in phases:
         sel = (t >= t0 - 1e-12) & (t < t0 + duration - 1e-12)
-        s = (t[sel] - t0) / duration if duration > 0 else np.zeros(int(sel.sum()))
-        ref[sel] = a + np.outer(s, b - a)
+        frac = (t[sel] - t0) / duration if duration > 0 else np.zeros(int(sel.sum()))
+        ref[sel] = a + np.outer(frac, b - a)
         pts = steps[under]
         lo[sel] = pts.min(axis=0) - (hl, hw)
         hi[sel] = pts.max(axis=0) + (hl, hw)

@@ -174,7 +174,7 @@ class RobustClfQP(Formulation):
         """The torque of a QP solution, with its slack and worst-case rate."""
         tau = np.array(x[: self.n], dtype=float)
         return ClfCommand(
-            tau, float(max(x[self.n], 0.0)), self._free - float(self._r @ tau), self._V
+            tau, max(float(x[self.n]), 0.0), self._free - float(self._r @ tau), self._V
         )
 
     def cvxpy_form(self) -> CvxpyForm:

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from workbench.errors import ModelError
 
@@ -82,9 +83,9 @@ def kp_from_proportional_zone(
 
 def use_position_servos(
     spec: mujoco.MjSpec,
-    kp: float | Sequence[float],
-    torque_limits: float | Sequence[float],
-    kv: float | Sequence[float] = 0.0,
+    kp: ArrayLike,
+    torque_limits: ArrayLike,
+    kv: ArrayLike = 0.0,
     joints: Sequence[str] | None = None,
 ) -> None:
     """Replace the actuators of ``joints`` by proportional position servos with saturation.

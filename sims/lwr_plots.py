@@ -116,7 +116,8 @@ def ward_figure(columns: Columns, path: Sequence[Trajectory], walls: np.ndarray,
         ax.plot(pose[act, 0], pose[act, 1], ".", color="orange", ms=2, label="CBF active")
     for name, track in (obstacles or {}).items():
         ax.plot(track[:, 0], track[:, 1], ":", color="purple", lw=0.8)
-        ax.add_patch(plt.Circle(track[0, :2], track[0, 2], color="purple", alpha=0.4))
+        centre = (float(track[0, 0]), float(track[0, 1]))
+        ax.add_patch(plt.Circle(centre, float(track[0, 2]), color="purple", alpha=0.4))
         ax.text(track[0, 0], track[0, 1], name, fontsize=6, ha="center")
     ax.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
     ax.legend(loc="lower right", fontsize=8)

@@ -154,7 +154,7 @@ class QuadrupedController:
         self,
         robot: Robot,
         backend: str,
-        settings: object,
+        settings: str | solvers.Settings,
         mode: str | RobustMode,
         bounds: RobustBounds,
         mu: float,

@@ -228,7 +228,7 @@ class HumanoidWalk(Scenario):
         self.tick = 0
         self.zmp = np.full(2, np.nan)  # no sensor reading before the first step; then every tick
         self._dz = np.zeros(r.model.nv - 6)
-        if self.servo:
+        if self.servo and self.servo_kp is not None:
             self.converter = AdaptiveTorqueConverter(self.servo_kp,
                                                      adaptive=self.controller == "adaptive")
 

@@ -101,7 +101,7 @@ class CvxpyBackend(Backend):
         if self._eq is not None:
             duals[qp.m_ineq :] = np.asarray(self._eq.dual_value)
         z_box = np.zeros(qp.n)
-        if self._ub is not None:
+        if self._ub is not None and self._lb is not None:
             z_box[self._ubfin] += self._ub.dual_value
             z_box[self._lbfin] -= self._lb.dual_value
         return RawResult(np.array(self.x.value), duals, z_box, status)

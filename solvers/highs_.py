@@ -84,7 +84,10 @@ class HighsBackend(Backend):
         if {"lb", "ub"}.intersection(changed):
             self.h.changeColsBounds(n, self._idx, self._inf(qp.lb), self._inf(qp.ub))
         if {"h", "b"}.intersection(changed) and qp.m:
-            self.h.changeRowsBounds(qp.m, self._ridx, self._inf(qp.l), self._inf(qp.u))
+            # in highspy since 1.7, missing from its stubs
+            self.h.changeRowsBounds(  # type: ignore[attr-defined]
+                qp.m, self._ridx, self._inf(qp.l), self._inf(qp.u)
+            )
 
     def _solve(self, warm_start: bool) -> RawResult:
         if not warm_start:

@@ -11,7 +11,7 @@ up to date when the numbers change with the structure fixed.
 
 from __future__ import annotations
 
-from typing import Any, TypeAlias
+from typing import Any, NoReturn, TypeAlias
 
 import numpy as np
 import qpsolvers
@@ -86,7 +86,7 @@ def _as_matrix(name: str, M: Any, rows: int | None, cols: int) -> Matrix:
 
 def _check_psd(P: Matrix, tol: float = 1e-9) -> None:
     """Raise ProblemError if P is not symmetric or not positive semidefinite."""
-    Pd = P.toarray() if sp.issparse(P) else P
+    Pd = P.toarray() if sp.issparse(P) else np.asarray(P)  # type: ignore[union-attr]
     asym = np.abs(Pd - Pd.T)
     scale = max(1.0, float(np.abs(Pd).max(initial=0.0)))
     if asym.max(initial=0.0) > 1e-9 * scale:
@@ -273,7 +273,7 @@ class QP:
         """
         if self._fast_update(fields):
             return tuple(fields)
-        staged = []
+        staged: list[tuple[str, Any, Any]] = []
         slots = self._slots
         for name, value in fields.items():
             slot = slots.get(name)
@@ -327,7 +327,7 @@ class QP:
         )
         return status < 0
 
-    def _refuse(self, name: str) -> None:
+    def _refuse(self, name: str) -> NoReturn:
         if name not in FIELDS:
             raise ProblemError(
                 f"unknown QP field {name!r}; valid fields: {', '.join(FIELDS)}", field=name

@@ -1,8 +1,9 @@
-"""Shared fixtures: where the external test sets live."""
+"""Shared fixtures: where the external test sets live, and the system programs tests drive."""
 
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -20,3 +21,16 @@ def testsets_dir() -> Path:
     if not TESTSETS.is_dir():
         pytest.skip(f"external test sets not found at {TESTSETS}")
     return TESTSETS
+
+
+def needs_program(name: str, install: str) -> None:
+    """Skip without the system program ``name``, except in CI (``CI`` set), where it must be there.
+
+    ``.ci/run`` installs it with apt-get, so a missing program in CI is a failure, not a skip.
+    """
+    if shutil.which(name) is not None:
+        return
+    message = f"needs {name} (apt-get install {install})"
+    if os.environ.get("CI"):
+        pytest.fail(message + "; .ci/run should have installed it", pytrace=False)
+    pytest.skip(message)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import csv
 import os
-import shutil
 import subprocess
 import sys
 
 import pytest
+from conftest import needs_program
 
 from workbench.cli import main
 
@@ -116,8 +116,8 @@ def test_compare_reports_the_workbench_residuals():
     assert "max primal residual" in table.markdown()
 
 
-@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs Xvfb (apt-get install xvfb)")
 def test_viewer_opens_a_window_on_a_virtual_display():
+    needs_program("xvfb-run", "xvfb xauth")
     env = {**os.environ, "MUJOCO_GL": "glfw"}
     env.pop("DISPLAY", None)
     cmd = ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", sys.executable, "-m", "workbench.cli",

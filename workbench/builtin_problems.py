@@ -26,7 +26,8 @@ FEET = np.array(
 def copy_problem(p: qpsolvers.Problem) -> qpsolvers.Problem:
     """A problem with its own copies of the arrays (formulations refill theirs in place)."""
     c = lambda a: None if a is None else np.array(a)  # noqa: E731
-    return qpsolvers.Problem(c(p.P), c(p.q), c(p.G), c(p.h), c(p.A), c(p.b), c(p.lb), c(p.ub))
+    P, q = np.array(p.P), np.array(p.q)
+    return qpsolvers.Problem(P, q, c(p.G), c(p.h), c(p.A), c(p.b), c(p.lb), c(p.ub))
 
 
 def builtin_problems(count: int = 5, seed: int = 0) -> Iterator[NamedProblem]:
@@ -51,9 +52,9 @@ def builtin_problems(count: int = 5, seed: int = 0) -> Iterator[NamedProblem]:
         al.update(rng.normal(size=3) * [60.0, 0.0, 15.0], normal)
         yield NamedProblem(f"alloc-{k}", copy_problem(al.problem))
     zmp = PreviewZmpQP(cart_table(), 160)
-    plan = footstep_plan(8)
-    stride = max(1, (plan.t.shape[0] - 1) // count)
+    steps = footstep_plan(8)
+    stride = max(1, (steps.t.shape[0] - 1) // count)
     for k in range(count):
-        w = plan.window(k * stride, 160)
-        zmp.update(np.zeros(3), 0.0, w.x_ref, w.x_min, w.x_max)
+        win = steps.window(k * stride, 160)
+        zmp.update(np.zeros(3), 0.0, win.x_ref, win.x_min, win.x_max)
         yield NamedProblem(f"zmp160-{k}", copy_problem(zmp.problem))
