@@ -33,6 +33,7 @@ from formulations.wheel_allocation import (
 )
 from formulations.whole_body_id import WholeBodyID, pd_tasks
 from solvers import QP
+from workbench.machine import describe
 
 TARGETS_US = {
     "force distribution (4 contacts)": 15.0,
@@ -182,6 +183,7 @@ def main() -> None:
         "preview ZMP QP 160 steps (warm)": bench_zmp(n),
         "wheel allocation (4 wheels)": bench_allocation(n),
     }
+    print(describe(("daqp",)))
     print(
         f"{'problem':34s} {'update':>7s} {'solver':>7s} {'tick':>7s} {'p95':>7s} "
         f"{'target':>7s} {'solved':>7s}"

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 
 import numpy as np
 
 import sims
+from workbench.machine import describe
 
 
 def main() -> None:
@@ -26,8 +26,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--timestep", type=float, default=0.002)
     args = ap.parse_args()
-    print(f"cpu: {platform.processor() or platform.machine()}, cores: {os.cpu_count()}, "
-          f"load: {os.getloadavg()[0]:.2f}")  # fmt: skip
+    print(describe(), f"load {os.getloadavg()[0]:.2f}")
     print(f"{'scenario':16s} {'sim [s]':>8s} {'wall [s]':>9s} {'rt factor':>10s} {'reached':>8s}")
     for name, duration in (("lwr-ward", 60.0), ("lwr-ward-avoid", 90.0)):
         rts, walls, reached = [], [], []

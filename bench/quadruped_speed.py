@@ -10,9 +10,9 @@ Usage: ``python bench/quadruped_speed.py [--duration 5] [--backend daqp] [--robo
 from __future__ import annotations
 
 import argparse
-import platform
 
 import sims
+from workbench.machine import describe
 
 TARGET_REALTIME = 3.0
 """Simulated seconds per wall second the crawl should reach with daqp."""
@@ -29,8 +29,8 @@ def main() -> None:
     res = sims.run("quadruped-crawl", controller=args.controller, backend=args.backend,
                    duration=args.duration, robot=args.robot)  # fmt: skip
     m = res.metrics
-    print(f"quadruped-crawl {args.robot} [{args.controller}, {args.backend}] on "
-          f"{platform.processor() or platform.machine()}: status {res.status}")  # fmt: skip
+    print(describe((args.backend,)))
+    print(f"quadruped-crawl {args.robot} [{args.controller}, {args.backend}]: status {res.status}")
     print(f"  real-time factor   {m['realtime_factor']:.2f} (target >= {TARGET_REALTIME})")
     print(f"  tick median / p95  {m['compute_time_median'] * 1e6:.0f} / "
           f"{m['compute_time_p95'] * 1e6:.0f} us")  # fmt: skip

@@ -18,13 +18,12 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import platform
 from pathlib import Path
 
 import numpy as np
 
 import sims
-import solvers
+from workbench.machine import describe
 
 FIELDS = ("controller", "backend", "repeat", "simulated_time", "wall_time", "realtime_factor",
           "solve_time_median", "solve_time_p95", "compute_time_median", "rms_error_x",
@@ -41,9 +40,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="long-format CSV of every run")
     args = ap.parse_args()
     backends = args.backends.split(",")
-    print(f"cpu: {platform.processor() or platform.machine()}, cores: {os.cpu_count()}, "
-          f"load: {os.getloadavg()[0]:.2f}")  # fmt: skip
-    print("versions: " + ", ".join(f"{b} {solvers.version(b)}" for b in backends))
+    print(describe(tuple(backends)), f"load {os.getloadavg()[0]:.2f}")
     print(f"{'controller':10s} {'backend':9s} {'sim [s]':>8s} {'wall [s]':>9s} {'rt factor':>10s} "
           f"{'QP med [us]':>12s} {'QP p95 [us]':>12s} {'tick med [us]':>14s}")  # fmt: skip
     rows = []

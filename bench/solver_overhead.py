@@ -21,7 +21,6 @@ measured in one run (the machine is shared: compare ratios, not absolute figures
 from __future__ import annotations
 
 import argparse
-import platform
 import time
 import warnings
 from collections.abc import Callable
@@ -39,6 +38,7 @@ import solvers
 from formulations.friction_pyramid import FrictionPyramid
 from formulations.whole_body_id import WholeBodyID, pd_tasks
 from workbench.builtin_problems import copy_problem
+from workbench.machine import describe
 
 # the workbench's "mid" preset for OSQP, given to the native and qpsolvers paths too
 OSQP_SETTINGS = {"eps_abs": 1e-7, "eps_rel": 1e-7, "check_termination": 10}
@@ -240,12 +240,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=2000)
     ticks = parser.parse_args().ticks
-    versions = ", ".join(f"{b} {solvers.version(b)}" for b in NATIVE)
-    print(
-        f"# {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
-        f"python {platform.python_version()}, numpy {np.__version__}, {versions}, "
-        f"qpsolvers {qpsolvers.__version__}"
-    )
+    print(describe(tuple(NATIVE)))
     print(f"{'problem':22s} {'backend':8s} {'native':>8s} {'workbench':>10s} {'qpsolvers':>10s} "
           f"{'wb/native':>10s} {'wb/qpsolv':>10s} {'found':>6s}")  # fmt: skip
     for label, make in (

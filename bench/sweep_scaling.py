@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from workbench.executors import Executor, LocalExecutor, RayExecutor
+from workbench.machine import describe
 from workbench.sweep import sweep
 
 
@@ -70,6 +71,7 @@ def report(name: str, make: Callable[[int], Executor], duration: float) -> None:
     One throw-away run first starts what both share (the local fork server, or Ray), so
     that neither timing carries it alone.
     """
+    print(describe())
     make(2).map(_identity, [(1,), (2,)])
     one, run1 = timed(make(1), duration)
     two, run2 = timed(make(2), duration)

@@ -20,11 +20,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import csv  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 
 import sims  # noqa: E402
-import solvers  # noqa: E402
+from workbench.machine import describe
 
 FIELDS = ("robot", "planner", "backend", "status", "simulated_time", "wall_time",
           "realtime_factor", "compute_time_median", "compute_time_p95", "rms_zmp_error_x",
@@ -41,8 +40,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1, help="runs per row; the fastest is kept")
     ap.add_argument("--n-steps", type=int, default=4)
     args = ap.parse_args()
-    print(f"# {platform.processor() or platform.machine()}, python {platform.python_version()}, "
-          f"{args.backend} {solvers.version(args.backend)}", file=sys.stderr)  # fmt: skip
+    print(describe((args.backend,)), file=sys.stderr)
     out = csv.DictWriter(sys.stdout, FIELDS)
     out.writeheader()
     for robot in args.robots:

@@ -8,8 +8,8 @@ import pytest
 
 import solvers
 from workbench import api
-from workbench.bench import cpu_name
 from workbench.errors import WorkbenchError
+from workbench.machine import cpu_name
 
 
 def _machine_ok(page: str) -> None:

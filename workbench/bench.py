@@ -16,6 +16,7 @@ import numpy as np
 
 import solvers
 from workbench.errors import ProblemError, SolverNotFound, WorkbenchError
+from workbench.machine import cpu_name
 from workbench.testsets import NamedProblem, load_testset
 
 COLUMNS = (
@@ -34,17 +35,6 @@ class BenchReport(NamedTuple):
     out: Path
     rows: list[dict]
     summary: str
-
-
-def cpu_name() -> str:
-    """The CPU model, from /proc/cpuinfo where it exists."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def shifted_geometric_mean(times: Sequence[float], shift: float = SHIFT) -> float:

@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import solvers
-from workbench.bench import cpu_name
 from workbench.errors import WorkbenchError
+from workbench.machine import cpu_name
 
 KINDS = ("run (summary.json)", "comparison (comparison.md)", "sweep (results.csv)",
          "replay (replay.csv)")  # fmt: skip
