@@ -1,0 +1,356 @@
+"""Convex MPC of a legged robot's single rigid body over friction pyramids.
+
+Source: Di Carlo, Wensing, Katz, Bledt, Kim, "Dynamic Locomotion in the MIT Cheetah 3
+Through Convex Model-Predictive Control", IROS 2018, sections III-IV; the friction
+pyramids of 000_98b9b23efc42d050.txt, section 2.1, over a horizon instead of one tick.
+
+State ``x = (Theta, p, omega, v)`` (12,): roll-pitch-yaw [rad], CoM position [m], angular
+velocity in the world [rad/s], CoM velocity [m/s]. Input ``u_k``: the world-frame forces
+of every foot at step ``k``, (3 n_feet,) [N]. Linearised about the reference yaw
+``psi_k`` (Di Carlo's (12)-(16)):
+
+    Theta' = R_z(psi_k)' omega,   p' = v,
+    omega' = I_w^-1 sum_i r_i x f_i,   v' = sum_i f_i / m + g,   I_w = R_z I_b R_z'
+
+and discretised exactly over ``dt`` (zero-order hold; the continuous ``A`` is nilpotent,
+``A^2 = 0``, so ``exp`` has three terms). The QP over a horizon of ``N`` steps:
+
+    minimise    sum_k (x_k - x_ref,k)' Q (x_k - x_ref,k) + u_{k-1}' R u_{k-1}    k = 1..N
+    subject to  x_{k+1} = A_k x_k + B_k u_k + d_k,   x_0 measured
+                |f_x| <= mu f_z,  |f_y| <= mu f_z,  fz_min <= f_z <= fz_max   (stance feet)
+                f = 0                                                           (swing feet)
+
+Two shapes of one problem. ``sparse``: variables ``(U, X)``, the dynamics as equalities
+(what OSQP, PIQP and Clarabel prefer). ``condensed``: ``X = S_x x0 + S_u U + S_d``
+substituted, variables ``U`` only, dense (what DAQP, quadprog and qpOASES prefer). In
+both, the forces come first in ``x`` and the contact schedule changes only the bounds of
+the forces, so the structure is fixed and a backend keeps its workspace.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from formulations._checks import array, positive
+from formulations.cvxpy_form import CvxpyForm
+from formulations.formulation import Formulation
+from workbench.errors import ProblemError
+
+NX = 12
+SHAPES = ("sparse", "condensed")
+
+
+class MpcPlan(NamedTuple):
+    """A solved horizon.
+
+    Attributes:
+        forces: (N, n_feet, 3) world-frame foot forces per step [N]; ``forces[0]`` is
+            what the whole-body controller tracks now.
+        states: (N, 12) predicted states ``x_1 .. x_N`` of the model.
+    """
+
+    forces: np.ndarray
+    states: np.ndarray
+
+
+def skew(r: np.ndarray) -> np.ndarray:
+    """``[r]x``, so that ``skew(r) @ f = r x f``."""
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+def rot_z(psi: float) -> np.ndarray:
+    """Rotation about the world z axis by ``psi`` [rad]."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class ConvexMpc(Formulation):
+    """Di Carlo et al.'s convex MPC over friction pyramids, sparse or condensed.
+
+    Args:
+        n_feet: number of point feet.
+        horizon: number of steps ``N``.
+        dt: step length [s].
+        mass: body mass [kg].
+        inertia: body-frame inertia about the CoM, (3, 3) [kg m^2].
+        mu: friction coefficient of the pyramid [-].
+        fz_max: largest normal force per foot [N].
+        state_weights: diagonal of ``Q`` (12,).
+        force_weight: ``R = force_weight * I`` [1/N^2].
+        fz_min: smallest normal force of a stance foot [N].
+        shape: ``"sparse"`` or ``"condensed"``.
+        gravity: [m/s^2].
+
+    Raises:
+        ProblemError: a value outside its valid range.
+    """
+
+    def __init__(
+        self,
+        n_feet: int,
+        horizon: int,
+        dt: float,
+        mass: float,
+        inertia: np.ndarray,
+        mu: float,
+        fz_max: float,
+        state_weights: np.ndarray,
+        force_weight: float = 1e-6,
+        fz_min: float = 0.0,
+        shape: str = "condensed",
+        gravity: float = 9.81,
+    ) -> None:
+        if shape not in SHAPES:
+            raise ProblemError(
+                f"shape = {shape!r}; valid shapes: {', '.join(SHAPES)}", field="shape"
+            )
+        if n_feet < 1 or horizon < 1:
+            raise ProblemError(
+                f"n_feet = {n_feet}, horizon = {horizon}; both must be >= 1", field="horizon"
+            )
+        self.n_feet, self.horizon, self.shape = int(n_feet), int(horizon), shape
+        self.dt = positive("dt", dt)
+        self.mass = positive("mass", mass)
+        self.inertia = array("inertia", inertia, (3, 3)).copy()
+        self._inv_inertia = np.linalg.inv(self.inertia)
+        self.mu = positive("mu", mu)
+        self.fz_max = positive("fz_max", fz_max)
+        self.fz_min = positive("fz_min", fz_min, allow_zero=True)
+        if self.fz_min > self.fz_max:
+            raise ProblemError(f"fz_min = {fz_min} > fz_max = {fz_max}", field="fz_min")
+        self.Q = array("state_weights", state_weights, (NX,)).copy()
+        if (self.Q < 0).any():
+            raise ProblemError("state_weights must be >= 0", field="state_weights")
+        self.R = positive("force_weight", force_weight)
+        self.gravity = float(gravity)
+        N, nu = self.horizon, 3 * self.n_feet
+        self.nu = nu
+        self.n_forces = N * nu
+        # per-step model (A_k, B_k, d_k), refilled by update()
+        self.A = np.zeros((N, NX, NX))
+        self.B = np.zeros((N, NX, nu))
+        self.d = np.zeros((N, NX))
+        self.x0 = np.zeros(NX)
+        self.x_ref = np.zeros((N, NX))
+        self._contacts = np.zeros((N, self.n_feet), dtype=bool)
+        G = np.kron(np.eye(N * self.n_feet), _pyramid(self.mu))
+        h = np.zeros(G.shape[0])
+        self._lb = np.zeros(self.n_forces)
+        self._ub = np.zeros(self.n_forces)
+        if shape == "condensed":
+            self._P = np.eye(self.n_forces)
+            self._q = np.zeros(self.n_forces)
+            self._G = G
+            self._problem = qpsolvers.Problem(self._P, self._q, G, h, lb=self._lb, ub=self._ub)
+        else:
+            self._build_sparse(G, h)
+
+    # -- structure -----------------------------------------------------------
+    def _build_sparse(self, G_forces: np.ndarray, h: np.ndarray) -> None:
+        """z = (U, X); P = diag(R, Q); equalities X_{k+1} - A_k X_k - B_k U_k = d_k."""
+        N, nu, nf = self.horizon, self.nu, self.n_forces
+        nz = nf + N * NX
+        diag = np.concatenate([np.full(nf, 2.0 * self.R), np.tile(2.0 * self.Q, N)])
+        # explicit zeros kept: the pattern is the one every tick fills
+        idx = np.arange(nz)
+        self._P = sp.csc_matrix((diag, (idx, idx)), shape=(nz, nz))
+        self._q = np.zeros(nz)
+        mask = np.zeros((N * NX, nz), dtype=bool)
+        for k in range(N):
+            rows = slice(k * NX, (k + 1) * NX)
+            mask[rows, k * nu : (k + 1) * nu] = True  # B_k
+            mask[rows, nf + k * NX : nf + (k + 1) * NX] |= np.eye(NX, dtype=bool)  # x_{k+1}
+            if k:
+                mask[rows, nf + (k - 1) * NX : nf + k * NX] = True  # A_k
+        r, c = np.nonzero(mask.T)  # column-major: the order of a CSC matrix's data
+        self._Aeq = sp.csc_matrix((np.ones(r.size), (c, r)), shape=(N * NX, nz))
+        self._Aeq.sort_indices()
+        cols = np.repeat(np.arange(nz), np.diff(self._Aeq.indptr))
+        self._gather = (self._Aeq.indices, cols)
+        self._Adense = np.zeros((N * NX, nz))
+        self._beq = np.zeros(N * NX)
+        G = sp.csc_matrix(np.hstack([G_forces, np.zeros((G_forces.shape[0], N * NX))]))
+        lb = np.concatenate([self._lb, np.full(N * NX, -np.inf)])
+        ub = np.concatenate([self._ub, np.full(N * NX, np.inf)])
+        self._lb, self._ub = lb[:nf], ub[:nf]
+        self._lbz, self._ubz = lb, ub
+        self._problem = qpsolvers.Problem(self._P, self._q, G, h, self._Aeq, self._beq, lb, ub)
+
+    @property
+    def problem(self) -> qpsolvers.Problem:
+        """The MPC QP (arrays owned by this object, refilled by :meth:`update`)."""
+        return self._problem
+
+    # -- model -----------------------------------------------------------------
+    def discretise(self, psi: float, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A_d, B_d, d_d)`` of one step about yaw ``psi`` [rad], feet (n, 3) [m] from the CoM."""
+        nu = self.nu
+        Rz = rot_z(psi)
+        inv_iw = Rz @ self._inv_inertia @ Rz.T
+        Ac = np.zeros((NX, NX))
+        Ac[0:3, 6:9] = Rz.T
+        Ac[3:6, 9:12] = np.eye(3)
+        Bc = np.zeros((NX, nu))
+        for i in range(self.n_feet):
+            Bc[6:9, 3 * i : 3 * i + 3] = inv_iw @ skew(feet[i])
+            Bc[9:12, 3 * i : 3 * i + 3] = np.eye(3) / self.mass
+        dc = np.zeros(NX)
+        dc[11] = -self.gravity
+        h = self.dt
+        return np.eye(NX) + Ac * h, Bc * h + Ac @ Bc * (h * h / 2), dc * h + Ac @ dc * (h * h / 2)
+
+    def rollout(self, x0: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """States ``x_1 .. x_N`` of the last :meth:`update`'s model under ``forces`` (N, 3n)."""
+        xs = np.empty((self.horizon, NX))
+        x = np.asarray(x0, dtype=float)
+        for k in range(self.horizon):
+            x = self.A[k] @ x + self.B[k] @ forces[k] + self.d[k]
+            xs[k] = x
+        return xs
+
+    # -- per tick ------------------------------------------------------------
+    def update(
+        self,
+        x0: np.ndarray,
+        x_ref: np.ndarray,
+        contacts: np.ndarray,
+        feet: np.ndarray,
+    ) -> dict[str, np.ndarray]:
+        """Refill the QP for a measured state, a reference and a contact schedule.
+
+        Args:
+            x0: measured state (12,).
+            x_ref: reference states ``x_1 .. x_N``, (N, 12); its yaw column is the
+                linearisation yaw ``psi_k``.
+            contacts: (N, n_feet) bool, True where a foot is in stance at step k.
+            feet: (N, n_feet, 3) foot positions relative to the CoM, world frame [m]
+                (the planned footholds of each step), or (n_feet, 3) held over the horizon.
+
+        Returns:
+            The changed fields (``lb``/``ub`` only when the schedule changed).
+
+        Raises:
+            ProblemError: a shape that disagrees or a non-finite entry.
+        """
+        N, n = self.horizon, self.n_feet
+        x0 = array("x0", x0, (NX,))
+        x_ref = array("x_ref", x_ref, (N, NX))
+        contacts = np.asarray(contacts, dtype=bool)
+        if contacts.shape != (N, n):
+            raise ProblemError(
+                f"contacts has shape {contacts.shape}; expected ({N}, {n})", field="contacts"
+            )
+        feet = np.asarray(feet, dtype=float)
+        if feet.shape == (n, 3):
+            feet = np.broadcast_to(feet, (N, n, 3))
+        feet = array("feet", feet, (N, n, 3))
+        self.x0[:] = x0
+        self.x_ref[:] = x_ref
+        for k in range(N):
+            self.A[k], self.B[k], self.d[k] = self.discretise(float(x_ref[k, 2]), feet[k])
+        changed = self._condensed() if self.shape == "condensed" else self._sparse()
+        if not np.array_equal(contacts, self._contacts):
+            self._contacts[:] = contacts
+            stance = np.repeat(contacts.reshape(-1), 3)
+            z = np.tile([False, False, True], N * n)
+            self._lb[:] = np.where(stance & z, self.fz_min, np.where(stance, -np.inf, 0.0))
+            self._ub[:] = np.where(stance & z, self.fz_max, np.where(stance, np.inf, 0.0))
+            if self.shape == "sparse":
+                changed |= {"lb": self._lbz, "ub": self._ubz}
+            else:
+                changed |= {"lb": self._lb, "ub": self._ub}
+        return changed
+
+    def _condensed(self) -> dict[str, np.ndarray]:
+        """P = 2 (S_u' Qbar S_u + R), q = 2 S_u' Qbar (S_x x0 + S_d - X_ref)."""
+        N, nu = self.horizon, self.nu
+        Su = np.zeros((N * NX, self.n_forces))
+        free = np.empty((N, NX))  # S_x x0 + S_d: the states with no force
+        x = self.x0
+        for k in range(N):
+            rows = slice(k * NX, (k + 1) * NX)
+            if k:
+                Su[rows, : k * nu] = self.A[k] @ Su[(k - 1) * NX : k * NX, : k * nu]
+            Su[rows, k * nu : (k + 1) * nu] = self.B[k]
+            x = self.A[k] @ x + self.d[k]
+            free[k] = x
+        sq = np.sqrt(np.tile(self.Q, N))
+        L = sq[:, None] * Su
+        np.matmul(L.T, L, out=self._P)
+        self._P *= 2.0
+        self._P.flat[:: self.n_forces + 1] += 2.0 * self.R
+        np.matmul(L.T, sq * (free - self.x_ref).reshape(-1), out=self._q)
+        self._q *= 2.0
+        self._Su, self._free = Su, free
+        return {"P": self._P, "q": self._q}
+
+    def _sparse(self) -> dict[str, np.ndarray]:
+        N, nu, nf = self.horizon, self.nu, self.n_forces
+        D = self._Adense
+        for k in range(N):
+            rows = slice(k * NX, (k + 1) * NX)
+            D[rows, k * nu : (k + 1) * nu] = -self.B[k]
+            D[rows, nf + k * NX : nf + (k + 1) * NX] = np.eye(NX)
+            if k:
+                D[rows, nf + (k - 1) * NX : nf + k * NX] = -self.A[k]
+        self._Aeq.data[:] = D[self._gather]
+        self._beq[:] = self.d.reshape(-1)
+        self._beq[:NX] += self.A[0] @ self.x0
+        self._q[nf:] = -2.0 * (np.tile(self.Q, N) * self.x_ref.reshape(-1))
+        return {"q": self._q, "A": self._Aeq, "b": self._beq}
+
+    def plan(self, x: np.ndarray) -> MpcPlan:
+        """The forces and predicted states of a QP solution."""
+        U = np.asarray(x[: self.n_forces], dtype=float).reshape(self.horizon, self.nu)
+        if self.shape == "sparse":
+            states = np.asarray(x[self.n_forces :], dtype=float).reshape(self.horizon, NX)
+        else:
+            states = self._free + (self._Su @ U.reshape(-1)).reshape(self.horizon, NX)
+        return MpcPlan(U.reshape(self.horizon, self.n_feet, 3).copy(), states)
+
+    # -- reference form --------------------------------------------------------
+    def cvxpy_form(self) -> CvxpyForm:
+        """The sparse shape in cvxpy; Parameters A_k, B_k, d, x1_free, x_ref, stance.
+
+        ``x`` is ``(U, X)`` stacked as the sparse matrix form's variable; values are those
+        of the last :meth:`update`.
+        """
+        import cvxpy as cp
+
+        N, nu = self.horizon, self.nu
+        U = cp.Variable((N, nu), name="U")
+        X = cp.Variable((N, NX), name="X")
+        A = {k: cp.Parameter((NX, NX), name=f"A{k}", value=self.A[k].copy()) for k in range(1, N)}
+        B = [cp.Parameter((NX, nu), name=f"B{k}", value=self.B[k].copy()) for k in range(N)]
+        d = cp.Parameter((N, NX), name="d", value=self.d.copy())
+        # A_0 x0 + d_0 in one Parameter: a product of two Parameters is not DPP
+        x1_free = cp.Parameter(NX, name="x1_free", value=self.A[0] @ self.x0 + self.d[0])
+        x_ref = cp.Parameter((N, NX), name="x_ref", value=self.x_ref.copy())
+        # a swing foot's f_z in [0, 0] zeroes its f_x, f_y through the pyramid
+        stance = cp.Parameter((N, self.n_feet), name="stance", value=self._contacts * 1.0)
+        fz = U[:, 2::3]
+        cost = 0
+        constraints = [fz >= self.fz_min * stance, fz <= self.fz_max * stance]
+        for k in range(N):
+            free = x1_free if k == 0 else A[k] @ X[k - 1] + d[k]
+            constraints.append(X[k] == free + B[k] @ U[k])
+            cost += cp.sum(cp.multiply(self.Q, cp.square(X[k] - x_ref[k])))
+            for i in range(self.n_feet):
+                fx, fy, fz = U[k, 3 * i], U[k, 3 * i + 1], U[k, 3 * i + 2]
+                constraints += [cp.abs(fx) <= self.mu * fz, cp.abs(fy) <= self.mu * fz]
+        cost += self.R * cp.sum_squares(U)
+        z = cp.hstack([cp.vec(U, order="C"), cp.vec(X, order="C")])
+        params = {"d": d, "x1_free": x1_free, "x_ref": x_ref, "stance": stance}
+        params |= {f"A{k}": A[k] for k in range(1, N)} | {f"B{k}": B[k] for k in range(N)}
+        return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), z, params)
+
+
+def _pyramid(mu: float) -> np.ndarray:
+    """Four rows ``C f <= 0`` of one foot's pyramid on flat ground: |f_x|, |f_y| <= mu f_z."""
+    return np.array(
+        [[1.0, 0.0, -mu], [-1.0, 0.0, -mu], [0.0, 1.0, -mu], [0.0, -1.0, -mu]]
+    )

@@ -1,0 +1,184 @@
+"""Convex MPC over friction pyramids (Di Carlo et al. 2018): model, shapes, one-tick limit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import solvers
+from formulations import FrictionPyramid
+from formulations.convex_mpc import NX, ConvexMpc, rot_z
+from workbench.errors import ProblemError
+
+MASS, INERTIA = 2.5, np.diag([0.03, 0.06, 0.08])  # about solo12's trunk
+FEET = np.array([[0.19, 0.15, -0.24], [0.19, -0.15, -0.24], [-0.19, 0.15, -0.24],
+                 [-0.19, -0.15, -0.24]])  # fmt: skip
+Q = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
+HORIZON, DT = 10, 0.03
+
+
+def trot(horizon: int = HORIZON, phase: int = 0) -> np.ndarray:
+    """Diagonal pairs alternating every 5 steps (0.15 s at 30 ms)."""
+    pair = ((np.arange(horizon) + phase) // 5) % 2 == 0
+    return np.stack([pair, ~pair, ~pair, pair], axis=1)
+
+
+def instance(mpc: ConvexMpc, seed: int = 0, speed: float = 0.5) -> dict:
+    rng = np.random.default_rng(seed)
+    x0 = np.zeros(NX)
+    x0[[0, 1, 2]] = rng.normal(scale=0.03, size=3)
+    x0[5] = 0.24 + rng.normal(scale=0.005)
+    x0[[6, 7, 8]] = rng.normal(scale=0.1, size=3)
+    x0[9] = speed + rng.normal(scale=0.05)
+    t = DT * np.arange(1, mpc.horizon + 1)
+    ref = np.zeros((mpc.horizon, NX))
+    ref[:, 2] = 0.3 * t  # turning at 0.3 rad/s: the yaw the model is linearised about
+    ref[:, 3] = speed * t
+    ref[:, 5] = 0.24
+    ref[:, 8] = 0.3
+    ref[:, 9] = speed
+    feet = FEET + rng.normal(scale=0.01, size=FEET.shape)
+    return {"x0": x0, "x_ref": ref, "contacts": trot(mpc.horizon, seed), "feet": feet}
+
+
+def make(shape: str, horizon: int = HORIZON) -> ConvexMpc:
+    return ConvexMpc(4, horizon, DT, MASS, INERTIA, mu=0.6, fz_max=60.0, state_weights=Q,
+                     force_weight=1e-4, shape=shape)  # fmt: skip
+
+
+def solve(mpc: ConvexMpc, backend: str, settings: str = "high") -> np.ndarray:
+    b = solvers.get_backend(backend, settings)
+    b.setup(mpc.problem)
+    sol = b.solve()
+    assert sol.found, (backend, sol.status)
+    return sol.x
+
+
+def test_the_step_is_the_exact_zero_order_hold_of_the_continuous_model() -> None:
+    mpc = make("condensed")
+    psi, feet = 0.7, FEET
+    Ad, Bd, dd = mpc.discretise(psi, feet)
+    Rz = rot_z(psi)
+    Ac = np.zeros((NX, NX))
+    Ac[0:3, 6:9], Ac[3:6, 9:12] = Rz.T, np.eye(3)
+    Bc = np.zeros((NX, 12))
+    inv_iw = Rz @ np.linalg.inv(INERTIA) @ Rz.T
+    for i, r in enumerate(feet):
+        Bc[6:9, 3 * i : 3 * i + 3] = inv_iw @ np.cross(r, np.eye(3), axisb=0, axisc=0)
+        Bc[9:12, 3 * i : 3 * i + 3] = np.eye(3) / MASS
+    dc = np.zeros(NX)
+    dc[11] = -9.81
+    M = np.zeros((NX + 13, NX + 13))
+    M[:NX, :NX], M[:NX, NX : NX + 12], M[:NX, -1] = Ac, Bc, dc
+    E = scipy.linalg.expm(M * DT)
+    np.testing.assert_allclose(Ad, E[:NX, :NX], atol=1e-14)
+    np.testing.assert_allclose(Bd, E[:NX, NX : NX + 12], atol=1e-14)
+    np.testing.assert_allclose(dd, E[:NX, -1], atol=1e-14)
+
+
+@pytest.mark.parametrize(("shape", "backend", "tol"), [
+    ("condensed", "daqp", 1e-9), ("sparse", "clarabel", 1e-7), ("sparse", "osqp", 1e-5)])  # fmt: skip
+def test_prediction_is_a_rollout_of_its_own_model(shape: str, backend: str, tol: float) -> None:
+    mpc = make(shape)
+    args = instance(mpc)
+    mpc.update(**args)
+    plan = mpc.plan(solve(mpc, backend))
+    U = plan.forces.reshape(HORIZON, 12)
+    np.testing.assert_allclose(plan.states, mpc.rollout(args["x0"], U), atol=tol)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sparse_and_condensed_shapes_give_the_same_forces(seed: int) -> None:
+    plans = {}
+    for shape, backend in (("condensed", "daqp"), ("sparse", "clarabel"), ("sparse", "piqp_sparse")):
+        mpc = make(shape)
+        mpc.update(**instance(mpc, seed))
+        plans[shape, backend] = mpc.plan(solve(mpc, backend))
+    ref = plans["condensed", "daqp"]
+    assert np.abs(ref.forces).max() > 5.0  # the robot is carried
+    for key, plan in plans.items():
+        np.testing.assert_allclose(plan.forces, ref.forces, atol=2e-4 * 60, err_msg=str(key))
+        np.testing.assert_allclose(plan.states, ref.states, atol=1e-6, err_msg=str(key))
+
+
+def test_swing_feet_carry_nothing_and_stance_feet_stay_in_the_pyramid() -> None:
+    mpc = make("condensed")
+    args = instance(mpc, 3)
+    mpc.update(**args)
+    f = mpc.plan(solve(mpc, "daqp")).forces
+    swing = ~args["contacts"]
+    assert np.abs(f[swing]).max() == 0.0
+    st = f[args["contacts"]]
+    assert (st[:, 2] >= -1e-9).all() and (st[:, 2] <= 60.0 + 1e-9).all()
+    assert (np.abs(st[:, :2]) <= 0.6 * st[:, 2:3] + 1e-7).all()
+    # the stance pair carries the weight on average over the horizon
+    assert abs(f[..., 2].sum(axis=1).mean() - MASS * 9.81) < 0.2 * MASS * 9.81
+
+
+def test_a_new_schedule_changes_only_the_bounds_and_the_kept_workspace_follows() -> None:
+    mpc = make("condensed")
+    args = instance(mpc, 0)
+    first = mpc.update(**args)
+    assert set(first) == {"P", "q", "lb", "ub"}
+    assert set(mpc.update(**args)) == {"P", "q"}
+    b = solvers.get_backend("daqp", "high")
+    b.setup(mpc.problem)
+    b.solve()
+    changed = mpc.update(**(args | {"contacts": trot(HORIZON, 2)}))
+    assert set(changed) == {"P", "q", "lb", "ub"}
+    b.update(**changed)
+    kept = b.solve()
+    fresh = solve(mpc, "daqp")
+    np.testing.assert_allclose(kept.x, fresh, atol=1e-8)
+
+
+def test_horizon_one_with_rate_weights_only_is_the_one_tick_force_qp() -> None:
+    """N = 1, Q on omega and v only: the MPC is 000's force QP with S = sqrt(Q) dt / (m, I)."""
+    qw = np.zeros(NX)
+    qw[6:9], qw[9:12] = [3.0, 2.0, 1.0], [1.0, 1.0, 4.0]
+    x0 = np.zeros(NX)
+    x0[6:12] = [0.1, -0.2, 0.05, 0.3, 0.0, -0.1]
+    ref = np.zeros((1, NX))
+    ref[0, 6:12] = [0.0, 0.1, 0.0, 0.5, 0.1, 0.0]
+    weights = np.sqrt(qw[6:12]) * DT / np.concatenate([np.diag(INERTIA), [MASS] * 3])
+    weights = np.concatenate([weights[3:], weights[:3]])  # force rows first, as W orders them
+    fp = FrictionPyramid(4, mu=0.6, fz_min=0.0, fz_max=60.0, wrench_weights=weights, reg=1e-6)
+    force = MASS * ((ref[0, 9:12] - x0[9:12]) / DT + [0.0, 0.0, 9.81])
+    moment = INERTIA @ (ref[0, 6:9] - x0[6:9]) / DT
+    fp.update(np.concatenate([force, moment]), FEET)
+    reg = fp.reg * float(np.max(np.sum((weights[:, None] * fp._W) ** 2, axis=0)))
+    mpc = ConvexMpc(4, 1, DT, MASS, INERTIA, 0.6, 60.0, qw, force_weight=reg, shape="condensed")
+    mpc.update(x0, ref, np.ones((1, 4), dtype=bool), FEET)
+    f_mpc = mpc.plan(solve(mpc, "daqp")).forces.reshape(-1)
+    f_qp = solve_fp(fp)
+    np.testing.assert_allclose(f_mpc, f_qp, atol=1e-6)
+
+
+def solve_fp(fp: FrictionPyramid) -> np.ndarray:
+    b = solvers.get_backend("daqp", "high")
+    b.setup(fp.problem)
+    return b.solve().x
+
+
+def test_cvxpy_form_has_the_matrix_form_optimum() -> None:
+    mpc = make("sparse", horizon=6)
+    mpc.update(**instance(mpc, 4))
+    form = mpc.cvxpy_form()
+    assert form.problem.is_dpp()
+    form.problem.solve(solver="CLARABEL")
+    z = solve(mpc, "clarabel")
+    np.testing.assert_allclose(form.x.value[: mpc.n_forces], z[: mpc.n_forces], atol=1e-4)
+
+
+def test_bad_input_names_what_is_wrong() -> None:
+    mpc = make("condensed")
+    args = instance(mpc)
+    with pytest.raises(ProblemError, match=r"x_ref has shape \(3, 12\); expected \(10, 12\)"):
+        mpc.update(**(args | {"x_ref": np.zeros((3, NX))}))
+    with pytest.raises(ProblemError, match="contacts has shape"):
+        mpc.update(**(args | {"contacts": np.ones((10, 3), dtype=bool)}))
+    with pytest.raises(ProblemError, match="x0 has a non-finite entry"):
+        mpc.update(**(args | {"x0": np.full(NX, np.nan)}))
+    with pytest.raises(ProblemError, match="valid shapes: sparse, condensed"):
+        ConvexMpc(4, 10, DT, MASS, INERTIA, 0.6, 60.0, Q, shape="dense")
