@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 import qpsolvers
 
-from solvers.diagnose import diagnose
+from solvers.diagnose import diagnose, is_infeasible, is_unbounded
 from solvers.qp import QP
 from solvers.residuals import ResidualCheck
 from solvers.settings import Settings, get_settings
@@ -24,6 +25,9 @@ from solvers.solution import Solution, Status
 from workbench.errors import WorkbenchError
 
 _CERTIFIED = (Status.INFEASIBLE, Status.UNBOUNDED)
+
+Acceptance = Callable[[np.ndarray, np.ndarray, np.ndarray], bool]
+"""A formulation's own test of a point ``(x, duals, z_box)`` (``Formulation.accepts``)."""
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,8 @@ class Capabilities:
         needs_pd: requires P positive definite (not only semidefinite).
         certifies_infeasible: reports primal infeasibility itself.
         certifies_unbounded: reports dual infeasibility (an unbounded QP) itself.
+        time_limit: takes a wall-time limit (``Settings.time_limit``); without one the
+            backend's time is bounded by its iteration cap only.
 
     Where a backend certifies neither and a solve fails, the workbench classifies the
     failure itself (:mod:`solvers.diagnose`), so every backend reports INFEASIBLE and
@@ -51,6 +57,7 @@ class Capabilities:
     needs_pd: bool = False
     certifies_infeasible: bool = True
     certifies_unbounded: bool = True
+    time_limit: bool = False
 
 
 class RawResult(NamedTuple):
@@ -94,6 +101,8 @@ class Backend(ABC):
         self.check_psd = check_psd
         self.options = options
         self.qp: QP | None = None
+        self.acceptance: Acceptance | None = None
+        """Set to a formulation's ``accepts``: ``found`` then requires it too."""
         self._setup_time = 0.0
         self._prev: RawResult | None = None
 
@@ -134,15 +143,34 @@ class Backend(ABC):
         """
         qp = self._require_qp()
         t0 = time.perf_counter()
-        raw = self._solve(warm_start and self._prev is not None)
+        try:
+            raw = self._solve(warm_start and self._prev is not None)
+        except WorkbenchError:
+            raise
+        except Exception:  # a solver's own exception is a failed solve, not a crash
+            raw = RawResult(None, None, None, Status.NUMERICAL_ERROR)
         solve_time = time.perf_counter() - t0
         sol = self._check(qp, raw, solve_time)
-        if not sol.found and sol.status not in _CERTIFIED:
-            certified = diagnose(qp)
-            if certified is not None:
-                sol = sol._replace(status=certified)
+        if not sol.found:
+            sol = sol._replace(status=self._failure(qp, sol.status, solve_time))
         self._prev = raw if sol.found else None
         return sol
+
+    def _failure(self, qp: QP, status: Status, solve_time: float) -> Status:
+        """The status of a failed solve: a backend's INFEASIBLE or UNBOUNDED only where the
+        workbench's LPs (:mod:`solvers.diagnose`) certify it on the original data, else
+        NUMERICAL_ERROR; an uncertified failure that used up the time limit TIME_LIMIT."""
+        if status is Status.INFEASIBLE:
+            return status if is_infeasible(qp) else Status.NUMERICAL_ERROR
+        if status is Status.UNBOUNDED:
+            return status if is_unbounded(qp) else Status.NUMERICAL_ERROR
+        certified = diagnose(qp)
+        if certified is not None:
+            return certified
+        limit = self.settings.time_limit
+        if limit is not None and solve_time >= limit and status is not Status.MAX_ITERATIONS:
+            return Status.TIME_LIMIT
+        return status
 
     # -- for subclasses ------------------------------------------------------
     @abstractmethod
@@ -195,15 +223,16 @@ class Backend(ABC):
         if status is Status.SOLVED:
             s = self.settings
             tol = s.eps_abs
-            # absolute test first; a magnitude only where it fails (NaN fails both)
+            # absolute test first; each row and variable at its own magnitude only where it
+            # fails (NaN fails both)
             found = rp <= tol and rd <= tol and gap <= tol
-            if not found:
-                sp_, sd, sg = self._residuals.scales()
-                found = (
-                    (rp <= tol or s.accepts(rp, sp_))
-                    and (rd <= tol or s.accepts(rd, sd))
-                    and (gap <= tol or s.accepts(gap, sg))
+            if not found and obj == obj:
+                sg = self._residuals.scales()[2]
+                found = (gap <= tol or s.accepts(gap, sg)) and all(
+                    self._residuals.within(x, duals, z_box, tol, s.eps_rel)
                 )
+            if found and self.acceptance is not None:
+                found = bool(self.acceptance(x, duals, z_box))
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
         return Solution(

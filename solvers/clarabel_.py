@@ -21,7 +21,7 @@ _STATUS = {
     "DualInfeasible": Status.UNBOUNDED,
     "AlmostDualInfeasible": Status.UNBOUNDED,
     "MaxIterations": Status.MAX_ITERATIONS,
-    "MaxTime": Status.MAX_ITERATIONS,
+    "MaxTime": Status.TIME_LIMIT,
 }
 
 
@@ -34,7 +34,9 @@ class ClarabelBackend(Backend):
 
     name = "clarabel"
     package = "clarabel"
-    capabilities = Capabilities(dense=False, sparse=True, warm_start=False, update=True)
+    capabilities = Capabilities(
+        dense=False, sparse=True, warm_start=False, update=True, time_limit=True
+    )
 
     def _settings(self) -> Any:
         s = self.settings

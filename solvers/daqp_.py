@@ -112,6 +112,7 @@ class DaqpBackend(Backend):
         update=True,
         needs_pd=True,
         certifies_unbounded=False,
+        time_limit=True,
     )
 
     def _options(self) -> dict[str, float]:
@@ -124,6 +125,8 @@ class DaqpBackend(Backend):
                 "iter_limit": s.max_iter,
             }
         )
+        if s.time_limit is not None:
+            opts["time_limit"] = s.time_limit
         opts.update(self.options)
         return opts
 

@@ -1,7 +1,8 @@
 """Certify infeasibility or unboundedness where a backend cannot, with two LPs (HiGHS via scipy).
 
-Called only when a solve failed without a certificate, so it costs nothing on the
-control loop's successful ticks.
+Called only when a solve failed, so it costs nothing on the control loop's successful
+ticks; a backend's own INFEASIBLE or UNBOUNDED is reported only where these LPs agree.
+Each LP is bounded by ``time_limit``; one that reaches it certifies nothing.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ def _bounds(lb: np.ndarray, ub: np.ndarray) -> list[tuple[float | None, float | 
     ]
 
 
-def is_infeasible(qp: QP, tol: float = 1e-9) -> bool:
+def is_infeasible(qp: QP, tol: float = 1e-9, time_limit: float = 1.0) -> bool:
     """True if no x satisfies the constraints (phase-1 LP reports infeasible)."""
     G, h = qp.G, qp.h
     A_ub = b_ub = None
@@ -36,12 +37,12 @@ def is_infeasible(qp: QP, tol: float = 1e-9) -> bool:
         b_eq=qp.b,
         bounds=_bounds(qp.lb, qp.ub),
         method="highs",
-        options={"primal_feasibility_tolerance": tol},
+        options={"primal_feasibility_tolerance": tol, "time_limit": time_limit},
     )
     return bool(res.status == 2)
 
 
-def is_unbounded(qp: QP, tol: float = 1e-7) -> bool:
+def is_unbounded(qp: QP, tol: float = 1e-7, time_limit: float = 1.0) -> bool:
     """True if a feasible QP has a direction d with Pd = 0, q'd < 0 in the recession cone."""
     P = sp.csr_matrix(qp.P)
     rows_eq = [P]
@@ -62,9 +63,12 @@ def is_unbounded(qp: QP, tol: float = 1e-7) -> bool:
         b_eq=np.zeros(A_eq.shape[0]),
         bounds=list(zip(lo, hi, strict=True)),
         method="highs",
+        options={"time_limit": time_limit},
     )
     scale = max(1.0, float(np.abs(qp.q).max(initial=0.0)))
-    return bool(res.status == 0 and res.fun < -tol * scale and not is_infeasible(qp))
+    return bool(
+        res.status == 0 and res.fun < -tol * scale and not is_infeasible(qp, time_limit=time_limit)
+    )
 
 
 def diagnose(qp: QP) -> Status | None:

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
+
 import highspy
 import numpy as np
 import scipy.sparse as sp
@@ -16,8 +21,23 @@ _STATUS = {
     highspy.HighsModelStatus.kUnbounded: Status.UNBOUNDED,
     highspy.HighsModelStatus.kUnboundedOrInfeasible: Status.INFEASIBLE,
     highspy.HighsModelStatus.kIterationLimit: Status.MAX_ITERATIONS,
-    highspy.HighsModelStatus.kTimeLimit: Status.MAX_ITERATIONS,
+    highspy.HighsModelStatus.kTimeLimit: Status.TIME_LIMIT,
 }
+
+
+@contextlib.contextmanager
+def c_stdout_silenced() -> Iterator[None]:
+    """File descriptor 1 to /dev/null for the block: the banner HiGHS's constructor prints
+    from C, which neither ``output_flag`` nor Python's ``sys.stdout`` reaches."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 class HighsBackend(Backend):
@@ -25,11 +45,17 @@ class HighsBackend(Backend):
 
     Vector updates go through ``changeColsCost``/``changeRowsBounds``/``changeColsBounds``
     and keep HiGHS's basis (a hot start); a matrix update passes the model again.
+
+    Every preset sets ``qp_iteration_limit`` and ``time_limit``: HiGHS 1.16's QP solver
+    cycles on some friction-pyramid force QPs (96,000 iterations in 2 s on 12 variables,
+    README findings), and its own limits are unbounded.
     """
 
     name = "highs"
     package = "highspy"
-    capabilities = Capabilities(dense=False, sparse=True, warm_start=True, update=True)
+    capabilities = Capabilities(
+        dense=False, sparse=True, warm_start=True, update=True, time_limit=True
+    )
 
     def _setup(self, qp: QP) -> None:
         n = qp.n
@@ -55,14 +81,17 @@ class HighsBackend(Backend):
             lp.a_matrix_.num_col_ = n
             lp.row_lower_ = self._inf(qp.l)
             lp.row_upper_ = self._inf(qp.u)
-        self.h = highspy.Highs()
-        self.h.setOptionValue("output_flag", False)
+        if getattr(self, "h", None) is None:
+            with c_stdout_silenced():
+                self.h = highspy.Highs()
+            self.h.setOptionValue("output_flag", False)
+        else:
+            self.h.clearModel()
         s = self.settings
         if not s.native:
             self.h.setOptionValue("primal_feasibility_tolerance", max(s.eps_abs * 0.1, 1e-10))
             self.h.setOptionValue("dual_feasibility_tolerance", max(s.eps_abs * 0.1, 1e-10))
-        if s.time_limit is not None:
-            self.h.setOptionValue("time_limit", s.time_limit)
+        self.h.setOptionValue("qp_iteration_limit", s.max_iter)
         for k, v in self.options.items():
             self.h.setOptionValue(k, v)
         self.h.passModel(model)
@@ -89,6 +118,9 @@ class HighsBackend(Backend):
     def _solve(self, warm_start: bool) -> RawResult:
         if not warm_start:
             self.h.clearSolver()
+        limit = self.options.get("time_limit", self.settings.time_limit)
+        if limit is not None:  # HiGHS's clock runs on across calls: the limit is cumulative
+            self.h.setOptionValue("time_limit", self.h.getRunTime() + limit)
         self.h.run()
         status = _STATUS.get(self.h.getModelStatus(), Status.NUMERICAL_ERROR)
         sol = self.h.getSolution()

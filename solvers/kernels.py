@@ -9,6 +9,11 @@ The residuals follow :meth:`solvers.qp.QP.residuals`, the plain statement that t
 hold them to: stationarity ``Px + q + C'y + z = 0`` with sign conditions on multipliers
 of infinite bounds, the largest violation of ``l <= Cx <= u`` and ``lb <= x <= ub``,
 and qpsolvers' duality gap.
+
+Stationarity is judged in the Jacobi-scaled problem (:func:`curvature_weights`): a variable
+of small curvature ``P_ii`` counts its error as ``sqrt(max P_jj / P_ii)`` times larger
+(at most ``WEIGHT_MAX``), the error of the same point in variables of equal curvature, so a
+nearly flat direction of a badly scaled P cannot hide an x far from the optimum.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ import numba
 import numpy as np
 
 INF = np.inf
+WEIGHT_MAX = 1e3
+"""The largest factor a variable's stationarity error is weighted by."""
 
 # -- validation -----------------------------------------------------------------------
 
@@ -46,6 +53,18 @@ def first_greater(lo: np.ndarray, hi: np.ndarray) -> int:
 
 
 @numba.njit(cache=True)
+def curvature_weights(pdiag: np.ndarray) -> None:
+    """``pdiag`` (P's diagonal) overwritten by the stationarity weights
+    ``min(sqrt(max_j P_jj / P_ii), WEIGHT_MAX)``, 1 where ``P_ii <= 0`` (no curvature)."""
+    pmax = 0.0
+    for i in range(pdiag.size):
+        pmax = max(pmax, pdiag[i])
+    for i in range(pdiag.size):
+        d = pdiag[i]
+        pdiag[i] = min(np.sqrt(pmax / d), WEIGHT_MAX) if d > 0.0 else 1.0
+
+
+@numba.njit(cache=True)
 def _finish(
     x: np.ndarray,
     y: np.ndarray,
@@ -53,14 +72,16 @@ def _finish(
     Px: np.ndarray,
     Cx: np.ndarray,
     stat: np.ndarray,
+    w: np.ndarray,
     V: np.ndarray,
     has_bounds: bool,
     out: np.ndarray,
 ) -> None:
     """Residuals and their magnitudes from ``Px``, ``Cx`` and ``stat = Px + C'y``.
 
-    ``V = [q, ub, u, lb, l]`` (the QP's vector buffer). Writes into ``out``: primal,
-    dual, gap, objective, then the primal, dual and gap magnitudes.
+    ``V = [q, ub, u, lb, l]`` (the QP's vector buffer); ``w`` the stationarity weights
+    (:func:`curvature_weights`). Writes into ``out``: primal, dual, gap, objective, then
+    the primal, dual and gap magnitudes.
     """
     n = x.size
     m = y.size
@@ -118,7 +139,7 @@ def _finish(
                 support += (zi if zi < 0.0 or not ui < INF else 0.0) * li
             elif -zi > dual:
                 dual = -zi
-        dual = max(dual, abs(r))
+        dual = max(dual, w[i] * abs(r))
     gap = xPx + qx + support
     if probe != probe:
         out[:] = np.nan
@@ -151,11 +172,15 @@ def residuals_dense(
     active-set answer is a handful.
     """
     m = y.size
+    n = x.size
+    w = work[2 * n + m : 3 * n + m]
+    for i in range(n):
+        w[i] = P[i, i]
+    curvature_weights(w)
     Px = np.dot(P, x)
     stat = Px.copy()
     if m:
         Cx = np.dot(C, x)
-        n = x.size
         for k in range(m):
             yk = y[k]
             if yk != 0.0:
@@ -163,7 +188,7 @@ def residuals_dense(
                     stat[j] += yk * C[k, j]
     else:
         Cx = work[:0]
-    _finish(x, y, z, Px, Cx, stat, V, has_bounds, out)
+    _finish(x, y, z, Px, Cx, stat, w, V, has_bounds, out)
 
 
 @numba.njit(cache=True)
@@ -188,12 +213,17 @@ def residuals_csc(
     Px = work[:n]
     stat = work[n : 2 * n]
     Cx = work[2 * n : 2 * n + m]
+    w = work[2 * n + m : 3 * n + m]
     Px[:] = 0.0
     Cx[:] = 0.0
+    w[:] = 0.0
     for j in range(n):
         xj = x[j]
         for k in range(P_indptr[j], P_indptr[j + 1]):
             Px[P_indices[k]] += P_data[k] * xj
+            if P_indices[k] == j:
+                w[j] += P_data[k]
+    curvature_weights(w)
     for j in range(n):
         xj = x[j]
         s = 0.0
@@ -202,7 +232,7 @@ def residuals_csc(
             Cx[r] += C_data[k] * xj
             s += C_data[k] * y[r]
         stat[j] = Px[j] + s
-    _finish(x, y, z, Px, Cx, stat, V, has_bounds, out)
+    _finish(x, y, z, Px, Cx, stat, w, V, has_bounds, out)
 
 
 # -- fixed variables (lb == ub) eliminated before a dense solve ---------------------------

@@ -21,7 +21,7 @@ _STATUS = {
     "dual infeasible": Status.UNBOUNDED,
     "dual infeasible inaccurate": Status.UNBOUNDED,
     "maximum iterations reached": Status.MAX_ITERATIONS,
-    "run time limit reached": Status.MAX_ITERATIONS,
+    "run time limit reached": Status.TIME_LIMIT,
 }
 
 
@@ -30,7 +30,9 @@ class OsqpBackend(Backend):
 
     name = "osqp"
     package = "osqp"
-    capabilities = Capabilities(dense=False, sparse=True, warm_start=True, update=True)
+    capabilities = Capabilities(
+        dense=False, sparse=True, warm_start=True, update=True, time_limit=True
+    )
 
     def _options(self) -> dict[str, Any]:
         s = self.settings

@@ -19,6 +19,8 @@ _STATUS = {
     proxqp.PROXQP_PRIMAL_INFEASIBLE: Status.INFEASIBLE,
     proxqp.PROXQP_DUAL_INFEASIBLE: Status.UNBOUNDED,
 }
+_OUTER = 1000  # outer iterations at most
+_INNER = 50  # inner iterations per outer one at most
 if hasattr(proxqp, "PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE"):
     _STATUS[proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE] = Status.INFEASIBLE
 
@@ -40,7 +42,14 @@ class _Proxqp(Backend):
             st.eps_rel = s.eps_rel * 0.1
             st.eps_duality_gap_abs = s.eps_abs * 0.1
             st.eps_duality_gap_rel = s.eps_rel * 0.1
-            st.max_iter = min(s.max_iter, 10_000)
+            # its default 1e-4 called 10 (dense) and 25 (sparse) of 200 feasible force
+            # QPs infeasible after a few iterations
+            st.eps_primal_inf = st.eps_dual_inf = 1e-9
+        # max_iter caps the outer (proximal) iterations only, and each runs up to
+        # max_iter_in (default 1500) inner Newton steps: at max_iter 10,000 a force QP ran
+        # 15 million iterations (233 s). Both capped: at most _OUTER * _INNER in all.
+        st.max_iter = min(s.max_iter, _OUTER)
+        st.max_iter_in = _INNER
         st.check_duality_gap = True
         for k, v in self.options.items():
             setattr(st, k, v)
@@ -92,31 +101,28 @@ class _Proxqp(Backend):
         self._configure()
         b = qp.b if qp.b is not None else np.zeros(0)
         self.solver.init(self._P(qp), qp.q, self._eq(qp), b, G, l_in, u_in, **self._box(qp))
-        self._stale_scaling = False
         self._warm_mode = False
 
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
+        if {"P", "G", "A"}.intersection(changed):
+            # proxsuite 0.8: update() (or init() again) of the matrices after a solve left
+            # stale state: 26 of 200 force QPs updated in sequence failed, some running their
+            # whole iteration budget (one stalled 233 s), where a new workspace solved all
+            # but 2. A new workspace then (README findings).
+            self._setup(qp)
+            return
         kw: dict[str, Any] = {}
-        if "P" in changed:
-            kw["H"] = self._P(qp)
         if "q" in changed:
             kw["g"] = qp.q
-        if "A" in changed:
-            kw["A"] = self._eq(qp)
         if "b" in changed:
             kw["b"] = qp.b
-        if {"G", "h", "lb", "ub"}.intersection(changed):
-            G, l_in, u_in = self._ineq(qp)
-            if "G" in changed:
-                kw["C"] = G
+        if {"h", "lb", "ub"}.intersection(changed):
+            _, l_in, u_in = self._ineq(qp)
             kw["l"] = l_in
             kw["u"] = u_in
             kw.update(self._box(qp))
-        # re-equilibrating costs 4-5x the solve (47 of 59 us on the force QP); a matrix
-        # update keeps the old scaling, and _solve re-equilibrates only if that fails
         self.solver.update(**kw, update_preconditioner=False)
-        self._stale_scaling = bool({"P", "G", "A"}.intersection(changed))
 
     def _solve(self, warm_start: bool) -> RawResult:
         qp = self._require_qp()
@@ -127,12 +133,6 @@ class _Proxqp(Backend):
         self.solver.solve()
         r = self.solver.results
         status = _STATUS.get(r.info.status, Status.NUMERICAL_ERROR)
-        if status is not Status.SOLVED and self._stale_scaling:
-            self.solver.update(update_preconditioner=True)
-            self.solver.solve()
-            r = self.solver.results
-            status = _STATUS.get(r.info.status, Status.NUMERICAL_ERROR)
-        self._stale_scaling = False
         # warm mode from here on, before the next update(): switched after an update that
         # ran in the initial-guess mode, the force QP's next solve took 1137 iterations
         # instead of 1, and 91,000 (1 s) at the high preset

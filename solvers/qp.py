@@ -386,7 +386,8 @@ class QP:
 
         Returns:
             (primal, dual, gap): the largest constraint violation [inf-norm]; the largest
-            of the stationarity error and the dual sign violations (a multiplier pushing
+            of the weighted stationarity error (:func:`solvers.kernels.curvature_weights`)
+            and the dual sign violations (a multiplier pushing
             against an infinite bound); and ``|x'Px + q'x + h'z + b'y + ub'z+ + lb'z-|``
             as qpsolvers defines it (a one-sided bound takes all of its multiplier).
         """
@@ -405,7 +406,9 @@ class QP:
             upper = np.where(both, np.maximum(z_box, 0.0), z_box) * np.where(ubf, self.ub, 0.0)
             lower = np.where(both, np.minimum(z_box, 0.0), z_box) * np.where(lbf, self.lb, 0.0)
             support += float(upper.sum() + lower.sum())
-        dual = max(float(np.max(np.abs(stationarity), initial=0.0)), *map(float, sign))
+        w = np.array(self.P.diagonal(), dtype=float)
+        kernels.curvature_weights(w)  # stationarity in the Jacobi-scaled problem
+        dual = max(float(np.max(w * np.abs(stationarity), initial=0.0)), *map(float, sign))
         gap = abs(float(x @ Px + self.q @ x) + support)
         return max(map(float, violations)), dual, gap
 

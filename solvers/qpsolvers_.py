@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 import numpy as np
@@ -13,11 +14,47 @@ from solvers.settings import Settings
 from solvers.solution import Status
 
 
+def preset_options(solver: str, s: Settings) -> dict[str, Any]:
+    """The preset as ``solver``'s keyword options in qpsolvers (tolerances a tenth of the
+    check's, as the native backends set them; the iteration cap and time limit).
+
+    Solvers not listed here run at their defaults and are judged at the preset.
+    """
+    tol, rel, it, t = s.eps_abs * 0.1, s.eps_rel * 0.1, s.max_iter, s.time_limit
+    tight = not s.native
+    opts: dict[str, dict[str, Any]] = {
+        "osqp": {"eps_abs": tol, "eps_rel": rel, "max_iter": it, "polishing": False}
+        if tight else {},
+        "scs": {"eps_abs": tol, "eps_rel": rel, "max_iters": 10 * it} if tight else {},
+        "clarabel": {"tol_gap_abs": tol, "tol_feas": tol, "tol_gap_rel": rel,
+                     "max_iter": min(it, 500)} if tight else {},
+        "piqp": {"eps_abs": tol, "eps_rel": rel, "max_iter": min(it, 500)} if tight else {},
+        # qpsolvers passes no inner-iteration cap to ProxQP: its total is max_iter * 1500
+        "proxqp": {"eps_abs": tol, "eps_rel": rel, "eps_duality_gap_abs": tol,
+                   "eps_duality_gap_rel": rel, "check_duality_gap": True} if tight else {},
+        "daqp": {"primal_tol": max(tol, 1e-12), "iter_limit": it} if tight else {},
+        "highs": {"primal_feasibility_tolerance": max(tol, 1e-10),
+                  "dual_feasibility_tolerance": max(tol, 1e-10)} if tight else {},
+    }  # fmt: skip
+    out = dict(opts.get(solver, {}))
+    if solver == "proxqp":
+        out["max_iter"] = min(it, 100)
+    if solver == "highs":
+        out["qp_iteration_limit"] = it
+    if t is not None:
+        key = {"osqp": "time_limit", "clarabel": "time_limit", "highs": "time_limit",
+               "daqp": "time_limit", "scs": "time_limit_secs"}.get(solver)  # fmt: skip
+        if key is not None:
+            out[key] = t
+    return out
+
+
 class QpsolversBackend(Backend):
     """``qpsolvers:<solver>``: generality at qpsolvers' cost; warm start through ``initvals``.
 
-    qpsolvers reports only found or not found, so a failure is NUMERICAL_ERROR here
-    unless the workbench's residual check on the returned point says more.
+    The preset reaches the solver as keyword options (:func:`preset_options`). qpsolvers
+    reports only found or not found, so a failure (or an exception qpsolvers raises, e.g.
+    on a singular P) is NUMERICAL_ERROR here unless the workbench's checks say more.
     """
 
     name = "qpsolvers"
@@ -35,6 +72,7 @@ class QpsolversBackend(Backend):
         super().__init__(settings, **options)
         self.solver = solver
         self.name = f"qpsolvers:{solver}"  # type: ignore[misc]
+        self._kwargs = {**preset_options(solver, self.settings), **options}
 
     def _setup(self, qp: QP) -> None:
         self._problem = qp.problem()
@@ -45,7 +83,18 @@ class QpsolversBackend(Backend):
     def _solve(self, warm_start: bool) -> RawResult:
         qp = self._require_qp()
         init = self._prev.x if warm_start and self._prev is not None else None
-        sol = qpsolvers.solve_problem(self._problem, self.solver, initvals=init, **self.options)
+        quiet: contextlib.AbstractContextManager[None] = contextlib.nullcontext()
+        if self.solver == "highs":  # qpsolvers builds a Highs per call, which prints a banner
+            from solvers.highs_ import c_stdout_silenced
+
+            quiet = c_stdout_silenced()
+        try:
+            with quiet:
+                sol = qpsolvers.solve_problem(
+                    self._problem, self.solver, initvals=init, **self._kwargs
+                )
+        except qpsolvers.QPError:
+            return RawResult(None, None, None, Status.NUMERICAL_ERROR)
         if not sol.found or sol.x is None:
             return RawResult(None, None, None, Status.NUMERICAL_ERROR)
         z = sol.z if sol.z is not None and qp.G is not None else np.zeros(qp.m_ineq)

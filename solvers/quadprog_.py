@@ -44,8 +44,11 @@ class QuadprogBackend(Backend):
         self._ilb = np.flatnonzero(fin_lb & ~fixed)
         self._meq = qp.m_eq + len(self._ifix)
         k = self._meq + len(self._ih) + len(self._iub) + len(self._ilb)
-        self.Ct = np.zeros((qp.n, k))
-        self.bq = np.zeros(k)
+        # quadprog reads out of bounds (IndexError) with no constraint column: a zero
+        # column with b = -1 (0 >= -1, never active) stands in
+        self.Ct = np.zeros((qp.n, max(k, 1)))
+        self.bq = np.zeros(max(k, 1))
+        self.bq[k:] = -1.0
         self.H = np.array(qp.dense("P"))
         self._fill(qp, matrices=True)
 

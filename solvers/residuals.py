@@ -38,7 +38,7 @@ class ResidualCheck:
 
     def __init__(self, qp: QP) -> None:
         self.qp = qp
-        self._work = np.zeros(2 * qp.n + qp.m)
+        self._work = np.zeros(3 * qp.n + qp.m)
         self._out = np.zeros(7)
         self._zeros = np.zeros(qp.n)
 
@@ -61,3 +61,42 @@ class ResidualCheck:
         bounded), dual max(|Px|, |q|, |C'y|, |z_box|), gap max(|x'Px|, |q'x|)."""
         r = self._out.tolist()
         return r[4], r[5], r[6]
+
+    def within(
+        self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray, eps_abs: float, eps_rel: float
+    ) -> tuple[bool, bool]:
+        """(primal, dual) tests row by row: each constraint row and bound within
+        ``eps_abs + eps_rel * s`` at its own magnitude ``s`` (``|C_k||x|`` or its finite
+        limit), each variable's weighted stationarity error within the same of its own terms
+        (``|P_i||x|``, ``|q_i|``, ``|C_i|'|y|``, ``|z_i|``). Multipliers against an infinite
+        limit are judged at the largest multiplier."""
+        qp = self.qp
+        P, C = qp.P, qp.C
+        aP, aC = abs(P), abs(C)
+        ax = np.abs(x)
+        Cx = C @ x
+        with np.errstate(invalid="ignore"):  # inf - inf of a row free on both sides
+            viol = np.maximum(Cx - qp.u, qp.l - Cx)
+            lim = np.where(Cx > qp.u, np.abs(qp.u), np.where(Cx < qp.l, np.abs(qp.l), 0.0))
+        scale = np.maximum(aC @ ax, np.nan_to_num(lim, posinf=0.0))
+        primal = bool(np.all(np.nan_to_num(viol, nan=-1.0) <= eps_abs + eps_rel * scale))
+        r = P @ x + qp.q + C.T @ y
+        s_dual = np.maximum.reduce([aP @ ax, np.abs(qp.q), aC.T @ np.abs(y)])
+        sign = [np.where(np.isfinite(qp.u), 0.0, y), np.where(np.isfinite(qp.l), 0.0, -y)]
+        if qp.has_bounds:
+            r = r + z_box
+            s_dual = np.maximum(s_dual, np.abs(z_box))
+            bviol = np.maximum(x - qp.ub, qp.lb - x)
+            blim = np.where(x > qp.ub, np.abs(qp.ub), np.where(x < qp.lb, np.abs(qp.lb), 0.0))
+            primal = primal and bool(np.all(bviol <= eps_abs + eps_rel * np.maximum(ax, blim)))
+            sign += [
+                np.where(np.isfinite(qp.ub), 0.0, z_box),
+                np.where(np.isfinite(qp.lb), 0.0, -z_box),
+            ]
+        w = np.array(P.diagonal(), dtype=float)
+        kernels.curvature_weights(w)
+        big = max(float(np.max(np.abs(y), initial=0.0)), float(np.max(np.abs(z_box), initial=0.0)))
+        dual = bool(np.all(w * np.abs(r) <= eps_abs + eps_rel * w * s_dual)) and all(
+            float(np.max(v, initial=0.0)) <= eps_abs + eps_rel * big for v in sign
+        )
+        return primal, dual

@@ -35,7 +35,9 @@ class ScsBackend(Backend):
 
     name = "scs"
     package = "scs"
-    capabilities = Capabilities(dense=False, sparse=True, warm_start=True, update=True)
+    capabilities = Capabilities(
+        dense=False, sparse=True, warm_start=True, update=True, time_limit=True
+    )
 
     def _options(self) -> dict[str, Any]:
         s = self.settings
@@ -50,10 +52,14 @@ class ScsBackend(Backend):
     def _setup(self, qp: QP) -> None:
         self.rows = ConicRows(qp)
         Acl = self.rows.matrix(qp)
+        b = self.rows.rhs(qp)
+        self._pad = Acl.shape[0] == 0  # SCS needs a row: 0'x <= 1 in the nonnegative cone
+        if self._pad:
+            Acl, b = sp.csc_matrix((1, qp.n)), np.ones(1)
         data = {
             "P": sp.triu(sp.csc_matrix(qp.P), format="csc"),
             "A": Acl,
-            "b": self.rows.rhs(qp),
+            "b": b,
             "c": qp.q.copy(),
         }
         cone = {"z": qp.m_eq, "l": Acl.shape[0] - qp.m_eq}
@@ -68,7 +74,7 @@ class ScsBackend(Backend):
         kw: dict[str, Any] = {}
         if "q" in changed:
             kw["c"] = qp.q
-        if {"h", "b", "lb", "ub"}.intersection(changed):
+        if {"h", "b", "lb", "ub"}.intersection(changed) and not self._pad:
             kw["b"] = self.rows.rhs(qp)
         self.solver.update(**kw)
 
@@ -81,5 +87,6 @@ class ScsBackend(Backend):
         info = sol["info"]
         status = _STATUS.get(int(info["status_val"]), Status.NUMERICAL_ERROR)
         self._last = {k: sol[k] for k in ("x", "y", "s")} if status is Status.SOLVED else None
-        duals, z_box = self.rows.duals(qp, np.asarray(sol["y"]))
+        y = np.asarray(sol["y"])
+        duals, z_box = self.rows.duals(qp, y[: y.size - self._pad])
         return RawResult(np.array(sol["x"]), duals, z_box, status, int(info["iter"]))

@@ -4,6 +4,10 @@
 1e-5; ``low``, ``mid`` and ``high`` set the backend's tolerances to 1e-3, 1e-6 and
 1e-9 and judge at the same level (the convention of qpbenchmark). ``mid`` is what
 controllers use unless told otherwise.
+
+Every preset, ``default`` included, bounds the time of a solve: an iteration cap where
+the backend's own is unbounded (HiGHS, ProxQP's inner loop) and a wall-time limit on the
+backends that take one (:attr:`solvers.backend.Capabilities.time_limit`).
 """
 
 from __future__ import annotations
@@ -21,10 +25,13 @@ class Settings:
         name: the preset's name.
         eps_abs: absolute tolerance on primal residual, dual residual and gap.
         eps_rel: relative tolerance, times the magnitude of the terms each residual sums.
-        max_iter: iteration cap passed to iterative backends.
-        time_limit: wall-time cap [s] passed to backends that take one (osqp, scs,
-            clarabel, highs; None: no cap). Active-set and dense backends cannot be stopped.
-        native: use the backend's own default options instead of mapping eps_abs and
+        max_iter: iteration cap passed to iterative backends (with ``native``, only to
+            those whose own default is unbounded).
+        time_limit: wall-time cap [s] passed to the backends that take one (daqp, osqp,
+            scs, clarabel, highs; None: no cap); a solve that reaches it returns
+            TIME_LIMIT. ProxQP, PIQP and quadprog have none: their bound is the iteration
+            cap (``workbench list backends`` says so).
+        native: use the backend's own default tolerances instead of mapping eps_abs and
             eps_rel into them; the residuals are still judged at eps_abs and eps_rel.
     """
 
@@ -32,7 +39,7 @@ class Settings:
     eps_abs: float
     eps_rel: float
     max_iter: int = 10_000
-    time_limit: float | None = None
+    time_limit: float | None = 1.0
     native: bool = False
 
     def accepts(self, residual: float, scale: float) -> bool:
@@ -44,7 +51,7 @@ PRESETS: dict[str, Settings] = {
     "low": Settings("low", eps_abs=1e-3, eps_rel=1e-3),
     "default": Settings("default", eps_abs=1e-5, eps_rel=1e-5, native=True),
     "mid": Settings("mid", eps_abs=1e-6, eps_rel=1e-6, max_iter=50_000),
-    "high": Settings("high", eps_abs=1e-9, eps_rel=1e-9, max_iter=100_000),
+    "high": Settings("high", eps_abs=1e-9, eps_rel=1e-9, max_iter=100_000, time_limit=30.0),
 }
 
 

@@ -16,6 +16,7 @@ class Status(StrEnum):
     INFEASIBLE = "infeasible"
     UNBOUNDED = "unbounded"
     MAX_ITERATIONS = "max_iterations"
+    TIME_LIMIT = "time_limit"
     NUMERICAL_ERROR = "numerical_error"
 
 
