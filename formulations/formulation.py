@@ -38,3 +38,72 @@ class Formulation(ABC):
             The fields that changed, by qpsolvers name (``P, q, G, h, A, b, lb, ub``),
             ready for ``Backend.update(**changed)``.
         """
+
+    acceptance_tol: float | None = None
+    """The formulation's own tolerance in its units (e.g. [N]); None: no own acceptance."""
+
+    def accepts(self, x: np.ndarray, duals: np.ndarray, z_box: np.ndarray) -> bool:
+        """The formulation's acceptance of a solved point, in its own units.
+
+        Every row and bound of :attr:`problem` held to ``acceptance_tol``, and the cost's
+        suboptimality, bounded by the gap between the cost at ``x`` and the exact dual
+        function at the given multipliers (any multipliers give a lower bound on the
+        optimum; those of rows slack by more than one unit are dropped), within
+        :meth:`gap_tolerance`. Set ``backend.acceptance = formulation.accepts`` and a
+        backend's ``found`` requires it: what the large terms of a QP (1e4 N force bounds)
+        let the relative residual check pass. Always True without a tolerance; needs P
+        positive definite (the built-in formulations regularise it).
+
+        Args:
+            x: the point.
+            duals: multipliers of ``[G; A]`` (qpsolvers' signs).
+            z_box: multipliers of the bounds (positive at ub, negative at lb).
+        """
+        tol = self.acceptance_tol
+        if tol is None:
+            return True
+        p = self.problem
+        n = x.size
+        rows, rhs, lam = [], [], []
+        if p.G is not None and p.h is not None:
+            G = np.asarray(p.G)
+            fin = np.isfinite(p.h)
+            rows.append(G[fin])
+            rhs.append(p.h[fin])
+            lam.append(np.maximum(duals[: G.shape[0]][fin], 0.0))
+        mi = 0 if p.G is None else np.asarray(p.G).shape[0]
+        if p.A is not None and p.b is not None:
+            A = np.asarray(p.A)
+            rows += [A, -A]
+            rhs += [p.b, -p.b]
+            y = duals[mi:]
+            lam += [np.maximum(y, 0.0), np.maximum(-y, 0.0)]
+        for bound, sign, z in ((p.ub, 1.0, z_box), (p.lb, -1.0, -z_box)):
+            if bound is not None:
+                fin = np.isfinite(bound)
+                rows.append(sign * np.eye(n)[fin])
+                rhs.append(sign * np.asarray(bound)[fin])
+                lam.append(np.maximum(z[fin], 0.0))
+        C = np.vstack(rows) if rows else np.zeros((0, n))
+        d = np.concatenate(rhs) if rhs else np.zeros(0)
+        lam_ = np.concatenate(lam) if lam else np.zeros(0)
+        slack = d - C @ x
+        if np.any(slack < -tol):
+            return False
+        lam_[slack > 1.0] = 0.0
+        P = np.asarray(p.P)
+        g = p.q + C.T @ lam_
+        try:
+            dual = -0.5 * float(g @ np.linalg.solve(P, g)) - float(d @ lam_)
+        except np.linalg.LinAlgError:
+            return False
+        gap = 0.5 * float(x @ P @ x) + float(p.q @ x) - dual
+        return gap <= self.gap_tolerance(x)
+
+    def gap_tolerance(self, x: np.ndarray) -> float:
+        """The suboptimality :meth:`accepts` allows at ``x``: ``lambda_min(P) tol^2 / 2``,
+        so that ``x`` is within ``acceptance_tol`` of the optimum (P's norm, strong
+        convexity)."""
+        tol = self.acceptance_tol or 0.0
+        lam_min = float(np.linalg.eigvalsh(np.asarray(self.problem.P))[0])
+        return 0.5 * max(lam_min, 0.0) * tol**2

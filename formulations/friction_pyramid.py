@@ -101,7 +101,9 @@ class FrictionPyramid(Formulation):
             the foot forces stay in the pyramid). None: no torque rows.
         wrench_weights: diagonal of ``S`` (6,), default ones ([1/N], [1/(N m)]).
         reg: regularisation, relative to the largest diagonal entry of ``W'S'SW``.
-        wrench_tol: tolerance of :attr:`ForceCommand.reproduced` [N, N m].
+        wrench_tol: tolerance of :attr:`ForceCommand.reproduced` [N, N m], and the
+            formulation's acceptance of a solution (:meth:`Formulation.accepts`): pyramid
+            rows and the cost gradient in newtons.
 
     Raises:
         ProblemError: a value outside its valid range.
@@ -146,6 +148,7 @@ class FrictionPyramid(Formulation):
             raise ProblemError("wrench_weights must be > 0", field="wrench_weights")
         self.reg = positive("reg", reg)
         self.wrench_tol = positive("wrench_tol", wrench_tol)
+        self.acceptance_tol = self.wrench_tol  # rows and stationarity in [N]
         nx = 3 * n
         self.n_torques = 0
         rows = 6 * n
@@ -240,6 +243,17 @@ class FrictionPyramid(Formulation):
         if T is not None:
             return {"G": self._G, "q": self._q}
         return {"q": self._q}
+
+    def wrench_error(self, x: np.ndarray) -> float:
+        """``|S (W x - w_des)|_2``, the weighted wrench error the cost minimises [N]."""
+        return float(np.linalg.norm(self.weights * (self._W @ x - self._wdes)))
+
+    def gap_tolerance(self, x: np.ndarray) -> float:
+        """The suboptimality :meth:`accepts` allows: ``wrench_tol * e / 2`` at a wrench error
+        ``e`` (then ``e <= e* + wrench_tol``, ``e*`` the optimum's, since
+        ``(e^2 - e*^2) / 2 >= (e - e*) e / 2``); anything where ``e <= wrench_tol``."""
+        e = self.wrench_error(x)
+        return np.inf if e <= self.wrench_tol else 0.5 * self.wrench_tol * e
 
     def command(self, x: np.ndarray) -> ForceCommand:
         """The forces of a QP solution and whether they reproduce the wrench."""

@@ -133,6 +133,8 @@ class WheelAllocation(Formulation):
         lateral: allocate lateral forces too (needs steerable or omnidirectional wheels).
         polygon_sides: sides of the friction polygon (with ``lateral=True``), >= 3.
         lift_threshold: normal force below which a wheel counts as lifted [N].
+        force_tol: the formulation's acceptance of a solution (:meth:`Formulation.accepts`):
+            force balance (36)-(37), friction and torque bounds and the cost gradient [N].
 
     Raises:
         ProblemError: a shape or value outside its valid range, or a geometry whose
@@ -148,6 +150,7 @@ class WheelAllocation(Formulation):
         lateral: bool = False,
         polygon_sides: int = 8,
         lift_threshold: float = 1e-6,
+        force_tol: float = 1e-3,
     ) -> None:
         self.positions = array("positions", positions, (None, 2)).copy()
         n = self.positions.shape[0]
@@ -169,6 +172,7 @@ class WheelAllocation(Formulation):
             )
         self.polygon_sides = int(polygon_sides)
         self.lift_threshold = positive("lift_threshold", lift_threshold)
+        self.acceptance_tol = positive("force_tol", force_tol)
         self._A = _equality_matrix(self.positions, self.lateral)
         if np.linalg.matrix_rank(self._A) < self._A.shape[0]:
             raise ProblemError(
