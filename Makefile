@@ -8,7 +8,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install lint bench clean
+.PHONY: demo test fuzz install lint bench clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,10 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# thousands of seeded fuzz cases per backend (make test runs 200); failing solves saved in results/fuzz
+fuzz: $(STAMP)
+	FUZZ_CASES=$${FUZZ_CASES:-2000} FUZZ_OUT=results/fuzz $(PY) -m pytest -q -s tests/test_fuzz_formulations.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -75,7 +75,7 @@ class QuadprogBackend(Backend):
         if nh:
             self.bq[me : me + nh] = -qp.h[self._ih]  # type: ignore[index]
         self.bq[me + nh : me + nh + nu] = -qp.ub[self._iub]
-        self.bq[me + nh + nu :] = qp.lb[self._ilb]
+        self.bq[me + nh + nu : me + nh + nu + len(self._ilb)] = qp.lb[self._ilb]
 
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._require_qp()
