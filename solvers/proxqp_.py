@@ -36,10 +36,11 @@ class _Proxqp(Backend):
         st = self.solver.settings
         st.verbose = False
         if not s.native:
-            # relative parts too: with eps_rel = 0 its gap test is absolute, which a QP with
-            # forces of hundreds of newtons never meets (measured: 3 million inner iterations)
+            # residuals absolute: judged at the whole QP's magnitude, a variable fixed at 0
+            # (a lifted wheel) was left 6e-6 off its bound; the gap relative: absolute, a QP
+            # with forces of hundreds of newtons never met it (3 million inner iterations)
             st.eps_abs = s.eps_abs * 0.1
-            st.eps_rel = s.eps_rel * 0.1
+            st.eps_rel = 0.0
             st.eps_duality_gap_abs = s.eps_abs * 0.1
             st.eps_duality_gap_rel = s.eps_rel * 0.1
             # its default 1e-4 called 10 (dense) and 25 (sparse) of 200 feasible force

@@ -18,10 +18,13 @@ def backend_rows() -> list[tuple[str, str, str, str, str, str, str]]:
             rows.append((name, "-", "", "", "", "", f"not installed: pip install {entry.dist}"))
             continue
         c = cls.capabilities
-        note = "needs P > 0" if c.needs_pd else ""
+        notes = ["needs P > 0"] if c.needs_pd else []
+        if not c.time_limit:  # bounded by its iteration cap only (a stall inside one is not)
+            notes.append("no time limit: iteration cap only")
+        note = "; ".join(notes)
         rows.append((name, solvers.version(name) or "?", yes(c.dense), yes(c.sparse),
                      yes(c.warm_start), yes(c.update), note))  # fmt: skip
     for name in solvers.qpsolvers_backends():
         rows.append((name, solvers.version(name) or "?", "yes", "yes", "initvals", "-",
-                     "stateless (rebuilt each call)"))  # fmt: skip
+                     "stateless (rebuilt each call); time limit where the solver has one"))  # fmt: skip
     return rows
