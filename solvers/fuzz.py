@@ -170,7 +170,8 @@ def _save(out: Path | None, problem: qpsolvers.Problem, meta: dict[str, Any]) ->
         if getattr(problem, k) is not None
     }
     name = f"{meta['backend'].replace(':', '_')}_{meta['kind']}_{meta['seed']}_{meta['step']}"
-    np.savez(out / f"{name}.npz", **arrays, **{k: np.asarray(v) for k, v in meta.items()})
+    arrays.update({k: np.asarray(v) for k, v in meta.items()})
+    np.savez(out / f"{name}.npz", **arrays)  # type: ignore[arg-type]
 
 
 # -- one case, in the worker -----------------------------------------------------------

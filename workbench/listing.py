@@ -26,5 +26,5 @@ def backend_rows() -> list[tuple[str, str, str, str, str, str, str]]:
                      yes(c.warm_start), yes(c.update), note))  # fmt: skip
     for name in solvers.qpsolvers_backends():
         rows.append((name, solvers.version(name) or "?", "yes", "yes", "initvals", "-",
-                     "stateless (rebuilt each call); time limit where the solver has one"))  # fmt: skip
+                     "stateless (rebuilt each call); solver's time limit if any"))  # fmt: skip
     return rows
