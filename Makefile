@@ -26,7 +26,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# thousands of seeded fuzz cases per backend (make test runs 200); failing solves saved in results/fuzz
+# thousands of seeded fuzz cases per backend (make test runs 150); failing solves saved in results/fuzz
 fuzz: $(STAMP)
 	FUZZ_CASES=$${FUZZ_CASES:-2000} FUZZ_OUT=results/fuzz $(PY) -m pytest -q -s tests/test_fuzz_formulations.py
 

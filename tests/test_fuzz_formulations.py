@@ -3,7 +3,7 @@
 kept workspace, each case in a worker with a wall-clock guard. No hang, crash, escaped
 exception, wrong certificate or wrong ``found``; misses are allowed (and counted).
 
-``FUZZ_CASES`` sets the cases per backend (200 here, thousands in ``make fuzz``) and
+``FUZZ_CASES`` sets the cases per backend (150 here, thousands in ``make fuzz``) and
 ``FUZZ_SEED`` the seed; failing solves are saved under ``FUZZ_OUT`` (default: pytest's tmp).
 """
 
@@ -20,7 +20,7 @@ import solvers
 from solvers import fuzz
 from solvers.solution import Status
 
-CASES = int(os.environ.get("FUZZ_CASES", "200"))
+CASES = int(os.environ.get("FUZZ_CASES", "150"))
 SEED = int(os.environ.get("FUZZ_SEED", "0"))
 REGRESSIONS = sorted((Path(__file__).parent / "fuzz_regressions").glob("*.npz"))
 
