@@ -220,7 +220,8 @@ def test_two_sided_rows_written_as_opposite_pairs(backend):
 def test_proxqp_matrix_update_after_the_first_solve_converges_fast(name, settings):
     """The force QP's P changes after the first (cold) solve: the warm-started re-solve
     took 1137 (mid) to 91,000 (high) iterations when warm mode was switched on after the
-    update instead of before it."""
+    update instead of before it. A matrix update now builds a new workspace (a cold start:
+    224 iterations at high), which bounds it well below those."""
     from formulations.friction_pyramid import FrictionPyramid
 
     pos = np.array([[0.2, 0.15, -0.25], [0.2, -0.15, -0.25], [-0.2, 0.15, -0.25],
@@ -236,4 +237,4 @@ def test_proxqp_matrix_update_after_the_first_solve_converges_fast(name, setting
         b.update(**fp.update(w, pos + rng.normal(scale=0.01, size=(4, 3))))
         sol = b.solve()
         assert sol.found
-        assert sol.iterations < 100
+        assert sol.iterations < 500
