@@ -12,7 +12,7 @@ STAMP := $(VENV)/.installed
 LOCK := requirements.lock
 EXTRAS := test,dev,ray
 
-.PHONY: demo test install lint bench clean lock test-latest
+.PHONY: demo test fuzz install lint bench clean lock test-latest
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -42,6 +42,10 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# thousands of seeded fuzz cases per backend (make test runs 150); failing solves saved in results/fuzz
+fuzz: $(STAMP)
+	FUZZ_CASES=$${FUZZ_CASES:-2000} FUZZ_OUT=results/fuzz $(PY) -m pytest -q -s tests/test_fuzz_formulations.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
