@@ -12,8 +12,9 @@ import pytest
 import sims
 import solvers
 from workbench import api
-from workbench.bench import bench, cpu_name
+from workbench.bench import bench
 from workbench.errors import WorkbenchError
+from workbench.machine import cpu_name
 from workbench.report_figures import performance_profile
 
 

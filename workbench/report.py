@@ -39,8 +39,8 @@ import numpy as np
 
 import solvers
 from workbench import report_figures as figures
-from workbench.bench import cpu_name
 from workbench.errors import WorkbenchError
+from workbench.machine import cpu_name
 
 KINDS = ("run (summary.json, or run folders below)", "sweep (results.csv with spec.json)",
          "bench (results.csv of a test set)", "replay (replay.csv)")  # fmt: skip
