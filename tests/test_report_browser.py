@@ -3,7 +3,7 @@
 Asserts what a reader sees first: the headline table and the solve-time figure inside
 the first screen, no broken image, videos that decode (H.264, 1280x720). The screenshot
 of each page is kept beside it (``screenshot.png``). Skipped where Debian's ``chromium``
-is not installed (``apt-get install chromium``).
+is not installed (``apt-get install chromium``), except in CI (``CI`` set).
 """
 
 from __future__ import annotations
@@ -15,20 +15,24 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import needs_program
 from PIL import Image
 
 import sims
 from workbench import api
 from workbench.bench import bench
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMIUM = shutil.which("chromium")
 WIDTH, HEIGHT = 1400, 900
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          "--hide-scrollbars", "--mute-audio", f"--window-size={WIDTH},{HEIGHT}")  # fmt: skip
 
-pytestmark = pytest.mark.skipif(CHROMIUM is None,
-                                reason="needs chromium (apt-get install chromium)")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _chromium_installed() -> None:
+    needs_program("chromium", "chromium")  # a skip here, a failure in CI
 
 CHECK = """<script>
 window.addEventListener('load', () => setTimeout(() => {
