@@ -22,7 +22,7 @@ from workbench.machine import describe
 
 MASS, INERTIA = 2.5, np.diag([0.03, 0.06, 0.08])
 FEET = np.array([[0.19, 0.15, -0.24], [0.19, -0.15, -0.24], [-0.19, 0.15, -0.24],
-                 [-0.19, -0.15, -0.24]])  # fmt: skip
+                 [-0.19, -0.15, -0.24]])
 Q = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
 DT = 0.03
 BACKENDS = {
@@ -45,7 +45,7 @@ def sequence(horizon: int, ticks: int) -> list[dict]:
         x0 = x0 + rng.normal(scale=[0.02] * 3 + [0.005] * 3 + [0.1] * 3 + [0.05] * 3)
         feet = FEET + rng.normal(scale=0.01, size=FEET.shape)
         out.append({"x0": x0, "x_ref": ref, "contacts": np.stack([pair, ~pair, ~pair, pair], 1),
-                    "feet": feet})  # fmt: skip
+                    "feet": feet})
     return out
 
 
@@ -79,14 +79,14 @@ def main() -> None:
     names = tuple(dict.fromkeys(b for bs in BACKENDS.values() for b in bs))
     print(describe(names))
     print(f"{'N':>3s} {'shape':10s} {'backend':14s} {'n':>4s} {'update':>8s} {'solve':>8s} "
-          f"{'solved':>7s}")  # fmt: skip
+          f"{'solved':>7s}")
     for horizon in map(int, args.horizons.split(",")):
         for shape, backends in BACKENDS.items():
             n = horizon * 12 + (horizon * NX if shape == "sparse" else 0)
             for backend in backends:
                 u, s, ok = run(shape, backend, horizon, args.ticks)
                 print(f"{horizon:3d} {shape:10s} {backend:14s} {n:4d} {u:8.1f} {s:8.1f} "
-                      f"{ok:7.1%}")  # fmt: skip
+                      f"{ok:7.1%}")
 
 
 if __name__ == "__main__":

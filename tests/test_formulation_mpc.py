@@ -13,7 +13,7 @@ from workbench.errors import ProblemError
 
 MASS, INERTIA = 2.5, np.diag([0.03, 0.06, 0.08])  # about solo12's trunk
 FEET = np.array([[0.19, 0.15, -0.24], [0.19, -0.15, -0.24], [-0.19, 0.15, -0.24],
-                 [-0.19, -0.15, -0.24]])  # fmt: skip
+                 [-0.19, -0.15, -0.24]])
 Q = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
 HORIZON, DT = 10, 0.03
 
@@ -44,7 +44,7 @@ def instance(mpc: ConvexMpc, seed: int = 0, speed: float = 0.5) -> dict:
 
 def make(shape: str, horizon: int = HORIZON) -> ConvexMpc:
     return ConvexMpc(4, horizon, DT, MASS, INERTIA, mu=0.6, fz_max=60.0, state_weights=Q,
-                     force_weight=1e-4, shape=shape)  # fmt: skip
+                     force_weight=1e-4, shape=shape)
 
 
 def solve(mpc: ConvexMpc, backend: str, settings: str = "high") -> np.ndarray:
@@ -77,8 +77,10 @@ def test_the_step_is_the_exact_zero_order_hold_of_the_continuous_model() -> None
     np.testing.assert_allclose(dd, E[:NX, -1], atol=1e-14)
 
 
-@pytest.mark.parametrize(("shape", "backend", "tol"), [
-    ("condensed", "daqp", 1e-9), ("sparse", "clarabel", 1e-7), ("sparse", "osqp", 1e-5)])  # fmt: skip
+ROLLOUT_CASES = [("condensed", "daqp", 1e-9), ("sparse", "clarabel", 1e-7), ("sparse", "osqp", 1e-5)]
+
+
+@pytest.mark.parametrize(("shape", "backend", "tol"), ROLLOUT_CASES)
 def test_prediction_is_a_rollout_of_its_own_model(shape: str, backend: str, tol: float) -> None:
     mpc = make(shape)
     args = instance(mpc)
@@ -91,7 +93,8 @@ def test_prediction_is_a_rollout_of_its_own_model(shape: str, backend: str, tol:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sparse_and_condensed_shapes_give_the_same_forces(seed: int) -> None:
     plans = {}
-    for shape, backend in (("condensed", "daqp"), ("sparse", "clarabel"), ("sparse", "piqp_sparse")):
+    cases = (("condensed", "daqp"), ("sparse", "clarabel"), ("sparse", "piqp_sparse"))
+    for shape, backend in cases:
         mpc = make(shape)
         mpc.update(**instance(mpc, seed))
         plans[shape, backend] = mpc.plan(solve(mpc, backend))
