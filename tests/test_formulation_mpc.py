@@ -77,7 +77,11 @@ def test_the_step_is_the_exact_zero_order_hold_of_the_continuous_model() -> None
     np.testing.assert_allclose(dd, E[:NX, -1], atol=1e-14)
 
 
-ROLLOUT_CASES = [("condensed", "daqp", 1e-9), ("sparse", "clarabel", 1e-7), ("sparse", "osqp", 1e-5)]
+ROLLOUT_CASES = [
+    ("condensed", "daqp", 1e-9),
+    ("sparse", "clarabel", 1e-7),
+    ("sparse", "osqp", 1e-5),
+]
 
 
 @pytest.mark.parametrize(("shape", "backend", "tol"), ROLLOUT_CASES)
