@@ -507,3 +507,119 @@ def clf_update(
         G[0, i] = -r[i]
     h[0] = -decay * V - free
     return OK, V, free
+
+
+# -- the composed whole-body QP (formulations.wbc) ---------------------------------------
+
+
+@numba.njit(cache=True)
+def wb_task_cost(
+    J: np.ndarray, w: np.ndarray, drift: np.ndarray, desired: np.ndarray, P: np.ndarray,
+    q: np.ndarray,
+) -> None:  # fmt: skip
+    """One task's ``P += J' W J``, ``q += J' W (drift - a*)`` over ``J``'s nonzero columns
+    (a leg's frame moves a third of a humanoid's joints)."""
+    m, n = J.shape
+    cols = np.empty(n, dtype=np.int64)
+    nz = 0
+    for c in range(n):
+        for r in range(m):
+            if J[r, c] != 0.0:
+                cols[nz] = c
+                nz += 1
+                break
+    for r in range(m):
+        wr = w[r]
+        if wr == 0.0:
+            continue
+        e = wr * (drift[r] - desired[r])
+        for a in range(nz):
+            ca = cols[a]
+            wj = wr * J[r, ca]
+            q[ca] += J[r, ca] * e
+            for b in range(nz):
+                cb = cols[b]
+                P[ca, cb] += wj * J[r, cb]
+
+
+@numba.njit(cache=True)
+def wb_task_linear(
+    J: np.ndarray, w: np.ndarray, drift: np.ndarray, desired: np.ndarray, q: np.ndarray
+) -> None:
+    """Only the ``q += J' W (drift - a*)`` of :func:`wb_task_cost`."""
+    m, n = J.shape
+    for r in range(m):
+        e = w[r] * (drift[r] - desired[r])
+        if e != 0.0:
+            for c in range(n):
+                q[c] += J[r, c] * e
+
+
+@numba.njit(cache=True)
+def wb_posture_cost(
+    w: np.ndarray, desired: np.ndarray, offset: int, P: np.ndarray, q: np.ndarray
+) -> None:
+    """A task with ``J = [0 I]`` from column ``offset``: ``W`` on P's diagonal, ``-W a*`` in q."""
+    for i in range(w.shape[0]):
+        P[offset + i, offset + i] += w[i]
+        q[offset + i] -= w[i] * desired[i]
+
+
+@numba.njit(cache=True)
+def wb_dynamics(
+    M: np.ndarray,
+    nle: np.ndarray,
+    Jc: np.ndarray,
+    dc: np.ndarray,
+    n_dyn: int,
+    tau_max: np.ndarray,
+    Msym: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+) -> int:
+    """The dynamics' and contacts' blocks of :class:`formulations.wbc.WholeBodyQP`.
+
+    ``x = (dv, f, ...)``; ``M`` is read from its upper triangle (what CRBA fills) into
+    ``Msym``. Writes A's first ``n_dyn`` rows ``M dv - Jc' f (- S' tau) = -h`` (6: the
+    floating base only, the reduced formulation; nv: the full one, whose ``-S'`` columns
+    are constant and not touched), the contact rows ``Jc dv - s = -dc`` and, when
+    ``tau_max`` is not empty, G's first ``2 (nv - 6)`` rows
+    ``+-(M_a dv - J_a' f) <= tau_max -+ h_a``. Returns OK, or BAD on sizes that disagree.
+    """
+    nv = M.shape[0]
+    nf = Jc.shape[0]
+    na = nv - 6
+    ntr = tau_max.shape[0]
+    if Jc.shape[1] != nv or A.shape[0] != n_dyn + nf or (ntr != 0 and ntr != na):
+        return BAD
+    if ntr != 0 and G.shape[0] < 2 * na:
+        return BAD
+    for r in range(nv):
+        for c in range(r, nv):
+            Msym[r, c] = M[r, c]
+            Msym[c, r] = M[r, c]
+    for r in range(n_dyn):
+        for c in range(nv):
+            A[r, c] = Msym[r, c]
+        for j in range(nf):
+            A[r, nv + j] = -Jc[j, r]
+        b[r] = -nle[r]
+    for j in range(nf):
+        row = n_dyn + j
+        for c in range(nv):
+            A[row, c] = Jc[j, c]
+        b[row] = -dc[j]
+    if ntr == 0:
+        return OK
+    for r in range(na):
+        for c in range(nv):
+            G[r, c] = Msym[6 + r, c]
+            G[na + r, c] = -Msym[6 + r, c]
+        for j in range(nf):
+            G[r, nv + j] = -Jc[j, 6 + r]
+            G[na + r, nv + j] = Jc[j, 6 + r]
+        h[r] = tau_max[r] - nle[6 + r]
+        h[na + r] = tau_max[r] + nle[6 + r]
+    return OK

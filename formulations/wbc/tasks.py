@@ -1,0 +1,252 @@
+"""Whole-body tasks: each gives an error, a Jacobian and a drift, weighted in one QP.
+
+A task is a quantity ``y(q)`` (or, for momentum, ``y(q, v)``) whose rate is ``J v`` and
+whose second derivative is ``J dv + drift`` (``drift = dJ v``). The QP of
+:class:`formulations.wbc.WholeBodyQP` adds ``1/2 |J dv + drift - a*|^2_W`` with the desired
+acceleration of a PD law around the task's reference::
+
+    a* = a_ref - kp e - kd (J v - v_ref),   e = y - y_ref
+
+(``-`` taken on the manifold for orientations and configurations). A user's task is one
+subclass that fills :attr:`Task.jacobian`, :attr:`Task.drift`, :attr:`Task.error` and
+:attr:`Task.rate` in :meth:`Task.compute` (``tests/test_wbc_user_task.py`` keeps a head
+level). The whole-body QP calls :meth:`Task.compute` after Pinocchio's
+``computeAllTerms`` and ``centerOfMass`` at the acceleration level on its ``data``, so
+``data`` holds ``M``, the joint Jacobians, ``Jcom``, ``Ag`` and the joints' accelerations
+at ``dv = 0`` (``data.a``): a task reads what it needs from there.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import pinocchio as pin
+
+from formulations import _kernels
+from formulations._checks import array, positive
+from workbench.errors import ProblemError
+
+_LWA, _LOCAL = pin.LOCAL_WORLD_ALIGNED, pin.LOCAL
+
+
+class Task(ABC):
+    """One weighted least-squares term on the accelerations.
+
+    Args:
+        dim: the task's dimension.
+        weight: scalar or (dim,) weights ``W`` (diagonal).
+        kp: stiffness [1/s^2] of the PD law on the error.
+        kd: damping [1/s] of the PD law on the rate.
+        name: a label.
+
+    Attributes:
+        jacobian: (dim, nv) ``J`` (filled by :meth:`compute`).
+        drift: (dim,) ``dJ v``.
+        error: (dim,) ``e = y - y_ref``.
+        rate: (dim,) ``J v`` (measured rate).
+        reference: (dim,) ``y_ref`` where the task has a vector reference.
+        velocity: (dim,) ``v_ref``.
+        acceleration: (dim,) ``a_ref`` (feedforward).
+    """
+
+    def __init__(self, dim: int, weight: float | np.ndarray, kp: float = 0.0, kd: float = 0.0,
+                 name: str = "") -> None:  # fmt: skip
+        self.dim = int(dim)
+        self.name = name or type(self).__name__
+        self.weight = np.broadcast_to(np.asarray(weight, dtype=float), (self.dim,)).copy()
+        if not np.isfinite(self.weight).all() or (self.weight < 0).any():
+            raise ProblemError(f"{self.name}: weights must be finite and >= 0", field="weight")
+        self.kp = positive(f"{self.name} kp", kp, allow_zero=True)
+        self.kd = positive(f"{self.name} kd", kd, allow_zero=True)
+        self.reference = np.zeros(self.dim)
+        self.velocity = np.zeros(self.dim)
+        self.acceleration = np.zeros(self.dim)
+        self.error = np.zeros(self.dim)
+        self.rate = np.zeros(self.dim)
+        self.drift = np.zeros(self.dim)
+        self.jacobian = np.zeros((self.dim, 0))
+        self._residual = np.zeros(self.dim)
+
+    def bind(self, model: pin.Model) -> None:
+        """Allocate for ``model`` and check the task fits it (the QP calls this once)."""
+        self.jacobian = np.zeros((self.dim, model.nv))
+
+    def set_reference(self, position: object = None, velocity: object = None,
+                      acceleration: object = None) -> None:  # fmt: skip
+        """Set ``y_ref``, ``v_ref``, ``a_ref`` (those given), in place."""
+        for name, value, out in (("position", position, self.reference),
+                                 ("velocity", velocity, self.velocity),
+                                 ("acceleration", acceleration, self.acceleration)):  # fmt: skip
+            if value is not None:
+                out[:] = array(f"{self.name} {name}", value, out.shape)
+
+    @abstractmethod
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """Fill ``jacobian``, ``drift``, ``error`` and ``rate`` at ``(q, v)`` (see module)."""
+
+    def desired(self) -> np.ndarray:
+        """``a* = a_ref - kp e - kd (J v - v_ref)`` (a view refilled on each call)."""
+        out = self._residual
+        np.subtract(self.rate, self.velocity, out=out)
+        out *= -self.kd
+        out -= self.kp * self.error
+        out += self.acceleration
+        return out
+
+    def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:
+        """Add ``J' W J`` to ``P`` (nv, nv) and ``J' W (drift - a*)`` to ``q`` (nv,)."""
+        _kernels.wb_task_cost(self.jacobian, self.weight, self.drift, self.desired(), P, q)
+
+    def add_linear(self, q: np.ndarray) -> None:
+        """Only ``q``'s share (after a reference change at the same state)."""
+        _kernels.wb_task_linear(self.jacobian, self.weight, self.drift, self.desired(), q)
+
+
+class ComTask(Task):
+    """The centre of mass [m] in the world frame: ``J = Jcom``, ``drift = acom(dv = 0)``."""
+
+    def __init__(self, weight: float | np.ndarray = 1.0, kp: float = 0.0, kd: float = 0.0) -> None:
+        super().__init__(3, weight, kp, kd)
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """From ``computeAllTerms`` (``com``, ``vcom``, ``Jcom``) and ``centerOfMass`` (``acom``)."""
+        self.jacobian[...] = data.Jcom
+        np.subtract(data.com[0], self.reference, out=self.error)
+        self.rate[:] = data.vcom[0]
+        self.drift[:] = data.acom[0]
+
+
+class FrameTask(Task):
+    """A frame's position (world, [m]), orientation (local, [rad]) or both.
+
+    The position error is ``p - p_ref`` with ``J`` the linear rows in
+    ``LOCAL_WORLD_ALIGNED`` and the classical acceleration as drift; the orientation error
+    is ``log3(R_ref' R)`` with ``J`` the angular rows in ``LOCAL`` (its rate is the
+    frame's angular velocity, as in TSID, pink and mink: the error's derivative in the
+    tangent space at ``R``). ``pose`` stacks position then orientation.
+
+    Args:
+        frame: the frame's name.
+        mode: ``"position"``, ``"orientation"`` or ``"pose"``.
+        weight, kp, kd: as :class:`Task`.
+
+    Attributes:
+        rotation_ref: (3, 3) ``R_ref``.
+    """
+
+    MODES = {"position": (0, 3), "orientation": (3, 6), "pose": (0, 6)}
+
+    def __init__(self, frame: str, mode: str = "pose", weight: float | np.ndarray = 1.0,
+                 kp: float = 0.0, kd: float = 0.0) -> None:  # fmt: skip
+        if mode not in self.MODES:
+            raise ProblemError(f"unknown FrameTask mode {mode!r}; valid: {', '.join(self.MODES)}",
+                               field="mode")  # fmt: skip
+        self.frame, self.mode = frame, mode
+        self._r0, self._r1 = self.MODES[mode]
+        super().__init__(self._r1 - self._r0, weight, kp, kd, name=f"FrameTask({frame})")
+        self.rotation_ref = np.eye(3)
+        self._J6 = np.zeros((6, 0))
+        self.frame_id = -1
+
+    def bind(self, model: pin.Model) -> None:
+        """Look the frame up."""
+        if not model.existFrame(self.frame):
+            raise ProblemError(f"unknown frame {self.frame!r} for {self.name}", field="frame")
+        self.frame_id = model.getFrameId(self.frame)
+        super().bind(model)
+        self._J6 = np.zeros((6, model.nv))
+
+    def set_placement(self, placement: pin.SE3) -> None:
+        """Position and orientation reference from one placement."""
+        self.rotation_ref[...] = placement.rotation
+        if self._r0 == 0:
+            self.reference[:3] = placement.translation
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """``getFrameJacobian`` and ``getFrameClassicalAcceleration`` (world aligned)."""
+        fid, J6 = self.frame_id, self._J6
+        J6[...] = pin.getFrameJacobian(model, data, fid, _LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+        oMf = data.oMf[fid]
+        R = oMf.rotation
+        k = 0
+        if self._r0 == 0:
+            self.jacobian[:3] = J6[:3]
+            self.drift[:3] = acc.linear
+            np.subtract(oMf.translation, self.reference[:3], out=self.error[:3])
+            k = 3
+        if self._r1 == 6:
+            # angular rows in the local frame: R' J_ang, R' domega (R' dR/dt omega = 0)
+            np.matmul(R.T, J6[3:], out=self.jacobian[k:])
+            self.drift[k:] = R.T @ acc.angular
+            self.error[k:] = pin.log3(self.rotation_ref.T @ R)
+        np.matmul(self.jacobian, v, out=self.rate)
+
+
+class PostureTask(Task):
+    """The actuated joints: ``e = q ominus q_ref`` on the joints, ``J = [0 I]``, no drift.
+
+    Its cost is diagonal (:func:`formulations._kernels.wb_posture_cost`), not ``J'WJ``.
+
+    Attributes:
+        q_ref: (nq,) the reference configuration (its base part is ignored).
+    """
+
+    def __init__(self, weight: float | np.ndarray = 1e-2, kp: float = 0.0, kd: float = 0.0,
+                 q_ref: np.ndarray | None = None) -> None:  # fmt: skip
+        self._w0, self._kp0, self._kd0 = weight, kp, kd
+        self.q_ref = None if q_ref is None else np.asarray(q_ref, dtype=float).copy()
+        super().__init__(1, 0.0, kp, kd, name="PostureTask")
+
+    def bind(self, model: pin.Model) -> None:
+        """Size the task to the model's joints."""
+        Task.__init__(self, model.nv - 6, self._w0, self._kp0, self._kd0, name="PostureTask")
+        super().bind(model)
+        self.jacobian[:, 6:] = np.eye(model.nv - 6)
+        if self.q_ref is None:
+            self.q_ref = pin.neutral(model)
+        self.q_ref = array("PostureTask q_ref", self.q_ref, (model.nq,)).copy()
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """The joint error by ``pinocchio.difference`` (joints of any kind)."""
+        self.error[:] = pin.difference(model, self.q_ref, q)[6:]
+        self.rate[:] = v[6:]
+
+    def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:
+        """Diagonal: ``W`` on the joints' block of ``P``, ``-W a*`` in ``q``."""
+        _kernels.wb_posture_cost(self.weight, self.desired(), 6, P, q)
+
+    def add_linear(self, q: np.ndarray) -> None:
+        """``-W a*`` in ``q`` only."""
+        q[6:] -= self.weight * self.desired()
+
+
+class MomentumTask(Task):
+    """Centroidal momentum ``h = Ag v`` (Orin and Goswami): ``dh = Ag dv + dAg v``.
+
+    A rate task: ``a* = dh_ref - kd (h - h_ref)`` (``kp`` acts on no position). ``part``
+    picks ``"linear"`` [N s], ``"angular"`` [N m s] (about the CoM) or ``"both"``. The
+    drift comes from ``computeCentroidalMomentumTimeVariation`` on the QP's data after its
+    forward pass at ``dv = 0``.
+    """
+
+    PARTS = {"linear": (0, 3), "angular": (3, 6), "both": (0, 6)}
+
+    def __init__(self, part: str = "angular", weight: float | np.ndarray = 1.0,
+                 kd: float = 0.0) -> None:  # fmt: skip
+        if part not in self.PARTS:
+            raise ProblemError(f"unknown MomentumTask part {part!r}; valid: "
+                               f"{', '.join(self.PARTS)}", field="part")  # fmt: skip
+        self.part = part
+        self._r0, self._r1 = self.PARTS[part]
+        super().__init__(self._r1 - self._r0, weight, 0.0, kd, name=f"MomentumTask({part})")
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """``Ag`` and ``hg`` from ``computeAllTerms``; ``dAg v`` from Pinocchio."""
+        r0, r1 = self._r0, self._r1
+        dh = pin.computeCentroidalMomentumTimeVariation(model, data)
+        self.jacobian[...] = data.Ag[r0:r1]
+        self.rate[:] = data.hg.vector[r0:r1]
+        self.drift[:] = dh.vector[r0:r1]
+        self.error[:] = 0.0

@@ -1,0 +1,309 @@
+"""The whole-body inverse-dynamics QP composed of tasks, contacts and limits.
+
+Reduced formulation (default), variables ``x = (dv, f, s)``::
+
+    minimise    1/2 sum_tasks |J_t dv + drift_t - a*_t|^2_W  + 1/2 reg |dv|^2
+                + 1/2 sum_contacts (w_f |f_c|^2 + w_s |s_c - s*_c|^2)
+    subject to  M_b dv + h_b = J_b' f                 (the floating base's 6 rows only)
+                J_c dv + dJ_c v = s_c                 (every contact; s_c = 0 if rigid)
+                U_c f_c <= 0                          (friction pyramid / wrench cone)
+                -tau_max <= M_a dv + h_a - J_a' f <= tau_max     (TorqueLimits)
+                one-step joint bounds on dv           (JointLimits)
+
+The torques follow from the actuated rows, ``tau = M_a dv + h_a - J_a' f``, as in TSID.
+The full formulation (``formulation="full"``) carries them as variables
+``x = (dv, f, s, tau)`` with all ``nv`` rows ``M dv + h = J' f + S' tau`` as equalities
+and the torque limits as bounds; it needs ``torque_weight > 0`` (the ``tau`` block of
+``P``), which the reduced one then adds as ``w |M_a dv + h_a - J_a' f|^2`` so that both
+have the same optimum. Contacts switch by bounds (:mod:`formulations.wbc.contacts`); the
+shapes never change.
+
+Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``computeAllTerms`` (``M``, ``h``,
+joint Jacobians, ``Jcom``, ``Ag``; its forward pass leaves ``data.a`` at ``dv = 0``) and
+``centerOfMass`` at the acceleration level; each contact and task fills its rows; then
+:func:`formulations._kernels.wb_dynamics` writes the dynamics and contact blocks and one
+kernel per task type sums the cost, all in place.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+import qpsolvers
+
+from formulations import _kernels
+from formulations._checks import array, positive
+from formulations.formulation import Formulation
+from formulations.wbc.contacts import Contact
+from formulations.wbc.limits import JointLimits, TorqueLimits
+from formulations.wbc.tasks import Task
+from workbench.errors import ProblemError
+
+_ACC = pin.KinematicLevel.ACCELERATION
+_ND, _F64 = np.ndarray, np.dtype(np.float64)
+FORMULATIONS = ("reduced", "full")
+
+
+class WholeBodySolution(NamedTuple):
+    """The QP's answer as a command.
+
+    Attributes:
+        tau: actuated joint torques (nv - 6,) [N m].
+        dv: generalised accelerations (nv,).
+        forces: per contact its force (3,) [N] (world) or wrench (6,) [N, N m] (local).
+    """
+
+    tau: np.ndarray
+    dv: np.ndarray
+    forces: list[np.ndarray]
+
+
+class WholeBodyQP(Formulation):
+    """Whole-body inverse dynamics from tasks, contacts and limits (module docstring).
+
+    Args:
+        model: a Pinocchio model whose first joint is a free-flyer.
+        tasks: the weighted tasks.
+        contacts: the contacts (each active at first).
+        limits: :class:`TorqueLimits` and / or :class:`JointLimits`.
+        formulation: ``"reduced"`` or ``"full"``.
+        reg: regularisation on every acceleration (keeps ``P`` positive definite).
+        torque_weight: ``w |tau|^2`` [1/(N m)^2]; > 0 for the full formulation.
+
+    Raises:
+        ProblemError: no free-flyer, an unknown frame or formulation, a value outside
+            its range, or the full formulation without ``torque_weight``.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        tasks: Sequence[Task] = (),
+        contacts: Sequence[Contact] = (),
+        limits: Sequence[TorqueLimits | JointLimits] = (),
+        formulation: str = "reduced",
+        reg: float = 1e-6,
+        torque_weight: float = 0.0,
+    ) -> None:
+        if model.njoints < 2 or model.joints[1].shortname() != "JointModelFreeFlyer":
+            raise ProblemError("model's first joint must be a free-flyer (load the robot with "
+                               "its floating base)", field="model")  # fmt: skip
+        if formulation not in FORMULATIONS:
+            raise ProblemError(f"unknown formulation {formulation!r}; valid: "
+                               f"{', '.join(FORMULATIONS)}", field="formulation")  # fmt: skip
+        self.model, self.data = model, model.createData()
+        self.full = formulation == "full"
+        self.reg = positive("reg", reg)
+        self.torque_weight = positive("torque_weight", torque_weight, allow_zero=True)
+        if self.full and self.torque_weight == 0.0:
+            raise ProblemError("the full formulation needs torque_weight > 0 (P must be "
+                               "positive definite on the torques)", field="torque_weight")  # fmt: skip
+        self.tasks, self.contacts = list(tasks), list(contacts)
+        self.torque_limits: TorqueLimits | None = None
+        self.joint_limits: JointLimits | None = None
+        for lim in limits:
+            lim.bind(model)
+            if isinstance(lim, TorqueLimits):
+                self.torque_limits = lim
+            elif isinstance(lim, JointLimits):
+                self.joint_limits = lim
+            else:
+                raise ProblemError(f"unknown limit {lim!r}", field="limits")
+        nv = self.nv = model.nv
+        na = self.na = nv - 6
+        nf = self.nf = sum(c.k for c in self.contacts)
+        ntau = na if self.full else 0
+        nx = self.nx = nv + 2 * nf + ntau
+        self.iv, self.if_ = slice(0, nv), slice(nv, nv + nf)
+        self.is_, self.itau = slice(nv + nf, nv + 2 * nf), slice(nv + 2 * nf, nx)
+        nd = self.n_dyn = nv if self.full else 6
+        tau_rows = self.torque_limits is not None and not self.full
+        ntr = 2 * na if tau_rows else 0
+        self._tau_max = self.torque_limits.tau_max if tau_rows else np.zeros(0)  # type: ignore[union-attr]
+        self.Jc, self.dc = np.zeros((nf, nv)), np.zeros(nf)
+        rows, self._layout = [], []
+        f0 = r0 = 0
+        for c in self.contacts:
+            c.bind(model, self.Jc[f0 : f0 + c.k], self.dc[f0 : f0 + c.k])
+            U = c.friction_rows()
+            rows.append((r0, U, f0))
+            self._layout.append((f0, ntr + r0, U.shape[0]))
+            f0, r0 = f0 + c.k, r0 + U.shape[0]
+        for t in self.tasks:
+            t.bind(model)
+        ng = ntr + r0
+        self._P, self._q = np.zeros((nx, nx)), np.zeros(nx)
+        self._A, self._b = np.zeros((nd + nf, nx)), np.zeros(nd + nf)
+        self._G, self._h = np.zeros((ng, nx)), np.zeros(ng)
+        self._lb, self._ub = np.full(nx, -np.inf), np.full(nx, np.inf)
+        self._Msym = np.zeros((nv, nv))
+        self._Pv = self._P[:nv, :nv]
+        self._ws = np.zeros(nf)  # the slacks' weights, by mode
+        self._A[nd:, self.is_] = -np.eye(nf)
+        if self.full:
+            self._A[6:nv, self.itau] = -np.eye(na)
+            self._P[self.itau, self.itau] = self.torque_weight * np.eye(na)
+            if self.torque_limits is not None:
+                self._lb[self.itau] = -self.torque_limits.tau_max
+                self._ub[self.itau] = self.torque_limits.tau_max
+        for r0, U, f0 in rows:
+            self._G[ntr + r0 : ntr + r0 + U.shape[0], nv + f0 : nv + f0 + U.shape[1]] = U
+        f0 = nv
+        for c in self.contacts:
+            self._P[f0 : f0 + c.k, f0 : f0 + c.k] = c.force_weight * np.eye(c.k)
+            f0 += c.k
+        self._Tw = np.zeros((na, nv + nf)) if self.torque_weight > 0 and not self.full else None
+        self._jl = (np.zeros(na), np.zeros(na))
+        self._qv_shape = ((model.nq,), (nv,))
+        self._modes_written = False
+        self._problem = qpsolvers.Problem(
+            self._P, self._q, self._G if ng else None, self._h if ng else None,
+            self._A, self._b, self._lb, self._ub,
+        )  # fmt: skip
+        self._write_modes()
+        self.update(pin.neutral(model), np.zeros(nv))
+
+    @property
+    def problem(self) -> qpsolvers.Problem:
+        """The QP (arrays owned by this object, refilled by :meth:`update`)."""
+        return self._problem
+
+    # -- contact modes ------------------------------------------------------------------
+    def set_active(self, active: Sequence[bool] | np.ndarray) -> bool:
+        """Switch the contacts (one flag each); True if a mode changed (then the next
+        :meth:`update` also returns ``lb``, ``ub``, ``h`` and ``P``'s slack weights)."""
+        if len(active) != len(self.contacts):
+            raise ProblemError(f"active has {len(active)} flags; expected {len(self.contacts)}, "
+                               "one per contact", field="active")  # fmt: skip
+        changed = False
+        for c, a in zip(self.contacts, active, strict=True):
+            if c.active != bool(a):
+                c.active, changed = bool(a), True
+        if changed:
+            self._write_modes()
+        return changed
+
+    def _write_modes(self) -> None:
+        """Bounds, friction right sides and slack weights of every contact's mode."""
+        lb, ub, h, nv, nf = self._lb, self._ub, self._h, self.nv, self.nf
+        for c, (f0, r0, nr) in zip(self.contacts, self._layout, strict=True):
+            fs, ss = slice(nv + f0, nv + f0 + c.k), slice(nv + nf + f0, nv + nf + f0 + c.k)
+            if c.active:
+                lb[fs], ub[fs] = -np.inf, np.inf
+                lb[nv + f0 + c.normal_index], ub[nv + f0 + c.normal_index] = c.fz_min, c.fz_max
+                h[r0 : r0 + nr] = 0.0
+                rigid = c.soft_weight is None
+                lb[ss], ub[ss] = (0.0, 0.0) if rigid else (-np.inf, np.inf)
+                w = c.swing_weight if c.soft_weight is None else c.soft_weight
+            else:
+                lb[fs], ub[fs] = 0.0, 0.0
+                h[r0 : r0 + nr] = 1.0  # relaxed: the force is fixed at zero by its bounds
+                lb[ss], ub[ss] = -np.inf, np.inf
+                w = c.swing_weight
+            self._ws[f0 : f0 + c.k] = w
+        i = np.arange(nv + nf, nv + 2 * nf)
+        self._P[i, i] = self._ws
+        self._modes_written = True
+
+    # -- the tick -------------------------------------------------------------------------
+    def dynamics(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Pinocchio's terms at ``(q, v)`` into :attr:`data` (the first half of :meth:`update`;
+        call it alone to read ``data.com``, ``data.oMf`` ... before setting references)."""
+        if type(q) is not _ND or q.dtype is not _F64 or q.shape != self._qv_shape[0]:
+            q = array("q", q, self._qv_shape[0])
+        if type(v) is not _ND or v.dtype is not _F64 or v.shape != self._qv_shape[1]:
+            v = array("v", v, self._qv_shape[1])
+        if not _kernels.finite2(q, v):
+            array("q", q, self._qv_shape[0])
+            array("v", v, self._qv_shape[1])
+        self._state = (q, v)
+        pin.computeAllTerms(self.model, self.data, q, v)
+        pin.centerOfMass(self.model, self.data, _ACC, False)
+
+    def assemble(self) -> dict[str, np.ndarray]:
+        """Fill the QP at the state of the last :meth:`dynamics` (the second half of
+        :meth:`update`). Returns the fields that changed."""
+        model, data = self.model, self.data
+        q, v = self._state
+        for c in self.contacts:
+            c.compute(model, data)
+        status = _kernels.wb_dynamics(data.M, data.nle, self.Jc, self.dc, self.n_dyn,
+                                      self._tau_max, self._Msym, self._A, self._b, self._G,
+                                      self._h)  # fmt: skip
+        if status != _kernels.OK:
+            raise RuntimeError("WholeBodyQP's arrays no longer match the model")
+        Pv = self._Pv
+        Pv[...] = 0.0
+        np.fill_diagonal(Pv, self.reg)
+        qv = self._q
+        qv[:] = 0.0
+        for t in self.tasks:
+            t.compute(model, data, q, v)
+            t.add_cost(Pv, qv)
+        if self._Tw is not None:
+            self._torque_cost()
+        self._slack_linear()
+        fields = {"P": self._P, "q": self._q, "A": self._A, "b": self._b}
+        if self._G.shape[0]:
+            fields["G"], fields["h"] = self._G, self._h
+        if self.joint_limits is not None:
+            lo, hi = self._jl
+            self.joint_limits.bounds(q, v, lo, hi)
+            self._lb[6 : self.nv], self._ub[6 : self.nv] = lo, hi
+        if self._modes_written or self.joint_limits is not None:
+            fields["lb"], fields["ub"] = self._lb, self._ub
+            self._modes_written = False
+        return fields
+
+    def update(self, q: np.ndarray, v: np.ndarray,
+               active: Sequence[bool] | np.ndarray | None = None) -> dict[str, np.ndarray]:  # fmt: skip
+        """Refill the QP for a state (and contact modes, if given).
+
+        Returns:
+            The QP fields that changed (``lb``, ``ub`` only with a mode change or joint
+            limits).
+
+        Raises:
+            ProblemError: shapes that disagree, or a non-finite state.
+        """
+        if active is not None:
+            self.set_active(active)
+        self.dynamics(q, v)
+        return self.assemble()
+
+    def _slack_linear(self) -> None:
+        """``-w_s s*`` on the slacks."""
+        s0, j = self.nv + self.nf, 0
+        for c in self.contacts:
+            np.multiply(self._ws[j : j + c.k], c.acceleration, out=self._q[s0 + j : s0 + j + c.k])
+            self._q[s0 + j : s0 + j + c.k] *= -1.0
+            j += c.k
+
+    def _torque_cost(self) -> None:
+        """Reduced formulation: ``w |tau|^2`` with ``tau = T (dv, f) + h_a`` in P and q."""
+        T, w, nv, nf = self._Tw, self.torque_weight, self.nv, self.nf
+        if T is None:
+            return
+        T[:, :nv] = self._Msym[6:]
+        T[:, nv:] = -self.Jc[:, 6:].T
+        k = nv + nf
+        self._P[:k, :k] += w * (T.T @ T)
+        self._q[:k] += w * (T.T @ self.data.nle[6:])
+
+    def command(self, x: np.ndarray) -> WholeBodySolution:
+        """Torques, accelerations and contact forces of a QP solution ``x``."""
+        nv = self.nv
+        dv = np.array(x[:nv])
+        f = x[self.if_]
+        if self.full:
+            tau = np.array(x[self.itau])
+        else:
+            tau = self._Msym[6:] @ dv + self.data.nle[6:] - self.Jc[:, 6:].T @ f
+        forces, i = [], 0
+        for c in self.contacts:
+            forces.append(np.array(f[i : i + c.k]))
+            i += c.k
+        return WholeBodySolution(tau, dv, forces)
