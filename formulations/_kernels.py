@@ -514,11 +514,12 @@ def clf_update(
 
 @numba.njit(cache=True)
 def wb_task_cost(
-    J: np.ndarray, w: np.ndarray, drift: np.ndarray, desired: np.ndarray, P: np.ndarray,
-    q: np.ndarray,
+    J: np.ndarray, w: np.ndarray, drift: np.ndarray, e: np.ndarray, rate: np.ndarray,
+    v_ref: np.ndarray, a_ref: np.ndarray, kp: float, kd: float, P: np.ndarray, q: np.ndarray,
 ) -> None:  # fmt: skip
-    """One task's ``P += J' W J``, ``q += J' W (drift - a*)`` over ``J``'s nonzero columns
-    (a leg's frame moves a third of a humanoid's joints)."""
+    """One task's ``P += J' W J``, ``q += J' W (drift - a*)`` with the PD law
+    ``a* = a_ref - kp e - kd (rate - v_ref)``, over ``J``'s nonzero columns (a leg's
+    frame moves a third of a humanoid's joints)."""
     m, n = J.shape
     cols = np.empty(n, dtype=np.int64)
     nz = 0
@@ -532,37 +533,27 @@ def wb_task_cost(
         wr = w[r]
         if wr == 0.0:
             continue
-        e = wr * (drift[r] - desired[r])
+        desired = a_ref[r] - kp * e[r] - kd * (rate[r] - v_ref[r])
+        res = wr * (drift[r] - desired)
         for a in range(nz):
             ca = cols[a]
             wj = wr * J[r, ca]
-            q[ca] += J[r, ca] * e
+            q[ca] += J[r, ca] * res
             for b in range(nz):
                 cb = cols[b]
                 P[ca, cb] += wj * J[r, cb]
 
 
 @numba.njit(cache=True)
-def wb_task_linear(
-    J: np.ndarray, w: np.ndarray, drift: np.ndarray, desired: np.ndarray, q: np.ndarray
-) -> None:
-    """Only the ``q += J' W (drift - a*)`` of :func:`wb_task_cost`."""
-    m, n = J.shape
-    for r in range(m):
-        e = w[r] * (drift[r] - desired[r])
-        if e != 0.0:
-            for c in range(n):
-                q[c] += J[r, c] * e
-
-
-@numba.njit(cache=True)
 def wb_posture_cost(
-    w: np.ndarray, desired: np.ndarray, offset: int, P: np.ndarray, q: np.ndarray
-) -> None:
-    """A task with ``J = [0 I]`` from column ``offset``: ``W`` on P's diagonal, ``-W a*`` in q."""
+    w: np.ndarray, e: np.ndarray, rate: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray,
+    kp: float, kd: float, offset: int, P: np.ndarray, q: np.ndarray,
+) -> None:  # fmt: skip
+    """A task with ``J = [0 I]`` from column ``offset`` and no drift: ``W`` on P's
+    diagonal, ``-W a*`` in q (``a*`` as in :func:`wb_task_cost`)."""
     for i in range(w.shape[0]):
         P[offset + i, offset + i] += w[i]
-        q[offset + i] -= w[i] * desired[i]
+        q[offset + i] -= w[i] * (a_ref[i] - kp * e[i] - kd * (rate[i] - v_ref[i]))
 
 
 @numba.njit(cache=True)

@@ -75,14 +75,17 @@ class Contact(ABC):
         self.drift = np.zeros(self.k)
         self.frame_id = -1
 
-    def bind(self, model: pin.Model, jacobian: np.ndarray, drift: np.ndarray) -> None:
-        """Look the frame up; ``jacobian``, ``drift`` are the QP's rows for this contact."""
+    def bind(self, model: pin.Model, jacobian: np.ndarray, drift: np.ndarray,
+             acceleration: np.ndarray) -> None:  # fmt: skip
+        """Look the frame up; ``jacobian``, ``drift``, ``acceleration`` become views of the
+        QP's stacked arrays (the current target is copied)."""
         if not model.existFrame(self.frame):
             names = [f.name for f in model.frames]
             raise ProblemError(f"unknown contact frame {self.frame!r}; model frames: {names}",
                                field="contacts")  # fmt: skip
         self.frame_id = model.getFrameId(self.frame)
-        self.jacobian, self.drift = jacobian, drift
+        acceleration[:] = self.acceleration
+        self.jacobian, self.drift, self.acceleration = jacobian, drift, acceleration
 
     @property
     def normal_index(self) -> int:

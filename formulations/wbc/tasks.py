@@ -66,7 +66,6 @@ class Task(ABC):
         self.rate = np.zeros(self.dim)
         self.drift = np.zeros(self.dim)
         self.jacobian = np.zeros((self.dim, 0))
-        self._residual = np.zeros(self.dim)
 
     def bind(self, model: pin.Model) -> None:
         """Allocate for ``model`` and check the task fits it (the QP calls this once)."""
@@ -85,22 +84,10 @@ class Task(ABC):
     def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
         """Fill ``jacobian``, ``drift``, ``error`` and ``rate`` at ``(q, v)`` (see module)."""
 
-    def desired(self) -> np.ndarray:
-        """``a* = a_ref - kp e - kd (J v - v_ref)`` (a view refilled on each call)."""
-        out = self._residual
-        np.subtract(self.rate, self.velocity, out=out)
-        out *= -self.kd
-        out -= self.kp * self.error
-        out += self.acceleration
-        return out
-
     def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:
         """Add ``J' W J`` to ``P`` (nv, nv) and ``J' W (drift - a*)`` to ``q`` (nv,)."""
-        _kernels.wb_task_cost(self.jacobian, self.weight, self.drift, self.desired(), P, q)
-
-    def add_linear(self, q: np.ndarray) -> None:
-        """Only ``q``'s share (after a reference change at the same state)."""
-        _kernels.wb_task_linear(self.jacobian, self.weight, self.drift, self.desired(), q)
+        _kernels.wb_task_cost(self.jacobian, self.weight, self.drift, self.error, self.rate,
+                              self.velocity, self.acceleration, self.kp, self.kd, P, q)  # fmt: skip
 
 
 class ComTask(Task):
@@ -215,11 +202,8 @@ class PostureTask(Task):
 
     def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:
         """Diagonal: ``W`` on the joints' block of ``P``, ``-W a*`` in ``q``."""
-        _kernels.wb_posture_cost(self.weight, self.desired(), 6, P, q)
-
-    def add_linear(self, q: np.ndarray) -> None:
-        """``-W a*`` in ``q`` only."""
-        q[6:] -= self.weight * self.desired()
+        _kernels.wb_posture_cost(self.weight, self.error, self.rate, self.velocity,
+                                 self.acceleration, self.kp, self.kd, 6, P, q)  # fmt: skip
 
 
 class MomentumTask(Task):

@@ -123,11 +123,12 @@ class WholeBodyQP(Formulation):
         tau_rows = self.torque_limits is not None and not self.full
         ntr = 2 * na if tau_rows else 0
         self._tau_max = self.torque_limits.tau_max if tau_rows else np.zeros(0)  # type: ignore[union-attr]
-        self.Jc, self.dc = np.zeros((nf, nv)), np.zeros(nf)
+        self.Jc, self.dc, self._sref = np.zeros((nf, nv)), np.zeros(nf), np.zeros(nf)
         rows, self._layout = [], []
         f0 = r0 = 0
         for c in self.contacts:
-            c.bind(model, self.Jc[f0 : f0 + c.k], self.dc[f0 : f0 + c.k])
+            c.bind(model, self.Jc[f0 : f0 + c.k], self.dc[f0 : f0 + c.k],
+                   self._sref[f0 : f0 + c.k])  # fmt: skip
             U = c.friction_rows()
             rows.append((r0, U, f0))
             self._layout.append((f0, ntr + r0, U.shape[0]))
@@ -142,6 +143,7 @@ class WholeBodyQP(Formulation):
         self._Msym = np.zeros((nv, nv))
         self._Pv = self._P[:nv, :nv]
         self._ws = np.zeros(nf)  # the slacks' weights, by mode
+        self._qs = self._q[self.is_]
         self._A[nd:, self.is_] = -np.eye(nf)
         if self.full:
             self._A[6:nv, self.itau] = -np.eye(na)
@@ -157,6 +159,8 @@ class WholeBodyQP(Formulation):
             f0 += c.k
         self._Tw = np.zeros((na, nv + nf)) if self.torque_weight > 0 and not self.full else None
         self._jl = (np.zeros(na), np.zeros(na))
+        ends = np.cumsum([c.k for c in self.contacts], dtype=int)
+        self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
         self._modes_written = False
         self._problem = qpsolvers.Problem(
@@ -276,11 +280,8 @@ class WholeBodyQP(Formulation):
 
     def _slack_linear(self) -> None:
         """``-w_s s*`` on the slacks."""
-        s0, j = self.nv + self.nf, 0
-        for c in self.contacts:
-            np.multiply(self._ws[j : j + c.k], c.acceleration, out=self._q[s0 + j : s0 + j + c.k])
-            self._q[s0 + j : s0 + j + c.k] *= -1.0
-            j += c.k
+        np.multiply(self._ws, self._sref, out=self._qs)
+        np.negative(self._qs, out=self._qs)
 
     def _torque_cost(self) -> None:
         """Reduced formulation: ``w |tau|^2`` with ``tau = T (dv, f) + h_a`` in P and q."""
@@ -295,15 +296,12 @@ class WholeBodyQP(Formulation):
 
     def command(self, x: np.ndarray) -> WholeBodySolution:
         """Torques, accelerations and contact forces of a QP solution ``x``."""
-        nv = self.nv
-        dv = np.array(x[:nv])
-        f = x[self.if_]
+        dv = np.array(x[: self.nv])
+        f = np.array(x[self.if_])
         if self.full:
             tau = np.array(x[self.itau])
         else:
-            tau = self._Msym[6:] @ dv + self.data.nle[6:] - self.Jc[:, 6:].T @ f
-        forces, i = [], 0
-        for c in self.contacts:
-            forces.append(np.array(f[i : i + c.k]))
-            i += c.k
-        return WholeBodySolution(tau, dv, forces)
+            tau = self._Msym[6:] @ dv
+            tau += self.data.nle[6:]
+            tau -= f @ self.Jc[:, 6:]
+        return WholeBodySolution(tau, dv, [f[a:b] for a, b in self._fslices])
