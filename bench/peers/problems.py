@@ -36,7 +36,7 @@ COMMON = {
     "f_max": 1e4,
     "w_com": 1.0,
     "w_posture": 1e-2,
-    "w_force": 1e-5,
+    "w_force": 1e-7,  # small: a larger one pulls the CoM down (cheaper normal forces)
     "kp_com": 30.0,  # [1/s^2], kd = 2 sqrt(kp)
     "kp_posture": 10.0,
     "warmup": 300,  # ticks before the first timed block

@@ -24,6 +24,9 @@ except AttributeError:  # the cmeel wheel's layout
     from tsid import tsid_pywrap as tsid  # type: ignore[no-redef]
 
 
+_KEEP: list[object] = []
+
+
 def main(name: str) -> None:
     """Build the problem and serve it."""
     p, c = PROBLEMS[name], COMMON
@@ -36,7 +39,7 @@ def main(name: str) -> None:
     form.computeProblemData(0.0, q, v)
     data = form.data()
     normal = np.array([0.0, 0.0, 1.0])
-    keep = []  # TSID holds raw pointers: the Python objects must outlive the loop
+    keep = _KEEP  # TSID holds raw pointers: the Python objects must outlive the loop
     for f in p["frames"]:
         if p["surface"]:
             X, Y = p["half_length"], p["half_width"]

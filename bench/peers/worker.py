@@ -1,7 +1,7 @@
 """The line protocol of a peer process: ``run N`` (N ticks, timed), ``stats``, ``quit``.
 
 A side implements ``tick(t) -> (tau, dv)`` and ``com() -> (3,)``; :func:`serve` owns the
-time, the state integration and the timing (wall per tick, CPU per block).
+time, the state integration and the timing (wall and CPU time of each tick only).
 """
 
 from __future__ import annotations
@@ -20,14 +20,15 @@ def serve(sizes: dict, tick: Callable[[float], tuple[np.ndarray, np.ndarray]],
           com_ref: Callable[[float], np.ndarray], dt: float, warmup: int) -> None:  # fmt: skip
     """Answer the orchestrator on stdin / stdout until ``quit``."""
     k = 0
-    err2, n, tau_max = 0.0, 0, 0.0
+    err2, n, tau_max, cpu = 0.0, 0, 0.0, 0.0
 
     def step() -> float:
-        nonlocal k, err2, n, tau_max
+        nonlocal k, err2, n, tau_max, cpu
         t = k * dt
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         tau, dv = tick(t)
         el = time.perf_counter() - t0
+        cpu += time.process_time() - c0
         integrate(dv)
         k += 1
         e = com() - com_ref(k * dt)
@@ -44,11 +45,10 @@ def serve(sizes: dict, tick: Callable[[float], tuple[np.ndarray, np.ndarray]],
         if not cmd or cmd[0] == "quit":
             break
         if cmd[0] == "run":
-            c0 = time.process_time()
+            cpu = 0.0
             w = [step() for _ in range(int(cmd[1]))]
-            cpu = time.process_time() - c0
-            print(json.dumps({"median_us": 1e6 * statistics.median(w),
-                              "cpu_us": 1e6 * cpu / len(w)}), flush=True)  # fmt: skip
+            print(json.dumps({"median_us": 1e6 * statistics.median(w), "mean_us": 1e6 * sum(w)
+                              / len(w), "cpu_us": 1e6 * cpu / len(w)}), flush=True)  # fmt: skip
         elif cmd[0] == "stats":
             print(json.dumps({"com_rms_mm": 1e3 * (err2 / max(n, 1)) ** 0.5,
                               "tau_abs_max": tau_max, "ticks": n}), flush=True)  # fmt: skip

@@ -143,7 +143,8 @@ class SurfaceContact(Contact):
 
     (16 rows; the absolute values expand into sign pairs). It is the set of wrenches that
     four corner forces in their pyramids can exert, with 6 variables instead of 12.
-    ``J`` is the frame Jacobian in ``LOCAL``, ``drift`` its classical acceleration.
+    ``J`` is the frame Jacobian in ``LOCAL``, ``drift`` its spatial acceleration at
+    ``dv = 0`` (the derivative of the body twist ``J v``: a sole that does not move).
 
     Args:
         frame: the sole frame (its origin at the sole's centre, z along the normal).
@@ -176,7 +177,7 @@ class SurfaceContact(Contact):
         return np.asarray(rows, dtype=float)
 
     def compute(self, model: pin.Model, data: pin.Data) -> None:
-        """``getFrameJacobian`` and ``getFrameClassicalAcceleration`` (local)."""
+        """``getFrameJacobian`` and ``getFrameAcceleration`` (local)."""
         fid = self.frame_id
         self.jacobian[...] = pin.getFrameJacobian(model, data, fid, _LOCAL)
-        self.drift[:] = pin.getFrameClassicalAcceleration(model, data, fid, _LOCAL).vector
+        self.drift[:] = pin.getFrameAcceleration(model, data, fid, _LOCAL).vector

@@ -1,0 +1,123 @@
+"""``make bench-peers``: our whole-body QP and TSID's on the same problems, side by side.
+
+Each side runs in its own process (TSID in its own venv, ``--tsid-python``); both are
+built and warmed up, then timed in interleaved blocks (the order alternating), so load
+from elsewhere on the machine hits both alike. Prints, per problem, each side's QP size,
+the median tick over blocks [us] with the block range, CPU time per tick, the ratio to
+TSID, and the closed-loop CoM tracking and peak torque (the same problem gives the same
+motion). Results also go to ``--out`` as CSV (one row per block).
+
+    python bench/peers/run.py --tsid-python .venv-peers/bin/python [--blocks 5] [--ticks 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+
+
+def cpu_name() -> str:
+    """The CPU's model name (Linux), else the platform's processor string."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+class Peer:
+    """One side's process, spoken to line by line (``worker.py``)."""
+
+    def __init__(self, name: str, python: str, script: str, problem: str) -> None:
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
+                   MKL_NUM_THREADS="1", PYTHONPATH=str(ROOT) if name == "ours" else "")  # fmt: skip
+        self.name = name
+        self.proc = subprocess.Popen([python, str(HERE / script), problem], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True, env=env, cwd=HERE)  # fmt: skip
+
+    def ask(self, line: str | None = None) -> dict:
+        """Send ``line`` (if any) and read one JSON answer."""
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        if line is not None:
+            self.proc.stdin.write(line + "\n")
+            self.proc.stdin.flush()
+        out = self.proc.stdout.readline()
+        if not out:
+            raise SystemExit(f"{self.name} exited (code {self.proc.wait()})")
+        return json.loads(out)
+
+    def close(self) -> None:
+        """Ask the process to quit and wait for it."""
+        if self.proc.poll() is None:
+            assert self.proc.stdin is not None
+            self.proc.stdin.write("quit\n")
+            self.proc.stdin.close()
+            self.proc.wait(timeout=30)
+
+
+def main() -> None:
+    """Parse the arguments, run the blocks, print the table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tsid-python", required=True, help="python of the TSID venv")
+    ap.add_argument("--problems", default="talos,solo12")
+    ap.add_argument("--blocks", type=int, default=5)
+    ap.add_argument("--ticks", type=int, default=1000)
+    ap.add_argument("--out", default=str(ROOT / "results" / "bench_peers.csv"))
+    args = ap.parse_args()
+    rows = []
+    print(f"CPU: {cpu_name()}, {os.cpu_count()} logical CPUs; one BLAS thread per side; "
+          f"{args.blocks} interleaved blocks of {args.ticks} ticks")  # fmt: skip
+    table = ["| problem | implementation | variables / equalities / inequalities | tick median [us] "
+             "(block range) | mean wall / CPU per tick [us] | vs TSID | CoM rms [mm] | max abs tau [N m] |",
+             "|---|---|---|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for problem in args.problems.split(","):
+        peers = [Peer("ours", sys.executable, "ours.py", problem),
+                 Peer("tsid", args.tsid_python, "tsid_peer.py", problem)]  # fmt: skip
+        try:
+            sizes = {p.name: p.ask()["ready"] for p in peers}
+            times: dict[str, list[dict]] = {p.name: [] for p in peers}
+            for b in range(args.blocks):
+                for p in peers if b % 2 == 0 else peers[::-1]:
+                    r = p.ask(f"run {args.ticks}")
+                    times[p.name].append(r)
+                    rows.append({"problem": problem, "side": p.name, "block": b, **r})
+            stats = {p.name: p.ask("stats") for p in peers}
+        finally:
+            for p in peers:
+                p.close()
+        med = {k: statistics.median(r["median_us"] for r in v) for k, v in times.items()}
+        for name in ("ours", "tsid"):
+            s, t = sizes[name], times[name]
+            lo, hi = min(r["median_us"] for r in t), max(r["median_us"] for r in t)
+            cpu = statistics.median(r["cpu_us"] for r in t)
+            mean = statistics.median(r["mean_us"] for r in t)
+            table.append(
+                f"| {problem} | {name} | {s['variables']} / {s['equalities']} / "
+                f"{s['inequalities']} | {med[name]:.0f} ({lo:.0f}-{hi:.0f}) | {mean:.0f} / {cpu:.0f} | "
+                f"{med[name] / med['tsid']:.2f} | {stats[name]['com_rms_mm']:.3f} | "
+                f"{stats[name]['tau_abs_max']:.2f} |"
+            )
+    print("\n".join(table))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(f"blocks written to {out}")
+
+
+if __name__ == "__main__":
+    main()
