@@ -153,10 +153,8 @@ class WholeBodyQP(Formulation):
                 self._ub[self.itau] = self.torque_limits.tau_max
         for r0, U, f0 in rows:
             self._G[ntr + r0 : ntr + r0 + U.shape[0], nv + f0 : nv + f0 + U.shape[1]] = U
-        f0 = nv
-        for c in self.contacts:
-            self._P[f0 : f0 + c.k, f0 : f0 + c.k] = c.force_weight * np.eye(c.k)
-            f0 += c.k
+        self._fw = np.concatenate([np.full(c.k, c.force_weight) for c in self.contacts] or [[]])
+        np.fill_diagonal(self._P[self.if_, self.if_], self._fw)
         self._Tw = np.zeros((na, nv + nf)) if self.torque_weight > 0 and not self.full else None
         self._jl = (np.zeros(na), np.zeros(na))
         ends = np.cumsum([c.k for c in self.contacts], dtype=int)
@@ -291,6 +289,11 @@ class WholeBodyQP(Formulation):
         T[:, :nv] = self._Msym[6:]
         T[:, nv:] = -self.Jc[:, 6:].T
         k = nv + nf
+        fw = self._P[nv:k, nv:k]
+        self._P[:nv, nv:k] = 0.0
+        self._P[nv:k, :nv] = 0.0
+        fw[...] = 0.0
+        np.fill_diagonal(fw, self._fw)
         self._P[:k, :k] += w * (T.T @ T)
         self._q[:k] += w * (T.T @ self.data.nle[6:])
 

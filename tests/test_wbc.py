@@ -1,0 +1,311 @@
+"""The composed whole-body QP (formulations.wbc): tasks and contacts against finite
+differences, against today's WholeBodyID, reduced against full, and a user's own task."""
+
+from __future__ import annotations
+
+import example_robot_data
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import solvers
+from formulations.wbc import (
+    ComTask,
+    FrameTask,
+    JointLimits,
+    MomentumTask,
+    PointContact,
+    PostureTask,
+    SurfaceContact,
+    Task,
+    TorqueLimits,
+    WholeBodyQP,
+)
+from formulations.whole_body_id import WholeBodyID, pd_tasks
+from workbench.errors import ProblemError
+
+TALOS = example_robot_data.load("talos").model
+SOLO = example_robot_data.load("solo12")
+FEET = ["FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"]
+SOLES = ("left_sole_link", "right_sole_link")
+HALF_SITTING = TALOS.referenceConfigurations["half_sitting"]
+
+
+class HeadLevel(Task):
+    """A user's task: the head's up axis ``z = R e3`` vertical, ``e = (z_x, z_y)``.
+
+    ``de/dt = (omega x z)_xy``, so ``J = -[z]x J_ang`` (world-aligned) and
+    ``drift = (domega_0 x z + omega x (omega x z))_xy``.
+    """
+
+    def __init__(self, weight: float = 1.0, kp: float = 0.0, kd: float = 0.0) -> None:
+        super().__init__(2, weight, kp, kd)
+
+    def bind(self, model: pin.Model) -> None:
+        super().bind(model)
+        self.frame_id = model.getFrameId("head_2_link")
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        J = pin.getFrameJacobian(model, data, self.frame_id, lwa)[3:]
+        z = data.oMf[self.frame_id].rotation[:, 2]
+        w = J @ v
+        dw = pin.getFrameClassicalAcceleration(model, data, self.frame_id, lwa).angular
+        self.error[:] = z[:2]
+        self.jacobian[...] = (-pin.skew(z) @ J)[:2]
+        self.rate[:] = np.cross(w, z)[:2]
+        self.drift[:] = (np.cross(dw, z) + np.cross(w, np.cross(w, z)))[:2]
+
+
+def random_state(model: pin.Model, q0: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    q = pin.integrate(model, q0, rng.normal(scale=0.05, size=model.nv))
+    return q, rng.normal(scale=0.5, size=model.nv)
+
+
+def tasks_of_every_kind() -> list[Task]:
+    return [ComTask(), FrameTask("left_sole_link", "pose"), FrameTask("arm_left_7_link", "position"),
+            FrameTask("torso_2_link", "orientation"), PostureTask(q_ref=HALF_SITTING),
+            MomentumTask("linear"), MomentumTask("angular"), HeadLevel()]  # fmt: skip
+
+
+def measured(wb: WholeBodyQP, q: np.ndarray, v: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+    wb.update(q, v)
+    rows = [(t.error.copy(), t.rate.copy(), t.jacobian @ v, t.drift.copy()) for t in wb.tasks]
+    return rows + [(c.jacobian @ v, c.drift.copy()) for c in wb.contacts]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_every_task_and_contact_jacobian_and_drift_against_finite_differences(seed: int) -> None:
+    """Along q(t) = q + t v with v held: de/dt = J v, d(J v)/dt = drift (= dJ v)."""
+    q, v = random_state(TALOS, HALF_SITTING, seed)
+    tasks = tasks_of_every_kind()
+    for t in tasks:
+        t.set_reference(position=np.full(t.dim, 0.01))
+    contacts = [SurfaceContact("right_sole_link", 0.1, 0.06), PointContact("left_sole_link")]
+    wb = WholeBodyQP(TALOS, tasks, contacts)
+    eps = 1e-6
+    now = measured(wb, q, v)
+    plus = measured(wb, pin.integrate(TALOS, q, eps * v), v)
+    minus = measured(wb, pin.integrate(TALOS, q, -eps * v), v)
+    data = TALOS.createData()
+    for i, t in enumerate(tasks):
+        e, rate, Jv, drift = now[i]
+        np.testing.assert_allclose(Jv, rate, atol=1e-12, err_msg=t.name)
+        if isinstance(t, MomentumTask):  # a rate task: h = Ag v itself
+            h = pin.computeCentroidalMomentum(TALOS, data, q, v).vector
+            np.testing.assert_allclose(rate, h[t._r0 : t._r1], atol=1e-9, err_msg=t.name)
+        elif isinstance(t, FrameTask) and t.mode != "position":
+            # the orientation's rate is the error's derivative in the tangent space at R
+            R = [pin.exp3(x[i][0][-3:]) for x in (minus, plus)]
+            np.testing.assert_allclose(pin.log3(R[0].T @ R[1])[None] / (2 * eps),
+                                       rate[None, -3:], atol=1e-6, err_msg=t.name)  # fmt: skip
+        else:
+            np.testing.assert_allclose((plus[i][0] - minus[i][0]) / (2 * eps), rate, atol=1e-6,
+                                       err_msg=t.name)  # fmt: skip
+        fd = (plus[i][2] - minus[i][2]) / (2 * eps)
+        np.testing.assert_allclose(fd, drift, atol=1e-5 * max(1.0, np.abs(drift).max()),
+                                   err_msg=t.name)  # fmt: skip
+    for j, c in enumerate(contacts):
+        k = len(tasks) + j
+        fd = (plus[k][0] - minus[k][0]) / (2 * eps)
+        np.testing.assert_allclose(fd, now[k][1], atol=1e-5, err_msg=type(c).__name__)
+
+
+def old_and_composed(seed: int, stance: tuple[bool, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Today's WholeBodyID and the same tasks composed; their torques on daqp."""
+    model, tau_max = SOLO.model, np.full(12, 2.5)
+    q, v = random_state(model, SOLO.q0, seed)
+    old = WholeBodyID(model, FEET, mu=0.6, fz_min=0.5, torque_limits=tau_max)
+    old.update(q, v, old.zero_tasks(), np.array(stance))
+    swing = np.array([old.data.oMf[f].translation + (0.0, 0.0, 0.05) for f in old.frame_ids])
+    ref = pd_tasks(old, q, v, old.data.com[0] + (0.01, -0.005, 0.0), np.eye(3), SOLO.q0, swing)
+    old.update(q, v, ref, np.array(stance))
+    w = old.w
+    com, ori = ComTask(w.com), FrameTask("root_joint", "orientation", w.orientation)
+    post = PostureTask(w.posture)
+    contacts = [PointContact(f, 0.6, fz_min=0.5, fz_max=1e3, swing_weight=w.swing,
+                             force_weight=w.force) for f in FEET]  # fmt: skip
+    new = WholeBodyQP(model, [com, ori, post], contacts, [TorqueLimits(tau_max)], reg=w.reg)
+    new.set_active(stance)
+    com.acceleration[:], ori.acceleration[:] = ref.com, ref.orientation
+    post.acceleration[:] = ref.posture
+    for c, a in zip(contacts, ref.swing, strict=True):
+        c.acceleration[:] = a
+    new.update(q, v)
+    taus = []
+    for wb in (old, new):
+        backend = solvers.get_backend("daqp", settings="high")
+        backend.setup(wb.problem)
+        sol = backend.solve()
+        assert sol.found
+        taus.append(wb.command(sol.x).tau)
+    return taus[0], taus[1]
+
+
+@pytest.mark.parametrize("stance", [(True,) * 4, (True, False, True, True), (False, True, True, False)])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_composed_qp_gives_todays_whole_body_id_torques(seed: int, stance: tuple[bool, ...]) -> None:
+    old, new = old_and_composed(seed, stance)
+    np.testing.assert_allclose(new, old, atol=1e-6)
+    assert np.abs(old).max() > 0.1  # torques, not zeros
+
+
+def solve(wb: WholeBodyQP, backend: str = "daqp") -> solvers.Solution:
+    b = solvers.get_backend(backend, settings="high")
+    b.setup(wb.problem)
+    sol = b.solve()
+    assert sol.found, (backend, sol.status)
+    return sol
+
+
+def talos_problem(formulation: str, tau_max: np.ndarray, seed: int = 0) -> WholeBodyQP:
+    q, v = random_state(TALOS, HALF_SITTING, seed)
+    com = ComTask(1.0, kp=30.0, kd=11.0)
+    com.set_reference(acceleration=[0.3, 1.5, -0.5])
+    post = PostureTask(1e-2, kp=10.0, kd=6.0, q_ref=HALF_SITTING)
+    soles = [SurfaceContact(f, 0.1, 0.062, mu=0.3, force_weight=1e-7) for f in SOLES]
+    wb = WholeBodyQP(TALOS, [com, post, HeadLevel(0.1, kp=10.0)], soles, [TorqueLimits(tau_max)],
+                     formulation=formulation, torque_weight=1e-6)  # fmt: skip
+    wb.update(q, v)
+    return wb
+
+
+@pytest.mark.parametrize("backend", ["daqp", "quadprog"])
+def test_reduced_and_full_formulations_give_the_same_torques(backend: str) -> None:
+    tau_max = TALOS.effortLimit[6:].copy()
+    unlimited = talos_problem("reduced", tau_max * 100)
+    tau_free = unlimited.command(solve(unlimited, backend).x).tau
+    tau_max = np.maximum(0.5 * np.abs(tau_free), 1.0)  # some limits bind
+    red, full = talos_problem("reduced", tau_max), talos_problem("full", tau_max)
+    assert full.problem.P.shape[0] == red.problem.P.shape[0] + TALOS.nv - 6
+    a, b = red.command(solve(red, backend).x), full.command(solve(full, backend).x)
+    np.testing.assert_allclose(a.tau, b.tau, atol=1e-6 * np.abs(a.tau).max())
+    np.testing.assert_allclose(a.dv, b.dv, atol=1e-6 * np.abs(a.dv).max())
+    assert np.isclose(np.abs(a.tau) / tau_max, 1.0, atol=1e-6).sum() >= 2  # limits active
+    assert (np.abs(a.tau) <= tau_max + 1e-6).all()
+
+
+def test_sole_wrenches_stay_in_the_contact_wrench_cone_and_the_dynamics_hold() -> None:
+    wb = talos_problem("reduced", TALOS.effortLimit[6:] * 100)
+    cmd = wb.command(solve(wb).x)
+    data = TALOS.createData()
+    q, v = wb._state
+    fext = [pin.Force.Zero() for _ in range(TALOS.njoints)]
+    for c, w in zip(wb.contacts, cmd.forces, strict=True):
+        assert (c.friction_rows() @ w <= 1e-7).all()
+        frame = TALOS.frames[c.frame_id]
+        fext[frame.parentJoint] += frame.placement.act(pin.Force(w))
+    tau = np.concatenate([np.zeros(6), cmd.tau])
+    np.testing.assert_allclose(pin.aba(TALOS, data, q, v, tau, fext), cmd.dv, atol=1e-6)
+
+
+def test_wrench_cone_is_what_four_corner_pyramids_can_exert() -> None:
+    """Random corner forces in their pyramids sum to wrenches inside the cone (it is not
+    too small), and the cone's extreme yaw torque is reached by corner forces."""
+    X, Y, mu = 0.1, 0.062, 0.3
+    U = SurfaceContact("x", X, Y, mu=mu).friction_rows()
+    rng = np.random.default_rng(0)
+    corners = [(X, Y), (X, -Y), (-X, Y), (-X, -Y)]
+    for _ in range(500):
+        w = np.zeros(6)
+        for px, py in corners:
+            fz = rng.uniform(0, 100)
+            f = np.array([rng.uniform(-mu, mu) * fz, rng.uniform(-mu, mu) * fz, fz])
+            w[:3] += f
+            w[3:] += np.cross([px, py, 0.0], f)
+        assert (U @ w <= 1e-9 * np.abs(w).max()).all()
+    # the cone's largest yaw torque at fz = 1, mu (X + Y), is on its boundary and exerted
+    # by corner forces mu fz along (-y, x) at each corner (pyramid vertices)
+    w = np.zeros(6)
+    for px, py in corners:
+        f = np.array([-np.sign(py) * mu * 0.25, np.sign(px) * mu * 0.25, 0.25])
+        w[:3] += f
+        w[3:] += np.cross([px, py, 0.0], f)
+    np.testing.assert_allclose(w, [0, 0, 1, 0, 0, mu * (X + Y)], atol=1e-12)
+    assert np.isclose((U @ w).max(), 0.0, atol=1e-12)
+
+
+def test_user_task_keeps_the_head_level() -> None:
+    """The head starts tilted (the torso bent); with the user's task added the head
+    comes back level, without it the tilt stays (a weak posture task only)."""
+    q0 = HALF_SITTING.copy()
+    jid = TALOS.getJointId("torso_2_joint")
+    q0[TALOS.joints[jid].idx_q] += 0.15  # torso pitch
+    tilt = {}
+    for with_task in (False, True):
+        com = ComTask(1.0, kp=30.0, kd=11.0)
+        tasks: list[Task] = [com, PostureTask(1e-4, kp=1.0, kd=2.0, q_ref=q0)]
+        if with_task:
+            tasks.append(HeadLevel(1.0, kp=25.0, kd=10.0))
+        soles = [SurfaceContact(f, 0.1, 0.062, mu=0.3, force_weight=1e-7) for f in SOLES]
+        wb = WholeBodyQP(TALOS, tasks, soles, [TorqueLimits()])
+        q, v, dt = q0.copy(), np.zeros(TALOS.nv), 1e-3
+        wb.update(q, v)
+        com.set_reference(position=wb.data.com[0])
+        backend = solvers.get_backend("daqp", settings="mid")
+        backend.setup(wb.problem)
+        for _ in range(800):
+            backend.update(**wb.update(q, v))
+            sol = backend.solve()
+            assert sol.found
+            dv = wb.command(sol.x).dv
+            v = v + dt * dv
+            q = pin.integrate(TALOS, q, dt * v)
+        data = TALOS.createData()
+        pin.framesForwardKinematics(TALOS, data, q)
+        z = data.oMf[TALOS.getFrameId("head_2_link")].rotation[:, 2]
+        tilt[with_task] = float(np.linalg.norm(z[:2]))
+    assert tilt[False] > 0.1  # the torso's tilt is kept
+    assert tilt[True] < 0.1 * tilt[False]
+
+
+def test_contact_switch_changes_bounds_not_shapes() -> None:
+    contacts = [PointContact(f, fz_min=0.5) for f in FEET]
+    wb = WholeBodyQP(SOLO.model, [ComTask()], contacts, [TorqueLimits(np.full(12, 2.7))])
+    arrays = {k: getattr(wb.problem, k) for k in ("P", "q", "G", "h", "A", "b", "lb", "ub")}
+    fields = wb.update(SOLO.q0, np.zeros(18), active=[True, False, True, True])
+    assert {"lb", "ub"} <= set(fields)
+    assert set(wb.update(SOLO.q0, np.zeros(18))) == {"P", "q", "A", "b", "G", "h"}
+    for k, a in arrays.items():
+        assert getattr(wb.problem, k) is a  # the same arrays, refilled
+    cmd = wb.command(solve(wb).x)
+    np.testing.assert_allclose(cmd.forces[1], 0.0, atol=1e-12)
+    assert min(cmd.forces[i][2] for i in (0, 2, 3)) >= 0.5 - 1e-7
+
+
+def test_joint_limits_hold_one_step_ahead() -> None:
+    model, dt = SOLO.model, 1e-3
+    q, v = SOLO.q0.copy(), np.zeros(model.nv)
+    q_max = q[7:] + 0.0016  # every joint 1.6 mrad below its upper limit, moving up
+    v[6:] = 1.5
+    post = PostureTask(1.0, q_ref=q)
+    lim = JointLimits(dt, q_min=q[7:] - 1.0, q_max=q_max, v_max=np.full(12, 2.0))
+    wb = WholeBodyQP(model, [post], [PointContact(f, fz_min=0.1) for f in FEET], [lim])
+    post.set_reference(acceleration=np.full(12, 1e3))  # pushes every joint up
+    wb.update(q, v)
+    dv = wb.command(solve(wb).x).dv[6:]
+    q_next = q[7:] + v[6:] * dt + 0.5 * dv * dt**2
+    assert (q_next <= q_max + 1e-9).all()
+    assert (np.abs(v[6:] + dv * dt) <= 2.0 + 1e-9).all()
+    assert np.isclose(q_next, q_max, atol=1e-9).any()  # a bound is active
+
+
+def test_bad_inputs_raise_clear_errors() -> None:
+    with pytest.raises(ProblemError, match="unknown contact frame 'NOPE'"):
+        WholeBodyQP(SOLO.model, [], [PointContact("NOPE")])
+    with pytest.raises(ProblemError, match="unknown frame 'NOPE'"):
+        WholeBodyQP(SOLO.model, [FrameTask("NOPE")])
+    with pytest.raises(ProblemError, match="needs torque_weight > 0"):
+        WholeBodyQP(SOLO.model, [ComTask()], formulation="full")
+    with pytest.raises(ProblemError, match="unknown formulation 'half'"):
+        WholeBodyQP(SOLO.model, [ComTask()], formulation="half")
+    with pytest.raises(ProblemError, match="unknown FrameTask mode 'twist'"):
+        FrameTask("FL_FOOT", "twist")
+    with pytest.raises(ProblemError, match="first joint must be a free-flyer"):
+        WholeBodyQP(example_robot_data.load("ur5").model)
+    wb = WholeBodyQP(SOLO.model, [ComTask()], [PointContact(f) for f in FEET])
+    with pytest.raises(ProblemError, match="active has 3 flags; expected 4"):
+        wb.set_active([True] * 3)
+    with pytest.raises(ProblemError, match=r"q has shape \(3,\)"):
+        wb.update(np.zeros(3), np.zeros(18))
