@@ -2,9 +2,9 @@
 
 The walker of 001_f61f3f659a58f28f.txt plans its CoM with preview ZMP control and
 maps it to the joints by inverse kinematics (17)-(18); here the map is a whole-body
-inverse-dynamics QP (:class:`formulations.whole_body_id.WholeBodyID`) that turns the
-CoM plan, the swing-foot trajectories and a posture into joint torques, with rigid
-sole-corner contacts, friction pyramids and torque limits. Per control tick (1 ms):
+inverse-dynamics QP (:class:`formulations.wbc.WholeBodyQP`) that turns the CoM plan,
+the swing-foot trajectories and a posture into joint torques, with soft sole-corner
+contacts, friction pyramids and torque limits. Per control tick (1 ms):
 
 1. every ``T`` (10 ms in 001, 5 ms for talos) the CoM planner
    (:class:`sims.walking_com_planner.ComPlanner`, LQ law (16) or constrained QP) reads
@@ -19,9 +19,16 @@ sole-corner contacts, friction pyramids and torque limits. Per control tick (1 m
    damping of the plant is added (Pinocchio does not model it), in Pinocchio's joint
    order (MuJoCo orders talos' joints differently).
 
-Weights that carry units of force are scaled by the robot's weight (see
-:data:`sims.walking.FORCE_WEIGHT`), so the same tasks serve the 1.5 kg minihumanoid and
-the 90 kg talos.
+Each sole is four point contacts at its corners. Four rigid corners are 12 acceleration
+rows of rank 6, which active-set solvers (DAQP, quadprog) report infeasible, so a stance
+corner is soft (``soft_weight``: its acceleration pulled to zero, its force still in its
+pyramid; the floating-base dynamics stay exact); a swing corner's acceleration slack
+follows the swing trajectory. The angular-momentum task ``w_L |Ldot + k_L L|^2`` has
+``w_L = w_com / (m zc)^2``: the ZMP is ``p = c - zc/g cdd - (Ldot_y, -Ldot_x)/(m g)``, so
+a ZMP shift costs the same whether it comes from the CoM or from the momentum (on a
+90 kg robot the swing leg's momentum moved the ZMP by several cm). Weights that carry
+units of force are scaled by the robot's weight (see :data:`sims.walking.FORCE_WEIGHT`),
+so the same tasks serve the 1.5 kg minihumanoid and the 90 kg talos.
 
 Everything is expressed in the ground frame (:class:`sims.walking_plant.GroundFrame`):
 on a slope the controller's Pinocchio model gets the tilted gravity.
@@ -37,7 +44,9 @@ import pinocchio as pin
 
 import solvers
 from formulations.footstep_plan import ZmpPlan, footstep_plan
-from formulations.whole_body_id import Tasks, TaskWeights, WholeBodyID
+from formulations.wbc import ComTask, FrameTask, MomentumTask, PointContact, PostureTask
+from formulations.wbc import TorqueLimits, WholeBodyQP
+from formulations.whole_body_id import TaskWeights
 from robots import Robot
 from sims.walking_com_planner import CartState, ComPlanner
 from sims.walking_plant import WalkerSpec
@@ -200,96 +209,6 @@ def standing_pose(
     return q
 
 
-class SoleContactWBID(WholeBodyID):
-    """:class:`WholeBodyID` for flat soles: each stance corner's acceleration is a weighted task.
-
-    Four rigid point contacts on one sole give 12 contact-acceleration equalities of rank 6;
-    an active-set solver (DAQP, quadprog) reports such a degenerate set infeasible. Here a
-    stance corner's acceleration ``s_i`` is left free and pulled to its target (zero, or
-    a damping term) with the weight ``contact_weight`` instead of being fixed to zero by
-    its bounds; its force keeps the stance bounds and friction pyramid. The floating-base
-    dynamics stay exact.
-
-    A second addition: a centroidal angular-momentum task ``w_L |Ldot - Ldot*|^2`` with
-    ``Ldot = A_g,ang vdot + (dA_g v)_ang`` (Pinocchio's centroidal map, Orin and Goswami)
-    and ``Ldot* = -k_L L``. The ZMP is ``p = c - zc/g cdd - (Ldot_y, -Ldot_x)/(m g)``: the
-    CoM task alone fixes only the first two terms, and on a 90 kg robot the swinging leg's
-    angular momentum moved the measured ZMP by several cm from the plan. With
-    ``w_L = w_com / (m zc)^2`` a ZMP shift costs the same whether it comes from the CoM or
-    from the momentum.
-
-    Args:
-        *args: as :class:`WholeBodyID`.
-        contact_weight: weight of a stance corner's acceleration task [1/(m/s^2)^2].
-        momentum_weight: ``w_L`` [1/(N m)^2] (0: no momentum task).
-        momentum_gain: ``k_L`` [1/s].
-        **kwargs: as :class:`WholeBodyID`.
-    """
-
-    def __init__(self, *args: object, contact_weight: float = 1e3, momentum_weight: float = 0.0,
-                 momentum_gain: float = 10.0, **kwargs: object) -> None:  # fmt: skip
-        self.contact_weight = contact_weight
-        self.momentum_weight = float(momentum_weight)
-        self.momentum_gain = float(momentum_gain)
-        self._sc_ready = False  # the base constructor's first update runs the base parts only
-        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
-        self._sc_w = np.full(3 * self.n_contacts, self.w.swing)
-        self._sc_mdata = self.model.createData()
-        self._sc_zero_a = np.zeros(self.nv)
-        self._sc_ldot_drift = np.zeros(3)
-        self._sc_ldot_ref = np.zeros(3)
-        s0 = self.nv + 3 * self.n_contacts
-        self._sc_diag = (np.arange(s0, s0 + 3 * self.n_contacts),) * 2  # slack block diagonal
-        self._soften(self._stance)  # the problem a backend is set up on is the soft one
-        self._sc_ready = True
-
-    def update(
-        self, q: np.ndarray, v: np.ndarray, tasks: Tasks, stance: np.ndarray
-    ) -> dict[str, np.ndarray]:
-        """:meth:`WholeBodyID.update`, then the stance corners' accelerations made soft.
-
-        Call :meth:`set_tasks` after it: the cost's linear term uses the new weights.
-        """
-        if not self._sc_ready:
-            return super().update(q, v, tasks, stance)
-        momentum = self.momentum_weight > 0.0
-        if momentum:  # (dA_g v)_ang before the base update calls set_tasks
-            dh = pin.computeCentroidalMomentumTimeVariation(self.model, self._sc_mdata, q, v,
-                                                            self._sc_zero_a)  # fmt: skip
-            self._sc_ldot_drift[:] = dh.angular
-        fields = super().update(q, v, tasks, stance)
-        if momentum:
-            Ag = self.data.Ag[3:6]
-            Pvv = self._P[self._iv, self._iv]
-            Pvv += self.momentum_weight * (Ag.T @ Ag)
-        self._soften(stance)  # lb, ub change with the stance only, when the base sends them
-        return fields
-
-    def _soften(self, stance: np.ndarray) -> None:
-        """Free the stance corners' accelerations (the base fixes them at zero) and weight
-        them ``contact_weight`` in P."""
-        rows = np.repeat(np.asarray(stance, dtype=bool), 3)
-        np.copyto(self._sc_w, np.where(rows, self.contact_weight, self.w.swing))
-        self._lb[self._is][rows] = -np.inf
-        self._ub[self._is][rows] = np.inf
-        self._P[self._sc_diag] = self._sc_w
-
-    def set_tasks(self, tasks: Tasks) -> dict[str, np.ndarray]:
-        """:meth:`WholeBodyID.set_tasks` with the per-corner acceleration weights."""
-        out = super().set_tasks(tasks)
-        if self._sc_ready:
-            np.multiply(np.asarray(tasks.swing).reshape(-1), -self._sc_w, out=self._q[self._is])
-            if self.momentum_weight > 0.0:
-                self._add_momentum_q()
-        return out
-
-    def _add_momentum_q(self) -> None:
-        """The momentum task's share of the cost's linear term (after the base ``set_tasks``)."""
-        np.multiply(self.data.hg.angular, -self.momentum_gain, out=self._sc_ldot_ref)
-        err = self._sc_ldot_drift - self._sc_ldot_ref
-        self._q[self._iv] += self.momentum_weight * (self.data.Ag[3:6].T @ err)
-
-
 class WalkingController:
     """The walking controller (see the module docstring).
 
@@ -312,7 +231,8 @@ class WalkingController:
         control_period: whole-body period [s].
         feedback: re-read the CoM state every planning tick.
         momentum_weight: the angular-momentum task's weight scaled to ZMP terms,
-            ``w_L = momentum_weight w_com / (m zc)^2`` (:class:`SoleContactWBID`; 0: off).
+            ``w_L = momentum_weight w_com / (m zc)^2`` (module docstring; 0: off).
+        contact_weight: weight of a stance corner's acceleration [1/(m/s^2)^2].
     """
 
     def __init__(
@@ -335,6 +255,7 @@ class WalkingController:
         control_period: float = 0.001,
         feedback: bool = True,
         momentum_weight: float = 1.0,
+        contact_weight: float = 1e3,
     ) -> None:
         self.robot = robot
         self.walker = walker
@@ -351,12 +272,22 @@ class WalkingController:
         self.com_planner = ComPlanner(plan, planner, walker.com_height, gravity, T, horizon,
                                       backend, settings, zmp_margin, feedback)  # fmt: skip
         corners = [c for foot in walker.corners for c in foot]
-        w_com = (TaskWeights() if weights is None else weights).com
-        w_l = momentum_weight * w_com / (robot.mass * walker.com_height) ** 2
-        self.wbid = SoleContactWBID(self.model, corners, mu=mu, fz_min=0.02 * robot.mass,
-                                    torque_limits=robot.torque_limits, weights=weights,
-                                    momentum_weight=w_l,
-                                    momentum_gain=self.gains.momentum)  # fmt: skip
+        w = TaskWeights() if weights is None else weights
+        w_l = momentum_weight * w.com / (robot.mass * walker.com_height) ** 2
+        # the tasks' accelerations are written every tick (kp = kd = 0: the PD laws are
+        # below, on the plan); contacts soft in stance, tracking the swing in swing
+        self.com_task = ComTask(w.com)
+        self.base_task = FrameTask(self.model.frames[1].name, "orientation", w.orientation)
+        self.posture_task = PostureTask(w.posture)
+        tasks = [self.com_task, self.base_task, self.posture_task]
+        if w_l > 0.0:
+            tasks.append(MomentumTask("angular", w_l, kd=self.gains.momentum))
+        contacts = [PointContact(c, mu, fz_min=0.02 * robot.mass, fz_max=1e3,
+                                 soft_weight=contact_weight, swing_weight=w.swing,
+                                 force_weight=w.force) for c in corners]  # fmt: skip
+        self.wbid = WholeBodyQP(self.model, tasks, contacts, [TorqueLimits(robot.torque_limits)],
+                                reg=w.reg)  # fmt: skip
+        self.corner_ids = [c.frame_id for c in contacts]
         # P = J'J + diag > 0 by construction: skip the per-tick eigenvalue check
         self.backend = solvers.get_backend(backend, settings=settings, check_psd=False)
         self.backend.setup(self.wbid.problem)
@@ -373,13 +304,11 @@ class WalkingController:
             for i, c in enumerate(foot):
                 self.offsets[k, i] = sole.actInv(data.oMf[self.model.getFrameId(c)].translation)
         self.stance = np.ones(8, dtype=bool)
-        self.tasks = self.wbid.zero_tasks()
         self.com_ref = np.zeros((2, 3))
         self.cart = CartState(np.zeros((2, 3)), np.zeros(2), np.zeros(2), True)
         self.swing_index = 0
         self.k = 0
         self.tau = np.zeros(self.wbid.na)
-        self._post = np.zeros(self.wbid.na)
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
         """Joint torques holding configuration ``q`` at rest on both feet (zero tasks).
@@ -388,7 +317,11 @@ class WalkingController:
         left alone. Zeros when the QP fails.
         """
         wb = self.wbid
-        fields = wb.update(q, np.zeros(self.model.nv), wb.zero_tasks(), np.ones(8, dtype=bool))
+        for t in wb.tasks:
+            t.acceleration[:] = 0.0
+        for c in wb.contacts:
+            c.acceleration[:] = 0.0
+        fields = wb.update(q, np.zeros(self.model.nv), active=np.ones(8, dtype=bool))
         self.backend.update(**fields)
         sol = self.backend.solve()
         return wb.command(sol.x).tau if sol.found else np.zeros(wb.na)
@@ -422,7 +355,8 @@ class WalkingController:
         self.stance[:] = True
         if sw is not None:
             self.stance[4 * sw.foot : 4 * sw.foot + 4] = False
-        fields = wb.update(q, v, self.tasks, self.stance)
+        wb.set_active(self.stance)
+        wb.dynamics(q, v)
         data = wb.data
         com, vcom = data.com[0], data.vcom[0]
         if tick % self.ratio == 0:
@@ -430,31 +364,33 @@ class WalkingController:
             self.cart = self.com_planner.step(self.k, com[:2], vcom[:2], zmp_measured)
         tau_in = (tick % self.ratio + 1) * self.dt
         ref = self.com_planner.com_reference(tau_in, self.com_ref)
-        a_com = self.tasks.com
+        a_com = self.com_task.acceleration
         kp, kd = g.com
         a_com[:2] = ref[:, 2] + kp * (ref[:, 0] - com[:2]) + kd * (ref[:, 1] - vcom[:2])
         a_com[2] = kp * (self.walker.com_height - com[2]) - kd * vcom[2]
         R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         kp, kd = g.orientation
-        self.tasks.orientation[:] = kp * pin.log3(R.T @ self.base_rotation) - kd * v[3:6]
+        self.base_task.acceleration[:] = kp * pin.log3(R.T @ self.base_rotation) - kd * v[3:6]
         kp, kd = g.posture
-        self._post[:] = pin.difference(self.model, q, self.q_stand)[6:]
-        post = self.tasks.posture
-        np.multiply(self._post, kp, out=post)
+        post = self.posture_task.acceleration
+        np.multiply(pin.difference(self.model, q, self.q_stand)[6:], kp, out=post)
         post -= kd * v[6:]
-        self.tasks.swing[self.stance] = 0.0
+        for c, stance in zip(wb.contacts, self.stance, strict=True):
+            if stance:
+                c.acceleration[:] = 0.0
         if sw is not None:
             p, pv, pa = swing_point(sw, t + self.dt, self.walker.swing_height)
             kp, kd = g.swing
+            lwa = pin.LOCAL_WORLD_ALIGNED
             for i in range(4):
                 c = 4 * sw.foot + i
-                fid = wb.frame_ids[c]
-                pos = data.oMf[fid].translation
-                vel = pin.getFrameVelocity(self.model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-                self.tasks.swing[c] = pa + kp * (p + self.offsets[sw.foot, i] - pos) + kd * (
+                fid = self.corner_ids[c]
+                pos = pin.updateFramePlacement(self.model, data, fid).translation
+                vel = pin.getFrameVelocity(self.model, data, fid, lwa).linear
+                wb.contacts[c].acceleration[:] = pa + kp * (p + self.offsets[sw.foot, i] - pos) + kd * (
                     pv - vel
                 )
-        wb.set_tasks(self.tasks)  # refills fields["q"] in place
+        fields = wb.assemble()
         self.backend.update(**fields)
         sol = self.backend.solve()
         if sol.found:
