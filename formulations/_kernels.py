@@ -564,11 +564,14 @@ def wb_dynamics(
     dc: np.ndarray,
     n_dyn: int,
     tau_max: np.ndarray,
+    reg: float,
     Msym: np.ndarray,
     A: np.ndarray,
     b: np.ndarray,
     G: np.ndarray,
     h: np.ndarray,
+    P: np.ndarray,
+    q: np.ndarray,
 ) -> int:
     """The dynamics' and contacts' blocks of :class:`formulations.wbc.WholeBodyQP`.
 
@@ -577,7 +580,9 @@ def wb_dynamics(
     floating base only, the reduced formulation; nv: the full one, whose ``-S'`` columns
     are constant and not touched), the contact rows ``Jc dv - s = -dc`` and, when
     ``tau_max`` is not empty, G's first ``2 (nv - 6)`` rows
-    ``+-(M_a dv - J_a' f) <= tau_max -+ h_a``. Returns OK, or BAD on sizes that disagree.
+    ``+-(M_a dv - J_a' f) <= tau_max -+ h_a``; resets the accelerations' block of ``P`` to
+    ``reg I`` and all of ``q`` to zero (the tasks and contacts add to them). Returns OK, or BAD on sizes
+    that disagree.
     """
     nv = M.shape[0]
     nf = Jc.shape[0]
@@ -587,7 +592,11 @@ def wb_dynamics(
         return BAD
     if ntr != 0 and G.shape[0] < 2 * na:
         return BAD
+    q[:] = 0.0
     for r in range(nv):
+        for c in range(nv):
+            P[r, c] = 0.0
+        P[r, r] = reg
         for c in range(r, nv):
             Msym[r, c] = M[r, c]
             Msym[c, r] = M[r, c]

@@ -93,7 +93,9 @@ class WalkingParams:
             ``FORCE_WEIGHT / (m g)^2``, the same trade-off against the (mass-independent)
             acceleration tasks for every robot's weight.
         momentum_weight: the whole-body QP's angular-momentum task, relative to the CoM
-            task in ZMP terms (0: off; :class:`sims.walking_controller.SoleContactWBID`).
+            task in ZMP terms (0: off; :class:`sims.walking_controller.WalkingController`).
+        contacts: ``"corners"`` (four soft point contacts per sole) or ``"soles"`` (one
+            rigid 6-D contact per sole in its contact wrench cone).
         step_length: [m]; None: the walker's (:data:`sims.walking_plant.WALKERS`).
         step_duration: single plus double support [s]; None: the walker's.
         double_support: [s]; None: the walker's.
@@ -115,6 +117,7 @@ class WalkingParams:
     orientation_weight: float = 1.0
     force_weight: float | None = None
     momentum_weight: float = 1.0
+    contacts: str = "corners"
     step_length: float | None = None
     step_duration: float | None = None
     double_support: float | None = None
@@ -208,7 +211,7 @@ class HumanoidWalk(Scenario):
             r, w, self.plan, self.planner, gravity, self.Rg.T, q_stand,
             model.dof_damping[r.state_map.v_from_qvel], self.backend, self.settings, p.mu,
             zmp_margin=p.zmp_margin, weights=weights, feedback=p.feedback,
-            momentum_weight=p.momentum_weight,
+            momentum_weight=p.momentum_weight, contacts=p.contacts,
         )  # fmt: skip
         self.sink = 0.0  # on servos the plant starts from the position commands, unsettled
         if not self.servo:

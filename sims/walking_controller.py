@@ -45,7 +45,7 @@ import pinocchio as pin
 import solvers
 from formulations.footstep_plan import ZmpPlan, footstep_plan
 from formulations.wbc import ComTask, FrameTask, MomentumTask, PointContact, PostureTask
-from formulations.wbc import TorqueLimits, WholeBodyQP
+from formulations.wbc import SurfaceContact, TorqueLimits, WholeBodyQP
 from formulations.whole_body_id import TaskWeights
 from robots import Robot
 from sims.walking_com_planner import CartState, ComPlanner
@@ -233,6 +233,13 @@ class WalkingController:
         momentum_weight: the angular-momentum task's weight scaled to ZMP terms,
             ``w_L = momentum_weight w_com / (m zc)^2`` (module docstring; 0: off).
         contact_weight: weight of a stance corner's acceleration [1/(m/s^2)^2].
+        contacts: ``"corners"`` or ``"soles"``: one rigid :class:`SurfaceContact` per sole
+            (its wrench in the contact wrench cone of the corners' rectangle; in swing its
+            6-D acceleration follows the sole's trajectory, kept flat).
+
+    Raises:
+        ScenarioError: an unknown ``contacts`` or a plan period that is not a multiple
+            of the control period.
     """
 
     def __init__(
@@ -256,6 +263,7 @@ class WalkingController:
         feedback: bool = True,
         momentum_weight: float = 1.0,
         contact_weight: float = 1e3,
+        contacts: str = "corners",
     ) -> None:
         self.robot = robot
         self.walker = walker
@@ -282,19 +290,9 @@ class WalkingController:
         tasks = [self.com_task, self.base_task, self.posture_task]
         if w_l > 0.0:
             tasks.append(MomentumTask("angular", w_l, kd=self.gains.momentum))
-        contacts = [PointContact(c, mu, fz_min=0.02 * robot.mass, fz_max=1e3,
-                                 soft_weight=contact_weight, swing_weight=w.swing,
-                                 force_weight=w.force) for c in corners]  # fmt: skip
-        self.wbid = WholeBodyQP(self.model, tasks, contacts, [TorqueLimits(robot.torque_limits)],
-                                reg=w.reg)  # fmt: skip
-        self.corner_ids = [c.frame_id for c in contacts]
-        # P = J'J + diag > 0 by construction: skip the per-tick eigenvalue check
-        self.backend = solvers.get_backend(backend, settings=settings, check_psd=False)
-        self.backend.setup(self.wbid.problem)
-        self.swings = gait_schedule(plan)
-        self.base_rotation = np.asarray(base_rotation, dtype=float)
-        self.q_stand = q_stand.copy()
-        self.damping = np.asarray(damping, dtype=float)
+        if contacts not in ("corners", "soles"):
+            raise ScenarioError(f"unknown contacts {contacts!r}; valid: corners, soles")
+        self.soles = contacts == "soles"
         # corner offsets in the sole frame (flat soles)
         data = self.model.createData()
         pin.framesForwardKinematics(self.model, data, q_stand)
@@ -303,6 +301,27 @@ class WalkingController:
             sole = data.oMf[self.model.getFrameId(walker.sole_frames[k])]
             for i, c in enumerate(foot):
                 self.offsets[k, i] = sole.actInv(data.oMf[self.model.getFrameId(c)].translation)
+        if self.soles:  # the largest rectangle about the sole frame inside the corners
+            X, Y = np.abs(self.offsets[0, :, :2]).min(axis=0)
+            cts: list[PointContact | SurfaceContact] = [
+                SurfaceContact(f, X, Y, mu, fz_min=0.08 * robot.mass, fz_max=4e3,
+                               swing_weight=w.swing, force_weight=w.force)
+                for f in walker.sole_frames
+            ]  # fmt: skip
+        else:
+            cts = [PointContact(c, mu, fz_min=0.02 * robot.mass, fz_max=1e3,
+                                soft_weight=contact_weight, swing_weight=w.swing,
+                                force_weight=w.force) for c in corners]  # fmt: skip
+        self.wbid = WholeBodyQP(self.model, tasks, cts, [TorqueLimits(robot.torque_limits)],
+                                reg=w.reg)  # fmt: skip
+        self.contact_ids = [c.frame_id for c in cts]
+        # P = J'J + diag > 0 by construction: skip the per-tick eigenvalue check
+        self.backend = solvers.get_backend(backend, settings=settings, check_psd=False)
+        self.backend.setup(self.wbid.problem)
+        self.swings = gait_schedule(plan)
+        self.base_rotation = np.asarray(base_rotation, dtype=float)
+        self.q_stand = q_stand.copy()
+        self.damping = np.asarray(damping, dtype=float)
         self.stance = np.ones(8, dtype=bool)
         self.com_ref = np.zeros((2, 3))
         self.cart = CartState(np.zeros((2, 3)), np.zeros(2), np.zeros(2), True)
@@ -321,7 +340,7 @@ class WalkingController:
             t.acceleration[:] = 0.0
         for c in wb.contacts:
             c.acceleration[:] = 0.0
-        fields = wb.update(q, np.zeros(self.model.nv), active=np.ones(8, dtype=bool))
+        fields = wb.update(q, np.zeros(self.model.nv), active=np.ones(len(wb.contacts), bool))
         self.backend.update(**fields)
         sol = self.backend.solve()
         return wb.command(sol.x).tau if sol.found else np.zeros(wb.na)
@@ -332,6 +351,20 @@ class WalkingController:
         if self.swing_index < len(self.swings) and t >= self.swings[self.swing_index].t0:
             return self.swings[self.swing_index]
         return None
+
+    def _sole_swing(self, foot: int, p: np.ndarray, pv: np.ndarray, pa: np.ndarray, kp: float,
+                    kd: float) -> None:  # fmt: skip
+        """A swing sole's 6-D target (its slack is its local spatial acceleration): the
+        centre on the trajectory, the sole flat in the ground frame (PD, ``kp``, ``kd``)."""
+        model, data, fid = self.model, self.wbid.data, self.contact_ids[foot]
+        oMf = pin.updateFramePlacement(model, data, fid)
+        R = oMf.rotation
+        vel = pin.getFrameVelocity(model, data, fid, pin.LOCAL)
+        v_l, w_l = vel.linear, vel.angular
+        a_w = pa + kp * (p - oMf.translation) + kd * (pv - R @ v_l)
+        target = self.wbid.contacts[foot].acceleration
+        target[:3] = R.T @ a_w - np.cross(w_l, v_l)  # classical -> spatial
+        target[3:] = kp * pin.log3(R.T) - kd * w_l
 
     def step(
         self, tick: int, t: float, q: np.ndarray, v: np.ndarray, zmp_measured: np.ndarray
@@ -355,7 +388,7 @@ class WalkingController:
         self.stance[:] = True
         if sw is not None:
             self.stance[4 * sw.foot : 4 * sw.foot + 4] = False
-        wb.set_active(self.stance)
+        wb.set_active(self.stance[::4] if self.soles else self.stance)
         wb.dynamics(q, v)
         data = wb.data
         com, vcom = data.com[0], data.vcom[0]
@@ -375,16 +408,19 @@ class WalkingController:
         post = self.posture_task.acceleration
         np.multiply(pin.difference(self.model, q, self.q_stand)[6:], kp, out=post)
         post -= kd * v[6:]
-        for c, stance in zip(wb.contacts, self.stance, strict=True):
+        active = self.stance[::4] if self.soles else self.stance
+        for c, stance in zip(wb.contacts, active, strict=True):
             if stance:
                 c.acceleration[:] = 0.0
         if sw is not None:
             p, pv, pa = swing_point(sw, t + self.dt, self.walker.swing_height)
             kp, kd = g.swing
             lwa = pin.LOCAL_WORLD_ALIGNED
-            for i in range(4):
+            if self.soles:
+                self._sole_swing(sw.foot, p, pv, pa, kp, kd)
+            for i in range(0 if self.soles else 4):
                 c = 4 * sw.foot + i
-                fid = self.corner_ids[c]
+                fid = self.contact_ids[c]
                 pos = pin.updateFramePlacement(self.model, data, fid).translation
                 vel = pin.getFrameVelocity(self.model, data, fid, lwa).linear
                 wb.contacts[c].acceleration[:] = pa + kp * (p + self.offsets[sw.foot, i] - pos) + kd * (

@@ -95,13 +95,18 @@ class ComTask(Task):
 
     def __init__(self, weight: float | np.ndarray = 1.0, kp: float = 0.0, kd: float = 0.0) -> None:
         super().__init__(3, weight, kp, kd)
+        self._data: pin.Data | None = None
 
     def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
         """From ``computeAllTerms`` (``com``, ``vcom``, ``Jcom``) and ``centerOfMass`` (``acom``)."""
-        self.jacobian[...] = data.Jcom
-        np.subtract(data.com[0], self.reference, out=self.error)
-        self.rate[:] = data.vcom[0]
-        self.drift[:] = data.acom[0]
+        if data is not self._data:  # views alias Data's memory (each access builds a new one)
+            self._data = data
+            self._views = (data.Jcom, data.com[0], data.vcom[0], data.acom[0])
+        Jcom, com, vcom, acom = self._views
+        self.jacobian[...] = Jcom
+        np.subtract(com, self.reference, out=self.error)
+        self.rate[:] = vcom
+        self.drift[:] = acom
 
 
 class FrameTask(Task):
@@ -133,7 +138,6 @@ class FrameTask(Task):
         self._r0, self._r1 = self.MODES[mode]
         super().__init__(self._r1 - self._r0, weight, kp, kd, name=f"FrameTask({frame})")
         self.rotation_ref = np.eye(3)
-        self._J6 = np.zeros((6, 0))
         self.frame_id = -1
 
     def bind(self, model: pin.Model) -> None:
@@ -142,7 +146,6 @@ class FrameTask(Task):
             raise ProblemError(f"unknown frame {self.frame!r} for {self.name}", field="frame")
         self.frame_id = model.getFrameId(self.frame)
         super().bind(model)
-        self._J6 = np.zeros((6, model.nv))
 
     def set_placement(self, placement: pin.SE3) -> None:
         """Position and orientation reference from one placement."""
@@ -151,23 +154,19 @@ class FrameTask(Task):
             self.reference[:3] = placement.translation
 
     def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
-        """``getFrameJacobian`` and ``getFrameClassicalAcceleration`` (world aligned)."""
-        fid, J6 = self.frame_id, self._J6
-        J6[...] = pin.getFrameJacobian(model, data, fid, _LWA)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
-        oMf = data.oMf[fid]
-        R = oMf.rotation
+        """``getFrameJacobian`` and ``getFrameClassicalAcceleration``: world aligned for the
+        position, local for the orientation (whose angular acceleration is the same)."""
+        fid = self.frame_id
         k = 0
         if self._r0 == 0:
-            self.jacobian[:3] = J6[:3]
-            self.drift[:3] = acc.linear
-            np.subtract(oMf.translation, self.reference[:3], out=self.error[:3])
+            self.jacobian[:3] = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+            self.drift[:3] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
+            np.subtract(data.oMf[fid].translation, self.reference[:3], out=self.error[:3])
             k = 3
         if self._r1 == 6:
-            # angular rows in the local frame: R' J_ang, R' domega (R' dR/dt omega = 0)
-            np.matmul(R.T, J6[3:], out=self.jacobian[k:])
-            self.drift[k:] = R.T @ acc.angular
-            self.error[k:] = pin.log3(self.rotation_ref.T @ R)
+            self.jacobian[k:] = pin.getFrameJacobian(model, data, fid, _LOCAL)[3:]
+            self.drift[k:] = pin.getFrameAcceleration(model, data, fid, _LOCAL).angular
+            self.error[k:] = pin.log3(self.rotation_ref.T @ data.oMf[fid].rotation)
         np.matmul(self.jacobian, v, out=self.rate)
 
 

@@ -233,15 +233,11 @@ class WholeBodyQP(Formulation):
         for c in self.contacts:
             c.compute(model, data)
         status = _kernels.wb_dynamics(data.M, data.nle, self.Jc, self.dc, self.n_dyn,
-                                      self._tau_max, self._Msym, self._A, self._b, self._G,
-                                      self._h)  # fmt: skip
+                                      self._tau_max, self.reg, self._Msym, self._A, self._b,
+                                      self._G, self._h, self._P, self._q)  # fmt: skip
         if status != _kernels.OK:
             raise RuntimeError("WholeBodyQP's arrays no longer match the model")
-        Pv = self._Pv
-        Pv[...] = 0.0
-        np.fill_diagonal(Pv, self.reg)
-        qv = self._q
-        qv[:] = 0.0
+        Pv, qv = self._Pv, self._q
         for t in self.tasks:
             t.compute(model, data, q, v)
             t.add_cost(Pv, qv)
