@@ -8,7 +8,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install lint bench clean
+.PHONY: demo test install lint bench bench-peers clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -33,5 +33,15 @@ lint: $(STAMP)
 bench: $(STAMP)
 	for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
+# TSID in its own venv (pin 3.4 imports only with urdfdom 4.0.1 and tinyxml2 10.0.0)
+PEERS := .venv-peers
+$(PEERS)/bin/python:
+	$(PYTHON) -m venv $(PEERS)
+	$(PEERS)/bin/pip install --quiet tsid==1.7.1 pin==3.4.0 example-robot-data==4.3.0 \
+		eiquadprog==1.2.9 cmeel-urdfdom==4.0.1 cmeel-tinyxml2==10.0.0
+
+bench-peers: $(STAMP) $(PEERS)/bin/python
+	$(PY) bench/peers/run.py --tsid-python $(PEERS)/bin/python
+
 clean:
-	rm -rf $(VENV) .pytest_cache results
+	rm -rf $(VENV) $(PEERS) .pytest_cache results

@@ -581,8 +581,8 @@ def wb_dynamics(
     are constant and not touched), the contact rows ``Jc dv - s = -dc`` and, when
     ``tau_max`` is not empty, G's first ``2 (nv - 6)`` rows
     ``+-(M_a dv - J_a' f) <= tau_max -+ h_a``; resets the accelerations' block of ``P`` to
-    ``reg I`` and all of ``q`` to zero (the tasks and contacts add to them). Returns OK, or BAD on sizes
-    that disagree.
+    ``reg I`` and all of ``q`` to zero (the tasks and contacts add to them). Returns OK,
+    or BAD on sizes that disagree.
     """
     nv = M.shape[0]
     nf = Jc.shape[0]

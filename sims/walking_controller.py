@@ -44,8 +44,16 @@ import pinocchio as pin
 
 import solvers
 from formulations.footstep_plan import ZmpPlan, footstep_plan
-from formulations.wbc import ComTask, FrameTask, MomentumTask, PointContact, PostureTask
-from formulations.wbc import SurfaceContact, TorqueLimits, WholeBodyQP
+from formulations.wbc import (
+    ComTask,
+    FrameTask,
+    MomentumTask,
+    PointContact,
+    PostureTask,
+    SurfaceContact,
+    TorqueLimits,
+    WholeBodyQP,
+)
 from formulations.whole_body_id import TaskWeights
 from robots import Robot
 from sims.walking_com_planner import CartState, ComPlanner
@@ -409,9 +417,9 @@ class WalkingController:
         np.multiply(pin.difference(self.model, q, self.q_stand)[6:], kp, out=post)
         post -= kd * v[6:]
         active = self.stance[::4] if self.soles else self.stance
-        for c, stance in zip(wb.contacts, active, strict=True):
+        for contact, stance in zip(wb.contacts, active, strict=True):
             if stance:
-                c.acceleration[:] = 0.0
+                contact.acceleration[:] = 0.0
         if sw is not None:
             p, pv, pa = swing_point(sw, t + self.dt, self.walker.swing_height)
             kp, kd = g.swing
@@ -423,9 +431,8 @@ class WalkingController:
                 fid = self.contact_ids[c]
                 pos = pin.updateFramePlacement(self.model, data, fid).translation
                 vel = pin.getFrameVelocity(self.model, data, fid, lwa).linear
-                wb.contacts[c].acceleration[:] = pa + kp * (p + self.offsets[sw.foot, i] - pos) + kd * (
-                    pv - vel
-                )
+                target = pa + kp * (p + self.offsets[sw.foot, i] - pos) + kd * (pv - vel)
+                wb.contacts[c].acceleration[:] = target
         fields = wb.assemble()
         self.backend.update(**fields)
         sol = self.backend.solve()

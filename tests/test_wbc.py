@@ -64,9 +64,10 @@ def random_state(model: pin.Model, q0: np.ndarray, seed: int) -> tuple[np.ndarra
 
 
 def tasks_of_every_kind() -> list[Task]:
-    return [ComTask(), FrameTask("left_sole_link", "pose"), FrameTask("arm_left_7_link", "position"),
-            FrameTask("torso_2_link", "orientation"), PostureTask(q_ref=HALF_SITTING),
-            MomentumTask("linear"), MomentumTask("angular"), HeadLevel()]  # fmt: skip
+    return [ComTask(), FrameTask("left_sole_link", "pose"),
+            FrameTask("arm_left_7_link", "position"), FrameTask("torso_2_link", "orientation"),
+            PostureTask(q_ref=HALF_SITTING), MomentumTask("linear"), MomentumTask("angular"),
+            HeadLevel()]  # fmt: skip
 
 
 def measured(wb: WholeBodyQP, q: np.ndarray, v: np.ndarray) -> list[tuple[np.ndarray, ...]]:
@@ -143,9 +144,12 @@ def old_and_composed(seed: int, stance: tuple[bool, ...]) -> tuple[np.ndarray, n
     return taus[0], taus[1]
 
 
-@pytest.mark.parametrize("stance", [(True,) * 4, (True, False, True, True), (False, True, True, False)])
+STANCES = [(True,) * 4, (True, False, True, True), (False, True, True, False)]
+
+
+@pytest.mark.parametrize("stance", STANCES)
 @pytest.mark.parametrize("seed", [0, 1])
-def test_composed_qp_gives_todays_whole_body_id_torques(seed: int, stance: tuple[bool, ...]) -> None:
+def test_composed_qp_gives_todays_whole_body_id_torques(seed: int, stance: tuple[bool]) -> None:
     old, new = old_and_composed(seed, stance)
     np.testing.assert_allclose(new, old, atol=1e-6)
     assert np.abs(old).max() > 0.1  # torques, not zeros
@@ -309,3 +313,15 @@ def test_bad_inputs_raise_clear_errors() -> None:
         wb.set_active([True] * 3)
     with pytest.raises(ProblemError, match=r"q has shape \(3,\)"):
         wb.update(np.zeros(3), np.zeros(18))
+
+
+@pytest.mark.parametrize("formulation", ["reduced", "full"])
+def test_update_refills_the_same_problem_at_the_same_state(formulation: str) -> None:
+    """Nothing accumulates from tick to tick (every block is rewritten or constant)."""
+    wb = talos_problem(formulation, TALOS.effortLimit[6:].copy())
+    first = {k: np.array(getattr(wb.problem, k)) for k in ("P", "q", "G", "h", "A", "b")}
+    q, v = wb._state
+    for _ in range(3):
+        wb.update(q, v)
+    for k, a in first.items():
+        np.testing.assert_array_equal(getattr(wb.problem, k), a, err_msg=k)

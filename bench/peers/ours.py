@@ -15,8 +15,16 @@ from problems import COMMON, PROBLEMS, sway
 from worker import serve
 
 import solvers
-from formulations.wbc import ComTask, PointContact, PostureTask, SurfaceContact, TorqueLimits
-from formulations.wbc import WholeBodyQP
+from formulations.wbc import (
+    ComTask,
+    PointContact,
+    PostureTask,
+    SurfaceContact,
+    TorqueLimits,
+    WholeBodyQP,
+)
+
+BACKEND = "daqp"
 
 
 def main(name: str, formulation: str = "reduced") -> None:
@@ -38,7 +46,7 @@ def main(name: str, formulation: str = "reduced") -> None:
                      torque_weight=1e-9 if formulation == "full" else 0.0)  # fmt: skip
     wb.update(q, v)
     c0 = wb.data.com[0].copy()
-    backend = solvers.get_backend("daqp", settings="mid", check_psd=False)
+    backend = solvers.get_backend(BACKEND, settings="mid", check_psd=False)
     backend.setup(wb.problem)
     state = {"q": q, "v": v}
     dt = c["dt"]

@@ -44,8 +44,9 @@ class Peer:
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
                    MKL_NUM_THREADS="1", PYTHONPATH=str(ROOT) if name == "ours" else "")  # fmt: skip
         self.name = name
-        self.proc = subprocess.Popen([python, str(HERE / script), problem], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, text=True, env=env, cwd=HERE)  # fmt: skip
+        self.proc = subprocess.Popen([python, str(HERE / script), problem],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     env=env, cwd=HERE)  # fmt: skip
 
     def ask(self, line: str | None = None) -> dict:
         """Send ``line`` (if any) and read one JSON answer."""
@@ -79,8 +80,9 @@ def main() -> None:
     rows = []
     print(f"CPU: {cpu_name()}, {os.cpu_count()} logical CPUs; one BLAS thread per side; "
           f"{args.blocks} interleaved blocks of {args.ticks} ticks")  # fmt: skip
-    table = ["| problem | implementation | variables / equalities / inequalities | tick median [us] "
-             "(block range) | mean wall / CPU per tick [us] | vs TSID | CoM rms [mm] | max abs tau [N m] |",
+    table = ["| problem | implementation | variables / equalities / inequalities "
+             "| tick median [us] (block range) | mean wall / CPU per tick [us] | vs TSID "
+             "| CoM rms [mm] | max abs tau [N m] |",
              "|---|---|---|---:|---:|---:|---:|---:|"]  # fmt: skip
     for problem in args.problems.split(","):
         peers = [Peer("ours", sys.executable, "ours.py", problem),
@@ -105,7 +107,8 @@ def main() -> None:
             mean = statistics.median(r["mean_us"] for r in t)
             table.append(
                 f"| {problem} | {name} | {s['variables']} / {s['equalities']} / "
-                f"{s['inequalities']} | {med[name]:.0f} ({lo:.0f}-{hi:.0f}) | {mean:.0f} / {cpu:.0f} | "
+                f"{s['inequalities']} | {med[name]:.0f} ({lo:.0f}-{hi:.0f}) | "
+                f"{mean:.0f} / {cpu:.0f} | "
                 f"{med[name] / med['tsid']:.2f} | {stats[name]['com_rms_mm']:.3f} | "
                 f"{stats[name]['tau_abs_max']:.2f} |"
             )

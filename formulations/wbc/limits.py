@@ -54,7 +54,8 @@ class JointLimits:
     """
 
     def __init__(self, dt: float, q_min: np.ndarray | None = None,
-                 q_max: np.ndarray | None = None, v_max: np.ndarray | None = None) -> None:  # fmt: skip
+                 q_max: np.ndarray | None = None,
+                 v_max: np.ndarray | None = None) -> None:  # fmt: skip
         self.dt = positive("dt", dt)
         self._given = (q_min, q_max, v_max)
         self.q_min = self.q_max = self.v_max = np.zeros(0)

@@ -98,7 +98,7 @@ class ComTask(Task):
         self._data: pin.Data | None = None
 
     def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
-        """From ``computeAllTerms`` (``com``, ``vcom``, ``Jcom``) and ``centerOfMass`` (``acom``)."""
+        """From ``computeAllTerms`` (com, vcom, Jcom) and ``centerOfMass`` (acom)."""
         if data is not self._data:  # views alias Data's memory (each access builds a new one)
             self._data = data
             self._views = (data.Jcom, data.com[0], data.vcom[0], data.acom[0])

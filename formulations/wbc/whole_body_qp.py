@@ -100,7 +100,8 @@ class WholeBodyQP(Formulation):
         self.torque_weight = positive("torque_weight", torque_weight, allow_zero=True)
         if self.full and self.torque_weight == 0.0:
             raise ProblemError("the full formulation needs torque_weight > 0 (P must be "
-                               "positive definite on the torques)", field="torque_weight")  # fmt: skip
+                               "positive definite on the torques)",
+                               field="torque_weight")  # fmt: skip
         self.tasks, self.contacts = list(tasks), list(contacts)
         self.torque_limits: TorqueLimits | None = None
         self.joint_limits: JointLimits | None = None
@@ -153,7 +154,7 @@ class WholeBodyQP(Formulation):
                 self._ub[self.itau] = self.torque_limits.tau_max
         for r0, U, f0 in rows:
             self._G[ntr + r0 : ntr + r0 + U.shape[0], nv + f0 : nv + f0 + U.shape[1]] = U
-        self._fw = np.concatenate([np.full(c.k, c.force_weight) for c in self.contacts] or [[]])
+        self._fw = np.array([c.force_weight for c in self.contacts for _ in range(c.k)])
         np.fill_diagonal(self._P[self.if_, self.if_], self._fw)
         self._Tw = np.zeros((na, nv + nf)) if self.torque_weight > 0 and not self.full else None
         self._jl = (np.zeros(na), np.zeros(na))
@@ -256,8 +257,9 @@ class WholeBodyQP(Formulation):
             self._modes_written = False
         return fields
 
-    def update(self, q: np.ndarray, v: np.ndarray,
-               active: Sequence[bool] | np.ndarray | None = None) -> dict[str, np.ndarray]:  # fmt: skip
+    def update(
+        self, q: np.ndarray, v: np.ndarray, active: Sequence[bool] | np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         """Refill the QP for a state (and contact modes, if given).
 
         Returns:
