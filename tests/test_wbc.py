@@ -325,3 +325,18 @@ def test_update_refills_the_same_problem_at_the_same_state(formulation: str) -> 
         wb.update(q, v)
     for k, a in first.items():
         np.testing.assert_array_equal(getattr(wb.problem, k), a, err_msg=k)
+
+
+def test_sole_contacts_hold_talos_in_the_plant() -> None:
+    """Talos on one rigid 6-D contact per sole (``contacts="soles"``), MuJoCo's corner
+    spheres under it: standing 1 s, the plant's centre of pressure stays inside the soles
+    (the wrench cone's CoP rows hold in the plant) and the sole sensors agree with it."""
+    import sims
+
+    res = sims.run("humanoid-walk", controller="qp", duration=1.0, robot="talos", n_steps=2,
+                   contacts="soles")  # fmt: skip
+    m = res.metrics
+    assert res.status == "ok", res.reason
+    assert m["fell"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["zmp_outside_fraction"] == 0.0 and m["min_support_margin"] > 0.02
+    assert m["rms_zmp_check"] < 1e-3

@@ -10,7 +10,6 @@ import sys
 
 import example_robot_data
 import numpy as np
-import pinocchio as pin
 from problems import COMMON, PROBLEMS, sway
 from worker import serve
 
@@ -48,38 +47,23 @@ def main(name: str, formulation: str = "reduced") -> None:
     c0 = wb.data.com[0].copy()
     backend = solvers.get_backend(BACKEND, settings="mid", check_psd=False)
     backend.setup(wb.problem)
-    state = {"q": q, "v": v}
-    dt = c["dt"]
-
-    def tick(t: float) -> tuple[np.ndarray, np.ndarray]:
+    def tick(t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         dp, dvel, dacc = sway(p, t)
         com.reference[:] = c0 + dp
         com.velocity[:] = dvel
         com.acceleration[:] = dacc
-        backend.update(**wb.update(state["q"], state["v"]))
+        backend.update(**wb.update(q, v))
         sol = backend.solve()
         if not sol.found:
             raise SystemExit(f"QP failed: {sol.status}")
         cmd = wb.command(sol.x)
         return cmd.tau, cmd.dv
 
-    def integrate(dv: np.ndarray) -> None:
-        v = state["v"]
-        vm = v + 0.5 * dt * dv
-        state["v"] = v + dt * dv
-        state["q"] = pin.integrate(model, state["q"], dt * vm)
-
-    def com_now() -> np.ndarray:
-        return pin.centerOfMass(model, wb.data, state["q"])
-
-    def com_ref(t: float) -> np.ndarray:
-        return c0 + sway(p, t)[0]
-
     P, A, G = wb.problem.P, wb.problem.A, wb.problem.G
     fixed = int(np.sum(wb.problem.lb == wb.problem.ub))
     sizes = {"variables": P.shape[0] - fixed, "equalities": A.shape[0],
              "inequalities": 0 if G is None else G.shape[0], "fixed_eliminated": fixed}  # fmt: skip
-    serve(sizes, tick, integrate, com_now, com_ref, dt, c["warmup"])
+    serve(sizes, tick, model, q, p, c0)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ import sys
 
 import example_robot_data
 import numpy as np
-import pinocchio as pin
 from problems import COMMON, PROBLEMS, sway
 from worker import serve
 
@@ -78,36 +77,21 @@ def main(name: str) -> None:
     solver.resize(form.nVar, form.nEq, form.nIn)
     c0 = robot.com(data).copy()
     sample = tsid.TrajectorySample(3)
-    state = {"q": q, "v": v}
-    dt = c["dt"]
-
-    def tick(t: float) -> tuple[np.ndarray, np.ndarray]:
+    def tick(t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         dp, dvel, dacc = sway(p, t)
         sample.value(c0 + dp)
         sample.derivative(np.array(dvel))
         sample.second_derivative(np.array(dacc))
         com_task.setReference(sample)
-        hqp = form.computeProblemData(t, state["q"], state["v"])
+        hqp = form.computeProblemData(t, q, v)
         sol = solver.solve(hqp)
         if sol.status != 0:
             raise SystemExit(f"TSID QP failed: {sol.status}")
         return form.getActuatorForces(sol), form.getAccelerations(sol)
 
-    def integrate(dv: np.ndarray) -> None:
-        v = state["v"]
-        vm = v + 0.5 * dt * dv
-        state["v"] = v + dt * dv
-        state["q"] = pin.integrate(model, state["q"], dt * vm)
-
-    def com_now() -> np.ndarray:
-        return pin.centerOfMass(model, model.createData(), state["q"])
-
-    def com_ref(t: float) -> np.ndarray:
-        return c0 + sway(p, t)[0]
-
     keep += [robot, com_task, post, ps, bounds, solver, sample]
     sizes = {"variables": form.nVar, "equalities": form.nEq, "inequalities": form.nIn}
-    serve(sizes, tick, integrate, com_now, com_ref, dt, c["warmup"])
+    serve(sizes, tick, model, q, p, c0)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """The line protocol of a peer process: ``run N`` (N ticks, timed), ``stats``, ``quit``.
 
-A side implements ``tick(t) -> (tau, dv)`` and ``com() -> (3,)``; :func:`serve` owns the
-time, the state integration and the timing (wall and CPU time of each tick only).
+A side implements ``tick(t, q, v) -> (tau, dv)``; :func:`serve` owns the time, the state
+(semi-implicit Euler of the QP's accelerations, no physics), the CoM tracking record and
+the timing (wall and CPU time of each tick only).
 """
 
 from __future__ import annotations
@@ -13,31 +14,38 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
+from problems import COMMON, sway
+
+Tick = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
-def serve(sizes: dict, tick: Callable[[float], tuple[np.ndarray, np.ndarray]],
-          integrate: Callable[[np.ndarray], None], com: Callable[[], np.ndarray],
-          com_ref: Callable[[float], np.ndarray], dt: float, warmup: int) -> None:  # fmt: skip
-    """Answer the orchestrator on stdin / stdout until ``quit``."""
+def serve(sizes: dict, tick: Tick, model: pin.Model, q: np.ndarray, problem: dict,
+          c0: np.ndarray) -> None:  # fmt: skip
+    """Answer the orchestrator on stdin / stdout until ``quit`` (``c0``: the initial CoM)."""
+    dt, data = COMMON["dt"], model.createData()
+    v = np.zeros(model.nv)
     k = 0
     err2, n, tau_max, cpu = 0.0, 0, 0.0, 0.0
 
     def step() -> float:
-        nonlocal k, err2, n, tau_max, cpu
+        nonlocal k, err2, n, tau_max, cpu, q, v
         t = k * dt
-        c0, t0 = time.process_time(), time.perf_counter()
-        tau, dv = tick(t)
+        c_start, t0 = time.process_time(), time.perf_counter()
+        tau, dv = tick(t, q, v)
         el = time.perf_counter() - t0
-        cpu += time.process_time() - c0
-        integrate(dv)
+        cpu += time.process_time() - c_start
+        vm = v + 0.5 * dt * dv
+        v = v + dt * dv
+        q = pin.integrate(model, q, dt * vm)
         k += 1
-        e = com() - com_ref(k * dt)
+        e = pin.centerOfMass(model, data, q) - (c0 + sway(problem, k * dt)[0])
         err2 += float(e @ e)
         n += 1
         tau_max = max(tau_max, float(np.max(np.abs(tau))))
         return el
 
-    for _ in range(warmup):
+    for _ in range(COMMON["warmup"]):
         step()
     print(json.dumps({"ready": sizes}), flush=True)
     for line in sys.stdin:
