@@ -7,7 +7,7 @@ Per tick (1 kHz):
    ``qd_d`` from the foot and trunk velocities through the leg Jacobians, ``qdd_d`` by a
    backward difference;
 2. the nominal command ``tau_0`` is the whole-body QP of
-   :class:`formulations.WholeBodyID` (friction pyramids, torque limits, stance/swing by
+   :class:`formulations.wbc.WholeBodyQP` (friction pyramids, torque limits, stance/swing by
    bounds) with PD task accelerations plus feed-forward on the CoM, trunk orientation,
    swing feet and posture; it plays the role of ``Y K0 + K r`` in (8) of
    000_98b9b23efc42d050.txt: feed-forward from the nominal model and feedback;
@@ -39,7 +39,9 @@ import numpy as np
 import pinocchio as pin
 
 import solvers
-from formulations import RobustClfQP, Tasks, TaskWeights, WholeBodyID
+from formulations import RobustClfQP, TaskWeights
+from formulations.wbc import ComTask, FrameTask, PointContact, PostureTask, TorqueLimits
+from formulations.wbc import WholeBodyQP
 from robots import Robot
 from sims import quadruped_kernels as _k
 from sims.quadruped_gait import BodyFootReference
@@ -173,14 +175,20 @@ class QuadrupedController:
         self.bounds = bounds
         self.period = period
         self.mu = mu
-        self.wbid = WholeBodyID(
-            model, robot.contact_frames, mu=mu, fz_min=0.5,
-            weights=weights or TaskWeights(posture=1e-2, swing=10.0),
-        )
+        w = weights or TaskWeights(posture=1e-2, swing=10.0)
+        # the task accelerations come from the kernel below (kp = kd = 0 in the tasks); a
+        # swing foot's acceleration is its contact's slack target
+        self._com_task, self._base_task = ComTask(w.com), FrameTask(model.frames[1].name,
+                                                                     "orientation", w.orientation)
+        self._post_task = PostureTask(w.posture)
+        contacts = [PointContact(f, mu, fz_min=0.5, fz_max=1e3, swing_weight=w.swing,
+                                 force_weight=w.force) for f in robot.contact_frames]  # fmt: skip
+        self.wbid = WholeBodyQP(model, [self._com_task, self._base_task, self._post_task],
+                                contacts, [TorqueLimits()], reg=w.reg)  # fmt: skip
         self.backend = solvers.get_backend(backend, settings=settings)
         self.nv, self.na, self.nc = model.nv, model.nv - 6, len(robot.contact_frames)
         self.backend.setup(solvers.QP(self.wbid.problem, check_psd=False))
-        self.fids = list(self.wbid.frame_ids)
+        self.fids = [c.frame_id for c in contacts]
         self.limits = np.asarray(robot.torque_limits, dtype=float)
         self.ikdata = model.createData()
         self.rdata = model.createData()
@@ -207,11 +215,9 @@ class QuadrupedController:
         self._prev = np.zeros(self.na + 7)
         self._a = np.zeros(self.nv)
         self._zero_na = np.zeros(self.na)
-        self._zero_tasks = self.wbid.zero_tasks()
-        self._acom, self._aori = np.zeros(3), np.zeros(3)
-        self._apost = np.zeros(self.na)
-        self._swing = np.zeros((self.nc, 3))
-        self._tasks = Tasks(self._acom, self._aori, self._apost, self._swing)
+        self._acom, self._aori = self._com_task.acceleration, self._base_task.acceleration
+        self._apost = self._post_task.acceleration
+        self._swing = self.wbid.contact_targets.reshape(self.nc, 3)
         self._errs = np.zeros((4, self.na))  # e, e_dot, desired joint acc., r
         self._swing_pos = np.zeros((self.nc, 3))
         self._swing_vel = np.zeros((self.nc, 3))
@@ -295,7 +301,8 @@ class QuadrupedController:
             self._views_of = data
             self._wb_com, self._wb_vcom = data.com[0], data.vcom[0]
         stance = ref.stance
-        fields = wb.update(q, v, self._zero_tasks, stance)
+        wb.set_active(stance)
+        wb.dynamics(q, v)
         if not stance.all():
             sp, sv, lwa = self._swing_pos, self._swing_vel, pin.LOCAL_WORLD_ALIGNED
             for i, fid in enumerate(self.fids):
@@ -313,7 +320,7 @@ class QuadrupedController:
             R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
             Rd = pin.Quaternion(qd[6], qd[3], qd[4], qd[5]).toRotationMatrix()
             a_ori += self.g.kp_body * pin.log3(R.T @ Rd)
-        wb.set_tasks(self._tasks)  # refills fields["q"] in place
+        fields = wb.assemble()
         self.backend.update(**fields)
         sol = self.backend.solve()
         solve_time, iterations = sol.solve_time, max(sol.iterations, 0)
@@ -335,7 +342,7 @@ class QuadrupedController:
         else:
             e_j, ed_j, acc_j, r = errs
             a = self._a
-            a[:6] = cmd.vdot[:6]
+            a[:6] = cmd.dv[:6]
             np.add(acc_j, self.g.Lambda * ed_j, out=a[6:])
             Y = self.regressor(q, v, a, stance)
             if self.clf is None:
@@ -353,7 +360,7 @@ class QuadrupedController:
                 clf_failed = not ok
                 u_rho = tau_f - tau0
                 _k.clip_torque(tau0, u_rho, u_d, self.limits, tau)
-        return ControlOutput(tau, tau0, u_rho, u_d, cmd.forces, qd[7:].copy(), True,
+        return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
                              sol.status.value, iterations, solve_time, clf_failed,
                              rp, rd)  # fmt: skip
 

@@ -64,10 +64,12 @@ def random_state(model: pin.Model, q0: np.ndarray, seed: int) -> tuple[np.ndarra
 
 
 def tasks_of_every_kind() -> list[Task]:
-    return [ComTask(), FrameTask("left_sole_link", "pose"),
-            FrameTask("arm_left_7_link", "position"), FrameTask("torso_2_link", "orientation"),
-            PostureTask(q_ref=HALF_SITTING), MomentumTask("linear"), MomentumTask("angular"),
-            HeadLevel()]  # fmt: skip
+    gains = {"kp": 1.0, "kd": 1.0}  # the built-in tasks fill error and rate only when used
+    return [ComTask(**gains), FrameTask("left_sole_link", "pose", **gains),
+            FrameTask("arm_left_7_link", "position", **gains),
+            FrameTask("torso_2_link", "orientation", **gains),
+            PostureTask(q_ref=HALF_SITTING, **gains), MomentumTask("linear", kd=1.0),
+            MomentumTask("angular", kd=1.0), HeadLevel(**gains)]  # fmt: skip
 
 
 def measured(wb: WholeBodyQP, q: np.ndarray, v: np.ndarray) -> list[tuple[np.ndarray, ...]]:

@@ -43,8 +43,8 @@ class Task(ABC):
     Attributes:
         jacobian: (dim, nv) ``J`` (filled by :meth:`compute`).
         drift: (dim,) ``dJ v``.
-        error: (dim,) ``e = y - y_ref``.
-        rate: (dim,) ``J v`` (measured rate).
+        error: (dim,) ``e = y - y_ref`` (built-in tasks fill it only with ``kp > 0``).
+        rate: (dim,) ``J v`` (measured rate; :class:`FrameTask` only with ``kd > 0``).
         reference: (dim,) ``y_ref`` where the task has a vector reference.
         velocity: (dim,) ``v_ref``.
         acceleration: (dim,) ``a_ref`` (feedforward).
@@ -104,9 +104,9 @@ class ComTask(Task):
             self._views = (data.Jcom, data.com[0], data.vcom[0], data.acom[0])
         Jcom, com, vcom, acom = self._views
         self.jacobian[...] = Jcom
+        self.drift[:] = acom
         np.subtract(com, self.reference, out=self.error)
         self.rate[:] = vcom
-        self.drift[:] = acom
 
 
 class FrameTask(Task):
@@ -161,13 +161,18 @@ class FrameTask(Task):
         if self._r0 == 0:
             self.jacobian[:3] = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
             self.drift[:3] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
-            np.subtract(data.oMf[fid].translation, self.reference[:3], out=self.error[:3])
             k = 3
         if self._r1 == 6:
             self.jacobian[k:] = pin.getFrameJacobian(model, data, fid, _LOCAL)[3:]
             self.drift[k:] = pin.getFrameAcceleration(model, data, fid, _LOCAL).angular
-            self.error[k:] = pin.log3(self.rotation_ref.T @ data.oMf[fid].rotation)
-        np.matmul(self.jacobian, v, out=self.rate)
+        if self.kp > 0.0:  # the error only feeds the PD law (Pinocchio's calls cost here)
+            oMf = data.oMf[fid]
+            if k:
+                np.subtract(oMf.translation, self.reference[:3], out=self.error[:3])
+            if self._r1 == 6:
+                self.error[k:] = pin.log3(self.rotation_ref.T @ oMf.rotation)
+        if self.kd > 0.0:
+            np.matmul(self.jacobian, v, out=self.rate)
 
 
 class PostureTask(Task):
@@ -195,8 +200,9 @@ class PostureTask(Task):
         self.q_ref = array("PostureTask q_ref", self.q_ref, (model.nq,)).copy()
 
     def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
-        """The joint error by ``pinocchio.difference`` (joints of any kind)."""
-        self.error[:] = pin.difference(model, self.q_ref, q)[6:]
+        """The joint error by ``pinocchio.difference`` (joints of any kind; with ``kp > 0``)."""
+        if self.kp > 0.0:
+            self.error[:] = pin.difference(model, self.q_ref, q)[6:]
         self.rate[:] = v[6:]
 
     def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:

@@ -174,6 +174,12 @@ class WholeBodyQP(Formulation):
         """The QP (arrays owned by this object, refilled by :meth:`update`)."""
         return self._problem
 
+    @property
+    def contact_targets(self) -> np.ndarray:
+        """(nf,) every contact's slack target (:attr:`Contact.acceleration` of each, stacked;
+        writable in place)."""
+        return self._sref
+
     # -- contact modes ------------------------------------------------------------------
     def set_active(self, active: Sequence[bool] | np.ndarray) -> bool:
         """Switch the contacts (one flag each); True if a mode changed (then the next
