@@ -40,8 +40,14 @@ import pinocchio as pin
 
 import solvers
 from formulations import RobustClfQP, TaskWeights
-from formulations.wbc import ComTask, FrameTask, PointContact, PostureTask, TorqueLimits
-from formulations.wbc import WholeBodyQP
+from formulations.wbc import (
+    ComTask,
+    FrameTask,
+    PointContact,
+    PostureTask,
+    TorqueLimits,
+    WholeBodyQP,
+)
 from robots import Robot
 from sims import quadruped_kernels as _k
 from sims.quadruped_gait import BodyFootReference
