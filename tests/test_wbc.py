@@ -342,3 +342,18 @@ def test_sole_contacts_hold_talos_in_the_plant() -> None:
     assert m["fell"] == 0.0 and m["fallbacks"] == 0.0
     assert m["zmp_outside_fraction"] == 0.0 and m["min_support_margin"] > 0.02
     assert m["rms_zmp_check"] < 1e-3
+
+
+@pytest.mark.parametrize("formulation", ["reduced", "full"])
+def test_cvxpy_form_reaches_the_same_optimum(formulation: str) -> None:
+    wb = talos_problem(formulation, np.maximum(0.5 * np.abs(TALOS.effortLimit[6:]), 1.0))
+    wb.set_active([True, False])
+    wb.contacts[1].acceleration[:] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]  # lift the swing sole
+    q, v = wb._state
+    wb.update(q, v)
+    form = wb.cvxpy_form()
+    form.problem.solve(solver="CLARABEL")
+    a, b = wb.command(solve(wb).x), wb.command(np.asarray(form.x.value))
+    scale = np.abs(a.tau).max()
+    np.testing.assert_allclose(b.tau, a.tau, atol=1e-4 * scale)
+    np.testing.assert_allclose(b.dv, a.dv, atol=1e-4 * np.abs(a.dv).max())

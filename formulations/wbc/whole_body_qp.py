@@ -36,6 +36,7 @@ import qpsolvers
 
 from formulations import _kernels
 from formulations._checks import array, positive
+from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
 from formulations.wbc.contacts import Contact
 from formulations.wbc.limits import JointLimits, TorqueLimits
@@ -312,3 +313,51 @@ class WholeBodyQP(Formulation):
             tau += self.data.nle[6:]
             tau -= f @ self.Jc[:, 6:]
         return WholeBodySolution(tau, dv, [f[a:b] for a, b in self._fslices])
+
+    def cvxpy_form(self) -> CvxpyForm:
+        """The last update's QP in cvxpy, written with the dynamics' and the tasks' names.
+
+        Parameters (values of the last :meth:`update`): ``M``, ``h``, ``Jc``, ``dJc_v``
+        and per task ``J_<i>``, ``r_<i>`` (``drift - a*``); weights, bounds and the
+        contacts' modes are numbers.
+        """
+        import cvxpy as cp
+
+        nv, na, nf = self.nv, self.na, self.nf
+        dv, f, s = cp.Variable(nv, name="dv"), cp.Variable(nf, name="f"), cp.Variable(nf, name="s")
+        M = cp.Parameter((nv, nv), name="M", value=self._Msym.copy())
+        h = cp.Parameter(nv, name="h", value=self.data.nle.copy())
+        Jc = cp.Parameter((nf, nv), name="Jc", value=self.Jc.copy())
+        dJc_v = cp.Parameter(nf, name="dJc_v", value=self.dc.copy())
+        params = {"M": M, "h": h, "Jc": Jc, "dJc_v": dJc_v}
+        cost = self.reg * cp.sum_squares(dv) + cp.sum_squares(cp.multiply(np.sqrt(self._fw), f))
+        cost += cp.sum_squares(cp.multiply(np.sqrt(self._ws), s - self._sref))
+        for i, t in enumerate(self.tasks):
+            desired = t.acceleration - t.kp * t.error - t.kd * (t.rate - t.velocity)
+            J = params[f"J_{i}"] = cp.Parameter(t.jacobian.shape, name=f"J_{i}",
+                                                value=t.jacobian.copy())  # fmt: skip
+            r = params[f"r_{i}"] = cp.Parameter(t.dim, name=f"r_{i}", value=t.drift - desired)
+            cost += cp.sum_squares(cp.multiply(np.sqrt(t.weight), J @ dv + r))
+        tau = M[6:] @ dv + h[6:] - Jc[:, 6:].T @ f
+        lo, hi = np.maximum(self._lb[:nv], -1e30), np.minimum(self._ub[:nv], 1e30)
+        cons = [Jc @ dv + dJc_v == s, dv >= lo, dv <= hi]
+        if self.full:
+            tau = cp.Variable(na, name="tau")
+            cons.append(M @ dv + h == Jc.T @ f + cp.hstack([np.zeros(6), tau]))
+        else:
+            cons.append(M[:6] @ dv + h[:6] == Jc[:, :6].T @ f)  # floating-base rows only
+        if self.torque_weight > 0:
+            cost += self.torque_weight * cp.sum_squares(tau)
+        if self.torque_limits is not None:
+            cons.append(cp.abs(tau) <= self.torque_limits.tau_max)
+        for c, (f0, _, _) in zip(self.contacts, self._layout, strict=True):
+            fc, sc = f[f0 : f0 + c.k], s[f0 : f0 + c.k]
+            if not c.active:
+                cons.append(fc == 0)
+                continue
+            cons += [c.friction_rows() @ fc <= 0, fc[c.normal_index] >= c.fz_min,
+                     fc[c.normal_index] <= c.fz_max]  # fmt: skip
+            if c.soft_weight is None:
+                cons.append(sc == 0)
+        x = cp.hstack([dv, f, s] + ([tau] if self.full else []))
+        return CvxpyForm(cp.Problem(cp.Minimize(0.5 * cost), cons), x, params)
