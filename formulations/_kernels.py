@@ -623,3 +623,17 @@ def wb_dynamics(
         h[r] = tau_max[r] - nle[6 + r]
         h[na + r] = tau_max[r] + nle[6 + r]
     return OK
+
+
+@numba.njit(cache=True)
+def wb_torques(Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, x: np.ndarray,
+               tau: np.ndarray) -> None:  # fmt: skip
+    """Reduced formulation: ``tau = M_a dv + h_a - J_a' f`` from ``x = (dv, f, ...)``."""
+    nv, nf = Msym.shape[0], Jc.shape[0]
+    for r in range(nv - 6):
+        acc = nle[6 + r]
+        for c in range(nv):
+            acc += Msym[6 + r, c] * x[c]
+        for j in range(nf):
+            acc -= Jc[j, 6 + r] * x[nv + j]
+        tau[r] = acc

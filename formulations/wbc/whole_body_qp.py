@@ -309,9 +309,8 @@ class WholeBodyQP(Formulation):
         if self.full:
             tau = np.array(x[self.itau])
         else:
-            tau = self._Msym[6:] @ dv
-            tau += self.data.nle[6:]
-            tau -= f @ self.Jc[:, 6:]
+            tau = np.empty(self.na)
+            _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, tau)
         return WholeBodySolution(tau, dv, [f[a:b] for a, b in self._fslices])
 
     def cvxpy_form(self) -> CvxpyForm:
