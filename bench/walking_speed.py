@@ -1,10 +1,11 @@
 """Speed of preview-ZMP walking (001): real-time factor of level walking per robot and planner.
 
 Run: ``.venv/bin/python bench/walking_speed.py [--duration S] [--robots minihumanoid talos]
-[--repeat N]``. Prints one row per robot x planner x backend: status, simulated time, wall
-time, real-time factor (simulated / wall), median and p95 controller time per 1 ms tick,
-and the ZMP tracking error, as a long-format CSV on stdout; with ``--repeat N`` the fastest
-of N runs (on a shared machine the others measure the neighbours' load). The walk has
+[--repeat N] [--contacts corners soles]``. Prints one row per robot x planner x contacts:
+status, simulated time, wall time, real-time factor (simulated / wall), median and p95
+controller time per 1 ms tick, and the ZMP tracking error, as a long-format CSV on
+stdout; with ``--repeat N`` the fastest of N runs (on a shared machine the others
+measure the neighbours' load). The walk has
 ``--n-steps`` steps (4), of 0.6 s on minihumanoid and 0.8 s on talos (CoM plan at T = 10
 and 5 ms), after a stand of 0.5 and 1.2 s. BLAS is pinned to one thread: on a
 loaded 2-core machine a multithreaded BLAS made one 1300 x 481 matrix-vector product
@@ -26,7 +27,7 @@ import sys  # noqa: E402
 import sims  # noqa: E402
 import solvers  # noqa: E402
 
-FIELDS = ("robot", "planner", "backend", "status", "simulated_time", "wall_time",
+FIELDS = ("robot", "planner", "contacts", "backend", "status", "simulated_time", "wall_time",
           "realtime_factor", "compute_time_median", "compute_time_p95", "rms_zmp_error_x",
           "rms_zmp_error_y", "fell")  # fmt: skip
 
@@ -40,6 +41,8 @@ def main() -> None:
     ap.add_argument("--backend", default="daqp")
     ap.add_argument("--repeat", type=int, default=1, help="runs per row; the fastest is kept")
     ap.add_argument("--n-steps", type=int, default=4)
+    ap.add_argument("--contacts", nargs="+", default=["corners"],
+                    help="sole contacts of the whole-body QP: corners and / or soles")
     args = ap.parse_args()
     print(f"# {platform.processor() or platform.machine()}, python {platform.python_version()}, "
           f"{args.backend} {solvers.version(args.backend)}", file=sys.stderr)  # fmt: skip
@@ -47,18 +50,20 @@ def main() -> None:
     out.writeheader()
     for robot in args.robots:
         for planner in args.planners:
-            runs = [
-                sims.run("humanoid-walk", controller=planner, backend=args.backend,
-                         duration=args.duration, robot=robot, n_steps=args.n_steps)
-                for _ in range(max(args.repeat, 1))
-            ]  # fmt: skip
-            res = max(runs, key=lambda r: r.metrics.get("realtime_factor", 0.0))
-            m = res.metrics
-            row = {"robot": robot, "planner": planner, "backend": args.backend,
-                   "status": res.status}  # fmt: skip
-            row.update({k: f"{m.get(k, float('nan')):.4g}" for k in FIELDS[4:]})
-            out.writerow(row)
-            sys.stdout.flush()
+            for contacts in args.contacts:
+                runs = [
+                    sims.run("humanoid-walk", controller=planner, backend=args.backend,
+                             duration=args.duration, robot=robot, n_steps=args.n_steps,
+                             contacts=contacts)
+                    for _ in range(max(args.repeat, 1))
+                ]  # fmt: skip
+                res = max(runs, key=lambda r: r.metrics.get("realtime_factor", 0.0))
+                m = res.metrics
+                row = {"robot": robot, "planner": planner, "contacts": contacts,
+                       "backend": args.backend, "status": res.status}  # fmt: skip
+                row.update({k: f"{m.get(k, float('nan')):.4g}" for k in FIELDS[5:]})
+                out.writerow(row)
+                sys.stdout.flush()
 
 
 if __name__ == "__main__":
