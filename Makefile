@@ -8,7 +8,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install lint bench bench-peers clean
+.PHONY: demo test install lint bench clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -30,10 +30,8 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy workbench robots formulations solvers sims
 
-bench: $(STAMP)
-	for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
-
 # TSID in its own venv (pin 3.4 imports only with urdfdom 4.0.1 and tinyxml2 10.0.0)
+.PHONY: bench-peers
 PEERS := .venv-peers
 $(PEERS)/bin/python:
 	$(PYTHON) -m venv $(PEERS)
@@ -43,5 +41,8 @@ $(PEERS)/bin/python:
 bench-peers: $(STAMP) $(PEERS)/bin/python
 	$(PY) bench/peers/run.py --tsid-python $(PEERS)/bin/python
 
+bench: $(STAMP)
+	for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
 clean:
-	rm -rf $(VENV) $(PEERS) .pytest_cache results
+	rm -rf $(VENV) .pytest_cache results
