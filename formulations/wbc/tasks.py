@@ -1,0 +1,241 @@
+"""Whole-body tasks: each gives an error, a Jacobian and a drift, weighted in one QP.
+
+A task is a quantity ``y(q)`` (or, for momentum, ``y(q, v)``) whose rate is ``J v`` and
+whose second derivative is ``J dv + drift`` (``drift = dJ v``). The QP of
+:class:`formulations.wbc.WholeBodyQP` adds ``1/2 |J dv + drift - a*|^2_W`` with the desired
+acceleration of a PD law around the task's reference::
+
+    a* = a_ref - kp e - kd (J v - v_ref),   e = y - y_ref
+
+(``-`` taken on the manifold for orientations and configurations). A user's task is one
+subclass that fills :attr:`Task.jacobian`, :attr:`Task.drift`, :attr:`Task.error` and
+:attr:`Task.rate` in :meth:`Task.compute` (``tests/test_wbc_user_task.py`` keeps a head
+level). The whole-body QP calls :meth:`Task.compute` after Pinocchio's
+``computeAllTerms`` and ``centerOfMass`` at the acceleration level on its ``data``, so
+``data`` holds ``M``, the joint Jacobians, ``Jcom``, ``Ag`` and the joints' accelerations
+at ``dv = 0`` (``data.a``): a task reads what it needs from there.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import pinocchio as pin
+
+from formulations import _kernels
+from formulations._checks import array, positive
+from workbench.errors import ProblemError
+
+_LWA, _LOCAL = pin.LOCAL_WORLD_ALIGNED, pin.LOCAL
+
+
+class Task(ABC):
+    """One weighted least-squares term on the accelerations.
+
+    Args:
+        dim: the task's dimension.
+        weight: scalar or (dim,) weights ``W`` (diagonal).
+        kp: stiffness [1/s^2] of the PD law on the error.
+        kd: damping [1/s] of the PD law on the rate.
+        name: a label.
+
+    Attributes:
+        jacobian: (dim, nv) ``J`` (filled by :meth:`compute`).
+        drift: (dim,) ``dJ v``.
+        error: (dim,) ``e = y - y_ref`` (built-in tasks fill it only with ``kp > 0``).
+        rate: (dim,) ``J v`` (measured rate; :class:`FrameTask` only with ``kd > 0``).
+        reference: (dim,) ``y_ref`` where the task has a vector reference.
+        velocity: (dim,) ``v_ref``.
+        acceleration: (dim,) ``a_ref`` (feedforward).
+    """
+
+    def __init__(self, dim: int, weight: float | np.ndarray, kp: float = 0.0, kd: float = 0.0,
+                 name: str = "") -> None:  # fmt: skip
+        self.dim = int(dim)
+        self.name = name or type(self).__name__
+        self.weight = np.broadcast_to(np.asarray(weight, dtype=float), (self.dim,)).copy()
+        if not np.isfinite(self.weight).all() or (self.weight < 0).any():
+            raise ProblemError(f"{self.name}: weights must be finite and >= 0", field="weight")
+        self.kp = positive(f"{self.name} kp", kp, allow_zero=True)
+        self.kd = positive(f"{self.name} kd", kd, allow_zero=True)
+        self.reference = np.zeros(self.dim)
+        self.velocity = np.zeros(self.dim)
+        self.acceleration = np.zeros(self.dim)
+        self.error = np.zeros(self.dim)
+        self.rate = np.zeros(self.dim)
+        self.drift = np.zeros(self.dim)
+        self.jacobian = np.zeros((self.dim, 0))
+
+    def bind(self, model: pin.Model) -> None:
+        """Allocate for ``model`` and check the task fits it (the QP calls this once)."""
+        self.jacobian = np.zeros((self.dim, model.nv))
+
+    def set_reference(self, position: object = None, velocity: object = None,
+                      acceleration: object = None) -> None:  # fmt: skip
+        """Set ``y_ref``, ``v_ref``, ``a_ref`` (those given), in place."""
+        for name, value, out in (("position", position, self.reference),
+                                 ("velocity", velocity, self.velocity),
+                                 ("acceleration", acceleration, self.acceleration)):  # fmt: skip
+            if value is not None:
+                out[:] = array(f"{self.name} {name}", value, out.shape)
+
+    @abstractmethod
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """Fill ``jacobian``, ``drift``, ``error`` and ``rate`` at ``(q, v)`` (see module)."""
+
+    def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:
+        """Add ``J' W J`` to ``P`` (nv, nv) and ``J' W (drift - a*)`` to ``q`` (nv,)."""
+        _kernels.wb_task_cost(self.jacobian, self.weight, self.drift, self.error, self.rate,
+                              self.velocity, self.acceleration, self.kp, self.kd, P, q)  # fmt: skip
+
+
+class ComTask(Task):
+    """The centre of mass [m] in the world frame: ``J = Jcom``, ``drift = acom(dv = 0)``."""
+
+    def __init__(self, weight: float | np.ndarray = 1.0, kp: float = 0.0, kd: float = 0.0) -> None:
+        super().__init__(3, weight, kp, kd)
+        self._data: pin.Data | None = None
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """From ``computeAllTerms`` (com, vcom, Jcom) and ``centerOfMass`` (acom)."""
+        if data is not self._data:  # views alias Data's memory (each access builds a new one)
+            self._data = data
+            self._views = (data.Jcom, data.com[0], data.vcom[0], data.acom[0])
+        Jcom, com, vcom, acom = self._views
+        self.jacobian[...] = Jcom
+        self.drift[:] = acom
+        np.subtract(com, self.reference, out=self.error)
+        self.rate[:] = vcom
+
+
+class FrameTask(Task):
+    """A frame's position (world, [m]), orientation (local, [rad]) or both.
+
+    The position error is ``p - p_ref`` with ``J`` the linear rows in
+    ``LOCAL_WORLD_ALIGNED`` and the classical acceleration as drift; the orientation error
+    is ``log3(R_ref' R)`` with ``J`` the angular rows in ``LOCAL`` (its rate is the
+    frame's angular velocity, as in TSID, pink and mink: the error's derivative in the
+    tangent space at ``R``). ``pose`` stacks position then orientation.
+
+    Args:
+        frame: the frame's name.
+        mode: ``"position"``, ``"orientation"`` or ``"pose"``.
+        weight, kp, kd: as :class:`Task`.
+
+    Attributes:
+        rotation_ref: (3, 3) ``R_ref``.
+    """
+
+    MODES = {"position": (0, 3), "orientation": (3, 6), "pose": (0, 6)}
+
+    def __init__(self, frame: str, mode: str = "pose", weight: float | np.ndarray = 1.0,
+                 kp: float = 0.0, kd: float = 0.0) -> None:  # fmt: skip
+        if mode not in self.MODES:
+            raise ProblemError(f"unknown FrameTask mode {mode!r}; valid: {', '.join(self.MODES)}",
+                               field="mode")  # fmt: skip
+        self.frame, self.mode = frame, mode
+        self._r0, self._r1 = self.MODES[mode]
+        super().__init__(self._r1 - self._r0, weight, kp, kd, name=f"FrameTask({frame})")
+        self.rotation_ref = np.eye(3)
+        self.frame_id = -1
+
+    def bind(self, model: pin.Model) -> None:
+        """Look the frame up."""
+        if not model.existFrame(self.frame):
+            raise ProblemError(f"unknown frame {self.frame!r} for {self.name}", field="frame")
+        self.frame_id = model.getFrameId(self.frame)
+        super().bind(model)
+
+    def set_placement(self, placement: pin.SE3) -> None:
+        """Position and orientation reference from one placement."""
+        self.rotation_ref[...] = placement.rotation
+        if self._r0 == 0:
+            self.reference[:3] = placement.translation
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """``getFrameJacobian`` and ``getFrameClassicalAcceleration``: world aligned for the
+        position, local for the orientation (whose angular acceleration is the same)."""
+        fid = self.frame_id
+        k = 0
+        if self._r0 == 0:
+            self.jacobian[:3] = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+            self.drift[:3] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
+            k = 3
+        if self._r1 == 6:
+            self.jacobian[k:] = pin.getFrameJacobian(model, data, fid, _LOCAL)[3:]
+            self.drift[k:] = pin.getFrameAcceleration(model, data, fid, _LOCAL).angular
+        if self.kp > 0.0:  # the error only feeds the PD law (Pinocchio's calls cost here)
+            oMf = data.oMf[fid]
+            if k:
+                np.subtract(oMf.translation, self.reference[:3], out=self.error[:3])
+            if self._r1 == 6:
+                self.error[k:] = pin.log3(self.rotation_ref.T @ oMf.rotation)
+        if self.kd > 0.0:
+            np.matmul(self.jacobian, v, out=self.rate)
+
+
+class PostureTask(Task):
+    """The actuated joints: ``e = q ominus q_ref`` on the joints, ``J = [0 I]``, no drift.
+
+    Its cost is diagonal (:func:`formulations._kernels.wb_posture_cost`), not ``J'WJ``.
+
+    Attributes:
+        q_ref: (nq,) the reference configuration (its base part is ignored).
+    """
+
+    def __init__(self, weight: float | np.ndarray = 1e-2, kp: float = 0.0, kd: float = 0.0,
+                 q_ref: np.ndarray | None = None) -> None:  # fmt: skip
+        self._w0, self._kp0, self._kd0 = weight, kp, kd
+        self.q_ref = None if q_ref is None else np.asarray(q_ref, dtype=float).copy()
+        super().__init__(1, 0.0, kp, kd, name="PostureTask")
+
+    def bind(self, model: pin.Model) -> None:
+        """Size the task to the model's joints."""
+        Task.__init__(self, model.nv - 6, self._w0, self._kp0, self._kd0, name="PostureTask")
+        super().bind(model)
+        self.jacobian[:, 6:] = np.eye(model.nv - 6)
+        if self.q_ref is None:
+            self.q_ref = pin.neutral(model)
+        self.q_ref = array("PostureTask q_ref", self.q_ref, (model.nq,)).copy()
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """The joint error by ``pinocchio.difference`` (joints of any kind; with ``kp > 0``)."""
+        if self.kp > 0.0:
+            self.error[:] = pin.difference(model, self.q_ref, q)[6:]
+        self.rate[:] = v[6:]
+
+    def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:
+        """Diagonal: ``W`` on the joints' block of ``P``, ``-W a*`` in ``q``."""
+        _kernels.wb_posture_cost(self.weight, self.error, self.rate, self.velocity,
+                                 self.acceleration, self.kp, self.kd, 6, P, q)  # fmt: skip
+
+
+class MomentumTask(Task):
+    """Centroidal momentum ``h = Ag v`` (Orin and Goswami): ``dh = Ag dv + dAg v``.
+
+    A rate task: ``a* = dh_ref - kd (h - h_ref)`` (``kp`` acts on no position). ``part``
+    picks ``"linear"`` [N s], ``"angular"`` [N m s] (about the CoM) or ``"both"``. The
+    drift comes from ``computeCentroidalMomentumTimeVariation`` on the QP's data after its
+    forward pass at ``dv = 0``.
+    """
+
+    PARTS = {"linear": (0, 3), "angular": (3, 6), "both": (0, 6)}
+
+    def __init__(self, part: str = "angular", weight: float | np.ndarray = 1.0,
+                 kd: float = 0.0) -> None:  # fmt: skip
+        if part not in self.PARTS:
+            raise ProblemError(f"unknown MomentumTask part {part!r}; valid: "
+                               f"{', '.join(self.PARTS)}", field="part")  # fmt: skip
+        self.part = part
+        self._r0, self._r1 = self.PARTS[part]
+        super().__init__(self._r1 - self._r0, weight, 0.0, kd, name=f"MomentumTask({part})")
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        """``Ag`` and ``hg`` from ``computeAllTerms``; ``dAg v`` from Pinocchio."""
+        r0, r1 = self._r0, self._r1
+        dh = pin.computeCentroidalMomentumTimeVariation(model, data)
+        self.jacobian[...] = data.Ag[r0:r1]
+        self.rate[:] = data.hg.vector[r0:r1]
+        self.drift[:] = dh.vector[r0:r1]
+        self.error[:] = 0.0
