@@ -6,7 +6,8 @@
   its reference (Fig. 4.29), and the errors ``dist`` and ``e_theta`` against time
   (Fig. 4.30);
 - :func:`ward_figure`: the path followed over the floor plan of the inpatient unit
-  (Fig. 4.35), with obstacles and the robot's footprint where the safety filter acted.
+  (Fig. 4.35), with obstacles and the robot's footprint where the safety filter acted;
+- :func:`climb_figure`: snapshots of the obstacle climb at timestamps (Fig. 4.25).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sims.lwr_tracking import Trajectory  # noqa: E402
+from sims.scenario import Physics  # noqa: E402
 
 Columns = Mapping[str, np.ndarray]
 
@@ -125,3 +127,57 @@ def ward_figure(columns: Columns, path: Sequence[Trajectory], walls: np.ndarray,
     fig.savefig(p, dpi=90)
     plt.close(fig)
     return p
+
+
+def climb_figure(columns: Columns, physics: Physics,
+                 obstacles: Sequence[tuple[float, float]], path: Path,
+                 n_shots: int = 8) -> Path:  # fmt: skip
+    """Like Fig. 4.25: snapshots of the climb at timestamps ``t``, then x, roll and pitch.
+
+    The snapshots replay the logged ``qpos`` in ``physics`` (MuJoCo's offscreen renderer,
+    a side view following the robot), evenly spaced from the start to the time the rear
+    wheels leave the last obstacle (or the end of the run).
+    """
+    import mujoco
+
+    t = columns["t"]
+    qpos = columns["qpos"]
+    rear = columns["pose"][:, 0] - 0.41
+    beyond = rear > obstacles[-1][0] + 0.2
+    last = int(np.argmax(beyond)) if beyond.any() else len(t) - 1
+    shots = np.linspace(0, last, n_shots).round().astype(int)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.distance, cam.elevation, cam.azimuth = 1.8, -12.0, 90.0
+    renderer = mujoco.Renderer(physics.model, height=240, width=320)
+    images = []
+    try:
+        for i in shots:
+            physics.data.qpos[:] = qpos[i]
+            mujoco.mj_forward(physics.model, physics.data)
+            cam.lookat[:] = (qpos[i][0], 0.0, 0.25)
+            renderer.update_scene(physics.data, camera=cam)
+            images.append(renderer.render().copy())
+    finally:
+        renderer.close()
+    cols = n_shots // 2
+    fig = plt.figure(figsize=(3.2 * cols, 8.4))
+    grid = fig.add_gridspec(3, cols, height_ratios=[1, 1, 1.1])
+    for k, (i, img) in enumerate(zip(shots, images, strict=True)):
+        ax = fig.add_subplot(grid[k // cols, k % cols])
+        ax.imshow(img)
+        ax.set_axis_off()
+        ax.set_title(f"t = {t[i]:.1f} s", fontsize=9)
+    ax = fig.add_subplot(grid[2, :])
+    ax.plot(t, columns["pose"][:, 0], label="x [m]")
+    ax.plot(t, np.degrees(columns["roll"]) / 10, label="roll [10 deg]")
+    ax.plot(t, np.degrees(columns["pitch"]) / 10, label="pitch [10 deg]")
+    for k, (ox, h) in enumerate(obstacles, start=1):
+        ax.axhline(ox, color="0.6", lw=0.6, ls=":")
+        ax.text(t[0], ox, f"obstacle {k} ({100 * h:.0f} cm)", fontsize=7, va="bottom")
+    ax.set(xlabel="t [s]", title="climb (Fig. 4.25): body x, roll and pitch")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path

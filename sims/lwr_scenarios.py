@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from sims.lwr_drive import WheeledDrive
+from sims.lwr_hybrid import StepClimber
 from sims.lwr_lowlevel import SS_GAINS, LowLevel
 from sims.lwr_plant import (
     CONTROL_PERIOD,
@@ -344,37 +345,57 @@ OBSTACLES = ((1.3, 0.04), (2.6, 0.06))
 Fig. 4.24 gives their positions only as a picture; these are chosen on a straight run."""
 
 
+CLIMB_START = (-0.6, 0.0, 0.0)
+"""Start pose of ``lwr-climb``: on the line, heading along it (Fig. 4.24 shows it only in a
+picture). From :data:`START`, 0.27 m beside the line at -10 deg, the robot still swings
+across the line (+-0.2 m, heading -0.2 rad) when it meets the first step; one front wheel
+meets it first and the outcome depended on the last bit (module docstring of
+:class:`LwrClimb`)."""
+CLIMB_MODES = ("wheeled", "hybrid")
+"""``lwr-climb`` modes: wheels only (section 4.6.2), or legs and wheels (:mod:`sims.lwr_hybrid`)."""
+
+
 @dataclass(frozen=True)
 class ClimbParams(TrackingParams):
     """Options of ``lwr-climb`` (besides the tracking ones).
 
     Attributes:
         heights: heights of obstacles 1 and 2 [m] (4 and 6 cm in section 4.6.2).
+        start: start pose (x [m], y [m], heading [rad]), :data:`CLIMB_START`.
+        mode: ``wheeled`` or ``hybrid`` (:data:`CLIMB_MODES`).
     """
 
     heights: tuple[float, float] = (OBSTACLES[0][1], OBSTACLES[1][1])
+    start: tuple[float, float, float] = CLIMB_START
+    mode: str = "wheeled"
 
 
 class LwrClimb(LwrWheeled):
     """Section 4.6.2: straight over two 0.200 x 0.400 m obstacles, 4 and 6 cm high.
 
     The thesis passes both in 10.8 s ("up to 1.2 times higher than the wheels' radius").
-    Here the 4 cm one is passed (rear wheels beyond it at 5.7 s) and the 6 cm one is not:
-    on each front leg the passive omni wheel (radius 5 cm, 0.11 m ahead of the driving
-    wheel) meets the step first. A free wheel pushed against a step edge at height ``h``
-    is lifted only through the edge's normal, at ``acos((r - h) / r)`` from the vertical:
+    On each front leg the passive omni wheel (radius 5 cm, 0.11 m ahead of the driving
+    wheel) meets a step first. A free wheel pushed against a step edge at height ``h`` is
+    lifted only through the edge's normal, at ``acos((r - h) / r)`` from the vertical:
     78 deg for 4 cm (a push of about 5 times the wheel's load lifts it) and at or below
     the axle for ``h >= r``, where no push lifts it and, free to turn, it gets no lift
-    from friction on the face. Measured (``heights``): 3 + 5 cm both passed (8.4 s);
-    4.5 + 5 cm and 5 + 5.5 cm pass the first and stop at the second; against a step it
-    cannot climb, the wheel PI drives at 12 V, the load folds the non-rigid joints and the
-    robot tips over (6.5 s with 6 cm). The thesis's description leaves the omni wheels'
-    place and the wheeled pose's effect open (its -65/130 deg pose lifts the omni wheel
-    here, see :mod:`sims.lwr_plant`).
+    from friction on the face. In wheeled mode (``mode="wheeled"``) the 4 cm step is
+    passed as the push folds the leg's non-rigid joints (the omni wheel rides up at the
+    second try); at the 6 cm step the robot backs off and retries until a fold tilts
+    L3 far enough to put the omni wheel's axle above the edge, a chaotic event whose
+    time varies by seconds with a millimetre of start pose. ``mode="hybrid"`` lifts the
+    wheels over each step with the legs (:mod:`sims.lwr_hybrid`).
+
+    Start: :data:`CLIMB_START`, on the line. From the line runs' :data:`START` the robot
+    met the first step still swinging across the line, and a perturbation of 1e-9 m
+    stayed below 1e-8 m up to that contact (2.06 s), then grew to 0.1 m by 5.2 s: which
+    front wheel hit first decided whether it climbed, looped back or tipped. No decision
+    of the drive was on a knife edge before that contact (no hip flip, no wheel-reference
+    bound in this scenario, a continuous heading law).
     """
 
     name: ClassVar[str] = "lwr-climb"
-    summary: ClassVar[str] = "002 4.6.2: climb 4 cm and 6 cm obstacles in wheeled mode"
+    summary: ClassVar[str] = "002 4.6.2: climb 4 cm and 6 cm obstacles, wheeled or hybrid mode"
     default_duration: ClassVar[float] = 14.0
     Params: ClassVar[type] = ClimbParams
     params: ClimbParams
@@ -394,21 +415,76 @@ class LwrClimb(LwrWheeled):
         """A straight line from the start over both obstacles to x = 3.6 m."""
         return [Line((0.0, 0.0), (3.6, 0.0))]
 
+    def build_physics(self, random_state: np.random.Generator) -> Physics:
+        """The plant with the obstacles (after checking ``mode``)."""
+        if self.params.mode not in CLIMB_MODES:
+            raise ScenarioError(f"unknown lwr-climb mode {self.params.mode!r}; valid modes: "
+                                f"{', '.join(CLIMB_MODES)}")  # fmt: skip
+        return super().build_physics(random_state)
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """The wheeled start, plus the step climber in hybrid mode."""
+        super().initialize_episode(physics, random_state)
+        self.climber = (StepClimber(self.obstacles, MOTION_PERIOD)
+                        if self.params.mode == "hybrid" else None)  # fmt: skip
+
+    def motion(self, physics: Physics, random_state: np.random.Generator,
+               out: TrackerOutput) -> BodyVelocity:  # fmt: skip
+        """The tracker's command; in hybrid mode at the climber's speed, legs posed by it."""
+        if self.climber is None or out.done:
+            return out.command
+        speed = self.climber(self.plant.pose(physics).x)
+        self.drive.low.joint_ref[:] = self.climber.joint_ref
+        return out.command._replace(v=min(out.command.v, speed))
+
+    def after_step(self, physics: Physics, random_state: np.random.Generator,
+                   command: Command) -> LogRow:  # fmt: skip
+        """The wheeled log plus roll and pitch [rad], the joint references and ``qpos``."""
+        row = super().after_step(physics, random_state, command)
+        R = physics.data.xmat[self.plant.body_id]
+        row["roll"] = float(np.arctan2(R[7], R[8]))
+        row["pitch"] = float(-np.arcsin(np.clip(R[6], -1.0, 1.0)))
+        row["joint_ref"] = self.drive.low.joint_ref.ravel().copy()
+        row["qpos"] = physics.data.qpos.copy()
+        return row
+
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
-        """The tracking metrics plus ``obstacles_passed`` and ``time_past_obstacles`` [s].
+        """The tracking metrics plus, per obstacle ``k`` (1, 2), ``obstacle{k}_passed``,
+        ``obstacle{k}_time`` [s] (NaN if not passed), ``obstacle{k}_max_roll`` and
+        ``obstacle{k}_max_pitch`` [rad] (largest magnitudes from the front wheels reaching
+        its face to the rear wheels leaving it, or to the end), and ``obstacles_passed``,
+        ``first_obstacle_passed``, ``second_obstacle_passed``, ``time_past_obstacles`` [s],
+        ``max_height_change`` [m].
 
         An obstacle is passed when the rear wheels (0.25 m behind the body centre, plus the
         0.16 m of the omni bar and wheel) are beyond its far edge.
         """
         out = super().metrics(columns)
         x = columns["pose"][:, 0]
-        rear = x - 0.25 - 0.16
-        passed = [bool(np.any(rear > ox + 0.2)) for ox, _ in self.obstacles]
+        t = columns["t"] + self.control_period
+        rear, front = x - 0.25 - 0.16, x + 0.25 + 0.16
+        passed = []
+        for k, (ox, _) in enumerate(self.obstacles, start=1):
+            beyond = rear > ox + 0.2
+            passed.append(bool(beyond.any()))
+            end = int(np.argmax(beyond)) if beyond.any() else len(t) - 1
+            on = (front >= ox) & (np.arange(len(t)) <= end)
+            out[f"obstacle{k}_passed"] = float(beyond.any())
+            out[f"obstacle{k}_time"] = float(t[end]) if beyond.any() else float("nan")
+            for name in ("roll", "pitch"):
+                out[f"obstacle{k}_max_{name}"] = (float(np.max(np.abs(columns[name][on])))
+                                                  if on.any() else 0.0)  # fmt: skip
         out["obstacles_passed"] = float(sum(passed))
         out["first_obstacle_passed"] = float(passed[0])
         out["second_obstacle_passed"] = float(passed[1])
-        beyond = rear > self.obstacles[-1][0] + 0.2
-        t = columns["t"] + self.control_period
-        out["time_past_obstacles"] = float(t[np.argmax(beyond)]) if beyond.any() else float("nan")
+        out["time_past_obstacles"] = out[f"obstacle{len(passed)}_time"]
         out["max_height_change"] = float(np.max(columns["height"]) - columns["height"][0])
         return out
+
+    def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
+        """Figs. 4.29-4.30 and, like Fig. 4.25, snapshots of the climb with its time series."""
+        from sims.lwr_plots import climb_figure
+
+        paths = super().plot(columns, out)
+        physics = self.build_physics(np.random.default_rng(0))
+        return [*paths, climb_figure(columns, physics, self.obstacles, out / "climb.png")]
