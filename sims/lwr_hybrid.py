@@ -32,7 +32,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from sims.lwr_plant import LEGS
+from sims.lwr_plant import LEGS, WHEEL_RADIUS
 
 L2, L3 = 0.168, 0.130
 """Lengths of links L2 and L3 [m] (Table 4.1); joint 1 turns L2, joint 2 turns L3."""
@@ -56,6 +56,22 @@ def leg_pose(dx: float, phi: float) -> tuple[float, float]:
     return a, phi - a
 
 
+def leg_height(j1: float, j2: float) -> float:
+    """Height of joint 1 over the driving wheel's centre [m] for joint angles [rad]."""
+    return float(L2 * np.cos(j1) + L3 * np.cos(j1 + j2))
+
+
+def crouch(height: float, front: bool) -> tuple[float, float]:
+    """Joint 1 and 2 references [rad] that lower joint 1 to ``height`` [m] over the wheel.
+
+    Joint 1 turns by ``a`` and joint 2 by ``-2 a`` (the wheel stays within 4 cm of under the
+    hip) in the sense that lifts the omni wheel, so the foot rests on its driving wheel.
+    """
+    a = float(np.arccos(np.clip(height / (L2 + L3), 0.0, 1.0)))
+    a = a if front else -a
+    return a, -2.0 * a
+
+
 class Phase(IntEnum):
     """The phases of one leg pair at one step (module docstring)."""
 
@@ -74,13 +90,14 @@ class HybridGait:
         clearance: height of the lifted wheel's bottom over the step's top [m].
         lead: distance before the face at which the leading wheel starts to lift [m].
         over: how far a wheel's centre must be over the top before it is set down [m].
-        dwell: time in ``place`` and in ``raise`` before the next phase [s].
+        dwell: time in ``place`` and in ``raise`` [s] (the state-space controller
+            settles a joint step in about 1.2 s, Fig. 4.23).
         raise_tilt: L3's tilt past level in ``raise`` [rad] (lifts the other wheel by
             ``BAR sin(raise_tilt)`` over the wheel on the top).
         rate: bound on the joint reference change [rad/s] (steps through the state-space
             controller overshoot by 12 %, Fig. 4.22).
-        speeds: forward speed [m/s] while the pairs roll, lift, place, raise and carry
-            (the slowest of the two pairs' is sent).
+        speeds: forward speed [m/s] while a pair rolls, lifts, places, raises and carries
+            (the slower pair's is sent).
     """
 
     clearance: float = 0.02
@@ -126,7 +143,7 @@ class StepClimber:
         hip = x_body + (HIP_X if front else -HIP_X)
         up, rest = self._tilts(h)
         phase = self.phase[front]
-        # the leading wheel: a front leg's omni (BAR cos ahead), a rear leg's driving wheel
+        # the leading wheel: a front leg's omni wheel, a rear leg's driving wheel
         lead_x = hip + (BAR * np.cos(up) if front else 0.0)
         nxt = phase
         if phase == Phase.ROLL and hip + (BAR + 0.05 if front else 0.05) >= face - g.lead:
@@ -137,7 +154,8 @@ class StepClimber:
             nxt = Phase(phase + 1)
         elif phase == Phase.CARRY:
             # the trailing wheel: a front leg's driving wheel, a rear leg's omni wheel
-            trail_x = hip + self._target[front][0] - (0.0 if front else BAR)
+            trail_x = hip + self._target[front][0] - (0.0 if front else BAR * np.cos(
+                self.gait.raise_tilt))  # fmt: skip
             if trail_x >= face + g.over:
                 nxt = Phase.ROLL
                 self.step[front] += 1
@@ -148,26 +166,56 @@ class StepClimber:
             self._since[front] += self.period
 
     def _pose(self, front: bool, phase: Phase, up: float, rest: float) -> tuple[float, float]:
-        """``(dx, phi)`` of the pair's legs in ``phase`` (:func:`leg_pose`)."""
-        if phase == Phase.LIFT:
-            return 0.0, -up
-        if phase == Phase.PLACE:
-            return 0.0, -rest
+        """``(dx, phi)`` of the pair's legs in ``phase`` (:func:`leg_pose`).
+
+        A driving wheel on the ground or on the top keeps its place under the hip: its
+        speed controller holds it to the body's speed, so a pose that moved it along the
+        ground would push the leg against it. The omni wheels, free to roll, move: a front
+        leg turns about its omni wheel on the top in ``raise`` (its x kept).
+        """
+        if phase in (Phase.LIFT, Phase.PLACE):
+            return 0.0, (-up if phase == Phase.LIFT else -rest)
         if phase in (Phase.RAISE, Phase.CARRY):
             tilt = self.gait.raise_tilt
-            # a front leg turns about its omni wheel on the top: keep that wheel's x
             dx = BAR * (np.cos(rest) - np.cos(tilt)) if front else 0.0
             return float(dx), tilt
         return 0.0, 0.0
 
+    def _hip_height(self, front: bool) -> float | None:
+        """Height of the pair's joint 1 over the floor in its pose [m]; None when it rolls."""
+        phase = self.phase[front]
+        if phase == Phase.ROLL or self.step[front] >= len(self.steps):
+            return None
+        h = self.steps[self.step[front]][1]
+        dx, phi = self._target[front]
+        height = leg_height(*leg_pose(dx, phi))
+        if phase == Phase.LIFT:
+            # front: the driving wheel on the floor; rear: the omni wheel on it
+            return WHEEL_RADIUS + height - (0.0 if front else BAR * float(np.sin(phi)))
+        if phase == Phase.PLACE:
+            # the driving wheel on the floor (front) or on the top (rear)
+            return WHEEL_RADIUS + height + (0.0 if front else h)
+        # front: the omni wheel on the top; rear: the driving wheel on it
+        return h + WHEEL_RADIUS + height + (BAR * float(np.sin(phi)) if front else 0.0)
+
     def __call__(self, x_body: float) -> float:
-        """Update the phases and ``joint_ref`` (4, 2) for the body at ``x_body``; the speed."""
+        """Update the phases and ``joint_ref`` (4, 2) for the body at ``x_body`` [m]; the
+        forward speed [m/s].
+
+        A rolling pair crouches (:func:`crouch`) to the other pair's hip height, so that the
+        body stays level while the other lifts.
+        """
         g = self.gait
         for front in (True, False):
             self._advance(front, x_body)
-            goal = np.array(leg_pose(*self._target[front]))
+        for front in (True, False):
+            goal = leg_pose(*self._target[front])
+            other = self._hip_height(not front)
+            if self.phase[front] == Phase.ROLL and other is not None:
+                if other - WHEEL_RADIUS < L2 + L3:
+                    goal = crouch(other - WHEEL_RADIUS, front)
             rows = FRONT if front else ~FRONT
             cur = self.joint_ref[rows]
-            self.joint_ref[rows] = cur + np.clip(goal - cur, -g.rate * self.period,
-                                                 g.rate * self.period)  # fmt: skip
+            step = g.rate * self.period
+            self.joint_ref[rows] = cur + np.clip(np.array(goal) - cur, -step, step)
         return min(g.speeds[self.phase[True]], g.speeds[self.phase[False]])

@@ -430,22 +430,32 @@ class LwrClimb(LwrWheeled):
 
     def motion(self, physics: Physics, random_state: np.random.Generator,
                out: TrackerOutput) -> BodyVelocity:  # fmt: skip
-        """The tracker's command; in hybrid mode at the climber's speed, legs posed by it."""
+        """The tracker's command; in hybrid mode scaled to the climber's speed, legs posed.
+
+        The whole body velocity is scaled, so that the wheels keep the directions of the
+        tracking law: scaling ``v`` alone would turn the hips (and the planes the legs
+        bend in) towards the lateral correction as ``v`` drops.
+        """
         if self.climber is None or out.done:
             return out.command
         speed = self.climber(self.plant.pose(physics).x)
         self.drive.low.joint_ref[:] = self.climber.joint_ref
-        return out.command._replace(v=min(out.command.v, speed))
+        scale = min(1.0, speed / out.command.v) if out.command.v > 0 else 1.0
+        return BodyVelocity(*(scale * c for c in out.command))
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
                    command: Command) -> LogRow:  # fmt: skip
-        """The wheeled log plus roll and pitch [rad], the joint references and ``qpos``."""
+        """The wheeled log plus roll and pitch [rad], joint references, ``qpos`` and the
+        hybrid phases of the front and rear pair (:class:`sims.lwr_hybrid.Phase`)."""
         row = super().after_step(physics, random_state, command)
         R = physics.data.xmat[self.plant.body_id]
         row["roll"] = float(np.arctan2(R[7], R[8]))
         row["pitch"] = float(-np.arcsin(np.clip(R[6], -1.0, 1.0)))
         row["joint_ref"] = self.drive.low.joint_ref.ravel().copy()
         row["qpos"] = physics.data.qpos.copy()
+        c = self.climber
+        row["phase"] = np.array([0.0, 0.0]) if c is None else np.array(
+            [float(c.phase[True]), float(c.phase[False])])  # fmt: skip
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
