@@ -447,7 +447,7 @@ class LwrClimb(LwrWheeled):
                    command: Command) -> LogRow:  # fmt: skip
         """The wheeled log plus roll and pitch [rad], joint references, ``qpos`` and the
         hybrid phases of the front and rear pair (:class:`sims.lwr_hybrid.Phase`)."""
-        row = super().after_step(physics, random_state, command)
+        row = dict(super().after_step(physics, random_state, command))
         R = physics.data.xmat[self.plant.body_id]
         row["roll"] = float(np.arctan2(R[7], R[8]))
         row["pitch"] = float(-np.arcsin(np.clip(R[6], -1.0, 1.0)))

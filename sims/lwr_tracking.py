@@ -39,6 +39,8 @@ TOL_DIST = 0.03
 """Stop tolerance [m] of the state machine of Fig. 4.14 (3 cm)."""
 PATH_TOL = 0.21
 """Tolerance [m] to hand over to the next trajectory of a path (section 4.6.4.1: 21 cm)."""
+CAPTURE_GAIN = 1.0
+"""Gain of a straight approach to a target [1/s]: speed ``min(v_max, gain * distance)``."""
 
 
 @dataclass(frozen=True)
@@ -92,6 +94,16 @@ class BodyVelocity(NamedTuple):
     v: float
     v_n: float
     omega: float
+
+
+def toward(pose: PlanarPose, target: np.ndarray, v_max: float, omega: float) -> BodyVelocity:
+    """Straight at ``target`` [m] from ``pose`` (the omnidirectional base needs no turn),
+    at ``min(v_max, CAPTURE_GAIN * distance)`` [m/s], with yaw rate ``omega`` [rad/s]."""
+    to = np.asarray(target, dtype=float) - np.array([pose.x, pose.y])
+    dist = float(np.hypot(*to))
+    vw = to / max(dist, 1e-9) * min(v_max, CAPTURE_GAIN * dist)
+    c, s = np.cos(pose.theta), np.sin(pose.theta)
+    return BodyVelocity(float(c * vw[0] + s * vw[1]), float(-s * vw[0] + c * vw[1]), omega)
 
 
 class TrackingErrors(NamedTuple):
@@ -324,6 +336,11 @@ class PathTracker:
         handover_on_pass: also hand over when the robot is beyond an intermediate target
             (:meth:`Trajectory.passed`), as a robot pushed aside by an obstacle may never
             come within ``handover`` of it (not in the thesis; off by default).
+        return_past_end: once beyond the final target (:meth:`Trajectory.passed`), drive
+            straight back at it (:func:`toward`, at most ``v_final``) instead of on along
+            the trajectory (not in the thesis). Fig. 4.14 stops only within ``tol``: a
+            robot whose closest approach was 3.1 cm drove on into the ward's wall while one
+            at 2.9 cm stopped, the branch taken by a millimetre of start pose.
 
     Raises:
         ScenarioError: an empty path, or a non-positive period or tolerance.
@@ -331,8 +348,8 @@ class PathTracker:
 
     def __init__(self, path: Sequence[Trajectory], period: float,
                  profile: SpeedProfile = SpeedProfile(), tol: float = TOL_DIST,
-                 handover: float = PATH_TOL, handover_on_pass: bool = False
-                 ) -> None:  # fmt: skip
+                 handover: float = PATH_TOL, handover_on_pass: bool = False,
+                 return_past_end: bool = True) -> None:  # fmt: skip
         if not path:
             raise ScenarioError("a path needs at least one trajectory")
         if not (period > 0 and tol > 0 and handover > 0):
@@ -341,6 +358,7 @@ class PathTracker:
         self.path = list(path)
         self.period, self.profile, self.tol, self.handover = period, profile, tol, handover
         self.handover_on_pass = handover_on_pass
+        self.return_past_end = return_past_end
         self.segment = 0
         self.done = False
         self._prev: TrackingErrors | None = None
@@ -365,4 +383,7 @@ class PathTracker:
         d_theta = float(wrap_angle(err.e_theta - prev.e_theta)) / self.period
         self._prev = err
         v = self.profile(err.e_dist, traj.l_t)
-        return TrackerOutput(traj.law(v, err, d_dist, d_theta), err, self.segment, False)
+        cmd = traj.law(v, err, d_dist, d_theta)
+        if last and self.return_past_end and traj.passed(pose):
+            cmd = toward(pose, traj.target, self.profile.v_final, cmd.omega)
+        return TrackerOutput(cmd, err, self.segment, False)

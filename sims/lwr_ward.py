@@ -58,7 +58,14 @@ from formulations.cbf_safety_filter import CbfSafetyFilter
 from sims.lwr_drive import WheeledDrive
 from sims.lwr_plant import MOTION_PERIOD, PlanarPose, world_geom
 from sims.lwr_scenarios import LwrWheeled, TrackingParams
-from sims.lwr_tracking import BodyVelocity, Curve, PathTracker, TrackerOutput, Trajectory
+from sims.lwr_tracking import (
+    BodyVelocity,
+    Curve,
+    PathTracker,
+    TrackerOutput,
+    Trajectory,
+    toward,
+)
 from sims.lwr_ward_map import (
     ROOMS,
     START,
@@ -323,8 +330,6 @@ STALL_DISTANCE = 0.1
 """[m]."""
 PATH_SIDE_MIN = 0.1
 """An obstacle whose nearest point is this far off the path [m] is passed on the path's side."""
-CAPTURE_GAIN = 1.0
-"""Gain of the final approach [1/s]: speed ``min(v_final, gain * distance)``."""
 
 
 class LwrWardAvoid(LwrWard):
@@ -399,12 +404,7 @@ class LwrWardAvoid(LwrWard):
         err = final.errors(pose)
         if err.e_dist > self.params.capture and not final.passed(pose):
             return None
-        to = final.target - np.array([pose.x, pose.y])
-        dist = float(np.hypot(*to))
-        speed = min(self.params.v_final, CAPTURE_GAIN * dist)
-        vw = to / max(dist, 1e-9) * speed
-        c, s = np.cos(pose.theta), np.sin(pose.theta)
-        return BodyVelocity(c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], cmd.omega)
+        return toward(pose, final.target, self.params.v_final, cmd.omega)
 
     def _go_round(self, pose: PlanarPose, cmd: BodyVelocity, circles: np.ndarray,
                   h: np.ndarray, grad: np.ndarray) -> BodyVelocity:  # fmt: skip
