@@ -118,7 +118,8 @@ def ward_figure(columns: Columns, path: Sequence[Trajectory], walls: np.ndarray,
         ax.plot(pose[act, 0], pose[act, 1], ".", color="orange", ms=2, label="CBF active")
     for name, track in (obstacles or {}).items():
         ax.plot(track[:, 0], track[:, 1], ":", color="purple", lw=0.8)
-        ax.add_patch(plt.Circle(track[0, :2], track[0, 2], color="purple", alpha=0.4))
+        x0, y0, r0 = (float(v) for v in track[0, :3])
+        ax.add_patch(plt.Circle((x0, y0), r0, color="purple", alpha=0.4))
         ax.text(track[0, 0], track[0, 1], name, fontsize=6, ha="center")
     ax.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
     ax.legend(loc="lower right", fontsize=8)
@@ -135,27 +136,28 @@ def climb_figure(columns: Columns, physics: Physics,
     """Like Fig. 4.25: snapshots of the climb at timestamps ``t``, then x, roll and pitch.
 
     The snapshots replay the logged ``qpos`` in ``physics`` (MuJoCo's offscreen renderer,
-    a side view following the robot), evenly spaced from the start to the time the rear
-    wheels leave the last obstacle (or the end of the run).
+    a side view following the robot), evenly spaced from the front wheels 0.3 m before the
+    first obstacle to the rear wheels leaving the last one (or the end of the run).
     """
     import mujoco
 
     t = columns["t"]
     qpos = columns["qpos"]
-    rear = columns["pose"][:, 0] - 0.41
-    beyond = rear > obstacles[-1][0] + 0.2
+    x = columns["pose"][:, 0]
+    beyond = x - 0.41 > obstacles[-1][0] + 0.2
     last = int(np.argmax(beyond)) if beyond.any() else len(t) - 1
-    shots = np.linspace(0, last, n_shots).round().astype(int)
+    first = min(int(np.argmax(x + 0.41 > obstacles[0][0] - 0.3)), last)
+    shots = np.linspace(first, last, n_shots).round().astype(int)
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.distance, cam.elevation, cam.azimuth = 1.8, -12.0, 90.0
+    cam.distance, cam.elevation, cam.azimuth = 1.5, -6.0, 90.0
     renderer = mujoco.Renderer(physics.model, height=240, width=320)
     images = []
     try:
         for i in shots:
             physics.data.qpos[:] = qpos[i]
             mujoco.mj_forward(physics.model, physics.data)
-            cam.lookat[:] = (qpos[i][0], 0.0, 0.25)
+            cam.lookat[:] = (qpos[i][0], 0.0, 0.2)
             renderer.update_scene(physics.data, camera=cam)
             images.append(renderer.render().copy())
     finally:
@@ -176,7 +178,7 @@ def climb_figure(columns: Columns, physics: Physics,
         ax.axhline(ox, color="0.6", lw=0.6, ls=":")
         ax.text(t[0], ox, f"obstacle {k} ({100 * h:.0f} cm)", fontsize=7, va="bottom")
     ax.set(xlabel="t [s]", title="climb (Fig. 4.25): body x, roll and pitch")
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

@@ -233,7 +233,7 @@ class LwrWard(LwrWheeled):
                    command: Command) -> LogRow:  # fmt: skip
         """The wheeled row plus the clearance."""
         row = dict(super().after_step(physics, random_state, command))
-        pose = row["pose"]
+        pose = np.asarray(row["pose"])
         row["clearance"] = self.clearance(float(pose[0]), float(pose[1]), self.moving_obstacles())
         return row
 
