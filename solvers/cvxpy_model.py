@@ -1,89 +1,374 @@
-"""A cvxpy model compiled to the canonical QP, so that a formulation written in cvxpy runs on
-every backend.
+"""A DPP cvxpy model compiled once to the canonical QP; each tick its Parameters become the
+QP's numbers through the compiled affine map, with no cvxpy call.
 
-cvxpy canonicalises the model (with Parameters, DPP) for a QP solver; this module
-takes that canonical data (``minimise 1/2 x'Px + q'x  s.t.  Ax = b, Fx <= g``) as a
-:class:`qpsolvers.Problem` and maps a solution back to the model's variables. The
-compile costs about a millisecond per set of Parameter values: the prototyping
-path, not the control loop's.
+cvxpy canonicalises the model once (``get_problem_data``); :mod:`solvers.cvxpy_canon` turns
+its parameter-to-data tensors into one sparse matrix per QP field, restricted to the
+field's fixed sparsity pattern. :meth:`CvxpyModel.update` validates the new Parameter
+values, writes them into the parameter vector ``p = [parameters; 1]`` and refills each field
+that depends on them with one compiled sparse product, in place, returning those fields for
+``Backend.update(**changed)``. Values and duals map back to the model's variables and
+constraints by index arrays.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
+import numba
 import numpy as np
 import qpsolvers
+import scipy.sparse as sp
 
+from solvers import kernels
+from solvers.cvxpy_canon import Canonical, canonical_maps
 from workbench.errors import ProblemError
 
 
+@numba.njit(cache=True)
+def affine_map(
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, p: np.ndarray, out: np.ndarray,
+    where: np.ndarray,
+) -> None:  # fmt: skip
+    """``out[where[k]] = (T p)[k]`` for the CSR matrix ``T``: one field's new numbers."""
+    for k in range(where.size):
+        s = 0.0
+        for i in range(indptr[k], indptr[k + 1]):
+            s += data[i] * p[indices[i]]
+        out[where[k]] = s
+
+
+def _refuse(problem: Any) -> None:
+    """Raise ProblemError naming the first expression that keeps ``problem`` from being a
+    minimising DPP QP."""
+    import cvxpy as cp
+    from cvxpy.constraints import Equality, Inequality, NonNeg, NonPos, Zero
+
+    if not isinstance(problem, cp.Problem):
+        raise ProblemError(f"expected a cvxpy.Problem, got {type(problem).__name__}")
+    obj = problem.objective
+    if isinstance(obj, cp.Maximize):
+        raise ProblemError(
+            f"the cvxpy model maximises {obj.expr}; write it as Minimize({-obj.expr})"
+        )
+    for v in problem.variables():
+        if v.attributes["boolean"] or v.attributes["integer"]:
+            raise ProblemError(f"Variable {v.name()} is integer or boolean; a QP is continuous")
+    if not obj.expr.is_dcp():
+        raise ProblemError(f"the objective {obj.expr} is not convex (not DCP)")
+    for c in problem.constraints:
+        if not c.is_dcp():
+            raise ProblemError(f"the constraint {c} is not convex (not DCP)")
+        if type(c) in (Inequality, NonPos, NonNeg):
+            if not c.expr.is_pwl():
+                raise ProblemError(
+                    f"the constraint {c} is not a QP constraint: an inequality must be "
+                    "piecewise affine"
+                )
+        elif type(c) not in (Equality, Zero):
+            raise ProblemError(
+                f"the constraint {c} is a {type(c).__name__} cone, not a QP constraint"
+            )
+    if not obj.expr.is_qpwa():
+        raise ProblemError(f"the objective {obj.expr} is not quadratic (not a QP)")
+    if not obj.expr.is_dpp():
+        raise ProblemError(
+            f"the objective {obj.expr} is not DPP: Parameters must enter affinely "
+            "(a Parameter times a Parameter, or inside a quadratic, is not)"
+        )
+    for c in problem.constraints:
+        if not c.is_dpp():
+            raise ProblemError(
+                f"the constraint {c} is not DPP: Parameters must enter affinely "
+                "(a Parameter times a Parameter is not)"
+            )
+    for prm in problem.parameters():
+        if prm.value is None:
+            raise ProblemError(
+                f"Parameter {prm.name()} has no value; give every Parameter a value before "
+                "compiling",
+                field=prm.name(),
+            )
+
+
 class CvxpyModel:
-    """A cvxpy problem as a canonical QP.
+    """A minimising DPP cvxpy QP compiled to the workbench's canonical QP.
 
     Args:
-        problem: a ``cvxpy.Problem`` that is a QP (``problem.is_qp()``), minimising.
+        problem: a ``cvxpy.Problem``: DPP, a QP (``is_qp()``), minimising, every Parameter
+            with a value.
+        sparse: the QP's matrices as CSC (for sparse backends) rather than dense arrays.
+        presolve: eliminate the auxiliaries of ``|.|`` and turn one-variable rows into
+            bounds (False: cvxpy's canonical QP entry for entry).
 
     Raises:
-        ProblemError: the model is not a convex QP (cvxpy's own test), or maximises.
+        ProblemError: the model is not DPP, not a QP, or maximises (naming the expression).
 
     Usage::
 
-        model = CvxpyModel(form.problem)          # cvxpy Parameters set beforehand
-        backend.setup(model.qp())
-        values = model.values(backend.solve().x)   # {variable: array}
+        model = CvxpyModel(form.problem)            # compile once
+        backend.setup(model.problem)
+        changed = model.update(W=W, w_des=w)        # per tick: no cvxpy call
+        backend.update(**changed)
+        sol = backend.solve()
+        f = model.value(form.x, sol.x)              # duals: model.duals(sol)
     """
 
-    def __init__(self, problem: Any) -> None:
+    def __init__(self, problem: Any, sparse: bool = False, presolve: bool = True) -> None:
         import cvxpy as cp
 
-        if not isinstance(problem, cp.Problem):
-            raise ProblemError(f"expected a cvxpy.Problem, got {type(problem).__name__}")
-        if not problem.is_qp():
-            raise ProblemError(
-                "the cvxpy model is not a QP (cvxpy's is_qp() is False): the objective must be "
-                "convex quadratic and the constraints affine"
+        _refuse(problem)
+        self.cvxpy_problem = problem
+        data, _, inverse = problem.get_problem_data(cp.OSQP)
+        pp = data["param_prob"]
+        ids = {v.id for v in problem.variables()}
+        # the last reduction's layout is the canonical x (earlier ones precede auxiliaries)
+        offsets = [i.var_offsets for i in inverse if ids <= set(getattr(i, "var_offsets", ()))]
+        self._offsets = offsets[-1]
+        user = [
+            np.arange(k, k + v.size) for v in problem.variables() for k in [self._offsets[v.id]]
+        ]
+        user_cols = np.concatenate(user) if user else np.zeros(0, np.int64)
+        self.canon: Canonical = canonical_maps(pp, user_cols, presolve)
+        canon = self.canon
+        self._col_of = np.full(int(pp.x.size), -1)
+        self._col_of[canon.keep] = np.arange(canon.n)
+        self._params(problem, pp)
+        self._allocate(sparse)
+        self._constraint_rows(problem, pp, inverse)
+        self._selections: dict[int, tuple[np.ndarray, Any]] = {}
+        self._fill(tuple(self._maps))
+
+    # -- compile ------------------------------------------------------------------------
+    def _params(self, problem: Any, pp: Any) -> None:
+        """The parameter vector and each Parameter's slice of it (column-major values)."""
+        self.p = np.zeros(int(pp.total_param_size) + 1)
+        self.p[pp.param_id_to_col[-1]] = 1.0
+        known = {prm.id for prm in problem.parameters()}
+        for prm in pp.parameters:
+            if prm.id not in known:
+                raise ProblemError(
+                    "a Parameter declared symmetric, diagonal, PSD or sparse is replaced by "
+                    "cvxpy; declare it plain (shape and sign attributes only)"
+                )
+        self.parameters: dict[str, Any] = {}
+        self._slot: dict[int, tuple[np.ndarray, Any]] = {}
+        self._col: dict[int, int] = {}
+        for prm in problem.parameters():
+            col = pp.param_id_to_col.get(prm.id)
+            if col is None:  # a Parameter that no data depends on
+                continue
+            view = self.p[col : col + prm.size].reshape(prm.shape, order="F")
+            self.parameters[prm.name()] = prm
+            self._slot[prm.id] = (view, prm)
+            self._col[prm.id] = int(col)
+            view[...] = prm.value
+
+    def _allocate(self, sparse: bool) -> None:
+        """The QP's own arrays (dense or CSC) and, per field, the compiled map into them."""
+        c = self.canon
+        n = c.n
+        arrays: dict[str, Any] = {}
+        self._maps: dict[str, tuple[Any, ...]] = {}
+        for name, (T, rows, cols) in c.fields.items():
+            if name in c.shapes:
+                shape = c.shapes[name]
+                if sparse:
+                    M = sp.csc_matrix((np.zeros(rows.size), rows, np.searchsorted(
+                        cols, np.arange(shape[1] + 1))), shape=shape)  # fmt: skip
+                    out, where = M.data, np.arange(rows.size)
+                else:
+                    M = np.zeros(shape)
+                    out, where = M.reshape(-1), rows * shape[1] + cols
+                arrays[name] = M
+            else:
+                size = {"q": n, "lb": n, "ub": n}.get(name, T.shape[0])
+                M = (
+                    c.lb_const if name == "lb" else c.ub_const if name == "ub" else np.zeros(size)
+                ).copy()
+                out, where = M, rows
+                arrays[name] = M
+            T = sp.csr_matrix(T)
+            T.sort_indices()
+            self._maps[name] = (T.indptr.astype(np.int64), T.indices.astype(np.int64),
+                                T.data.astype(float), out, where.astype(np.int64))  # fmt: skip
+        if "lb" in arrays and "ub" not in arrays:
+            arrays["ub"] = c.ub_const.copy()
+        if "ub" in arrays and "lb" not in arrays:
+            arrays["lb"] = c.lb_const.copy()
+        self.arrays = arrays
+        # the fields each Parameter's columns reach
+        self._reaches: dict[int, tuple[str, ...]] = {}
+        by_column = {name: sp.csc_matrix(T) for name, (T, _, _) in c.fields.items()}
+        for pid, (_, prm) in self._slot.items():
+            col = self._col[pid]
+            self._reaches[pid] = tuple(
+                name for name, T in by_column.items() if T[:, col : col + prm.size].nnz
             )
-        if isinstance(problem.objective, cp.Maximize):
-            raise ProblemError("the cvxpy model maximises; write it as Minimize of the negation")
-        self.problem = problem
-        self._cp = cp
+        self.problem = qpsolvers.Problem(
+            arrays["P"], arrays["q"], arrays.get("G"), arrays.get("h"), arrays.get("A"),
+            arrays.get("b"), arrays.get("lb"), arrays.get("ub"),
+        )  # fmt: skip
+
+    def _constraint_rows(self, problem: Any, pp: Any, inverse: Any) -> None:
+        """Each model constraint's rows among cvxpy's cone rows (zero cone first)."""
+        ids = {c.id: c.id for c in problem.constraints}
+        for inv in inverse:
+            cmap = getattr(inv, "cons_id_map", None)
+            if cmap:
+                ids = {k: cmap.get(v, v) for k, v in ids.items()}
+        start, offset = {}, 0
+        for con in pp.constraints:
+            start[con.id] = offset
+            offset += con.size
+        self._cone_rows = {
+            c.id: np.arange(start[ids[c.id]], start[ids[c.id]] + c.size)
+            for c in problem.constraints
+            if ids[c.id] in start
+        }
+        self._zero = int(pp.cone_dims.zero)
+
+    # -- per tick -----------------------------------------------------------------------
+    def _fill(self, names: tuple[str, ...]) -> None:
+        p = self.p
+        for name in names:
+            indptr, indices, data, out, where = self._maps[name]
+            affine_map(indptr, indices, data, p, out, where)
+
+    def update(self, values: Mapping[Any, Any] | None = None, **by_name: Any) -> dict[str, Any]:
+        """New Parameter values -> the QP's new numbers, in place.
+
+        Args:
+            values: ``{Parameter or name: value}``.
+            **by_name: values by Parameter name.
+
+        Returns:
+            The QP fields that changed, for ``Backend.update(**changed)``.
+
+        Raises:
+            ProblemError: an unknown Parameter, a value of another shape, a NaN or inf, or a
+                sign the Parameter's declaration excludes (naming the Parameter).
+        """
+        items = list(values.items()) if values else []
+        items += by_name.items()
+        fields: set[str] = set()
+        staged = []
+        for key, value in items:
+            prm: Any = self.parameters.get(key) if isinstance(key, str) else key
+            slot = None if prm is None else self._slot.get(prm.id)
+            if slot is None:
+                known = ", ".join(self.parameters)
+                raise ProblemError(f"unknown Parameter {key!r}; the model has: {known}",
+                                   field=str(key))  # fmt: skip
+            view = slot[0]
+            arr = (
+                value
+                if type(value) is np.ndarray and value.dtype == np.float64
+                else np.asarray(value, dtype=float)
+            )
+            if arr.shape != view.shape:
+                if arr.size == view.size and arr.ndim <= 1 and view.ndim <= 1:
+                    arr = arr.reshape(view.shape)
+                else:
+                    raise ProblemError(
+                        f"Parameter {prm.name()} has shape {view.shape}; got a value of shape "
+                        f"{arr.shape}",
+                        field=prm.name(),
+                    )
+            i = kernels.first_bad(arr, 0.0)
+            if i >= 0:
+                idx = np.unravel_index(i, arr.shape) if arr.ndim else ()
+                raise ProblemError(
+                    f"Parameter {prm.name()} has a non-finite entry ({arr.ravel()[i]}) at index "
+                    f"{tuple(int(k) for k in idx)}; a Parameter must be finite",
+                    field=prm.name(), index=idx,
+                )  # fmt: skip
+            if (prm.is_nonneg() and arr.min(initial=0.0) < 0) or (
+                prm.is_nonpos() and arr.max(initial=0.0) > 0
+            ):
+                sign = "nonneg" if prm.is_nonneg() else "nonpos"
+                raise ProblemError(
+                    f"Parameter {prm.name()} is declared {sign}; got a value of the other sign",
+                    field=prm.name(),
+                )
+            staged.append((view, arr))
+            fields.update(self._reaches[prm.id])
+        for view, arr in staged:
+            view[...] = arr
+        names = tuple(f for f in ("P", "q", "G", "h", "A", "b", "lb", "ub") if f in fields)
+        self._fill(names)
+        return {name: self.arrays[name] for name in names}
 
     def qp(self) -> qpsolvers.Problem:
-        """The canonical QP at the Parameters' current values (new arrays each call)."""
-        data, _, inverse = self.problem.get_problem_data(self._cp.OSQP)
-        ids = {v.id for v in self.problem.variables()}
-        # the last reduction's layout is the solver's x (earlier ones precede auxiliaries)
-        self._offsets = [
-            i.var_offsets
-            for i in inverse
-            if hasattr(i, "var_offsets") and ids <= set(i.var_offsets)
-        ][-1]
-        self.constant = float(data["param_prob"].apply_parameters(quad_obj=True)[2])
-        P = data["P"].tocsc()
-        P = (P + P.T) / 2
-        self._last = (P, np.asarray(data["q"], dtype=float))
-        G = data["F"] if data["F"].shape[0] else None
-        A = data["A"] if data["A"].shape[0] else None
-        vec = lambda key: np.asarray(data[key], dtype=float)  # noqa: E731
-        return qpsolvers.Problem(
-            P.tocsc(),
-            vec("q"),
-            None if G is None else G.tocsc(),
-            None if G is None else vec("G"),
-            None if A is None else A.tocsc(),
-            None if A is None else vec("b"),
-        )
+        """The QP at the Parameters' current ``.value`` (the model's own arrays, refilled)."""
+        self.update({prm: prm.value for _, prm in self._slot.values()})
+        return self.problem
+
+    # -- back to the model --------------------------------------------------------------
+    def columns(self, expr: Any) -> np.ndarray:
+        """The QP columns of an expression that selects and stacks variables (a Variable,
+        its entries or slices, ``hstack`` of those), in its column-major order.
+
+        Raises:
+            ProblemError: the expression is not a selection of variables.
+        """
+        probes = []
+        saved = {v: v.value for v in expr.variables()}
+        try:
+            for scale, shift in ((1.0, 0.0), (3.0, 0.0), (1.0, 0.5)):
+                for v in expr.variables():
+                    k = self._offsets[v.id]
+                    ramp = np.arange(k + 1.0, k + 1.0 + v.size) * scale + shift
+                    v.value = np.reshape(ramp, v.shape, order="F")
+                probes.append(np.ravel(expr.value, order="F"))
+        finally:
+            for v, val in saved.items():
+                v.value = val
+        one, three, half = probes
+        canon = np.rint(one - 1.0).astype(np.int64)
+        if not (
+            np.array_equal(three, 3.0 * one)
+            and np.array_equal(half, one + 0.5)
+            and np.array_equal(canon + 1.0, one)
+        ):
+            raise ProblemError(f"{expr} is not a selection of the model's variables")
+        return self._col_of[canon]
+
+    def value(self, expr: Any, x: np.ndarray) -> np.ndarray:
+        """An expression's value (see :meth:`columns`) at a QP solution ``x``, as a flat array."""
+        cached = self._selections.get(id(expr))
+        if cached is None or cached[1] is not expr:
+            cached = self._selections[id(expr)] = (self.columns(expr), expr)
+        return x[cached[0]]
 
     def values(self, x: np.ndarray) -> dict[Any, np.ndarray]:
-        """The model's variables at a canonical solution ``x`` (cvxpy's column-major order)."""
+        """The model's variables at a QP solution ``x``."""
         out = {}
-        for v in self.problem.variables():
+        for v in self.cvxpy_problem.variables():
             k = self._offsets[v.id]
-            out[v] = np.reshape(x[k : k + v.size], v.shape, order="F")
+            cols = self._col_of[k : k + v.size]
+            out[v] = np.reshape(x[cols], v.shape, order="F")
         return out
 
+    def duals(self, solution: Any) -> dict[Any, np.ndarray]:
+        """The model's constraints' multipliers (cvxpy's sign convention) at a solution with
+        ``duals`` (rows ``[G; A]``) and ``z_box``."""
+        d = self.canon.duals
+        mg = d.L_G.shape[0]
+        y = np.asarray(solution.duals, dtype=float)
+        z = np.asarray(solution.z_box, dtype=float)
+        cone = np.zeros(self._zero + d.L_G.shape[1])
+        cone[: self._zero] = y[mg:]
+        nonneg = -(d.L_G.T @ y[:mg]) - d.L_ub.T @ np.maximum(z, 0.0) - d.L_lb.T @ np.minimum(z, 0.0)
+        cone[self._zero :] = nonneg
+        return {
+            c: np.reshape(cone[rows], c.shape, order="F")
+            for c in self.cvxpy_problem.constraints
+            for rows in [self._cone_rows.get(c.id)]
+            if rows is not None
+        }
+
     def objective(self, x: np.ndarray) -> float:
-        """The model's objective at ``x``: the canonical cost plus cvxpy's constant."""
-        P, q = self._last
-        return float(0.5 * x @ (P @ x) + q @ x) + self.constant
+        """The model's objective at ``x``: the QP's cost plus cvxpy's constant."""
+        P, q = self.problem.P, self.problem.q
+        return float(0.5 * x @ (P @ x) + q @ x + (self.canon.d @ self.p)[0])
