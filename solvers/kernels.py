@@ -341,10 +341,12 @@ def update_dense(
     C_qp: np.ndarray,
     V: np.ndarray,
     mi: int,
+    psd_work: np.ndarray,
 ) -> int:
     """:meth:`QP.update` of a dense QP: the fields of ``bits`` (bit i for the i-th of
-    P, q, G, h, A, b, lb, ub) checked for shape and numbers, then written into the QP's
-    ``P``, ``C = [G; A]`` and ``V = [q, ub, u, lb, l]``.
+    P, q, G, h, A, b, lb, ub) checked for shape and numbers (and a new P for symmetry and
+    a Cholesky factor, :func:`psd_status`, where ``psd_work`` is (n, n)), then written into
+    the QP's ``P``, ``C = [G; A]`` and ``V = [q, ub, u, lb, l]``.
 
     Returns -1 when written, else the index of the first field that fails (nothing
     written; the caller's plain checks then name what is wrong).
@@ -352,7 +354,9 @@ def update_dense(
     n = P_qp.shape[0]
     m = C_qp.shape[0]
     me = m - mi
-    if bits & 1 and _bad_matrix(P, n, n):
+    if bits & 1 and (
+        _bad_matrix(P, n, n) or (psd_work.shape[0] == n and psd_status(P, psd_work, 1e-9) != 0)
+    ):
         return 0
     if bits & 2 and _bad_vector(q, n, 0.0):
         return 1
@@ -392,3 +396,41 @@ def update_dense(
     if bits & 128:
         V[n : 2 * n] = ub
     return -1
+
+
+# -- positive semidefiniteness of P, by a Cholesky attempt ------------------------------
+
+
+@numba.njit(cache=True)
+def psd_status(P: np.ndarray, work: np.ndarray, tol: float) -> int:
+    """0 if ``P`` is symmetric (to ``1e-9`` of its largest entry) and ``P + tol s I`` has a
+    Cholesky factor (``s = max(1, max |P_ij|)``: P has no eigenvalue below ``-tol s``,
+    up to the factorisation's rounding); 1 if it is not symmetric; 2 if the factorisation
+    breaks down (not PSD). ``work`` is an (n, n) scratch array. O(n^3 / 3), no eigenvalues.
+    """
+    n = P.shape[0]
+    scale = 1.0
+    for i in range(n):
+        for j in range(n):
+            a = abs(P[i, j])
+            if a > scale:
+                scale = a
+    for i in range(n):
+        for j in range(i):
+            if abs(P[i, j] - P[j, i]) > 1e-9 * scale:
+                return 1
+    shift = tol * scale
+    for j in range(n):
+        d = P[j, j] + shift
+        for k in range(j):
+            d -= work[j, k] * work[j, k]
+        if not d > 0.0:
+            return 2
+        d = np.sqrt(d)
+        work[j, j] = d
+        for i in range(j + 1, n):
+            s = P[i, j]
+            for k in range(j):
+                s -= work[i, k] * work[j, k]
+            work[i, j] = s / d
+    return 0

@@ -84,32 +84,45 @@ def _as_matrix(name: str, M: Any, rows: int | None, cols: int) -> Matrix:
     return M
 
 
-def _check_psd(P: Matrix, tol: float = 1e-9) -> None:
-    """Raise ProblemError if P is not symmetric or not positive semidefinite."""
-    Pd = P.toarray() if sp.issparse(P) else P
-    asym = np.abs(Pd - Pd.T)
-    scale = max(1.0, float(np.abs(Pd).max(initial=0.0)))
-    if asym.max(initial=0.0) > 1e-9 * scale:
+def _check_psd(P: Matrix, tol: float = 1e-9, work: np.ndarray | None = None) -> None:
+    """Raise ProblemError if P is not symmetric or not positive semidefinite.
+
+    One compiled pass for symmetry and a Cholesky attempt on ``P + tol s I``
+    (:func:`kernels.psd_status`); the eigenvalues are computed only to word the error.
+    """
+    n = P.shape[0]
+    if n == 0:
+        return
+    if n > 2000 and sp.issparse(P):  # pragma: no cover - large sparse problems
+        import scipy.sparse.linalg as spla
+
+        lam = float(spla.eigsh(sp.csc_matrix(P), k=1, which="SA")[0][0])
+        scale = max(1.0, float(abs(P).max()))
+        if lam < -tol * scale:
+            raise ProblemError(
+                f"P is not positive semidefinite: its smallest eigenvalue is {lam:.3g}; "
+                "a convex QP needs P >= 0",
+                field="P",
+            )
+        return
+    Pd = P.toarray() if sp.issparse(P) else np.ascontiguousarray(P)
+    status = kernels.psd_status(Pd, np.empty((n, n)) if work is None else work, tol)
+    if status == 0:
+        return
+    if status == 1:
+        asym = np.abs(Pd - Pd.T)
         i = _flat_to_index(asym.shape, int(np.argmax(asym)))
         raise ProblemError(
             f"P is not symmetric: |P - P'| = {asym.max():.3g} at index {i}; pass a symmetric P",
             field="P",
             index=i,
         )
-    if Pd.shape[0] == 0:
-        return
-    if Pd.shape[0] <= 2000:
-        lam_min = float(np.linalg.eigvalsh(Pd)[0])
-    else:  # pragma: no cover - large sparse problems
-        import scipy.sparse.linalg as spla
-
-        lam_min = float(spla.eigsh(sp.csc_matrix(P), k=1, which="SA")[0][0])
-    if lam_min < -tol * scale:
-        raise ProblemError(
-            f"P is not positive semidefinite: its smallest eigenvalue is {lam_min:.3g}; "
-            "a convex QP needs P >= 0",
-            field="P",
-        )
+    lam_min = float(np.linalg.eigvalsh(Pd)[0])
+    raise ProblemError(
+        f"P is not positive semidefinite: its smallest eigenvalue is {lam_min:.3g}; "
+        "a convex QP needs P >= 0",
+        field="P",
+    )
 
 
 class QP:
@@ -167,8 +180,10 @@ class QP:
             if value is not None:
                 _check_values(name, value)
         self._check_order(lb, ub)
+        self._psd_work = np.empty((n, n)) if check_psd else np.empty((0, 0))
+        self._no_psd = np.empty((0, 0))
         if check_psd:
-            _check_psd(P)
+            _check_psd(P, work=self._psd_work)
         self._allocate(values)
 
     # -- structure ---------------------------------------------------------
@@ -290,7 +305,7 @@ class QP:
                 np.asarray(fields.get("ub", self.ub), dtype=float),
             )
         if "P" in fields and self.check_psd:
-            _check_psd(staged[list(fields).index("P")][2])
+            _check_psd(staged[list(fields).index("P")][2], work=self._psd_work)
         for _, cur, new in staged:
             if type(cur) is np.ndarray:
                 np.copyto(cur, new)
@@ -304,10 +319,11 @@ class QP:
 
     def _fast_update(self, fields: dict[str, Any]) -> bool:
         """The control loop's case in one compiled call (:func:`kernels.update_dense`): a
-        dense QP, numpy arrays, no PSD check due. False where the plain path must run,
-        which then writes the update or names what is wrong."""
-        if self.sparse or len(fields) < 3 or (self.check_psd and "P" in fields):
-            return False  # below 3 fields the call's 13 arguments cost more than it saves
+        dense QP, numpy arrays (a new P checked for PSD there by a Cholesky attempt). False
+        where the plain path must run, which then writes the update or names what is wrong."""
+        psd = self.check_psd and "P" in fields
+        if self.sparse or (len(fields) < 3 and not psd):
+            return False  # below 3 fields the call's 14 arguments cost more than it saves
         args = list(self._own)
         bits = 0
         for name, value in fields.items():
@@ -323,8 +339,9 @@ class QP:
             args[i] = value
             bits |= 1 << i
         status: int = kernels.update_dense(  # type: ignore[call-arg]
-            bits, *args, self.P, self.C, self.V, self.m_ineq  # type: ignore[arg-type]
-        )
+            bits, *args, self.P, self.C, self.V, self.m_ineq,  # type: ignore[arg-type]
+            self._psd_work if psd else self._no_psd,
+        )  # fmt: skip
         return status < 0
 
     def _refuse(self, name: str) -> None:
