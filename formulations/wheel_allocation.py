@@ -333,24 +333,33 @@ class WheelAllocation(Formulation):
             return ClosedForm(forces[:n], forces[n:], lam)
         return ClosedForm(forces, self._fy_given.copy(), lam)
 
+    def cvxpy_values(self) -> dict[str, np.ndarray]:
+        """The cvxpy form's Parameter values after the last :meth:`update`, by name."""
+        values = {"cost_weight": np.diag(self._P) / 2.0, "b": self._b, "lb": self._lb,
+                  "ub": self._ub}  # fmt: skip
+        if self._h is not None:
+            values["h"] = self._h
+        return values
+
     def cvxpy_form(self) -> CvxpyForm:
-        """The allocation QP written in cvxpy; parameters ``inv_n2`` (``W_i/N_i^2`` scaled),
-        ``b`` (the equality right-hand side), ``lb``, ``ub`` (and ``h`` with lateral
-        forces) take their values from the last :meth:`update`."""
+        """The allocation QP written in cvxpy; parameters ``cost_weight`` (``W_i/N_i^2``
+        scaled), ``b`` (the equality right-hand side), ``lb``, ``ub`` (and ``h`` with lateral
+        forces) take their values from the last :meth:`update` (:meth:`cvxpy_values`)."""
         import cvxpy as cp
 
         n = self.n_wheels
         nx = 2 * n if self.lateral else n
+        v = self.cvxpy_values()
         F = cp.Variable(nx, name="F")
-        cost_w = cp.Parameter(nx, nonneg=True, name="cost_weight", value=np.diag(self._P) / 2.0)
-        b = cp.Parameter(self._b.shape[0], name="b", value=self._b.copy())
-        lb = cp.Parameter(nx, name="lb", value=self._lb.copy())
-        ub = cp.Parameter(nx, name="ub", value=self._ub.copy())
+        cost_w = cp.Parameter(nx, nonneg=True, name="cost_weight", value=v["cost_weight"])
+        b = cp.Parameter(self._b.shape[0], name="b", value=v["b"].copy())
+        lb = cp.Parameter(nx, name="lb", value=v["lb"].copy())
+        ub = cp.Parameter(nx, name="ub", value=v["ub"].copy())
         params = {"cost_weight": cost_w, "b": b, "lb": lb, "ub": ub}
         # (34): sum_i W_i (Fx_i^2 + Fy_i^2) / N_i^2, (37): the virtual inputs, bounds.
         constraints = [self._A @ F == b, F >= lb, F <= ub]
         if self._G is not None and self._h is not None:
-            h = cp.Parameter(self._h.shape[0], name="h", value=self._h.copy())
+            h = cp.Parameter(self._h.shape[0], name="h", value=v["h"].copy())
             params["h"] = h
             constraints.append(self._G @ F <= h)  # friction polygon
         problem = cp.Problem(cp.Minimize(cp.sum(cp.multiply(cost_w, cp.square(F)))), constraints)

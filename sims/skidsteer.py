@@ -57,6 +57,8 @@ class SkidsteerParams:
         push: a constant external force [N] on the chassis along world x from
             ``push_time`` on (a disturbance; 0 for none).
         push_time: [s].
+        form: the allocation QP as written by hand (``"matrix"``) or its cvxpy form
+            compiled once (``"cvxpy"``); C2 and C3.
     """
 
     timestep: float = 0.002
@@ -69,6 +71,7 @@ class SkidsteerParams:
     friction: float = 0.6
     push: float = 0.0
     push_time: float = 0.0
+    form: str = "matrix"
 
 
 class SkidsteerScenario(Scenario):
@@ -113,6 +116,7 @@ class SkidsteerScenario(Scenario):
             self.controller, self.backend, self.settings,
             Gains(mu_hat=self.mu_hat, ks=self.params.ks), self.control_period,
             self.plant.wheel_inertia, self.plant.torque_limit, saturate=self.params.saturate,
+            form=self.params.form,
         )
         self.start = np.array([start.x, start.y])
 

@@ -56,6 +56,7 @@ from sims.skidsteer_plant import (
     YAW_INERTIA,
     PlanarState,
 )
+from workbench.errors import ScenarioError
 
 CONTROLLERS = ("C1", "C2", "C3")
 """C1: kinematic + wheel PI; C2: ARC + allocation QP; C3: C2 + slip compensation."""
@@ -312,6 +313,8 @@ class SkidSteerController:
         saturate: clip ``u_d`` to what the allocation bounds can produce before the QP, so
             that the equalities (37) stay feasible; without it a request beyond the bounds
             makes the QP infeasible and the runner's fallback acts.
+        form: ``"matrix"`` (the hand-written QP) or ``"cvxpy"`` (the allocation's cvxpy form,
+            compiled once: :class:`solvers.CompiledForm`).
     """
 
     def __init__(
@@ -324,7 +327,10 @@ class SkidSteerController:
         wheel_inertia: np.ndarray,
         torque_limit: np.ndarray,
         saturate: bool = True,
+        form: str = "matrix",
     ) -> None:
+        if form not in ("matrix", "cvxpy"):
+            raise ScenarioError(f"unknown form {form!r}; valid forms: matrix, cvxpy")
         self.name = name
         self.g = gains
         self.dt = dt
@@ -347,8 +353,11 @@ class SkidSteerController:
         # Positions relative to the centre of mass: o_r is between the axles and the
         # centre of mass of skidsteer4wd is above it (lf = lr).
         self.allocation = WheelAllocation(WHEEL_POSITIONS, RADIUS, gains.mu_hat, self.torque_limit)
+        self.qp_form: Any = (
+            self.allocation if form == "matrix" else solvers.CompiledForm(self.allocation)
+        )
         self.backend = solvers.get_backend(backend, settings=settings)
-        self.backend.setup(self.allocation.problem)
+        self.backend.setup(self.qp_form.problem)
 
     def __call__(self, state: PlanarState, ref: Reference) -> Command:
         """The wheel torques for this tick (and the QP's status for C2, C3)."""
@@ -385,13 +394,13 @@ class SkidSteerController:
         # (39): tau_ri1 = F_xi r + J_ri omega_di' + c_ri omega_di + f_ri.
         ff = (self.wheel_inertia * domega_d + np.asarray(WHEEL_DAMPING) * omega_d
               + np.asarray(WHEEL_COULOMB) * smooth_sign(omega_d))
-        changed = self.allocation.update(
+        changed = self.qp_form.update(
             np.array([u_d[0], 0.0, u_d[1]]), self.normal, None, lateral_forces=fy, feedforward=ff
         )
         if self.saturate:
             u_sat = self._attainable(u_d, fy)
             if u_sat is not None:
-                changed = self.allocation.update(
+                changed = self.qp_form.update(
                     np.array([u_sat[0], 0.0, u_sat[1]]), self.normal, None,
                     lateral_forces=fy, feedforward=ff,
                 )
@@ -402,7 +411,7 @@ class SkidSteerController:
         sol = self.backend.solve()
         if not sol.found:
             return Command.from_solution(np.zeros(4), sol)
-        cmd = self.allocation.command(sol.x)
+        cmd = self.qp_form.command(sol.x)
         self.fx = cmd.fx
         self.residual = cmd.residual
         tau = cmd.torques

@@ -1,7 +1,7 @@
 """QP backends with persistent workspaces, checked answers and a common interface."""
 
 from solvers.backend import Backend, Capabilities, RawResult
-from solvers.cvxpy_model import CvxpyModel
+from solvers.cvxpy_model import CompiledForm, CvxpyModel
 from solvers.qp import QP
 from solvers.registry import (
     BACKENDS,
@@ -21,6 +21,7 @@ __all__ = [
     "QP",
     "Backend",
     "Capabilities",
+    "CompiledForm",
     "CvxpyModel",
     "RawResult",
     "Settings",

@@ -36,41 +36,46 @@ class DualMap(NamedTuple):
     """How the cone rows' multipliers follow from the QP's.
 
     Attributes:
-        eq_rows: cone row of each row of ``A`` (the multiplier carries over).
-        L_G: (rows of G, nonneg cone rows) constant: ``G = L_G A_nonneg``; the cone rows'
-            multipliers are ``-L_G' y_G`` plus the bounds' share.
-        L_lb, L_ub: (n, nonneg cone rows), the bound rows likewise with ``1/c`` folded in:
-            a bound's multiplier ``z`` gives the cone rows ``-L' z`` (its sign part).
+        L: (G rows before bounds, nonneg cone rows) constant: ``G = L A_nonneg``; the cone
+            rows' multipliers are ``-L' y`` over those rows.
+        g_rows: which of them the QP keeps as G rows.
+        bounds: per side, rows ``(variable, G row, c)``: the row ``c x_j <= h_i`` became the
+            bound, and its multiplier is ``z_j / c`` (the sign part of that side).
     """
 
-    eq_rows: np.ndarray
-    L_G: sp.csr_matrix
-    L_lb: sp.csr_matrix
-    L_ub: sp.csr_matrix
+    L: sp.csr_matrix
+    g_rows: np.ndarray
+    bounds: dict[str, np.ndarray]
 
 
 class Canonical(NamedTuple):
     """The workbench QP's fields as affine maps of cvxpy's parameter vector.
 
     Attributes:
-        n: variables of the QP (cvxpy's canonical ones less the eliminated).
-        keep: cvxpy's canonical index of each QP variable.
+        n: variables of the QP.
+        cols1: cvxpy's canonical index of each variable left by the ``|.|`` elimination.
+        full: the QP over those (before condensing and bounds) as flat tensors, column-major.
         fields: ``name -> (T, rows, cols)`` for P, q, G, h, A, b, lb, ub (vectors: cols 0);
             a field absent from the QP is absent here.
         shapes: each matrix field's shape.
         lb_const, ub_const: the bounds' values where no map writes (+-inf).
         d: the row of ``T_q`` giving the objective's constant.
         duals: the map back to the cone rows.
+        elim: the condensing, or None.
+        const: the constant's column in ``p``.
     """
 
     n: int
-    keep: np.ndarray
+    cols1: np.ndarray
+    full: dict[str, tuple[sp.csr_matrix, tuple[int, int]]]
     fields: dict[str, FieldMap]
     shapes: dict[str, tuple[int, int]]
     lb_const: np.ndarray
     ub_const: np.ndarray
     d: sp.csr_matrix
     duals: DualMap
+    elim: Any
+    const: int
 
 
 def _row_info(TA: sp.csr_matrix, m: int, n: int, const: int) -> tuple[Any, Any, Any]:
@@ -87,12 +92,16 @@ def _row_info(TA: sp.csr_matrix, m: int, n: int, const: int) -> tuple[Any, Any, 
     )
 
 
-def canonical_maps(pp: Any, user_cols: np.ndarray, presolve: bool = True) -> Canonical:
+def canonical_maps(
+    pp: Any, user_cols: np.ndarray, presolve: bool = True, keep_cols: np.ndarray | None = None
+) -> Canonical:
     """The workbench QP of a ``ParamConeProg`` (see the module docstring).
 
     Args:
         pp: cvxpy's ``ParamConeProg`` (``get_problem_data(...)[0]["param_prob"]``).
-        user_cols: canonical columns of the model's own variables (never eliminated).
+        user_cols: canonical columns of the model's own variables.
+        keep_cols: canonical columns the QP keeps (default ``user_cols``); the others are
+            eliminated where constant equalities define them.
         presolve: eliminate the ``|.|`` auxiliaries and turn one-variable rows into bounds;
             False keeps cvxpy's canonical QP as it is (what the tests compare entry by entry).
     """
@@ -156,32 +165,16 @@ def canonical_maps(pp: Any, user_cols: np.ndarray, presolve: bool = True) -> Can
             gone = {i1, *(i for i, _ in many)}
             ineq = [c for i, c in enumerate(ineq) if i not in gone] + new
             alive[j] = False
-    keep = np.flatnonzero(alive)
-    n = keep.size
-    col_of = np.full(n0, -1)
-    col_of[keep] = np.arange(n)
-
-    # one-variable rows with a constant coefficient -> bounds
-    bound: dict[str, dict[int, dict[int, float]]] = {"lb": {}, "ub": {}}
-    rows_G: list[dict[int, float]] = []
-    for comb in ineq:
-        touched: Any = (
-            np.flatnonzero(pat[list(comb)][:, :n0].any(axis=0) & alive) if presolve else []
-        )
-        if len(touched) == 1:
-            j = touched[0]
-            _, c, is_const = coefficient(comb, int(j))
-            side = "ub" if c > 0 else "lb"
-            if is_const and c != 0.0 and col_of[j] not in bound[side]:
-                bound[side][int(col_of[j])] = {r: w / c for r, w in comb.items()}
-                continue
-        rows_G.append(comb)
-
+    cols1 = np.flatnonzero(alive)
+    n1 = cols1.size
+    col1 = np.full(n0, -1)
+    col1[cols1] = np.arange(n1)
     pat_csr = sp.csr_matrix(pat[:, :n0])
 
-    def combine(combs: list[dict[int, float]]) -> FieldMap:
-        """(T, rows, cols) of the matrix ``L A_c`` on the kept columns (column-major)."""
-        L = _dense_rows(combs, list(range(len(combs))), len(combs), 0, m).tocoo()
+    def combine(combs: list[dict[int, float]]) -> sp.csr_matrix:
+        """The flat tensor (rows * n1, K), column-major, of the matrix ``L A_c``."""
+        mc = len(combs)
+        L = _rows_matrix(combs, mc, 0, m).tocoo()
         counts = np.diff(pat_csr.indptr)[L.col]
         i = np.repeat(L.row, counts)
         r = np.repeat(L.col, counts)
@@ -189,77 +182,231 @@ def canonical_maps(pp: Any, user_cols: np.ndarray, presolve: bool = True) -> Can
         starts = np.repeat(pat_csr.indptr[L.col], counts)
         offset = np.arange(i.size) - np.repeat(np.cumsum(counts) - counts, counts)
         j = pat_csr.indices[starts + offset]
-        ok = col_of[j] >= 0
+        ok = col1[j] >= 0
         i, r, w, j = i[ok], r[ok], w[ok], j[ok]
-        key = col_of[j] * len(combs) + i  # column-major
-        uniq, k = np.unique(key, return_inverse=True)
-        T = sp.csr_matrix((w, (k, r + j * m)), shape=(uniq.size, TA.shape[0])) @ TA
-        return sp.csr_matrix(T), uniq % len(combs), uniq // len(combs)
+        Lf = sp.csr_matrix((w, (col1[j] * mc + i, r + j * m)), shape=(mc * n1, TA.shape[0]))
+        return sp.csr_matrix(Lf @ TA)
 
-    def rhs(combs: list[dict[int, float]], sign: float) -> sp.csr_matrix:
-        """``sign * L b_c``: the right-hand sides of the combined rows."""
-        data = [sign * w for comb in combs for w in comb.values()]
-        rows = [i for i, comb in enumerate(combs) for _ in comb]
-        cols = [r + n0 * m for comb in combs for r in comb]
-        L = sp.csr_matrix((data, (rows, cols)), shape=(len(combs), TA.shape[0]))
-        return sp.csr_matrix(L @ TA)
+    def rhs(combs: list[dict[int, float]]) -> sp.csr_matrix:
+        """``-L b_c``: the right-hand sides of the combined rows."""
+        L = _rows_matrix(combs, len(combs), 0, m)
+        B = TA[np.arange(m) + n0 * m]
+        return sp.csr_matrix(-(L @ B))
 
-    vec = lambda T: (sp.csr_matrix(T), np.arange(T.shape[0]), np.zeros(T.shape[0], np.int64))  # noqa: E731
-    fields: dict[str, FieldMap] = {}
-    shapes: dict[str, tuple[int, int]] = {"P": (n, n)}
-    # P, symmetric by construction: (T_ij + T_ji) / 2, column-major over the kept columns
-    pi, pj = np.nonzero(p_rows.reshape(n0, n0, order="F")[np.ix_(keep, keep)])
-    mask = np.zeros((n, n), dtype=bool)
-    mask[pi, pj] = mask[pj, pi] = True
-    cj, ci = np.nonzero(mask.T)  # column-major order
-    oi, oj = keep[ci], keep[cj]
-    k = np.arange(ci.size)
+    # the full QP over the variables left by the |.| elimination
+    sym = p_rows.reshape(n0, n0, order="F")[np.ix_(cols1, cols1)]
+    pi, pj = np.nonzero(sym | sym.T)
+    oi, oj = cols1[pi], cols1[pj]
+    k = pi + pj * n1
     L_P = sp.csr_matrix(
-        (
-            np.full(2 * k.size, 0.5),
-            (np.concatenate([k, k]), np.concatenate([oi + oj * n0, oj + oi * n0])),
-        ),
-        shape=(k.size, n0 * n0),
+        (np.full(2 * k.size, 0.5), (np.concatenate([k, k]),
+         np.concatenate([oi + oj * n0, oj + oi * n0]))),
+        shape=(n1 * n1, n0 * n0),
+    )  # fmt: skip
+    full = {
+        "P": (sp.csr_matrix(L_P @ TP), (n1, n1)),
+        "q": (sp.csr_matrix(Tq[cols1]), (n1, 1)),
+        "G": (combine(ineq), (len(ineq), n1)),
+        "h": (rhs(ineq), (len(ineq), 1)),
+        "A": (combine([{r: 1.0} for r in range(zero)]), (zero, n1)),
+        "b": (rhs([{r: 1.0} for r in range(zero)]), (zero, 1)),
+    }
+    fields = dict(full)
+    elim = (
+        _eliminate(full, const, user_cols if keep_cols is None else keep_cols, col1)
+        if presolve
+        else None
     )
-    fields["P"] = (sp.csr_matrix(L_P @ TP), ci.astype(np.int64), cj.astype(np.int64))
-    fields["q"] = vec(Tq[keep])
-    if rows_G:
-        fields["G"] = combine(rows_G)
-        fields["h"] = vec(rhs(rows_G, -1.0))
-        shapes["G"] = (len(rows_G), n)
-    if zero:
-        eq = [{r: 1.0} for r in range(zero)]
-        fields["A"] = combine(eq)
-        fields["b"] = vec(rhs(eq, -1.0))
-        shapes["A"] = (zero, n)
+    if elim is not None:
+        fields = elim.fields
+    n = n1 if elim is None else elim.rcols.size
+    G, _ = fields["G"]
+    mg = len(ineq)
+    g_rows, bounds = list(range(mg)), {"lb": {}, "ub": {}}  # type: dict[str, dict[int, tuple[int, float]]]
+    if presolve and mg:
+        nnz = np.diff(G.indptr).reshape(n, mg).T > 0  # (rows, cols)
+        cmask = _constant_rows(G, const).reshape(n, mg).T
+        value = np.asarray(G[:, [const]].todense()).ravel().reshape(n, mg).T
+        g_rows = []
+        for i in range(mg):
+            cols = np.flatnonzero(nnz[i])
+            if cols.size == 1 and cmask[i, cols[0]] and value[i, cols[0]] != 0.0:
+                j, c = int(cols[0]), float(value[i, cols[0]])
+                side = "ub" if c > 0 else "lb"
+                if j not in bounds[side]:
+                    bounds[side][j] = (i, c)
+                    continue
+            g_rows.append(i)
+    out: dict[str, FieldMap] = {}
+    shapes: dict[str, tuple[int, int]] = {"P": (n, n)}
+    out["P"] = _entries(*fields["P"])
+    out["q"] = _entries(*fields["q"])
+    T_h = fields["h"][0]
+    if g_rows:
+        rows = np.array(g_rows)
+        Tg = fields["G"][0][(rows[:, None] + np.arange(n)[None, :] * mg).T.ravel()]
+        out["G"] = _entries(sp.csr_matrix(Tg), (rows.size, n))
+        out["h"] = _entries(sp.csr_matrix(T_h[rows]), (rows.size, 1))
+        shapes["G"] = (rows.size, n)
+    A, (ma, _) = fields["A"]
+    if ma:
+        out["A"] = _entries(A, (ma, n))
+        out["b"] = _entries(fields["b"][0], (ma, 1))
+        shapes["A"] = (ma, n)
     lb_const = np.full(n, -np.inf)
     ub_const = np.full(n, np.inf)
-    if pp.lower_bounds is not None:
-        lb_const[:] = np.asarray(pp.lower_bounds, dtype=float)[keep]
-    if pp.upper_bounds is not None:
-        ub_const[:] = np.asarray(pp.upper_bounds, dtype=float)[keep]
-    L_bound = {}
+    if pp.lower_bounds is not None or pp.upper_bounds is not None:
+        raise ProblemError(
+            "variable bounds (Variable(bounds=[...])) are not supported; write them as "
+            "constraints (x >= lo, x <= hi)"
+        )
     for side in ("lb", "ub"):
-        cols = sorted(bound[side])
-        combs = [bound[side][j] for j in cols]
-        if cols:
-            T = rhs(combs, -1.0)
-            fields[side] = (T, np.array(cols, dtype=np.int64), np.zeros(len(cols), np.int64))
-        L_bound[side] = _dense_rows(combs, cols, n, zero, nonneg)
-    if (pp.lower_bounds is not None or pp.upper_bounds is not None) and "lb" not in fields:
-        fields["lb"] = (sp.csr_matrix((0, K)), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        js = sorted(bounds[side])
+        if js:
+            T = sp.vstack([T_h[i] / c for i, c in (bounds[side][j] for j in js)])
+            out[side] = (
+                sp.csr_matrix(T),
+                np.array(js, dtype=np.int64),
+                np.zeros(len(js), np.int64),
+            )
     duals = DualMap(
-        np.arange(zero), _dense_rows(rows_G, list(range(len(rows_G))), len(rows_G), zero, nonneg),
-        L_bound["lb"], L_bound["ub"],
+        _rows_matrix(ineq, mg, zero, nonneg), np.array(g_rows, dtype=np.int64),
+        {side: np.array([[j, i, c] for j, (i, c) in sorted(b.items())]).reshape(-1, 3)
+         for side, b in bounds.items()},
     )  # fmt: skip
-    return Canonical(n, keep, fields, shapes, lb_const, ub_const, Tq[n0], duals)
+    return Canonical(n, cols1, full, out, shapes, lb_const, ub_const, Tq[n0], duals, elim, const)
 
 
-def _dense_rows(
-    combs: list[dict[int, float]], at: list[int], rows: int, zero: int, nonneg: int
-) -> sp.csr_matrix:
-    """The combinations as a (rows, nonneg) sparse matrix, combination k at row ``at[k]``."""
+def _constant_rows(T: sp.csr_matrix, const: int) -> np.ndarray:
+    """Rows of a tensor that no Parameter reaches (empty, or the constant column only)."""
+    nnz = np.diff(T.indptr)
+    last = T.indices[np.maximum(T.indptr[1:] - 1, 0)] if T.indices.size else np.zeros(nnz.size)
+    return (nnz == 0) | ((nnz == 1) & (last == const))
+
+
+def _entries(T: sp.csr_matrix, shape: tuple[int, int]) -> FieldMap:
+    """A flat (column-major) tensor as (T on the structural nonzeros, their rows, cols)."""
+    T = sp.csr_matrix(T)
+    T.eliminate_zeros()
+    nz = np.flatnonzero(np.diff(T.indptr) > 0)
+    return sp.csr_matrix(T[nz]), (nz % shape[0]).astype(np.int64), (nz // shape[0]).astype(np.int64)
+
+
+def _rows_matrix(combs: list[dict[int, float]], rows: int, zero: int, cols: int) -> sp.csr_matrix:
+    """The combinations as a (rows, cols) sparse matrix over cone rows ``zero ..``."""
     data = [w for comb in combs for w in comb.values()]
-    ri = [at[k] for k, comb in enumerate(combs) for _ in comb]
+    ri = [k for k, comb in enumerate(combs) for _ in comb]
     ci = [r - zero for comb in combs for r in comb]
-    return sp.csr_matrix((data, (ri, ci)), shape=(rows, nonneg))
+    return sp.csr_matrix((data, (ri, ci)), shape=(rows, cols))
+
+
+class Elimination(NamedTuple):
+    """Variables solved from constant equalities, ``x_e = D x_r + s(p)`` (condensing).
+
+    Attributes:
+        rcols, ecols: kept and eliminated columns (of the QP before elimination).
+        D: (e, r) constant.
+        Ts: (e, K) tensor of ``s(p)``.
+        rows: the equality rows solved for ``x_e`` (their multipliers follow from
+            stationarity, with ``C_ee``); ``rest`` the rows the QP keeps.
+        C_ee: the constant block of those rows on ``x_e``.
+        fields: the QP's flat tensors over ``x_r``.
+    """
+
+    rcols: np.ndarray
+    ecols: np.ndarray
+    D: np.ndarray
+    Ts: sp.csr_matrix
+    rows: np.ndarray
+    rest: np.ndarray
+    C_ee: np.ndarray
+    fields: dict[str, tuple[sp.csr_matrix, tuple[int, int]]]
+
+
+def _dense_const(T: sp.csr_matrix, shape: tuple[int, int], const: int) -> np.ndarray:
+    """The constant part of a flat tensor as a dense matrix."""
+    return np.asarray(T[:, [const]].todense()).reshape(shape, order="F")
+
+
+def _eliminate(
+    full: dict[str, tuple[sp.csr_matrix, tuple[int, int]]], const: int, keep: np.ndarray,
+    col1: np.ndarray,
+) -> Elimination | None:  # fmt: skip
+    """Solve constant equality rows for variables outside ``keep`` whose every coefficient
+    (in P, G and A) is constant, by Gauss-Jordan with partial pivoting; None if none can be."""
+    TA, (ma, n) = full["A"]
+    if not ma:
+        return None
+    cand = np.ones(n, dtype=bool)
+    cand[col1[keep][col1[keep] >= 0]] = False
+    for name in ("P", "G", "A"):
+        T, shape = full[name]
+        var = ~_constant_rows(T, const).reshape(shape, order="F")
+        cand &= ~var.any(axis=0)
+        if name == "P":
+            cand &= ~var.any(axis=1)
+    row_const = ~(~_constant_rows(TA, const).reshape((ma, n), order="F")).any(axis=1)
+    A0 = _dense_const(TA, (ma, n), const)
+    M = A0.copy()
+    rows, ecols = [], []
+    free = cand.copy()
+    for r in np.flatnonzero(row_const):
+        if not free.any():
+            break
+        c = np.flatnonzero(free)
+        j = int(c[np.argmax(np.abs(M[r, c]))])
+        if abs(M[r, j]) <= 1e-9 * max(1.0, np.abs(A0[r]).max()):
+            continue
+        M -= np.outer(M[:, j] / M[r, j], M[r]) * (np.arange(ma) != r)[:, None]
+        rows.append(r)
+        ecols.append(j)
+        free[j] = False
+    if not rows:
+        return None
+    rows_a, ecols_a = np.array(rows), np.array(ecols)
+    rcols = np.setdiff1d(np.arange(n), ecols_a)
+    rest = np.setdiff1d(np.arange(ma), rows_a)
+    C_ee = A0[np.ix_(rows_a, ecols_a)]
+    C_inv = np.linalg.inv(C_ee)
+    D = -C_inv @ A0[np.ix_(rows_a, rcols)]
+    S = np.zeros((n, rcols.size))
+    S[rcols, np.arange(rcols.size)] = 1.0
+    S[ecols_a] = D
+    Tb = full["b"][0]
+    Ts = sp.csr_matrix(C_inv @ Tb[rows_a].toarray())
+
+    def times_S(name: str, row_sel: np.ndarray | None = None, left: bool = False) -> Any:
+        """The flat tensor of ``M S`` (``S' M S`` for P) over the kept rows ``row_sel``."""
+        T, (mr, _) = full[name]
+        sel = np.arange(mr) if row_sel is None else row_sel
+        rr = rcols if left else sel
+        idx = (rr[:, None] + rcols[None, :] * mr).T.ravel()
+        mask = np.ones(T.shape[1])
+        mask[const] = 0.0
+        var = sp.csr_matrix(T[idx] @ sp.diags(mask))
+        M0 = _dense_const(T, (mr, n), const)
+        C = S.T @ M0 @ S if left else M0[sel] @ S
+        cvec = sp.csr_matrix((C.ravel(order="F"), (np.arange(C.size), np.full(C.size, const))),
+                             shape=(C.size, T.shape[1]))  # fmt: skip
+        out = var + cvec
+        out.eliminate_zeros()
+        return sp.csr_matrix(out), M0
+
+    P_r, P0 = times_S("P", left=True)
+    fields = {"P": (P_r, (rcols.size, rcols.size))}
+    Tq = full["q"][0]
+    fields["q"] = (sp.csr_matrix(S.T @ Tq.toarray() + S.T @ P0[:, ecols_a] @ Ts.toarray()),
+                   (rcols.size, 1))  # fmt: skip
+    G_r, G0 = times_S("G")
+    mg = full["G"][1][0]
+    fields["G"] = (G_r, (mg, rcols.size))
+    fields["h"] = (sp.csr_matrix(full["h"][0].toarray() - G0[:, ecols_a] @ Ts.toarray()), (mg, 1))
+    if rest.size:
+        A_r, _ = times_S("A", rest)
+        fields["A"] = (A_r, (rest.size, rcols.size))
+        Tb_r = Tb[rest].toarray() - A0[np.ix_(rest, ecols_a)] @ Ts.toarray()
+        fields["b"] = (sp.csr_matrix(Tb_r), (rest.size, 1))
+    else:
+        fields["A"] = (sp.csr_matrix((0, Tb.shape[1])), (0, rcols.size))
+        fields["b"] = (sp.csr_matrix((0, Tb.shape[1])), (0, 1))
+    return Elimination(rcols, ecols_a, D, Ts, rows_a, rest, C_ee, fields)

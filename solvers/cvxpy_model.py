@@ -38,6 +38,15 @@ def affine_map(
         out[where[k]] = s
 
 
+def _culprit(expr: Any, ok: str) -> Any:
+    """The smallest sub-expression of ``expr`` whose ``ok`` test (a method name) fails."""
+    while True:
+        bad = [a for a in getattr(expr, "args", ()) if not getattr(a, ok)()]
+        if not bad:
+            return expr
+        expr = bad[0]
+
+
 def _refuse(problem: Any) -> None:
     """Raise ProblemError naming the first expression that keeps ``problem`` from being a
     minimising DPP QP."""
@@ -49,13 +58,16 @@ def _refuse(problem: Any) -> None:
     obj = problem.objective
     if isinstance(obj, cp.Maximize):
         raise ProblemError(
-            f"the cvxpy model maximises {obj.expr}; write it as Minimize({-obj.expr})"
+            f"the cvxpy model maximises {obj.expr}; write it as Minimize of its negation"
         )
     for v in problem.variables():
         if v.attributes["boolean"] or v.attributes["integer"]:
             raise ProblemError(f"Variable {v.name()} is integer or boolean; a QP is continuous")
-    if not obj.expr.is_dcp():
-        raise ProblemError(f"the objective {obj.expr} is not convex (not DCP)")
+    if not obj.is_dcp():
+        raise ProblemError(
+            f"the objective is not convex (not DCP): {_culprit(obj.expr, 'is_convex')} in "
+            f"{obj.expr} (a Parameter multiplying a convex term must be declared nonneg=True)"
+        )
     for c in problem.constraints:
         if not c.is_dcp():
             raise ProblemError(f"the constraint {c} is not convex (not DCP)")
@@ -70,17 +82,20 @@ def _refuse(problem: Any) -> None:
                 f"the constraint {c} is a {type(c).__name__} cone, not a QP constraint"
             )
     if not obj.expr.is_qpwa():
-        raise ProblemError(f"the objective {obj.expr} is not quadratic (not a QP)")
+        raise ProblemError(
+            f"the objective is not quadratic (not a QP): {_culprit(obj.expr, 'is_qpwa')} "
+            f"in {obj.expr}"
+        )
     if not obj.expr.is_dpp():
         raise ProblemError(
-            f"the objective {obj.expr} is not DPP: Parameters must enter affinely "
-            "(a Parameter times a Parameter, or inside a quadratic, is not)"
+            f"the objective is not DPP: {_culprit(obj.expr, 'is_dpp')}; Parameters must enter "
+            "affinely (a Parameter times a Parameter, or inside a square, is not)"
         )
     for c in problem.constraints:
         if not c.is_dpp():
             raise ProblemError(
-                f"the constraint {c} is not DPP: Parameters must enter affinely "
-                "(a Parameter times a Parameter is not)"
+                f"the constraint {c} is not DPP: {_culprit(c, 'is_dpp')}; Parameters must "
+                "enter affinely (a Parameter times a Parameter is not)"
             )
     for prm in problem.parameters():
         if prm.value is None:
@@ -98,8 +113,12 @@ class CvxpyModel:
         problem: a ``cvxpy.Problem``: DPP, a QP (``is_qp()``), minimising, every Parameter
             with a value.
         sparse: the QP's matrices as CSC (for sparse backends) rather than dense arrays.
-        presolve: eliminate the auxiliaries of ``|.|`` and turn one-variable rows into
-            bounds (False: cvxpy's canonical QP entry for entry).
+        presolve: eliminate the auxiliaries of ``|.|``, solve constant equalities for the
+            variables outside ``keep`` (condensing: ``x_e = D x_r + s(p)``, where every
+            coefficient of ``x_e`` is constant) and turn one-variable rows into bounds
+            (False: cvxpy's canonical QP entry for entry).
+        keep: an expression selecting the variables the QP keeps (e.g. ``form.x``; default
+            all of the model's variables; only cvxpy's auxiliaries are condensed out).
 
     Raises:
         ProblemError: the model is not DPP, not a QP, or maximises (naming the expression).
@@ -114,7 +133,9 @@ class CvxpyModel:
         f = model.value(form.x, sol.x)              # duals: model.duals(sol)
     """
 
-    def __init__(self, problem: Any, sparse: bool = False, presolve: bool = True) -> None:
+    def __init__(
+        self, problem: Any, sparse: bool = False, presolve: bool = True, keep: Any = None
+    ) -> None:
         import cvxpy as cp
 
         _refuse(problem)
@@ -129,14 +150,18 @@ class CvxpyModel:
             np.arange(k, k + v.size) for v in problem.variables() for k in [self._offsets[v.id]]
         ]
         user_cols = np.concatenate(user) if user else np.zeros(0, np.int64)
-        self.canon: Canonical = canonical_maps(pp, user_cols, presolve)
+        self._canon_col = np.full(int(pp.x.size), -1)
+        self._canon_col[user_cols] = user_cols  # until compiled, for columns()
+        keep_cols = None if keep is None else self._canonical(keep)
+        self.canon: Canonical = canonical_maps(pp, user_cols, presolve, keep_cols)
         canon = self.canon
+        kept = canon.cols1 if canon.elim is None else canon.cols1[canon.elim.rcols]
         self._col_of = np.full(int(pp.x.size), -1)
-        self._col_of[canon.keep] = np.arange(canon.n)
+        self._col_of[kept] = np.arange(canon.n)
         self._params(problem, pp)
         self._allocate(sparse)
         self._constraint_rows(problem, pp, inverse)
-        self._selections: dict[int, tuple[np.ndarray, Any]] = {}
+        self._selections: dict[int, tuple[np.ndarray, np.ndarray, Any]] = {}
         self._fill(tuple(self._maps))
 
     # -- compile ------------------------------------------------------------------------
@@ -182,7 +207,9 @@ class CvxpyModel:
                     out, where = M.reshape(-1), rows * shape[1] + cols
                 arrays[name] = M
             else:
-                size = {"q": n, "lb": n, "ub": n}.get(name, T.shape[0])
+                size = {"h": c.shapes.get("G", (0,))[0], "b": c.shapes.get("A", (0,))[0]}.get(
+                    name, n
+                )
                 M = (
                     c.lb_const if name == "lb" else c.ub_const if name == "ub" else np.zeros(size)
                 ).copy()
@@ -305,9 +332,9 @@ class CvxpyModel:
         return self.problem
 
     # -- back to the model --------------------------------------------------------------
-    def columns(self, expr: Any) -> np.ndarray:
-        """The QP columns of an expression that selects and stacks variables (a Variable,
-        its entries or slices, ``hstack`` of those), in its column-major order.
+    def _canonical(self, expr: Any) -> np.ndarray:
+        """cvxpy's canonical columns of an expression that selects and stacks variables (a
+        Variable, its entries or slices, ``hstack`` of those), in its column-major order.
 
         Raises:
             ProblemError: the expression is not a selection of variables.
@@ -332,43 +359,121 @@ class CvxpyModel:
             and np.array_equal(canon + 1.0, one)
         ):
             raise ProblemError(f"{expr} is not a selection of the model's variables")
-        return self._col_of[canon]
+        return canon
+
+    def columns(self, expr: Any) -> np.ndarray:
+        """The QP columns of a selection of variables (see :meth:`_canonical`); -1 where a
+        variable was condensed out."""
+        return self._col_of[self._canonical(expr)]
+
+    def full(self, x: np.ndarray) -> np.ndarray:
+        """cvxpy's canonical variables at a QP solution (condensed ones recomputed)."""
+        c = self.canon
+        x1 = np.zeros(c.cols1.size)
+        if c.elim is None:
+            x1[:] = x
+        else:
+            e = c.elim
+            x1[e.rcols] = x
+            x1[e.ecols] = e.D @ x + e.Ts @ self.p
+        out = np.zeros(self._canon_col.size)
+        out[c.cols1] = x1
+        return out
 
     def value(self, expr: Any, x: np.ndarray) -> np.ndarray:
-        """An expression's value (see :meth:`columns`) at a QP solution ``x``, as a flat array."""
+        """A selection's value (see :meth:`columns`) at a QP solution ``x``, as a flat array."""
         cached = self._selections.get(id(expr))
-        if cached is None or cached[1] is not expr:
-            cached = self._selections[id(expr)] = (self.columns(expr), expr)
-        return x[cached[0]]
+        if cached is None or cached[2] is not expr:
+            canon = self._canonical(expr)
+            cached = self._selections[id(expr)] = (canon, self._col_of[canon], expr)
+        cols = cached[1]
+        if cols.min(initial=0) >= 0:
+            return x[cols]
+        return self.full(x)[cached[0]]
 
     def values(self, x: np.ndarray) -> dict[Any, np.ndarray]:
         """The model's variables at a QP solution ``x``."""
+        xc = self.full(x)
         out = {}
         for v in self.cvxpy_problem.variables():
             k = self._offsets[v.id]
-            cols = self._col_of[k : k + v.size]
-            out[v] = np.reshape(x[cols], v.shape, order="F")
+            out[v] = np.reshape(xc[k : k + v.size], v.shape, order="F")
         return out
+
+    def _full_data(self) -> dict[str, np.ndarray]:
+        """The QP before condensing and bounds, at the current Parameters (dense)."""
+        return {
+            name: (T @ self.p).reshape(shape, order="F")
+            for name, (T, shape) in self.canon.full.items()
+        }
 
     def duals(self, solution: Any) -> dict[Any, np.ndarray]:
         """The model's constraints' multipliers (cvxpy's sign convention) at a solution with
         ``duals`` (rows ``[G; A]``) and ``z_box``."""
-        d = self.canon.duals
-        mg = d.L_G.shape[0]
+        c = self.canon
+        d = c.duals
         y = np.asarray(solution.duals, dtype=float)
         z = np.asarray(solution.z_box, dtype=float)
-        cone = np.zeros(self._zero + d.L_G.shape[1])
-        cone[: self._zero] = y[mg:]
-        nonneg = -(d.L_G.T @ y[:mg]) - d.L_ub.T @ np.maximum(z, 0.0) - d.L_lb.T @ np.minimum(z, 0.0)
-        cone[self._zero :] = nonneg
+        ng = d.g_rows.size
+        y_all = np.zeros(d.L.shape[0])
+        y_all[d.g_rows] = y[:ng]
+        for side, part in (("ub", np.maximum(z, 0.0)), ("lb", np.minimum(z, 0.0))):
+            j, i, coef = d.bounds[side].T
+            y_all[i.astype(np.int64)] = part[j.astype(np.int64)] / coef
+        y_eq = np.zeros(self._zero)
+        if c.elim is None:
+            y_eq[:] = y[ng:]
+        else:
+            e = c.elim
+            y_eq[e.rest] = y[ng:]
+            f = self._full_data()
+            x1 = self.full(solution.x)[c.cols1]
+            grad = f["P"] @ x1 + f["q"][:, 0] + f["G"].T @ y_all + f["A"][e.rest].T @ y_eq[e.rest]
+            y_eq[e.rows] = np.linalg.solve(e.C_ee.T, -grad[e.ecols])
+        cone = np.concatenate([y_eq, -(d.L.T @ y_all)])
         return {
-            c: np.reshape(cone[rows], c.shape, order="F")
-            for c in self.cvxpy_problem.constraints
-            for rows in [self._cone_rows.get(c.id)]
+            con: np.reshape(cone[rows], con.shape, order="F")
+            for con in self.cvxpy_problem.constraints
+            for rows in [self._cone_rows.get(con.id)]
             if rows is not None
         }
 
     def objective(self, x: np.ndarray) -> float:
-        """The model's objective at ``x``: the QP's cost plus cvxpy's constant."""
-        P, q = self.problem.P, self.problem.q
-        return float(0.5 * x @ (P @ x) + q @ x + (self.canon.d @ self.p)[0])
+        """The model's objective at a QP solution ``x`` (with cvxpy's constant)."""
+        f = self._full_data()
+        x1 = self.full(x)[self.canon.cols1]
+        return float(0.5 * x1 @ (f["P"] @ x1) + f["q"][:, 0] @ x1 + (self.canon.d @ self.p)[0])
+
+
+class CompiledForm:
+    """A formulation run through its cvxpy form, compiled: the same ``update`` inputs and
+    ``command`` as the matrix form, but the QP the backend solves is :class:`CvxpyModel`'s.
+
+    Each tick the formulation's ``update`` computes its quantities and ``cvxpy_values()``
+    hands them to the model as Parameter values; the solution maps back to the matrix
+    form's ``x`` (``form.x``) for its ``command``.
+
+    Args:
+        formulation: an object with ``update``, ``command``, ``cvxpy_form()`` and
+            ``cvxpy_values()`` (the Parameters' values after the last update, by name).
+        sparse: the compiled QP's matrices as CSC.
+    """
+
+    def __init__(self, formulation: Any, sparse: bool = False) -> None:
+        self.formulation = formulation
+        self.form = formulation.cvxpy_form()
+        self.model = CvxpyModel(self.form.problem, sparse=sparse, keep=self.form.x)
+
+    @property
+    def problem(self) -> qpsolvers.Problem:
+        """The compiled QP (the model's arrays, refilled in place)."""
+        return self.model.problem
+
+    def update(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
+        """The formulation's update, then its Parameter values through the compiled map."""
+        self.formulation.update(*args, **kwargs)
+        return self.model.update(self.formulation.cvxpy_values())
+
+    def command(self, x: np.ndarray) -> Any:
+        """The formulation's command at the matrix form's ``x`` recovered from ``x``."""
+        return self.formulation.command(self.model.value(self.form.x, x))
