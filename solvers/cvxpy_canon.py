@@ -222,7 +222,8 @@ def canonical_maps(
     n = n1 if elim is None else elim.rcols.size
     G, _ = fields["G"]
     mg = len(ineq)
-    g_rows, bounds = list(range(mg)), {"lb": {}, "ub": {}}  # type: dict[str, dict[int, tuple[int, float]]]
+    g_rows = list(range(mg))
+    bounds: dict[str, dict[int, tuple[int, float]]] = {"lb": {}, "ub": {}}
     if presolve and mg:
         nnz = np.diff(G.indptr).reshape(n, mg).T > 0  # (rows, cols)
         cmask = _constant_rows(G, const).reshape(n, mg).T
@@ -231,10 +232,10 @@ def canonical_maps(
         for i in range(mg):
             cols = np.flatnonzero(nnz[i])
             if cols.size == 1 and cmask[i, cols[0]] and value[i, cols[0]] != 0.0:
-                j, c = int(cols[0]), float(value[i, cols[0]])
+                jb, c = int(cols[0]), float(value[i, cols[0]])
                 side = "ub" if c > 0 else "lb"
-                if j not in bounds[side]:
-                    bounds[side][j] = (i, c)
+                if jb not in bounds[side]:
+                    bounds[side][jb] = (i, c)
                     continue
             g_rows.append(i)
     out: dict[str, FieldMap] = {}

@@ -302,3 +302,38 @@ def test_bad_parameter_values_are_refused_naming_the_parameter():
     al = solvers.CvxpyModel(FORMS["allocation"]().problem)
     with pytest.raises(ProblemError, match=r"Parameter cost_weight is declared nonneg"):
         al.update(cost_weight=-np.ones(4))
+
+
+# -- in the loop ----------------------------------------------------------------------------
+def float_columns(result) -> dict:
+    return {
+        k: np.asarray(v, dtype=float)
+        for k, v in result.columns.items()
+        if np.asarray(v).dtype.kind == "f" and not k.endswith("time")
+    }
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+@pytest.mark.parametrize("controller", ["C2", "C3"])
+def test_skidsteer_allocation_in_cvxpy_gives_the_same_trajectory(controller, backend):
+    import sims
+
+    runs = [
+        sims.run("skidsteer-circle", controller=controller, backend=backend, duration=1.0,
+                 form=form)
+        for form in ("matrix", "cvxpy")
+    ]  # fmt: skip
+    assert all(r.status == "ok" for r in runs)
+    a, b = (float_columns(r) for r in runs)
+    assert a.keys() == b.keys() and "fx" in a
+    for k in a:
+        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=1e-6, err_msg=k)
+    assert np.abs(a["fx"]).max() > 1.0  # the allocation did carry force
+
+
+def test_unknown_form_is_refused():
+    import sims
+    from workbench.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="unknown form 'cvx'; valid forms: matrix, cvxpy"):
+        sims.run("skidsteer-circle", controller="C3", duration=0.1, form="cvx")
