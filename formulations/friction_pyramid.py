@@ -250,10 +250,18 @@ class FrictionPyramid(Formulation):
             np.array(x, dtype=float).reshape(self.n_contacts, 3), wrench, residual, ok
         )
 
+    def cvxpy_values(self) -> dict[str, np.ndarray]:
+        """The cvxpy form's Parameter values after the last :meth:`update`, by name."""
+        values = {"W": self._W, "w_des": self._wdes}
+        if self.n_torques:
+            values["T"] = self._G[6 * self.n_contacts : 6 * self.n_contacts + self.n_torques]
+        return values
+
     def cvxpy_form(self) -> CvxpyForm:
         """The same QP in cvxpy: Parameters ``W`` (wrench map), ``w_des``, ``T`` (torque map).
 
-        Values are taken from the last :meth:`update`; set new ones and re-solve.
+        Values are taken from the last :meth:`update` (:meth:`cvxpy_values`); set new ones
+        and re-solve. The regularisation is the one of the positions at this call.
         """
         import cvxpy as cp
 

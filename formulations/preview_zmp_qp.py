@@ -190,6 +190,15 @@ class PreviewZmpQP(Formulation):
         states = (self._Sx @ self._x0 + self._Su @ x).reshape(self.horizon, 3)
         return ZmpCommand(float(x[0]), self._p_free + self._Zu @ x, states)
 
+    def cvxpy_values(self) -> dict[str, np.ndarray | float]:
+        """The cvxpy form's Parameter values after the last :meth:`update`, by name."""
+        N = self.horizon
+        return {
+            "x0": self._x0, "u_prev": self._u_prev, "p_ref": self._ref,
+            "p_min": self._p_free - self._h[N:] / self._row_scale,
+            "p_max": self._h[:N] / self._row_scale + self._p_free,
+        }  # fmt: skip
+
     def cvxpy_form(self) -> CvxpyForm:
         """The same QP in cvxpy, written on the dynamics (14) as constraints (not condensed).
 
@@ -202,11 +211,12 @@ class PreviewZmpQP(Formulation):
         N, m = self.horizon, self.model
         U = cp.Variable(N, name="U")
         X = cp.Variable((N + 1, 3), name="X")
+        v = self.cvxpy_values()
         x0 = cp.Parameter(3, name="x0", value=self._x0.copy())
         u_prev = cp.Parameter(name="u_prev", value=self._u_prev)
         p_ref = cp.Parameter(N, name="p_ref", value=self._ref.copy())
-        lo = cp.Parameter(N, name="p_min", value=self._p_free - self._h[N:] / self._row_scale)
-        hi = cp.Parameter(N, name="p_max", value=self._h[:N] / self._row_scale + self._p_free)
+        lo = cp.Parameter(N, name="p_min", value=v["p_min"])
+        hi = cp.Parameter(N, name="p_max", value=v["p_max"])
         p = X[1:] @ m.C  # (1): p = x - zc/g xdd
         dU = cp.hstack([U[0] - u_prev, U[1:] - U[:-1]])
         cost = self.Qe * cp.sum_squares(p - p_ref) + self.R * cp.sum_squares(dU)  # (15)

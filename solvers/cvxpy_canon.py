@@ -348,18 +348,23 @@ def _eliminate(
             cand &= ~var.any(axis=1)
     row_const = ~(~_constant_rows(TA, const).reshape((ma, n), order="F")).any(axis=1)
     A0 = _dense_const(TA, (ma, n), const)
-    M = A0.copy()
+    E = np.flatnonzero(row_const)
+    M = A0[E]  # a copy: Gauss-Jordan on the constant rows, one pivot per row
+    scale = np.maximum(1.0, np.abs(M).max(axis=1, initial=0.0))
     rows, ecols = [], []
     free = cand.copy()
-    for r in np.flatnonzero(row_const):
-        if not free.any():
-            break
-        c = np.flatnonzero(free)
-        j = int(c[np.argmax(np.abs(M[r, c]))])
-        if abs(M[r, j]) <= 1e-9 * max(1.0, np.abs(A0[r]).max()):
+    for k, r in enumerate(E):
+        c = np.flatnonzero(free & (M[k] != 0.0))
+        if not c.size:
             continue
-        M -= np.outer(M[:, j] / M[r, j], M[r]) * (np.arange(ma) != r)[:, None]
-        rows.append(r)
+        j = int(c[np.argmax(np.abs(M[k, c]))])
+        if abs(M[k, j]) <= 1e-9 * scale[k]:
+            continue
+        nz = np.flatnonzero(M[:, j])
+        nz = nz[nz != k]
+        if nz.size:
+            M[nz] -= np.outer(M[nz, j] / M[k, j], M[k])
+        rows.append(int(r))
         ecols.append(j)
         free[j] = False
     if not rows:

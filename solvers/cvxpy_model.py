@@ -38,6 +38,25 @@ def affine_map(
         out[where[k]] = s
 
 
+@numba.njit(cache=True)
+def _first_bad_range(p: np.ndarray, ranges: np.ndarray) -> int:
+    """The first ``k`` whose slice ``p[start:stop]`` (``ranges[k] = start, stop, sign``)
+    holds a NaN, an infinity or (sign 1 / -1: declared nonneg / nonpos) the other sign; -1."""
+    for k in range(ranges.shape[0]):
+        sign = ranges[k, 2]
+        for i in range(ranges[k, 0], ranges[k, 1]):
+            x = p[i]
+            if not abs(x) < np.inf or (sign > 0 and x < 0.0) or (sign < 0 and x > 0.0):
+                return k
+    return -1
+
+
+_F64 = np.dtype(np.float64)
+
+
+_FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub")
+
+
 def _culprit(expr: Any, ok: str) -> Any:
     """The smallest sub-expression of ``expr`` whose ``ok`` test (a method name) fails."""
     while True:
@@ -162,7 +181,7 @@ class CvxpyModel:
         self._allocate(sparse)
         self._constraint_rows(problem, pp, inverse)
         self._selections: dict[int, tuple[np.ndarray, np.ndarray, Any]] = {}
-        self._fill(tuple(self._maps))
+        self._fill((1 << len(_FIELDS)) - 1)
 
     # -- compile ------------------------------------------------------------------------
     def _params(self, problem: Any, pp: Any) -> None:
@@ -190,52 +209,82 @@ class CvxpyModel:
             view[...] = prm.value
 
     def _allocate(self, sparse: bool) -> None:
-        """The QP's own arrays (dense or CSC) and, per field, the compiled map into them."""
+        """The QP's own arrays (dense or CSC), all views into one buffer, so that the
+        compiled map of any set of fields is one sparse product into that buffer."""
         c = self.canon
         n = c.n
+        rows_of = {"q": n, "lb": n, "ub": n, "h": c.shapes.get("G", (0,))[0],
+                   "b": c.shapes.get("A", (0,))[0]}  # fmt: skip
+        present = [f for f in _FIELDS if f in c.fields]
+        if ("lb" in present) != ("ub" in present):
+            present.append("ub" if "lb" in present else "lb")
+        size = {
+            f: (c.fields[f][1].size if sparse else c.shapes[f][0] * c.shapes[f][1])
+            if f in c.shapes
+            else rows_of[f]
+            for f in present
+        }
+        self._buffer = buf = np.zeros(sum(size.values()))
         arrays: dict[str, Any] = {}
-        self._maps: dict[str, tuple[Any, ...]] = {}
-        for name, (T, rows, cols) in c.fields.items():
+        self._maps: dict[str, tuple[sp.csr_matrix, np.ndarray]] = {}
+        offset = 0
+        for name in present:
+            view = buf[offset : offset + size[name]]
+            T, rows, cols = c.fields.get(name, (None, np.zeros(0, np.int64), None))
             if name in c.shapes:
                 shape = c.shapes[name]
                 if sparse:
-                    M = sp.csc_matrix((np.zeros(rows.size), rows, np.searchsorted(
-                        cols, np.arange(shape[1] + 1))), shape=shape)  # fmt: skip
-                    out, where = M.data, np.arange(rows.size)
+                    indptr = np.searchsorted(cols, np.arange(shape[1] + 1))
+                    M = sp.csc_matrix((np.zeros(rows.size), rows, indptr), shape=shape)
+                    M.data = view  # the buffer's, not a copy
+                    arrays[name] = M
+                    where = np.arange(rows.size)
                 else:
-                    M = np.zeros(shape)
-                    out, where = M.reshape(-1), rows * shape[1] + cols
-                arrays[name] = M
+                    arrays[name] = view.reshape(shape)
+                    where = rows * shape[1] + cols
             else:
-                size = {"h": c.shapes.get("G", (0,))[0], "b": c.shapes.get("A", (0,))[0]}.get(
-                    name, n
-                )
-                M = (
-                    c.lb_const if name == "lb" else c.ub_const if name == "ub" else np.zeros(size)
-                ).copy()
-                out, where = M, rows
-                arrays[name] = M
-            T = sp.csr_matrix(T)
-            T.sort_indices()
-            self._maps[name] = (T.indptr.astype(np.int64), T.indices.astype(np.int64),
-                                T.data.astype(float), out, where.astype(np.int64))  # fmt: skip
-        if "lb" in arrays and "ub" not in arrays:
-            arrays["ub"] = c.ub_const.copy()
-        if "ub" in arrays and "lb" not in arrays:
-            arrays["lb"] = c.lb_const.copy()
+                if name in ("lb", "ub"):
+                    view[:] = c.lb_const if name == "lb" else c.ub_const
+                arrays[name] = view
+                where = rows
+            if T is not None:
+                self._maps[name] = (sp.csr_matrix(T), where.astype(np.int64) + offset)
+            offset += size[name]
         self.arrays = arrays
-        # the fields each Parameter's columns reach
-        self._reaches: dict[int, tuple[str, ...]] = {}
+        # per Parameter: name, its view into p, declared sign, the fields it reaches (bits)
         by_column = {name: sp.csc_matrix(T) for name, (T, _, _) in c.fields.items()}
-        for pid, (_, prm) in self._slot.items():
+        self._by_name: dict[str, tuple[str, np.ndarray, int, int, int]] = {}
+        self._by_id: dict[int, tuple[str, np.ndarray, int, int, int]] = {}
+        self._fills: dict[int, tuple[tuple[str, ...], tuple[np.ndarray, ...]]] = {}
+        self._ranges: dict[tuple[Any, ...], np.ndarray] = {}
+        self._p_prev = self.p.copy()
+        for pid, (view, prm) in self._slot.items():
             col = self._col[pid]
-            self._reaches[pid] = tuple(
-                name for name, T in by_column.items() if T[:, col : col + prm.size].nnz
+            reach = sum(
+                1 << _FIELDS.index(name)
+                for name, T in by_column.items()
+                if T[:, col : col + prm.size].nnz
             )
+            sign = 1 if prm.is_nonneg() else -1 if prm.is_nonpos() else 0
+            slot = (prm.name(), view, sign, reach, col)
+            self._by_name[prm.name()] = slot
+            self._by_id[id(prm)] = slot
         self.problem = qpsolvers.Problem(
             arrays["P"], arrays["q"], arrays.get("G"), arrays.get("h"), arrays.get("A"),
             arrays.get("b"), arrays.get("lb"), arrays.get("ub"),
         )  # fmt: skip
+
+    def _fill_of(self, mask: int) -> tuple[tuple[str, ...], tuple[np.ndarray, ...]]:
+        """The fields of ``mask`` and their maps stacked into one CSR (indptr, indices,
+        data, where), built on first use."""
+        names = tuple(f for i, f in enumerate(_FIELDS) if mask >> i & 1 and f in self._maps)
+        T = sp.csr_matrix(sp.vstack([self._maps[f][0] for f in names]))
+        T.sort_indices()
+        where = np.concatenate([self._maps[f][1] for f in names])
+        fill = (names, (T.indptr.astype(np.int64), T.indices.astype(np.int64),
+                        T.data.astype(float), where))  # fmt: skip
+        self._fills[mask] = fill
+        return fill
 
     def _constraint_rows(self, problem: Any, pp: Any, inverse: Any) -> None:
         """Each model constraint's rows among cvxpy's cone rows (zero cone first)."""
@@ -256,11 +305,14 @@ class CvxpyModel:
         self._zero = int(pp.cone_dims.zero)
 
     # -- per tick -----------------------------------------------------------------------
-    def _fill(self, names: tuple[str, ...]) -> None:
-        p = self.p
-        for name in names:
-            indptr, indices, data, out, where = self._maps[name]
-            affine_map(indptr, indices, data, p, out, where)
+    def _fill(self, mask: int) -> tuple[str, ...]:
+        """Refill the fields of ``mask`` (bits of :data:`_FIELDS`) from ``p``: one call."""
+        fill = self._fills.get(mask)
+        if fill is None:
+            fill = self._fill_of(mask)
+        indptr, indices, data, where = fill[1]
+        affine_map(indptr, indices, data, self.p, self._buffer, where)
+        return fill[0]
 
     def update(self, values: Mapping[Any, Any] | None = None, **by_name: Any) -> dict[str, Any]:
         """New Parameter values -> the QP's new numbers, in place.
@@ -277,54 +329,73 @@ class CvxpyModel:
                 sign the Parameter's declaration excludes (naming the Parameter).
         """
         items = list(values.items()) if values else []
-        items += by_name.items()
-        fields: set[str] = set()
-        staged = []
+        if by_name:
+            items += by_name.items()
+        mask = 0
+        slots = []
         for key, value in items:
-            prm: Any = self.parameters.get(key) if isinstance(key, str) else key
-            slot = None if prm is None else self._slot.get(prm.id)
+            slot = self._by_name.get(key) if type(key) is str else self._by_id.get(id(key))
             if slot is None:
-                known = ", ".join(self.parameters)
-                raise ProblemError(f"unknown Parameter {key!r}; the model has: {known}",
-                                   field=str(key))  # fmt: skip
-            view = slot[0]
-            arr = (
-                value
-                if type(value) is np.ndarray and value.dtype == np.float64
-                else np.asarray(value, dtype=float)
-            )
-            if arr.shape != view.shape:
-                if arr.size == view.size and arr.ndim <= 1 and view.ndim <= 1:
-                    arr = arr.reshape(view.shape)
-                else:
-                    raise ProblemError(
-                        f"Parameter {prm.name()} has shape {view.shape}; got a value of shape "
-                        f"{arr.shape}",
-                        field=prm.name(),
-                    )
-            i = kernels.first_bad(arr, 0.0)
-            if i >= 0:
-                idx = np.unravel_index(i, arr.shape) if arr.ndim else ()
+                np.copyto(self.p, self._p_prev)
                 raise ProblemError(
-                    f"Parameter {prm.name()} has a non-finite entry ({arr.ravel()[i]}) at index "
-                    f"{tuple(int(k) for k in idx)}; a Parameter must be finite",
-                    field=prm.name(), index=idx,
-                )  # fmt: skip
-            if (prm.is_nonneg() and arr.min(initial=0.0) < 0) or (
-                prm.is_nonpos() and arr.max(initial=0.0) > 0
-            ):
-                sign = "nonneg" if prm.is_nonneg() else "nonpos"
-                raise ProblemError(
-                    f"Parameter {prm.name()} is declared {sign}; got a value of the other sign",
-                    field=prm.name(),
+                    f"unknown Parameter {key!r}; the model has: {', '.join(self.parameters)}",
+                    field=str(key),
                 )
-            staged.append((view, arr))
-            fields.update(self._reaches[prm.id])
-        for view, arr in staged:
-            view[...] = arr
-        names = tuple(f for f in ("P", "q", "G", "h", "A", "b", "lb", "ub") if f in fields)
-        self._fill(names)
-        return {name: self.arrays[name] for name in names}
+            view = slot[1]
+            if type(value) is np.ndarray and value.shape == view.shape and value.dtype == _F64:
+                view[...] = value
+            else:
+                try:
+                    view[...] = self._conform(slot[0], view, value)
+                except ProblemError:
+                    np.copyto(self.p, self._p_prev)  # nothing written
+                    raise
+            mask |= slot[3]
+            slots.append(slot)
+        key = tuple(s[0] for s in slots)
+        ranges = self._ranges.get(key)
+        if ranges is None:
+            ranges = self._ranges[key] = np.array(
+                [(s[4], s[4] + s[1].size, s[2]) for s in slots], dtype=np.int64
+            ).reshape(-1, 3)
+        bad = _first_bad_range(self.p, ranges)
+        if bad >= 0:
+            name, view = slots[bad][0], slots[bad][1]
+            value = view.copy()
+            np.copyto(self.p, self._p_prev)  # nothing written
+            self._refuse_value(name, value, slots[bad][2])
+        np.copyto(self._p_prev, self.p)
+        return {name: self.arrays[name] for name in self._fill(mask)}
+
+    @staticmethod
+    def _conform(name: str, view: np.ndarray, arr: np.ndarray) -> np.ndarray:
+        """A value as a float array of the Parameter's shape, or ProblemError naming it."""
+        arr = np.asarray(arr, dtype=float)
+        if arr.shape == view.shape:
+            return arr
+        if arr.size == view.size and arr.ndim <= 1 and view.ndim <= 1:
+            return arr.reshape(view.shape)
+        raise ProblemError(
+            f"Parameter {name} has shape {view.shape}; got a value of shape {arr.shape}",
+            field=name,
+        )
+
+    @staticmethod
+    def _refuse_value(name: str, arr: np.ndarray, sign: int) -> None:
+        """Raise the ProblemError that names what is wrong with a Parameter's value."""
+        i = kernels.first_bad(arr, 0.0)
+        if i >= 0:
+            idx = tuple(int(k) for k in np.unravel_index(i, arr.shape)) if arr.ndim else ()
+            raise ProblemError(
+                f"Parameter {name} has a non-finite entry ({arr.ravel()[i]}) at index {idx}; "
+                "a Parameter must be finite",
+                field=name,
+                index=idx,
+            )
+        declared = "nonneg" if sign > 0 else "nonpos"
+        raise ProblemError(
+            f"Parameter {name} is declared {declared}; got a value of the other sign", field=name
+        )
 
     def qp(self) -> qpsolvers.Problem:
         """The QP at the Parameters' current ``.value`` (the model's own arrays, refilled)."""

@@ -1,0 +1,216 @@
+"""Formulations written in cvxpy, compiled once, against the hand-written matrix forms.
+
+Side by side in one run, same backend (daqp, osqp), per control tick [us, median]:
+
+- ``matrix``: the hand-written formulation: ``update`` (its numba kernel) + ``Backend.update``
+  + ``Backend.solve`` + ``command``;
+- ``cvxpy``: its cvxpy form compiled by :class:`solvers.CvxpyModel`
+  (:class:`solvers.CompiledForm`): the same ``update`` computes the Parameter values, the
+  compiled map turns them into the QP's numbers, then ``Backend.update`` + ``Backend.solve``
+  + the solution mapped back to the matrix form's ``x``;
+- ``cvxpy-own``: cvxpy's own Parameter re-solve (``problem.solve`` with new values) with the
+  same solver, for reference;
+
+for the 12-variable friction-pyramid force QP, the skid-steer wheel allocation and the
+160-step preview ZMP QP, with the compile time. Then the README's ``VelocityIK`` as a user
+writes it: ``Backend.update`` + ``Backend.solve`` (daqp) against ``daqp.solve`` on the same
+arrays (DAQP's native stateless solve). Prints the CPU, cores and versions.
+
+    python bench/cvxpy_speed.py [--ticks 300]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+import warnings
+from collections.abc import Callable
+from importlib.metadata import version
+from typing import Any
+
+import cvxpy as cp
+import daqp
+import numpy as np
+
+import solvers
+from formulations.examples import VelocityIK
+from formulations.friction_pyramid import FrictionPyramid
+from formulations.preview_control import cart_table
+from formulations.preview_zmp_qp import PreviewZmpQP
+from formulations.wheel_allocation import WheelAllocation, skid_steer_positions
+
+FEET = np.array([[0.2, 0.15, -0.3], [0.2, -0.15, -0.3], [-0.2, 0.15, -0.3], [-0.2, -0.15, -0.3]])
+
+
+def cpu() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def median_us(tick: Callable[[int], object], ticks: int, warmup: int = 20) -> float:
+    for k in range(warmup):
+        tick(k)
+    t = np.empty(ticks)
+    for k in range(ticks):
+        t0 = time.perf_counter()
+        tick(k)
+        t[k] = time.perf_counter() - t0
+    return float(np.median(t) * 1e6)
+
+
+class Case:
+    """A formulation, a way to build it, and the inputs of each tick."""
+
+    def __init__(self, name: str, make: Callable[[], Any], inputs: Callable[[int], tuple]):
+        self.name, self.make, self.inputs = name, make, inputs
+
+
+def cases(ticks: int) -> list[Case]:
+    rng = np.random.default_rng(0)
+    n = ticks + 40
+    wrenches = [np.array([5.0, -3.0, 120.0, 1.0, -2.0, 0.5]) + rng.normal(size=6) for _ in range(n)]
+    feet = [FEET + rng.normal(scale=0.005, size=FEET.shape) for _ in range(n)]
+    fdes = [np.array([80.0, 0.0, 15.0]) + rng.normal(scale=[20.0, 0.0, 5.0]) for _ in range(n)]
+    normal = [np.array([250.0, 300.0, 260.0, 310.0]) + rng.normal(scale=10.0, size=4)
+              for _ in range(n)]  # fmt: skip
+    model = cart_table(zc=0.8, g=9.81, T=0.005)
+    N = 160
+    steps = np.where((np.arange(N + n) // 80) % 2 == 0, 0.05, -0.05)
+
+    def zmp(k: int) -> tuple:
+        ref = steps[k : k + N]
+        x = np.array([0.01 * np.sin(0.05 * k), 0.0, 0.0])
+        return (x, 0.0, ref, ref - 0.04, ref + 0.04)
+
+    return [
+        Case("force QP (12 var)", lambda: FrictionPyramid(4, 0.6, 5.0, 150.0),
+             lambda k: (wrenches[k], feet[k])),
+        Case("wheel allocation (4 var)",
+             lambda: WheelAllocation(skid_steer_positions(0.25, 0.2, 0.2), 0.1, 0.7, 8.0),
+             lambda k: (fdes[k % len(fdes)], normal[k % len(fdes)])),
+        Case("ZMP QP (160 steps)", lambda: PreviewZmpQP(model, N, Qe=1.0, R=1e-6), zmp),
+    ]  # fmt: skip
+
+
+def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], object], Any]:
+    f = case.make()
+    f.update(*case.inputs(0))
+    b = solvers.get_backend(backend, settings="mid", check_psd=False)
+    b.setup(f.problem)
+
+    def tick(k: int) -> object:
+        b.update(**f.update(*case.inputs(k)))
+        return f.command(b.solve().x)
+
+    return tick, f
+
+
+def cvxpy_tick(case: Case, backend: str) -> tuple[Callable[[int], object], float, Any]:
+    f = case.make()
+    f.update(*case.inputs(0))
+    t0 = time.perf_counter()
+    compiled = solvers.CompiledForm(f)
+    compile_s = time.perf_counter() - t0
+    b = solvers.get_backend(backend, settings="mid")  # P convex by DCP; its check is kept
+    b.setup(compiled.problem)
+
+    def tick(k: int) -> object:
+        b.update(**compiled.update(*case.inputs(k)))
+        return compiled.command(b.solve().x)
+
+    return tick, compile_s, compiled
+
+
+def cvxpy_own_tick(case: Case, backend: str) -> Callable[[int], object]:
+    f = case.make()
+    f.update(*case.inputs(0))
+    form = f.cvxpy_form()
+    solver = {"daqp": "DAQP", "osqp": cp.OSQP}[backend]
+
+    def tick(k: int) -> object:
+        f.update(*case.inputs(k))
+        for name, v in f.cvxpy_values().items():
+            form.params[name].value = v
+        form.problem.solve(solver=solver, warm_start=True)
+        return form.x.value
+
+    return tick
+
+
+def check(a: Any, b: Any) -> float:
+    """Largest difference between the two forms' commands on the same inputs."""
+    fields = a._fields if hasattr(a, "_fields") else None
+    if fields is None:
+        return float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
+    return max(
+        float(np.max(np.abs(np.asarray(x, float) - np.asarray(y, float))))
+        for x, y in zip(a, b)
+        if np.asarray(x).dtype.kind == "f"
+    )
+
+
+def velocity_ik(ticks: int) -> tuple[float, float, float]:
+    """(Backend.update, Backend.solve, native daqp.solve) of the README's VelocityIK [us]."""
+    rng = np.random.default_rng(1)
+    ik = VelocityIK(7, 1e-2, np.full(7, 0.5))
+    seq = [{k: v.copy() for k, v in ik.update(rng.standard_normal((6, 7)),
+            2.0 * rng.standard_normal(6)).items()} for _ in range(200)]  # fmt: skip
+    b = solvers.get_backend("daqp", settings="mid")  # as a user writes it: PSD check on
+    b.setup(ik.problem)
+    up = median_us(lambda k: b.update(**seq[k % 200]), ticks)
+
+    def both(k: int) -> object:
+        b.update(**seq[k % 200])
+        return b.solve()
+
+    total = median_us(both, ticks)
+    H, A, bu, bl, sense = b.H, b.A, b.bu, b.bl, b.sense
+
+    def native(k: int) -> object:
+        np.copyto(H, seq[k % 200]["P"])
+        return daqp.solve(H, seq[k % 200]["q"], A, bu, bl, sense)
+
+    return up, total - up, median_us(native, ticks)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--ticks", type=int, default=300)
+    ap.add_argument("--own-ticks", type=int, default=40, help="ticks of cvxpy's own path")
+    args = ap.parse_args()
+    warnings.filterwarnings("ignore")
+    print(f"CPU: {cpu()}, {os.cpu_count()} cores; OPENBLAS_NUM_THREADS="
+          f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")  # fmt: skip
+    print("versions: " + ", ".join(f"{p} {version(p)}" for p in
+          ("cvxpy", "daqp", "osqp", "numpy", "scipy", "numba")))  # fmt: skip
+    print(f"{'problem':26s} {'backend':7s} {'matrix':>8s} {'cvxpy':>8s} {'ratio':>6s} "
+          f"{'cvxpy-own':>10s} {'compile':>9s} {'QP (n, m)':>12s} {'max |diff|':>10s}")  # fmt: skip
+    for case in cases(args.ticks):
+        for backend in ("daqp", "osqp"):
+            hand, f = hand_tick(case, backend)
+            comp, compile_s, compiled = cvxpy_tick(case, backend)
+            t_hand = median_us(hand, args.ticks)
+            t_cvx = median_us(comp, args.ticks)
+            t_own = median_us(cvxpy_own_tick(case, backend), args.own_ticks, warmup=3)
+            diff = max(check(hand(k), comp(k)) for k in range(5))
+            p = compiled.problem
+            m = sum(0 if M is None else M.shape[0] for M in (p.G, p.A))
+            print(f"{case.name:26s} {backend:7s} {t_hand:8.1f} {t_cvx:8.1f} "
+                  f"{t_cvx / t_hand:6.2f} {t_own:10.0f} {compile_s * 1e3:7.0f}ms "
+                  f"{str((p.P.shape[0], m)):>12s} {diff:10.1e}")  # fmt: skip
+    up, solve, native = velocity_ik(args.ticks * 5)
+    print(f"VelocityIK (7 var), daqp: Backend.update {up:.1f} us + Backend.solve {solve:.1f} us "
+          f"= {up + solve:.1f} us; native daqp.solve {native:.1f} us; "
+          f"ratio {(up + solve) / native:.2f}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
