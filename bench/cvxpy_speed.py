@@ -152,7 +152,7 @@ def check(a: Any, b: Any) -> float:
         return float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
     return max(
         float(np.max(np.abs(np.asarray(x, float) - np.asarray(y, float))))
-        for x, y in zip(a, b)
+        for x, y in zip(a, b, strict=True)
         if np.asarray(x).dtype.kind == "f"
     )
 

@@ -354,7 +354,9 @@ class SkidSteerController:
         # centre of mass of skidsteer4wd is above it (lf = lr).
         self.allocation = WheelAllocation(WHEEL_POSITIONS, RADIUS, gains.mu_hat, self.torque_limit)
         self.qp_form: Any = (
-            self.allocation if form == "matrix" else solvers.CompiledForm(self.allocation)
+            self.allocation
+            if form == "matrix"  # the form's Parameters are the matrix form's scaled numbers
+            else solvers.CompiledForm(self.allocation, scale=False)
         )
         self.backend = solvers.get_backend(backend, settings=settings)
         self.backend.setup(self.qp_form.problem)

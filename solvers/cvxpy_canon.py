@@ -416,3 +416,71 @@ def _eliminate(
         fields["A"] = (sp.csr_matrix((0, Tb.shape[1])), (0, rcols.size))
         fields["b"] = (sp.csr_matrix((0, Tb.shape[1])), (0, 1))
     return Elimination(rcols, ecols_a, D, Ts, rows_a, rest, C_ee, fields)
+
+
+class Scaling(NamedTuple):
+    """Constant equilibration ``x = D x~``, rows of G and A times ``E``, cost times ``c``.
+
+    Attributes:
+        D: (n,) column scale.
+        E_G, E_A: row scales of G and A.
+        c: cost scale.
+    """
+
+    D: np.ndarray
+    E_G: np.ndarray
+    E_A: np.ndarray
+    c: float
+
+
+def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scaling:
+    """Ruiz equilibration of the QP's matrices at ``p`` (the compile-time Parameters), then
+    the cost scaled to a unit mean column of P (q, which Parameters move, is left out);
+    scales the maps of ``canon.fields`` in place (constant diagonal
+    factors, so each stays affine)."""
+    n = canon.n
+    mats = {}
+    for name in ("P", "G", "A"):
+        if name in canon.fields:
+            T, rows, cols = canon.fields[name]
+            mats[name] = sp.csr_matrix((T @ p, (rows, cols)), shape=canon.shapes[name])
+    mg = canon.shapes.get("G", (0, n))[0]
+    ma = canon.shapes.get("A", (0, n))[0]
+    D, E_G, E_A = np.ones(n), np.ones(mg), np.ones(ma)
+
+    def colmax(M: sp.csr_matrix | None, size: int, axis: int) -> np.ndarray:
+        if M is None or M.nnz == 0:
+            return np.zeros(size)
+        return np.asarray(abs(M).max(axis=axis).todense()).ravel()
+
+    for _ in range(iterations):
+        P = mats["P"].multiply(np.outer(D, D)) if "P" in mats else None
+        G = sp.csr_matrix(mats["G"].multiply(np.outer(E_G, D))) if "G" in mats else None
+        A = sp.csr_matrix(mats["A"].multiply(np.outer(E_A, D))) if "A" in mats else None
+        col = np.maximum.reduce([colmax(P, n, 0), colmax(G, n, 0), colmax(A, n, 0)])
+        D /= np.sqrt(np.where(col > 0, col, 1.0))
+        if G is not None:
+            r = colmax(G, mg, 1)
+            E_G /= np.sqrt(np.where(r > 0, r, 1.0))
+        if A is not None:
+            r = colmax(A, ma, 1)
+            E_A /= np.sqrt(np.where(r > 0, r, 1.0))
+    Ps = mats["P"].multiply(np.outer(D, D)) if "P" in mats else sp.csr_matrix((n, n))
+    mean_col = float(np.mean(colmax(sp.csr_matrix(Ps), n, 0))) if n else 0.0
+    c = min(max(1.0 / mean_col if mean_col > 0 else 1.0, 1e-4), 1e4)
+    factor = {
+        "P": lambda r, k: c * D[r] * D[k],
+        "q": lambda r, k: c * D[r],
+        "G": lambda r, k: E_G[r] * D[k],
+        "h": lambda r, k: E_G[r],
+        "A": lambda r, k: E_A[r] * D[k],
+        "b": lambda r, k: E_A[r],
+        "lb": lambda r, k: 1.0 / D[r],
+        "ub": lambda r, k: 1.0 / D[r],
+    }
+    for name, (T, rows, cols) in list(canon.fields.items()):
+        f = factor[name](rows, cols)
+        canon.fields[name] = (sp.csr_matrix(sp.diags(f) @ T), rows, cols)
+    canon.lb_const[:] /= D
+    canon.ub_const[:] /= D
+    return Scaling(D, E_G, E_A, c)

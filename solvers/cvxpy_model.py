@@ -21,7 +21,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from solvers import kernels
-from solvers.cvxpy_canon import Canonical, canonical_maps
+from solvers.cvxpy_canon import Canonical, canonical_maps, equilibrate
 from workbench.errors import ProblemError
 
 
@@ -138,6 +138,9 @@ class CvxpyModel:
             (False: cvxpy's canonical QP entry for entry).
         keep: an expression selecting the variables the QP keeps (e.g. ``form.x``; default
             all of the model's variables; only cvxpy's auxiliaries are condensed out).
+        scale: equilibrate the QP once, at the compile-time Parameter values (Ruiz, then
+            the cost; constant diagonal factors): the backend solves ``x = D x~``
+            and judges its residuals there; :meth:`value`, :meth:`duals` undo it.
 
     Raises:
         ProblemError: the model is not DPP, not a QP, or maximises (naming the expression).
@@ -153,7 +156,12 @@ class CvxpyModel:
     """
 
     def __init__(
-        self, problem: Any, sparse: bool = False, presolve: bool = True, keep: Any = None
+        self,
+        problem: Any,
+        sparse: bool = False,
+        presolve: bool = True,
+        keep: Any = None,
+        scale: bool = True,
     ) -> None:
         import cvxpy as cp
 
@@ -178,9 +186,10 @@ class CvxpyModel:
         self._col_of = np.full(int(pp.x.size), -1)
         self._col_of[kept] = np.arange(canon.n)
         self._params(problem, pp)
+        self.scaling = equilibrate(canon, self.p) if scale else None
         self._allocate(sparse)
         self._constraint_rows(problem, pp, inverse)
-        self._selections: dict[int, tuple[np.ndarray, np.ndarray, Any]] = {}
+        self._selections: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, Any]] = {}
         self._fill((1 << len(_FIELDS)) - 1)
 
     # -- compile ------------------------------------------------------------------------
@@ -440,6 +449,8 @@ class CvxpyModel:
     def full(self, x: np.ndarray) -> np.ndarray:
         """cvxpy's canonical variables at a QP solution (condensed ones recomputed)."""
         c = self.canon
+        if self.scaling is not None:
+            x = x * self.scaling.D
         x1 = np.zeros(c.cols1.size)
         if c.elim is None:
             x1[:] = x
@@ -454,12 +465,14 @@ class CvxpyModel:
     def value(self, expr: Any, x: np.ndarray) -> np.ndarray:
         """A selection's value (see :meth:`columns`) at a QP solution ``x``, as a flat array."""
         cached = self._selections.get(id(expr))
-        if cached is None or cached[2] is not expr:
+        if cached is None or cached[3] is not expr:
             canon = self._canonical(expr)
-            cached = self._selections[id(expr)] = (canon, self._col_of[canon], expr)
+            cols = self._col_of[canon]
+            D = self.scaling.D[cols] if self.scaling is not None else np.ones(cols.size)
+            cached = self._selections[id(expr)] = (canon, cols, D, expr)
         cols = cached[1]
         if cols.min(initial=0) >= 0:
-            return x[cols]
+            return x[cols] * cached[2]
         return self.full(x)[cached[0]]
 
     def values(self, x: np.ndarray) -> dict[Any, np.ndarray]:
@@ -486,6 +499,10 @@ class CvxpyModel:
         y = np.asarray(solution.duals, dtype=float)
         z = np.asarray(solution.z_box, dtype=float)
         ng = d.g_rows.size
+        if self.scaling is not None:
+            sc = self.scaling
+            y = np.concatenate([y[:ng] * sc.E_G, y[ng:] * sc.E_A]) / sc.c
+            z = z / (sc.D * sc.c)
         y_all = np.zeros(d.L.shape[0])
         y_all[d.g_rows] = y[:ng]
         for side, part in (("ub", np.maximum(z, 0.0)), ("lb", np.minimum(z, 0.0))):
@@ -528,12 +545,13 @@ class CompiledForm:
         formulation: an object with ``update``, ``command``, ``cvxpy_form()`` and
             ``cvxpy_values()`` (the Parameters' values after the last update, by name).
         sparse: the compiled QP's matrices as CSC.
+        scale: equilibrate the compiled QP (see :class:`CvxpyModel`).
     """
 
-    def __init__(self, formulation: Any, sparse: bool = False) -> None:
+    def __init__(self, formulation: Any, sparse: bool = False, scale: bool = True) -> None:
         self.formulation = formulation
         self.form = formulation.cvxpy_form()
-        self.model = CvxpyModel(self.form.problem, sparse=sparse, keep=self.form.x)
+        self.model = CvxpyModel(self.form.problem, sparse=sparse, keep=self.form.x, scale=scale)
 
     @property
     def problem(self) -> qpsolvers.Problem:

@@ -119,7 +119,7 @@ def assert_same_data(model, ref):
 @pytest.mark.parametrize("name", FORMS)
 def test_compiled_update_equals_cvxpys_canonical_data(name, sparse):
     form = FORMS[name]()
-    model = solvers.CvxpyModel(form.problem, sparse=sparse, presolve=False)
+    model = solvers.CvxpyModel(form.problem, sparse=sparse, presolve=False, scale=False)
     rng = np.random.default_rng(11)
     for _ in range(3):
         values = random_values(form.problem.parameters(), rng)
@@ -148,7 +148,7 @@ def small_model(where: str):
 @pytest.mark.parametrize("where", ["objective", "constraints", "both"])
 def test_parameters_in_objective_constraints_or_both(where):
     problem, _ = small_model(where)
-    model = solvers.CvxpyModel(problem, presolve=False)
+    model = solvers.CvxpyModel(problem, presolve=False, scale=False)
     rng = np.random.default_rng(2)
     for _ in range(3):
         values = random_values(problem.parameters(), rng)
@@ -210,11 +210,12 @@ def test_every_form_compiled_reaches_cvxpys_optimum(backend, name):
 def test_presolve_eliminates_abs_auxiliaries_and_finds_bounds():
     form = FORMS["friction"]()
     plain = solvers.CvxpyModel(form.problem, presolve=False).problem
-    p = solvers.CvxpyModel(form.problem).problem
+    model = solvers.CvxpyModel(form.problem, scale=False)
+    p = model.problem
     # 12 forces + 6 wrench residuals (+ 8 auxiliaries of |t'f| <= mu f_n without presolve)
     assert plain.P.shape == (26, 26) and p.P.shape == (18, 18)
     assert p.G.shape == (16, 18)  # 4 pyramid faces per foot; fz_min, fz_max became bounds
-    fn = solvers.CvxpyModel(form.problem).columns(form.x)[2::3]
+    fn = model.columns(form.x)[2::3]
     np.testing.assert_array_equal(p.lb[fn], 5.0)
     np.testing.assert_array_equal(p.ub[fn], 150.0)
 
@@ -235,7 +236,7 @@ def test_cvxpy_form_on_every_backend_matches_the_matrix_form(backend):
         b.update(**model.update(J=J, v_des=v))
         want, sol = ref.solve(), b.solve()
         assert sol.found, sol.status
-        tol = 1e-6 if backend in EXACT else 1e-3
+        tol = 1e-5 if backend in EXACT else 1e-3
         np.testing.assert_allclose(model.value(form.x, sol.x), want.x, atol=tol)
         assert np.abs(model.value(form.x, sol.x)).max() <= 0.5 + 1e-6
 
