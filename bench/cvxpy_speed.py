@@ -103,7 +103,7 @@ def cases(ticks: int) -> list[Case]:
 def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], object], Any]:
     f = case.make()
     f.update(*case.inputs(0))
-    b = solvers.get_backend(backend, settings="mid", check_psd=False)
+    b = solvers.get_backend(backend, settings="mid", check_psd=False)  # PSD by construction
     b.setup(f.problem)
 
     def tick(k: int) -> object:
@@ -119,7 +119,7 @@ def cvxpy_tick(case: Case, backend: str) -> tuple[Callable[[int], object], float
     t0 = time.perf_counter()
     compiled = solvers.CompiledForm(f)
     compile_s = time.perf_counter() - t0
-    b = solvers.get_backend(backend, settings="mid")  # P convex by DCP; its check is kept
+    b = solvers.get_backend(backend, settings="mid", check_psd=False)  # P convex by DCP
     b.setup(compiled.problem)
 
     def tick(k: int) -> object:
@@ -163,7 +163,7 @@ def velocity_ik(ticks: int) -> tuple[float, float, float]:
     ik = VelocityIK(7, 1e-2, np.full(7, 0.5))
     seq = [{k: v.copy() for k, v in ik.update(rng.standard_normal((6, 7)),
             2.0 * rng.standard_normal(6)).items()} for _ in range(200)]  # fmt: skip
-    b = solvers.get_backend("daqp", settings="mid")  # as a user writes it: PSD check on
+    b: Any = solvers.get_backend("daqp", settings="mid")  # as a user writes it: PSD check on
     b.setup(ik.problem)
     up = median_us(lambda k: b.update(**seq[k % 200]), ticks)
 

@@ -239,7 +239,8 @@ class CvxpyModel:
         offset = 0
         for name in present:
             view = buf[offset : offset + size[name]]
-            T, rows, cols = c.fields.get(name, (None, np.zeros(0, np.int64), None))
+            empty = np.zeros(0, np.int64)
+            T, rows, cols = c.fields[name] if name in c.fields else (None, empty, empty)
             if name in c.shapes:
                 shape = c.shapes[name]
                 if sparse:
