@@ -12,11 +12,19 @@ For a DPP model cvxpy keeps the problem data as tensors applied to the parameter
 
 (each structural nonzero of the field one row, in column-major order, so that a CSC
 matrix's ``data`` is the map's output as it stands). It presolves the structure, once:
-an auxiliary variable that cvxpy adds for ``|a'x| <= c`` (in no cost and no equality,
-bounded above by one row) is eliminated by adding that row to each of its lower rows
-(Fourier-Motzkin, exact here); a row with one variable and a constant coefficient becomes a
-bound. Every step is a constant combination of cone rows, so each map stays affine in ``p``
-and the duals of the cone rows are recovered from the QP's (:class:`DualMap`).
+
+- an auxiliary variable that cvxpy adds for ``|a'x| <= c`` (in no cost and no equality,
+  bounded by one row on one side) is eliminated by adding that row to each row on the
+  other side (Fourier-Motzkin, exact here);
+- equalities whose coefficients are constant define variables outside the kept ones
+  (cvxpy's ``t = x - x_ref`` of a square, dynamics ``X[k+1] = A X[k] + B U[k]``): solved
+  for them, ``x_e = D x_r + s(p)`` with D constant (condensing, :func:`_eliminate`);
+- a row with one variable and a constant coefficient becomes a bound (a one-variable
+  equality, ``lb = ub``);
+- :func:`equilibrate` scales rows and columns by constants.
+
+Every step is a constant combination of rows and columns, so each map stays affine in
+``p``, and the duals of cvxpy's rows are recovered from the QP's (:class:`DualMap`).
 """
 
 from __future__ import annotations
@@ -41,11 +49,16 @@ class DualMap(NamedTuple):
         g_rows: which of them the QP keeps as G rows.
         bounds: per side, rows ``(variable, G row, c)``: the row ``c x_j <= h_i`` became the
             bound, and its multiplier is ``z_j / c`` (the sign part of that side).
+        a_rows: the equality rows (of the condensed QP) that the QP keeps as A rows.
+        fixed: rows ``(variable, equality row, c)``: ``c x_j = b_i`` became ``lb = ub``,
+            its multiplier ``z_j / c``.
     """
 
     L: sp.csr_matrix
     g_rows: np.ndarray
     bounds: dict[str, np.ndarray]
+    a_rows: np.ndarray
+    fixed: np.ndarray
 
 
 class Canonical(NamedTuple):
@@ -250,10 +263,28 @@ def canonical_maps(
         out["h"] = _entries(sp.csr_matrix(T_h[rows]), (rows.size, 1))
         shapes["G"] = (rows.size, n)
     A, (ma, _) = fields["A"]
-    if ma:
-        out["A"] = _entries(A, (ma, n))
-        out["b"] = _entries(fields["b"][0], (ma, 1))
-        shapes["A"] = (ma, n)
+    T_b = fields["b"][0]
+    a_rows = list(range(ma))
+    fixed: dict[int, tuple[int, float]] = {}  # one-variable equalities -> lb = ub
+    if presolve and ma:
+        nnz = np.diff(A.indptr).reshape(n, ma).T > 0
+        cmask = _constant_rows(A, const).reshape(n, ma).T
+        value = np.asarray(A[:, [const]].todense()).ravel().reshape(n, ma).T
+        a_rows = []
+        for i in range(ma):
+            cols = np.flatnonzero(nnz[i])
+            if cols.size == 1 and cmask[i, cols[0]] and value[i, cols[0]] != 0.0:
+                jb = int(cols[0])
+                if jb not in fixed and jb not in bounds["lb"] and jb not in bounds["ub"]:
+                    fixed[jb] = (i, float(value[i, cols[0]]))
+                    continue
+            a_rows.append(i)
+    if a_rows:
+        rows = np.array(a_rows)
+        Ta = A[(rows[:, None] + np.arange(n)[None, :] * ma).T.ravel()]
+        out["A"] = _entries(sp.csr_matrix(Ta), (rows.size, n))
+        out["b"] = _entries(sp.csr_matrix(T_b[rows]), (rows.size, 1))
+        shapes["A"] = (rows.size, n)
     lb_const = np.full(n, -np.inf)
     ub_const = np.full(n, np.inf)
     if pp.lower_bounds is not None or pp.upper_bounds is not None:
@@ -262,18 +293,20 @@ def canonical_maps(
             "constraints (x >= lo, x <= hi)"
         )
     for side in ("lb", "ub"):
-        js = sorted(bounds[side])
+        rows_T = {j: T_h[i] / c for j, (i, c) in bounds[side].items()}
+        rows_T.update({j: T_b[i] / c for j, (i, c) in fixed.items()})
+        js = sorted(rows_T)
         if js:
-            T = sp.vstack([T_h[i] / c for i, c in (bounds[side][j] for j in js)])
             out[side] = (
-                sp.csr_matrix(T),
+                sp.csr_matrix(sp.vstack([rows_T[j] for j in js])),
                 np.array(js, dtype=np.int64),
                 np.zeros(len(js), np.int64),
             )
+    table = lambda b: np.array([[j, i, c] for j, (i, c) in sorted(b.items())]).reshape(-1, 3)  # noqa: E731
     duals = DualMap(
         _rows_matrix(ineq, mg, zero, nonneg), np.array(g_rows, dtype=np.int64),
-        {side: np.array([[j, i, c] for j, (i, c) in sorted(b.items())]).reshape(-1, 3)
-         for side, b in bounds.items()},
+        {side: table(b) for side, b in bounds.items()}, np.array(a_rows, dtype=np.int64),
+        table(fixed),
     )  # fmt: skip
     return Canonical(n, cols1, full, out, shapes, lb_const, ub_const, Tq[n0], duals, elim, const)
 

@@ -510,14 +510,15 @@ class CvxpyModel:
             j, i, coef = d.bounds[side].T
             y_all[i.astype(np.int64)] = part[j.astype(np.int64)] / coef
         y_eq = np.zeros(self._zero)
-        if c.elim is None:
-            y_eq[:] = y[ng:]
-        else:
+        rest = np.arange(self._zero) if c.elim is None else c.elim.rest
+        y_eq[rest[d.a_rows]] = y[ng:]
+        j, i, coef = d.fixed.T
+        y_eq[rest[i.astype(np.int64)]] = z[j.astype(np.int64)] / coef
+        if c.elim is not None:
             e = c.elim
-            y_eq[e.rest] = y[ng:]
             f = self._full_data()
             x1 = self.full(solution.x)[c.cols1]
-            grad = f["P"] @ x1 + f["q"][:, 0] + f["G"].T @ y_all + f["A"][e.rest].T @ y_eq[e.rest]
+            grad = f["P"] @ x1 + f["q"][:, 0] + f["G"].T @ y_all + f["A"][rest].T @ y_eq[rest]
             y_eq[e.rows] = np.linalg.solve(e.C_ee.T, -grad[e.ecols])
         cone = np.concatenate([y_eq, -(d.L.T @ y_all)])
         return {
