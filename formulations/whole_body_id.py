@@ -359,6 +359,7 @@ class WholeBodyID(Formulation):
                 f"({self.n_contacts}, 3)",
                 field="tasks",
             )
+        self._tasks = tasks
         return {"q": self._q}
 
     def _data_views(self) -> None:
@@ -376,12 +377,29 @@ class WholeBodyID(Formulation):
         tau = self._G[: self.na, self._iv] @ vdot + self._h_nle[6:] - self._Jc[:, 6:].T @ f
         return WholeBodyCommand(tau, vdot, f.reshape(-1, 3), np.array(x[self._is]).reshape(-1, 3))
 
+    def cvxpy_values(self, tasks: Tasks | None = None) -> dict[str, np.ndarray]:
+        """The cvxpy form's Parameter values at the last :meth:`update`, by name, with
+        ``tasks`` (None: those of the last :meth:`set_tasks`)."""
+        if tasks is None:
+            tasks = self._tasks
+        values = {
+            "M": np.vstack([self._A[:6, : self.nv], self._G[: self.na, : self.nv]]),
+            "h": self._h_nle, "Jc": self._Jc, "drift": self._drift, "Jcom": self.data.Jcom,
+            "acom_drift": self.data.acom[0],
+            "com_task": _f64(tasks.com), "orientation_task": _f64(tasks.orientation),
+            "posture_task": _f64(tasks.posture),
+            "swing_task": _f64(tasks.swing).reshape(-1),
+        }  # fmt: skip
+        return values
+
     def cvxpy_form(self, tasks: Tasks) -> CvxpyForm:
         """The last update's QP in cvxpy, written with the dynamics' names.
 
-        Parameters (values of the last :meth:`update`): ``M``, ``h`` (nonlinear
-        effects), ``Jc``, ``drift`` (``Jdot v``), ``Jcom``, ``acom_drift``; the tasks
-        are given as numbers.
+        Parameters (values of the last :meth:`update` and ``tasks``,
+        :meth:`cvxpy_values`): ``M``, ``h`` (nonlinear effects), ``Jc``, ``drift``
+        (``Jdot v``), ``Jcom``, ``acom_drift`` and the tasks ``com_task``,
+        ``orientation_task``, ``posture_task``, ``swing_task``. The stance is structure:
+        a new stance is a new form.
         """
         import cvxpy as cp
 
@@ -389,19 +407,16 @@ class WholeBodyID(Formulation):
         vdot = cp.Variable(nv, name="vdot")
         f = cp.Variable(3 * nc, name="f")
         s = cp.Variable(3 * nc, name="contact_acc")
-        M_rows = np.vstack([self._A[:6, :nv], self._G[: self.na, :nv]])  # the mass matrix
-        M = cp.Parameter((nv, nv), name="M", value=M_rows)
-        h = cp.Parameter(nv, name="h", value=self._h_nle.copy())
-        Jc = cp.Parameter((3 * nc, nv), name="Jc", value=self._Jc.copy())
-        drift = cp.Parameter(3 * nc, name="drift", value=self._drift.copy())
-        Jcom = cp.Parameter((3, nv), name="Jcom", value=self.data.Jcom.copy())
-        acom0 = cp.Parameter(3, name="acom_drift", value=self.data.acom[0].copy())
+        v = self.cvxpy_values(tasks)
+        par = {k: cp.Parameter(np.shape(val), name=k, value=np.array(val)) for k, val in v.items()}
+        M, h, Jc, drift = par["M"], par["h"], par["Jc"], par["drift"]  # M: the mass matrix
+        Jcom, acom0 = par["Jcom"], par["acom_drift"]
         tau = M[6:] @ vdot + h[6:] - Jc[:, 6:].T @ f
         cost = (
-            w.com * cp.sum_squares(Jcom @ vdot + acom0 - tasks.com)
-            + w.orientation * cp.sum_squares(vdot[3:6] - tasks.orientation)
-            + w.posture * cp.sum_squares(vdot[6:] - tasks.posture)
-            + w.swing * cp.sum_squares(s - np.asarray(tasks.swing).reshape(-1))
+            w.com * cp.sum_squares(Jcom @ vdot + acom0 - par["com_task"])
+            + w.orientation * cp.sum_squares(vdot[3:6] - par["orientation_task"])
+            + w.posture * cp.sum_squares(vdot[6:] - par["posture_task"])
+            + w.swing * cp.sum_squares(s - par["swing_task"])
             + w.reg * cp.sum_squares(vdot)
             + w.force * cp.sum_squares(f)
         )
@@ -418,6 +433,5 @@ class WholeBodyID(Formulation):
                          fi[2] >= self.fz_min, fi[2] <= self.fz_max]  # fmt: skip
             else:
                 cons += [fi == 0]
-        params = {"M": M, "h": h, "Jc": Jc, "drift": drift, "Jcom": Jcom, "acom_drift": acom0}
         x = cp.hstack([vdot, f, s])
-        return CvxpyForm(cp.Problem(cp.Minimize(0.5 * cost), cons), x, params)
+        return CvxpyForm(cp.Problem(cp.Minimize(0.5 * cost), cons), x, par)

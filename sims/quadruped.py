@@ -101,6 +101,8 @@ class QuadrupedParams:
         bound_scale: multiplies the robust bounds rho and w computed from the mismatch.
         terrain: ``flat`` or ``rough``.
         step_height: block height of the rough terrain [m].
+        form: the whole-body QP as written by hand (``"matrix"``) or its cvxpy form
+            compiled once per stance (``"cvxpy"``).
     """
 
     robot: str = "solo12"
@@ -112,6 +114,7 @@ class QuadrupedParams:
     bound_scale: float = 1.0
     terrain: str = "flat"
     step_height: float = 0.02
+    form: str = "matrix"
 
 
 @dataclass(frozen=True)
@@ -210,7 +213,7 @@ class QuadrupedScenario(Scenario):
             robot, self.backend, self.settings, CONTROLLERS[self.controller],
             self.mismatch.bounds(robot, p.bound_scale), p.mu * p.friction_margin,
             self.control_period,
-            gains=self.gains(),
+            gains=self.gains(), form=p.form,
         )
         model = physics.model
         self.foot_geoms = np.array(

@@ -144,6 +144,8 @@ class QuadrupedController:
         period: control period [s].
         gains: the gains.
         weights: the whole-body QP's task weights.
+        form: the whole-body QP as written by hand (``"matrix"``) or its cvxpy form
+            compiled (``"cvxpy"``, :class:`solvers.CvxpyModel`; one compile per stance).
 
     Raises:
         ScenarioError: an unknown robust mode (lists the valid ones).
@@ -161,7 +163,10 @@ class QuadrupedController:
         period: float,
         gains: Gains | None = None,
         weights: TaskWeights | None = None,
+        form: str = "matrix",
     ) -> None:
+        if form not in ("matrix", "cvxpy"):
+            raise ScenarioError(f"unknown form {form!r}; valid forms: matrix, cvxpy")
         try:
             self.mode = RobustMode(mode)
         except ValueError:
@@ -179,7 +184,13 @@ class QuadrupedController:
         )
         self.backend = solvers.get_backend(backend, settings=settings)
         self.nv, self.na, self.nc = model.nv, model.nv - 6, len(robot.contact_frames)
-        self.backend.setup(solvers.QP(self.wbid.problem, check_psd=False))
+        self.form = form
+        self._compiled: dict[bytes, tuple[solvers.CvxpyModel, object]] = {}
+        self._stance_key = b""
+        if form == "matrix":
+            self.backend.setup(solvers.QP(self.wbid.problem, check_psd=False))
+        else:
+            self._cvxpy_fields(np.ones(len(robot.contact_frames), dtype=bool))
         self.fids = list(self.wbid.frame_ids)
         self.limits = np.asarray(robot.torque_limits, dtype=float)
         self.ikdata = model.createData()
@@ -236,6 +247,25 @@ class QuadrupedController:
             )
             self.clf_backend = solvers.get_backend(backend, settings=settings)
             self.clf_backend.setup(solvers.QP(self.clf.problem, check_psd=False))
+
+    def _cvxpy_fields(self, stance: np.ndarray) -> dict[str, np.ndarray]:
+        """The compiled cvxpy form's changed fields at the whole-body QP's last update (a
+        new stance: that stance's compiled form, and the backend set up on it)."""
+        key = np.asarray(stance, dtype=bool).tobytes()
+        if key != self._stance_key:
+            if key not in self._compiled:
+                form = self.wbid.cvxpy_form(self.wbid.zero_tasks())
+                self._compiled[key] = (solvers.CvxpyModel(form.problem, keep=form.x), form.x)
+            self._stance_key = key
+            self._model, self._xsel = self._compiled[key]
+            fields = self._model.update(self.wbid.cvxpy_values())
+            self.backend.setup(solvers.QP(self._model.problem, check_psd=False))
+            return fields
+        return self._model.update(self.wbid.cvxpy_values())
+
+    def _x_of(self, x: np.ndarray) -> np.ndarray:
+        """The matrix form's ``x`` from the compiled form's solution."""
+        return self._model.value(self._xsel, x)
 
     def _leg_columns(self) -> list[np.ndarray]:
         """The velocity indices of the joints that move each foot."""
@@ -314,6 +344,8 @@ class QuadrupedController:
             Rd = pin.Quaternion(qd[6], qd[3], qd[4], qd[5]).toRotationMatrix()
             a_ori += self.g.kp_body * pin.log3(R.T @ Rd)
         wb.set_tasks(self._tasks)  # refills fields["q"] in place
+        if self.form == "cvxpy":
+            fields = self._cvxpy_fields(stance)
         self.backend.update(**fields)
         sol = self.backend.solve()
         solve_time, iterations = sol.solve_time, max(sol.iterations, 0)
@@ -324,7 +356,7 @@ class QuadrupedController:
                 sol.status.value, sol.iterations, solve_time, False,
                 sol.primal_residual, sol.dual_residual,
             )
-        cmd = wb.command(sol.x)
+        cmd = wb.command(sol.x if self.form == "matrix" else self._x_of(sol.x))
         tau0 = cmd.tau
         clf_failed = False
         rp, rd = sol.primal_residual, sol.dual_residual

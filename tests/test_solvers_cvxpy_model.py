@@ -338,3 +338,17 @@ def test_unknown_form_is_refused():
 
     with pytest.raises(ScenarioError, match="unknown form 'cvx'; valid forms: matrix, cvxpy"):
         sims.run("skidsteer-circle", controller="C3", duration=0.1, form="cvx")
+
+
+@pytest.mark.parametrize("scenario, duration", [("quadruped-stand", 0.3), ("quadruped-crawl", 0.8)])
+def test_quadruped_whole_body_qp_in_cvxpy_gives_the_same_trajectory(scenario, duration):
+    """The crawl's swing phase starts at 0.35 s: a new stance is a new compiled form."""
+    import sims
+
+    runs = [sims.run(scenario, backend="daqp", duration=duration, form=form)
+            for form in ("matrix", "cvxpy")]  # fmt: skip
+    assert all(r.status == "ok" for r in runs)
+    a, b = (float_columns(r) for r in runs)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=1e-6, err_msg=k)
