@@ -4,10 +4,12 @@ Side by side in one run, same backend (daqp, osqp), per control tick [us, median
 
 - ``matrix``: the hand-written formulation: ``update`` (its numba kernel) + ``Backend.update``
   + ``Backend.solve`` + ``command``;
-- ``cvxpy``: its cvxpy form compiled by :class:`solvers.CvxpyModel`
-  (:class:`solvers.CompiledForm`): the same ``update`` computes the Parameter values, the
-  compiled map turns them into the QP's numbers, then ``Backend.update`` + ``Backend.solve``
-  + the solution mapped back to the matrix form's ``x``;
+- ``cvxpy``: its cvxpy form compiled by :class:`solvers.CvxpyModel`: the tick's Parameter
+  values as a user computes them (the force QP: ``W = wrench_map(feet)``, ``w_des``; the
+  ZMP QP: the state, last jerk and ZMP reference and bounds as they come; the allocation,
+  whose Parameters are the matrix form's numbers: its ``update`` and ``cvxpy_values``),
+  ``CvxpyModel.update`` (the compiled map), ``Backend.update`` + ``Backend.solve``, and the
+  solution mapped back to the matrix form's ``x``;
 - ``cvxpy-own``: cvxpy's own Parameter re-solve (``problem.solve`` with new values) with the
   same solver, for reference;
 
@@ -35,8 +37,8 @@ import daqp
 import numpy as np
 
 import solvers
-from formulations.examples import VelocityIK
-from formulations.friction_pyramid import FrictionPyramid
+from formulations.examples import VelocityIK, torque_limited_forces
+from formulations.friction_pyramid import FrictionPyramid, wrench_map
 from formulations.preview_control import cart_table
 from formulations.preview_zmp_qp import PreviewZmpQP
 from formulations.wheel_allocation import WheelAllocation, skid_steer_positions
@@ -67,10 +69,17 @@ def median_us(tick: Callable[[int], object], ticks: int, warmup: int = 20) -> fl
 
 
 class Case:
-    """A formulation, a way to build it, and the inputs of each tick."""
+    """A formulation, a way to build it, the inputs of each tick and the Parameter values
+    of its cvxpy form for them (``values(formulation, k)``)."""
 
-    def __init__(self, name: str, make: Callable[[], Any], inputs: Callable[[int], tuple]):
-        self.name, self.make, self.inputs = name, make, inputs
+    def __init__(
+        self,
+        name: str,
+        make: Callable[[], Any],
+        inputs: Callable[[int], tuple],
+        values: Callable[[Any, int], dict],
+    ) -> None:
+        self.name, self.make, self.inputs, self.values = name, make, inputs, values
 
 
 def cases(ticks: int) -> list[Case]:
@@ -90,13 +99,25 @@ def cases(ticks: int) -> list[Case]:
         x = np.array([0.01 * np.sin(0.05 * k), 0.0, 0.0])
         return (x, 0.0, ref, ref - 0.04, ref + 0.04)
 
+    W = np.zeros((6, 12))
+
+    def allocation_values(f: Any, k: int) -> dict:
+        f.update(fdes[k], normal[k])
+        return f.cvxpy_values()
+
+    def zmp_values(f: Any, k: int) -> dict:
+        x, u, ref, lo, hi = zmp(k)
+        return {"x0": x, "u_prev": u, "p_ref": ref, "p_min": lo, "p_max": hi}
+
     return [
         Case("force QP (12 var)", lambda: FrictionPyramid(4, 0.6, 5.0, 150.0),
-             lambda k: (wrenches[k], feet[k])),
+             lambda k: (wrenches[k], feet[k]),
+             lambda f, k: {"W": wrench_map(feet[k], W), "w_des": wrenches[k]}),
         Case("wheel allocation (4 var)",
              lambda: WheelAllocation(skid_steer_positions(0.25, 0.2, 0.2), 0.1, 0.7, 8.0),
-             lambda k: (fdes[k % len(fdes)], normal[k % len(fdes)])),
-        Case("ZMP QP (160 steps)", lambda: PreviewZmpQP(model, N, Qe=1.0, R=1e-6), zmp),
+             lambda k: (fdes[k], normal[k]), allocation_values),
+        Case("ZMP QP (160 steps)", lambda: PreviewZmpQP(model, N, Qe=1.0, R=1e-6), zmp,
+             zmp_values),
     ]  # fmt: skip
 
 
@@ -106,9 +127,11 @@ def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], object], Any]:
     b = solvers.get_backend(backend, settings="mid", check_psd=False)  # PSD by construction
     b.setup(f.problem)
 
-    def tick(k: int) -> object:
+    def tick(k: int) -> np.ndarray:
         b.update(**f.update(*case.inputs(k)))
-        return f.command(b.solve().x)
+        x = b.solve().x
+        f.command(x)
+        return x
 
     return tick, f
 
@@ -116,17 +139,20 @@ def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], object], Any]:
 def cvxpy_tick(case: Case, backend: str) -> tuple[Callable[[int], object], float, Any]:
     f = case.make()
     f.update(*case.inputs(0))
+    form = f.cvxpy_form()
     t0 = time.perf_counter()
-    compiled = solvers.CompiledForm(f)
+    model = solvers.CvxpyModel(form.problem, keep=form.x)
     compile_s = time.perf_counter() - t0
     b = solvers.get_backend(backend, settings="mid", check_psd=False)  # P convex by DCP
-    b.setup(compiled.problem)
+    b.setup(model.problem)
 
-    def tick(k: int) -> object:
-        b.update(**compiled.update(*case.inputs(k)))
-        return compiled.command(b.solve().x)
+    def tick(k: int) -> np.ndarray:
+        b.update(**model.update(case.values(f, k)))
+        x = model.value(form.x, b.solve().x)
+        f.command(x)  # the same work as the matrix form's tick (its numbers may be stale)
+        return x
 
-    return tick, compile_s, compiled
+    return tick, compile_s, model
 
 
 def cvxpy_own_tick(case: Case, backend: str) -> Callable[[int], object]:
@@ -145,16 +171,41 @@ def cvxpy_own_tick(case: Case, backend: str) -> Callable[[int], object]:
     return tick
 
 
-def check(a: Any, b: Any) -> float:
-    """Largest difference between the two forms' commands on the same inputs."""
-    fields = a._fields if hasattr(a, "_fields") else None
-    if fields is None:
-        return float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
-    return max(
-        float(np.max(np.abs(np.asarray(x, float) - np.asarray(y, float))))
-        for x, y in zip(a, b, strict=True)
-        if np.asarray(x).dtype.kind == "f"
-    )
+def torque_limited(ticks: int, backend: str) -> tuple[float, float, float, float]:
+    """The README's worked example: the force QP with torque limits written only in cvxpy
+    (:func:`formulations.examples.torque_limited_forces`) against the hand-written
+    ``FrictionPyramid(torque_limits=...)``: (matrix tick, cvxpy tick [us], compile [s],
+    largest force difference [N])."""
+    rng = np.random.default_rng(2)
+    T = rng.normal(scale=0.2, size=(12, 12))
+    tau = np.full(12, 8.0)
+    feet = [FEET + rng.normal(scale=0.005, size=FEET.shape) for _ in range(ticks + 40)]
+    w = [np.array([20.0, -10.0, 150.0, 2.0, -3.0, 1.0]) + rng.normal(size=6)
+         for _ in range(ticks + 40)]  # fmt: skip
+    fp = FrictionPyramid(4, 0.6, 5.0, 150.0, torque_limits=(-tau, tau))
+    fp.update(w[0], feet[0], T)
+    hb = solvers.get_backend(backend, settings="mid", check_psd=False)
+    hb.setup(fp.problem)
+    t0 = time.perf_counter()
+    form = torque_limited_forces(4, 0.6, 5.0, 150.0, tau)
+    form.params["W"].value, form.params["w_des"].value = wrench_map(feet[0]), w[0]
+    form.params["T"].value = T
+    model = solvers.CvxpyModel(form.problem)
+    compile_s = time.perf_counter() - t0
+    cb = solvers.get_backend(backend, settings="mid", check_psd=False)
+    cb.setup(model.problem)
+    W = np.zeros((6, 12))
+
+    def hand(k: int) -> np.ndarray:
+        hb.update(**fp.update(w[k], feet[k], T))
+        return fp.command(hb.solve().x).forces
+
+    def cvx(k: int) -> np.ndarray:
+        cb.update(**model.update(W=wrench_map(feet[k], W), w_des=w[k], T=T))
+        return model.value(form.x, cb.solve().x)
+
+    diff = max(float(np.abs(hand(k).ravel() - cvx(k)).max()) for k in range(5))
+    return median_us(hand, ticks), median_us(cvx, ticks), compile_s, diff
 
 
 def velocity_ik(ticks: int) -> tuple[float, float, float]:
@@ -192,7 +243,7 @@ def main() -> None:
     print("versions: " + ", ".join(f"{p} {version(p)}" for p in
           ("cvxpy", "daqp", "osqp", "numpy", "scipy", "numba")))  # fmt: skip
     print(f"{'problem':26s} {'backend':7s} {'matrix':>8s} {'cvxpy':>8s} {'ratio':>6s} "
-          f"{'cvxpy-own':>10s} {'compile':>9s} {'QP (n, m)':>12s} {'max |diff|':>10s}")  # fmt: skip
+          f"{'cvxpy-own':>10s} {'compile':>9s} {'QP (n, m)':>12s} {'max |dx|':>10s}")  # fmt: skip
     for case in cases(args.ticks):
         for backend in ("daqp", "osqp"):
             hand, f = hand_tick(case, backend)
@@ -200,12 +251,19 @@ def main() -> None:
             t_hand = median_us(hand, args.ticks)
             t_cvx = median_us(comp, args.ticks)
             t_own = median_us(cvxpy_own_tick(case, backend), args.own_ticks, warmup=3)
-            diff = max(check(hand(k), comp(k)) for k in range(5))
+            diff = max(float(np.abs(hand(k) - comp(k)).max()) for k in range(5))
             p = compiled.problem
             m = sum(0 if M is None else M.shape[0] for M in (p.G, p.A))
             print(f"{case.name:26s} {backend:7s} {t_hand:8.1f} {t_cvx:8.1f} "
                   f"{t_cvx / t_hand:6.2f} {t_own:10.0f} {compile_s * 1e3:7.0f}ms "
                   f"{str((p.P.shape[0], m)):>12s} {diff:10.1e}")  # fmt: skip
+    for backend in ("daqp", "osqp"):
+        t_hand, t_cvx, compile_s, diff = torque_limited(args.ticks, backend)
+        print(f"{'force QP + torque limits*':26s} {backend:7s} {t_hand:8.1f} {t_cvx:8.1f} "
+              f"{t_cvx / t_hand:6.2f} {'':>10s} {compile_s * 1e3:7.0f}ms {'':>12s} "
+              f"{diff:10.1e}")  # fmt: skip
+    print("* written only in cvxpy (formulations.examples.torque_limited_forces); the cvxpy tick "
+          "includes computing W = wrench_map(feet)")  # fmt: skip
     up, solve, native = velocity_ik(args.ticks * 5)
     print(f"VelocityIK (7 var), daqp: Backend.update {up:.1f} us + Backend.solve {solve:.1f} us "
           f"= {up + solve:.1f} us; native daqp.solve {native:.1f} us; "

@@ -79,3 +79,30 @@ def velocity_ik_cvxpy(
     cost = 0.5 * cp.sum_squares(J @ dq - v_des) + 0.5 * damping * cp.sum_squares(dq)
     problem = cp.Problem(cp.Minimize(cost), [cp.abs(dq) <= dq_max])
     return CvxpyForm(problem, dq, {"J": J, "v_des": v_des})
+
+
+def torque_limited_forces(
+    n_contacts: int, mu: float, fz_min: float, fz_max: float, tau_max: np.ndarray
+) -> CvxpyForm:
+    """A new formulation written only in cvxpy: contact forces realising a wrench inside
+    friction pyramids (000, section 2.1) with the joint torques ``tau = T f`` bounded.
+
+    Parameters (give them values every tick): ``W`` (6, 3n) the wrench map
+    (:func:`formulations.friction_pyramid.wrench_map`), ``w_des`` (6,), ``T`` (m, 3n)::
+
+        minimise    1/2 |W f - w_des|^2 + 1/2 reg |f|^2
+        subject to  |f_x|, |f_y| <= mu f_z,  fz_min <= f_z <= fz_max,  |T f| <= tau_max
+    """
+    import cvxpy as cp
+
+    m = tau_max.shape[0]
+    f = cp.Variable(3 * n_contacts, name="f")
+    W = cp.Parameter((6, 3 * n_contacts), name="W", value=np.zeros((6, 3 * n_contacts)))
+    w_des = cp.Parameter(6, name="w_des", value=np.zeros(6))
+    T = cp.Parameter((m, 3 * n_contacts), name="T", value=np.zeros((m, 3 * n_contacts)))
+    fx, fy, fz = f[0::3], f[1::3], f[2::3]
+    cost = 0.5 * cp.sum_squares(W @ f - w_des) + 0.5 * 1e-6 * cp.sum_squares(f)
+    constraints = [cp.abs(fx) <= mu * fz, cp.abs(fy) <= mu * fz, fz >= fz_min, fz <= fz_max,
+                   cp.abs(T @ f) <= tau_max]  # fmt: skip
+    params = {"W": W, "w_des": w_des, "T": T}
+    return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), f, params)

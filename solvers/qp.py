@@ -322,8 +322,8 @@ class QP:
         dense QP, numpy arrays (a new P checked for PSD there by a Cholesky attempt). False
         where the plain path must run, which then writes the update or names what is wrong."""
         psd = self.check_psd and "P" in fields
-        if self.sparse or (len(fields) < 3 and not psd):
-            return False  # below 3 fields the call's 14 arguments cost more than it saves
+        if self.sparse or (len(fields) < 2 and not psd):
+            return False  # for one field the call's 14 arguments cost more than it saves
         args = list(self._own)
         bits = 0
         for name, value in fields.items():
