@@ -121,7 +121,7 @@ def cases(ticks: int) -> list[Case]:
     ]  # fmt: skip
 
 
-def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], object], Any]:
+def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], np.ndarray], Any]:
     f = case.make()
     f.update(*case.inputs(0))
     b = solvers.get_backend(backend, settings="mid", check_psd=False)  # PSD by construction
@@ -136,7 +136,7 @@ def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], object], Any]:
     return tick, f
 
 
-def cvxpy_tick(case: Case, backend: str) -> tuple[Callable[[int], object], float, Any]:
+def cvxpy_tick(case: Case, backend: str) -> tuple[Callable[[int], np.ndarray], float, Any]:
     f = case.make()
     f.update(*case.inputs(0))
     form = f.cvxpy_form()

@@ -76,6 +76,7 @@ class Canonical(NamedTuple):
         duals: the map back to the cone rows.
         elim: the condensing, or None.
         const: the constant's column in ``p``.
+        gram: the least-squares condensing (:class:`Gram`), or None.
     """
 
     n: int
@@ -89,6 +90,7 @@ class Canonical(NamedTuple):
     duals: DualMap
     elim: Any
     const: int
+    gram: Any
 
 
 def _row_info(TA: sp.csr_matrix, m: int, n: int, const: int) -> tuple[Any, Any, Any]:
@@ -233,6 +235,15 @@ def canonical_maps(
     if elim is not None:
         fields = elim.fields
     n = n1 if elim is None else elim.rcols.size
+    gram = None
+    if presolve:
+        keep1 = col1[user_cols if keep_cols is None else keep_cols]
+        kept = np.zeros(n1, dtype=bool)
+        kept[keep1[keep1 >= 0]] = True
+        gram = _gram(fields, const, kept if elim is None else kept[elim.rcols])
+        if gram is not None:
+            fields = gram.fields
+            n = gram.ycols.size
     G, _ = fields["G"]
     mg = len(ineq)
     g_rows = list(range(mg))
@@ -255,6 +266,10 @@ def canonical_maps(
     shapes: dict[str, tuple[int, int]] = {"P": (n, n)}
     out["P"] = _entries(*fields["P"])
     out["q"] = _entries(*fields["q"])
+    if gram is not None:  # the Gram block's entries are structural even where T is zero
+        g = gram.gcols
+        out["P"] = _with_pattern(out["P"], np.repeat(g, g.size), np.tile(g, g.size), n)
+        out["q"] = _with_pattern(out["q"], g, np.zeros(g.size, np.int64), n)
     T_h = fields["h"][0]
     if g_rows:
         rows = np.array(g_rows)
@@ -308,7 +323,9 @@ def canonical_maps(
         {side: table(b) for side, b in bounds.items()}, np.array(a_rows, dtype=np.int64),
         table(fixed),
     )  # fmt: skip
-    return Canonical(n, cols1, full, out, shapes, lb_const, ub_const, Tq[n0], duals, elim, const)
+    return Canonical(
+        n, cols1, full, out, shapes, lb_const, ub_const, Tq[n0], duals, elim, const, gram
+    )
 
 
 def _constant_rows(T: sp.csr_matrix, const: int) -> np.ndarray:
@@ -466,6 +483,17 @@ class Scaling(NamedTuple):
     c: float
 
 
+def gram_maps(canon: Canonical) -> None:
+    """Put the Gram stage's ``M`` (row-major) and ``c`` maps into ``canon.fields`` as
+    ``gM``, ``gc`` (unscaled; :func:`equilibrate` rescales ``gM``)."""
+    gram = canon.gram
+    if gram is not None:
+        k = gram.T_M.shape[0]
+        canon.fields["gM"] = (gram.T_M, np.arange(k), np.zeros(k, np.int64))
+        kc = gram.T_c.shape[0]
+        canon.fields["gc"] = (gram.T_c, np.arange(kc), np.zeros(kc, np.int64))
+
+
 def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scaling:
     """Ruiz equilibration of the QP's matrices at ``p`` (the compile-time Parameters), then
     the cost scaled to a unit mean column of P (q, which Parameters move, is left out);
@@ -477,6 +505,13 @@ def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scalin
         if name in canon.fields:
             T, rows, cols = canon.fields[name]
             mats[name] = sp.csr_matrix((T @ p, (rows, cols)), shape=canon.shapes[name])
+    gram = canon.gram
+    if gram is not None:
+        g = gram.gcols
+        M = (gram.T_M @ p).reshape(gram.rows.size, g.size)
+        block = np.zeros((n, n))
+        block[np.ix_(g, g)] = M.T @ (gram.D[:, None] * M)
+        mats["P"] = sp.csr_matrix(mats["P"] + block)
     mg = canon.shapes.get("G", (0, n))[0]
     ma = canon.shapes.get("A", (0, n))[0]
     D, E_G, E_A = np.ones(n), np.ones(mg), np.ones(ma)
@@ -512,8 +547,118 @@ def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scalin
         "ub": lambda r, k: 1.0 / D[r],
     }
     for name, (T, rows, cols) in list(canon.fields.items()):
+        if name not in factor:
+            continue
         f = factor[name](rows, cols)
         canon.fields[name] = (sp.csr_matrix(sp.diags(f) @ T), rows, cols)
+    if gram is not None:  # x = D x~: M's columns times D, the weights times c
+        g = gram.gcols
+        scaled = np.tile(D[g], gram.rows.size)
+        canon.fields["gM"] = (sp.csr_matrix(sp.diags(scaled) @ gram.T_M), np.arange(scaled.size),
+                              np.zeros(scaled.size, np.int64))  # fmt: skip
     canon.lb_const[:] /= D
     canon.ub_const[:] /= D
     return Scaling(D, E_G, E_A, c)
+
+
+class Gram(NamedTuple):
+    """Auxiliaries ``t = M(p) y + c(p)`` of ``1/2 t' D t`` folded into the cost (cvxpy's
+    ``sum_squares(W f - w)`` with ``W`` a Parameter): ``P_y += M' D M``, ``q_y += M' D c``,
+    each tick by :func:`solvers.cvxpy_model.gram_update` after the affine maps (``M`` and
+    ``c`` are affine, their product is not).
+
+    Attributes:
+        ycols, tcols: kept and folded columns (of the QP before this step).
+        rows: the equality row defining each ``t``; ``kept_rows`` the rows the QP keeps.
+        e: each row's constant coefficient on its ``t``.
+        D: each ``t``'s constant cost weight (P's diagonal).
+        gcols: the kept columns (indices into ``ycols``) that ``M`` touches.
+        T_M: (k * g, K) the flat tensor of ``M[:, gcols]``, row-major; T_c: (k, K).
+        fields: the QP's flat tensors over ``ycols`` (the affine parts).
+    """
+
+    ycols: np.ndarray
+    tcols: np.ndarray
+    rows: np.ndarray
+    kept_rows: np.ndarray
+    e: np.ndarray
+    D: np.ndarray
+    gcols: np.ndarray
+    T_M: sp.csr_matrix
+    T_c: sp.csr_matrix
+    fields: dict[str, tuple[sp.csr_matrix, tuple[int, int]]]
+
+
+def _gram(
+    fields: dict[str, tuple[sp.csr_matrix, tuple[int, int]]], const: int, kept: np.ndarray
+) -> Gram | None:
+    """Find the auxiliaries outside ``kept`` that appear only on P's diagonal (constant,
+    > 0) and in one equality row each (constant coefficient), and fold them (:class:`Gram`)."""
+    TP, (n, _) = fields["P"]
+    TA, (ma, _) = fields["A"]
+    if not ma:
+        return None
+    Tq, _ = fields["q"]
+    TG, (mg, _) = fields["G"]
+    p_nz = (np.diff(TP.indptr) > 0).reshape(n, n, order="F")
+    p_const = _constant_rows(TP, const).reshape(n, n, order="F")
+    p_diag = np.asarray(TP[np.arange(n) * (n + 1)][:, [const]].todense()).ravel()
+    off = p_nz.copy()
+    off[np.diag_indices(n)] = False
+    a_nz = (np.diff(TA.indptr) > 0).reshape(ma, n, order="F")
+    a_const = _constant_rows(TA, const).reshape(ma, n, order="F")
+    a_val = np.asarray(TA[:, [const]].todense()).ravel().reshape(ma, n, order="F")
+    g_nz = (
+        (np.diff(TG.indptr) > 0).reshape(mg, n, order="F").any(axis=0) if mg else np.zeros(n, bool)
+    )
+    cand = (
+        ~kept & ~off.any(axis=0) & ~off.any(axis=1) & p_const.diagonal() & (p_diag > 0)
+        & (np.diff(Tq.indptr)[:n] == 0) & ~g_nz & (a_nz.sum(axis=0) == 1)
+    )  # fmt: skip
+    tcols, rows, used = [], [], set()
+    for j in np.flatnonzero(cand):
+        r = int(np.flatnonzero(a_nz[:, j])[0])
+        if r in used or not a_const[r, j] or a_val[r, j] == 0.0:
+            continue  # one folded t per row
+        tcols.append(int(j))
+        rows.append(r)
+        used.add(r)
+    if not tcols:
+        return None
+    t_arr, r_arr = np.array(tcols), np.array(rows)
+    ycols = np.setdiff1d(np.arange(n), t_arr)
+    kept_rows = np.setdiff1d(np.arange(ma), r_arr)
+    e = a_val[r_arr, t_arr]
+    D = p_diag[t_arr]
+    gcols = np.flatnonzero(a_nz[np.ix_(r_arr, ycols)].any(axis=0))
+    g = gcols.size
+    idx = (r_arr[:, None] + ycols[gcols][None, :] * ma).ravel()  # row-major (r, a)
+    scale = np.repeat(-1.0 / e, g)
+    T_M = sp.csr_matrix(sp.diags(scale) @ TA[idx])
+    T_c = sp.csr_matrix(sp.diags(1.0 / e) @ fields["b"][0][r_arr])
+    ny = ycols.size
+
+    def restrict(T: sp.csr_matrix, rows_: np.ndarray, m: int, cols_: np.ndarray) -> Any:
+        return sp.csr_matrix(T[(rows_[:, None] + cols_[None, :] * m).T.ravel()])
+
+    new = {
+        "P": (restrict(TP, ycols, n, ycols), (ny, ny)),
+        "q": (sp.csr_matrix(Tq[ycols]), (ny, 1)),
+        "G": (restrict(TG, np.arange(mg), mg, ycols), (mg, ny)),
+        "h": fields["h"],
+        "A": (restrict(TA, kept_rows, ma, ycols), (kept_rows.size, ny)),
+        "b": (sp.csr_matrix(fields["b"][0][kept_rows]), (kept_rows.size, 1)),
+    }
+    return Gram(ycols, t_arr, r_arr, kept_rows, e, D, gcols, T_M, T_c, new)
+
+
+def _with_pattern(fm: FieldMap, rows: np.ndarray, cols: np.ndarray, nrows: int) -> FieldMap:
+    """A field map with the entries ``(rows, cols)`` added as structural (zero maps where
+    new), kept in column-major order."""
+    T, r0, c0 = fm
+    key0 = c0 * nrows + r0
+    key = np.union1d(key0, cols * nrows + rows)
+    pos = np.searchsorted(key, key0)
+    Tc = T.tocoo()
+    T_new = sp.csr_matrix((Tc.data, (pos[Tc.row], Tc.col)), shape=(key.size, T.shape[1]))
+    return T_new, (key % nrows).astype(np.int64), (key // nrows).astype(np.int64)

@@ -21,7 +21,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from solvers import kernels
-from solvers.cvxpy_canon import Canonical, canonical_maps, equilibrate
+from solvers.cvxpy_canon import Canonical, canonical_maps, equilibrate, gram_maps
 from workbench.errors import ProblemError
 
 
@@ -54,7 +54,28 @@ def _first_bad_range(p: np.ndarray, ranges: np.ndarray) -> int:
 _F64 = np.dtype(np.float64)
 
 
-_FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub")
+_FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub", "gM", "gc")
+"""The QP's fields, then the Gram stage's ``M`` and ``c`` (scratch in the same buffer)."""
+_GRAM = 1 | 2 | 256 | 512  # P, q, gM, gc: refilled together, then the Gram terms added
+
+
+@numba.njit(cache=True)
+def gram_update(
+    buf: np.ndarray, m_off: int, c_off: int, k: int, g: int, D: np.ndarray, ppos: np.ndarray,
+    qpos: np.ndarray,
+) -> None:  # fmt: skip
+    """``P[gcols, gcols] += M' D M``, ``q[gcols] += M' D c`` in the buffer, with ``M``
+    (k, g) row-major at ``m_off`` and ``c`` at ``c_off`` (:class:`solvers.cvxpy_canon.Gram`)."""
+    for a in range(g):
+        sq = 0.0
+        for r in range(k):
+            sq += buf[m_off + r * g + a] * D[r] * buf[c_off + r]
+        buf[qpos[a]] += sq
+        for b in range(g):
+            s = 0.0
+            for r in range(k):
+                s += buf[m_off + r * g + a] * D[r] * buf[m_off + r * g + b]
+            buf[ppos[a * g + b]] += s
 
 
 def _culprit(expr: Any, ok: str) -> Any:
@@ -183,9 +204,12 @@ class CvxpyModel:
         self.canon: Canonical = canonical_maps(pp, user_cols, presolve, keep_cols)
         canon = self.canon
         kept = canon.cols1 if canon.elim is None else canon.cols1[canon.elim.rcols]
+        if canon.gram is not None:
+            kept = kept[canon.gram.ycols]
         self._col_of = np.full(int(pp.x.size), -1)
         self._col_of[kept] = np.arange(canon.n)
         self._params(problem, pp)
+        gram_maps(canon)
         self.scaling = equilibrate(canon, self.p) if scale else None
         self._allocate(sparse)
         self._constraint_rows(problem, pp, inverse)
@@ -224,6 +248,8 @@ class CvxpyModel:
         n = c.n
         rows_of = {"q": n, "lb": n, "ub": n, "h": c.shapes.get("G", (0,))[0],
                    "b": c.shapes.get("A", (0,))[0]}  # fmt: skip
+        if c.gram is not None:
+            rows_of.update(gM=c.gram.T_M.shape[0], gc=c.gram.T_c.shape[0])
         present = [f for f in _FIELDS if f in c.fields]
         if ("lb" in present) != ("ub" in present):
             present.append("ub" if "lb" in present else "lb")
@@ -275,6 +301,8 @@ class CvxpyModel:
                 for name, T in by_column.items()
                 if T[:, col : col + prm.size].nnz
             )
+            if c.gram is not None and reach & _GRAM:
+                reach |= _GRAM
             sign = 1 if prm.is_nonneg() else -1 if prm.is_nonpos() else 0
             slot = (prm.name(), view, sign, reach, col)
             self._by_name[prm.name()] = slot
@@ -283,16 +311,29 @@ class CvxpyModel:
             arrays["P"], arrays["q"], arrays.get("G"), arrays.get("h"), arrays.get("A"),
             arrays.get("b"), arrays.get("lb"), arrays.get("ub"),
         )  # fmt: skip
+        self._gram: tuple[Any, ...] | None = None
+        if c.gram is not None:
+            g = c.gram.gcols
+            _, prow, pcol = c.fields["P"]
+            key = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(prow, pcol, strict=True))}
+            pwhere, qwhere = self._maps["P"][1], self._maps["q"][1]
+            qkey = {int(i): k for k, i in enumerate(c.fields["q"][1])}
+            ppos = np.array([pwhere[key[int(i), int(j)]] for i in g for j in g], dtype=np.int64)
+            qpos = np.array([qwhere[qkey[int(i)]] for i in g], dtype=np.int64)
+            D = c.gram.D * (self.scaling.c if self.scaling is not None else 1.0)
+            self._gram = (int(self._maps["gM"][1][0]), int(self._maps["gc"][1][0]),
+                          c.gram.rows.size, g.size, D, ppos, qpos)  # fmt: skip
 
     def _fill_of(self, mask: int) -> tuple[tuple[str, ...], tuple[np.ndarray, ...]]:
         """The fields of ``mask`` and their maps stacked into one CSR (indptr, indices,
         data, where), built on first use."""
         names = tuple(f for i, f in enumerate(_FIELDS) if mask >> i & 1 and f in self._maps)
+        fill_names = tuple(f for f in names if f in ("P", "q", "G", "h", "A", "b", "lb", "ub"))
         T = sp.csr_matrix(sp.vstack([self._maps[f][0] for f in names]))
         T.sort_indices()
         where = np.concatenate([self._maps[f][1] for f in names])
-        fill = (names, (T.indptr.astype(np.int64), T.indices.astype(np.int64),
-                        T.data.astype(float), where))  # fmt: skip
+        fill = (fill_names, (T.indptr.astype(np.int64), T.indices.astype(np.int64),
+                             T.data.astype(float), where))  # fmt: skip
         self._fills[mask] = fill
         return fill
 
@@ -322,6 +363,8 @@ class CvxpyModel:
             fill = self._fill_of(mask)
         indptr, indices, data, where = fill[1]
         affine_map(indptr, indices, data, self.p, self._buffer, where)
+        if self._gram is not None and mask & _GRAM:
+            gram_update(self._buffer, *self._gram)
         return fill[0]
 
     def update(self, values: Mapping[Any, Any] | None = None, **by_name: Any) -> dict[str, Any]:
@@ -452,6 +495,13 @@ class CvxpyModel:
         c = self.canon
         if self.scaling is not None:
             x = x * self.scaling.D
+        if c.gram is not None:
+            gr = c.gram
+            xg = np.zeros(gr.ycols.size + gr.tcols.size)
+            xg[gr.ycols] = x
+            M = (gr.T_M @ self.p).reshape(gr.rows.size, gr.gcols.size)
+            xg[gr.tcols] = M @ x[gr.gcols] + gr.T_c @ self.p
+            x = xg
         x1 = np.zeros(c.cols1.size)
         if c.elim is None:
             x1[:] = x
@@ -511,9 +561,15 @@ class CvxpyModel:
             y_all[i.astype(np.int64)] = part[j.astype(np.int64)] / coef
         y_eq = np.zeros(self._zero)
         rest = np.arange(self._zero) if c.elim is None else c.elim.rest
-        y_eq[rest[d.a_rows]] = y[ng:]
+        kept_rows = rest if c.gram is None else rest[c.gram.kept_rows]
+        y_eq[kept_rows[d.a_rows]] = y[ng:]
         j, i, coef = d.fixed.T
-        y_eq[rest[i.astype(np.int64)]] = z[j.astype(np.int64)] / coef
+        y_eq[kept_rows[i.astype(np.int64)]] = z[j.astype(np.int64)] / coef
+        if c.gram is not None:  # stationarity in t: D t + e y = 0
+            gr = c.gram
+            x1 = self.full(solution.x)[c.cols1]
+            t = x1[gr.tcols] if c.elim is None else x1[c.elim.rcols[gr.tcols]]
+            y_eq[rest[gr.rows]] = -gr.D * t / gr.e
         if c.elim is not None:
             e = c.elim
             f = self._full_data()

@@ -207,17 +207,38 @@ def test_every_form_compiled_reaches_cvxpys_optimum(backend, name):
     np.testing.assert_allclose(model.value(form.x, sol.x), want, atol=tol * max(1, abs(want).max()))
 
 
-def test_presolve_eliminates_abs_auxiliaries_and_finds_bounds():
-    form = FORMS["friction"]()
+def test_presolve_gives_the_matrix_forms_qp():
+    """|.| auxiliaries eliminated, one-variable rows as bounds, and the wrench residual
+    t = W f - w_des folded into P = W'W + reg I each tick (a Parameter-dependent Gram term):
+    the hand-written force QP's P, q, G, h exactly."""
+    fp = FrictionPyramid(4, 0.6, 5.0, 150.0)
+    rng = np.random.default_rng(3)
+    fp.update(np.array([10.0, -5.0, 120.0, 1.0, -2.0, 0.5]), FEET)
+    form = fp.cvxpy_form()
     plain = solvers.CvxpyModel(form.problem, presolve=False).problem
     model = solvers.CvxpyModel(form.problem, scale=False)
     p = model.problem
-    # 12 forces + 6 wrench residuals (+ 8 auxiliaries of |t'f| <= mu f_n without presolve)
-    assert plain.P.shape == (26, 26) and p.P.shape == (18, 18)
-    assert p.G.shape == (16, 18)  # 4 pyramid faces per foot; fz_min, fz_max became bounds
-    fn = model.columns(form.x)[2::3]
-    np.testing.assert_array_equal(p.lb[fn], 5.0)
-    np.testing.assert_array_equal(p.ub[fn], 150.0)
+    # 12 forces + 6 wrench residuals + 8 auxiliaries of |t'f| <= mu f_n without presolve
+    assert plain.P.shape == (26, 26) and p.P.shape == (12, 12) and p.A is None
+    assert p.G.shape == (16, 12)  # 4 pyramid faces per foot; fz_min, fz_max became bounds
+    np.testing.assert_array_equal(model.columns(form.x), np.arange(12))
+    np.testing.assert_array_equal(p.lb[2::3], 5.0)
+    np.testing.assert_array_equal(p.ub[2::3], 150.0)
+    for _ in range(3):
+        feet = FEET + rng.normal(scale=0.01, size=FEET.shape)
+        w = np.array([10.0, -5.0, 120.0, 1.0, -2.0, 0.5]) + rng.normal(size=6)
+        fp.update(w, feet)
+        changed = model.update(fp.cvxpy_values())
+        assert set(changed) == {"P", "q"}
+        # P = W'W + reg I, reg the form's constant (written at the first positions)
+        reg = np.diag(p.P - fp._W.T @ fp._W)
+        np.testing.assert_allclose(p.P - np.diag(reg), fp._W.T @ fp._W, atol=1e-12)
+        np.testing.assert_allclose(reg, reg[0], rtol=1e-9)
+        assert 0 < reg[0] < 1e-3
+        np.testing.assert_allclose(p.q, fp.problem.q, atol=1e-12)
+        rows = np.ones(24, dtype=bool)
+        rows[4::6] = rows[5::6] = False  # the hand-written G keeps fz bounds as rows
+        np.testing.assert_allclose(p.G, fp.problem.G[rows], atol=1e-15)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
