@@ -35,6 +35,7 @@ from typing import Any
 import cvxpy as cp
 import daqp
 import numpy as np
+import solver_overhead  # bench/, on the path when run as a script
 
 import solvers
 from formulations.examples import VelocityIK, torque_limited_forces
@@ -58,14 +59,10 @@ def cpu() -> str:
 
 
 def median_us(tick: Callable[[int], object], ticks: int, warmup: int = 20) -> float:
+    """Median of ``tick(k)`` [us] after ``warmup`` untimed calls (solver_overhead's timer)."""
     for k in range(warmup):
         tick(k)
-    t = np.empty(ticks)
-    for k in range(ticks):
-        t0 = time.perf_counter()
-        tick(k)
-        t[k] = time.perf_counter() - t0
-    return float(np.median(t) * 1e6)
+    return solver_overhead.median_us(tick, ticks)
 
 
 class Case:

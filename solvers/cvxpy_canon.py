@@ -249,14 +249,10 @@ def canonical_maps(
     g_rows = list(range(mg))
     bounds: dict[str, dict[int, tuple[int, float]]] = {"lb": {}, "ub": {}}
     if presolve and mg:
-        nnz = np.diff(G.indptr).reshape(n, mg).T > 0  # (rows, cols)
-        cmask = _constant_rows(G, const).reshape(n, mg).T
-        value = np.asarray(G[:, [const]].todense()).ravel().reshape(n, mg).T
         g_rows = []
-        for i in range(mg):
-            cols = np.flatnonzero(nnz[i])
-            if cols.size == 1 and cmask[i, cols[0]] and value[i, cols[0]] != 0.0:
-                jb, c = int(cols[0]), float(value[i, cols[0]])
+        for i, single in enumerate(_single_columns(G, mg, n, const)):
+            if single is not None:
+                jb, c = single
                 side = "ub" if c > 0 else "lb"
                 if jb not in bounds[side]:
                     bounds[side][jb] = (i, c)
@@ -282,16 +278,12 @@ def canonical_maps(
     a_rows = list(range(ma))
     fixed: dict[int, tuple[int, float]] = {}  # one-variable equalities -> lb = ub
     if presolve and ma:
-        nnz = np.diff(A.indptr).reshape(n, ma).T > 0
-        cmask = _constant_rows(A, const).reshape(n, ma).T
-        value = np.asarray(A[:, [const]].todense()).ravel().reshape(n, ma).T
         a_rows = []
-        for i in range(ma):
-            cols = np.flatnonzero(nnz[i])
-            if cols.size == 1 and cmask[i, cols[0]] and value[i, cols[0]] != 0.0:
-                jb = int(cols[0])
+        for i, single in enumerate(_single_columns(A, ma, n, const)):
+            if single is not None:
+                jb, c = single
                 if jb not in fixed and jb not in bounds["lb"] and jb not in bounds["ub"]:
-                    fixed[jb] = (i, float(value[i, cols[0]]))
+                    fixed[jb] = (i, c)
                     continue
             a_rows.append(i)
     if a_rows:
@@ -326,6 +318,20 @@ def canonical_maps(
     return Canonical(
         n, cols1, full, out, shapes, lb_const, ub_const, Tq[n0], duals, elim, const, gram
     )
+
+
+def _single_columns(T: sp.csr_matrix, m: int, n: int, const: int) -> list[Any]:
+    """Per row of the (m, n) flat tensor ``T``: ``(column, coefficient)`` if the row has one
+    variable with a constant nonzero coefficient (a bound), else None."""
+    nnz = np.diff(T.indptr).reshape(n, m).T > 0
+    cmask = _constant_rows(T, const).reshape(n, m).T
+    value = np.asarray(T[:, [const]].todense()).ravel().reshape(n, m).T
+    out: list[Any] = []
+    for i in range(m):
+        cols = np.flatnonzero(nnz[i])
+        ok = cols.size == 1 and cmask[i, cols[0]] and value[i, cols[0]] != 0.0
+        out.append((int(cols[0]), float(value[i, cols[0]])) if ok else None)
+    return out
 
 
 def _constant_rows(T: sp.csr_matrix, const: int) -> np.ndarray:
