@@ -39,16 +39,22 @@ def affine_map(
 
 
 @numba.njit(cache=True)
-def _first_bad_range(p: np.ndarray, ranges: np.ndarray) -> int:
-    """The first ``k`` whose slice ``p[start:stop]`` (``ranges[k] = start, stop, sign``)
-    holds a NaN, an infinity or (sign 1 / -1: declared nonneg / nonpos) the other sign; -1."""
+def _check_ranges(p: np.ndarray, prev: np.ndarray, ranges: np.ndarray) -> int:
+    """New Parameter values in ``p`` (``ranges[k] = start, stop, sign, fields``): ``-1 - k``
+    for the first slice holding a NaN, an infinity or (sign 1 / -1: declared nonneg /
+    nonpos) the other sign; else the fields (bits) of the slices that differ from ``prev``."""
+    changed = 0
     for k in range(ranges.shape[0]):
         sign = ranges[k, 2]
+        differs = False
         for i in range(ranges[k, 0], ranges[k, 1]):
             x = p[i]
             if not abs(x) < np.inf or (sign > 0 and x < 0.0) or (sign < 0 and x > 0.0):
-                return k
-    return -1
+                return -1 - k
+            differs |= x != prev[i]
+        if differs:
+            changed |= ranges[k, 3]
+    return changed
 
 
 _F64 = np.dtype(np.float64)
@@ -375,7 +381,8 @@ class CvxpyModel:
             **by_name: values by Parameter name.
 
         Returns:
-            The QP fields that changed, for ``Backend.update(**changed)``.
+            The QP fields that changed (those that a Parameter whose value differs from
+            the last one reaches), for ``Backend.update(**changed)``.
 
         Raises:
             ProblemError: an unknown Parameter, a value of another shape, a NaN or inf, or a
@@ -384,7 +391,6 @@ class CvxpyModel:
         items = list(values.items()) if values else []
         if by_name:
             items += by_name.items()
-        mask = 0
         slots = []
         for key, value in items:
             slot = self._by_name.get(key) if type(key) is str else self._by_id.get(id(key))
@@ -403,20 +409,21 @@ class CvxpyModel:
                 except ProblemError:
                     np.copyto(self.p, self._p_prev)  # nothing written
                     raise
-            mask |= slot[3]
             slots.append(slot)
         key = tuple(s[0] for s in slots)
         ranges = self._ranges.get(key)
         if ranges is None:
             ranges = self._ranges[key] = np.array(
-                [(s[4], s[4] + s[1].size, s[2]) for s in slots], dtype=np.int64
-            ).reshape(-1, 3)
-        bad = _first_bad_range(self.p, ranges)
-        if bad >= 0:
-            name, view = slots[bad][0], slots[bad][1]
+                [(s[4], s[4] + s[1].size, s[2], s[3]) for s in slots], dtype=np.int64
+            ).reshape(-1, 4)
+        mask = _check_ranges(self.p, self._p_prev, ranges)
+        if mask < 0:
+            name, view, sign = slots[-1 - mask][:3]
             value = view.copy()
             np.copyto(self.p, self._p_prev)  # nothing written
-            self._refuse_value(name, value, slots[bad][2])
+            self._refuse_value(name, value, sign)
+        if not mask:
+            return {}
         np.copyto(self._p_prev, self.p)
         return {name: self.arrays[name] for name in self._fill(mask)}
 

@@ -157,7 +157,8 @@ def test_parameters_in_objective_constraints_or_both(where):
     # only the fields a Parameter reaches are reported changed
     if where == "objective":
         assert set(model.update(a=np.zeros(4))) == {"q"}
-        assert set(model.update(w=np.ones(4))) == {"P"}
+        assert model.update(a=np.zeros(4)) == {}  # the same values: nothing to hand over
+        assert set(model.update(w=np.ones(4), a=np.zeros(4))) == {"P"}
     if where == "constraints":
         assert set(model.update(c=3.0)) == {"h", "b"}
         assert set(model.update(a=np.zeros(4))) == {"A"}
