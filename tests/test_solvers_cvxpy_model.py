@@ -69,6 +69,28 @@ def ik():
     return v.cvxpy_form()
 
 
+def wholebody():
+    import example_robot_data
+    import pinocchio as pin
+
+    from formulations.whole_body_id import WholeBodyID, pd_tasks
+
+    robot = example_robot_data.load("solo12")
+    model = robot.model
+    rng = np.random.default_rng(6)
+    q = pin.integrate(model, robot.q0, rng.normal(scale=0.05, size=model.nv))
+    v = rng.normal(scale=0.3, size=model.nv)
+    wb = WholeBodyID(model, ["FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"], mu=0.6, fz_min=0.5,
+                     torque_limits=np.full(12, 2.5))  # fmt: skip
+    stance = np.array([True, True, False, True])
+    wb.update(q, v, wb.zero_tasks(), stance)
+    swing = np.array([wb.data.oMf[f].translation + (0.0, 0.0, 0.05) for f in wb.frame_ids])
+    com = wb.data.com[0] + (0.01, -0.005, 0.0)
+    tasks = pd_tasks(wb, q, v, com, np.eye(3), robot.q0, swing)
+    wb.update(q, v, tasks, stance)
+    return wb.cvxpy_form(tasks)
+
+
 FORMS = {
     "friction": lambda: friction(False),
     "friction+torques": lambda: friction(True),
@@ -78,6 +100,7 @@ FORMS = {
     "cbf": cbf,
     "clf": clf,
     "velocity-ik": ik,
+    "wholebody": wholebody,
 }
 
 
@@ -192,7 +215,9 @@ TIGHT = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize("name", ["friction+torques", "allocation-lateral", "zmp", "cbf", "clf"])
+@pytest.mark.parametrize(
+    "name", ["friction+torques", "allocation-lateral", "zmp", "cbf", "clf", "wholebody"]
+)
 def test_every_form_compiled_reaches_cvxpys_optimum(backend, name):
     form = FORMS[name]()
     model = solvers.CvxpyModel(form.problem, sparse=backend.endswith("_sparse"), keep=form.x)
@@ -204,7 +229,8 @@ def test_every_form_compiled_reaches_cvxpys_optimum(backend, name):
     tol = 1e-5 if backend in EXACT else 1e-3
     assert model.objective(sol.x) == pytest.approx(form.problem.value, rel=tol, abs=tol)
     want = np.ravel(form.x.value, order="F")
-    tol *= 1e2 if name == "zmp" else 1.0  # 1e-6 jerk weight: U is poorly determined
+    # weakly determined: U under a 1e-6 jerk weight, the forces under a 1e-4 one
+    tol *= {"zmp": 1e2, "wholebody": 1e1}.get(name, 1.0)
     np.testing.assert_allclose(model.value(form.x, sol.x), want, atol=tol * max(1, abs(want).max()))
 
 
