@@ -3,7 +3,9 @@ QP's numbers through the compiled affine map, with no cvxpy call.
 
 cvxpy canonicalises the model once (``get_problem_data``); :mod:`solvers.cvxpy_canon` turns
 its parameter-to-data tensors into one sparse matrix per QP field, restricted to the
-field's fixed sparsity pattern. :meth:`CvxpyModel.update` validates the new Parameter
+field's fixed sparsity pattern, after a presolve that gives the hand-written forms' QPs
+(auxiliaries of ``|.|`` and of squares removed, constant equalities condensed, bounds,
+equilibration). :meth:`CvxpyModel.update` validates the new Parameter
 values, writes them into the parameter vector ``p = [parameters; 1]`` and refills each field
 that depends on them with one compiled sparse product, in place, returning those fields for
 ``Backend.update(**changed)``. Values and duals map back to the model's variables and
@@ -204,8 +206,7 @@ class CvxpyModel:
             np.arange(k, k + v.size) for v in problem.variables() for k in [self._offsets[v.id]]
         ]
         user_cols = np.concatenate(user) if user else np.zeros(0, np.int64)
-        self._canon_col = np.full(int(pp.x.size), -1)
-        self._canon_col[user_cols] = user_cols  # until compiled, for columns()
+        self._n_canon = int(pp.x.size)
         keep_cols = None if keep is None else self._canonical(keep)
         self.canon: Canonical = canonical_maps(pp, user_cols, presolve, keep_cols)
         canon = self.canon
@@ -516,7 +517,7 @@ class CvxpyModel:
             e = c.elim
             x1[e.rcols] = x
             x1[e.ecols] = e.D @ x + e.Ts @ self.p
-        out = np.zeros(self._canon_col.size)
+        out = np.zeros(self._n_canon)
         out[c.cols1] = x1
         return out
 
