@@ -475,18 +475,16 @@ def _eliminate(
 
 
 class Scaling(NamedTuple):
-    """Constant equilibration ``x = D x~``, rows of G and A times ``E``, cost times ``c``.
+    """Constant equilibration ``x = D x~``, rows of G and A times ``E``.
 
     Attributes:
         D: (n,) column scale.
         E_G, E_A: row scales of G and A.
-        c: cost scale.
     """
 
     D: np.ndarray
     E_G: np.ndarray
     E_A: np.ndarray
-    c: float
 
 
 def gram_maps(canon: Canonical) -> None:
@@ -501,9 +499,8 @@ def gram_maps(canon: Canonical) -> None:
 
 
 def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scaling:
-    """Ruiz equilibration of the QP's matrices at ``p`` (the compile-time Parameters), then
-    the cost scaled to a unit mean column of P (q, which Parameters move, is left out);
-    scales the maps of ``canon.fields`` in place (constant diagonal
+    """Ruiz equilibration of the QP's matrices at ``p`` (the compile-time Parameters; the
+    cost is not scaled: OSQP and SCS then met the acceptance on fewer forms); scales the maps of ``canon.fields`` in place (constant diagonal
     factors, so each stays affine)."""
     n = canon.n
     mats = {}
@@ -539,12 +536,9 @@ def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scalin
         if A is not None:
             r = colmax(A, ma, 1)
             E_A /= np.sqrt(np.where(r > 0, r, 1.0))
-    Ps = mats["P"].multiply(np.outer(D, D)) if "P" in mats else sp.csr_matrix((n, n))
-    mean_col = float(np.mean(colmax(sp.csr_matrix(Ps), n, 0))) if n else 0.0
-    c = min(max(1.0 / mean_col if mean_col > 0 else 1.0, 1e-4), 1e4)
     factor = {
-        "P": lambda r, k: c * D[r] * D[k],
-        "q": lambda r, k: c * D[r],
+        "P": lambda r, k: D[r] * D[k],
+        "q": lambda r, k: D[r],
         "G": lambda r, k: E_G[r] * D[k],
         "h": lambda r, k: E_G[r],
         "A": lambda r, k: E_A[r] * D[k],
@@ -557,14 +551,14 @@ def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scalin
             continue
         f = factor[name](rows, cols)
         canon.fields[name] = (sp.csr_matrix(sp.diags(f) @ T), rows, cols)
-    if gram is not None:  # x = D x~: M's columns times D, the weights times c
+    if gram is not None:  # x = D x~: M's columns times D
         g = gram.gcols
         scaled = np.tile(D[g], gram.rows.size)
         canon.fields["gM"] = (sp.csr_matrix(sp.diags(scaled) @ gram.T_M), np.arange(scaled.size),
                               np.zeros(scaled.size, np.int64))  # fmt: skip
     canon.lb_const[:] /= D
     canon.ub_const[:] /= D
-    return Scaling(D, E_G, E_A, c)
+    return Scaling(D, E_G, E_A)
 
 
 class Gram(NamedTuple):

@@ -167,8 +167,8 @@ class CvxpyModel:
             (False: cvxpy's canonical QP entry for entry).
         keep: an expression selecting the variables the QP keeps (e.g. ``form.x``; default
             all of the model's variables; only cvxpy's auxiliaries are condensed out).
-        scale: equilibrate the QP once, at the compile-time Parameter values (Ruiz, then
-            the cost; constant diagonal factors): the backend solves ``x = D x~``
+        scale: equilibrate the QP once, at the compile-time Parameter values (Ruiz on the
+            matrices; constant diagonal factors): the backend solves ``x = D x~``
             and judges its residuals there; :meth:`value`, :meth:`duals` undo it.
 
     Raises:
@@ -327,7 +327,7 @@ class CvxpyModel:
             qkey = {int(i): k for k, i in enumerate(c.fields["q"][1])}
             ppos = np.array([pwhere[key[int(i), int(j)]] for i in g for j in g], dtype=np.int64)
             qpos = np.array([qwhere[qkey[int(i)]] for i in g], dtype=np.int64)
-            D = c.gram.D * (self.scaling.c if self.scaling is not None else 1.0)
+            D = c.gram.D
             self._gram = (int(self._maps["gM"][1][0]), int(self._maps["gc"][1][0]),
                           c.gram.rows.size, g.size, D, ppos, qpos)  # fmt: skip
 
@@ -560,8 +560,8 @@ class CvxpyModel:
         ng = d.g_rows.size
         if self.scaling is not None:
             sc = self.scaling
-            y = np.concatenate([y[:ng] * sc.E_G, y[ng:] * sc.E_A]) / sc.c
-            z = z / (sc.D * sc.c)
+            y = np.concatenate([y[:ng] * sc.E_G, y[ng:] * sc.E_A])
+            z = z / sc.D
         y_all = np.zeros(d.L.shape[0])
         y_all[d.g_rows] = y[:ng]
         for side, part in (("ub", np.maximum(z, 0.0)), ("lb", np.minimum(z, 0.0))):

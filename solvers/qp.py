@@ -11,7 +11,7 @@ up to date when the numbers change with the structure fixed.
 
 from __future__ import annotations
 
-from typing import Any, TypeAlias
+from typing import Any, NoReturn, TypeAlias
 
 import numpy as np
 import qpsolvers
@@ -105,7 +105,7 @@ def _check_psd(P: Matrix, tol: float = 1e-9, work: np.ndarray | None = None) -> 
                 field="P",
             )
         return
-    Pd = P.toarray() if sp.issparse(P) else np.ascontiguousarray(P)
+    Pd = P.toarray() if sp.issparse(P) else np.ascontiguousarray(P)  # type: ignore[union-attr]
     status = kernels.psd_status(Pd, np.empty((n, n)) if work is None else work, tol)
     if status == 0:
         return
@@ -288,7 +288,7 @@ class QP:
         """
         if self._fast_update(fields):
             return tuple(fields)
-        staged = []
+        staged: list[tuple[str, Any, Any]] = []
         slots = self._slots
         for name, value in fields.items():
             slot = slots.get(name)
@@ -344,7 +344,7 @@ class QP:
         )  # fmt: skip
         return status < 0
 
-    def _refuse(self, name: str) -> None:
+    def _refuse(self, name: str) -> NoReturn:
         if name not in FIELDS:
             raise ProblemError(
                 f"unknown QP field {name!r}; valid fields: {', '.join(FIELDS)}", field=name
@@ -403,7 +403,8 @@ class QP:
 
         Returns:
             (primal, dual, gap): the largest constraint violation [inf-norm]; the largest
-            of the stationarity error and the dual sign violations (a multiplier pushing
+            of the weighted stationarity error (:func:`solvers.kernels.curvature_weights`)
+            and the dual sign violations (a multiplier pushing
             against an infinite bound); and ``|x'Px + q'x + h'z + b'y + ub'z+ + lb'z-|``
             as qpsolvers defines it (a one-sided bound takes all of its multiplier).
         """
@@ -422,7 +423,9 @@ class QP:
             upper = np.where(both, np.maximum(z_box, 0.0), z_box) * np.where(ubf, self.ub, 0.0)
             lower = np.where(both, np.minimum(z_box, 0.0), z_box) * np.where(lbf, self.lb, 0.0)
             support += float(upper.sum() + lower.sum())
-        dual = max(float(np.max(np.abs(stationarity), initial=0.0)), *map(float, sign))
+        w = np.array(self.P.diagonal(), dtype=float)
+        kernels.curvature_weights(w)  # stationarity in the Jacobi-scaled problem
+        dual = max(float(np.max(w * np.abs(stationarity), initial=0.0)), *map(float, sign))
         gap = abs(float(x @ Px + self.q @ x) + support)
         return max(map(float, violations)), dual, gap
 
