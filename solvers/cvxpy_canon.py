@@ -499,9 +499,9 @@ def gram_maps(canon: Canonical) -> None:
 
 
 def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scaling:
-    """Ruiz equilibration of the QP's matrices at ``p`` (the compile-time Parameters; the
-    cost is not scaled: OSQP and SCS then met the acceptance on fewer forms); scales the maps of ``canon.fields`` in place (constant diagonal
-    factors, so each stays affine)."""
+    """Ruiz equilibration of the QP's matrices at ``p`` (the compile-time Parameters); the
+    cost is not scaled (OSQP and SCS then met the acceptance on fewer forms). Scales the
+    maps of ``canon.fields`` in place (constant diagonal factors, so each stays affine)."""
     n = canon.n
     mats = {}
     for name in ("P", "G", "A"):
