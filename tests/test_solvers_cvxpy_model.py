@@ -91,6 +91,23 @@ def wholebody():
     return wb.cvxpy_form(tasks)
 
 
+def mpc():
+    from formulations.convex_mpc import NX, ConvexMpc
+
+    q = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
+    m = ConvexMpc(4, 6, 0.03, 2.5, np.diag([0.03, 0.06, 0.08]), mu=0.6, fz_max=60.0,
+                  state_weights=q, force_weight=1e-4, shape="sparse")  # fmt: skip
+    x0 = np.zeros(NX)
+    x0[5], x0[9] = 0.24, 0.5
+    ref = np.zeros((6, NX))
+    ref[:, 3] = 0.5 * 0.03 * np.arange(1, 7)
+    ref[:, 5], ref[:, 9] = 0.24, 0.5
+    pair = (np.arange(6) // 3) % 2 == 0
+    contacts = np.stack([pair, ~pair, ~pair, pair], axis=1)
+    m.update(x0=x0, x_ref=ref, contacts=contacts, feet=FEET * [1.0, 1.0, 0.8])
+    return m.cvxpy_form()
+
+
 FORMS = {
     "friction": lambda: friction(False),
     "friction+torques": lambda: friction(True),
@@ -101,6 +118,7 @@ FORMS = {
     "clf": clf,
     "velocity-ik": ik,
     "wholebody": wholebody,
+    "convex-mpc": mpc,
 }
 
 
@@ -237,6 +255,19 @@ def test_every_form_compiled_reaches_cvxpys_optimum(backend, name):
     # weakly determined: U under a 1e-6 jerk weight, the forces under a 1e-4 one
     tol *= {"zmp": 1e2, "wholebody": 1e1}.get(name, 1.0)
     np.testing.assert_allclose(model.value(form.x, sol.x), want, atol=tol * max(1, abs(want).max()))
+
+
+def test_convex_mpc_form_compiles_to_the_sparse_matrix_forms_size():
+    """Its dynamics equalities stay (the states are kept variables, as in the sparse shape);
+    DAQP reaches cvxpy's optimum (quadprog needs P > 0: the MPC's zero state weights;
+    clarabel misses the acceptance on the matrix form too)."""
+    form = FORMS["convex-mpc"]()
+    model = solvers.CvxpyModel(form.problem, keep=form.x)
+    assert model.problem.P.shape == (144, 144)
+    sol = solvers.solve(model.problem, "daqp", "mid")
+    assert sol.found, sol.status
+    form.problem.solve(solver=cp.CLARABEL, **TIGHT)
+    np.testing.assert_allclose(model.value(form.x, sol.x), form.x.value, atol=1e-5)
 
 
 def test_presolve_gives_the_matrix_forms_qp():
