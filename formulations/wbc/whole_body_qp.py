@@ -313,29 +313,36 @@ class WholeBodyQP(Formulation):
             _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, tau)
         return WholeBodySolution(tau, dv, [f[a:b] for a, b in self._fslices])
 
+    def cvxpy_values(self) -> dict[str, np.ndarray]:
+        """The cvxpy form's Parameter values at the last :meth:`update`, by name."""
+        values = {"M": self._Msym, "h": self.data.nle, "Jc": self.Jc, "dJc_v": self.dc,
+                  "s_ref": self._sref}  # fmt: skip
+        for i, t in enumerate(self.tasks):
+            desired = t.acceleration - t.kp * t.error - t.kd * (t.rate - t.velocity)
+            values[f"J_{i}"], values[f"r_{i}"] = t.jacobian, t.drift - desired
+        return values
+
     def cvxpy_form(self) -> CvxpyForm:
         """The last update's QP in cvxpy, written with the dynamics' and the tasks' names.
 
-        Parameters (values of the last :meth:`update`): ``M``, ``h``, ``Jc``, ``dJc_v``
-        and per task ``J_<i>``, ``r_<i>`` (``drift - a*``); weights, bounds and the
-        contacts' modes are numbers.
+        Parameters (:meth:`cvxpy_values`, those of the last :meth:`update`): ``M``, ``h``,
+        ``Jc``, ``dJc_v``, the contacts' slack targets ``s_ref`` and per task ``J_<i>``,
+        ``r_<i>`` (``drift - a*``); weights, bounds and the contacts' modes are numbers
+        (a new set of active contacts is a new form).
         """
         import cvxpy as cp
 
         nv, na, nf = self.nv, self.na, self.nf
         dv, f, s = cp.Variable(nv, name="dv"), cp.Variable(nf, name="f"), cp.Variable(nf, name="s")
-        M = cp.Parameter((nv, nv), name="M", value=self._Msym.copy())
-        h = cp.Parameter(nv, name="h", value=self.data.nle.copy())
-        Jc = cp.Parameter((nf, nv), name="Jc", value=self.Jc.copy())
-        dJc_v = cp.Parameter(nf, name="dJc_v", value=self.dc.copy())
-        params = {"M": M, "h": h, "Jc": Jc, "dJc_v": dJc_v}
+        params = {
+            k: cp.Parameter(np.shape(val), name=k, value=np.array(val, dtype=float))
+            for k, val in self.cvxpy_values().items()
+        }
+        M, h, Jc, dJc_v = params["M"], params["h"], params["Jc"], params["dJc_v"]
         cost = self.reg * cp.sum_squares(dv) + cp.sum_squares(cp.multiply(np.sqrt(self._fw), f))
-        cost += cp.sum_squares(cp.multiply(np.sqrt(self._ws), s - self._sref))
+        cost += cp.sum_squares(cp.multiply(np.sqrt(self._ws), s - params["s_ref"]))
         for i, t in enumerate(self.tasks):
-            desired = t.acceleration - t.kp * t.error - t.kd * (t.rate - t.velocity)
-            J = params[f"J_{i}"] = cp.Parameter(t.jacobian.shape, name=f"J_{i}",
-                                                value=t.jacobian.copy())  # fmt: skip
-            r = params[f"r_{i}"] = cp.Parameter(t.dim, name=f"r_{i}", value=t.drift - desired)
+            J, r = params[f"J_{i}"], params[f"r_{i}"]
             cost += cp.sum_squares(cp.multiply(np.sqrt(t.weight), J @ dv + r))
         tau = M[6:] @ dv + h[6:] - Jc[:, 6:].T @ f
         lo, hi = np.maximum(self._lb[:nv], -1e30), np.minimum(self._ub[:nv], 1e30)
