@@ -6,7 +6,9 @@ writes external forces; the physics advances ``control_period / timestep`` steps
 runner checks MuJoCo's warning counters and the state for NaN; ``after_step`` returns
 the log row. MuJoCo's automatic reset on a bad state is disabled (``mjDSBL_AUTORESET``),
 so a divergence ends the run as ``failed`` with its reason instead of silently
-restarting the episode.
+restarting the episode. A scenario's :class:`~sims.scenario.Perturbation` (options
+``perturb_pose``, ``timestep_scale``) scales the physics step before the episode starts and
+offsets the start state after it.
 """
 
 from __future__ import annotations
@@ -140,14 +142,17 @@ def run_scenario(
     rng = np.random.default_rng(seed)
     physics = scenario.build_physics(rng)
     n_sub = substeps(scenario.control_period, physics.timestep)
+    perturbation = scenario.perturbation
+    physics.model.opt.timestep *= perturbation.timestep_scale
     physics.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
     scenario.initialize_episode(physics, rng)
+    perturbation.apply_pose(physics)
     data = physics.data
     for _, index in WARNINGS:
         data.warning[index].number = 0
 
-    period = scenario.control_period
-    n_ticks = int(math.floor(scenario.duration / period + 1e-9))
+    period = scenario.control_period * perturbation.timestep_scale  # the plant's tick
+    n_ticks = int(math.floor(scenario.duration / scenario.control_period + 1e-9))
     log = Log(n_ticks)
     recorder = VideoRecorder(physics, period, scenario, fmt=video) if video else None
     last_ctrl = data.ctrl.copy()
@@ -228,6 +233,7 @@ def run_scenario(
             "control_period": period,
             "timestep": physics.timestep,
             "options": _jsonable(vars(scenario.params)),
+            "perturbation": _jsonable(vars(perturbation)),
             "key_metrics": list(scenario.key_metrics),
             "outcome": [list(o) for o in scenario.outcome],
             "metrics": {k: _finite_or_none(v) for k, v in metrics.items()},

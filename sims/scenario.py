@@ -56,6 +56,68 @@ class Physics:
         return float(self.model.opt.timestep)
 
 
+@dataclass(frozen=True)
+class Perturbation:
+    """An offset of a run far above floating-point noise, to test that an outcome is robust.
+
+    Attributes:
+        pose: ``(dx [m], dyaw [rad])``: the floating base's start moved along world x and
+            turned about world z, after :meth:`Scenario.initialize_episode` (the controller
+            was built for the unperturbed start and meets the offset as an error).
+        timestep_scale: the physics timestep times this; a control tick keeps its number
+            of physics steps, so the plant's tick is off by the same factor while the
+            controller keeps its nominal period (its clock is that much off the plant's).
+    """
+
+    pose: tuple[float, ...] = (0.0, 0.0)
+    timestep_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if len(self.pose) != 2 or not np.all(np.isfinite(self.pose)):
+            raise ScenarioError(f"perturb_pose must be (dx [m], dyaw [rad]), got {self.pose!r}")
+        if not 0.5 <= self.timestep_scale <= 2.0:
+            raise ScenarioError(
+                f"timestep_scale must be in [0.5, 2.0], got {self.timestep_scale!r}"
+            )
+
+    def apply_pose(self, physics: Physics) -> None:
+        """Move and turn the floating base (joint 0, a free joint) by :attr:`pose`.
+
+        Raises:
+            ScenarioError: a nonzero pose on a plant whose first joint is not free.
+        """
+        dx, dyaw = self.pose
+        if dx == 0.0 and dyaw == 0.0:
+            return
+        model, data = physics.model, physics.data
+        if model.njnt == 0 or model.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ScenarioError("perturb_pose needs a floating base (a free first joint)")
+        adr = model.jnt_qposadr[0]
+        data.qpos[adr] += dx
+        turn = np.array([np.cos(dyaw / 2), 0.0, 0.0, np.sin(dyaw / 2)])
+        quat = data.qpos[adr + 3 : adr + 7].copy()
+        mujoco.mju_mulQuat(data.qpos[adr + 3 : adr + 7], turn, quat)
+        vel = model.jnt_dofadr[0]  # the base's world-frame linear velocity turns with it
+        data.qvel[vel : vel + 3] = _yaw(dyaw) @ data.qvel[vel : vel + 3]
+        mujoco.mj_forward(model, data)
+
+
+PERTURBATIONS: dict[str, dict[str, Any]] = {
+    "start +1 mm, +1 mrad": {"perturb_pose": (1e-3, 1e-3)},
+    "start -1 mm, -1 mrad": {"perturb_pose": (-1e-3, -1e-3)},
+    "timestep +1%": {"timestep_scale": 1.01},
+    "timestep -1%": {"timestep_scale": 0.99},
+}
+"""Run options of the standard robustness runs: far above floating-point noise (another CPU's
+last bits), far below anything that should change a result a test or the README asserts."""
+
+
+def _yaw(angle: float) -> np.ndarray:
+    """The rotation by ``angle`` [rad] about z."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 class Command(NamedTuple):
     """One control tick's output.
 
@@ -100,11 +162,13 @@ class Scenario(ABC):
         backend: QP backend name (``solvers.installed_backends()``).
         settings: solver accuracy preset or a ``solvers.Settings``.
         duration: simulated time [s]; default ``default_duration``.
+        perturb_pose: :attr:`Perturbation.pose` ``(dx [m], dyaw [rad])``.
+        timestep_scale: :attr:`Perturbation.timestep_scale`.
         **options: fields of ``Params`` to override.
 
     Raises:
-        ScenarioError: an unknown controller or option, or a negative duration; the
-            message lists what is valid.
+        ScenarioError: an unknown controller or option, a negative duration or a bad
+            perturbation; the message lists what is valid.
         SolverNotFound: an unknown or uninstalled backend (lists the installed ones).
 
     Attributes:
@@ -147,6 +211,8 @@ class Scenario(ABC):
         backend: str = "daqp",
         settings: Any = "mid",
         duration: float | None = None,
+        perturb_pose: tuple[float, float] = (0.0, 0.0),
+        timestep_scale: float = 1.0,
         **options: Any,
     ) -> None:
         controller = self.default_controller if controller is None else controller
@@ -172,6 +238,7 @@ class Scenario(ABC):
         self.backend = backend
         self.settings = settings
         self.duration = duration
+        self.perturbation = Perturbation(tuple(map(float, perturb_pose)), float(timestep_scale))
         self.params = self.Params(**options)
 
     # -- hooks ------------------------------------------------------------------

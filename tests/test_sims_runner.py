@@ -78,6 +78,44 @@ def test_zero_duration_runs_no_tick() -> None:
     assert result.metrics["simulated_time"] == 0.0
 
 
+# -- perturbations -------------------------------------------------------------------------
+
+
+class Start(SkidsteerCircle):
+    """Records the base's state where the controller was built (before the perturbation)."""
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        super().initialize_episode(physics, random_state)
+        self.physics = physics
+        self.start = physics.data.qpos[:7].copy()
+
+
+def test_perturbation_moves_the_start_and_scales_the_timestep(tmp_path) -> None:
+    plain, moved = Start(duration=0.0), Start(duration=0.0, perturb_pose=(1e-3, 2e-3))
+    run_scenario(plain)
+    run_scenario(moved)
+    np.testing.assert_array_equal(moved.start, plain.start)  # the controller saw the same start
+    after = moved.physics.data.qpos[:7]
+    np.testing.assert_allclose(after[:3] - moved.start[:3], [1e-3, 0.0, 0.0], atol=1e-15)
+    turn = np.zeros(4)
+    mujoco.mju_mulQuat(turn, after[3:], moved.start[3:] * [1, -1, -1, -1])  # after * start^-1
+    np.testing.assert_allclose(turn, [np.cos(1e-3), 0.0, 0.0, np.sin(1e-3)], atol=1e-15)
+    res = sims.run("skidsteer-circle", duration=0.12, timestep_scale=1.01, out=tmp_path)
+    assert res.log.n == 10  # ticks of the nominal 12 ms ...
+    np.testing.assert_allclose(np.diff(res.columns["t"]), 0.012 * 1.01, rtol=1e-12)  # ... longer
+    assert res.metrics["simulated_time"] == pytest.approx(0.1212)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["timestep"] == pytest.approx(0.00202)
+    assert summary["perturbation"] == {"pose": [0.0, 0.0], "timestep_scale": 1.01}
+
+
+def test_bad_perturbations_are_refused() -> None:
+    with pytest.raises(ScenarioError, match=r"perturb_pose must be \(dx \[m\], dyaw \[rad\]\)"):
+        sims.run("skidsteer-circle", duration=0.0, perturb_pose=(1e-3,))
+    with pytest.raises(ScenarioError, match=r"timestep_scale must be in \[0.5, 2.0\], got 3.0"):
+        sims.run("skidsteer-circle", duration=0.0, timestep_scale=3.0)
+
+
 # -- faults -------------------------------------------------------------------------------
 
 
@@ -116,10 +154,12 @@ def test_nan_command_ends_the_run_as_failed() -> None:
     assert result.reason.startswith("MuJoCo warning BADCTRL at t = 0.0")
 
 
-def test_failed_qp_triggers_the_hold_fallback_and_is_counted() -> None:
+@pytest.mark.parametrize("perturbation", ["", "start -1 mm, -1 mrad", "timestep +1%"])
+def test_failed_qp_triggers_the_hold_fallback_and_is_counted(perturbation: str) -> None:
     # Friction bounds of 0.2 * N_i without clipping the request: many ticks ask for more
-    # than the wheels can give, so the allocation QP is infeasible there.
-    result = sims.run("skidsteer-circle", controller="C2", duration=3.0, saturate=False, mu_hat=0.2)
+    # than the wheels can give, so the allocation QP is infeasible there (on perturbed runs too).
+    result = sims.run("skidsteer-circle", controller="C2", duration=3.0, saturate=False,
+                      mu_hat=0.2, **sims.PERTURBATIONS.get(perturbation, {}))  # fmt: skip
     cols = result.columns
     failed = cols["qp_found"] == 0
     assert result.status == "ok"

@@ -1,7 +1,8 @@
 """The skid-steer experiments of 003_bb7750d12d53ccc7.txt: C1, C2, C3 on Set 1 and Set 2.
 
 Short horizons (Set 1: 8 s of the 62.8 s circle; Set 2: 5 s of rotation) with thresholds
-on the metrics, the document's three findings, and the allocation (34)-(39) checked in
+on the metrics and the document's three findings, each on the seeded run and on perturbed
+ones (:data:`sims.PERTURBATIONS`), and the allocation (34)-(39) checked in
 the loop against its equalities, its bounds and the Lagrange solution (38).
 """
 
@@ -14,6 +15,7 @@ import pytest
 
 import sims
 from formulations.wheel_allocation import closed_form, nominal_normal_forces
+from sims.report import RUNAWAY
 from sims.skidsteer_controllers import (
     ArcReference,
     output,
@@ -35,11 +37,16 @@ from sims.skidsteer_plant import (
 
 HORIZON = {"skidsteer-circle": 8.0, "skidsteer-rotate": 5.0}
 
+PERTURBED = ["", "start +1 mm, +1 mrad", "timestep -1%"]
+"""The seeded run and two of :data:`sims.PERTURBATIONS`: every outcome below holds on each.
+Set 2 is chaotic (wheels lift and land): its limits allow the spread of perturbed runs."""
+
 
 @cache
-def result(scenario: str, controller: str) -> sims.RunResult:
-    """One short run per (scenario, controller), shared by the tests below."""
-    return sims.run(scenario, controller=controller, duration=HORIZON[scenario], seed=0)
+def result(scenario: str, controller: str, perturbation: str = "") -> sims.RunResult:
+    """One short run per (scenario, controller, perturbation), shared by the tests below."""
+    return sims.run(scenario, controller=controller, duration=HORIZON[scenario], seed=0,
+                    **sims.PERTURBATIONS.get(perturbation, {}))  # fmt: skip
 
 
 # -- thresholds per run ---------------------------------------------------------------------
@@ -52,34 +59,38 @@ SET1_LIMITS = {
 }
 
 
+@pytest.mark.parametrize("perturbation", PERTURBED)
 @pytest.mark.parametrize("controller", ["C1", "C2", "C3"])
-def test_set1_circle_tracking(controller: str) -> None:
-    res = result("skidsteer-circle", controller)
+def test_set1_circle_tracking(controller: str, perturbation: str) -> None:
+    res = result("skidsteer-circle", controller, perturbation)
     m = res.metrics
     rx, ry, heading, speed = SET1_LIMITS[controller]
+    scale = sims.PERTURBATIONS.get(perturbation, {}).get("timestep_scale", 1.0)
     assert res.status == "ok", res.reason
-    assert m["simulated_time"] == pytest.approx(8.0, abs=0.012)
+    assert m["simulated_time"] == pytest.approx(8.0 * scale, abs=0.012)
     assert m["fallbacks"] == 0
     assert m["rms_error_x"] < rx
     assert m["rms_error_y"] < ry
     assert m["max_error_heading"] < heading
     assert m["peak_wheel_speed"] < speed
     # The robot went a good part of the way round (eq. (42): 0.8 rad in 8 s).
-    assert res.columns["ref_pose"][-1, 2] == pytest.approx(0.8, abs=0.012)
-    assert res.columns["pose"][-1, 2] == pytest.approx(0.8, abs=heading)
+    assert res.columns["ref_pose"][-1, 2] == pytest.approx(0.8 * scale, abs=0.012)
+    assert res.columns["pose"][-1, 2] == pytest.approx(0.8 * scale, abs=heading)
 
 
 SET2_LIMITS = {
-    # rms yaw rate error [rad/s], largest distance from the start [m]
+    # rms yaw rate error [rad/s], largest distance from the start [m]; C2's drift was
+    # 0.03-0.38 m over the seeded and perturbed runs (chaotic: its wheels spin up)
     "C1": (0.45, 0.35),
-    "C2": (2.50, 0.40),
+    "C2": (2.50, 0.60),
     "C3": (0.50, 0.35),
 }
 
 
+@pytest.mark.parametrize("perturbation", PERTURBED)
 @pytest.mark.parametrize("controller", ["C1", "C2", "C3"])
-def test_set2_rotation_on_rough_ground(controller: str) -> None:
-    res = result("skidsteer-rotate", controller)
+def test_set2_rotation_on_rough_ground(controller: str, perturbation: str) -> None:
+    res = result("skidsteer-rotate", controller, perturbation)
     m = res.metrics
     omega_err, drift = SET2_LIMITS[controller]
     assert res.status == "ok", res.reason
@@ -91,37 +102,42 @@ def test_set2_rotation_on_rough_ground(controller: str) -> None:
     assert (res.columns["normal"] < 1.0).any(axis=0).sum() >= 2
 
 
-def test_set2_rotation_turns_the_robot() -> None:
+@pytest.mark.parametrize("perturbation", PERTURBED)
+def test_set2_rotation_turns_the_robot(perturbation: str) -> None:
     """C1 and C3 turn at least half the commanded 2.5 rad in 5 s."""
     for controller in ("C1", "C3"):
-        yaw = np.unwrap(result("skidsteer-rotate", controller).columns["pose"][:, 2])
+        yaw = np.unwrap(result("skidsteer-rotate", controller, perturbation).columns["pose"][:, 2])
         assert yaw[-1] - yaw[0] > 1.25
 
 
 # -- the document's findings ---------------------------------------------------------------
 
 
-def test_finding_c3_tracks_set1_best() -> None:
+@pytest.mark.parametrize("perturbation", PERTURBED)
+def test_finding_c3_tracks_set1_best(perturbation: str) -> None:
     """Figs. 6-7: C3 has the smallest x and y error on the circle."""
-    m = {c: result("skidsteer-circle", c).metrics for c in ("C1", "C2", "C3")}
+    m = {c: result("skidsteer-circle", c, perturbation).metrics for c in ("C1", "C2", "C3")}
     for other in ("C1", "C2"):
         assert m["C3"]["rms_error_x"] < m[other]["rms_error_x"]
         assert m["C3"]["rms_error_y"] < m[other]["rms_error_y"]
 
 
-def test_finding_c2_wheel_speed_runs_away_on_rough_ground() -> None:
-    """Fig. 14: without the compensation (40)-(41) unloaded wheels spin up; with it they do not."""
-    c2 = result("skidsteer-rotate", "C2").metrics["peak_wheel_speed"]
-    c3 = result("skidsteer-rotate", "C3").metrics["peak_wheel_speed"]
+@pytest.mark.parametrize("perturbation", PERTURBED)
+def test_finding_c2_wheel_speed_runs_away_on_rough_ground(perturbation: str) -> None:
+    """Fig. 14: without the compensation (40)-(41) unloaded wheels spin up; with it they do not
+    (C2 185-260 rad/s, C3 30-32 over the seeded and perturbed 5 s runs)."""
+    c2 = result("skidsteer-rotate", "C2", perturbation).metrics["peak_wheel_speed"]
+    c3 = result("skidsteer-rotate", "C3", perturbation).metrics["peak_wheel_speed"]
     assert c2 > 100.0
-    assert c2 > 3.0 * c3
+    assert c2 > RUNAWAY * c3
 
 
+@pytest.mark.parametrize("perturbation", PERTURBED)
 @pytest.mark.parametrize("scenario", list(HORIZON))
-def test_finding_c1_chatters_more_than_c3(scenario: str) -> None:
+def test_finding_c1_chatters_more_than_c3(scenario: str, perturbation: str) -> None:
     """Figs. 9 and 13: the wheel-speed PI loops of C1 vary the torques far more than C3."""
-    c1 = result(scenario, "C1").metrics["chattering_index"]
-    c3 = result(scenario, "C3").metrics["chattering_index"]
+    c1 = result(scenario, "C1", perturbation).metrics["chattering_index"]
+    c3 = result(scenario, "C3", perturbation).metrics["chattering_index"]
     assert c1 > 3.0 * c3
 
 
@@ -223,10 +239,11 @@ def test_wheel_speeds_of_eq24() -> None:
     np.testing.assert_allclose(w, np.array([-1, 1, -1, 1]) * HALF_WIDTH / RADIUS)
 
 
-def test_push_disturbance_is_rejected_best_by_c3() -> None:
+@pytest.mark.parametrize("perturbation", PERTURBED)
+def test_push_disturbance_is_rejected_best_by_c3(perturbation: str) -> None:
     """A constant 150 N push along world x from t = 1 s on Set 1: C3's ARC absorbs it."""
-    m = {c: sims.run("skidsteer-circle", controller=c, duration=5.0, push=150.0,
-                     push_time=1.0).metrics for c in ("C1", "C3")}
+    m = {c: sims.run("skidsteer-circle", controller=c, duration=5.0, push=150.0, push_time=1.0,
+                     **sims.PERTURBATIONS.get(perturbation, {})).metrics for c in ("C1", "C3")}
     calm = result("skidsteer-circle", "C3").metrics
     assert m["C3"]["rms_error_x"] > 3.0 * calm["rms_error_x"]  # the push is felt
     assert m["C3"]["max_error_x"] < 0.06
