@@ -56,7 +56,7 @@ def metrics_table(results: Mapping[str, RunResult]) -> str:
 
 RUNAWAY = 3.0
 """Fig. 14's finding holds when C2's peak wheel speed on Set 2 is at least this many times
-C3's (5.8-9.3x on every seeded and perturbed run measured)."""
+C3's (5.8-9.5x on the seeded and perturbed runs measured)."""
 
 SPREAD = (
     ("rms yaw rate [rad/s]", "rms_error_omega", 1.0, "{:.2f}"),

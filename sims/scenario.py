@@ -98,7 +98,8 @@ class Perturbation:
         quat = data.qpos[adr + 3 : adr + 7].copy()
         mujoco.mju_mulQuat(data.qpos[adr + 3 : adr + 7], turn, quat)
         vel = model.jnt_dofadr[0]  # the base's world-frame linear velocity turns with it
-        data.qvel[vel : vel + 3] = _yaw(dyaw) @ data.qvel[vel : vel + 3]
+        linear = data.qvel[vel : vel + 3].copy()
+        mujoco.mju_rotVecQuat(data.qvel[vel : vel + 3], linear, turn)
         mujoco.mj_forward(model, data)
 
 
@@ -110,12 +111,6 @@ PERTURBATIONS: dict[str, dict[str, Any]] = {
 }
 """Run options of the standard robustness runs: far above floating-point noise (another CPU's
 last bits), far below anything that should change a result a test or the README asserts."""
-
-
-def _yaw(angle: float) -> np.ndarray:
-    """The rotation by ``angle`` [rad] about z."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 class Command(NamedTuple):

@@ -144,12 +144,26 @@ def test_regressor_gives_the_least_norm_stance_torques() -> None:
 # -- closed loop ---------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def stand_payload() -> dict[str, sims.RunResult]:
-    return {
-        c: sims.run("quadruped-stand", controller=c, duration=1.5, payload=0.3)
+# Each closed-loop outcome below is asserted on the seeded run and on a perturbed one
+# (sims.PERTURBATIONS): over the seeded and four perturbed runs the stand's rms errors moved
+# by under 1% (the CLF's by 10%), the short crawls' margins by 0.1 mm.
+
+
+def perturbed(perturbation: str) -> dict:
+    """The run options of ``perturbation`` (a key of :data:`sims.PERTURBATIONS`, or "")."""
+    return sims.PERTURBATIONS.get(perturbation, {})
+
+
+@pytest.fixture(scope="module", params=["", "timestep -1%"])
+def stand_payload(request: pytest.FixtureRequest) -> dict:
+    """The three controllers' runs, and under "perturbation" the perturbation's name."""
+    runs = {
+        c: sims.run("quadruped-stand", controller=c, duration=1.5, payload=0.3,
+                    **perturbed(request.param))
         for c in ("nominal", "continuous", "clf")
-    }
+    }  # fmt: skip
+    runs["perturbation"] = request.param
+    return runs
 
 
 def test_stand_with_payload_robust_term_tracks_better(stand_payload: dict) -> None:
@@ -164,14 +178,17 @@ def test_stand_with_payload_robust_term_tracks_better(stand_payload: dict) -> No
 
 
 def test_discontinuous_law_chatters_more_than_the_boundary_layer(stand_payload: dict) -> None:
-    disc = sims.run("quadruped-stand", controller="discontinuous", duration=0.8, payload=0.3)
+    disc = sims.run("quadruped-stand", controller="discontinuous", duration=0.8, payload=0.3,
+                    **perturbed(stand_payload["perturbation"]))  # fmt: skip
     assert disc.status == "ok"
     cont = stand_payload["continuous"].metrics["chattering_index"]
     assert disc.metrics["chattering_index"] > 50.0 * cont
 
 
-def test_crawl_forward_on_flat_ground() -> None:
-    res = sims.run("quadruped-crawl", controller="continuous", duration=3.2)
+@pytest.mark.parametrize("perturbation", ["", "timestep -1%"])
+def test_crawl_forward_on_flat_ground(perturbation: str) -> None:
+    res = sims.run("quadruped-crawl", controller="continuous", duration=3.2,
+                   **perturbed(perturbation))
     m = res.metrics
     assert res.status == "ok" and m["fell"] == 0
     assert m["distance"] > 0.1  # the first steps of the 2 m plan
@@ -184,9 +201,11 @@ def test_crawl_forward_on_flat_ground() -> None:
     assert stance.sum(axis=1).min() == 3  # one leg at a time
 
 
-def test_crawl_sideways_keeps_the_plant_com_inside_the_triangle() -> None:
+@pytest.mark.parametrize("perturbation", ["", "start +1 mm, +1 mrad"])
+def test_crawl_sideways_keeps_the_plant_com_inside_the_triangle(perturbation: str) -> None:
     """The true CoM (payload included) in the triangle of the feet where MuJoCo has them."""
-    res = sims.run("quadruped-crawl", direction="sideways", payload=0.3, duration=3.2)
+    res = sims.run("quadruped-crawl", direction="sideways", payload=0.3, duration=3.2,
+                   **perturbed(perturbation))
     m = res.metrics
     assert res.status == "ok" and m["fell"] == 0
     assert m["min_swing_margin"] > 0.008 and m["swing_outside_ticks"] == 0
@@ -196,9 +215,12 @@ def test_crawl_sideways_keeps_the_plant_com_inside_the_triangle() -> None:
     assert m["primal_residual_max"] < 1e-5
 
 
-def test_push_small_survived_large_falls() -> None:
-    small = sims.run("quadruped-push", impulse=0.3, direction="lateral", duration=1.0)
-    large = sims.run("quadruped-push", impulse=8.0, direction="frontal", duration=1.0)
+@pytest.mark.parametrize("perturbation", ["", "start -1 mm, -1 mrad"])
+def test_push_small_survived_large_falls(perturbation: str) -> None:
+    small = sims.run("quadruped-push", impulse=0.3, direction="lateral", duration=1.0,
+                     **perturbed(perturbation))
+    large = sims.run("quadruped-push", impulse=8.0, direction="frontal", duration=1.0,
+                     **perturbed(perturbation))
     assert small.metrics["fell"] == 0 and small.metrics["final_error"] < 0.03
     assert large.metrics["fell"] == 1 or large.status == "failed"
 

@@ -1,6 +1,9 @@
-"""Preview-ZMP walking (001): ZMP (12), converter, short closed-loop runs with thresholds."""
+"""Preview-ZMP walking (001): ZMP (12), converter, short closed-loop runs with thresholds, each
+also on a perturbed run (:data:`sims.PERTURBATIONS`)."""
 
 from __future__ import annotations
+
+from functools import cache
 
 import numpy as np
 import pytest
@@ -83,9 +86,22 @@ def test_unknown_walker_is_refused():
         sims.scenario_class("humanoid-walk")(robot="asimo")
 
 
-@pytest.mark.parametrize("planner", ["lq", "qp"])
-def test_level_walk_tracks_the_zmp_reference_inside_the_support(planner):
-    res = sims.run("humanoid-walk", controller=planner, duration=2.0, n_steps=2)
+@cache
+def run(scenario: str, perturbation: str = "", **options: object) -> sims.RunResult:
+    """One run per configuration, ``perturbation`` a key of :data:`sims.PERTURBATIONS` (or "")."""
+    return sims.run(scenario, **options, **sims.PERTURBATIONS.get(perturbation, {}))
+
+
+# The walks are robust: over the seeded and four perturbed runs (start +-1 mm / +-1 mrad,
+# timestep +-1%) the ZMP errors moved by a few percent, the timestep -1% run most (its
+# controller's clock is 1% off the plant's): so each outcome is also asserted on one of them.
+
+
+@pytest.mark.parametrize(("planner", "perturbation"),
+                         [("lq", ""), ("qp", ""), ("lq", "timestep -1%"),
+                          ("qp", "start +1 mm, +1 mrad")])  # fmt: skip
+def test_level_walk_tracks_the_zmp_reference_inside_the_support(planner, perturbation):
+    res = run("humanoid-walk", perturbation, controller=planner, duration=2.0, n_steps=2)
     m = res.metrics
     assert res.status == "ok", res.reason
     assert m["fell"] == 0.0
@@ -97,9 +113,11 @@ def test_level_walk_tracks_the_zmp_reference_inside_the_support(planner):
     assert m["distance"] > 0.03  # it walked forward
 
 
-def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside():
+@pytest.mark.parametrize("perturbation", ["", "timestep +1%"])
+def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside(perturbation):
     runs = {
-        planner: sims.run("humanoid-push", controller=planner, duration=1.8, n_steps=2).metrics
+        planner: run("humanoid-push", perturbation, controller=planner, duration=1.8,
+                     n_steps=2).metrics
         for planner in ("lq", "qp")
     }
     lq, qp = runs["lq"], runs["qp"]
@@ -109,22 +127,25 @@ def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside():
     assert qp["fell"] == 0.0
 
 
-def test_talos_push_lq_plan_leaves_the_sole_qp_plan_stays_inside():
-    """150 N for 0.1 s on the torso of the 90 kg robot in its first single support."""
-    runs = {
-        planner: sims.run("humanoid-push", robot="talos", controller=planner, push_force=150.0,
-                          push_time=1.6, duration=2.4).metrics  # fmt: skip
-        for planner in ("lq", "qp")
-    }
-    lq, qp = runs["lq"], runs["qp"]
+@pytest.mark.parametrize("perturbation", ["", "start -1 mm, -1 mrad"])
+def test_talos_push_lq_plan_leaves_the_sole_qp_plan_stays_inside(perturbation):
+    """150 N for 0.1 s on the torso of the 90 kg robot in its first single support; the
+    perturbed run is the QP planner's (lq's plan left the sole on 27-29% of ticks over the
+    seeded and four perturbed runs)."""
+    push = {"robot": "talos", "push_force": 150.0, "push_time": 1.6, "duration": 2.4}
+    lq = run("humanoid-push", controller="lq", **push).metrics
+    qp = run("humanoid-push", perturbation, controller="qp", **push).metrics
     assert lq["plan_outside_fraction"] > 0.1 and lq["max_plan_excursion"] > 0.1
     assert qp["plan_outside_fraction"] == 0.0 and qp["zmp_outside_fraction"] == 0.0
     assert qp["fell"] == 0.0 and qp["rms_zmp_error_y"] < lq["rms_zmp_error_y"]
 
 
-def test_servo_walking_adaptive_converter_tracks_torque_better_than_the_datasheet_inverse():
+@pytest.mark.parametrize("perturbation", ["", "start -1 mm, -1 mrad"])
+def test_servo_walking_adaptive_converter_tracks_torque_better_than_the_datasheet_inverse(
+    perturbation,
+):
     runs = {
-        c: sims.run("humanoid-servo", controller=c, duration=2.0, n_steps=2).metrics
+        c: run("humanoid-servo", perturbation, controller=c, duration=2.0, n_steps=2).metrics
         for c in ("open", "adaptive")
     }
     assert runs["adaptive"]["fell"] == 0.0
@@ -159,10 +180,12 @@ def test_jerk_weight_keeps_the_documents_trade_off_at_other_periods():
     assert jerk_weight(0.005) == pytest.approx(4e-6)
 
 
-@pytest.mark.parametrize("planner", ["qp", "lq"])
-def test_talos_walks_two_steps_tracking_the_zmp_inside_the_support(planner):
+@pytest.mark.parametrize(("planner", "perturbation"),
+                         [("qp", ""), ("lq", ""), ("qp", "timestep -1%")])  # fmt: skip
+def test_talos_walks_two_steps_tracking_the_zmp_inside_the_support(planner, perturbation):
     """90 kg talos at T = 5 ms: 1.2 s stand, then two 0.8 s steps of 0.15 m (3.6 s)."""
-    res = sims.run("humanoid-walk", controller=planner, duration=3.6, robot="talos", n_steps=2)
+    res = run("humanoid-walk", perturbation, controller=planner, duration=3.6, robot="talos",
+              n_steps=2)
     m = res.metrics
     assert res.status == "ok", res.reason
     assert m["fell"] == 0.0
