@@ -8,6 +8,7 @@ three findings checked against the simulation (Set 2's on every run).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ from sims.plots import set1_figures, set2_figures
 from sims.runner import RunResult
 from sims.scenario import PERTURBATIONS
 from sims.skidsteer_controllers import CONTROLLERS
-from workbench.bench import cpu_name
+from workbench.machine import cpu_name
 
 SETS = {"set1": "skidsteer-circle", "set2": "skidsteer-rotate"}
 """Report section -> scenario name."""
@@ -173,7 +174,8 @@ def skidsteer_report(
     figures = set1_figures({c: r.columns for c, r in results["set1"].items()}, out)
     figures += set2_figures({c: r.columns for c, r in results["set2"].items()}, out)
     parts = [
-        f"# 003 Section IV in simulation (backend {backend}, seed {seed}, {cpu_name()})",
+        f"# 003 Section IV in simulation (backend {backend}, seed {seed}; {cpu_name()}, "
+        f"{os.cpu_count()} cores)",
         "",
         f"## Set 1: circle (42) on flat ground, "
         f"{results['set1'][controllers[0]].metrics['simulated_time']:.1f} s",

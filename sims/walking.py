@@ -26,7 +26,7 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -155,7 +155,7 @@ class HumanoidWalk(Scenario):
 
     def __init__(self, controller: str | None = None, backend: str = "daqp",
                  settings: object = "mid", duration: float | None = None,
-                 **options: object) -> None:  # fmt: skip
+                 **options: Any) -> None:  # fmt: skip
         robot = str(options.get("robot", WalkingParams.robot))
         merged = {**self.defaults, **self.robot_defaults.get(robot, {}), **options}
         super().__init__(controller, backend, settings, duration, **merged)
