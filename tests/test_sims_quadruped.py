@@ -146,7 +146,8 @@ def test_regressor_gives_the_least_norm_stance_torques() -> None:
 
 # Each closed-loop outcome below is asserted on the seeded run and on a perturbed one
 # (sims.PERTURBATIONS): over the seeded and four perturbed runs the stand's rms errors moved
-# by under 1% (the CLF's by 10%), the short crawls' margins by 0.1 mm.
+# by under 2% (the CLF's and the discontinuous law's by up to 16%), the short crawls' margins
+# by under 0.2 mm, the small push's final error between 0.75 and 1.05 mm.
 
 
 def perturbed(perturbation: str) -> dict:

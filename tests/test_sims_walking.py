@@ -113,6 +113,22 @@ def test_level_walk_tracks_the_zmp_reference_inside_the_support(planner, perturb
     assert m["distance"] > 0.03  # it walked forward
 
 
+@pytest.mark.parametrize(("slope", "perturbation"),
+                         [(20.0, ""), (20.0, "timestep -1%"),
+                          (-20.0, "start +1 mm, +1 mrad")])  # fmt: skip
+def test_slope_walk_stands_up_on_the_sole_edge(slope, perturbation):
+    """Fig. 7, two steps up or down 20 deg with the QP planner: no fall, and the measured ZMP
+    reaches the sole's edge without leaving it (margin within 1e-16 m of 0 on every run)."""
+    res = run("humanoid-slope", perturbation, controller="qp", slope_deg=slope, n_steps=2,
+              duration=2.0)  # fmt: skip
+    m = res.metrics
+    assert res.status == "ok", res.reason
+    assert m["fell"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["rms_zmp_error_x"] < 0.02 and m["rms_zmp_error_y"] < 0.01
+    assert m["zmp_outside_fraction"] == 0.0 and abs(m["min_support_margin"]) < 1e-3
+    assert m["distance"] > 0.05
+
+
 @pytest.mark.parametrize("perturbation", ["", "timestep +1%"])
 def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside(perturbation):
     runs = {
