@@ -175,8 +175,10 @@ def test_failed_qp_triggers_the_hold_fallback_and_is_counted(perturbation: str) 
         np.testing.assert_array_equal(cols["ctrl"][0], np.zeros(4))
 
 
-def test_saturated_request_keeps_the_qp_feasible() -> None:
-    result = sims.run("skidsteer-circle", controller="C2", duration=3.0, mu_hat=0.2)
+@pytest.mark.parametrize("perturbation", ["", "start -1 mm, -1 mrad", "timestep +1%"])
+def test_saturated_request_keeps_the_qp_feasible(perturbation: str) -> None:
+    result = sims.run("skidsteer-circle", controller="C2", duration=3.0, mu_hat=0.2,
+                      **sims.PERTURBATIONS.get(perturbation, {}))
     assert result.metrics["fallbacks"] == 0
     assert result.metrics["saturated_fraction"] > 0
 

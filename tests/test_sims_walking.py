@@ -93,8 +93,9 @@ def run(scenario: str, perturbation: str = "", **options: object) -> sims.RunRes
 
 
 # The walks are robust: over the seeded and four perturbed runs (start +-1 mm / +-1 mrad,
-# timestep +-1%) the ZMP errors moved by a few percent, the timestep -1% run most (its
-# controller's clock is 1% off the plant's): so each outcome is also asserted on one of them.
+# timestep +-1%) the rms ZMP errors moved by up to 20%, the largest ones by up to 55% (the
+# timestep -1% run most: its controller's clock is 1% off the plant's), every threshold
+# below kept its margin; so each outcome is also asserted on one perturbed run.
 
 
 @pytest.mark.parametrize(("planner", "perturbation"),
