@@ -245,7 +245,9 @@ class HumanoidWalk(Scenario):
         """Measured ZMP (12), plan, whole-body QP; on servos, the converter's positions."""
         data = physics.data
         self._q, self._v = self.frame.to_pin(data.qpos, data.qvel)
-        tau, sol = self.ctl.step(self.tick, data.time, self._q, self._v, self.zmp)
+        # the swing's timing on the controller's clock, as the tick-indexed CoM plan is
+        clock = self.tick * self.control_period
+        tau, sol = self.ctl.step(self.tick, clock, self._q, self._v, self.zmp)
         self.tick += 1
         self.tau_d = tau.copy()
         ctrl = self.converter.command(tau, self._q[7:], self._v[6:]) if self.servo else tau
