@@ -186,12 +186,15 @@ def skidsteer_report(
         f"{results['set2'][controllers[0]].metrics['simulated_time']:.1f} s",
         "",
         metrics_table(results["set2"]),
-        "",
-        f"Set 2 is chaotic (wheels lift and land): the range over the seeded run and "
-        f"{len(perturbations)} perturbed ones ({'; '.join(perturbations)}):",
-        "",
-        spread_table(set2),
     ]
+    if perturbations:
+        parts += [
+            "",
+            f"Set 2 is chaotic (wheels lift and land): the range over the seeded run and "
+            f"{len(perturbations)} perturbed ones ({'; '.join(perturbations)}):",
+            "",
+            spread_table(set2),
+        ]
     if set(CONTROLLERS) <= set(controllers):
         parts += ["", "## The document's findings", "", *findings(results["set1"], set2)]
     parts += ["", "Figures: " + ", ".join(p.name for p in figures), ""]

@@ -249,3 +249,29 @@ def test_push_disturbance_is_rejected_best_by_c3(perturbation: str) -> None:
     assert m["C3"]["max_error_x"] < 0.06
     assert m["C3"]["max_error_y"] < 0.06
     assert m["C3"]["rms_error_x"] < m["C1"]["rms_error_x"]
+
+
+def test_findings_hold_only_if_they_hold_on_every_set2_run() -> None:
+    """The demo's verdicts on Set 2 are over all its runs: one run against a claim is a no."""
+    from sims.log import Log
+    from sims.report import findings, spread_table
+
+    def runs(**per: dict[str, float]) -> dict[str, sims.RunResult]:
+        base = {"rms_error_x": 1.0, "rms_error_y": 1.0, "chattering_index": 1.0,
+                "chattering_yaw_rate": 1.0, "peak_wheel_speed": 10.0, "lift_fraction": 0.5,
+                "rms_error_omega": 0.1, "rms_error_heading": 0.1, "max_drift": 0.1}  # fmt: skip
+        return {c: sims.RunResult("skidsteer-rotate", c, "daqp", 0, "ok", "",
+                                  {**base, **per.get(c, {})}, None, Log(0))
+                for c in ("C1", "C2", "C3")}  # fmt: skip
+
+    set1 = runs(C1={"chattering_index": 4.0}, C3={"rms_error_x": 0.5, "rms_error_y": 0.5})
+    away = runs(C1={"chattering_index": 5.0}, C2={"peak_wheel_speed": 200.0})
+    tame = runs(C1={"chattering_index": 5.0}, C2={"peak_wheel_speed": 25.0})
+    held = findings(set1, [away, away])
+    assert held[0].startswith("- Set 1, C3 tracks with smaller x and y error than C1 and C2: yes")
+    assert ": yes on 2 of 2 runs (peak wheel speed [rad/s]: C1 10, C2 200, C3 10; C2/C3 20.0x" \
+        in held[1]
+    assert "C1 chatters more than C3: yes (" in held[2] and ": yes on 2 of 2 runs" in held[3]
+    mixed = findings(set1, [away, tame])[1]
+    assert ": no on 1 of 2 runs (peak wheel speed [rad/s]: C1 10, C2 25-200, C3 10" in mixed
+    assert "| C2 | 0.10 | 100 | 1 | 25-200 | 0.10 |" in spread_table([away, tame])
