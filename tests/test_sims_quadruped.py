@@ -246,7 +246,7 @@ def test_compare_runs_the_same_seeded_scenario_on_each_backend() -> None:
         rows["quadprog"]["rms_height_error"], rel=1e-3, abs=1e-6
     )
     table = comp.markdown()
-    assert table.splitlines()[0].startswith("| backend | status | rms_height_error")
+    assert table.splitlines()[0].startswith("| backend | status | fell | rms_height_error")
     assert "| daqp | ok |" in table and "| quadprog | ok |" in table
 
 
