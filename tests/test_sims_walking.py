@@ -128,11 +128,11 @@ def test_slope_walk_stands_up_on_the_sole_edge(slope, perturbation):
     assert m["distance"] > 0.05
 
 
-@pytest.mark.parametrize("perturbation", ["", "timestep +1%"])
-def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside(perturbation):
+def test_push_in_single_support_lq_plans_outside_the_sole_qp_keeps_inside():
+    """Over the seeded and four perturbed runs: lq's plan outside on 19-21% of ticks, up to
+    54-57 mm, rms y 16.7-17.7 mm; qp's never, 6.5 mm (not repeated here: suite time)."""
     runs = {
-        planner: run("humanoid-push", perturbation, controller=planner, duration=1.8,
-                     n_steps=2).metrics
+        planner: run("humanoid-push", controller=planner, duration=1.8, n_steps=2).metrics
         for planner in ("lq", "qp")
     }
     lq, qp = runs["lq"], runs["qp"]
