@@ -26,7 +26,7 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -155,7 +155,7 @@ class HumanoidWalk(Scenario):
 
     def __init__(self, controller: str | None = None, backend: str = "daqp",
                  settings: object = "mid", duration: float | None = None,
-                 **options: object) -> None:  # fmt: skip
+                 **options: Any) -> None:  # fmt: skip
         robot = str(options.get("robot", WalkingParams.robot))
         merged = {**self.defaults, **self.robot_defaults.get(robot, {}), **options}
         super().__init__(controller, backend, settings, duration, **merged)
@@ -245,7 +245,9 @@ class HumanoidWalk(Scenario):
         """Measured ZMP (12), plan, whole-body QP; on servos, the converter's positions."""
         data = physics.data
         self._q, self._v = self.frame.to_pin(data.qpos, data.qvel)
-        tau, sol = self.ctl.step(self.tick, data.time, self._q, self._v, self.zmp)
+        # the swing's timing on the controller's clock, as the tick-indexed CoM plan is
+        clock = self.tick * self.control_period
+        tau, sol = self.ctl.step(self.tick, clock, self._q, self._v, self.zmp)
         self.tick += 1
         self.tau_d = tau.copy()
         ctrl = self.converter.command(tau, self._q[7:], self._v[6:]) if self.servo else tau
