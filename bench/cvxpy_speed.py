@@ -24,12 +24,9 @@ arrays (DAQP's native stateless solve). Prints the CPU, cores and versions.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
 import warnings
 from collections.abc import Callable
-from importlib.metadata import version
 from typing import Any
 
 import cvxpy as cp
@@ -43,19 +40,9 @@ from formulations.friction_pyramid import FrictionPyramid, wrench_map
 from formulations.preview_control import cart_table
 from formulations.preview_zmp_qp import PreviewZmpQP
 from formulations.wheel_allocation import WheelAllocation, skid_steer_positions
+from workbench.machine import describe
 
 FEET = np.array([[0.2, 0.15, -0.3], [0.2, -0.15, -0.3], [-0.2, 0.15, -0.3], [-0.2, -0.15, -0.3]])
-
-
-def cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def median_us(tick: Callable[[int], object], ticks: int, warmup: int = 20) -> float:
@@ -235,10 +222,7 @@ def main() -> None:
     ap.add_argument("--own-ticks", type=int, default=40, help="ticks of cvxpy's own path")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
-    print(f"CPU: {cpu()}, {os.cpu_count()} cores; OPENBLAS_NUM_THREADS="
-          f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")  # fmt: skip
-    print("versions: " + ", ".join(f"{p} {version(p)}" for p in
-          ("cvxpy", "daqp", "osqp", "numpy", "scipy", "numba")))  # fmt: skip
+    print(describe(("daqp", "osqp")))
     print(f"{'problem':26s} {'backend':7s} {'matrix':>8s} {'cvxpy':>8s} {'ratio':>6s} "
           f"{'cvxpy-own':>10s} {'compile':>9s} {'QP (n, m)':>12s} {'max |dx|':>10s}")  # fmt: skip
     for case in cases(args.ticks):

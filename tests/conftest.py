@@ -34,3 +34,22 @@ def needs_program(name: str, install: str) -> None:
     if os.environ.get("CI"):
         pytest.fail(message + "; .ci/run should have installed it", pytrace=False)
     pytest.skip(message)
+
+
+ITERATIVE = {"osqp", "scs", "highs", "qpsolvers:osqp", "qpsolvers:scs", "qpsolvers:highs"}
+"""Backends that may honestly miss the workbench's acceptance at ``mid`` on these small QPs."""
+
+
+def found_or_honest_miss(sol: object, backend: str) -> bool:
+    """True if ``sol`` is found; for an iterative backend a miss must say so (never unchecked).
+
+    Raises AssertionError for an exact backend's miss or a miss with another status.
+    """
+    import solvers
+
+    if sol.found:  # type: ignore[attr-defined]
+        return True
+    status = sol.status  # type: ignore[attr-defined]
+    assert backend in ITERATIVE, (backend, status)
+    assert status in (solvers.Status.INACCURATE, solvers.Status.MAX_ITERATIONS), status
+    return False

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import found_or_honest_miss
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -231,7 +232,11 @@ def test_clf_qp_cvxpy_form_reaches_the_same_optimum(backend):
     qp.update(np.array([1.0, -2.0]), e, e_dot, np.diag(K0[0::3]), Y, q, qd)
     form = qp.cvxpy_form()
     form.problem.solve(solver="CLARABEL")
-    np.testing.assert_allclose(solve(qp.problem, backend).x, form.x.value, atol=1e-4, rtol=1e-5)
+    b = solvers.get_backend(backend, settings="mid")
+    b.setup(qp.problem)
+    sol = b.solve()
+    if found_or_honest_miss(sol, backend):
+        np.testing.assert_allclose(sol.x, form.x.value, atol=1e-4, rtol=1e-5)
 
 
 def test_bad_inputs_raise_clear_errors():

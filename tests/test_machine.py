@@ -9,7 +9,9 @@ import pytest
 
 from workbench.machine import cpu_name, describe, versions
 
-BENCH = sorted((Path(__file__).resolve().parents[1] / "bench").rglob("*.py"))
+ROOT = Path(__file__).resolve().parents[1]
+# the benchmarks a user runs (bench/peers/run.py drives the peers' processes)
+BENCH = sorted((ROOT / "bench").glob("*.py")) + [ROOT / "bench" / "peers" / "run.py"]
 
 
 def test_describe_names_the_cpu_cores_and_versions() -> None:
@@ -23,6 +25,4 @@ def test_describe_names_the_cpu_cores_and_versions() -> None:
 
 @pytest.mark.parametrize("script", BENCH, ids=lambda p: p.name)
 def test_every_benchmark_prints_where_it_ran(script: Path) -> None:
-    if script.name.startswith("_"):
-        pytest.skip("a module of helpers, not a benchmark")
     assert "describe(" in script.read_text(), f"{script.name} does not print describe()"

@@ -21,7 +21,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from workbench.bench import cpu_name
+from workbench.machine import describe
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
@@ -68,8 +68,8 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "results" / "bench_peers.csv"))
     args = ap.parse_args()
     rows = []
-    print(f"CPU: {cpu_name()}, {os.cpu_count()} logical CPUs; one BLAS thread per side; "
-          f"{args.blocks} interleaved blocks of {args.ticks} ticks")  # fmt: skip
+    print(describe(("daqp",)))
+    print(f"one BLAS thread per side; {args.blocks} interleaved blocks of {args.ticks} ticks")
     table = ["| problem | implementation | variables / equalities / inequalities "
              "| tick median [us] (block range) | mean wall / CPU per tick [us] | vs TSID "
              "| CoM rms [mm] | max abs tau [N m] |",
