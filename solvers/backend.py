@@ -20,6 +20,7 @@ import qpsolvers
 from solvers.diagnose import diagnose, is_infeasible, is_unbounded
 from solvers.qp import QP
 from solvers.residuals import ResidualCheck
+from solvers.scaling import Equilibration
 from solvers.settings import Settings, get_settings
 from solvers.solution import Solution, Status
 from workbench.errors import WorkbenchError
@@ -78,6 +79,9 @@ class Backend(ABC):
         check_psd: check that P is positive semidefinite at set-up and on each update
             of P (an eigenvalue computation); a formulation whose P is PSD by
             construction (``J'J + reg I``) may turn it off for the control loop.
+        equilibrate: give the backend the equilibrated problem (:mod:`solvers.scaling`)
+            where the original is badly scaled; the answer is mapped back and judged on
+            the original.
         **options: backend-specific options passed through to the solver,
             overriding what the preset maps to.
 
@@ -95,12 +99,20 @@ class Backend(ABC):
     package: ClassVar[str]
 
     def __init__(
-        self, settings: str | Settings = "mid", check_psd: bool = True, **options: Any
+        self,
+        settings: str | Settings = "mid",
+        check_psd: bool = True,
+        equilibrate: bool = True,
+        **options: Any,
     ) -> None:
         self.settings = get_settings(settings)
         self.check_psd = check_psd
+        self.equilibrate = equilibrate
         self.options = options
         self.qp: QP | None = None
+        self.scaling: Equilibration | None = None
+        """The equilibration the backend works through (None: it sees the original)."""
+        self._work: QP | None = None
         self.acceptance: Acceptance | None = None
         """Set to a formulation's ``accepts``: ``found`` then requires it too."""
         self._setup_time = 0.0
@@ -115,11 +127,13 @@ class Backend(ABC):
         """
         qp = problem if isinstance(problem, QP) else QP(problem, check_psd=self.check_psd)
         t0 = time.perf_counter()
-        self.qp = None
+        self.qp = self._work = None
         self._prev = None
-        self._setup(qp)
+        self.scaling = Equilibration.of(qp) if self.equilibrate else None
+        work = qp if self.scaling is None else self.scaling.scaled
+        self._setup(work)
         self._residuals = ResidualCheck(qp)
-        self.qp = qp
+        self.qp, self._work = qp, work
         self._setup_time = time.perf_counter() - t0
 
     def update(self, **fields: Any) -> None:
@@ -129,9 +143,11 @@ class Backend(ABC):
             ProblemError: a field that fails validation or changes the structure.
             WorkbenchError: no problem has been set up.
         """
-        qp = self._require_qp()
+        qp = self._original()
         changed = qp.update(**fields)
         t0 = time.perf_counter()
+        if self.scaling is not None:
+            self.scaling.refresh(changed)
         self._update(changed)
         self._setup_time = time.perf_counter() - t0
 
@@ -141,7 +157,7 @@ class Backend(ABC):
         Args:
             warm_start: start from the previous solution where the backend can.
         """
-        qp = self._require_qp()
+        qp = self._original()
         t0 = time.perf_counter()
         try:
             raw = self._solve(warm_start and self._prev is not None)
@@ -149,6 +165,9 @@ class Backend(ABC):
             raise
         except Exception:  # a solver's own exception is a failed solve, not a crash
             raw = RawResult(None, None, None, Status.NUMERICAL_ERROR)
+        if self.scaling is not None:
+            x, duals, z_box = self.scaling.unscale(raw.x, raw.duals, raw.z_box)
+            raw = raw._replace(x=x, duals=duals, z_box=z_box)
         solve_time = time.perf_counter() - t0
         sol = self._check(qp, raw, solve_time)
         if not sol.found:
@@ -187,12 +206,18 @@ class Backend(ABC):
         self._setup(self._require_qp())
 
     # -- helpers ---------------------------------------------------------------
-    def _require_qp(self) -> QP:
+    def _original(self) -> QP:
         if self.qp is None:
             raise WorkbenchError(
                 f"backend {self.name!r}: call setup(problem) before solve or update"
             )
         return self.qp
+
+    def _require_qp(self) -> QP:
+        """The problem the backend works on: the equilibrated one where there is one."""
+        self._original()
+        assert self._work is not None
+        return self._work
 
     def _check(self, qp: QP, raw: RawResult, solve_time: float) -> Solution:
         """Compute residuals from the problem data and decide ``found``."""

@@ -68,8 +68,10 @@ class QpsolversBackend(Backend):
         certifies_unbounded=False,
     )
 
-    def __init__(self, solver: str, settings: str | Settings = "mid", **options: Any) -> None:
-        super().__init__(settings, **options)
+    def __init__(
+        self, solver: str, settings: str | Settings = "mid", equilibrate: bool = True, **options: Any
+    ) -> None:
+        super().__init__(settings, equilibrate=equilibrate, **options)
         self.solver = solver
         self.name = f"qpsolvers:{solver}"  # type: ignore[misc]
         self._kwargs = {**preset_options(solver, self.settings), **options}

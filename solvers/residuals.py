@@ -69,7 +69,11 @@ class ResidualCheck:
         ``eps_abs + eps_rel * s`` at its own magnitude ``s`` (``|C_k||x|`` or its finite
         limit), each variable's weighted stationarity error within the same of its own terms
         (``|P_i||x|``, ``|q_i|``, ``|C_i|'|y|``, ``|z_i|``). Multipliers against an infinite
-        limit are judged at the largest multiplier."""
+        limit are judged at the largest multiplier. Complementarity, row by row: each
+        row's or bound's slack within its primal tolerance or its multiplier within the
+        multipliers' (bounds in the variables of equal curvature); summed into one duality
+        gap, a multiplier on a slack row or a variable off its active bound hides behind
+        the objective's magnitude."""
         qp = self.qp
         P, C = qp.P, qp.C
         aP, aC = abs(P), abs(C)
@@ -99,4 +103,19 @@ class ResidualCheck:
         dual = bool(np.all(w * np.abs(r) <= eps_abs + eps_rel * w * s_dual)) and all(
             float(np.max(v, initial=0.0)) <= eps_abs + eps_rel * big for v in sign
         )
-        return primal, dual
+        # complementarity of the bounds by the min-function in the variables of equal
+        # curvature: a spurious multiplier on a flat variable's slack bound moves it by
+        # z / P_jj and the duality gap hardly (rows: the gap)
+        comp = True
+        if qp.has_bounds:
+            with np.errstate(invalid="ignore"):
+                bslack = np.where(z_box > 0, qp.ub - x, x - qp.lb)
+            bslack = np.where(np.isfinite(bslack), bslack, 0.0)
+            comp = comp and bool(
+                np.all(
+                    (bslack <= (eps_abs + eps_rel * ax) * w)
+                    | (np.abs(z_box) * w <= eps_abs + eps_rel * big)
+                )
+            )
+        return primal, dual and comp
+

@@ -1,0 +1,139 @@
+"""Equilibration of badly scaled QPs on the workbench side, before a backend sees them.
+
+With ``x = D x_s`` and the rows ``[G; A]`` multiplied by ``E`` the QP becomes
+
+    min 1/2 x_s' (D P D) x_s + (D q)' x_s   s.t.  E l <= E C D x_s <= E u,  lb / D <= x_s <= ub / D
+
+(the Ruiz equilibration of the KKT matrix ``[P C'; C 0]``, Ruiz 2001, as OSQP applies it,
+Stellato et al. 2020, Sec. 5.1), and its answer maps back as ``x = D x_s``, ``y = E y_s``,
+``z_box = z_s / D``. ``D`` starts as the Jacobi scaling ``1/sqrt(P_jj)``, which makes every
+curved column of the scaled KKT matrix norm 1 (``|P_ij| <= sqrt(P_ii P_jj)`` for a PSD P);
+the rows ``E`` and the columns without curvature are then Ruiz-equilibrated
+(inf-norms to 1). A flat direction of P stays visible to the backend's tolerances, which
+a plain Ruiz of ``[P C'; C 0]`` lets a constraint column hide.
+
+The workbench applies it where the scaling spans more than :data:`SPREAD` (the ratio of
+the largest to the smallest factor of ``D`` and ``E``), once at set-up; updates are scaled
+with the same factors. The residuals are always judged on the original data.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from solvers.qp import QP
+
+SPREAD = 1e3
+"""Factors spanning more than this (P's curvatures or the rows' norms more than 1e6 apart,
+or the cost's curvature against the rows' norms) trigger the equilibration."""
+_RUIZ_ITER = 20
+_MIN, _MAX = 1e-12, 1e12  # norms clipped to this range
+
+
+def _scale(M: Any, left: np.ndarray, right: np.ndarray) -> Any:
+    """``diag(left) M diag(right)``, a sparse M in its own pattern (explicit zeros kept)."""
+    if not sp.issparse(M):
+        return left[:, None] * np.asarray(M) * right[None, :]
+    S = sp.csc_matrix(M, copy=True)
+    cols = np.repeat(np.arange(S.shape[1]), np.diff(S.indptr))
+    S.data *= left[S.indices] * right[cols]
+    return S
+
+
+def _inv_sqrt(norms: np.ndarray) -> np.ndarray:
+    """``1/sqrt(norm)`` per entry, 1 where the norm is zero."""
+    return np.where(norms > 0, 1.0 / np.sqrt(np.clip(norms, _MIN, _MAX)), 1.0)
+
+
+def _row_max(M: Any) -> np.ndarray:
+    if M.shape[0] == 0:
+        return np.zeros(0)
+    return np.asarray(abs(M).max(axis=1).todense() if sp.issparse(M) else np.abs(M).max(axis=1)).ravel()
+
+
+def _col_max(M: Any) -> np.ndarray:
+    if M.shape[0] == 0:
+        return np.zeros(M.shape[1])
+    return np.asarray(abs(M).max(axis=0).todense() if sp.issparse(M) else np.abs(M).max(axis=0)).ravel()
+
+
+def factors(qp: QP) -> tuple[np.ndarray, np.ndarray]:
+    """(D, E): Jacobi on P's curved columns, then Ruiz on the rows and the flat columns."""
+    diag = np.array(qp.P.diagonal(), dtype=float)
+    D = _inv_sqrt(diag)
+    flat = ~(diag > 0)
+    E = np.ones(qp.m)
+    for _ in range(_RUIZ_ITER):
+        E = _inv_sqrt(_row_max(_scale(qp.C, np.ones(qp.m), D))) ** 2
+        if not flat.any():
+            break
+        step = _inv_sqrt(_col_max(_scale(qp.C, E, D)))
+        if np.all(np.abs(step[flat] - 1.0) < 1e-2):
+            break
+        D[flat] *= step[flat]
+    return D, E
+
+
+def spread(D: np.ndarray, E: np.ndarray) -> float:
+    """Largest over smallest factor."""
+    f = np.concatenate([D, E])
+    return float(f.max() / f.min())
+
+
+class Equilibration:
+    """The scaled copy of a QP and the maps between its answers and the original's.
+
+    Args:
+        qp: the original problem (validated); its arrays are read on each refresh.
+        D: column factors (``x = D x_s``).
+        E: row factors of ``[G; A]``.
+    """
+
+    def __init__(self, qp: QP, D: np.ndarray, E: np.ndarray) -> None:
+        self.qp, self.D, self.E = qp, D, E
+        self._mi = qp.m_ineq
+        f = self._fields(qp, ("P", "q", "G", "h", "A", "b", "lb", "ub"))
+        lb, ub = (f["lb"], f["ub"]) if qp.has_bounds else (None, None)
+        problem = qpsolvers.Problem(f["P"], f["q"], f["G"], f["h"], f["A"], f["b"], lb, ub)
+        self.scaled = QP(problem, check_psd=False)
+
+    @classmethod
+    def of(cls, qp: QP) -> Equilibration | None:
+        """The equilibration of a QP that needs one (factors spanning more than SPREAD)."""
+        if qp.n == 0:
+            return None
+        D, E = factors(qp)
+        return cls(qp, D, E) if spread(D, E) > SPREAD else None
+
+    def _fields(self, qp: QP, names: tuple[str, ...]) -> dict[str, Any]:
+        D, E, mi = self.D, self.E, self._mi
+        Eg, Ea = E[:mi], E[mi:]
+        make = {
+            "P": lambda: _scale(qp.P, D, D),
+            "q": lambda: D * qp.q,
+            "G": lambda: None if qp.G is None else _scale(qp.G, Eg, D),
+            "h": lambda: None if qp.h is None else Eg * qp.h,
+            "A": lambda: None if qp.A is None else _scale(qp.A, Ea, D),
+            "b": lambda: None if qp.b is None else Ea * qp.b,
+            "lb": lambda: qp.lb / D,
+            "ub": lambda: qp.ub / D,
+        }
+        return {k: make[k]() for k in names}
+
+    def refresh(self, changed: tuple[str, ...]) -> None:
+        """Write the scaled numbers of the ``changed`` fields of the original QP."""
+        self.scaled.update(**self._fields(self.qp, changed))
+
+    def unscale(
+        self, x: np.ndarray | None, duals: np.ndarray | None, z_box: np.ndarray | None
+    ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """The original problem's point and multipliers from the scaled problem's."""
+        ok = x is not None and x.shape == self.D.shape
+        xo = self.D * x if ok else x  # type: ignore[operator]
+        do = self.E * duals if duals is not None and duals.shape == self.E.shape else duals
+        zo = z_box / self.D if z_box is not None and z_box.shape == self.D.shape else z_box
+        return xo, do, zo
