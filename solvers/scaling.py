@@ -31,7 +31,7 @@ SPREAD = 1e3
 """Factors spanning more than this (P's curvatures or the rows' norms more than 1e6 apart,
 or the cost's curvature against the rows' norms) trigger the equilibration."""
 _RUIZ_ITER = 20
-_MIN, _MAX = 1e-12, 1e12  # norms clipped to this range
+_MIN, _MAX = 1e-30, 1e30  # norms clipped to this range
 
 
 def _scale(M: Any, left: np.ndarray, right: np.ndarray) -> Any:
@@ -49,16 +49,12 @@ def _inv_sqrt(norms: np.ndarray) -> np.ndarray:
     return np.where(norms > 0, 1.0 / np.sqrt(np.clip(norms, _MIN, _MAX)), 1.0)
 
 
-def _row_max(M: Any) -> np.ndarray:
+def _abs_max(M: Any, axis: int) -> np.ndarray:
+    """Inf-norms of M's rows (axis 1) or columns (axis 0), zeros for an empty M."""
     if M.shape[0] == 0:
-        return np.zeros(0)
-    return np.asarray(abs(M).max(axis=1).todense() if sp.issparse(M) else np.abs(M).max(axis=1)).ravel()
-
-
-def _col_max(M: Any) -> np.ndarray:
-    if M.shape[0] == 0:
-        return np.zeros(M.shape[1])
-    return np.asarray(abs(M).max(axis=0).todense() if sp.issparse(M) else np.abs(M).max(axis=0)).ravel()
+        return np.zeros(M.shape[1 - axis])
+    big = abs(M).max(axis=axis).toarray() if sp.issparse(M) else np.abs(M).max(axis=axis)
+    return np.asarray(big, dtype=float).ravel()
 
 
 def factors(qp: QP) -> tuple[np.ndarray, np.ndarray]:
@@ -68,10 +64,10 @@ def factors(qp: QP) -> tuple[np.ndarray, np.ndarray]:
     flat = ~(diag > 0)
     E = np.ones(qp.m)
     for _ in range(_RUIZ_ITER):
-        E = _inv_sqrt(_row_max(_scale(qp.C, np.ones(qp.m), D))) ** 2
+        E = _inv_sqrt(_abs_max(_scale(qp.C, np.ones(qp.m), D), 1)) ** 2
         if not flat.any():
             break
-        step = _inv_sqrt(_col_max(_scale(qp.C, E, D)))
+        step = _inv_sqrt(_abs_max(_scale(qp.C, E, D), 0))
         if np.all(np.abs(step[flat] - 1.0) < 1e-2):
             break
         D[flat] *= step[flat]
