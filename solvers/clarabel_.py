@@ -44,8 +44,11 @@ class ClarabelBackend(Backend):
         st.verbose = False
         st.presolve_enable = False  # keeps data updates allowed
         if not s.native:
-            st.tol_gap_abs = st.tol_feas = s.eps_abs * 0.1
-            st.tol_gap_rel = s.eps_rel * 0.1
+            # 1000x tighter (at least 1e-10): its feasibility and gap tests are relative to
+            # the data's norms (1e4 N force bounds); at 10x, 74 of 540 feasible fuzz solves
+            # at mid missed the formulation's acceptance, at 1000x 31
+            st.tol_gap_abs = st.tol_feas = max(s.eps_abs * 1e-3, 1e-10)
+            st.tol_gap_rel = max(s.eps_rel * 1e-3, 1e-10)
             st.tol_infeas_abs = st.tol_infeas_rel = min(1e-8, s.eps_abs)
             st.max_iter = min(s.max_iter, 500)
         if s.time_limit is not None:

@@ -43,9 +43,11 @@ class OsqpBackend(Backend):
             # Termination checked every 10 iterations, not 25: a warm-started control-loop
             # re-solve converges in a few tens (solo12 whole-body QP: median 30 instead of
             # 50 iterations, 453 instead of 556 us).
+            # 100x tighter (at least 1e-10): at 10x, 210 of 540 feasible fuzz solves at mid
+            # missed the formulation's acceptance, at 100x 73 (1000x: 61 at 3x the time)
             opts.update(
-                eps_abs=s.eps_abs * 0.1,
-                eps_rel=s.eps_rel * 0.1,
+                eps_abs=max(s.eps_abs * 0.01, 1e-10),
+                eps_rel=max(s.eps_rel * 0.01, 1e-10),
                 check_termination=10,
                 max_iter=s.max_iter,
                 eps_prim_inf=1e-9,

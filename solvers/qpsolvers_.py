@@ -69,7 +69,11 @@ class QpsolversBackend(Backend):
     )
 
     def __init__(
-        self, solver: str, settings: str | Settings = "mid", equilibrate: bool = True, **options: Any
+        self,
+        solver: str,
+        settings: str | Settings = "mid",
+        equilibrate: bool = True,
+        **options: Any,
     ) -> None:
         super().__init__(settings, equilibrate=equilibrate, **options)
         self.solver = solver
