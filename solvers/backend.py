@@ -165,6 +165,7 @@ class Backend(ABC):
             raise
         except Exception:  # a solver's own exception is a failed solve, not a crash
             raw = RawResult(None, None, None, Status.NUMERICAL_ERROR)
+        own = raw  # in the backend's (equilibrated) variables, for its warm start
         if self.scaling is not None:
             x, duals, z_box = self.scaling.unscale(raw.x, raw.duals, raw.z_box)
             raw = raw._replace(x=x, duals=duals, z_box=z_box)
@@ -172,7 +173,7 @@ class Backend(ABC):
         sol = self._check(qp, raw, solve_time)
         if not sol.found:
             sol = sol._replace(status=self._failure(qp, sol.status, solve_time))
-        self._prev = raw if sol.found else None
+        self._prev = own if sol.found else None
         return sol
 
     def _failure(self, qp: QP, status: Status, solve_time: float) -> Status:

@@ -10,6 +10,7 @@ import numpy as np
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.conic_rows import ConicRows
 from solvers.qp import QP
+from solvers.settings import Settings
 from solvers.solution import Status
 from solvers.sparse_pattern import FixedPattern
 
@@ -23,6 +24,23 @@ _STATUS = {
     "MaxIterations": Status.MAX_ITERATIONS,
     "MaxTime": Status.TIME_LIMIT,
 }
+
+
+def clarabel_options(s: Settings) -> dict[str, Any]:
+    """The preset as Clarabel settings (here, for ``qpsolvers:clarabel`` and cvxpy's).
+
+    Tolerances 1000x tighter than the check (at least 1e-10): Clarabel's feasibility and
+    gap tests are relative to the data's norms (1e4 N force bounds); at 10x, 74 of 540
+    feasible fuzz solves at mid missed the formulation's acceptance, at 1000x 31.
+    """
+    out: dict[str, Any] = {}
+    if not s.native:
+        tol, rel = s.solver_tolerances(1e-3)
+        out.update(tol_gap_abs=tol, tol_feas=tol, tol_gap_rel=rel, max_iter=min(s.max_iter, 500))
+        out["tol_infeas_abs"] = out["tol_infeas_rel"] = min(1e-8, s.eps_abs)
+    if s.time_limit is not None:
+        out["time_limit"] = s.time_limit
+    return out
 
 
 class ClarabelBackend(Backend):
@@ -39,21 +57,10 @@ class ClarabelBackend(Backend):
     )
 
     def _settings(self) -> Any:
-        s = self.settings
         st = clarabel.DefaultSettings()
         st.verbose = False
         st.presolve_enable = False  # keeps data updates allowed
-        if not s.native:
-            # 1000x tighter (at least 1e-10): its feasibility and gap tests are relative to
-            # the data's norms (1e4 N force bounds); at 10x, 74 of 540 feasible fuzz solves
-            # at mid missed the formulation's acceptance, at 1000x 31
-            st.tol_gap_abs = st.tol_feas = max(s.eps_abs * 1e-3, 1e-10)
-            st.tol_gap_rel = max(s.eps_rel * 1e-3, 1e-10)
-            st.tol_infeas_abs = st.tol_infeas_rel = min(1e-8, s.eps_abs)
-            st.max_iter = min(s.max_iter, 500)
-        if s.time_limit is not None:
-            st.time_limit = s.time_limit
-        for k, v in self.options.items():
+        for k, v in {**clarabel_options(self.settings), **self.options}.items():
             setattr(st, k, v)
         return st
 

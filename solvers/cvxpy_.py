@@ -14,6 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from solvers.backend import Backend, Capabilities, RawResult
+from solvers.clarabel_ import clarabel_options
 from solvers.qp import QP
 from solvers.solution import Status
 
@@ -87,7 +88,9 @@ class CvxpyBackend(Backend):
 
     def _solve(self, warm_start: bool) -> RawResult:
         qp = self._require_qp()
-        opts = {"solver": cp.CLARABEL, **self.options}
+        opts: dict[str, Any] = {"solver": cp.CLARABEL, **self.options}
+        if opts["solver"] == cp.CLARABEL:
+            opts = {**clarabel_options(self.settings), **opts}
         try:
             self.prob.solve(**opts)
         except cp.SolverError:

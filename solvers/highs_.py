@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-from collections.abc import Iterator
-
 import highspy
 import numpy as np
 import scipy.sparse as sp
 
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
+from solvers.quiet import c_stdout_silenced
 from solvers.solution import Status
 
 _STATUS = {
@@ -23,21 +19,6 @@ _STATUS = {
     highspy.HighsModelStatus.kIterationLimit: Status.MAX_ITERATIONS,
     highspy.HighsModelStatus.kTimeLimit: Status.TIME_LIMIT,
 }
-
-
-@contextlib.contextmanager
-def c_stdout_silenced() -> Iterator[None]:
-    """File descriptor 1 to /dev/null for the block: the banner HiGHS's constructor prints
-    from C, which neither ``output_flag`` nor Python's ``sys.stdout`` reaches."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 class HighsBackend(Backend):

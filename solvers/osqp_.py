@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
+from solvers.quiet import c_stdout_silenced
 from solvers.solution import Status
 from solvers.sparse_pattern import FixedPattern
 
@@ -38,20 +39,22 @@ class OsqpBackend(Backend):
         s = self.settings
         opts: dict[str, Any] = {"verbose": False}
         if not s.native:
-            # tighter than the check: OSQP's criteria are scaled differently. No polishing:
-            # osqp 1.1 prints "Polishing not needed" to stdout whatever `verbose` says.
-            # Termination checked every 10 iterations, not 25: a warm-started control-loop
-            # re-solve converges in a few tens (solo12 whole-body QP: median 30 instead of
-            # 50 iterations, 453 instead of 556 us).
-            # 100x tighter (at least 1e-10): at 10x, 210 of 540 feasible fuzz solves at mid
-            # missed the formulation's acceptance, at 100x 73 (1000x: 61 at 3x the time)
+            # 100x tighter than the check (at least 1e-10), polished: at 10x unpolished,
+            # 210 of 540 feasible fuzz solves at mid missed the formulation's acceptance,
+            # at 100x 73, polished 14 (1000x unpolished: 61 at 3x the time). osqp 1.1
+            # prints "Polishing not needed" whatever `verbose` says: the solve runs with
+            # file descriptor 1 on /dev/null. Termination checked every 10 iterations, not
+            # 25: a warm-started control-loop re-solve converges in a few tens (solo12
+            # whole-body QP: median 30 instead of 50 iterations, 453 instead of 556 us).
+            eps_abs, eps_rel = s.solver_tolerances(0.01)
             opts.update(
-                eps_abs=max(s.eps_abs * 0.01, 1e-10),
-                eps_rel=max(s.eps_rel * 0.01, 1e-10),
+                eps_abs=eps_abs,
+                eps_rel=eps_rel,
                 check_termination=10,
                 max_iter=s.max_iter,
                 eps_prim_inf=1e-9,
                 eps_dual_inf=1e-9,
+                polish=True,
             )
         if s.time_limit is not None:
             opts["time_limit"] = s.time_limit
@@ -72,7 +75,9 @@ class OsqpBackend(Backend):
         self.l = np.concatenate([qp.l, qp.lb if nb else []])
         self.u = np.concatenate([qp.u, qp.ub if nb else []])
         self.solver = osqp.OSQP()
-        self.solver.setup(self.Ppat.csc, qp.q, Afull, self.l, self.u, **self._options())
+        opts = self._options()
+        self._quiet = bool(opts.get("polish")) and not opts["verbose"]
+        self.solver.setup(self.Ppat.csc, qp.q, Afull, self.l, self.u, **opts)
 
     @staticmethod
     def _slots_of_c(Afull: sp.csc_matrix, m: int) -> np.ndarray:
@@ -105,7 +110,11 @@ class OsqpBackend(Backend):
         qp = self._require_qp()
         if not warm_start:
             self.solver.warm_start(x=np.zeros(qp.n), y=np.zeros(self.Afull.shape[0]))
-        res = self.solver.solve(raise_error=False)
+        if self._quiet:
+            with c_stdout_silenced():
+                res = self.solver.solve(raise_error=False)
+        else:
+            res = self.solver.solve(raise_error=False)
         status = _STATUS.get(str(res.info.status).lower(), Status.NUMERICAL_ERROR)
         x = None if res.x is None else np.array(res.x)
         y = None if res.y is None else np.array(res.y)

@@ -15,19 +15,23 @@ from solvers.solution import Status
 
 
 def preset_options(solver: str, s: Settings) -> dict[str, Any]:
-    """The preset as ``solver``'s keyword options in qpsolvers (tolerances a tenth of the
-    check's, as the native backends set them; the iteration cap and time limit).
+    """The preset as ``solver``'s keyword options in qpsolvers (tolerances as the native
+    backends set them; the iteration cap and time limit).
 
     Solvers not listed here run at their defaults and are judged at the preset.
     """
     tol, rel, it, t = s.eps_abs * 0.1, s.eps_rel * 0.1, s.max_iter, s.time_limit
+    tol2, rel2 = s.solver_tolerances(0.01)  # OSQP's and SCS's, as their backends set them
     tight = not s.native
+    if solver == "clarabel":  # imported here: clarabel may be absent
+        from solvers.clarabel_ import clarabel_options
+
+        return clarabel_options(s)
     opts: dict[str, dict[str, Any]] = {
-        "osqp": {"eps_abs": tol, "eps_rel": rel, "max_iter": it, "polishing": False}
+        # unpolished: osqp 1.1 prints "Polishing not needed" whatever `verbose` says
+        "osqp": {"eps_abs": tol2, "eps_rel": rel2, "max_iter": it, "polishing": False}
         if tight else {},
-        "scs": {"eps_abs": tol, "eps_rel": rel, "max_iters": 10 * it} if tight else {},
-        "clarabel": {"tol_gap_abs": tol, "tol_feas": tol, "tol_gap_rel": rel,
-                     "max_iter": min(it, 500)} if tight else {},
+        "scs": {"eps_abs": tol2, "eps_rel": rel2, "max_iters": 10 * it} if tight else {},
         "piqp": {"eps_abs": tol, "eps_rel": rel, "max_iter": min(it, 500)} if tight else {},
         # qpsolvers passes no inner-iteration cap to ProxQP: its total is max_iter * 1500
         "proxqp": {"eps_abs": tol, "eps_rel": rel, "eps_duality_gap_abs": tol,
@@ -42,7 +46,7 @@ def preset_options(solver: str, s: Settings) -> dict[str, Any]:
     if solver == "highs":
         out["qp_iteration_limit"] = it
     if t is not None:
-        key = {"osqp": "time_limit", "clarabel": "time_limit", "highs": "time_limit",
+        key = {"osqp": "time_limit", "highs": "time_limit",
                "daqp": "time_limit", "scs": "time_limit_secs"}.get(solver)  # fmt: skip
         if key is not None:
             out[key] = t
@@ -91,7 +95,7 @@ class QpsolversBackend(Backend):
         init = self._prev.x if warm_start and self._prev is not None else None
         quiet: contextlib.AbstractContextManager[None] = contextlib.nullcontext()
         if self.solver == "highs":  # qpsolvers builds a Highs per call, which prints a banner
-            from solvers.highs_ import c_stdout_silenced
+            from solvers.quiet import c_stdout_silenced
 
             quiet = c_stdout_silenced()
         try:

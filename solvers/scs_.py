@@ -45,11 +45,8 @@ class ScsBackend(Backend):
         if not s.native:
             # 100x tighter (at least 1e-10): at 10x 46 of 540 feasible fuzz solves at mid
             # missed the formulation's acceptance, at 100x 18
-            opts.update(
-                eps_abs=max(s.eps_abs * 0.01, 1e-10),
-                eps_rel=max(s.eps_rel * 0.01, 1e-10),
-                max_iters=s.max_iter * 10,
-            )
+            eps_abs, eps_rel = s.solver_tolerances(0.01)
+            opts.update(eps_abs=eps_abs, eps_rel=eps_rel, max_iters=s.max_iter * 10)
         if s.time_limit is not None:
             opts["time_limit_secs"] = s.time_limit
         opts.update(self.options)
