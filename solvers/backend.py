@@ -19,7 +19,7 @@ import qpsolvers
 
 from solvers.diagnose import diagnose, is_infeasible, is_unbounded
 from solvers.qp import QP
-from solvers.residuals import ResidualCheck
+from solvers.residuals import ResidualCheck, Residuals, refined_multipliers
 from solvers.scaling import Equilibration
 from solvers.settings import Settings, get_settings
 from solvers.solution import Solution, Status
@@ -220,6 +220,24 @@ class Backend(ABC):
         assert self._work is not None
         return self._work
 
+    def _passes(
+        self, x: np.ndarray, duals: np.ndarray, z_box: np.ndarray
+    ) -> tuple[bool, Residuals]:
+        """The residuals of a point and whether they are within the settings' tolerances:
+        absolute first, each row and variable at its own magnitude only where that fails
+        (NaN fails both)."""
+        res = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
+        rp, rd, gap, obj = res
+        s = self.settings
+        tol = s.eps_abs
+        found = rp <= tol and rd <= tol and gap <= tol
+        if not found and obj == obj:
+            sg = self._residuals.scales()[2]
+            found = (gap <= tol or s.accepts(gap, sg)) and all(
+                self._residuals.within(x, duals, z_box, tol, s.eps_rel)
+            )
+        return found, res
+
     def _check(self, qp: QP, raw: RawResult, solve_time: float) -> Solution:
         """Compute residuals from the problem data and decide ``found``."""
         n, m = qp.n, qp.m
@@ -244,21 +262,21 @@ class Backend(ABC):
             )
         duals = raw.duals if raw.duals is not None else np.zeros(m)
         z_box = raw.z_box if raw.z_box is not None else np.zeros(n)
-        rp, rd, gap, obj = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
-        found = False
+        found, (rp, rd, gap, obj) = self._passes(x, duals, z_box)
         if status is Status.SOLVED:
-            s = self.settings
-            tol = s.eps_abs
-            # absolute test first; each row and variable at its own magnitude only where it
-            # fails (NaN fails both)
-            found = rp <= tol and rd <= tol and gap <= tol
-            if not found and obj == obj:
-                sg = self._residuals.scales()[2]
-                found = (gap <= tol or s.accepts(gap, sg)) and all(
-                    self._residuals.within(x, duals, z_box, tol, s.eps_rel)
-                )
-            if found and self.acceptance is not None:
-                found = bool(self.acceptance(x, duals, z_box))
+            accept = self.acceptance
+            found = found and (accept is None or bool(accept(x, duals, z_box)))
+            if not found and accept is not None:
+                # a formulation's acceptance judges x: loose multipliers fail an x that is
+                # right (HiGHS's on the fuzz's force QPs: x within 1e-2 N, multipliers up to
+                # 1.6 off DAQP's), so x is judged again with the workbench's own multipliers,
+                # which must pass everything (without an acceptance the backend's point is
+                # judged as it is)
+                better = refined_multipliers(qp, x, self.settings.eps_abs)
+                if better is not None:
+                    ok, res = self._passes(x, *better)
+                    if ok and (accept is None or accept(x, *better)):
+                        found, (duals, z_box), (rp, rd, gap, obj) = True, better, res
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
         return Solution(

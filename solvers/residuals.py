@@ -15,6 +15,7 @@ from typing import NamedTuple, cast
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.optimize import nnls
 
 from solvers import kernels
 from solvers.qp import QP
@@ -119,3 +120,37 @@ class ResidualCheck:
             )
         return primal, dual and comp
 
+
+
+def _active(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> list[np.ndarray]:
+    """[at hi, at lo]: finite limits within ``tol`` times their magnitude (at least 1)."""
+    with np.errstate(invalid="ignore"):
+        return [
+            np.isfinite(lim) & (gap <= tol * np.maximum(1.0, np.abs(lim)))
+            for gap, lim in ((hi - v, hi), (v - lo, lo))
+        ]
+
+
+def refined_multipliers(
+    qp: QP, x: np.ndarray, eps_abs: float, max_n: int = 500
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Multipliers for ``x`` from its active rows and bounds (within ``eps_abs`` times the
+    limit's magnitude): the sign-constrained least squares of stationarity,
+    ``min ||P x + q + C_A' y_A + z_A||`` with each side's sign (:func:`scipy.optimize.nnls`).
+    None above ``max_n`` variables or for a non-finite x."""
+    if qp.n > max_n or not np.all(np.isfinite(x)):
+        return None
+    C, eye = qp.dense("C"), np.eye(qp.n)
+    rows = _active(C @ x, qp.l, qp.u, eps_abs)
+    bounds = _active(x, qp.lb, qp.ub, eps_abs) if qp.has_bounds else [np.zeros(qp.n, bool)] * 2
+    blocks = [C[rows[0]].T, -C[rows[1]].T, eye[:, bounds[0]], -eye[:, bounds[1]]]
+    y, z = np.zeros(qp.m), np.zeros(qp.n)
+    M = np.hstack(blocks)
+    if M.shape[1]:
+        t, _ = nnls(M, -np.asarray(qp.P @ x + qp.q, dtype=float))
+        parts = np.split(t, np.cumsum([b.shape[1] for b in blocks])[:-1])
+        y[rows[0]] += parts[0]
+        y[rows[1]] -= parts[1]
+        z[bounds[0]] += parts[2]
+        z[bounds[1]] -= parts[3]
+    return y, z

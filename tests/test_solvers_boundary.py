@@ -129,3 +129,32 @@ def test_qpsolvers_gets_the_preset(solver):
     assert b._kwargs, "no preset options mapped"
     tol = [v for k, v in b._kwargs.items() if "eps" in k or "tol" in k]
     assert tol and max(tol) <= 1e-9
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp", "highs"])
+def test_right_point_with_wrong_multipliers_is_found(backend):
+    """With a formulation's acceptance set, an exact x with zero multipliers is found: the
+    workbench's own (the active set's sign-constrained least squares) certify it; the same
+    x 1e-2 N off is not found, and without the acceptance the point is judged as given."""
+    from solvers import fuzz
+
+    rng = np.random.default_rng(2)
+    for _ in range(100):  # an instance with friction rows active at the optimum
+        form = fuzz.force_instance(rng, 4, False)
+        ref = solvers.solve(form.problem, "daqp", "high")
+        if ref.found and np.abs(ref.duals).max() > 1e-2:
+            break
+    assert ref.found and np.abs(ref.duals).max() > 1e-2
+    b = solvers.get_backend(backend, "mid")
+    b.setup(form.problem)
+    b.acceptance = form.accepts
+    qp = b.qp
+    assert qp is not None
+    zero = np.zeros(qp.m), np.zeros(qp.n)
+    sol = b._check(qp, RawResult(ref.x, *zero, Status.SOLVED), 0.0)
+    assert sol.found
+    assert sol.dual_residual <= 1e-6 and np.all(sol.z >= 0.0)
+    off = b._check(qp, RawResult(ref.x + 1e-2, *zero, Status.SOLVED), 0.0)
+    assert not off.found and off.status is Status.INACCURATE
+    b.acceptance = None
+    assert not b._check(qp, RawResult(ref.x, *zero, Status.SOLVED), 0.0).found
