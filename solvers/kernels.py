@@ -65,6 +65,28 @@ def curvature_weights(pdiag: np.ndarray) -> None:
 
 
 @numba.njit(cache=True)
+def jacobi_spread(P: np.ndarray, C: np.ndarray) -> float:
+    """The spread (largest over smallest) of the equilibration factors of a dense QP,
+    ``D = 1/sqrt(P_jj)`` and ``E_k = 1/|(C D)_k|_inf`` (zero rows: 1); -1 where a column has
+    no curvature (its factor needs the Ruiz iterations of :mod:`solvers.scaling`)."""
+    n, m = P.shape[0], C.shape[0]
+    D = np.empty(n)
+    lo, hi = np.inf, 0.0
+    for j in range(n):
+        if not P[j, j] > 0.0:
+            return -1.0
+        D[j] = 1.0 / np.sqrt(P[j, j])
+        lo, hi = min(lo, D[j]), max(hi, D[j])
+    for k in range(m):
+        r = 0.0
+        for j in range(n):
+            r = max(r, abs(C[k, j]) * D[j])
+        e = 1.0 / r if r > 0.0 else 1.0
+        lo, hi = min(lo, e), max(hi, e)
+    return hi / lo
+
+
+@numba.njit(cache=True)
 def _finish(
     x: np.ndarray,
     y: np.ndarray,

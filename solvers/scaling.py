@@ -25,13 +25,13 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
+from solvers import kernels
 from solvers.qp import QP
 
 SPREAD = 1e3
 """Factors spanning more than this (P's curvatures or the rows' norms more than 1e6 apart,
 or the cost's curvature against the rows' norms) trigger the equilibration."""
 _RUIZ_ITER = 20
-_MIN, _MAX = 1e-30, 1e30  # norms clipped to this range
 
 
 def _scale(M: Any, left: np.ndarray, right: np.ndarray) -> Any:
@@ -46,7 +46,12 @@ def _scale(M: Any, left: np.ndarray, right: np.ndarray) -> Any:
 
 def _inv_sqrt(norms: np.ndarray) -> np.ndarray:
     """``1/sqrt(norm)`` per entry, 1 where the norm is zero."""
-    return np.where(norms > 0, 1.0 / np.sqrt(np.clip(norms, _MIN, _MAX)), 1.0)
+    pos = norms > 0
+    if pos.all():
+        return 1.0 / np.sqrt(norms)
+    out = np.ones(norms.size)
+    out[pos] = 1.0 / np.sqrt(norms[pos])
+    return out
 
 
 def _abs_max(M: Any, axis: int) -> np.ndarray:
@@ -57,27 +62,35 @@ def _abs_max(M: Any, axis: int) -> np.ndarray:
     return np.asarray(big, dtype=float).ravel()
 
 
+def _row_factors(C: Any, D: np.ndarray) -> np.ndarray:
+    """``1 / |(C D)_k|_inf`` per row, 1 for a zero row."""
+    if sp.issparse(C):
+        norms = _abs_max(_scale(C, np.ones(C.shape[0]), D), 1)
+    else:
+        norms = (np.abs(C) * D).max(axis=1) if C.shape[0] else np.zeros(0)
+    return _inv_sqrt(norms) ** 2
+
+
 def factors(qp: QP) -> tuple[np.ndarray, np.ndarray]:
     """(D, E): Jacobi on P's curved columns, then Ruiz on the rows and the flat columns."""
     diag = np.array(qp.P.diagonal(), dtype=float)
     D = _inv_sqrt(diag)
     flat = ~(diag > 0)
-    E = np.ones(qp.m)
-    for _ in range(_RUIZ_ITER):
-        E = _inv_sqrt(_abs_max(_scale(qp.C, np.ones(qp.m), D), 1)) ** 2
-        if not flat.any():
-            break
+    E = _row_factors(qp.C, D)
+    for _ in range(_RUIZ_ITER if flat.any() else 0):
         step = _inv_sqrt(_abs_max(_scale(qp.C, E, D), 0))
         if np.all(np.abs(step[flat] - 1.0) < 1e-2):
             break
         D[flat] *= step[flat]
+        E = _row_factors(qp.C, D)
     return D, E
 
 
 def spread(D: np.ndarray, E: np.ndarray) -> float:
     """Largest over smallest factor."""
-    f = np.concatenate([D, E])
-    return float(f.max() / f.min())
+    if E.size == 0:
+        return float(D.max() / D.min())
+    return float(max(D.max(), E.max()) / min(D.min(), E.min()))
 
 
 class Equilibration:
@@ -102,6 +115,8 @@ class Equilibration:
         """The equilibration of a QP that needs one (factors spanning more than SPREAD)."""
         if qp.n == 0:
             return None
+        if not qp.sparse and 0.0 < kernels.jacobi_spread(qp.P, qp.C) <= SPREAD:
+            return None  # the common case, in one compiled pass (a microsecond)
         D, E = factors(qp)
         return cls(qp, D, E) if spread(D, E) > SPREAD else None
 

@@ -148,3 +148,13 @@ def test_well_scaled_problems_are_left_alone():
         form = force_instance(rng, 2 + k % 5, False)
         assert Equilibration.of(QP(form.problem)) is None
     assert Equilibration.of(QP(BASE)) is None
+
+
+@pytest.mark.parametrize("case", ["third_variable_1e8", "P_and_q_1e8", "diagonal"])
+def test_compiled_spread_equals_factors(case):
+    """The compiled test of set-up (dense, every column curved) gives the factors' spread."""
+    from solvers import kernels
+    from solvers.scaling import factors, spread
+
+    for qp in (QP(CASES[case][0]), QP(BASE)):
+        assert kernels.jacobi_spread(qp.P, qp.C) == pytest.approx(spread(*factors(qp)), rel=1e-12)
