@@ -262,10 +262,11 @@ class Backend(ABC):
             )
         duals = raw.duals if raw.duals is not None else np.zeros(m)
         z_box = raw.z_box if raw.z_box is not None else np.zeros(n)
-        found, (rp, rd, gap, obj) = self._passes(x, duals, z_box)
+        passed, (rp, rd, gap, obj) = self._passes(x, duals, z_box)
+        found = False
         if status is Status.SOLVED:
             accept = self.acceptance
-            found = found and (accept is None or bool(accept(x, duals, z_box)))
+            found = passed and (accept is None or bool(accept(x, duals, z_box)))
             if not found and accept is not None:
                 # a formulation's acceptance judges x: loose multipliers fail an x that is
                 # right (HiGHS's on the fuzz's force QPs: x within 1e-2 N, multipliers up to
@@ -275,7 +276,7 @@ class Backend(ABC):
                 better = refined_multipliers(qp, x, self.settings.eps_abs)
                 if better is not None:
                     ok, res = self._passes(x, *better)
-                    if ok and (accept is None or accept(x, *better)):
+                    if ok and accept(x, *better):
                         found, (duals, z_box), (rp, rd, gap, obj) = True, better, res
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR

@@ -158,3 +158,15 @@ def test_right_point_with_wrong_multipliers_is_found(backend):
     assert not off.found and off.status is Status.INACCURATE
     b.acceptance = None
     assert not b._check(qp, RawResult(ref.x, *zero, Status.SOLVED), 0.0).found
+
+
+@pytest.mark.parametrize("status", [Status.INACCURATE, Status.MAX_ITERATIONS, Status.TIME_LIMIT])
+def test_only_a_solved_status_is_found(status):
+    """The exact optimum under a backend's status other than SOLVED is not found, whatever
+    its residuals and the acceptance."""
+    b = solvers.get_backend("daqp", "mid")
+    qp = QP(PROBLEM)
+    b.setup(qp)
+    b.acceptance = lambda x, y, z: True
+    sol = b._check(qp, RawResult(X, Z, None, status), 0.0)
+    assert not sol.found and sol.status is status
