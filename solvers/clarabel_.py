@@ -29,14 +29,15 @@ _STATUS = {
 def clarabel_options(s: Settings) -> dict[str, Any]:
     """The preset as Clarabel settings (here, for ``qpsolvers:clarabel`` and cvxpy's).
 
-    Tolerances 1000x tighter than the check (at least 1e-10): Clarabel's feasibility and
+    Tolerances 1000x tighter than the check (at least 1e-12: at 1e-10, ``high``'s check
+    failed the sparse ConvexMpc's forces by 5e-11 in stationarity): Clarabel's feasibility and
     gap tests are relative to the data's norms (1e4 N force bounds); at 10x, 74 of 540
     feasible fuzz solves at mid missed the formulation's acceptance, at 1000x 31 (17 with
     the infeasibility tolerances at 1e-12).
     """
     out: dict[str, Any] = {}
     if not s.native:
-        tol, rel = s.solver_tolerances(1e-3)
+        tol, rel = s.solver_tolerances(1e-3, floor=1e-12)
         out.update(tol_gap_abs=tol, tol_feas=tol, tol_gap_rel=rel, max_iter=min(s.max_iter, 500))
         # its default 1e-8 called 14 of 540 feasible force QPs dual infeasible
         out["tol_infeas_abs"] = out["tol_infeas_rel"] = 1e-12

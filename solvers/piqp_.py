@@ -63,8 +63,9 @@ class _Piqp(Backend):
         st.verbose = False
         s = self.settings
         if not s.native:
-            st.eps_abs = s.eps_abs * 0.1
-            st.eps_rel = s.eps_rel * 0.1
+            # 100x tighter than the check, at least 1e-12 (at 1e-10, ``high``'s check
+            # failed 2 of 3 sparse ConvexMpc answers; at mid 23 instead of 24 fuzz misses)
+            st.eps_abs, st.eps_rel = s.solver_tolerances(0.01, floor=1e-12)
             st.max_iter = min(s.max_iter, 500)
         for k, v in self.options.items():
             setattr(st, k, v)

@@ -32,7 +32,8 @@ def preset_options(solver: str, s: Settings) -> dict[str, Any]:
         "osqp": {"eps_abs": tol2, "eps_rel": rel2, "max_iter": it, "polishing": False}
         if tight else {},
         "scs": {"eps_abs": tol2, "eps_rel": rel2, "max_iters": 10 * it} if tight else {},
-        "piqp": {"eps_abs": tol, "eps_rel": rel, "max_iter": min(it, 500)} if tight else {},
+        "piqp": dict(zip(("eps_abs", "eps_rel"), s.solver_tolerances(0.01, floor=1e-12),
+                         strict=True), max_iter=min(it, 500)) if tight else {},
         # qpsolvers passes no inner-iteration cap to ProxQP: its total is max_iter * 1500
         "proxqp": {"eps_abs": tol, "eps_rel": rel, "eps_duality_gap_abs": tol,
                    "eps_duality_gap_rel": rel, "check_duality_gap": True} if tight else {},

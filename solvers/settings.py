@@ -42,10 +42,10 @@ class Settings:
     time_limit: float | None = 1.0
     native: bool = False
 
-    def solver_tolerances(self, factor: float) -> tuple[float, float]:
+    def solver_tolerances(self, factor: float, floor: float = 1e-10) -> tuple[float, float]:
         """(absolute, relative) tolerances for a backend's own criteria: ``factor`` times
-        the check's, at least 1e-10."""
-        return max(self.eps_abs * factor, 1e-10), max(self.eps_rel * factor, 1e-10)
+        the check's, at least ``floor``."""
+        return max(self.eps_abs * factor, floor), max(self.eps_rel * factor, floor)
 
     def accepts(self, residual: float, scale: float) -> bool:
         """True if ``residual <= eps_abs + eps_rel * scale``."""
