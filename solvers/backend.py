@@ -143,7 +143,7 @@ class Backend(ABC):
             ProblemError: a field that fails validation or changes the structure.
             WorkbenchError: no problem has been set up.
         """
-        qp = self._original()
+        qp = self._require_qp()
         changed = qp.update(**fields)
         t0 = time.perf_counter()
         if self.scaling is not None:
@@ -157,7 +157,7 @@ class Backend(ABC):
         Args:
             warm_start: start from the previous solution where the backend can.
         """
-        qp = self._original()
+        qp = self._require_qp()
         t0 = time.perf_counter()
         try:
             raw = self._solve(warm_start and self._prev is not None)
@@ -204,19 +204,20 @@ class Backend(ABC):
     def _update(self, changed: tuple[str, ...]) -> None:
         """Refresh the workspace after ``changed`` fields of ``self.qp`` changed (default:
         rebuild)."""
-        self._setup(self._require_qp())
+        self._setup(self._work_qp())
 
     # -- helpers ---------------------------------------------------------------
-    def _original(self) -> QP:
+    def _require_qp(self) -> QP:
+        """The problem as set up (and updated)."""
         if self.qp is None:
             raise WorkbenchError(
                 f"backend {self.name!r}: call setup(problem) before solve or update"
             )
         return self.qp
 
-    def _require_qp(self) -> QP:
+    def _work_qp(self) -> QP:
         """The problem the backend works on: the equilibrated one where there is one."""
-        self._original()
+        self._require_qp()
         assert self._work is not None
         return self._work
 

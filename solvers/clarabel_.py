@@ -79,7 +79,7 @@ class ClarabelBackend(Backend):
         )
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if not self.rows.same(qp):
             self._setup(qp)
             return
@@ -99,7 +99,7 @@ class ClarabelBackend(Backend):
         self.solver.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         sol = self.solver.solve()
         status = _STATUS.get(str(sol.status), Status.NUMERICAL_ERROR)
         duals, z_box = self.rows.duals(qp, np.asarray(sol.z))

@@ -66,7 +66,7 @@ class CvxpyBackend(Backend):
         self.prob = cp.Problem(cp.Minimize(cost), cons)
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         masks_same = (qp.h is None or np.array_equal(np.isfinite(qp.h), self._hfin)) and (
             not qp.has_bounds
             or (
@@ -87,7 +87,7 @@ class CvxpyBackend(Backend):
             self.params["lb"].value = qp.lb[self._lbfin]
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         opts: dict[str, Any] = {"solver": cp.CLARABEL, **self.options}
         if opts["solver"] == cp.CLARABEL:
             opts = {**clarabel_options(self.settings), **opts}

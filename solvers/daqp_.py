@@ -162,7 +162,7 @@ class DaqpBackend(Backend):
         return sense
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         matrices = "P" in changed or "G" in changed or "A" in changed
         if matrices:
             if qp.sparse:
@@ -179,7 +179,7 @@ class DaqpBackend(Backend):
             self._model.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         merged = None
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later
             self._model = None

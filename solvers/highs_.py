@@ -84,7 +84,7 @@ class HighsBackend(Backend):
         return np.clip(v, -highspy.kHighsInf, highspy.kHighsInf)
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if {"P", "G", "A"}.intersection(changed):
             self._setup(qp)
             return

@@ -85,7 +85,7 @@ class OsqpBackend(Backend):
         return np.flatnonzero(Afull.indices < m)
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         kw: dict[str, Any] = {}
         if "q" in changed:
             kw["q"] = qp.q
@@ -107,7 +107,7 @@ class OsqpBackend(Backend):
         self.solver.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if not warm_start:
             self.solver.warm_start(x=np.zeros(qp.n), y=np.zeros(self.Afull.shape[0]))
         if self._quiet:

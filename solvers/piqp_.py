@@ -72,11 +72,11 @@ class _Piqp(Backend):
         self.solver.setup(**self._data(qp))
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         self.solver.update(**self._data(qp, changed))
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         status = _STATUS.get(self.solver.solve(), Status.NUMERICAL_ERROR)
         r = self.solver.result
         z = np.asarray(r.z_u) - np.asarray(r.z_l) if qp.G is not None else np.zeros(0)

@@ -105,7 +105,7 @@ class _Proxqp(Backend):
         self._warm_mode = False
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if {"P", "G", "A"}.intersection(changed):
             # proxsuite 0.8: update() (or init() again) of the matrices after a solve left
             # stale state: 26 of 200 force QPs updated in sequence failed, some running their
@@ -126,7 +126,7 @@ class _Proxqp(Backend):
         self.solver.update(**kw, update_preconditioner=False)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if not warm_start and self._warm_mode:
             # proxsuite 0.8: switching to NO_INITIAL_GUESS after an update() that followed a
             # warm-started solve leaves stale iterates (measured: max_iter, wrong x); rebuild.

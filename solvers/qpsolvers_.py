@@ -89,10 +89,10 @@ class QpsolversBackend(Backend):
         self._problem = qp.problem()
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        self._setup(self._require_qp())
+        self._setup(self._work_qp())
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         init = self._prev.x if warm_start and self._prev is not None else None
         quiet: contextlib.AbstractContextManager[None] = contextlib.nullcontext()
         if self.solver == "highs":  # qpsolvers builds a Highs per call, which prints a banner

@@ -78,7 +78,7 @@ class QuadprogBackend(Backend):
         self.bq[me + nh + nu : me + nh + nu + len(self._ilb)] = qp.lb[self._ilb]
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         masks = self._finite_masks(qp)
         if any(not np.array_equal(a, b) for a, b in zip(masks, self._masks, strict=True)):
             self._setup(qp)
@@ -88,7 +88,7 @@ class QuadprogBackend(Backend):
         self._fill(qp, matrices="G" in changed or "A" in changed)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         try:
             x, _, _, iters, lam, _ = quadprog.solve_qp(self.H, -qp.q, self.Ct, self.bq, self._meq)
         except ValueError as e:

@@ -12,7 +12,7 @@ the rows ``E`` and the columns without curvature are then Ruiz-equilibrated
 (inf-norms to 1). A flat direction of P stays visible to the backend's tolerances, which
 a plain Ruiz of ``[P C'; C 0]`` lets a constraint column hide.
 
-The workbench applies it where the scaling spans more than :data:`SPREAD` (the ratio of
+The workbench applies it where the factors span more than :data:`SPREAD` (the ratio of
 the largest to the smallest factor of ``D`` and ``E``), once at set-up; updates are scaled
 with the same factors. The residuals are always judged on the original data.
 """
@@ -28,9 +28,12 @@ import scipy.sparse as sp
 from solvers import kernels
 from solvers.qp import QP
 
-SPREAD = 1e3
-"""Factors spanning more than this (P's curvatures or the rows' norms more than 1e6 apart,
-or the cost's curvature against the rows' norms) trigger the equilibration."""
+SPREAD = 1e5
+"""Factors spanning more than this (P's curvatures or the rows' norms more than 1e10 apart,
+or the cost's curvature against the rows' norms) trigger the equilibration. Measured: the
+whole-body QPs of the quadruped and humanoid scenarios span 1e4 (regularisation 1e-4
+against dynamics rows of norm 1e2) and stay untouched; issue 14's badly scaled cases span
+1.9e6 to 1.8e9."""
 _RUIZ_ITER = 20
 
 

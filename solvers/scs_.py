@@ -70,7 +70,7 @@ class ScsBackend(Backend):
         self._last: dict[str, np.ndarray] | None = None
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if not self.rows.same(qp) or {"P", "G", "A"}.intersection(changed):
             self._setup(qp)
             return
@@ -82,7 +82,7 @@ class ScsBackend(Backend):
         self.solver.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if warm_start and self._last is not None:
             sol = self.solver.solve(True, self._last["x"], self._last["y"], self._last["s"])
         else:

@@ -129,6 +129,8 @@ def test_updates_are_scaled():
     p, _ = CASES["P_and_q_1e8"]
     b = solvers.get_backend("daqp", "mid")
     b.setup(p)
+    assert b.scaling is not None and b._work_qp() is b.scaling.scaled
+    assert b._require_qp() is b.qp  # what users of the backend (the recorder) see
     q2 = 1e8 * np.array([1.0, -2.0, 0.5])
     b.update(q=q2)
     sol = b.solve()
