@@ -28,12 +28,13 @@ import scipy.sparse as sp
 from solvers import kernels
 from solvers.qp import QP
 
-SPREAD = 1e5
-"""Factors spanning more than this (P's curvatures or the rows' norms more than 1e10 apart,
+SPREAD = 1e3
+"""Factors spanning more than this (P's curvatures or the rows' norms more than 1e6 apart,
 or the cost's curvature against the rows' norms) trigger the equilibration. Measured: the
-whole-body QPs of the quadruped and humanoid scenarios span 1e4 (regularisation 1e-4
-against dynamics rows of norm 1e2) and stay untouched; issue 14's badly scaled cases span
-1.9e6 to 1.8e9."""
+fuzz's force QPs and allocations span about 2 and stay untouched; the sparse ConvexMpc
+(7.9e3) and the quadruped's and humanoid's whole-body QPs (1e4: regularisation 1e-4
+against dynamics rows of norm 1e2) are equilibrated (at 1e5 they were not, and OSQP,
+Clarabel and PIQP missed the MPC at ``high``); issue 14's cases span 1.9e6 to 1.8e9."""
 _RUIZ_ITER = 20
 
 
