@@ -117,14 +117,10 @@ class DaqpBackend(Backend):
 
     def _options(self) -> dict[str, float]:
         s = self.settings
-        opts: dict[str, float] = (
-            {}
-            if s.native
-            else {
-                "primal_tol": max(s.eps_abs * 0.1, 1e-12),
-                "iter_limit": s.max_iter,
-            }
-        )
+        tol = max(s.eps_abs * 0.1, 1e-12)
+        if self.scaling is not None:  # a row scaled by E_k < 1 violates the original by 1/E_k
+            tol = max(tol * min(1.0, float(self.scaling.E.min(initial=1.0))), 1e-14)
+        opts: dict[str, float] = {} if s.native else {"primal_tol": tol, "iter_limit": s.max_iter}
         if s.time_limit is not None:
             opts["time_limit"] = s.time_limit
         opts.update(self.options)
