@@ -19,7 +19,8 @@ import qpsolvers
 
 from solvers.diagnose import diagnose, is_infeasible, is_unbounded
 from solvers.qp import QP
-from solvers.residuals import ResidualCheck
+from solvers.residuals import ResidualCheck, Residuals, refined_multipliers
+from solvers.scaling import Equilibration
 from solvers.settings import Settings, get_settings
 from solvers.solution import Solution, Status
 from workbench.errors import WorkbenchError
@@ -78,6 +79,9 @@ class Backend(ABC):
         check_psd: check that P is positive semidefinite at set-up and on each update
             of P (an eigenvalue computation); a formulation whose P is PSD by
             construction (``J'J + reg I``) may turn it off for the control loop.
+        equilibrate: give the backend the equilibrated problem (:mod:`solvers.scaling`)
+            where the original is badly scaled; the answer is mapped back and judged on
+            the original.
         **options: backend-specific options passed through to the solver,
             overriding what the preset maps to.
 
@@ -95,12 +99,20 @@ class Backend(ABC):
     package: ClassVar[str]
 
     def __init__(
-        self, settings: str | Settings = "mid", check_psd: bool = True, **options: Any
+        self,
+        settings: str | Settings = "mid",
+        check_psd: bool = True,
+        equilibrate: bool = True,
+        **options: Any,
     ) -> None:
         self.settings = get_settings(settings)
         self.check_psd = check_psd
+        self.equilibrate = equilibrate
         self.options = options
         self.qp: QP | None = None
+        self.scaling: Equilibration | None = None
+        """The equilibration the backend works through (None: it sees the original)."""
+        self._work: QP | None = None
         self.acceptance: Acceptance | None = None
         """Set to a formulation's ``accepts``: ``found`` then requires it too."""
         self._setup_time = 0.0
@@ -115,11 +127,13 @@ class Backend(ABC):
         """
         qp = problem if isinstance(problem, QP) else QP(problem, check_psd=self.check_psd)
         t0 = time.perf_counter()
-        self.qp = None
+        self.qp = self._work = None
         self._prev = None
-        self._setup(qp)
+        self.scaling = Equilibration.of(qp) if self.equilibrate else None
+        work = qp if self.scaling is None else self.scaling.scaled
+        self._setup(work)
         self._residuals = ResidualCheck(qp)
-        self.qp = qp
+        self.qp, self._work = qp, work
         self._setup_time = time.perf_counter() - t0
 
     def update(self, **fields: Any) -> None:
@@ -132,6 +146,8 @@ class Backend(ABC):
         qp = self._require_qp()
         changed = qp.update(**fields)
         t0 = time.perf_counter()
+        if self.scaling is not None:
+            self.scaling.refresh(changed)
         self._update(changed)
         self._setup_time = time.perf_counter() - t0
 
@@ -149,11 +165,15 @@ class Backend(ABC):
             raise
         except Exception:  # a solver's own exception is a failed solve, not a crash
             raw = RawResult(None, None, None, Status.NUMERICAL_ERROR)
+        own = raw  # in the backend's (equilibrated) variables, for its warm start
+        if self.scaling is not None:
+            x, duals, z_box = self.scaling.unscale(raw.x, raw.duals, raw.z_box)
+            raw = raw._replace(x=x, duals=duals, z_box=z_box)
         solve_time = time.perf_counter() - t0
         sol = self._check(qp, raw, solve_time)
         if not sol.found:
             sol = sol._replace(status=self._failure(qp, sol.status, solve_time))
-        self._prev = raw if sol.found else None
+        self._prev = own if sol.found else None
         return sol
 
     def _failure(self, qp: QP, status: Status, solve_time: float) -> Status:
@@ -184,15 +204,40 @@ class Backend(ABC):
     def _update(self, changed: tuple[str, ...]) -> None:
         """Refresh the workspace after ``changed`` fields of ``self.qp`` changed (default:
         rebuild)."""
-        self._setup(self._require_qp())
+        self._setup(self._work_qp())
 
     # -- helpers ---------------------------------------------------------------
     def _require_qp(self) -> QP:
+        """The problem as set up (and updated)."""
         if self.qp is None:
             raise WorkbenchError(
                 f"backend {self.name!r}: call setup(problem) before solve or update"
             )
         return self.qp
+
+    def _work_qp(self) -> QP:
+        """The problem the backend works on: the equilibrated one where there is one."""
+        self._require_qp()
+        assert self._work is not None
+        return self._work
+
+    def _passes(
+        self, x: np.ndarray, duals: np.ndarray, z_box: np.ndarray
+    ) -> tuple[bool, Residuals]:
+        """The residuals of a point and whether they are within the settings' tolerances:
+        absolute first, each row and variable at its own magnitude only where that fails
+        (NaN fails both)."""
+        res = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
+        rp, rd, gap, obj = res
+        s = self.settings
+        tol = s.eps_abs
+        found = rp <= tol and rd <= tol and gap <= tol
+        if not found and obj == obj:
+            sg = self._residuals.scales()[2]
+            found = (gap <= tol or s.accepts(gap, sg)) and all(
+                self._residuals.within(x, duals, z_box, tol, s.eps_rel)
+            )
+        return found, res
 
     def _check(self, qp: QP, raw: RawResult, solve_time: float) -> Solution:
         """Compute residuals from the problem data and decide ``found``."""
@@ -218,21 +263,22 @@ class Backend(ABC):
             )
         duals = raw.duals if raw.duals is not None else np.zeros(m)
         z_box = raw.z_box if raw.z_box is not None else np.zeros(n)
-        rp, rd, gap, obj = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
+        passed, (rp, rd, gap, obj) = self._passes(x, duals, z_box)
         found = False
         if status is Status.SOLVED:
-            s = self.settings
-            tol = s.eps_abs
-            # absolute test first; each row and variable at its own magnitude only where it
-            # fails (NaN fails both)
-            found = rp <= tol and rd <= tol and gap <= tol
-            if not found and obj == obj:
-                sg = self._residuals.scales()[2]
-                found = (gap <= tol or s.accepts(gap, sg)) and all(
-                    self._residuals.within(x, duals, z_box, tol, s.eps_rel)
-                )
-            if found and self.acceptance is not None:
-                found = bool(self.acceptance(x, duals, z_box))
+            accept = self.acceptance
+            found = passed and (accept is None or bool(accept(x, duals, z_box)))
+            if not found and accept is not None:
+                # a formulation's acceptance judges x: loose multipliers fail an x that is
+                # right (HiGHS's on the fuzz's force QPs: x within 1e-2 N, multipliers up to
+                # 1.6 off DAQP's), so x is judged again with the workbench's own multipliers,
+                # which must pass everything (without an acceptance the backend's point is
+                # judged as it is)
+                better = refined_multipliers(qp, x, self.settings.eps_abs)
+                if better is not None:
+                    ok, res = self._passes(x, *better)
+                    if ok and accept(x, *better):
+                        found, (duals, z_box), (rp, rd, gap, obj) = True, better, res
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
         return Solution(

@@ -10,6 +10,7 @@ import numpy as np
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.conic_rows import ConicRows
 from solvers.qp import QP
+from solvers.settings import Settings
 from solvers.solution import Status
 from solvers.sparse_pattern import FixedPattern
 
@@ -23,6 +24,26 @@ _STATUS = {
     "MaxIterations": Status.MAX_ITERATIONS,
     "MaxTime": Status.TIME_LIMIT,
 }
+
+
+def clarabel_options(s: Settings) -> dict[str, Any]:
+    """The preset as Clarabel settings (here, for ``qpsolvers:clarabel`` and cvxpy's).
+
+    Tolerances 1000x tighter than the check (at least 1e-12: at 1e-10, ``high``'s check
+    failed the sparse ConvexMpc's forces by 5e-11 in stationarity): Clarabel's feasibility and
+    gap tests are relative to the data's norms (1e4 N force bounds); at 10x, 74 of 540
+    feasible fuzz solves at mid missed the formulation's acceptance, at 1000x 31 (17 with
+    the infeasibility tolerances at 1e-12).
+    """
+    out: dict[str, Any] = {}
+    if not s.native:
+        tol, rel = s.solver_tolerances(1e-3, floor=1e-12)
+        out.update(tol_gap_abs=tol, tol_feas=tol, tol_gap_rel=rel, max_iter=min(s.max_iter, 500))
+        # its default 1e-8 called 14 of 540 feasible force QPs dual infeasible
+        out["tol_infeas_abs"] = out["tol_infeas_rel"] = 1e-12
+    if s.time_limit is not None:
+        out["time_limit"] = s.time_limit
+    return out
 
 
 class ClarabelBackend(Backend):
@@ -39,18 +60,10 @@ class ClarabelBackend(Backend):
     )
 
     def _settings(self) -> Any:
-        s = self.settings
         st = clarabel.DefaultSettings()
         st.verbose = False
         st.presolve_enable = False  # keeps data updates allowed
-        if not s.native:
-            st.tol_gap_abs = st.tol_feas = s.eps_abs * 0.1
-            st.tol_gap_rel = s.eps_rel * 0.1
-            st.tol_infeas_abs = st.tol_infeas_rel = min(1e-8, s.eps_abs)
-            st.max_iter = min(s.max_iter, 500)
-        if s.time_limit is not None:
-            st.time_limit = s.time_limit
-        for k, v in self.options.items():
+        for k, v in {**clarabel_options(self.settings), **self.options}.items():
             setattr(st, k, v)
         return st
 
@@ -66,7 +79,7 @@ class ClarabelBackend(Backend):
         )
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if not self.rows.same(qp):
             self._setup(qp)
             return
@@ -86,7 +99,7 @@ class ClarabelBackend(Backend):
         self.solver.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         sol = self.solver.solve()
         status = _STATUS.get(str(sol.status), Status.NUMERICAL_ERROR)
         duals, z_box = self.rows.duals(qp, np.asarray(sol.z))

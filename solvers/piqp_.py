@@ -63,19 +63,20 @@ class _Piqp(Backend):
         st.verbose = False
         s = self.settings
         if not s.native:
-            st.eps_abs = s.eps_abs * 0.1
-            st.eps_rel = s.eps_rel * 0.1
+            # 100x tighter than the check, at least 1e-12 (at 1e-10, ``high``'s check
+            # failed 2 of 3 sparse ConvexMpc answers; at mid 23 instead of 24 fuzz misses)
+            st.eps_abs, st.eps_rel = s.solver_tolerances(0.01, floor=1e-12)
             st.max_iter = min(s.max_iter, 500)
         for k, v in self.options.items():
             setattr(st, k, v)
         self.solver.setup(**self._data(qp))
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         self.solver.update(**self._data(qp, changed))
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         status = _STATUS.get(self.solver.solve(), Status.NUMERICAL_ERROR)
         r = self.solver.result
         z = np.asarray(r.z_u) - np.asarray(r.z_l) if qp.G is not None else np.zeros(0)

@@ -15,6 +15,7 @@ from typing import NamedTuple, cast
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.optimize import nnls
 
 from solvers import kernels
 from solvers.qp import QP
@@ -69,7 +70,11 @@ class ResidualCheck:
         ``eps_abs + eps_rel * s`` at its own magnitude ``s`` (``|C_k||x|`` or its finite
         limit), each variable's weighted stationarity error within the same of its own terms
         (``|P_i||x|``, ``|q_i|``, ``|C_i|'|y|``, ``|z_i|``). Multipliers against an infinite
-        limit are judged at the largest multiplier."""
+        limit are judged at the largest multiplier. Complementarity, row by row: each
+        row's or bound's slack within its primal tolerance or its multiplier within the
+        multipliers' (bounds in the variables of equal curvature); summed into one duality
+        gap, a multiplier on a slack row or a variable off its active bound hides behind
+        the objective's magnitude."""
         qp = self.qp
         P, C = qp.P, qp.C
         aP, aC = abs(P), abs(C)
@@ -99,4 +104,53 @@ class ResidualCheck:
         dual = bool(np.all(w * np.abs(r) <= eps_abs + eps_rel * w * s_dual)) and all(
             float(np.max(v, initial=0.0)) <= eps_abs + eps_rel * big for v in sign
         )
-        return primal, dual
+        # complementarity of the bounds by the min-function in the variables of equal
+        # curvature: a spurious multiplier on a flat variable's slack bound moves it by
+        # z / P_jj and the duality gap hardly (rows: the gap)
+        comp = True
+        if qp.has_bounds:
+            with np.errstate(invalid="ignore"):
+                bslack = np.where(z_box > 0, qp.ub - x, x - qp.lb)
+            bslack = np.where(np.isfinite(bslack), bslack, 0.0)
+            comp = comp and bool(
+                np.all(
+                    (bslack <= (eps_abs + eps_rel * ax) * w)
+                    | (np.abs(z_box) * w <= eps_abs + eps_rel * big)
+                )
+            )
+        return primal, dual and comp
+
+
+
+def _active(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> list[np.ndarray]:
+    """[at hi, at lo]: finite limits within ``tol`` times their magnitude (at least 1)."""
+    with np.errstate(invalid="ignore"):
+        return [
+            np.isfinite(lim) & (gap <= tol * np.maximum(1.0, np.abs(lim)))
+            for gap, lim in ((hi - v, hi), (v - lo, lo))
+        ]
+
+
+def refined_multipliers(
+    qp: QP, x: np.ndarray, eps_abs: float, max_n: int = 500
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Multipliers for ``x`` from its active rows and bounds (within ``eps_abs`` times the
+    limit's magnitude): the sign-constrained least squares of stationarity,
+    ``min ||P x + q + C_A' y_A + z_A||`` with each side's sign (:func:`scipy.optimize.nnls`).
+    None above ``max_n`` variables or for a non-finite x."""
+    if qp.n > max_n or not np.all(np.isfinite(x)):
+        return None
+    C, eye = qp.dense("C"), np.eye(qp.n)
+    rows = _active(C @ x, qp.l, qp.u, eps_abs)
+    bounds = _active(x, qp.lb, qp.ub, eps_abs) if qp.has_bounds else [np.zeros(qp.n, bool)] * 2
+    blocks = [C[rows[0]].T, -C[rows[1]].T, eye[:, bounds[0]], -eye[:, bounds[1]]]
+    y, z = np.zeros(qp.m), np.zeros(qp.n)
+    M = np.hstack(blocks)
+    if M.shape[1]:
+        t, _ = nnls(M, -np.asarray(qp.P @ x + qp.q, dtype=float))
+        parts = np.split(t, np.cumsum([b.shape[1] for b in blocks])[:-1])
+        y[rows[0]] += parts[0]
+        y[rows[1]] -= parts[1]
+        z[bounds[0]] += parts[2]
+        z[bounds[1]] -= parts[3]
+    return y, z

@@ -43,7 +43,10 @@ class ScsBackend(Backend):
         s = self.settings
         opts: dict[str, Any] = {"verbose": False}
         if not s.native:
-            opts.update(eps_abs=s.eps_abs * 0.1, eps_rel=s.eps_rel * 0.1, max_iters=s.max_iter * 10)
+            # 100x tighter (at least 1e-10): at 10x 46 of 540 feasible fuzz solves at mid
+            # missed the formulation's acceptance, at 100x 18
+            eps_abs, eps_rel = s.solver_tolerances(0.01)
+            opts.update(eps_abs=eps_abs, eps_rel=eps_rel, max_iters=s.max_iter * 10)
         if s.time_limit is not None:
             opts["time_limit_secs"] = s.time_limit
         opts.update(self.options)
@@ -67,7 +70,7 @@ class ScsBackend(Backend):
         self._last: dict[str, np.ndarray] | None = None
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if not self.rows.same(qp) or {"P", "G", "A"}.intersection(changed):
             self._setup(qp)
             return
@@ -79,7 +82,7 @@ class ScsBackend(Backend):
         self.solver.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._require_qp()
+        qp = self._work_qp()
         if warm_start and self._last is not None:
             sol = self.solver.solve(True, self._last["x"], self._last["y"], self._last["s"])
         else:
