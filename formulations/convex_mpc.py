@@ -57,17 +57,6 @@ class MpcPlan(NamedTuple):
     states: np.ndarray
 
 
-def skew(r: np.ndarray) -> np.ndarray:
-    """``[r]x``, so that ``skew(r) @ f = r x f``."""
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
-def rot_z(psi: float) -> np.ndarray:
-    """Rotation about the world z axis by ``psi`` [rad]."""
-    c, s = np.cos(psi), np.sin(psi)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 class ConvexMpc(Formulation):
     """Di Carlo et al.'s convex MPC over friction pyramids, sparse or condensed.
 
@@ -186,22 +175,39 @@ class ConvexMpc(Formulation):
         return self._problem
 
     # -- model -----------------------------------------------------------------
-    def discretise(self, psi: float, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(A_d, B_d, d_d)`` of one step about yaw ``psi`` [rad], feet (n, 3) [m] from the CoM."""
-        nu = self.nu
-        Rz = rot_z(psi)
-        inv_iw = Rz @ self._inv_inertia @ Rz.T
-        Ac = np.zeros((NX, NX))
-        Ac[0:3, 6:9] = Rz.T
-        Ac[3:6, 9:12] = np.eye(3)
-        Bc = np.zeros((NX, nu))
-        for i in range(self.n_feet):
-            Bc[6:9, 3 * i : 3 * i + 3] = inv_iw @ skew(feet[i])
-            Bc[9:12, 3 * i : 3 * i + 3] = np.eye(3) / self.mass
-        dc = np.zeros(NX)
-        dc[11] = -self.gravity
-        h = self.dt
-        return np.eye(NX) + Ac * h, Bc * h + Ac @ Bc * (h * h / 2), dc * h + Ac @ dc * (h * h / 2)
+    def discretise(self, psi: np.ndarray, feet: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(A_d, B_d, d_d)`` of each step about yaw ``psi`` (N,) [rad] with feet (N, n, 3) [m]
+        from the CoM, stacked (N, 12, 12), (N, 12, 3n), (N, 12).
+
+        With ``A_c``'s two blocks (``R_z'`` from omega to Theta, ``I`` from v to p) the
+        hold is ``A_d = I + A_c dt``, ``B_d = B_c dt + A_c B_c dt^2 / 2``, ``d_d`` alike.
+        """
+        psi = np.atleast_1d(np.asarray(psi, dtype=float))
+        feet = np.asarray(feet, dtype=float).reshape(psi.shape[0], self.n_feet, 3)
+        N, n, h = psi.shape[0], self.n_feet, self.dt
+        c, s = np.cos(psi), np.sin(psi)
+        RzT = np.zeros((N, 3, 3))  # R_z(psi)'
+        RzT[:, 0, 0] = RzT[:, 1, 1] = c
+        RzT[:, 0, 1], RzT[:, 1, 0] = s, -s
+        RzT[:, 2, 2] = 1.0
+        inv_iw = np.einsum("kba,bc,kcd->kad", RzT, self._inv_inertia, RzT)  # R I^-1 R'
+        sk = np.zeros((N, n, 3, 3))  # [r_i]x
+        sk[..., 0, 1], sk[..., 0, 2] = -feet[..., 2], feet[..., 1]
+        sk[..., 1, 0], sk[..., 1, 2] = feet[..., 2], -feet[..., 0]
+        sk[..., 2, 0], sk[..., 2, 1] = -feet[..., 1], feet[..., 0]
+        Bw = np.einsum("kab,kfbc->kafc", inv_iw, sk).reshape(N, 3, 3 * n)  # omega' per force
+        Bv = np.tile(np.eye(3) / self.mass, (1, n))  # v' per force
+        A = np.broadcast_to(np.eye(NX), (N, NX, NX)).copy()
+        A[:, 0:3, 6:9] = RzT * h
+        A[:, 3:6, 9:12] += np.eye(3) * h
+        B = np.zeros((N, NX, 3 * n))
+        B[:, 0:3] = RzT @ Bw * (h * h / 2)
+        B[:, 3:6] = Bv * (h * h / 2)
+        B[:, 6:9] = Bw * h
+        B[:, 9:12] = Bv * h
+        d = np.zeros((N, NX))
+        d[:, 5], d[:, 11] = -self.gravity * h * h / 2, -self.gravity * h
+        return A, B, d
 
     def rollout(self, x0: np.ndarray, forces: np.ndarray) -> np.ndarray:
         """States ``x_1 .. x_N`` of the last :meth:`update`'s model under ``forces`` (N, 3n)."""
@@ -250,8 +256,7 @@ class ConvexMpc(Formulation):
         feet = array("feet", feet, (N, n, 3))
         self.x0[:] = x0
         self.x_ref[:] = x_ref
-        for k in range(N):
-            self.A[k], self.B[k], self.d[k] = self.discretise(float(x_ref[k, 2]), feet[k])
+        self.A[:], self.B[:], self.d[:] = self.discretise(x_ref[:, 2], feet)
         changed = self._condensed() if self.shape == "condensed" else self._sparse()
         if not np.array_equal(contacts, self._contacts):
             self._contacts[:] = contacts

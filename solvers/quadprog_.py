@@ -54,9 +54,20 @@ class QuadprogBackend(Backend):
 
     @staticmethod
     def _finite_masks(qp: QP) -> tuple[np.ndarray, ...]:
+        """Which ``h`` rows and bounds become columns, and which variables are fixed.
+
+        An inequality row on fixed variables only is a constant: left out (a feasible one
+        is ``0 <= h - G x_fixed``, checked by the residuals). Kept, it is active and
+        linearly dependent on the fixed variables' equality columns whenever ``x_fixed``
+        sits on it (a swing foot's pyramid rows at zero force), and quadprog then reports
+        "constraints are inconsistent" on a feasible QP (the convex MPC's schedules).
+        """
         h = qp.h if qp.h is not None else np.zeros(0)
         fixed = (qp.lb == qp.ub) if qp.has_bounds else np.zeros(qp.n, dtype=bool)
-        return np.isfinite(h), np.isfinite(qp.ub), np.isfinite(qp.lb), fixed
+        rows = np.isfinite(h)
+        if fixed.any() and h.size:
+            rows &= np.abs(qp.dense("G")[:, ~fixed]).sum(axis=1) > 0
+        return rows, np.isfinite(qp.ub), np.isfinite(qp.lb), fixed
 
     def _fill(self, qp: QP, matrices: bool) -> None:
         me0, nh, nu = qp.m_eq, len(self._ih), len(self._iub)

@@ -8,7 +8,7 @@ import scipy.linalg
 
 import solvers
 from formulations import FrictionPyramid
-from formulations.convex_mpc import NX, ConvexMpc, rot_z
+from formulations.convex_mpc import NX, ConvexMpc
 from workbench.errors import ProblemError
 
 MASS, INERTIA = 2.5, np.diag([0.03, 0.06, 0.08])  # about solo12's trunk
@@ -58,8 +58,8 @@ def solve(mpc: ConvexMpc, backend: str, settings: str = "mid") -> np.ndarray:
 def test_the_step_is_the_exact_zero_order_hold_of_the_continuous_model() -> None:
     mpc = make("condensed")
     psi, feet = 0.7, FEET
-    Ad, Bd, dd = mpc.discretise(psi, feet)
-    Rz = rot_z(psi)
+    Ad, Bd, dd = (m[0] for m in mpc.discretise(np.array([psi]), feet[None]))
+    Rz = np.array([[np.cos(psi), -np.sin(psi), 0], [np.sin(psi), np.cos(psi), 0], [0, 0, 1]])
     Ac = np.zeros((NX, NX))
     Ac[0:3, 6:9], Ac[3:6, 9:12] = Rz.T, np.eye(3)
     Bc = np.zeros((NX, 12))
@@ -79,7 +79,8 @@ def test_the_step_is_the_exact_zero_order_hold_of_the_continuous_model() -> None
 
 ROLLOUT_CASES = [
     ("condensed", "daqp", 1e-9),
-    ("sparse", "proxqp_sparse", 1e-7),
+    ("sparse", "clarabel", 1e-7),
+    ("sparse", "piqp_sparse", 1e-7),
     ("sparse", "daqp", 1e-9),
 ]
 
@@ -97,9 +98,8 @@ def test_prediction_is_a_rollout_of_its_own_model(shape: str, backend: str, tol:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sparse_and_condensed_shapes_give_the_same_forces(seed: int) -> None:
     plans = {}
-    # Clarabel and PIQP on the sparse shape are honestly INACCURATE at mid (forces mN off)
-    cases = (("condensed", "daqp"), ("condensed", "clarabel"), ("sparse", "proxqp_sparse"),
-             ("sparse", "daqp"))
+    cases = (("condensed", "daqp"), ("condensed", "clarabel"), ("sparse", "clarabel"),
+             ("sparse", "piqp_sparse"), ("sparse", "daqp"))
     for shape, backend in cases:
         mpc = make(shape)
         mpc.update(**instance(mpc, seed))
@@ -125,19 +125,24 @@ def test_swing_feet_carry_nothing_and_stance_feet_stay_in_the_pyramid() -> None:
     assert abs(f[..., 2].sum(axis=1).mean() - MASS * 9.81) < 0.2 * MASS * 9.81
 
 
-def test_a_new_schedule_changes_only_the_bounds_and_the_kept_workspace_follows() -> None:
+@pytest.mark.parametrize("backend", ["daqp", "quadprog"])
+def test_a_new_schedule_changes_only_the_bounds_and_the_kept_workspace_follows(
+    backend: str,
+) -> None:
+    """quadprog once called this "inconsistent": a swing foot's pyramid rows at zero force."""
     mpc = make("condensed")
     args = instance(mpc, 0)
     first = mpc.update(**args)
     assert set(first) == {"P", "q", "lb", "ub"}
     assert set(mpc.update(**args)) == {"P", "q"}
-    b = solvers.get_backend("daqp", "high")
+    b = solvers.get_backend(backend, "high")
     b.setup(mpc.problem)
     b.solve()
     changed = mpc.update(**(args | {"contacts": trot(HORIZON, 2)}))
     assert set(changed) == {"P", "q", "lb", "ub"}
     b.update(**changed)
     kept = b.solve()
+    assert kept.found, kept.status
     fresh = solve(mpc, "daqp")
     np.testing.assert_allclose(kept.x, fresh, atol=1e-8)
 
@@ -176,7 +181,7 @@ def test_cvxpy_form_has_the_matrix_form_optimum() -> None:
     form = mpc.cvxpy_form()
     assert form.problem.is_dpp()
     form.problem.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-    z = solve(mpc, "proxqp_sparse")
+    z = solve(mpc, "clarabel")
     np.testing.assert_allclose(form.x.value[: mpc.n_forces], z[: mpc.n_forces], atol=1e-4)
 
 
