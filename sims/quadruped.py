@@ -213,12 +213,6 @@ class QuadrupedScenario(Scenario):
         """Build the controller and the reference; index the plant's feet."""
         robot, p = self.robot, self.params
         self.physics = physics
-        self.ctl = QuadrupedController(
-            robot, self.backend, self.settings, CONTROLLERS[self.controller],
-            self.mismatch.bounds(robot, p.bound_scale), p.mu * p.friction_margin,
-            self.control_period,
-            gains=self.gains(),
-        )
         model = physics.model
         self.foot_geoms = np.array(
             [model.geom(robot.mj_contact_geoms[f]).id for f in robot.contact_frames]
@@ -233,6 +227,7 @@ class QuadrupedScenario(Scenario):
         )
         self.base0 = robot.q0[:3].copy()
         self.stand_height = float(self.base0[2] - self.feet0[:, 2].mean())
+        self.ctl = self.make_controller()
         self.reference = self.make_reference(physics)
         self._ref: BodyFootReference = self.reference(0.0)
         self._force = np.zeros(6)
@@ -255,6 +250,16 @@ class QuadrupedScenario(Scenario):
         q, v = np.empty(self.robot.model.nq), np.empty(self.robot.model.nv)
         _k.mj_state(data.qpos, data.qvel, self._q_idx, self._v_idx, q, v)
         return q, v
+
+    def make_controller(self) -> Any:
+        """The controller (a callable ``(q, v, ref) -> ControlOutput``)."""
+        robot, p = self.robot, self.params
+        return QuadrupedController(
+            robot, self.backend, self.settings, CONTROLLERS[self.controller],
+            self.mismatch.bounds(robot, p.bound_scale), p.mu * p.friction_margin,
+            self.control_period,
+            gains=self.gains(),
+        )
 
     def gains(self) -> Gains:
         """The controller gains (robot-independent: the task laws are in accelerations)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 from sims.lwr_scenarios import LwrClimb, LwrCurve, LwrJointStep, LwrLine
 from sims.lwr_ward import LwrWard, LwrWardAvoid
 from sims.quadruped import QuadrupedCrawl, QuadrupedPush, QuadrupedStand
+from sims.quadruped_trot import QuadrupedTrot
 from sims.scenario import Scenario
 from sims.skidsteer import SkidsteerCircle, SkidsteerRotate
 from sims.walking import HumanoidPush, HumanoidServo, HumanoidSlope, HumanoidWalk
@@ -15,6 +16,7 @@ SCENARIOS: dict[str, type[Scenario]] = {
     QuadrupedStand.name: QuadrupedStand,
     QuadrupedPush.name: QuadrupedPush,
     QuadrupedCrawl.name: QuadrupedCrawl,
+    QuadrupedTrot.name: QuadrupedTrot,
     LwrJointStep.name: LwrJointStep,
     LwrLine.name: LwrLine,
     LwrCurve.name: LwrCurve,

@@ -1,0 +1,433 @@
+"""``quadruped-trot``: a dynamic trot, convex MPC over friction pyramids + whole-body QP.
+
+Controller (:class:`TrotController`), per 1 kHz tick:
+
+1. every ``mpc_every`` ticks, the convex MPC of :class:`formulations.convex_mpc.ConvexMpc`
+   (Di Carlo et al. 2018, (12)-(16) and the QP of section IV) is refilled from the
+   measured single-rigid-body state (trunk roll-pitch-yaw, CoM, world angular velocity,
+   CoM velocity), a reference at the commanded velocity and yaw rate, the trot's contact
+   schedule over the horizon and the feet (measured for stance feet, the Raibert
+   footholds of :class:`sims.quadruped_trot_gait.TrotGait` for feet that will land) and
+   solved on its own backend (condensed on dense backends, sparse on sparse ones);
+2. the whole-body QP of :class:`formulations.wbc.WholeBodyQP` tracks the plan: the CoM
+   and the trunk orientation along the MPC's predicted states (PD plus the plan's CoM
+   acceleration ``sum f / m + g`` as feed-forward), the stance forces pulled to the
+   MPC's forces (``1/2 w_f |f - f_mpc|^2``: the contacts' force regularisation
+   ``1/2 w_f |f|^2`` plus ``-w_f f_mpc'f`` in ``q``), the swing feet along their
+   trajectories (the swing contacts' acceleration slacks), a posture task, the friction
+   pyramids and the torque limits.
+
+The scenario is the quadruped family's (:class:`sims.quadruped.QuadrupedScenario`): the
+plant with model error, MuJoCo's contact forces checked against the plant's pyramid,
+slip and falls; it adds the velocity tracking error and the MPC's and the whole-body QP's
+solve times.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+import pinocchio as pin
+
+import solvers
+from formulations.convex_mpc import NX, ConvexMpc, MpcPlan
+from formulations.wbc import ComTask, FrameTask, PointContact, PostureTask, TorqueLimits, WholeBodyQP
+from robots import Robot
+from sims.metrics import rms
+from sims.quadruped import PUSH_DIRECTIONS, QuadrupedParams, QuadrupedScenario
+from sims.quadruped_controller import ControlOutput
+from sims.quadruped_gait import BodyFootReference
+from sims.quadruped_trot_gait import TrotGait
+from sims.scenario import Command, LogRow, Physics
+from sims.skidsteer_plant import ground_height
+from workbench.errors import ScenarioError
+
+MPC_Q = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
+"""Diagonal of the MPC's state weight ``Q`` (roll, pitch, yaw, p, omega, v)."""
+
+
+@dataclass(frozen=True)
+class TrotGains:
+    """Weights and gains of the trot's MPC and whole-body QP.
+
+    Attributes:
+        horizon: MPC steps ``N``.
+        mpc_dt: MPC step [s].
+        mpc_every: MPC re-solve period in control ticks.
+        force_weight: MPC ``R`` [1/N^2].
+        fz_max: largest normal force per foot [N] as a multiple of the robot's weight.
+        w_track: whole-body weight of the force tracking ``w_f`` [1/N^2].
+        w_com, kp_com, kd_com: CoM task weight, stiffness [1/s^2], damping [1/s].
+        w_ori, kp_ori, kd_ori: trunk orientation task.
+        w_posture, kp_posture, kd_posture: posture task.
+        w_swing, kp_swing, kd_swing: swing feet (their acceleration slacks).
+    """
+
+    horizon: int = 10
+    mpc_dt: float = 0.03
+    mpc_every: int = 30
+    force_weight: float = 1e-4
+    fz_max: float = 1.5
+    w_track: float = 1e-2
+    w_com: float = 1.0
+    kp_com: float = 50.0
+    kd_com: float = 10.0
+    w_ori: float = 1.0
+    kp_ori: float = 100.0
+    kd_ori: float = 20.0
+    w_posture: float = 1e-3
+    kp_posture: float = 20.0
+    kd_posture: float = 5.0
+    w_swing: float = 10.0
+    kp_swing: float = 600.0
+    kd_swing: float = 50.0
+
+
+class TrotController:
+    """Convex MPC at ``1 / (mpc_every period)`` feeding the whole-body QP (module docstring).
+
+    Args:
+        robot: the nominal robot.
+        gait: the trot (schedule, footholds, swings).
+        backend: the whole-body QP's backend.
+        mpc_backend: the MPC's backend; a dense one gets the condensed shape, a sparse
+            one the sparse shape.
+        settings: solver preset or Settings (both QPs).
+        mu: the pyramid's coefficient of both QPs [-].
+        period: control period [s].
+        gains: the weights and gains.
+
+    Raises:
+        SolverNotFound: an unknown backend.
+    """
+
+    def __init__(self, robot: Robot, gait: TrotGait, backend: str, mpc_backend: str,
+                 settings: str | solvers.Settings, mu: float, period: float,
+                 gains: TrotGains | None = None) -> None:  # fmt: skip
+        self.robot, self.gait, self.period = robot, gait, period
+        g = self.g = TrotGains() if gains is None else gains
+        model = self.model = robot.model
+        data = model.createData()
+        q0, nv = robot.q0, model.nv
+        self.mass = float(pin.computeTotalMass(model))
+        pin.ccrba(model, data, q0, np.zeros(nv))
+        inertia = np.array(data.Ig.inertia)  # about the CoM, trunk level at home
+        self.com_offset = pin.centerOfMass(model, data, q0) - q0[:3]
+        self.mpc_backend = solvers.get_backend(mpc_backend, settings=settings)
+        shape = "condensed" if self.mpc_backend.capabilities.dense else "sparse"
+        self.mpc = ConvexMpc(4, g.horizon, g.mpc_dt, self.mass, inertia, mu,
+                             g.fz_max * self.mass * 9.81, MPC_Q, g.force_weight,
+                             shape=shape)  # fmt: skip
+        self._mpc_ready = False
+        base = model.frames[1].name
+        self.com_task = ComTask(g.w_com, g.kp_com, g.kd_com)
+        self.ori_task = FrameTask(base, "orientation", g.w_ori, g.kp_ori, g.kd_ori)
+        self.post_task = PostureTask(g.w_posture, g.kp_posture, g.kd_posture, q_ref=q0)
+        contacts = [PointContact(f, mu, fz_min=0.0, fz_max=1e3, swing_weight=g.w_swing,
+                                 force_weight=g.w_track) for f in robot.contact_frames]  # fmt: skip
+        self.wb = WholeBodyQP(model, [self.com_task, self.ori_task, self.post_task], contacts,
+                              [TorqueLimits()])  # fmt: skip
+        self.fids = [c.frame_id for c in contacts]
+        self.backend = solvers.get_backend(backend, settings=settings)
+        self.backend.setup(solvers.QP(self.wb.problem, check_psd=False))
+        self.limits = np.asarray(robot.torque_limits, dtype=float)
+        self.plan: MpcPlan | None = None
+        self._x0 = np.zeros(NX)
+        self._t_plan = 0.0
+        self._tick = 0
+        self._targets = self.wb.contact_targets.reshape(4, 3)
+        self._zero = np.zeros(model.nv - 6)
+        self.f_ref = np.zeros((4, 3))
+        self.mpc_time = 0.0  # the last MPC solve's time [s], 0 on ticks without one
+        self.mpc_failures = 0
+        self.ref: BodyFootReference = gait(0.0)
+
+    # -- measurements ------------------------------------------------------------------
+    def _state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The single rigid body's state (12,) and the trunk rotation, from the QP's data."""
+        data = self.wb.data
+        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        x = np.empty(NX)
+        x[0:3] = pin.rpy.matrixToRpy(R)
+        x[3:6] = data.com[0]
+        x[6:9] = R @ v[3:6]
+        x[9:12] = data.vcom[0]
+        return x, R
+
+    # -- the MPC -----------------------------------------------------------------------
+    def _solve_mpc(self, t: float, x0: np.ndarray, feet: np.ndarray, stance: np.ndarray) -> None:
+        """Schedule, reference and feet over the horizon; solve; keep the plan."""
+        gait, N, dt = self.gait, self.g.horizon, self.g.mpc_dt
+        ts = t + dt * (np.arange(N) + 0.5)  # the middle of each step
+        contacts = np.array([gait.stance(float(s)) for s in ts])
+        x_ref = np.zeros((N, NX))
+        cmd = gait.command(t)
+        xy_plan, yaw_plan = gait.pose(t)
+        k = np.arange(1, N + 1) * dt
+        yaw = x0[2] + _wrap(yaw_plan - x0[2]) + cmd[2] * k
+        c, s = np.cos(yaw), np.sin(yaw)
+        x_ref[:, 2] = yaw
+        vx, vy = c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]
+        x_ref[:, 3] = x0[3] + np.cumsum(vx) * dt
+        x_ref[:, 4] = x0[4] + np.cumsum(vy) * dt
+        x_ref[:, 5] = self.ref.base_pos[2] + self.com_offset[2]
+        x_ref[:, 8], x_ref[:, 9], x_ref[:, 10] = cmd[2], vx, vy
+        v_xy = x0[9:11]
+        world = np.empty((N, 4, 3))
+        for i in range(4):
+            held = bool(stance[i])  # a stance foot stays where it is until it lifts
+            t_td = -1.0
+            for j in range(N):
+                if contacts[j, i] and held:
+                    world[j, i] = feet[i]
+                    continue
+                held = False
+                if contacts[j, i]:
+                    if t_td < 0:
+                        t_td = gait.touchdown_time(float(ts[j]) - dt)
+                        p = gait.foothold(i, t, max(t_td, t), x0[3:5] - self.com_offset[:2],
+                                          float(x0[2]), v_xy)  # fmt: skip
+                    world[j, i] = p
+                else:
+                    world[j, i] = feet[i] if stance[i] else gait.feet[i]
+                    t_td = -1.0
+        rel = world - x_ref[:, None, 3:6]
+        fields = self.mpc.update(x0, x_ref, contacts, rel)
+        b = self.mpc_backend
+        if not self._mpc_ready:
+            b.setup(solvers.QP(self.mpc.problem, check_psd=False))
+            self._mpc_ready = True
+        else:
+            b.update(**fields)
+        sol = b.solve(warm_start=True)
+        self.mpc_time = sol.solve_time
+        if not sol.found:  # keep the last plan (shifted by the tick's time)
+            self.mpc_failures += 1
+            return
+        self.plan = self.mpc.plan(sol.x)
+        self._x0[:] = x0
+        self._t_plan = t
+
+    def _plan_at(self, t: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """The MPC plan's state at ``t`` (linear between its steps) and step index."""
+        plan = self.plan
+        if plan is None:
+            return self._x0, self._x0, 0
+        dt = self.g.mpc_dt
+        s = (t - self._t_plan) / dt
+        k = min(int(s), self.g.horizon - 1)
+        a = s - k
+        prev = self._x0 if k == 0 else plan.states[k - 1]
+        return prev + a * (plan.states[k] - prev), plan.states[k], k
+
+    # -- the tick ------------------------------------------------------------------------
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        """The command at time ``t`` [s] for the measured ``(q, v)`` (Pinocchio conventions)."""
+        model, wb, g, gait = self.model, self.wb, self.g, self.gait
+        wb.dynamics(q, v)
+        data = wb.data
+        feet = np.empty((4, 3))
+        feet_v = np.empty((4, 3))
+        for i, fid in enumerate(self.fids):
+            feet[i] = pin.updateFramePlacement(model, data, fid).translation
+            feet_v[i] = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        x, R = self._state(q, v)
+        ref = self.ref = gait.step(t, feet, q[:2], float(x[2]), x[9:11])
+        stance = ref.stance
+        self.mpc_time = 0.0
+        if self._tick % g.mpc_every == 0:
+            self._solve_mpc(t, x, feet, stance)
+        self._tick += 1
+        xs, _, k = self._plan_at(t)
+        f = self.f_ref
+        f[:] = 0.0 if self.plan is None else self.plan.forces[k]
+        if self.plan is None:  # before the first plan: the weight shared by the stance feet
+            f[:, 2] = self.mass * 9.81 / max(int(stance.sum()), 1)
+        f[~stance] = 0.0
+        acc = f.sum(axis=0) / self.mass - np.array([0.0, 0.0, 9.81])
+        self.com_task.set_reference(xs[3:6], xs[9:12], acc)
+        self.ori_task.rotation_ref[...] = pin.rpy.rpyToMatrix(*xs[0:3])
+        self.ori_task.velocity[:] = R.T @ xs[6:9]
+        for i in range(4):
+            self._targets[i] = 0.0 if stance[i] else (
+                ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - feet[i])
+                + g.kd_swing * (ref.feet_vel[i] - feet_v[i])
+            )  # fmt: skip
+        wb.set_active(stance)
+        fields = wb.assemble()
+        fields["q"][wb.if_] -= g.w_track * f.reshape(-1)
+        self.backend.update(**fields)
+        sol = self.backend.solve()
+        if not sol.found:
+            z = self._zero
+            return ControlOutput(z, z, z, z, np.zeros((4, 3)), q[7:].copy(), False,
+                                 sol.status.value, sol.iterations, sol.solve_time, False,
+                                 sol.primal_residual, sol.dual_residual)  # fmt: skip
+        cmd = wb.command(sol.x)
+        tau = np.clip(cmd.tau, -self.limits, self.limits)
+        return ControlOutput(tau, cmd.tau, self._zero, self._zero, np.array(cmd.forces),
+                             self.robot.q0[7:].copy(), True, sol.status.value,
+                             max(sol.iterations, 0), sol.solve_time, False,
+                             sol.primal_residual, sol.dual_residual)  # fmt: skip
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class TrotParams(QuadrupedParams):
+    """Options of ``quadruped-trot``.
+
+    Attributes:
+        speed: commanded forward speed [m/s].
+        lateral_speed: commanded sideways speed [m/s].
+        yaw_rate: commanded yaw rate [rad/s].
+        phase_time: stance (= swing) time of a diagonal pair [s].
+        swing_height: swing apex [m].
+        capture_gain: the foothold's capture-point gain as a multiple of sqrt(z0/g) [-].
+        mpc_backend: the MPC's QP backend (dense: condensed shape; sparse: sparse shape).
+        horizon: MPC steps.
+        mpc_dt: MPC step [s].
+        mpc_every: MPC re-solve period [control ticks].
+        impulse: lateral push on the trunk [N s] (0: none).
+        push_time: when it starts [s].
+        push_duration: how long it lasts [s].
+        push_direction: ``lateral`` or ``frontal``.
+        start_offset: start pose offset (x [m], y [m], yaw [rad]) of the plant.
+    """
+
+    payload: float = 0.0
+    speed: float = 0.5
+    lateral_speed: float = 0.0
+    yaw_rate: float = 0.0
+    phase_time: float = 0.15
+    swing_height: float = 0.06
+    capture_gain: float = 1.0
+    mpc_backend: str = "daqp"
+    horizon: int = 10
+    mpc_dt: float = 0.03
+    mpc_every: int = 30
+    impulse: float = 0.0
+    push_time: float = 1.5
+    push_duration: float = 0.05
+    push_direction: str = "lateral"
+    start_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class QuadrupedTrot(QuadrupedScenario):
+    """Trot at a commanded velocity and yaw rate: convex MPC + whole-body QP."""
+
+    name: ClassVar[str] = "quadruped-trot"
+    summary: ClassVar[str] = "quadruped trot: convex MPC over friction pyramids + whole-body QP"
+    controllers: ClassVar[tuple[str, ...]] = ("mpc",)
+    default_controller: ClassVar[str] = "mpc"
+    default_duration: ClassVar[float] = 3.0
+    Params: ClassVar[type] = TrotParams
+    key_metrics: ClassVar[tuple[str, ...]] = (
+        "fell", "rms_velocity_error", "max_tangent_ratio", "slip_ticks", "mpc_solve_median"
+    )  # fmt: skip
+    params: TrotParams
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        p = self.params
+        if p.push_direction not in PUSH_DIRECTIONS:
+            raise ScenarioError(f"unknown push direction {p.push_direction!r}; valid: "
+                                f"{', '.join(PUSH_DIRECTIONS)}")  # fmt: skip
+        solvers.get_backend(p.mpc_backend)  # SolverNotFound before any work
+
+    def build_physics(self, random_state: np.random.Generator) -> Physics:
+        """The quadruped plant, moved by ``start_offset``."""
+        physics = super().build_physics(random_state)
+        dx, dy, dyaw = self.params.start_offset
+        qpos = physics.data.qpos
+        qpos[0] += dx
+        qpos[1] += dy
+        half = 0.5 * dyaw
+        w, z = qpos[3], qpos[6]
+        qpos[3], qpos[6] = w * math.cos(half) - z * math.sin(half), z * math.cos(half) + w * math.sin(half)
+        return physics
+
+    def make_controller(self) -> TrotController:
+        """The MPC + whole-body controller on the trot gait."""
+        p = self.params
+        self.gait = TrotGait(
+            self.base0, self.feet0, (p.speed, p.lateral_speed, p.yaw_rate), p.phase_time,
+            p.swing_height, capture_gain=p.capture_gain,
+            height_map=lambda x, y: ground_height(self.physics, x, y),
+        )
+        gains = TrotGains(horizon=p.horizon, mpc_dt=p.mpc_dt, mpc_every=p.mpc_every)
+        return TrotController(self.robot, self.gait, self.backend, p.mpc_backend,
+                              self.settings, p.mu * p.friction_margin, self.control_period,
+                              gains)  # fmt: skip
+
+    def make_reference(self, physics: Physics) -> TrotGait:
+        """The trot gait (built with the controller)."""
+        return self.gait
+
+    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
+        """Plant state -> MPC (every ``mpc_every`` ticks) -> whole-body QP."""
+        q, v = self.plant_state(physics)
+        out = self._out = self.ctl(physics.data.time, q, v)
+        self._ref = self.ctl.ref
+        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
+                       out.primal_residual, out.dual_residual)  # fmt: skip
+
+    def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """The push: ``impulse / push_duration`` on the trunk during the push."""
+        p, data = self.params, physics.data
+        on = p.impulse > 0 and p.push_time <= data.time < p.push_time + p.push_duration
+        force = PUSH_DIRECTIONS[p.push_direction] * (p.impulse / p.push_duration) if on else 0.0
+        data.xfrc_applied[1, :3] = force
+
+    def after_step(self, physics: Physics, random_state: np.random.Generator,
+                   command: Command) -> LogRow:  # fmt: skip
+        """The family's row plus trunk velocity, command, MPC solve time."""
+        row = dict(super().after_step(physics, random_state, command))
+        data = physics.data
+        yaw = float(row["base_rpy"][2])
+        c, s = math.cos(yaw), math.sin(yaw)
+        vw = data.qvel[:2]
+        row["v_heading"] = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+        row["yaw_rate"] = float(data.qvel[5])  # world z angular velocity of the free joint
+        row["command"] = self.gait.command(data.time)
+        row["mpc_time"] = self.ctl.mpc_time
+        return row
+
+    def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """The family's metrics plus velocity tracking and the two QPs' solve times.
+
+        ``rms_velocity_error`` [m/s]: RMS over the ticks after the ramp of the heading-frame
+        x-y velocity's error, the velocity averaged over one gait cycle (two phases; the
+        trot's within-cycle oscillation is not an error); ``rms_yaw_rate_error`` [rad/s]
+        likewise; ``max_tangent_ratio``: the largest ``max(|f_tx|, |f_ty|) / f_n`` of a
+        loaded stance foot's MuJoCo contact force.
+        """
+        out = super().metrics(columns)
+        p = self.params
+        t = columns["t"]
+        n = max(1, int(round(2 * p.phase_time / self.control_period)))
+        kernel = np.ones(n) / n
+        v = np.column_stack([np.convolve(columns["v_heading"][:, j], kernel, "valid") for j in range(2)])
+        wz = np.convolve(columns["yaw_rate"], kernel, "valid")
+        cmd = columns["command"][n - 1 :]
+        steady = t[n - 1 :] >= self.gait.start_time + self.gait.ramp_time + 2 * p.phase_time
+        if steady.any():
+            err = np.linalg.norm(v[steady] - cmd[steady, :2], axis=1)
+            out["rms_velocity_error"] = rms(err)
+            out["mean_speed"] = float(np.mean(v[steady, 0]))
+            out["rms_yaw_rate_error"] = rms(wz[steady] - cmd[steady, 2])
+        else:
+            out["rms_velocity_error"] = out["mean_speed"] = out["rms_yaw_rate_error"] = math.nan
+        out["max_tangent_ratio"] = out["max_friction_use"] * self.mu_plant
+        mpc = columns["mpc_time"][columns["mpc_time"] > 0]
+        out["mpc_solve_median"] = float(np.median(mpc)) if mpc.size else math.nan
+        out["mpc_solve_max"] = float(np.max(mpc)) if mpc.size else math.nan
+        out["wbc_solve_median"] = float(np.nanmedian(columns["solve_time"]))
+        out["mpc_failures"] = float(self.ctl.mpc_failures)
+        return out

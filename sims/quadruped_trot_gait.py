@@ -1,0 +1,208 @@
+"""The trot of a quadruped: contact schedule, Raibert footholds, swing trajectories.
+
+Diagonal pairs alternate: FL + HR (contacts 0, 3) stand while FR + HL (1, 2) swing, then
+the other way round, each phase ``phase_time`` long, after ``start_time`` on four feet.
+The commanded body velocity ``(vx, vy, yaw rate)`` ramps up over ``ramp_time``.
+
+Footholds (Raibert's heuristic with the capture-point correction, as in Di Carlo et al.
+2018, section V, and Bledt et al.'s Cheetah 3 software)::
+
+    p_foot = p_hip(t_td) + v T_stance / 2 + k (v - v_des)
+
+with ``p_hip(t_td)`` the foot's nominal position under its hip at the touch-down time
+(trunk moved on at the commanded velocity and yaw rate), ``v`` the measured trunk velocity
+(plus the commanded yaw rate's velocity at the hip), ``k = sqrt(z0 / g)`` times
+``capture_gain``. A swing goes from the lift-off point to the foothold: min-jerk in x, y
+and z between the two heights, plus a bump of ``swing_height`` in z
+(:func:`sims.quadruped_gait.bump`, flat at both ends).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from sims.quadruped_gait import BodyFootReference, bump, min_jerk
+from workbench.errors import ScenarioError
+
+PAIRS = (np.array([True, False, False, True]), np.array([False, True, True, False]))
+"""Stance flags of the two trot phases (contacts FL, FR, HL, HR)."""
+
+
+def rot_z2(psi: float) -> np.ndarray:
+    """2-D rotation by ``psi`` [rad]."""
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s], [s, c]])
+
+
+class SwingPoint(NamedTuple):
+    """A swing foot's target at one instant (world frame).
+
+    Attributes:
+        pos: (3,) [m].
+        vel: (3,) [m/s].
+        acc: (3,) [m/s^2].
+    """
+
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+
+
+def swing_point(start: np.ndarray, end: np.ndarray, height: float, tau: float,
+                duration: float) -> SwingPoint:  # fmt: skip
+    """Min-jerk from ``start`` to ``end`` plus a bump of ``height`` in z at phase ``tau``."""
+    s, ds, dds = min_jerk(tau)
+    b, db, ddb = bump(tau)
+    d = end - start
+    lift = np.array([0.0, 0.0, height])
+    pos = start + s * d + b * lift
+    vel = (ds * d + db * lift) / duration
+    acc = (dds * d + ddb * lift) / duration**2
+    return SwingPoint(pos, vel, acc)
+
+
+@dataclass
+class TrotGait:
+    """The schedule, the commanded motion and the footholds (module docstring).
+
+    Args:
+        base0: trunk position at the start (3,) [m].
+        feet0: foot positions at the start (4, 3) [m]; their x-y offsets from the trunk
+            are the nominal footholds under the hips.
+        velocity: commanded ``(vx, vy)`` in the trunk's heading frame [m/s] and yaw rate
+            [rad/s].
+        phase_time: length of one trot phase (stance = swing time) [s].
+        swing_height: apex of the swing bump [m].
+        start_time: four feet down before the first lift-off [s].
+        ramp_time: the commanded velocity ramps from 0 over this time after the start [s].
+        capture_gain: multiplies ``sqrt(z0 / g)`` in the foothold correction [-].
+        height_map: ground height at (x, y) [m] (flat 0 if None).
+
+    Raises:
+        ScenarioError: a non-positive phase time or a negative swing height.
+    """
+
+    base0: np.ndarray
+    feet0: np.ndarray
+    velocity: tuple[float, float, float]
+    phase_time: float = 0.15
+    swing_height: float = 0.06
+    start_time: float = 0.2
+    ramp_time: float = 0.5
+    capture_gain: float = 1.0
+    height_map: Callable[[float, float], float] | None = None
+
+    def __post_init__(self) -> None:
+        if not (self.phase_time > 0 and self.swing_height >= 0 and self.ramp_time >= 0):
+            raise ScenarioError("phase_time must be > 0, swing_height and ramp_time >= 0")
+        self.base0 = np.asarray(self.base0, dtype=float)
+        self.feet0 = np.asarray(self.feet0, dtype=float)
+        self.hips = self.feet0[:, :2] - self.base0[:2]  # nominal footholds, trunk frame (yaw 0)
+        self.foot_z = float(np.mean(self.feet0[:, 2]) - self._ground(*self.base0[:2]))
+        self.z0 = float(self.base0[2] - np.mean(self.feet0[:, 2]))
+        self.k_capture = self.capture_gain * math.sqrt(self.z0 / 9.81)
+        self.lift = self.feet0.copy()  # every foot's lift-off point (set at lift-off)
+        self.feet = self.feet0.copy()  # the current footholds (stance) or targets (swing)
+        self._last_stance = np.ones(4, dtype=bool)
+
+    def __call__(self, t: float) -> BodyFootReference:
+        """The commanded trunk and the feet as last planned (no re-planning)."""
+        return self.reference(t, self.stance(t), np.zeros((4, 3)), np.zeros((4, 3)))
+
+    def _ground(self, x: float, y: float) -> float:
+        return 0.0 if self.height_map is None else float(self.height_map(x, y))
+
+    # -- schedule ------------------------------------------------------------------
+    def stance(self, t: float) -> np.ndarray:
+        """(4,) stance flags at time ``t`` [s]."""
+        if t < self.start_time:
+            return np.ones(4, dtype=bool)
+        k = int(math.floor((t - self.start_time) / self.phase_time + 1e-9))
+        return PAIRS[k % 2].copy()
+
+    def phase(self, t: float) -> float:
+        """Fraction of the current trot phase elapsed (0 before the start)."""
+        if t < self.start_time:
+            return 0.0
+        x = (t - self.start_time) / self.phase_time + 1e-9
+        return x - math.floor(x)
+
+    def touchdown_time(self, t: float) -> float:
+        """When the feet swinging at ``t`` land (the end of the current phase) [s]."""
+        k = math.floor((max(t, self.start_time) - self.start_time) / self.phase_time + 1e-9)
+        return self.start_time + (k + 1) * self.phase_time
+
+    # -- commanded motion -------------------------------------------------------------
+    def command(self, t: float) -> np.ndarray:
+        """``(vx, vy, yaw rate)`` commanded at ``t`` (heading frame) after the ramp."""
+        if t <= self.start_time:
+            return np.zeros(3)
+        r = 1.0 if self.ramp_time == 0 else min((t - self.start_time) / self.ramp_time, 1.0)
+        return r * np.asarray(self.velocity, dtype=float)
+
+    def pose(self, t: float) -> tuple[np.ndarray, float]:
+        """Commanded trunk ``(x, y)`` [m] and yaw [rad] at ``t``, integrated in closed form."""
+        vx, vy, wz = self.velocity
+        t0, T = self.start_time, self.ramp_time
+        if t <= t0:
+            return self.base0[:2].copy(), 0.0
+        # the yaw ramps (quadratic), then grows linearly; x-y integrated numerically
+        n = max(2, int(math.ceil((t - t0) / 0.005)))
+        ts = np.linspace(t0, t, n + 1)
+        r = np.minimum((ts - t0) / T, 1.0) if T > 0 else np.ones_like(ts)
+        yaw = np.where(ts - t0 < T, 0.5 * wz * (ts - t0) ** 2 / max(T, 1e-12),
+                       wz * (ts - t0 - 0.5 * T))  # fmt: skip
+        c, s = np.cos(yaw), np.sin(yaw)
+        vxw, vyw = r * (c * vx - s * vy), r * (s * vx + c * vy)
+        dt = ts[1] - ts[0]
+        xy = self.base0[:2] + dt * np.array([np.sum(vxw[1:] + vxw[:-1]), np.sum(vyw[1:] + vyw[:-1])]) / 2
+        return xy, float(yaw[-1])
+
+    # -- footholds and swings ------------------------------------------------------------
+    def foothold(self, i: int, t: float, t_td: float, base_xy: np.ndarray, yaw: float,
+                 v_xy: np.ndarray) -> np.ndarray:  # fmt: skip
+        """Raibert's foothold with the capture-point correction for foot ``i`` landing at
+        ``t_td`` as planned at ``t`` (module docstring), on the ground."""
+        cmd = self.command(t)
+        dt = t_td - t
+        yaw_td = yaw + cmd[2] * dt
+        v_des = rot_z2(yaw) @ cmd[:2]
+        hip = rot_z2(yaw_td) @ self.hips[i]
+        hip_td = base_xy + v_des * dt + hip
+        v_hip = v_xy + cmd[2] * np.array([-hip[1], hip[0]])
+        xy = hip_td + v_hip * self.phase_time / 2 + self.k_capture * (v_xy - v_des)
+        return np.array([xy[0], xy[1], self._ground(xy[0], xy[1]) + self.foot_z])
+
+    def step(self, t: float, feet_now: np.ndarray, base_xy: np.ndarray, yaw: float,
+             v_xy: np.ndarray) -> BodyFootReference:  # fmt: skip
+        """The tick's plan: lift-off points recorded, swing targets re-planned from the
+        measured trunk (x-y [m], yaw [rad], x-y velocity [m/s]), stance feet held."""
+        stance = self.stance(t)
+        lifted = self._last_stance & ~stance
+        landed = ~self._last_stance & stance
+        self.lift[lifted] = feet_now[lifted]
+        self.feet[landed] = feet_now[landed]
+        self._last_stance = stance
+        vel, acc = np.zeros((4, 3)), np.zeros((4, 3))
+        tau, t_td = self.phase(t), self.touchdown_time(t)
+        for i in np.flatnonzero(~stance):
+            target = self.foothold(int(i), t, t_td, base_xy, yaw, v_xy)
+            sp = swing_point(self.lift[i], target, self.swing_height, tau, self.phase_time)
+            self.feet[i], vel[i], acc[i] = sp
+        return self.reference(t, stance, vel, acc)
+
+    def reference(self, t: float, stance: np.ndarray, vel: np.ndarray,
+                  acc: np.ndarray) -> BodyFootReference:  # fmt: skip
+        """The commanded trunk pose and velocity at ``t`` with the current feet."""
+        xy, yaw_ref = self.pose(t)
+        cmd = self.command(t)
+        base = np.array([xy[0], xy[1], self._ground(xy[0], xy[1]) + self.foot_z + self.z0])
+        v3 = np.array([*(rot_z2(yaw_ref) @ cmd[:2]), 0.0])
+        return BodyFootReference(base, v3, np.array([0.0, 0.0, yaw_ref]),
+                                 np.array([0.0, 0.0, cmd[2]]), self.feet.copy(), vel, acc,
+                                 stance)  # fmt: skip
