@@ -46,7 +46,7 @@ from sims.scenario import Command, LogRow, Physics
 from sims.skidsteer_plant import ground_height
 from workbench.errors import ScenarioError
 
-MPC_Q = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
+MPC_Q = np.array([10.0, 10.0, 1.0, 5.0, 5.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
 """Diagonal of the MPC's state weight ``Q`` (roll, pitch, yaw, p, omega, v)."""
 
 
@@ -60,6 +60,8 @@ class TrotGains:
         mpc_every: MPC re-solve period in control ticks.
         force_weight: MPC ``R`` [1/N^2].
         fz_max: largest normal force per foot [N] as a multiple of the robot's weight.
+        pos_clip: largest distance of the MPC's position reference from the measured
+            CoM [m] (the commanded path pulls the robot back after a lag or a push).
         w_track: whole-body weight of the force tracking ``w_f`` [1/N^2].
         w_com, kp_com, kd_com: CoM task weight, stiffness [1/s^2], damping [1/s].
         w_ori, kp_ori, kd_ori: trunk orientation task.
@@ -72,8 +74,9 @@ class TrotGains:
     mpc_every: int = 30
     force_weight: float = 1e-4
     fz_max: float = 1.5
-    w_track: float = 1e-2
-    w_com: float = 1.0
+    pos_clip: float = 0.05
+    w_track: float = 1.0
+    w_com: float = 0.1
     kp_com: float = 50.0
     kd_com: float = 10.0
     w_ori: float = 1.0
@@ -139,6 +142,8 @@ class TrotController:
         self._x0 = np.zeros(NX)
         self._t_plan = 0.0
         self._tick = 0
+        self._tick0 = round(gait.start_time / period)
+        self._contacts = np.ones((g.horizon, 4), dtype=bool)  # the plan's schedule
         self._targets = self.wb.contact_targets.reshape(4, 3)
         self._zero = np.zeros(model.nv - 6)
         self.f_ref = np.zeros((4, 3))
@@ -172,6 +177,11 @@ class TrotController:
         c, s = np.cos(yaw), np.sin(yaw)
         x_ref[:, 2] = yaw
         vx, vy = c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]
+        # the commanded path's CoM, at most ``pos_clip`` from the measured one
+        c0, s0 = math.cos(yaw_plan), math.sin(yaw_plan)
+        off = self.com_offset
+        com_plan = xy_plan + np.array([c0 * off[0] - s0 * off[1], s0 * off[0] + c0 * off[1]])
+        err = np.clip(com_plan - x0[3:5], -self.g.pos_clip, self.g.pos_clip)
         x_ref[:, 3] = x0[3] + np.cumsum(vx) * dt
         x_ref[:, 4] = x0[4] + np.cumsum(vy) * dt
         x_ref[:, 5] = self.ref.base_pos[2] + self.com_offset[2]
@@ -195,7 +205,8 @@ class TrotController:
                 else:
                     world[j, i] = feet[i] if stance[i] else gait.feet[i]
                     t_td = -1.0
-        rel = world - x_ref[:, None, 3:6]
+        rel = world - x_ref[:, None, 3:6]  # lever arms about the CoM moving as commanded
+        x_ref[:, 3:5] += err
         fields = self.mpc.update(x0, x_ref, contacts, rel)
         b = self.mpc_backend
         if not self._mpc_ready:
@@ -209,6 +220,7 @@ class TrotController:
             self.mpc_failures += 1
             return
         self.plan = self.mpc.plan(sol.x)
+        self._contacts[:] = contacts
         self._x0[:] = x0
         self._t_plan = t
 
@@ -239,12 +251,15 @@ class TrotController:
         ref = self.ref = gait.step(t, feet, q[:2], float(x[2]), x[9:11])
         stance = ref.stance
         self.mpc_time = 0.0
-        if self._tick % g.mpc_every == 0:
+        if (self._tick - self._tick0) % g.mpc_every == 0:  # MPC steps on the phases' bounds
             self._solve_mpc(t, x, feet, stance)
         self._tick += 1
         xs, _, k = self._plan_at(t)
         f = self.f_ref
-        f[:] = 0.0 if self.plan is None else self.plan.forces[k]
+        if self.plan is not None:  # a foot the plan's step has in swing: its next step's
+            nxt = min(k + 1, g.horizon - 1)
+            f[:] = np.where(self._contacts[k][:, None], self.plan.forces[k],
+                            self.plan.forces[nxt])  # fmt: skip
         if self.plan is None:  # before the first plan: the weight shared by the stance feet
             f[:, 2] = self.mass * 9.81 / max(int(stance.sum()), 1)
         f[~stance] = 0.0
@@ -397,6 +412,8 @@ class QuadrupedTrot(QuadrupedScenario):
         row["yaw_rate"] = float(data.qvel[5])  # world z angular velocity of the free joint
         row["command"] = self.gait.command(data.time)
         row["mpc_time"] = self.ctl.mpc_time
+        row["f_mpc"] = self.ctl.f_ref.reshape(-1)
+        row["f_wbc"] = self._out.forces.reshape(-1)
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:

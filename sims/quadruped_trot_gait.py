@@ -160,7 +160,8 @@ class TrotGait:
         c, s = np.cos(yaw), np.sin(yaw)
         vxw, vyw = r * (c * vx - s * vy), r * (s * vx + c * vy)
         dt = ts[1] - ts[0]
-        xy = self.base0[:2] + dt * np.array([np.sum(vxw[1:] + vxw[:-1]), np.sum(vyw[1:] + vyw[:-1])]) / 2
+        trap = np.array([np.sum(vxw[1:] + vxw[:-1]), np.sum(vyw[1:] + vyw[:-1])])
+        xy = self.base0[:2] + 0.5 * dt * trap
         return xy, float(yaw[-1])
 
     # -- footholds and swings ------------------------------------------------------------
