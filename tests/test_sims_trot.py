@@ -1,0 +1,79 @@
+"""The trot of issue 19: schedule, footholds, swings; solo12 trots 3 s in closed loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import sims
+from sims.quadruped_trot_gait import PAIRS, TrotGait, swing_point
+from workbench.errors import ScenarioError, SolverNotFound
+
+BASE = np.array([0.0, 0.0, 0.24])
+FEET = np.array([[0.19, 0.15, 0.016], [0.19, -0.15, 0.016], [-0.19, 0.15, 0.016],
+                 [-0.19, -0.15, 0.016]])  # fmt: skip
+
+
+def gait(**kw: float) -> TrotGait:
+    return TrotGait(BASE, FEET, (0.5, 0.0, 0.0), **kw)  # type: ignore[arg-type]
+
+
+def test_schedule_alternates_diagonal_pairs() -> None:
+    g = gait(phase_time=0.15, start_time=0.21)
+    assert g.stance(0.1).all()
+    assert np.array_equal(g.stance(0.21), PAIRS[0]) and np.array_equal(PAIRS[0], [1, 0, 0, 1])
+    assert np.array_equal(g.stance(0.36), PAIRS[1])
+    assert np.array_equal(g.stance(0.51), PAIRS[0])
+    assert g.touchdown_time(0.40) == pytest.approx(0.51)
+    assert g.phase(0.285) == pytest.approx(0.5)
+
+
+def test_foothold_is_raibert_with_the_capture_point() -> None:
+    g = gait(phase_time=0.15, start_time=0.0, ramp_time=0.0, capture_gain=1.0)
+    v = np.array([0.4, 0.1])
+    p = g.foothold(0, 0.05, 0.15, np.zeros(2), 0.0, v)
+    k = math.sqrt(g.z0 / 9.81)
+    hip = FEET[0, :2] + np.array([0.5, 0.0]) * 0.10  # the trunk moves on at v_des
+    expected = hip + v * 0.15 / 2 + k * (v - np.array([0.5, 0.0]))
+    assert p[:2] == pytest.approx(expected, abs=1e-12)
+    assert p[2] == pytest.approx(FEET[0, 2])
+
+
+def test_swing_starts_ends_and_clears() -> None:
+    a, b = np.array([0.0, 0.0, 0.016]), np.array([0.1, 0.02, 0.036])
+    start, end = swing_point(a, b, 0.06, 0.0, 0.15), swing_point(a, b, 0.06, 1.0, 0.15)
+    mid = swing_point(a, b, 0.06, 0.5, 0.15)
+    assert start.pos == pytest.approx(a) and end.pos == pytest.approx(b)
+    assert np.abs(start.vel).max() == 0.0 and np.abs(end.vel).max() == 0.0
+    assert mid.pos[2] == pytest.approx(0.5 * (a[2] + b[2]) + 0.06)
+    h = 1e-6  # velocity is the derivative of the position
+    d = (swing_point(a, b, 0.06, 0.3 + h, 0.15).pos - swing_point(a, b, 0.06, 0.3 - h, 0.15).pos)
+    assert swing_point(a, b, 0.06, 0.3, 0.15).vel == pytest.approx(d / (2 * h) / 0.15, rel=1e-6)
+
+
+def test_trot_refuses_bad_options() -> None:
+    with pytest.raises(ScenarioError, match="unknown push direction 'up'"):
+        sims.scenario_class("quadruped-trot")(push_direction="up")
+    with pytest.raises(SolverNotFound):
+        sims.scenario_class("quadruped-trot")(mpc_backend="nope")
+    with pytest.raises(ScenarioError, match="phase_time must be > 0"):
+        gait(phase_time=0.0)
+
+
+@pytest.mark.parametrize(("seed", "offset"), [(0, (0.001, 0.0, 0.001)), (1, (0.0, -0.001, -0.001))])
+def test_solo12_trots_at_half_a_metre_per_second(seed: int, offset: tuple[float, ...]) -> None:
+    """3 s at 0.5 m/s: no fall, cycle-mean velocity within 0.03 m/s rms (measured 0.007),
+    MuJoCo's contact forces inside the plant's pyramid, every MPC and whole-body QP solved."""
+    res = sims.run("quadruped-trot", duration=3.0, seed=seed, start_offset=offset)
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0.0
+    assert m["rms_velocity_error"] < 0.03
+    assert 0.47 < m["mean_speed"] < 0.53
+    assert m["pyramid_violations"] == 0.0 and m["max_tangent_ratio"] < 0.45
+    assert m["mpc_failures"] == 0.0 and m["fallbacks"] == 0.0
+    stance = res.log.columns["stance"]
+    assert np.array_equal(stance[500], [1.0, 0.0, 0.0, 1.0]) or np.array_equal(
+        stance[500], [0.0, 1.0, 1.0, 0.0]
+    )
