@@ -30,12 +30,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
 import solvers
 from formulations.convex_mpc import NX, ConvexMpc, MpcPlan
-from formulations.wbc import ComTask, FrameTask, PointContact, PostureTask, TorqueLimits, WholeBodyQP
+from formulations.wbc import (
+    ComTask,
+    FrameTask,
+    PointContact,
+    PostureTask,
+    TorqueLimits,
+    WholeBodyQP,
+)
 from robots import Robot
 from sims.metrics import rms
 from sims.quadruped import PUSH_DIRECTIONS, QuadrupedParams, QuadrupedScenario
@@ -363,9 +371,9 @@ class QuadrupedTrot(QuadrupedScenario):
         qpos = physics.data.qpos
         qpos[0] += dx
         qpos[1] += dy
-        half = 0.5 * dyaw
-        w, z = qpos[3], qpos[6]
-        qpos[3], qpos[6] = w * math.cos(half) - z * math.sin(half), z * math.cos(half) + w * math.sin(half)
+        turn = np.array([math.cos(0.5 * dyaw), 0.0, 0.0, math.sin(0.5 * dyaw)])
+        mujoco.mju_mulQuat(qpos[3:7], turn, qpos[3:7].copy())
+        mujoco.mj_forward(physics.model, physics.data)
         return physics
 
     def make_controller(self) -> TrotController:
@@ -405,7 +413,7 @@ class QuadrupedTrot(QuadrupedScenario):
         """The family's row plus trunk velocity, command, MPC solve time."""
         row = dict(super().after_step(physics, random_state, command))
         data = physics.data
-        yaw = float(row["base_rpy"][2])
+        yaw = float(np.asarray(row["base_rpy"])[2])
         c, s = math.cos(yaw), math.sin(yaw)
         vw = data.qvel[:2]
         row["v_heading"] = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
@@ -430,7 +438,8 @@ class QuadrupedTrot(QuadrupedScenario):
         t = columns["t"]
         n = max(1, int(round(2 * p.phase_time / self.control_period)))
         kernel = np.ones(n) / n
-        v = np.column_stack([np.convolve(columns["v_heading"][:, j], kernel, "valid") for j in range(2)])
+        vh = columns["v_heading"]
+        v = np.column_stack([np.convolve(vh[:, j], kernel, "valid") for j in range(2)])
         wz = np.convolve(columns["yaw_rate"], kernel, "valid")
         cmd = columns["command"][n - 1 :]
         steady = t[n - 1 :] >= self.gait.start_time + self.gait.ramp_time + 2 * p.phase_time

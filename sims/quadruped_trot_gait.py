@@ -109,6 +109,7 @@ class TrotGait:
         self.lift = self.feet0.copy()  # every foot's lift-off point (set at lift-off)
         self.feet = self.feet0.copy()  # the current footholds (stance) or targets (swing)
         self._last_stance = np.ones(4, dtype=bool)
+        self._pose = (self.start_time, self.base0[:2].copy())  # (t, x-y) of the last pose()
 
     def __call__(self, t: float) -> BodyFootReference:
         """The commanded trunk and the feet as last planned (no re-planning)."""
@@ -145,24 +146,31 @@ class TrotGait:
         r = 1.0 if self.ramp_time == 0 else min((t - self.start_time) / self.ramp_time, 1.0)
         return r * np.asarray(self.velocity, dtype=float)
 
+    def _yaw(self, tau: np.ndarray) -> np.ndarray:
+        """Commanded yaw [rad] ``tau`` after the start: quadratic over the ramp, then linear."""
+        wz, T = self.velocity[2], self.ramp_time
+        return np.where(tau < T, 0.5 * wz * tau**2 / max(T, 1e-12), wz * (tau - 0.5 * T))
+
     def pose(self, t: float) -> tuple[np.ndarray, float]:
-        """Commanded trunk ``(x, y)`` [m] and yaw [rad] at ``t``, integrated in closed form."""
-        vx, vy, wz = self.velocity
+        """Commanded trunk ``(x, y)`` [m] and yaw [rad] at ``t``: the yaw in closed form, x-y
+        by the trapezoidal rule (steps <= 5 ms) on from the last call's time."""
+        vx, vy, _ = self.velocity
         t0, T = self.start_time, self.ramp_time
         if t <= t0:
             return self.base0[:2].copy(), 0.0
-        # the yaw ramps (quadratic), then grows linearly; x-y integrated numerically
-        n = max(2, int(math.ceil((t - t0) / 0.005)))
-        ts = np.linspace(t0, t, n + 1)
-        r = np.minimum((ts - t0) / T, 1.0) if T > 0 else np.ones_like(ts)
-        yaw = np.where(ts - t0 < T, 0.5 * wz * (ts - t0) ** 2 / max(T, 1e-12),
-                       wz * (ts - t0 - 0.5 * T))  # fmt: skip
+        if t < self._pose[0]:
+            self._pose = (t0, self.base0[:2].copy())
+        ta, xy = self._pose
+        n = max(1, int(math.ceil((t - ta) / 0.005)))
+        tau = np.linspace(ta, t, n + 1) - t0
+        r = np.minimum(tau / T, 1.0) if T > 0 else np.ones_like(tau)
+        yaw = self._yaw(tau)
         c, s = np.cos(yaw), np.sin(yaw)
         vxw, vyw = r * (c * vx - s * vy), r * (s * vx + c * vy)
-        dt = ts[1] - ts[0]
-        trap = np.array([np.sum(vxw[1:] + vxw[:-1]), np.sum(vyw[1:] + vyw[:-1])])
-        xy = self.base0[:2] + 0.5 * dt * trap
-        return xy, float(yaw[-1])
+        h = (t - ta) / n
+        xy = xy + 0.5 * h * np.array([np.sum(vxw[1:] + vxw[:-1]), np.sum(vyw[1:] + vyw[:-1])])
+        self._pose = (t, xy)
+        return xy.copy(), float(yaw[-1])
 
     # -- footholds and swings ------------------------------------------------------------
     def foothold(self, i: int, t: float, t_td: float, base_xy: np.ndarray, yaw: float,

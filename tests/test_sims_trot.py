@@ -73,7 +73,18 @@ def test_solo12_trots_at_half_a_metre_per_second(seed: int, offset: tuple[float,
     assert 0.47 < m["mean_speed"] < 0.53
     assert m["pyramid_violations"] == 0.0 and m["max_tangent_ratio"] < 0.45
     assert m["mpc_failures"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["slip_ticks"] < 300  # measured 136-154 of 3000 ticks (touch-downs)
     stance = res.log.columns["stance"]
     assert np.array_equal(stance[500], [1.0, 0.0, 0.0, 1.0]) or np.array_equal(
         stance[500], [0.0, 1.0, 1.0, 0.0]
     )
+
+
+def test_commanded_pose_integrates_the_turn() -> None:
+    """Half a circle at 0.5 m/s and 0.5 rad/s (no ramp): radius 1 m, yaw pi."""
+    g = TrotGait(BASE, FEET, (0.5, 0.0, 0.5), start_time=0.0, ramp_time=0.0)
+    g.pose(1.0)  # the integration goes on from the last call
+    xy, yaw = g.pose(math.pi / 0.5)
+    assert yaw == pytest.approx(math.pi)
+    assert xy == pytest.approx([0.0, 2.0], abs=1e-5)
+    assert g.pose(0.5)[0] == pytest.approx([math.sin(0.25) * 1.0, 1.0 - math.cos(0.25)], abs=1e-6)
