@@ -26,6 +26,7 @@ solve times.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -156,6 +157,7 @@ class TrotController:
         self._zero = np.zeros(model.nv - 6)
         self.f_ref = np.zeros((4, 3))
         self.mpc_time = 0.0  # the last MPC solve's time [s], 0 on ticks without one
+        self.mpc_tick = 0.0  # the MPC's whole work that tick (references, update, solve) [s]
         self.mpc_failures = 0
         self.ref: BodyFootReference = gait(0.0)
 
@@ -259,8 +261,11 @@ class TrotController:
         ref = self.ref = gait.step(t, feet, q[:2], float(x[2]), x[9:11])
         stance = ref.stance
         self.mpc_time = 0.0
+        self.mpc_tick = 0.0
         if (self._tick - self._tick0) % g.mpc_every == 0:  # MPC steps on the phases' bounds
+            t0 = time.perf_counter()
             self._solve_mpc(t, x, feet, stance)
+            self.mpc_tick = time.perf_counter() - t0
         self._tick += 1
         xs, _, k = self._plan_at(t)
         f = self.f_ref
@@ -420,6 +425,7 @@ class QuadrupedTrot(QuadrupedScenario):
         row["yaw_rate"] = float(data.qvel[5])  # world z angular velocity of the free joint
         row["command"] = self.gait.command(data.time)
         row["mpc_time"] = self.ctl.mpc_time
+        row["mpc_tick"] = self.ctl.mpc_tick
         row["f_mpc"] = self.ctl.f_ref.reshape(-1)
         row["f_wbc"] = self._out.forces.reshape(-1)
         return row
@@ -430,7 +436,10 @@ class QuadrupedTrot(QuadrupedScenario):
         ``rms_velocity_error`` [m/s]: RMS over the ticks after the ramp of the heading-frame
         x-y velocity's error, the velocity averaged over one gait cycle (two phases; the
         trot's within-cycle oscillation is not an error); ``rms_yaw_rate_error`` [rad/s]
-        likewise; ``max_tangent_ratio``: the largest ``max(|f_tx|, |f_ty|) / f_n`` of a
+        likewise; ``mpc_solve_median`` / ``mpc_solve_max`` [s] the MPC backend's solve,
+        ``mpc_tick_median`` [s] the MPC's whole work on its ticks (schedule, footholds,
+        ``ConvexMpc.update``, solve); ``max_tangent_ratio``: the largest
+        ``max(|f_tx|, |f_ty|) / f_n`` of a
         loaded stance foot's MuJoCo contact force.
         """
         out = super().metrics(columns)
@@ -454,6 +463,8 @@ class QuadrupedTrot(QuadrupedScenario):
         mpc = columns["mpc_time"][columns["mpc_time"] > 0]
         out["mpc_solve_median"] = float(np.median(mpc)) if mpc.size else math.nan
         out["mpc_solve_max"] = float(np.max(mpc)) if mpc.size else math.nan
+        work = columns["mpc_tick"][columns["mpc_tick"] > 0]
+        out["mpc_tick_median"] = float(np.median(work)) if work.size else math.nan
         out["wbc_solve_median"] = float(np.nanmedian(columns["solve_time"]))
         out["mpc_failures"] = float(self.ctl.mpc_failures)
         return out
