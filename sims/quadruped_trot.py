@@ -318,7 +318,8 @@ class TrotParams(QuadrupedParams):
         phase_time: stance (= swing) time of a diagonal pair [s].
         swing_height: swing apex [m].
         capture_gain: the foothold's capture-point gain as a multiple of sqrt(z0/g) [-].
-        mpc_backend: the MPC's QP backend (dense: condensed shape; sparse: sparse shape).
+        mpc_backend: the MPC's QP backend (dense: condensed shape; sparse: sparse shape);
+            empty: the whole-body QP's backend (so ``compare --backends`` swaps both).
         horizon: MPC steps.
         mpc_dt: MPC step [s].
         mpc_every: MPC re-solve period [control ticks].
@@ -329,14 +330,13 @@ class TrotParams(QuadrupedParams):
         start_offset: start pose offset (x [m], y [m], yaw [rad]) of the plant.
     """
 
-    payload: float = 0.0
     speed: float = 0.5
     lateral_speed: float = 0.0
     yaw_rate: float = 0.0
     phase_time: float = 0.15
     swing_height: float = 0.06
     capture_gain: float = 1.0
-    mpc_backend: str = "daqp"
+    mpc_backend: str = ""
     horizon: int = 10
     mpc_dt: float = 0.03
     mpc_every: int = 30
@@ -367,7 +367,8 @@ class QuadrupedTrot(QuadrupedScenario):
         if p.push_direction not in PUSH_DIRECTIONS:
             raise ScenarioError(f"unknown push direction {p.push_direction!r}; valid: "
                                 f"{', '.join(PUSH_DIRECTIONS)}")  # fmt: skip
-        solvers.get_backend(p.mpc_backend)  # SolverNotFound before any work
+        self.mpc_backend = p.mpc_backend or self.backend
+        solvers.get_backend(self.mpc_backend)  # SolverNotFound before any work
 
     def build_physics(self, random_state: np.random.Generator) -> Physics:
         """The quadruped plant, moved by ``start_offset``."""
@@ -390,7 +391,7 @@ class QuadrupedTrot(QuadrupedScenario):
             height_map=lambda x, y: ground_height(self.physics, x, y),
         )
         gains = TrotGains(horizon=p.horizon, mpc_dt=p.mpc_dt, mpc_every=p.mpc_every)
-        return TrotController(self.robot, self.gait, self.backend, p.mpc_backend,
+        return TrotController(self.robot, self.gait, self.backend, self.mpc_backend,
                               self.settings, p.mu * p.friction_margin, self.control_period,
                               gains)  # fmt: skip
 
