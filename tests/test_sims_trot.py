@@ -88,3 +88,12 @@ def test_commanded_pose_integrates_the_turn() -> None:
     assert yaw == pytest.approx(math.pi)
     assert xy == pytest.approx([0.0, 2.0], abs=1e-5)
     assert g.pose(0.5)[0] == pytest.approx([math.sin(0.25) * 1.0, 1.0 - math.cos(0.25)], abs=1e-6)
+
+
+def test_solo12_trot_survives_a_lateral_push() -> None:
+    """1 N s sideways at 1.2 s while trotting (2 N s survived, 3 N s falls, measured)."""
+    res = sims.run("quadruped-trot", duration=2.5, impulse=1.0, push_time=1.2)
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["pyramid_violations"] == 0.0
+    assert 0.45 < m["mean_speed"] < 0.55
