@@ -102,6 +102,7 @@ class TrotGait:
             raise ScenarioError("phase_time must be > 0, swing_height and ramp_time >= 0")
         self.base0 = np.asarray(self.base0, dtype=float)
         self.feet0 = np.asarray(self.feet0, dtype=float)
+        self._velocity = np.asarray(self.velocity, dtype=float)
         self.hips = self.feet0[:, :2] - self.base0[:2]  # nominal footholds, trunk frame (yaw 0)
         self.foot_z = float(np.mean(self.feet0[:, 2]) - self._ground(*self.base0[:2]))
         self.z0 = float(self.base0[2] - np.mean(self.feet0[:, 2]))
@@ -109,7 +110,7 @@ class TrotGait:
         self.lift = self.feet0.copy()  # every foot's lift-off point (set at lift-off)
         self.feet = self.feet0.copy()  # the current footholds (stance) or targets (swing)
         self._last_stance = np.ones(4, dtype=bool)
-        self._pose = (self.start_time, self.base0[:2].copy())  # (t, x-y) of the last pose()
+        self._pose = (self.start_time, float(self.base0[0]), float(self.base0[1]))  # last pose()
 
     def __call__(self, t: float) -> BodyFootReference:
         """The commanded trunk and the feet as last planned (no re-planning)."""
@@ -144,33 +145,40 @@ class TrotGait:
         if t <= self.start_time:
             return np.zeros(3)
         r = 1.0 if self.ramp_time == 0 else min((t - self.start_time) / self.ramp_time, 1.0)
-        return r * np.asarray(self.velocity, dtype=float)
+        return r * self._velocity
 
-    def _yaw(self, tau: np.ndarray) -> np.ndarray:
+    def _yaw(self, tau: float) -> float:
         """Commanded yaw [rad] ``tau`` after the start: quadratic over the ramp, then linear."""
         wz, T = self.velocity[2], self.ramp_time
-        return np.where(tau < T, 0.5 * wz * tau**2 / max(T, 1e-12), wz * (tau - 0.5 * T))
+        return 0.5 * wz * tau * tau / T if tau < T else wz * (tau - 0.5 * T)
+
+    def _world_velocity(self, tau: float) -> tuple[float, float]:
+        """Commanded x-y velocity in the world [m/s] ``tau`` after the start."""
+        vx, vy, _ = self.velocity
+        r = min(tau / self.ramp_time, 1.0) if self.ramp_time > 0 else 1.0
+        yaw = self._yaw(tau)
+        c, s = math.cos(yaw), math.sin(yaw)
+        return r * (c * vx - s * vy), r * (s * vx + c * vy)
 
     def pose(self, t: float) -> tuple[np.ndarray, float]:
         """Commanded trunk ``(x, y)`` [m] and yaw [rad] at ``t``: the yaw in closed form, x-y
         by the trapezoidal rule (steps <= 5 ms) on from the last call's time."""
-        vx, vy, _ = self.velocity
-        t0, T = self.start_time, self.ramp_time
+        t0 = self.start_time
         if t <= t0:
             return self.base0[:2].copy(), 0.0
         if t < self._pose[0]:
-            self._pose = (t0, self.base0[:2].copy())
-        ta, xy = self._pose
+            self._pose = (t0, float(self.base0[0]), float(self.base0[1]))
+        ta, x, y = self._pose
         n = max(1, int(math.ceil((t - ta) / 0.005)))
-        tau = np.linspace(ta, t, n + 1) - t0
-        r = np.minimum(tau / T, 1.0) if T > 0 else np.ones_like(tau)
-        yaw = self._yaw(tau)
-        c, s = np.cos(yaw), np.sin(yaw)
-        vxw, vyw = r * (c * vx - s * vy), r * (s * vx + c * vy)
         h = (t - ta) / n
-        xy = xy + 0.5 * h * np.array([np.sum(vxw[1:] + vxw[:-1]), np.sum(vyw[1:] + vyw[:-1])])
-        self._pose = (t, xy)
-        return xy.copy(), float(yaw[-1])
+        va = self._world_velocity(ta - t0)
+        for k in range(1, n + 1):
+            vb = self._world_velocity(ta + k * h - t0)
+            x += 0.5 * h * (va[0] + vb[0])
+            y += 0.5 * h * (va[1] + vb[1])
+            va = vb
+        self._pose = (t, x, y)
+        return np.array([x, y]), self._yaw(t - t0)
 
     # -- footholds and swings ------------------------------------------------------------
     def foothold(self, i: int, t: float, t_td: float, base_xy: np.ndarray, yaw: float,
@@ -179,13 +187,18 @@ class TrotGait:
         ``t_td`` as planned at ``t`` (module docstring), on the ground."""
         cmd = self.command(t)
         dt = t_td - t
+        c, s = math.cos(yaw), math.sin(yaw)
+        vdx, vdy = c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]
         yaw_td = yaw + cmd[2] * dt
-        v_des = rot_z2(yaw) @ cmd[:2]
-        hip = rot_z2(yaw_td) @ self.hips[i]
-        hip_td = base_xy + v_des * dt + hip
-        v_hip = v_xy + cmd[2] * np.array([-hip[1], hip[0]])
-        xy = hip_td + v_hip * self.phase_time / 2 + self.k_capture * (v_xy - v_des)
-        return np.array([xy[0], xy[1], self._ground(xy[0], xy[1]) + self.foot_z])
+        c, s = math.cos(yaw_td), math.sin(yaw_td)
+        hx0, hy0 = self.hips[i]
+        hx, hy = c * hx0 - s * hy0, s * hx0 + c * hy0
+        half, k = 0.5 * self.phase_time, self.k_capture
+        x = (base_xy[0] + vdx * dt + hx + (v_xy[0] - cmd[2] * hy) * half
+             + k * (v_xy[0] - vdx))  # fmt: skip
+        y = (base_xy[1] + vdy * dt + hy + (v_xy[1] + cmd[2] * hx) * half
+             + k * (v_xy[1] - vdy))  # fmt: skip
+        return np.array([x, y, self._ground(x, y) + self.foot_z])
 
     def step(self, t: float, feet_now: np.ndarray, base_xy: np.ndarray, yaw: float,
              v_xy: np.ndarray) -> BodyFootReference:  # fmt: skip
