@@ -188,20 +188,33 @@ class ConvexMpc(Formulation):
     # -- model -----------------------------------------------------------------
     def discretise(self, psi: float, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A_d, B_d, d_d)`` of one step about yaw ``psi`` [rad], feet (n, 3) [m] from the CoM."""
-        nu = self.nu
-        Rz = rot_z(psi)
-        inv_iw = Rz @ self._inv_inertia @ Rz.T
-        Ac = np.zeros((NX, NX))
-        Ac[0:3, 6:9] = Rz.T
-        Ac[3:6, 9:12] = np.eye(3)
-        Bc = np.zeros((NX, nu))
-        for i in range(self.n_feet):
-            Bc[6:9, 3 * i : 3 * i + 3] = inv_iw @ skew(feet[i])
-            Bc[9:12, 3 * i : 3 * i + 3] = np.eye(3) / self.mass
+        A, B, d = self._discretise(np.array([psi], dtype=float), np.asarray(feet, float)[None])
+        return A[0], B[0], d[0]
+
+    def _discretise(self, psi: np.ndarray, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                       np.ndarray]:  # fmt: skip
+        """:meth:`discretise` for every step at once: ``psi`` (K,), ``feet`` (K, n, 3)."""
+        K, n, h = psi.shape[0], self.n_feet, self.dt
+        c, s = np.cos(psi), np.sin(psi)
+        Rz = np.zeros((K, 3, 3))
+        Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+        inv_iw = Rz @ self._inv_inertia @ Rz.transpose(0, 2, 1)
+        Ac = np.zeros((K, NX, NX))
+        Ac[:, 0:3, 6:9] = Rz.transpose(0, 2, 1)
+        Ac[:, 3:6, 9:12] = np.eye(3)
+        sk = np.zeros((K, n, 3, 3))  # [r]x of every foot
+        x, y, z = feet[..., 0], feet[..., 1], feet[..., 2]
+        sk[..., 0, 1], sk[..., 0, 2], sk[..., 1, 0] = -z, y, z
+        sk[..., 1, 2], sk[..., 2, 0], sk[..., 2, 1] = -x, -y, x
+        Bc = np.zeros((K, NX, self.nu))
+        Bc[:, 6:9] = np.einsum("kab,knbc->kanc", inv_iw, sk).reshape(K, 3, 3 * n)
+        Bc[:, 9:12] = np.tile(np.eye(3) / self.mass, (1, n))
         dc = np.zeros(NX)
         dc[11] = -self.gravity
-        h = self.dt
-        return np.eye(NX) + Ac * h, Bc * h + Ac @ Bc * (h * h / 2), dc * h + Ac @ dc * (h * h / 2)
+        A = np.eye(NX) + Ac * h
+        B = Bc * h + (Ac @ Bc) * (h * h / 2)
+        d = dc * h + (Ac @ dc) * (h * h / 2)
+        return A, B, d
 
     def rollout(self, x0: np.ndarray, forces: np.ndarray) -> np.ndarray:
         """States ``x_1 .. x_N`` of the last :meth:`update`'s model under ``forces`` (N, 3n)."""
@@ -250,8 +263,7 @@ class ConvexMpc(Formulation):
         feet = array("feet", feet, (N, n, 3))
         self.x0[:] = x0
         self.x_ref[:] = x_ref
-        for k in range(N):
-            self.A[k], self.B[k], self.d[k] = self.discretise(float(x_ref[k, 2]), feet[k])
+        self.A[:], self.B[:], self.d[:] = self._discretise(x_ref[:, 2], feet)
         changed = self._condensed() if self.shape == "condensed" else self._sparse()
         if not np.array_equal(contacts, self._contacts):
             self._contacts[:] = contacts
