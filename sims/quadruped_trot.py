@@ -155,6 +155,7 @@ class TrotController:
         self._contacts = np.ones((g.horizon, 4), dtype=bool)  # the plan's schedule
         self._targets = self.wb.contact_targets.reshape(4, 3)
         self._zero = np.zeros(model.nv - 6)
+        self._q0_joints = robot.q0[7:].copy()  # the joint error's reference in the log
         self.f_ref = np.zeros((4, 3))
         self.mpc_time = 0.0  # the last MPC solve's time [s], 0 on ticks without one
         self.mpc_tick = 0.0  # the MPC's whole work that tick (references, update, solve) [s]
@@ -253,10 +254,8 @@ class TrotController:
         wb.dynamics(q, v)
         data = wb.data
         feet = np.empty((4, 3))
-        feet_v = np.empty((4, 3))
         for i, fid in enumerate(self.fids):
             feet[i] = pin.updateFramePlacement(model, data, fid).translation
-            feet_v[i] = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
         x, R = self._state(q, v)
         ref = self.ref = gait.step(t, feet, q[:2], float(x[2]), x[9:11])
         stance = ref.stance
@@ -276,15 +275,20 @@ class TrotController:
         if self.plan is None:  # before the first plan: the weight shared by the stance feet
             f[:, 2] = self.mass * 9.81 / max(int(stance.sum()), 1)
         f[~stance] = 0.0
-        acc = f.sum(axis=0) / self.mass - np.array([0.0, 0.0, 9.81])
-        self.com_task.set_reference(xs[3:6], xs[9:12], acc)
+        com = self.com_task  # (the plan's numbers are finite: written without re-checks)
+        com.reference[:], com.velocity[:] = xs[3:6], xs[9:12]
+        np.divide(f.sum(axis=0), self.mass, out=com.acceleration)
+        com.acceleration[2] -= 9.81
         self.ori_task.rotation_ref[...] = pin.rpy.rpyToMatrix(*xs[0:3])
         self.ori_task.velocity[:] = R.T @ xs[6:9]
+        lwa = pin.LOCAL_WORLD_ALIGNED
         for i in range(4):
-            self._targets[i] = 0.0 if stance[i] else (
-                ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - feet[i])
-                + g.kd_swing * (ref.feet_vel[i] - feet_v[i])
-            )  # fmt: skip
+            if stance[i]:
+                self._targets[i] = 0.0
+                continue
+            vel = pin.getFrameVelocity(model, data, self.fids[i], lwa).linear
+            self._targets[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - feet[i])
+                                + g.kd_swing * (ref.feet_vel[i] - vel))  # fmt: skip
         wb.set_active(stance)
         fields = wb.assemble()
         fields["q"][wb.if_] -= g.w_track * f.reshape(-1)
@@ -298,7 +302,7 @@ class TrotController:
         cmd = wb.command(sol.x)
         tau = np.clip(cmd.tau, -self.limits, self.limits)
         return ControlOutput(tau, cmd.tau, self._zero, self._zero, np.array(cmd.forces),
-                             self.robot.q0[7:].copy(), True, sol.status.value,
+                             self._q0_joints, True, sol.status.value,
                              max(sol.iterations, 0), sol.solve_time, False,
                              sol.primal_residual, sol.dual_residual)  # fmt: skip
 
