@@ -175,7 +175,8 @@ class TrotController:
         return x, R
 
     # -- the MPC -----------------------------------------------------------------------
-    def _solve_mpc(self, t: float, x0: np.ndarray, feet: np.ndarray, stance: np.ndarray) -> None:
+    def _solve_mpc(self, t: float, x0: np.ndarray, feet: np.ndarray, stance: np.ndarray,
+                   base_xy: np.ndarray) -> None:  # fmt: skip
         """Schedule, reference and feet over the horizon; solve; keep the plan."""
         gait, N, dt = self.gait, self.g.horizon, self.g.mpc_dt
         ts = t + dt * (np.arange(N) + 0.5)  # the middle of each step
@@ -210,8 +211,7 @@ class TrotController:
                 if contacts[j, i]:
                     if t_td < 0:
                         t_td = gait.touchdown_time(float(ts[j]) - dt)
-                        p = gait.foothold(i, t, max(t_td, t), x0[3:5] - self.com_offset[:2],
-                                          float(x0[2]), v_xy)  # fmt: skip
+                        p = gait.foothold(i, t, max(t_td, t), base_xy, float(x0[2]), v_xy)
                     world[j, i] = p
                 else:
                     world[j, i] = feet[i] if stance[i] else gait.feet[i]
@@ -235,17 +235,17 @@ class TrotController:
         self._x0[:] = x0
         self._t_plan = t
 
-    def _plan_at(self, t: float) -> tuple[np.ndarray, np.ndarray, int]:
-        """The MPC plan's state at ``t`` (linear between its steps) and step index."""
+    def _plan_at(self, t: float, x: np.ndarray) -> tuple[np.ndarray, int]:
+        """The MPC plan's state at ``t`` (linear between its steps; the measured ``x``
+        before the first plan) and its step index."""
         plan = self.plan
         if plan is None:
-            return self._x0, self._x0, 0
-        dt = self.g.mpc_dt
-        s = (t - self._t_plan) / dt
+            return x, 0
+        s = (t - self._t_plan) / self.g.mpc_dt
         k = min(int(s), self.g.horizon - 1)
-        a = s - k
+        a = min(s - k, 1.0)  # held at the horizon's end after failed re-solves
         prev = self._x0 if k == 0 else plan.states[k - 1]
-        return prev + a * (plan.states[k] - prev), plan.states[k], k
+        return prev + a * (plan.states[k] - prev), k
 
     # -- the tick ------------------------------------------------------------------------
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> ControlOutput:
@@ -263,10 +263,10 @@ class TrotController:
         self.mpc_tick = 0.0
         if (self._tick - self._tick0) % g.mpc_every == 0:  # MPC steps on the phases' bounds
             t0 = time.perf_counter()
-            self._solve_mpc(t, x, feet, stance)
+            self._solve_mpc(t, x, feet, stance, q[:2])
             self.mpc_tick = time.perf_counter() - t0
         self._tick += 1
-        xs, _, k = self._plan_at(t)
+        xs, k = self._plan_at(t, x)
         f = self.f_ref
         if self.plan is not None:  # a foot the plan's step has in swing: its next step's
             nxt = min(k + 1, g.horizon - 1)
