@@ -371,6 +371,10 @@ class QuadrupedTrot(QuadrupedScenario):
         if p.push_direction not in PUSH_DIRECTIONS:
             raise ScenarioError(f"unknown push direction {p.push_direction!r}; valid: "
                                 f"{', '.join(PUSH_DIRECTIONS)}")  # fmt: skip
+        if not (p.mpc_every >= 1 and p.horizon >= 1 and p.mpc_dt > 0 and p.push_duration > 0
+                and p.impulse >= 0):  # fmt: skip
+            raise ScenarioError("mpc_every and horizon must be >= 1, mpc_dt and push_duration "
+                                "> 0, impulse >= 0")  # fmt: skip
         self.mpc_backend = p.mpc_backend or self.backend
         solvers.get_backend(self.mpc_backend)  # SolverNotFound before any work
 

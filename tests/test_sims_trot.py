@@ -58,6 +58,8 @@ def test_trot_refuses_bad_options() -> None:
         sims.scenario_class("quadruped-trot")(push_direction="up")
     with pytest.raises(SolverNotFound):
         sims.scenario_class("quadruped-trot")(mpc_backend="nope")
+    with pytest.raises(ScenarioError, match="mpc_every and horizon must be >= 1"):
+        sims.scenario_class("quadruped-trot")(mpc_every=0)
     with pytest.raises(ScenarioError, match="phase_time must be > 0"):
         gait(phase_time=0.0)
 
