@@ -98,3 +98,20 @@ def test_replay_refuses_what_it_cannot_replay(tmp_path: Path) -> None:
     np.savez(tmp_path / "other.npz", a=np.zeros(2))
     with pytest.raises(WorkbenchError, match="is not a recorded QP sequence"):
         replay(tmp_path, backends=["daqp"])
+
+
+def test_the_trots_mpc_sequence_replays_to_its_plan(builtin: Path, tmp_path: Path) -> None:
+    (mpc,) = [s for s in sequences(builtin) if s.name.startswith("quadruped-trot")
+              and s.x.shape[1] == 120]  # fmt: skip  # 10 steps x 4 feet x 3 forces, condensed
+    assert mpc.backend == "daqp" and len(mpc.problems) == 16 and all(mpc.found)  # 33 Hz
+    assert all(set(c) == {"P", "q", "lb", "ub"} for c in mpc.changed[1:])
+    first = {tuple(p.ub.reshape(10, 4, 3)[0, :, 2] > 0) for p in mpc.problems}
+    assert first == {(True,) * 4, (True, False, False, True), (False, True, True, False)}
+    seq_dir = tmp_path / "mpc"
+    seq_dir.mkdir()
+    name = f"{mpc.name}.npz"
+    (seq_dir / name).write_bytes((builtin / name).read_bytes())
+    report = replay(seq_dir, backends=["daqp", "proxqp_sparse"], settings="high")
+    for s in report.summaries:
+        assert s.found == s.ticks == 16, s
+        assert s.x_error_max < (1e-9 if s.backend == "daqp" else 1e-5), s  # forces up to 16 N

@@ -433,8 +433,10 @@ BUILTIN_RUNS = (
     ("quadruped-stand", None, 0.1),
     ("humanoid-walk", None, 0.1),
     ("lwr-ward-avoid", None, 1.0),
+    ("quadruped-trot", None, 0.5),
 )
-"""The built-in recorded set: scenario, controller, duration [s] (daqp in the loop)."""
+"""The built-in recorded set: scenario, controller, duration [s] (daqp in the loop; the
+trot's 0.5 s hold its whole-body QP and 16 condensed convex-MPC QPs over the first lift-offs)."""
 
 
 def record_builtin(out: Path | str, backend: str = "daqp") -> list[Path]:
