@@ -105,7 +105,7 @@ def test_the_trots_mpc_sequence_replays_to_its_plan(builtin: Path, tmp_path: Pat
               and s.x.shape[1] == 120]  # fmt: skip  # 10 steps x 4 feet x 3 forces, condensed
     assert mpc.backend == "daqp" and len(mpc.problems) == 16 and all(mpc.found)  # 33 Hz
     assert all(set(c) == {"P", "q", "lb", "ub"} for c in mpc.changed[1:])
-    first = {tuple(p.ub.reshape(10, 4, 3)[0, :, 2] > 0) for p in mpc.problems}
+    first = {tuple(np.asarray(p.ub).reshape(10, 4, 3)[0, :, 2] > 0) for p in mpc.problems}
     assert first == {(True,) * 4, (True, False, False, True), (False, True, True, False)}
     seq_dir = tmp_path / "mpc"
     seq_dir.mkdir()
