@@ -73,7 +73,7 @@ def cases(ticks: int) -> list[Case]:
     feet = [FEET + rng.normal(scale=0.005, size=FEET.shape) for _ in range(n)]
     fdes = [np.array([80.0, 0.0, 15.0]) + rng.normal(scale=[20.0, 0.0, 5.0]) for _ in range(n)]
     normal = [np.array([250.0, 300.0, 260.0, 310.0]) + rng.normal(scale=10.0, size=4)
-              for _ in range(n)]  # fmt: skip
+              for _ in range(n)]
     model = cart_table(zc=0.8, g=9.81, T=0.005)
     N = 160
     steps = np.where((np.arange(N + n) // 80) % 2 == 0, 0.05, -0.05)
@@ -102,7 +102,7 @@ def cases(ticks: int) -> list[Case]:
              lambda k: (fdes[k], normal[k]), allocation_values),
         Case("ZMP QP (160 steps)", lambda: PreviewZmpQP(model, N, Qe=1.0, R=1e-6), zmp,
              zmp_values),
-    ]  # fmt: skip
+    ]
 
 
 def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], np.ndarray], Any]:
@@ -165,7 +165,7 @@ def torque_limited(ticks: int, backend: str) -> tuple[float, float, float, float
     tau = np.full(12, 8.0)
     feet = [FEET + rng.normal(scale=0.005, size=FEET.shape) for _ in range(ticks + 40)]
     w = [np.array([20.0, -10.0, 150.0, 2.0, -3.0, 1.0]) + rng.normal(size=6)
-         for _ in range(ticks + 40)]  # fmt: skip
+         for _ in range(ticks + 40)]
     fp = FrictionPyramid(4, 0.6, 5.0, 150.0, torque_limits=(-tau, tau))
     fp.update(w[0], feet[0], T)
     hb = solvers.get_backend(backend, settings="mid", check_psd=False)
@@ -197,7 +197,7 @@ def velocity_ik(ticks: int) -> tuple[float, float, float]:
     rng = np.random.default_rng(1)
     ik = VelocityIK(7, 1e-2, np.full(7, 0.5))
     seq = [{k: v.copy() for k, v in ik.update(rng.standard_normal((6, 7)),
-            2.0 * rng.standard_normal(6)).items()} for _ in range(200)]  # fmt: skip
+            2.0 * rng.standard_normal(6)).items()} for _ in range(200)]
     b: Any = solvers.get_backend("daqp", settings="mid")  # as a user writes it: PSD check on
     b.setup(ik.problem)
     up = median_us(lambda k: b.update(**seq[k % 200]), ticks)
@@ -224,7 +224,7 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     print(describe(("daqp", "osqp")))
     print(f"{'problem':26s} {'backend':7s} {'matrix':>8s} {'cvxpy':>8s} {'ratio':>6s} "
-          f"{'cvxpy-own':>10s} {'compile':>9s} {'QP (n, m)':>12s} {'max |dx|':>10s}")  # fmt: skip
+          f"{'cvxpy-own':>10s} {'compile':>9s} {'QP (n, m)':>12s} {'max |dx|':>10s}")
     for case in cases(args.ticks):
         for backend in ("daqp", "osqp"):
             hand, f = hand_tick(case, backend)
@@ -237,18 +237,18 @@ def main() -> None:
             m = sum(0 if M is None else M.shape[0] for M in (p.G, p.A))
             print(f"{case.name:26s} {backend:7s} {t_hand:8.1f} {t_cvx:8.1f} "
                   f"{t_cvx / t_hand:6.2f} {t_own:10.0f} {compile_s * 1e3:7.0f}ms "
-                  f"{str((p.P.shape[0], m)):>12s} {diff:10.1e}")  # fmt: skip
+                  f"{str((p.P.shape[0], m)):>12s} {diff:10.1e}")
     for backend in ("daqp", "osqp"):
         t_hand, t_cvx, compile_s, diff = torque_limited(args.ticks, backend)
         print(f"{'force QP + torque limits*':26s} {backend:7s} {t_hand:8.1f} {t_cvx:8.1f} "
               f"{t_cvx / t_hand:6.2f} {'':>10s} {compile_s * 1e3:7.0f}ms {'':>12s} "
-              f"{diff:10.1e}")  # fmt: skip
+              f"{diff:10.1e}")
     print("* written only in cvxpy (formulations.examples.torque_limited_forces); the cvxpy tick "
-          "includes computing W = wrench_map(feet)")  # fmt: skip
+          "includes computing W = wrench_map(feet)")
     up, solve, native = velocity_ik(args.ticks * 5)
     print(f"VelocityIK (7 var), daqp: Backend.update {up:.1f} us + Backend.solve {solve:.1f} us "
           f"= {up + solve:.1f} us; native daqp.solve {native:.1f} us; "
-          f"ratio {(up + solve) / native:.2f}")  # fmt: skip
+          f"ratio {(up + solve) / native:.2f}")
 
 
 if __name__ == "__main__":

@@ -88,7 +88,7 @@ def run(
             step(sol.x)
     med = lambda t: float(np.median(t) * 1e6)  # noqa: E731
     return Timing(med(t_form), med(t_solver), med(t_total), float(np.percentile(t_total, 95) * 1e6),
-                  found / ticks)  # fmt: skip
+                  found / ticks)
 
 
 def bench_force(ticks: int) -> Timing:

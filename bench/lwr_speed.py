@@ -36,7 +36,7 @@ def main() -> None:
             walls.append(m["wall_time"])
             reached.append(m["reached"])
         print(f"{name:16s} {duration:8.1f} {np.median(walls):9.2f} {np.median(rts):10.1f} "
-              f"{np.mean(reached):8.2f}")  # fmt: skip
+              f"{np.mean(reached):8.2f}")
 
 
 if __name__ == "__main__":

@@ -27,15 +27,15 @@ def main() -> None:
     parser.add_argument("--controller", default="continuous")
     args = parser.parse_args()
     res = sims.run("quadruped-crawl", controller=args.controller, backend=args.backend,
-                   duration=args.duration, robot=args.robot)  # fmt: skip
+                   duration=args.duration, robot=args.robot)
     m = res.metrics
     print(describe((args.backend,)))
     print(f"quadruped-crawl {args.robot} [{args.controller}, {args.backend}]: status {res.status}")
     print(f"  real-time factor   {m['realtime_factor']:.2f} (target >= {TARGET_REALTIME})")
     print(f"  tick median / p95  {m['compute_time_median'] * 1e6:.0f} / "
-          f"{m['compute_time_p95'] * 1e6:.0f} us")  # fmt: skip
+          f"{m['compute_time_p95'] * 1e6:.0f} us")
     print(f"  QP median / p95    {m['solve_time_median'] * 1e6:.0f} / "
-          f"{m['solve_time_p95'] * 1e6:.0f} us")  # fmt: skip
+          f"{m['solve_time_p95'] * 1e6:.0f} us")
     print(f"  missed 1 ms ticks  {m['deadline_misses']:.0f} of {m['simulated_time'] * 1e3:.0f}")
 
 

@@ -42,7 +42,7 @@ def main() -> None:
     backends = args.backends.split(",")
     print(describe(tuple(backends)), f"load {os.getloadavg()[0]:.2f}")
     print(f"{'controller':10s} {'backend':9s} {'sim [s]':>8s} {'wall [s]':>9s} {'rt factor':>10s} "
-          f"{'QP med [us]':>12s} {'QP p95 [us]':>12s} {'tick med [us]':>14s}")  # fmt: skip
+          f"{'QP med [us]':>12s} {'QP p95 [us]':>12s} {'tick med [us]':>14s}")
     rows = []
     for controller in args.controllers.split(","):
         # C1 solves no QP: one backend is enough.
@@ -60,7 +60,7 @@ def main() -> None:
                   f"{med['simulated_time']:8.1f} {med['wall_time']:9.2f} "
                   f"{med['realtime_factor']:10.1f} {med['solve_time_median'] * 1e6:12.1f} "
                   f"{med['solve_time_p95'] * 1e6:12.1f} "
-                  f"{med['compute_time_median'] * 1e6:14.1f}")  # fmt: skip
+                  f"{med['compute_time_median'] * 1e6:14.1f}")
     if args.out is not None:
         with args.out.open("w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=FIELDS)

@@ -185,7 +185,7 @@ def native_proxqp(first: qpsolvers.Problem, seq: list[dict]) -> Callable[[int], 
     s.settings.verbose = False
     lin = np.full(mi, -np.inf)
     s.init(first.P, first.q, first.A, first.b, first.G, lin, first.h,
-           **({"l_box": first.lb, "u_box": first.ub} if box else {}))  # fmt: skip
+           **({"l_box": first.lb, "u_box": first.ub} if box else {}))
     s.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
     names = {
         "P": "H",
@@ -224,7 +224,7 @@ def workbench(name: str, first: qpsolvers.Problem, seq: list[dict]) -> Callable[
 def stateless(name: str, first: qpsolvers.Problem, seq: list[dict]) -> Callable[[int], object]:
     cur = copy_problem(first)
     opts = {"osqp": OSQP_SETTINGS,
-            "proxqp": {"eps_abs": 1e-7, "eps_rel": 0.0}}.get(name, {})  # fmt: skip
+            "proxqp": {"eps_abs": 1e-7, "eps_rel": 0.0}}.get(name, {})
 
     def tick(k: int) -> object:
         apply(cur, seq[k])
@@ -242,7 +242,7 @@ def main() -> None:
     ticks = parser.parse_args().ticks
     print(describe(tuple(NATIVE)))
     print(f"{'problem':22s} {'backend':8s} {'native':>8s} {'workbench':>10s} {'qpsolvers':>10s} "
-          f"{'wb/native':>10s} {'wb/qpsolv':>10s} {'found':>6s}")  # fmt: skip
+          f"{'wb/native':>10s} {'wb/qpsolv':>10s} {'found':>6s}")
     for label, make in (
         ("force QP (n=12)", force_sequence),
         ("solo12 whole-body", wholebody_sequence),

@@ -76,7 +76,7 @@ def report(name: str, make: Callable[[int], Executor], duration: float) -> None:
     one, run1 = timed(make(1), duration)
     two, run2 = timed(make(2), duration)
     print(f"{name}: 16 runs of {duration:g} s: 1 worker {one:.2f} s, 2 workers {two:.2f} s, "
-          f"speed-up {one / two:.2f}x (one run: {run1:.2f} s, {run2:.2f} s)")  # fmt: skip
+          f"speed-up {one / two:.2f}x (one run: {run1:.2f} s, {run2:.2f} s)")
 
 
 if __name__ == "__main__":

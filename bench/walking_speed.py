@@ -28,7 +28,7 @@ from workbench.machine import describe
 
 FIELDS = ("robot", "planner", "contacts", "backend", "status", "simulated_time", "wall_time",
           "realtime_factor", "compute_time_median", "compute_time_p95", "rms_zmp_error_x",
-          "rms_zmp_error_y", "fell")  # fmt: skip
+          "rms_zmp_error_y", "fell")
 
 
 def main() -> None:
@@ -54,11 +54,11 @@ def main() -> None:
                              duration=args.duration, robot=robot, n_steps=args.n_steps,
                              contacts=contacts)
                     for _ in range(max(args.repeat, 1))
-                ]  # fmt: skip
+                ]
                 res = max(runs, key=lambda r: r.metrics.get("realtime_factor", 0.0))
                 m = res.metrics
                 row = {"robot": robot, "planner": planner, "contacts": contacts,
-                       "backend": args.backend, "status": res.status}  # fmt: skip
+                       "backend": args.backend, "status": res.status}
                 row.update({k: f"{m.get(k, float('nan')):.4g}" for k in FIELDS[5:]})
                 out.writerow(row)
                 sys.stdout.flush()

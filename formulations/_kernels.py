@@ -277,12 +277,12 @@ def wbid_layout(nv: int, nc: int) -> tuple[int, ...]:
     ne = 6 + nf
     ng = 2 * (nv - 6) + 4 * nc
     sizes = (nx * nx, ne * nx, ne, ng * nx, ng, nx, nx, 0, nv, nf, nv * nv, nc * 6 * nv,
-             nf, nv)  # fmt: skip
+             nf, nv)
     out = [0]
     for size in sizes:
         out.append(out[-1] + size)
     return (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9],
-            out[10], out[11], out[12], out[13], out[14])  # fmt: skip
+            out[10], out[11], out[12], out[13], out[14])
 
 
 @numba.njit(cache=True)
@@ -516,7 +516,7 @@ def clf_update(
 def wb_task_cost(
     J: np.ndarray, w: np.ndarray, drift: np.ndarray, e: np.ndarray, rate: np.ndarray,
     v_ref: np.ndarray, a_ref: np.ndarray, kp: float, kd: float, P: np.ndarray, q: np.ndarray,
-) -> None:  # fmt: skip
+) -> None:
     """One task's ``P += J' W J``, ``q += J' W (drift - a*)`` with the PD law
     ``a* = a_ref - kp e - kd (rate - v_ref)``, over ``J``'s nonzero columns (a leg's
     frame moves a third of a humanoid's joints)."""
@@ -548,7 +548,7 @@ def wb_task_cost(
 def wb_posture_cost(
     w: np.ndarray, e: np.ndarray, rate: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray,
     kp: float, kd: float, offset: int, P: np.ndarray, q: np.ndarray,
-) -> None:  # fmt: skip
+) -> None:
     """A task with ``J = [0 I]`` from column ``offset`` and no drift: ``W`` on P's
     diagonal, ``-W a*`` in q (``a*`` as in :func:`wb_task_cost`)."""
     for i in range(w.shape[0]):
@@ -627,7 +627,7 @@ def wb_dynamics(
 
 @numba.njit(cache=True)
 def wb_torques(Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, x: np.ndarray,
-               tau: np.ndarray) -> None:  # fmt: skip
+               tau: np.ndarray) -> None:
     """Reduced formulation: ``tau = M_a dv + h_a - J_a' f`` from ``x = (dv, f, ...)``."""
     nv, nf = Msym.shape[0], Jc.shape[0]
     for r in range(nv - 6):

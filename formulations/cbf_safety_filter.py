@@ -120,7 +120,7 @@ class CbfSafetyFilter(Formulation):
         return self._problem
 
     def barriers(self, position: np.ndarray, circles: np.ndarray, segments: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """``h_i`` [m] and their gradients (m, 2) at a position."""
         clear = self.robot_radius + self.margin
         pts = np.vstack([circles[:, :2], closest_on_segments(position, segments)])

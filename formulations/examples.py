@@ -103,6 +103,6 @@ def torque_limited_forces(
     fx, fy, fz = f[0::3], f[1::3], f[2::3]
     cost = 0.5 * cp.sum_squares(W @ f - w_des) + 0.5 * 1e-6 * cp.sum_squares(f)
     constraints = [cp.abs(fx) <= mu * fz, cp.abs(fy) <= mu * fz, fz >= fz_min, fz <= fz_max,
-                   cp.abs(T @ f) <= tau_max]  # fmt: skip
+                   cp.abs(T @ f) <= tau_max]
     params = {"W": W, "w_des": w_des, "T": T}
     return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), f, params)

@@ -48,7 +48,7 @@ class ZmpPlan(NamedTuple):
         return ZmpPlan(
             self.t[idx], self.x_ref[idx], self.y_ref[idx], self.x_min[idx], self.x_max[idx],
             self.y_min[idx], self.y_max[idx], self.footsteps, self.single_support[idx],
-        )  # fmt: skip
+        )
 
 
 def footstep_plan(

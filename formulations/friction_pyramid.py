@@ -226,7 +226,7 @@ class FrictionPyramid(Formulation):
         status = _kernels.force_update(
             wrench, pos, have, self.weights, self.reg, self._wdes, self._W, self._SW, self._P,
             self._q,
-        )  # fmt: skip
+        )
         if status != _kernels.OK:  # a NaN or inf: raise the plain validation's error
             array("wrench", wrench, (6,))
             array("positions", pos, (n, 3))

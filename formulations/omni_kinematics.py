@@ -60,7 +60,7 @@ class OmniKinematics:
     """
 
     def __init__(self, positions: np.ndarray, wheel_radius: float = 0.05,
-                 hip_limit: float = np.pi / 2) -> None:  # fmt: skip
+                 hip_limit: float = np.pi / 2) -> None:
         self.positions = array("positions", positions, (None, 2)).copy()
         self.wheel_radius = positive("wheel_radius", wheel_radius)
         self.hip_limit = positive("hip_limit", hip_limit)

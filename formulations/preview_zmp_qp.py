@@ -156,13 +156,13 @@ class PreviewZmpQP(Formulation):
             type(x) is np.ndarray and x.dtype == f and type(p_ref) is np.ndarray
             and p_ref.dtype == f and type(p_min) is np.ndarray and p_min.dtype == f
             and type(p_max) is np.ndarray and p_max.dtype == f
-        ):  # fmt: skip
+        ):
             x, p_ref, p_min, p_max = self._validate(x, p_ref, p_min, p_max)
         u = float(u_prev)
         status = _kernels.zmp_update(
             x, u, p_ref, p_min, p_max, self._A, self._B, self._C, self._qscale, self._Z,
             self._RD0, self._row_scale, self._x0, self._ref, self._p_free, self._q, self._h,
-        )  # fmt: skip
+        )
         if status != _kernels.OK:
             self._validate(x, p_ref, p_min, p_max)  # raises the error
             raise AssertionError("zmp_update rejected inputs that the validation accepts")
@@ -197,7 +197,7 @@ class PreviewZmpQP(Formulation):
             "x0": self._x0, "u_prev": self._u_prev, "p_ref": self._ref,
             "p_min": self._p_free - self._h[N:] / self._row_scale,
             "p_max": self._h[:N] / self._row_scale + self._p_free,
-        }  # fmt: skip
+        }
 
     def cvxpy_form(self) -> CvxpyForm:
         """The same QP in cvxpy, written on the dynamics (14) as constraints (not condensed).

@@ -145,13 +145,13 @@ class RobustClfQP(Formulation):
             and e.dtype is f and type(e_dot) is _ND and e_dot.dtype is f and type(M) is _ND
             and M.dtype is f and type(Y) is _ND and Y.dtype is f and type(q) is _ND
             and q.dtype is f and type(qd) is _ND and qd.dtype is f
-        ):  # fmt: skip
+        ):
             tau_nominal, e, e_dot, M, Y = self._validate(tau_nominal, e, e_dot, M, Y)
             q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         status, V, free = _kernels.clf_update(
             tau_nominal, e, e_dot, M, Y, q, qd, self.Lambda, self.K_V, self.K0, self.rho,
             self.w, self.decay, self._r, self._q, self._G, self._h,
-        )  # fmt: skip
+        )
         if status != _kernels.OK:
             self._validate(tau_nominal, e, e_dot, M, Y)  # raises the error
             raise AssertionError("clf_update rejected inputs that the validation accepts")
@@ -161,7 +161,7 @@ class RobustClfQP(Formulation):
     def _validate(
         self, tau_nominal: np.ndarray, e: np.ndarray, e_dot: np.ndarray, M: np.ndarray,
         Y: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The inputs of :meth:`update` as float arrays; raises the error of the first bad one."""
         n = self.n
         tn = array("tau_nominal", tau_nominal, (n,))

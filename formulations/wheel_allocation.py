@@ -260,14 +260,14 @@ class WheelAllocation(Formulation):
             or (ff is None and feedforward is not None)
         ):
             fd, N, W, fy, ff = self._validate(F_des, normal_forces, weights, lateral_forces,
-                                              feedforward)  # fmt: skip
+                                              feedforward)
         status = _kernels.allocation_update(
             fd, N, W, self._fy_given if fy is None else fy, fy is not None,
             self._ff if ff is None else ff, ff is not None, self._x, self.tau_max, self.radius,
             self.mu, self.lift_threshold, self.polygon_sides, self._cos_half, self._normal,
             self._weights, self._fy_given, self._ff, self._P, self._lb, self._ub, self._b,
             self._h_k,
-        )  # fmt: skip
+        )
         if status < 0:
             self._validate(F_des, normal_forces, weights, lateral_forces, feedforward)
             raise ProblemError(
@@ -340,7 +340,7 @@ class WheelAllocation(Formulation):
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values after the last :meth:`update`, by name."""
         values = {"cost_weight": np.diag(self._P) / 2.0, "b": self._b, "lb": self._lb,
-                  "ub": self._ub}  # fmt: skip
+                  "ub": self._ub}
         if self._h is not None:
             values["h"] = self._h
         return values

@@ -314,7 +314,7 @@ class WholeBodyID(Formulation):
         status = _kernels.wbid_update(
             self._dM, self._dnle, stance, self._stance, self._bounds_set, self.torque_limits,
             self.w.com, self.fz_min, self.fz_max, self._work,
-        )  # fmt: skip
+        )
         if status < 0:
             raise RuntimeError(
                 "WholeBodyID's workspace or torque_limits no longer match the model "
@@ -323,7 +323,7 @@ class WholeBodyID(Formulation):
         self._bounds_set = True
         self.set_tasks(tasks)
         fields = {"P": self._P, "q": self._q, "G": self._G, "h": self._h, "A": self._A,
-                  "b": self._b}  # fmt: skip
+                  "b": self._b}
         if status & _kernels.STANCE_CHANGED:
             fields["lb"], fields["ub"] = self._lb, self._ub
         return fields
@@ -346,12 +346,12 @@ class WholeBodyID(Formulation):
             type(com) is _ND and com.dtype is _F64 and type(ori) is _ND and ori.dtype is _F64
             and type(post) is _ND and post.dtype is _F64 and type(swing) is _ND
             and swing.dtype is _F64
-        ):  # fmt: skip
+        ):
             com, ori, post, swing = _f64(com), _f64(ori), _f64(post), _f64(swing)
         status = _kernels.wbid_tasks(
             self._dJcom, self._dacom, com, ori, post, swing, w.com, w.orientation, w.posture,
             w.swing, self._q,
-        )  # fmt: skip
+        )
         if status != _kernels.OK:
             raise ProblemError(
                 f"task shapes com {com.shape}, orientation {ori.shape}, posture {post.shape}, "
@@ -389,7 +389,7 @@ class WholeBodyID(Formulation):
             "com_task": _f64(tasks.com), "orientation_task": _f64(tasks.orientation),
             "posture_task": _f64(tasks.posture),
             "swing_task": _f64(tasks.swing).reshape(-1),
-        }  # fmt: skip
+        }
         return values
 
     def cvxpy_form(self, tasks: Tasks) -> CvxpyForm:
@@ -430,7 +430,7 @@ class WholeBodyID(Formulation):
             if self._stance[i]:
                 cons += [si == 0, cp.abs(fi[0]) <= self.mu * fi[2],
                          cp.abs(fi[1]) <= self.mu * fi[2],
-                         fi[2] >= self.fz_min, fi[2] <= self.fz_max]  # fmt: skip
+                         fi[2] >= self.fz_min, fi[2] <= self.fz_max]
             else:
                 cons += [fi == 0]
         x = cp.hstack([vdot, f, s])

@@ -70,4 +70,4 @@ def run(
         controller=controller, backend=backend, settings=settings, duration=duration, **options
     )
     return run_scenario(scenario, seed=seed, out=out, plot=plot, video=video, progress=progress,
-                        log_format=log_format)  # fmt: skip
+                        log_format=log_format)

@@ -147,7 +147,7 @@ def compare(
         controller=controller, backend=b, settings=settings, duration=duration, seed=seed,
         out=None if folder is None else folder / b.replace(":", "_"), plot=plot, video=video,
         log_format=log_format, **options,
-    )) for b in backends]  # fmt: skip
+    )) for b in backends]
     results: dict[str, RunResult] = {}
     for b, res in zip(backends, (executor or _Serial()).map(_run, jobs), strict=True):
         failures = res.columns["qp_found"] if res.log.n else []

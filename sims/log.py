@@ -89,7 +89,7 @@ class Log:
             others = [f.name for f in table.schema if f.type != "double"]
             # floats byte-split before zstd: a 3 s crawl 1.2 MB instead of 1.8 (CSV 4.4)
             pq.write_table(table, path, compression="zstd", use_byte_stream_split=floats,
-                           use_dictionary=others)  # fmt: skip
+                           use_dictionary=others)
             return path
         path = folder / f"{stem}.csv"
         with path.open("w", newline="") as fh:

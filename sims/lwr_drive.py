@@ -50,7 +50,7 @@ class WheeledDrive:
     """
 
     def __init__(self, plant: LwrPlant, ss_gains: np.ndarray = K_TUNED,
-                 hysteresis: bool = False, accel: float | None = None) -> None:  # fmt: skip
+                 hysteresis: bool = False, accel: float | None = None) -> None:
         self.kinematics = OmniKinematics(wheel_positions(), WHEEL_RADIUS)
         self.low = LowLevel(plant, ss_gains)
         self.hysteresis = hysteresis

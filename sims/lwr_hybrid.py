@@ -119,7 +119,7 @@ class StepClimber:
     """
 
     def __init__(self, steps: Sequence[tuple[float, float]], period: float,
-                 gait: HybridGait = HybridGait()) -> None:  # fmt: skip
+                 gait: HybridGait = HybridGait()) -> None:
         self.steps = [(float(x), float(h)) for x, h in steps]
         self.period = period
         self.gait = gait
@@ -155,7 +155,7 @@ class StepClimber:
         elif phase == Phase.CARRY:
             # the trailing wheel: a front leg's driving wheel, a rear leg's omni wheel
             trail_x = hip + self._target[front][0] - (0.0 if front else BAR * np.cos(
-                self.gait.raise_tilt))  # fmt: skip
+                self.gait.raise_tilt))
             if trail_x >= face + g.over:
                 nxt = Phase.ROLL
                 self.step[front] += 1

@@ -106,17 +106,17 @@ class NonRigidJointController:
     """
 
     def __init__(self, gains: np.ndarray = K_TUNED, shape: tuple[int, ...] = (len(LEGS), 2)
-                 ) -> None:  # fmt: skip
+                 ) -> None:
         K = np.asarray(gains, dtype=float)
         if K.shape != (5,) or not np.isfinite(K).all() or K[4] <= 0:
             raise ScenarioError(f"state-space gains must be 5 finite numbers with K[4] > 0, "
-                                f"got {gains!r}")  # fmt: skip
+                                f"got {gains!r}")
         self.K = K
         self.x_a = np.zeros(shape)
         self._xa_max = XA_VOLTAGE / K[4]
 
     def __call__(self, ref: np.ndarray, th_rel: np.ndarray, w_rel: np.ndarray,
-                 th_abs: np.ndarray, w_abs: np.ndarray) -> np.ndarray:  # fmt: skip
+                 th_abs: np.ndarray, w_abs: np.ndarray) -> np.ndarray:
         """Voltages [V] (within +-12 V) for references [rad] and the states (4.5)-(4.8)."""
         K = self.K
         self.x_a = np.clip(self.x_a + (ref - th_abs), -self._xa_max, self._xa_max)

@@ -99,7 +99,7 @@ class PlanarPose(NamedTuple):
 
 def world_geom(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, size: list[float],
                pos: list[float], rgba: list[float],
-               kind: mujoco.mjtGeom = mujoco.mjtGeom.mjGEOM_BOX) -> mujoco.MjsGeom:  # fmt: skip
+               kind: mujoco.mjtGeom = mujoco.mjtGeom.mjGEOM_BOX) -> mujoco.MjsGeom:
     """Add a wall, obstacle or person geom that the robot's wheels and links collide with.
 
     Args:
@@ -122,7 +122,7 @@ def world_geom(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, size: list[
 
 
 def build(world: Callable[[mujoco.MjSpec], None] | None = None, fixed_base: bool = False,
-          base_height: float = 1.0, timestep: float = 0.001) -> Physics:  # fmt: skip
+          base_height: float = 1.0, timestep: float = 0.001) -> Physics:
     """Compile the lwr plant with Table 4.4 DC motors.
 
     Args:

@@ -57,7 +57,7 @@ def _draw_path(ax: plt.Axes, path: Sequence[Trajectory]) -> None:
 
 
 def tracking_figures(columns: Columns, path: Sequence[Trajectory], title: str,
-                     out: Path) -> list[Path]:  # fmt: skip
+                     out: Path) -> list[Path]:
     """Figs. 4.29 (position, heading) and 4.30 (errors) of one tracking run."""
     t = columns["t"]
     pose = columns["pose"]
@@ -66,7 +66,7 @@ def tracking_figures(columns: Columns, path: Sequence[Trajectory], title: str,
     ax[0].plot(pose[:, 0], pose[:, 1], "r", label="robot")
     ax[0].plot(pose[0, 0], pose[0, 1], "ro", label="start")
     ax[0].set(xlabel="x [m]", ylabel="y [m]", title=f"{title}: 2D position (Fig. 4.29)",
-              aspect="equal")  # fmt: skip
+              aspect="equal")
     ax[0].legend()
     ax[1].plot(t, pose[:, 2], "r", label=r"$\theta_r$")
     ax[1].plot(t, np.unwrap(pose[:, 2] + columns["e_theta"]), "b--", label="reference heading")
@@ -92,7 +92,7 @@ def tracking_figures(columns: Columns, path: Sequence[Trajectory], title: str,
 
 def ward_figure(columns: Columns, path: Sequence[Trajectory], walls: np.ndarray,
                 rooms: Mapping[str, tuple[float, float]], title: str, out: Path,
-                obstacles: Mapping[str, np.ndarray] | None = None) -> Path:  # fmt: skip
+                obstacles: Mapping[str, np.ndarray] | None = None) -> Path:
     """Fig. 4.35: the robot's path over the floor plan.
 
     Args:
@@ -132,7 +132,7 @@ def ward_figure(columns: Columns, path: Sequence[Trajectory], walls: np.ndarray,
 
 def climb_figure(columns: Columns, physics: Physics,
                  obstacles: Sequence[tuple[float, float]], path: Path,
-                 n_shots: int = 8) -> Path:  # fmt: skip
+                 n_shots: int = 8) -> Path:
     """Like Fig. 4.25: snapshots of the climb at timestamps ``t``, then x, roll and pitch.
 
     The snapshots replay the logged ``qpos`` in ``physics`` (MuJoCo's offscreen renderer,

@@ -71,6 +71,6 @@ def lwr_report(out: Path | str, backend: str = "daqp") -> list[Row]:
         rows.append(Row(exp, label, value, cache[key][metric]))
     lines = ["| experiment | quantity | thesis (002) | simulation |", "|---|---|---:|---:|"]
     lines += [f"| {r.experiment} | {r.quantity} | {r.thesis:g} | {r.simulation:.4g} |"
-              for r in rows]  # fmt: skip
+              for r in rows]
     (folder / "lwr_report.md").write_text("\n".join(lines) + "\n")
     return rows

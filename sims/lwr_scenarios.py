@@ -68,7 +68,7 @@ def set_planar_pose(physics: Physics, x: float, y: float, theta: float) -> None:
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, ref: float, t_step: float,
-                  band: float = 0.02) -> float:  # fmt: skip
+                  band: float = 0.02) -> float:
     """Time from ``t_step`` after which ``y`` stays within ``band * |ref|`` of ``ref`` [s].
 
     NaN if it never settles within the record.
@@ -121,7 +121,7 @@ class LwrJointStep(Scenario):
     key_metrics: ClassVar[tuple[str, ...]] = ("overshoot", "settling_time", "final_error")
     outcome: ClassVar[tuple[tuple[str, str], ...]] = (
         ("theta_abs", "joint angle [rad]"), ("voltage", "motor voltage [V]"),
-    )  # fmt: skip
+    )
     params: JointStepParams
 
     def build_physics(self, random_state: np.random.Generator) -> Physics:
@@ -143,7 +143,7 @@ class LwrJointStep(Scenario):
         return Command(self.low(physics))
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
-                   command: Command) -> LogRow:  # fmt: skip
+                   command: Command) -> LogRow:
         """Reference, absolute and relative angle of the joint, its voltage and x_a."""
         th_rel, _, th_abs, _ = self.plant.nonrigid_state(physics)
         return {
@@ -205,11 +205,11 @@ class LwrWheeled(Scenario):
     Params: ClassVar[type] = TrackingParams
     key_metrics: ClassVar[tuple[str, ...]] = (
         "reached", "time_to_target", "final_e_dist", "max_abs_dist"
-    )  # fmt: skip
+    )
     outcome: ClassVar[tuple[tuple[str, str], ...]] = (
         ("dist", "distance to the path [m]"), ("e_theta", "heading error [rad]"),
         ("e_dist", "distance to go [m]"),
-    )  # fmt: skip
+    )
     params: TrackingParams
 
     def world(self, spec: mujoco.MjSpec) -> None:  # noqa: B027 (optional hook)
@@ -223,7 +223,7 @@ class LwrWheeled(Scenario):
         """The state machine of Fig. 4.14 over :meth:`make_path`."""
         p = self.params
         return PathTracker(self.make_path(), MOTION_PERIOD,
-                           SpeedProfile(p.v_nom, p.v_final), tol=p.tol)  # fmt: skip
+                           SpeedProfile(p.v_nom, p.v_final), tol=p.tol)
 
     def build_physics(self, random_state: np.random.Generator) -> Physics:
         """The plant with this scenario's world."""
@@ -240,7 +240,7 @@ class LwrWheeled(Scenario):
         self._out: TrackerOutput | None = None
 
     def motion(self, physics: Physics, random_state: np.random.Generator,
-               out: TrackerOutput) -> BodyVelocity:  # fmt: skip
+               out: TrackerOutput) -> BodyVelocity:
         """The body velocity sent to the robot (default: the tracker's command)."""
         return out.command
 
@@ -254,7 +254,7 @@ class LwrWheeled(Scenario):
         return Command(self.drive(physics))
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
-                   command: Command) -> LogRow:  # fmt: skip
+                   command: Command) -> LogRow:
         """Pose, command, tracking errors, references and measured joint values."""
         pose = self.plant.pose(physics)
         err = self.tracker.path[self.tracker.segment].errors(pose)
@@ -302,7 +302,7 @@ class LwrWheeled(Scenario):
             "final_e_theta": float(wrap_angle(end.alpha - pose[-1, 2])),
             "mean_dist": float(np.mean(columns["dist"][window])) if window.any() else float("nan"),
             "mean_e_theta": (float(np.mean(columns["e_theta"][window])) if window.any()
-                             else float("nan")),  # fmt: skip
+                             else float("nan")),
             "max_abs_dist": float(np.max(np.abs(columns["dist"]))),
             "time_to_target": float(t[np.argmax(done)]) if done.any() else float("nan"),
             "reached": float(done.any()),
@@ -420,7 +420,7 @@ class LwrClimb(LwrWheeled):
         """The two obstacles across the robot's path."""
         for i, (x, h) in enumerate(self.obstacles):
             world_geom(spec, spec.worldbody, f"obstacle{i + 1}", [0.1, 0.2, h / 2],
-                       [x + 0.1, 0.0, h / 2], [0.8, 0.35, 0.2, 1.0])  # fmt: skip
+                       [x + 0.1, 0.0, h / 2], [0.8, 0.35, 0.2, 1.0])
 
     def make_path(self) -> Sequence[Trajectory]:
         """A straight line from the start over both obstacles to x = 3.6 m."""
@@ -430,17 +430,17 @@ class LwrClimb(LwrWheeled):
         """The plant with the obstacles (after checking ``mode``)."""
         if self.params.mode not in CLIMB_MODES:
             raise ScenarioError(f"unknown lwr-climb mode {self.params.mode!r}; valid modes: "
-                                f"{', '.join(CLIMB_MODES)}")  # fmt: skip
+                                f"{', '.join(CLIMB_MODES)}")
         return super().build_physics(random_state)
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
         """The wheeled start, plus the step climber in hybrid mode."""
         super().initialize_episode(physics, random_state)
         self.climber = (StepClimber(self.obstacles, MOTION_PERIOD)
-                        if self.params.mode == "hybrid" else None)  # fmt: skip
+                        if self.params.mode == "hybrid" else None)
 
     def motion(self, physics: Physics, random_state: np.random.Generator,
-               out: TrackerOutput) -> BodyVelocity:  # fmt: skip
+               out: TrackerOutput) -> BodyVelocity:
         """The tracker's command; in hybrid mode scaled to the climber's speed, legs posed.
 
         The whole body velocity is scaled, so that the wheels keep the directions of the
@@ -455,7 +455,7 @@ class LwrClimb(LwrWheeled):
         return BodyVelocity(*(scale * c for c in out.command))
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
-                   command: Command) -> LogRow:  # fmt: skip
+                   command: Command) -> LogRow:
         """The wheeled log plus roll and pitch [rad], joint references, ``qpos`` and the
         hybrid phases of the front and rear pair (:class:`sims.lwr_hybrid.Phase`)."""
         row = dict(super().after_step(physics, random_state, command))
@@ -466,7 +466,7 @@ class LwrClimb(LwrWheeled):
         row["qpos"] = physics.data.qpos.copy()
         c = self.climber
         row["phase"] = np.array([0.0, 0.0]) if c is None else np.array(
-            [float(c.phase[True]), float(c.phase[False])])  # fmt: skip
+            [float(c.phase[True]), float(c.phase[False])])
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
@@ -494,7 +494,7 @@ class LwrClimb(LwrWheeled):
             out[f"obstacle{k}_time"] = float(t[end]) if beyond.any() else float("nan")
             for name in ("roll", "pitch"):
                 out[f"obstacle{k}_max_{name}"] = (float(np.max(np.abs(columns[name][on])))
-                                                  if on.any() else 0.0)  # fmt: skip
+                                                  if on.any() else 0.0)
         out["obstacles_passed"] = float(sum(passed))
         out["first_obstacle_passed"] = float(passed[0])
         out["second_obstacle_passed"] = float(passed[1])

@@ -142,7 +142,7 @@ class Trajectory(ABC):
 
     @abstractmethod
     def law(self, v: float, err: TrackingErrors, d_dist: float, d_theta: float
-            ) -> BodyVelocity:  # fmt: skip
+            ) -> BodyVelocity:
         """The body velocity for forward speed ``v`` and the errors and their rates [1/s]."""
 
     @abstractmethod
@@ -167,7 +167,7 @@ class Line(Trajectory):
     """
 
     def __init__(self, start: Sequence[float], target: Sequence[float],
-                 gains: LineGains = LineGains()) -> None:  # fmt: skip
+                 gains: LineGains = LineGains()) -> None:
         self.start, self.target = _point("start", start), _point("target", target)
         d = self.target - self.start
         n = float(np.hypot(*d))
@@ -189,7 +189,7 @@ class Line(Trajectory):
         return TrackingErrors(e_dist, float(dist), e_theta, self.alpha)
 
     def law(self, v: float, err: TrackingErrors, d_dist: float, d_theta: float
-            ) -> BodyVelocity:  # fmt: skip
+            ) -> BodyVelocity:
         """(4.17)-(4.18)."""
         g = self.gains
         return BodyVelocity(v, g.k_vn * err.dist, g.k_omega * err.e_theta)
@@ -197,7 +197,7 @@ class Line(Trajectory):
     def passed(self, pose: PlanarPose) -> bool:
         """Beyond the perpendicular to the line through the target."""
         return float((pose.x - self.target[0]) * self.u[0]
-                     + (pose.y - self.target[1]) * self.u[1]) > 0.0  # fmt: skip
+                     + (pose.y - self.target[1]) * self.u[1]) > 0.0
 
     def points(self, n: int = 100) -> np.ndarray:
         """Points on the segment."""
@@ -245,13 +245,13 @@ class Curve(Trajectory):
     """
 
     def __init__(self, start: Sequence[float], target: Sequence[float], via: Sequence[float],
-                 gains: CurveGains = CurveGains()) -> None:  # fmt: skip
+                 gains: CurveGains = CurveGains()) -> None:
         self.start, self.target = _point("start", start), _point("target", target)
         self.via = _point("via", via)
         self.circle = circle_through(self.start, self.via, self.target)
         xc, yc, _ = self.circle
         b1, b2, b3 = (float(np.arctan2(p[1] - yc, p[0] - xc))
-                      for p in (self.start, self.via, self.target))  # fmt: skip
+                      for p in (self.start, self.via, self.target))
         g1 = (b2 - b1) % (2 * np.pi)  # (4.32)
         g2 = (b3 - b1) % (2 * np.pi)  # (4.33)
         self.d_r = 1 if g2 > g1 else -1
@@ -276,7 +276,7 @@ class Curve(Trajectory):
         return TrackingErrors(e_dist, float(dist), e_theta, alpha)
 
     def law(self, v: float, err: TrackingErrors, d_dist: float, d_theta: float
-            ) -> BodyVelocity:  # fmt: skip
+            ) -> BodyVelocity:
         """(4.34)-(4.36)."""
         g = self.gains
         omega_nom = v / self.circle.r * self.d_r  # (4.34)
@@ -349,12 +349,12 @@ class PathTracker:
     def __init__(self, path: Sequence[Trajectory], period: float,
                  profile: SpeedProfile = SpeedProfile(), tol: float = TOL_DIST,
                  handover: float = PATH_TOL, handover_on_pass: bool = False,
-                 return_past_end: bool = True) -> None:  # fmt: skip
+                 return_past_end: bool = True) -> None:
         if not path:
             raise ScenarioError("a path needs at least one trajectory")
         if not (period > 0 and tol > 0 and handover > 0):
             raise ScenarioError(f"period, tol and handover must be > 0, got {period}, {tol}, "
-                                f"{handover}")  # fmt: skip
+                                f"{handover}")
         self.path = list(path)
         self.period, self.profile, self.tol, self.handover = period, profile, tol, handover
         self.handover_on_pass = handover_on_pass
@@ -369,7 +369,7 @@ class PathTracker:
         err = traj.errors(pose)
         last = self.segment == len(self.path) - 1
         while not last and (err.e_dist < self.handover
-                            or (self.handover_on_pass and traj.passed(pose))):  # fmt: skip
+                            or (self.handover_on_pass and traj.passed(pose))):
             self.segment += 1
             self._prev = None
             traj = self.path[self.segment]

@@ -127,7 +127,7 @@ def people_lanes(random_state: np.random.Generator, n: int) -> list[Lane]:
             dy = off
         lanes.append(Lane((ax + dx, ay + dy), (bx + dx, by + dy),
                           float(random_state.uniform(0.3, 0.6)),
-                          float(random_state.uniform(0.0, 1.0))))  # fmt: skip
+                          float(random_state.uniform(0.0, 1.0))))
     return lanes
 
 
@@ -173,7 +173,7 @@ class People:
             if gap < PERSON_STOP:
                 away = 1.0 if float(n @ (self.pos[i] - robot_xy)) >= 0 else -1.0
                 self.side[i] = np.clip(self.side[i] + away * SIDESTEP_SPEED * dt,
-                                       -SIDESTEP_MAX, SIDESTEP_MAX)  # fmt: skip
+                                       -SIDESTEP_MAX, SIDESTEP_MAX)
                 continue
             self.side[i] -= np.clip(self.side[i], -SIDESTEP_SPEED * dt, SIDESTEP_SPEED * dt)
             self.s[i] = (self.s[i] + ln.speed * dt / length) % 2.0
@@ -216,7 +216,7 @@ class LwrWard(LwrWheeled):
         self.segments = np.vstack([walls(), *(b.segments() for b in boxes)])
         # wall centre lines are half a thickness from the wall face; boxes are faces
         self.seg_offset = np.concatenate([np.full(len(walls()), WALL_THICKNESS / 2),
-                                          np.zeros(4 * len(boxes))])  # fmt: skip
+                                          np.zeros(4 * len(boxes))])
 
     def clearance(self, x: float, y: float, circles: np.ndarray) -> float:
         """Gap [m] between the robot's covering disc and the nearest wall, box or person."""
@@ -230,7 +230,7 @@ class LwrWard(LwrWheeled):
         return gap - ROBOT_RADIUS
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
-                   command: Command) -> LogRow:  # fmt: skip
+                   command: Command) -> LogRow:
         """The wheeled row plus the clearance."""
         row = dict(super().after_step(physics, random_state, command))
         pose = np.asarray(row["pose"])
@@ -254,7 +254,7 @@ class LwrWard(LwrWheeled):
         seg = np.vstack([walls(), *(b.segments() for b in (*furniture(), *self.obstacles))])
         files = [ward_figure(columns, self.tracker.path, seg, ROOMS,
                              f"{self.name}: path over the floor plan (Fig. 4.35)", out,
-                             self.obstacle_tracks(columns))]  # fmt: skip
+                             self.obstacle_tracks(columns))]
         return files + tracking_figures(columns, self.tracker.path, self.name, out)
 
     def obstacle_tracks(self, columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -366,7 +366,7 @@ class LwrWardAvoid(LwrWard):
         for i, (x, y) in enumerate(self.people.pos):
             body = spec.worldbody.add_body(name=f"person{i}", mocap=True, pos=[x, y, 0.85])
             world_geom(spec, body, f"person{i}", [PERSON_RADIUS, 0.85], [0.0, 0.0, 0.0],
-                       [0.6, 0.2, 0.6, 1.0], mujoco.mjtGeom.mjGEOM_CYLINDER)  # fmt: skip
+                       [0.6, 0.2, 0.6, 1.0], mujoco.mjtGeom.mjGEOM_CYLINDER)
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
         """The ward run plus the filter QP, set up once on the backend."""
@@ -378,7 +378,7 @@ class LwrWardAvoid(LwrWard):
             n_circles=n_p, n_segments=len(self.segments), robot_radius=ROBOT_RADIUS,
             margin=p.clearance + p.lag_margin, alpha=p.alpha, v_max=p.v_max,
             omega_max=p.omega_max,
-        )  # fmt: skip
+        )
         self.qp = solvers.get_backend(self.backend, settings=self.settings)
         self._mocap = [int(physics.model.body(f"person{i}").mocapid[0]) for i in range(n_p)]
         self._qp_set = False
@@ -407,7 +407,7 @@ class LwrWardAvoid(LwrWard):
         return toward(pose, final.target, self.params.v_final, cmd.omega)
 
     def _go_round(self, pose: PlanarPose, cmd: BodyVelocity, circles: np.ndarray,
-                  h: np.ndarray, grad: np.ndarray) -> BodyVelocity:  # fmt: skip
+                  h: np.ndarray, grad: np.ndarray) -> BodyVelocity:
         """Turn the part of ``cmd`` that pushes into the nearest blocking obstacle along it.
 
         Within ``tangential_range`` of an obstacle's margin, the share ``tangential *
@@ -446,14 +446,14 @@ class LwrWardAvoid(LwrWard):
             return
         self._trail = self._trail[-n - 1 :]
         moved = float(np.hypot(self._trail[-1][0] - self._trail[0][0],
-                               self._trail[-1][1] - self._trail[0][1]))  # fmt: skip
+                               self._trail[-1][1] - self._trail[0][1]))
         if moved < STALL_DISTANCE and self._side:
             self._side = {i: -sd for i, sd in self._side.items()}
             self._trail = self._trail[-1:]
             self.stalls += 1
 
     def _pick_side(self, p: np.ndarray, i: int, t: np.ndarray, vw: np.ndarray,
-                   circles: np.ndarray) -> float:  # fmt: skip
+                   circles: np.ndarray) -> float:
         """+1 to go round obstacle ``i`` along ``t``, -1 along ``-t``."""
         n_c = len(circles)
         if i < n_c:
@@ -479,7 +479,7 @@ class LwrWardAvoid(LwrWard):
         return 1.0 if room[0] >= room[1] else -1.0
 
     def motion(self, physics: Physics, random_state: np.random.Generator,
-               out: TrackerOutput) -> BodyVelocity:  # fmt: skip
+               out: TrackerOutput) -> BodyVelocity:
         """Move the people, then filter the tracker's velocity (controller ``cbf``)."""
         pose = self.plant.pose(physics)
         self.people.step(MOTION_PERIOD, np.array([pose.x, pose.y]))
@@ -505,7 +505,7 @@ class LwrWardAvoid(LwrWard):
         elif not out.done:
             self._unstick(pose)
             cmd = self._go_round(pose, cmd, circles, *self._gaps(np.array([pose.x, pose.y]),
-                                                                 circles))  # fmt: skip
+                                                                 circles))
         fields = self.filter.update(np.array(pose), np.array(cmd), circles, self.segments)
         # the filter measures to a wall's centre line: take off the half thickness
         n_c = len(circles)
@@ -566,7 +566,7 @@ class LwrWardAvoid(LwrWard):
         return cmd
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
-                   command: Command) -> LogRow:  # fmt: skip
+                   command: Command) -> LogRow:
         """The ward row with people, the clearance to them and the filter's activity."""
         row = dict(super().after_step(physics, random_state, command))
         circles = self.people.circles()

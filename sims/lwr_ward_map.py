@@ -35,7 +35,7 @@ START = (2.604, 10.444, np.radians(-90.0))
 """The robot's start pose (x [m], y [m], heading [rad]), section 4.6.4.1."""
 
 PATH_POINTS: tuple[tuple[str, tuple[float, float], tuple[float, float],
-                         tuple[float, float] | None], ...] = (  # fmt: skip
+                         tuple[float, float] | None], ...] = (
     ("curve", (2.635, 10.430), (1.515, 8.780), (2.372, 9.210)),
     ("line", (1.515, 8.780), (-1.840, 9.138), None),
     ("curve", (-1.840, 9.138), (-3.500, 7.705), (-2.800, 8.476)),
@@ -74,7 +74,7 @@ Segment = tuple[float, float, float, float]
 
 
 def _wall(a: tuple[float, float], b: tuple[float, float],
-          doors: Sequence[tuple[float, float]] = ()) -> list[Segment]:  # fmt: skip
+          doors: Sequence[tuple[float, float]] = ()) -> list[Segment]:
     """A straight wall from ``a`` to ``b`` with door openings (centre along the wall, width)."""
     a_, b_ = np.asarray(a, float), np.asarray(b, float)
     length = float(np.hypot(*(b_ - a_)))
@@ -109,7 +109,7 @@ def walls() -> np.ndarray:
     # double bedrooms (7.300 x 4.200) west of the department, quadruple (7.300 x 9.000) south
     bw = W_X - 7.300
     segs += [(bw, 1.55, bw, 9.95), (bw, 9.95, W_X, 9.95), (bw, 5.75, W_X, 5.75),
-             (bw, 1.55, W_X, 1.55)]  # fmt: skip
+             (bw, 1.55, W_X, 1.55)]
     qs = S_Y - 7.300
     segs += [(W_X, S_Y, W_X, qs), (W_X, qs, W_X + 9.0, qs), (W_X + 9.0, qs, W_X + 9.0, S_Y)]
     return np.array(segs)
@@ -166,11 +166,11 @@ def add_ward(spec: mujoco.MjSpec, extra: Sequence[Box] = ()) -> None:
         length = float(np.hypot(x2 - x1, y2 - y1)) + WALL_THICKNESS
         geom = world_geom(spec, spec.worldbody, f"wall{i}",
                           [length / 2, WALL_THICKNESS / 2, WALL_HEIGHT / 2],
-                          [(x1 + x2) / 2, (y1 + y2) / 2, WALL_HEIGHT / 2], wall_rgba)  # fmt: skip
+                          [(x1 + x2) / 2, (y1 + y2) / 2, WALL_HEIGHT / 2], wall_rgba)
         angle = float(np.arctan2(y2 - y1, x2 - x1))
         geom.quat = [np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)]
     for box in (*furniture(), *extra):
         world_geom(spec, spec.worldbody, box.name,
                    [(box.x1 - box.x0) / 2, (box.y1 - box.y0) / 2, box.height / 2],
                    [(box.x0 + box.x1) / 2, (box.y0 + box.y1) / 2, box.height / 2],
-                   [0.55, 0.7, 0.85, 1.0])  # fmt: skip
+                   [0.55, 0.7, 0.85, 1.0])

@@ -101,7 +101,7 @@ def options(params: type, defaults: Mapping[str, Any] | None = None) -> list[Opt
         unit = _UNIT.search(text)
         default = _plain(defaults.get(f.name, f.default))
         out.append(Option(f.name, _type_name(hints[f.name]), default,
-                          unit.group(1) if unit else "", _meaning(text)))  # fmt: skip
+                          unit.group(1) if unit else "", _meaning(text)))
     return out
 
 

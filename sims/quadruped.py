@@ -183,11 +183,11 @@ class QuadrupedScenario(Scenario):
     Params: ClassVar[type] = QuadrupedParams
     key_metrics: ClassVar[tuple[str, ...]] = (
         "fell", "rms_height_error", "rms_xy_error", "pyramid_violations", "slip_ticks"
-    )  # fmt: skip
+    )
     outcome: ClassVar[tuple[tuple[str, str], ...]] = (
         ("height", "trunk height [m]"), ("base_rpy[0]", "roll [rad]"),
         ("base_rpy[1]", "pitch [rad]"), ("base_pos[0]", "trunk x [m]"),
-    )  # fmt: skip
+    )
     params: QuadrupedParams
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -280,7 +280,7 @@ class QuadrupedScenario(Scenario):
         out = self.ctl(q, v, self._ref)
         self._out = out
         return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
-                       out.primal_residual, out.dual_residual)  # fmt: skip
+                       out.primal_residual, out.dual_residual)
 
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
@@ -295,7 +295,7 @@ class QuadrupedScenario(Scenario):
         _k.after_step_metrics(
             com, data.geom_xpos, self.foot_geoms, stance, fn, out.q_des, data.qpos,
             self._q_idx, after,
-        )  # fmt: skip
+        )
         qpos = data.qpos
         ground = ground_height(physics, qpos[0], qpos[1])
         u_rho, u_d = out.u_rho, out.u_d
@@ -342,7 +342,7 @@ class QuadrupedScenario(Scenario):
             con.geom, con.efc_address, con.dim, con.frame, con.pos, data.efc_force, forces,
             self._elliptic, self._leg_of_geom, self.foot_geoms, self._geom_body,
             self._body_root, data.cvel, data.subtree_com, data.geom_xpos, self.mu_plant, out,
-        )  # fmt: skip
+        )
         return out[0].copy(), out[1].copy(), out[2].copy()
 
     # -- metrics ------------------------------------------------------------------------
@@ -381,7 +381,7 @@ class QuadrupedScenario(Scenario):
         title = f"{self.name} {self.params.robot} [{self.controller}, {self.backend}]"
         joints = ("abduction (HAA)", "hip (HFE)", "knee (KFE)")
         return [tracking_figure(columns, title, out / "tracking.png"),
-                *torque_figures(columns, title, joints, self.robot.torque_limits, out)]  # fmt: skip
+                *torque_figures(columns, title, joints, self.robot.torque_limits, out)]
 
 
 class QuadrupedStand(QuadrupedScenario):
@@ -560,10 +560,10 @@ def largest_impulse(
 
     def survives(impulse: float) -> bool:
         res = run("quadruped-push", controller=controller, backend=backend, seed=seed,
-                  impulse=impulse, direction=direction, **options)  # fmt: skip
+                  impulse=impulse, direction=direction, **options)
         fell = res.status != "ok" or res.metrics["fell"] > 0
         rows.append({"impulse": impulse, "fell": float(fell),
-                     "max_excursion": res.metrics.get("max_excursion", float("nan"))})  # fmt: skip
+                     "max_excursion": res.metrics.get("max_excursion", float("nan"))})
         return not fell
 
     if survives(high):

@@ -193,9 +193,9 @@ class QuadrupedController:
                                                                      "orientation", w.orientation)
         self._post_task = PostureTask(w.posture)
         contacts = [PointContact(f, mu, fz_min=0.5, fz_max=1e3, swing_weight=w.swing,
-                                 force_weight=w.force) for f in robot.contact_frames]  # fmt: skip
+                                 force_weight=w.force) for f in robot.contact_frames]
         self.wbid = WholeBodyQP(model, [self._com_task, self._base_task, self._post_task],
-                                contacts, [TorqueLimits()], reg=w.reg)  # fmt: skip
+                                contacts, [TorqueLimits()], reg=w.reg)
         self.backend = solvers.get_backend(backend, settings=settings)
         self.nv, self.na, self.nc = model.nv, model.nv - 6, len(robot.contact_frames)
         self.form = form
@@ -225,7 +225,7 @@ class QuadrupedController:
         self._w = np.asarray(bounds.w, dtype=float)
         g = self.g
         self._gains = np.array([g.kp_body, g.kd_body, g.kp_swing, g.kd_swing, g.kp_joint,
-                                g.kd_joint, g.Lambda, period])  # fmt: skip
+                                g.kd_joint, g.Lambda, period])
         # the last tick's (vd[6:], vcom_d, vd[3:6]) and a flag set after the first tick
         self._prev = np.zeros(self.na + 7)
         self._a = np.zeros(self.nv)
@@ -315,7 +315,7 @@ class QuadrupedController:
         # v_d through the Jacobians before the step (it moves q_d by milliradians at most)
         v = self._v_des
         _k.desired_velocity(R, rpy, ref.rpy_rate, ref.base_vel, ref.feet_vel, Jl, Jb,
-                            self._legs, v, err)  # fmt: skip
+                            self._legs, v, err)
         self._warm = True
         return q, v
 
@@ -349,7 +349,7 @@ class QuadrupedController:
             q, v, qd, vd, com_d, vcom_d, self._wb_com, self._wb_vcom, self._prev, self._gains,
             ref.feet, ref.feet_vel, ref.feet_acc, stance, self._swing_pos, self._swing_vel,
             a_com, a_ori, a_post, swing, errs,
-        )  # fmt: skip
+        )
         if status == _k.LOG3_NEAR_PI:  # the orientation error is near pi: Pinocchio's log3
             R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
             Rd = pin.Quaternion(qd[6], qd[3], qd[4], qd[5]).toRotationMatrix()
@@ -386,7 +386,7 @@ class QuadrupedController:
                 _k.robust_torque(
                     Y, r, self.bounds.rho, self._w, q[7:], v[6:], self.eps, self.delta,
                     self.mode is RobustMode.CONTINUOUS, tau0, self.limits, u_rho, u_d, tau,
-                )  # fmt: skip
+                )
             else:
                 u_d = self._zero_na
                 tau_f, ok, csol = self._clf(self.clf, tau0, e_j, ed_j, Y, q, v)
@@ -398,7 +398,7 @@ class QuadrupedController:
                 _k.clip_torque(tau0, u_rho, u_d, self.limits, tau)
         return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
                              sol.status.value, iterations, solve_time, clf_failed,
-                             rp, rd)  # fmt: skip
+                             rp, rd)
 
     def regressor(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray

@@ -259,7 +259,7 @@ class CrawlGait:
             yaw = poses[k + 1][2]
             target = self._shift_target(feet, [i for i in range(4) if i != leg], yaw)
             self.phases.append(_Phase(t, t + shift_time, -1, base, target, feet.copy(),
-                                      feet[leg].copy(), 0.0))  # fmt: skip
+                                      feet[leg].copy(), 0.0))
             t += shift_time
             base = target
             p = poses[k + 2]
@@ -271,7 +271,7 @@ class CrawlGait:
             feet[leg] = foot1
         final = self._shift_target(feet, [0, 1, 2, 3], poses[n_phase][2])
         self.phases.append(_Phase(t, t + shift_time, -1, base, final, feet.copy(),
-                                  feet[0].copy(), 0.0))  # fmt: skip
+                                  feet[0].copy(), 0.0))
         self.end_time = t + shift_time
         self._starts = [ph.t0 for ph in self.phases]
         self.distance = float(np.linalg.norm(final[:2] - self.phases[0].base0[:2]))

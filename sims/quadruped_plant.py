@@ -127,7 +127,7 @@ class ModelMismatch:
         k0 = nominal_parameters(robot.model)
         dk = np.zeros_like(k0)
         dk[:10] = [m, *(m * c), inertia[0, 0], inertia[0, 1], inertia[1, 1], inertia[0, 2],
-                   inertia[1, 2], inertia[2, 2]]  # fmt: skip
+                   inertia[1, 2], inertia[2, 2]]
         size = np.maximum(np.abs(k0) + np.abs(dk), 1e-6)
         rho = float(
             np.linalg.norm(dk / size) + self.link_mass_error * np.linalg.norm(k0 / size)

@@ -119,7 +119,7 @@ class TrotController:
 
     def __init__(self, robot: Robot, gait: TrotGait, backend: str, mpc_backend: str,
                  settings: str | solvers.Settings, mu: float, period: float,
-                 gains: TrotGains | None = None) -> None:  # fmt: skip
+                 gains: TrotGains | None = None) -> None:
         self.robot, self.gait, self.period = robot, gait, period
         g = self.g = TrotGains() if gains is None else gains
         model = self.model = robot.model
@@ -133,16 +133,16 @@ class TrotController:
         shape = "condensed" if self.mpc_backend.capabilities.dense else "sparse"
         self.mpc = ConvexMpc(4, g.horizon, g.mpc_dt, self.mass, inertia, mu,
                              g.fz_max * self.mass * 9.81, MPC_Q, g.force_weight,
-                             shape=shape)  # fmt: skip
+                             shape=shape)
         self._mpc_ready = False
         base = model.frames[1].name
         self.com_task = ComTask(g.w_com, g.kp_com, g.kd_com)
         self.ori_task = FrameTask(base, "orientation", g.w_ori, g.kp_ori, g.kd_ori)
         self.post_task = PostureTask(g.w_posture, g.kp_posture, g.kd_posture, q_ref=q0)
         contacts = [PointContact(f, mu, fz_min=0.0, fz_max=1e3, swing_weight=g.w_swing,
-                                 force_weight=g.w_track) for f in robot.contact_frames]  # fmt: skip
+                                 force_weight=g.w_track) for f in robot.contact_frames]
         self.wb = WholeBodyQP(model, [self.com_task, self.ori_task, self.post_task], contacts,
-                              [TorqueLimits()])  # fmt: skip
+                              [TorqueLimits()])
         self.fids = [c.frame_id for c in contacts]
         self.backend = solvers.get_backend(backend, settings=settings)
         self.backend.setup(solvers.QP(self.wb.problem, check_psd=False))
@@ -176,7 +176,7 @@ class TrotController:
 
     # -- the MPC -----------------------------------------------------------------------
     def _solve_mpc(self, t: float, x0: np.ndarray, feet: np.ndarray, stance: np.ndarray,
-                   base_xy: np.ndarray) -> None:  # fmt: skip
+                   base_xy: np.ndarray) -> None:
         """Schedule, reference and feet over the horizon; solve; keep the plan."""
         gait, N, dt = self.gait, self.g.horizon, self.g.mpc_dt
         ts = t + dt * (np.arange(N) + 0.5)  # the middle of each step
@@ -271,7 +271,7 @@ class TrotController:
         if self.plan is not None:  # a foot the plan's step has in swing: its next step's
             nxt = min(k + 1, g.horizon - 1)
             f[:] = np.where(self._contacts[k][:, None], self.plan.forces[k],
-                            self.plan.forces[nxt])  # fmt: skip
+                            self.plan.forces[nxt])
         if self.plan is None:  # before the first plan: the weight shared by the stance feet
             f[:, 2] = self.mass * 9.81 / max(int(stance.sum()), 1)
         f[~stance] = 0.0
@@ -288,7 +288,7 @@ class TrotController:
                 continue
             vel = pin.getFrameVelocity(model, data, self.fids[i], lwa).linear
             self._targets[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - feet[i])
-                                + g.kd_swing * (ref.feet_vel[i] - vel))  # fmt: skip
+                                + g.kd_swing * (ref.feet_vel[i] - vel))
         wb.set_active(stance)
         fields = wb.assemble()
         fields["q"][wb.if_] -= g.w_track * f.reshape(-1)
@@ -298,13 +298,13 @@ class TrotController:
             z = self._zero
             return ControlOutput(z, z, z, z, np.zeros((4, 3)), q[7:].copy(), False,
                                  sol.status.value, sol.iterations, sol.solve_time, False,
-                                 sol.primal_residual, sol.dual_residual)  # fmt: skip
+                                 sol.primal_residual, sol.dual_residual)
         cmd = wb.command(sol.x)
         tau = np.clip(cmd.tau, -self.limits, self.limits)
         return ControlOutput(tau, cmd.tau, self._zero, self._zero, np.array(cmd.forces),
                              self._q0_joints, True, sol.status.value,
                              max(sol.iterations, 0), sol.solve_time, False,
-                             sol.primal_residual, sol.dual_residual)  # fmt: skip
+                             sol.primal_residual, sol.dual_residual)
 
 
 def _wrap(a: float) -> float:
@@ -362,7 +362,7 @@ class QuadrupedTrot(QuadrupedScenario):
     Params: ClassVar[type] = TrotParams
     key_metrics: ClassVar[tuple[str, ...]] = (
         "fell", "rms_velocity_error", "max_tangent_ratio", "slip_ticks", "mpc_solve_median"
-    )  # fmt: skip
+    )
     params: TrotParams
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -370,11 +370,11 @@ class QuadrupedTrot(QuadrupedScenario):
         p = self.params
         if p.push_direction not in PUSH_DIRECTIONS:
             raise ScenarioError(f"unknown push direction {p.push_direction!r}; valid: "
-                                f"{', '.join(PUSH_DIRECTIONS)}")  # fmt: skip
+                                f"{', '.join(PUSH_DIRECTIONS)}")
         if not (p.mpc_every >= 1 and p.horizon >= 1 and p.mpc_dt > 0 and p.push_duration > 0
-                and p.impulse >= 0):  # fmt: skip
+                and p.impulse >= 0):
             raise ScenarioError("mpc_every and horizon must be >= 1, mpc_dt and push_duration "
-                                "> 0, impulse >= 0")  # fmt: skip
+                                "> 0, impulse >= 0")
         self.mpc_backend = p.mpc_backend or self.backend
         solvers.get_backend(self.mpc_backend)  # SolverNotFound before any work
 
@@ -401,7 +401,7 @@ class QuadrupedTrot(QuadrupedScenario):
         gains = TrotGains(horizon=p.horizon, mpc_dt=p.mpc_dt, mpc_every=p.mpc_every)
         return TrotController(self.robot, self.gait, self.backend, self.mpc_backend,
                               self.settings, p.mu * p.friction_margin, self.control_period,
-                              gains)  # fmt: skip
+                              gains)
 
     def make_reference(self, physics: Physics) -> TrotGait:
         """The trot gait (built with the controller)."""
@@ -413,7 +413,7 @@ class QuadrupedTrot(QuadrupedScenario):
         out = self._out = self.ctl(physics.data.time, q, v)
         self._ref = self.ctl.ref
         return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
-                       out.primal_residual, out.dual_residual)  # fmt: skip
+                       out.primal_residual, out.dual_residual)
 
     def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
         """The push: ``impulse / push_duration`` on the trunk during the push."""
@@ -423,7 +423,7 @@ class QuadrupedTrot(QuadrupedScenario):
         data.xfrc_applied[1, :3] = force
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
-                   command: Command) -> LogRow:  # fmt: skip
+                   command: Command) -> LogRow:
         """The family's row plus trunk velocity, command, MPC solve time."""
         row = dict(super().after_step(physics, random_state, command))
         data = physics.data

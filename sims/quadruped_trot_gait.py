@@ -54,7 +54,7 @@ class SwingPoint(NamedTuple):
 
 
 def swing_point(start: np.ndarray, end: np.ndarray, height: float, tau: float,
-                duration: float) -> SwingPoint:  # fmt: skip
+                duration: float) -> SwingPoint:
     """Min-jerk from ``start`` to ``end`` plus a bump of ``height`` in z at phase ``tau``."""
     s, ds, dds = min_jerk(tau)
     b, db, ddb = bump(tau)
@@ -182,7 +182,7 @@ class TrotGait:
 
     # -- footholds and swings ------------------------------------------------------------
     def foothold(self, i: int, t: float, t_td: float, base_xy: np.ndarray, yaw: float,
-                 v_xy: np.ndarray) -> np.ndarray:  # fmt: skip
+                 v_xy: np.ndarray) -> np.ndarray:
         """Raibert's foothold with the capture-point correction for foot ``i`` landing at
         ``t_td`` as planned at ``t`` (module docstring), on the ground."""
         cmd = self.command(t)
@@ -195,13 +195,13 @@ class TrotGait:
         hx, hy = c * hx0 - s * hy0, s * hx0 + c * hy0
         half, k = 0.5 * self.phase_time, self.k_capture
         x = (base_xy[0] + vdx * dt + hx + (v_xy[0] - cmd[2] * hy) * half
-             + k * (v_xy[0] - vdx))  # fmt: skip
+             + k * (v_xy[0] - vdx))
         y = (base_xy[1] + vdy * dt + hy + (v_xy[1] + cmd[2] * hx) * half
-             + k * (v_xy[1] - vdy))  # fmt: skip
+             + k * (v_xy[1] - vdy))
         return np.array([x, y, self._ground(x, y) + self.foot_z])
 
     def step(self, t: float, feet_now: np.ndarray, base_xy: np.ndarray, yaw: float,
-             v_xy: np.ndarray) -> BodyFootReference:  # fmt: skip
+             v_xy: np.ndarray) -> BodyFootReference:
         """The tick's plan: lift-off points recorded, swing targets re-planned from the
         measured trunk (x-y [m], yaw [rad], x-y velocity [m/s]), stance feet held."""
         stance = self.stance(t)
@@ -219,7 +219,7 @@ class TrotGait:
         return self.reference(t, stance, vel, acc)
 
     def reference(self, t: float, stance: np.ndarray, vel: np.ndarray,
-                  acc: np.ndarray) -> BodyFootReference:  # fmt: skip
+                  acc: np.ndarray) -> BodyFootReference:
         """The commanded trunk pose and velocity at ``t`` with the current feet."""
         xy, yaw_ref = self.pose(t)
         cmd = self.command(t)
@@ -227,4 +227,4 @@ class TrotGait:
         v3 = np.array([*(rot_z2(yaw_ref) @ cmd[:2]), 0.0])
         return BodyFootReference(base, v3, np.array([0.0, 0.0, yaw_ref]),
                                  np.array([0.0, 0.0, cmd[2]]), self.feet.copy(), vel, acc,
-                                 stance)  # fmt: skip
+                                 stance)

@@ -81,7 +81,7 @@ def spread_table(runs: Sequence[Mapping[str, RunResult]]) -> str:
     rows = [head, "|" + "---|" * (len(SPREAD) + 1)]
     for name in runs[0]:
         cells = [_span([r[name].metrics[key] * scale for r in runs], fmt)
-                 for _, key, scale, fmt in SPREAD]  # fmt: skip
+                 for _, key, scale, fmt in SPREAD]
         rows.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
@@ -170,7 +170,7 @@ def skidsteer_report(
         {c: run(SETS["set2"], controller=c, backend=backend, duration=set2_duration, seed=seed,
                 **options) for c in controllers}
         for options in perturbations.values()
-    ]  # fmt: skip
+    ]
     figures = set1_figures({c: r.columns for c, r in results["set1"].items()}, out)
     figures += set2_figures({c: r.columns for c, r in results["set2"].items()}, out)
     parts = [

@@ -138,7 +138,7 @@ class Command(NamedTuple):
     def from_solution(cls, ctrl: np.ndarray, sol: solvers.Solution) -> Command:
         """The command ``ctrl`` with the QP outcome of ``sol``."""
         return cls(ctrl, sol.found, sol.status.value, sol.iterations, sol.solve_time,
-                   sol.primal_residual, sol.dual_residual)  # fmt: skip
+                   sol.primal_residual, sol.dual_residual)
 
 
 LogRow = Mapping[str, float | np.ndarray]

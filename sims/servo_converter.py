@@ -114,7 +114,7 @@ class AdaptiveTorqueConverter:
         return self.u
 
     def observe(self, t: float, tau: np.ndarray, u: np.ndarray, q: np.ndarray,
-                qd: np.ndarray, dt: float) -> None:  # fmt: skip
+                qd: np.ndarray, dt: float) -> None:
         """Identify (8) or adapt (10) from the servos' measured torques after a tick.
 
         Args:

@@ -83,11 +83,11 @@ class SkidsteerScenario(Scenario):
     Params: ClassVar[type] = SkidsteerParams
     key_metrics: ClassVar[tuple[str, ...]] = (
         "rms_error_x", "rms_error_y", "rms_error_heading", "chattering_index", "peak_wheel_speed"
-    )  # fmt: skip
+    )
     outcome: ClassVar[tuple[tuple[str, str], ...]] = (
         ("error[0]", "x error [m]"), ("error[1]", "y error [m]"),
         ("error[2]", "heading error [rad]"), ("velocity[2]", "yaw rate [rad/s]"),
-    )  # fmt: skip
+    )
     rough: ClassVar[bool] = False
     settle_time: ClassVar[float] = 0.0
     default_rate: ClassVar[float]

@@ -74,7 +74,7 @@ class VideoRecorder:
     """
 
     def __init__(self, physics: Physics, control_period: float, scenario: Scenario,
-                 fmt: bool | str = "mp4") -> None:  # fmt: skip
+                 fmt: bool | str = "mp4") -> None:
         fmt = "mp4" if fmt is True else fmt
         if fmt not in FORMATS or control_period <= 0:
             raise ScenarioError(f"unknown video format {fmt!r}; valid: {', '.join(FORMATS)}")
@@ -95,7 +95,7 @@ class VideoRecorder:
         self._caption = f"{scenario.name}  {scenario.controller} / {scenario.backend}"
         self._font = ImageFont.load_default(size=max(14, height // 28))
         self._floors = [g for g in range(model.ngeom)
-                        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]  # fmt: skip
+                        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
         self._tile = 0.0
         self._next = 0.0
         self._frames: list[Image.Image] = []
@@ -108,7 +108,7 @@ class VideoRecorder:
                 str(self._tmp / "video.mp4"), (width, height), fps=self.fps, codec="libx264",
                 pix_fmt_out="yuv420p", quality=7, macro_block_size=8,
                 output_params=["-preset", "veryfast"],
-            )  # fmt: skip
+            )
             self._writer.send(None)
         self.frames = 0
 
@@ -148,7 +148,7 @@ class VideoRecorder:
                     mujoco.mjv_initGeom(
                         scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_BOX,
                         np.array([a / 2, a / 2, 0.0005]), pos, rot.flatten(), rgba,
-                    )  # fmt: skip
+                    )
                     scene.ngeom += 1
 
     def _stamp(self, image: Image.Image, t: float) -> None:
@@ -176,7 +176,7 @@ class VideoRecorder:
         else:
             first, *rest = self._frames
             first.save(path, save_all=True, append_images=rest,
-                       duration=round(1000 / self.fps), loop=0)  # fmt: skip
+                       duration=round(1000 / self.fps), loop=0)
         return path
 
     def close(self) -> None:

@@ -142,10 +142,10 @@ class HumanoidWalk(Scenario):
     Params: ClassVar[type] = WalkingParams
     key_metrics: ClassVar[tuple[str, ...]] = (
         "fell", "distance", "rms_zmp_error_x", "rms_zmp_error_y", "zmp_outside_fraction"
-    )  # fmt: skip
+    )
     outcome: ClassVar[tuple[tuple[str, str], ...]] = (
         ("zmp[0]", "ZMP x [m]"), ("zmp[1]", "ZMP y [m]"), ("com[2]", "CoM height [m]"),
-    )  # fmt: skip
+    )
     defaults: ClassVar[dict[str, object]] = {}
     robot_defaults: ClassVar[dict[str, dict[str, object]]] = {}
     """Per robot, defaults over ``defaults`` (options given to the run still win)."""
@@ -155,7 +155,7 @@ class HumanoidWalk(Scenario):
 
     def __init__(self, controller: str | None = None, backend: str = "daqp",
                  settings: object = "mid", duration: float | None = None,
-                 **options: Any) -> None:  # fmt: skip
+                 **options: Any) -> None:
         robot = str(options.get("robot", WalkingParams.robot))
         merged = {**self.defaults, **self.robot_defaults.get(robot, {}), **options}
         super().__init__(controller, backend, settings, duration, **merged)
@@ -212,13 +212,13 @@ class HumanoidWalk(Scenario):
         if force is None:
             force = FORCE_WEIGHT / (r.mass * float(np.linalg.norm(gravity))) ** 2
         weights = TaskWeights(orientation=p.orientation_weight, posture=p.posture_weight,
-                              force=force)  # fmt: skip
+                              force=force)
         self.ctl = WalkingController(
             r, w, self.plan, self.planner, gravity, self.Rg.T, q_stand,
             model.dof_damping[r.state_map.v_from_qvel], self.backend, self.settings, p.mu,
             zmp_margin=p.zmp_margin, weights=weights, feedback=p.feedback,
             momentum_weight=p.momentum_weight, contacts=p.contacts,
-        )  # fmt: skip
+        )
         self.sink = 0.0  # on servos the plant starts from the position commands, unsettled
         if not self.servo:
             self.sink = settle(physics, self.ctl.standing_torques(q_stand), self.Rg[:, 2])
@@ -232,7 +232,7 @@ class HumanoidWalk(Scenario):
         self.tau_adr = np.array([
             model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, torque_sensor(j))]
             for j in r.actuated_joints
-        ])  # fmt: skip
+        ])
         self.torso = int(model.jnt_bodyid[0])  # the free-floating base
         self.tick = 0
         self.zmp = np.full(2, np.nan)  # no sensor reading before the first step; then every tick
@@ -276,7 +276,7 @@ class HumanoidWalk(Scenario):
         tau = data.sensordata[self.tau_adr]
         if self.servo:
             self.converter.observe(data.time, tau, data.ctrl, self._q[7:], self._v[6:],
-                                   self.control_period)  # fmt: skip
+                                   self.control_period)
         com = ctl.wbid.data.com[0]
         R = self.Rg @ data.xmat[1].reshape(3, 3)
         return {
@@ -314,14 +314,14 @@ class HumanoidWalk(Scenario):
         chk = columns["zmp"][ok] - columns["zmp_contact"][ok]
         chk = chk[np.all(np.isfinite(chk), axis=1)]
         margin = support_margins(columns["corners"][ok], columns["foot_force"][ok],
-                                 columns["zmp"][ok])  # fmt: skip
+                                 columns["zmp"][ok])
         plan, sup = columns["zmp_plan"], columns["support"]
         out_x = np.maximum(sup[:, 0] - plan[:, 0], plan[:, 0] - sup[:, 1])
         out_y = np.maximum(sup[:, 2] - plan[:, 1], plan[:, 1] - sup[:, 3])
         excursion = np.maximum(out_x, out_y)
         zc = self.walker.com_height
         fell = bool(np.any(columns["com"][:, 2] < FALL_HEIGHT * zc) or np.any(
-            columns["tilt"] > np.pi / 4))  # fmt: skip
+            columns["tilt"] > np.pi / 4))
         return {
             "rms_zmp_error_x": rms(err[:, 0]),
             "rms_zmp_error_y": rms(err[:, 1]),

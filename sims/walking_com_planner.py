@@ -79,7 +79,7 @@ class TerminalDcmQP(PreviewZmpQP):
     """
 
     def __init__(self, model: CartTable, horizon: int, terminal_weight: float = TERMINAL_WEIGHT,
-                 R: float = 1e-6) -> None:  # fmt: skip
+                 R: float = 1e-6) -> None:
         super().__init__(model, horizon, R=R)
         e = np.array([1.0, 1.0 / np.sqrt(model.g / model.zc), 0.0])
         self._gx = e @ self._Sx[-3:]
@@ -90,7 +90,7 @@ class TerminalDcmQP(PreviewZmpQP):
     def update(
         self, x: np.ndarray, u_prev: float, p_ref: np.ndarray, p_min: np.ndarray,
         p_max: np.ndarray,
-    ) -> dict[str, np.ndarray]:  # fmt: skip
+    ) -> dict[str, np.ndarray]:
         """:meth:`PreviewZmpQP.update` plus the terminal term's share of ``q``."""
         out = super().update(x, u_prev, p_ref, p_min, p_max)
         xi_free = float(self._gx @ self._x0)
@@ -214,7 +214,7 @@ class ComPlanner:
                 idx = self._window(k, self.horizon, 1)
                 qp, b = self.qp[a], self.backends[a]
                 changed = qp.update(x, self.jerk[a], self.refs[a][idx], self.lows[a][idx],
-                                    self.highs[a][idx])  # fmt: skip
+                                    self.highs[a][idx])
                 b.update(**changed)
                 sol = b.solve()
                 if sol.found:

@@ -116,7 +116,7 @@ def gait_schedule(plan: ZmpPlan) -> list[Swing]:
         side = 0 if steps[i, 1] > 0 else 1
         prev = next(k for k in range(i - 1, -1, -1) if (steps[k, 1] > 0) == (side == 0))
         swings.append(Swing(float(plan.t[a]), float(plan.t[a] + (b - a) * T), side,
-                            steps[prev].copy(), steps[i].copy()))  # fmt: skip
+                            steps[prev].copy(), steps[i].copy()))
     return swings
 
 
@@ -139,7 +139,7 @@ def swing_point(sw: Swing, t: float, height: float) -> tuple[np.ndarray, np.ndar
     p[2] = 64 * height * s**3 * (1 - s) ** 3
     v[2] = 64 * height * (3 * s * s * (1 - s) ** 3 - 3 * s**3 * (1 - s) ** 2) / d
     a[2] = 64 * height * (6 * s * (1 - s) ** 3 - 18 * s * s * (1 - s) ** 2
-                          + 6 * s**3 * (1 - s)) / (d * d)  # fmt: skip
+                          + 6 * s**3 * (1 - s)) / (d * d)
     return p, v, a
 
 
@@ -149,7 +149,7 @@ def make_plan(walker: WalkerSpec, n_steps: int) -> ZmpPlan:
         n_steps, walker.step_length, walker.step_width, walker.step_duration,
         walker.double_support, walker.plan_period, walker.foot_length, walker.foot_width,
         initial_time=walker.initial_time,
-    )  # fmt: skip
+    )
 
 
 def standing_pose(
@@ -179,7 +179,7 @@ def standing_pose(
     data = model.createData()
     fids = [model.getFrameId(f) for f in walker.sole_frames]
     targets = [pin.SE3(np.eye(3), np.array([0.0, s * walker.step_width / 2, 0.0]))
-               for s in (1.0, -1.0)]  # fmt: skip
+               for s in (1.0, -1.0)]
     base_target = pin.SE3(base_rotation, np.zeros(3))
     q = q_init.copy()
     for _ in range(iterations):
@@ -286,7 +286,7 @@ class WalkingController:
         self.dt = control_period
         horizon = int(round(walker.preview / T)) if horizon is None else horizon
         self.com_planner = ComPlanner(plan, planner, walker.com_height, gravity, T, horizon,
-                                      backend, settings, zmp_margin, feedback)  # fmt: skip
+                                      backend, settings, zmp_margin, feedback)
         corners = [c for foot in walker.corners for c in foot]
         w = TaskWeights() if weights is None else weights
         w_l = momentum_weight * w.com / (robot.mass * walker.com_height) ** 2
@@ -315,13 +315,13 @@ class WalkingController:
                 SurfaceContact(f, X, Y, mu, fz_min=0.08 * robot.mass, fz_max=4e3,
                                swing_weight=w.swing, force_weight=w.force)
                 for f in walker.sole_frames
-            ]  # fmt: skip
+            ]
         else:
             cts = [PointContact(c, mu, fz_min=0.02 * robot.mass, fz_max=1e3,
                                 soft_weight=contact_weight, swing_weight=w.swing,
-                                force_weight=w.force) for c in corners]  # fmt: skip
+                                force_weight=w.force) for c in corners]
         self.wbid = WholeBodyQP(self.model, tasks, cts, [TorqueLimits(robot.torque_limits)],
-                                reg=w.reg)  # fmt: skip
+                                reg=w.reg)
         self.contact_ids = [c.frame_id for c in cts]
         # P = J'J + diag > 0 by construction: skip the per-tick eigenvalue check
         self.backend = solvers.get_backend(backend, settings=settings, check_psd=False)
@@ -361,7 +361,7 @@ class WalkingController:
         return None
 
     def _sole_swing(self, foot: int, p: np.ndarray, pv: np.ndarray, pa: np.ndarray, kp: float,
-                    kd: float) -> None:  # fmt: skip
+                    kd: float) -> None:
         """A swing sole's 6-D target (its slack is its local spatial acceleration): the
         centre on the trajectory, the sole flat in the ground frame (PD, ``kp``, ``kd``)."""
         model, data, fid = self.model, self.wbid.data, self.contact_ids[foot]

@@ -90,7 +90,7 @@ WALKERS: dict[str, WalkerSpec] = {
         step_width=0.17, step_duration=0.8, double_support=0.2, swing_height=0.05,
         plan_period=0.005, servo_damping=0.0, preview=1.2, initial_time=1.2,
     ),
-}  # fmt: skip
+}
 """Walker parameters by robot name."""
 
 SOLE_SITE_PREFIX = "zmp_o_"
@@ -153,14 +153,14 @@ def build_physics(
             if c not in existing:
                 s.size = [0.01, 0.01, 0.01]
                 spec.add_sensor(name=c, type=mujoco.mjtSensor.mjSENS_TOUCH,
-                                objtype=mujoco.mjtObj.mjOBJ_SITE, objname=c)  # fmt: skip
+                                objtype=mujoco.mjtObj.mjOBJ_SITE, objname=c)
     if servo_kp is not None:
         actuators.use_position_servos(
             spec, servo_kp, robot.torque_limits, walker.servo_damping, robot.actuated_joints
         )
     for joint in robot.actuated_joints:
         spec.add_sensor(name=torque_sensor(joint), type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
-                        objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=joint)  # fmt: skip
+                        objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=joint)
     model = spec.compile()
     return Physics(model, mujoco.MjData(model))
 

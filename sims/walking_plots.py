@@ -26,7 +26,7 @@ def zmp_figure(columns: Columns, title: str, path: Path) -> Path:
         a.plot(t, columns["zmp_plan"][:, j], color="tab:green", lw=0.8, label="planned (C x)")
         a.plot(t, columns["zmp"][:, j], color="tab:blue", lw=0.9, label="measured, eq. (12)")
         a.plot(t, columns["zmp_contact"][:, j], color="tab:red", lw=0.6, ls=":",
-               label="plant contact forces")  # fmt: skip
+               label="plant contact forces")
         a.set(ylabel=f"ZMP {axis} [m]")
     ax[0].legend(fontsize=8, ncol=5, loc="upper left")
     ax[-1].set_xlabel("t [s]")
@@ -38,7 +38,7 @@ def zmp_figure(columns: Columns, title: str, path: Path) -> Path:
 
 
 def torque_figure(columns: Columns, title: str, path: Path, joints: tuple[int, ...] = (2, 3, 4, 5)
-                  ) -> Path:  # fmt: skip
+                  ) -> Path:
     """Commanded against servo-output torque of a few joints (left leg by default)."""
     t = columns["t"]
     fig, ax = plt.subplots(len(joints), 1, figsize=(11, 2.2 * len(joints)), sharex=True)

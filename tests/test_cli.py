@@ -82,7 +82,7 @@ def test_compare_sweep_and_report_through_the_cli(tmp_path, capsys):
 
     cmp_out = tmp_path / "cmp"
     argv = ["compare", "skidsteer-circle", "--backends", "daqp,quadprog", "--controller", "C2",
-            "--duration", "0.5", "--out", str(cmp_out)]  # fmt: skip
+            "--duration", "0.5", "--out", str(cmp_out)]
     assert main(argv) == 0
     table = capsys.readouterr().out
     assert "| daqp |" in table and "| quadprog |" in table
@@ -121,7 +121,7 @@ def test_viewer_opens_a_window_on_a_virtual_display():
     env = {**os.environ, "MUJOCO_GL": "glfw"}
     env.pop("DISPLAY", None)
     cmd = ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", sys.executable, "-m", "workbench.cli",
-           "run", "lwr-line", "--viewer", "--duration", "0.3"]  # fmt: skip
+           "run", "lwr-line", "--viewer", "--duration", "0.3"]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "lwr-line: ok" in done.stdout
@@ -167,14 +167,14 @@ def test_run_and_compare_take_scenario_options(tmp_path, capsys):
 
     argv = ["run", "skidsteer-circle", "--controller", "C3", "--duration", "0.3", "--out",
             str(tmp_path / "run"), "--set", "ks=0", "--set", "saturate=no", "--set", "rate=none",
-            "--log-format", "csv"]  # fmt: skip
+            "--log-format", "csv"]
     assert main(argv) == 0
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["options"]["ks"] == 0.0 and summary["options"]["saturate"] is False
     assert summary["options"]["rate"] is None
     assert (tmp_path / "run" / "log.csv").is_file()
     argv = ["compare", "skidsteer-circle", "--backends", "daqp,quadprog", "--duration", "0.3",
-            "--out", str(tmp_path / "cmp"), "--set", "ks=0"]  # fmt: skip
+            "--out", str(tmp_path / "cmp"), "--set", "ks=0"]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert f"report: {tmp_path / 'cmp' / 'report.html'}" in out

@@ -121,7 +121,7 @@ def test_barrier_never_negative_in_discrete_closed_loop(seed):
 def test_cvxpy_form_reaches_the_same_optimum(backend):
     f = CbfSafetyFilter(1, 1, alpha=2.0, weights=np.array([1.0, 2.0, 0.5]))
     f.update(np.array([0.0, 0.0, 0.4]), np.array([0.9, 0.2, 0.3]),
-             np.array([[1.0, 0.1, 0.3]]), np.array([[-1.0, 0.7, 2.0, 0.7]]))  # fmt: skip
+             np.array([[1.0, 0.1, 0.3]]), np.array([[-1.0, 0.7, 2.0, 0.7]]))
     form = f.cvxpy_form()
     form.problem.solve(solver="CLARABEL")
     sol = solve(f.problem, backend)

@@ -129,7 +129,7 @@ def make_arc(**kw) -> AdaptiveRobustControl:
     return AdaptiveRobustControl(
         np.array([5.0, 5.0]), np.diag([5.6, 5.6]), np.full(P_ARC, 50.0), THETA_MIN, THETA_MAX,
         DELTA_D, kw.pop("eps", 0.1), **kw,
-    )  # fmt: skip
+    )
 
 
 @settings(max_examples=25, deadline=None)
@@ -174,7 +174,7 @@ def test_projection_eq16_cases():
 
 def clf_qp(**kw) -> RobustClfQP:
     return RobustClfQP(LAMBDA, K_R, K0, RHO, W, np.full(N_J, -kw.get("tau", 200.0)),
-                       np.full(N_J, kw.get("tau", 200.0)), decay=2.0)  # fmt: skip
+                       np.full(N_J, kw.get("tau", 200.0)), decay=2.0)
 
 
 def solve(problem, backend: str = "daqp"):

@@ -26,7 +26,7 @@ CHROMIUM = shutil.which("chromium")
 WIDTH, HEIGHT = 1400, 900
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--hide-scrollbars", "--mute-audio", f"--window-size={WIDTH},{HEIGHT}")  # fmt: skip
+         "--hide-scrollbars", "--mute-audio", f"--window-size={WIDTH},{HEIGHT}")
 
 
 
@@ -84,13 +84,13 @@ def _first_screen(check: dict) -> None:
 def folders(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("reports")
     api.run("skidsteer-circle", controller="C3", duration=1.0, out=root / "run", plot=True,
-            video=True)  # fmt: skip
+            video=True)
     api.compare("skidsteer-circle", ["daqp", "osqp", "qpsolvers:daqp"], controller="C3",
-                duration=1.0, out=root / "compare", plot=True)  # fmt: skip
+                duration=1.0, out=root / "compare", plot=True)
     sims.skidsteer_report(root / "demo", duration=0.5, set2_duration=0.5)
     api.sweep({"scenario": "skidsteer-circle", "controller": "C3", "duration": 0.3,
                "grid": {"backend": ["daqp", "osqp"], "ks": [0.0, 2.0]}}, root / "sweep",
-              workers=1)  # fmt: skip
+              workers=1)
     bench("builtin", backends=["daqp", "osqp"], out=root / "bench")
     api.record("skidsteer-circle", root / "rec", controller="C2", duration=0.3)
     api.bench_recorded(root / "rec", backends=["daqp", "osqp"], out=root / "replay")

@@ -22,7 +22,7 @@ def run_dirs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("logs")
     for fmt in ("parquet", "csv"):
         api.run("skidsteer-circle", controller="C3", duration=1.2, out=root / fmt,
-                log_format=fmt)  # fmt: skip
+                log_format=fmt)
     return {fmt: root / fmt for fmt in ("parquet", "csv")}
 
 

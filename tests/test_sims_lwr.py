@@ -137,7 +137,7 @@ def test_cbf_ward_run_reaches_the_goal_past_bed_trolley_and_people(
     """Seed 4, and 1 mm / 1 mrad off: the path differs by up to 0.95 m round the people, the
     outcome not (66.2-67.5 s to the goal, clearance 0.185-0.194 m over 5 starts)."""
     r = sims.run("lwr-ward-avoid", duration=70.0, seed=4,
-                 start=_perturbed("lwr-ward-avoid", delta))  # fmt: skip
+                 start=_perturbed("lwr-ward-avoid", delta))
     c, m = r.columns, r.metrics
     assert m["reached"] == 1.0  # within 3 cm of (0.710, 4.555)
     assert m["time_to_target"] < 70.0  # 67.2 s; 65-85 s on seeds 0-5
@@ -216,11 +216,11 @@ def test_climb_wheeled_up_to_the_omni_wheel_radius() -> None:
 
 @pytest.mark.parametrize("delta", [(0.0, 0.0, 0.0), (0.0, 1e-3, 1e-3)])
 def test_hybrid_climb_passes_4_and_6_cm_without_tipping(delta: tuple[float, float, float]
-                                                        ) -> None:  # fmt: skip
+                                                        ) -> None:
     """002 section 3's hybrid mode: the legs lift the leading wheels over each step (both
     passed at 15.86-15.98 s, roll <= 0.002 rad, pitch 0.126 rad over 7 starts)."""
     r = sims.run("lwr-climb", mode="hybrid", duration=16.5,
-                 start=_perturbed("lwr-climb", delta))  # fmt: skip
+                 start=_perturbed("lwr-climb", delta))
     m = r.metrics
     assert m["obstacle1_passed"] == 1.0 and m["obstacle2_passed"] == 1.0
     assert m["obstacle2_time"] < 16.5  # thesis: 10.8 s

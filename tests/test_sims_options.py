@@ -41,7 +41,7 @@ def test_scenario_defaults_and_units_come_through() -> None:
 def test_text_values_take_the_option_type() -> None:
     climb = sims.scenario_class("lwr-climb").Params
     assert parse_assignments(climb, ["heights=0.03,0.05", "tol=0.02"]) == {
-        "heights": (0.03, 0.05), "tol": 0.02}  # fmt: skip
+        "heights": (0.03, 0.05), "tol": 0.02}
     with pytest.raises(ScenarioError, match="option heights takes 2 comma-separated values, got 3"):
         parse_value(climb, "heights", "1,2,3")
     walk = sims.scenario_class("humanoid-walk").Params

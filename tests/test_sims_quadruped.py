@@ -136,7 +136,7 @@ def test_regressor_gives_the_least_norm_stance_torques() -> None:
     Jc = np.vstack([
         pin.getFrameJacobian(robot.model, d, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
         for fid, s in zip(ctl.fids, stance, strict=True) if s
-    ])  # fmt: skip
+    ])
     f = np.linalg.pinv(Jc[:, :6].T) @ rnea[:6]
     np.testing.assert_allclose(Y @ ctl.K0, rnea[6:] - Jc[:, 6:].T @ f, atol=1e-6)
 
@@ -162,7 +162,7 @@ def stand_payload(request: pytest.FixtureRequest) -> dict:
         c: sims.run("quadruped-stand", controller=c, duration=1.5, payload=0.3,
                     **perturbed(request.param))
         for c in ("nominal", "continuous", "clf")
-    }  # fmt: skip
+    }
     runs["perturbation"] = request.param
     return runs
 
@@ -180,7 +180,7 @@ def test_stand_with_payload_robust_term_tracks_better(stand_payload: dict) -> No
 
 def test_discontinuous_law_chatters_more_than_the_boundary_layer(stand_payload: dict) -> None:
     disc = sims.run("quadruped-stand", controller="discontinuous", duration=0.8, payload=0.3,
-                    **perturbed(stand_payload["perturbation"]))  # fmt: skip
+                    **perturbed(stand_payload["perturbation"]))
     assert disc.status == "ok"
     cont = stand_payload["continuous"].metrics["chattering_index"]
     assert disc.metrics["chattering_index"] > 50.0 * cont

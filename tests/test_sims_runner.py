@@ -159,7 +159,7 @@ def test_failed_qp_triggers_the_hold_fallback_and_is_counted(perturbation: str) 
     # Friction bounds of 0.2 * N_i without clipping the request: many ticks ask for more
     # than the wheels can give, so the allocation QP is infeasible there (on perturbed runs too).
     result = sims.run("skidsteer-circle", controller="C2", duration=3.0, saturate=False,
-                      mu_hat=0.2, **sims.PERTURBATIONS.get(perturbation, {}))  # fmt: skip
+                      mu_hat=0.2, **sims.PERTURBATIONS.get(perturbation, {}))
     cols = result.columns
     failed = cols["qp_found"] == 0
     assert result.status == "ok"

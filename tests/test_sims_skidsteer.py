@@ -46,7 +46,7 @@ Set 2 is chaotic (wheels lift and land): its limits allow the spread of perturbe
 def result(scenario: str, controller: str, perturbation: str = "") -> sims.RunResult:
     """One short run per (scenario, controller, perturbation), shared by the tests below."""
     return sims.run(scenario, controller=controller, duration=HORIZON[scenario], seed=0,
-                    **sims.PERTURBATIONS.get(perturbation, {}))  # fmt: skip
+                    **sims.PERTURBATIONS.get(perturbation, {}))
 
 
 # -- thresholds per run ---------------------------------------------------------------------
@@ -259,10 +259,10 @@ def test_findings_hold_only_if_they_hold_on_every_set2_run() -> None:
     def runs(**per: dict[str, float]) -> dict[str, sims.RunResult]:
         base = {"rms_error_x": 1.0, "rms_error_y": 1.0, "chattering_index": 1.0,
                 "chattering_yaw_rate": 1.0, "peak_wheel_speed": 10.0, "lift_fraction": 0.5,
-                "rms_error_omega": 0.1, "rms_error_heading": 0.1, "max_drift": 0.1}  # fmt: skip
+                "rms_error_omega": 0.1, "rms_error_heading": 0.1, "max_drift": 0.1}
         return {c: sims.RunResult("skidsteer-rotate", c, "daqp", 0, "ok", "",
                                   {**base, **per.get(c, {})}, None, Log(0))
-                for c in ("C1", "C2", "C3")}  # fmt: skip
+                for c in ("C1", "C2", "C3")}
 
     set1 = runs(C1={"chattering_index": 4.0}, C3={"rms_error_x": 0.5, "rms_error_y": 0.5})
     away = runs(C1={"chattering_index": 5.0}, C2={"peak_wheel_speed": 200.0})

@@ -13,7 +13,7 @@ from workbench.errors import ScenarioError, SolverNotFound
 
 BASE = np.array([0.0, 0.0, 0.24])
 FEET = np.array([[0.19, 0.15, 0.016], [0.19, -0.15, 0.016], [-0.19, 0.15, 0.016],
-                 [-0.19, -0.15, 0.016]])  # fmt: skip
+                 [-0.19, -0.15, 0.016]])
 
 
 def gait(**kw: float) -> TrotGait:

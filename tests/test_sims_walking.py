@@ -99,7 +99,7 @@ def run(scenario: str, perturbation: str = "", **options: object) -> sims.RunRes
 
 
 @pytest.mark.parametrize(("planner", "perturbation"),
-                         [("lq", ""), ("qp", ""), ("lq", "timestep -1%")])  # fmt: skip
+                         [("lq", ""), ("qp", ""), ("lq", "timestep -1%")])
 def test_level_walk_tracks_the_zmp_reference_inside_the_support(planner, perturbation):
     res = run("humanoid-walk", perturbation, controller=planner, duration=2.0, n_steps=2)
     m = res.metrics
@@ -114,12 +114,12 @@ def test_level_walk_tracks_the_zmp_reference_inside_the_support(planner, perturb
 
 
 @pytest.mark.parametrize(("slope", "perturbation"),
-                         [(20.0, "timestep -1%"), (-20.0, "start +1 mm, +1 mrad")])  # fmt: skip
+                         [(20.0, "timestep -1%"), (-20.0, "start +1 mm, +1 mrad")])
 def test_slope_walk_stands_up_on_the_sole_edge(slope, perturbation):
     """Fig. 7, two steps up or down 20 deg with the QP planner: no fall, and the measured ZMP
     reaches the sole's edge without leaving it (margin within 1e-16 m of 0 on every run)."""
     res = run("humanoid-slope", perturbation, controller="qp", slope_deg=slope, n_steps=2,
-              duration=2.0)  # fmt: skip
+              duration=2.0)
     m = res.metrics
     assert res.status == "ok", res.reason
     assert m["fell"] == 0.0 and m["fallbacks"] == 0.0
@@ -175,7 +175,7 @@ def test_talos_cart_plan_stays_bounded_and_tracks_the_reference(kind):
     T = walker.plan_period
     plan = make_plan(walker, 4)
     cp = ComPlanner(plan, kind, walker.com_height, np.array([0.0, 0.0, -9.81]), T,
-                    int(round(walker.preview / T)), margin=0.005, feedback=False)  # fmt: skip
+                    int(round(walker.preview / T)), margin=0.005, feedback=False)
     x = np.zeros((2, 3))
     zmp, com = [], []
     for k in range(len(plan.t)):
@@ -195,7 +195,7 @@ def test_jerk_weight_keeps_the_documents_trade_off_at_other_periods():
 
 
 @pytest.mark.parametrize(("planner", "perturbation"),
-                         [("qp", ""), ("lq", ""), ("qp", "timestep -1%")])  # fmt: skip
+                         [("qp", ""), ("lq", ""), ("qp", "timestep -1%")])
 def test_talos_walks_two_steps_tracking_the_zmp_inside_the_support(planner, perturbation):
     """90 kg talos at T = 5 ms: 1.2 s stand, then two 0.8 s steps of 0.15 m (3.6 s)."""
     res = run("humanoid-walk", perturbation, controller=planner, duration=3.6, robot="talos",

@@ -225,7 +225,7 @@ def test_proxqp_matrix_update_after_the_first_solve_converges_fast(name, setting
     from formulations.friction_pyramid import FrictionPyramid
 
     pos = np.array([[0.2, 0.15, -0.25], [0.2, -0.15, -0.25], [-0.2, 0.15, -0.25],
-                    [-0.2, -0.15, -0.25]])  # fmt: skip
+                    [-0.2, -0.15, -0.25]])
     fp = FrictionPyramid(4, 0.6, 5.0, 150.0)
     fp.update(np.array([0.0, 0, 200, 0, 0, 0]), pos)
     b = solvers.get_backend(name, settings=settings, check_psd=False)

@@ -40,14 +40,14 @@ def allocation(lateral: bool):
 def zmp():
     qp = PreviewZmpQP(cart_table(zc=0.18, g=9.81, T=0.01), 40)
     qp.update(np.array([0.0, 0.15, 0.0]), 0.0, np.linspace(0, 0.02, 40), np.full(40, -0.035),
-              np.full(40, 0.01))  # fmt: skip
+              np.full(40, 0.01))
     return qp.cvxpy_form()
 
 
 def cbf():
     f = CbfSafetyFilter(1, 1, alpha=2.0, weights=np.array([1.0, 2.0, 0.5]))
     f.update(np.array([0.0, 0.0, 0.4]), np.array([0.9, 0.2, 0.3]),
-             np.array([[1.0, 0.1, 0.3]]), np.array([[-1.0, 0.7, 2.0, 0.7]]))  # fmt: skip
+             np.array([[1.0, 0.1, 0.3]]), np.array([[-1.0, 0.7, 2.0, 0.7]]))
     return f.cvxpy_form()
 
 
@@ -55,10 +55,10 @@ def clf():
     k0 = np.array([1.0, 0.3, 4.0, 0.8, 0.2, 3.0])
     tau = (np.full(2, -5.0), np.full(2, 5.0))
     qp = RobustClfQP(np.array([4.0, 6.0]), np.array([20.0, 15.0]), k0, 0.5,
-                     np.array([0.5, 0.2, 0.1]), *tau, decay=2.0)  # fmt: skip
+                     np.array([0.5, 0.2, 0.1]), *tau, decay=2.0)
     rng = np.random.default_rng(3)
     qp.update(np.array([1.0, -2.0]), rng.normal(size=2), rng.normal(size=2), np.diag(k0[0::3]),
-              rng.normal(size=(2, 6)), rng.normal(size=2), rng.normal(size=2))  # fmt: skip
+              rng.normal(size=(2, 6)), rng.normal(size=2), rng.normal(size=2))
     return qp.cvxpy_form()
 
 
@@ -81,7 +81,7 @@ def wholebody():
     q = pin.integrate(model, robot.q0, rng.normal(scale=0.05, size=model.nv))
     v = rng.normal(scale=0.3, size=model.nv)
     wb = WholeBodyID(model, ["FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"], mu=0.6, fz_min=0.5,
-                     torque_limits=np.full(12, 2.5))  # fmt: skip
+                     torque_limits=np.full(12, 2.5))
     stance = np.array([True, True, False, True])
     wb.update(q, v, wb.zero_tasks(), stance)
     swing = np.array([wb.data.oMf[f].translation + (0.0, 0.0, 0.05) for f in wb.frame_ids])
@@ -96,7 +96,7 @@ def mpc():
 
     q = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
     m = ConvexMpc(4, 6, 0.03, 2.5, np.diag([0.03, 0.06, 0.08]), mu=0.6, fz_max=60.0,
-                  state_weights=q, force_weight=1e-4, shape="sparse")  # fmt: skip
+                  state_weights=q, force_weight=1e-4, shape="sparse")
     x0 = np.zeros(NX)
     x0[5], x0[9] = 0.24, 0.5
     ref = np.zeros((6, NX))
@@ -138,7 +138,7 @@ def cvxpy_data(problem, values):
     data = problem.get_problem_data(cp.OSQP)[0]
     P = data["P"].toarray()
     return {"P": (P + P.T) / 2, "q": data["q"], "G": data["F"].toarray(), "h": data["G"],
-            "A": data["A"].toarray(), "b": data["b"]}  # fmt: skip
+            "A": data["A"].toarray(), "b": data["b"]}
 
 
 def dense(M):
@@ -378,7 +378,7 @@ def test_bad_parameter_values_are_refused_naming_the_parameter():
     bad = np.zeros(6)
     bad[2] = np.nan
     with pytest.raises(ProblemError, match=r"Parameter w_des has a non-finite entry \(nan\) at "
-                       r"index \(2,\)") as err:  # fmt: skip
+                       r"index \(2,\)") as err:
         model.update(W=np.ones((6, 12)), w_des=bad)
     assert err.value.field == "w_des"
     np.testing.assert_array_equal(model.problem.q, before)  # nothing written
@@ -407,7 +407,7 @@ def test_skidsteer_allocation_in_cvxpy_gives_the_same_trajectory(controller, bac
         sims.run("skidsteer-circle", controller=controller, backend=backend, duration=1.0,
                  form=form)
         for form in ("matrix", "cvxpy")
-    ]  # fmt: skip
+    ]
     assert all(r.status == "ok" for r in runs)
     a, b = (float_columns(r) for r in runs)
     assert a.keys() == b.keys() and "fx" in a
@@ -430,7 +430,7 @@ def test_quadruped_whole_body_qp_in_cvxpy_gives_the_same_trajectory(scenario, du
     import sims
 
     runs = [sims.run(scenario, backend="daqp", duration=duration, form=form)
-            for form in ("matrix", "cvxpy")]  # fmt: skip
+            for form in ("matrix", "cvxpy")]
     assert all(r.status == "ok" for r in runs)
     a, b = (float_columns(r) for r in runs)
     assert a.keys() == b.keys()

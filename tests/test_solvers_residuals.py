@@ -61,7 +61,7 @@ def test_check_follows_updates(sparse):
     h[np.isinf(h)] = 0.5  # which bounds are infinite changes too
     G = qp.G.toarray() * 2.0 if sparse else qp.G * 2.0
     qp.update(q=rng.standard_normal(qp.n), h=h, ub=np.full(qp.n, 2.0),
-              G=sp.csc_matrix(G) if sparse else G)  # fmt: skip
+              G=sp.csc_matrix(G) if sparse else G)
     after = check(x, y, z)
     np.testing.assert_allclose(after[:3], qp.residuals(x, y, z), rtol=1e-10)
     assert after[:3] != before[:3]
@@ -73,7 +73,7 @@ def test_nonfinite_point_gives_nan_residuals(bad, value):
     qp = random_qp(3, sparse=False)
     rng = np.random.default_rng(4)
     point = {"x": rng.standard_normal(qp.n), "y": rng.standard_normal(qp.m),
-             "z": rng.standard_normal(qp.n)}  # fmt: skip
+             "z": rng.standard_normal(qp.n)}
     point[bad][0] = value
     r = ResidualCheck(qp)(point["x"], point["y"], point["z"])
     assert all(np.isnan(v) for v in r)

@@ -67,7 +67,7 @@ def cases() -> dict[str, tuple[qpsolvers.Problem, np.ndarray]]:
                 ub=2 * np.ones(4),
             ),
             np.ones(4),
-        ),  # fmt: skip
+        ),
         # issue 14: clarabel found 2.5e-4 off
         "least_squares": least_squares(),
     }

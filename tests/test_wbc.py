@@ -69,7 +69,7 @@ def tasks_of_every_kind() -> list[Task]:
             FrameTask("arm_left_7_link", "position", **gains),
             FrameTask("torso_2_link", "orientation", **gains),
             PostureTask(q_ref=HALF_SITTING, **gains), MomentumTask("linear", kd=1.0),
-            MomentumTask("angular", kd=1.0), HeadLevel(**gains)]  # fmt: skip
+            MomentumTask("angular", kd=1.0), HeadLevel(**gains)]
 
 
 def measured(wb: WholeBodyQP, q: np.ndarray, v: np.ndarray) -> list[tuple[np.ndarray, ...]]:
@@ -102,13 +102,13 @@ def test_every_task_and_contact_jacobian_and_drift_against_finite_differences(se
             # the orientation's rate is the error's derivative in the tangent space at R
             R = [pin.exp3(x[i][0][-3:]) for x in (minus, plus)]
             np.testing.assert_allclose(pin.log3(R[0].T @ R[1])[None] / (2 * eps),
-                                       rate[None, -3:], atol=1e-6, err_msg=t.name)  # fmt: skip
+                                       rate[None, -3:], atol=1e-6, err_msg=t.name)
         else:
             np.testing.assert_allclose((plus[i][0] - minus[i][0]) / (2 * eps), rate, atol=1e-6,
-                                       err_msg=t.name)  # fmt: skip
+                                       err_msg=t.name)
         fd = (plus[i][2] - minus[i][2]) / (2 * eps)
         np.testing.assert_allclose(fd, drift, atol=1e-5 * max(1.0, np.abs(drift).max()),
-                                   err_msg=t.name)  # fmt: skip
+                                   err_msg=t.name)
     for j, c in enumerate(contacts):
         k = len(tasks) + j
         fd = (plus[k][0] - minus[k][0]) / (2 * eps)
@@ -128,7 +128,7 @@ def old_and_composed(seed: int, stance: tuple[bool, ...]) -> tuple[np.ndarray, n
     com, ori = ComTask(w.com), FrameTask("root_joint", "orientation", w.orientation)
     post = PostureTask(w.posture)
     contacts = [PointContact(f, 0.6, fz_min=0.5, fz_max=1e3, swing_weight=w.swing,
-                             force_weight=w.force) for f in FEET]  # fmt: skip
+                             force_weight=w.force) for f in FEET]
     new = WholeBodyQP(model, [com, ori, post], contacts, [TorqueLimits(tau_max)], reg=w.reg)
     new.set_active(stance)
     com.acceleration[:], ori.acceleration[:] = ref.com, ref.orientation
@@ -172,7 +172,7 @@ def talos_problem(formulation: str, tau_max: np.ndarray, seed: int = 0) -> Whole
     post = PostureTask(1e-2, kp=10.0, kd=6.0, q_ref=HALF_SITTING)
     soles = [SurfaceContact(f, 0.1, 0.062, mu=0.3, force_weight=1e-7) for f in SOLES]
     wb = WholeBodyQP(TALOS, [com, post, HeadLevel(0.1, kp=10.0)], soles, [TorqueLimits(tau_max)],
-                     formulation=formulation, torque_weight=1e-6)  # fmt: skip
+                     formulation=formulation, torque_weight=1e-6)
     wb.update(q, v)
     return wb
 
@@ -336,7 +336,7 @@ def test_sole_contacts_hold_talos_in_the_plant() -> None:
     import sims
 
     res = sims.run("humanoid-walk", controller="qp", duration=1.0, robot="talos", n_steps=2,
-                   contacts="soles")  # fmt: skip
+                   contacts="soles")
     m = res.metrics
     assert res.status == "ok", res.reason
     assert m["fell"] == 0.0 and m["fallbacks"] == 0.0

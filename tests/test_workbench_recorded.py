@@ -74,7 +74,7 @@ def test_recorded_problems_are_a_static_test_set(builtin: Path) -> None:
     backend.setup(first.problem)
     sol = backend.solve()
     np.testing.assert_allclose(sol.x, load(builtin / "skidsteer-circle-seq000.npz").x[0],
-                               atol=1e-9)  # fmt: skip
+                               atol=1e-9)
 
 
 def test_run_with_record_wraps_every_backend_and_restores_get_backend(tmp_path: Path) -> None:
@@ -102,7 +102,7 @@ def test_replay_refuses_what_it_cannot_replay(tmp_path: Path) -> None:
 
 def test_the_trots_mpc_sequence_replays_to_its_plan(builtin: Path, tmp_path: Path) -> None:
     (mpc,) = [s for s in sequences(builtin) if s.name.startswith("quadruped-trot")
-              and s.x.shape[1] == 120]  # fmt: skip  # 10 steps x 4 feet x 3 forces, condensed
+              and s.x.shape[1] == 120]  # 10 steps x 4 feet x 3 forces, condensed
     assert mpc.backend == "daqp" and len(mpc.problems) == 16 and all(mpc.found)  # 33 Hz
     assert all(set(c) == {"P", "q", "lb", "ub"} for c in mpc.changed[1:])
     first = {tuple(np.asarray(p.ub).reshape(10, 4, 3)[0, :, 2] > 0) for p in mpc.problems}

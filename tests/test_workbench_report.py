@@ -39,14 +39,14 @@ def test_report_of_a_run_embeds_its_plots_and_lists_the_machine(tmp_path: Path) 
 
 def test_report_of_a_comparison_has_one_row_per_backend(tmp_path: Path) -> None:
     api.compare("skidsteer-circle", ["daqp", "osqp"], controller="C2", duration=0.5,
-                out=tmp_path, plot=True)  # fmt: skip
+                out=tmp_path, plot=True)
     page = api.report(tmp_path).read_text()
     assert "<h1>Comparison: skidsteer-circle</h1>" in page
     headline = page.split('<table class="headline">', 1)[1].split("</table>", 1)[0]
     # the scenario's key metrics first, then the solver's
     head = re.findall(r"<th>([^<]*)</th>", headline)
     assert head[:7] == ["run", "status", "rms error x", "rms error y", "rms error heading",
-                        "chattering index", "peak wheel speed"]  # fmt: skip
+                        "chattering index", "peak wheel speed"]
     assert head[7:] == ["solve median [us]", "solve p95 [us]", "solve max [us]", "max residual",
                         "missed deadlines", "QP failures", "fallbacks", "real-time factor"]
     for b in ("daqp", "osqp"):
@@ -86,7 +86,7 @@ def test_report_of_a_bench_ranks_backends_by_shifted_geometric_mean(tmp_path: Pa
 
 def test_performance_profile_is_the_ratio_to_the_best_backend() -> None:
     times = {"a": {"p1": 1.0, "p2": 4.0, "p3": math.inf},
-             "b": {"p1": 2.0, "p2": 2.0, "p3": 3.0}}  # fmt: skip
+             "b": {"p1": 2.0, "p2": 2.0, "p3": 3.0}}
     prof = performance_profile(times)
     np.testing.assert_allclose(prof["a"], [1.0, 2.0, np.inf])
     np.testing.assert_allclose(prof["b"], [1.0, 1.0, 2.0])
@@ -94,7 +94,7 @@ def test_performance_profile_is_the_ratio_to_the_best_backend() -> None:
 
 def test_report_of_a_sweep_lists_every_cell_and_the_failed_ones(tmp_path: Path) -> None:
     spec = {"scenario": "skidsteer-circle", "duration": 0.3,
-            "grid": {"backend": ["daqp", "nosuch"]}}  # fmt: skip
+            "grid": {"backend": ["daqp", "nosuch"]}}
     res = api.sweep(spec, tmp_path, workers=1)
     assert res.ran == 2
     page = api.report(tmp_path).read_text()
@@ -127,7 +127,7 @@ def test_report_refuses_a_folder_without_results(tmp_path: Path) -> None:
     )
     api.record("skidsteer-circle", tmp_path / "rec", controller="C2", duration=0.05)
     with pytest.raises(WorkbenchError, match="holds recorded QP sequences: replay them with "
-                       "workbench bench --recorded"):  # fmt: skip
+                       "workbench bench --recorded"):
         api.report(tmp_path / "rec")
     with pytest.raises(WorkbenchError, match="is not a folder"):
         api.report(tmp_path / "missing")

@@ -17,7 +17,7 @@ from workbench.executors import LocalExecutor, RayExecutor, get_executor
 from workbench.sweep import ERROR, cell_id, cells, load_spec, parse_spec, sweep
 
 TIMING = {"solve_time_median", "solve_time_p95", "solve_time_max", "compute_time_median",
-          "compute_time_p95", "deadline_misses", "wall_time", "realtime_factor"}  # fmt: skip
+          "compute_time_p95", "deadline_misses", "wall_time", "realtime_factor"}
 """Metrics that measure the machine, not the run: excluded when results must agree."""
 
 GRID = {
@@ -38,7 +38,7 @@ def ray_session() -> Iterator[None]:
 
 def _numbers(wide: list[dict]) -> dict[str, dict[str, float]]:
     return {r["cell"]: {k: v for k, v in r.items() if isinstance(v, float) and k not in TIMING}
-            for r in wide}  # fmt: skip
+            for r in wide}
 
 
 def test_sweep_and_compare_give_the_same_numbers_on_the_local_pool_and_on_ray(
@@ -96,7 +96,7 @@ def test_a_sweep_killed_mid_write_reruns_the_torn_cell(tmp_path: Path) -> None:
 
 def test_a_failing_cell_is_recorded_with_its_error_and_the_sweep_finishes(tmp_path: Path) -> None:
     spec = {"scenario": "skidsteer-circle", "duration": 0.5,
-            "grid": {"backend": ["daqp", "nosuch"], "controller": ["C2", "C9"]}}  # fmt: skip
+            "grid": {"backend": ["daqp", "nosuch"], "controller": ["C2", "C9"]}}
     res = sweep(spec, tmp_path / "a", LocalExecutor(2))
     assert res.ran == 4
     wide = {(r["backend"], r["controller"]): r for r in res.wide()}
@@ -138,7 +138,7 @@ settings = ["mid", "high"]
     grid = cells(spec)
     assert len(grid) == 6
     draws = {b: [(c["mu_hat"], c["push"], c["settings"]) for c in grid if c["backend"] == b]
-             for b in ("daqp", "quadprog")}  # fmt: skip
+             for b in ("daqp", "quadprog")}
     assert draws["daqp"] == draws["quadprog"]
     for mu, push, settings in draws["daqp"]:
         assert 0.5 <= mu <= 1.0 and isinstance(push, int) and 0 <= push <= 20
@@ -162,7 +162,7 @@ settings = ["mid", "high"]
         ({"scenario": "s", "random": {"mu": [1, 2]}},
          "sweep 'samples' must be a positive integer when there is a [random] table, got 0"),
     ],
-)  # fmt: skip
+)
 def test_malformed_specs_are_refused_with_what_is_wrong(spec: dict, message: str) -> None:
     with pytest.raises(WorkbenchError) as e:
         parse_spec(spec)

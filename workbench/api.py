@@ -100,7 +100,7 @@ def run(
     """
     kwargs = dict(controller=controller, backend=backend, settings=settings,
                   duration=duration, seed=seed, out=out, plot=plot, video=video,
-                  progress=progress, log_format=log_format, **options)  # fmt: skip
+                  progress=progress, log_format=log_format, **options)
     if record is None:
         return _run(scenario, viewer, kwargs)
     with recording(record, prefix=f"{scenario}-"):

@@ -23,7 +23,7 @@ COLUMNS = (
     "problem", "backend", "settings", "status", "found", "objective", "objective_error",
     "primal_residual", "dual_residual", "duality_gap", "setup_time", "solve_time", "iterations",
     "n", "m",
-)  # fmt: skip
+)
 
 SHIFT = 1e-3  # [s] shift of the shifted geometric mean (robot QPs are sub-millisecond)
 PENALTY = 10.0  # [s] time charged to a failure in the shifted geometric mean
@@ -61,7 +61,7 @@ def solve_row(p: NamedProblem, backend: str, settings: solvers.Settings) -> dict
         "objective_error": err, "primal_residual": sol.primal_residual,
         "dual_residual": sol.dual_residual, "duality_gap": sol.duality_gap,
         "setup_time": sol.setup_time, "solve_time": sol.solve_time, "iterations": sol.iterations,
-    }  # fmt: skip
+    }
 
 
 def bench(
@@ -170,7 +170,7 @@ def markdown_report(rows: list[dict], testset: str, settings: str, names: Sequen
             f"{s['dual']:.1e} | {s['gap']:.1e} |"
         )
     wrong = [r for r in rows if r["found"] and not math.isnan(r.get("objective_error", math.nan))
-             and r["objective_error"] > 1e-4 * max(1.0, abs(r["objective"]))]  # fmt: skip
+             and r["objective_error"] > 1e-4 * max(1.0, abs(r["objective"]))]
     if wrong:
         lines += [
             "",

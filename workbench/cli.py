@@ -39,10 +39,10 @@ def _list(args: argparse.Namespace) -> int:
 
         if args.scenario is None:
             print("workbench: error: list options needs a scenario: workbench list options "
-                  f"SCENARIO ({', '.join(sims.names())})", file=sys.stderr)  # fmt: skip
+                  f"SCENARIO ({', '.join(sims.names())})", file=sys.stderr)
             return 2
         table = Table("option", "type", "default", "unit", "meaning",
-                      title=f"{args.scenario}: --set option=value")  # fmt: skip
+                      title=f"{args.scenario}: --set option=value")
         for o in sims.scenario_class(args.scenario).options():
             table.add_row(o.name, o.type, repr(o.default), o.unit, o.meaning)
     elif args.what == "scenarios":
@@ -70,7 +70,7 @@ def _bench(args: argparse.Namespace) -> int:
         from workbench.api import bench_recorded
 
         replayed = bench_recorded(args.recorded, backends=backends, settings=args.settings,
-                                  out=args.out)  # fmt: skip
+                                  out=args.out)
         print(replayed.markdown())
         print(f"results in {replayed.out}")
         return 0
@@ -80,7 +80,7 @@ def _bench(args: argparse.Namespace) -> int:
     report = bench(
         args.testset, path=args.path, backends=backends, settings=args.settings,
         out=Path(args.out), progress=True, time_limit=args.time_limit,
-    )  # fmt: skip
+    )
     print(report.summary)
     print(f"results in {report.out}")
     return 0
@@ -108,7 +108,7 @@ def _run(args: argparse.Namespace) -> int:
         duration=args.duration, seed=args.seed, out=args.out, plot=args.plot,
         video=args.video or False, progress=not args.viewer, viewer=args.viewer,
         record=args.record, log_format=args.log_format, **_options(args),
-    )  # fmt: skip
+    )
     print(f"{args.scenario}: {result.status}" + (f" ({result.reason})" if result.reason else ""))
     for k, v in result.metrics.items():
         print(f"  {k:32s} {v:.6g}" if isinstance(v, float) else f"  {k:32s} {v}")
@@ -126,7 +126,7 @@ def _compare(args: argparse.Namespace) -> int:
         duration=args.duration, seed=args.seed, out=args.out, plot=args.out is not None,
         executor=args.executor, address=args.address, workers=args.workers,
         video=args.video or False, log_format=args.log_format, **_options(args),
-    )  # fmt: skip
+    )
     print(table.markdown())
     if args.out is not None:
         from workbench.api import report
@@ -139,9 +139,9 @@ def _sweep(args: argparse.Namespace) -> int:
     from workbench.api import sweep
 
     res = sweep(args.spec, out=args.out, executor=args.executor, address=args.address,
-                workers=args.workers)  # fmt: skip
+                workers=args.workers)
     print(f"{res.cells} cells: {res.ran} run, {res.skipped} already done, "
-          f"{len(res.errors())} failed; results in {res.out / 'results.csv'}")  # fmt: skip
+          f"{len(res.errors())} failed; results in {res.out / 'results.csv'}")
     for cell, reason in res.errors():
         print(f"  {cell}: {reason}")
     return 0
@@ -169,11 +169,11 @@ def _scenario_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="a scenario option, typed and checked (workbench list options SCENARIO); repeatable",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--video", nargs="?", const="mp4", default=None, choices=["mp4", "gif"],
         help="write a video of the run (default mp4: H.264 720p 30 fps; gif)",
-    )  # fmt: skip
+    )
     p.add_argument("--log-format", default="parquet", choices=["parquet", "csv"])
 
 
@@ -202,7 +202,7 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--time-limit", type=float, default=10.0,
         help="per-solve cap [s] for backends that take one (osqp, scs, clarabel, highs)",
-    )  # fmt: skip
+    )
     b.set_defaults(func=_bench)
 
     r = sub.add_parser("run", help="run a scenario in closed loop")

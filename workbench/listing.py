@@ -23,8 +23,8 @@ def backend_rows() -> list[tuple[str, str, str, str, str, str, str]]:
             notes.append("no time limit: iteration cap only")
         note = "; ".join(notes)
         rows.append((name, solvers.version(name) or "?", yes(c.dense), yes(c.sparse),
-                     yes(c.warm_start), yes(c.update), note))  # fmt: skip
+                     yes(c.warm_start), yes(c.update), note))
     for name in solvers.qpsolvers_backends():
         rows.append((name, solvers.version(name) or "?", "yes", "yes", "initvals", "-",
-                     "stateless (rebuilt each call); solver's time limit if any"))  # fmt: skip
+                     "stateless (rebuilt each call); solver's time limit if any"))
     return rows

@@ -48,7 +48,7 @@ REPLAY_COLUMNS = (
     "sequence", "tick", "backend", "mode", "status", "found", "recorded_status",
     "iterations", "solve_time", "setup_time", "primal_residual", "dual_residual",
     "duality_gap", "objective", "x_error",
-)  # fmt: skip
+)
 """Columns of the replay table; ``x_error`` is ``max|x - x_recorded|`` (NaN where none)."""
 
 
@@ -327,13 +327,13 @@ class ReplayReport:
     def markdown(self) -> str:
         """The summary as a Markdown table (times in microseconds)."""
         head = ("backend", "mode", "found", "median [us]", "p95 [us]", "max [us]",
-                "sgm [us]", "iterations", "max x error")  # fmt: skip
+                "sgm [us]", "iterations", "max x error")
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for s in self.summaries:
             cells = [s.backend, s.mode, f"{s.found}/{s.ticks}",
                      *(f"{v * 1e6:.1f}" for v in (s.solve_median, s.solve_p95, s.solve_max,
                                                   s.solve_sgm)),
-                     f"{s.iterations_median:g}", f"{s.x_error_max:.2g}"]  # fmt: skip
+                     f"{s.iterations_median:g}", f"{s.x_error_max:.2g}"]
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines)
 
@@ -356,7 +356,7 @@ def _replay_one(seq: Recorded, backend: str, settings: str, mode: str) -> list[d
             "setup_time": sol.setup_time, "primal_residual": sol.primal_residual,
             "dual_residual": sol.dual_residual, "duality_gap": sol.duality_gap,
             "objective": sol.objective, "x_error": err,
-        })  # fmt: skip
+        })
     return rows
 
 
@@ -375,7 +375,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[ReplaySummary]:
             solve_max=float(t.max()), solve_sgm=shifted_geometric_mean(t.tolist(), TIME_SHIFT),
             iterations_median=float(np.median([r["iterations"] for r in mine])),
             x_error_max=float(errs.max()) if errs.size else math.nan,
-        ))  # fmt: skip
+        ))
     return out
 
 

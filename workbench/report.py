@@ -43,7 +43,7 @@ from workbench.errors import WorkbenchError
 from workbench.machine import cpu_name
 
 KINDS = ("run (summary.json, or run folders below)", "sweep (results.csv with spec.json)",
-         "bench (results.csv of a test set)", "replay (replay.csv)")  # fmt: skip
+         "bench (results.csv of a test set)", "replay (replay.csv)")
 EMBED_MAX = 16_000_000
 """Largest video [bytes] embedded in the page; larger ones are linked beside it."""
 
@@ -67,7 +67,7 @@ SOLVER_METRICS = (
     "solve_time_median", "solve_time_p95", "solve_time_max", "compute_time_median",
     "compute_time_p95", "deadline_misses", "fallbacks", "primal_residual_max",
     "dual_residual_max", "simulated_time", "wall_time", "realtime_factor",
-)  # fmt: skip
+)
 RUN_KEYS = ("backend", "controller", "settings", "seed")
 """What may tell the runs of a group apart (the first that differs labels them)."""
 
@@ -85,7 +85,7 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[Any]], cls: str = "") ->
     attr = f' class="{cls}"' if cls else ""
     out = [f"<table{attr}><tr>" + "".join(f"<th>{html.escape(str(h).replace('_', ' '))}</th>"
                                           for h in head)
-           + "</tr>"]  # fmt: skip
+           + "</tr>"]
     for row in rows:
         cells = "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row)
         bad = any(isinstance(v, str) and v in ("failed", "error") for v in row)
@@ -100,7 +100,7 @@ def _machine() -> str:
     return ("<h2>Machine</h2>" + _table(["", ""], [
         ("CPU", f"{cpu_name()}, {os.cpu_count()} cores"),
         ("Python", platform.python_version()), ("platform", platform.platform()),
-    ]) + "<h3>Backends</h3>" + _table(["backend", "version"], versions))  # fmt: skip
+    ]) + "<h3>Backends</h3>" + _table(["backend", "version"], versions))
 
 
 def _png(path: Path | None, cls: str = "", alt: str = "") -> str:
@@ -125,7 +125,7 @@ def _videos(folders: Sequence[tuple[str, Path]], root: Path) -> str:
                        if size <= EMBED_MAX else html.escape(str(media.relative_to(root))))
                 tag = f'<video controls muted loop preload="metadata" src="{src}"></video>'
             parts.append(f"<figure>{tag}<figcaption>{html.escape(label)}: "
-                         f"{html.escape(media.name)}</figcaption></figure>")  # fmt: skip
+                         f"{html.escape(media.name)}</figcaption></figure>")
     return f'<h3>Videos</h3><div class="videos">{"".join(parts)}</div>' if parts else ""
 
 
@@ -165,7 +165,7 @@ def _labels(summaries: Sequence[Mapping[str, Any]], folders: Sequence[Path]) -> 
     differ = [k for k in RUN_KEYS if len({str(s.get(k)) for s in summaries}) > 1]
     if not differ:
         return [str(s.get("backend")) if len(summaries) == 1 else f.name
-                for s, f in zip(summaries, folders, strict=True)]  # fmt: skip
+                for s, f in zip(summaries, folders, strict=True)]
     return [" / ".join(str(s.get(k)) for k in differ) for s in summaries]
 
 
@@ -189,7 +189,7 @@ def _runs_section(title: str, folders: Sequence[Path], root: Path, tmp: Path, in
     s0 = summaries[0]
     head = ["run", "status", *keys, "solve median [us]", "solve p95 [us]", "solve max [us]",
             "max residual", "missed deadlines", "QP failures", "fallbacks",
-            "real-time factor"]  # fmt: skip
+            "real-time factor"]
     rows = []
     for label, s, cols in zip(labels, summaries, logs, strict=True):
         m = {k: (math.nan if v is None else v) for k, v in s.get("metrics", {}).items()}
@@ -198,26 +198,26 @@ def _runs_section(title: str, folders: Sequence[Path], root: Path, tmp: Path, in
         rows.append([label, s.get("status"), *(m.get(k) for k in keys), us("solve_time_median"),
                      us("solve_time_p95"), us("solve_time_max"), residual,
                      m.get("deadline_misses"), _failures(cols), m.get("fallbacks"),
-                     m.get("realtime_factor")])  # fmt: skip
+                     m.get("realtime_factor")])
     idx = f"-{index}"
     runs = dict(zip(labels, logs, strict=True))
     solver = figures.solver_figure(runs, float(s0.get("control_period") or math.nan),
-                                   tmp / f"solver{idx}.png")  # fmt: skip
+                                   tmp / f"solver{idx}.png")
     outcome_png = figures.outcome_figure(runs, outcome, tmp / f"outcome{idx}.png")
     what = (f"{s0.get('scenario')}: {len(folders)} run(s), {s0.get('duration')} s simulated, "
             f"control period {float(s0.get('control_period') or math.nan) * 1e3:g} ms, "
-            f"settings {s0.get('settings')}, seed {s0.get('seed')}")  # fmt: skip
+            f"settings {s0.get('settings')}, seed {s0.get('seed')}")
     reasons = [(label, s.get("reason")) for label, s in zip(labels, summaries, strict=True)
-               if s.get("reason")]  # fmt: skip
+               if s.get("reason")]
     parts = [title, f'<p class="sub">{html.escape(what)}</p>',
              _table(head, rows, "headline" if first else "headline-more"),
-             _png(solver, "solve-time" if first else "solve-time-more", "solve time")]  # fmt: skip
+             _png(solver, "solve-time" if first else "solve-time-more", "solve time")]
     if reasons:
         parts.insert(3, _table(["run", "why it failed"], reasons))
     parts += ["<h3>Control outcome, one line per run</h3>",
               _png(outcome_png, "outcome", "control outcome"),
               _videos(list(zip(labels, folders, strict=True)), root), "<h3>All metrics</h3>",
-              _full_table(labels, summaries, logs)]  # fmt: skip
+              _full_table(labels, summaries, logs)]
     fold = " open" if len(folders) == 1 else ""  # one run: its plots shown
     for label, d in zip(labels, folders, strict=True):
         pngs = sorted(d.glob("*.png"))
@@ -228,17 +228,17 @@ def _runs_section(title: str, folders: Sequence[Path], root: Path, tmp: Path, in
 
 
 def _full_table(labels: Sequence[str], summaries: Sequence[Mapping[str, Any]],
-                logs: Sequence[Mapping[str, np.ndarray]]) -> str:  # fmt: skip
+                logs: Sequence[Mapping[str, np.ndarray]]) -> str:
     """Every metric and setting, one column per run (a row whose runs differ is marked)."""
     info = ("scenario", "controller", "backend", "settings", "seed", "status", "reason",
-            "duration", "control_period", "timestep")  # fmt: skip
+            "duration", "control_period", "timestep")
     names = list(dict.fromkeys(k for s in summaries for k in s.get("metrics", {})))
     options = list(dict.fromkeys(k for s in summaries for k in s.get("options", {})))
     rows: list[list[Any]] = [[k, *(s.get(k) for s in summaries)] for k in info]
     rows += [["qp_failures", *(_failures(c) for c in logs)]]
     rows += [[k, *(s.get("metrics", {}).get(k) for s in summaries)] for k in names]
     rows += [[f"option {k}", *(json.dumps(s.get("options", {}).get(k)) for s in summaries)]
-             for k in options]  # fmt: skip
+             for k in options]
     return _table(["", *labels], rows, "full")
 
 
@@ -247,7 +247,7 @@ def _run_groups(folder: Path) -> list[tuple[Path, list[Path]]]:
     if (folder / "summary.json").is_file():
         return [(folder, [folder])]
     runs = sorted(p.parent for p in folder.rglob("summary.json")
-                  if len(p.relative_to(folder).parts) <= 4)  # fmt: skip
+                  if len(p.relative_to(folder).parts) <= 4)
     groups: dict[Path, list[Path]] = {}
     for r in runs:
         groups.setdefault(r.parent, []).append(r)
@@ -294,10 +294,10 @@ def _sweep_body(folder: Path, tmp: Path) -> str:
     spec = json.loads((folder / "spec.json").read_text())
     params = sorted({*spec["fixed"], *spec["grid"], *spec["random"]})
     metrics = list(dict.fromkeys(k for r in wide for k in r if k not in
-                                 {"cell", "status", "reason", *params}))  # fmt: skip
+                                 {"cell", "status", "reason", *params}))
     varying = [p for p in params if len({r.get(p) for r in wide}) > 1]
     numeric = [p for p in varying
-               if p != "seed" and all(math.isfinite(_num(r.get(p))) for r in wide)]  # fmt: skip
+               if p != "seed" and all(math.isfinite(_num(r.get(p))) for r in wide)]
     x = numeric[0] if numeric else ("seed" if "seed" in varying else None)
     groups = [p for p in varying if p != x]
     scenario = str(spec["fixed"].get("scenario", ""))
@@ -309,7 +309,7 @@ def _sweep_body(folder: Path, tmp: Path) -> str:
     ok = [r for r in wide if r["status"] == "ok"]
     body = [f"<h1>Sweep: {len(wide)} cells</h1>",
             f'<p class="sub">{html.escape(scenario)}: swept {", ".join(varying) or "nothing"}'
-            f"{'; x axis ' + x if x else ''}</p>"]  # fmt: skip
+            f"{'; x axis ' + x if x else ''}</p>"]
     label_of = lambda r: ", ".join(str(r.get(g)) for g in groups) or "all cells"  # noqa: E731
     labels = list(dict.fromkeys(label_of(r) for r in wide))
     head = ["group", "cells", "ok", "failed", *(f"median {k}" for k in keys), "solve median [us]"]
@@ -319,7 +319,7 @@ def _sweep_body(folder: Path, tmp: Path) -> str:
         good = [r for r in mine if r["status"] == "ok"]
         med = lambda k: float(np.nanmedian([_num(r.get(k)) for r in good])) if good else math.nan  # noqa: B023, E731
         table.append([label, len(mine), len(good), len(mine) - len(good), *(med(k) for k in keys),
-                      med("solve_time_median") * 1e6])  # fmt: skip
+                      med("solve_time_median") * 1e6])
     body.append(_table(head, table, "headline"))
     if ok:
         shown = [(k, k, 1.0) for k in keys] + [("solve_time_median", "solve median [us]", 1e6)]
@@ -349,20 +349,20 @@ def _bench_body(folder: Path, tmp: Path) -> str:
     n = len({r["problem"] for r in rows})
     head = ["backend", "version", "solved", "success [%]", "shifted geo. mean (x best)",
             "sgm [ms]", "median [ms]", "p95 [ms]", "median primal res.",
-            "median dual res."]  # fmt: skip
+            "median dual res."]
     table = [[b, solvers.version(b) or "-",
               f"{sum(r['found'] for r in rows if r['backend'] == b)}/{n}",
               stats[b]["success"] * 100, stats[b]["sgm"] / best, stats[b]["sgm"] * 1e3,
               stats[b]["median"] * 1e3, stats[b]["p95"] * 1e3, stats[b]["primal"],
-              stats[b]["dual"]] for b in order]  # fmt: skip
+              stats[b]["dual"]] for b in order]
     times = {b: {r["problem"]: (r["setup_time"] + r["solve_time"] if r["found"] else math.inf)
-                 for r in rows if r["backend"] == b} for b in order}  # fmt: skip
+                 for r in rows if r["backend"] == b} for b in order}
     path = figures.bench_figure(times, tmp / "bench.png")
     settings = ", ".join(sorted({r["settings"] for r in rows}))
     head_full = ["problem", "backend", "status", "found", "solve time [us]", "iterations",
-                 "primal residual", "dual residual"]  # fmt: skip
+                 "primal residual", "dual residual"]
     full = [[r["problem"], r["backend"], r["status"], r["found"], r["solve_time"] * 1e6,
-             r["iterations"], r["primal_residual"], r["dual_residual"]] for r in rows]  # fmt: skip
+             r["iterations"], r["primal_residual"], r["dual_residual"]] for r in rows]
     return "\n".join([
         f"<h1>Bench: {n} problems x {len(names)} backends</h1>",
         f'<p class="sub">settings {html.escape(settings)}; found = the workbench\'s residuals '
@@ -370,7 +370,7 @@ def _bench_body(folder: Path, tmp: Path) -> str:
         "time limit</p>",
         _table(head, table, "headline"), _png(path, "solve-time", "solve times"),
         "<h2>Every solve</h2>", _table(head_full, full, "full"),
-    ])  # fmt: skip
+    ])
 
 
 def _replay_body(folder: Path, tmp: Path) -> str:
@@ -383,10 +383,10 @@ def _replay_body(folder: Path, tmp: Path) -> str:
         for k in ("solve_time", "iterations"):
             r[k] = float(r[k])
     head = ["backend", "mode", "ticks", "found", "median [us]", "p95 [us]", "max [us]",
-            "sgm [us]", "iterations", "max x error"]  # fmt: skip
+            "sgm [us]", "iterations", "max x error"]
     table = [[s.backend, s.mode, s.ticks, s.found, s.solve_median * 1e6, s.solve_p95 * 1e6,
               s.solve_max * 1e6, s.solve_sgm * 1e6, s.iterations_median, s.x_error_max]
-             for s in summarise(rows)]  # fmt: skip
+             for s in summarise(rows)]
     groups: dict[str, list[float]] = {}
     for r in rows:
         groups.setdefault(f"{r['backend']} ({r['mode']})", []).append(r["solve_time"] * 1e6)
@@ -432,7 +432,7 @@ def report(folder: Path | str) -> Path:
         hint = ""
         if any(folder.rglob("*.npz")):
             hint = (f"; it holds recorded QP sequences: replay them with workbench bench "
-                    f"--recorded {folder} --out OUT, then report OUT")  # fmt: skip
+                    f"--recorded {folder} --out OUT, then report OUT")
         raise WorkbenchError(
             f"report: {folder} holds no results; expected a {', '.join(KINDS[:-1])} "
             f"or {KINDS[-1]}{hint}"
@@ -441,7 +441,7 @@ def report(folder: Path | str) -> Path:
         body = body_of(folder, Path(tmp))
     title = html.escape(folder.name)
     page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title>"
-            f"<style>{STYLE}</style></head><body>{body}{_machine()}</body></html>\n")  # fmt: skip
+            f"<style>{STYLE}</style></head><body>{body}{_machine()}</body></html>\n")
     path = folder / "report.html"
     path.write_text(page)
     return path

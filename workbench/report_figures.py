@@ -67,22 +67,22 @@ def solver_figure(runs: Mapping[str, Columns], period: float, path: Path) -> Pat
         _ecdf(ax[0], _col(cols, "compute_time") * 1e6, color=c[label], ls=":", lw=1.0)
     ax[0].axvline(period * 1e6, color="k", lw=1.2, ls="--")
     ax[0].text(period * 1e6, 0.03, f" control period {period * 1e3:g} ms\n (tick deadline)",
-               fontsize=8, ha="right", va="bottom")  # fmt: skip
+               fontsize=8, ha="right", va="bottom")
     ax[0].set(xscale="log", xlabel="time per tick [us] (solid: QP solve, dotted: whole tick)",
-              ylabel="fraction of ticks", title="QP solve time (ECDF)", ylim=(0, 1.02))  # fmt: skip
+              ylabel="fraction of ticks", title="QP solve time (ECDF)", ylim=(0, 1.02))
     ax[0].grid(True, which="both", alpha=0.3)
     fig.legend(*ax[0].get_legend_handles_labels(), loc="outside upper center",
-               ncol=min(len(runs), 8), fontsize=9, frameon=False)  # fmt: skip
+               ncol=min(len(runs), 8), fontsize=9, frameon=False)
     any_iterations = False
     for label, cols in runs.items():
         it = _col(cols, "iterations")
         if np.any(it >= 0):
             any_iterations = True
             ax[1].plot(cols["t"], np.where(it >= 0, it, np.nan), color=c[label], lw=0.7,
-                       label=label)  # fmt: skip
+                       label=label)
     if not any_iterations:
         ax[1].text(0.5, 0.5, "no backend reported iterations", ha="center",
-                   transform=ax[1].transAxes)  # fmt: skip
+                   transform=ax[1].transAxes)
     ax[1].set(xlabel="t [s]", ylabel="iterations", title="iterations per tick")
     ax[1].grid(True, alpha=0.3)
     for label, cols in runs.items():
@@ -90,13 +90,13 @@ def solver_figure(runs: Mapping[str, Columns], period: float, path: Path) -> Pat
             r = _col(cols, name)
             ax[2].plot(cols["t"], np.maximum(r, 1e-17), color=c[label], ls=ls, lw=0.7)
     ax[2].set(yscale="log", xlabel="t [s]", ylabel="residual",
-              title="residuals (solid primal, dashed dual)")  # fmt: skip
+              title="residuals (solid primal, dashed dual)")
     ax[2].grid(True, which="both", alpha=0.3)
     return _save(fig, path)
 
 
 def outcome_figure(runs: Mapping[str, Columns], outcome: Sequence[tuple[str, str]],
-                   path: Path) -> Path | None:  # fmt: skip
+                   path: Path) -> Path | None:
     """The outcome columns against time, one line per run (None where no run logs any)."""
     shown = [(k, label) for k, label in outcome if any(k in cols for cols in runs.values())]
     if not shown:
@@ -105,14 +105,14 @@ def outcome_figure(runs: Mapping[str, Columns], outcome: Sequence[tuple[str, str
     ncol = 2 if len(shown) > 1 else 1
     nrow = math.ceil(len(shown) / ncol)
     fig, ax = plt.subplots(nrow, ncol, figsize=(WIDTH, 2.4 * nrow + 0.4), squeeze=False,
-                           sharex=True, layout="constrained")  # fmt: skip
+                           sharex=True, layout="constrained")
     for i, (key, ylabel) in enumerate(shown):
         a = ax.flat[i]
         series = [np.asarray(cols[key], dtype=float) for cols in runs.values() if key in cols]
         for label, cols in runs.items():
             if key in cols:
                 a.plot(cols["t"], np.asarray(cols[key], dtype=float), color=c[label], lw=0.9,
-                       label=label)  # fmt: skip
+                       label=label)
         n = min(len(v) for v in series)
         a.set(ylabel=ylabel)
         if len(series) > 1 and n:
@@ -124,7 +124,7 @@ def outcome_figure(runs: Mapping[str, Columns], outcome: Sequence[tuple[str, str
     for a in ax[-1]:
         a.set_xlabel("t [s]")
     fig.legend(*ax.flat[0].get_legend_handles_labels(), loc="outside upper center",
-               ncol=min(len(runs), 8), fontsize=9, frameon=False)  # fmt: skip
+               ncol=min(len(runs), 8), fontsize=9, frameon=False)
     return _save(fig, path)
 
 
@@ -140,7 +140,7 @@ def performance_profile(times: Mapping[str, Mapping[str, float]]) -> dict[str, n
     problems = sorted({p for t in times.values() for p in t})
     best = {p: min(t.get(p, math.inf) for t in times.values()) for p in problems}
     return {b: np.sort([t.get(p, math.inf) / best[p] if math.isfinite(best[p]) else math.inf
-                        for p in problems]) for b, t in times.items()}  # fmt: skip
+                        for p in problems]) for b, t in times.items()}
 
 
 def bench_figure(times: Mapping[str, Mapping[str, float]], path: Path) -> Path:
@@ -153,7 +153,7 @@ def bench_figure(times: Mapping[str, Mapping[str, float]], path: Path) -> Path:
         if v.size:
             ax[0].step(v, np.arange(1, v.size + 1) / n, where="post", color=c[b], label=b)
     ax[0].set(xscale="log", xlabel="set-up + solve time [us]", ylabel="share of problems solved",
-              title="time to a residual-checked solution (ECDF)", ylim=(0, 1.02))  # fmt: skip
+              title="time to a residual-checked solution (ECDF)", ylim=(0, 1.02))
     for b, r in performance_profile(times).items():
         finite = r[np.isfinite(r)]
         if finite.size:
@@ -162,7 +162,7 @@ def bench_figure(times: Mapping[str, Mapping[str, float]], path: Path) -> Path:
             ax[1].step(x, y, where="post", color=c[b], label=b)
     ax[1].set(xscale="log", xlabel="tau: time / best backend's time on the problem",
               ylabel="share of problems within tau", title="performance profile",
-              ylim=(0, 1.02))  # fmt: skip
+              ylim=(0, 1.02))
     for a in ax:
         a.grid(True, which="both", alpha=0.3)
         a.legend(fontsize=8)
@@ -182,7 +182,7 @@ def ecdf_figure(groups: Mapping[str, np.ndarray], path: Path, xlabel: str, title
 
 
 def sweep_figure(rows: Sequence[Mapping[str, object]], x: str | None, groups: Sequence[str],
-                 metrics: Sequence[tuple[str, str, float]], path: Path) -> Path:  # fmt: skip
+                 metrics: Sequence[tuple[str, str, float]], path: Path) -> Path:
     """Each metric against the swept ``x``, one line per combination of ``groups``.
 
     Args:
@@ -200,7 +200,7 @@ def sweep_figure(rows: Sequence[Mapping[str, object]], x: str | None, groups: Se
     ncol = min(len(metrics), 3)
     nrow = math.ceil(len(metrics) / ncol)
     fig, ax = plt.subplots(nrow, ncol, figsize=(WIDTH, (3.3 if x else 2.6) * nrow),
-                           squeeze=False, layout="constrained")  # fmt: skip
+                           squeeze=False, layout="constrained")
     for i, (metric, ylabel, scale) in enumerate(metrics):
         a = ax.flat[i]
         for k, (key, label) in enumerate(zip(keys, labels, strict=True)):
@@ -210,7 +210,7 @@ def sweep_figure(rows: Sequence[Mapping[str, object]], x: str | None, groups: Se
                 a.bar(k, float(np.nanmedian(v)), color=c[label], label=label)
                 continue
             pts = sorted((float(r[x]), float(r.get(metric, math.nan)) * scale)  # type: ignore[arg-type]
-                         for r in mine)  # fmt: skip
+                         for r in mine)
             xs = sorted({p[0] for p in pts})
             med = [float(np.nanmedian([v for u, v in pts if u == xv] or [math.nan])) for xv in xs]
             a.plot([p[0] for p in pts], [p[1] for p in pts], ".", color=c[label], alpha=0.4)

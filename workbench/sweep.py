@@ -156,7 +156,7 @@ def cells(spec: Spec) -> list[dict[str, Any]]:
     """Every cell's parameters: the grid's product times the random draws."""
     rng = np.random.default_rng(spec.sample_seed)
     draws = [{k: _draw(rng, spec.random[k]) for k in sorted(spec.random)}
-             for _ in range(spec.samples)] or [{}]  # fmt: skip
+             for _ in range(spec.samples)] or [{}]
     axes = sorted(spec.grid)
     out = []
     for combo in itertools.product(*(spec.grid[k] for k in axes)):
@@ -174,7 +174,7 @@ def run_cell(params: dict[str, Any]) -> dict[str, Any]:
     import sims
 
     kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
-                              for k, v in params.items()}  # fmt: skip
+                              for k, v in params.items()}
     try:
         res = sims.run(kwargs.pop("scenario"), **kwargs)
     except Exception as e:  # noqa: BLE001 - a failing cell is recorded, not fatal
@@ -237,7 +237,7 @@ def _read(path: Path) -> tuple[list[str], list[dict[str, str]]]:
 def _cell_rows(cid: str, params: dict[str, Any], result: dict[str, Any]) -> list[list[Any]]:
     keys = sorted(params)
     base = [cid, *(json.dumps(params[k]) if isinstance(params[k], list) else params[k]
-                   for k in keys), result["status"], result["reason"]]  # fmt: skip
+                   for k in keys), result["status"], result["reason"]]
     metrics = result["metrics"]
     if not metrics:
         return [[*base, "", ""]]

@@ -34,7 +34,7 @@ STEPS = {
     KEY_UP: (0.05, 0.0, 0.0), KEY_DOWN: (-0.05, 0.0, 0.0),
     KEY_LEFT: (0.0, 0.05, 0.0), KEY_RIGHT: (0.0, -0.05, 0.0),
     KEY_PAGE_UP: (0.0, 0.0, 0.1), KEY_PAGE_DOWN: (0.0, 0.0, -0.1),
-}  # fmt: skip
+}
 """Key -> change of (v [m/s], v_n [m/s], omega [rad/s]) per press."""
 
 LIMITS = np.array([0.5, 0.5, 1.0])
@@ -60,7 +60,7 @@ class KeyboardDrive:
             self.velocity = np.clip(self.velocity + STEPS[keycode], -LIMITS, LIMITS)
 
     def motion(self, physics: Physics, random_state: np.random.Generator,
-               out: TrackerOutput) -> BodyVelocity:  # fmt: skip
+               out: TrackerOutput) -> BodyVelocity:
         """Replaces :meth:`LwrWheeled.motion`: the keyboard's velocity, not the tracker's."""
         v, v_n, omega = self.velocity
         return BodyVelocity(float(v), float(v_n), float(omega))
@@ -86,7 +86,7 @@ class ViewerSession:
             callback = self.keyboard.key if self.keyboard is not None else None
             before = set(threading.enumerate())
             self.handle = mujoco.viewer.launch_passive(physics.model, physics.data,
-                                                       key_callback=callback)  # fmt: skip
+                                                       key_callback=callback)
             self._threads = [t for t in threading.enumerate() if t not in before]
             self.t0 = time.perf_counter() - physics.data.time
         if not self.handle.is_running():
@@ -136,7 +136,7 @@ def view(
             "run without --viewer (add --video for a GIF)"
         )
     sc = scenario_class(scenario)(controller=controller, backend=backend, settings=settings,
-                                  duration=duration, **options)  # fmt: skip
+                                  duration=duration, **options)
     keyboard = None
     if isinstance(sc, LwrWheeled):
         keyboard = KeyboardDrive()
@@ -144,6 +144,6 @@ def view(
     session = ViewerSession(keyboard)
     try:
         return run_scenario(sc, seed=seed, out=out, plot=plot, video=video, progress=progress,
-                            on_tick=session, log_format=log_format)  # fmt: skip
+                            on_tick=session, log_format=log_format)
     finally:
         session.close()

@@ -42,7 +42,7 @@ def main(name: str, formulation: str = "reduced") -> None:
         contacts = [PointContact(f, **kw) for f in p["frames"]]
     tau_max = None if p["tau_max"] is None else np.full(model.nv - 6, p["tau_max"])
     wb = WholeBodyQP(model, [com, post], contacts, [TorqueLimits(tau_max)], formulation=formulation,
-                     torque_weight=1e-9 if formulation == "full" else 0.0)  # fmt: skip
+                     torque_weight=1e-9 if formulation == "full" else 0.0)
     wb.update(q, v)
     c0 = wb.data.com[0].copy()
     backend = solvers.get_backend(BACKEND, settings="mid", check_psd=False)
@@ -62,7 +62,7 @@ def main(name: str, formulation: str = "reduced") -> None:
     P, A, G = wb.problem.P, wb.problem.A, wb.problem.G
     fixed = int(np.sum(wb.problem.lb == wb.problem.ub))
     sizes = {"variables": P.shape[0] - fixed, "equalities": A.shape[0],
-             "inequalities": 0 if G is None else G.shape[0], "fixed_eliminated": fixed}  # fmt: skip
+             "inequalities": 0 if G is None else G.shape[0], "fixed_eliminated": fixed}
     serve(sizes, tick, model, q, p, c0)
 
 

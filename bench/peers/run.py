@@ -32,11 +32,11 @@ class Peer:
 
     def __init__(self, name: str, python: str, script: str, problem: str) -> None:
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
-                   MKL_NUM_THREADS="1", PYTHONPATH=str(ROOT) if name == "ours" else "")  # fmt: skip
+                   MKL_NUM_THREADS="1", PYTHONPATH=str(ROOT) if name == "ours" else "")
         self.name = name
         self.proc = subprocess.Popen([python, str(HERE / script), problem],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                                     env=env, cwd=HERE)  # fmt: skip
+                                     env=env, cwd=HERE)
 
     def ask(self, line: str | None = None) -> dict:
         """Send ``line`` (if any) and read one JSON answer."""
@@ -73,10 +73,10 @@ def main() -> None:
     table = ["| problem | implementation | variables / equalities / inequalities "
              "| tick median [us] (block range) | mean wall / CPU per tick [us] | vs TSID "
              "| CoM rms [mm] | max abs tau [N m] |",
-             "|---|---|---|---:|---:|---:|---:|---:|"]  # fmt: skip
+             "|---|---|---|---:|---:|---:|---:|---:|"]
     for problem in args.problems.split(","):
         peers = [Peer("ours", sys.executable, "ours.py", problem),
-                 Peer("tsid", args.tsid_python, "tsid_peer.py", problem)]  # fmt: skip
+                 Peer("tsid", args.tsid_python, "tsid_peer.py", problem)]
         try:
             sizes = {p.name: p.ask()["ready"] for p in peers}
             times: dict[str, list[dict]] = {p.name: [] for p in peers}

@@ -21,7 +21,7 @@ Tick = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 def serve(sizes: dict, tick: Tick, model: pin.Model, q: np.ndarray, problem: dict,
-          c0: np.ndarray) -> None:  # fmt: skip
+          c0: np.ndarray) -> None:
     """Answer the orchestrator on stdin / stdout until ``quit`` (``c0``: the initial CoM)."""
     dt, data = COMMON["dt"], model.createData()
     v = np.zeros(model.nv)
@@ -56,7 +56,7 @@ def serve(sizes: dict, tick: Tick, model: pin.Model, q: np.ndarray, problem: dic
             cpu = 0.0
             w = [step() for _ in range(int(cmd[1]))]
             print(json.dumps({"median_us": 1e6 * statistics.median(w), "mean_us": 1e6 * sum(w)
-                              / len(w), "cpu_us": 1e6 * cpu / len(w)}), flush=True)  # fmt: skip
+                              / len(w), "cpu_us": 1e6 * cpu / len(w)}), flush=True)
         elif cmd[0] == "stats":
             print(json.dumps({"com_rms_mm": 1e3 * (err2 / max(n, 1)) ** 0.5,
-                              "tau_abs_max": tau_max, "ticks": n}), flush=True)  # fmt: skip
+                              "tau_abs_max": tau_max, "ticks": n}), flush=True)

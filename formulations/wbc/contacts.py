@@ -59,7 +59,7 @@ class Contact(ABC):
 
     def __init__(self, frame: str, mu: float = 0.6, fz_min: float = 1.0, fz_max: float = 1e4,
                  soft_weight: float | None = None, swing_weight: float = 1e-6,
-                 force_weight: float = 1e-4) -> None:  # fmt: skip
+                 force_weight: float = 1e-4) -> None:
         self.frame = frame
         self.mu = positive("mu", mu)
         self.fz_min = positive("fz_min", fz_min, allow_zero=True)
@@ -76,13 +76,13 @@ class Contact(ABC):
         self.frame_id = -1
 
     def bind(self, model: pin.Model, jacobian: np.ndarray, drift: np.ndarray,
-             acceleration: np.ndarray) -> None:  # fmt: skip
+             acceleration: np.ndarray) -> None:
         """Look the frame up; ``jacobian``, ``drift``, ``acceleration`` become views of the
         QP's stacked arrays (the current target is copied)."""
         if not model.existFrame(self.frame):
             names = [f.name for f in model.frames]
             raise ProblemError(f"unknown contact frame {self.frame!r}; model frames: {names}",
-                               field="contacts")  # fmt: skip
+                               field="contacts")
         self.frame_id = model.getFrameId(self.frame)
         acceleration[:] = self.acceleration
         self.jacobian, self.drift, self.acceleration = jacobian, drift, acceleration
@@ -156,7 +156,7 @@ class SurfaceContact(Contact):
     k = 6
 
     def __init__(self, frame: str, half_length: float, half_width: float, mu: float = 0.6,
-                 **kwargs: float | None) -> None:  # fmt: skip
+                 **kwargs: float | None) -> None:
         self.X = positive("half_length", half_length)
         self.Y = positive("half_width", half_width)
         super().__init__(frame, mu, **kwargs)  # type: ignore[arg-type]
@@ -166,7 +166,7 @@ class SurfaceContact(Contact):
         mu, X, Y = self.mu, self.X, self.Y
         rows = [[1, 0, -mu, 0, 0, 0], [-1, 0, -mu, 0, 0, 0], [0, 1, -mu, 0, 0, 0],
                 [0, -1, -mu, 0, 0, 0], [0, 0, -Y, 1, 0, 0], [0, 0, -Y, -1, 0, 0],
-                [0, 0, -X, 0, 1, 0], [0, 0, -X, 0, -1, 0]]  # fmt: skip
+                [0, 0, -X, 0, 1, 0], [0, 0, -X, 0, -1, 0]]
         m = mu * (X + Y)
         for a in (1.0, -1.0):
             for b in (1.0, -1.0):

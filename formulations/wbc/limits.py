@@ -38,7 +38,7 @@ class TorqueLimits:
         if (self.tau_max <= 0).any():
             i = int(np.argmax(self.tau_max <= 0))
             raise ProblemError(f"tau_max[{i}] = {self.tau_max[i]}; torque limits must be > 0",
-                               field="tau_max", index=i)  # fmt: skip
+                               field="tau_max", index=i)
 
 
 class JointLimits:
@@ -55,7 +55,7 @@ class JointLimits:
 
     def __init__(self, dt: float, q_min: np.ndarray | None = None,
                  q_max: np.ndarray | None = None,
-                 v_max: np.ndarray | None = None) -> None:  # fmt: skip
+                 v_max: np.ndarray | None = None) -> None:
         self.dt = positive("dt", dt)
         self._given = (q_min, q_max, v_max)
         self.q_min = self.q_max = self.v_max = np.zeros(0)
@@ -64,13 +64,13 @@ class JointLimits:
         """Limits from the model where not given."""
         if model.nq - 7 != model.nv - 6:
             raise ProblemError("JointLimits needs one coordinate per joint (no continuous or "
-                               "spherical joints)", field="limits")  # fmt: skip
+                               "spherical joints)", field="limits")
         na = model.nv - 6
         defaults = (model.lowerPositionLimit[7:], model.upperPositionLimit[7:],
-                    model.velocityLimit[6:])  # fmt: skip
+                    model.velocityLimit[6:])
         out = []
         for name, given, default in zip(("q_min", "q_max", "v_max"), self._given, defaults,
-                                        strict=True):  # fmt: skip
+                                        strict=True):
             a = np.asarray(default if given is None else given, dtype=float)
             if a.shape != (na,) or np.isnan(a).any():
                 raise ProblemError(f"{name} has shape {a.shape}; expected ({na},)", field=name)

@@ -51,7 +51,7 @@ class Task(ABC):
     """
 
     def __init__(self, dim: int, weight: float | np.ndarray, kp: float = 0.0, kd: float = 0.0,
-                 name: str = "") -> None:  # fmt: skip
+                 name: str = "") -> None:
         self.dim = int(dim)
         self.name = name or type(self).__name__
         self.weight = np.broadcast_to(np.asarray(weight, dtype=float), (self.dim,)).copy()
@@ -72,11 +72,11 @@ class Task(ABC):
         self.jacobian = np.zeros((self.dim, model.nv))
 
     def set_reference(self, position: object = None, velocity: object = None,
-                      acceleration: object = None) -> None:  # fmt: skip
+                      acceleration: object = None) -> None:
         """Set ``y_ref``, ``v_ref``, ``a_ref`` (those given), in place."""
         for name, value, out in (("position", position, self.reference),
                                  ("velocity", velocity, self.velocity),
-                                 ("acceleration", acceleration, self.acceleration)):  # fmt: skip
+                                 ("acceleration", acceleration, self.acceleration)):
             if value is not None:
                 out[:] = array(f"{self.name} {name}", value, out.shape)
 
@@ -87,7 +87,7 @@ class Task(ABC):
     def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:
         """Add ``J' W J`` to ``P`` (nv, nv) and ``J' W (drift - a*)`` to ``q`` (nv,)."""
         _kernels.wb_task_cost(self.jacobian, self.weight, self.drift, self.error, self.rate,
-                              self.velocity, self.acceleration, self.kp, self.kd, P, q)  # fmt: skip
+                              self.velocity, self.acceleration, self.kp, self.kd, P, q)
 
 
 class ComTask(Task):
@@ -130,10 +130,10 @@ class FrameTask(Task):
     MODES = {"position": (0, 3), "orientation": (3, 6), "pose": (0, 6)}
 
     def __init__(self, frame: str, mode: str = "pose", weight: float | np.ndarray = 1.0,
-                 kp: float = 0.0, kd: float = 0.0) -> None:  # fmt: skip
+                 kp: float = 0.0, kd: float = 0.0) -> None:
         if mode not in self.MODES:
             raise ProblemError(f"unknown FrameTask mode {mode!r}; valid: {', '.join(self.MODES)}",
-                               field="mode")  # fmt: skip
+                               field="mode")
         self.frame, self.mode = frame, mode
         self._r0, self._r1 = self.MODES[mode]
         super().__init__(self._r1 - self._r0, weight, kp, kd, name=f"FrameTask({frame})")
@@ -185,7 +185,7 @@ class PostureTask(Task):
     """
 
     def __init__(self, weight: float | np.ndarray = 1e-2, kp: float = 0.0, kd: float = 0.0,
-                 q_ref: np.ndarray | None = None) -> None:  # fmt: skip
+                 q_ref: np.ndarray | None = None) -> None:
         self._w0, self._kp0, self._kd0 = weight, kp, kd
         self.q_ref = None if q_ref is None else np.asarray(q_ref, dtype=float).copy()
         super().__init__(1, 0.0, kp, kd, name="PostureTask")
@@ -208,7 +208,7 @@ class PostureTask(Task):
     def add_cost(self, P: np.ndarray, q: np.ndarray) -> None:
         """Diagonal: ``W`` on the joints' block of ``P``, ``-W a*`` in ``q``."""
         _kernels.wb_posture_cost(self.weight, self.error, self.rate, self.velocity,
-                                 self.acceleration, self.kp, self.kd, 6, P, q)  # fmt: skip
+                                 self.acceleration, self.kp, self.kd, 6, P, q)
 
 
 class MomentumTask(Task):
@@ -223,10 +223,10 @@ class MomentumTask(Task):
     PARTS = {"linear": (0, 3), "angular": (3, 6), "both": (0, 6)}
 
     def __init__(self, part: str = "angular", weight: float | np.ndarray = 1.0,
-                 kd: float = 0.0) -> None:  # fmt: skip
+                 kd: float = 0.0) -> None:
         if part not in self.PARTS:
             raise ProblemError(f"unknown MomentumTask part {part!r}; valid: "
-                               f"{', '.join(self.PARTS)}", field="part")  # fmt: skip
+                               f"{', '.join(self.PARTS)}", field="part")
         self.part = part
         self._r0, self._r1 = self.PARTS[part]
         super().__init__(self._r1 - self._r0, weight, 0.0, kd, name=f"MomentumTask({part})")

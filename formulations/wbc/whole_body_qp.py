@@ -91,10 +91,10 @@ class WholeBodyQP(Formulation):
     ) -> None:
         if model.njoints < 2 or model.joints[1].shortname() != "JointModelFreeFlyer":
             raise ProblemError("model's first joint must be a free-flyer (load the robot with "
-                               "its floating base)", field="model")  # fmt: skip
+                               "its floating base)", field="model")
         if formulation not in FORMULATIONS:
             raise ProblemError(f"unknown formulation {formulation!r}; valid: "
-                               f"{', '.join(FORMULATIONS)}", field="formulation")  # fmt: skip
+                               f"{', '.join(FORMULATIONS)}", field="formulation")
         self.model, self.data = model, model.createData()
         self.full = formulation == "full"
         self.reg = positive("reg", reg)
@@ -102,7 +102,7 @@ class WholeBodyQP(Formulation):
         if self.full and self.torque_weight == 0.0:
             raise ProblemError("the full formulation needs torque_weight > 0 (P must be "
                                "positive definite on the torques)",
-                               field="torque_weight")  # fmt: skip
+                               field="torque_weight")
         self.tasks, self.contacts = list(tasks), list(contacts)
         self.torque_limits: TorqueLimits | None = None
         self.joint_limits: JointLimits | None = None
@@ -130,7 +130,7 @@ class WholeBodyQP(Formulation):
         f0 = r0 = 0
         for c in self.contacts:
             c.bind(model, self.Jc[f0 : f0 + c.k], self.dc[f0 : f0 + c.k],
-                   self._sref[f0 : f0 + c.k])  # fmt: skip
+                   self._sref[f0 : f0 + c.k])
             U = c.friction_rows()
             rows.append((r0, U, f0))
             self._layout.append((f0, ntr + r0, U.shape[0]))
@@ -166,7 +166,7 @@ class WholeBodyQP(Formulation):
         self._problem = qpsolvers.Problem(
             self._P, self._q, self._G if ng else None, self._h if ng else None,
             self._A, self._b, self._lb, self._ub,
-        )  # fmt: skip
+        )
         self._write_modes()
         self.update(pin.neutral(model), np.zeros(nv))
 
@@ -187,7 +187,7 @@ class WholeBodyQP(Formulation):
         :meth:`update` also returns ``lb``, ``ub``, ``h`` and ``P``'s slack weights)."""
         if len(active) != len(self.contacts):
             raise ProblemError(f"active has {len(active)} flags; expected {len(self.contacts)}, "
-                               "one per contact", field="active")  # fmt: skip
+                               "one per contact", field="active")
         changed = False
         for c, a in zip(self.contacts, active, strict=True):
             if c.active != bool(a):
@@ -242,7 +242,7 @@ class WholeBodyQP(Formulation):
             c.compute(model, data)
         status = _kernels.wb_dynamics(data.M, data.nle, self.Jc, self.dc, self.n_dyn,
                                       self._tau_max, self.reg, self._Msym, self._A, self._b,
-                                      self._G, self._h, self._P, self._q)  # fmt: skip
+                                      self._G, self._h, self._P, self._q)
         if status != _kernels.OK:
             raise RuntimeError("WholeBodyQP's arrays no longer match the model")
         Pv, qv = self._Pv, self._q
@@ -316,7 +316,7 @@ class WholeBodyQP(Formulation):
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values at the last :meth:`update`, by name."""
         values = {"M": self._Msym, "h": self.data.nle, "Jc": self.Jc, "dJc_v": self.dc,
-                  "s_ref": self._sref}  # fmt: skip
+                  "s_ref": self._sref}
         for i, t in enumerate(self.tasks):
             desired = t.acceleration - t.kp * t.error - t.kd * (t.rate - t.velocity)
             values[f"J_{i}"], values[f"r_{i}"] = t.jacobian, t.drift - desired
@@ -362,7 +362,7 @@ class WholeBodyQP(Formulation):
                 cons.append(fc == 0)
                 continue
             cons += [c.friction_rows() @ fc <= 0, fc[c.normal_index] >= c.fz_min,
-                     fc[c.normal_index] <= c.fz_max]  # fmt: skip
+                     fc[c.normal_index] <= c.fz_max]
             if c.soft_weight is None:
                 cons.append(sc == 0)
         x = cp.hstack([dv, f, s] + ([tau] if self.full else []))
