@@ -150,6 +150,8 @@ class DaqpBackend(Backend):
             self._Ar = np.zeros(m * n)
             self._vr = np.zeros(3 * n + 2 * m)
             self._senses: dict[int, np.ndarray] = {}
+        self._none_fixed = False
+        """No variable is fixed, or all are, at the current bounds (then skip the elimination)."""
 
     @staticmethod
     def _sense(nb: int, qp: QP) -> np.ndarray:
@@ -160,6 +162,8 @@ class DaqpBackend(Backend):
     def _update(self, changed: tuple[str, ...]) -> None:
         qp = self._work_qp()
         matrices = "P" in changed or "G" in changed or "A" in changed
+        if "lb" in changed or "ub" in changed:
+            self._none_fixed = False
         if matrices:
             if qp.sparse:
                 self.H, self.A = qp.dense("P"), qp.dense("C")
@@ -180,7 +184,7 @@ class DaqpBackend(Backend):
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later
             self._model = None
             self._matrices_changed = False
-            if self._nb:
+            if self._nb and not self._none_fixed:
                 reduced = self._solve_reduced(qp)
                 if reduced is not None:
                     return reduced
@@ -213,6 +217,7 @@ class DaqpBackend(Backend):
         nr = kernels.eliminate_fixed(P, C, V, free, self._Hr, self._Ar, self._vr)
         n, m = qp.n, qp.m
         if nr == n or nr == 0:
+            self._none_fixed = True  # until the bounds change
             return None
         sense = self._senses.get(nr)
         if sense is None:

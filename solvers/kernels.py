@@ -486,3 +486,50 @@ def psd_status(P: np.ndarray, work: np.ndarray, tol: float) -> int:
                 s -= work[i, k] * work[j, k]
             work[i, j] = s / d
     return 0
+
+
+# -- the equilibration of a dense QP, applied per tick ----------------------------------
+
+
+@numba.njit(cache=True)
+def scale_dense(
+    bits: int,
+    P: np.ndarray,
+    C: np.ndarray,
+    V: np.ndarray,
+    D: np.ndarray,
+    E: np.ndarray,
+    mi: int,
+    Ps: np.ndarray,
+    Cs: np.ndarray,
+    Vs: np.ndarray,
+) -> None:
+    """The equilibrated numbers of the fields of ``bits`` (as :func:`update_dense`) written
+    in place: ``Ps = D P D``, ``Cs = E C D``, ``Vs = [D q, ub / D, E u, lb / D, E l]``
+    (:class:`solvers.scaling.Equilibration`, in the same order of operations)."""
+    n = P.shape[0]
+    m = C.shape[0]
+    if bits & 1:
+        for i in range(n):
+            for j in range(n):
+                Ps[i, j] = D[i] * P[i, j] * D[j]
+    for lo, hi, bit in ((0, mi, 4), (mi, m, 16)):
+        if bits & bit:
+            for k in range(lo, hi):
+                for j in range(n):
+                    Cs[k, j] = E[k] * C[k, j] * D[j]
+    if bits & 2:
+        for i in range(n):
+            Vs[i] = D[i] * V[i]
+    if bits & 128:
+        for i in range(n):
+            Vs[n + i] = V[n + i] / D[i]
+    if bits & 64:
+        for i in range(n):
+            Vs[2 * n + m + i] = V[2 * n + m + i] / D[i]
+    for lo, hi, bit in ((0, mi, 8), (mi, m, 32)):
+        if bits & bit:
+            for k in range(lo, hi):
+                Vs[2 * n + k] = E[k] * V[2 * n + k]
+                Vs[3 * n + m + k] = E[k] * V[3 * n + m + k]
+

@@ -26,7 +26,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from solvers import kernels
-from solvers.qp import QP
+from solvers.qp import _FIELD_BIT, QP
 
 SPREAD = 1e3
 """Factors spanning more than this (P's curvatures or the rows' norms more than 1e6 apart,
@@ -140,8 +140,17 @@ class Equilibration:
         return {k: make[k]() for k in names}
 
     def refresh(self, changed: tuple[str, ...]) -> None:
-        """Write the scaled numbers of the ``changed`` fields of the original QP."""
-        self.scaled.update(**self._fields(self.qp, changed))
+        """Write the scaled numbers of the ``changed`` fields of the original QP (dense: in
+        place, in one compiled pass; the original's numbers are validated, and positive
+        finite factors keep them so)."""
+        qp, s = self.qp, self.scaled
+        if qp.sparse:
+            s.update(**self._fields(qp, changed))
+            return
+        bits = 0
+        for name in changed:
+            bits |= 1 << _FIELD_BIT[name]
+        kernels.scale_dense(bits, qp.P, qp.C, qp.V, self.D, self.E, self._mi, s.P, s.C, s.V)
 
     def unscale(
         self, x: np.ndarray | None, duals: np.ndarray | None, z_box: np.ndarray | None
