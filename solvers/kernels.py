@@ -186,8 +186,9 @@ def residuals_dense(
     z: np.ndarray,
     work: np.ndarray,
     out: np.ndarray,
-) -> None:
-    """Residuals of a dense QP at ``(x, y, z)`` into ``out`` (see :func:`_finish`).
+) -> tuple[float, float, float, float]:
+    """Residuals of a dense QP at ``(x, y, z)`` into ``out`` (see :func:`_finish`); returns
+    its first four (primal, dual, gap, objective).
 
     ``Px`` and ``Cx`` go to BLAS (``np.dot``: on the 160-step ZMP QP, 320 x 160, plain
     loops took 43 us); ``C'y`` adds only the rows whose multiplier is nonzero, which for an
@@ -211,6 +212,7 @@ def residuals_dense(
     else:
         Cx = work[:0]
     _finish(x, y, z, Px, Cx, stat, w, V, has_bounds, out)
+    return out[0], out[1], out[2], out[3]
 
 
 @numba.njit(cache=True)
@@ -228,8 +230,9 @@ def residuals_csc(
     z: np.ndarray,
     work: np.ndarray,
     out: np.ndarray,
-) -> None:
-    """Residuals of a QP whose P and C are CSC arrays (P full, not a triangle)."""
+) -> tuple[float, float, float, float]:
+    """Residuals of a QP whose P and C are CSC arrays (P full, not a triangle), as
+    :func:`residuals_dense`."""
     n = x.size
     m = y.size
     Px = work[:n]
@@ -255,6 +258,7 @@ def residuals_csc(
             s += C_data[k] * y[r]
         stat[j] = Px[j] + s
     _finish(x, y, z, Px, Cx, stat, w, V, has_bounds, out)
+    return out[0], out[1], out[2], out[3]
 
 
 # -- fixed variables (lb == ub) eliminated before a dense solve ---------------------------

@@ -47,15 +47,16 @@ class ResidualCheck:
         """Residuals of the point (NaN or inf anywhere in it gives NaN residuals)."""
         qp, out = self.qp, self._out
         if not qp.sparse:  # P, C and V are fixed arrays of a dense QP
-            kernels.residuals_dense(qp.P, qp.C, qp.V, qp.has_bounds, x, y, z_box, self._work, out)
+            r = kernels.residuals_dense(
+                qp.P, qp.C, qp.V, qp.has_bounds, x, y, z_box, self._work, out
+            )
         else:
             P, C = cast(sp.csc_matrix, qp.P), cast(sp.csc_matrix, qp.C)
-            kernels.residuals_csc(
+            r = kernels.residuals_csc(
                 P.data, P.indices, P.indptr, C.data, C.indices, C.indptr,
                 qp.V, qp.has_bounds, x, y, z_box, self._work, out,
             )  # fmt: skip
-        r = out.tolist()
-        return Residuals(r[0], r[1], r[2], r[3])
+        return Residuals._make(r)
 
     def scales(self) -> tuple[float, float, float]:
         """Magnitudes at the last evaluated point: primal max(|Cx|, |finite u, l|, |x| if
