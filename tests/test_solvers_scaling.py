@@ -141,6 +141,34 @@ def test_updates_are_scaled():
     assert np.allclose(sol.x, fresh.x, atol=1e-6)
 
 
+@pytest.mark.parametrize("field", ["P", "q", "G", "h", "A", "b", "lb", "ub"])
+def test_update_scaled_in_place_equals_a_fresh_scaling(field):
+    """Each field's update, scaled in place (dense: one compiled pass), gives bit for bit the
+    scaled copy that the same factors give the updated problem from scratch, and leaves the
+    other fields' scaled numbers as they were."""
+    p, _ = CASES["third_variable_1e8"]
+    qp = QP(p)
+    eq = Equilibration.of(qp)
+    assert eq is not None and not qp.sparse
+    before = {k: np.copy(getattr(eq.scaled, k)) for k in ("P", "C", "V")}
+    rng = np.random.default_rng(7)
+    cur = getattr(qp, field)
+    new = cur * (1.0 + 0.1 * rng.random(cur.shape))
+    if field == "P":
+        new = 0.5 * (new + new.T)
+    if field in ("lb", "ub"):  # keep lb <= ub: widen the bound
+        new = cur - np.abs(cur) * 0.1 if field == "lb" else cur + np.abs(cur) * 0.1
+    qp.update(**{field: new})
+    eq.refresh((field,))
+    fresh = Equilibration(qp, eq.D, eq.E).scaled
+    for k in ("P", "C", "V"):
+        assert np.array_equal(getattr(eq.scaled, k), getattr(fresh, k))
+    changed = {"P": "P", "G": "C", "A": "C"}.get(field, "V")
+    for k in {"P", "C", "V"} - {changed}:
+        assert np.array_equal(getattr(eq.scaled, k), before[k])
+    assert not np.array_equal(getattr(eq.scaled, changed), before[changed])
+
+
 def test_well_scaled_problems_are_left_alone():
     """The fuzz's force QPs and QPSUT01 go to the backend as they are."""
     from solvers.fuzz import force_instance
