@@ -186,8 +186,9 @@ def residuals_dense(
     z: np.ndarray,
     work: np.ndarray,
     out: np.ndarray,
-) -> None:
-    """Residuals of a dense QP at ``(x, y, z)`` into ``out`` (see :func:`_finish`).
+) -> tuple[float, float, float, float]:
+    """Residuals of a dense QP at ``(x, y, z)`` into ``out`` (see :func:`_finish`); returns
+    its first four (primal, dual, gap, objective).
 
     ``Px`` and ``Cx`` go to BLAS (``np.dot``: on the 160-step ZMP QP, 320 x 160, plain
     loops took 43 us); ``C'y`` adds only the rows whose multiplier is nonzero, which for an
@@ -211,6 +212,7 @@ def residuals_dense(
     else:
         Cx = work[:0]
     _finish(x, y, z, Px, Cx, stat, w, V, has_bounds, out)
+    return out[0], out[1], out[2], out[3]
 
 
 @numba.njit(cache=True)
@@ -228,8 +230,9 @@ def residuals_csc(
     z: np.ndarray,
     work: np.ndarray,
     out: np.ndarray,
-) -> None:
-    """Residuals of a QP whose P and C are CSC arrays (P full, not a triangle)."""
+) -> tuple[float, float, float, float]:
+    """Residuals of a QP whose P and C are CSC arrays (P full, not a triangle), as
+    :func:`residuals_dense`."""
     n = x.size
     m = y.size
     Px = work[:n]
@@ -255,6 +258,7 @@ def residuals_csc(
             s += C_data[k] * y[r]
         stat[j] = Px[j] + s
     _finish(x, y, z, Px, Cx, stat, w, V, has_bounds, out)
+    return out[0], out[1], out[2], out[3]
 
 
 # -- fixed variables (lb == ub) eliminated before a dense solve ---------------------------
@@ -486,3 +490,50 @@ def psd_status(P: np.ndarray, work: np.ndarray, tol: float) -> int:
                 s -= work[i, k] * work[j, k]
             work[i, j] = s / d
     return 0
+
+
+# -- the equilibration of a dense QP, applied per tick ----------------------------------
+
+
+@numba.njit(cache=True)
+def scale_dense(
+    bits: int,
+    P: np.ndarray,
+    C: np.ndarray,
+    V: np.ndarray,
+    D: np.ndarray,
+    E: np.ndarray,
+    mi: int,
+    Ps: np.ndarray,
+    Cs: np.ndarray,
+    Vs: np.ndarray,
+) -> None:
+    """The equilibrated numbers of the fields of ``bits`` (as :func:`update_dense`) written
+    in place: ``Ps = D P D``, ``Cs = E C D``, ``Vs = [D q, ub / D, E u, lb / D, E l]``
+    (:class:`solvers.scaling.Equilibration`, in the same order of operations)."""
+    n = P.shape[0]
+    m = C.shape[0]
+    if bits & 1:
+        for i in range(n):
+            for j in range(n):
+                Ps[i, j] = D[i] * P[i, j] * D[j]
+    for lo, hi, bit in ((0, mi, 4), (mi, m, 16)):
+        if bits & bit:
+            for k in range(lo, hi):
+                for j in range(n):
+                    Cs[k, j] = E[k] * C[k, j] * D[j]
+    if bits & 2:
+        for i in range(n):
+            Vs[i] = D[i] * V[i]
+    if bits & 128:
+        for i in range(n):
+            Vs[n + i] = V[n + i] / D[i]
+    if bits & 64:
+        for i in range(n):
+            Vs[2 * n + m + i] = V[2 * n + m + i] / D[i]
+    for lo, hi, bit in ((0, mi, 8), (mi, m, 32)):
+        if bits & bit:
+            for k in range(lo, hi):
+                Vs[2 * n + k] = E[k] * V[2 * n + k]
+                Vs[3 * n + m + k] = E[k] * V[3 * n + m + k]
+
