@@ -47,8 +47,10 @@ test: $(STAMP)
 fuzz: $(STAMP)
 	FUZZ_CASES=$${FUZZ_CASES:-2000} FUZZ_OUT=results/fuzz $(PY) -m pytest -q -s tests/test_fuzz_formulations.py
 
+# no formatter runs, so no formatter markers either
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	! grep -rn --include=*.py "fmt: \(skip\|off\|on\)" workbench robots formulations solvers sims tests bench
 	$(VENV)/bin/mypy workbench robots formulations solvers sims
 
 # TSID in its own venv (pin 3.4 imports only with urdfdom 4.0.1 and tinyxml2 10.0.0)

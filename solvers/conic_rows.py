@@ -49,7 +49,7 @@ class ConicRows:
             qp.h[self.ih] if qp.h is not None else [],
             qp.ub[self.iub],
             -qp.lb[self.ilb],
-        ])  # fmt: skip
+        ])
 
     def duals(self, qp: QP, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The conic multipliers as stacked ``[G; A]`` duals and ``z_box`` (qpsolvers' signs)."""

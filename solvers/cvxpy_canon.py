@@ -217,7 +217,7 @@ def canonical_maps(
         (np.full(2 * k.size, 0.5), (np.concatenate([k, k]),
          np.concatenate([oi + oj * n0, oj + oi * n0]))),
         shape=(n1 * n1, n0 * n0),
-    )  # fmt: skip
+    )
     full = {
         "P": (sp.csr_matrix(L_P @ TP), (n1, n1)),
         "q": (sp.csr_matrix(Tq[cols1]), (n1, 1)),
@@ -314,7 +314,7 @@ def canonical_maps(
         _rows_matrix(ineq, mg, zero, nonneg), np.array(g_rows, dtype=np.int64),
         {side: table(b) for side, b in bounds.items()}, np.array(a_rows, dtype=np.int64),
         table(fixed),
-    )  # fmt: skip
+    )
     return Canonical(
         n, cols1, full, out, shapes, lb_const, ub_const, Tq[n0], duals, elim, const, gram
     )
@@ -388,7 +388,7 @@ def _dense_const(T: sp.csr_matrix, shape: tuple[int, int], const: int) -> np.nda
 def _eliminate(
     full: dict[str, tuple[sp.csr_matrix, tuple[int, int]]], const: int, keep: np.ndarray,
     col1: np.ndarray,
-) -> Elimination | None:  # fmt: skip
+) -> Elimination | None:
     """Solve constant equality rows for variables outside ``keep`` whose every coefficient
     (in P, G and A) is constant, by Gauss-Jordan with partial pivoting; None if none can be."""
     TA, (ma, n) = full["A"]
@@ -449,7 +449,7 @@ def _eliminate(
         M0 = _dense_const(T, (mr, n), const)
         C = S.T @ M0 @ S if left else M0[sel] @ S
         cvec = sp.csr_matrix((C.ravel(order="F"), (np.arange(C.size), np.full(C.size, const))),
-                             shape=(C.size, T.shape[1]))  # fmt: skip
+                             shape=(C.size, T.shape[1]))
         out = var + cvec
         out.eliminate_zeros()
         return sp.csr_matrix(out), M0
@@ -458,7 +458,7 @@ def _eliminate(
     fields = {"P": (P_r, (rcols.size, rcols.size))}
     Tq = full["q"][0]
     fields["q"] = (sp.csr_matrix(S.T @ Tq.toarray() + S.T @ P0[:, ecols_a] @ Ts.toarray()),
-                   (rcols.size, 1))  # fmt: skip
+                   (rcols.size, 1))
     G_r, G0 = times_S("G")
     mg = full["G"][1][0]
     fields["G"] = (G_r, (mg, rcols.size))
@@ -555,7 +555,7 @@ def equilibrate(canon: Canonical, p: np.ndarray, iterations: int = 10) -> Scalin
         g = gram.gcols
         scaled = np.tile(D[g], gram.rows.size)
         canon.fields["gM"] = (sp.csr_matrix(sp.diags(scaled) @ gram.T_M), np.arange(scaled.size),
-                              np.zeros(scaled.size, np.int64))  # fmt: skip
+                              np.zeros(scaled.size, np.int64))
     canon.lb_const[:] /= D
     canon.ub_const[:] /= D
     return Scaling(D, E_G, E_A)
@@ -614,7 +614,7 @@ def _gram(
     cand = (
         ~kept & ~off.any(axis=0) & ~off.any(axis=1) & p_const.diagonal() & (p_diag > 0)
         & (np.diff(Tq.indptr)[:n] == 0) & ~g_nz & (a_nz.sum(axis=0) == 1)
-    )  # fmt: skip
+    )
     tcols, rows, used = [], [], set()
     for j in np.flatnonzero(cand):
         r = int(np.flatnonzero(a_nz[:, j])[0])

@@ -31,7 +31,7 @@ from workbench.errors import ProblemError
 def affine_map(
     indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, p: np.ndarray, out: np.ndarray,
     where: np.ndarray,
-) -> None:  # fmt: skip
+) -> None:
     """``out[where[k]] = (T p)[k]`` for the CSR matrix ``T``: one field's new numbers."""
     for k in range(where.size):
         s = 0.0
@@ -71,7 +71,7 @@ _GRAM = 1 | 2 | 256 | 512  # P, q, gM, gc: refilled together, then the Gram term
 def gram_update(
     buf: np.ndarray, m_off: int, c_off: int, k: int, g: int, D: np.ndarray, ppos: np.ndarray,
     qpos: np.ndarray,
-) -> None:  # fmt: skip
+) -> None:
     """``P[gcols, gcols] += M' D M``, ``q[gcols] += M' D c`` in the buffer, with ``M``
     (k, g) row-major at ``m_off`` and ``c`` at ``c_off`` (:class:`solvers.cvxpy_canon.Gram`)."""
     for a in range(g):
@@ -254,7 +254,7 @@ class CvxpyModel:
         c = self.canon
         n = c.n
         rows_of = {"q": n, "lb": n, "ub": n, "h": c.shapes.get("G", (0,))[0],
-                   "b": c.shapes.get("A", (0,))[0]}  # fmt: skip
+                   "b": c.shapes.get("A", (0,))[0]}
         if c.gram is not None:
             rows_of.update(gM=c.gram.T_M.shape[0], gc=c.gram.T_c.shape[0])
         present = [f for f in _FIELDS if f in c.fields]
@@ -317,7 +317,7 @@ class CvxpyModel:
         self.problem = qpsolvers.Problem(
             arrays["P"], arrays["q"], arrays.get("G"), arrays.get("h"), arrays.get("A"),
             arrays.get("b"), arrays.get("lb"), arrays.get("ub"),
-        )  # fmt: skip
+        )
         self._gram: tuple[Any, ...] | None = None
         if c.gram is not None:
             g = c.gram.gcols
@@ -329,7 +329,7 @@ class CvxpyModel:
             qpos = np.array([qwhere[qkey[int(i)]] for i in g], dtype=np.int64)
             D = c.gram.D
             self._gram = (int(self._maps["gM"][1][0]), int(self._maps["gc"][1][0]),
-                          c.gram.rows.size, g.size, D, ppos, qpos)  # fmt: skip
+                          c.gram.rows.size, g.size, D, ppos, qpos)
 
     def _fill_of(self, mask: int) -> tuple[tuple[str, ...], tuple[np.ndarray, ...]]:
         """The fields of ``mask`` and their maps stacked into one CSR (indptr, indices,
@@ -340,7 +340,7 @@ class CvxpyModel:
         T.sort_indices()
         where = np.concatenate([self._maps[f][1] for f in names])
         fill = (fill_names, (T.indptr.astype(np.int64), T.indices.astype(np.int64),
-                             T.data.astype(float), where))  # fmt: skip
+                             T.data.astype(float), where))
         self._fills[mask] = fill
         return fill
 

@@ -198,7 +198,7 @@ class DaqpBackend(Backend):
                 A, bu, bl, sense = (
                     (self.A, self.bu, self.bl, self.sense) if m is None
                     else (m.A, m.bu, m.bl, m.sense)
-                )  # fmt: skip
+                )
                 self._model = daqp.Model()
                 self._model.setup(self.H, qp.q, A, bu, bl, sense)
                 self._model.settings = self._opts
@@ -226,7 +226,7 @@ class DaqpBackend(Backend):
         xr, _, flag, info = daqp.solve(
             self._Hr[: nr * nr].reshape(nr, nr), vr[:nr], self._Ar[: m * nr].reshape(m, nr),
             vr[nr : 2 * nr + m], vr[2 * nr + m : 3 * nr + 2 * m], sense, **self._opts,
-        )  # fmt: skip
+        )
         status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
         x, y, z = np.empty(n), np.empty(m), np.empty(n)
         kernels.restore_fixed(P, C, V, free, nr, xr, info["lam"], x, y, z)

@@ -341,7 +341,7 @@ class QP:
         status: int = kernels.update_dense(  # type: ignore[call-arg]
             bits, *args, self.P, self.C, self.V, self.m_ineq,  # type: ignore[arg-type]
             self._psd_work if psd else self._no_psd,
-        )  # fmt: skip
+        )
         return status < 0
 
     def _refuse(self, name: str) -> NoReturn:

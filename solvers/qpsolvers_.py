@@ -40,7 +40,7 @@ def preset_options(solver: str, s: Settings) -> dict[str, Any]:
         "daqp": {"primal_tol": max(tol, 1e-12), "iter_limit": it} if tight else {},
         "highs": {"primal_feasibility_tolerance": max(tol, 1e-10),
                   "dual_feasibility_tolerance": max(tol, 1e-10)} if tight else {},
-    }  # fmt: skip
+    }
     out = dict(opts.get(solver, {}))
     if solver == "proxqp":
         out["max_iter"] = min(it, 100)
@@ -48,7 +48,7 @@ def preset_options(solver: str, s: Settings) -> dict[str, Any]:
         out["qp_iteration_limit"] = it
     if t is not None:
         key = {"osqp": "time_limit", "highs": "time_limit",
-               "daqp": "time_limit", "scs": "time_limit_secs"}.get(solver)  # fmt: skip
+               "daqp": "time_limit", "scs": "time_limit_secs"}.get(solver)
         if key is not None:
             out[key] = t
     return out

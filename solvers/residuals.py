@@ -55,7 +55,7 @@ class ResidualCheck:
             r = kernels.residuals_csc(
                 P.data, P.indices, P.indptr, C.data, C.indices, C.indptr,
                 qp.V, qp.has_bounds, x, y, z_box, self._work, out,
-            )  # fmt: skip
+            )
         return Residuals._make(r)
 
     def scales(self) -> tuple[float, float, float]:
