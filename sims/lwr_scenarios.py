@@ -128,6 +128,12 @@ class LwrJointStep(Scenario):
         """The robot welded in the air, legs hanging free."""
         if self.params.leg not in LEGS:
             raise ScenarioError(f"unknown leg {self.params.leg!r}; valid legs: {', '.join(LEGS)}")
+        if self.duration <= self.params.step_time:
+            raise ScenarioError(
+                f"duration {self.duration:g} s ends before the step at step_time = "
+                f"{self.params.step_time:g} s; give a longer duration (default "
+                f"{self.default_duration:g} s)"
+            )
         return build(fixed_base=True)
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:

@@ -246,3 +246,8 @@ def test_leg_pose_places_the_wheel() -> None:
     j1, j2 = crouch(0.25, front=True)
     assert leg_height(j1, j2) == pytest.approx(0.25)
     assert j1 + j2 < 0  # the front leg's omni wheel goes up
+
+
+def test_joint_step_refuses_a_run_that_ends_before_the_step() -> None:
+    with pytest.raises(ScenarioError, match="ends before the step at step_time = 0.1 s"):
+        sims.run("lwr-joint-step", duration=0.05)
