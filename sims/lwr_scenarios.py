@@ -21,7 +21,7 @@ from abc import abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -414,8 +414,15 @@ class LwrClimb(LwrWheeled):
     name: ClassVar[str] = "lwr-climb"
     summary: ClassVar[str] = "002 4.6.2: climb 4 cm and 6 cm obstacles, wheeled or hybrid mode"
     default_duration: ClassVar[float] = 14.0
+    hybrid_duration: ClassVar[float] = 18.0  # both steps take 15.9-16.0 s with the legs
     Params: ClassVar[type] = ClimbParams
     params: ClimbParams
+
+    def __init__(self, controller: str | None = None, backend: str = "daqp", settings: Any = "mid",
+                 duration: float | None = None, **options: Any) -> None:
+        if duration is None and options.get("mode") == "hybrid":
+            duration = self.hybrid_duration
+        super().__init__(controller, backend, settings, duration, **options)
 
     @property
     def obstacles(self) -> tuple[tuple[float, float], ...]:

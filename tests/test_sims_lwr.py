@@ -251,3 +251,9 @@ def test_leg_pose_places_the_wheel() -> None:
 def test_joint_step_refuses_a_run_that_ends_before_the_step() -> None:
     with pytest.raises(ScenarioError, match="ends before the step at step_time = 0.1 s"):
         sims.run("lwr-joint-step", duration=0.05)
+
+
+def test_hybrid_climb_defaults_to_a_duration_that_covers_both_steps() -> None:
+    climb = scenario_class("lwr-climb")
+    assert climb(mode="hybrid").duration == 18.0 > 16.0  # the second step at 15.9-16.0 s
+    assert climb().duration == 14.0 and climb(mode="hybrid", duration=5.0).duration == 5.0
