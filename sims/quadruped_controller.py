@@ -139,6 +139,35 @@ class ControlOutput(NamedTuple):
     dual_residual: float = float("nan")
 
 
+def stance_regressor(
+    model: pin.Model, rdata: pin.Data, data: pin.Data, fids: list[int], scale: np.ndarray,
+    q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray, Jc: np.ndarray,
+) -> np.ndarray:
+    """``Y_s`` of (6) for the joints of a robot on its stance feet (module docstring).
+
+    Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped_plant.RobustBounds`); the
+    contact Jacobians are read from ``data`` (kinematics at ``q`` already computed),
+    ``rdata`` is the regressor's work data, ``Jc`` a work array (nc, 3, nv). Returns a new
+    array.
+    """
+    Yf = pin.computeJointTorqueRegressor(model, rdata, q, v, a)
+    for i, fid in enumerate(fids):
+        Jc[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    Y = np.empty((model.nv - 6, Yf.shape[1]))
+    _k.regressor_y(Yf, scale, Jc, np.asarray(stance, dtype=bool), Y)
+    return Y
+
+
+def boundary_layers(
+    y0: np.ndarray, bounds: RobustBounds, layer_gain: float, limits: np.ndarray
+) -> tuple[float, float]:
+    """``(eps, delta)`` of (24)-(25) from the regressor ``y0`` at the home pose
+    (:attr:`Gains.layer_gain`)."""
+    sigma = float(np.linalg.svd(y0, compute_uv=False)[0])
+    gain = layer_gain * float(np.mean(limits))
+    return max(bounds.rho * sigma**2 / gain, 1e-9), max(float(bounds.w[0]) / gain, 1e-9)
+
+
 class QuadrupedController:
     """Whole-body QP + robust term (see the module docstring).
 
@@ -242,10 +271,7 @@ class QuadrupedController:
         self._views_of: object = None  # the whole-body QP's Data that _wb_com views
         pin.computeAllTerms(model, self.wbid.data, robot.q0, np.zeros(self.nv))
         y0 = self.regressor(robot.q0, np.zeros(self.nv), np.zeros(self.nv), np.ones(self.nc, bool))
-        sigma = float(np.linalg.svd(y0, compute_uv=False)[0])
-        gain = self.g.layer_gain * float(np.mean(self.limits))
-        self.eps = max(bounds.rho * sigma**2 / gain, 1e-9)
-        self.delta = max(float(bounds.w[0]) / gain, 1e-9)
+        self.eps, self.delta = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -408,13 +434,8 @@ class QuadrupedController:
         Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped_plant.RobustBounds`); uses
         the contact Jacobians of the whole-body QP's last update. Returns a new array.
         """
-        model, data, Jc = self.model, self.wbid.data, self._Jc
-        Yf = pin.computeJointTorqueRegressor(model, self.rdata, q, v, a)
-        for i, fid in enumerate(self.fids):
-            Jc[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        Y = np.empty((self.na, Yf.shape[1]))
-        _k.regressor_y(Yf, self.scale, Jc, np.asarray(stance, dtype=bool), Y)
-        return Y
+        return stance_regressor(self.model, self.rdata, self.wbid.data, self.fids, self.scale,
+                                q, v, a, stance, self._Jc)
 
     def _clf(
         self, clf: RobustClfQP, tau0: np.ndarray, e: np.ndarray, ed: np.ndarray,

@@ -15,7 +15,16 @@ Controller (:class:`TrotController`), per 1 kHz tick:
    MPC's forces (``1/2 w_f |f - f_mpc|^2``: the contacts' force regularisation
    ``1/2 w_f |f|^2`` plus ``-w_f f_mpc'f`` in ``q``), the swing feet along their
    trajectories (the swing contacts' acceleration slacks), a posture task, the friction
-   pyramids and the torque limits.
+   pyramids and the torque limits;
+3. optionally (controllers ``mpc+continuous`` / ``mpc+discontinuous``) the robust term of
+   000_98b9b23efc42d050.txt added to the whole-body torques as in the crawl
+   (:mod:`sims.quadruped_controller`): ``tau = tau_0 + u_rho + u_d``, boundary-layer
+   (24)-(25) or discontinuous (10)-(11), with the crawl's stance regressor and kernel. The
+   desired joint trajectory is the one that realises the gait's planned feet with the
+   trunk where it is measured: ``q_d`` one Newton step of the crawl's leg IK from the
+   measured ``q`` to the planned feet, ``qd_d = J_l^-1 (v_foot,d - J_b v_b)`` (so for a
+   stance foot ``e_dot`` is minus its slip mapped to the joints), and the regressor's
+   joint acceleration the whole-body QP's plus ``Lambda e_dot``.
 
 The scenario is the quadruped family's (:class:`sims.quadruped.QuadrupedScenario`): the
 plant with model error, MuJoCo's contact forces checked against the plant's pyramid,
@@ -46,10 +55,17 @@ from formulations.wbc import (
     WholeBodyQP,
 )
 from robots import Robot
+from sims import quadruped_kernels as _k
 from sims.metrics import rms
 from sims.quadruped import PUSH_DIRECTIONS, QuadrupedParams, QuadrupedScenario
-from sims.quadruped_controller import ControlOutput
+from sims.quadruped_controller import (
+    ControlOutput,
+    RobustMode,
+    boundary_layers,
+    stance_regressor,
+)
 from sims.quadruped_gait import BodyFootReference
+from sims.quadruped_plant import RobustBounds
 from sims.quadruped_trot_gait import TrotGait
 from sims.scenario import Command, LogRow, Physics
 from sims.skidsteer_plant import ground_height
@@ -76,6 +92,9 @@ class TrotGains:
         w_ori, kp_ori, kd_ori: trunk orientation task.
         w_posture, kp_posture, kd_posture: posture task.
         w_swing, kp_swing, kd_swing: swing feet (their acceleration slacks).
+        Lambda: ``Lambda`` of (5) on every joint [1/s] (robust term).
+        layer_gain: the boundary layers of (24)-(25) (the crawl's
+            :attr:`sims.quadruped_controller.Gains.layer_gain`).
     """
 
     horizon: int = 10
@@ -97,6 +116,8 @@ class TrotGains:
     w_swing: float = 10.0
     kp_swing: float = 600.0
     kd_swing: float = 50.0
+    Lambda: float = 10.0
+    layer_gain: float = 0.1
 
 
 class TrotController:
@@ -112,14 +133,19 @@ class TrotController:
         mu: the pyramid's coefficient of both QPs [-].
         period: control period [s].
         gains: the weights and gains.
+        robust: the robust term added to the whole-body torques (off, continuous or
+            discontinuous).
+        bounds: ``rho`` and ``w`` of (2)-(4) (needed unless ``robust`` is off).
 
     Raises:
         SolverNotFound: an unknown backend.
+        ScenarioError: an unsupported robust mode, or one without bounds.
     """
 
     def __init__(self, robot: Robot, gait: TrotGait, backend: str, mpc_backend: str,
                  settings: str | solvers.Settings, mu: float, period: float,
-                 gains: TrotGains | None = None) -> None:
+                 gains: TrotGains | None = None, robust: RobustMode = RobustMode.OFF,
+                 bounds: RobustBounds | None = None) -> None:
         self.robot, self.gait, self.period = robot, gait, period
         g = self.g = TrotGains() if gains is None else gains
         model = self.model = robot.model
@@ -161,6 +187,25 @@ class TrotController:
         self.mpc_tick = 0.0  # the MPC's whole work that tick (references, update, solve) [s]
         self.mpc_failures = 0
         self.ref: BodyFootReference = gait(0.0)
+        if robust not in (RobustMode.OFF, RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):
+            raise ScenarioError(f"the trot's robust term is off, continuous or "
+                                f"discontinuous, not {robust.value!r}")
+        if robust is not RobustMode.OFF and bounds is None:
+            raise ScenarioError("the robust term needs the bounds rho, w")
+        self.robust = robust
+        if bounds is not None and robust is not RobustMode.OFF:  # the robust term's data
+            self._rdata = model.createData()
+            self._Jc = np.zeros((4, 3, nv))
+            self._rho, self._scale = bounds.rho, bounds.scale
+            pin.computeJointJacobians(model, data, q0)
+            self._legs = np.array([np.flatnonzero(np.abs(
+                pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
+            ).sum(axis=0) > 1e-12) + 6 for fid in self.fids], dtype=np.int64)
+            self._w = np.asarray(bounds.w, dtype=float)
+            pin.computeAllTerms(model, self.wb.data, q0, np.zeros(nv))
+            y0 = stance_regressor(model, self._rdata, self.wb.data, self.fids, bounds.scale,
+                                  q0, np.zeros(nv), np.zeros(nv), np.ones(4, bool), self._Jc)
+            self.eps, self.delta = boundary_layers(y0, bounds, g.layer_gain, self.limits)
 
     # -- measurements ------------------------------------------------------------------
     def _state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -300,15 +345,54 @@ class TrotController:
                                  sol.status.value, sol.iterations, sol.solve_time, False,
                                  sol.primal_residual, sol.dual_residual)
         cmd = wb.command(sol.x)
-        tau = np.clip(cmd.tau, -self.limits, self.limits)
-        return ControlOutput(tau, cmd.tau, self._zero, self._zero, np.array(cmd.forces),
-                             self._q0_joints, True, sol.status.value,
+        if self.robust is RobustMode.OFF:
+            tau = np.clip(cmd.tau, -self.limits, self.limits)
+            u_rho = u_d = self._zero
+            q_des = self._q0_joints
+        else:
+            tau, u_rho, u_d, q_des = self._robust(q, v, feet, ref, cmd.dv, cmd.tau)
+        return ControlOutput(tau, cmd.tau, u_rho, u_d, np.array(cmd.forces),
+                             q_des, True, sol.status.value,
                              max(sol.iterations, 0), sol.solve_time, False,
                              sol.primal_residual, sol.dual_residual)
 
 
+    def _robust(self, q: np.ndarray, v: np.ndarray, feet: np.ndarray, ref: BodyFootReference,
+                dv: np.ndarray, tau0: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(tau, u_rho, u_d, q_d[7:])``: the robust term on ``tau0`` (module docstring, 3.)."""
+        data, legs, g = self.wb.data, self._legs, self.g
+        qd = q.copy()
+        Jl, Jb, err = np.empty((4, 3, 3)), np.empty((4, 3, 6)), np.empty((4, 3))
+        _k.ik_step(qd, ref.feet, feet, data.J, legs, Jl, Jb, err)
+        vd = np.empty(self.model.nv)
+        for i in range(4):
+            vd[legs[i]] = np.linalg.solve(Jl[i], ref.feet_vel[i] - Jb[i] @ v[:6])
+        e = qd[7:] - q[7:]
+        ed = vd[6:] - v[6:]
+        r = ed + g.Lambda * e
+        a = dv.copy()
+        a[6:] += g.Lambda * ed
+        Y = stance_regressor(self.model, self._rdata, data, self.fids, self._scale,
+                             q, v, a, ref.stance, self._Jc)
+        na = self.model.nv - 6
+        u_rho, u_d, tau = np.empty(na), np.empty(na), np.empty(na)
+        _k.robust_torque(Y, r, self._rho, self._w, q[7:], v[6:], self.eps, self.delta,
+                         self.robust is RobustMode.CONTINUOUS, tau0, self.limits, u_rho, u_d,
+                         tau)
+        return tau, u_rho, u_d, qd[7:]
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+TROT_CONTROLLERS = {
+    "mpc": RobustMode.OFF,
+    "mpc+continuous": RobustMode.CONTINUOUS,
+    "mpc+discontinuous": RobustMode.DISCONTINUOUS,
+}
+"""Controller name -> the robust term added to the whole-body torques."""
 
 
 @dataclass(frozen=True)
@@ -356,7 +440,7 @@ class QuadrupedTrot(QuadrupedScenario):
 
     name: ClassVar[str] = "quadruped-trot"
     summary: ClassVar[str] = "quadruped trot: convex MPC over friction pyramids + whole-body QP"
-    controllers: ClassVar[tuple[str, ...]] = ("mpc",)
+    controllers: ClassVar[tuple[str, ...]] = tuple(TROT_CONTROLLERS)
     default_controller: ClassVar[str] = "mpc"
     default_duration: ClassVar[float] = 3.0
     Params: ClassVar[type] = TrotParams
@@ -399,9 +483,12 @@ class QuadrupedTrot(QuadrupedScenario):
             height_map=lambda x, y: ground_height(self.physics, x, y),
         )
         gains = TrotGains(horizon=p.horizon, mpc_dt=p.mpc_dt, mpc_every=p.mpc_every)
+        mode = TROT_CONTROLLERS[self.controller]
+        bounds = None if mode is RobustMode.OFF else self.mismatch.bounds(self.robot,
+                                                                          p.bound_scale)
         return TrotController(self.robot, self.gait, self.backend, self.mpc_backend,
                               self.settings, p.mu * p.friction_margin, self.control_period,
-                              gains)
+                              gains, mode, bounds)
 
     def make_reference(self, physics: Physics) -> TrotGait:
         """The trot gait (built with the controller)."""
