@@ -99,3 +99,17 @@ def test_solo12_trot_survives_a_lateral_push() -> None:
     assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
     assert m["pyramid_violations"] == 0.0
     assert 0.45 < m["mean_speed"] < 0.55
+
+
+@pytest.mark.parametrize(("payload", "offset"), [(0.0, (0.0, 0.0, 0.0)),
+                                                 (0.3, (0.001, -0.001, 0.001))])
+def test_solo12_trots_with_the_robust_term(payload: float, offset: tuple[float, ...]) -> None:
+    """``mpc+continuous`` ((24)-(25) on the whole-body torques) trots 2.5 s at 0.5 m/s, with
+    and without the +30% payload (measured over 3 s: 0.004 m/s rms error both)."""
+    res = sims.run("quadruped-trot", controller="mpc+continuous", duration=2.5,
+                   payload=payload, start_offset=offset)
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["rms_velocity_error"] < 0.03 and 0.45 < m["mean_speed"] < 0.55
+    assert m["pyramid_violations"] == 0.0
+    assert m["rms_u_rho"] > 1e-3  # the term acts
