@@ -37,7 +37,7 @@ import solver_overhead  # bench/, on the path when run as a script
 import solvers
 from formulations.examples import VelocityIK, torque_limited_forces
 from formulations.friction_pyramid import FrictionPyramid, wrench_map
-from formulations.preview_control import cart_table
+from formulations.laws.preview_control import cart_table
 from formulations.preview_zmp_qp import PreviewZmpQP
 from formulations.wheel_allocation import WheelAllocation, skid_steer_positions
 from workbench.machine import describe

@@ -21,10 +21,10 @@ import numpy as np
 import pinocchio as pin
 
 import solvers
-from formulations.footstep_plan import footstep_plan
 from formulations.formulation import Formulation
 from formulations.friction_pyramid import FrictionPyramid
-from formulations.preview_control import cart_table
+from formulations.laws.footstep_plan import footstep_plan
+from formulations.laws.preview_control import cart_table
 from formulations.preview_zmp_qp import PreviewZmpQP
 from formulations.wheel_allocation import (
     WheelAllocation,

@@ -1,7 +1,7 @@
 """Preview ZMP control as a finite-horizon condensed QP with the ZMP in the support polygon.
 
 The index (15) of 001_f61f3f659a58f28f.txt over a finite horizon of ``N`` steps, on
-the cart-table model (14), (17) (see :mod:`formulations.preview_control`), with the
+the cart-table model (14), (17) (see :mod:`formulations.laws.preview_control`), with the
 jerks ``U = (u(k), ..., u(k+N-1))`` as decision variables::
 
     minimise    Qe sum_{i=1}^{N} (p(k+i) - p_ref(k+i))^2 + R sum_{i=0}^{N-1} (u(k+i) - u(k+i-1))^2
@@ -29,7 +29,7 @@ from formulations import _kernels
 from formulations._checks import array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
-from formulations.preview_control import CartTable
+from formulations.laws.preview_control import CartTable
 from workbench.errors import ProblemError
 
 
@@ -76,7 +76,7 @@ class PreviewZmpQP(Formulation):
     """Finite-horizon preview ZMP control with the ZMP inside per-tick support intervals.
 
     Args:
-        model: the cart-table model (:func:`formulations.preview_control.cart_table`).
+        model: the cart-table model (:func:`formulations.laws.preview_control.cart_table`).
         horizon: ``N`` steps (160 = 1.6 s at 10 ms).
         Qe: weight on the ZMP error [1/m^2].
         R: weight on the jerk increments [s^6/m^2].

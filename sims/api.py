@@ -5,9 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from sims.controller import Controller
 from sims.registry import SCENARIOS
 from sims.runner import RunResult, run_scenario
 from sims.scenario import Scenario
+from solvers.factory import BackendFactory
 from workbench.errors import ScenarioError
 
 
@@ -30,7 +32,7 @@ def scenario_class(name: str) -> type[Scenario]:
 
 def run(
     name: str,
-    controller: str | None = None,
+    controller: str | Controller | None = None,
     backend: str = "daqp",
     settings: Any = "mid",
     duration: float | None = None,
@@ -40,13 +42,15 @@ def run(
     video: bool | str = False,
     progress: bool = False,
     log_format: str = "parquet",
+    backends: BackendFactory | None = None,
     **options: Any,
 ) -> RunResult:
     """Run a registered scenario in closed loop.
 
     Args:
         name: a scenario name (:func:`names`).
-        controller: one of the scenario's controllers; None for its default.
+        controller: one of the scenario's controllers (None for its default), a
+            :class:`~sims.controller.Controller`, or ``path/to/file.py:ClassName``.
         backend: QP backend name (``solvers.installed_backends()``).
         settings: solver accuracy preset (``low``, ``default``, ``mid``, ``high``) or Settings.
         duration: simulated time [s]; None for the scenario's default.
@@ -56,6 +60,8 @@ def run(
         video: write a video into ``out``: True or ``mp4`` (H.264), ``gif``.
         progress: show a progress bar.
         log_format: ``parquet`` (typed columns) or ``csv``.
+        backends: the factory the controller obtains its backends from (default: ``backend``
+            with ``settings``); :func:`workbench.recorded.recording` gives a recording one.
         **options: scenario options (fields of its ``Params``).
 
     Returns:
@@ -70,4 +76,4 @@ def run(
         controller=controller, backend=backend, settings=settings, duration=duration, **options
     )
     return run_scenario(scenario, seed=seed, out=out, plot=plot, video=video, progress=progress,
-                        log_format=log_format)
+                        log_format=log_format, backends=backends)

@@ -1,6 +1,7 @@
 """The closed-loop runner: steps a :class:`~sims.scenario.Scenario`, catches faults, logs, reports.
 
-Per control tick: ``before_step`` computes the command (timed: the tick's compute time);
+Per control tick: the scenario's observation goes to the controller, whose ``step``
+computes the command (timed: the tick's compute time);
 if its QP failed, the scenario's fallback replaces it and the tick is counted; ``disturb``
 writes external forces; the physics advances ``control_period / timestep`` steps; the
 runner checks MuJoCo's warning counters and the state for NaN; ``after_step`` returns
@@ -26,8 +27,9 @@ import numpy as np
 
 from sims.log import FORMATS, Log
 from sims.metrics import solver_metrics
-from sims.scenario import Fallback, Physics, Scenario
+from sims.scenario import Fallback, Physics, Scenario, _ScenarioCommand
 from sims.video import VideoRecorder
+from solvers.factory import BackendFactory
 from workbench.errors import ScenarioError
 
 OK = "ok"
@@ -112,6 +114,7 @@ def run_scenario(
     progress: bool = False,
     on_tick: Callable[[Physics], bool] | None = None,
     log_format: str = "parquet",
+    backends: BackendFactory | None = None,
 ) -> RunResult:
     """Run a configured scenario in closed loop.
 
@@ -127,6 +130,8 @@ def run_scenario(
         on_tick: called with the plant after each tick (an interactive viewer); returning
             False ends the run there (status ok).
         log_format: ``parquet`` (typed columns) or ``csv``.
+        backends: the factory the controller obtains its backends from; default the
+            scenario's backend and settings (a recording wraps it).
 
     Returns:
         The result; ``status`` is ``"failed"`` with a reason when the plant diverged.
@@ -139,31 +144,80 @@ def run_scenario(
         raise ScenarioError("plot and video need an output folder (out)")
     if log_format not in FORMATS:
         raise ScenarioError(f"unknown log format {log_format!r}; valid: {', '.join(FORMATS)}")
-    rng = np.random.default_rng(seed)
-    physics = scenario.build_physics(rng)
-    n_sub = substeps(scenario.control_period, physics.timestep)
-    perturbation = scenario.perturbation
-    physics.model.opt.timestep *= perturbation.timestep_scale
-    physics.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
-    scenario.initialize_episode(physics, rng)
-    perturbation.apply_pose(physics)
-    data = physics.data
-    for _, index in WARNINGS:
-        data.warning[index].number = 0
-
-    period = scenario.control_period * perturbation.timestep_scale  # the plant's tick
-    n_ticks = int(math.floor(scenario.duration / scenario.control_period + 1e-9))
-    log = Log(n_ticks)
-    recorder = VideoRecorder(physics, period, scenario, fmt=video) if video else None
-    last_ctrl = data.ctrl.copy()
-    reason = ""
-    bar = _progress(progress, scenario, n_ticks)
-    t_wall = time.perf_counter()
+    episode = _Episode(scenario, seed, scenario.backends if backends is None else backends)
+    recorder = None
+    if video:
+        recorder = VideoRecorder(episode.physics, episode.period, scenario, fmt=video)
+    bar = _progress(progress, scenario, episode.n_ticks)
     try:
-        for _ in range(n_ticks):
+        log, reason, wall = episode.run(recorder, bar, on_tick)
+    finally:
+        if bar is not None:
+            bar.close()
+    metrics = _metrics(scenario, log, episode.period, wall)
+    status = FAILED if reason else OK
+    files: list[Path] = []
+    folder = Path(out) if out is not None else None
+    if folder is not None:
+        files = _save(folder, episode, log, status, reason, metrics, seed, log_format, plot,
+                      recorder)
+    if recorder is not None:
+        recorder.close()
+    return RunResult(
+        scenario=scenario.name,
+        controller=scenario.controller,
+        backend=scenario.backend,
+        seed=seed,
+        status=status,
+        reason=reason,
+        metrics=metrics,
+        out=folder,
+        log=log,
+        files=tuple(files),
+    )
+
+
+class _Episode:
+    """One episode: the plant built and started, the controller reset, the ticks stepped."""
+
+    def __init__(self, scenario: Scenario, seed: int, backends: BackendFactory) -> None:
+        self.scenario = scenario
+        self.rng = np.random.default_rng(seed)
+        physics = self.physics = scenario.build_physics(self.rng)
+        self.n_sub = substeps(scenario.control_period, physics.timestep)
+        perturbation = scenario.perturbation
+        physics.model.opt.timestep *= perturbation.timestep_scale
+        physics.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+        scenario.initialize_episode(physics, self.rng)
+        self.controller = scenario.controller_for_run()
+        if isinstance(self.controller, _ScenarioCommand):
+            self.controller.physics, self.controller.rng = physics, self.rng
+        first = scenario.observe(physics, 0.0)
+        self.controller.reset(scenario.setup(physics, backends, first))
+        perturbation.apply_pose(physics)  # met by the controller as an error
+        for _, index in WARNINGS:
+            physics.data.warning[index].number = 0
+        self.period = scenario.control_period * perturbation.timestep_scale  # the plant's tick
+        self.n_ticks = int(math.floor(scenario.duration / scenario.control_period + 1e-9))
+
+    def run(
+        self,
+        recorder: VideoRecorder | None,
+        bar: _Bar | None,
+        on_tick: Callable[[Physics], bool] | None,
+    ) -> tuple[Log, str, float]:
+        """Step every tick; returns the log, the reason of a divergence (or ``""``), wall [s]."""
+        scenario, physics, controller, rng = self.scenario, self.physics, self.controller, self.rng
+        data = physics.data
+        log = Log(self.n_ticks)
+        last_ctrl = data.ctrl.copy()
+        reason = ""
+        t_wall = time.perf_counter()
+        for k in range(self.n_ticks):
             t = data.time
+            obs = scenario.observe(physics, k * scenario.control_period)
             t0 = time.perf_counter()
-            command = scenario.before_step(physics, rng)
+            command = controller.step(obs)
             compute_time = time.perf_counter() - t0
             fell_back = not command.qp_found
             if fell_back:
@@ -175,7 +229,7 @@ def run_scenario(
             data.ctrl[:] = ctrl
             last_ctrl = data.ctrl.copy()
             scenario.disturb(physics, rng)
-            mujoco.mj_step(physics.model, data, n_sub)
+            mujoco.mj_step(physics.model, data, self.n_sub)
             reason = _fault(physics)
             if reason:
                 break
@@ -191,6 +245,7 @@ def run_scenario(
                 "compute_time": compute_time,
                 "fallback": float(fell_back),
             }
+            row.update(command.info)
             row.update(scenario.after_step(physics, rng, command))
             log.append(row)
             if recorder is not None:
@@ -199,66 +254,66 @@ def run_scenario(
                 bar.advance()
             if on_tick is not None and not on_tick(physics):
                 break
-    finally:
-        if bar is not None:
-            bar.close()
-    wall = time.perf_counter() - t_wall
+        return log, reason, time.perf_counter() - t_wall
 
-    columns = log.columns
+
+def _metrics(scenario: Scenario, log: Log, period: float, wall: float) -> dict[str, float]:
+    """The scenario's metrics, the solver metrics and the run's timing."""
     metrics: dict[str, float] = {}
     if log.n:
+        columns = log.columns
         metrics.update(scenario.metrics(columns))
         metrics.update(solver_metrics(columns, period))
     simulated = log.n * period
     metrics["simulated_time"] = simulated
     metrics["wall_time"] = wall
     metrics["realtime_factor"] = simulated / wall if wall > 0 else float("nan")
-    status = FAILED if reason else OK
+    return metrics
 
+
+def _save(
+    folder: Path,
+    episode: _Episode,
+    log: Log,
+    status: str,
+    reason: str,
+    metrics: dict[str, float],
+    seed: int,
+    log_format: str,
+    plot: bool,
+    recorder: VideoRecorder | None,
+) -> list[Path]:
+    """Write the log, ``summary.json``, the plots and the video into ``folder``."""
+    scenario = episode.scenario
+    folder.mkdir(parents=True, exist_ok=True)
     files: list[Path] = []
-    folder = Path(out) if out is not None else None
-    if folder is not None:
-        folder.mkdir(parents=True, exist_ok=True)
-        if log.n:
-            files.append(log.save(folder, fmt=log_format))
-        summary = {
-            "scenario": scenario.name,
-            "controller": scenario.controller,
-            "backend": scenario.backend,
-            "settings": str(getattr(scenario.settings, "name", scenario.settings)),
-            "seed": seed,
-            "status": status,
-            "reason": reason,
-            "duration": scenario.duration,
-            "control_period": period,
-            "timestep": physics.timestep,
-            "options": _jsonable(vars(scenario.params)),
-            "perturbation": _jsonable(vars(perturbation)),
-            "key_metrics": list(scenario.key_metrics),
-            "outcome": [list(o) for o in scenario.outcome],
-            "metrics": {k: _finite_or_none(v) for k, v in metrics.items()},
-        }
-        path = folder / "summary.json"
-        path.write_text(json.dumps(summary, indent=2) + "\n")
-        files.append(path)
-        if plot and log.n:
-            files.extend(scenario.plot(columns, folder))
-        if recorder is not None and log.n:
-            files.append(recorder.save(folder))
-    if recorder is not None:
-        recorder.close()
-    return RunResult(
-        scenario=scenario.name,
-        controller=scenario.controller,
-        backend=scenario.backend,
-        seed=seed,
-        status=status,
-        reason=reason,
-        metrics=metrics,
-        out=folder,
-        log=log,
-        files=tuple(files),
-    )
+    if log.n:
+        files.append(log.save(folder, fmt=log_format))
+    summary = {
+        "scenario": scenario.name,
+        "controller": scenario.controller,
+        "backend": scenario.backend,
+        "settings": str(getattr(scenario.settings, "name", scenario.settings)),
+        "seed": seed,
+        "status": status,
+        "reason": reason,
+        "duration": scenario.duration,
+        "control_period": episode.period,
+        "timestep": episode.physics.timestep,
+        "options": _jsonable(vars(scenario.params)),
+        "perturbation": _jsonable(vars(scenario.perturbation)),
+        "key_metrics": list(scenario.key_metrics),
+        "outcome": [list(o) for o in scenario.outcome],
+        "metrics": {k: _finite_or_none(v) for k, v in metrics.items()},
+    }
+    path = folder / "summary.json"
+    path.write_text(json.dumps(summary, indent=2) + "\n")
+    files.append(path)
+    if plot and log.n:
+        files.extend(scenario.plot(log.columns, folder))
+    if recorder is not None and log.n:
+        files.append(recorder.save(folder))
+    return files
 
 
 def _finite_or_none(v: float) -> float | None:

@@ -1,11 +1,15 @@
-"""The scenario interface: a plant, a controller, a reference, disturbances and metrics.
+"""The scenario interface: a plant, a reference, disturbances, observations and metrics.
 
-The hooks follow dm_control's composer: :meth:`Scenario.initialize_episode` once,
-then per control tick :meth:`Scenario.before_step` (computes the command),
+The hooks follow dm_control's composer: :meth:`Scenario.initialize_episode` once (the
+initial state and the reference), :meth:`Scenario.setup` for the controller's
+:class:`~sims.controller.Setup`; then per control tick :meth:`Scenario.observe` (the
+:class:`~sims.controller.Observation` the controller is stepped with),
 :meth:`Scenario.disturb` (writes external forces for the tick) and, after the physics
-steps, :meth:`Scenario.after_step` (returns the tick's log row). One seeded
-``np.random.Generator`` goes through every hook; a scenario draws all its
-randomness from it, so a run is reproduced by its seed.
+steps, :meth:`Scenario.after_step` (returns the tick's log row). A scenario never computes
+a command: the controller does (a built-in one by name, :meth:`Scenario.make_controller`,
+or a user's :class:`~sims.controller.Controller`). One seeded ``np.random.Generator`` goes
+through every hook; a scenario draws all its randomness from it, so a run is reproduced
+by its seed.
 """
 
 from __future__ import annotations
@@ -16,12 +20,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
 
 import solvers
+from sims.controller import Command, Controller, Observation, Setup, load_controller
 from sims.options import Option, options
 from workbench.errors import ScenarioError
 
@@ -113,34 +118,6 @@ PERTURBATIONS: dict[str, dict[str, Any]] = {
 last bits), far below anything that should change a result a test or the README asserts."""
 
 
-class Command(NamedTuple):
-    """One control tick's output.
-
-    Attributes:
-        ctrl: actuator command, written to ``data.ctrl`` (``nu``,).
-        qp_found: the tick's QP was solved with checked residuals (True for a tick without QP).
-        qp_status: the backend's status name, ``""`` for a tick without QP.
-        iterations: the backend's iteration count (-1 where none).
-        solve_time: the backend's solve time [s] (NaN for a tick without QP).
-        primal_residual: the workbench's primal residual of the tick's QP (NaN without).
-        dual_residual: its dual residual (NaN without).
-    """
-
-    ctrl: np.ndarray
-    qp_found: bool = True
-    qp_status: str = ""
-    iterations: int = -1
-    solve_time: float = float("nan")
-    primal_residual: float = float("nan")
-    dual_residual: float = float("nan")
-
-    @classmethod
-    def from_solution(cls, ctrl: np.ndarray, sol: solvers.Solution) -> Command:
-        """The command ``ctrl`` with the QP outcome of ``sol``."""
-        return cls(ctrl, sol.found, sol.status.value, sol.iterations, sol.solve_time,
-                   sol.primal_residual, sol.dual_residual)
-
-
 LogRow = Mapping[str, float | np.ndarray]
 """One tick's named values: scalars or 1-D arrays of a fixed length per name."""
 
@@ -149,11 +126,13 @@ class Scenario(ABC):
     """A closed-loop experiment, configured by name and options and stepped by the runner.
 
     A subclass sets the class attributes, a frozen dataclass ``Params`` of its options
-    with defaults, and the abstract hooks. Adding a scenario is one file in ``sims/``
-    plus one line in :data:`sims.registry.SCENARIOS`.
+    with defaults, and the abstract hooks. Adding a scenario is one file in its robot
+    family's package (``sims/<family>/``) plus one line in :data:`sims.registry.SCENARIOS`.
 
     Args:
-        controller: a name in ``controllers``; default ``default_controller``.
+        controller: a name in ``controllers`` (default ``default_controller``), a
+            :class:`~sims.controller.Controller` of the user's, or where to load one from
+            (``path/to/file.py:ClassName``, :func:`~sims.controller.load_controller`).
         backend: QP backend name (``solvers.installed_backends()``).
         settings: solver accuracy preset or a ``solvers.Settings``.
         duration: simulated time [s]; default ``default_duration``.
@@ -169,7 +148,7 @@ class Scenario(ABC):
     Attributes:
         name: registry name.
         summary: one line for ``workbench list scenarios``.
-        controllers: the valid controller names.
+        controllers: the names of the built-in controllers (:meth:`make_controller`).
         default_controller: used when ``controller`` is None.
         default_duration: [s].
         control_period: [s]; a whole multiple of the physics timestep.
@@ -202,7 +181,7 @@ class Scenario(ABC):
 
     def __init__(
         self,
-        controller: str | None = None,
+        controller: str | Controller | None = None,
         backend: str = "daqp",
         settings: Any = "mid",
         duration: float | None = None,
@@ -210,11 +189,17 @@ class Scenario(ABC):
         timestep_scale: float = 1.0,
         **options: Any,
     ) -> None:
+        if isinstance(controller, str) and ":" in controller:
+            controller = load_controller(controller)
+        self.user_controller = controller if isinstance(controller, Controller) else None
+        if isinstance(controller, Controller):
+            controller = controller.name
         controller = self.default_controller if controller is None else controller
-        if controller not in self.controllers:
+        if self.user_controller is None and controller not in self.controllers:
             raise ScenarioError(
                 f"unknown controller {controller!r} for scenario {self.name!r}; "
-                f"valid controllers: {', '.join(self.controllers)}"
+                f"valid controllers: {', '.join(self.controllers)}, or a sims.Controller "
+                "('path/to/file.py:ClassName' from the command line)"
             )
         duration = self.default_duration if duration is None else float(duration)
         if not duration >= 0.0:
@@ -228,7 +213,7 @@ class Scenario(ABC):
                 f"unknown option(s) {', '.join(unknown)} for scenario {self.name!r}; "
                 f"valid options: {', '.join(fields)}"
             )
-        solvers.get_backend(backend, settings=settings)  # SolverNotFound before any work
+        self.backends = solvers.Backends(backend, settings)  # SolverNotFound before any work
         self.controller = controller
         self.backend = backend
         self.settings = settings
@@ -244,11 +229,36 @@ class Scenario(ABC):
     def initialize_episode(  # noqa: B027 (an optional hook)
         self, physics: Physics, random_state: np.random.Generator
     ) -> None:
-        """Set the initial state and build the controller (default: nothing)."""
+        """Set the initial state and the reference (default: nothing)."""
 
-    @abstractmethod
+    def make_controller(self, name: str) -> Controller:
+        """The built-in controller ``name`` (one of :attr:`controllers`)."""
+        return _ScenarioCommand(self)
+
+    def controller_for_run(self) -> Controller:
+        """The run's controller: the user's, or the built-in one named by ``controller``."""
+        if self.user_controller is not None:
+            return self.user_controller
+        return self.make_controller(self.controller)
+
+    def observe(self, physics: Physics, t: float) -> Observation:
+        """The tick's observation at the controller's clock ``t`` [s] (default: the raw state)."""
+        return Observation(t, physics.data.qpos.copy(), physics.data.qvel.copy())
+
+    def setup(
+        self, physics: Physics, backends: solvers.BackendFactory, first: Observation
+    ) -> Setup:
+        """What the controller is built for (default: no robot model)."""
+        model = physics.model
+        actuators = tuple(
+            mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or f"actuator{i}"
+            for i in range(model.nu)
+        )
+        return Setup(self.name, self.control_period, backends, actuators, first, None, self.params)
+
     def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """Compute the tick's command from the plant state at ``physics.data.time``."""
+        """The command of a scenario whose controller is not yet a :class:`Controller`."""
+        raise NotImplementedError
 
     def disturb(  # noqa: B027 (an optional hook)
         self, physics: Physics, random_state: np.random.Generator
@@ -272,3 +282,18 @@ class Scenario(ABC):
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
         """PNG plots of a run into ``out``; returns the files (default: none)."""
         return []
+
+
+class _ScenarioCommand(Controller):
+    """A scenario's own command (:meth:`Scenario.before_step`), until its family is ported."""
+
+    name = "scenario"
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.physics: Physics | None = None
+        self.rng: np.random.Generator | None = None
+
+    def step(self, obs: Observation) -> Command:
+        assert self.physics is not None and self.rng is not None
+        return self.scenario.before_step(self.physics, self.rng)

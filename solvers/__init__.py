@@ -2,6 +2,7 @@
 
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.cvxpy_model import CompiledForm, CvxpyModel
+from solvers.factory import BackendFactory, Backends
 from solvers.qp import QP
 from solvers.registry import (
     BACKENDS,
@@ -20,6 +21,8 @@ __all__ = [
     "PRESETS",
     "QP",
     "Backend",
+    "BackendFactory",
+    "Backends",
     "Capabilities",
     "CompiledForm",
     "CvxpyModel",

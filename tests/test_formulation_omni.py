@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import solvers
 from formulations.cbf_safety_filter import CbfSafetyFilter, closest_on_segments
-from formulations.omni_kinematics import OmniKinematics, table_positions
+from formulations.laws.omni_kinematics import OmniKinematics, table_positions
 from workbench.errors import ProblemError
 
 BACKENDS = solvers.installed_backends()

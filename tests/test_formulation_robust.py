@@ -9,9 +9,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import solvers
-from formulations.adaptive_robust import AdaptiveRobustControl, projection
+from formulations.laws.adaptive_robust import AdaptiveRobustControl, projection
+from formulations.laws.robust_terms import (
+    RobustTrackingLaw,
+    boundary_layer_terms,
+    uncertainty_basis,
+)
 from formulations.robust_clf_qp import RobustClfQP
-from formulations.robust_terms import RobustTrackingLaw, boundary_layer_terms, uncertainty_basis
 from workbench.errors import ProblemError
 
 BACKENDS = solvers.installed_backends()

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import solvers
-from formulations.footstep_plan import footstep_plan
-from formulations.preview_control import (
+from formulations.laws.footstep_plan import footstep_plan
+from formulations.laws.preview_control import (
     PreviewController,
     augmented_system,
     cart_table,

@@ -18,7 +18,7 @@ import pytest
 from conftest import needs_program
 from PIL import Image
 
-import sims
+from sims.skidsteer.report import skidsteer_report
 from workbench import api
 from workbench.bench import bench
 
@@ -87,7 +87,7 @@ def folders(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             video=True)
     api.compare("skidsteer-circle", ["daqp", "osqp", "qpsolvers:daqp"], controller="C3",
                 duration=1.0, out=root / "compare", plot=True)
-    sims.skidsteer_report(root / "demo", duration=0.5, set2_duration=0.5)
+    skidsteer_report(root / "demo", duration=0.5, set2_duration=0.5)
     api.sweep({"scenario": "skidsteer-circle", "controller": "C3", "duration": 0.3,
                "grid": {"backend": ["daqp", "osqp"], "ks": [0.0, 2.0]}}, root / "sweep",
               workers=1)

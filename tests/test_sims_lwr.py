@@ -7,9 +7,9 @@ import pytest
 
 import sims
 from sims.api import scenario_class
-from sims.lwr_lowlevel import K_TUNED, NonRigidJointController, WheelPI
-from sims.lwr_tracking import Curve, Line, SpeedProfile, circle_through
-from sims.lwr_ward_map import ward_path
+from sims.lwr.lowlevel import K_TUNED, NonRigidJointController, WheelPI
+from sims.lwr.tracking import Curve, Line, SpeedProfile, circle_through
+from sims.lwr.ward_map import ward_path
 from workbench.errors import ScenarioError
 
 PERTURBED = [(1e-3, 0.0, 0.0), (-1e-3, 0.0, 0.0), (0.0, 1e-3, 0.0), (0.0, 0.0, -1e-3)]
@@ -38,14 +38,14 @@ def test_circle_of_table_4_11_and_direction() -> None:
     assert curve.d_r == -1
     assert curve.circle.r == pytest.approx(1.458, abs=0.01)
     # the tangent at the target is Table 4.12's target angle
-    from sims.lwr_plant import PlanarPose
+    from sims.lwr.plant import PlanarPose
 
     assert curve.errors(PlanarPose(1.5, -2.5, 0.0)).alpha == pytest.approx(-2.608, abs=0.01)
 
 
 def test_line_errors_4_19_4_20() -> None:
     line = Line((0.0, 0.0), (3.0, 4.0))
-    from sims.lwr_plant import PlanarPose
+    from sims.lwr.plant import PlanarPose
 
     err = line.errors(PlanarPose(-0.8, 0.6, 0.0))  # 1 m to the left of the line
     assert err.dist == pytest.approx(-1.0)
@@ -154,9 +154,9 @@ def test_cbf_ward_run_reaches_the_goal_past_bed_trolley_and_people(
 
 
 def test_hysteresis_keeps_a_lateral_wheel_from_swinging_round() -> None:
-    from sims.lwr_drive import WheeledDrive
-    from sims.lwr_plant import LwrPlant, build
-    from sims.lwr_tracking import BodyVelocity
+    from sims.lwr.drive import WheeledDrive
+    from sims.lwr.plant import LwrPlant, build
+    from sims.lwr.tracking import BodyVelocity
 
     drive = WheeledDrive(LwrPlant(build()), hysteresis=True)
     drive.set_velocity(BodyVelocity(0.01, 0.3, 0.0))  # left, a little forward
@@ -171,9 +171,9 @@ def test_hysteresis_keeps_a_lateral_wheel_from_swinging_round() -> None:
 
 
 def test_drive_bounds_the_wheel_reference_change() -> None:
-    from sims.lwr_drive import WheeledDrive
-    from sims.lwr_plant import LwrPlant, build
-    from sims.lwr_tracking import BodyVelocity
+    from sims.lwr.drive import WheeledDrive
+    from sims.lwr.plant import LwrPlant, build
+    from sims.lwr.tracking import BodyVelocity
 
     physics = build()
     drive = WheeledDrive(LwrPlant(physics), accel=1.5)
@@ -237,7 +237,7 @@ def test_climb_mode_is_checked() -> None:
 
 
 def test_leg_pose_places_the_wheel() -> None:
-    from sims.lwr_hybrid import L2, L3, crouch, leg_height, leg_pose
+    from sims.lwr.hybrid import L2, L3, crouch, leg_height, leg_pose
 
     for dx, phi in [(0.0, -0.8), (0.05, 0.12), (-0.02, 0.3)]:
         j1, j2 = leg_pose(dx, phi)

@@ -10,10 +10,10 @@ import pytest
 import robots
 import sims
 from sims.compare import compare
-from sims.quadruped_controller import QuadrupedController
-from sims.quadruped_gait import CrawlGait, closest_in_shrunk_triangle, support_margin
-from sims.quadruped_plant import PAYLOAD_BODY, ModelMismatch, build_plant
-from sims.quadruped_terrain import Terrain
+from sims.quadruped.controller import QuadrupedController
+from sims.quadruped.gait import CrawlGait, closest_in_shrunk_triangle, support_margin
+from sims.quadruped.plant import PAYLOAD_BODY, ModelMismatch, build_plant
+from sims.quadruped.terrain import Terrain
 from workbench.errors import ScenarioError
 
 # -- plant, bounds, geometry (no closed loop) ----------------------------------------------
@@ -274,7 +274,7 @@ def test_plant_payload_changes_the_mujoco_mass() -> None:
 
 
 def test_kernels_match_pinocchio_quaternion_log3_and_state_map() -> None:
-    from sims import quadruped_kernels as k
+    from sims.quadruped import kernels as k
 
     rng = np.random.default_rng(4)
     for _ in range(200):
@@ -300,7 +300,7 @@ def test_kernels_match_pinocchio_quaternion_log3_and_state_map() -> None:
 
 
 def test_kernel_support_margin_matches_the_gait_function() -> None:
-    from sims import quadruped_kernels as k
+    from sims.quadruped import kernels as k
 
     rng = np.random.default_rng(5)
     for _ in range(100):

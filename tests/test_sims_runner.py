@@ -16,8 +16,8 @@ from sims import log as simlog
 from sims.metrics import chattering_index, max_abs, rms, solver_metrics, wrap_angle
 from sims.runner import run_scenario, substeps
 from sims.scenario import Fallback, Physics
-from sims.skidsteer import SkidsteerCircle
-from sims.skidsteer_controllers import adapt
+from sims.skidsteer.controllers import adapt
+from sims.skidsteer.scenarios import SkidsteerCircle
 from workbench.errors import ScenarioError, SolverNotFound
 
 # -- configuration errors ---------------------------------------------------------------
@@ -46,7 +46,8 @@ def test_unknown_controller_message_lists_valid_ones() -> None:
     with pytest.raises(ScenarioError) as err:
         sims.run("skidsteer-rotate", controller="C4")
     assert str(err.value) == (
-        "unknown controller 'C4' for scenario 'skidsteer-rotate'; valid controllers: C1, C2, C3"
+        "unknown controller 'C4' for scenario 'skidsteer-rotate'; valid controllers: C1, C2, C3, "
+        "or a sims.Controller ('path/to/file.py:ClassName' from the command line)"
     )
 
 

@@ -15,14 +15,13 @@ import pytest
 
 import sims
 from formulations.wheel_allocation import closed_form, nominal_normal_forces
-from sims.report import RUNAWAY
-from sims.skidsteer_controllers import (
+from sims.skidsteer.controllers import (
     ArcReference,
     output,
     smooth_sign,
     wheel_speeds,
 )
-from sims.skidsteer_plant import (
+from sims.skidsteer.plant import (
     CONTROL_PERIOD,
     HALF_WIDTH,
     LF,
@@ -34,6 +33,7 @@ from sims.skidsteer_plant import (
     WHEEL_POSITIONS,
     PlanarState,
 )
+from sims.skidsteer.report import RUNAWAY
 
 HORIZON = {"skidsteer-circle": 8.0, "skidsteer-rotate": 5.0}
 
@@ -254,7 +254,7 @@ def test_push_disturbance_is_rejected_best_by_c3(perturbation: str) -> None:
 def test_findings_hold_only_if_they_hold_on_every_set2_run() -> None:
     """The demo's verdicts on Set 2 are over all its runs: one run against a claim is a no."""
     from sims.log import Log
-    from sims.report import findings, spread_table
+    from sims.skidsteer.report import findings, spread_table
 
     def runs(**per: dict[str, float]) -> dict[str, sims.RunResult]:
         base = {"rms_error_x": 1.0, "rms_error_y": 1.0, "chattering_index": 1.0,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import sims
-from sims.quadruped_trot_gait import PAIRS, TrotGait, swing_point
+from sims.quadruped.trot_gait import PAIRS, TrotGait, swing_point
 from workbench.errors import ScenarioError, SolverNotFound
 
 BASE = np.array([0.0, 0.0, 0.24])

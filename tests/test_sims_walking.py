@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import sims
-from sims.servo_converter import AdaptiveTorqueConverter
-from sims.walking_com_planner import ComPlanner, jerk_weight
-from sims.walking_controller import gait_schedule, make_plan, swing_point
-from sims.walking_plant import WALKERS, dead_zone
-from sims.walking_zmp_measure import support_margin, zmp_eq12
+from sims.walking.com_planner import ComPlanner, jerk_weight
+from sims.walking.controller import gait_schedule, make_plan, swing_point
+from sims.walking.plant import WALKERS, dead_zone
+from sims.walking.servo_converter import AdaptiveTorqueConverter
+from sims.walking.zmp_measure import support_margin, zmp_eq12
 from workbench.errors import ScenarioError
 
 

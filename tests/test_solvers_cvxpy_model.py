@@ -11,7 +11,7 @@ import solvers
 from formulations.cbf_safety_filter import CbfSafetyFilter
 from formulations.examples import VelocityIK
 from formulations.friction_pyramid import FrictionPyramid
-from formulations.preview_control import cart_table
+from formulations.laws.preview_control import cart_table
 from formulations.preview_zmp_qp import PreviewZmpQP
 from formulations.robust_clf_qp import RobustClfQP
 from formulations.wheel_allocation import WheelAllocation, skid_steer_positions

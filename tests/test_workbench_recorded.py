@@ -13,10 +13,10 @@ from workbench.errors import WorkbenchError
 from workbench.recorded import (
     BUILTIN_RUNS,
     RecordingBackend,
+    RecordingFactory,
     load,
     record_builtin,
     recorded_problems,
-    recording,
     replay,
     sequences,
 )
@@ -77,17 +77,17 @@ def test_recorded_problems_are_a_static_test_set(builtin: Path) -> None:
                                atol=1e-9)
 
 
-def test_run_with_record_wraps_every_backend_and_restores_get_backend(tmp_path: Path) -> None:
+def test_run_with_record_wraps_the_factory_not_get_backend(tmp_path: Path) -> None:
     original = solvers.get_backend
     res = api.run("skidsteer-circle", controller="C3", duration=0.5, record=tmp_path)
-    assert solvers.get_backend is original
+    assert solvers.get_backend is original and solvers.registry.get_backend is original
     (seq,) = sequences(tmp_path)
     assert seq.name == "skidsteer-circle-seq000" and len(seq.problems) == res.log.n == 41
     assert list(seq.status) == list(res.columns["qp_status"])
-    with recording(tmp_path / "none") as files:
-        b = solvers.get_backend("daqp")
-        assert isinstance(b, RecordingBackend) and b.name == "daqp"
-    assert files == []  # a backend that never solved writes nothing
+    factory = RecordingFactory(solvers.Backends("osqp", "high"))
+    b = factory()
+    assert isinstance(b, RecordingBackend) and b.name == "osqp" and b.settings.name == "high"
+    assert factory.save(tmp_path / "none") == []  # a backend that never solved writes nothing
 
 
 def test_replay_refuses_what_it_cannot_replay(tmp_path: Path) -> None:

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import sims
 import solvers
+from sims.skidsteer.report import skidsteer_report
 from workbench import api
 from workbench.bench import bench
 from workbench.errors import WorkbenchError
@@ -63,7 +63,7 @@ def test_report_of_a_comparison_has_one_row_per_backend(tmp_path: Path) -> None:
 
 
 def test_report_of_the_demo_has_one_comparison_per_set(tmp_path: Path) -> None:
-    sims.skidsteer_report(tmp_path, duration=0.3, set2_duration=0.3, controllers=("C2", "C3"))
+    skidsteer_report(tmp_path, duration=0.3, set2_duration=0.3, controllers=("C2", "C3"))
     page = api.report(tmp_path).read_text()
     assert "<h1>Comparison: skidsteer-circle (set1)</h1>" in page
     assert "<h2>Comparison: skidsteer-rotate (set2)</h2>" in page

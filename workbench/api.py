@@ -23,7 +23,7 @@ from sims.compare import Comparison
 from sims.runner import RunResult
 from workbench.errors import WorkbenchError
 from workbench.executors import get_executor
-from workbench.recorded import ReplayReport, recording, replay
+from workbench.recorded import ReplayReport, record_run, replay
 from workbench.report import report
 from workbench.sweep import Spec, SweepResult
 from workbench.sweep import sweep as _sweep
@@ -72,7 +72,7 @@ def load(run_dir: Path | str) -> Loaded:
 
 def run(
     scenario: str,
-    controller: str | None = None,
+    controller: str | sims.Controller | None = None,
     backend: str = "daqp",
     settings: Any = "mid",
     duration: float | None = None,
@@ -92,7 +92,8 @@ def run(
         scenario, controller, backend, settings, duration, seed, out, plot, video,
             progress, log_format, options: as :func:`sims.run`.
         viewer: step the run in MuJoCo's interactive viewer (:func:`workbench.viewer.view`).
-        record: a folder to save every QP the run solved in (:func:`workbench.recorded.recording`).
+        record: a folder to save every QP the run solved in
+            (:func:`workbench.recorded.record_run`).
 
     Raises:
         ScenarioError, SolverNotFound: as :func:`sims.run`.
@@ -101,13 +102,8 @@ def run(
     kwargs = dict(controller=controller, backend=backend, settings=settings,
                   duration=duration, seed=seed, out=out, plot=plot, video=video,
                   progress=progress, log_format=log_format, **options)
-    if record is None:
-        return _run(scenario, viewer, kwargs)
-    with recording(record, prefix=f"{scenario}-"):
-        return _run(scenario, viewer, kwargs)
-
-
-def _run(scenario: str, viewer: bool, kwargs: dict[str, Any]) -> RunResult:
+    if record is not None:
+        return record_run(scenario, record, viewer=viewer, **kwargs)[0]
     if viewer:
         from workbench.viewer import view
 
@@ -123,9 +119,7 @@ def record(scenario: str, out: Path | str, **kwargs: Any) -> list[Path]:
         out: the folder of the ``.npz`` sequences.
         **kwargs: arguments of :func:`sims.run`.
     """
-    with recording(out, prefix=f"{scenario}-") as files:
-        sims.run(scenario, **kwargs)
-    return files
+    return record_run(scenario, out, **kwargs)[1]
 
 
 def compare(

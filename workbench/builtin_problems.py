@@ -11,11 +11,10 @@ from formulations import (
     FrictionPyramid,
     PreviewZmpQP,
     WheelAllocation,
-    cart_table,
-    footstep_plan,
     nominal_normal_forces,
     skid_steer_positions,
 )
+from formulations.laws import cart_table, footstep_plan
 from workbench.testsets import NamedProblem
 
 FEET = np.array(

@@ -155,10 +155,10 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    import sims
+    from sims.skidsteer.report import skidsteer_report
     from workbench.api import report
 
-    print(sims.skidsteer_report(Path(args.out), backend=args.backend))
+    print(skidsteer_report(Path(args.out), backend=args.backend))
     print(f"logs, report.md and the Fig. 5-14 plots in {args.out}")
     print(f"HTML report (open it in a browser): {report(args.out)}")
     return 0

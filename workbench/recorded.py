@@ -1,10 +1,10 @@
 """Recorded QP sequences: every QP a closed-loop run solved, saved, and replayed through backends.
 
-Recording: every controller obtains its backends through ``solvers.get_backend``;
-inside :func:`recording` that name returns a :class:`RecordingBackend`, which forwards
-``setup``/``update``/``solve`` to the real backend and keeps, per solve, the fields that
-changed since the last solve and the solution. Each ``setup`` starts a sequence; on
-leaving the context every sequence with at least one solve is written to
+Recording: every controller obtains its backends from the run's backend factory; a
+:class:`RecordingFactory` wraps it, so each backend is a :class:`RecordingBackend`, which
+forwards ``setup``/``update``/``solve`` to the real backend and keeps, per solve, the
+fields that changed since the last solve and the solution. Each ``setup`` starts a
+sequence; :meth:`RecordingFactory.save` writes every sequence with at least one solve to
 ``DIR/<prefix>seqNNN.npz`` (one compressed file per sequence, fields stored only at the
 ticks they changed).
 
@@ -16,14 +16,13 @@ row per sequence x tick x backend x mode.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import qpsolvers
@@ -31,11 +30,15 @@ import scipy.sparse as sp
 
 import solvers
 from solvers.backend import Backend
+from solvers.factory import BackendFactory
 from solvers.qp import FIELDS, QP
 from solvers.solution import Solution
 from workbench.bench import shifted_geometric_mean
 from workbench.errors import WorkbenchError
 from workbench.testsets import NamedProblem
+
+if TYPE_CHECKING:
+    from sims.runner import RunResult
 
 MODES = ("cold", "warm")
 """Replay modes: the workspace is kept in both; ``warm`` also starts from the last solution."""
@@ -152,34 +155,63 @@ class RecordingBackend:
         return getattr(self.inner, name)
 
 
-@contextlib.contextmanager
-def recording(out: Path | str, prefix: str = "") -> Iterator[list[Path]]:
-    """Record every QP solved inside the block into ``out``.
+class RecordingFactory:
+    """A backend factory whose backends keep every problem they solve.
+
+    Pass it as the run's ``backends`` (``sims.run(..., backends=factory)``); each backend
+    it makes forwards to one of ``inner``'s, and each ``setup`` starts a sequence.
 
     Args:
-        out: the folder of the ``.npz`` sequences (created).
-        prefix: prepended to the file names (``<prefix>seq000.npz``, ...).
-
-    Yields:
-        The list of files, filled when the block ends.
+        inner: the factory of the real backends (default: daqp, ``mid``).
     """
-    folder = Path(out)
-    sequences: list[_Sequence] = []
-    files: list[Path] = []
-    original = solvers.get_backend
 
-    def factory(name: str, settings: Any = "mid", **options: Any) -> Backend:
-        backend = RecordingBackend(original(name, settings=settings, **options), sequences)
-        return backend  # type: ignore[return-value]  # duck-typed Backend
+    def __init__(self, inner: BackendFactory | None = None) -> None:
+        self.inner: BackendFactory = solvers.Backends() if inner is None else inner
+        self.sequences: list[_Sequence] = []
 
-    solvers.get_backend = factory  # type: ignore[assignment]
-    try:
-        yield files
-    finally:
-        solvers.get_backend = original
+    def __call__(
+        self, name: str | None = None, *, settings: Any = None, **options: Any
+    ) -> Backend:
+        """A recording backend around ``inner(name, settings=settings, **options)``."""
+        inner = self.inner(name, settings=settings, **options)
+        return RecordingBackend(inner, self.sequences)  # type: ignore[return-value]  # duck-typed
+
+    def save(self, out: Path | str, prefix: str = "") -> list[Path]:
+        """Write every sequence with at least one solve to ``out/<prefix>seqNNN.npz``."""
+        folder = Path(out)
         folder.mkdir(parents=True, exist_ok=True)
-        solved = [s for s in sequences if s.solutions]
-        files.extend(s.save(folder / f"{prefix}seq{i:03d}.npz") for i, s in enumerate(solved))
+        solved = [s for s in self.sequences if s.solutions]
+        return [s.save(folder / f"{prefix}seq{i:03d}.npz") for i, s in enumerate(solved)]
+
+
+def record_run(scenario: str, out: Path | str, **kwargs: Any) -> tuple[RunResult, list[Path]]:
+    """Run a scenario with a :class:`RecordingFactory` and save its sequences into ``out``.
+
+    Args:
+        scenario: a scenario name.
+        out: the folder of the ``.npz`` sequences (``<scenario>-seqNNN.npz``).
+        **kwargs: arguments of :func:`sims.run` (``backend``, ``settings`` are the
+            recorded backends'); a ``viewer=True`` runs it in the viewer.
+
+    Returns:
+        The run's result and the files written (written also when the run raised).
+    """
+    import sims
+
+    viewer = kwargs.pop("viewer", False)
+    factory = RecordingFactory(
+        solvers.Backends(kwargs.get("backend", "daqp"), kwargs.get("settings", "mid"))
+    )
+    try:
+        if viewer:
+            from workbench.viewer import view
+
+            result = view(scenario, backends=factory, **kwargs)
+        else:
+            result = sims.run(scenario, backends=factory, **kwargs)
+    finally:
+        files = factory.save(out, prefix=f"{scenario}-")
+    return result, files
 
 
 @dataclass(frozen=True)
@@ -449,11 +481,9 @@ def record_builtin(out: Path | str, backend: str = "daqp") -> list[Path]:
     Returns:
         The files written.
     """
-    import sims
 
     files: list[Path] = []
     for scenario, controller, duration in BUILTIN_RUNS:
-        with recording(out, prefix=f"{scenario}-") as written:
-            sims.run(scenario, controller=controller, backend=backend, duration=duration)
-        files.extend(written)
+        files += record_run(scenario, out, controller=controller, backend=backend,
+                            duration=duration)[1]
     return files

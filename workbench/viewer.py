@@ -20,10 +20,11 @@ from typing import Any
 import numpy as np
 
 from sims.api import scenario_class
-from sims.lwr_scenarios import LwrWheeled
-from sims.lwr_tracking import BodyVelocity, TrackerOutput
+from sims.lwr.scenarios import LwrWheeled
+from sims.lwr.tracking import BodyVelocity, TrackerOutput
 from sims.runner import RunResult, run_scenario
 from sims.scenario import Physics
+from solvers.factory import BackendFactory
 from workbench.errors import WorkbenchError
 
 KEY_UP, KEY_DOWN, KEY_LEFT, KEY_RIGHT = 265, 264, 263, 262
@@ -122,6 +123,7 @@ def view(
     video: bool | str = False,
     progress: bool = False,
     log_format: str = "parquet",
+    backends: BackendFactory | None = None,
     **options: Any,
 ) -> RunResult:
     """Run a scenario in closed loop in MuJoCo's viewer (arguments as :func:`sims.run`).
@@ -144,6 +146,6 @@ def view(
     session = ViewerSession(keyboard)
     try:
         return run_scenario(sc, seed=seed, out=out, plot=plot, video=video, progress=progress,
-                            on_tick=session, log_format=log_format)
+                            on_tick=session, log_format=log_format, backends=backends)
     finally:
         session.close()

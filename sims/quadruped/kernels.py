@@ -15,14 +15,14 @@ to rounding:
 - :func:`tasks`: the whole-body QP's task accelerations (CoM, trunk orientation through
   ``log3``, posture, swing feet) and the robust term's errors;
 - :func:`regressor_y`: ``Y = Y_a - J_a' J_b (J_b' J_b)^-1 Y_b`` of
-  :meth:`sims.quadruped_controller.QuadrupedController.regressor`;
+  :meth:`sims.quadruped.controller.QuadrupedController.regressor`;
 - :func:`robust_torque`: (10)-(11) or (24)-(25) of 000_98b9b23efc42d050.txt and the
   clipped torque;
 - :func:`mj_state`: MuJoCo ``(qpos, qvel)`` to Pinocchio ``(q, v)`` (as
   :meth:`robots.StateMap.mj_to_pin`);
 - :func:`foot_contacts`: per foot, the plant's contact normal force, friction-pyramid
   use and slip speed (as ``mj_contactForce`` and ``mj_objectVelocity`` give them);
-- :func:`support_margin`: :func:`sims.quadruped_gait.support_margin` on the feet a
+- :func:`support_margin`: :func:`sims.quadruped.gait.support_margin` on the feet a
   mask selects.
 """
 
@@ -385,7 +385,7 @@ def robust_torque(
     """The robust terms, (24)-(25) (``continuous``) or (10)-(11), and ``tau`` clipped.
 
     ``u_rho = rho Y Y'r / max(|Y'r|, eps)``, ``u_d = w'Q r / max(|r|, delta)`` with
-    ``Q = (1, |q_j|, |v_j|)`` (:func:`formulations.robust_terms.boundary_layer_terms`);
+    ``Q = (1, |q_j|, |v_j|)`` (:func:`formulations.laws.robust_terms.boundary_layer_terms`);
     the discontinuous law divides by the norms alone (zero where they are).
     """
     n, m = Y.shape
@@ -482,7 +482,7 @@ def foot_contacts(
     out: np.ndarray,
 ) -> None:  # pragma: no cover - numba
     """Per foot: normal force [N], pyramid use, slip speed [m/s] (see
-    :meth:`sims.quadruped.QuadrupedScenario.foot_contacts`) into ``out`` (3, nc).
+    :meth:`sims.quadruped.scenarios.QuadrupedScenario.foot_contacts`) into ``out`` (3, nc).
 
     The contact force in the contact frame is ``efc_force`` at the contact's address
     (elliptic cones, as ``mj_contactForce``), or the rows of ``forces`` (ncon, 6) the
@@ -550,7 +550,7 @@ def foot_contacts(
 def support_margin(
     px: float, py: float, xy: np.ndarray, mask: np.ndarray
 ) -> float:  # pragma: no cover - numba
-    """:func:`sims.quadruped_gait.support_margin` of ``(px, py)`` in the polygon of the
+    """:func:`sims.quadruped.gait.support_margin` of ``(px, py)`` in the polygon of the
     rows of ``xy`` (k, >= 2) that ``mask`` selects (NaN for fewer than three)."""
     n = 0
     for s in mask:

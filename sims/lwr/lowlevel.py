@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sims.lwr_plant import LEGS, VMAX, LwrPlant
+from sims.lwr.plant import LEGS, VMAX, LwrPlant
 from sims.scenario import Physics
 from workbench.errors import ScenarioError
 

@@ -7,7 +7,7 @@ the swing-foot trajectories and a posture into joint torques, with soft sole-cor
 contacts, friction pyramids and torque limits. Per control tick (1 ms):
 
 1. every ``T`` (10 ms in 001, 5 ms for talos) the CoM planner
-   (:class:`sims.walking_com_planner.ComPlanner`, LQ law (16) or constrained QP) reads
+   (:class:`sims.walking.com_planner.ComPlanner`, LQ law (16) or constrained QP) reads
    the CoM state and the measured ZMP (12) and plans the next period;
 2. the tasks: CoM acceleration = planned acceleration + PD on the planned position and
    velocity (height held at ``zc``); base upright in the world (on a slope, tilted in
@@ -27,10 +27,10 @@ follows the swing trajectory. The angular-momentum task ``w_L |Ldot + k_L L|^2``
 ``w_L = w_com / (m zc)^2``: the ZMP is ``p = c - zc/g cdd - (Ldot_y, -Ldot_x)/(m g)``, so
 a ZMP shift costs the same whether it comes from the CoM or from the momentum (on a
 90 kg robot the swing leg's momentum moved the ZMP by several cm). Weights that carry
-units of force are scaled by the robot's weight (see :data:`sims.walking.FORCE_WEIGHT`),
+units of force are scaled by the robot's weight (see :data:`sims.walking.scenarios.FORCE_WEIGHT`),
 so the same tasks serve the 1.5 kg minihumanoid and the 90 kg talos.
 
-Everything is expressed in the ground frame (:class:`sims.walking_plant.GroundFrame`):
+Everything is expressed in the ground frame (:class:`sims.walking.plant.GroundFrame`):
 on a slope the controller's Pinocchio model gets the tilted gravity.
 """
 
@@ -43,7 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 import solvers
-from formulations.footstep_plan import ZmpPlan, footstep_plan
+from formulations.laws.footstep_plan import ZmpPlan, footstep_plan
 from formulations.wbc import (
     ComTask,
     FrameTask,
@@ -56,8 +56,8 @@ from formulations.wbc import (
 )
 from formulations.whole_body_id import TaskWeights
 from robots import Robot
-from sims.walking_com_planner import CartState, ComPlanner
-from sims.walking_plant import WalkerSpec
+from sims.walking.com_planner import CartState, ComPlanner
+from sims.walking.plant import WalkerSpec
 from workbench.errors import ScenarioError
 
 
@@ -99,7 +99,7 @@ class Swing(NamedTuple):
 
 
 def gait_schedule(plan: ZmpPlan) -> list[Swing]:
-    """The swing phases of a :func:`formulations.footstep_plan.footstep_plan`.
+    """The swing phases of a :func:`formulations.laws.footstep_plan.footstep_plan`.
 
     The j-th single-support run of the plan swings the foot placed at footstep ``j+2``
     (footsteps 0 and 1 are the initial right and left feet), from that foot's previous

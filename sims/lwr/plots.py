@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sims.lwr_tracking import Trajectory  # noqa: E402
+from sims.lwr.tracking import Trajectory  # noqa: E402
 from sims.scenario import Physics  # noqa: E402
 
 Columns = Mapping[str, np.ndarray]

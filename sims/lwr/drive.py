@@ -4,8 +4,8 @@ The chain of Figs. 3.8 and 4.11 in 002_af88d1007f7aae78.txt: every motion period
 the body velocity ``(v, v_n, omega)`` becomes, through the kinematic model (3.9)-(3.12)
 (``formulations.OmniKinematics``, with the +-90 deg flip of section 4.4.2.1), the hip angle
 and wheel speed references of every leg; every 10 ms the low-level controllers
-(:mod:`sims.lwr_lowlevel`) turn them into voltages. The non-rigid joints are held at the
-wheeled-mode pose (joints 1 and 2 at 0, see :mod:`sims.lwr_plant`). A body velocity of
+(:mod:`sims.lwr.lowlevel`) turn them into voltages. The non-rigid joints are held at the
+wheeled-mode pose (joints 1 and 2 at 0, see :mod:`sims.lwr.plant`). A body velocity of
 exactly zero keeps the last hip angles ((3.12) has no angle for a wheel at rest).
 
 Two options, not in the thesis, for commands that change quickly (``lwr-ward-avoid``):
@@ -27,10 +27,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from formulations.omni_kinematics import OmniKinematics
-from sims.lwr_lowlevel import K_TUNED, LowLevel
-from sims.lwr_plant import CONTROL_PERIOD, WHEEL_RADIUS, LwrPlant, wheel_positions
-from sims.lwr_tracking import BodyVelocity
+from formulations.laws.omni_kinematics import OmniKinematics
+from sims.lwr.lowlevel import K_TUNED, LowLevel
+from sims.lwr.plant import CONTROL_PERIOD, WHEEL_RADIUS, LwrPlant, wheel_positions
+from sims.lwr.tracking import BodyVelocity
 from sims.scenario import Physics
 
 FLIP_HYSTERESIS = 0.35

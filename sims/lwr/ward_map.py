@@ -24,8 +24,8 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from sims.lwr_plant import world_geom
-from sims.lwr_tracking import Curve, Line, Trajectory
+from sims.lwr.plant import world_geom
+from sims.lwr.tracking import Curve, Line, Trajectory
 
 WALL_THICKNESS = 0.120
 """Table 4.14 [m]."""

@@ -10,9 +10,9 @@
 - ``lwr-climb`` (section 4.6.2): drive in wheeled mode over two 0.200 x 0.400 m obstacles,
   4 cm and 6 cm high.
 
-Every scenario runs the low level of :mod:`sims.lwr_lowlevel` at 10 ms; the wheeled ones
-run the motion control of :mod:`sims.lwr_tracking` every 40 ms through
-:class:`sims.lwr_drive.WheeledDrive`.
+Every scenario runs the low level of :mod:`sims.lwr.lowlevel` at 10 ms; the wheeled ones
+run the motion control of :mod:`sims.lwr.tracking` every 40 ms through
+:class:`sims.lwr.drive.WheeledDrive`.
 """
 
 from __future__ import annotations
@@ -26,10 +26,10 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
-from sims.lwr_drive import WheeledDrive
-from sims.lwr_hybrid import StepClimber
-from sims.lwr_lowlevel import SS_GAINS, LowLevel
-from sims.lwr_plant import (
+from sims.lwr.drive import WheeledDrive
+from sims.lwr.hybrid import StepClimber
+from sims.lwr.lowlevel import SS_GAINS, LowLevel
+from sims.lwr.plant import (
     CONTROL_PERIOD,
     LEGS,
     MOTION_PERIOD,
@@ -38,7 +38,7 @@ from sims.lwr_plant import (
     build,
     world_geom,
 )
-from sims.lwr_tracking import (
+from sims.lwr.tracking import (
     TOL_DIST,
     BodyVelocity,
     Curve,
@@ -176,7 +176,7 @@ class LwrJointStep(Scenario):
 
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
         """Figs. 4.22 / 4.23: the joint angle against its step reference."""
-        from sims.lwr_plots import joint_step_figure
+        from sims.lwr.plots import joint_step_figure
 
         return [joint_step_figure(columns, self.controller, out / "joint_step.png")]
 
@@ -317,7 +317,7 @@ class LwrWheeled(Scenario):
 
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
         """Figs. 4.29 and 4.30: position, heading and the tracking errors against time."""
-        from sims.lwr_plots import tracking_figures
+        from sims.lwr.plots import tracking_figures
 
         return tracking_figures(columns, self.tracker.path, self.name, out)
 
@@ -369,7 +369,7 @@ across the line (+-0.2 m, heading -0.2 rad) when it meets the first step; one fr
 meets it first and the outcome depended on the last bit (module docstring of
 :class:`LwrClimb`)."""
 CLIMB_MODES = ("wheeled", "hybrid")
-"""``lwr-climb`` modes: wheels only (section 4.6.2), or legs and wheels (:mod:`sims.lwr_hybrid`)."""
+"""``lwr-climb`` modes: wheels only (section 4.6.2), or legs and wheels (:mod:`sims.lwr.hybrid`)."""
 
 
 @dataclass(frozen=True)
@@ -401,7 +401,7 @@ class LwrClimb(LwrWheeled):
     second try); at the 6 cm step the robot backs off and retries until a fold tilts
     L3 far enough to put the omni wheel's axle above the edge, a chaotic event whose
     time varies by seconds with a millimetre of start pose. ``mode="hybrid"`` lifts the
-    wheels over each step with the legs (:mod:`sims.lwr_hybrid`).
+    wheels over each step with the legs (:mod:`sims.lwr.hybrid`).
 
     Start: :data:`CLIMB_START`, on the line. From the line runs' :data:`START` the robot
     met the first step still swinging across the line, and a perturbation of 1e-9 m
@@ -470,7 +470,7 @@ class LwrClimb(LwrWheeled):
     def after_step(self, physics: Physics, random_state: np.random.Generator,
                    command: Command) -> LogRow:
         """The wheeled log plus roll and pitch [rad], joint references, ``qpos`` and the
-        hybrid phases of the front and rear pair (:class:`sims.lwr_hybrid.Phase`)."""
+        hybrid phases of the front and rear pair (:class:`sims.lwr.hybrid.Phase`)."""
         row = dict(super().after_step(physics, random_state, command))
         R = physics.data.xmat[self.plant.body_id]
         row["roll"] = float(np.arctan2(R[7], R[8]))
@@ -517,7 +517,7 @@ class LwrClimb(LwrWheeled):
 
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
         """Figs. 4.29-4.30 and, like Fig. 4.25, snapshots of the climb with its time series."""
-        from sims.lwr_plots import climb_figure
+        from sims.lwr.plots import climb_figure
 
         paths = super().plot(columns, out)
         physics = self.build_physics(np.random.default_rng(0))

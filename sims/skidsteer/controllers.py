@@ -40,10 +40,10 @@ from typing import Any, NamedTuple, cast
 import numpy as np
 
 import solvers
-from formulations.adaptive_robust import projection
+from formulations.laws.adaptive_robust import projection
 from formulations.wheel_allocation import WheelAllocation, nominal_normal_forces
 from sims.scenario import Command
-from sims.skidsteer_plant import (
+from sims.skidsteer.plant import (
     HALF_WIDTH,
     LEFT,
     LF,
@@ -124,7 +124,7 @@ class ArcReference:
 def adapt(theta: np.ndarray, rate: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float) -> None:
     """One Euler step of (15), ``theta += dt Proj(rate)``, in place, kept in ``Omega`` (13).
 
-    ``Proj`` is the discontinuous projection (16) of ``formulations.adaptive_robust``.
+    ``Proj`` is the discontinuous projection (16) of ``formulations.laws.adaptive_robust``.
 
     A step that would cross a bound stops on it, the sampled-data form of (16) that keeps
     property P1 (17); an estimate on a bound with its rate pointing out stays there.

@@ -7,7 +7,7 @@ Controller (:class:`TrotController`), per 1 kHz tick:
    measured single-rigid-body state (trunk roll-pitch-yaw, CoM, world angular velocity,
    CoM velocity), a reference at the commanded velocity and yaw rate, the trot's contact
    schedule over the horizon and the feet (measured for stance feet, the Raibert
-   footholds of :class:`sims.quadruped_trot_gait.TrotGait` for feet that will land) and
+   footholds of :class:`sims.quadruped.trot_gait.TrotGait` for feet that will land) and
    solved on its own backend (condensed on dense backends, sparse on sparse ones);
 2. the whole-body QP of :class:`formulations.wbc.WholeBodyQP` tracks the plan: the CoM
    and the trunk orientation along the MPC's predicted states (PD plus the plan's CoM
@@ -18,7 +18,7 @@ Controller (:class:`TrotController`), per 1 kHz tick:
    pyramids and the torque limits;
 3. optionally (controllers ``mpc+continuous`` / ``mpc+discontinuous``) the robust term of
    000_98b9b23efc42d050.txt added to the whole-body torques as in the crawl
-   (:mod:`sims.quadruped_controller`): ``tau = tau_0 + u_rho + u_d``, boundary-layer
+   (:mod:`sims.quadruped.controller`): ``tau = tau_0 + u_rho + u_d``, boundary-layer
    (24)-(25) or discontinuous (10)-(11), with the crawl's stance regressor and kernel. The
    desired joint trajectory is the one that realises the gait's planned feet with the
    trunk where it is measured: ``q_d`` one Newton step of the crawl's leg IK from the
@@ -26,7 +26,7 @@ Controller (:class:`TrotController`), per 1 kHz tick:
    stance foot ``e_dot`` is minus its slip mapped to the joints), and the regressor's
    joint acceleration the whole-body QP's plus ``Lambda e_dot``.
 
-The scenario is the quadruped family's (:class:`sims.quadruped.QuadrupedScenario`): the
+The scenario is the quadruped family's (:class:`sims.quadruped.scenarios.QuadrupedScenario`): the
 plant with model error, MuJoCo's contact forces checked against the plant's pyramid,
 slip and falls; it adds the velocity tracking error and the MPC's and the whole-body QP's
 solve times.
@@ -55,20 +55,20 @@ from formulations.wbc import (
     WholeBodyQP,
 )
 from robots import Robot
-from sims import quadruped_kernels as _k
 from sims.metrics import rms
-from sims.quadruped import PUSH_DIRECTIONS, QuadrupedParams, QuadrupedScenario
-from sims.quadruped_controller import (
+from sims.quadruped import kernels as _k
+from sims.quadruped.controller import (
     ControlOutput,
     RobustMode,
     boundary_layers,
     stance_regressor,
 )
-from sims.quadruped_gait import BodyFootReference
-from sims.quadruped_plant import RobustBounds
-from sims.quadruped_trot_gait import TrotGait
+from sims.quadruped.gait import BodyFootReference
+from sims.quadruped.plant import RobustBounds
+from sims.quadruped.scenarios import PUSH_DIRECTIONS, QuadrupedParams, QuadrupedScenario
+from sims.quadruped.trot_gait import TrotGait
 from sims.scenario import Command, LogRow, Physics
-from sims.skidsteer_plant import ground_height
+from sims.terrain import ground_height
 from workbench.errors import ScenarioError
 
 MPC_Q = np.array([10.0, 10.0, 1.0, 5.0, 5.0, 50.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0]) * 100.0
@@ -94,7 +94,7 @@ class TrotGains:
         w_swing, kp_swing, kd_swing: swing feet (their acceleration slacks).
         Lambda: ``Lambda`` of (5) on every joint [1/s] (robust term).
         layer_gain: the boundary layers of (24)-(25) (the crawl's
-            :attr:`sims.quadruped_controller.Gains.layer_gain`).
+            :attr:`sims.quadruped.controller.Gains.layer_gain`).
     """
 
     horizon: int = 10
@@ -474,7 +474,7 @@ class QuadrupedTrot(QuadrupedScenario):
         mujoco.mj_forward(physics.model, physics.data)
         return physics
 
-    def make_controller(self) -> TrotController:
+    def build_controller(self) -> TrotController:
         """The MPC + whole-body controller on the trot gait."""
         p = self.params
         self.gait = TrotGait(

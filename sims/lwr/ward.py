@@ -1,7 +1,7 @@
 """The inpatient-unit runs: the path of Table 4.15 in 002, and past it, with obstacles.
 
 - ``lwr-ward`` (section 4.6.4.1): the 11 trajectories of Table 4.15 through the ward of
-  :mod:`sims.lwr_ward_map`, handing over at 21 cm and stopping at 3 cm from
+  :mod:`sims.lwr.ward_map`, handing over at 21 cm and stopping at 3 cm from
   (0.710, 4.555); the thesis reached it in about 60 s with 0.005 m and -0.027 rad error.
 - ``lwr-ward-avoid`` (beyond the thesis): the same path blocked by a bed in the west leg of
   the corridor and a trolley in the south leg, and walked by people (seeded lanes, speeds
@@ -23,7 +23,7 @@ the wheels drive at the new speed along the old directions. What makes the run r
 goal with the margin kept, each measured on seeds 0-5:
 
 - the filtered command is checked again as the wheels realise it now (commanded rates
-  along the measured hip directions, :meth:`sims.lwr_drive.WheeledDrive.realized`) and
+  along the measured hip directions, :meth:`sims.lwr.drive.WheeledDrive.realized`) and
   the wheel rates are scaled down until that velocity meets every barrier row too; the
   hips keep turning towards the command (without it the plant's clearance fell to
   0.04 m against the filter's 0.15 m);
@@ -55,10 +55,10 @@ import numpy as np
 
 import solvers
 from formulations.cbf_safety_filter import CbfSafetyFilter
-from sims.lwr_drive import WheeledDrive
-from sims.lwr_plant import MOTION_PERIOD, PlanarPose, world_geom
-from sims.lwr_scenarios import LwrWheeled, TrackingParams
-from sims.lwr_tracking import (
+from sims.lwr.drive import WheeledDrive
+from sims.lwr.plant import MOTION_PERIOD, PlanarPose, world_geom
+from sims.lwr.scenarios import LwrWheeled, TrackingParams
+from sims.lwr.tracking import (
     BodyVelocity,
     Curve,
     PathTracker,
@@ -66,7 +66,7 @@ from sims.lwr_tracking import (
     Trajectory,
     toward,
 )
-from sims.lwr_ward_map import (
+from sims.lwr.ward_map import (
     ROOMS,
     START,
     WALL_THICKNESS,
@@ -249,7 +249,7 @@ class LwrWard(LwrWheeled):
 
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
         """Fig. 4.35 (the path over the floor plan) and the Figs. 4.29-4.30 charts."""
-        from sims.lwr_plots import tracking_figures, ward_figure
+        from sims.lwr.plots import tracking_figures, ward_figure
 
         seg = np.vstack([walls(), *(b.segments() for b in (*furniture(), *self.obstacles))])
         files = [ward_figure(columns, self.tracker.path, seg, ROOMS,
@@ -277,7 +277,7 @@ class WardAvoidParams(WardParams):
             once an obstacle has pushed the robot half a metre off the path, swings the
             slowly steered wheels from side to side until the robot tips over.
         hysteresis: the drive keeps the hip representation nearest its reference instead
-            of swinging a wheel through 180 deg (:class:`sims.lwr_drive.WheeledDrive`).
+            of swinging a wheel through 180 deg (:class:`sims.lwr.drive.WheeledDrive`).
         lag: the robot's velocity follows the command this late [s] (steering and the
             wheel PI loop): the filter takes ``lag`` times the measured speed towards each
             obstacle off its gap, the distance covered before a new command takes hold.
@@ -299,7 +299,7 @@ class WardAvoidParams(WardParams):
             barriers do not depend on the yaw rate, so this does not touch safety.
         steer_check: check the filtered command also as the wheels realise it at once
             (commanded rates along the directions they point now,
-            :meth:`sims.lwr_drive.WheeledDrive.realized`) and scale the wheel rates down
+            :meth:`sims.lwr.drive.WheeledDrive.realized`) and scale the wheel rates down
             until that meets every barrier row, while the hips turn.
         capture: within this of the final target, or once past it, the omnidirectional
             base drives straight at it (at most ``v_final``), where the line law (4.17)

@@ -7,7 +7,7 @@ plant (CoM position and velocity from the robot's model and the measured joint s
 would only give noisily), so a push shows up as a state error the planner answers.
 
 - ``lq``: the preview law (16), gains from the Riccati equation
-  (:mod:`formulations.preview_control`); the summed ZMP error uses the *measured* ZMP,
+  (:mod:`formulations.laws.preview_control`); the summed ZMP error uses the *measured* ZMP,
   ``e(k) = p_mes(k) - p_ref(k)`` as 001 defines it after (14). Nothing bounds the ZMP
   it plans.
 - ``qp``: the index (15) over a finite horizon with the ZMP kept inside the support
@@ -37,8 +37,13 @@ from typing import NamedTuple
 import numpy as np
 
 import solvers
-from formulations.footstep_plan import ZmpPlan
-from formulations.preview_control import CartTable, PreviewController, cart_table, preview_gains
+from formulations.laws.footstep_plan import ZmpPlan
+from formulations.laws.preview_control import (
+    CartTable,
+    PreviewController,
+    cart_table,
+    preview_gains,
+)
 from formulations.preview_zmp_qp import PreviewZmpQP
 from workbench.errors import ScenarioError
 

@@ -7,7 +7,7 @@
 - ``humanoid-push``: a lateral push on the torso in single support; the LQ law (16)
   plans ZMPs outside the sole, the constrained QP keeps its plan inside.
 - ``humanoid-servo``: the joints as AX-12 position servos (section III.C) driven
-  through the position-to-torque converter (:mod:`sims.servo_converter`), ``open``
+  through the position-to-torque converter (:mod:`sims.walking.servo_converter`), ``open``
   (datasheet gain) or ``adaptive``.
 
 Robots: ``minihumanoid`` (001's scale: 1.5 kg, zc 0.165 m, T = 10 ms, 0.6 s steps of
@@ -37,10 +37,9 @@ from formulations.whole_body_id import TaskWeights
 from robots.actuators import AX12_DEAD_ZONE_DEG, kp_from_proportional_zone
 from sims.metrics import max_abs, rms
 from sims.scenario import Command, LogRow, Physics, Scenario
-from sims.servo_converter import AdaptiveTorqueConverter
-from sims.walking_com_planner import PLANNERS
-from sims.walking_controller import WalkingController, make_plan, standing_pose
-from sims.walking_plant import (
+from sims.walking.com_planner import PLANNERS
+from sims.walking.controller import WalkingController, make_plan, standing_pose
+from sims.walking.plant import (
     WALKERS,
     GroundFrame,
     WalkerSpec,
@@ -50,7 +49,8 @@ from sims.walking_plant import (
     sole_sites,
     torque_sensor,
 )
-from sims.walking_zmp_measure import ContactZmp, SoleSensors, support_margin
+from sims.walking.servo_converter import AdaptiveTorqueConverter
+from sims.walking.zmp_measure import ContactZmp, SoleSensors, support_margin
 from workbench.errors import ScenarioError
 
 FALL_HEIGHT = 0.6
@@ -93,10 +93,10 @@ class WalkingParams:
             ``FORCE_WEIGHT / (m g)^2``, the same trade-off against the (mass-independent)
             acceleration tasks for every robot's weight.
         momentum_weight: the whole-body QP's angular-momentum task, relative to the CoM
-            task in ZMP terms (0: off; :class:`sims.walking_controller.WalkingController`).
+            task in ZMP terms (0: off; :class:`sims.walking.controller.WalkingController`).
         contacts: ``"corners"`` (four soft point contacts per sole) or ``"soles"`` (one
             rigid 6-D contact per sole in its contact wrench cone).
-        step_length: [m]; None: the walker's (:data:`sims.walking_plant.WALKERS`).
+        step_length: [m]; None: the walker's (:data:`sims.walking.plant.WALKERS`).
         step_duration: single plus double support [s]; None: the walker's.
         double_support: [s]; None: the walker's.
         com_height: ``zc`` above the sole plane (along its normal) [m]; None: the walker's.
@@ -340,7 +340,7 @@ class HumanoidWalk(Scenario):
 
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
         """ZMP tracking on x and y (as Figs. 6 and 7 of 001) and, on servos, joint torques."""
-        from sims.walking_plots import torque_figure, zmp_figure
+        from sims.walking.plots import torque_figure, zmp_figure
 
         title = f"{self.name} [{self.controller}, {self.backend}] slope {self.params.slope_deg} deg"
         files = [zmp_figure(columns, title, out / "zmp.png")]

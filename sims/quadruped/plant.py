@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
-from sims.quadruped_terrain import Terrain
+from sims.quadruped.terrain import Terrain
 from workbench.errors import ScenarioError
 
 PAYLOAD_BODY = "payload"

@@ -1,20 +1,20 @@
 """The torque-controlled quadruped of 000_98b9b23efc42d050.txt: stand, push recovery, crawl.
 
 Scenarios (robot ``solo12`` or ``go2``, 1 kHz control, MuJoCo plant with model error on
-purpose, see :mod:`sims.quadruped_plant`):
+purpose, see :mod:`sims.quadruped.plant`):
 
 - ``quadruped-stand``: stand and track trunk height, roll, pitch and yaw sinusoids, with or
   without the payload (option ``payload``, a fraction of the trunk mass);
 - ``quadruped-push``: stand still and take an impulse on the trunk (options ``impulse``
   [N s], ``direction`` lateral/frontal); :func:`largest_impulse` bisects for the largest one
   survived;
-- ``quadruped-crawl``: the statically stable crawl of :mod:`sims.quadruped_gait`
+- ``quadruped-crawl``: the statically stable crawl of :mod:`sims.quadruped.gait`
   (options ``direction`` forward/backward/sideways/turning, ``distance``, ``terrain``
   flat/rough).
 
 Controllers: ``nominal`` (the whole-body QP alone, robust term off), ``discontinuous``
 (10)-(11), ``continuous`` (24)-(25) and ``clf`` (the robust CLF-QP), see
-:mod:`sims.quadruped_controller`.
+:mod:`sims.quadruped.controller`.
 
 Friction: the plant's contacts are Coulomb's circular cone (MuJoCo's elliptic cone) of
 ``mu * friction_scale``; the controller assumes ``mu`` and plans its forces in the
@@ -41,15 +41,15 @@ import numpy as np
 import pinocchio as pin
 
 import robots
-from sims import quadruped_kernels as _k
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
-from sims.quadruped_controller import Gains, QuadrupedController, RobustMode
-from sims.quadruped_gait import BodyFootReference, CrawlGait, PoseSinusoids
-from sims.quadruped_plant import ModelMismatch, build_plant
-from sims.quadruped_plots import torque_figures, tracking_figure
-from sims.quadruped_terrain import Terrain
+from sims.quadruped import kernels as _k
+from sims.quadruped.controller import Gains, QuadrupedController, RobustMode
+from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids
+from sims.quadruped.plant import ModelMismatch, build_plant
+from sims.quadruped.plots import torque_figures, tracking_figure
+from sims.quadruped.terrain import Terrain
 from sims.scenario import Command, LogRow, Physics, Scenario
-from sims.skidsteer_plant import ground_height
+from sims.terrain import ground_height
 from workbench.errors import ScenarioError
 
 CONTROLLERS = {
@@ -161,7 +161,7 @@ class CrawlParams(QuadrupedParams):
         swing_height: foot clearance [m].
         margin: stability margin of the planned CoM in the support triangle [m].
         replan: re-plan each shift around the feet as measured when it starts
-            (:meth:`sims.quadruped_gait.CrawlGait.anchor`); False keeps the open-loop plan.
+            (:meth:`sims.quadruped.gait.CrawlGait.anchor`); False keeps the open-loop plan.
     """
 
     direction: str = "forward"
@@ -230,7 +230,7 @@ class QuadrupedScenario(Scenario):
         )
         self.base0 = robot.q0[:3].copy()
         self.stand_height = float(self.base0[2] - self.feet0[:, 2].mean())
-        self.ctl = self.make_controller()
+        self.ctl = self.build_controller()
         self.reference = self.make_reference(physics)
         self._ref: BodyFootReference = self.reference(0.0)
         self._force = np.zeros(6)
@@ -254,7 +254,7 @@ class QuadrupedScenario(Scenario):
         _k.mj_state(data.qpos, data.qvel, self._q_idx, self._v_idx, q, v)
         return q, v
 
-    def make_controller(self) -> Any:
+    def build_controller(self) -> Any:
         """The controller (a callable ``(q, v, ref) -> ControlOutput``)."""
         robot, p = self.robot, self.params
         return QuadrupedController(
@@ -327,7 +327,7 @@ class QuadrupedScenario(Scenario):
         Pyramid use is ``max(|f . t_x|, |f . t_y|) / (mu f_n)`` with the plant's ``mu``
         (> 1: outside the pyramid); slip is the speed of the contact point of the foot
         sphere along the ground (0 for a foot off the ground). One compiled pass over the
-        contacts that involve a foot (:func:`sims.quadruped_kernels.foot_contacts`); the
+        contacts that involve a foot (:func:`sims.quadruped.kernels.foot_contacts`); the
         contact force is ``mj_contactForce``'s, the velocity ``mj_objectVelocity``'s.
         """
         model, data = physics.model, physics.data

@@ -14,7 +14,7 @@ with ``p_hip(t_td)`` the foot's nominal position under its hip at the touch-down
 (plus the commanded yaw rate's velocity at the hip), ``k = sqrt(z0 / g)`` times
 ``capture_gain``. A swing goes from the lift-off point to the foothold: min-jerk in x, y
 and z between the two heights, plus a bump of ``swing_height`` in z
-(:func:`sims.quadruped_gait.bump`, flat at both ends).
+(:func:`sims.quadruped.gait.bump`, flat at both ends).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sims.quadruped_gait import BodyFootReference, bump, min_jerk
+from sims.quadruped.gait import BodyFootReference, bump, min_jerk
 from workbench.errors import ScenarioError
 
 PAIRS = (np.array([True, False, False, True]), np.array([False, True, True, False]))

@@ -49,9 +49,9 @@ from formulations.wbc import (
     WholeBodyQP,
 )
 from robots import Robot
-from sims import quadruped_kernels as _k
-from sims.quadruped_gait import BodyFootReference
-from sims.quadruped_plant import RobustBounds, nominal_parameters
+from sims.quadruped import kernels as _k
+from sims.quadruped.gait import BodyFootReference
+from sims.quadruped.plant import RobustBounds, nominal_parameters
 from workbench.errors import ScenarioError
 
 
@@ -145,7 +145,7 @@ def stance_regressor(
 ) -> np.ndarray:
     """``Y_s`` of (6) for the joints of a robot on its stance feet (module docstring).
 
-    Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped_plant.RobustBounds`); the
+    Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped.plant.RobustBounds`); the
     contact Jacobians are read from ``data`` (kinematics at ``q`` already computed),
     ``rdata`` is the regressor's work data, ``Jc`` a work array (nc, 3, nv). Returns a new
     array.
@@ -431,7 +431,7 @@ class QuadrupedController:
     ) -> np.ndarray:
         """``Y_s`` of (6) for the joints of a robot on its stance feet (module docstring).
 
-        Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped_plant.RobustBounds`); uses
+        Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped.plant.RobustBounds`); uses
         the contact Jacobians of the whole-body QP's last update. Returns a new array.
         """
         return stance_regressor(self.model, self.rdata, self.wbid.data, self.fids, self.scale,

@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sims.lwr_plant import PlanarPose
+from sims.lwr.plant import PlanarPose
 from sims.metrics import wrap_angle
 from workbench.errors import ScenarioError
 

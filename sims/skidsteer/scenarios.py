@@ -7,7 +7,7 @@
   rad/s here) on a rough seeded heightfield on which the rigid chassis rests on two or
   three wheels at a time.
 
-Controllers C1, C2, C3 of :mod:`sims.skidsteer_controllers`, control period 12 ms.
+Controllers C1, C2, C3 of :mod:`sims.skidsteer.controllers`, control period 12 ms.
 """
 
 from __future__ import annotations
@@ -24,16 +24,16 @@ import numpy as np
 from robots.plant import FLOOR_FRICTION
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.scenario import Command, LogRow, Physics, Scenario
-from sims.skidsteer_controllers import CONTROLLERS, ArcReference, Gains, SkidSteerController
-from sims.skidsteer_plant import (
+from sims.skidsteer.controllers import CONTROLLERS, ArcReference, Gains, SkidSteerController
+from sims.skidsteer.plant import (
     CONTROL_PERIOD,
     RADIUS,
     WHEEL_POSITIONS,
     Plant,
     Terrain,
     build,
-    ground_height,
 )
+from sims.terrain import ground_height
 
 LIFT_THRESHOLD = 5.0
 """A wheel whose measured normal force is below this is counted as lifted [N]."""
@@ -223,7 +223,7 @@ class SkidsteerScenario(Scenario):
 
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
         """One PNG with trajectory, errors, torques, wheel speeds and wheel loads."""
-        from sims.plots import run_figure
+        from sims.skidsteer.plots import run_figure
 
         path = out / "run.png"
         run_figure(columns, f"{self.name} [{self.controller}, {self.backend}]", path)

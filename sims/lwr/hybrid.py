@@ -32,7 +32,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from sims.lwr_plant import LEGS, WHEEL_RADIUS
+from sims.lwr.plant import LEGS, WHEEL_RADIUS
 
 L2, L3 = 0.168, 0.130
 """Lengths of links L2 and L3 [m] (Table 4.1); joint 1 turns L2, joint 2 turns L3."""

@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from sims.api import run
-from sims.plots import set1_figures, set2_figures
 from sims.runner import RunResult
 from sims.scenario import PERTURBATIONS
-from sims.skidsteer_controllers import CONTROLLERS
+from sims.skidsteer.controllers import CONTROLLERS
+from sims.skidsteer.plots import set1_figures, set2_figures
 from workbench.machine import cpu_name
 
 SETS = {"set1": "skidsteer-circle", "set2": "skidsteer-rotate"}

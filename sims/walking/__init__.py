@@ -1,0 +1,1 @@
+"""The walking family (001): preview-ZMP walking of the servo humanoid and of Talos."""
