@@ -17,7 +17,9 @@ import sims
 from formulations.wheel_allocation import closed_form, nominal_normal_forces
 from sims.skidsteer.controllers import (
     ArcReference,
+    PlanarState,
     output,
+    output_reference,
     smooth_sign,
     wheel_speeds,
 )
@@ -31,7 +33,6 @@ from sims.skidsteer.plant import (
     WHEEL_COULOMB,
     WHEEL_DAMPING,
     WHEEL_POSITIONS,
-    PlanarState,
 )
 from sims.skidsteer.report import RUNAWAY
 
@@ -204,12 +205,16 @@ def test_wheel_torques_are_eq39_plus_eq40(controller: str, ks: float) -> None:
 
 
 def test_reference_derivatives_match_finite_differences() -> None:
-    ref = ArcReference((0.0, 1.0), 1.0, 0.1, -np.pi / 2, 0.0, 0.2)
+    ref = ArcReference((0.0, 1.0), 1.0, 0.1, -np.pi / 2, 0.0)
     h = 1e-5
     for t in (0.0, 7.3, 40.0):
         r0, rp, rm = ref(t), ref(t + h), ref(t - h)
-        np.testing.assert_allclose(r0.dz, (rp.z - rm.z) / (2 * h), atol=1e-8)
-        np.testing.assert_allclose(r0.ddz, (rp.dz - rm.dz) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(r0.dp, (rp.p - rm.p) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(r0.ddp, (rp.dp - rm.dp) / (2 * h), atol=1e-8)
+        assert (rp.phi - rm.phi) / (2 * h) == pytest.approx(r0.omega, abs=1e-8)
+        z0, zp, zm = (output_reference(r, 0.2) for r in (r0, rp, rm))
+        np.testing.assert_allclose(z0.dz, (zp.z - zm.z) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(z0.ddz, (zp.dz - zm.dz) / (2 * h), atol=1e-8)
     # (42) at t = 0: the robot's start, heading along +x.
     np.testing.assert_allclose(ref(0.0).p, [0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(ref(5 * np.pi).p, [1.0, 1.0], atol=1e-12)

@@ -38,11 +38,13 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple, cast
 
 import numpy as np
+import pinocchio as pin
 
+import robots
 import solvers
 from formulations.laws.adaptive_robust import projection
 from formulations.wheel_allocation import WheelAllocation, nominal_normal_forces
-from sims.scenario import Command
+from sims.controller import Command, Controller, Observation, Setup
 from sims.skidsteer.plant import (
     HALF_WIDTH,
     LEFT,
@@ -54,7 +56,6 @@ from sims.skidsteer.plant import (
     WHEEL_DAMPING,
     WHEEL_POSITIONS,
     YAW_INERTIA,
-    PlanarState,
 )
 from workbench.errors import ScenarioError
 
@@ -62,24 +63,95 @@ CONTROLLERS = ("C1", "C2", "C3")
 """C1: kinematic + wheel PI; C2: ARC + allocation QP; C3: C2 + slip compensation."""
 
 
-class Reference(NamedTuple):
-    """The desired motion at one instant.
+@dataclass(frozen=True, kw_only=True)
+class SkidsteerSetup(Setup):
+    """What a skid-steer controller is built for: the robot's model constants.
 
     Attributes:
-        p: desired position of ``o_r`` [m].
+        wheel_inertia: ``J_ri`` of (6), (39), wheels 1-4: rotor about its axle plus motor
+            armature, the wheel's diagonal entry of the Pinocchio mass matrix [kg m^2].
+        torque_limit: motor torque limit per wheel [N m].
+        mu_hat: the ground's friction coefficient the controller assumes (allocation
+            bounds (35), lateral-force estimate).
+    """
+
+    wheel_inertia: np.ndarray
+    torque_limit: np.ndarray
+    mu_hat: float
+
+
+class PlanarState(NamedTuple):
+    """The robot's state as the controllers of 003 see it (odometry and gyro).
+
+    Attributes:
+        x: position of ``o_r`` (between the axles) [m], world frame.
+        y: [m].
+        phi: heading (yaw) [rad].
+        vx: longitudinal velocity in the heading frame [m/s].
+        vy: lateral (slip) velocity in the heading frame [m/s].
+        omega: yaw rate [rad/s].
+        wheel_speed: ``omega_ri``, wheels 1-4 [rad/s] (positive rolls forward).
+    """
+
+    x: float
+    y: float
+    phi: float
+    vx: float
+    vy: float
+    omega: float
+    wheel_speed: np.ndarray
+
+
+def planar_state(q: np.ndarray, v: np.ndarray, wheels: np.ndarray) -> PlanarState:
+    """The planar state of (1)-(5) from the chassis's free-flyer state in Pinocchio's conventions.
+
+    ``q = (x, y, z, quaternion x y z w, wheel angles)``, ``v = (linear velocity, angular
+    velocity, both in the chassis frame, wheel speeds)``: the heading is the chassis's yaw,
+    ``(v_x, v_y)`` its velocity turned into the heading frame, ``omega`` the vertical
+    component of its angular velocity.
+
+    Args:
+        q: configuration (nq,).
+        v: velocity (nv,).
+        wheels: the indices in ``v`` of wheels 1-4.
+    """
+    rot = pin.Quaternion(np.asarray(q[3:7], dtype=float)).normalized().toRotationMatrix()
+    phi = math.atan2(rot[1, 0], rot[0, 0])
+    c, s = math.cos(phi), math.sin(phi)
+    world = rot @ v[0:3]
+    return PlanarState(
+        float(q[0]), float(q[1]), phi,
+        float(c * world[0] + s * world[1]), float(-s * world[0] + c * world[1]),
+        float(rot[2] @ v[3:6]), np.asarray(v[wheels], dtype=float).copy(),
+    )
+
+
+def wheel_indices(robot: robots.Robot) -> np.ndarray:
+    """The indices in ``v`` of the actuated wheel joints, in control order (wheels 1-4)."""
+    model = robot.model
+    return np.array(
+        [model.joints[model.getJointId(name)].idx_v for name in robot.actuated_joints], dtype=int
+    )
+
+
+class Reference(NamedTuple):
+    """The desired motion of ``o_r`` at one instant (what a scenario puts in the observation).
+
+    Attributes:
+        p: desired position of ``o_r`` [m], world frame.
+        dp: its velocity [m/s].
+        ddp: its acceleration [m/s^2].
         phi: desired heading [rad].
         omega: desired yaw rate [rad/s].
-        z: desired redefined output (7) ``p + L (cos phi, sin phi)`` [m].
-        dz: its velocity [m/s].
-        ddz: its acceleration [m/s^2].
+        domega: desired yaw acceleration [rad/s^2].
     """
 
     p: np.ndarray
+    dp: np.ndarray
+    ddp: np.ndarray
     phi: float
     omega: float
-    z: np.ndarray
-    dz: np.ndarray
-    ddz: np.ndarray
+    domega: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -97,7 +169,6 @@ class ArcReference:
         rate: [rad/s].
         phase: [rad].
         heading0: [rad].
-        L: the output redefinition length of (7) [m].
     """
 
     center: tuple[float, float]
@@ -105,20 +176,46 @@ class ArcReference:
     rate: float
     phase: float
     heading0: float
-    L: float
 
     def __call__(self, t: float) -> Reference:
-        """The reference and the derivatives of its redefined output (7) at ``t`` [s]."""
-        w, R, L = self.rate, self.radius, self.L
+        """The reference at ``t`` [s]."""
+        w, R = self.rate, self.radius
         a = w * t + self.phase
-        phi = self.heading0 + w * t
-        ca, sa, ch, sh = math.cos(a), math.sin(a), math.cos(phi), math.sin(phi)
+        ca, sa = math.cos(a), math.sin(a)
         p = np.array([self.center[0] + R * ca, self.center[1] + R * sa])
-        z = np.array([p[0] + L * ch, p[1] + L * sh])
         # d/dt e(a) = w e(a)_perp with e_perp = (-sin, cos); d2/dt2 e = -w^2 e.
-        dz = np.array([-w * (R * sa + L * sh), w * (R * ca + L * ch)])
-        ddz = np.array([-w * w * (R * ca + L * ch), -w * w * (R * sa + L * sh)])
-        return Reference(p, phi, self.rate, z, dz, ddz)
+        dp = np.array([-w * (R * sa), w * (R * ca)])
+        ddp = np.array([-w * w * (R * ca), -w * w * (R * sa)])
+        return Reference(p, dp, ddp, self.heading0 + w * t, self.rate)
+
+
+class OutputReference(NamedTuple):
+    """The reference of the redefined output (7) and its derivatives.
+
+    Attributes:
+        z: ``z_d = p_d + L e(phi_d)`` [m].
+        dz: ``z_d'`` [m/s].
+        ddz: ``z_d''`` [m/s^2].
+    """
+
+    z: np.ndarray
+    dz: np.ndarray
+    ddz: np.ndarray
+
+
+def output_reference(ref: Reference, L: float) -> OutputReference:
+    """(7) on the reference: ``z_d = p_d + L e(phi_d)`` and its first two derivatives.
+
+    ``z_d' = p_d' + L omega_d e_perp`` and ``z_d'' = p_d'' + L (omega_d' e_perp - omega_d^2 e)``
+    with ``e = (cos phi_d, sin phi_d)``, ``e_perp = (-sin phi_d, cos phi_d)``.
+    """
+    c, s = math.cos(ref.phi), math.sin(ref.phi)
+    w, a = ref.omega, ref.domega
+    z = np.array([ref.p[0] + L * c, ref.p[1] + L * s])
+    dz = np.array([ref.dp[0] - w * (L * s), ref.dp[1] + w * (L * c)])
+    ddz = np.array([ref.ddp[0] - w * w * (L * c) - a * (L * s),
+                    ref.ddp[1] - w * w * (L * s) + a * (L * c)])
+    return OutputReference(z, dz, ddz)
 
 
 def adapt(theta: np.ndarray, rate: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float) -> None:
@@ -167,8 +264,6 @@ class Gains:
             [1/s^2] (scaled by the nominal mass and inertia).
         theta_min: ``theta_min`` of (13) for ``(m, J, d_x, d_phi)`` [kg, kg m^2, N, N m].
         theta_max: ``theta_max`` of (13).
-        mu_hat: friction coefficient assumed by the lateral-force estimate and the
-            allocation bounds.
         ks: slip compensation gain of (40) [N m/(rad/s)].
     """
 
@@ -184,7 +279,6 @@ class Gains:
     gamma_dist: tuple[float, float] = (56.0, 56.0)
     theta_min: tuple[float, float, float, float] = (60.0, 2.5, -600.0, -600.0)
     theta_max: tuple[float, float, float, float] = (240.0, 20.0, 600.0, 600.0)
-    mu_hat: float = 1.0
     ks: float = 2.0
 
 
@@ -209,7 +303,7 @@ class KinematicLaw:
         self._hi = np.full(2, gains.dk_bound)
         self._lo = -self._hi
 
-    def __call__(self, state: PlanarState, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, state: PlanarState, ref: OutputReference) -> tuple[np.ndarray, np.ndarray]:
         """The desired body velocity ``v_d = (v_xd, omega_d)`` (20) and wheel speeds (24)."""
         g = self.g
         L, phi = g.L, state.phi
@@ -265,7 +359,7 @@ class DynamicLaw:
         ])
         self._kd = np.array([MASS, YAW_INERTIA]) * np.asarray(gains.K2)
 
-    def __call__(self, state: PlanarState, ref: Reference) -> np.ndarray:
+    def __call__(self, state: PlanarState, ref: OutputReference) -> np.ndarray:
         """The virtual input ``u_d`` [N, N m] of (30)."""
         g = self.g
         L, phi, w = g.L, state.phi, state.omega
@@ -299,77 +393,93 @@ def lateral_forces(state: PlanarState, normal: np.ndarray, mu: float) -> np.ndar
     return -mu * normal * smooth_sign(slip)
 
 
-class SkidSteerController:
-    """C1, C2 or C3 of Section IV.B: planar state and reference in, wheel torques out.
+class SkidSteerController(Controller):
+    """C1, C2 or C3 of Section IV.B: the chassis state and a :class:`Reference` in, torques out.
+
+    Stepped with observations whose ``q``, ``v`` are the free-floating chassis and its four
+    wheel joints in Pinocchio's conventions (:func:`planar_state`) and whose ``reference``
+    is a :class:`Reference`; reset with a :class:`SkidsteerSetup`. Its internals go to
+    :attr:`Command.info`: ``wheel_speed_d`` (``omega_di`` of (24)) and, for C2 and C3,
+    ``u_request`` (the ARC's ``u_d`` (30)), ``u_d`` (after the clip to the bounds),
+    ``fx`` (the allocation (34)-(38)), ``fy`` (the lateral-force estimate) and
+    ``alloc_residual`` (of the equalities (37)).
 
     Args:
-        name: ``"C1"``, ``"C2"`` or ``"C3"``.
-        backend: QP backend for the allocation (C2, C3).
-        settings: its accuracy preset.
+        variant: ``"C1"``, ``"C2"`` or ``"C3"``.
         gains: the gains.
-        dt: the control period [s].
-        wheel_inertia: ``J_ri`` of (39) [kg m^2] (identified from the plant).
-        torque_limit: motor torque limit per wheel [N m].
         saturate: clip ``u_d`` to what the allocation bounds can produce before the QP, so
             that the equalities (37) stay feasible; without it a request beyond the bounds
             makes the QP infeasible and the runner's fallback acts.
         form: ``"matrix"`` (the hand-written QP) or ``"cvxpy"`` (the allocation's cvxpy form,
             compiled once: :class:`solvers.CompiledForm`).
+
+    Raises:
+        ScenarioError: an unknown variant or form.
     """
 
     def __init__(
-        self,
-        name: str,
-        backend: str,
-        settings: Any,
-        gains: Gains,
-        dt: float,
-        wheel_inertia: np.ndarray,
-        torque_limit: np.ndarray,
-        saturate: bool = True,
+        self, variant: str = "C3", gains: Gains | None = None, saturate: bool = True,
         form: str = "matrix",
     ) -> None:
+        if variant not in CONTROLLERS:
+            raise ScenarioError(
+                f"unknown skid-steer controller {variant!r}; valid: {', '.join(CONTROLLERS)}"
+            )
         if form not in ("matrix", "cvxpy"):
             raise ScenarioError(f"unknown form {form!r}; valid forms: matrix, cvxpy")
-        self.name = name
-        self.g = gains
-        self.dt = dt
-        self.torque_limit = np.asarray(torque_limit, dtype=float)
-        self.kinematic = KinematicLaw(gains, dt)
+        self.name = variant
+        self.g = Gains() if gains is None else gains
         self.saturate = saturate
+        self.form = form
+
+    def reset(self, setup: Setup) -> None:
+        """Build the laws, the allocation QP and its backend (``setup.backends()``) afresh.
+
+        Raises:
+            ScenarioError: ``setup`` is not a :class:`SkidsteerSetup` with the robot model.
+        """
+        if not isinstance(setup, SkidsteerSetup) or not isinstance(setup.robot, robots.Robot):
+            raise ScenarioError(
+                "a skid-steer controller needs a SkidsteerSetup with the robot model, got "
+                f"{type(setup).__name__}"
+            )
+        g = self.g
+        self.dt = setup.control_period
+        self.wheels = wheel_indices(setup.robot)
+        self.torque_limit = np.asarray(setup.torque_limit, dtype=float)
+        self.wheel_inertia = np.asarray(setup.wheel_inertia, dtype=float)
+        self.mu_hat = setup.mu_hat
+        self.kinematic = KinematicLaw(g, self.dt)
         self.integral = np.zeros(4)
         self.omega_d_prev: np.ndarray | None = None
-        self.u_d = np.zeros(2)
-        self.u_request = np.zeros(2)
         self.fx = np.zeros(4)
-        self.fy = np.zeros(4)
         self.residual = np.zeros(2)
-        self.omega_d = np.zeros(4)
         self.normal = nominal_normal_forces(MASS, LF, LR)
-        self.wheel_inertia = np.asarray(wheel_inertia, dtype=float)
-        if name == "C1":
+        if self.name == "C1":
             return
-        self.dynamic = DynamicLaw(gains, dt)
+        self.dynamic = DynamicLaw(g, self.dt)
         # Positions relative to the centre of mass: o_r is between the axles and the
         # centre of mass of skidsteer4wd is above it (lf = lr).
-        self.allocation = WheelAllocation(WHEEL_POSITIONS, RADIUS, gains.mu_hat, self.torque_limit)
+        self.allocation = WheelAllocation(WHEEL_POSITIONS, RADIUS, self.mu_hat, self.torque_limit)
         self.qp_form: Any = (
             self.allocation
-            if form == "matrix"  # the form's Parameters are the matrix form's scaled numbers
+            if self.form == "matrix"  # the form's Parameters are the matrix form's scaled numbers
             else solvers.CompiledForm(self.allocation, scale=False)
         )
-        self.backend = solvers.get_backend(backend, settings=settings)
+        self.backend = setup.backends()
         self.backend.setup(self.qp_form.problem)
 
-    def __call__(self, state: PlanarState, ref: Reference) -> Command:
+    def step(self, obs: Observation) -> Command:
         """The wheel torques for this tick (and the QP's status for C2, C3)."""
+        state = planar_state(obs.q, obs.v, self.wheels)
+        ref = output_reference(obs.reference, self.g.L)
         v_d, omega_d = self.kinematic(state, ref)
         prev = omega_d if self.omega_d_prev is None else self.omega_d_prev
         domega_d = (omega_d - prev) / self.dt
         self.omega_d_prev = omega_d
-        self.omega_d = omega_d
         if self.name == "C1":
-            return Command(self._wheel_pi(omega_d, state.wheel_speed))
+            return Command(self._wheel_pi(omega_d, state.wheel_speed),
+                           info={"wheel_speed_d": omega_d})
         return self._allocate(state, ref, omega_d, domega_d)
 
     def _wheel_pi(self, omega_d: np.ndarray, omega: np.ndarray) -> np.ndarray:
@@ -386,13 +496,12 @@ class SkidSteerController:
         return np.clip(g.kp * err + g.ki * self.integral, -self.torque_limit, self.torque_limit)
 
     def _allocate(
-        self, state: PlanarState, ref: Reference, omega_d: np.ndarray, domega_d: np.ndarray
+        self, state: PlanarState, ref: OutputReference, omega_d: np.ndarray, domega_d: np.ndarray
     ) -> Command:
         """C2/C3: ARC virtual input, allocation QP (34)-(38), wheel dynamics (39), (40)-(41)."""
         g = self.g
-        u_d = self.dynamic(state, ref)
-        self.u_request = u_d
-        fy = lateral_forces(state, self.normal, g.mu_hat)
+        u_request = u_d = self.dynamic(state, ref)
+        fy = lateral_forces(state, self.normal, self.mu_hat)
         # (39): tau_ri1 = F_xi r + J_ri omega_di' + c_ri omega_di + f_ri.
         ff = (self.wheel_inertia * domega_d + np.asarray(WHEEL_DAMPING) * omega_d
               + np.asarray(WHEEL_COULOMB) * smooth_sign(omega_d))
@@ -407,20 +516,20 @@ class SkidSteerController:
                     lateral_forces=fy, feedforward=ff,
                 )
                 u_d = u_sat
-        self.u_d = u_d
-        self.fy = fy
         self.backend.update(**changed)
         sol = self.backend.solve()
-        if not sol.found:
-            return Command.from_solution(np.zeros(4), sol)
-        cmd = self.qp_form.command(sol.x)
-        self.fx = cmd.fx
-        self.residual = cmd.residual
-        tau = cmd.torques
-        if self.name == "C3":
-            # (40)-(41) with the sign that limits the wheel speed (see the module).
-            tau = tau - g.ks * (state.wheel_speed - omega_d)
-        return Command.from_solution(np.clip(tau, -self.torque_limit, self.torque_limit), sol)
+        tau = np.zeros(4)
+        if sol.found:
+            cmd = self.qp_form.command(sol.x)
+            self.fx, self.residual = cmd.fx, cmd.residual
+            tau = cmd.torques
+            if self.name == "C3":
+                # (40)-(41) with the sign that limits the wheel speed (see the module).
+                tau = tau - g.ks * (state.wheel_speed - omega_d)
+            tau = np.clip(tau, -self.torque_limit, self.torque_limit)
+        info = {"wheel_speed_d": omega_d, "u_request": u_request, "u_d": u_d, "fx": self.fx,
+                "fy": fy, "alloc_residual": self.residual}  # fx, residual: the last solved
+        return Command.from_solution(tau, sol, info)
 
     def _attainable(self, u_d: np.ndarray, fy: np.ndarray) -> np.ndarray | None:
         """``u_d`` clipped to the set the bounds of the last update can produce, or None if inside.

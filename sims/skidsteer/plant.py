@@ -1,4 +1,4 @@
-"""The skid-steer plant of 003_bb7750d12d53ccc7.txt in MuJoCo: robot, ground, planar state.
+"""The skid-steer plant of 003_bb7750d12d53ccc7.txt in MuJoCo: robot, ground, wheel loads.
 
 The robot is ``robots.load("skidsteer4wd")`` (rigid chassis, no suspension, four wheels
 driven by torque motors, wheels 1-4 = front-left, front-right, rear-left, rear-right as
@@ -12,7 +12,6 @@ of ``robots`` (Set 1) or a rough seeded heightfield on which wheels lose contact
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -78,30 +77,8 @@ class Terrain:
         return smooth / smooth.max()
 
 
-class PlanarState(NamedTuple):
-    """The robot's state as the controllers of 003 see it (odometry and gyro).
-
-    Attributes:
-        x: position of ``o_r`` (between the axles) [m], world frame.
-        y: [m].
-        phi: heading (yaw) [rad].
-        vx: longitudinal velocity in the heading frame [m/s].
-        vy: lateral (slip) velocity in the heading frame [m/s].
-        omega: yaw rate [rad/s].
-        wheel_speed: ``omega_ri``, wheels 1-4 [rad/s] (positive rolls forward).
-    """
-
-    x: float
-    y: float
-    phi: float
-    vx: float
-    vy: float
-    omega: float
-    wheel_speed: np.ndarray
-
-
 class Plant:
-    """Index maps into a compiled skid-steer model, and state read-out.
+    """The wheels' contact geoms in a compiled skid-steer model, and their measured loads.
 
     Args:
         physics: the compiled plant from :func:`build`.
@@ -110,36 +87,11 @@ class Plant:
     def __init__(self, physics: Physics) -> None:
         model = physics.model
         robot = robots.load(ROBOT)
-        self.wheel_dofs = np.array(
-            [model.joint(name).dofadr[0] for name in robot.actuated_joints], dtype=int
-        )
         self.wheel_geoms = np.array(
             [model.geom(robot.mj_contact_geoms[f]).id for f in robot.contact_frames], dtype=int
         )
-        self.torque_limit = np.asarray(robot.torque_limits, dtype=float)
-        wheel_bodies = [model.geom_bodyid[g] for g in self.wheel_geoms]
-        # J_ri of (6): the wheel's own inertia about its axle plus the motor armature.
-        self.wheel_inertia = np.array(
-            [model.body_inertia[b][1] + model.dof_armature[d]
-             for b, d in zip(wheel_bodies, self.wheel_dofs, strict=True)]
-        )
         self._force = np.zeros(6)
         self._wheel_of_geom = {int(g): i for i, g in enumerate(self.wheel_geoms)}
-
-    def state(self, physics: Physics) -> PlanarState:
-        """The planar state of (1)-(5) from the free joint and wheel joints."""
-        qpos, qvel = physics.data.qpos, physics.data.qvel
-        w, qx, qy, qz = qpos[3:7]
-        phi = float(np.arctan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)))
-        c, s = np.cos(phi), np.sin(phi)
-        # MuJoCo's free joint: linear velocity in the world frame, angular in the body frame.
-        xmat = physics.data.xmat[1].reshape(3, 3)
-        omega = float(xmat[2] @ qvel[3:6])
-        return PlanarState(
-            float(qpos[0]), float(qpos[1]), phi,
-            float(c * qvel[0] + s * qvel[1]), float(-s * qvel[0] + c * qvel[1]), omega,
-            qvel[self.wheel_dofs].copy(),
-        )
 
     def normal_forces(self, physics: Physics) -> np.ndarray:
         """Measured ground normal force on each wheel [N] (0 for a lifted wheel)."""

@@ -7,7 +7,10 @@
   rad/s here) on a rough seeded heightfield on which the rigid chassis rests on two or
   three wheels at a time.
 
-Controllers C1, C2, C3 of :mod:`sims.skidsteer.controllers`, control period 12 ms.
+Controllers C1, C2, C3 of :mod:`sims.skidsteer.controllers`, control period 12 ms. The
+observation is the chassis (free flyer) and its four wheel joints in Pinocchio's
+conventions, its ``reference`` a :class:`~sims.skidsteer.controllers.Reference`, no other
+sensors; the setup a :class:`~sims.skidsteer.controllers.SkidsteerSetup`.
 """
 
 from __future__ import annotations
@@ -20,14 +23,27 @@ from typing import ClassVar
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
+import robots
+import solvers
 from robots.plant import FLOOR_FRICTION
+from sims.controller import Observation
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.scenario import Command, LogRow, Physics, Scenario
-from sims.skidsteer.controllers import CONTROLLERS, ArcReference, Gains, SkidSteerController
+from sims.skidsteer.controllers import (
+    CONTROLLERS,
+    ArcReference,
+    Gains,
+    SkidSteerController,
+    SkidsteerSetup,
+    planar_state,
+    wheel_indices,
+)
 from sims.skidsteer.plant import (
     CONTROL_PERIOD,
     RADIUS,
+    ROBOT,
     WHEEL_POSITIONS,
     Plant,
     Terrain,
@@ -106,8 +122,10 @@ class SkidsteerScenario(Scenario):
         return physics
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
-        """Place the robot on the ground, let it settle, build the reference and controller."""
+        """Place the robot on the ground, let it settle, build the reference."""
         self.plant = Plant(physics)
+        self.robot = robots.load(ROBOT)
+        self.wheels = wheel_indices(self.robot)
         model, data = physics.model, physics.data
         if self.rough:
             xy = WHEEL_POSITIONS + data.qpos[:2]
@@ -117,15 +135,33 @@ class SkidsteerScenario(Scenario):
             mujoco.mj_step(model, data, round(self.settle_time / physics.timestep))
             data.qvel[:] = 0.0
         data.time = 0.0
-        start = self.plant.state(physics)
+        start = planar_state(*self.robot.mj_to_pin(data.qpos, data.qvel), self.wheels)
         self.reference = self.make_reference((start.x, start.y), start.phi)
-        self.ctl = SkidSteerController(
-            self.controller, self.backend, self.settings,
-            Gains(mu_hat=self.mu_hat, ks=self.params.ks), self.control_period,
-            self.plant.wheel_inertia, self.plant.torque_limit, saturate=self.params.saturate,
-            form=self.params.form,
-        )
         self.start = np.array([start.x, start.y])
+
+    def make_controller(self, name: str) -> SkidSteerController:
+        """C1, C2 or C3 with the scenario's ``ks``, ``saturate`` and ``form``."""
+        p = self.params
+        return SkidSteerController(name, Gains(ks=p.ks), saturate=p.saturate, form=p.form)
+
+    def observe(self, physics: Physics, t: float) -> Observation:
+        """The chassis and wheels in Pinocchio's conventions and the reference at ``t``."""
+        q, v = self.robot.mj_to_pin(physics.data.qpos, physics.data.qvel)
+        self._obs = Observation(t, q, v, reference=self.reference(t))
+        return self._obs
+
+    def setup(
+        self, physics: Physics, backends: solvers.BackendFactory, first: Observation
+    ) -> SkidsteerSetup:
+        """The robot model, its wheel inertias and torque limits, and ``mu_hat``."""
+        base = super().setup(physics, backends, first)
+        model = self.robot.model
+        inertia = np.diag(pin.crba(model, model.createData(), self.robot.q0))[self.wheels]
+        return SkidsteerSetup(
+            base.scenario, base.control_period, backends, base.actuators, first, self.robot,
+            self.params, wheel_inertia=inertia,
+            torque_limit=np.asarray(self.robot.torque_limits, dtype=float), mu_hat=self.mu_hat,
+        )
 
     @property
     def rate(self) -> float:
@@ -143,12 +179,6 @@ class SkidsteerScenario(Scenario):
     def make_reference(self, start: tuple[float, float], heading: float) -> ArcReference:
         """The scenario's reference, given the settled start pose."""
 
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """Read the planar state, evaluate the reference at ``t``, run the controller."""
-        self._state = self.plant.state(physics)
-        self._ref = self.reference(physics.data.time)
-        return self.ctl(self._state, self._ref)
-
     def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
         """A constant push on the chassis along world x from ``push_time`` on."""
         if self.params.push and physics.data.time >= self.params.push_time:
@@ -157,8 +187,9 @@ class SkidsteerScenario(Scenario):
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
     ) -> LogRow:
-        """State, reference, controller internals and wheel loads after the tick."""
-        st, ref, ctl = self._state, self._ref, self.ctl
+        """The tick's observed state and reference, and the wheel loads after the tick."""
+        obs = self._obs
+        st, ref = planar_state(obs.q, obs.v, self.wheels), obs.reference
         return {
             "pose": np.array([st.x, st.y, st.phi]),
             "velocity": np.array([st.vx, st.vy, st.omega]),
@@ -166,12 +197,6 @@ class SkidsteerScenario(Scenario):
             "ref_omega": ref.omega,
             "error": np.array([st.x - ref.p[0], st.y - ref.p[1], wrap_angle(st.phi - ref.phi)]),
             "wheel_speed": st.wheel_speed,
-            "wheel_speed_d": ctl.omega_d,
-            "u_request": ctl.u_request,
-            "u_d": ctl.u_d,
-            "fx": ctl.fx,
-            "fy": ctl.fy,
-            "alloc_residual": ctl.residual,
             "normal": self.plant.normal_forces(physics),
         }
 
@@ -186,12 +211,14 @@ class SkidsteerScenario(Scenario):
         ``|omega_ri - omega_di|`` [rad/s]; ``lift_fraction``: share of ticks with a wheel
         below 5 N; ``peak_wheel_speed_lifted``: largest wheel speed of a lifted wheel;
         ``max_alloc_residual``: largest violation of the equalities (37) over the ticks
-        whose request the bounds allowed (C2, C3; NaN for C1); ``saturated_fraction``:
+        whose request the bounds allowed (C2, C3); ``saturated_fraction``:
         share of ticks whose request was clipped; ``max_drift``: largest distance from
-        the start [m].
+        the start [m]. A metric of a controller internal (``wheel_speed_d``, ``u_request``,
+        ``u_d``, ``alloc_residual`` of :class:`~sims.skidsteer.controllers.SkidSteerController`)
+        is NaN for a controller that does not log it (C1's allocation, a user's).
         """
         err = columns["error"]
-        dt = self.control_period
+        dt, nan = self.control_period, float("nan")
         ws = columns["wheel_speed"]
         lifted = columns["normal"] < LIFT_THRESHOLD
         out = {
@@ -205,14 +232,15 @@ class SkidsteerScenario(Scenario):
             "chattering_index": chattering_index(columns["ctrl"], dt),
             "chattering_yaw_rate": chattering_index(columns["velocity"][:, 2], dt),
             "peak_wheel_speed": max_abs(ws),
-            "peak_wheel_slip": max_abs(ws - columns["wheel_speed_d"]),
+            "peak_wheel_slip": (max_abs(ws - columns["wheel_speed_d"])
+                                if "wheel_speed_d" in columns else nan),
             "lift_fraction": float(np.mean(lifted.any(axis=1))),
             "peak_wheel_speed_lifted": float(np.max(np.abs(ws[lifted]))) if lifted.any() else 0.0,
             "max_drift": float(np.max(np.linalg.norm(columns["pose"][:, :2] - self.start, axis=1))),
         }
-        if self.controller == "C1":
-            out["max_alloc_residual"] = float("nan")
-            out["saturated_fraction"] = float("nan")
+        if not {"u_request", "u_d", "alloc_residual"} <= columns.keys():
+            out["max_alloc_residual"] = nan
+            out["saturated_fraction"] = nan
         else:
             met = np.all(columns["u_request"] == columns["u_d"], axis=1)
             ok = met & (columns["qp_found"] > 0)
@@ -240,7 +268,7 @@ class SkidsteerCircle(SkidsteerScenario):
 
     def make_reference(self, start: tuple[float, float], heading: float) -> ArcReference:
         """(42), radius 1 m about (0, 1), at ``rate`` [rad/s] (0.1 in the document)."""
-        return ArcReference((0.0, 1.0), 1.0, self.rate, -np.pi / 2, 0.0, Gains().L)
+        return ArcReference((0.0, 1.0), 1.0, self.rate, -np.pi / 2, 0.0)
 
 
 class SkidsteerRotate(SkidsteerScenario):
@@ -255,4 +283,4 @@ class SkidsteerRotate(SkidsteerScenario):
 
     def make_reference(self, start: tuple[float, float], heading: float) -> ArcReference:
         """Hold the settled position, turn at ``rate`` from the settled heading."""
-        return ArcReference(start, 0.0, self.rate, 0.0, heading, Gains().L)
+        return ArcReference(start, 0.0, self.rate, 0.0, heading)
