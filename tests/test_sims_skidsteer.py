@@ -11,16 +11,24 @@ from __future__ import annotations
 from functools import cache
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
+import robots
 import sims
+import solvers
 from formulations.wheel_allocation import closed_form, nominal_normal_forces
+from sims.controller import Command, Controller, Observation, Setup
 from sims.skidsteer.controllers import (
     ArcReference,
     PlanarState,
+    SkidSteerController,
+    SkidsteerSetup,
     output,
     output_reference,
+    planar_state,
     smooth_sign,
+    wheel_indices,
     wheel_speeds,
 )
 from sims.skidsteer.plant import (
@@ -35,6 +43,7 @@ from sims.skidsteer.plant import (
     WHEEL_POSITIONS,
 )
 from sims.skidsteer.report import RUNAWAY
+from workbench.errors import ScenarioError
 
 HORIZON = {"skidsteer-circle": 8.0, "skidsteer-rotate": 5.0}
 
@@ -280,3 +289,98 @@ def test_findings_hold_only_if_they_hold_on_every_set2_run() -> None:
     mixed = findings(set1, [away, tame])[1]
     assert ": no on 1 of 2 runs (peak wheel speed [rad/s]: C1 10, C2 25-200, C3 10" in mixed
     assert "| C2 | 0.10 | 100 | 1 | 25-200 | 0.10 |" in spread_table([away, tame])
+
+
+# -- the controller alone: stepped with observations, no physics -----------------------------
+
+
+def test_planar_state_of_a_pinocchio_state() -> None:
+    """The chassis yawed by 0.5 rad, rolled by 0.1 rad: heading, heading-frame velocity, yaw rate."""
+    robot = robots.load("skidsteer4wd")
+    rot = pin.rpy.rpyToMatrix(0.1, 0.0, 0.5)
+    q = robot.q0.copy()
+    q[:3] = [1.0, 2.0, 0.16]
+    q[3:7] = pin.Quaternion(rot).coeffs()
+    v = np.zeros(robot.model.nv)
+    v[:3] = rot.T @ [np.cos(0.5) * 0.3 - np.sin(0.5) * 0.05, np.sin(0.5) * 0.3 + np.cos(0.5) * 0.05,
+                     0.0]  # world velocity 0.3 m/s forward, 0.05 m/s left of the heading
+    v[3:6] = rot.T @ [0.0, 0.0, 0.7]  # turning about the world vertical at 0.7 rad/s
+    v[6:] = [1.0, 2.0, 3.0, 4.0]
+    st = planar_state(q, v, wheel_indices(robot))
+    np.testing.assert_allclose([st.x, st.y, st.phi, st.vx, st.vy, st.omega],
+                               [1.0, 2.0, 0.5, 0.3, 0.05, 0.7], atol=1e-12)
+    np.testing.assert_array_equal(st.wheel_speed, [1.0, 2.0, 3.0, 4.0])
+
+
+def hand_made(x: float, t: float = 0.0) -> tuple[SkidsteerSetup, Observation]:
+    """The robot at rest at ``(x, 0)``, heading +x, and the circle (42) at ``t``."""
+    robot = robots.load("skidsteer4wd")
+    q = robot.q0.copy()
+    q[0] = x
+    obs = Observation(t, q, np.zeros(robot.model.nv),
+                      reference=ArcReference((0.0, 1.0), 1.0, 0.1, -np.pi / 2, 0.0)(t))
+    setup = SkidsteerSetup("hand-made", CONTROL_PERIOD, solvers.Backends("daqp"),
+                           robot.actuated_joints, obs, robot, None,
+                           wheel_inertia=np.full(4, 0.0356), torque_limit=np.full(4, 50.0),
+                           mu_hat=1.0)
+    return setup, obs
+
+
+def test_c3_steps_on_a_hand_made_observation() -> None:
+    """5 cm behind the start of (42): (20)-(24) by hand, (37) met, (39)-(41) as the torques."""
+    setup, obs = hand_made(-0.05)
+    ctl = SkidSteerController("C3")
+    ctl.reset(setup)
+    cmd = ctl.step(obs)
+    assert cmd.qp_found and cmd.qp_status == "solved"
+    info = cmd.info
+    assert set(info) == {"wheel_speed_d", "u_request", "u_d", "fx", "fy", "alloc_residual"}
+    # (20)-(21) at rest with d_k_hat = 0: u_v = z_d' - K_k e = (0.1 + 10 * 0.05, 0.1 L), and
+    # at heading 0 v_d = (u_v1, u_v2 / L) = (0.6 m/s, 0.1 rad/s); (24) the wheel speeds.
+    side = np.array([-1.0, 1.0, -1.0, 1.0])
+    np.testing.assert_allclose(info["wheel_speed_d"], (0.6 + side * 0.1 * HALF_WIDTH) / RADIUS,
+                               atol=1e-12)
+    u_d, fx, fy = info["u_d"], info["fx"], info["fy"]
+    assert u_d[0] > 0.0  # behind the reference: push forward
+    np.testing.assert_allclose(fy, 0.0, atol=1e-12)  # no slip at rest
+    assert fx.sum() == pytest.approx(u_d[0], abs=1e-9)  # (37)
+    assert HALF_WIDTH * (side @ fx) == pytest.approx(u_d[1], abs=1e-9)
+    # (39)-(41) on the first tick (omega_d' = 0, wheels at rest): r Fx + c w_d + A S_f(w_d) + k_s w_d.
+    wd = info["wheel_speed_d"]
+    tau = (RADIUS * fx + np.asarray(WHEEL_DAMPING) * wd + np.asarray(WHEEL_COULOMB) * smooth_sign(wd)
+           + 2.0 * wd)
+    np.testing.assert_allclose(cmd.ctrl, tau, atol=1e-9)
+    # A second tick at the same state: the adaptation moved, the derivative of omega_d is zero.
+    again = ctl.step(hand_made(-0.05, CONTROL_PERIOD)[1])
+    assert again.qp_found and np.all(np.isfinite(again.ctrl))
+    # reset starts afresh: the first command again.
+    ctl.reset(setup)
+    np.testing.assert_allclose(ctl.step(obs).ctrl, cmd.ctrl, atol=1e-12)
+
+
+def test_a_skidsteer_controller_refuses_another_setup() -> None:
+    setup, _ = hand_made(0.0)
+    plain = Setup("hand-made", CONTROL_PERIOD, solvers.Backends("daqp"), (), setup.observation)
+    with pytest.raises(ScenarioError, match="a skid-steer controller needs a SkidsteerSetup with "
+                       "the robot model, got Setup"):
+        SkidSteerController("C2").reset(plain)
+    with pytest.raises(ScenarioError, match="unknown skid-steer controller 'C4'; valid: C1, C2, C3"):
+        SkidSteerController("C4")
+
+
+class Coast(Controller):
+    """A user's controller: the same small forward torque on every wheel, no internals."""
+
+    def step(self, obs: Observation) -> Command:
+        return Command(np.full(4, 2.0))
+
+
+def test_metrics_of_a_controller_without_internals() -> None:
+    """The allocation and slip metrics are NaN, the tracking ones computed."""
+    res = sims.run("skidsteer-circle", controller=Coast(), duration=0.5)
+    m = res.metrics
+    assert res.status == "ok" and res.controller == "Coast"
+    assert np.isnan(m["max_alloc_residual"]) and np.isnan(m["saturated_fraction"])
+    assert np.isnan(m["peak_wheel_slip"])
+    assert np.isfinite(m["rms_error_x"]) and m["peak_wheel_speed"] > 0.0
+    np.testing.assert_array_equal(res.columns["ctrl"], 2.0)
