@@ -295,7 +295,7 @@ def test_findings_hold_only_if_they_hold_on_every_set2_run() -> None:
 
 
 def test_planar_state_of_a_pinocchio_state() -> None:
-    """The chassis yawed by 0.5 rad, rolled by 0.1 rad: heading, heading-frame velocity, yaw rate."""
+    """Chassis yawed by 0.5 rad, rolled by 0.1 rad: heading, heading-frame velocity, yaw rate."""
     robot = robots.load("skidsteer4wd")
     rot = pin.rpy.rpyToMatrix(0.1, 0.0, 0.5)
     q = robot.q0.copy()
@@ -340,15 +340,16 @@ def test_c3_steps_on_a_hand_made_observation() -> None:
     side = np.array([-1.0, 1.0, -1.0, 1.0])
     np.testing.assert_allclose(info["wheel_speed_d"], (0.6 + side * 0.1 * HALF_WIDTH) / RADIUS,
                                atol=1e-12)
-    u_d, fx, fy = info["u_d"], info["fx"], info["fy"]
+    u_d, fx, fy = (np.asarray(info[k]) for k in ("u_d", "fx", "fy"))
     assert u_d[0] > 0.0  # behind the reference: push forward
     np.testing.assert_allclose(fy, 0.0, atol=1e-12)  # no slip at rest
     assert fx.sum() == pytest.approx(u_d[0], abs=1e-9)  # (37)
     assert HALF_WIDTH * (side @ fx) == pytest.approx(u_d[1], abs=1e-9)
-    # (39)-(41) on the first tick (omega_d' = 0, wheels at rest): r Fx + c w_d + A S_f(w_d) + k_s w_d.
-    wd = info["wheel_speed_d"]
-    tau = (RADIUS * fx + np.asarray(WHEEL_DAMPING) * wd + np.asarray(WHEEL_COULOMB) * smooth_sign(wd)
-           + 2.0 * wd)
+    # (39)-(41) on the first tick (omega_d' = 0, wheels at rest):
+    # tau = r Fx + c w_d + A S_f(w_d) + k_s w_d.
+    wd = np.asarray(info["wheel_speed_d"])
+    tau = (RADIUS * fx + np.asarray(WHEEL_DAMPING) * wd
+           + np.asarray(WHEEL_COULOMB) * smooth_sign(wd) + 2.0 * wd)
     np.testing.assert_allclose(cmd.ctrl, tau, atol=1e-9)
     # A second tick at the same state: the adaptation moved, the derivative of omega_d is zero.
     again = ctl.step(hand_made(-0.05, CONTROL_PERIOD)[1])
@@ -364,7 +365,8 @@ def test_a_skidsteer_controller_refuses_another_setup() -> None:
     with pytest.raises(ScenarioError, match="a skid-steer controller needs a SkidsteerSetup with "
                        "the robot model, got Setup"):
         SkidSteerController("C2").reset(plain)
-    with pytest.raises(ScenarioError, match="unknown skid-steer controller 'C4'; valid: C1, C2, C3"):
+    with pytest.raises(ScenarioError,
+                       match="unknown skid-steer controller 'C4'; valid: C1, C2, C3"):
         SkidSteerController("C4")
 
 
