@@ -10,6 +10,14 @@
 
 Both levels use the output redefinition (7), ``z = (x + L cos phi, y + L sin phi)``.
 
+All three are :class:`SkidSteerController` (a :class:`sims.Controller`): reset with a
+:class:`SkidsteerSetup` (the robot model, wheel inertias, torque limits, ``mu_hat``, the
+backend factory), stepped with an observation of the chassis and wheels in Pinocchio's
+conventions (:func:`planar_state` is the robot's own odometry and gyro read-out) whose
+``reference`` is a :class:`Reference`. The wheel loads of the lateral-force estimate and
+of the allocation bounds are the nominal static loads of (35), as in the document (the
+robot has no load sensors).
+
 What the extracted text garbles and is derived here (the derivations are in the
 docstrings of the functions that use them):
 
