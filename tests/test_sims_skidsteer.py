@@ -90,7 +90,7 @@ def test_set1_circle_tracking(controller: str, perturbation: str) -> None:
 
 SET2_LIMITS = {
     # rms yaw rate error [rad/s], largest distance from the start [m]; C2's drift was
-    # 0.03-0.38 m over the seeded and perturbed runs (chaotic: its wheels spin up)
+    # 0.03-0.22 m over the seeded and perturbed runs (chaotic: its wheels spin up)
     "C1": (0.45, 0.35),
     "C2": (2.50, 0.60),
     "C3": (0.50, 0.35),
@@ -135,7 +135,7 @@ def test_finding_c3_tracks_set1_best(perturbation: str) -> None:
 @pytest.mark.parametrize("perturbation", PERTURBED)
 def test_finding_c2_wheel_speed_runs_away_on_rough_ground(perturbation: str) -> None:
     """Fig. 14: without the compensation (40)-(41) unloaded wheels spin up; with it they do not
-    (C2 185-260 rad/s, C3 30-32 over the seeded and perturbed 5 s runs)."""
+    (C2 184-256 rad/s, C3 29-32 over the seeded and perturbed 5 s runs)."""
     c2 = result("skidsteer-rotate", "C2", perturbation).metrics["peak_wheel_speed"]
     c3 = result("skidsteer-rotate", "C3", perturbation).metrics["peak_wheel_speed"]
     assert c2 > 100.0

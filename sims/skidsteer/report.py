@@ -57,7 +57,7 @@ def metrics_table(results: Mapping[str, RunResult]) -> str:
 
 RUNAWAY = 3.0
 """Fig. 14's finding holds when C2's peak wheel speed on Set 2 is at least this many times
-C3's (5.8-9.5x on the seeded and perturbed runs measured)."""
+C3's (6.9-9.7x on the seeded and perturbed 20 s runs measured)."""
 
 SPREAD = (
     ("rms yaw rate [rad/s]", "rms_error_omega", 1.0, "{:.2f}"),
