@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from sims.api import run, scenario_class
+from sims.controller import Controller
 from sims.runner import RunResult
 from workbench.errors import ScenarioError
 
@@ -98,7 +99,7 @@ def _fmt(value: float) -> str:
 def compare(
     scenario: str,
     backends: Sequence[str],
-    controller: str | None = None,
+    controller: str | Controller | None = None,
     settings: Any = "mid",
     duration: float | None = None,
     seed: int = 0,
@@ -115,7 +116,9 @@ def compare(
     Args:
         scenario: a registered scenario name.
         backends: QP backend names (``solvers.installed_backends()``), at least one.
-        controller: the scenario's controller; None for its default.
+        controller: the scenario's controller (None for its default), a
+            :class:`~sims.controller.Controller` (reset at each run; give a parallel
+            ``executor`` its ``FILE.py:CLASS`` instead, which each worker loads).
         settings: solver accuracy preset or Settings, the same for every backend.
         duration: simulated time [s]; None for the scenario's default.
         seed: the one seed of every run (same plant, terrain, disturbances).

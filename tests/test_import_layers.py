@@ -52,3 +52,72 @@ def test_the_leaf_modules_import_nothing_of_ours(leaf: str) -> None:
     assert imports(path) == set(), f"{leaf} imports {imports(path)}"
     init = imports(ROOT / leaf.split(".")[0] / "__init__.py")
     assert init <= LEAVES, f"importing {leaf} runs workbench/__init__.py, which imports {init}"
+
+
+def _dotted(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _graph() -> dict[str, set[str]]:
+    """Module -> the modules of ours it imports at module level (a package's ``__init__``
+    counts: importing ``a.b.c`` runs ``a`` and ``a.b``)."""
+    known = {_dotted(p) for pkg in PACKAGES for p in modules(pkg)}
+    graph: dict[str, set[str]] = {}
+    for pkg in PACKAGES:
+        for path in modules(pkg):
+            edges: set[str] = set()
+            for node in ast.parse(path.read_text()).body:
+                names: list[str] = []
+                if isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+                for name in names:
+                    parts = name.split(".")
+                    edges |= {".".join(parts[:i]) for i in range(1, len(parts) + 1)} & known
+            me = _dotted(path)
+            graph[me] = edges - {me}
+    return graph
+
+
+def test_no_import_cycles() -> None:
+    graph = _graph()
+    state: dict[str, int] = {}  # 1 on the stack, 2 done
+
+    def visit(node: str, stack: list[str]) -> None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            # a package importing its own submodule (its __init__ re-exports) is not a cycle
+            if nxt.startswith(node + "."):
+                continue
+            if state.get(nxt) == 1:
+                cycle = stack[stack.index(nxt):] + [nxt]
+                raise AssertionError("import cycle: " + " -> ".join(cycle))
+            if nxt not in state:
+                visit(nxt, stack)
+        stack.pop()
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [])
+
+
+FAMILIES = ("quadruped", "lwr", "walking", "skidsteer")
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_a_robot_family_imports_no_other_and_the_framework_none(family: str) -> None:
+    for path in modules(f"sims/{family}"):
+        for mod in imports(path):
+            parts = mod.split(".")
+            assert not (parts[0] == "sims" and len(parts) > 1 and parts[1] in FAMILIES
+                        and parts[1] != family), f"{path.relative_to(ROOT)} imports {mod}"
+    for path in sorted((ROOT / "sims").glob("*.py")):
+        for mod in imports(path):
+            parts = mod.split(".")
+            assert not (len(parts) > 1 and parts[1] == family), (
+                f"the framework's {path.relative_to(ROOT)} imports the {family} family ({mod})"
+            )

@@ -14,6 +14,10 @@ from typing import Any
 
 from workbench.errors import WorkbenchError
 
+CONTROLLER_HELP = (
+    "one of the scenario's controllers (workbench list scenarios), or a sims.Controller of "
+    "your own as FILE.py:CLASS or module:CLASS (instantiated without arguments)"
+)
 
 def _list(args: argparse.Namespace) -> int:
     from rich.console import Console
@@ -207,7 +211,10 @@ def parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a scenario in closed loop")
     r.add_argument("scenario")
-    r.add_argument("--controller", default=None)
+    r.add_argument(
+        "--controller", default=None, metavar="NAME|FILE.py:CLASS",
+        help=CONTROLLER_HELP,
+    )
     r.add_argument("--backend", default="daqp")
     r.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
     r.add_argument("--duration", type=float, default=None, help="simulated time [s]")
@@ -227,7 +234,10 @@ def parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="one seeded scenario on several backends, side by side")
     c.add_argument("scenario")
     c.add_argument("--backends", required=True, help="comma-separated backend names")
-    c.add_argument("--controller", default=None)
+    c.add_argument(
+        "--controller", default=None, metavar="NAME|FILE.py:CLASS",
+        help=CONTROLLER_HELP,
+    )
     c.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
     c.add_argument("--duration", type=float, default=None)
     c.add_argument("--seed", type=int, default=0)
