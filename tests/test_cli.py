@@ -182,3 +182,19 @@ def test_run_and_compare_take_scenario_options(tmp_path, capsys):
         summary = json.loads((tmp_path / "cmp" / b / "summary.json").read_text())
         assert summary["options"]["ks"] == 0.0
         assert (tmp_path / "cmp" / b / "log.parquet").is_file()
+
+
+def test_run_takes_the_perturbations(tmp_path, capsys):
+    import json
+
+    argv = ["run", "skidsteer-circle", "--duration", "0.1", "--out", str(tmp_path),
+            "--perturb-pose", "0.001,-0.002", "--timestep-scale", "1.01"]
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["perturbation"] == {"pose": [0.001, -0.002], "timestep_scale": 1.01}
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", "skidsteer-circle", "--perturb-pose", "1mm"])
+    assert exit_.value.code == 2
+    assert "expected DX,DYAW (metres, radians)" in capsys.readouterr().err
+    assert main(["run", "skidsteer-circle", "--duration", "0.1", "--timestep-scale", "3"]) == 2
+    assert "timestep_scale must be in [0.5, 2.0], got 3.0" in capsys.readouterr().err

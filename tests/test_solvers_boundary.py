@@ -13,6 +13,7 @@ import solvers
 from solvers.backend import RawResult
 from solvers.qp import QP
 from solvers.solution import Status
+from workbench.errors import NoSolutionFound
 
 BACKENDS = solvers.installed_backends() + solvers.qpsolvers_backends()
 PRESETS = list(solvers.PRESETS)
@@ -170,3 +171,12 @@ def test_only_a_solved_status_is_found(status):
     b.acceptance = lambda x, y, z: True
     sol = b._check(qp, RawResult(X, Z, None, status), 0.0)
     assert not sol.found and sol.status is status
+
+
+def test_a_required_solve_that_fails_raises_no_solution_found_with_its_problem() -> None:
+    infeasible = qpsolvers.Problem(np.eye(2), np.zeros(2), lb=np.ones(2), ub=np.zeros(2) + 2.0,
+                                   A=np.array([[1.0, 1.0]]), b=np.array([10.0]))
+    with pytest.raises(NoSolutionFound, match="daqp found no checked solution: status") as err:
+        solvers.solve(infeasible, "daqp", "mid", require=True)
+    assert err.value.problem is infeasible and not err.value.solution.found
+    assert solvers.solve(infeasible, "daqp", "mid").status.value == "infeasible"

@@ -97,11 +97,27 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
 
     cls = sims.scenario_class(args.scenario)
     try:
-        return parse_assignments(cls.Params, args.set)
+        options = parse_assignments(cls.Params, args.set)
     except WorkbenchError as e:
         raise WorkbenchError(
             f"{e} (scenario {args.scenario}; see workbench list options {args.scenario})"
         ) from None
+    if args.perturb_pose is not None:
+        options["perturb_pose"] = args.perturb_pose
+    if args.timestep_scale is not None:
+        options["timestep_scale"] = args.timestep_scale
+    return options
+
+
+def _pose(text: str) -> tuple[float, float]:
+    """``DX,DYAW`` of ``--perturb-pose``."""
+    try:
+        dx, dyaw = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected DX,DYAW (metres, radians), e.g. 0.001,-0.001; got {text!r}"
+        ) from None
+    return dx, dyaw
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -169,7 +185,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _scenario_arguments(p: argparse.ArgumentParser) -> None:
-    """``--set``, ``--video`` and ``--log-format`` of ``run`` and ``compare``."""
+    """``--set``, ``--video``, ``--log-format`` and the perturbations of ``run`` and ``compare``."""
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="a scenario option, typed and checked (workbench list options SCENARIO); repeatable",
@@ -179,6 +195,14 @@ def _scenario_arguments(p: argparse.ArgumentParser) -> None:
         help="write a video of the run (default mp4: H.264 720p 30 fps; gif)",
     )
     p.add_argument("--log-format", default="parquet", choices=["parquet", "csv"])
+    p.add_argument(
+        "--perturb-pose", type=_pose, default=None, metavar="DX,DYAW",
+        help="move the start along world x [m] and turn it about z [rad] (sims.Perturbation)",
+    )
+    p.add_argument(
+        "--timestep-scale", type=float, default=None, metavar="S",
+        help="the physics timestep times S, the controller's period kept (in [0.5, 2])",
+    )
 
 
 def parser() -> argparse.ArgumentParser:
