@@ -121,3 +121,17 @@ def test_a_robot_family_imports_no_other_and_the_framework_none(family: str) -> 
             assert not (len(parts) > 1 and parts[1] == family), (
                 f"the framework's {path.relative_to(ROOT)} imports the {family} family ({mod})"
             )
+
+
+def test_controllers_obtain_backends_from_their_factory_only() -> None:
+    """Nothing in sims/ calls ``solvers.get_backend``: a controller's backends come from
+    ``Setup.backends``, so a recording or a user's instrumentation wraps the factory and
+    nothing replaces a module's function (``workbench/recorded.py::RecordingFactory``)."""
+    for path in modules("sims"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            name = (node.attr if isinstance(node, ast.Attribute)
+                    else node.id if isinstance(node, ast.Name) else None)
+            assert name != "get_backend", (
+                f"{path.relative_to(ROOT)}:{node.lineno} uses get_backend; take backends from "
+                "Setup.backends (a solvers.BackendFactory)"
+            )
