@@ -184,12 +184,14 @@ class RecordingFactory:
         return [s.save(folder / f"{prefix}seq{i:03d}.npz") for i, s in enumerate(solved)]
 
 
-def record_run(scenario: str, out: Path | str, **kwargs: Any) -> tuple[RunResult, list[Path]]:
+def record_run(
+    scenario: str, folder: Path | str, **kwargs: Any
+) -> tuple[RunResult, list[Path]]:
     """Run a scenario with a :class:`RecordingFactory` and save its sequences into ``out``.
 
     Args:
         scenario: a scenario name.
-        out: the folder of the ``.npz`` sequences (``<scenario>-seqNNN.npz``).
+        folder: the folder of the ``.npz`` sequences (``<scenario>-seqNNN.npz``).
         **kwargs: arguments of :func:`sims.run` (``backend``, ``settings`` are the
             recorded backends'); a ``viewer=True`` runs it in the viewer.
 
@@ -210,7 +212,7 @@ def record_run(scenario: str, out: Path | str, **kwargs: Any) -> tuple[RunResult
         else:
             result = sims.run(scenario, backends=factory, **kwargs)
     finally:
-        files = factory.save(out, prefix=f"{scenario}-")
+        files = factory.save(folder, prefix=f"{scenario}-")
     return result, files
 
 
