@@ -29,9 +29,9 @@ import numpy as np
 
 from formulations.laws.omni_kinematics import OmniKinematics
 from sims.lwr.lowlevel import K_TUNED, LowLevel
-from sims.lwr.plant import CONTROL_PERIOD, WHEEL_RADIUS, LwrPlant, wheel_positions
+from sims.lwr.plant import CONTROL_PERIOD, WHEEL_RADIUS, wheel_positions
+from sims.lwr.setup import LwrJoints
 from sims.lwr.tracking import BodyVelocity
-from sims.scenario import Physics
 
 FLIP_HYSTERESIS = 0.35
 """How far beyond the +-90 deg hip limit [rad] a wheel direction may be and still be
@@ -42,17 +42,17 @@ class WheeledDrive:
     """Body-velocity commands to voltages, at the low-level and motion periods of 002.
 
     Args:
-        plant: index maps of the compiled plant.
+        joints: the joints' places in the measured ``q`` and ``v`` (Pinocchio's).
         ss_gains: K of the non-rigid joints ((4.9) by default).
         hysteresis: keep the hip representation nearest the present reference.
         accel: bound on the change of a wheel's ground-speed reference [m/s^2], applied
             every 10 ms (None: steps, as the thesis).
     """
 
-    def __init__(self, plant: LwrPlant, ss_gains: np.ndarray = K_TUNED,
+    def __init__(self, joints: LwrJoints, ss_gains: np.ndarray = K_TUNED,
                  hysteresis: bool = False, accel: float | None = None) -> None:
         self.kinematics = OmniKinematics(wheel_positions(), WHEEL_RADIUS)
-        self.low = LowLevel(plant, ss_gains)
+        self.low = LowLevel(joints, ss_gains)
         self.hysteresis = hysteresis
         self._step = None if accel is None else accel * CONTROL_PERIOD / WHEEL_RADIUS
         self._target = np.zeros(len(self.kinematics.positions))
@@ -102,9 +102,9 @@ class WheeledDrive:
         if self._step is None:
             self.low.wheel_ref[:] = self._target
 
-    def __call__(self, physics: Physics) -> np.ndarray:
-        """The 16 voltages of this 10 ms period."""
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The 16 voltages of this 10 ms period for the measured ``q``, ``v``."""
         if self._step is not None:
             ref = self.low.wheel_ref
             ref += np.clip(self._target - ref, -self._step, self._step)
-        return self.low(physics)
+        return self.low(q, v)

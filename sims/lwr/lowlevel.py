@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sims.lwr.plant import LEGS, VMAX, LwrPlant
-from sims.scenario import Physics
+from sims.lwr.plant import LEGS, VMAX
+from sims.lwr.setup import LwrJoints
 from workbench.errors import ScenarioError
 
 K_TUNED = np.array([10.7110, 0.5160, 2.3263, 0.4410, 0.3118])
@@ -128,7 +128,7 @@ class LowLevel:
     """The 16 voltages of one 10 ms period from the references of Fig. 4.11.
 
     Args:
-        plant: index maps of the compiled plant.
+        joints: the joints' places in the measured ``q`` and ``v`` (Pinocchio's).
         ss_gains: K of the non-rigid joints ((4.9) or (4.45)).
 
     Attributes:
@@ -137,8 +137,8 @@ class LowLevel:
         joint_ref: theta_1, theta_2 references [rad], (4, 2).
     """
 
-    def __init__(self, plant: LwrPlant, ss_gains: np.ndarray = K_TUNED) -> None:
-        self.plant = plant
+    def __init__(self, joints: LwrJoints, ss_gains: np.ndarray = K_TUNED) -> None:
+        self.map = joints
         self.hip = HipPD()
         self.wheel = WheelPI()
         self.joints = NonRigidJointController(ss_gains)
@@ -147,10 +147,11 @@ class LowLevel:
         self.joint_ref = np.zeros((len(LEGS), 2))
         self._ctrl = np.zeros((len(LEGS), 4))
 
-    def __call__(self, physics: Physics) -> np.ndarray:
-        """The voltages in actuator order (per leg: hip, j1, j2, wheel), (16,)."""
-        p = self.plant
-        self._ctrl[:, 0] = self.hip(self.hip_ref, p.hip_angles(physics))
-        self._ctrl[:, 1:3] = self.joints(self.joint_ref, *p.nonrigid_state(physics))
-        self._ctrl[:, 3] = self.wheel(self.wheel_ref, p.wheel_rates(physics))
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The voltages in actuator order (per leg: hip, j1, j2, wheel), (16,), for the
+        measured ``q``, ``v``."""
+        m = self.map
+        self._ctrl[:, 0] = self.hip(self.hip_ref, m.hip_angles(q))
+        self._ctrl[:, 1:3] = self.joints(self.joint_ref, *m.nonrigid_state(q, v))
+        self._ctrl[:, 3] = self.wheel(self.wheel_ref, m.wheel_rates(v))
         return self._ctrl.ravel().copy()

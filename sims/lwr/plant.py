@@ -50,6 +50,9 @@ VMAX = 12.0
 """Motor voltage limit [V] (Table 4.4)."""
 IMAX = 6.5
 """Motor current limit [A] (Table 4.4)."""
+ROBOT_RADIUS = 0.45
+"""Radius of the disc covering the robot whatever its hip angles [m]: hip at
+|(0.25, 0.15)| = 0.29 m from the centre, plus the 0.11 m omni bar and the 0.05 m wheel."""
 
 
 @dataclass(frozen=True)
@@ -188,7 +191,7 @@ def wheel_positions() -> np.ndarray:
 
 
 class LwrPlant:
-    """Index maps into a compiled lwr plant and the state read-outs the controllers use.
+    """Read-outs of a compiled lwr plant: the state in Pinocchio's conventions, pose, contacts.
 
     Args:
         physics: a plant from :func:`build`.
@@ -196,26 +199,13 @@ class LwrPlant:
 
     def __init__(self, physics: Physics) -> None:
         model = physics.model
+        robot = robots.load(ROBOT)
         self.floating = model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
-
-        def qadr(name: str) -> int:
-            return int(model.joint(name).qposadr[0])
-
-        def dadr(name: str) -> int:
-            return int(model.joint(name).dofadr[0])
-
-        self.hip_q = np.array([qadr(f"{leg}_hip") for leg in LEGS])
-        self.hip_v = np.array([dadr(f"{leg}_hip") for leg in LEGS])
-        self.wheel_v = np.array([dadr(f"{leg}_wheel") for leg in LEGS])
-        # (leg, joint 1 or 2): actuated (motor side) and spring joint addresses
-        self.nr_q = np.array([[qadr(f"{leg}_{j}") for j in ("j1", "j2")] for leg in LEGS])
-        self.nr_v = np.array([[dadr(f"{leg}_{j}") for j in ("j1", "j2")] for leg in LEGS])
-        self.spring_q = np.array(
-            [[qadr(f"{leg}_{j}_spring") for j in ("j1", "j2")] for leg in LEGS]
-        )
-        self.spring_v = np.array(
-            [[dadr(f"{leg}_{j}_spring") for j in ("j1", "j2")] for leg in LEGS]
-        )
+        self.state_map = robot.state_map
+        names = [robot.model.names[j] for j in range(2, robot.model.njoints)]
+        # a welded body: the joints' own addresses (the Pinocchio model keeps its free flyer)
+        self._q_fixed = np.array([int(model.joint(n).qposadr[0]) for n in names])
+        self._v_fixed = np.array([int(model.joint(n).dofadr[0]) for n in names])
         self.body_id = int(model.body("body").id)
         robot_bodies = {int(model.body(name).id) for name in _robot_body_names(model)}
         self.robot_geoms = np.array(
@@ -229,35 +219,28 @@ class LwrPlant:
             True
         )
 
+    def state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, v)`` in Pinocchio's conventions of ``robots.load("lwr")``.
+
+        A welded body (:func:`build` with ``fixed_base``) is at its fixed pose, at rest.
+        """
+        data = physics.data
+        if self.floating:
+            return self.state_map.mj_to_pin(data.qpos, data.qvel)
+        q = np.empty(self.state_map.nq)
+        v = np.zeros(self.state_map.nv)
+        q[0:3] = physics.model.body_pos[self.body_id]
+        q[3:7] = (0.0, 0.0, 0.0, 1.0)
+        q[7:] = data.qpos[self._q_fixed]
+        v[6:] = data.qvel[self._v_fixed]
+        return q, v
+
     def pose(self, physics: Physics) -> PlanarPose:
         """The body's planar pose in the world."""
         data = physics.data
         x, y = data.xpos[self.body_id, :2]
         R = data.xmat[self.body_id]
         return PlanarPose(float(x), float(y), float(np.arctan2(R[3], R[0])))
-
-    def hip_angles(self, physics: Physics) -> np.ndarray:
-        """Hip (steering) joint angles theta_0 [rad], (4,)."""
-        return physics.data.qpos[self.hip_q]
-
-    def hip_rates(self, physics: Physics) -> np.ndarray:
-        """Hip joint speeds [rad/s], (4,)."""
-        return physics.data.qvel[self.hip_v]
-
-    def wheel_rates(self, physics: Physics) -> np.ndarray:
-        """Driving-wheel spin rates omega_3 [rad/s], (4,)."""
-        return physics.data.qvel[self.wheel_v]
-
-    def nonrigid_state(self, physics: Physics) -> tuple[np.ndarray, ...]:
-        """The controller states of (4.5)-(4.8) for joints 1 and 2 of every leg, each (4, 2).
-
-        Returns:
-            ``theta_rel`` (motor side, (4.5)), ``omega_rel`` (4.6), ``theta_abs`` (motor
-            plus spring, (4.7)), ``omega_abs`` (4.8) [rad, rad/s].
-        """
-        qpos, qvel = physics.data.qpos, physics.data.qvel
-        th_rel, w_rel = qpos[self.nr_q], qvel[self.nr_v]
-        return th_rel, w_rel, th_rel + qpos[self.spring_q], w_rel + qvel[self.spring_v]
 
     def world_contacts(self, physics: Physics) -> int:
         """The number of contacts between the robot and walls, obstacles or people."""

@@ -10,9 +10,14 @@
 - ``lwr-climb`` (section 4.6.2): drive in wheeled mode over two 0.200 x 0.400 m obstacles,
   4 cm and 6 cm high.
 
-Every scenario runs the low level of :mod:`sims.lwr.lowlevel` at 10 ms; the wheeled ones
-run the motion control of :mod:`sims.lwr.tracking` every 40 ms through
-:class:`sims.lwr.drive.WheeledDrive`.
+Every scenario's built-in controller (:mod:`sims.lwr.controllers`) runs the low level of
+:mod:`sims.lwr.lowlevel` at 10 ms; the wheeled ones run the motion control of
+:mod:`sims.lwr.tracking` every 40 ms through :class:`sims.lwr.drive.WheeledDrive`. The
+scenarios observe ``q``, ``v`` in Pinocchio's conventions and the sensors of
+:mod:`sims.lwr.setup`; the wheeled ones give the path as a
+:class:`~sims.lwr.tracking.PathReference` and judge the progress along it themselves with
+the state machine of Fig. 4.14 (the segment, the stop), so that their metrics hold for any
+controller.
 """
 
 from __future__ import annotations
@@ -26,30 +31,32 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
-from sims.lwr.drive import WheeledDrive
-from sims.lwr.hybrid import StepClimber
-from sims.lwr.lowlevel import SS_GAINS, LowLevel
+import robots
+import solvers
+from sims.controller import Command, Controller, Observation, Setup
+from sims.lwr.controllers import ClimbControl, JointStepControl, MotionControl
+from sims.lwr.lowlevel import SS_GAINS
 from sims.lwr.plant import (
     CONTROL_PERIOD,
     LEGS,
     MOTION_PERIOD,
+    ROBOT,
     LwrPlant,
     PlanarPose,
     build,
     world_geom,
 )
+from sims.lwr.setup import LwrJoints, LwrSetup
 from sims.lwr.tracking import (
     TOL_DIST,
-    BodyVelocity,
     Curve,
     Line,
-    PathTracker,
+    PathReference,
     SpeedProfile,
-    TrackerOutput,
     Trajectory,
 )
 from sims.metrics import wrap_angle
-from sims.scenario import Command, LogRow, Physics, Scenario
+from sims.scenario import LogRow, Physics, Scenario
 from workbench.errors import ScenarioError
 
 START = (-0.601, 0.266, np.radians(-10.0))
@@ -81,6 +88,25 @@ def settling_time(t: np.ndarray, y: np.ndarray, ref: float, t_step: float,
     return float(max(last - t_step, 0.0))
 
 
+class LwrScenario(Scenario):
+    """An lwr scenario: the plant's read-outs, the Pinocchio state, the :class:`LwrSetup`."""
+
+    plant: LwrPlant
+    joints: LwrJoints
+
+    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
+        """The plant's read-outs and the joints' places in the Pinocchio state."""
+        self.plant = LwrPlant(physics)
+        self.joints = LwrJoints.from_model(robots.load(ROBOT).model)
+
+    def setup(self, physics: Physics, backends: solvers.BackendFactory, first: Observation
+              ) -> Setup:
+        """An :class:`LwrSetup` with ``robots.load("lwr")`` and its joint map."""
+        base = super().setup(physics, backends, first)
+        fields = {**vars(base), "robot": robots.load(ROBOT)}
+        return LwrSetup(**fields, joints=self.joints)
+
+
 @dataclass(frozen=True)
 class JointStepParams:
     """Options of ``lwr-joint-step``.
@@ -96,8 +122,11 @@ class JointStepParams:
     leg: str = "fl"
 
 
-class LwrJointStep(Scenario):
+class LwrJointStep(LwrScenario):
     """Section 4.6.1: a 0 -> 1 rad step of a non-rigid joint with the body fixed.
+
+    The reference (``Observation.reference``) is the non-rigid joints' angles, (4, 2) [rad]:
+    0 but for joint 1 of ``leg``, ``step`` from ``step_time`` on. No sensors.
 
     Overshoot with (4.9) / (4.45): 1.5 / 12.5 % here, 7.53 / 14.7 % in the thesis. No
     documented parameter read otherwise closes the gap for (4.9) without breaking
@@ -137,27 +166,31 @@ class LwrJointStep(Scenario):
         return build(fixed_base=True)
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
-        """The low level with the chosen gains, every reference at 0."""
-        self.plant = LwrPlant(physics)
-        self.low = LowLevel(self.plant, SS_GAINS[self.controller])
+        """Every reference at 0."""
+        super().initialize_episode(physics, random_state)
         self.leg = LEGS.index(self.params.leg)
+        self.ref = np.zeros((len(LEGS), 2))
 
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """Step the joint-1 reference at ``step_time``."""
-        on = physics.data.time >= self.params.step_time - 1e-9
-        self.low.joint_ref[self.leg, 0] = self.params.step if on else 0.0
-        return Command(self.low(physics))
+    def make_controller(self, name: str) -> Controller:
+        """The low level with the gains ``name`` ((4.9) or (4.45))."""
+        return JointStepControl(name, LEGS.index(self.params.leg))
+
+    def observe(self, physics: Physics, t: float) -> Observation:
+        """The state and the joint reference, stepped at ``step_time``."""
+        q, v = self.plant.state(physics)
+        self.ref = np.zeros((len(LEGS), 2))
+        self.ref[self.leg, 0] = self.params.step if t >= self.params.step_time - 1e-9 else 0.0
+        return Observation(t, q, v, {}, self.ref)
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
                    command: Command) -> LogRow:
-        """Reference, absolute and relative angle of the joint, its voltage and x_a."""
-        th_rel, _, th_abs, _ = self.plant.nonrigid_state(physics)
+        """Reference, absolute and relative angle of the joint and its voltage."""
+        th_rel, _, th_abs, _ = self.joints.nonrigid_state(*self.plant.state(physics))
         return {
-            "ref": float(self.low.joint_ref[self.leg, 0]),
+            "ref": float(self.ref[self.leg, 0]),
             "theta_abs": float(th_abs[self.leg, 0]),
             "theta_rel": float(th_rel[self.leg, 0]),
             "voltage": float(command.ctrl[4 * self.leg + 1]),
-            "x_a": float(self.low.joints.x_a[self.leg, 0]),
         }
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
@@ -202,8 +235,13 @@ class TrackingParams:
     timestep: float = 0.002
 
 
-class LwrWheeled(Scenario):
-    """A wheeled-mode run: the motion control every 40 ms, the low level every 10 ms."""
+class LwrWheeled(LwrScenario):
+    """A wheeled-mode run: the motion control every 40 ms, the low level every 10 ms.
+
+    The reference is the path (:class:`PathReference`); sensors: ``pose``. The log's
+    ``segment``, ``done`` and tracking errors are the scenario's judgement of the progress
+    (Fig. 4.14's state machine on the pose every 40 ms, as the thesis's controller).
+    """
 
     controllers: ClassVar[tuple[str, ...]] = ("thesis",)
     default_controller: ClassVar[str] = "thesis"
@@ -225,58 +263,71 @@ class LwrWheeled(Scenario):
     def make_path(self) -> Sequence[Trajectory]:
         """The trajectories to follow."""
 
-    def make_tracker(self) -> PathTracker:
-        """The state machine of Fig. 4.14 over :meth:`make_path`."""
+    def make_reference(self) -> PathReference:
+        """The path of :meth:`make_path` with the speed profile and stop tolerance."""
         p = self.params
-        return PathTracker(self.make_path(), MOTION_PERIOD,
-                           SpeedProfile(p.v_nom, p.v_final), tol=p.tol)
+        return PathReference(tuple(self.make_path()), SpeedProfile(p.v_nom, p.v_final), p.tol)
 
     def build_physics(self, random_state: np.random.Generator) -> Physics:
         """The plant with this scenario's world."""
         return build(self.world, timestep=self.params.timestep)
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
-        """Place the robot at the start pose; build the drive and the tracker."""
-        self.plant = LwrPlant(physics)
+        """Place the robot at the start pose; the reference and its progress."""
+        super().initialize_episode(physics, random_state)
         set_planar_pose(physics, *self.params.start)
-        self.drive = WheeledDrive(self.plant)
-        self.tracker = self.make_tracker()
-        self._every = round(MOTION_PERIOD / self.control_period)
-        self._tick = 0
-        self._out: TrackerOutput | None = None
+        self.reference = self.make_reference()
+        self.progress = self.reference.tracker(MOTION_PERIOD)
+        self.every = round(MOTION_PERIOD / self.control_period)
+        self._advanced = -1  # the last tick the world advanced at
+        self._started = False
 
-    def motion(self, physics: Physics, random_state: np.random.Generator,
-               out: TrackerOutput) -> BodyVelocity:
-        """The body velocity sent to the robot (default: the tracker's command)."""
-        return out.command
+    def make_controller(self, name: str) -> Controller:
+        """The thesis's motion control."""
+        return MotionControl()
 
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """Every fourth tick the motion control; every tick the low level."""
-        if self._tick % self._every == 0:
-            self._out = self.tracker(self.plant.pose(physics))
-            self._cmd = self.motion(physics, random_state, self._out)
-            self.drive.set_velocity(self._cmd)
-        self._tick += 1
-        return Command(self.drive(physics))
+    def setup(self, physics: Physics, backends: solvers.BackendFactory, first: Observation
+              ) -> Setup:
+        """The :class:`LwrSetup`; the world advances from the next observation on."""
+        self._started = True
+        return super().setup(physics, backends, first)
+
+    def observe(self, physics: Physics, t: float) -> Observation:
+        """The state, the ``pose`` sensor (and the scenario's others), the path.
+
+        At the first observation of a tick the world advances (:meth:`advance`).
+        """
+        tick = round(t / self.control_period)
+        if self._started and tick > self._advanced:
+            self._advanced = tick
+            self.advance(physics, tick)
+        q, v = self.plant.state(physics)
+        return Observation(t, q, v, self.sensors(physics), self.reference)
+
+    def advance(self, physics: Physics, tick: int) -> None:
+        """Every motion period, the progress along the path at the pose of the tick."""
+        if tick % self.every == 0:
+            self.progress(self.plant.pose(physics))
+
+    def sensors(self, physics: Physics) -> dict[str, np.ndarray]:
+        """``pose``: the body's planar pose (x, y, theta)."""
+        return {"pose": np.array(self.plant.pose(physics))}
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
                    command: Command) -> LogRow:
-        """Pose, command, tracking errors, references and measured joint values."""
+        """Pose, tracking errors and progress, measured joint values, height, contacts."""
         pose = self.plant.pose(physics)
-        err = self.tracker.path[self.tracker.segment].errors(pose)
-        low = self.drive.low
+        err = self.reference.path[self.progress.segment].errors(pose)
+        q, v = self.plant.state(physics)
         return {
             "pose": np.array(pose),
-            "command": np.array(self._cmd),
             "e_dist": err.e_dist,
             "dist": err.dist,
             "e_theta": err.e_theta,
-            "segment": float(self.tracker.segment),
-            "done": float(self.tracker.done),
-            "hip_ref": low.hip_ref.copy(),
-            "hip": self.plant.hip_angles(physics).copy(),
-            "wheel_ref": low.wheel_ref.copy(),
-            "wheel": self.plant.wheel_rates(physics).copy(),
+            "segment": float(self.progress.segment),
+            "done": float(self.progress.done),
+            "hip": self.joints.hip_angles(q).copy(),
+            "wheel": self.joints.wheel_rates(v).copy(),
             "height": float(physics.data.xpos[self.plant.body_id, 2]),
             "world_contacts": float(self.plant.world_contacts(physics)),
         }
@@ -293,11 +344,11 @@ class LwrWheeled(Scenario):
         ``wall_contact_ticks``: ticks with a robot-wall or robot-obstacle contact.
         """
         pose = columns["pose"]
-        final = self.tracker.path[-1]
+        final = self.reference.path[-1]
         end = final.errors(_pose(pose[-1]))
         done = columns["done"] > 0
         t = columns["t"] + self.control_period
-        last = columns["segment"] == len(self.tracker.path) - 1
+        last = columns["segment"] == len(self.reference.path) - 1
         moving = last & ~done
         away = np.flatnonzero(moving & (np.abs(columns["dist"]) >= CONVERGED))
         window = moving.copy()
@@ -319,7 +370,7 @@ class LwrWheeled(Scenario):
         """Figs. 4.29 and 4.30: position, heading and the tracking errors against time."""
         from sims.lwr.plots import tracking_figures
 
-        return tracking_figures(columns, self.tracker.path, self.name, out)
+        return tracking_figures(columns, self.reference.path, self.name, out)
 
 
 def _pose(row: np.ndarray) -> PlanarPose:
@@ -418,7 +469,8 @@ class LwrClimb(LwrWheeled):
     Params: ClassVar[type] = ClimbParams
     params: ClimbParams
 
-    def __init__(self, controller: str | None = None, backend: str = "daqp", settings: Any = "mid",
+    def __init__(self, controller: str | Controller | None = None, backend: str = "daqp",
+                 settings: Any = "mid",
                  duration: float | None = None, **options: Any) -> None:
         if duration is None and options.get("mode") == "hybrid":
             duration = self.hybrid_duration
@@ -446,40 +498,18 @@ class LwrClimb(LwrWheeled):
                                 f"{', '.join(CLIMB_MODES)}")
         return super().build_physics(random_state)
 
-    def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
-        """The wheeled start, plus the step climber in hybrid mode."""
-        super().initialize_episode(physics, random_state)
-        self.climber = (StepClimber(self.obstacles, MOTION_PERIOD)
-                        if self.params.mode == "hybrid" else None)
-
-    def motion(self, physics: Physics, random_state: np.random.Generator,
-               out: TrackerOutput) -> BodyVelocity:
-        """The tracker's command; in hybrid mode scaled to the climber's speed, legs posed.
-
-        The whole body velocity is scaled, so that the wheels keep the directions of the
-        tracking law: scaling ``v`` alone would turn the hips (and the planes the legs
-        bend in) towards the lateral correction as ``v`` drops.
-        """
-        if self.climber is None or out.done:
-            return out.command
-        speed = self.climber(self.plant.pose(physics).x)
-        self.drive.low.joint_ref[:] = self.climber.joint_ref
-        scale = min(1.0, speed / out.command.v) if out.command.v > 0 else 1.0
-        return BodyVelocity(*(scale * c for c in out.command))
+    def make_controller(self, name: str) -> Controller:
+        """The motion control; in hybrid mode the legs lift the wheels over the steps."""
+        return ClimbControl(self.obstacles if self.params.mode == "hybrid" else None)
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
                    command: Command) -> LogRow:
-        """The wheeled log plus roll and pitch [rad], joint references, ``qpos`` and the
-        hybrid phases of the front and rear pair (:class:`sims.lwr.hybrid.Phase`)."""
+        """The wheeled log plus roll and pitch [rad] and ``qpos``."""
         row = dict(super().after_step(physics, random_state, command))
         R = physics.data.xmat[self.plant.body_id]
         row["roll"] = float(np.arctan2(R[7], R[8]))
         row["pitch"] = float(-np.arcsin(np.clip(R[6], -1.0, 1.0)))
-        row["joint_ref"] = self.drive.low.joint_ref.ravel().copy()
         row["qpos"] = physics.data.qpos.copy()
-        c = self.climber
-        row["phase"] = np.array([0.0, 0.0]) if c is None else np.array(
-            [float(c.phase[True]), float(c.phase[False])])
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:

@@ -387,3 +387,26 @@ class PathTracker:
         if last and self.return_past_end and traj.passed(pose):
             cmd = toward(pose, traj.target, self.profile.v_final, cmd.omega)
         return TrackerOutput(cmd, err, self.segment, False)
+
+
+@dataclass(frozen=True)
+class PathReference:
+    """A wheeled run's reference: the path and how Fig. 4.14's state machine follows it.
+
+    Attributes:
+        path: the trajectories, in order.
+        profile: the speed profile (4.13).
+        tol: stop tolerance at the final target [m].
+        handover_on_pass: hand over also once beyond an intermediate target
+            (:class:`PathTracker`).
+    """
+
+    path: tuple[Trajectory, ...]
+    profile: SpeedProfile = SpeedProfile()
+    tol: float = TOL_DIST
+    handover_on_pass: bool = False
+
+    def tracker(self, period: float) -> PathTracker:
+        """A new :class:`PathTracker` over the path, run every ``period`` [s]."""
+        return PathTracker(self.path, period, self.profile, tol=self.tol,
+                           handover_on_pass=self.handover_on_pass)

@@ -9,7 +9,13 @@
   filter of ``formulations.CbfSafetyFilter`` (one QP per 40 ms motion period on the chosen
   backend), which keeps the robot's covering disc ``clearance`` away from every wall,
   piece of furniture, obstacle and person. Controller ``cbf`` filters; ``none`` runs the
-  same world unfiltered, to show what the filter prevents.
+  same world unfiltered, to show what the filter prevents (both
+  :class:`sims.lwr.ward_control.WardControl`).
+
+Sensors (:mod:`sims.lwr.setup`): ``pose``, ``segments`` and ``segment_offsets`` (walls,
+furniture, the bed and the trolley) and, in ``lwr-ward-avoid``, ``people`` and
+``people_velocity``. The people walk on at the first observation of every motion period
+(before the controller sees them), as they did when the scenario computed the command.
 
 Moving people enter the barrier condition with their velocity ``w``:
 ``dh/dt = grad h' (R u - w) >= -alpha h`` (the filter's static condition plus
@@ -45,6 +51,7 @@ goal with the margin kept, each measured on seeds 0-5:
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,19 +60,12 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
-import solvers
-from formulations.cbf_safety_filter import CbfSafetyFilter
-from sims.lwr.drive import WheeledDrive
-from sims.lwr.plant import MOTION_PERIOD, PlanarPose, world_geom
+from formulations.cbf_safety_filter import closest_on_segments
+from sims.controller import Command, Controller
+from sims.lwr.plant import MOTION_PERIOD, ROBOT_RADIUS, world_geom
 from sims.lwr.scenarios import LwrWheeled, TrackingParams
-from sims.lwr.tracking import (
-    BodyVelocity,
-    Curve,
-    PathTracker,
-    TrackerOutput,
-    Trajectory,
-    toward,
-)
+from sims.lwr.tracking import PathReference, Trajectory
+from sims.lwr.ward_control import WardControl
 from sims.lwr.ward_map import (
     ROOMS,
     START,
@@ -76,11 +76,8 @@ from sims.lwr.ward_map import (
     walls,
     ward_path,
 )
-from sims.scenario import Command, Fallback, LogRow, Physics
+from sims.scenario import Fallback, LogRow, Physics
 
-ROBOT_RADIUS = 0.45
-"""Radius of the disc covering the robot whatever its hip angles [m]: hip at
-|(0.25, 0.15)| = 0.29 m from the centre, plus the 0.11 m omni bar and the 0.05 m wheel."""
 PERSON_RADIUS = 0.25
 """A person as a cylinder [m]."""
 PERSON_STOP = 0.35
@@ -218,10 +215,13 @@ class LwrWard(LwrWheeled):
         self.seg_offset = np.concatenate([np.full(len(walls()), WALL_THICKNESS / 2),
                                           np.zeros(4 * len(boxes))])
 
+    def sensors(self, physics: Physics) -> dict[str, np.ndarray]:
+        """``pose``, the map as ``segments`` and ``segment_offsets``."""
+        return {**super().sensors(physics), "segments": self.segments,
+                "segment_offsets": self.seg_offset}
+
     def clearance(self, x: float, y: float, circles: np.ndarray) -> float:
         """Gap [m] between the robot's covering disc and the nearest wall, box or person."""
-        from formulations.cbf_safety_filter import closest_on_segments
-
         p = np.array([x, y])
         d = np.hypot(*(closest_on_segments(p, self.segments) - p).T) - self.seg_offset
         gap = float(np.min(d))
@@ -252,10 +252,10 @@ class LwrWard(LwrWheeled):
         from sims.lwr.plots import tracking_figures, ward_figure
 
         seg = np.vstack([walls(), *(b.segments() for b in (*furniture(), *self.obstacles))])
-        files = [ward_figure(columns, self.tracker.path, seg, ROOMS,
+        files = [ward_figure(columns, self.reference.path, seg, ROOMS,
                              f"{self.name}: path over the floor plan (Fig. 4.35)", out,
                              self.obstacle_tracks(columns))]
-        return files + tracking_figures(columns, self.tracker.path, self.name, out)
+        return files + tracking_figures(columns, self.reference.path, self.name, out)
 
     def obstacle_tracks(self, columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Moving obstacles' logged tracks (none here)."""
@@ -324,14 +324,6 @@ class WardAvoidParams(WardParams):
     capture: float = 0.5
 
 
-STALL_TIME = 3.0
-"""[s] (see :meth:`LwrWardAvoid._unstick`)."""
-STALL_DISTANCE = 0.1
-"""[m]."""
-PATH_SIDE_MIN = 0.1
-"""An obstacle whose nearest point is this far off the path [m] is passed on the path's side."""
-
-
 class LwrWardAvoid(LwrWard):
     """Beyond the thesis: the ward path with obstacles and people, through a CBF filter."""
 
@@ -349,11 +341,13 @@ class LwrWardAvoid(LwrWard):
         """The bed and the trolley, or none."""
         return OBSTACLES if self.params.static_obstacles else ()
 
-    def make_tracker(self) -> PathTracker:
+    def make_reference(self) -> PathReference:
         """Table 4.15's path, handing over also once past a target (obstacles push aside)."""
-        tracker = super().make_tracker()
-        tracker.handover_on_pass = True
-        return tracker
+        return dataclasses.replace(super().make_reference(), handover_on_pass=True)
+
+    def make_controller(self, name: str) -> Controller:
+        """The path tracker through the CBF filter (``cbf``) or bounded only (``none``)."""
+        return WardControl(self.params, filtered=name == "cbf")
 
     def build_physics(self, random_state: np.random.Generator) -> Physics:
         """The ward with the obstacles and one mocap body per person, lanes drawn from the seed."""
@@ -369,218 +363,40 @@ class LwrWardAvoid(LwrWard):
                        [0.6, 0.2, 0.6, 1.0], mujoco.mjtGeom.mjGEOM_CYLINDER)
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
-        """The ward run plus the filter QP, set up once on the backend."""
+        """The ward run plus the people's mocap bodies."""
         super().initialize_episode(physics, random_state)
-        p = self.params
-        self.drive = WheeledDrive(self.plant, hysteresis=p.hysteresis, accel=p.accel)
         n_p = len(self.people.lanes)
-        self.filter = CbfSafetyFilter(
-            n_circles=n_p, n_segments=len(self.segments), robot_radius=ROBOT_RADIUS,
-            margin=p.clearance + p.lag_margin, alpha=p.alpha, v_max=p.v_max,
-            omega_max=p.omega_max,
-        )
-        self.qp = solvers.get_backend(self.backend, settings=self.settings)
         self._mocap = [int(physics.model.body(f"person{i}").mocapid[0]) for i in range(n_p)]
-        self._qp_set = False
-        self._active = False
-        self._side: dict[int, float] = {}
-        self._scale = 1.0
-        self._trail: list[tuple[float, float]] = []
-        self.stalls = 0
-        self._qp = Command(np.zeros(0))
 
-    def _gaps(self, p: np.ndarray, circles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Gaps to the filter's margin [m] (walls to their faces) and unit gradients."""
-        h, grad = self.filter.barriers(p, circles, self.segments)
-        h[len(circles):] -= self.seg_offset
-        return h, grad
+    def advance(self, physics: Physics, tick: int) -> None:
+        """The progress and, every motion period, the people walk on (they see the robot)."""
+        super().advance(physics, tick)
+        if tick % self.every == 0:
+            pose = self.plant.pose(physics)
+            self.people.step(MOTION_PERIOD, np.array([pose.x, pose.y]))
+            for i, mid in enumerate(self._mocap):
+                physics.data.mocap_pos[mid, :2] = self.people.pos[i]
 
-    def _capture(self, pose: PlanarPose, cmd: BodyVelocity) -> BodyVelocity | None:
-        """Straight at the final target once within ``capture`` of it or past it."""
-        tr = self.tracker
-        if tr.done or tr.segment != len(tr.path) - 1:
-            return None
-        final = tr.path[-1]
-        err = final.errors(pose)
-        if err.e_dist > self.params.capture and not final.passed(pose):
-            return None
-        return toward(pose, final.target, self.params.v_final, cmd.omega)
-
-    def _go_round(self, pose: PlanarPose, cmd: BodyVelocity, circles: np.ndarray,
-                  h: np.ndarray, grad: np.ndarray) -> BodyVelocity:
-        """Turn the part of ``cmd`` that pushes into the nearest blocking obstacle along it.
-
-        Within ``tangential_range`` of an obstacle's margin, the share ``tangential *
-        (1 - gap / range)`` of the velocity component into it is added along its boundary.
-        The side: the one the planned path passes the obstacle on (the path of Table 4.15
-        runs beside the bed and the trolley); for an obstacle on the path (a person), the
-        side the command already leans to or, head-on, the side with more room. The side
-        is kept while the obstacle stays in range.
-        """
-        p = np.array([pose.x, pose.y])
-        rng, k = self.params.tangential_range, self.params.tangential
-        for i in [i for i in self._side if h[i] > rng]:
-            del self._side[i]
-        c, s = np.cos(pose.theta), np.sin(pose.theta)
-        vw = np.array([c * cmd.v - s * cmd.v_n, s * cmd.v + c * cmd.v_n])
-        into = -(grad @ vw)
-        weight = np.clip(1.0 - h / rng, 0.0, 1.0) * np.maximum(into, 0.0)
-        i = int(np.argmax(weight))
-        if k <= 0 or weight[i] <= 0:
-            return cmd
-        t = np.array([-grad[i, 1], grad[i, 0]])
-        if i not in self._side:
-            self._side[i] = self._pick_side(p, i, t, vw, circles)
-        vw = vw + k * weight[i] * self._side[i] * t
-        return BodyVelocity(c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], cmd.omega)
-
-    def _unstick(self, pose: PlanarPose) -> None:
-        """Go round the other way after ``STALL_TIME`` with less than ``STALL_DISTANCE`` made.
-
-        The side picked for an obstacle can lead into a corner (another obstacle, a wall,
-        a person standing aside there); the filter then holds the robot still.
-        """
-        self._trail.append((pose.x, pose.y))
-        n = round(STALL_TIME / MOTION_PERIOD)
-        if len(self._trail) <= n:
-            return
-        self._trail = self._trail[-n - 1 :]
-        moved = float(np.hypot(self._trail[-1][0] - self._trail[0][0],
-                               self._trail[-1][1] - self._trail[0][1]))
-        if moved < STALL_DISTANCE and self._side:
-            self._side = {i: -sd for i, sd in self._side.items()}
-            self._trail = self._trail[-1:]
-            self.stalls += 1
-
-    def _pick_side(self, p: np.ndarray, i: int, t: np.ndarray, vw: np.ndarray,
-                   circles: np.ndarray) -> float:
-        """+1 to go round obstacle ``i`` along ``t``, -1 along ``-t``."""
-        n_c = len(circles)
-        if i < n_c:
-            near = circles[i, :2]
-        else:
-            from formulations.cbf_safety_filter import closest_on_segments
-
-            near = closest_on_segments(p, self.segments[i - n_c : i - n_c + 1])[0]
-        traj = self.tracker.path[self.tracker.segment]
-        err = traj.errors(PlanarPose(float(near[0]), float(near[1]), 0.0))
-        # the path's normal at the obstacle, pointing from it to the path
-        a = err.alpha
-        normal = np.array([-np.sin(a), np.cos(a)]) * np.sign(err.dist)  # dist < 0: left
-        if isinstance(traj, Curve):
-            normal = np.sign(err.dist) * (near - np.array(traj.circle[:2])) / max(
-                float(np.hypot(*(near - np.array(traj.circle[:2])))), 1e-9)
-        if abs(err.dist) > PATH_SIDE_MIN and abs(float(t @ normal)) > 0.1:
-            return float(np.sign(t @ normal))
-        lean = float(t @ vw)
-        if abs(lean) > 0.3 * float(np.hypot(*vw)):
-            return float(np.sign(lean))
-        room = [float(np.min(self._gaps(p + 0.5 * sd * t, circles)[0])) for sd in (1, -1)]
-        return 1.0 if room[0] >= room[1] else -1.0
-
-    def motion(self, physics: Physics, random_state: np.random.Generator,
-               out: TrackerOutput) -> BodyVelocity:
-        """Move the people, then filter the tracker's velocity (controller ``cbf``)."""
-        pose = self.plant.pose(physics)
-        self.people.step(MOTION_PERIOD, np.array([pose.x, pose.y]))
-        for i, mid in enumerate(self._mocap):
-            physics.data.mocap_pos[mid, :2] = self.people.pos[i]
-        cmd = out.command
-        cmd = cmd._replace(v_n=float(np.clip(cmd.v_n, -self.params.vn_max, self.params.vn_max)))
-        self._active = False
-        if self.controller == "none":
-            self._qp = Command(np.zeros(0))
-            return cmd
-        circles = self.people.circles()
-        speed = float(np.hypot(cmd.v, cmd.v_n))
-        w_prev = float(self._cmd.omega) if self._tick > 1 else 0.0
-        dw = self.params.yaw_accel * MOTION_PERIOD
-        cmd = cmd._replace(omega=float(np.clip(cmd.omega, w_prev - dw, w_prev + dw)))
-        v_top = self.params.v_max
-        if speed > v_top:  # the P law's lateral pull can ask for metres a second
-            cmd = cmd._replace(v=cmd.v * v_top / speed, v_n=cmd.v_n * v_top / speed)
-        captured = self._capture(pose, cmd)
-        if captured is not None:
-            cmd = captured
-        elif not out.done:
-            self._unstick(pose)
-            cmd = self._go_round(pose, cmd, circles, *self._gaps(np.array([pose.x, pose.y]),
-                                                                 circles))
-        fields = self.filter.update(np.array(pose), np.array(cmd), circles, self.segments)
-        # the filter measures to a wall's centre line: take off the half thickness
-        n_c = len(circles)
-        fields["h"][n_c:] -= self.filter.alpha * self.seg_offset
-        c, s = np.cos(pose.theta), np.sin(pose.theta)  # grad from G = -grad' R
-        grad = -(fields["G"][:, :2] @ np.array([[c, s], [-s, c]]))
-        # moving people: + grad h' w, counted only when they come closer (a person walking
-        # away may stop at once, and the robot cannot)
-        toward = np.zeros(len(grad))
-        if n_c:
-            toward[:n_c] = np.maximum(np.einsum("ij,ij->i", grad[:n_c], self.people.vel), 0.0)
-            fields["h"][:n_c] -= toward[:n_c]
-        if self.params.lag > 0:  # the approach the lag carries on: off the gap
-            approach = np.maximum(toward - grad @ physics.data.qvel[0:2], 0.0)
-            fields["h"] -= self.filter.alpha * self.params.lag * approach
-        if not self._qp_set:
-            self.qp.setup(self.filter.problem)
-            self._qp_set = True
-        else:
-            self.qp.update(**fields)
-        sol = self.qp.solve()
-        if not sol.found and np.any(fields["h"] < 0):
-            # inside a margin and unable to leave it this period (the wheels point
-            # elsewhere): ask only not to go deeper
-            np.maximum(fields["h"], 0.0, out=fields["h"])
-            self.qp.update(h=fields["h"])
-            sol = self.qp.solve()
-        self._qp = Command.from_solution(np.zeros(0), sol)
-        if not sol.found:
-            return BodyVelocity(0.0, 0.0, 0.0)
-        safe = self.filter.command(sol.x)
-        slack = fields["h"] - fields["G"] @ sol.x  # a barrier row holds with equality
-        self._active = bool(np.min(slack) < 1e-6)
-        out_cmd = BodyVelocity(safe.v, safe.v_n, safe.omega)
-        self._scale = 1.0
-        if self.params.steer_check:
-            # the wheels turn slowly: the velocity they give at once must meet the barrier
-            # rows too, or the speed (quick to change) waits for the direction
-            real = self.drive.realized(out_cmd, self.plant.hip_angles(physics))
-            lhs = fields["G"] @ real
-            over = lhs > np.maximum(fields["h"], 0.0) + 1e-9
-            if over.any():
-                ratio = np.maximum(fields["h"][over], 0.0) / lhs[over]
-                self._scale = float(np.clip(np.min(ratio), 0.0, 1.0))
-        return out_cmd
-
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """The wheeled tick, carrying the filter QP's outcome on motion ticks."""
-        motion_tick = self._tick % self._every == 0
-        if motion_tick:
-            self._out = self.tracker(self.plant.pose(physics))
-            self._cmd = self.motion(physics, random_state, self._out)
-            self.drive.set_velocity(self._cmd, self._scale)
-        self._tick += 1
-        cmd = Command(self.drive(physics))
-        if motion_tick and self._qp.qp_status:
-            return self._qp._replace(ctrl=cmd.ctrl)
-        return cmd
+    def sensors(self, physics: Physics) -> dict[str, np.ndarray]:
+        """The ward's sensors plus ``people`` (x, y, radius) and ``people_velocity``."""
+        return {**super().sensors(physics), "people": self.people.circles(),
+                "people_velocity": self.people.vel.copy()}
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
                    command: Command) -> LogRow:
-        """The ward row with people, the clearance to them and the filter's activity."""
+        """The ward row with the people."""
         row = dict(super().after_step(physics, random_state, command))
-        circles = self.people.circles()
-        row["filter_active"] = float(self._active)
-        row["speed_scale"] = self._scale
-        row["people"] = circles.ravel().copy()
+        row["people"] = self.people.circles().ravel().copy()
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
         """The ward metrics plus ``filter_active_fraction`` (share of ticks filtered) and
         ``side_flips`` (times a stalled robot turned to go round the other way)."""
         out = super().metrics(columns)
-        out["filter_active_fraction"] = float(np.mean(columns["filter_active"]))
-        out["side_flips"] = float(self.stalls)
+        active, flips = columns.get("filter_active"), columns.get("side_flips")
+        out["filter_active_fraction"] = (float(np.mean(active)) if active is not None
+                                         else float("nan"))
+        out["side_flips"] = float(flips[-1]) if flips is not None else float("nan")
         return out
 
     def moving_obstacles(self) -> np.ndarray:
