@@ -2,15 +2,27 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+import robots
 import sims
+import solvers
 from sims.api import scenario_class
+from sims.controller import Command, Controller, Observation
+from sims.lwr.controllers import JointStepControl, MotionControl
 from sims.lwr.lowlevel import K_TUNED, NonRigidJointController, WheelPI
-from sims.lwr.tracking import Curve, Line, SpeedProfile, circle_through
+from sims.lwr.plant import LwrPlant, build
+from sims.lwr.setup import LwrJoints, LwrSetup
+from sims.lwr.tracking import Curve, Line, PathReference, SpeedProfile, circle_through
+from sims.lwr.ward import LwrWardAvoid
+from sims.lwr.ward_control import WardControl
 from sims.lwr.ward_map import ward_path
 from workbench.errors import ScenarioError
+
+JOINTS = LwrJoints.from_model(robots.load("lwr").model)
 
 PERTURBED = [(1e-3, 0.0, 0.0), (-1e-3, 0.0, 0.0), (0.0, 1e-3, 0.0), (0.0, 0.0, -1e-3)]
 """Start-pose perturbations (x [m], y [m], heading [rad]) far above floating-point noise:
@@ -155,16 +167,15 @@ def test_cbf_ward_run_reaches_the_goal_past_bed_trolley_and_people(
 
 def test_hysteresis_keeps_a_lateral_wheel_from_swinging_round() -> None:
     from sims.lwr.drive import WheeledDrive
-    from sims.lwr.plant import LwrPlant, build
     from sims.lwr.tracking import BodyVelocity
 
-    drive = WheeledDrive(LwrPlant(build()), hysteresis=True)
+    drive = WheeledDrive(JOINTS, hysteresis=True)
     drive.set_velocity(BodyVelocity(0.01, 0.3, 0.0))  # left, a little forward
     first = drive.low.hip_ref.copy()
     drive.set_velocity(BodyVelocity(-0.01, 0.3, 0.0))  # left, a little back
     assert np.allclose(drive.low.hip_ref, np.clip(first, -np.pi / 2, np.pi / 2), atol=0.1)
     assert np.all(np.abs(drive.low.hip_ref - first) < 0.1)  # not swung by pi
-    thesis = WheeledDrive(LwrPlant(build()))
+    thesis = WheeledDrive(JOINTS)
     thesis.set_velocity(BodyVelocity(0.01, 0.3, 0.0))
     thesis.set_velocity(BodyVelocity(-0.01, 0.3, 0.0))
     assert np.all(np.abs(thesis.low.hip_ref - first) > 3.0)  # the thesis's flip
@@ -176,9 +187,9 @@ def test_drive_bounds_the_wheel_reference_change() -> None:
     from sims.lwr.tracking import BodyVelocity
 
     physics = build()
-    drive = WheeledDrive(LwrPlant(physics), accel=1.5)
+    drive = WheeledDrive(JOINTS, accel=1.5)
     drive.set_velocity(BodyVelocity(0.5, 0.0, 0.0))
-    drive(physics)
+    drive(*LwrPlant(physics).state(physics))
     assert np.allclose(drive.low.wheel_ref, 1.5 * 0.01 / 0.05)  # one 10 ms step
 
 
@@ -257,3 +268,111 @@ def test_hybrid_climb_defaults_to_a_duration_that_covers_both_steps() -> None:
     climb = scenario_class("lwr-climb")
     assert climb(mode="hybrid").duration == 18.0 > 16.0  # the second step at 15.9-16.0 s
     assert climb().duration == 14.0 and climb(mode="hybrid", duration=5.0).duration == 5.0
+
+
+def _observation(sensors: dict[str, np.ndarray], reference: object) -> Observation:
+    """The lwr at rest at its home pose (Pinocchio's q0), hand-made: no physics."""
+    robot = robots.load("lwr")
+    return Observation(0.0, robot.q0.copy(), np.zeros(robot.model.nv), sensors, reference)
+
+
+def _setup(obs: Observation) -> LwrSetup:
+    return LwrSetup("hand-made", 0.01, solvers.Backends("daqp"), (), obs, robots.load("lwr"))
+
+
+def test_plant_state_is_pinocchio_q_v_with_the_joints_where_the_map_says() -> None:
+    physics = build()
+    physics.data.qpos[7:] = np.arange(32) * 0.01  # the fl_hip is MuJoCo's qpos[7]
+    physics.data.qvel[6:] = np.arange(32) * 0.1
+    q, v = LwrPlant(physics).state(physics)
+    assert q.shape == (39,) and v.shape == (38,)
+    np.testing.assert_allclose(q[3:7], [0.0, 0.0, 0.0, 1.0])  # x y z w
+    np.testing.assert_allclose(JOINTS.hip_angles(q), [0.0, 0.08, 0.16, 0.24])
+    np.testing.assert_allclose(JOINTS.wheel_rates(v), [0.5, 1.3, 2.1, 2.9])
+    th_rel, _, th_abs, _ = JOINTS.nonrigid_state(q, v)
+    np.testing.assert_allclose(th_abs[0], [0.01 + 0.02, 0.03 + 0.04])  # motor plus spring
+    np.testing.assert_allclose(th_rel[0], [0.01, 0.03])
+    fixed = build(fixed_base=True)
+    q, v = LwrPlant(fixed).state(fixed)
+    np.testing.assert_allclose(q[:7], [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])  # welded at 1 m
+    assert np.all(v[:6] == 0.0)
+
+
+def test_motion_control_steps_with_a_hand_made_observation() -> None:
+    """3 m from the target the tracker asks v_nom = 0.7 m/s straight on: 14 rad/s at every
+    wheel, whose first PI output is (Kf + Kp + Ki) 14 = 11.06 V (Table 4.6)."""
+    obs = _observation({"pose": np.zeros(3)}, PathReference((Line((0.0, 0.0), (3.0, 0.0)),)))
+    ctrl = MotionControl()
+    ctrl.reset(_setup(obs))
+    cmd = ctrl.step(obs)
+    np.testing.assert_allclose(cmd.info["command"], [0.7, 0.0, 0.0])
+    np.testing.assert_allclose(cmd.info["wheel_ref"], 14.0)
+    np.testing.assert_allclose(cmd.ctrl[3::4], 0.79 * 14.0)
+    np.testing.assert_allclose(cmd.ctrl[0::4], 0.0, atol=1e-12)  # hips straight already
+    ctrl.reset(_setup(obs))
+    with pytest.raises(ScenarioError, match="needs the 'pose' sensor"):
+        ctrl.step(_observation({}, obs.reference))
+
+
+def test_joint_step_control_follows_the_reference_it_is_given() -> None:
+    ref = np.zeros((4, 2))
+    ref[1, 0] = 1.0  # joint 1 of fr
+    obs = _observation({}, ref)
+    ctrl = JointStepControl("4.45", leg=1)
+    ctrl.reset(_setup(obs))
+    cmd = ctrl.step(obs)
+    # at rest at 0: u = K[4] x_a with x_a = 1 after one period (Listing 4.5)
+    assert cmd.ctrl[4 * 1 + 1] == pytest.approx(K_TUNED[4])
+    assert cmd.info["x_a"] == 1.0
+    assert np.count_nonzero(cmd.ctrl) == 1
+
+
+def test_cbf_control_slows_for_a_person_ahead_from_sensors_alone() -> None:
+    """A person 1 m ahead: h = 1 - 0.25 - 0.45 - (0.10 + 0.05) = 0.15 m, so the filter caps
+    the speed towards them at alpha h = 0.15 m/s; ``none`` drives on at 0.7 m/s."""
+    sensors = {"pose": np.zeros(3), "people": np.array([[1.0, 0.0, 0.25]]),
+               "people_velocity": np.zeros((1, 2)), "segments": np.zeros((0, 4)),
+               "segment_offsets": np.zeros(0)}
+    obs = _observation(sensors, PathReference((Line((0.0, 0.0), (5.0, 0.0)),)))
+    params = LwrWardAvoid.Params()
+    cbf = WardControl(params, filtered=True)
+    cbf.reset(_setup(obs))
+    cmd = cbf.step(obs)
+    assert cmd.qp_found and cmd.qp_status
+    assert cmd.info["filter_active"] == 1.0
+    assert 0.0 < cmd.info["command"][0] <= 0.15 + 1e-6
+    assert abs(cmd.info["command"][1]) > 0.05  # turned along the person (_go_round)
+    plain = WardControl(params, filtered=False)
+    plain.reset(_setup(obs))
+    out = plain.step(obs)
+    assert out.qp_status == "" and out.info["command"][0] == pytest.approx(0.7)
+
+
+class _Still(Controller):
+    """A user's controller without internals: zero volts."""
+
+    def step(self, obs: Observation) -> Command:
+        return Command(np.zeros(16))
+
+
+def test_ward_metrics_hold_for_a_controller_that_logs_nothing() -> None:
+    r = sims.run("lwr-ward-avoid", controller=_Still(), duration=0.2)
+    m = r.metrics
+    assert r.status == "ok" and r.controller == "_Still"
+    assert np.isnan(m["filter_active_fraction"]) and np.isnan(m["side_flips"])
+    assert m["reached"] == 0.0 and m["final_e_dist"] > 4.0
+    assert r.columns["people"].shape == (20, 9)
+    walked = np.ptp(r.columns["people"], axis=0).reshape(3, 3)[:, :2]
+    assert np.all(np.hypot(*walked.T) > 0.02)  # 0.3-0.6 m/s: the people walk on
+
+
+def test_ward_avoid_filter_backend_comes_from_the_factory(tmp_path: Path) -> None:
+    """Recording wraps the run's factory: the filter QP of every 40 ms period is recorded."""
+    from workbench import api
+    from workbench.recorded import sequences
+
+    files = api.record("lwr-ward-avoid", tmp_path, duration=1.0)
+    (seq,) = list(sequences(tmp_path))
+    assert len(files) == 1 and seq.backend == "daqp"
+    assert len(seq.problems) == 25  # 1 s of 40 ms motion periods
+    assert seq.problems[0].P.shape == (3, 3)  # (v, v_n, omega)

@@ -40,10 +40,11 @@ def test_keys_step_the_body_velocity_within_its_limits() -> None:
 
 
 def test_keyboard_drives_the_lwr_robot_in_closed_loop() -> None:
-    """The arrow keys replace the tracker: forward for 2 s drives straight ahead (+x here)."""
-    scenario = sims.scenario_class("lwr-line")(duration=3.0)
+    """The arrow keys replace the tracker: forward for 2 s drives straight ahead (+x here).
+
+    The keyboard is the run's controller, as :func:`workbench.viewer.view` passes it."""
     keys = KeyboardDrive()
-    scenario.motion = keys.motion  # what workbench.viewer.view installs
+    scenario = sims.scenario_class("lwr-line")(controller=keys, duration=3.0)
     pressed = []
 
     def on_tick(physics: Physics) -> bool:  # the viewer's key presses, scripted

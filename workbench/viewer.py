@@ -3,9 +3,10 @@
 The run is the runner's own loop (:func:`sims.run_scenario`); after each tick the
 viewer is synchronised and the loop waits for the wall clock, so the robot moves in
 real time. Closing the window ends the run. For the legged-wheeled robot (``lwr-*``
-wheeled scenarios) the keyboard replaces the motion control, the manual mode of
-section 4.4.2.3 of 002_af88d1007f7aae78.txt: the up and down arrows set ``v``, the
-left and right arrows ``v_n``; ``omega`` is on Page Up / Page Down, because the
+wheeled scenarios) the run's controller is :class:`KeyboardDrive`, the manual mode of
+section 4.4.2.3 of 002_af88d1007f7aae78.txt: the thesis's drive and low level with the
+body velocity from the keys instead of the path tracker: the up and down arrows set
+``v``, the left and right arrows ``v_n``; ``omega`` is on Page Up / Page Down, because the
 thesis's Tab and Backspace hide the viewer's panel and reset its simulation. End stops.
 """
 
@@ -20,6 +21,9 @@ from typing import Any
 import numpy as np
 
 from sims.api import scenario_class
+from sims.controller import Controller, Observation
+from sims.lwr.controllers import MotionControl
+from sims.lwr.plant import PlanarPose
 from sims.lwr.scenarios import LwrWheeled
 from sims.lwr.tracking import BodyVelocity, TrackerOutput
 from sims.runner import RunResult, run_scenario
@@ -47,10 +51,17 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-class KeyboardDrive:
-    """The manual mode: arrow and page keys step the body velocity, End stops."""
+class KeyboardDrive(MotionControl):
+    """The manual mode: arrow and page keys step the body velocity, End stops.
+
+    A :class:`~sims.lwr.controllers.MotionControl` (the wheeled drive and the low level,
+    every 40 ms and 10 ms) whose body velocity is the keys', not the path tracker's.
+    """
+
+    name = "keyboard"
 
     def __init__(self) -> None:
+        super().__init__()
         self.velocity = np.zeros(3)
 
     def key(self, keycode: int) -> None:
@@ -60,9 +71,8 @@ class KeyboardDrive:
         elif keycode in STEPS:
             self.velocity = np.clip(self.velocity + STEPS[keycode], -LIMITS, LIMITS)
 
-    def motion(self, physics: Physics, random_state: np.random.Generator,
-               out: TrackerOutput) -> BodyVelocity:
-        """Replaces :meth:`LwrWheeled.motion`: the keyboard's velocity, not the tracker's."""
+    def motion(self, obs: Observation, pose: PlanarPose, out: TrackerOutput) -> BodyVelocity:
+        """The keyboard's velocity, not the tracker's."""
         v, v_n, omega = self.velocity
         return BodyVelocity(float(v), float(v_n), float(omega))
 
@@ -113,7 +123,7 @@ class ViewerSession:
 
 def view(
     scenario: str,
-    controller: str | None = None,
+    controller: str | Controller | None = None,
     backend: str = "daqp",
     settings: Any = "mid",
     duration: float | None = None,
@@ -128,6 +138,9 @@ def view(
 ) -> RunResult:
     """Run a scenario in closed loop in MuJoCo's viewer (arguments as :func:`sims.run`).
 
+    A wheeled lwr scenario runs :class:`KeyboardDrive` unless ``controller`` is the user's
+    own (a :class:`~sims.controller.Controller` or ``path/to/file.py:ClassName``).
+
     Raises:
         WorkbenchError: no display (neither ``DISPLAY`` nor ``WAYLAND_DISPLAY`` is set).
         ScenarioError, SolverNotFound: as :func:`sims.run`.
@@ -137,12 +150,13 @@ def view(
             "--viewer needs a display, but neither DISPLAY nor WAYLAND_DISPLAY is set; "
             "run without --viewer (add --video for a GIF)"
         )
-    sc = scenario_class(scenario)(controller=controller, backend=backend, settings=settings,
-                                  duration=duration, **options)
-    keyboard = None
-    if isinstance(sc, LwrWheeled):
-        keyboard = KeyboardDrive()
-        sc.motion = keyboard.motion  # type: ignore[method-assign]
+    cls = scenario_class(scenario)
+    users = isinstance(controller, Controller) or (isinstance(controller, str)
+                                                   and ":" in controller)
+    keyboard = KeyboardDrive() if issubclass(cls, LwrWheeled) and not users else None
+    chosen: str | Controller | None = controller if keyboard is None else keyboard
+    sc = cls(controller=chosen, backend=backend, settings=settings, duration=duration,
+             **options)
     session = ViewerSession(keyboard)
     try:
         return run_scenario(sc, seed=seed, out=out, plot=plot, video=video, progress=progress,
