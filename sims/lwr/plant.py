@@ -203,9 +203,9 @@ class LwrPlant:
         self.floating = model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
         self.state_map = robot.state_map
         names = [robot.model.names[j] for j in range(2, robot.model.njoints)]
-        # a welded body: the joints' own addresses (the Pinocchio model keeps its free flyer)
-        self._q_fixed = np.array([int(model.joint(n).qposadr[0]) for n in names])
-        self._v_fixed = np.array([int(model.joint(n).dofadr[0]) for n in names])
+        # by name: a welded body has no free joint, the Pinocchio model keeps its free flyer
+        self._q_joints = np.array([int(model.joint(n).qposadr[0]) for n in names])
+        self._v_joints = np.array([int(model.joint(n).dofadr[0]) for n in names])
         self.body_id = int(model.body("body").id)
         robot_bodies = {int(model.body(name).id) for name in _robot_body_names(model)}
         self.robot_geoms = np.array(
@@ -219,20 +219,23 @@ class LwrPlant:
             True
         )
 
-    def state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
+    def state(self, physics: Physics, base: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """``(q, v)`` in Pinocchio's conventions of ``robots.load("lwr")``.
 
         A welded body (:func:`build` with ``fixed_base``) is at its fixed pose, at rest.
+        ``base=False`` reads the joints only (the floating base left at the origin, at
+        rest), for the log's joint read-outs.
         """
         data = physics.data
-        if self.floating:
+        if self.floating and base:
             return self.state_map.mj_to_pin(data.qpos, data.qvel)
-        q = np.empty(self.state_map.nq)
+        q = np.zeros(self.state_map.nq)
         v = np.zeros(self.state_map.nv)
-        q[0:3] = physics.model.body_pos[self.body_id]
-        q[3:7] = (0.0, 0.0, 0.0, 1.0)
-        q[7:] = data.qpos[self._q_fixed]
-        v[6:] = data.qvel[self._v_fixed]
+        if not self.floating:
+            q[0:3] = physics.model.body_pos[self.body_id]
+        q[6] = 1.0  # the quaternion (x, y, z, w) of no rotation
+        q[7:] = data.qpos[self._q_joints]
+        v[6:] = data.qvel[self._v_joints]
         return q, v
 
     def pose(self, physics: Physics) -> PlanarPose:

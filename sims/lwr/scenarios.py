@@ -318,7 +318,7 @@ class LwrWheeled(LwrScenario):
         """Pose, tracking errors and progress, measured joint values, height, contacts."""
         pose = self.plant.pose(physics)
         err = self.reference.path[self.progress.segment].errors(pose)
-        q, v = self.plant.state(physics)
+        q, v = self.plant.state(physics, base=False)
         return {
             "pose": np.array(pose),
             "e_dist": err.e_dist,

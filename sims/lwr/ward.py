@@ -214,6 +214,8 @@ class LwrWard(LwrWheeled):
         # wall centre lines are half a thickness from the wall face; boxes are faces
         self.seg_offset = np.concatenate([np.full(len(walls()), WALL_THICKNESS / 2),
                                           np.zeros(4 * len(boxes))])
+        self.segments.setflags(write=False)  # handed to the controller as sensors
+        self.seg_offset.setflags(write=False)
 
     def sensors(self, physics: Physics) -> dict[str, np.ndarray]:
         """``pose``, the map as ``segments`` and ``segment_offsets``."""
