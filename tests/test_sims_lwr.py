@@ -376,3 +376,12 @@ def test_ward_avoid_filter_backend_comes_from_the_factory(tmp_path: Path) -> Non
     assert len(files) == 1 and seq.backend == "daqp"
     assert len(seq.problems) == 25  # 1 s of 40 ms motion periods
     assert seq.problems[0].P.shape == (3, 3)  # (v, v_n, omega)
+
+
+def test_ward_avoid_none_bounds_the_lateral_pull_and_solves_no_qp() -> None:
+    """Controller ``none``: the tracker's command with ``v_n`` clipped to ``vn_max``
+    (0.25 m/s, reached as the P law (4.17) asks for more), no filter QP, no speed scaling."""
+    c = sims.run("lwr-ward-avoid", controller="none", duration=2.0, seed=1).columns
+    assert set(c["qp_status"]) == {""}
+    assert np.all(c["filter_active"] == 0.0) and np.all(c["speed_scale"] == 1.0)
+    assert np.max(np.abs(c["command"][:, 1])) == pytest.approx(0.25)
