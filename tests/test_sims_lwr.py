@@ -340,12 +340,13 @@ def test_cbf_control_slows_for_a_person_ahead_from_sensors_alone() -> None:
     cmd = cbf.step(obs)
     assert cmd.qp_found and cmd.qp_status
     assert cmd.info["filter_active"] == 1.0
-    assert 0.0 < cmd.info["command"][0] <= 0.15 + 1e-6
-    assert abs(cmd.info["command"][1]) > 0.05  # turned along the person (_go_round)
+    v, v_n, _ = np.asarray(cmd.info["command"])
+    assert 0.0 < v <= 0.15 + 1e-6
+    assert abs(v_n) > 0.05  # turned along the person (_go_round)
     plain = WardControl(params, filtered=False)
     plain.reset(_setup(obs))
     out = plain.step(obs)
-    assert out.qp_status == "" and out.info["command"][0] == pytest.approx(0.7)
+    assert out.qp_status == "" and np.asarray(out.info["command"])[0] == pytest.approx(0.7)
 
 
 class _Still(Controller):

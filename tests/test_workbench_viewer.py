@@ -45,7 +45,7 @@ def test_keyboard_drives_the_lwr_robot_in_closed_loop() -> None:
     The keyboard is the run's controller, as :func:`workbench.viewer.view` passes it."""
     keys = KeyboardDrive()
     scenario = sims.scenario_class("lwr-line")(controller=keys, duration=3.0)
-    pressed = []
+    pressed: list[bool] = []
 
     def on_tick(physics: Physics) -> bool:  # the viewer's key presses, scripted
         if not pressed:
