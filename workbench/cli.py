@@ -14,6 +14,10 @@ from typing import Any
 
 from workbench.errors import WorkbenchError
 
+CONTROLLER_HELP = (
+    "one of the scenario's controllers (workbench list scenarios), or a sims.Controller of "
+    "your own as FILE.py:CLASS or module:CLASS (instantiated without arguments)"
+)
 
 def _list(args: argparse.Namespace) -> int:
     from rich.console import Console
@@ -93,11 +97,27 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
 
     cls = sims.scenario_class(args.scenario)
     try:
-        return parse_assignments(cls.Params, args.set)
+        options = parse_assignments(cls.Params, args.set)
     except WorkbenchError as e:
         raise WorkbenchError(
             f"{e} (scenario {args.scenario}; see workbench list options {args.scenario})"
         ) from None
+    if args.perturb_pose is not None:
+        options["perturb_pose"] = args.perturb_pose
+    if args.timestep_scale is not None:
+        options["timestep_scale"] = args.timestep_scale
+    return options
+
+
+def _pose(text: str) -> tuple[float, float]:
+    """``DX,DYAW`` of ``--perturb-pose``."""
+    try:
+        dx, dyaw = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected DX,DYAW (metres, radians), e.g. 0.001,-0.001; got {text!r}"
+        ) from None
+    return dx, dyaw
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -165,7 +185,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _scenario_arguments(p: argparse.ArgumentParser) -> None:
-    """``--set``, ``--video`` and ``--log-format`` of ``run`` and ``compare``."""
+    """``--set``, ``--video``, ``--log-format`` and the perturbations of ``run`` and ``compare``."""
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="a scenario option, typed and checked (workbench list options SCENARIO); repeatable",
@@ -175,6 +195,14 @@ def _scenario_arguments(p: argparse.ArgumentParser) -> None:
         help="write a video of the run (default mp4: H.264 720p 30 fps; gif)",
     )
     p.add_argument("--log-format", default="parquet", choices=["parquet", "csv"])
+    p.add_argument(
+        "--perturb-pose", type=_pose, default=None, metavar="DX,DYAW",
+        help="move the start along world x [m] and turn it about z [rad] (sims.Perturbation)",
+    )
+    p.add_argument(
+        "--timestep-scale", type=float, default=None, metavar="S",
+        help="the physics timestep times S, the controller's period kept (in [0.5, 2])",
+    )
 
 
 def parser() -> argparse.ArgumentParser:
@@ -207,7 +235,10 @@ def parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a scenario in closed loop")
     r.add_argument("scenario")
-    r.add_argument("--controller", default=None)
+    r.add_argument(
+        "--controller", default=None, metavar="NAME|FILE.py:CLASS",
+        help=CONTROLLER_HELP,
+    )
     r.add_argument("--backend", default="daqp")
     r.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
     r.add_argument("--duration", type=float, default=None, help="simulated time [s]")
@@ -227,7 +258,10 @@ def parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="one seeded scenario on several backends, side by side")
     c.add_argument("scenario")
     c.add_argument("--backends", required=True, help="comma-separated backend names")
-    c.add_argument("--controller", default=None)
+    c.add_argument(
+        "--controller", default=None, metavar="NAME|FILE.py:CLASS",
+        help=CONTROLLER_HELP,
+    )
     c.add_argument("--settings", default="mid", choices=["low", "default", "mid", "high"])
     c.add_argument("--duration", type=float, default=None)
     c.add_argument("--seed", type=int, default=0)
