@@ -36,7 +36,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-import solvers
 from formulations.laws.footstep_plan import ZmpPlan
 from formulations.laws.preview_control import (
     CartTable,
@@ -45,6 +44,7 @@ from formulations.laws.preview_control import (
     preview_gains,
 )
 from formulations.preview_zmp_qp import PreviewZmpQP
+from solvers.factory import BackendFactory
 from workbench.errors import ScenarioError
 
 PLANNERS = ("lq", "qp")
@@ -129,9 +129,10 @@ class ComPlanner:
         gravity: (3,) gravity in the ground frame [m/s^2].
         T: planning period [s] (10 ms in 001).
         horizon: preview steps (``NL`` of (16), ``N`` of the QP).
-        backend: QP backend for ``qp``.
-        settings: its accuracy preset.
+        backends: the factory of the QP planner's two backends (one per axis; unused by
+            ``lq``).
         margin: the QP keeps the ZMP this far inside the support interval [m].
+        feedback: re-read the CoM state every tick (False: the plan runs open loop).
 
     Raises:
         ScenarioError: an unknown planner kind or a plan sampled at another period.
@@ -145,8 +146,7 @@ class ComPlanner:
         gravity: np.ndarray,
         T: float,
         horizon: int,
-        backend: str = "daqp",
-        settings: str = "mid",
+        backends: BackendFactory,
         margin: float = 0.0,
         feedback: bool = True,
     ) -> None:
@@ -177,7 +177,7 @@ class ComPlanner:
             self.lq = [PreviewController(self.model, gains) for _ in range(2)]
         else:
             self.qp = [TerminalDcmQP(self.model, horizon, R=self.R) for _ in range(2)]
-            self.backends = [solvers.get_backend(backend, settings=settings) for _ in range(2)]
+            self.backends = [backends() for _ in range(2)]
             self._U = [np.zeros(horizon) for _ in range(2)]
             for qp, b in zip(self.qp, self.backends, strict=True):
                 qp.update(np.zeros(3), 0.0, np.zeros(horizon), -np.ones(horizon), np.ones(horizon))

@@ -27,8 +27,9 @@ follows the swing trajectory. The angular-momentum task ``w_L |Ldot + k_L L|^2``
 ``w_L = w_com / (m zc)^2``: the ZMP is ``p = c - zc/g cdd - (Ldot_y, -Ldot_x)/(m g)``, so
 a ZMP shift costs the same whether it comes from the CoM or from the momentum (on a
 90 kg robot the swing leg's momentum moved the ZMP by several cm). Weights that carry
-units of force are scaled by the robot's weight (see :data:`sims.walking.scenarios.FORCE_WEIGHT`),
-so the same tasks serve the 1.5 kg minihumanoid and the 90 kg talos.
+units of force are scaled by the robot's weight (see :data:`FORCE_WEIGHT`), so the same
+tasks serve the 1.5 kg minihumanoid and the 90 kg talos. On the servo humanoid the torques
+go through the position-to-torque converter (:mod:`sims.walking.servo_converter`).
 
 Everything is expressed in the ground frame (:class:`sims.walking.plant.GroundFrame`):
 on a slope the controller's Pinocchio model gets the tilted gravity.
@@ -56,8 +57,11 @@ from formulations.wbc import (
 )
 from formulations.whole_body_id import TaskWeights
 from robots import Robot
-from sims.walking.com_planner import CartState, ComPlanner
+from sims.controller import Command, Controller, Observation, Setup
+from sims.walking.com_planner import PLANNERS, CartState, ComPlanner
 from sims.walking.plant import WalkerSpec
+from sims.walking.servo_converter import AdaptiveTorqueConverter
+from solvers.factory import BackendFactory
 from workbench.errors import ScenarioError
 
 
@@ -217,98 +221,130 @@ def standing_pose(
     return q
 
 
-class WalkingController:
-    """The walking controller (see the module docstring).
+FORCE_WEIGHT = 0.0216
+"""Force regularisation times the squared robot weight [-]: 1e-4 /N^2 on the 1.5 kg minihumanoid.
 
-    Args:
-        robot: the robot.
-        walker: its walking parameters.
-        plan: the ZMP plan (:func:`make_plan`).
-        planner: ``"lq"`` or ``"qp"``.
-        gravity: (3,) gravity in the ground frame [m/s^2].
-        base_rotation: (3, 3) upright base orientation in the ground frame.
-        q_stand: the standing configuration (ground frame).
-        damping: (na,) the plant's joint viscous damping [N m s/rad] to compensate.
-        backend: QP backend of both QPs (CoM plan and whole-body).
-        settings: accuracy preset.
+A fixed weight in 1/N^2 does not scale: on 90 kg talos 1e-4 /N^2 made even corner forces
+(the CoP at the sole centre) cheaper than the CoM acceleration the plan asks for, so the
+measured ZMP stuck to the sole centres whatever the plan said."""
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The walking controller's options (the walking scenarios' options of the same names).
+
+    Attributes:
         mu: friction coefficient of the whole-body QP's pyramids.
-        horizon: preview steps (default the walker's ``preview``).
         zmp_margin: the QP planner keeps the ZMP this far inside the soles [m].
-        gains: task gains.
-        weights: task weights.
-        control_period: whole-body period [s].
         feedback: re-read the CoM state every planning tick.
+        posture_weight: posture task weight.
+        orientation_weight: base orientation task weight.
+        force_weight: regularisation of the contact forces [1/N^2]; None:
+            :data:`FORCE_WEIGHT` ``/ (m g)^2``.
         momentum_weight: the angular-momentum task's weight scaled to ZMP terms,
             ``w_L = momentum_weight w_com / (m zc)^2`` (module docstring; 0: off).
-        contact_weight: weight of a stance corner's acceleration [1/(m/s^2)^2].
         contacts: ``"corners"`` or ``"soles"``: one rigid :class:`SurfaceContact` per sole
             (its wrench in the contact wrench cone of the corners' rectangle; in swing its
             6-D acceleration follows the sole's trajectory, kept flat).
+    """
+
+    mu: float = 0.6
+    zmp_margin: float = 0.005
+    feedback: bool = True
+    posture_weight: float = 1e-4
+    orientation_weight: float = 1.0
+    force_weight: float | None = None
+    momentum_weight: float = 1.0
+    contacts: str = "corners"
+
+    def weights(self, mass: float, gravity: np.ndarray) -> TaskWeights:
+        """The task weights for a robot of ``mass`` [kg] under ``gravity`` [m/s^2]."""
+        force = self.force_weight
+        if force is None:
+            force = FORCE_WEIGHT / (mass * float(np.linalg.norm(gravity))) ** 2
+        return TaskWeights(orientation=self.orientation_weight, posture=self.posture_weight,
+                           force=force)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WalkingSetup(Setup):
+    """What the walking controller is built for: :class:`sims.Setup` plus the walk's model data.
+
+    ``robot`` is the :class:`robots.Robot` (its Pinocchio model); everything is in the
+    ground frame (:class:`sims.walking.plant.GroundFrame`).
+
+    Attributes:
+        walker: the walking parameters (soles, gait, ``zc``, ``T``).
+        plan: the ZMP reference and support intervals (:func:`make_plan`), every ``T``.
+        gravity: (3,) gravity in the ground frame [m/s^2] (tilted on a slope).
+        base_rotation: (3, 3) the upright base orientation in the ground frame.
+        q_stand: the standing configuration the episode starts from.
+        damping: (na,) the joints' viscous damping [N m s/rad] (Pinocchio's joint order).
+        servo_kp: (na,) the position servos' datasheet gain [N m/rad]; None: torque motors.
+    """
+
+    walker: WalkerSpec
+    plan: ZmpPlan
+    gravity: np.ndarray
+    base_rotation: np.ndarray
+    q_stand: np.ndarray
+    damping: np.ndarray
+    servo_kp: np.ndarray | None = None
+
+
+class WalkingQP:
+    """The walker's whole-body inverse-dynamics QP (module docstring, steps 2-3).
+
+    Args:
+        model: the controller's Pinocchio model (ground frame, its gravity set).
+        robot: the robot (mass, torque limits).
+        walker: its walking parameters.
+        q_stand: the standing configuration (the corners' offsets in the sole frames).
+        backends: the factory of its backend.
+        tuning: friction, weights, contact model.
+        gains: task gains.
+        contact_weight: weight of a stance corner's acceleration [1/(m/s^2)^2].
 
     Raises:
-        ScenarioError: an unknown ``contacts`` or a plan period that is not a multiple
-            of the control period.
+        ScenarioError: an unknown ``tuning.contacts``.
     """
 
     def __init__(
         self,
+        model: pin.Model,
         robot: Robot,
         walker: WalkerSpec,
-        plan: ZmpPlan,
-        planner: str,
-        gravity: np.ndarray,
-        base_rotation: np.ndarray,
         q_stand: np.ndarray,
-        damping: np.ndarray,
-        backend: str = "daqp",
-        settings: str = "mid",
-        mu: float = 0.6,
-        horizon: int | None = None,
-        zmp_margin: float = 0.005,
-        gains: Gains | None = None,
-        weights: TaskWeights | None = None,
-        control_period: float = 0.001,
-        feedback: bool = True,
-        momentum_weight: float = 1.0,
+        backends: BackendFactory,
+        tuning: Tuning,
+        gains: Gains,
         contact_weight: float = 1e3,
-        contacts: str = "corners",
     ) -> None:
-        self.robot = robot
+        if tuning.contacts not in ("corners", "soles"):
+            raise ScenarioError(f"unknown contacts {tuning.contacts!r}; valid: corners, soles")
+        self.model = model
         self.walker = walker
-        self.plan = plan
-        self.model = pin.Model(robot.model)
-        self.model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
-        self.gains = Gains() if gains is None else gains
-        T = walker.plan_period
-        self.ratio = int(round(T / control_period))
-        if abs(self.ratio * control_period - T) > 1e-9:
-            raise ScenarioError(f"the plan period {T} s is not a multiple of {control_period} s")
-        self.dt = control_period
-        horizon = int(round(walker.preview / T)) if horizon is None else horizon
-        self.com_planner = ComPlanner(plan, planner, walker.com_height, gravity, T, horizon,
-                                      backend, settings, zmp_margin, feedback)
-        corners = [c for foot in walker.corners for c in foot]
-        w = TaskWeights() if weights is None else weights
-        w_l = momentum_weight * w.com / (robot.mass * walker.com_height) ** 2
+        self.gains = gains
+        self.soles = tuning.contacts == "soles"
+        mu = tuning.mu
+        w = tuning.weights(robot.mass, model.gravity.linear)
+        w_l = tuning.momentum_weight * w.com / (robot.mass * walker.com_height) ** 2
         # the tasks' accelerations are written every tick (kp = kd = 0: the PD laws are
-        # below, on the plan); contacts soft in stance, tracking the swing in swing
+        # in solve, on the plan); contacts soft in stance, tracking the swing in swing
         self.com_task = ComTask(w.com)
-        self.base_task = FrameTask(self.model.frames[1].name, "orientation", w.orientation)
+        self.base_task = FrameTask(model.frames[1].name, "orientation", w.orientation)
         self.posture_task = PostureTask(w.posture)
         tasks = [self.com_task, self.base_task, self.posture_task]
         if w_l > 0.0:
-            tasks.append(MomentumTask("angular", w_l, kd=self.gains.momentum))
-        if contacts not in ("corners", "soles"):
-            raise ScenarioError(f"unknown contacts {contacts!r}; valid: corners, soles")
-        self.soles = contacts == "soles"
+            tasks.append(MomentumTask("angular", w_l, kd=gains.momentum))
         # corner offsets in the sole frame (flat soles)
-        data = self.model.createData()
-        pin.framesForwardKinematics(self.model, data, q_stand)
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q_stand)
         self.offsets = np.zeros((2, 4, 3))
         for k, foot in enumerate(walker.corners):
-            sole = data.oMf[self.model.getFrameId(walker.sole_frames[k])]
+            sole = data.oMf[model.getFrameId(walker.sole_frames[k])]
             for i, c in enumerate(foot):
-                self.offsets[k, i] = sole.actInv(data.oMf[self.model.getFrameId(c)].translation)
+                self.offsets[k, i] = sole.actInv(data.oMf[model.getFrameId(c)].translation)
         if self.soles:  # the largest rectangle about the sole frame inside the corners
             X, Y = np.abs(self.offsets[0, :, :2]).min(axis=0)
             cts: list[PointContact | SurfaceContact] = [
@@ -319,29 +355,20 @@ class WalkingController:
         else:
             cts = [PointContact(c, mu, fz_min=0.02 * robot.mass, fz_max=1e3,
                                 soft_weight=contact_weight, swing_weight=w.swing,
-                                force_weight=w.force) for c in corners]
-        self.wbid = WholeBodyQP(self.model, tasks, cts, [TorqueLimits(robot.torque_limits)],
+                                force_weight=w.force)
+                   for foot in walker.corners for c in foot]
+        self.wbid = WholeBodyQP(model, tasks, cts, [TorqueLimits(robot.torque_limits)],
                                 reg=w.reg)
         self.contact_ids = [c.frame_id for c in cts]
         # P = J'J + diag > 0 by construction: skip the per-tick eigenvalue check
-        self.backend = solvers.get_backend(backend, settings=settings, check_psd=False)
+        self.backend = backends(check_psd=False)
         self.backend.setup(self.wbid.problem)
-        self.swings = gait_schedule(plan)
-        self.base_rotation = np.asarray(base_rotation, dtype=float)
-        self.q_stand = q_stand.copy()
-        self.damping = np.asarray(damping, dtype=float)
         self.stance = np.ones(8, dtype=bool)
-        self.com_ref = np.zeros((2, 3))
-        self.cart = CartState(np.zeros((2, 3)), np.zeros(2), np.zeros(2), True)
-        self.swing_index = 0
-        self.k = 0
-        self.tau = np.zeros(self.wbid.na)
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
         """Joint torques holding configuration ``q`` at rest on both feet (zero tasks).
 
-        Solves the whole-body QP once on the controller's backend; the planner's state is
-        left alone. Zeros when the QP fails.
+        Solves the QP once; zeros when it fails.
         """
         wb = self.wbid
         for t in wb.tasks:
@@ -353,12 +380,14 @@ class WalkingController:
         sol = self.backend.solve()
         return wb.command(sol.x).tau if sol.found else np.zeros(wb.na)
 
-    def _swing_now(self, t: float) -> Swing | None:
-        while self.swing_index < len(self.swings) and t >= self.swings[self.swing_index].t1:
-            self.swing_index += 1
-        if self.swing_index < len(self.swings) and t >= self.swings[self.swing_index].t0:
-            return self.swings[self.swing_index]
-        return None
+    def dynamics(self, q: np.ndarray, v: np.ndarray, sw: Swing | None) -> pin.Data:
+        """The tick's stance (both feet but the swinging one) and dynamics; the model's data."""
+        self.stance[:] = True
+        if sw is not None:
+            self.stance[4 * sw.foot : 4 * sw.foot + 4] = False
+        self.wbid.set_active(self.stance[::4] if self.soles else self.stance)
+        self.wbid.dynamics(q, v)
+        return self.wbid.data
 
     def _sole_swing(self, foot: int, p: np.ndarray, pv: np.ndarray, pa: np.ndarray, kp: float,
                     kd: float) -> None:
@@ -374,69 +403,199 @@ class WalkingController:
         target[:3] = R.T @ a_w - np.cross(w_l, v_l)  # classical -> spatial
         target[3:] = kp * pin.log3(R.T) - kd * w_l
 
-    def step(
-        self, tick: int, t: float, q: np.ndarray, v: np.ndarray, zmp_measured: np.ndarray
-    ) -> tuple[np.ndarray, solvers.Solution]:
-        """One 1 kHz tick: plan (every ``T``), tasks, whole-body QP.
+    def solve(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        com_ref: np.ndarray,
+        base_rotation: np.ndarray,
+        q_stand: np.ndarray,
+        swing: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None,
+    ) -> solvers.Solution:
+        """The tasks' accelerations (PD laws on their targets) and the QP; after :meth:`dynamics`.
 
         Args:
-            tick: control tick index (the CoM plan runs when it is a multiple of T/dt).
-            t: time [s].
             q: configuration (ground frame, Pinocchio convention).
             v: velocity.
-            zmp_measured: (2,) the measured ZMP (12) [m].
-
-        Returns:
-            ``(tau, solution)``: the joint torques [N m] (the last good ones when the QP
-            failed) and the whole-body QP's solution.
+            com_ref: (2, 3) the planned CoM ``(c, cd, cdd)`` per axis (height held at ``zc``).
+            base_rotation: (3, 3) the base's target orientation.
+            q_stand: the posture target.
+            swing: ``(foot, p, pv, pa)``: the swinging foot and its sole centre's target
+                position, velocity, acceleration; None in double support.
         """
-        g = self.gains
-        wb = self.wbid
-        sw = self._swing_now(t)
-        self.stance[:] = True
-        if sw is not None:
-            self.stance[4 * sw.foot : 4 * sw.foot + 4] = False
-        wb.set_active(self.stance[::4] if self.soles else self.stance)
-        wb.dynamics(q, v)
-        data = wb.data
+        g, wb, data = self.gains, self.wbid, self.wbid.data
         com, vcom = data.com[0], data.vcom[0]
-        if tick % self.ratio == 0:
-            self.k = min(tick // self.ratio, self.plan.t.shape[0] - 1)
-            self.cart = self.com_planner.step(self.k, com[:2], vcom[:2], zmp_measured)
-        tau_in = (tick % self.ratio + 1) * self.dt
-        ref = self.com_planner.com_reference(tau_in, self.com_ref)
         a_com = self.com_task.acceleration
         kp, kd = g.com
-        a_com[:2] = ref[:, 2] + kp * (ref[:, 0] - com[:2]) + kd * (ref[:, 1] - vcom[:2])
+        a_com[:2] = com_ref[:, 2] + kp * (com_ref[:, 0] - com[:2]) + kd * (com_ref[:, 1] - vcom[:2])
         a_com[2] = kp * (self.walker.com_height - com[2]) - kd * vcom[2]
         R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         kp, kd = g.orientation
-        self.base_task.acceleration[:] = kp * pin.log3(R.T @ self.base_rotation) - kd * v[3:6]
+        self.base_task.acceleration[:] = kp * pin.log3(R.T @ base_rotation) - kd * v[3:6]
         kp, kd = g.posture
         post = self.posture_task.acceleration
-        np.multiply(pin.difference(self.model, q, self.q_stand)[6:], kp, out=post)
+        np.multiply(pin.difference(self.model, q, q_stand)[6:], kp, out=post)
         post -= kd * v[6:]
         active = self.stance[::4] if self.soles else self.stance
         for contact, stance in zip(wb.contacts, active, strict=True):
             if stance:
                 contact.acceleration[:] = 0.0
-        if sw is not None:
-            p, pv, pa = swing_point(sw, t + self.dt, self.walker.swing_height)
+        if swing is not None:
+            foot, p, pv, pa = swing
             kp, kd = g.swing
             lwa = pin.LOCAL_WORLD_ALIGNED
             if self.soles:
-                self._sole_swing(sw.foot, p, pv, pa, kp, kd)
+                self._sole_swing(foot, p, pv, pa, kp, kd)
             for i in range(0 if self.soles else 4):
-                c = 4 * sw.foot + i
+                c = 4 * foot + i
                 fid = self.contact_ids[c]
                 pos = pin.updateFramePlacement(self.model, data, fid).translation
                 vel = pin.getFrameVelocity(self.model, data, fid, lwa).linear
-                target = pa + kp * (p + self.offsets[sw.foot, i] - pos) + kd * (pv - vel)
+                target = pa + kp * (p + self.offsets[foot, i] - pos) + kd * (pv - vel)
                 wb.contacts[c].acceleration[:] = target
         fields = wb.assemble()
         self.backend.update(**fields)
-        sol = self.backend.solve()
+        return self.backend.solve()
+
+
+CONVERTERS = ("open", "adaptive")
+"""The position-to-torque converters of the servo humanoid."""
+
+
+class WalkingController(Controller):
+    """The walking controller (module docstring): CoM planner, whole-body QP, servo converter.
+
+    Stepped with the walking scenarios' observations: ``q``, ``v`` in the ground frame;
+    ``sensors["zmp"]``, the measured ZMP (12) (NaN or absent: ``lq`` uses its own plan's);
+    on servos ``sensors["servo_torque"]``, the servos' output torques over the last tick.
+    Built for a :class:`WalkingSetup`. Its clock is ``Observation.t``: the CoM plan runs
+    on the ticks that are multiples of ``T``, the swing feet follow the plan's timing.
+
+    Args:
+        planner: ``"lq"`` (16) or ``"qp"`` (constrained; its backends from the setup's
+            factory).
+        converter: None for torque motors; ``"open"`` or ``"adaptive"``
+            (:class:`sims.walking.servo_converter.AdaptiveTorqueConverter`) on servos.
+        tuning: friction, weights, contact model, planner margin and feedback.
+        gains: task gains.
+        horizon: preview steps (default the walker's ``preview``).
+        contact_weight: weight of a stance corner's acceleration [1/(m/s^2)^2].
+
+    Raises:
+        ScenarioError: an unknown planner or converter; at :meth:`reset`, a setup that is not
+            a :class:`WalkingSetup`, a converter without servos or a plan period that is
+            not a multiple of the control period.
+    """
+
+    def __init__(
+        self,
+        planner: str = "qp",
+        converter: str | None = None,
+        tuning: Tuning | None = None,
+        gains: Gains | None = None,
+        horizon: int | None = None,
+        contact_weight: float = 1e3,
+    ) -> None:
+        if planner not in PLANNERS:
+            raise ScenarioError(f"unknown CoM planner {planner!r}; valid: {', '.join(PLANNERS)}")
+        if converter is not None and converter not in CONVERTERS:
+            raise ScenarioError(
+                f"unknown converter {converter!r}; valid: {', '.join(CONVERTERS)}"
+            )
+        self.planner = planner
+        self.converter_kind = converter
+        self.name = planner if converter is None else converter
+        self.tuning = Tuning() if tuning is None else tuning
+        self.gains = Gains() if gains is None else gains
+        self.horizon = horizon
+        self.contact_weight = contact_weight
+
+    def reset(self, setup: Setup) -> None:
+        """Build the planner, the whole-body QP (its workspace primed at the standing pose)
+        and the converter for the episode."""
+        if not isinstance(setup, WalkingSetup):
+            raise ScenarioError(
+                f"the walking controller needs a WalkingSetup, got {type(setup).__name__}"
+            )
+        robot, walker, plan = setup.robot, setup.walker, setup.plan
+        self.walker, self.plan = walker, plan
+        self.model = pin.Model(robot.model)
+        self.model.gravity = pin.Motion(np.asarray(setup.gravity, dtype=float), np.zeros(3))
+        T = walker.plan_period
+        dt = setup.control_period
+        self.ratio = int(round(T / dt))
+        if abs(self.ratio * dt - T) > 1e-9:
+            raise ScenarioError(f"the plan period {T} s is not a multiple of {dt} s")
+        self.dt = dt
+        horizon = int(round(walker.preview / T)) if self.horizon is None else self.horizon
+        self.com_planner = ComPlanner(plan, self.planner, walker.com_height, setup.gravity, T,
+                                      horizon, setup.backends, self.tuning.zmp_margin,
+                                      self.tuning.feedback)
+        self.qp = WalkingQP(self.model, robot, walker, setup.q_stand, setup.backends,
+                            self.tuning, self.gains, self.contact_weight)
+        self.qp.standing_torques(setup.q_stand)
+        self.swings = gait_schedule(plan)
+        self.base_rotation = np.asarray(setup.base_rotation, dtype=float)
+        self.q_stand = setup.q_stand.copy()
+        self.damping = np.asarray(setup.damping, dtype=float)
+        self.com_ref = np.zeros((2, 3))
+        self.cart = CartState(np.zeros((2, 3)), np.zeros(2), np.zeros(2), True)
+        self.swing_index = 0
+        self.tau = np.zeros(self.qp.wbid.na)
+        self.converter: AdaptiveTorqueConverter | None = None
+        if self.converter_kind is not None:
+            if setup.servo_kp is None:
+                raise ScenarioError(
+                    f"converter {self.converter_kind!r} needs position servos (servo_kp)"
+                )
+            self.converter = AdaptiveTorqueConverter(
+                setup.servo_kp, adaptive=self.converter_kind == "adaptive"
+            )
+        self._sent: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _swing_now(self, t: float) -> Swing | None:
+        while self.swing_index < len(self.swings) and t >= self.swings[self.swing_index].t1:
+            self.swing_index += 1
+        if self.swing_index < len(self.swings) and t >= self.swings[self.swing_index].t0:
+            return self.swings[self.swing_index]
+        return None
+
+    def step(self, obs: Observation) -> Command:
+        """One tick: plan (every ``T``), tasks, whole-body QP, and on servos the positions (9).
+
+        The command is the joint torques [N m] (the last good ones when the QP failed), or
+        on servos the position commands [rad]; ``info`` logs ``zmp_plan`` (the planned ZMP
+        ``C x``), ``com_ref`` (the planned CoM), ``tau_d`` (the torques) and ``plan_found``.
+        """
+        q, v, t = obs.q, obs.v, obs.t
+        conv = self.converter
+        if conv is not None and self._sent is not None:
+            if "servo_torque" not in obs.sensors:
+                raise ScenarioError("the servo converter needs sensors['servo_torque']")
+            conv.observe(t, obs.sensors["servo_torque"], *self._sent, self.dt)
+        tick = int(round(t / self.dt))
+        sw = self._swing_now(t)
+        data = self.qp.dynamics(q, v, sw)
+        if tick % self.ratio == 0:
+            k = min(tick // self.ratio, self.plan.t.shape[0] - 1)
+            zmp = obs.sensors.get("zmp", np.full(2, np.nan))
+            self.cart = self.com_planner.step(k, data.com[0][:2], data.vcom[0][:2], zmp)
+        ref = self.com_planner.com_reference((tick % self.ratio + 1) * self.dt, self.com_ref)
+        swing = None
+        if sw is not None:
+            p, pv, pa = swing_point(sw, t + self.dt, self.walker.swing_height)
+            swing = (sw.foot, p, pv, pa)
+        sol = self.qp.solve(q, v, ref, self.base_rotation, self.q_stand, swing)
         if sol.found:
-            cmd = wb.command(sol.x)
-            self.tau[:] = cmd.tau + self.damping * v[6:]
-        return self.tau, sol
+            self.tau[:] = self.qp.wbid.command(sol.x).tau + self.damping * v[6:]
+        ctrl = self.tau.copy()
+        if conv is not None:
+            ctrl = conv.command(self.tau, q[7:], v[6:]).copy()
+            self._sent = (ctrl, q[7:].copy(), v[6:].copy())
+        info = {
+            "zmp_plan": self.cart.zmp,
+            "com_ref": ref[:, 0].copy(),
+            "tau_d": self.tau.copy(),
+            "plan_found": float(self.cart.qp_found),
+        }
+        return Command.from_solution(ctrl, sol, info)

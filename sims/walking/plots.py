@@ -15,7 +15,9 @@ Columns = Mapping[str, np.ndarray]
 
 
 def zmp_figure(columns: Columns, title: str, path: Path) -> Path:
-    """ZMP along x and y against time: reference, measured (12), plant check, plan, support."""
+    """ZMP along x and y against time: reference, measured (12), plant check, plan, support.
+
+    The plan (``zmp_plan``) is drawn where the controller logged it."""
     t = columns["t"]
     fig, ax = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
     sup = columns["support"]
@@ -23,7 +25,9 @@ def zmp_figure(columns: Columns, title: str, path: Path) -> Path:
         a = ax[j]
         a.fill_between(t, sup[:, 2 * j], sup[:, 2 * j + 1], color="0.9", label="support interval")
         a.plot(t, columns["zmp_ref"][:, j], "k--", lw=1.2, label="reference")
-        a.plot(t, columns["zmp_plan"][:, j], color="tab:green", lw=0.8, label="planned (C x)")
+        if "zmp_plan" in columns:
+            a.plot(t, columns["zmp_plan"][:, j], color="tab:green", lw=0.8,
+                   label="planned (C x)")
         a.plot(t, columns["zmp"][:, j], color="tab:blue", lw=0.9, label="measured, eq. (12)")
         a.plot(t, columns["zmp_contact"][:, j], color="tab:red", lw=0.6, ls=":",
                label="plant contact forces")

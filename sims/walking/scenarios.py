@@ -15,9 +15,23 @@ Robots: ``minihumanoid`` (001's scale: 1.5 kg, zc 0.165 m, T = 10 ms, 0.6 s step
 stand, preview 1.2 s); the gait can be changed per run (``step_length``,
 ``step_duration``, ``double_support``, ``com_height``).
 
-Controllers: the CoM planner, ``lq`` (16) or ``qp`` (constrained), for the first three;
-``open`` / ``adaptive`` converters for ``humanoid-servo`` (its planner is an option).
-The whole-body QP runs at 1 kHz on the run's backend; the CoM plan every ``T``.
+Controllers (:class:`sims.walking.controller.WalkingController`): the CoM planner,
+``lq`` (16) or ``qp`` (constrained), for the first three; ``open`` / ``adaptive``
+converters for ``humanoid-servo`` (its planner is an option). The whole-body QP runs at
+1 kHz on the run's backend; the CoM plan every ``T``. A controller is built for a
+:class:`sims.walking.controller.WalkingSetup` (the robot, the plan, gravity, the standing
+pose, the servos' gain) and observes, in the ground frame
+(:class:`sims.walking.plant.GroundFrame`), ``q`` and ``v`` and the sensors of the last
+physics step (NaN before the first):
+
+- ``zmp``: (2,) the measured ZMP (12) [m];
+- ``corner_forces``: (2, 4) the sole-corner force sensors f1..f4 per foot [N];
+- ``servo_torque``: (na,) the servos' output torques [N m] (``humanoid-servo``).
+
+``Observation.reference`` is the tick's ZMP reference (2,) [m]. The scenario logs the
+plant's quantities (ZMPs, support, corners, CoM, torques, tilt); the built-in controller
+adds ``zmp_plan``, ``com_ref``, ``tau_d`` and ``plan_found``, and the metrics that need
+them are NaN for a controller that does not log them.
 """
 
 from __future__ import annotations
@@ -33,12 +47,22 @@ import numpy as np
 import pinocchio as pin
 
 import robots
-from formulations.whole_body_id import TaskWeights
+import solvers
 from robots.actuators import AX12_DEAD_ZONE_DEG, kp_from_proportional_zone
+from sims.controller import Command, Controller, Observation
 from sims.metrics import max_abs, rms
-from sims.scenario import Command, LogRow, Physics, Scenario
+from sims.scenario import LogRow, Physics, Scenario
 from sims.walking.com_planner import PLANNERS
-from sims.walking.controller import WalkingController, make_plan, standing_pose
+from sims.walking.controller import (
+    CONVERTERS,
+    Gains,
+    Tuning,
+    WalkingController,
+    WalkingQP,
+    WalkingSetup,
+    make_plan,
+    standing_pose,
+)
 from sims.walking.plant import (
     WALKERS,
     GroundFrame,
@@ -49,19 +73,11 @@ from sims.walking.plant import (
     sole_sites,
     torque_sensor,
 )
-from sims.walking.servo_converter import AdaptiveTorqueConverter
-from sims.walking.zmp_measure import ContactZmp, SoleSensors, support_margin
+from sims.walking.zmp_measure import ContactZmp, SoleSensors, ZmpMeasurement, support_margin
 from workbench.errors import ScenarioError
 
 FALL_HEIGHT = 0.6
 """The robot has fallen when its CoM is below this fraction of ``zc`` [-]."""
-
-FORCE_WEIGHT = 0.0216
-"""Force regularisation times the squared robot weight [-]: 1e-4 /N^2 on the 1.5 kg minihumanoid.
-
-A fixed weight in 1/N^2 does not scale: on 90 kg talos 1e-4 /N^2 made even corner forces
-(the CoP at the sole centre) cheaper than the CoM acceleration the plan asks for, so the
-measured ZMP stuck to the sole centres whatever the plan said."""
 
 LOADED = 0.05
 """A foot carrying less than this fraction of the total normal force is not in the polygon."""
@@ -90,8 +106,8 @@ class WalkingParams:
         posture_weight: posture task weight of the whole-body QP.
         orientation_weight: base orientation task weight.
         force_weight: regularisation of the contact forces [1/N^2]; None:
-            ``FORCE_WEIGHT / (m g)^2``, the same trade-off against the (mass-independent)
-            acceleration tasks for every robot's weight.
+            ``sims.walking.controller.FORCE_WEIGHT / (m g)^2``, the same trade-off against
+            the (mass-independent) acceleration tasks for every robot's weight.
         momentum_weight: the whole-body QP's angular-momentum task, relative to the CoM
             task in ZMP terms (0: off; :class:`sims.walking.controller.WalkingController`).
         contacts: ``"corners"`` (four soft point contacts per sole) or ``"soles"`` (one
@@ -129,6 +145,10 @@ class WalkingParams:
         changes = {k: getattr(self, k) for k in gait if getattr(self, k) is not None}
         return dataclasses.replace(WALKERS[self.robot], **changes)
 
+    def tuning(self) -> Tuning:
+        """The walking controller's options of this run."""
+        return Tuning(**{f.name: getattr(self, f.name) for f in dataclasses.fields(Tuning)})
+
 
 class HumanoidWalk(Scenario):
     """Level walking (001, Fig. 6); the other walking scenarios change its defaults."""
@@ -153,7 +173,7 @@ class HumanoidWalk(Scenario):
 
     params: WalkingParams
 
-    def __init__(self, controller: str | None = None, backend: str = "daqp",
+    def __init__(self, controller: str | Controller | None = None, backend: str = "daqp",
                  settings: object = "mid", duration: float | None = None,
                  **options: Any) -> None:
         robot = str(options.get("robot", WalkingParams.robot))
@@ -186,7 +206,7 @@ class HumanoidWalk(Scenario):
         return build_physics(self.robot, self.walker, p.slope_deg, kp, p.friction)
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
-        """Stand on both feet (knees bent, CoM at ``zc``), build plan, controller, sensors."""
+        """Stand on both feet (knees bent, CoM at ``zc``), settled; the plan and the sensors."""
         p, r, w = self.params, self.robot, self.walker
         model, data = physics.model, physics.data
         gravity = self.Rg.T @ model.opt.gravity
@@ -198,8 +218,9 @@ class HumanoidWalk(Scenario):
                 q_init[r.model.joints[r.model.getJointId(f"{side}_{joint}")].idx_q] = angle
         cmodel = pin.Model(r.model)
         cmodel.gravity = pin.Motion(gravity, np.zeros(3))
+        self.pin_model, self.pin_data = cmodel, cmodel.createData()
         com0 = np.array([-offset[0], -offset[1], w.com_height])
-        q_stand = standing_pose(cmodel, w, q_init, com0, self.Rg.T)
+        q_stand = self.q_stand = standing_pose(cmodel, w, q_init, com0, self.Rg.T)
         self.frame = GroundFrame(r, self.Rg)
         qpos, qvel = self.frame.to_mj(q_stand, np.zeros(r.model.nv))
         data.qpos[:] = qpos
@@ -208,20 +229,10 @@ class HumanoidWalk(Scenario):
             data.ctrl[:] = qpos[7:]
         mujoco.mj_forward(model, data)
         self.plan = make_plan(w, p.n_steps)
-        force = p.force_weight
-        if force is None:
-            force = FORCE_WEIGHT / (r.mass * float(np.linalg.norm(gravity))) ** 2
-        weights = TaskWeights(orientation=p.orientation_weight, posture=p.posture_weight,
-                              force=force)
-        self.ctl = WalkingController(
-            r, w, self.plan, self.planner, gravity, self.Rg.T, q_stand,
-            model.dof_damping[r.state_map.v_from_qvel], self.backend, self.settings, p.mu,
-            zmp_margin=p.zmp_margin, weights=weights, feedback=p.feedback,
-            momentum_weight=p.momentum_weight, contacts=p.contacts,
-        )
         self.sink = 0.0  # on servos the plant starts from the position commands, unsettled
-        if not self.servo:
-            self.sink = settle(physics, self.ctl.standing_torques(q_stand), self.Rg[:, 2])
+        if not self.servo:  # the torques of the built-in whole-body QP holding the pose
+            qp = WalkingQP(cmodel, r, w, q_stand, self.backends, p.tuning(), Gains())
+            self.sink = settle(physics, qp.standing_torques(q_stand), self.Rg[:, 2])
         self.sensors = SoleSensors(model, sole_sites(w), w.corners, self.Rg)
         self.contact_zmp = ContactZmp(
             model, [r.mj_contact_geoms[c] for foot in w.corners for c in foot], self.Rg
@@ -234,24 +245,45 @@ class HumanoidWalk(Scenario):
             for j in r.actuated_joints
         ])
         self.torso = int(model.jnt_bodyid[0])  # the free-floating base
-        self.tick = 0
-        self.zmp = np.full(2, np.nan)  # no sensor reading before the first step; then every tick
-        self._dz = np.zeros(r.model.nv - 6)
-        if self.servo and self.servo_kp is not None:
-            self.converter = AdaptiveTorqueConverter(self.servo_kp,
-                                                     adaptive=self.controller == "adaptive")
+        self.ratio = int(round(w.plan_period / self.control_period))
+        # the sensors of the last physics step: none before the first
+        na = r.model.nv - 6
+        self.meas = ZmpMeasurement(np.full(2, np.nan), np.full((2, 2), np.nan), np.full(2, np.nan))
+        self.corner_forces = np.full((2, 4), np.nan)
+        self.tau = np.full(na, np.nan)
+        self._dz = np.zeros(na)
 
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """Measured ZMP (12), plan, whole-body QP; on servos, the converter's positions."""
+    def make_controller(self, name: str) -> Controller:
+        """The walking controller: planner ``name`` (on servos, converter ``name``)."""
+        if self.servo:
+            return WalkingController(self.params.planner, name, self.params.tuning())
+        return WalkingController(name, None, self.params.tuning())
+
+    def setup(
+        self, physics: Physics, backends: solvers.BackendFactory, first: Observation
+    ) -> WalkingSetup:
+        """The robot, the plan, the ground frame's gravity, the standing pose, the servos."""
+        base = super().setup(physics, backends, first)
+        r = self.robot
+        return WalkingSetup(
+            **{f.name: getattr(base, f.name) for f in dataclasses.fields(base)} | {"robot": r},
+            walker=self.walker, plan=self.plan, gravity=self.gravity.copy(),
+            base_rotation=self.Rg.T.copy(), q_stand=self.q_stand.copy(),
+            damping=physics.model.dof_damping[r.state_map.v_from_qvel].copy(),
+            servo_kp=None if self.servo_kp is None else self.servo_kp.copy(),
+        )
+
+    def observe(self, physics: Physics, t: float) -> Observation:
+        """Ground-frame ``q``, ``v``; the sole sensors (and servo torques) of the last step."""
         data = physics.data
-        self._q, self._v = self.frame.to_pin(data.qpos, data.qvel)
-        # the swing's timing on the controller's clock, as the tick-indexed CoM plan is
-        clock = self.tick * self.control_period
-        tau, sol = self.ctl.step(self.tick, clock, self._q, self._v, self.zmp)
-        self.tick += 1
-        self.tau_d = tau.copy()
-        ctrl = self.converter.command(tau, self._q[7:], self._v[6:]) if self.servo else tau
-        return Command.from_solution(ctrl.copy(), sol)
+        self.q, self.v = self.frame.to_pin(data.qpos, data.qvel)
+        tick = int(round(t / self.control_period))
+        self.k = min(tick // self.ratio, self.plan.t.shape[0] - 1)
+        sensors = {"zmp": self.meas.zmp, "corner_forces": self.corner_forces}
+        if self.servo:
+            sensors["servo_torque"] = self.tau
+        ref = np.array([self.plan.x_ref[self.k], self.plan.y_ref[self.k]])
+        return Observation(t, self.q.copy(), self.v.copy(), sensors, ref)
 
     def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
         """The push on the torso; on servos, the dead zone of their position error."""
@@ -266,33 +298,28 @@ class HumanoidWalk(Scenario):
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
     ) -> LogRow:
-        """ZMPs (measured, plant check, planned, reference), support, CoM, torques."""
-        data, ctl, plan = physics.data, self.ctl, self.plan
-        k = ctl.k
-        meas = self.sensors.measure(data)
-        self.zmp = meas.zmp
+        """ZMPs (measured, plant check, reference), support, corners, CoM, torques, tilt.
+
+        ``com`` is the CoM of the tick's observed configuration (Pinocchio).
+        """
+        data, plan, k = physics.data, self.plan, self.k
+        meas = self.meas = self.sensors.measure(data)
+        self.corner_forces = self.sensors.corner_forces(data).copy()
         check = self.contact_zmp.measure(physics.model, data)
         corners = (data.site_xpos[self.corner_sites] @ self.Rg)[:, :2]
-        tau = data.sensordata[self.tau_adr]
-        if self.servo:
-            self.converter.observe(data.time, tau, data.ctrl, self._q[7:], self._v[6:],
-                                   self.control_period)
-        com = ctl.wbid.data.com[0]
+        tau = self.tau = data.sensordata[self.tau_adr].copy()
+        com = pin.centerOfMass(self.pin_model, self.pin_data, self.q)
         R = self.Rg @ data.xmat[1].reshape(3, 3)
         return {
             "zmp": meas.zmp,
             "zmp_contact": check,
             "zmp_ref": np.array([plan.x_ref[k], plan.y_ref[k]]),
-            "zmp_plan": ctl.cart.zmp,
             "support": np.array([plan.x_min[k], plan.x_max[k], plan.y_min[k], plan.y_max[k]]),
             "corners": corners.reshape(-1),
             "com": com.copy(),
-            "com_ref": ctl.com_ref[:, 0].copy(),
             "foot_force": meas.force,
-            "tau_d": self.tau_d,
-            "tau": tau.copy(),
+            "tau": tau,
             "tilt": float(np.arccos(np.clip(R[2, 2], -1.0, 1.0))),
-            "plan_found": float(ctl.cart.qp_found),
         }
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
@@ -306,7 +333,9 @@ class HumanoidWalk(Scenario):
         ZMP leaves the support interval by more than 1 mm; ``max_plan_excursion``: its
         largest distance outside [m]; ``fell``: 1 if the CoM dropped below 60 % of
         ``zc`` or the torso tilted past 45 deg; ``distance``: CoM travel along x [m];
-        ``rms_torque_error``: servo output minus commanded torque [N m].
+        ``rms_torque_error``: servo output minus commanded torque [N m]. The plan metrics,
+        ``rms_torque_error`` and ``plan_failures`` need the built-in controller's
+        ``zmp_plan``, ``tau_d``, ``plan_found`` (NaN without them).
         """
         t = columns["t"]
         ok = (t >= 0.05) & np.all(np.isfinite(columns["zmp"]), axis=1)
@@ -315,10 +344,15 @@ class HumanoidWalk(Scenario):
         chk = chk[np.all(np.isfinite(chk), axis=1)]
         margin = support_margins(columns["corners"][ok], columns["foot_force"][ok],
                                  columns["zmp"][ok])
-        plan, sup = columns["zmp_plan"], columns["support"]
-        out_x = np.maximum(sup[:, 0] - plan[:, 0], plan[:, 0] - sup[:, 1])
-        out_y = np.maximum(sup[:, 2] - plan[:, 1], plan[:, 1] - sup[:, 3])
-        excursion = np.maximum(out_x, out_y)
+        nan = float("nan")
+        plan_outside = max_excursion = nan
+        if "zmp_plan" in columns:
+            plan, sup = columns["zmp_plan"], columns["support"]
+            out_x = np.maximum(sup[:, 0] - plan[:, 0], plan[:, 0] - sup[:, 1])
+            out_y = np.maximum(sup[:, 2] - plan[:, 1], plan[:, 1] - sup[:, 3])
+            excursion = np.maximum(out_x, out_y)
+            plan_outside = float(np.mean(excursion > 1e-3))
+            max_excursion = float(max(excursion.max(), 0.0))
         zc = self.walker.com_height
         fell = bool(np.any(columns["com"][:, 2] < FALL_HEIGHT * zc) or np.any(
             columns["tilt"] > np.pi / 4))
@@ -327,15 +361,19 @@ class HumanoidWalk(Scenario):
             "rms_zmp_error_y": rms(err[:, 1]),
             "max_zmp_error_x": max_abs(err[:, 0]),
             "max_zmp_error_y": max_abs(err[:, 1]),
-            "rms_zmp_check": rms(np.linalg.norm(chk, axis=1)) if chk.size else float("nan"),
+            "rms_zmp_check": rms(np.linalg.norm(chk, axis=1)) if chk.size else nan,
             "zmp_outside_fraction": float(np.mean(margin < -1e-3)) if margin.size else 1.0,
-            "min_support_margin": float(margin.min()) if margin.size else float("nan"),
-            "plan_outside_fraction": float(np.mean(excursion > 1e-3)),
-            "max_plan_excursion": float(max(excursion.max(), 0.0)),
+            "min_support_margin": float(margin.min()) if margin.size else nan,
+            "plan_outside_fraction": plan_outside,
+            "max_plan_excursion": max_excursion,
             "fell": float(fell),
             "distance": float(columns["com"][-1, 0] - columns["com"][0, 0]),
-            "rms_torque_error": rms(columns["tau"] - columns["tau_d"]),
-            "plan_failures": float(np.sum(columns["plan_found"] == 0)),
+            "rms_torque_error": (
+                rms(columns["tau"] - columns["tau_d"]) if "tau_d" in columns else nan
+            ),
+            "plan_failures": (
+                float(np.sum(columns["plan_found"] == 0)) if "plan_found" in columns else nan
+            ),
         }
 
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
@@ -344,7 +382,7 @@ class HumanoidWalk(Scenario):
 
         title = f"{self.name} [{self.controller}, {self.backend}] slope {self.params.slope_deg} deg"
         files = [zmp_figure(columns, title, out / "zmp.png")]
-        if self.servo:
+        if self.servo and "tau_d" in columns:
             files.append(torque_figure(columns, title, out / "torques.png"))
         return files
 
@@ -438,6 +476,6 @@ class HumanoidServo(HumanoidWalk):
 
     name: ClassVar[str] = "humanoid-servo"
     summary: ClassVar[str] = "001: walking on P-servos through the position-to-torque converter"
-    controllers: ClassVar[tuple[str, ...]] = ("open", "adaptive")
+    controllers: ClassVar[tuple[str, ...]] = CONVERTERS
     default_controller: ClassVar[str] = "adaptive"
     servo: ClassVar[bool] = True
