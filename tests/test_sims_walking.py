@@ -8,10 +8,23 @@ from functools import cache
 import numpy as np
 import pytest
 
+import robots
 import sims
+import solvers
 from sims.walking.com_planner import ComPlanner, jerk_weight
-from sims.walking.controller import gait_schedule, make_plan, swing_point
+from sims.walking.controller import (
+    Gains,
+    Tuning,
+    WalkingController,
+    WalkingQP,
+    WalkingSetup,
+    gait_schedule,
+    make_plan,
+    standing_pose,
+    swing_point,
+)
 from sims.walking.plant import WALKERS, dead_zone
+from sims.walking.scenarios import KNEE_BEND, WalkingParams
 from sims.walking.servo_converter import AdaptiveTorqueConverter
 from sims.walking.zmp_measure import support_margin, zmp_eq12
 from workbench.errors import ScenarioError
@@ -175,7 +188,8 @@ def test_talos_cart_plan_stays_bounded_and_tracks_the_reference(kind):
     T = walker.plan_period
     plan = make_plan(walker, 4)
     cp = ComPlanner(plan, kind, walker.com_height, np.array([0.0, 0.0, -9.81]), T,
-                    int(round(walker.preview / T)), margin=0.005, feedback=False)
+                    int(round(walker.preview / T)), solvers.Backends("daqp"), margin=0.005,
+                    feedback=False)
     x = np.zeros((2, 3))
     zmp, com = [], []
     for k in range(len(plan.t)):
@@ -209,3 +223,92 @@ def test_talos_walks_two_steps_tracking_the_zmp_inside_the_support(planner, pert
     assert m["rms_zmp_check"] < 1e-3
     assert m["fallbacks"] == 0.0
     assert m["distance"] > 0.15
+
+
+def minihumanoid_setup(servo_kp: np.ndarray | None = None) -> WalkingSetup:
+    """A WalkingSetup of the minihumanoid standing on level ground, built without a plant."""
+    robot = robots.load("minihumanoid")
+    walker = WALKERS["minihumanoid"]
+    q_init = robot.q0.copy()
+    for joint, angle in KNEE_BEND["minihumanoid"].items():
+        for side in ("l", "r"):
+            q_init[robot.model.joints[robot.model.getJointId(f"{side}_{joint}")].idx_q] = angle
+    q_stand = standing_pose(robot.model, walker, q_init, np.array([0.0, 0.0, walker.com_height]),
+                            np.eye(3))
+    nv = robot.model.nv
+    return WalkingSetup(
+        "humanoid-walk", 0.001, solvers.Backends("daqp"), robot.actuated_joints,
+        sims.Observation(0.0, q_stand, np.zeros(nv)), robot, None,
+        walker=walker, plan=make_plan(walker, 2), gravity=np.array([0.0, 0.0, -9.81]),
+        base_rotation=np.eye(3), q_stand=q_stand, damping=np.zeros(nv - 6), servo_kp=servo_kp,
+    )
+
+
+@pytest.mark.parametrize("planner", ["lq", "qp"])
+def test_walking_controller_runs_on_observations_only(planner):
+    """No plant: standing still at t = 0..4 ms (double support; the preview of the first
+    step, 0.5 s ahead, starts the CoM's jerk: lq's torques move by 0.5% a tick, qp's by
+    0.04%), the command is the standing torques (the whole-body QP with zero tasks) to 5%
+    and the planned ZMP between the feet."""
+    setup = minihumanoid_setup()
+    ctl = WalkingController(planner)
+    ctl.reset(setup)
+    robot, q, nv = setup.robot, setup.q_stand, setup.robot.model.nv
+    model = robot.model.copy()
+    qp = WalkingQP(model, robot, setup.walker, q, solvers.Backends("daqp"), Tuning(), Gains())
+    standing = qp.standing_torques(q)
+    assert np.abs(standing).max() > 0.05  # the knees carry the weight
+    for k in range(5):
+        obs = sims.Observation(k * 0.001, q, np.zeros(nv), {"zmp": np.zeros(2)})
+        cmd = ctl.step(obs)
+        assert cmd.qp_found
+        np.testing.assert_allclose(cmd.ctrl, standing, atol=0.05 * np.abs(standing).max())
+        assert np.all(np.abs(cmd.ctrl) <= robot.torque_limits + 1e-9)
+    assert set(cmd.info) == {"zmp_plan", "com_ref", "tau_d", "plan_found"}
+    np.testing.assert_allclose(cmd.info["zmp_plan"], 0.0, atol=1e-3)
+    np.testing.assert_array_equal(cmd.info["tau_d"], cmd.ctrl)
+
+
+def test_walking_controller_refuses_what_it_cannot_run():
+    with pytest.raises(ScenarioError, match="unknown CoM planner 'mpc'; valid: lq, qp"):
+        WalkingController("mpc")
+    with pytest.raises(ScenarioError, match="unknown converter 'pid'; valid: open, adaptive"):
+        WalkingController("qp", "pid")
+    with pytest.raises(ScenarioError, match="converter 'adaptive' needs position servos"):
+        WalkingController("qp", "adaptive").reset(minihumanoid_setup())
+
+
+def test_servo_controller_sends_positions_that_give_the_torques():
+    """On servos the command is the position whose datasheet inverse gives the QP's torques."""
+    kp = np.full(12, 4.63)
+    ctl = WalkingController("qp", "open")
+    setup = minihumanoid_setup(kp)
+    ctl.reset(setup)
+    q = setup.q_stand
+    cmd = ctl.step(sims.Observation(0.0, q, np.zeros(setup.robot.model.nv), {}))
+    tau = cmd.info["tau_d"]
+    assert np.abs(tau).max() > 0.05
+    np.testing.assert_allclose(kp * (cmd.ctrl - q[7:]), tau, rtol=1e-12, atol=1e-12)
+
+
+def test_walking_scenario_options_are_the_controllers_defaults():
+    assert WalkingParams().tuning() == Tuning()
+
+
+class Quiet(WalkingController):
+    """The built-in controller logging no internals (as a user's controller would not)."""
+
+    def step(self, obs: sims.Observation) -> sims.Command:
+        return super().step(obs)._replace(info={})
+
+
+def test_metrics_and_plots_of_a_controller_that_logs_no_internals(tmp_path):
+    res = sims.run("humanoid-walk", controller=Quiet("qp"), duration=0.3, n_steps=2,
+                   out=tmp_path, plot=True)
+    m = res.metrics
+    assert res.status == "ok", res.reason
+    assert m["fell"] == 0.0 and m["rms_zmp_error_y"] < 0.01
+    for name in ("plan_outside_fraction", "max_plan_excursion", "rms_torque_error",
+                 "plan_failures"):
+        assert np.isnan(m[name]), name
+    assert (tmp_path / "zmp.png").is_file()
