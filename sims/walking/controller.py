@@ -511,8 +511,7 @@ class WalkingController(Controller):
         self.contact_weight = contact_weight
 
     def reset(self, setup: Setup) -> None:
-        """Build the planner, the whole-body QP (its workspace primed at the standing pose)
-        and the converter for the episode."""
+        """Build the planner, the whole-body QP and the converter for the episode."""
         if not isinstance(setup, WalkingSetup):
             raise ScenarioError(
                 f"the walking controller needs a WalkingSetup, got {type(setup).__name__}"
@@ -533,7 +532,6 @@ class WalkingController(Controller):
                                       self.tuning.feedback)
         self.qp = WalkingQP(self.model, robot, walker, setup.q_stand, setup.backends,
                             self.tuning, self.gains, self.contact_weight)
-        self.qp.standing_torques(setup.q_stand)
         self.swings = gait_schedule(plan)
         self.base_rotation = np.asarray(setup.base_rotation, dtype=float)
         self.q_stand = setup.q_stand.copy()
@@ -592,7 +590,7 @@ class WalkingController(Controller):
         if conv is not None:
             ctrl = conv.command(self.tau, q[7:], v[6:]).copy()
             self._sent = (ctrl, q[7:].copy(), v[6:].copy())
-        info = {
+        info: dict[str, float | np.ndarray] = {
             "zmp_plan": self.cart.zmp,
             "com_ref": ref[:, 0].copy(),
             "tau_d": self.tau.copy(),
