@@ -169,8 +169,8 @@ def test_talos_push_lq_plan_leaves_the_sole_qp_plan_stays_inside(perturbation):
 
 
 def test_servo_walking_adaptive_converter_tracks_torque_better_than_the_datasheet_inverse():
-    """Over the seeded and four perturbed runs: rms torque error 0.021-0.022 N m adaptive,
-    0.078-0.084 open; ZMP y 9.1-9.5 mm adaptive (not repeated here to keep the suite short)."""
+    """Over the seeded and four perturbed runs: rms torque error 0.0064-0.0065 N m adaptive,
+    0.078-0.084 open; ZMP y 5.2-5.4 mm adaptive (not repeated here to keep the suite short)."""
     runs = {
         c: run("humanoid-servo", controller=c, duration=2.0, n_steps=2).metrics
         for c in ("open", "adaptive")
