@@ -188,11 +188,6 @@ class HumanoidWalk(Scenario):
         if p.planner not in PLANNERS:
             raise ScenarioError(f"unknown planner {p.planner!r}; valid: {', '.join(PLANNERS)}")
 
-    @property
-    def planner(self) -> str:
-        """The CoM planner of the run."""
-        return self.params.planner if self.servo else self.controller
-
     def build_physics(self, random_state: np.random.Generator) -> Physics:
         """The robot on level or sloped ground, torque motors or position servos."""
         p = self.params
