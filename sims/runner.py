@@ -1,6 +1,7 @@
 """The closed-loop runner: steps a :class:`~sims.scenario.Scenario`, catches faults, logs, reports.
 
-Per control tick: the scenario's observation goes to the controller, whose ``step``
+Per control tick: ``advance`` moves the world besides the robot, the scenario's
+observation goes to the controller, whose ``step``
 computes the command (timed: the tick's compute time);
 if its QP failed, the scenario's fallback replaces it and the tick is counted; ``disturb``
 writes external forces; the physics advances ``control_period / timestep`` steps; the
@@ -215,6 +216,7 @@ class _Episode:
         t_wall = time.perf_counter()
         for k in range(self.n_ticks):
             t = data.time
+            scenario.advance(physics, rng, k)
             obs = scenario.observe(physics, k * scenario.control_period)
             t0 = time.perf_counter()
             command = controller.step(obs)

@@ -2,7 +2,8 @@
 
 The hooks follow dm_control's composer: :meth:`Scenario.initialize_episode` once (the
 initial state and the reference), :meth:`Scenario.setup` for the controller's
-:class:`~sims.controller.Setup`; then per control tick :meth:`Scenario.observe` (the
+:class:`~sims.controller.Setup`; then per control tick :meth:`Scenario.advance` (the
+world besides the robot), :meth:`Scenario.observe` (the
 :class:`~sims.controller.Observation` the controller is stepped with),
 :meth:`Scenario.disturb` (writes external forces for the tick) and, after the physics
 steps, :meth:`Scenario.after_step` (returns the tick's log row). A scenario never computes
@@ -240,6 +241,12 @@ class Scenario(ABC):
         if self.user_controller is not None:
             return self.user_controller
         return self.make_controller(self.controller)
+
+    def advance(  # noqa: B027 (an optional hook)
+        self, physics: Physics, random_state: np.random.Generator, tick: int
+    ) -> None:
+        """Once per tick, before its observation: move what the scenario moves besides the
+        robot (people, a reference's progress); default nothing."""
 
     def observe(self, physics: Physics, t: float) -> Observation:
         """The tick's observation at the controller's clock ``t`` [s] (default: the raw state)."""

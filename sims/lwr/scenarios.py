@@ -279,32 +279,17 @@ class LwrWheeled(LwrScenario):
         self.reference = self.make_reference()
         self.progress = self.reference.tracker(MOTION_PERIOD)
         self.every = round(MOTION_PERIOD / self.control_period)
-        self._advanced = -1  # the last tick the world advanced at
-        self._started = False
 
     def make_controller(self, name: str) -> Controller:
         """The thesis's motion control."""
         return MotionControl()
 
-    def setup(self, physics: Physics, backends: solvers.BackendFactory, first: Observation
-              ) -> Setup:
-        """The :class:`LwrSetup`; the world advances from the next observation on."""
-        self._started = True
-        return super().setup(physics, backends, first)
-
     def observe(self, physics: Physics, t: float) -> Observation:
-        """The state, the ``pose`` sensor (and the scenario's others), the path.
-
-        At the first observation of a tick the world advances (:meth:`advance`).
-        """
-        tick = round(t / self.control_period)
-        if self._started and tick > self._advanced:
-            self._advanced = tick
-            self.advance(physics, tick)
+        """The state, the ``pose`` sensor (and the scenario's others), the path."""
         q, v = self.plant.state(physics)
         return Observation(t, q, v, self.sensors(physics), self.reference)
 
-    def advance(self, physics: Physics, tick: int) -> None:
+    def advance(self, physics: Physics, random_state: np.random.Generator, tick: int) -> None:
         """Every motion period, the progress along the path at the pose of the tick."""
         if tick % self.every == 0:
             self.progress(self.plant.pose(physics))

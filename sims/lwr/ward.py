@@ -370,9 +370,9 @@ class LwrWardAvoid(LwrWard):
         n_p = len(self.people.lanes)
         self._mocap = [int(physics.model.body(f"person{i}").mocapid[0]) for i in range(n_p)]
 
-    def advance(self, physics: Physics, tick: int) -> None:
+    def advance(self, physics: Physics, random_state: np.random.Generator, tick: int) -> None:
         """The progress and, every motion period, the people walk on (they see the robot)."""
-        super().advance(physics, tick)
+        super().advance(physics, random_state, tick)
         if tick % self.every == 0:
             pose = self.plant.pose(physics)
             self.people.step(MOTION_PERIOD, np.array([pose.x, pose.y]))
