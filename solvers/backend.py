@@ -143,8 +143,8 @@ class Backend(ABC):
             ProblemError: a field that fails validation or changes the structure.
             WorkbenchError: no problem has been set up.
         """
-        qp = self._require_qp()
-        changed = qp.update(**fields)
+        qp = self.qp if self.qp is not None else self._require_qp()
+        changed = qp.write(fields)
         t0 = time.perf_counter()
         if self.scaling is not None:
             self.scaling.refresh(changed)
@@ -157,7 +157,7 @@ class Backend(ABC):
         Args:
             warm_start: start from the previous solution where the backend can.
         """
-        qp = self._require_qp()
+        qp = self.qp if self.qp is not None else self._require_qp()
         t0 = time.perf_counter()
         try:
             raw = self._solve(warm_start and self._prev is not None)
@@ -224,28 +224,33 @@ class Backend(ABC):
     def _passes(
         self, x: np.ndarray, duals: np.ndarray, z_box: np.ndarray
     ) -> tuple[bool, Residuals]:
-        """The residuals of a point and whether they are within the settings' tolerances:
-        absolute first, each row and variable at its own magnitude only where that fails
-        (NaN fails both)."""
+        """The residuals of a point and whether they are within the settings' tolerances
+        (:meth:`_judge`)."""
         res = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
+        return self._judge(res, x, duals, z_box), res
+
+    def _judge(self, res: Residuals, x: np.ndarray, duals: np.ndarray, z_box: np.ndarray) -> bool:
+        """Whether residuals ``res`` of a point pass: absolute first, each row and variable at
+        its own magnitude only where that fails (NaN fails both)."""
         rp, rd, gap, obj = res
         s = self.settings
         tol = s.eps_abs
-        found = rp <= tol and rd <= tol and gap <= tol
-        if not found and obj == obj:
-            sg = self._residuals.scales()[2]
-            found = (gap <= tol or s.accepts(gap, sg)) and all(
-                self._residuals.within(x, duals, z_box, tol, s.eps_rel)
-            )
-        return found, res
+        if rp <= tol and rd <= tol and gap <= tol:
+            return True
+        if obj != obj:
+            return False
+        sg = self._residuals.scales()[2]
+        return (gap <= tol or s.accepts(gap, sg)) and all(
+            self._residuals.within(x, duals, z_box, tol, s.eps_rel)
+        )
 
     def _check(self, qp: QP, raw: RawResult, solve_time: float) -> Solution:
         """Compute residuals from the problem data and decide ``found``."""
-        n, m = qp.n, qp.m
         status = raw.status
         x = raw.x
-        if x is None or x.shape != (n,):
-            return Solution(
+        if x is None or x.shape != (qp.n,):
+            n, m = qp.n, qp.m
+            return _solution((
                 np.full(n, np.nan),
                 np.full(m, np.nan),
                 np.full(n, np.nan),
@@ -260,12 +265,14 @@ class Backend(ABC):
                 solve_time,
                 self.name,
                 qp.m_ineq,
-            )
-        duals = raw.duals if raw.duals is not None else np.zeros(m)
-        z_box = raw.z_box if raw.z_box is not None else np.zeros(n)
-        passed, (rp, rd, gap, obj) = self._passes(x, duals, z_box)
+            ))
+        duals = raw.duals if raw.duals is not None else np.zeros(qp.m)
+        z_box = raw.z_box if raw.z_box is not None else np.zeros(qp.n)
+        res = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
+        rp, rd, gap, obj = res
         found = False
         if status is Status.SOLVED:
+            passed = self._judge(res, x, duals, z_box)
             accept = self.acceptance
             found = passed and (accept is None or bool(accept(x, duals, z_box)))
             if not found and accept is not None:
@@ -281,7 +288,7 @@ class Backend(ABC):
                         found, (duals, z_box), (rp, rd, gap, obj) = True, better, res
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
-        return Solution(
+        return _solution((
             x,
             duals,
             z_box,
@@ -296,4 +303,10 @@ class Backend(ABC):
             solve_time,
             self.name,
             qp.m_ineq,
-        )
+        ))
+
+
+def _solution(fields: tuple[Any, ...]) -> Solution:
+    """A :class:`Solution` of its 14 fields in order, without the generated ``__new__``'s
+    Python frame (a microsecond of a 7-variable DAQP tick)."""
+    return tuple.__new__(Solution, fields)

@@ -16,6 +16,8 @@ instead of 41 us. The workbench's residuals are still those of the full QP.
 
 from __future__ import annotations
 
+from typing import Any
+
 import daqp
 import numpy as np
 
@@ -100,6 +102,11 @@ class _MergedRows:
         return y
 
 
+def _raw(fields: tuple[Any, ...]) -> RawResult:
+    """A :class:`RawResult` of its five fields, without the generated ``__new__``'s frame."""
+    return tuple.__new__(RawResult, fields)
+
+
 class DaqpBackend(Backend):
     """DAQP on ``[bounds; C]`` rows with two-sided limits; equality rows flagged in ``sense``."""
 
@@ -139,6 +146,8 @@ class DaqpBackend(Backend):
         self.bu = qp.upper if nb else qp.u
         self.bl = qp.lower if nb else qp.l
         self.sense = self._sense(nb, qp)
+        self._stateless = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
+        """``daqp.solve``'s arrays (the QP's own: an update writes into them)."""
         self._model: daqp.Model | None = None
         self._merged: _MergedRows | None = None
         self._matrices_changed = True
@@ -167,6 +176,7 @@ class DaqpBackend(Backend):
         if matrices:
             if qp.sparse:
                 self.H, self.A = qp.dense("P"), qp.dense("C")
+                self._stateless = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
             self._matrices_changed = True
         elif self._model is not None:
             kw = {"f": qp.q} if "q" in changed else {}
@@ -179,33 +189,34 @@ class DaqpBackend(Backend):
             self._model.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._work_qp()
-        merged = None
+        nb = self._nb
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later
             self._model = None
             self._matrices_changed = False
-            if self._nb and not self._none_fixed:
-                reduced = self._solve_reduced(qp)
+            if nb and not self._none_fixed:
+                reduced = self._solve_reduced(self._work_qp())
                 if reduced is not None:
                     return reduced
-            x, _, flag, info = daqp.solve(
-                self.H, qp.q, self.A, self.bu, self.bl, self.sense, **self._opts
+            x, _, flag, info = daqp.solve(*self._stateless, **self._opts)
+            lam = info["lam"]
+            return _raw((
+                x, lam[nb:], lam[:nb] if nb else self._no_box,
+                _STATUS.get(flag, Status.NUMERICAL_ERROR), info["iterations"],
+            ))
+        qp = self._work_qp()
+        if self._model is None or not warm_start:
+            self._merged = _MergedRows.of(qp, nb)
+            m = self._merged
+            A, bu, bl, sense = (
+                (self.A, self.bu, self.bl, self.sense) if m is None
+                else (m.A, m.bu, m.bl, m.sense)
             )
-        else:
-            if self._model is None or not warm_start:
-                self._merged = _MergedRows.of(qp, self._nb)
-                m = self._merged
-                A, bu, bl, sense = (
-                    (self.A, self.bu, self.bl, self.sense) if m is None
-                    else (m.A, m.bu, m.bl, m.sense)
-                )
-                self._model = daqp.Model()
-                self._model.setup(self.H, qp.q, A, bu, bl, sense)
-                self._model.settings = self._opts
-            x, _, flag, info = self._model.solve()
-            merged = self._merged
+            self._model = daqp.Model()
+            self._model.setup(self.H, qp.q, A, bu, bl, sense)
+            self._model.settings = self._opts
+        x, _, flag, info = self._model.solve()
+        merged = self._merged
         lam = info["lam"]
-        nb = self._nb
         status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
         z_box = lam[:nb] if nb else self._no_box
         rows = lam[nb:] if merged is None else merged.duals(lam[nb:], qp.m)

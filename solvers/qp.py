@@ -239,6 +239,7 @@ class QP:
             getattr(self, name) if getattr(self, name) is not None else empty[name]
             for name in FIELDS
         ]
+        self._plans: dict[tuple[str, ...], Any] = {}
 
     def _stack_sparse(self) -> None:
         blocks = [sp.csc_matrix(M) for M in (self.G, self.A) if M is not None]
@@ -286,6 +287,10 @@ class QP:
             ProblemError: a field that is unknown, absent from the structure,
                 of another shape or pattern, or that fails validation.
         """
+        return self.write(fields)
+
+    def write(self, fields: dict[str, Any]) -> tuple[str, ...]:
+        """:meth:`update` with the fields in a dict (what ``Backend.update`` passes on)."""
         if self._fast_update(fields):
             return tuple(fields)
         staged: list[tuple[str, Any, Any]] = []
@@ -320,29 +325,46 @@ class QP:
     def _fast_update(self, fields: dict[str, Any]) -> bool:
         """The control loop's case in one compiled call (:func:`kernels.update_dense`): a
         dense QP, numpy arrays (a new P checked for PSD there by a Cholesky attempt). False
-        where the plain path must run, which then writes the update or names what is wrong."""
-        psd = self.check_psd and "P" in fields
-        if self.sparse or (len(fields) < 2 and not psd):
-            return False  # for one field the call's 14 arguments cost more than it saves
-        args = list(self._own)
-        bits = 0
-        for name, value in fields.items():
-            i = _FIELD_BIT.get(name)
-            if (
-                i is None
-                or type(value) is not np.ndarray
-                or value.dtype is not _F64
-                or value.ndim != _NDIM[i]
-                or not self._present >> i & 1
-            ):
+        where the plain path must run, which then writes the update or names what is wrong.
+
+        What a set of field names needs (the kernel's field bits, each value's slot and
+        rank, the PSD scratch) is worked out once per set and kept.
+        """
+        names = tuple(fields)
+        plan = self._plans.get(names)
+        if plan is None:
+            plan = self._plans[names] = self._plan(names)
+        if plan is None:
+            return False
+        bits, slots, psd_work = plan
+        args = self._own.copy()
+        for (i, ndim), value in zip(slots, fields.values(), strict=True):
+            if type(value) is not np.ndarray or value.dtype is not _F64 or value.ndim != ndim:
                 return False
             args[i] = value
-            bits |= 1 << i
         status: int = kernels.update_dense(  # type: ignore[call-arg]
-            bits, *args, self.P, self.C, self.V, self.m_ineq,  # type: ignore[arg-type]
-            self._psd_work if psd else self._no_psd,
+            bits, *args, self.P, self.C, self.V, self.m_ineq, psd_work  # type: ignore[arg-type]
         )
         return status < 0
+
+    def _plan(
+        self, names: tuple[str, ...]
+    ) -> tuple[int, tuple[tuple[int, int], ...], np.ndarray] | None:
+        """(field bits, (slot, rank) per name, PSD scratch) for :meth:`_fast_update`, or None
+        where the plain path runs: a sparse QP, a name outside the structure, or a single
+        field other than P (for one field the call's 14 arguments cost more than it saves)."""
+        psd = self.check_psd and "P" in names
+        if self.sparse or (len(names) < 2 and not psd):
+            return None
+        slots = []
+        bits = 0
+        for name in names:
+            i = _FIELD_BIT.get(name)
+            if i is None or not self._present >> i & 1:
+                return None
+            slots.append((i, _NDIM[i]))
+            bits |= 1 << i
+        return bits, tuple(slots), self._psd_work if psd else self._no_psd
 
     def _refuse(self, name: str) -> NoReturn:
         if name not in FIELDS:

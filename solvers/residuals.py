@@ -41,22 +41,24 @@ class ResidualCheck:
         self.qp = qp
         self._work = np.zeros(3 * qp.n + qp.m)
         self._out = np.zeros(7)
-        self._zeros = np.zeros(qp.n)
+        self._dense = not qp.sparse
+        self._P, self._C, self._V, self._bounds = qp.P, qp.C, qp.V, qp.has_bounds
+        """A dense QP's arrays, fixed (an update writes into them)."""
 
     def __call__(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> Residuals:
         """Residuals of the point (NaN or inf anywhere in it gives NaN residuals)."""
-        qp, out = self.qp, self._out
-        if not qp.sparse:  # P, C and V are fixed arrays of a dense QP
+        if self._dense:
             r = kernels.residuals_dense(
-                qp.P, qp.C, qp.V, qp.has_bounds, x, y, z_box, self._work, out
+                self._P, self._C, self._V, self._bounds, x, y, z_box, self._work, self._out
             )
-        else:
+        else:  # a sparse update may rebuild C: read the QP's matrices now
+            qp = self.qp
             P, C = cast(sp.csc_matrix, qp.P), cast(sp.csc_matrix, qp.C)
             r = kernels.residuals_csc(
                 P.data, P.indices, P.indptr, C.data, C.indices, C.indptr,
-                qp.V, qp.has_bounds, x, y, z_box, self._work, out,
+                qp.V, qp.has_bounds, x, y, z_box, self._work, self._out,
             )
-        return Residuals._make(r)
+        return tuple.__new__(Residuals, r)  # type: ignore[no-any-return]
 
     def scales(self) -> tuple[float, float, float]:
         """Magnitudes at the last evaluated point: primal max(|Cx|, |finite u, l|, |x| if
