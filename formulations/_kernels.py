@@ -28,6 +28,24 @@ def _finite(x: np.ndarray) -> bool:
 
 
 @numba.njit(cache=True)
+def wrench_map(positions: np.ndarray, W: np.ndarray) -> None:
+    """The entries of the 6 x 3n wrench map (:func:`formulations.friction_pyramid.wrench_map`)
+    written into ``W``: identity blocks on the forces, ``[p]x`` on the moments."""
+    for i in range(positions.shape[0]):
+        x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
+        c = 3 * i
+        W[0, c] = 1.0
+        W[1, c + 1] = 1.0
+        W[2, c + 2] = 1.0
+        W[3, c + 1] = -z
+        W[3, c + 2] = y
+        W[4, c] = z
+        W[4, c + 2] = -x
+        W[5, c] = -y
+        W[5, c + 1] = x
+
+
+@numba.njit(cache=True)
 def force_update(
     wrench: np.ndarray,
     positions: np.ndarray,
@@ -50,19 +68,7 @@ def force_update(
         wdes[k] = wrench[k]
     nx = W.shape[1]
     if have_positions:
-        n = positions.shape[0]
-        for i in range(n):
-            x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
-            c = 3 * i
-            W[0, c] = 1.0
-            W[1, c + 1] = 1.0
-            W[2, c + 2] = 1.0
-            W[3, c + 1] = -z
-            W[3, c + 2] = y
-            W[4, c] = z
-            W[4, c + 2] = -x
-            W[5, c] = -y
-            W[5, c + 1] = x
+        wrench_map(positions, W)
         for r in range(6):
             s = weights[r]
             for c in range(nx):

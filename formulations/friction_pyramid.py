@@ -62,16 +62,9 @@ def wrench_map(positions: np.ndarray, out: np.ndarray | None = None) -> np.ndarr
         positions: contact points relative to the centre of mass, (n, 3) [m].
         out: optional preallocated (6, 3n) array to fill in place.
     """
-    n = positions.shape[0]
-    W = np.zeros((6, 3 * n)) if out is None else out
-    for i in range(n):
-        x, y, z = positions[i]
-        c = 3 * i
-        W[0, c] = W[1, c + 1] = W[2, c + 2] = 1.0
-        # [p]x, so that W[3:, c:c+3] @ f = p x f
-        W[3, c + 1], W[3, c + 2] = -z, y
-        W[4, c], W[4, c + 2] = z, -x
-        W[5, c], W[5, c + 1] = -y, x
+    p = np.asarray(positions, dtype=float)
+    W = np.zeros((6, 3 * p.shape[0])) if out is None else out
+    _kernels.wrench_map(p, W)  # [p]x, so that W[3:, c:c+3] @ f = p x f (a compiled loop)
     return W
 
 

@@ -339,7 +339,7 @@ class WheelAllocation(Formulation):
 
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values after the last :meth:`update`, by name."""
-        values = {"cost_weight": np.diag(self._P) / 2.0, "b": self._b, "lb": self._lb,
+        values = {"cost_weight": self._P.diagonal() * 0.5, "b": self._b, "lb": self._lb,
                   "ub": self._ub}
         if self._h is not None:
             values["h"] = self._h

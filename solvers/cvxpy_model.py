@@ -86,6 +86,27 @@ def gram_update(
             buf[ppos[a * g + b]] += s
 
 
+@numba.njit(cache=True)
+def check_and_fill(
+    p: np.ndarray, prev: np.ndarray, ranges: np.ndarray, expect: int, indptr: np.ndarray,
+    indices: np.ndarray, data: np.ndarray, where: np.ndarray, buf: np.ndarray, m_off: int,
+    c_off: int, k: int, g: int, D: np.ndarray, ppos: np.ndarray, qpos: np.ndarray,
+) -> int:
+    """A tick's map in one call: :func:`_check_ranges`, and where the fields that changed
+    are those expected (``expect``: the map ``indptr, indices, data, where`` refills them),
+    the refill (:func:`affine_map`, then :func:`gram_update` where ``g > 0``) and
+    ``prev[:] = p``. Returns the mask as :func:`_check_ranges` does (nothing written where
+    it is not ``expect``)."""
+    mask = _check_ranges(p, prev, ranges)
+    if mask != expect:
+        return mask
+    affine_map(indptr, indices, data, p, buf, where)
+    if g > 0:
+        gram_update(buf, m_off, c_off, k, g, D, ppos, qpos)
+    prev[:] = p
+    return mask
+
+
 def _culprit(expr: Any, ok: str) -> Any:
     """The smallest sub-expression of ``expr`` whose ``ok`` test (a method name) fails."""
     while True:
@@ -220,7 +241,7 @@ class CvxpyModel:
         self.scaling = equilibrate(canon, self.p) if scale else None
         self._allocate(sparse)
         self._constraint_rows(problem, pp, inverse)
-        self._selections: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, Any]] = {}
+        self._selections: dict[int, tuple[np.ndarray, Any, np.ndarray, Any]] = {}
         self._fill((1 << len(_FIELDS)) - 1)
 
     # -- compile ------------------------------------------------------------------------
@@ -299,7 +320,7 @@ class CvxpyModel:
         self._by_name: dict[str, tuple[str, np.ndarray, int, int, int]] = {}
         self._by_id: dict[int, tuple[str, np.ndarray, int, int, int]] = {}
         self._fills: dict[int, tuple[tuple[str, ...], tuple[np.ndarray, ...]]] = {}
-        self._ranges: dict[tuple[Any, ...], np.ndarray] = {}
+        self._ranges: dict[tuple[Any, ...], tuple[Any, ...]] = {}
         self._p_prev = self.p.copy()
         for pid, (view, prm) in self._slot.items():
             col = self._col[pid]
@@ -319,6 +340,8 @@ class CvxpyModel:
             arrays.get("b"), arrays.get("lb"), arrays.get("ub"),
         )
         self._gram: tuple[Any, ...] | None = None
+        no = np.zeros(0, np.int64)
+        self._no_gram = (0, 0, 0, 0, np.zeros(0), no, no)
         if c.gram is not None:
             g = c.gram.gcols
             _, prow, pcol = c.fields["P"]
@@ -412,12 +435,16 @@ class CvxpyModel:
                     raise
             slots.append(slot)
         key = tuple(s[0] for s in slots)
-        ranges = self._ranges.get(key)
-        if ranges is None:
-            ranges = self._ranges[key] = np.array(
+        plan = self._ranges.get(key)
+        if plan is None:
+            ranges = np.array(
                 [(s[4], s[4] + s[1].size, s[2], s[3]) for s in slots], dtype=np.int64
             ).reshape(-1, 4)
-        mask = _check_ranges(self.p, self._p_prev, ranges)
+            plan = self._ranges[key] = self._plan(ranges, int(np.bitwise_or.reduce(ranges[:, 3])))
+        ranges, expect, fill, changed = plan
+        mask = check_and_fill(self.p, self._p_prev, ranges, expect, *fill)
+        if mask == expect:
+            return dict(changed)
         if mask < 0:
             name, view, sign = slots[-1 - mask][:3]
             value = view.copy()
@@ -425,8 +452,23 @@ class CvxpyModel:
             self._refuse_value(name, value, sign)
         if not mask:
             return {}
-        np.copyto(self._p_prev, self.p)
-        return {name: self.arrays[name] for name in self._fill(mask)}
+        # other fields changed than on the last tick: expect these from now on
+        plan = self._ranges[key] = self._plan(ranges, mask)
+        check_and_fill(self.p, self._p_prev, ranges, mask, *plan[2])
+        return dict(plan[3])
+
+    def _plan(self, ranges: np.ndarray, mask: int) -> tuple[Any, ...]:
+        """For one set of Parameters given together (their ``ranges`` of ``p``, see
+        :func:`_check_ranges`), expecting the fields of ``mask`` to change: the stacked map
+        of those fields with the Gram stage's arguments (for :func:`check_and_fill`) and
+        the dict :meth:`update` returns."""
+        if any(mask >> i & 1 for i, f in enumerate(_FIELDS) if f in self._maps):
+            names, arrays = self._fills.get(mask) or self._fill_of(mask)
+        else:  # Parameters that reach no field
+            no = np.zeros(0, np.int64)
+            names, arrays = (), (np.zeros(1, np.int64), no, np.zeros(0), no)
+        gram = self._gram if self._gram is not None and mask & _GRAM else self._no_gram
+        return ranges, mask, (*arrays, self._buffer, *gram), {n: self.arrays[n] for n in names}
 
     @staticmethod
     def _conform(name: str, view: np.ndarray, arr: np.ndarray) -> np.ndarray:
@@ -528,9 +570,12 @@ class CvxpyModel:
             canon = self._canonical(expr)
             cols = self._col_of[canon]
             D = self.scaling.D[cols] if self.scaling is not None else np.ones(cols.size)
-            cached = self._selections[id(expr)] = (canon, cols, D, expr)
+            kept = bool(cols.min(initial=0) >= 0)
+            if kept and np.array_equal(cols, np.arange(x.size)):
+                cols = slice(None)  # the QP's x itself, in order: no gather
+            cached = self._selections[id(expr)] = (canon, cols if kept else None, D, expr)
         cols = cached[1]
-        if cols.min(initial=0) >= 0:
+        if cols is not None:
             return x[cols] * cached[2]
         return self.full(x)[cached[0]]
 
