@@ -26,6 +26,7 @@ from solvers.solution import Solution, Status
 from workbench.errors import WorkbenchError
 
 _CERTIFIED = (Status.INFEASIBLE, Status.UNBOUNDED)
+_SOLVED = Status.SOLVED  # a module constant: an Enum member lookup costs 0.4 us (3.11)
 
 Acceptance = Callable[[np.ndarray, np.ndarray, np.ndarray], bool]
 """A formulation's own test of a point ``(x, duals, z_box)`` (``Formulation.accepts``)."""
@@ -133,6 +134,7 @@ class Backend(ABC):
         work = qp if self.scaling is None else self.scaling.scaled
         self._setup(work)
         self._residuals = ResidualCheck(qp)
+        self._x_shape = (qp.n,)
         self.qp, self._work = qp, work
         self._setup_time = time.perf_counter() - t0
 
@@ -248,7 +250,7 @@ class Backend(ABC):
         """Compute residuals from the problem data and decide ``found``."""
         status = raw.status
         x = raw.x
-        if x is None or x.shape != (qp.n,):
+        if x is None or x.shape != self._x_shape:
             n, m = qp.n, qp.m
             return _solution((
                 np.full(n, np.nan),
@@ -271,7 +273,7 @@ class Backend(ABC):
         res = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
         rp, rd, gap, obj = res
         found = False
-        if status is Status.SOLVED:
+        if status is _SOLVED:
             passed = self._judge(res, x, duals, z_box)
             accept = self.acceptance
             found = passed and (accept is None or bool(accept(x, duals, z_box)))

@@ -40,6 +40,8 @@ _STATUS = {
     -6: Status.NUMERICAL_ERROR,  # overdetermined initial active set
 }
 
+_FAILED = Status.NUMERICAL_ERROR  # a module constant: an Enum member lookup costs 0.4 us
+
 
 class _MergedRows:
     """Inequality rows that negate an earlier one, merged into two-sided DAQP rows.
@@ -139,6 +141,7 @@ class DaqpBackend(Backend):
         n, m = qp.n, qp.m
         nb = n if qp.has_bounds else 0
         self._nb = nb
+        self._sparse = qp.sparse
         if qp.sparse:
             self.H, self.A = qp.dense("P"), qp.dense("C")
         else:
@@ -169,16 +172,16 @@ class DaqpBackend(Backend):
         return sense
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._work_qp()
-        matrices = "P" in changed or "G" in changed or "A" in changed
         if "lb" in changed or "ub" in changed:
             self._none_fixed = False
-        if matrices:
-            if qp.sparse:
+        if "P" in changed or "G" in changed or "A" in changed:
+            if self._sparse:
+                qp = self._work_qp()
                 self.H, self.A = qp.dense("P"), qp.dense("C")
                 self._stateless = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
             self._matrices_changed = True
         elif self._model is not None:
+            qp = self._work_qp()
             kw = {"f": qp.q} if "q" in changed else {}
             if "h" in changed or "b" in changed or "lb" in changed or "ub" in changed:
                 if self._merged is None:
@@ -201,7 +204,7 @@ class DaqpBackend(Backend):
             lam = info["lam"]
             return _raw((
                 x, lam[nb:], lam[:nb] if nb else self._no_box,
-                _STATUS.get(flag, Status.NUMERICAL_ERROR), info["iterations"],
+                _STATUS.get(flag, _FAILED), info["iterations"],
             ))
         qp = self._work_qp()
         if self._model is None or not warm_start:
@@ -217,7 +220,7 @@ class DaqpBackend(Backend):
         x, _, flag, info = self._model.solve()
         merged = self._merged
         lam = info["lam"]
-        status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
+        status = _STATUS.get(flag, _FAILED)
         z_box = lam[:nb] if nb else self._no_box
         rows = lam[nb:] if merged is None else merged.duals(lam[nb:], qp.m)
         return RawResult(x, rows, z_box, status, info["iterations"])
@@ -238,7 +241,7 @@ class DaqpBackend(Backend):
             self._Hr[: nr * nr].reshape(nr, nr), vr[:nr], self._Ar[: m * nr].reshape(m, nr),
             vr[nr : 2 * nr + m], vr[2 * nr + m : 3 * nr + 2 * m], sense, **self._opts,
         )
-        status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
+        status = _STATUS.get(flag, _FAILED)
         x, y, z = np.empty(n), np.empty(m), np.empty(n)
         kernels.restore_fixed(P, C, V, free, nr, xr, info["lam"], x, y, z)
         return RawResult(x, y, z, status, info["iterations"])

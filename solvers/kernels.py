@@ -24,6 +24,8 @@ import numpy as np
 INF = np.inf
 WEIGHT_MAX = 1e3
 """The largest factor a variable's stationarity error is weighted by."""
+SMALL = 4096
+"""Entries of ``[P; C]`` up to which the residuals' products are plain loops, not BLAS."""
 
 # -- validation -----------------------------------------------------------------------
 
@@ -191,8 +193,9 @@ def residuals_dense(
     its first four (primal, dual, gap, objective).
 
     ``Px`` and ``Cx`` go to BLAS (``np.dot``: on the 160-step ZMP QP, 320 x 160, plain
-    loops took 43 us); ``C'y`` adds only the rows whose multiplier is nonzero, which for an
-    active-set answer is a handful.
+    loops took 43 us) above :data:`SMALL` entries, plain loops below (the README's 7-variable
+    ``VelocityIK``: 1.7 us less, BLAS's call costing more than the products); ``C'y`` adds
+    only the rows whose multiplier is nonzero, which for an active-set answer is a handful.
     """
     m = y.size
     n = x.size
@@ -200,17 +203,30 @@ def residuals_dense(
     for i in range(n):
         w[i] = P[i, i]
     curvature_weights(w)
-    Px = np.dot(P, x)
-    stat = Px.copy()
+    if n * (n + m) <= SMALL:
+        Px = work[:n]
+        Cx = work[2 * n : 2 * n + m]
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += P[i, j] * x[j]
+            Px[i] = s
+        for k in range(m):
+            s = 0.0
+            for j in range(n):
+                s += C[k, j] * x[j]
+            Cx[k] = s
+    else:
+        Px = np.dot(P, x)
+        Cx = np.dot(C, x) if m else work[:0]
+    stat = work[n : 2 * n]
+    stat[:] = Px
     if m:
-        Cx = np.dot(C, x)
         for k in range(m):
             yk = y[k]
             if yk != 0.0:
                 for j in range(n):
                     stat[j] += yk * C[k, j]
-    else:
-        Cx = work[:0]
     _finish(x, y, z, Px, Cx, stat, w, V, has_bounds, out)
     return out[0], out[1], out[2], out[3]
 
