@@ -52,6 +52,27 @@ def median_us(tick: Callable[[int], object], ticks: int, warmup: int = 20) -> fl
     return solver_overhead.median_us(tick, ticks)
 
 
+def paired_us(
+    ticks_of: list[Callable[[int], object]], ticks: int, blocks: int = 6, warmup: int = 20
+) -> list[float]:
+    """Medians [us] of each ``tick(k)``, k = 0 .. ticks-1, timed in alternating blocks of
+    consecutive ticks (so a shared machine's load falls on all alike; each still sees
+    its ticks in order, warm starts included), after ``warmup`` untimed calls each."""
+    for tick in ticks_of:
+        for k in range(warmup):
+            tick(k)
+        tick(0)  # the sequence starts again at 0
+    samples: list[list[float]] = [[] for _ in ticks_of]
+    bounds = np.linspace(0, ticks, blocks + 1).astype(int)
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        for tick, out in zip(ticks_of, samples, strict=True):
+            for k in range(lo, hi):
+                t0 = time.perf_counter()
+                tick(k)
+                out.append(time.perf_counter() - t0)
+    return [float(np.median(t) * 1e6) for t in samples]
+
+
 class Case:
     """A formulation, a way to build it, the inputs of each tick and the Parameter values
     of its cvxpy form for them (``values(formulation, k)``)."""
@@ -189,7 +210,8 @@ def torque_limited(ticks: int, backend: str) -> tuple[float, float, float, float
         return model.value(form.x, cb.solve().x)
 
     diff = max(float(np.abs(hand(k).ravel() - cvx(k)).max()) for k in range(5))
-    return median_us(hand, ticks), median_us(cvx, ticks), compile_s, diff
+    t_hand, t_cvx = paired_us([hand, cvx], ticks)
+    return t_hand, t_cvx, compile_s, diff
 
 
 def velocity_ik(ticks: int) -> tuple[float, float, float]:
@@ -200,20 +222,22 @@ def velocity_ik(ticks: int) -> tuple[float, float, float]:
             2.0 * rng.standard_normal(6)).items()} for _ in range(200)]
     b: Any = solvers.get_backend("daqp", settings="mid")  # as a user writes it: PSD check on
     b.setup(ik.problem)
-    up = median_us(lambda k: b.update(**seq[k % 200]), ticks)
+
+    def update(k: int) -> object:
+        return b.update(**seq[k % 200])
 
     def both(k: int) -> object:
         b.update(**seq[k % 200])
         return b.solve()
 
-    total = median_us(both, ticks)
     H, A, bu, bl, sense = b.H, b.A, b.bu, b.bl, b.sense
 
     def native(k: int) -> object:
         np.copyto(H, seq[k % 200]["P"])
         return daqp.solve(H, seq[k % 200]["q"], A, bu, bl, sense)
 
-    return up, total - up, median_us(native, ticks)
+    up, total, t_native = paired_us([update, both, native], ticks)
+    return up, total - up, t_native
 
 
 def main() -> None:
@@ -229,8 +253,7 @@ def main() -> None:
         for backend in ("daqp", "osqp"):
             hand, f = hand_tick(case, backend)
             comp, compile_s, compiled = cvxpy_tick(case, backend)
-            t_hand = median_us(hand, args.ticks)
-            t_cvx = median_us(comp, args.ticks)
+            t_hand, t_cvx = paired_us([hand, comp], args.ticks)
             t_own = median_us(cvxpy_own_tick(case, backend), args.own_ticks, warmup=3)
             diff = max(float(np.abs(hand(k) - comp(k)).max()) for k in range(5))
             p = compiled.problem

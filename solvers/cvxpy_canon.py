@@ -20,7 +20,7 @@ matrix's ``data`` is the map's output as it stands). It presolves the structure,
   (cvxpy's ``t = x - x_ref`` of a square, dynamics ``X[k+1] = A X[k] + B U[k]``): solved
   for them, ``x_e = D x_r + s(p)`` with D constant (condensing, :func:`_eliminate`);
 - a row with one variable and a constant coefficient becomes a bound (a one-variable
-  equality, ``lb = ub``);
+  equality, ``lb = ub``), where at least :data:`BOUNDED_SHARE` of the variables get one;
 - :func:`equilibrate` scales rows and columns by constants.
 
 Every step is a constant combination of rows and columns, so each map stays affine in
@@ -258,6 +258,23 @@ def canonical_maps(
                     bounds[side][jb] = (i, c)
                     continue
             g_rows.append(i)
+    A, (ma, _) = fields["A"]
+    T_b = fields["b"][0]
+    a_rows = list(range(ma))
+    fixed: dict[int, tuple[int, float]] = {}  # one-variable equalities -> lb = ub
+    if presolve and ma:
+        a_rows = []
+        for i, single in enumerate(_single_columns(A, ma, n, const)):
+            if single is not None:
+                jb, c = single
+                if jb not in fixed and jb not in bounds["lb"] and jb not in bounds["ub"]:
+                    fixed[jb] = (i, c)
+                    continue
+            a_rows.append(i)
+    if 0 < len(set(bounds["lb"]) | set(bounds["ub"]) | set(fixed)) < BOUNDED_SHARE * n:
+        # a handful of bounds would give the backend n bound rows (DAQP's, OSQP's): keep rows
+        g_rows, a_rows = list(range(mg)), list(range(ma))
+        bounds, fixed = {"lb": {}, "ub": {}}, {}
     out: dict[str, FieldMap] = {}
     shapes: dict[str, tuple[int, int]] = {"P": (n, n)}
     out["P"] = _entries(*fields["P"])
@@ -273,19 +290,6 @@ def canonical_maps(
         out["G"] = _entries(sp.csr_matrix(Tg), (rows.size, n))
         out["h"] = _entries(sp.csr_matrix(T_h[rows]), (rows.size, 1))
         shapes["G"] = (rows.size, n)
-    A, (ma, _) = fields["A"]
-    T_b = fields["b"][0]
-    a_rows = list(range(ma))
-    fixed: dict[int, tuple[int, float]] = {}  # one-variable equalities -> lb = ub
-    if presolve and ma:
-        a_rows = []
-        for i, single in enumerate(_single_columns(A, ma, n, const)):
-            if single is not None:
-                jb, c = single
-                if jb not in fixed and jb not in bounds["lb"] and jb not in bounds["ub"]:
-                    fixed[jb] = (i, c)
-                    continue
-            a_rows.append(i)
     if a_rows:
         rows = np.array(a_rows)
         Ta = A[(rows[:, None] + np.arange(n)[None, :] * ma).T.ravel()]
@@ -318,6 +322,12 @@ def canonical_maps(
     return Canonical(
         n, cols1, full, out, shapes, lb_const, ub_const, Tq[n0], duals, elim, const, gram
     )
+
+
+BOUNDED_SHARE = 0.125
+"""One-variable rows become bounds only where at least this share of the variables gets
+one: the 160-step ZMP QP's single bounded jerk made DAQP carry 160 bound rows (and each
+tick validate and refill 2 x 160 bounds) for one row pair."""
 
 
 def _single_columns(T: sp.csr_matrix, m: int, n: int, const: int) -> list[Any]:

@@ -291,8 +291,9 @@ class QP:
 
     def write(self, fields: dict[str, Any]) -> tuple[str, ...]:
         """:meth:`update` with the fields in a dict (what ``Backend.update`` passes on)."""
-        if self._fast_update(fields):
-            return tuple(fields)
+        names = self._fast_update(fields)
+        if names is not None:
+            return names
         staged: list[tuple[str, Any, Any]] = []
         slots = self._slots
         for name, value in fields.items():
@@ -322,10 +323,11 @@ class QP:
             self.l[self.m_ineq :] = self.b
         return tuple(fields)
 
-    def _fast_update(self, fields: dict[str, Any]) -> bool:
+    def _fast_update(self, fields: dict[str, Any]) -> tuple[str, ...] | None:
         """The control loop's case in one compiled call (:func:`kernels.update_dense`): a
-        dense QP, numpy arrays (a new P checked for PSD there by a Cholesky attempt). False
-        where the plain path must run, which then writes the update or names what is wrong.
+        dense QP, numpy arrays (a new P checked for PSD there by a Cholesky attempt); returns
+        the names written. None where the plain path must run, which then writes the update
+        or names what is wrong.
 
         What a set of field names needs (the kernel's field bits, each value's slot and
         rank, the PSD scratch) is worked out once per set and kept.
@@ -335,17 +337,17 @@ class QP:
         if plan is None:
             plan = self._plans[names] = self._plan(names)
         if plan is None:
-            return False
+            return None
         bits, slots, psd_work = plan
         args = self._own.copy()
         for (i, ndim), value in zip(slots, fields.values(), strict=True):
             if type(value) is not np.ndarray or value.dtype is not _F64 or value.ndim != ndim:
-                return False
+                return None
             args[i] = value
         status: int = kernels.update_dense(  # type: ignore[call-arg]
             bits, *args, self.P, self.C, self.V, self.m_ineq, psd_work  # type: ignore[arg-type]
         )
-        return status < 0
+        return names if status < 0 else None
 
     def _plan(
         self, names: tuple[str, ...]

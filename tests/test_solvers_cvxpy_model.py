@@ -200,9 +200,44 @@ def test_parameters_in_objective_constraints_or_both(where):
         assert set(model.update(a=np.zeros(4))) == {"q"}
         assert model.update(a=np.zeros(4)) == {}  # the same values: nothing to hand over
         assert set(model.update(w=np.ones(4), a=np.zeros(4))) == {"P"}
+        # the next tick changes both again: both are handed over and written
+        prm = {q.name(): q for q in problem.parameters()}
+        values.update({prm["a"]: np.full(4, 0.3), prm["w"]: np.full(4, 2.0)})
+        assert set(model.update(w=np.full(4, 2.0), a=np.full(4, 0.3))) == {"P", "q"}
+        assert_same_data(model, cvxpy_data(problem, values))
     if where == "constraints":
         assert set(model.update(c=3.0)) == {"h", "b"}
         assert set(model.update(a=np.zeros(4))) == {"A"}
+
+
+def test_one_variable_rows_become_bounds_only_for_a_share_of_the_variables():
+    """A single one-variable row stays a row (the ZMP QP's bounded first jerk would give
+    DAQP 160 bound rows); rows bounding every variable become lb, ub."""
+    x = cp.Variable(10, name="x")
+    r = cp.Parameter(10, name="r", value=np.linspace(-1.0, 1.0, 10))
+    cost = cp.Minimize(cp.sum_squares(x - r))
+    few = solvers.CvxpyModel(cp.Problem(cost, [x[0] <= 0.5, cp.sum(x) <= 3.0]), scale=False)
+    assert few.problem.lb is None and few.problem.ub is None
+    assert few.problem.G.shape == (2, 10)
+    every = solvers.CvxpyModel(cp.Problem(cost, [x <= 0.5, cp.sum(x) <= 3.0]), scale=False)
+    assert every.problem.G.shape == (1, 10)
+    np.testing.assert_array_equal(every.problem.ub, 0.5)
+    for model in (few, every):  # the same optimum either way
+        b = solvers.get_backend("daqp")
+        b.setup(model.problem)
+        sol = b.solve()
+        assert sol.found
+        want = np.linspace(-1.0, 1.0, 10)  # x[0] <= 0.5 and sum(x) <= 3 are inactive
+        np.testing.assert_allclose(
+            model.value(x, sol.x), want if model is few else np.minimum(want, 0.5), atol=1e-9
+        )
+
+
+def test_zmp_form_compiles_to_the_matrix_forms_rows():
+    form = zmp()
+    model = solvers.CvxpyModel(form.problem, keep=form.x)
+    assert model.problem.P.shape == (40, 40) and model.problem.G.shape == (80, 40)
+    assert model.problem.lb is None  # the first jerk's bounded row pair stays rows
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -106,3 +106,52 @@ def test_sparse_pattern_change_is_refused():
     b.setup(qpsolvers.Problem(**d))
     with pytest.raises(ProblemError, match="sparsity pattern changed"):
         b.update(P=sp.csc_matrix(np.ones((3, 3))))
+
+
+UPDATE_FAULTS = {
+    "nan in P": ({"P": np.diag([1.0, np.nan, 3.0])}, "P", r"P has a non-finite entry \(nan\)"),
+    "inf in q": ({"q": np.array([0.0, -np.inf, 0.0])}, "q", "q has a non-finite entry"),
+    "asymmetric P": ({"P": np.array([[2.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0]])},
+                     "P", "P is not symmetric"),
+    # positive diagonal, eigenvalue -1: only the Cholesky attempt finds it
+    "indefinite P": ({"P": np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]])},
+                     "P", r"P is not positive semidefinite: its smallest eigenvalue is -1"),
+    "P of another rank": ({"P": np.ones(9)}, "P", r"P has shape \(9,\); expected \(3, 3\)"),
+}
+
+
+@pytest.mark.parametrize("fault", list(UPDATE_FAULTS))
+def test_update_of_p_and_q_in_one_call_refuses_bad_numbers(fault):
+    """The control loop's update of P and q (one compiled call: finiteness, symmetry, a
+    Cholesky attempt) names what is wrong and writes nothing; the next good update solves."""
+    change, field, message = UPDATE_FAULTS[fault]
+    b = solvers.get_backend("daqp")
+    b.setup(with_())
+    good = {"P": np.diag([2.0, 2.0, 2.0]), "q": np.array([1.0, 0.0, -1.0])}
+    b.update(**good)
+    before = b.solve().x
+    bad = {**good, **change}
+    with pytest.raises(ProblemError, match=message) as e:
+        b.update(**bad)
+    assert e.value.field == field
+    np.testing.assert_array_equal(b.qp.P, good["P"])  # nothing written
+    np.testing.assert_array_equal(b.qp.q, good["q"])
+    np.testing.assert_array_equal(b.solve().x, before)
+
+
+def test_update_of_other_dtypes_and_orders_is_written():
+    """Values the compiled path does not take (float32, lists, fields in another order)
+    go through the plain path and give the same QP."""
+    b = solvers.get_backend("daqp")
+    b.setup(with_())
+    P, q = np.diag([2.0, 4.0, 1.0]), np.array([1.0, -2.0, 0.5])
+    b.update(P=P, q=q)
+    want = b.solve()
+    for P_, q_ in ((P.astype(np.float32), q), (P.tolist(), q.tolist()), (P, q)):
+        b.update(P=np.eye(3), q=np.zeros(3))
+        b.update(q=q_, P=P_)
+        np.testing.assert_array_equal(b.qp.P, P)
+        np.testing.assert_array_equal(b.qp.q, q)
+        sol = b.solve()
+        assert sol.found
+        np.testing.assert_allclose(sol.x, want.x, atol=1e-12)
