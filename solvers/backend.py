@@ -274,7 +274,8 @@ class Backend(ABC):
         rp, rd, gap, obj = res
         found = False
         if status is _SOLVED:
-            passed = self._judge(res, x, duals, z_box)
+            tol = self.settings.eps_abs  # the common case first, without the call
+            passed = (rp <= tol and rd <= tol and gap <= tol) or self._judge(res, x, duals, z_box)
             accept = self.acceptance
             found = passed and (accept is None or bool(accept(x, duals, z_box)))
             if not found and accept is not None:
