@@ -14,7 +14,9 @@ Side by side in one run, same backend (daqp, osqp), per control tick [us, median
   same solver, for reference;
 
 for the 12-variable friction-pyramid force QP, the skid-steer wheel allocation and the
-160-step preview ZMP QP, with the compile time. Then the README's ``VelocityIK`` as a user
+160-step preview ZMP QP, with the compile time. The ticks compared are timed in alternating
+blocks of consecutive ticks (:func:`paired_us`), so that a shared machine's load falls on
+both alike. Then the README's ``VelocityIK`` as a user
 writes it: ``Backend.update`` + ``Backend.solve`` (daqp) against ``daqp.solve`` on the same
 arrays (DAQP's native stateless solve). Prints the CPU, cores and versions.
 
