@@ -16,6 +16,8 @@ instead of 41 us. The workbench's residuals are still those of the full QP.
 
 from __future__ import annotations
 
+from typing import Any
+
 import daqp
 import numpy as np
 
@@ -37,6 +39,8 @@ _STATUS = {
     -5: Status.NUMERICAL_ERROR,  # non-convex
     -6: Status.NUMERICAL_ERROR,  # overdetermined initial active set
 }
+
+_FAILED = Status.NUMERICAL_ERROR  # a module constant: an Enum member lookup costs 0.4 us
 
 
 class _MergedRows:
@@ -100,6 +104,11 @@ class _MergedRows:
         return y
 
 
+def _raw(fields: tuple[Any, ...]) -> RawResult:
+    """A :class:`RawResult` of its five fields, without the generated ``__new__``'s frame."""
+    return tuple.__new__(RawResult, fields)
+
+
 class DaqpBackend(Backend):
     """DAQP on ``[bounds; C]`` rows with two-sided limits; equality rows flagged in ``sense``."""
 
@@ -132,6 +141,7 @@ class DaqpBackend(Backend):
         n, m = qp.n, qp.m
         nb = n if qp.has_bounds else 0
         self._nb = nb
+        self._sparse = qp.sparse
         if qp.sparse:
             self.H, self.A = qp.dense("P"), qp.dense("C")
         else:
@@ -139,6 +149,8 @@ class DaqpBackend(Backend):
         self.bu = qp.upper if nb else qp.u
         self.bl = qp.lower if nb else qp.l
         self.sense = self._sense(nb, qp)
+        self._stateless = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
+        """``daqp.solve``'s arrays (the QP's own: an update writes into them)."""
         self._model: daqp.Model | None = None
         self._merged: _MergedRows | None = None
         self._matrices_changed = True
@@ -160,15 +172,16 @@ class DaqpBackend(Backend):
         return sense
 
     def _update(self, changed: tuple[str, ...]) -> None:
-        qp = self._work_qp()
-        matrices = "P" in changed or "G" in changed or "A" in changed
         if "lb" in changed or "ub" in changed:
             self._none_fixed = False
-        if matrices:
-            if qp.sparse:
+        if "P" in changed or "G" in changed or "A" in changed:
+            if self._sparse:
+                qp = self._work_qp()
                 self.H, self.A = qp.dense("P"), qp.dense("C")
+                self._stateless = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
             self._matrices_changed = True
         elif self._model is not None:
+            qp = self._work_qp()
             kw = {"f": qp.q} if "q" in changed else {}
             if "h" in changed or "b" in changed or "lb" in changed or "ub" in changed:
                 if self._merged is None:
@@ -179,34 +192,35 @@ class DaqpBackend(Backend):
             self._model.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        qp = self._work_qp()
-        merged = None
+        nb = self._nb
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later
             self._model = None
             self._matrices_changed = False
-            if self._nb and not self._none_fixed:
-                reduced = self._solve_reduced(qp)
+            if nb and not self._none_fixed:
+                reduced = self._solve_reduced(self._work_qp())
                 if reduced is not None:
                     return reduced
-            x, _, flag, info = daqp.solve(
-                self.H, qp.q, self.A, self.bu, self.bl, self.sense, **self._opts
+            x, _, flag, info = daqp.solve(*self._stateless, **self._opts)
+            lam = info["lam"]
+            return _raw((
+                x, lam[nb:], lam[:nb] if nb else self._no_box,
+                _STATUS.get(flag, _FAILED), info["iterations"],
+            ))
+        qp = self._work_qp()
+        if self._model is None or not warm_start:
+            self._merged = _MergedRows.of(qp, nb)
+            m = self._merged
+            A, bu, bl, sense = (
+                (self.A, self.bu, self.bl, self.sense) if m is None
+                else (m.A, m.bu, m.bl, m.sense)
             )
-        else:
-            if self._model is None or not warm_start:
-                self._merged = _MergedRows.of(qp, self._nb)
-                m = self._merged
-                A, bu, bl, sense = (
-                    (self.A, self.bu, self.bl, self.sense) if m is None
-                    else (m.A, m.bu, m.bl, m.sense)
-                )
-                self._model = daqp.Model()
-                self._model.setup(self.H, qp.q, A, bu, bl, sense)
-                self._model.settings = self._opts
-            x, _, flag, info = self._model.solve()
-            merged = self._merged
+            self._model = daqp.Model()
+            self._model.setup(self.H, qp.q, A, bu, bl, sense)
+            self._model.settings = self._opts
+        x, _, flag, info = self._model.solve()
+        merged = self._merged
         lam = info["lam"]
-        nb = self._nb
-        status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
+        status = _STATUS.get(flag, _FAILED)
         z_box = lam[:nb] if nb else self._no_box
         rows = lam[nb:] if merged is None else merged.duals(lam[nb:], qp.m)
         return RawResult(x, rows, z_box, status, info["iterations"])
@@ -227,7 +241,7 @@ class DaqpBackend(Backend):
             self._Hr[: nr * nr].reshape(nr, nr), vr[:nr], self._Ar[: m * nr].reshape(m, nr),
             vr[nr : 2 * nr + m], vr[2 * nr + m : 3 * nr + 2 * m], sense, **self._opts,
         )
-        status = _STATUS.get(flag, Status.NUMERICAL_ERROR)
+        status = _STATUS.get(flag, _FAILED)
         x, y, z = np.empty(n), np.empty(m), np.empty(n)
         kernels.restore_fixed(P, C, V, free, nr, xr, info["lam"], x, y, z)
         return RawResult(x, y, z, status, info["iterations"])
