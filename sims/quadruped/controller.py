@@ -48,10 +48,11 @@ from formulations.wbc import (
     TorqueLimits,
     WholeBodyQP,
 )
-from robots import Robot
+from sims.controller import Command, Controller, Observation, Setup
 from sims.quadruped import kernels as _k
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.plant import RobustBounds, nominal_parameters
+from sims.quadruped.setup import QuadrupedSetup
 from workbench.errors import ScenarioError
 
 
@@ -168,36 +169,40 @@ def boundary_layers(
     return max(bounds.rho * sigma**2 / gain, 1e-9), max(float(bounds.w[0]) / gain, 1e-9)
 
 
-class QuadrupedController:
-    """Whole-body QP + robust term (see the module docstring).
+def internals(out: ControlOutput) -> dict[str, float | np.ndarray]:
+    """The controller internals logged each tick (:attr:`sims.Command.info`)."""
+    return {
+        "tau_nominal": out.tau_nominal,
+        "u_rho": float(np.linalg.norm(out.u_rho)),
+        "u_d": float(np.linalg.norm(out.u_d)),
+        "q_des": out.q_des,
+        "clf_failed": float(out.clf_failed),
+    }
+
+
+class RobustWholeBody(Controller):
+    """Whole-body QP + robust term (see the module docstring), a :class:`sims.Controller`.
+
+    Reset with a :class:`sims.quadruped.setup.QuadrupedSetup` (robot, bounds, the
+    pyramid's ``mu``, the control period, the backend factory) and stepped with the
+    observation's ``q``, ``v`` and its :class:`~sims.quadruped.gait.BodyFootReference`.
+    :attr:`Command.info` holds ``tau_nominal`` (na,), ``u_rho`` and ``u_d`` (their norms
+    [N m]), ``q_des`` (na,) and ``clf_failed``.
 
     Args:
-        robot: the nominal robot (its Pinocchio model is the controller's model).
-        backend: QP backend name.
-        settings: solver preset or Settings.
         mode: the robust term.
-        bounds: ``rho`` and ``w`` of (2)-(4).
-        mu: friction coefficient the controller assumes [-].
-        period: control period [s].
         gains: the gains.
         weights: the whole-body QP's task weights.
         form: the whole-body QP as written by hand (``"matrix"``) or its cvxpy form
             compiled (``"cvxpy"``, :class:`solvers.CvxpyModel`; one compile per stance).
 
     Raises:
-        ScenarioError: an unknown robust mode (lists the valid ones).
-        SolverNotFound: an unknown backend.
+        ScenarioError: an unknown robust mode or form (lists the valid ones).
     """
 
     def __init__(
         self,
-        robot: Robot,
-        backend: str,
-        settings: str | solvers.Settings,
-        mode: str | RobustMode,
-        bounds: RobustBounds,
-        mu: float,
-        period: float,
+        mode: str | RobustMode = RobustMode.CONTINUOUS,
         gains: Gains | None = None,
         weights: TaskWeights | None = None,
         form: str = "matrix",
@@ -209,9 +214,19 @@ class QuadrupedController:
         except ValueError:
             valid = ", ".join(m.value for m in RobustMode)
             raise ScenarioError(f"unknown robust mode {mode!r}; valid modes: {valid}") from None
+        self.g = Gains() if gains is None else gains
+        self.weights = weights
+        self.form = form
+
+    def reset(self, setup: Setup) -> None:
+        """Build the whole-body QP, its backend, the IK and the robust term for ``setup``."""
+        if not isinstance(setup, QuadrupedSetup) or setup.bounds is None:
+            raise ScenarioError("the quadruped controller needs a QuadrupedSetup with bounds")
+        robot, bounds, mu = setup.robot, setup.bounds, setup.mu_pyramid
+        period = setup.control_period
+        weights, form, backends = self.weights, self.form, setup.backends
         self.robot = robot
         model = self.model = robot.model
-        self.g = Gains() if gains is None else gains
         self.bounds = bounds
         self.period = period
         self.mu = mu
@@ -225,9 +240,8 @@ class QuadrupedController:
                                  force_weight=w.force) for f in robot.contact_frames]
         self.wbid = WholeBodyQP(model, [self._com_task, self._base_task, self._post_task],
                                 contacts, [TorqueLimits()], reg=w.reg)
-        self.backend = solvers.get_backend(backend, settings=settings)
+        self.backend = backends()
         self.nv, self.na, self.nc = model.nv, model.nv - 6, len(robot.contact_frames)
-        self.form = form
         self._compiled: dict[bytes, tuple[solvers.CvxpyModel, object]] = {}
         self._stance_key = b""
         self.fids = [c.frame_id for c in contacts]
@@ -281,7 +295,7 @@ class QuadrupedController:
                 lam, self.g.kv * lam * m_diag, self.K0, bounds.rho, bounds.w,
                 -self.limits, self.limits, decay=self.g.clf_decay,
             )
-            self.clf_backend = solvers.get_backend(backend, settings=settings)
+            self.clf_backend = backends()
             self.clf_backend.setup(solvers.QP(self.clf.problem, check_psd=False))
 
     def _cvxpy_fields(self, stance: np.ndarray) -> dict[str, np.ndarray]:
@@ -346,8 +360,14 @@ class QuadrupedController:
         return q, v
 
     # -- the tick -----------------------------------------------------------------------
-    def __call__(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
-        """The command for the measured state ``(q, v)`` (Pinocchio conventions)."""
+    def step(self, obs: Observation) -> Command:
+        """The torques for the measured ``(q, v)`` and the reference of ``obs``."""
+        out = self.control(obs.q, obs.v, obs.reference)
+        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
+                       out.primal_residual, out.dual_residual, info=internals(out))
+
+    def control(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
+        """The tick for the measured state ``(q, v)`` (Pinocchio conventions)."""
         model = self.model
         qd, vd = self.desired(ref)
         ik = self.ikdata

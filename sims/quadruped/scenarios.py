@@ -41,12 +41,15 @@ import numpy as np
 import pinocchio as pin
 
 import robots
+import solvers
+from sims.controller import Controller, Observation
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.quadruped import kernels as _k
-from sims.quadruped.controller import Gains, QuadrupedController, RobustMode
+from sims.quadruped.controller import RobustMode, RobustWholeBody
 from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids
 from sims.quadruped.plant import ModelMismatch, build_plant
 from sims.quadruped.plots import torque_figures, tracking_figure
+from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, QuadrupedSetup
 from sims.quadruped.terrain import Terrain
 from sims.scenario import Command, LogRow, Physics, Scenario
 from sims.terrain import ground_height
@@ -230,9 +233,8 @@ class QuadrupedScenario(Scenario):
         )
         self.base0 = robot.q0[:3].copy()
         self.stand_height = float(self.base0[2] - self.feet0[:, 2].mean())
-        self.ctl = self.build_controller()
         self.reference = self.make_reference(physics)
-        self._ref: BodyFootReference = self.reference(0.0)
+        self._ref: Any = self.reference(0.0)
         self._force = np.zeros(6)
         self._q_idx = np.asarray(robot.state_map.q_from_qpos, dtype=np.int64)
         self._v_idx = np.asarray(robot.state_map.v_from_qvel, dtype=np.int64)
@@ -244,6 +246,7 @@ class QuadrupedScenario(Scenario):
         self._no_forces = np.zeros((0, 6))
         self._after = np.zeros(4)  # support margin, swing margin, joint error, loaded feet
         self._rpy = np.zeros(3)
+        self._no_q_des = np.full(self._q_idx.size, math.nan)
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (``robot.mj_to_pin``), new arrays."""
@@ -254,51 +257,57 @@ class QuadrupedScenario(Scenario):
         _k.mj_state(data.qpos, data.qvel, self._q_idx, self._v_idx, q, v)
         return q, v
 
-    def build_controller(self) -> Any:
-        """The controller (a callable ``(q, v, ref) -> ControlOutput``)."""
-        robot, p = self.robot, self.params
-        return QuadrupedController(
-            robot, self.backend, self.settings, CONTROLLERS[self.controller],
-            self.mismatch.bounds(robot, p.bound_scale), p.mu * p.friction_margin,
-            self.control_period,
-            gains=self.gains(), form=p.form,
-        )
+    def make_controller(self, name: str) -> Controller:
+        """The whole-body QP with the robust term ``name`` (:data:`CONTROLLERS`)."""
+        ctl = RobustWholeBody(CONTROLLERS[name], form=self.params.form)
+        ctl.name = name
+        return ctl
 
-    def gains(self) -> Gains:
-        """The controller gains (robot-independent: the task laws are in accelerations)."""
-        return Gains()
+    def setup(
+        self, physics: Physics, backends: solvers.BackendFactory, first: Observation
+    ) -> QuadrupedSetup:
+        """The nominal robot, its feet and limits, the pyramid's ``mu``, the robust bounds."""
+        p = self.params
+        return QuadrupedSetup.for_robot(
+            self.robot, backends, first, control_period=self.control_period, mu=p.mu,
+            mu_pyramid=p.mu * p.friction_margin,
+            bounds=self.mismatch.bounds(self.robot, p.bound_scale), scenario=self.name,
+            params=p, height_map=lambda x, y: ground_height(physics, x, y),
+        )
 
     def make_reference(self, physics: Physics) -> Any:
         """The body-pose and foot plan (a callable of time)."""
         return PoseSinusoids(self.base0, self.feet0, amplitude=(0.0, 0.0, 0.0, 0.0))
 
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """Plant state -> Pinocchio state -> plan -> whole-body QP + robust term."""
-        data = physics.data
+    def observe(self, physics: Physics, t: float) -> Observation:
+        """``q``, ``v`` (Pinocchio), the feet's normal forces, the reference at ``t``."""
         q, v = self.plant_state(physics)
-        self._ref = self.reference(data.time)
-        out = self.ctl(q, v, self._ref)
-        self._out = out
-        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
-                       out.primal_residual, out.dual_residual)
+        fn = self.foot_contacts(physics)[0]
+        self._ref = self.reference_at(physics, t, q)
+        sensors = {FOOT_FORCE: fn, FOOT_CONTACT: (fn > CONTACT_FORCE).astype(float)}
+        return Observation(t, q, v, sensors, self._ref)
+
+    def reference_at(self, physics: Physics, t: float, q: np.ndarray) -> Any:
+        """The reference at ``t`` [s] for the measured configuration ``q``."""
+        return self.reference(t)
 
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
     ) -> LogRow:
         """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin."""
-        data, ref, out = physics.data, self._ref, self._out
+        data, ref, info = physics.data, self._ref, command.info
         rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
         fn, util, slip = self.foot_contacts(physics)
         com = data.subtree_com[1]
         stance = ref.stance
         after = self._after
+        q_des = info.get("q_des", self._no_q_des)
         _k.after_step_metrics(
-            com, data.geom_xpos, self.foot_geoms, stance, fn, out.q_des, data.qpos,
+            com, data.geom_xpos, self.foot_geoms, stance, fn, q_des, data.qpos,
             self._q_idx, after,
         )
         qpos = data.qpos
         ground = ground_height(physics, qpos[0], qpos[1])
-        u_rho, u_d = out.u_rho, out.u_d
         # (the log copies every value into its own columns: views are enough here)
         return {
             "base_pos": qpos[:3],
@@ -306,11 +315,8 @@ class QuadrupedScenario(Scenario):
             "ref_pos": ref.base_pos,
             "ref_rpy": ref.rpy,
             "height": float(qpos[2] - ground),
-            "tau": out.tau,
-            "tau_nominal": out.tau_nominal,
-            "u_rho": math.sqrt(u_rho @ u_rho),
-            "u_d": math.sqrt(u_d @ u_d),
-            "joint_error": float(after[2]),
+            "tau": command.ctrl,
+            "joint_error": float(after[2]) if "q_des" in info else math.nan,
             "stance": stance.astype(float),
             "foot_fn": fn,
             "friction_use": util,
@@ -318,7 +324,6 @@ class QuadrupedScenario(Scenario):
             "com": com,
             "support_margin": float(after[0]),
             "n_stance": float(after[3]),
-            "clf_failed": float(out.clf_failed),
         }
 
     def foot_contacts(self, physics: Physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -372,8 +377,10 @@ class QuadrupedScenario(Scenario):
             "max_friction_use": float(np.max(np.where(loaded, columns["friction_use"], 0.0))),
             "peak_torque_ratio": float(np.max(np.abs(tau) / self.robot.torque_limits)),
             "chattering_index": chattering_index(tau, self.control_period),
-            "rms_u_rho": rms(columns["u_rho"]),
-            "clf_failures": float(np.sum(columns["clf_failed"])),
+            "rms_u_rho": rms(columns["u_rho"]) if "u_rho" in columns else math.nan,
+            "clf_failures": (
+                float(np.sum(columns["clf_failed"])) if "clf_failed" in columns else math.nan
+            ),
         }
 
     def plot(self, columns: Mapping[str, np.ndarray], out: Path) -> list[Path]:
@@ -477,18 +484,18 @@ class QuadrupedCrawl(QuadrupedScenario):
         super().initialize_episode(physics, random_state)
         self._phase = -1
         self._fk = self.robot.model.createData()
+        self._fids = [self.robot.model.getFrameId(f) for f in self.robot.contact_frames]
 
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """As a shift phase starts, re-plan it around the measured feet; then the command."""
+    def reference_at(self, physics: Physics, t: float, q: np.ndarray) -> BodyFootReference:
+        """As a shift phase starts, re-plan it around the measured feet; then the plan at ``t``."""
         gait: CrawlGait = self.reference
-        k = gait.phase_index(physics.data.time)
+        k = gait.phase_index(t)
         if k != self._phase and k >= 0 and gait.phases[k].leg < 0 and self.params.replan:
-            q, _ = self.plant_state(physics)
             model, fk = self.robot.model, self._fk
             pin.framesForwardKinematics(model, fk, q)
-            gait.anchor(k, np.array([fk.oMf[f].translation for f in self.ctl.fids]))
+            gait.anchor(k, np.array([fk.oMf[f].translation for f in self._fids]))
         self._phase = k
-        return super().before_step(physics, random_state)
+        return gait(t)
 
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command

@@ -54,20 +54,21 @@ from formulations.wbc import (
     TorqueLimits,
     WholeBodyQP,
 )
-from robots import Robot
+from sims.controller import Command, Controller, Observation, Setup
 from sims.metrics import rms
 from sims.quadruped import kernels as _k
 from sims.quadruped.controller import (
     ControlOutput,
     RobustMode,
     boundary_layers,
+    internals,
     stance_regressor,
 )
 from sims.quadruped.gait import BodyFootReference
-from sims.quadruped.plant import RobustBounds
 from sims.quadruped.scenarios import PUSH_DIRECTIONS, QuadrupedParams, QuadrupedScenario
-from sims.quadruped.trot_gait import TrotGait
-from sims.scenario import Command, LogRow, Physics
+from sims.quadruped.setup import QuadrupedSetup
+from sims.quadruped.trot_gait import TrotGait, TrotReference
+from sims.scenario import LogRow, Physics
 from sims.terrain import ground_height
 from workbench.errors import ScenarioError
 
@@ -120,34 +121,57 @@ class TrotGains:
     layer_gain: float = 0.1
 
 
-class TrotController:
+class TrotController(Controller):
     """Convex MPC at ``1 / (mpc_every period)`` feeding the whole-body QP (module docstring).
 
+    A :class:`sims.Controller`: reset with a :class:`sims.quadruped.setup.QuadrupedSetup`
+    (robot, home feet, height map, the pyramid's ``mu``, bounds, backend factory), stepped
+    with the observation's ``t``, ``q`` and ``v``; it plans the footholds of its own
+    :class:`~sims.quadruped.trot_gait.TrotGait` (the schedule and commanded motion of the
+    scenario's :class:`~sims.quadruped.trot_gait.TrotReference`). :attr:`Command.info`:
+    the robust term's internals (:func:`sims.quadruped.controller.internals`), ``mpc_time``,
+    ``mpc_tick`` [s], ``mpc_failed``, ``f_mpc`` and ``f_wbc`` (12,) [N].
+
     Args:
-        robot: the nominal robot.
-        gait: the trot (schedule, footholds, swings).
-        backend: the whole-body QP's backend.
-        mpc_backend: the MPC's backend; a dense one gets the condensed shape, a sparse
-            one the sparse shape.
-        settings: solver preset or Settings (both QPs).
-        mu: the pyramid's coefficient of both QPs [-].
-        period: control period [s].
-        gains: the weights and gains.
         robust: the robust term added to the whole-body torques (off, continuous or
             discontinuous).
-        bounds: ``rho`` and ``w`` of (2)-(4) (needed unless ``robust`` is off).
+        gains: the weights and gains.
+        mpc_backend: the MPC's backend name (``setup.backends(mpc_backend)``; empty: the
+            run's backend); a dense one gets the condensed shape, a sparse one the sparse
+            shape.
+        velocity: commanded ``(vx, vy, yaw rate)`` [m/s, m/s, rad/s].
+        phase_time: trot phase [s].
+        swing_height: swing apex [m].
+        capture_gain: foothold capture-point gain [-].
 
     Raises:
-        SolverNotFound: an unknown backend.
-        ScenarioError: an unsupported robust mode, or one without bounds.
+        ScenarioError: an unsupported robust mode.
     """
 
-    def __init__(self, robot: Robot, gait: TrotGait, backend: str, mpc_backend: str,
-                 settings: str | solvers.Settings, mu: float, period: float,
-                 gains: TrotGains | None = None, robust: RobustMode = RobustMode.OFF,
-                 bounds: RobustBounds | None = None) -> None:
+    def __init__(self, robust: RobustMode = RobustMode.OFF, gains: TrotGains | None = None,
+                 mpc_backend: str = "", velocity: tuple[float, float, float] = (0.5, 0.0, 0.0),
+                 phase_time: float = 0.15, swing_height: float = 0.06,
+                 capture_gain: float = 1.0) -> None:
+        if robust not in (RobustMode.OFF, RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):
+            raise ScenarioError(f"the trot's robust term is off, continuous or "
+                                f"discontinuous, not {robust.value!r}")
+        self.robust = robust
+        self.g = TrotGains() if gains is None else gains
+        self.mpc_backend_name = mpc_backend
+        self.velocity, self.phase_time = velocity, phase_time
+        self.swing_height, self.capture_gain = swing_height, capture_gain
+
+    def reset(self, setup: Setup) -> None:
+        """Build the gait, the MPC, the whole-body QP and their backends for ``setup``."""
+        if not isinstance(setup, QuadrupedSetup):
+            raise ScenarioError("the trot controller needs a QuadrupedSetup")
+        robot, period, mu = setup.robot, setup.control_period, setup.mu_pyramid
+        bounds = setup.bounds
+        gait = TrotGait(setup.base0, setup.feet0, self.velocity, self.phase_time,
+                        self.swing_height, capture_gain=self.capture_gain,
+                        height_map=setup.height_map)
+        robust, g = self.robust, self.g
         self.robot, self.gait, self.period = robot, gait, period
-        g = self.g = TrotGains() if gains is None else gains
         model = self.model = robot.model
         data = model.createData()
         q0, nv = robot.q0, model.nv
@@ -155,7 +179,7 @@ class TrotController:
         pin.ccrba(model, data, q0, np.zeros(nv))
         inertia = np.array(data.Ig.inertia)  # about the CoM, trunk level at home
         self.com_offset = pin.centerOfMass(model, data, q0) - q0[:3]
-        self.mpc_backend = solvers.get_backend(mpc_backend, settings=settings)
+        self.mpc_backend = setup.backends(self.mpc_backend_name or None)
         shape = "condensed" if self.mpc_backend.capabilities.dense else "sparse"
         self.mpc = ConvexMpc(4, g.horizon, g.mpc_dt, self.mass, inertia, mu,
                              g.fz_max * self.mass * 9.81, MPC_Q, g.force_weight,
@@ -170,7 +194,7 @@ class TrotController:
         self.wb = WholeBodyQP(model, [self.com_task, self.ori_task, self.post_task], contacts,
                               [TorqueLimits()])
         self.fids = [c.frame_id for c in contacts]
-        self.backend = solvers.get_backend(backend, settings=settings)
+        self.backend = setup.backends()
         self.backend.setup(solvers.QP(self.wb.problem, check_psd=False))
         self.limits = np.asarray(robot.torque_limits, dtype=float)
         self.plan: MpcPlan | None = None
@@ -185,14 +209,10 @@ class TrotController:
         self.f_ref = np.zeros((4, 3))
         self.mpc_time = 0.0  # the last MPC solve's time [s], 0 on ticks without one
         self.mpc_tick = 0.0  # the MPC's whole work that tick (references, update, solve) [s]
-        self.mpc_failures = 0
+        self.mpc_failed = False  # the tick's MPC solve failed
         self.ref: BodyFootReference = gait(0.0)
-        if robust not in (RobustMode.OFF, RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):
-            raise ScenarioError(f"the trot's robust term is off, continuous or "
-                                f"discontinuous, not {robust.value!r}")
         if robust is not RobustMode.OFF and bounds is None:
             raise ScenarioError("the robust term needs the bounds rho, w")
-        self.robust = robust
         if bounds is not None and robust is not RobustMode.OFF:  # the robust term's data
             self._rdata = model.createData()
             self._Jc = np.zeros((4, 3, nv))
@@ -273,7 +293,7 @@ class TrotController:
         sol = b.solve(warm_start=True)
         self.mpc_time = sol.solve_time
         if not sol.found:  # keep the last plan (shifted by the tick's time)
-            self.mpc_failures += 1
+            self.mpc_failed = True
             return
         self.plan = self.mpc.plan(sol.x)
         self._contacts[:] = contacts
@@ -293,8 +313,18 @@ class TrotController:
         return prev + a * (plan.states[k] - prev), k
 
     # -- the tick ------------------------------------------------------------------------
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> ControlOutput:
-        """The command at time ``t`` [s] for the measured ``(q, v)`` (Pinocchio conventions)."""
+    def step(self, obs: Observation) -> Command:
+        """The torques at ``obs.t`` [s] for the measured ``(q, v)`` (Pinocchio conventions)."""
+        out = self.control(obs.t, obs.q, obs.v)
+        info = internals(out)
+        info.update(mpc_time=self.mpc_time, mpc_tick=self.mpc_tick,
+                    mpc_failed=float(self.mpc_failed), f_mpc=self.f_ref.reshape(-1),
+                    f_wbc=out.forces.reshape(-1))
+        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
+                       out.primal_residual, out.dual_residual, info=info)
+
+    def control(self, t: float, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        """The tick at time ``t`` [s] for the measured ``(q, v)`` (Pinocchio conventions)."""
         model, wb, g, gait = self.model, self.wb, self.g, self.gait
         wb.dynamics(q, v)
         data = wb.data
@@ -306,6 +336,7 @@ class TrotController:
         stance = ref.stance
         self.mpc_time = 0.0
         self.mpc_tick = 0.0
+        self.mpc_failed = False
         if (self._tick - self._tick0) % g.mpc_every == 0:  # MPC steps on the phases' bounds
             t0 = time.perf_counter()
             self._solve_mpc(t, x, feet, stance, q[:2])
@@ -459,8 +490,8 @@ class QuadrupedTrot(QuadrupedScenario):
                 and p.impulse >= 0):
             raise ScenarioError("mpc_every and horizon must be >= 1, mpc_dt and push_duration "
                                 "> 0, impulse >= 0")
-        self.mpc_backend = p.mpc_backend or self.backend
-        solvers.get_backend(self.mpc_backend)  # SolverNotFound before any work
+        if p.mpc_backend:
+            solvers.Backends(p.mpc_backend, self.settings)  # SolverNotFound before any work
 
     def build_physics(self, random_state: np.random.Generator) -> Physics:
         """The quadruped plant, moved by ``start_offset``."""
@@ -474,33 +505,30 @@ class QuadrupedTrot(QuadrupedScenario):
         mujoco.mj_forward(physics.model, physics.data)
         return physics
 
-    def build_controller(self) -> TrotController:
-        """The MPC + whole-body controller on the trot gait."""
+    def make_controller(self, name: str) -> Controller:
+        """The MPC + whole-body controller with the robust term ``name`` adds."""
         p = self.params
-        self.gait = TrotGait(
-            self.base0, self.feet0, (p.speed, p.lateral_speed, p.yaw_rate), p.phase_time,
-            p.swing_height, capture_gain=p.capture_gain,
-            height_map=lambda x, y: ground_height(self.physics, x, y),
+        ctl = TrotController(
+            TROT_CONTROLLERS[name],
+            TrotGains(horizon=p.horizon, mpc_dt=p.mpc_dt, mpc_every=p.mpc_every),
+            p.mpc_backend, (p.speed, p.lateral_speed, p.yaw_rate), p.phase_time,
+            p.swing_height, p.capture_gain,
         )
-        gains = TrotGains(horizon=p.horizon, mpc_dt=p.mpc_dt, mpc_every=p.mpc_every)
-        mode = TROT_CONTROLLERS[self.controller]
-        bounds = None if mode is RobustMode.OFF else self.mismatch.bounds(self.robot,
-                                                                          p.bound_scale)
-        return TrotController(self.robot, self.gait, self.backend, self.mpc_backend,
-                              self.settings, p.mu * p.friction_margin, self.control_period,
-                              gains, mode, bounds)
+        ctl.name = name
+        return ctl
 
     def make_reference(self, physics: Physics) -> TrotGait:
-        """The trot gait (built with the controller)."""
-        return self.gait
+        """The trot gait: its schedule and commanded motion are the reference."""
+        p = self.params
+        return TrotGait(
+            self.base0, self.feet0, (p.speed, p.lateral_speed, p.yaw_rate), p.phase_time,
+            p.swing_height, capture_gain=p.capture_gain,
+            height_map=lambda x, y: ground_height(physics, x, y),
+        )
 
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """Plant state -> MPC (every ``mpc_every`` ticks) -> whole-body QP."""
-        q, v = self.plant_state(physics)
-        out = self._out = self.ctl(physics.data.time, q, v)
-        self._ref = self.ctl.ref
-        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
-                       out.primal_residual, out.dual_residual)
+    def reference_at(self, physics: Physics, t: float, q: np.ndarray) -> TrotReference:
+        """The commanded motion and the contact schedule at ``t``."""
+        return self.reference.commanded(t)
 
     def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
         """The push: ``impulse / push_duration`` on the trunk during the push."""
@@ -519,11 +547,7 @@ class QuadrupedTrot(QuadrupedScenario):
         vw = data.qvel[:2]
         row["v_heading"] = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
         row["yaw_rate"] = float(data.qvel[5])  # world z angular velocity of the free joint
-        row["command"] = self.gait.command(data.time)
-        row["mpc_time"] = self.ctl.mpc_time
-        row["mpc_tick"] = self.ctl.mpc_tick
-        row["f_mpc"] = self.ctl.f_ref.reshape(-1)
-        row["f_wbc"] = self._out.forces.reshape(-1)
+        row["command"] = self.reference.command(data.time)  # at the plant's time, as v_heading
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
@@ -547,7 +571,8 @@ class QuadrupedTrot(QuadrupedScenario):
         v = np.column_stack([np.convolve(vh[:, j], kernel, "valid") for j in range(2)])
         wz = np.convolve(columns["yaw_rate"], kernel, "valid")
         cmd = columns["command"][n - 1 :]
-        steady = t[n - 1 :] >= self.gait.start_time + self.gait.ramp_time + 2 * p.phase_time
+        gait = self.reference
+        steady = t[n - 1 :] >= gait.start_time + gait.ramp_time + 2 * p.phase_time
         if steady.any():
             err = np.linalg.norm(v[steady] - cmd[steady, :2], axis=1)
             out["rms_velocity_error"] = rms(err)
@@ -556,11 +581,15 @@ class QuadrupedTrot(QuadrupedScenario):
         else:
             out["rms_velocity_error"] = out["mean_speed"] = out["rms_yaw_rate_error"] = math.nan
         out["max_tangent_ratio"] = out["max_friction_use"] * self.mu_plant
-        mpc = columns["mpc_time"][columns["mpc_time"] > 0]
+        none = np.zeros(0)
+        mpc = columns.get("mpc_time", none)
+        mpc = mpc[mpc > 0]
         out["mpc_solve_median"] = float(np.median(mpc)) if mpc.size else math.nan
         out["mpc_solve_max"] = float(np.max(mpc)) if mpc.size else math.nan
-        work = columns["mpc_tick"][columns["mpc_tick"] > 0]
+        work = columns.get("mpc_tick", none)
+        work = work[work > 0]
         out["mpc_tick_median"] = float(np.median(work)) if work.size else math.nan
         out["wbc_solve_median"] = float(np.nanmedian(columns["solve_time"]))
-        out["mpc_failures"] = float(self.ctl.mpc_failures)
+        failed = columns.get("mpc_failed")
+        out["mpc_failures"] = math.nan if failed is None else float(np.sum(failed))
         return out

@@ -33,6 +33,26 @@ PAIRS = (np.array([True, False, False, True]), np.array([False, True, True, Fals
 """Stance flags of the two trot phases (contacts FL, FR, HL, HR)."""
 
 
+class TrotReference(NamedTuple):
+    """The trot's reference at one instant: the commanded motion and the schedule (world frame).
+
+    Attributes:
+        command: commanded ``(vx, vy)`` in the heading frame [m/s] and yaw rate [rad/s] (3,).
+        base_pos: commanded trunk position (3,) [m].
+        base_vel: its velocity (3,) [m/s].
+        rpy: commanded roll, pitch, yaw (3,) [rad].
+        rpy_rate: their rates (3,) [rad/s].
+        stance: the contact schedule (4,), True for a foot planned on the ground.
+    """
+
+    command: np.ndarray
+    base_pos: np.ndarray
+    base_vel: np.ndarray
+    rpy: np.ndarray
+    rpy_rate: np.ndarray
+    stance: np.ndarray
+
+
 def rot_z2(psi: float) -> np.ndarray:
     """2-D rotation by ``psi`` [rad]."""
     c, s = math.cos(psi), math.sin(psi)
@@ -218,13 +238,18 @@ class TrotGait:
             self.feet[i], vel[i], acc[i] = sp
         return self.reference(t, stance, vel, acc)
 
-    def reference(self, t: float, stance: np.ndarray, vel: np.ndarray,
-                  acc: np.ndarray) -> BodyFootReference:
-        """The commanded trunk pose and velocity at ``t`` with the current feet."""
+    def commanded(self, t: float) -> TrotReference:
+        """The commanded trunk pose and velocity and the schedule at ``t``."""
         xy, yaw_ref = self.pose(t)
         cmd = self.command(t)
         base = np.array([xy[0], xy[1], self._ground(xy[0], xy[1]) + self.foot_z + self.z0])
         v3 = np.array([*(rot_z2(yaw_ref) @ cmd[:2]), 0.0])
-        return BodyFootReference(base, v3, np.array([0.0, 0.0, yaw_ref]),
-                                 np.array([0.0, 0.0, cmd[2]]), self.feet.copy(), vel, acc,
-                                 stance)
+        return TrotReference(cmd, base, v3, np.array([0.0, 0.0, yaw_ref]),
+                             np.array([0.0, 0.0, cmd[2]]), self.stance(t))
+
+    def reference(self, t: float, stance: np.ndarray, vel: np.ndarray,
+                  acc: np.ndarray) -> BodyFootReference:
+        """The commanded trunk pose and velocity at ``t`` with the current feet."""
+        c = self.commanded(t)
+        return BodyFootReference(c.base_pos, c.base_vel, c.rpy, c.rpy_rate, self.feet.copy(),
+                                 vel, acc, stance)
