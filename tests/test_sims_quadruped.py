@@ -9,11 +9,14 @@ import pytest
 
 import robots
 import sims
+import solvers
 from sims.compare import compare
-from sims.quadruped.controller import QuadrupedController
-from sims.quadruped.gait import CrawlGait, closest_in_shrunk_triangle, support_margin
+from sims.quadruped.controller import RobustWholeBody, robust_torque
+from sims.quadruped.gait import CrawlGait, PoseSinusoids, closest_in_shrunk_triangle, support_margin
 from sims.quadruped.plant import PAYLOAD_BODY, ModelMismatch, build_plant
+from sims.quadruped.setup import QuadrupedSetup
 from sims.quadruped.terrain import Terrain
+from sims.quadruped.trot import TrotController
 from workbench.errors import ScenarioError
 
 # -- plant, bounds, geometry (no closed loop) ----------------------------------------------
@@ -118,12 +121,56 @@ def test_anchor_replans_the_shift_around_the_measured_feet() -> None:
         gait.anchor(1, measured)
 
 
+def home_setup(robot: robots.Robot, mismatch: ModelMismatch) -> QuadrupedSetup:
+    """The setup of ``robot`` at rest at home (no plant)."""
+    obs = sims.Observation(0.0, robot.q0.copy(), np.zeros(robot.model.nv))
+    return QuadrupedSetup.for_robot(robot, solvers.Backends("daqp"), obs, mu_pyramid=0.3,
+                                    bounds=mismatch.bounds(robot))
+
+
+def static_forces(robot: robots.Robot, q: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, float]:
+    """The foot forces (4, 3) [N] that best hold ``robot`` still at ``q`` with the joint
+    torques ``tau`` (``g(q) = S'tau + Jc'f``, least squares), and the residual [N, N m]."""
+    model, data = robot.model, robot.model.createData()
+    g = pin.rnea(model, data, q, np.zeros(model.nv), np.zeros(model.nv))
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    Jc = np.vstack([pin.getFrameJacobian(model, data, model.getFrameId(f),
+                                         pin.LOCAL_WORLD_ALIGNED)[:3]
+                    for f in robot.contact_frames])
+    rhs = g - np.concatenate([np.zeros(6), tau])
+    f = np.linalg.lstsq(Jc.T, rhs, rcond=None)[0]
+    return f.reshape(4, 3), float(np.linalg.norm(Jc.T @ f - rhs))
+
+
+@pytest.mark.parametrize("robot_name", ["solo12", "go2"])
+def test_controllers_run_on_a_hand_made_observation(robot_name: str) -> None:
+    """The stand and trot controllers need an Observation only (no plant): at rest at home
+    they hold the robot up: foot forces exist that balance gravity with their torques."""
+    robot = robots.load(robot_name)
+    setup = home_setup(robot, ModelMismatch())
+    ref = PoseSinusoids(setup.base0, setup.feet0, amplitude=(0.0, 0.0, 0.0, 0.0))(0.0)
+    obs = sims.Observation(0.0, robot.q0.copy(), np.zeros(robot.model.nv), {}, ref)
+    weight = setup.mass * 9.81
+    for ctl in (RobustWholeBody("off"), RobustWholeBody("continuous"),
+                TrotController()):
+        ctl.reset(setup)
+        cmd = ctl.step(obs)
+        assert cmd.qp_found and cmd.ctrl.shape == (robot.model.nv - 6,)
+        f, residual = static_forces(robot, robot.q0, cmd.ctrl)
+        assert residual < 0.02 * weight  # (the QPs accelerate the trunk a little)
+        assert f[:, 2].sum() == pytest.approx(weight, rel=1e-3)
+        assert np.all(f[:, 2] > 0.1 * weight)  # every foot carries its share
+        assert float(np.asarray(cmd.info["u_d"])) >= 0.0
+    with pytest.raises(ScenarioError, match="needs a QuadrupedSetup"):
+        RobustWholeBody().reset(sims.Setup("x", 1e-3, solvers.Backends("daqp"), (), obs))
+
+
 def test_regressor_gives_the_least_norm_stance_torques() -> None:
     """``Y_s K0_s`` (module docstring of quadruped_controller) against a pseudo-inverse."""
     robot = robots.load("solo12")
-    ctl = QuadrupedController(
-        robot, "daqp", "mid", "continuous", ModelMismatch(payload=0.3).bounds(robot), 0.6, 1e-3
-    )
+    ctl = RobustWholeBody("continuous")
+    ctl.reset(home_setup(robot, ModelMismatch(payload=0.3)))
     rng = np.random.default_rng(1)
     q = pin.integrate(robot.model, robot.q0, rng.normal(scale=0.05, size=robot.model.nv))
     v, a = rng.normal(size=robot.model.nv), rng.normal(size=robot.model.nv)
@@ -273,43 +320,67 @@ def test_plant_payload_changes_the_mujoco_mass() -> None:
 # -- compiled per-tick kernels against the library calls they replace ---------------------
 
 
-def test_kernels_match_pinocchio_quaternion_log3_and_state_map() -> None:
-    from sims.quadruped import kernels as k
-
-    rng = np.random.default_rng(4)
-    for _ in range(200):
-        R = pin.rpy.rpyToMatrix(*rng.uniform(-3.0, 3.0, 3))
-        quat = np.zeros(4)
-        k.quat_from_matrix(R, quat)
-        np.testing.assert_allclose(quat, pin.Quaternion(R).coeffs(), atol=1e-15)
-    for scale in (1e-9, 1e-6, 1e-3, 0.3, 2.5):
-        R = pin.exp3(rng.normal(size=3) * scale)
-        out = np.zeros(3)
-        assert k._log3(R, out)
-        np.testing.assert_allclose(out, pin.log3(R), rtol=1e-13, atol=1e-20)
-    assert not k._log3(pin.exp3(np.array([0.0, 0.0, np.pi - 1e-7])), np.zeros(3))
+def test_desired_trajectory_realises_the_plan() -> None:
+    """``q_d`` puts the trunk at the plan's pose and the feet on their targets; ``v_d`` is
+    the trunk's twist (base frame) and moves the feet at the planned velocities."""
     robot = robots.load("solo12")
-    sm = robot.state_map
-    qpos = np.concatenate([rng.normal(size=3), rng.normal(size=4), rng.normal(size=12)])
-    qvel = rng.normal(size=18)
-    q, v = np.empty(19), np.empty(18)
-    k.mj_state(qpos, qvel, np.asarray(sm.q_from_qpos), np.asarray(sm.v_from_qvel), q, v)
-    q_ref, v_ref = robot.mj_to_pin(qpos, qvel)
-    np.testing.assert_allclose(q, q_ref, atol=1e-15)
-    np.testing.assert_allclose(v, v_ref, atol=1e-14)
+    model = robot.model
+    ctl = RobustWholeBody("continuous")
+    setup = home_setup(robot, ModelMismatch())
+    ctl.reset(setup)
+    gait = CrawlGait(setup.base0, setup.feet0, np.zeros(2), (0.06, 0.0, 0.06), cycles=1)
+    swing = gait.phases[1]
+    for t in np.arange(swing.t0 - 0.05, 0.5 * (swing.t0 + swing.t1), 1e-3):  # 1 kHz ticks
+        ref = gait(float(t))
+        qd, vd = ctl.desired(ref)
+    data = model.createData()
+    pin.forwardKinematics(model, data, qd, vd)
+    pin.updateFramePlacements(model, data)
+    R = pin.rpy.rpyToMatrix(ref.rpy)
+    np.testing.assert_allclose(qd[:3], ref.base_pos, atol=1e-15)
+    np.testing.assert_allclose(pin.Quaternion(qd[3:7]).toRotationMatrix(), R, atol=1e-12)
+    for i, fid in enumerate(ctl.fids):
+        np.testing.assert_allclose(data.oMf[fid].translation, ref.feet[i], atol=2e-6)
+        vel = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        # (the Jacobians of the step before: off by the 1 ms of motion, 0.5% at most)
+        tol = 5e-3 * np.abs(ref.feet_vel).max()
+        np.testing.assert_allclose(vel, ref.feet_vel[i], atol=tol)
+    assert np.abs(ref.feet_vel).max() > 0.05
+    ref = PoseSinusoids(setup.base0, setup.feet0)(1.3)  # the trunk sways on four feet
+    _, vd = ctl.desired(ref)
+    R = pin.rpy.rpyToMatrix(ref.rpy)
+    assert np.abs(ref.rpy_rate).min() > 0.01 and abs(ref.base_vel[2]) > 0.01
+    np.testing.assert_allclose(R @ vd[:3], ref.base_vel, atol=1e-15)
+    h = 1e-6  # the angular velocity is the derivative of the plan's rotation
+    dR = pin.rpy.rpyToMatrix(ref.rpy + h * ref.rpy_rate)
+    np.testing.assert_allclose(pin.log3(R.T @ dR) / h, vd[3:6], atol=1e-6)
 
 
-def test_kernel_support_margin_matches_the_gait_function() -> None:
-    from sims.quadruped import kernels as k
-
-    rng = np.random.default_rng(5)
-    for _ in range(100):
-        xy = rng.normal(size=(4, 2))
-        mask = rng.random(4) < 0.8
-        p = rng.normal(size=2)
-        want = support_margin(p, xy[mask]) if mask.sum() >= 3 else float("nan")
-        got = k.support_margin(p[0], p[1], xy, mask)
-        assert got == pytest.approx(want, abs=1e-15, nan_ok=True)
+def test_quadruped_robust_term_is_equations_10_11_and_24_25() -> None:
+    """The robust term the quadruped controllers add, against 000's (10)-(11), (24)-(25)
+    written out, on random regressors and errors inside and outside the boundary layers."""
+    robot = robots.load("solo12")
+    bounds = ModelMismatch(payload=0.3).bounds(robot)
+    rng = np.random.default_rng(7)
+    for k in range(60):
+        Y = rng.normal(size=(12, 130)) * 10.0 ** rng.uniform(-2, 1)
+        r = rng.normal(size=12) * 10.0 ** rng.uniform(-4, 0)
+        qj, vj = rng.normal(size=12), rng.normal(size=12)
+        wQ = bounds.w[0] + bounds.w[1] * np.linalg.norm(qj) + bounds.w[2] * np.linalg.norm(vj)
+        Ytr = Y.T @ r
+        eps = np.linalg.norm(Ytr) * (0.5 if k % 2 else 2.0)  # outside, then inside
+        delta = np.linalg.norm(r) * (0.5 if k % 3 else 2.0)
+        disc = robust_torque(Y, r, bounds, qj, vj, None)
+        np.testing.assert_allclose(disc.u_rho, bounds.rho * Y @ Ytr / np.linalg.norm(Ytr))
+        np.testing.assert_allclose(disc.u_d, wQ * r / np.linalg.norm(r))  # (10), (11)
+        cont = robust_torque(Y, r, bounds, qj, vj, (eps, delta))
+        inside_y, inside_r = np.linalg.norm(Ytr) <= eps, np.linalg.norm(r) <= delta
+        want_rho = bounds.rho * Y @ Ytr / (eps if inside_y else np.linalg.norm(Ytr))
+        want_d = wQ * r / (delta if inside_r else np.linalg.norm(r))
+        np.testing.assert_allclose(cont.u_rho, want_rho)  # (24)
+        np.testing.assert_allclose(cont.u_d, want_d)  # (25)
+    zero = robust_torque(Y, np.zeros(12), bounds, qj, vj, None)
+    assert not zero.u_rho.any() and not zero.u_d.any()
 
 
 def test_plant_contact_kernel_matches_mujoco_calls() -> None:

@@ -37,9 +37,16 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 import solvers
 from formulations import RobustClfQP, TaskWeights
+from formulations.laws.robust_terms import (
+    RobustTerms,
+    boundary_layer_terms,
+    discontinuous_terms,
+    uncertainty_basis,
+)
 from formulations.wbc import (
     ComTask,
     FrameTask,
@@ -49,7 +56,6 @@ from formulations.wbc import (
     WholeBodyQP,
 )
 from sims.controller import Command, Controller, Observation, Setup
-from sims.quadruped import kernels as _k
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.plant import RobustBounds, nominal_parameters
 from sims.quadruped.setup import QuadrupedSetup
@@ -140,23 +146,121 @@ class ControlOutput(NamedTuple):
     dual_residual: float = float("nan")
 
 
+class JointErrors(NamedTuple):
+    """The joint errors of (5) at one tick (na,) each.
+
+    Attributes:
+        e: ``q_d - q`` [rad].
+        e_dot: ``qd_d - qd`` [rad/s].
+        acc: the desired joint acceleration (backward difference of ``qd_d``) [rad/s^2].
+        r: ``e_dot + Lambda e`` [rad/s].
+    """
+
+    e: np.ndarray
+    e_dot: np.ndarray
+    acc: np.ndarray
+    r: np.ndarray
+
+
+class _Previous(NamedTuple):
+    """The last tick's desired CoM velocity, trunk angular velocity (base frame) and joint
+    velocities (the backward differences' other end)."""
+
+    vcom: np.ndarray
+    omega: np.ndarray
+    joints: np.ndarray
+
+
 def stance_regressor(
     model: pin.Model, rdata: pin.Data, data: pin.Data, fids: list[int], scale: np.ndarray,
-    q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray, Jc: np.ndarray,
+    q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray,
 ) -> np.ndarray:
     """``Y_s`` of (6) for the joints of a robot on its stance feet (module docstring).
 
-    Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped.plant.RobustBounds`); the
-    contact Jacobians are read from ``data`` (kinematics at ``q`` already computed),
-    ``rdata`` is the regressor's work data, ``Jc`` a work array (nc, 3, nv). Returns a new
-    array.
+    Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped.plant.RobustBounds`):
+    ``Y = Y_a - J_a' J_b (J_b' J_b + 1e-9 I)^-1 Y_b`` over the stance feet (just ``Y_a``
+    with fewer than three). The contact Jacobians are read from ``data`` (joint Jacobians
+    at ``q`` already computed), ``rdata`` is the regressor's work data. Returns a new array.
     """
-    Yf = pin.computeJointTorqueRegressor(model, rdata, q, v, a)
-    for i, fid in enumerate(fids):
-        Jc[i] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-    Y = np.empty((model.nv - 6, Yf.shape[1]))
-    _k.regressor_y(Yf, scale, Jc, np.asarray(stance, dtype=bool), Y)
-    return Y
+    Yf = pin.computeJointTorqueRegressor(model, rdata, q, v, a) * scale
+    Y = Yf[6:]
+    if np.count_nonzero(stance) < 3:
+        return Y.copy()
+    Jc = np.vstack([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+                    for fid, down in zip(fids, stance, strict=True) if down])
+    Jb, Ja = Jc[:, :6], Jc[:, 6:]
+    X = scipy.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja, assume_a="pos")
+    return Y - X.T @ Yf[:6]
+
+
+def leg_columns(model: pin.Model, q0: np.ndarray, fids: list[int]) -> np.ndarray:
+    """The velocity indices (nc, 3) of the three joints that move each foot.
+
+    Raises:
+        ScenarioError: a foot moved by other than three joints.
+    """
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q0)
+    cols = []
+    for fid in fids:
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
+        idx = np.flatnonzero(np.abs(J).sum(axis=0) > 1e-12) + 6
+        if idx.size != 3:
+            raise ScenarioError(f"foot frame {fid} is moved by {idx.size} joints, not 3")
+        cols.append(idx)
+    return np.array(cols)
+
+
+class LegJacobians(NamedTuple):
+    """Each foot's linear LOCAL_WORLD_ALIGNED Jacobian, split.
+
+    Attributes:
+        legs: on its leg's three joints (nc, 3, 3).
+        base: on the floating base (nc, 3, 6).
+    """
+
+    legs: np.ndarray
+    base: np.ndarray
+
+
+def leg_jacobians(
+    model: pin.Model, data: pin.Data, fids: list[int], legs: np.ndarray
+) -> LegJacobians:
+    """:class:`LegJacobians` from the joint Jacobians in ``data`` (already computed)."""
+    J = np.array([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+                  for fid in fids])
+    rows = np.arange(len(fids))[:, None]
+    return LegJacobians(np.swapaxes(J[rows, :, legs], 1, 2), J[:, :, :6])
+
+
+def ik_step(
+    q: np.ndarray, legs: np.ndarray, jac: LegJacobians, feet_ref: np.ndarray,
+    feet: np.ndarray,
+) -> None:
+    """One Newton step of every leg's IK in place: ``q[legs + 1] += Jl^-1 (feet_ref - feet)``
+    (revolute joints: a leg joint's ``q`` index is its ``v`` index plus one)."""
+    q[legs + 1] += np.linalg.solve(jac.legs, (feet_ref - feet)[..., None])[..., 0]
+
+
+def leg_velocities(
+    v: np.ndarray, legs: np.ndarray, jac: LegJacobians, feet_vel: np.ndarray
+) -> None:
+    """The legs' joint velocities in place, ``v[legs] = Jl^-1 (feet_vel - Jb v[:6])``."""
+    rhs = feet_vel - jac.base @ v[:6]
+    v[legs] = np.linalg.solve(jac.legs, rhs[..., None])[..., 0]
+
+
+def robust_torque(
+    Y: np.ndarray, r: np.ndarray, bounds: RobustBounds, qj: np.ndarray, vj: np.ndarray,
+    layers: tuple[float, float] | None,
+) -> RobustTerms:
+    """``u_rho``, ``u_d`` of 000: (24)-(25) with the boundary layers ``(eps, delta)``, or
+    (10)-(11) for ``layers`` None (:mod:`formulations.laws.robust_terms`), with
+    ``w'Q = w'(1, |q_j|, |v_j|)`` of (3)-(4)."""
+    wQ = float(bounds.w @ uncertainty_basis(qj, vj))
+    if layers is None:
+        return discontinuous_terms(Y, r, bounds.rho, wQ)
+    return boundary_layer_terms(Y, r, bounds.rho, wQ, *layers)
 
 
 def boundary_layers(
@@ -250,42 +354,17 @@ class RobustWholeBody(Controller):
         self.limits = np.asarray(robot.torque_limits, dtype=float)
         self.ikdata = model.createData()
         self.rdata = model.createData()
-        self.legs = self._leg_columns()
-        self._v_legs = np.concatenate(self.legs)
-        self._q_legs = self._v_legs + 1  # revolute joints: q index = v index + 1
-        self._legs = np.array(self.legs, dtype=np.int64)  # (nc, 3) velocity indices
-        self._Jl = np.zeros((self.nc, 3, 3))
-        self._Jb = np.zeros((self.nc, 3, 6))
-        self._Jc = np.zeros((self.nc, 3, self.nv))
-        self._err = np.zeros((self.nc, 3))
-        self._feet = np.zeros((self.nc, 3))
-        self._quat = np.zeros(4)
-        self._v_des = np.zeros(self.nv)
+        self.legs = leg_columns(model, robot.q0, self.fids)
         self._warm = False
         self.q_des = robot.q0.copy()
+        self.v_des = np.zeros(self.nv)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
-        self._w = np.asarray(bounds.w, dtype=float)
-        g = self.g
-        self._gains = np.array([g.kp_body, g.kd_body, g.kp_swing, g.kd_swing, g.kp_joint,
-                                g.kd_joint, g.Lambda, period])
-        # the last tick's (vd[6:], vcom_d, vd[3:6]) and a flag set after the first tick
-        self._prev = np.zeros(self.na + 7)
-        self._a = np.zeros(self.nv)
+        self._prev: _Previous | None = None
         self._zero_na = np.zeros(self.na)
-        self._acom, self._aori = self._com_task.acceleration, self._base_task.acceleration
-        self._apost = self._post_task.acceleration
-        self._swing = self.wbid.contact_targets.reshape(self.nc, 3)
-        self._errs = np.zeros((4, self.na))  # e, e_dot, desired joint acc., r
-        self._swing_pos = np.zeros((self.nc, 3))
-        self._swing_vel = np.zeros((self.nc, 3))
-        # views into Pinocchio's data (they alias its memory and follow every call)
-        self._ikJ = self.ikdata.J
-        self._ik_com, self._ik_vcom = self.ikdata.com[0], self.ikdata.vcom[0]
-        self._views_of: object = None  # the whole-body QP's Data that _wb_com views
         pin.computeAllTerms(model, self.wbid.data, robot.q0, np.zeros(self.nv))
         y0 = self.regressor(robot.q0, np.zeros(self.nv), np.zeros(self.nv), np.ones(self.nc, bool))
-        self.eps, self.delta = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
+        self.layers = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -317,45 +396,29 @@ class RobustWholeBody(Controller):
         """The matrix form's ``x`` from the compiled form's solution."""
         return self._model.value(self._xsel, x)
 
-    def _leg_columns(self) -> list[np.ndarray]:
-        """The velocity indices of the joints that move each foot."""
-        data = self.ikdata
-        pin.computeJointJacobians(self.model, data, self.robot.q0)
-        cols = []
-        for fid in self.fids:
-            J = pin.getFrameJacobian(self.model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
-            idx = np.flatnonzero(np.abs(J).sum(axis=0) > 1e-12) + 6
-            if idx.size != 3:
-                raise ScenarioError(f"foot frame {fid} is moved by {idx.size} joints, not 3")
-            cols.append(idx)
-        return cols
-
     # -- desired joint trajectory -----------------------------------------------------
     def desired(self, ref: BodyFootReference) -> tuple[np.ndarray, np.ndarray]:
         """``(q_d, v_d)`` (Pinocchio conventions) realising the plan's trunk pose and feet.
 
         One Newton step per tick on every leg at once (three on the first tick),
         warm-started from the last tick's solution (the plan moves by millimetres per tick,
-        so the step converges it). The returned arrays are the controller's own, refilled
-        every tick.
+        so the step converges it); ``v_d`` is the trunk's twist and, through the leg
+        Jacobians before the step, the feet's velocities. The returned arrays are the
+        controller's own, refilled every tick.
         """
-        model, data, q = self.model, self.ikdata, self.q_des
-        rpy = ref.rpy
-        R = pin.rpy.rpyToMatrix(rpy[0], rpy[1], rpy[2])
+        model, data, q, v = self.model, self.ikdata, self.q_des, self.v_des
+        R = pin.rpy.rpyToMatrix(ref.rpy)
         q[:3] = ref.base_pos
-        _k.quat_from_matrix(R, self._quat)
-        q[3:7] = self._quat
-        Jl, err, Jb, feet, J, oMf = self._Jl, self._err, self._Jb, self._feet, self._ikJ, data.oMf
+        q[3:7] = pin.Quaternion(R).coeffs()
         for _ in range(1 if self._warm else 3):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
-            for i, fid in enumerate(self.fids):
-                feet[i] = oMf[fid].translation
-            _k.ik_step(q, ref.feet, feet, J, self._legs, Jl, Jb, err)
-        # v_d through the Jacobians before the step (it moves q_d by milliradians at most)
-        v = self._v_des
-        _k.desired_velocity(R, rpy, ref.rpy_rate, ref.base_vel, ref.feet_vel, Jl, Jb,
-                            self._legs, v, err)
+            feet = np.array([data.oMf[fid].translation for fid in self.fids])
+            jac = leg_jacobians(model, data, self.fids, self.legs)
+            ik_step(q, self.legs, jac, ref.feet, feet)
+        v[:3] = R.T @ ref.base_vel
+        v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
+        leg_velocities(v, self.legs, jac, ref.feet_vel)
         self._warm = True
         return q, v
 
@@ -368,38 +431,14 @@ class RobustWholeBody(Controller):
 
     def control(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
         """The tick for the measured state ``(q, v)`` (Pinocchio conventions)."""
-        model = self.model
         qd, vd = self.desired(ref)
         ik = self.ikdata
-        pin.centerOfMass(model, ik, qd, vd)
-        com_d, vcom_d = self._ik_com, self._ik_vcom
-
+        pin.centerOfMass(self.model, ik, qd, vd)
         # the QP at this state first, then the tasks from its kinematics (CoM, feet)
-        wb = self.wbid
-        data = wb.data
-        if data is not self._views_of:
-            self._views_of = data
-            self._wb_com, self._wb_vcom = data.com[0], data.vcom[0]
-        stance = ref.stance
+        wb, stance = self.wbid, ref.stance
         wb.set_active(stance)
         wb.dynamics(q, v)
-        if not stance.all():
-            sp, sv, lwa = self._swing_pos, self._swing_vel, pin.LOCAL_WORLD_ALIGNED
-            for i, fid in enumerate(self.fids):
-                if not stance[i]:
-                    sp[i] = pin.updateFramePlacement(model, data, fid).translation
-                    sv[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
-        a_com, a_ori, a_post = self._acom, self._aori, self._apost
-        swing, errs = self._swing, self._errs
-        status = _k.tasks(
-            q, v, qd, vd, com_d, vcom_d, self._wb_com, self._wb_vcom, self._prev, self._gains,
-            ref.feet, ref.feet_vel, ref.feet_acc, stance, self._swing_pos, self._swing_vel,
-            a_com, a_ori, a_post, swing, errs,
-        )
-        if status == _k.LOG3_NEAR_PI:  # the orientation error is near pi: Pinocchio's log3
-            R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-            Rd = pin.Quaternion(qd[6], qd[3], qd[4], qd[5]).toRotationMatrix()
-            a_ori += self.g.kp_body * pin.log3(R.T @ Rd)
+        errors = self._set_tasks(q, v, qd, vd, ik.com[0], ik.vcom[0], ref)
         fields = wb.assemble()
         if self.form == "cvxpy":
             fields = self._cvxpy_fields(stance)
@@ -417,34 +456,61 @@ class RobustWholeBody(Controller):
         tau0 = cmd.tau
         clf_failed = False
         rp, rd = sol.primal_residual, sol.dual_residual
-        tau = np.empty(self.na)
-        if self.mode is RobustMode.OFF:
-            u_rho = u_d = self._zero_na
-            _k.clip_torque(tau0, u_rho, u_d, self.limits, tau)
-        else:
-            e_j, ed_j, acc_j, r = errs
-            a = self._a
-            a[:6] = cmd.dv[:6]
-            np.add(acc_j, self.g.Lambda * ed_j, out=a[6:])
+        u_rho = u_d = self._zero_na
+        if self.mode is not RobustMode.OFF:
+            a = np.concatenate([cmd.dv[:6], errors.acc + self.g.Lambda * errors.e_dot])
             Y = self.regressor(q, v, a, stance)
             if self.clf is None:
-                u_rho, u_d = np.empty(self.na), np.empty(self.na)
-                _k.robust_torque(
-                    Y, r, self.bounds.rho, self._w, q[7:], v[6:], self.eps, self.delta,
-                    self.mode is RobustMode.CONTINUOUS, tau0, self.limits, u_rho, u_d, tau,
-                )
+                layers = self.layers if self.mode is RobustMode.CONTINUOUS else None
+                u_rho, u_d = robust_torque(Y, errors.r, self.bounds, q[7:], v[6:], layers)
             else:
-                u_d = self._zero_na
-                tau_f, ok, csol = self._clf(self.clf, tau0, e_j, ed_j, Y, q, v)
+                tau_f, ok, csol = self._clf(self.clf, tau0, errors.e, errors.e_dot, Y, q, v)
                 solve_time += csol.solve_time
                 iterations += max(csol.iterations, 0)
                 rp, rd = max(rp, csol.primal_residual), max(rd, csol.dual_residual)
                 clf_failed = not ok
                 u_rho = tau_f - tau0
-                _k.clip_torque(tau0, u_rho, u_d, self.limits, tau)
+        tau = np.clip(tau0 + u_rho + u_d, -self.limits, self.limits)
         return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
                              sol.status.value, iterations, solve_time, clf_failed,
                              rp, rd)
+
+    def _set_tasks(
+        self, q: np.ndarray, v: np.ndarray, qd: np.ndarray, vd: np.ndarray,
+        com_d: np.ndarray, vcom_d: np.ndarray, ref: BodyFootReference,
+    ) -> JointErrors:
+        """The task accelerations (PD plus feed-forward by backward differences of the
+        desired velocities; zero on the first tick) and the joint errors (5)."""
+        g, data, model = self.g, self.wbid.data, self.model
+        prev, dt = self._prev, self.period
+        self._prev = _Previous(vcom_d.copy(), vd[3:6].copy(), vd[6:].copy())
+        if prev is None:
+            a_com, a_ori, acc = np.zeros(3), np.zeros(3), np.zeros(self.na)
+        else:
+            a_com = (vcom_d - prev.vcom) / dt
+            a_ori = (vd[3:6] - prev.omega) / dt
+            acc = (vd[6:] - prev.joints) / dt
+        self._com_task.acceleration[:] = (
+            a_com + g.kp_body * (com_d - data.com[0]) + g.kd_body * (vcom_d - data.vcom[0])
+        )
+        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        Rd = pin.Quaternion(qd[3:7]).toRotationMatrix()
+        self._base_task.acceleration[:] = (
+            a_ori + g.kp_body * pin.log3(R.T @ Rd) + g.kd_body * (R.T @ Rd @ vd[3:6] - v[3:6])
+        )
+        e, e_dot = qd[7:] - q[7:], vd[6:] - v[6:]
+        self._post_task.acceleration[:] = acc + g.kp_joint * e + g.kd_joint * e_dot
+        swing = self.wbid.contact_targets.reshape(self.nc, 3)
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        for i, fid in enumerate(self.fids):
+            if ref.stance[i]:
+                swing[i] = 0.0
+                continue
+            pos = pin.updateFramePlacement(model, data, fid).translation
+            vel = pin.getFrameVelocity(model, data, fid, lwa).linear
+            swing[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - pos)
+                        + g.kd_swing * (ref.feet_vel[i] - vel))
+        return JointErrors(e, e_dot, acc, e_dot + g.Lambda * e)
 
     def regressor(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray
@@ -455,7 +521,7 @@ class RobustWholeBody(Controller):
         the contact Jacobians of the whole-body QP's last update. Returns a new array.
         """
         return stance_regressor(self.model, self.rdata, self.wbid.data, self.fids, self.scale,
-                                q, v, a, stance, self._Jc)
+                                q, v, a, stance)
 
     def _clf(
         self, clf: RobustClfQP, tau0: np.ndarray, e: np.ndarray, ed: np.ndarray,

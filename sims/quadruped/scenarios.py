@@ -46,7 +46,7 @@ from sims.controller import Controller, Observation
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.quadruped import kernels as _k
 from sims.quadruped.controller import RobustMode, RobustWholeBody
-from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids
+from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids, support_margin
 from sims.quadruped.plant import ModelMismatch, build_plant
 from sims.quadruped.plots import torque_figures, tracking_figure
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, QuadrupedSetup
@@ -237,25 +237,17 @@ class QuadrupedScenario(Scenario):
         self._ref: Any = self.reference(0.0)
         self._force = np.zeros(6)
         self._q_idx = np.asarray(robot.state_map.q_from_qpos, dtype=np.int64)
-        self._v_idx = np.asarray(robot.state_map.v_from_qvel, dtype=np.int64)
-        self._floating = robot.state_map.floating and robot.state_map.nq == 7 + self._q_idx.size
         self._elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         self._geom_body = np.asarray(model.geom_bodyid, dtype=np.int64)
         self._body_root = np.asarray(model.body_rootid, dtype=np.int64)
         self._contacts = np.zeros((3, len(self.foot_geoms)))
         self._no_forces = np.zeros((0, 6))
-        self._after = np.zeros(4)  # support margin, swing margin, joint error, loaded feet
-        self._rpy = np.zeros(3)
-        self._no_q_des = np.full(self._q_idx.size, math.nan)
+        self._swing_margin = math.nan
+        self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
-        """The plant's state in Pinocchio's conventions (``robot.mj_to_pin``), new arrays."""
-        data = physics.data
-        if not self._floating:
-            return self.robot.mj_to_pin(data.qpos, data.qvel)
-        q, v = np.empty(self.robot.model.nq), np.empty(self.robot.model.nv)
-        _k.mj_state(data.qpos, data.qvel, self._q_idx, self._v_idx, q, v)
-        return q, v
+        """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
+        return self.robot.state_map.mj_to_pin(physics.data.qpos, physics.data.qvel)
 
     def make_controller(self, name: str) -> Controller:
         """The whole-body QP with the robust term ``name`` (:data:`CONTROLLERS`)."""
@@ -282,7 +274,9 @@ class QuadrupedScenario(Scenario):
     def observe(self, physics: Physics, t: float) -> Observation:
         """``q``, ``v`` (Pinocchio), the feet's normal forces, the reference at ``t``."""
         q, v = self.plant_state(physics)
-        fn = self.foot_contacts(physics)[0]
+        if physics.data.time != self._fn_time:  # else after_step's (nothing moved since)
+            self._fn = self.foot_contacts(physics)[0]
+        fn = self._fn
         self._ref = self.reference_at(physics, t, q)
         sensors = {FOOT_FORCE: fn, FOOT_CONTACT: (fn > CONTACT_FORCE).astype(float)}
         return Observation(t, q, v, sensors, self._ref)
@@ -298,15 +292,16 @@ class QuadrupedScenario(Scenario):
         data, ref, info = physics.data, self._ref, command.info
         rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
         fn, util, slip = self.foot_contacts(physics)
+        self._fn, self._fn_time = fn, data.time
         com = data.subtree_com[1]
         stance = ref.stance
-        after = self._after
-        q_des = info.get("q_des", self._no_q_des)
-        _k.after_step_metrics(
-            com, data.geom_xpos, self.foot_geoms, stance, fn, q_des, data.qpos,
-            self._q_idx, after,
+        feet_xy = data.geom_xpos[self.foot_geoms, :2]
+        down = stance & (fn > CONTACT_FORCE)  # support_margin: NaN for fewer than three
+        self._swing_margin = (
+            support_margin(com, feet_xy[stance]) if np.count_nonzero(stance) == 3 else math.nan
         )
         qpos = data.qpos
+        q_des = info.get("q_des")
         ground = ground_height(physics, qpos[0], qpos[1])
         # (the log copies every value into its own columns: views are enough here)
         return {
@@ -316,14 +311,16 @@ class QuadrupedScenario(Scenario):
             "ref_rpy": ref.rpy,
             "height": float(qpos[2] - ground),
             "tau": command.ctrl,
-            "joint_error": float(after[2]) if "q_des" in info else math.nan,
+            "joint_error": (
+                math.nan if q_des is None else float(np.linalg.norm(q_des - qpos[self._q_idx]))
+            ),
             "stance": stance.astype(float),
             "foot_fn": fn,
             "friction_use": util,
             "slip_speed": slip,
             "com": com,
-            "support_margin": float(after[0]),
-            "n_stance": float(after[3]),
+            "support_margin": support_margin(com, feet_xy[down]),
+            "n_stance": float(np.count_nonzero(down)),
         }
 
     def foot_contacts(self, physics: Physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -502,7 +499,7 @@ class QuadrupedCrawl(QuadrupedScenario):
     ) -> LogRow:
         """The shared row plus the plant CoM's margin in the triangle of the swing phase."""
         row = dict(super().after_step(physics, random_state, command))
-        row["swing_margin"] = float(self._after[1])  # computed with the shared row
+        row["swing_margin"] = self._swing_margin  # computed with the shared row
         return row
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:

@@ -56,12 +56,16 @@ from formulations.wbc import (
 )
 from sims.controller import Command, Controller, Observation, Setup
 from sims.metrics import rms
-from sims.quadruped import kernels as _k
 from sims.quadruped.controller import (
     ControlOutput,
     RobustMode,
     boundary_layers,
+    ik_step,
     internals,
+    leg_columns,
+    leg_jacobians,
+    leg_velocities,
+    robust_torque,
     stance_regressor,
 )
 from sims.quadruped.gait import BodyFootReference
@@ -215,17 +219,12 @@ class TrotController(Controller):
             raise ScenarioError("the robust term needs the bounds rho, w")
         if bounds is not None and robust is not RobustMode.OFF:  # the robust term's data
             self._rdata = model.createData()
-            self._Jc = np.zeros((4, 3, nv))
-            self._rho, self._scale = bounds.rho, bounds.scale
-            pin.computeJointJacobians(model, data, q0)
-            self._legs = np.array([np.flatnonzero(np.abs(
-                pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
-            ).sum(axis=0) > 1e-12) + 6 for fid in self.fids], dtype=np.int64)
-            self._w = np.asarray(bounds.w, dtype=float)
+            self.bounds = bounds
+            self._legs = leg_columns(model, q0, self.fids)
             pin.computeAllTerms(model, self.wb.data, q0, np.zeros(nv))
             y0 = stance_regressor(model, self._rdata, self.wb.data, self.fids, bounds.scale,
-                                  q0, np.zeros(nv), np.zeros(nv), np.ones(4, bool), self._Jc)
-            self.eps, self.delta = boundary_layers(y0, bounds, g.layer_gain, self.limits)
+                                  q0, np.zeros(nv), np.zeros(nv), np.ones(4, bool))
+            self.layers = boundary_layers(y0, bounds, g.layer_gain, self.limits)
 
     # -- measurements ------------------------------------------------------------------
     def _state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -393,24 +392,20 @@ class TrotController(Controller):
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(tau, u_rho, u_d, q_d[7:])``: the robust term on ``tau0`` (module docstring, 3.)."""
         data, legs, g = self.wb.data, self._legs, self.g
-        qd = q.copy()
-        Jl, Jb, err = np.empty((4, 3, 3)), np.empty((4, 3, 6)), np.empty((4, 3))
-        _k.ik_step(qd, ref.feet, feet, data.J, legs, Jl, Jb, err)
-        vd = np.empty(self.model.nv)
-        for i in range(4):
-            vd[legs[i]] = np.linalg.solve(Jl[i], ref.feet_vel[i] - Jb[i] @ v[:6])
+        jac = leg_jacobians(self.model, data, self.fids, legs)
+        qd, vd = q.copy(), v.copy()
+        ik_step(qd, legs, jac, ref.feet, feet)
+        leg_velocities(vd, legs, jac, ref.feet_vel)
         e = qd[7:] - q[7:]
         ed = vd[6:] - v[6:]
         r = ed + g.Lambda * e
         a = dv.copy()
         a[6:] += g.Lambda * ed
-        Y = stance_regressor(self.model, self._rdata, data, self.fids, self._scale,
-                             q, v, a, ref.stance, self._Jc)
-        na = self.model.nv - 6
-        u_rho, u_d, tau = np.empty(na), np.empty(na), np.empty(na)
-        _k.robust_torque(Y, r, self._rho, self._w, q[7:], v[6:], self.eps, self.delta,
-                         self.robust is RobustMode.CONTINUOUS, tau0, self.limits, u_rho, u_d,
-                         tau)
+        Y = stance_regressor(self.model, self._rdata, data, self.fids, self.bounds.scale,
+                             q, v, a, ref.stance)
+        layers = self.layers if self.robust is RobustMode.CONTINUOUS else None
+        u_rho, u_d = robust_torque(Y, r, self.bounds, q[7:], v[6:], layers)
+        tau = np.clip(tau0 + u_rho + u_d, -self.limits, self.limits)
         return tau, u_rho, u_d, qd[7:]
 
 
