@@ -13,8 +13,24 @@ purpose, see :mod:`sims.quadruped.plant`):
   flat/rough).
 
 Controllers: ``nominal`` (the whole-body QP alone, robust term off), ``discontinuous``
-(10)-(11), ``continuous`` (24)-(25) and ``clf`` (the robust CLF-QP), see
-:mod:`sims.quadruped.controller`.
+(10)-(11), ``continuous`` (24)-(25) and ``clf`` (the robust CLF-QP), all
+:class:`sims.quadruped.controller.RobustWholeBody`; or a user's :class:`sims.Controller`
+(``sims.run("quadruped-push", controller=MyController())``, ``examples/go2_stand.py``).
+
+What a controller gets (:mod:`sims.quadruped.setup`): at reset a
+:class:`~sims.quadruped.setup.QuadrupedSetup` (``robot``: the nominal
+:class:`robots.Robot`, Pinocchio model ``robot.model``; ``feet`` / ``foot_ids``: the foot
+frames; ``mass`` [kg]; ``torque_limits`` [N m]; ``mu`` and ``mu_pyramid``; ``bounds``
+(``rho``, ``w`` of (2)-(4)); ``base0``, ``feet0``, ``stand_height``: the home pose;
+``height_map``; ``backends()``: the run's QP backend); each tick an :class:`sims.Observation`
+with ``q``, ``v`` in Pinocchio's conventions, ``sensors["foot_force"]`` (the plant's normal
+force per foot [N]) and ``sensors["foot_contact"]``, and ``reference`` the tick's
+:class:`~sims.quadruped.gait.BodyFootReference` (``base_pos``, ``base_vel``, ``rpy``,
+``rpy_rate``: the trunk's targets, world frame; ``feet``, ``feet_vel``, ``feet_acc``: the
+foot targets; ``stance``: which feet are down). It returns the joint torques
+(``Command.ctrl``, the order of ``q[7:]``). The metrics of a controller that logs no
+internals (``Command.info``) are NaN where they need them (``rms_u_rho``,
+``clf_failures``, ``rms_joint_error``).
 
 Friction: the plant's contacts are Coulomb's circular cone (MuJoCo's elliptic cone) of
 ``mu * friction_scale``; the controller assumes ``mu`` and plans its forces in the
@@ -216,9 +232,8 @@ class QuadrupedScenario(Scenario):
         return Physics(model, data)
 
     def initialize_episode(self, physics: Physics, random_state: np.random.Generator) -> None:
-        """Build the controller and the reference; index the plant's feet."""
+        """Build the reference; index the plant's feet."""
         robot, p = self.robot, self.params
-        self.physics = physics
         model = physics.model
         self.foot_geoms = np.array(
             [model.geom(robot.mj_contact_geoms[f]).id for f in robot.contact_frames]

@@ -26,6 +26,11 @@ Controller (:class:`TrotController`), per 1 kHz tick:
    stance foot ``e_dot`` is minus its slip mapped to the joints), and the regressor's
    joint acceleration the whole-body QP's plus ``Lambda e_dot``.
 
+The controller is a :class:`sims.Controller` (:class:`TrotController`, reset with a
+:class:`sims.quadruped.setup.QuadrupedSetup`); the scenario's observation carries a
+:class:`sims.quadruped.trot_gait.TrotReference` (the commanded velocity and trunk pose, the
+contact schedule) as its reference, the rest as in :mod:`sims.quadruped.scenarios`.
+
 The scenario is the quadruped family's (:class:`sims.quadruped.scenarios.QuadrupedScenario`): the
 plant with model error, MuJoCo's contact forces checked against the plant's pyramid,
 slip and falls; it adds the velocity tracking error and the MPC's and the whole-body QP's
