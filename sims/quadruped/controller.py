@@ -37,7 +37,6 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 import solvers
 from formulations import RobustClfQP, TaskWeights
@@ -56,6 +55,7 @@ from formulations.wbc import (
     WholeBodyQP,
 )
 from sims.controller import Command, Controller, Observation, Setup
+from sims.quadruped import kernels as _k
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.plant import RobustBounds, nominal_parameters
 from sims.quadruped.setup import QuadrupedSetup
@@ -183,14 +183,9 @@ def stance_regressor(
     at ``q`` already computed), ``rdata`` is the regressor's work data. Returns a new array.
     """
     Yf = pin.computeJointTorqueRegressor(model, rdata, q, v, a) * scale
-    Y = Yf[6:]
-    if np.count_nonzero(stance) < 3:
-        return Y.copy()
-    Jc = np.vstack([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-                    for fid, down in zip(fids, stance, strict=True) if down])
-    Jb, Ja = Jc[:, :6], Jc[:, 6:]
-    X = scipy.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja, assume_a="pos")
-    return Y - X.T @ Yf[:6]
+    Jc = np.array([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+                   for fid in fids])
+    return _k.stance_joint_regressor(Yf, Jc, np.asarray(stance, dtype=bool))
 
 
 def leg_columns(model: pin.Model, q0: np.ndarray, fids: list[int]) -> np.ndarray:
@@ -239,7 +234,7 @@ def ik_step(
 ) -> None:
     """One Newton step of every leg's IK in place: ``q[legs + 1] += Jl^-1 (feet_ref - feet)``
     (revolute joints: a leg joint's ``q`` index is its ``v`` index plus one)."""
-    q[legs + 1] += np.linalg.solve(jac.legs, (feet_ref - feet)[..., None])[..., 0]
+    q[legs + 1] += _k.solve_legs(jac.legs, feet_ref - feet)
 
 
 def leg_velocities(
@@ -247,7 +242,7 @@ def leg_velocities(
 ) -> None:
     """The legs' joint velocities in place, ``v[legs] = Jl^-1 (feet_vel - Jb v[:6])``."""
     rhs = feet_vel - jac.base @ v[:6]
-    v[legs] = np.linalg.solve(jac.legs, rhs[..., None])[..., 0]
+    v[legs] = _k.solve_legs(jac.legs, rhs)
 
 
 def robust_torque(

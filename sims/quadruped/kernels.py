@@ -86,3 +86,37 @@ def foot_contacts(
         fn = out[0, leg]
         ft = max(abs(tx[leg]), abs(ty[leg]))
         out[1, leg] = ft / (mu * max(fn, 1e-6)) if fn > 1e-6 else 0.0
+
+
+@njit(cache=True)
+def stance_joint_regressor(
+    Yf: np.ndarray, Jc: np.ndarray, stance: np.ndarray
+) -> np.ndarray:  # pragma: no cover - numba
+    """``Y = Y_a - J_a' J_b (J_b' J_b + 1e-9 I)^-1 Y_b`` (a new (nv - 6, m) array).
+
+    Args:
+        Yf: the (scaled) joint torque regressor (nv, m), trunk rows ``Y_b`` first.
+        Jc: each foot's linear LOCAL_WORLD_ALIGNED Jacobian (nc, 3, nv), trunk columns
+            ``J_b`` first.
+        stance: (nc,) bool: the feet whose rows count (``Y_a`` alone for fewer than three).
+    """
+    nv = Yf.shape[0]
+    down = np.flatnonzero(stance)
+    if down.size < 3:
+        return Yf[6:].copy()
+    J = np.empty((3 * down.size, nv))
+    for k in range(down.size):
+        J[3 * k : 3 * k + 3] = Jc[down[k]]
+    Jb = np.ascontiguousarray(J[:, :6])
+    Ja = np.ascontiguousarray(J[:, 6:])
+    X = np.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
+    return np.ascontiguousarray(Yf[6:]) - X.T @ np.ascontiguousarray(Yf[:6])
+
+
+@njit(cache=True)
+def solve_legs(A: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - numba
+    """``x[i] = A[i]^-1 b[i]`` for each leg's 3 x 3 system (A (nc, 3, 3), b (nc, 3))."""
+    x = np.empty_like(b)
+    for i in range(A.shape[0]):
+        x[i] = np.linalg.solve(np.ascontiguousarray(A[i]), np.ascontiguousarray(b[i]))
+    return x
