@@ -8,6 +8,7 @@ same under a perturbed start and a 1% shorter timestep).
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -55,3 +56,15 @@ def test_user_controller_from_the_command_line(tmp_path: Path) -> None:
     assert summary["status"] == "ok" and summary["controller"] == "PdForceStand"
     assert summary["options"]["robot"] == "go2"
     assert_stands(summary["metrics"])
+
+
+def test_metrics_of_a_controller_without_internals() -> None:
+    """The trot's metrics with a controller that logs no MPC: NaN where they need it."""
+    res = sims.run("quadruped-trot", controller=load_controller(f"{EXAMPLE}:PdForceStand"),
+                   robot="go2", duration=0.3)
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0.0
+    for name in ("mpc_solve_median", "mpc_failures", "rms_u_rho", "clf_failures"):
+        assert math.isnan(m[name])
+    assert m["rms_height_error"] < 0.003
+    assert "mpc_time" not in res.columns and "u_rho" not in res.columns

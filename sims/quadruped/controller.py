@@ -13,7 +13,8 @@ Per tick (1 kHz):
    000_98b9b23efc42d050.txt: feed-forward from the nominal model and feedback;
 3. the robust term of (9) is added on the joints, ``tau = tau_0 + u_rho + u_d``, with the
    errors (5) ``e = q_d - q``, ``r = e_dot + Lambda e``: discontinuous (10)-(11),
-   continuous boundary-layer (24)-(25), or the robust CLF-QP of
+   continuous boundary-layer (24)-(25) (both :mod:`formulations.laws.robust_terms`, through
+   :func:`robust_torque`), or the robust CLF-QP of
    :class:`formulations.RobustClfQP` that filters ``tau_0`` (selectable, or off).
 
 The regressor ``Y`` of (6) for a robot standing on its feet: Pinocchio's joint torque
@@ -328,10 +329,9 @@ class RobustWholeBody(Controller):
         model = self.model = robot.model
         self.bounds = bounds
         self.period = period
-        self.mu = mu
         w = weights or TaskWeights(posture=1e-2, swing=10.0)
-        # the task accelerations come from the kernel below (kp = kd = 0 in the tasks); a
-        # swing foot's acceleration is its contact's slack target
+        # the task accelerations come from _set_tasks (kp = kd = 0 in the tasks); a swing
+        # foot's acceleration is its contact's slack target
         self._com_task, self._base_task = ComTask(w.com), FrameTask(model.frames[1].name,
                                                                      "orientation", w.orientation)
         self._post_task = PostureTask(w.posture)

@@ -1,10 +1,14 @@
-"""The one compiled loop of the quadruped scenarios (numba, cached): the plant's foot contacts.
+"""The compiled loops of the quadruped family (numba, cached), where no library call does it.
 
-:func:`foot_contacts` aggregates MuJoCo's contacts per foot in one pass over the contact
-arrays (normal force, friction-pyramid use, slip speed), with the formulas of
-``mj_contactForce`` and ``mj_objectVelocity`` (tested against them per contact): calling
-those per contact from Python costs tens of microseconds a tick. Everything else of the
-family calls Pinocchio, MuJoCo, numpy or scipy.
+- :func:`foot_contacts`: MuJoCo's contacts aggregated per foot in one pass over the
+  contact arrays (normal force, friction-pyramid use, slip speed), with the formulas of
+  ``mj_contactForce`` and ``mj_objectVelocity`` (tested against them per contact): calling
+  those per contact from Python costs tens of microseconds a tick;
+- :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
+  (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
+- :func:`solve_legs`: each leg's 3 x 3 system, ``np.linalg.solve`` per leg.
+
+Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 """
 
 from __future__ import annotations

@@ -19,7 +19,8 @@ Controller (:class:`TrotController`), per 1 kHz tick:
 3. optionally (controllers ``mpc+continuous`` / ``mpc+discontinuous``) the robust term of
    000_98b9b23efc42d050.txt added to the whole-body torques as in the crawl
    (:mod:`sims.quadruped.controller`): ``tau = tau_0 + u_rho + u_d``, boundary-layer
-   (24)-(25) or discontinuous (10)-(11), with the crawl's stance regressor and kernel. The
+   (24)-(25) or discontinuous (10)-(11), with the crawl's stance regressor and
+   :func:`sims.quadruped.controller.robust_torque`. The
    desired joint trajectory is the one that realises the gait's planned feet with the
    trunk where it is measured: ``q_d`` one Newton step of the crawl's leg IK from the
    measured ``q`` to the planned feet, ``qd_d = J_l^-1 (v_foot,d - J_b v_b)`` (so for a
