@@ -163,15 +163,6 @@ class JointErrors(NamedTuple):
     r: np.ndarray
 
 
-class _Previous(NamedTuple):
-    """The last tick's desired CoM velocity, trunk angular velocity (base frame) and joint
-    velocities (the backward differences' other end)."""
-
-    vcom: np.ndarray
-    omega: np.ndarray
-    joints: np.ndarray
-
-
 def stance_regressor(
     model: pin.Model, rdata: pin.Data, data: pin.Data, fids: list[int], scale: np.ndarray,
     q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray,
@@ -355,7 +346,10 @@ class RobustWholeBody(Controller):
         self.v_des = np.zeros(self.nv)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
-        self._prev: _Previous | None = None
+        self._prev: np.ndarray | None = None  # the last tick's desired (vcom, omega, joints)
+        g = self.g  # the PD gains on (CoM, trunk orientation, joints)
+        self._kp = np.r_[np.full(6, g.kp_body), np.full(self.na, g.kp_joint)]
+        self._kd = np.r_[np.full(6, g.kd_body), np.full(self.na, g.kd_joint)]
         self._zero_na = np.zeros(self.na)
         pin.computeAllTerms(model, self.wbid.data, robot.q0, np.zeros(self.nv))
         y0 = self.regressor(robot.q0, np.zeros(self.nv), np.zeros(self.nv), np.ones(self.nc, bool))
@@ -477,24 +471,21 @@ class RobustWholeBody(Controller):
         """The task accelerations (PD plus feed-forward by backward differences of the
         desired velocities; zero on the first tick) and the joint errors (5)."""
         g, data, model = self.g, self.wbid.data, self.model
-        prev, dt = self._prev, self.period
-        self._prev = _Previous(vcom_d.copy(), vd[3:6].copy(), vd[6:].copy())
-        if prev is None:
-            a_com, a_ori, acc = np.zeros(3), np.zeros(3), np.zeros(self.na)
-        else:
-            a_com = (vcom_d - prev.vcom) / dt
-            a_ori = (vd[3:6] - prev.omega) / dt
-            acc = (vd[6:] - prev.joints) / dt
-        self._com_task.acceleration[:] = (
-            a_com + g.kp_body * (com_d - data.com[0]) + g.kd_body * (vcom_d - data.vcom[0])
-        )
+        # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
+        # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
+        # its frame; a_ff the backward difference of the desired velocities
         R = pin.Quaternion(q[3:7]).toRotationMatrix()
-        Rd = pin.Quaternion(qd[3:7]).toRotationMatrix()
-        self._base_task.acceleration[:] = (
-            a_ori + g.kp_body * pin.log3(R.T @ Rd) + g.kd_body * (R.T @ Rd @ vd[3:6] - v[3:6])
-        )
-        e, e_dot = qd[7:] - q[7:], vd[6:] - v[6:]
-        self._post_task.acceleration[:] = acc + g.kp_joint * e + g.kd_joint * e_dot
+        RtRd = R.T @ pin.Quaternion(qd[3:7]).toRotationMatrix()
+        e = np.concatenate((com_d - data.com[0], pin.log3(RtRd), qd[7:] - q[7:]))
+        desired = np.concatenate((vcom_d, vd[3:]))
+        e_dot = np.concatenate((vcom_d, RtRd @ vd[3:6], vd[6:])) - np.concatenate(
+            (data.vcom[0], v[3:]))
+        a_ff = np.zeros_like(e) if self._prev is None else (desired - self._prev) / self.period
+        self._prev = desired
+        acc = a_ff + self._kp * e + self._kd * e_dot
+        self._com_task.acceleration[:] = acc[:3]
+        self._base_task.acceleration[:] = acc[3:6]
+        self._post_task.acceleration[:] = acc[6:]
         swing = self.wbid.contact_targets.reshape(self.nc, 3)
         lwa = pin.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.fids):
@@ -505,7 +496,8 @@ class RobustWholeBody(Controller):
             vel = pin.getFrameVelocity(model, data, fid, lwa).linear
             swing[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - pos)
                         + g.kd_swing * (ref.feet_vel[i] - vel))
-        return JointErrors(e, e_dot, acc, e_dot + g.Lambda * e)
+        e_j, ed_j = e[6:], e_dot[6:]
+        return JointErrors(e_j, ed_j, a_ff[6:], ed_j + g.Lambda * e_j)
 
     def regressor(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray
