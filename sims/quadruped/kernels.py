@@ -14,27 +14,83 @@ Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 
+class Contacts(NamedTuple):
+    """One step's MuJoCo contacts (``data.contact``'s arrays) and their forces.
+
+    Attributes:
+        geom: the two geoms of each contact (ncon, 2).
+        efc_address: each contact's first row in ``efc_force`` (ncon,).
+        dim: each contact's dimension (ncon,).
+        frame: each contact's frame, rows normal, tangent, tangent (ncon, 9).
+        pos: each contact's point (ncon, 3) [m].
+        efc_force: ``data.efc_force`` (the forces of elliptic cones in contact frames).
+        forces: ``mj_contactForce`` of each contact (ncon, 6) for pyramidal cones, else
+            (0, 6) (read from ``efc_force``).
+    """
+
+    geom: np.ndarray
+    efc_address: np.ndarray
+    dim: np.ndarray
+    frame: np.ndarray
+    pos: np.ndarray
+    efc_force: np.ndarray
+    forces: np.ndarray
+
+
+class Feet(NamedTuple):
+    """The plant's feet (fixed per model).
+
+    Attributes:
+        leg_of: each geom's foot index, -1 for a geom that is no foot (ngeom,).
+        geoms: each foot's geom id (nc,).
+        geom_body: ``model.geom_bodyid``.
+        body_root: ``model.body_rootid``.
+    """
+
+    leg_of: np.ndarray
+    geoms: np.ndarray
+    geom_body: np.ndarray
+    body_root: np.ndarray
+
+
+class Motion(NamedTuple):
+    """The bodies' state that a contact point's velocity needs (``data``'s arrays).
+
+    Attributes:
+        cvel: ``data.cvel`` (nbody, 6).
+        subtree_com: ``data.subtree_com`` (nbody, 3) [m].
+        geom_xpos: ``data.geom_xpos`` (ngeom, 3) [m].
+    """
+
+    cvel: np.ndarray
+    subtree_com: np.ndarray
+    geom_xpos: np.ndarray
+
+
 @njit(cache=True)
 def foot_contacts(
-    geom: np.ndarray, efc_address: np.ndarray, dim: np.ndarray, frame: np.ndarray,
-    pos: np.ndarray, efc_force: np.ndarray, forces: np.ndarray, elliptic: bool,
-    leg_of: np.ndarray, foot_geoms: np.ndarray, geom_body: np.ndarray, body_root: np.ndarray,
-    cvel: np.ndarray, subtree_com: np.ndarray, geom_xpos: np.ndarray, mu: float,
-    out: np.ndarray,
+    contacts: Contacts, feet: Feet, motion: Motion, elliptic: bool, mu: float, out: np.ndarray
 ) -> None:  # pragma: no cover - numba
     """Per foot: normal force [N], pyramid use, slip speed [m/s] (see
     :meth:`sims.quadruped.scenarios.QuadrupedScenario.foot_contacts`) into ``out`` (3, nc).
 
     The contact force in the contact frame is ``efc_force`` at the contact's address
-    (elliptic cones, as ``mj_contactForce``), or the rows of ``forces`` (ncon, 6) the
-    caller filled with ``mj_contactForce`` (``elliptic`` False). The foot's contact point
-    velocity is ``mj_objectVelocity`` of the foot geom shifted to the contact point.
+    (``elliptic`` cones, as ``mj_contactForce``), or the rows of ``contacts.forces``. The
+    foot's contact point velocity is ``mj_objectVelocity`` of the foot geom shifted to the
+    contact point; ``mu`` is the plant's friction coefficient.
     """
+    geom, efc_address, dim, frame = (contacts.geom, contacts.efc_address, contacts.dim,
+                                     contacts.frame)
+    pos, efc_force, forces = contacts.pos, contacts.efc_force, contacts.forces
+    leg_of, foot_geoms, geom_body, body_root = (feet.leg_of, feet.geoms, feet.geom_body,
+                                                feet.body_root)
+    cvel, subtree_com, geom_xpos = motion.cvel, motion.subtree_com, motion.geom_xpos
     nc = foot_geoms.shape[0]
     tx = np.zeros(nc)
     ty = np.zeros(nc)

@@ -253,8 +253,9 @@ class QuadrupedScenario(Scenario):
         self._force = np.zeros(6)
         self._q_idx = np.asarray(robot.state_map.q_from_qpos, dtype=np.int64)
         self._elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-        self._geom_body = np.asarray(model.geom_bodyid, dtype=np.int64)
-        self._body_root = np.asarray(model.body_rootid, dtype=np.int64)
+        self._feet = _k.Feet(self._leg_of_geom, self.foot_geoms,
+                             np.asarray(model.geom_bodyid, dtype=np.int64),
+                             np.asarray(model.body_rootid, dtype=np.int64))
         self._contacts = np.zeros((3, len(self.foot_geoms)))
         self._no_forces = np.zeros((0, 6))
         self._swing_margin = math.nan
@@ -355,11 +356,10 @@ class QuadrupedScenario(Scenario):
             for i in range(data.ncon):
                 mujoco.mj_contactForce(model, data, i, forces[i])
         out = self._contacts
-        _k.foot_contacts(
-            con.geom, con.efc_address, con.dim, con.frame, con.pos, data.efc_force, forces,
-            self._elliptic, self._leg_of_geom, self.foot_geoms, self._geom_body,
-            self._body_root, data.cvel, data.subtree_com, data.geom_xpos, self.mu_plant, out,
-        )
+        contacts = _k.Contacts(con.geom, con.efc_address, con.dim, con.frame, con.pos,
+                               data.efc_force, forces)
+        motion = _k.Motion(data.cvel, data.subtree_com, data.geom_xpos)
+        _k.foot_contacts(contacts, self._feet, motion, self._elliptic, self.mu_plant, out)
         return out[0].copy(), out[1].copy(), out[2].copy()
 
     # -- metrics ------------------------------------------------------------------------
