@@ -28,7 +28,7 @@ import numpy as np
 
 from sims.log import FORMATS, Log
 from sims.metrics import solver_metrics
-from sims.scenario import Fallback, Physics, Scenario, _ScenarioCommand
+from sims.scenario import Fallback, Physics, Scenario
 from sims.video import VideoRecorder
 from solvers.factory import BackendFactory
 from workbench.errors import ScenarioError
@@ -191,8 +191,6 @@ class _Episode:
         physics.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         scenario.initialize_episode(physics, self.rng)
         self.controller = scenario.controller_for_run()
-        if isinstance(self.controller, _ScenarioCommand):
-            self.controller.physics, self.controller.rng = physics, self.rng
         first = scenario.observe(physics, 0.0)
         self.controller.reset(scenario.setup(physics, backends, first))
         perturbation.apply_pose(physics)  # met by the controller as an error

@@ -232,9 +232,9 @@ class Scenario(ABC):
     ) -> None:
         """Set the initial state and the reference (default: nothing)."""
 
+    @abstractmethod
     def make_controller(self, name: str) -> Controller:
         """The built-in controller ``name`` (one of :attr:`controllers`)."""
-        return _ScenarioCommand(self)
 
     def controller_for_run(self) -> Controller:
         """The run's controller: the user's, or the built-in one named by ``controller``."""
@@ -263,10 +263,6 @@ class Scenario(ABC):
         )
         return Setup(self.name, self.control_period, backends, actuators, first, None, self.params)
 
-    def before_step(self, physics: Physics, random_state: np.random.Generator) -> Command:
-        """The command of a scenario whose controller is not yet a :class:`Controller`."""
-        raise NotImplementedError
-
     def disturb(  # noqa: B027 (an optional hook)
         self, physics: Physics, random_state: np.random.Generator
     ) -> None:
@@ -290,17 +286,3 @@ class Scenario(ABC):
         """PNG plots of a run into ``out``; returns the files (default: none)."""
         return []
 
-
-class _ScenarioCommand(Controller):
-    """A scenario's own command (:meth:`Scenario.before_step`), until its family is ported."""
-
-    name = "scenario"
-
-    def __init__(self, scenario: Scenario) -> None:
-        self.scenario = scenario
-        self.physics: Physics | None = None
-        self.rng: np.random.Generator | None = None
-
-    def step(self, obs: Observation) -> Command:
-        assert self.physics is not None and self.rng is not None
-        return self.scenario.before_step(self.physics, self.rng)
