@@ -15,7 +15,7 @@ mapped; anything else is refused by :meth:`StateMap.from_models`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -53,6 +53,17 @@ class StateMap:
     v_from_qvel: np.ndarray
     nq: int
     nv: int
+    _q_gather: np.ndarray = field(init=False, repr=False, compare=False)
+    _v_gather: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # q = qpos[_q_gather], v = qvel[_v_gather] (the root's linear velocity then rotated)
+        root_q = [0, 1, 2, 4, 5, 6, 3] if self.floating else []  # w x y z -> x y z w
+        root_v = list(range(6)) if self.floating else []
+        gather_q = np.array([*root_q, *self.q_from_qpos], dtype=np.intp)
+        gather_v = np.array([*root_v, *self.v_from_qvel], dtype=np.intp)
+        object.__setattr__(self, "_q_gather", gather_q)
+        object.__setattr__(self, "_v_gather", gather_v)
 
     @classmethod
     def from_models(cls, model: pin.Model, mj_model: mujoco.MjModel, path: str) -> StateMap:
@@ -128,15 +139,13 @@ class StateMap:
         """
         qpos = np.asarray(qpos, dtype=float)
         qvel = np.asarray(qvel, dtype=float)
-        q = np.empty(self.nq)
-        v = np.empty(self.nv)
-        if self.floating:
-            q[0:3] = qpos[0:3]
-            q[3:7] = qpos[3:7][_MJ_TO_PIN_QUAT]
-            v[0:3] = _rotation_wxyz(qpos[3:7]).T @ qvel[0:3]
-            v[3:6] = qvel[3:6]
-        q[self._q0 :] = qpos[self.q_from_qpos]
-        v[self._v0 :] = qvel[self.v_from_qvel]
+        q = qpos[self._q_gather]
+        v = qvel[self._v_gather]
+        if self.floating:  # world -> base frame: the normalised quaternion's conjugate
+            conj = np.empty(4)
+            mujoco.mju_negQuat(conj, qpos[3:7])
+            mujoco.mju_normalize4(conj)
+            mujoco.mju_rotVecQuat(v[0:3], qvel[0:3], conj)
         return q, v
 
     def pin_to_mj(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

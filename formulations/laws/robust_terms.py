@@ -26,6 +26,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from formulations._checks import array, positive
 from workbench.errors import ProblemError
@@ -48,6 +49,39 @@ def uncertainty_basis(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     return np.array([1.0, float(np.linalg.norm(q)), float(np.linalg.norm(qd))])
 
 
+@njit(cache=True)
+def disturbance_bound(w: np.ndarray, q: np.ndarray, qd: np.ndarray) -> float:  # pragma: no cover
+    """``w'Q = w1 + w2 |q| + w3 |qd|`` of (3)-(4) [N m] (compiled)."""
+    return w[0] + w[1] * np.sqrt(np.sum(q * q)) + w[2] * np.sqrt(np.sum(qd * qd))
+
+
+@njit(cache=True)
+def _terms(
+    Y: np.ndarray, r: np.ndarray, rho: float, wQ: float, eps: float, delta: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - numba
+    """``u_rho = rho Y Y'r / max(|Y'r|, eps)``, ``u_d = w'Q r / max(|r|, delta)``, each zero
+    where its denominator is; ``eps = delta = 0`` gives (10)-(11), positive ones (24)-(25)."""
+    n, m = Y.shape
+    Ytr = np.zeros(m)
+    for i in range(n):
+        for j in range(m):
+            Ytr[j] += Y[i, j] * r[i]
+    den_rho = max(np.sqrt(np.sum(Ytr * Ytr)), eps)
+    den_d = max(np.sqrt(np.sum(r * r)), delta)
+    u_rho = np.zeros(n)
+    u_d = np.zeros(n)
+    if den_rho > 0.0:
+        for i in range(n):
+            acc = 0.0
+            for j in range(m):
+                acc += Y[i, j] * Ytr[j]
+            u_rho[i] = rho * acc / den_rho
+    if den_d > 0.0:
+        for i in range(n):
+            u_d[i] = wQ * r[i] / den_d
+    return u_rho, u_d
+
+
 def discontinuous_terms(Y: np.ndarray, r: np.ndarray, rho: float, wQ: float) -> RobustTerms:
     """(10)-(11): ``u_rho = rho Y Y'r / |Y'r|``, ``u_d = w'Q r / |r|`` (zero where the norm is).
 
@@ -57,12 +91,7 @@ def discontinuous_terms(Y: np.ndarray, r: np.ndarray, rho: float, wQ: float) -> 
         rho: bound on ``|K - K0|`` of (2).
         wQ: the disturbance bound ``w'Q`` of (3)-(4) [N m].
     """
-    Ytr = Y.T @ r
-    nY = float(np.linalg.norm(Ytr))
-    nr = float(np.linalg.norm(r))
-    u_rho = rho * (Y @ Ytr) / nY if nY > 0 else np.zeros_like(r)
-    u_d = wQ * r / nr if nr > 0 else np.zeros_like(r)
-    return RobustTerms(u_rho, u_d)
+    return RobustTerms(*_terms(_f64(Y), _f64(r), float(rho), float(wQ), 0.0, 0.0))
 
 
 def boundary_layer_terms(
@@ -80,10 +109,12 @@ def boundary_layer_terms(
         eps: boundary layer on ``|Y'r|`` (> 0).
         delta: boundary layer on ``|r|`` [rad/s] (> 0).
     """
-    Ytr = Y.T @ r
-    u_rho = rho * (Y @ Ytr) / max(float(np.linalg.norm(Ytr)), eps)
-    u_d = wQ * r / max(float(np.linalg.norm(r)), delta)
-    return RobustTerms(u_rho, u_d)
+    return RobustTerms(*_terms(_f64(Y), _f64(r), float(rho), float(wQ), float(eps), float(delta)))
+
+
+def _f64(x: np.ndarray) -> np.ndarray:
+    """``x`` as a float64 array (no copy when it is one)."""
+    return np.asarray(x, dtype=np.float64)
 
 
 class RobustTrackingLaw:
@@ -146,7 +177,7 @@ class RobustTrackingLaw:
             qd: joint velocities [rad/s].
         """
         r = self.errors(e, e_dot)
-        wQ = float(self.w @ uncertainty_basis(q, qd))
+        wQ = disturbance_bound(self.w, _f64(q), _f64(qd))
         if self.eps is None or self.delta is None:
             terms = discontinuous_terms(Y, r, self.rho, wQ)
         else:
@@ -165,6 +196,6 @@ class RobustTrackingLaw:
         """
         if self.eps is None or self.delta is None:
             return 0.0
-        wQ = float(self.w @ uncertainty_basis(q, qd))
+        wQ = disturbance_bound(self.w, _f64(q), _f64(qd))
         lam = float(min(np.min(self.Lambda * self.K_r * self.Lambda), np.min(self.K_r)))
         return float(np.sqrt((self.delta * wQ + self.rho * self.eps) / (4.0 * lam)))

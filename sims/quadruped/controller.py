@@ -32,6 +32,7 @@ acceleration with ``nu_dot = qdd_d + Lambda e_dot`` on the joints: the extracted
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import NamedTuple
@@ -45,7 +46,7 @@ from formulations.laws.robust_terms import (
     RobustTerms,
     boundary_layer_terms,
     discontinuous_terms,
-    uncertainty_basis,
+    disturbance_bound,
 )
 from formulations.wbc import (
     ComTask,
@@ -164,20 +165,19 @@ class JointErrors(NamedTuple):
 
 
 def stance_regressor(
-    model: pin.Model, rdata: pin.Data, data: pin.Data, fids: list[int], scale: np.ndarray,
+    model: pin.Model, rdata: pin.Data, Jc: np.ndarray, scale: np.ndarray,
     q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray,
 ) -> np.ndarray:
     """``Y_s`` of (6) for the joints of a robot on its stance feet (module docstring).
 
     Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped.plant.RobustBounds`):
     ``Y = Y_a - J_a' J_b (J_b' J_b + 1e-9 I)^-1 Y_b`` over the stance feet (just ``Y_a``
-    with fewer than three). The contact Jacobians are read from ``data`` (joint Jacobians
-    at ``q`` already computed), ``rdata`` is the regressor's work data. Returns a new array.
+    with fewer than three); ``Jc`` (nc, 3, nv) the feet's linear LOCAL_WORLD_ALIGNED
+    Jacobians at ``q`` (the whole-body QP's), ``rdata`` the regressor's work data.
+    Returns a new array.
     """
-    Yf = pin.computeJointTorqueRegressor(model, rdata, q, v, a) * scale
-    Jc = np.array([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-                   for fid in fids])
-    return _k.stance_joint_regressor(Yf, Jc, np.asarray(stance, dtype=bool))
+    Yf = pin.computeJointTorqueRegressor(model, rdata, q, v, a)
+    return _k.stance_joint_regressor(Yf, scale, Jc, np.asarray(stance, dtype=bool))
 
 
 def leg_columns(model: pin.Model, q0: np.ndarray, fids: list[int]) -> np.ndarray:
@@ -198,43 +198,22 @@ def leg_columns(model: pin.Model, q0: np.ndarray, fids: list[int]) -> np.ndarray
     return np.array(cols)
 
 
-class LegJacobians(NamedTuple):
-    """Each foot's linear LOCAL_WORLD_ALIGNED Jacobian, split.
-
-    Attributes:
-        legs: on its leg's three joints (nc, 3, 3).
-        base: on the floating base (nc, 3, 6).
-    """
-
-    legs: np.ndarray
-    base: np.ndarray
+def leg_kinematics(model: pin.Model, data: pin.Data, fids: list[int], legs: _k.Legs) -> None:
+    """Fill ``legs.jac`` and ``legs.feet`` from ``data`` (joint Jacobians and frame
+    placements already computed)."""
+    lwa, oMf = pin.LOCAL_WORLD_ALIGNED, data.oMf
+    for i, fid in enumerate(fids):
+        legs.jac[i] = pin.getFrameJacobian(model, data, fid, lwa)[:3]
+        legs.feet[i] = oMf[fid].translation
 
 
-def leg_jacobians(
-    model: pin.Model, data: pin.Data, fids: list[int], legs: np.ndarray
-) -> LegJacobians:
-    """:class:`LegJacobians` from the joint Jacobians in ``data`` (already computed)."""
-    J = np.array([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-                  for fid in fids])
-    rows = np.arange(len(fids))[:, None]
-    return LegJacobians(np.swapaxes(J[rows, :, legs], 1, 2), J[:, :, :6])
-
-
-def ik_step(
-    q: np.ndarray, legs: np.ndarray, jac: LegJacobians, feet_ref: np.ndarray,
-    feet: np.ndarray,
-) -> None:
-    """One Newton step of every leg's IK in place: ``q[legs + 1] += Jl^-1 (feet_ref - feet)``
-    (revolute joints: a leg joint's ``q`` index is its ``v`` index plus one)."""
-    q[legs + 1] += _k.solve_legs(jac.legs, feet_ref - feet)
-
-
-def leg_velocities(
-    v: np.ndarray, legs: np.ndarray, jac: LegJacobians, feet_vel: np.ndarray
-) -> None:
-    """The legs' joint velocities in place, ``v[legs] = Jl^-1 (feet_vel - Jb v[:6])``."""
-    rhs = feet_vel - jac.base @ v[:6]
-    v[legs] = _k.solve_legs(jac.legs, rhs)
+def home_jacobians(model: pin.Model, fids: list[int], q0: np.ndarray) -> np.ndarray:
+    """Each foot's linear LOCAL_WORLD_ALIGNED Jacobian at ``q0`` (nc, 3, nv)."""
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q0)
+    pin.updateFramePlacements(model, data)
+    return np.array([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+                     for fid in fids])
 
 
 def robust_torque(
@@ -244,7 +223,7 @@ def robust_torque(
     """``u_rho``, ``u_d`` of 000: (24)-(25) with the boundary layers ``(eps, delta)``, or
     (10)-(11) for ``layers`` None (:mod:`formulations.laws.robust_terms`), with
     ``w'Q = w'(1, |q_j|, |v_j|)`` of (3)-(4)."""
-    wQ = float(bounds.w @ uncertainty_basis(qj, vj))
+    wQ = disturbance_bound(bounds.w, qj, vj)
     if layers is None:
         return discontinuous_terms(Y, r, bounds.rho, wQ)
     return boundary_layer_terms(Y, r, bounds.rho, wQ, *layers)
@@ -264,8 +243,8 @@ def internals(out: ControlOutput) -> dict[str, float | np.ndarray]:
     """The controller internals logged each tick (:attr:`sims.Command.info`)."""
     return {
         "tau_nominal": out.tau_nominal,
-        "u_rho": float(np.linalg.norm(out.u_rho)),
-        "u_d": float(np.linalg.norm(out.u_d)),
+        "u_rho": math.sqrt(out.u_rho @ out.u_rho),
+        "u_d": math.sqrt(out.u_d @ out.u_d),
         "q_des": out.q_des,
         "clf_failed": float(out.clf_failed),
     }
@@ -338,21 +317,31 @@ class RobustWholeBody(Controller):
         if form == "matrix":
             self.backend.setup(solvers.QP(self.wbid.problem, check_psd=False))
         self.limits = np.asarray(robot.torque_limits, dtype=float)
+        self._lower = -self.limits
         self.ikdata = model.createData()
         self.rdata = model.createData()
-        self.legs = leg_columns(model, robot.q0, self.fids)
+        cols = leg_columns(model, robot.q0, self.fids)
+        self.legs = _k.Legs(cols, np.zeros((self.nc, 3, self.nv)), np.zeros((self.nc, 3)))
+        self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
         self._warm = False
         self.q_des = robot.q0.copy()
         self.v_des = np.zeros(self.nv)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
-        self._prev: np.ndarray | None = None  # the last tick's desired (vcom, omega, joints)
-        g = self.g  # the PD gains on (CoM, trunk orientation, joints)
-        self._kp = np.r_[np.full(6, g.kp_body), np.full(self.na, g.kp_joint)]
-        self._kd = np.r_[np.full(6, g.kd_body), np.full(self.na, g.kd_joint)]
+        g, n = self.g, self.nv  # the PD law on (CoM, trunk orientation, joints)
+        self.law = _k.TaskLaw(
+            kp=np.r_[np.full(6, g.kp_body), np.full(self.na, g.kp_joint)],
+            kd=np.r_[np.full(6, g.kd_body), np.full(self.na, g.kd_joint)],
+            Lambda=float(g.Lambda), period=float(period), prev=np.full(n, np.nan),
+            e=np.zeros(n), e_dot=np.zeros(n), a_ff=np.zeros(n), acc=np.zeros(n),
+            r=np.zeros(self.na), nu_dot=np.zeros(self.na),
+        )
+        self._Rd = np.eye(3)  # the desired trunk rotation of the tick
+        self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
-        pin.computeAllTerms(model, self.wbid.data, robot.q0, np.zeros(self.nv))
-        y0 = self.regressor(robot.q0, np.zeros(self.nv), np.zeros(self.nv), np.ones(self.nc, bool))
+        z = np.zeros(self.nv)
+        y0 = stance_regressor(model, self.rdata, home_jacobians(model, self.fids, robot.q0),
+                              self.scale, robot.q0, z, z, np.ones(self.nc, bool))
         self.layers = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
@@ -395,19 +384,18 @@ class RobustWholeBody(Controller):
         Jacobians before the step, the feet's velocities. The returned arrays are the
         controller's own, refilled every tick.
         """
-        model, data, q, v = self.model, self.ikdata, self.q_des, self.v_des
-        R = pin.rpy.rpyToMatrix(ref.rpy)
+        model, data, q, v, legs = self.model, self.ikdata, self.q_des, self.v_des, self.legs
+        R = self._Rd = pin.rpy.rpyToMatrix(ref.rpy)
         q[:3] = ref.base_pos
         q[3:7] = pin.Quaternion(R).coeffs()
         for _ in range(1 if self._warm else 3):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
-            feet = np.array([data.oMf[fid].translation for fid in self.fids])
-            jac = leg_jacobians(model, data, self.fids, self.legs)
-            ik_step(q, self.legs, jac, ref.feet, feet)
+            leg_kinematics(model, data, self.fids, legs)
+            _k.leg_ik_step(legs, ref.feet, q)
         v[:3] = R.T @ ref.base_vel
         v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
-        leg_velocities(v, self.legs, jac, ref.feet_vel)
+        _k.leg_velocities(legs, ref.feet_vel, v)
         self._warm = True
         return q, v
 
@@ -447,7 +435,9 @@ class RobustWholeBody(Controller):
         rp, rd = sol.primal_residual, sol.dual_residual
         u_rho = u_d = self._zero_na
         if self.mode is not RobustMode.OFF:
-            a = np.concatenate([cmd.dv[:6], errors.acc + self.g.Lambda * errors.e_dot])
+            a = self._a
+            a[:6] = cmd.dv[:6]
+            a[6:] = self.law.nu_dot
             Y = self.regressor(q, v, a, stance)
             if self.clf is None:
                 layers = self.layers if self.mode is RobustMode.CONTINUOUS else None
@@ -459,7 +449,8 @@ class RobustWholeBody(Controller):
                 rp, rd = max(rp, csol.primal_residual), max(rd, csol.dual_residual)
                 clf_failed = not ok
                 u_rho = tau_f - tau0
-        tau = np.clip(tau0 + u_rho + u_d, -self.limits, self.limits)
+        tau = tau0 + u_rho + u_d
+        np.minimum(np.maximum(tau, self._lower, out=tau), self.limits, out=tau)
         return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
                              sol.status.value, iterations, solve_time, clf_failed,
                              rp, rd)
@@ -470,19 +461,15 @@ class RobustWholeBody(Controller):
     ) -> JointErrors:
         """The task accelerations (PD plus feed-forward by backward differences of the
         desired velocities; zero on the first tick) and the joint errors (5)."""
-        g, data, model = self.g, self.wbid.data, self.model
+        g, data, model, law = self.g, self.wbid.data, self.model, self.law
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
         R = pin.Quaternion(q[3:7]).toRotationMatrix()
-        RtRd = R.T @ pin.Quaternion(qd[3:7]).toRotationMatrix()
-        e = np.concatenate((com_d - data.com[0], pin.log3(RtRd), qd[7:] - q[7:]))
-        desired = np.concatenate((vcom_d, vd[3:]))
-        e_dot = np.concatenate((vcom_d, RtRd @ vd[3:6], vd[6:])) - np.concatenate(
-            (data.vcom[0], v[3:]))
-        a_ff = np.zeros_like(e) if self._prev is None else (desired - self._prev) / self.period
-        self._prev = desired
-        acc = a_ff + self._kp * e + self._kd * e_dot
+        RtRd = R.T @ self._Rd
+        _k.task_law(law, _k.TrunkState(data.com[0], data.vcom[0], q, v),
+                    _k.TrunkState(com_d, vcom_d, qd, vd), pin.log3(RtRd), RtRd)
+        acc = law.acc
         self._com_task.acceleration[:] = acc[:3]
         self._base_task.acceleration[:] = acc[3:6]
         self._post_task.acceleration[:] = acc[6:]
@@ -496,8 +483,7 @@ class RobustWholeBody(Controller):
             vel = pin.getFrameVelocity(model, data, fid, lwa).linear
             swing[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - pos)
                         + g.kd_swing * (ref.feet_vel[i] - vel))
-        e_j, ed_j = e[6:], e_dot[6:]
-        return JointErrors(e_j, ed_j, a_ff[6:], ed_j + g.Lambda * e_j)
+        return JointErrors(law.e[6:], law.e_dot[6:], law.a_ff[6:], law.r)
 
     def regressor(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray
@@ -507,8 +493,7 @@ class RobustWholeBody(Controller):
         Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped.plant.RobustBounds`); uses
         the contact Jacobians of the whole-body QP's last update. Returns a new array.
         """
-        return stance_regressor(self.model, self.rdata, self.wbid.data, self.fids, self.scale,
-                                q, v, a, stance)
+        return stance_regressor(self.model, self.rdata, self._Jc, self.scale, q, v, a, stance)
 
     def _clf(
         self, clf: RobustClfQP, tau0: np.ndarray, e: np.ndarray, ed: np.ndarray,

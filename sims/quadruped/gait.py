@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from workbench.errors import ScenarioError
 
@@ -89,21 +90,34 @@ def support_margin(point: np.ndarray, feet_xy: np.ndarray) -> float:
 
     Positive inside, negative outside; the polygon is the convex one through ``feet_xy``
     (k >= 3, each a vertex, as for three or four feet of a crawl). NaN for fewer than
-    three feet. (Plain floats: it runs twice per control tick on three or four points.)
+    three feet. (Compiled: it runs twice per control tick on three or four points.)
     """
-    n = len(feet_xy)
-    if n < 3:
+    pts = np.asarray(feet_xy, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[0] < 3:
         return float("nan")
-    pts = feet_xy.tolist() if isinstance(feet_xy, np.ndarray) else [list(p) for p in feet_xy]
-    cx = sum(p[0] for p in pts) / n
-    cy = sum(p[1] for p in pts) / n
-    pts.sort(key=lambda p: math.atan2(p[1] - cy, p[0] - cx))  # counter-clockwise
-    px, py = float(point[0]), float(point[1])
-    best = math.inf
+    return float(_support_margin(float(point[0]), float(point[1]), pts))
+
+
+@njit(cache=True)
+def _support_margin(px: float, py: float, pts: np.ndarray) -> float:  # pragma: no cover
+    """:func:`support_margin` of ``(px, py)`` in the polygon through ``pts`` (k >= 3, 2+)."""
+    n = pts.shape[0]
+    cx = 0.0
+    cy = 0.0
     for i in range(n):
-        x0, y0 = pts[i]
-        x1, y1 = pts[(i + 1) % n]
-        ex, ey = x1 - x0, y1 - y0
+        cx += pts[i, 0]
+        cy += pts[i, 1]
+    cx /= n
+    cy /= n
+    angle = np.empty(n)
+    for i in range(n):
+        angle[i] = math.atan2(pts[i, 1] - cy, pts[i, 0] - cx)
+    order = np.argsort(angle, kind="mergesort")  # counter-clockwise (a stable sort)
+    best = math.inf
+    for k in range(n):
+        i, j = order[k], order[(k + 1) % n]
+        x0, y0 = pts[i, 0], pts[i, 1]
+        ex, ey = pts[j, 0] - x0, pts[j, 1] - y0
         best = min(best, (ex * (py - y0) - ey * (px - x0)) / math.hypot(ex, ey))  # inward
     return best
 

@@ -6,7 +6,10 @@
   those per contact from Python costs tens of microseconds a tick;
 - :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
   (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
-- :func:`solve_legs`: each leg's 3 x 3 system, ``np.linalg.solve`` per leg.
+- :func:`leg_ik_step`, :func:`leg_velocities`: each leg's 3 x 3 system
+  (``np.linalg.solve`` per leg) on a :class:`Legs` filled from Pinocchio's Jacobians;
+- :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
+  errors (5) of 000, one call instead of some thirty small numpy operations a tick.
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 """
@@ -150,33 +153,151 @@ def foot_contacts(
 
 @njit(cache=True)
 def stance_joint_regressor(
-    Yf: np.ndarray, Jc: np.ndarray, stance: np.ndarray
+    Yf: np.ndarray, scale: np.ndarray, Jc: np.ndarray, stance: np.ndarray
 ) -> np.ndarray:  # pragma: no cover - numba
-    """``Y = Y_a - J_a' J_b (J_b' J_b + 1e-9 I)^-1 Y_b`` (a new (nv - 6, m) array).
+    """``Y = Y_a - J_a' J_b (J_b' J_b + 1e-9 I)^-1 Y_b`` of ``Yf diag(scale)`` (a new
+    (nv - 6, m) array).
 
     Args:
-        Yf: the (scaled) joint torque regressor (nv, m), trunk rows ``Y_b`` first.
+        Yf: the joint torque regressor (nv, m), trunk rows ``Y_b`` first.
+        scale: the parameters' scale (m,).
         Jc: each foot's linear LOCAL_WORLD_ALIGNED Jacobian (nc, 3, nv), trunk columns
             ``J_b`` first.
         stance: (nc,) bool: the feet whose rows count (``Y_a`` alone for fewer than three).
     """
     nv = Yf.shape[0]
+    Ys = Yf * scale
     down = np.flatnonzero(stance)
     if down.size < 3:
-        return Yf[6:].copy()
+        return Ys[6:].copy()
     J = np.empty((3 * down.size, nv))
     for k in range(down.size):
         J[3 * k : 3 * k + 3] = Jc[down[k]]
     Jb = np.ascontiguousarray(J[:, :6])
     Ja = np.ascontiguousarray(J[:, 6:])
     X = np.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
-    return np.ascontiguousarray(Yf[6:]) - X.T @ np.ascontiguousarray(Yf[:6])
+    return np.ascontiguousarray(Ys[6:]) - X.T @ np.ascontiguousarray(Ys[:6])
+
+
+class Legs(NamedTuple):
+    """Each foot's leg at one configuration (filled from Pinocchio, then solved here).
+
+    Attributes:
+        cols: the velocity indices of the three joints that move each foot (nc, 3).
+        jac: each foot's linear LOCAL_WORLD_ALIGNED Jacobian (nc, 3, nv).
+        feet: the feet's positions (nc, 3) [m].
+    """
+
+    cols: np.ndarray
+    jac: np.ndarray
+    feet: np.ndarray
 
 
 @njit(cache=True)
-def solve_legs(A: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - numba
-    """``x[i] = A[i]^-1 b[i]`` for each leg's 3 x 3 system (A (nc, 3, 3), b (nc, 3))."""
-    x = np.empty_like(b)
-    for i in range(A.shape[0]):
-        x[i] = np.linalg.solve(np.ascontiguousarray(A[i]), np.ascontiguousarray(b[i]))
-    return x
+def _leg_solve(legs: Legs, i: int, rhs: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """``Jl^-1 rhs`` on leg ``i``'s three joints."""
+    Jl = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            Jl[a, b] = legs.jac[i, a, legs.cols[i, b]]
+    return np.linalg.solve(Jl, rhs)
+
+
+@njit(cache=True)
+def leg_ik_step(legs: Legs, feet_ref: np.ndarray, q: np.ndarray) -> None:  # pragma: no cover
+    """One Newton step of every leg's IK in place, ``q[cols + 1] += Jl^-1 (feet_ref - feet)``
+    (revolute joints: a leg joint's ``q`` index is its ``v`` index plus one)."""
+    for i in range(legs.cols.shape[0]):
+        dq = _leg_solve(legs, i, feet_ref[i] - legs.feet[i])
+        for b in range(3):
+            q[legs.cols[i, b] + 1] += dq[b]
+
+
+@njit(cache=True)
+def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover
+    """The legs' joint velocities in place, ``v[cols] = Jl^-1 (feet_vel - Jb v[:6])``."""
+    for i in range(legs.cols.shape[0]):
+        rhs = feet_vel[i] - legs.jac[i, :, :6] @ v[:6]
+        dv = _leg_solve(legs, i, rhs)
+        for b in range(3):
+            v[legs.cols[i, b]] = dv[b]
+
+
+class TaskLaw(NamedTuple):
+    """The PD law ``a = a_ff + kp e + kd e_dot`` on (CoM, trunk orientation, joints), n = 6 + na.
+
+    Attributes:
+        kp: stiffnesses (n,) [1/s^2].
+        kd: dampings (n,) [1/s].
+        Lambda: ``Lambda`` of (5) [1/s].
+        period: the control period [s] (``a_ff`` is the backward difference over it).
+        prev: the last tick's desired velocities (n,), NaN before the first tick.
+        e: out: the errors (CoM [m], orientation [rad], joints [rad]) (n,).
+        e_dot: out: their rates (n,).
+        a_ff: out: the feed-forward accelerations (n,), zero on the first tick.
+        acc: out: the task accelerations (n,).
+        r: out: ``e_dot + Lambda e`` of (5) on the joints (na,).
+        nu_dot: out: ``a_ff + Lambda e_dot`` on the joints (na,).
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+    Lambda: float
+    period: float
+    prev: np.ndarray
+    e: np.ndarray
+    e_dot: np.ndarray
+    a_ff: np.ndarray
+    acc: np.ndarray
+    r: np.ndarray
+    nu_dot: np.ndarray
+
+
+class TrunkState(NamedTuple):
+    """The CoM and the configuration (Pinocchio's conventions), measured or desired.
+
+    Attributes:
+        com: CoM position (3,) [m].
+        vcom: CoM velocity (3,) [m/s].
+        q: configuration (nq,).
+        v: velocity (nv,), trunk angular velocity in its frame.
+    """
+
+    com: np.ndarray
+    vcom: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+
+
+@njit(cache=True)
+def task_law(
+    law: TaskLaw, measured: TrunkState, desired: TrunkState, rot_error: np.ndarray,
+    RtRd: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """Fill the outputs of ``law`` (see :class:`TaskLaw`).
+
+    ``e = (com_d - com, rot_error, q_d - q)`` (joints), ``e_dot = (vcom_d - vcom,
+    RtRd omega_d - omega, v_d - v)``; ``a_ff`` the backward difference of the desired
+    ``(vcom_d, omega_d, v_d)``; ``rot_error`` is ``log3(R' R_d)`` and ``RtRd`` ``R' R_d``.
+    """
+    e, e_dot, a_ff, prev = law.e, law.e_dot, law.a_ff, law.prev
+    n = e.shape[0]
+    wd = desired.v[3:6]
+    for i in range(3):
+        e[i] = desired.com[i] - measured.com[i]
+        e[3 + i] = rot_error[i]
+        e_dot[i] = desired.vcom[i] - measured.vcom[i]
+        e_dot[3 + i] = (RtRd[i, 0] * wd[0] + RtRd[i, 1] * wd[1] + RtRd[i, 2] * wd[2]
+                        - measured.v[3 + i])
+    for i in range(6, n):
+        e[i] = desired.q[i + 1] - measured.q[i + 1]
+        e_dot[i] = desired.v[i] - measured.v[i]
+    first = np.isnan(prev[0])
+    for i in range(n):
+        now = desired.vcom[i] if i < 3 else desired.v[i]
+        a_ff[i] = 0.0 if first else (now - prev[i]) / law.period
+        prev[i] = now
+        law.acc[i] = a_ff[i] + law.kp[i] * e[i] + law.kd[i] * e_dot[i]
+    for j in range(n - 6):
+        law.r[j] = e_dot[6 + j] + law.Lambda * e[6 + j]
+        law.nu_dot[j] = a_ff[6 + j] + law.Lambda * e_dot[6 + j]

@@ -66,15 +66,14 @@ from sims.quadruped.controller import (
     ControlOutput,
     RobustMode,
     boundary_layers,
-    ik_step,
+    home_jacobians,
     internals,
     leg_columns,
-    leg_jacobians,
-    leg_velocities,
     robust_torque,
     stance_regressor,
 )
 from sims.quadruped.gait import BodyFootReference
+from sims.quadruped.kernels import Legs, leg_ik_step, leg_velocities
 from sims.quadruped.scenarios import PUSH_DIRECTIONS, QuadrupedParams, QuadrupedScenario
 from sims.quadruped.setup import QuadrupedSetup
 from sims.quadruped.trot_gait import TrotGait, TrotReference
@@ -226,10 +225,12 @@ class TrotController(Controller):
         if bounds is not None and robust is not RobustMode.OFF:  # the robust term's data
             self._rdata = model.createData()
             self.bounds = bounds
-            self._legs = leg_columns(model, q0, self.fids)
-            pin.computeAllTerms(model, self.wb.data, q0, np.zeros(nv))
-            y0 = stance_regressor(model, self._rdata, self.wb.data, self.fids, bounds.scale,
-                                  q0, np.zeros(nv), np.zeros(nv), np.ones(4, bool))
+            # the legs' Jacobians are the whole-body QP's contact Jacobians at the measured q
+            self._Jc = self.wb.Jc.reshape(4, 3, nv)
+            self._legs = Legs(leg_columns(model, q0, self.fids), self._Jc, np.zeros((4, 3)))
+            z = np.zeros(nv)
+            y0 = stance_regressor(model, self._rdata, home_jacobians(model, self.fids, q0),
+                                  bounds.scale, q0, z, z, np.ones(4, bool))
             self.layers = boundary_layers(y0, bounds, g.layer_gain, self.limits)
 
     # -- measurements ------------------------------------------------------------------
@@ -397,18 +398,18 @@ class TrotController(Controller):
                 dv: np.ndarray, tau0: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(tau, u_rho, u_d, q_d[7:])``: the robust term on ``tau0`` (module docstring, 3.)."""
-        data, legs, g = self.wb.data, self._legs, self.g
-        jac = leg_jacobians(self.model, data, self.fids, legs)
+        legs, g = self._legs, self.g
+        legs.feet[:] = feet
         qd, vd = q.copy(), v.copy()
-        ik_step(qd, legs, jac, ref.feet, feet)
-        leg_velocities(vd, legs, jac, ref.feet_vel)
+        leg_ik_step(legs, ref.feet, qd)
+        leg_velocities(legs, ref.feet_vel, vd)
         e = qd[7:] - q[7:]
         ed = vd[6:] - v[6:]
         r = ed + g.Lambda * e
         a = dv.copy()
         a[6:] += g.Lambda * ed
-        Y = stance_regressor(self.model, self._rdata, data, self.fids, self.bounds.scale,
-                             q, v, a, ref.stance)
+        Y = stance_regressor(self.model, self._rdata, self._Jc, self.bounds.scale, q, v, a,
+                             ref.stance)
         layers = self.layers if self.robust is RobustMode.CONTINUOUS else None
         u_rho, u_d = robust_torque(Y, r, self.bounds, q[7:], v[6:], layers)
         tau = np.clip(tau0 + u_rho + u_d, -self.limits, self.limits)

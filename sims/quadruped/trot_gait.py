@@ -32,6 +32,8 @@ from workbench.errors import ScenarioError
 PAIRS = (np.array([True, False, False, True]), np.array([False, True, True, False]))
 """Stance flags of the two trot phases (contacts FL, FR, HL, HR)."""
 
+_ALL = np.ones(4, dtype=bool)  # four feet down, before the trot starts
+
 
 class TrotReference(NamedTuple):
     """The trot's reference at one instant: the commanded motion and the schedule (world frame).
@@ -53,12 +55,6 @@ class TrotReference(NamedTuple):
     stance: np.ndarray
 
 
-def rot_z2(psi: float) -> np.ndarray:
-    """2-D rotation by ``psi`` [rad]."""
-    c, s = math.cos(psi), math.sin(psi)
-    return np.array([[c, -s], [s, c]])
-
-
 class SwingPoint(NamedTuple):
     """A swing foot's target at one instant (world frame).
 
@@ -75,15 +71,21 @@ class SwingPoint(NamedTuple):
 
 def swing_point(start: np.ndarray, end: np.ndarray, height: float, tau: float,
                 duration: float) -> SwingPoint:
-    """Min-jerk from ``start`` to ``end`` plus a bump of ``height`` in z at phase ``tau``."""
+    """Min-jerk from ``start`` to ``end`` plus a bump of ``height`` in z at phase ``tau``.
+
+    (Plain floats on the 3-vectors: it runs for every swing foot each control tick.)
+    """
     s, ds, dds = min_jerk(tau)
     b, db, ddb = bump(tau)
-    d = end - start
-    lift = np.array([0.0, 0.0, height])
-    pos = start + s * d + b * lift
-    vel = (ds * d + db * lift) / duration
-    acc = (dds * d + ddb * lift) / duration**2
-    return SwingPoint(pos, vel, acc)
+    p0 = start.tolist()
+    d = [q - p for p, q in zip(p0, end.tolist(), strict=True)]
+    lift = (0.0, 0.0, height)
+    dd = duration * duration
+    return SwingPoint(
+        np.array([p0[k] + s * d[k] + b * lift[k] for k in range(3)]),
+        np.array([(ds * d[k] + db * lift[k]) / duration for k in range(3)]),
+        np.array([(dds * d[k] + ddb * lift[k]) / dd for k in range(3)]),
+    )
 
 
 @dataclass
@@ -122,14 +124,15 @@ class TrotGait:
             raise ScenarioError("phase_time must be > 0, swing_height and ramp_time >= 0")
         self.base0 = np.asarray(self.base0, dtype=float)
         self.feet0 = np.asarray(self.feet0, dtype=float)
-        self._velocity = np.asarray(self.velocity, dtype=float)
+        self._velocity3 = tuple(float(c) for c in self.velocity)
         self.hips = self.feet0[:, :2] - self.base0[:2]  # nominal footholds, trunk frame (yaw 0)
+        self._hips = self.hips.tolist()
         self.foot_z = float(np.mean(self.feet0[:, 2]) - self._ground(*self.base0[:2]))
         self.z0 = float(self.base0[2] - np.mean(self.feet0[:, 2]))
         self.k_capture = self.capture_gain * math.sqrt(self.z0 / 9.81)
         self.lift = self.feet0.copy()  # every foot's lift-off point (set at lift-off)
         self.feet = self.feet0.copy()  # the current footholds (stance) or targets (swing)
-        self._last_stance = np.ones(4, dtype=bool)
+        self._last_stance = _ALL
         self._pose = (self.start_time, float(self.base0[0]), float(self.base0[1]))  # last pose()
 
     def __call__(self, t: float) -> BodyFootReference:
@@ -142,10 +145,14 @@ class TrotGait:
     # -- schedule ------------------------------------------------------------------
     def stance(self, t: float) -> np.ndarray:
         """(4,) stance flags at time ``t`` [s]."""
+        return self._schedule(t).copy()
+
+    def _schedule(self, t: float) -> np.ndarray:
+        """:meth:`stance`, the module's own arrays (not to be written)."""
         if t < self.start_time:
-            return np.ones(4, dtype=bool)
+            return _ALL
         k = int(math.floor((t - self.start_time) / self.phase_time + 1e-9))
-        return PAIRS[k % 2].copy()
+        return PAIRS[k % 2]
 
     def phase(self, t: float) -> float:
         """Fraction of the current trot phase elapsed (0 before the start)."""
@@ -162,10 +169,15 @@ class TrotGait:
     # -- commanded motion -------------------------------------------------------------
     def command(self, t: float) -> np.ndarray:
         """``(vx, vy, yaw rate)`` commanded at ``t`` (heading frame) after the ramp."""
+        return np.array(self._command(t))
+
+    def _command(self, t: float) -> tuple[float, float, float]:
+        """:meth:`command` as floats."""
         if t <= self.start_time:
-            return np.zeros(3)
+            return 0.0, 0.0, 0.0
         r = 1.0 if self.ramp_time == 0 else min((t - self.start_time) / self.ramp_time, 1.0)
-        return r * self._velocity
+        vx, vy, wz = self._velocity3
+        return r * vx, r * vy, r * wz
 
     def _yaw(self, tau: float) -> float:
         """Commanded yaw [rad] ``tau`` after the start: quadratic over the ramp, then linear."""
@@ -205,47 +217,53 @@ class TrotGait:
                  v_xy: np.ndarray) -> np.ndarray:
         """Raibert's foothold with the capture-point correction for foot ``i`` landing at
         ``t_td`` as planned at ``t`` (module docstring), on the ground."""
-        cmd = self.command(t)
+        cmd = self._command(t)
         dt = t_td - t
         c, s = math.cos(yaw), math.sin(yaw)
         vdx, vdy = c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]
         yaw_td = yaw + cmd[2] * dt
         c, s = math.cos(yaw_td), math.sin(yaw_td)
-        hx0, hy0 = self.hips[i]
+        hx0, hy0 = self._hips[i]
         hx, hy = c * hx0 - s * hy0, s * hx0 + c * hy0
         half, k = 0.5 * self.phase_time, self.k_capture
-        x = (base_xy[0] + vdx * dt + hx + (v_xy[0] - cmd[2] * hy) * half
-             + k * (v_xy[0] - vdx))
-        y = (base_xy[1] + vdy * dt + hy + (v_xy[1] + cmd[2] * hx) * half
-             + k * (v_xy[1] - vdy))
+        bx, by = float(base_xy[0]), float(base_xy[1])
+        vx, vy = float(v_xy[0]), float(v_xy[1])
+        x = bx + vdx * dt + hx + (vx - cmd[2] * hy) * half + k * (vx - vdx)
+        y = by + vdy * dt + hy + (vy + cmd[2] * hx) * half + k * (vy - vdy)
         return np.array([x, y, self._ground(x, y) + self.foot_z])
 
     def step(self, t: float, feet_now: np.ndarray, base_xy: np.ndarray, yaw: float,
              v_xy: np.ndarray) -> BodyFootReference:
         """The tick's plan: lift-off points recorded, swing targets re-planned from the
         measured trunk (x-y [m], yaw [rad], x-y velocity [m/s]), stance feet held."""
-        stance = self.stance(t)
-        lifted = self._last_stance & ~stance
-        landed = ~self._last_stance & stance
-        self.lift[lifted] = feet_now[lifted]
-        self.feet[landed] = feet_now[landed]
-        self._last_stance = stance
+        stance = self._schedule(t)
+        if stance is not self._last_stance:  # a new phase: a foot lifted or landed
+            lifted = self._last_stance & ~stance
+            landed = ~self._last_stance & stance
+            self.lift[lifted] = feet_now[lifted]
+            self.feet[landed] = feet_now[landed]
+            self._last_stance = stance
         vel, acc = np.zeros((4, 3)), np.zeros((4, 3))
         tau, t_td = self.phase(t), self.touchdown_time(t)
-        for i in np.flatnonzero(~stance):
-            target = self.foothold(int(i), t, t_td, base_xy, yaw, v_xy)
+        for i in range(4):
+            if stance[i]:
+                continue
+            target = self.foothold(i, t, t_td, base_xy, yaw, v_xy)
             sp = swing_point(self.lift[i], target, self.swing_height, tau, self.phase_time)
             self.feet[i], vel[i], acc[i] = sp
-        return self.reference(t, stance, vel, acc)
+        return self.reference(t, stance.copy(), vel, acc)
 
     def commanded(self, t: float) -> TrotReference:
         """The commanded trunk pose and velocity and the schedule at ``t``."""
         xy, yaw_ref = self.pose(t)
-        cmd = self.command(t)
-        base = np.array([xy[0], xy[1], self._ground(xy[0], xy[1]) + self.foot_z + self.z0])
-        v3 = np.array([*(rot_z2(yaw_ref) @ cmd[:2]), 0.0])
+        vx, vy, wz = self._command(t)
+        cmd = np.array([vx, vy, wz])
+        x, y = xy.tolist()
+        c, s = math.cos(yaw_ref), math.sin(yaw_ref)
+        base = np.array([x, y, self._ground(x, y) + self.foot_z + self.z0])
+        v3 = np.array([c * vx - s * vy, s * vx + c * vy, 0.0])
         return TrotReference(cmd, base, v3, np.array([0.0, 0.0, yaw_ref]),
-                             np.array([0.0, 0.0, cmd[2]]), self.stance(t))
+                             np.array([0.0, 0.0, wz]), self.stance(t))
 
     def reference(self, t: float, stance: np.ndarray, vel: np.ndarray,
                   acc: np.ndarray) -> BodyFootReference:
