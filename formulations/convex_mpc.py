@@ -190,12 +190,13 @@ class ConvexMpc(Formulation):
         RzT[:, 0, 0] = RzT[:, 1, 1] = c
         RzT[:, 0, 1], RzT[:, 1, 0] = s, -s
         RzT[:, 2, 2] = 1.0
-        inv_iw = np.einsum("kba,bc,kcd->kad", RzT, self._inv_inertia, RzT)  # R I^-1 R'
+        inv_iw = np.swapaxes(RzT, 1, 2) @ self._inv_inertia @ RzT  # R I^-1 R'
         sk = np.zeros((N, n, 3, 3))  # [r_i]x
         sk[..., 0, 1], sk[..., 0, 2] = -feet[..., 2], feet[..., 1]
         sk[..., 1, 0], sk[..., 1, 2] = feet[..., 2], -feet[..., 0]
         sk[..., 2, 0], sk[..., 2, 1] = -feet[..., 1], feet[..., 0]
-        Bw = np.einsum("kab,kfbc->kafc", inv_iw, sk).reshape(N, 3, 3 * n)  # omega' per force
+        # omega' per force: Bw[k, :, 3f:3f+3] = inv_iw[k] [r_f]x
+        Bw = np.swapaxes(inv_iw[:, None] @ sk, 1, 2).reshape(N, 3, 3 * n)
         Bv = np.tile(np.eye(3) / self.mass, (1, n))  # v' per force
         A = np.broadcast_to(np.eye(NX), (N, NX, NX)).copy()
         A[:, 0:3, 6:9] = RzT * h

@@ -13,6 +13,8 @@ from formulations.laws.adaptive_robust import AdaptiveRobustControl, projection
 from formulations.laws.robust_terms import (
     RobustTrackingLaw,
     boundary_layer_terms,
+    discontinuous_terms,
+    disturbance_bound,
     uncertainty_basis,
 )
 from formulations.robust_clf_qp import RobustClfQP
@@ -121,6 +123,28 @@ def test_boundary_layer_terms_are_continuous_at_the_layer():
     np.testing.assert_allclose(a.u_rho, b.u_rho, rtol=1e-8)
     np.testing.assert_allclose(a.u_d, b.u_d, rtol=1e-8)
     np.testing.assert_allclose(a.u_d, 3.0 * r / delta)
+
+
+@given(seeds, st.floats(1e-3, 10.0), st.floats(1e-3, 10.0))
+@settings(max_examples=30, deadline=None)
+def test_compiled_terms_are_10_11_and_24_25(seed, eps, delta):
+    """The compiled terms against (10)-(11) and (24)-(25) written in numpy, a quadruped's
+    regressor shape (12 joints, 130 parameters), and w'Q of (3)-(4)."""
+    rng = np.random.default_rng(seed)
+    Y, r = rng.normal(size=(12, 130)), rng.normal(scale=0.1, size=12)
+    q, qd, w = rng.normal(size=12), rng.normal(size=12), rng.uniform(0.0, 1.0, 3)
+    wQ = disturbance_bound(w, q, qd)
+    assert wQ == pytest.approx(w @ uncertainty_basis(q, qd), rel=1e-12)
+    Ytr = Y.T @ r
+    d = discontinuous_terms(Y, r, RHO, wQ)
+    np.testing.assert_allclose(d.u_rho, RHO * Y @ Ytr / np.linalg.norm(Ytr), rtol=1e-10)
+    np.testing.assert_allclose(d.u_d, wQ * r / np.linalg.norm(r), rtol=1e-10)
+    b = boundary_layer_terms(Y, r, RHO, wQ, eps, delta)
+    np.testing.assert_allclose(b.u_rho, RHO * Y @ Ytr / max(np.linalg.norm(Ytr), eps),
+                               rtol=1e-10)
+    np.testing.assert_allclose(b.u_d, wQ * r / max(np.linalg.norm(r), delta), rtol=1e-10)
+    zero = discontinuous_terms(Y, np.zeros(12), RHO, wQ)  # (10)-(11) at r = 0: no term
+    assert not zero.u_rho.any() and not zero.u_d.any()
 
 
 P_ARC = 8

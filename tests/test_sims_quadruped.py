@@ -175,7 +175,7 @@ def test_regressor_gives_the_least_norm_stance_torques() -> None:
     q = pin.integrate(robot.model, robot.q0, rng.normal(scale=0.05, size=robot.model.nv))
     v, a = rng.normal(size=robot.model.nv), rng.normal(size=robot.model.nv)
     stance = np.array([True, True, False, True])
-    pin.computeAllTerms(robot.model, ctl.wbid.data, q, v)
+    ctl.wbid.update(q, v)  # the QP's contact Jacobians at q, which the regressor reads
     Y = ctl.regressor(q, v, a, stance)
     rnea = pin.rnea(robot.model, robot.model.createData(), q, v, a)
     d = robot.model.createData()
