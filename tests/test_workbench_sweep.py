@@ -106,7 +106,8 @@ def test_a_failing_cell_is_recorded_with_its_error_and_the_sweep_finishes(tmp_pa
     assert wide[("nosuch", "C2")]["reason"].startswith("SolverNotFound: unknown backend 'nosuch'")
     assert wide[("daqp", "C9")]["reason"] == (
         "ScenarioError: unknown controller 'C9' for scenario 'skidsteer-circle'; "
-        "valid controllers: C1, C2, C3"
+        "valid controllers: C1, C2, C3, or a sims.Controller ('path/to/file.py:ClassName' "
+        "from the command line)"
     )
     assert len(res.errors()) == 3
     bad_option = sweep(dict(spec, wheels=3, grid={"backend": ["daqp"]}), tmp_path / "b")
