@@ -64,8 +64,18 @@ $(PEERS)/bin/python:
 bench-peers: $(STAMP) $(PEERS)/bin/python
 	$(PY) bench/peers/run.py --tsid-python $(PEERS)/bin/python
 
+# Drake's solvers on our QP (drake 1.51.1; its pydrake is imported by our python)
+.PHONY: bench-peers-drake
+DRAKE := .venv-drake
+$(DRAKE)/bin/python:
+	$(PYTHON) -m venv $(DRAKE)
+	$(DRAKE)/bin/pip install --quiet drake==1.51.1
+
+bench-peers-drake: $(STAMP) $(PEERS)/bin/python $(DRAKE)/bin/python
+	$(PY) bench/peers/run.py --tsid-python $(PEERS)/bin/python --drake-python $(DRAKE)/bin/python
+
 bench: $(STAMP)
 	for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) .venv-latest .pytest_cache results
+	rm -rf $(VENV) .venv-latest $(PEERS) $(DRAKE) .pytest_cache results

@@ -637,3 +637,119 @@ def wb_torques(Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, x: np.ndarray,
         for j in range(nf):
             acc -= Jc[j, 6 + r] * x[nv + j]
         tau[r] = acc
+
+
+@numba.njit(cache=True)
+def wb_project(
+    Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, act: np.ndarray,
+    dep: np.ndarray, free: np.ndarray, ws: np.ndarray, sref: np.ndarray, fw: np.ndarray,
+    tau_max: np.ndarray, torque_weight: float, Pv: np.ndarray, qv: np.ndarray,
+    B: np.ndarray, d0: np.ndarray, T: np.ndarray, t0: np.ndarray,
+    P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray,
+) -> int:
+    """The projected formulation of :class:`formulations.wbc.WholeBodyQP`: the rigid
+    contacts' rows ``J_a dv = -dJ_a v`` and the floating base's ``M_b dv + h_b = J_b' f``
+    (``E dv = e(f)``, ``r = nfa + 6`` rows) solved for the ``dep`` columns of ``dv``, so
+    that ``dv = d0 + B y`` with ``y = (dv[free], f[act])``; the inactive contacts' slack
+    costs ``ws |J dv + dJ v - s*|^2`` are added to the accelerations' cost ``(Pv, qv)``
+    first. Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv)``, the torques
+    ``tau = T y + t0`` and, with ``tau_max``, G's first ``2 (nv - 6)`` rows
+    ``+-T y <= tau_max -+ t0``; ``torque_weight`` adds ``w |tau|^2``. Returns OK, or BAD
+    where ``E[:, dep]`` is singular."""
+    nv, nf = Msym.shape[0], Jc.shape[0]
+    na, nfa, nz = nv - 6, act.shape[0], free.shape[0]
+    r = nfa + 6
+    for j in range(nf):
+        w = ws[j]
+        if w == 0.0:
+            continue
+        res = w * (dc[j] - sref[j])
+        for a in range(nv):
+            ja = Jc[j, a]
+            if ja == 0.0:
+                continue
+            qv[a] += ja * res
+            for b in range(nv):
+                Pv[a, b] += w * ja * Jc[j, b]
+    Ed = np.empty((r, r))
+    rhs = np.zeros((r, nz + 1 + nfa))
+    for i in range(r):
+        if i < nfa:
+            row = Jc[act[i]]
+            rhs[i, nz] = -dc[act[i]]
+        else:
+            row = Msym[i - nfa]
+            rhs[i, nz] = -nle[i - nfa]
+            for k in range(nfa):
+                rhs[i, nz + 1 + k] = Jc[act[k], i - nfa]
+        for k in range(r):
+            Ed[i, k] = row[dep[k]]
+        for k in range(nz):
+            rhs[i, k] = row[free[k]]
+    for i in range(r):  # singular E[:, dep] (a leg stretched): the caller re-pivots
+        if not np.isfinite(Ed[i]).all():
+            return BAD
+    X = np.linalg.solve(Ed, rhs)
+    if not np.isfinite(X).all():
+        return BAD
+    B[...] = 0.0
+    for k in range(r):
+        c = dep[k]
+        for j in range(nz):
+            B[c, j] = -X[k, j]
+        d0[c] = X[k, nz]
+        for j in range(nfa):
+            B[c, nz + j] = X[k, nz + 1 + j]
+    for k in range(nz):
+        B[free[k], k] = 1.0
+        d0[free[k]] = 0.0
+    PB = Pv @ B
+    P[...] = B.T @ PB
+    q[:] = B.T @ (Pv @ d0 + qv)
+    T[...] = Msym[6:] @ B
+    t0[:] = Msym[6:] @ d0 + nle[6:]
+    for i in range(na):
+        for j in range(nfa):
+            T[i, nz + j] -= Jc[act[j], 6 + i]
+    ny = nz + nfa
+    if torque_weight > 0.0:
+        P += torque_weight * (T.T @ T)
+        q += torque_weight * (T.T @ t0)
+    for j in range(nfa):
+        P[nz + j, nz + j] += fw[act[j]]
+    for i in range(ny):  # exactly symmetric (the products round differently)
+        for j in range(i + 1, ny):
+            s = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = s
+            P[j, i] = s
+    if tau_max.shape[0] == 0:
+        return OK
+    for i in range(na):
+        for j in range(ny):
+            G[i, j] = T[i, j]
+            G[na + i, j] = -T[i, j]
+        h[i] = tau_max[i] - t0[i]
+        h[na + i] = tau_max[i] + t0[i]
+    return OK
+
+
+@numba.njit(cache=True)
+def wb_unproject(T: np.ndarray, t0: np.ndarray, B: np.ndarray, d0: np.ndarray, y: np.ndarray,
+                 act: np.ndarray, tau: np.ndarray, dv: np.ndarray, f: np.ndarray) -> None:
+    """The projected formulation's command: ``tau = T y + t0``, ``dv = d0 + B y``, the
+    active forces from ``y``'s last ``act.size`` entries (the others zero)."""
+    ny = y.shape[0]
+    for i in range(tau.shape[0]):
+        acc = t0[i]
+        for j in range(ny):
+            acc += T[i, j] * y[j]
+        tau[i] = acc
+    for i in range(dv.shape[0]):
+        acc = d0[i]
+        for j in range(ny):
+            acc += B[i, j] * y[j]
+        dv[i] = acc
+    f[:] = 0.0
+    nz = ny - act.shape[0]
+    for k in range(act.shape[0]):
+        f[act[k]] = y[nz + k]

@@ -30,11 +30,11 @@ ROOT = HERE.parent.parent
 class Peer:
     """One side's process, spoken to line by line (``worker.py``)."""
 
-    def __init__(self, name: str, python: str, script: str, problem: str) -> None:
+    def __init__(self, name: str, python: str, script: str, *args: str) -> None:
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
-                   MKL_NUM_THREADS="1", PYTHONPATH=str(ROOT) if name == "ours" else "")
+                   MKL_NUM_THREADS="1", PYTHONPATH="" if script == "tsid_peer.py" else str(ROOT))
         self.name = name
-        self.proc = subprocess.Popen([python, str(HERE / script), problem],
+        self.proc = subprocess.Popen([python, str(HERE / script), *args],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                      env=env, cwd=HERE)
 
@@ -62,12 +62,27 @@ def main() -> None:
     """Parse the arguments, run the blocks, print the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tsid-python", required=True, help="python of the TSID venv")
+    ap.add_argument("--drake-python", help="python of the Drake venv (no Drake side "
+                    "without; drake_peer.py runs in our python with its pydrake)")
+    ap.add_argument("--drake-solvers", default="osqp,clarabel",
+                    help="Drake's solvers, each a side (drake_peer.py)")
+    ap.add_argument("--formulations", default="projected",
+                    help="our WholeBodyQP formulations, each a side (projected, reduced, full)")
     ap.add_argument("--problems", default="talos,solo12")
     ap.add_argument("--blocks", type=int, default=5)
     ap.add_argument("--ticks", type=int, default=1000)
+    ap.add_argument("--drake-ticks", type=int, default=100,
+                    help="ticks per block of a Drake side (its ticks are 20-50x ours)")
     ap.add_argument("--out", default=str(ROOT / "results" / "bench_peers.csv"))
     args = ap.parse_args()
     rows = []
+    drake_site = ""
+    if args.drake_python:  # its pydrake, imported by our python (the QP is ours)
+        drake_site, version = subprocess.check_output(
+            [os.path.abspath(args.drake_python), "-c", "import os, pydrake, importlib.metadata "
+             "as m; print(os.path.dirname(os.path.dirname(pydrake.__file__)), "
+             "m.version('drake'))"], text=True).split()
+        print(f"drake {version} ({drake_site})")
     print(describe(("daqp",)))
     print(f"one BLAS thread per side; {args.blocks} interleaved blocks of {args.ticks} ticks")
     table = ["| problem | implementation | variables / equalities / inequalities "
@@ -75,14 +90,19 @@ def main() -> None:
              "| CoM rms [mm] | max abs tau [N m] |",
              "|---|---|---|---:|---:|---:|---:|---:|"]
     for problem in args.problems.split(","):
-        peers = [Peer("ours", sys.executable, "ours.py", problem),
-                 Peer("tsid", args.tsid_python, "tsid_peer.py", problem)]
+        peers = [Peer(f"ours ({f})", sys.executable, "ours.py", problem, f)
+                 for f in args.formulations.split(",")]
+        peers.append(Peer("tsid", os.path.abspath(args.tsid_python), "tsid_peer.py", problem))
+        if drake_site:
+            peers += [Peer(f"drake ({s})", sys.executable, "drake_peer.py", problem, s,
+                           drake_site) for s in args.drake_solvers.split(",")]
         try:
             sizes = {p.name: p.ask()["ready"] for p in peers}
             times: dict[str, list[dict]] = {p.name: [] for p in peers}
             for b in range(args.blocks):
-                for p in peers if b % 2 == 0 else peers[::-1]:
-                    r = p.ask(f"run {args.ticks}")
+                for p in peers[b % len(peers):] + peers[: b % len(peers)]:  # rotating order
+                    n = args.drake_ticks if p.name.startswith("drake") else args.ticks
+                    r = p.ask(f"run {n}")
                     times[p.name].append(r)
                     rows.append({"problem": problem, "side": p.name, "block": b, **r})
             stats = {p.name: p.ask("stats") for p in peers}
@@ -90,7 +110,7 @@ def main() -> None:
             for p in peers:
                 p.close()
         med = {k: statistics.median(r["median_us"] for r in v) for k, v in times.items()}
-        for name in ("ours", "tsid"):
+        for name in times:
             s, t = sizes[name], times[name]
             lo, hi = min(r["median_us"] for r in t), max(r["median_us"] for r in t)
             cpu = statistics.median(r["cpu_us"] for r in t)

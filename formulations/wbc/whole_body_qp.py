@@ -18,6 +18,15 @@ and the torque limits as bounds; it needs ``torque_weight > 0`` (the ``tau`` blo
 have the same optimum. Contacts switch by bounds (:mod:`formulations.wbc.contacts`); the
 shapes never change.
 
+The projected formulation (``formulation="projected"``, rigid contacts only) solves the
+equalities of the reduced one for ``r = 6 + nfa`` of the accelerations (``nfa``: the
+active contacts' force components; the columns a pivoted QR picks at each mode change),
+``dv = d0 + B y`` with ``y = (dv_free, f_active)``, as in the orthogonal-decomposition
+inverse dynamics of Mistry, Buchli and Schaal (ICRA 2010) but with the floating base's
+rows kept exactly: ``nv - 6`` variables whatever the modes (an inactive contact's forces
+leave ``y``, its accelerations join it), no equality, the torque rows ``+-(T y + t0)``
+and the friction rows on ``f`` alone. Its optimum is the reduced one's.
+
 Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``computeAllTerms`` (``M``, ``h``,
 joint Jacobians, ``Jcom``, ``Ag``; its forward pass leaves ``data.a`` at ``dv = 0``) and
 ``centerOfMass`` at the acceleration level; each contact and task fills its rows; then
@@ -33,6 +42,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 import qpsolvers
+import scipy.linalg
 
 from formulations import _kernels
 from formulations._checks import array, positive
@@ -45,7 +55,7 @@ from workbench.errors import ProblemError
 
 _ACC = pin.KinematicLevel.ACCELERATION
 _ND, _F64 = np.ndarray, np.dtype(np.float64)
-FORMULATIONS = ("reduced", "full")
+FORMULATIONS = ("reduced", "full", "projected")
 
 
 class WholeBodySolution(NamedTuple):
@@ -62,6 +72,84 @@ class WholeBodySolution(NamedTuple):
     forces: list[np.ndarray]
 
 
+class _Projected:
+    """The projected formulation's QP in ``y = (dv_free, f_active)`` (module docstring) and
+    the map back, ``dv = d0 + B y``, ``tau = T y + t0``."""
+
+    def __init__(self, nv: int, nf: int, ng: int, ntr: int, contacts: Sequence[Contact],
+                 layout: list[tuple[int, int, int]]) -> None:
+        ny, na = nv - 6, nv - 6
+        self.ntr, self.layout = ntr, layout
+        self.P, self.q = np.zeros((ny, ny)), np.zeros(ny)
+        self.G, self.h = np.zeros((ng, ny)), np.zeros(ng)
+        self.lb, self.ub = np.full(ny, -np.inf), np.full(ny, np.inf)
+        self.B, self.d0 = np.zeros((nv, ny)), np.zeros(nv)
+        self.T, self.t0 = np.zeros((na, ny)), np.zeros(na)
+        self.U = [c.friction_rows() for c in contacts]
+        self.act = np.zeros(0, dtype=np.intp)
+        self.dep = self.free = self.act
+        self.pivot = True
+
+    def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
+        """Bounds and friction rows of the active contacts' forces (the last ``nfa`` of
+        ``y``); the inactive ones' slack weights ``ws`` become costs."""
+        act = [np.arange(f0, f0 + c.k) for c, (f0, _, _) in zip(contacts, self.layout,
+                                                                strict=True) if c.active]
+        self.act = np.concatenate(act) if act else np.zeros(0, dtype=np.intp)
+        self.ws = np.where(np.isin(np.arange(ws.size), self.act), 0.0, ws)
+        nz = self.P.shape[0] - self.act.size
+        self.lb[:], self.ub[:] = -np.inf, np.inf
+        self.G[self.ntr :] = 0.0
+        col = nz
+        for c, U, (_, r0, nr) in zip(contacts, self.U, self.layout, strict=True):
+            self.h[r0 : r0 + nr] = 0.0 if c.active else 1.0  # inactive: 0 <= 1
+            if c.active:
+                self.G[r0 : r0 + nr, col : col + c.k] = U
+                self.lb[col + c.normal_index], self.ub[col + c.normal_index] = c.fz_min, c.fz_max
+                col += c.k
+        self.pivot = True
+
+    def _choose_columns(self, wb: WholeBodyQP) -> None:
+        """The accelerations the equalities are solved for: a pivoted QR's first ``r``
+        columns of ``E = [J_active; M_b]``."""
+        E = np.vstack([wb.Jc[self.act], wb._Msym[:6]])
+        piv = scipy.linalg.qr(E, mode="r", pivoting=True)[1]
+        r = E.shape[0]
+        self.dep, self.free = np.sort(piv[:r]), np.sort(piv[r:])
+        self.pivot = False
+
+    def assemble(self, wb: WholeBodyQP, modes: bool) -> dict[str, np.ndarray]:
+        """Project the reduced QP's blocks of this tick (:func:`_kernels.wb_project`)."""
+        tau_max = wb._tau_max
+        for _ in range(2):
+            if self.pivot:
+                self._choose_columns(wb)
+            status = _kernels.wb_project(
+                wb._Msym, wb.data.nle, wb.Jc, wb.dc, self.act, self.dep, self.free, self.ws,
+                wb._sref, wb._fw, tau_max, wb.torque_weight, wb._Pv, wb._qdyn, self.B,
+                self.d0, self.T, self.t0, self.P, self.q, self.G, self.h)
+            if status == _kernels.OK:
+                break
+            self.pivot = True  # the columns went singular (a leg stretched): choose again
+        else:
+            raise ProblemError("projected formulation: the contacts' and the floating base's "
+                               "rows are dependent (rank < 6 + contact forces)",
+                               field="contacts")
+        fields = {"P": self.P, "q": self.q}
+        if self.G.shape[0]:
+            fields["G"], fields["h"] = self.G, self.h
+        if modes:
+            fields["lb"], fields["ub"] = self.lb, self.ub
+        return fields
+
+    def command(self, y: np.ndarray, nf: int,
+                fslices: list[tuple[int, int]]) -> WholeBodySolution:
+        """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
+        tau, dv, f = np.empty(self.t0.size), np.empty(self.d0.size), np.empty(nf)
+        _kernels.wb_unproject(self.T, self.t0, self.B, self.d0, y, self.act, tau, dv, f)
+        return WholeBodySolution(tau, dv, [f[a:b] for a, b in fslices])
+
+
 class WholeBodyQP(Formulation):
     """Whole-body inverse dynamics from tasks, contacts and limits (module docstring).
 
@@ -70,13 +158,14 @@ class WholeBodyQP(Formulation):
         tasks: the weighted tasks.
         contacts: the contacts (each active at first).
         limits: :class:`TorqueLimits` and / or :class:`JointLimits`.
-        formulation: ``"reduced"`` or ``"full"``.
+        formulation: ``"reduced"``, ``"full"`` or ``"projected"``.
         reg: regularisation on every acceleration (keeps ``P`` positive definite).
         torque_weight: ``w |tau|^2`` [1/(N m)^2]; > 0 for the full formulation.
 
     Raises:
         ProblemError: no free-flyer, an unknown frame or formulation, a value outside
-            its range, or the full formulation without ``torque_weight``.
+            its range, the full formulation without ``torque_weight``, or the projected
+            one with a soft contact or joint limits.
     """
 
     def __init__(
@@ -97,6 +186,7 @@ class WholeBodyQP(Formulation):
                                f"{', '.join(FORMULATIONS)}", field="formulation")
         self.model, self.data = model, model.createData()
         self.full = formulation == "full"
+        self.projected = formulation == "projected"
         self.reg = positive("reg", reg)
         self.torque_weight = positive("torque_weight", torque_weight, allow_zero=True)
         if self.full and self.torque_weight == 0.0:
@@ -104,6 +194,10 @@ class WholeBodyQP(Formulation):
                                "positive definite on the torques)",
                                field="torque_weight")
         self.tasks, self.contacts = list(tasks), list(contacts)
+        if self.projected and any(c.soft_weight is not None for c in self.contacts):
+            raise ProblemError("the projected formulation takes rigid contacts only (a soft "
+                               "contact keeps its slack: use formulation='reduced')",
+                               field="contacts")
         self.torque_limits: TorqueLimits | None = None
         self.joint_limits: JointLimits | None = None
         for lim in limits:
@@ -114,6 +208,9 @@ class WholeBodyQP(Formulation):
                 self.joint_limits = lim
             else:
                 raise ProblemError(f"unknown limit {lim!r}", field="limits")
+        if self.projected and self.joint_limits is not None:
+            raise ProblemError("the projected formulation takes no JointLimits (use "
+                               "formulation='reduced')", field="limits")
         nv = self.nv = model.nv
         na = self.na = nv - 6
         nf = self.nf = sum(c.k for c in self.contacts)
@@ -125,6 +222,7 @@ class WholeBodyQP(Formulation):
         tau_rows = self.torque_limits is not None and not self.full
         ntr = 2 * na if tau_rows else 0
         self._tau_max = self.torque_limits.tau_max if tau_rows else np.zeros(0)  # type: ignore[union-attr]
+        self._tau_dyn = np.zeros(0) if self.projected else self._tau_max  # reduced's G rows
         self.Jc, self.dc, self._sref = np.zeros((nf, nv)), np.zeros(nf), np.zeros(nf)
         rows, self._layout = [], []
         f0 = r0 = 0
@@ -143,7 +241,12 @@ class WholeBodyQP(Formulation):
         self._G, self._h = np.zeros((ng, nx)), np.zeros(ng)
         self._lb, self._ub = np.full(nx, -np.inf), np.full(nx, np.inf)
         self._Msym = np.zeros((nv, nv))
-        self._Pv = self._P[:nv, :nv]
+        if self.projected:  # the accelerations' cost alone, contiguous for the products
+            self._Pdyn, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
+            self._Pv = self._Pdyn
+        else:
+            self._Pdyn, self._qdyn = self._P, self._q
+            self._Pv = self._P[:nv, :nv]
         self._ws = np.zeros(nf)  # the slacks' weights, by mode
         self._qs = self._q[self.is_]
         self._A[nd:, self.is_] = -np.eye(nf)
@@ -157,16 +260,23 @@ class WholeBodyQP(Formulation):
             self._G[ntr + r0 : ntr + r0 + U.shape[0], nv + f0 : nv + f0 + U.shape[1]] = U
         self._fw = np.array([c.force_weight for c in self.contacts for _ in range(c.k)])
         np.fill_diagonal(self._P[self.if_, self.if_], self._fw)
-        self._Tw = np.zeros((na, nv + nf)) if self.torque_weight > 0 and not self.full else None
+        reduced_tw = self.torque_weight > 0 and not (self.full or self.projected)
+        self._Tw = np.zeros((na, nv + nf)) if reduced_tw else None
         self._jl = (np.zeros(na), np.zeros(na))
         ends = np.cumsum([c.k for c in self.contacts], dtype=int)
         self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
         self._modes_written = False
-        self._problem = qpsolvers.Problem(
-            self._P, self._q, self._G if ng else None, self._h if ng else None,
-            self._A, self._b, self._lb, self._ub,
-        )
+        if self.projected:
+            self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
+            pr = self._proj
+            self._problem = qpsolvers.Problem(pr.P, pr.q, pr.G if ng else None,
+                                              pr.h if ng else None, None, None, pr.lb, pr.ub)
+        else:
+            self._problem = qpsolvers.Problem(
+                self._P, self._q, self._G if ng else None, self._h if ng else None,
+                self._A, self._b, self._lb, self._ub,
+            )
         self._write_modes()
         self.update(pin.neutral(model), np.zeros(nv))
 
@@ -217,6 +327,8 @@ class WholeBodyQP(Formulation):
         i = np.arange(nv + nf, nv + 2 * nf)
         self._P[i, i] = self._ws
         self._modes_written = True
+        if self.projected:
+            self._proj.write_modes(self.contacts, self._ws)
 
     # -- the tick -------------------------------------------------------------------------
     def dynamics(self, q: np.ndarray, v: np.ndarray) -> None:
@@ -241,14 +353,17 @@ class WholeBodyQP(Formulation):
         for c in self.contacts:
             c.compute(model, data)
         status = _kernels.wb_dynamics(data.M, data.nle, self.Jc, self.dc, self.n_dyn,
-                                      self._tau_max, self.reg, self._Msym, self._A, self._b,
-                                      self._G, self._h, self._P, self._q)
+                                      self._tau_dyn, self.reg, self._Msym, self._A, self._b,
+                                      self._G, self._h, self._Pdyn, self._qdyn)
         if status != _kernels.OK:
             raise RuntimeError("WholeBodyQP's arrays no longer match the model")
-        Pv, qv = self._Pv, self._q
+        Pv, qv = self._Pv, self._qdyn
         for t in self.tasks:
             t.compute(model, data, q, v)
             t.add_cost(Pv, qv)
+        if self.projected:
+            modes, self._modes_written = self._modes_written, False
+            return self._proj.assemble(self, modes)
         if self._Tw is not None:
             self._torque_cost()
         self._slack_linear()
@@ -304,6 +419,8 @@ class WholeBodyQP(Formulation):
 
     def command(self, x: np.ndarray) -> WholeBodySolution:
         """Torques, accelerations and contact forces of a QP solution ``x``."""
+        if self.projected:
+            return self._proj.command(x, self.nf, self._fslices)
         dv = np.array(x[: self.nv])
         f = np.array(x[self.if_])
         if self.full:
@@ -332,6 +449,10 @@ class WholeBodyQP(Formulation):
         """
         import cvxpy as cp
 
+        if self.projected:
+            raise ProblemError("the projected formulation has no cvxpy form of its own: "
+                               "formulation='reduced' writes the same optimum",
+                               field="formulation")
         nv, na, nf = self.nv, self.na, self.nf
         dv, f, s = cp.Variable(nv, name="dv"), cp.Variable(nf, name="f"), cp.Variable(nf, name="s")
         params = {
