@@ -13,6 +13,7 @@ their solver up on every ``Solve``; nothing checks Drake's answer but its status
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -36,7 +37,7 @@ def main(name: str, solver: str, site: str, formulation: str = "projected") -> N
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(pb.P.shape[0], "x")
     cost = prog.AddQuadraticCost(pb.P, pb.q, x, is_convex=True).evaluator()
-    rows = []
+    rows: list[tuple[Any, ...]] = []
     if pb.G is not None:
         lo = np.full(pb.G.shape[0], -np.inf)
         rows.append((prog.AddLinearConstraint(pb.G, lo, pb.h, x).evaluator(), pb.G, lo, pb.h))
