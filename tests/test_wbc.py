@@ -115,7 +115,8 @@ def test_every_task_and_contact_jacobian_and_drift_against_finite_differences(se
         np.testing.assert_allclose(fd, now[k][1], atol=1e-5, err_msg=type(c).__name__)
 
 
-def old_and_composed(seed: int, stance: tuple[bool, ...]) -> tuple[np.ndarray, np.ndarray]:
+def old_and_composed(seed: int, stance: tuple[bool, ...],
+                     formulation: str = "reduced") -> tuple[np.ndarray, np.ndarray]:
     """Today's WholeBodyID and the same tasks composed; their torques on daqp."""
     model, tau_max = SOLO.model, np.full(12, 2.5)
     q, v = random_state(model, SOLO.q0, seed)
@@ -129,7 +130,8 @@ def old_and_composed(seed: int, stance: tuple[bool, ...]) -> tuple[np.ndarray, n
     post = PostureTask(w.posture)
     contacts = [PointContact(f, 0.6, fz_min=0.5, fz_max=1e3, swing_weight=w.swing,
                              force_weight=w.force) for f in FEET]
-    new = WholeBodyQP(model, [com, ori, post], contacts, [TorqueLimits(tau_max)], reg=w.reg)
+    new = WholeBodyQP(model, [com, ori, post], contacts, [TorqueLimits(tau_max)], reg=w.reg,
+                      formulation=formulation)
     new.set_active(stance)
     com.acceleration[:], ori.acceleration[:] = ref.com, ref.orientation
     post.acceleration[:] = ref.posture
@@ -149,10 +151,12 @@ def old_and_composed(seed: int, stance: tuple[bool, ...]) -> tuple[np.ndarray, n
 STANCES = [(True,) * 4, (True, False, True, True), (False, True, True, False)]
 
 
+@pytest.mark.parametrize("formulation", ["reduced", "projected"])
 @pytest.mark.parametrize("stance", STANCES)
 @pytest.mark.parametrize("seed", [0, 1])
-def test_composed_qp_gives_todays_whole_body_id_torques(seed: int, stance: tuple[bool]) -> None:
-    old, new = old_and_composed(seed, stance)
+def test_composed_qp_gives_todays_whole_body_id_torques(seed: int, stance: tuple[bool],
+                                                        formulation: str) -> None:
+    old, new = old_and_composed(seed, stance, formulation)
     np.testing.assert_allclose(new, old, atol=1e-6)
     assert np.abs(old).max() > 0.1  # torques, not zeros
 
@@ -190,6 +194,31 @@ def test_reduced_and_full_formulations_give_the_same_torques(backend: str) -> No
     np.testing.assert_allclose(a.dv, b.dv, atol=1e-6 * np.abs(a.dv).max())
     assert np.isclose(np.abs(a.tau) / tau_max, 1.0, atol=1e-6).sum() >= 2  # limits active
     assert (np.abs(a.tau) <= tau_max + 1e-6).all()
+    proj = talos_problem("projected", tau_max)
+    assert proj.problem.P.shape == (TALOS.nv - 6,) * 2 and proj.problem.A is None
+    c = proj.command(solve(proj, backend).x)
+    np.testing.assert_allclose(c.tau, a.tau, atol=1e-6 * np.abs(a.tau).max())
+    np.testing.assert_allclose(c.dv, a.dv, atol=1e-6 * np.abs(a.dv).max())
+    for f, g in zip(c.forces, a.forces, strict=True):
+        np.testing.assert_allclose(f, g, atol=1e-5 * np.abs(g).max())
+
+
+def test_projected_switches_contacts_by_bounds_and_keeps_its_shapes() -> None:
+    """A swing foot's forces leave y, its accelerations join it: the same arrays, the
+    swing force zero, the stance forces above fz_min, WholeBodyID's torques (above)."""
+    wb = WholeBodyQP(SOLO.model, [ComTask()], [PointContact(f, fz_min=0.5) for f in FEET],
+                     [TorqueLimits(np.full(12, 2.7))], formulation="projected")
+    arrays = {k: getattr(wb.problem, k) for k in ("P", "q", "G", "h", "lb", "ub")}
+    assert np.isfinite(wb.problem.lb).sum() == 4  # the four normal forces
+    fields = wb.update(SOLO.q0, np.zeros(18), active=[True, False, True, True])
+    assert set(fields) == {"P", "q", "G", "h", "lb", "ub"}
+    assert np.isfinite(wb.problem.lb).sum() == 3
+    assert set(wb.update(SOLO.q0, np.zeros(18))) == {"P", "q", "G", "h"}
+    for k, a in arrays.items():
+        assert getattr(wb.problem, k) is a
+    cmd = wb.command(solve(wb).x)
+    assert np.all(cmd.forces[1] == 0.0)
+    assert min(cmd.forces[i][2] for i in (0, 2, 3)) >= 0.5 - 1e-7
 
 
 def test_sole_wrenches_stay_in_the_contact_wrench_cone_and_the_dynamics_hold() -> None:
@@ -306,6 +335,15 @@ def test_bad_inputs_raise_clear_errors() -> None:
         WholeBodyQP(SOLO.model, [ComTask()], formulation="full")
     with pytest.raises(ProblemError, match="unknown formulation 'half'"):
         WholeBodyQP(SOLO.model, [ComTask()], formulation="half")
+    with pytest.raises(ProblemError, match="rigid contacts only"):
+        WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT", soft_weight=1.0)],
+                    formulation="projected")
+    with pytest.raises(ProblemError, match="no JointLimits"):
+        WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT")], [JointLimits(1e-3)],
+                    formulation="projected")
+    with pytest.raises(ProblemError, match="no cvxpy form"):
+        WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT")],
+                    formulation="projected").cvxpy_form()
     with pytest.raises(ProblemError, match="unknown FrameTask mode 'twist'"):
         FrameTask("FL_FOOT", "twist")
     with pytest.raises(ProblemError, match="first joint must be a free-flyer"):

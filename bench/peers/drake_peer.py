@@ -21,7 +21,7 @@ TOLERANCES: dict[str, dict[str, float | int]] = {
     # the QP is flat along the forces (P's smallest eigenvalue is the force weight, 1e-7):
     # a relative gap of 1e-9 (Clarabel's default 1e-8) leaves torques 10 N m from the
     # optimum, so both are asked for more than their defaults
-    "osqp": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000, "verbose": 0},
+    "osqp": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000},
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-12, "tol_feas": 1e-10},
 }
 

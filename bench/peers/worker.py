@@ -8,6 +8,7 @@ the timing (wall and CPU time of each tick only).
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import sys
 import time
@@ -23,6 +24,10 @@ Tick = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 def serve(sizes: dict, tick: Tick, model: pin.Model, q: np.ndarray, problem: dict,
           c0: np.ndarray) -> None:
     """Answer the orchestrator on stdin / stdout until ``quit`` (``c0``: the initial CoM)."""
+    out = os.fdopen(os.dup(1), "w")  # the protocol's; what a library prints is dropped
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    os.close(null)
     dt, data = COMMON["dt"], model.createData()
     v = np.zeros(model.nv)
     k = 0
@@ -47,7 +52,7 @@ def serve(sizes: dict, tick: Tick, model: pin.Model, q: np.ndarray, problem: dic
 
     for _ in range(COMMON["warmup"]):
         step()
-    print(json.dumps({"ready": sizes}), flush=True)
+    print(json.dumps({"ready": sizes}), file=out, flush=True)
     for line in sys.stdin:
         cmd = line.split()
         if not cmd or cmd[0] == "quit":
@@ -56,7 +61,7 @@ def serve(sizes: dict, tick: Tick, model: pin.Model, q: np.ndarray, problem: dic
             cpu = 0.0
             w = [step() for _ in range(int(cmd[1]))]
             print(json.dumps({"median_us": 1e6 * statistics.median(w), "mean_us": 1e6 * sum(w)
-                              / len(w), "cpu_us": 1e6 * cpu / len(w)}), flush=True)
+                              / len(w), "cpu_us": 1e6 * cpu / len(w)}), file=out, flush=True)
         elif cmd[0] == "stats":
             print(json.dumps({"com_rms_mm": 1e3 * (err2 / max(n, 1)) ** 0.5,
-                              "tau_abs_max": tau_max, "ticks": n}), flush=True)
+                              "tau_abs_max": tau_max, "ticks": n}), file=out, flush=True)
