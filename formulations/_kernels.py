@@ -692,26 +692,50 @@ def wb_project(
     X = np.linalg.solve(Ed, rhs)
     if not np.isfinite(X).all():
         return BAD
+    # B's free rows are [I 0]: every product is taken over the dependent rows only
+    ny = nz + nfa
+    Bd, x0 = np.empty((r, ny)), np.empty(r)
+    Pd, Md = np.empty((nv, r)), np.empty((na, r))
     B[...] = 0.0
+    d0[:] = 0.0
     for k in range(r):
         c = dep[k]
         for j in range(nz):
-            B[c, j] = -X[k, j]
-        d0[c] = X[k, nz]
+            Bd[k, j] = -X[k, j]
         for j in range(nfa):
-            B[c, nz + j] = X[k, nz + 1 + j]
+            Bd[k, nz + j] = X[k, nz + 1 + j]
+        x0[k] = X[k, nz]
+        B[c] = Bd[k]
+        d0[c] = x0[k]
+        for a in range(nv):
+            Pd[a, k] = Pv[a, c]
+        for a in range(na):
+            Md[a, k] = Msym[6 + a, c]
     for k in range(nz):
         B[free[k], k] = 1.0
-        d0[free[k]] = 0.0
-    PB = Pv @ B
-    P[...] = B.T @ PB
-    q[:] = B.T @ (Pv @ d0 + qv)
-    T[...] = Msym[6:] @ B
-    t0[:] = Msym[6:] @ d0 + nle[6:]
+    PB = Pd @ Bd  # Pv B
+    for a in range(nv):
+        for k in range(nz):
+            PB[a, k] += Pv[a, free[k]]
+    PBd = np.empty((r, ny))
+    for k in range(r):
+        PBd[k] = PB[dep[k]]
+    P[...] = Bd.T @ PBd
+    g = Pd @ x0 + qv  # Pv d0 + qv
+    gd = np.empty(r)
+    for k in range(r):
+        gd[k] = g[dep[k]]
+    q[:] = Bd.T @ gd
+    for k in range(nz):
+        P[k] += PB[free[k]]
+        q[k] += g[free[k]]
+    T[...] = Md @ Bd
+    t0[:] = Md @ x0 + nle[6:]
     for i in range(na):
+        for k in range(nz):
+            T[i, k] += Msym[6 + i, free[k]]
         for j in range(nfa):
             T[i, nz + j] -= Jc[act[j], 6 + i]
-    ny = nz + nfa
     if torque_weight > 0.0:
         P += torque_weight * (T.T @ T)
         q += torque_weight * (T.T @ t0)
