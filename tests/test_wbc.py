@@ -355,11 +355,12 @@ def test_bad_inputs_raise_clear_errors() -> None:
         wb.update(np.zeros(3), np.zeros(18))
 
 
-@pytest.mark.parametrize("formulation", ["reduced", "full"])
+@pytest.mark.parametrize("formulation", ["reduced", "full", "projected"])
 def test_update_refills_the_same_problem_at_the_same_state(formulation: str) -> None:
     """Nothing accumulates from tick to tick (every block is rewritten or constant)."""
     wb = talos_problem(formulation, TALOS.effortLimit[6:].copy())
-    first = {k: np.array(getattr(wb.problem, k)) for k in ("P", "q", "G", "h", "A", "b")}
+    fields = ("P", "q", "G", "h") + (() if wb.problem.A is None else ("A", "b"))
+    first = {k: np.array(getattr(wb.problem, k)) for k in fields}
     q, v = wb._state
     for _ in range(3):
         wb.update(q, v)
