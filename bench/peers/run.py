@@ -4,10 +4,13 @@ Each side runs in its own process (TSID in its own venv, ``--tsid-python``); bot
 built and warmed up, then timed in interleaved blocks (the order alternating), so load
 from elsewhere on the machine hits both alike. Prints, per problem, each side's QP size,
 the median tick over blocks [us] with the block range, CPU time per tick, the ratio to
-TSID, and the closed-loop CoM tracking and peak torque (the same problem gives the same
-motion). Results also go to ``--out`` as CSV (one row per block).
+TSID, and the closed-loop CoM tracking over the ticks run (warm-up included) and peak
+torque (the same problem gives the same motion). Our formulations (``--formulations``) and
+Drake's solvers on our QP (``--drake-python``, ``drake_peer.py``) are sides of their own.
+Results also go to ``--out`` as CSV (one row per block).
 
     python bench/peers/run.py --tsid-python .venv-peers/bin/python [--blocks 5] [--ticks 1000]
+        [--formulations projected,reduced] [--drake-python .venv-drake/bin/python]
 """
 
 from __future__ import annotations
@@ -87,7 +90,7 @@ def main() -> None:
     print(f"one BLAS thread per side; {args.blocks} interleaved blocks of {args.ticks} ticks")
     table = ["| problem | implementation | variables / equalities / inequalities "
              "| tick median [us] (block range) | mean wall / CPU per tick [us] | vs TSID "
-             "| CoM rms [mm] | max abs tau [N m] |",
+             "| CoM rms [mm] (over ticks) | max abs tau [N m] |",
              "|---|---|---|---:|---:|---:|---:|---:|"]
     for problem in args.problems.split(","):
         peers = [Peer(f"ours ({f})", sys.executable, "ours.py", problem, f)
@@ -119,7 +122,8 @@ def main() -> None:
                 f"| {problem} | {name} | {s['variables']} / {s['equalities']} / "
                 f"{s['inequalities']} | {med[name]:.0f} ({lo:.0f}-{hi:.0f}) | "
                 f"{mean:.0f} / {cpu:.0f} | "
-                f"{med[name] / med['tsid']:.2f} | {stats[name]['com_rms_mm']:.3f} | "
+                f"{med[name] / med['tsid']:.2f} | {stats[name]['com_rms_mm']:.3f} "
+                f"({stats[name]['ticks']}) | "
                 f"{stats[name]['tau_abs_max']:.2f} |"
             )
     print("\n".join(table))
