@@ -9,7 +9,7 @@ acceleration of a PD law around the task's reference::
 
 (``-`` taken on the manifold for orientations and configurations). A user's task is one
 subclass that fills :attr:`Task.jacobian`, :attr:`Task.drift`, :attr:`Task.error` and
-:attr:`Task.rate` in :meth:`Task.compute` (``tests/test_wbc_user_task.py`` keeps a head
+:attr:`Task.rate` in :meth:`Task.compute` (``tests/test_wbc.py::HeadLevel`` keeps a head
 level). The whole-body QP calls :meth:`Task.compute` after Pinocchio's
 ``computeAllTerms`` and ``centerOfMass`` at the acceleration level on its ``data``, so
 ``data`` holds ``M``, the joint Jacobians, ``Jcom``, ``Ag`` and the joints' accelerations
