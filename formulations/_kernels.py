@@ -655,7 +655,7 @@ def wb_project(
     first. Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv)``, the torques
     ``tau = T y + t0`` and, with ``tau_max``, G's first ``2 (nv - 6)`` rows
     ``+-T y <= tau_max -+ t0``; ``torque_weight`` adds ``w |tau|^2``. Returns OK, or BAD
-    where ``E[:, dep]`` is singular."""
+    where ``E[:, dep]`` is singular (then the caller picks the columns again)."""
     nv, nf = Msym.shape[0], Jc.shape[0]
     na, nfa, nz = nv - 6, act.shape[0], free.shape[0]
     r = nfa + 6
@@ -686,11 +686,11 @@ def wb_project(
             Ed[i, k] = row[dep[k]]
         for k in range(nz):
             rhs[i, k] = row[free[k]]
-    for i in range(r):  # singular E[:, dep] (a leg stretched): the caller re-pivots
-        if not np.isfinite(Ed[i]).all():
-            return BAD
+    if not np.isfinite(Ed).all():
+        return BAD
     X = np.linalg.solve(Ed, rhs)
-    if not np.isfinite(X).all():
+    # a singular E[:, dep] rounds to pivots of 1e-16, not 0: X then grows like 1e16
+    if not np.isfinite(X).all() or np.abs(X).max() > 1e9 * (1.0 + np.abs(rhs).max()):
         return BAD
     # B's free rows are [I 0]: every product is taken over the dependent rows only
     ny = nz + nfa

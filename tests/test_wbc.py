@@ -203,6 +203,21 @@ def test_reduced_and_full_formulations_give_the_same_torques(backend: str) -> No
         np.testing.assert_allclose(f, g, atol=1e-5 * np.abs(g).max())
 
 
+def test_projected_picks_its_columns_again_where_they_went_singular() -> None:
+    """Solved for the base and the arms (the soles' rows vanish there: E[:, dep] is
+    singular), the projection picks the legs again and gives the same torques."""
+    wb = talos_problem("projected", TALOS.effortLimit[6:].copy())
+    good = wb.command(solve(wb).x).tau
+    arms = [TALOS.joints[TALOS.getJointId(f"arm_{s}_{i}_joint")].idx_v
+            for s in ("left", "right") for i in range(1, 7)]
+    wb._proj.dep = np.array(list(range(6)) + arms)
+    wb._proj.free = np.setdiff1d(np.arange(TALOS.nv), wb._proj.dep)
+    q, v = wb._state
+    wb.update(q, v)
+    assert set(wb._proj.dep) >= set(range(6)) and not set(wb._proj.dep) & set(arms)
+    np.testing.assert_allclose(wb.command(solve(wb).x).tau, good, atol=1e-6 * np.abs(good).max())
+
+
 def test_projected_switches_contacts_by_bounds_and_keeps_its_shapes() -> None:
     """A swing foot's forces leave y, its accelerations join it: the same arrays, the
     swing force zero, the stance forces above fz_min, WholeBodyID's torques (above)."""
@@ -341,6 +356,10 @@ def test_bad_inputs_raise_clear_errors() -> None:
     with pytest.raises(ProblemError, match="no JointLimits"):
         WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT")], [JointLimits(1e-3)],
                     formulation="projected")
+    stretched = WholeBodyQP(SOLO.model, [ComTask()], [PointContact(f) for f in FEET],
+                            formulation="projected")  # built at the neutral configuration
+    with pytest.raises(ProblemError, match="rows are dependent"):
+        stretched.update(pin.neutral(SOLO.model), np.zeros(18))  # straight legs
     with pytest.raises(ProblemError, match="no cvxpy form"):
         WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT")],
                     formulation="projected").cvxpy_form()

@@ -25,7 +25,10 @@ active contacts' force components; the columns a pivoted QR picks at each mode c
 inverse dynamics of Mistry, Buchli and Schaal (ICRA 2010) but with the floating base's
 rows kept exactly: ``nv - 6`` variables whatever the modes (an inactive contact's forces
 leave ``y``, its accelerations join it), no equality, the torque rows ``+-(T y + t0)``
-and the friction rows on ``f`` alone. Its optimum is the reduced one's.
+and the friction rows on ``f`` alone. Its optimum is the reduced one's. Where those rows
+are dependent at the state (legs stretched, as at Pinocchio's neutral configuration)
+:meth:`WholeBodyQP.update` raises ``ProblemError``; the constructor's own update at the
+neutral configuration then leaves the QP's numbers to the first :meth:`WholeBodyQP.update`.
 
 Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``computeAllTerms`` (``M``, ``h``,
 joint Jacobians, ``Jcom``, ``Ag``; its forward pass leaves ``data.a`` at ``dv = 0``) and
@@ -124,10 +127,13 @@ class _Projected:
         for _ in range(2):
             if self.pivot:
                 self._choose_columns(wb)
-            status = _kernels.wb_project(
-                wb._Msym, wb.data.nle, wb.Jc, wb.dc, self.act, self.dep, self.free, self.ws,
-                wb._sref, wb._fw, tau_max, wb.torque_weight, wb._Pv, wb._qdyn, self.B,
-                self.d0, self.T, self.t0, self.P, self.q, self.G, self.h)
+            try:
+                status = _kernels.wb_project(
+                    wb._Msym, wb.data.nle, wb.Jc, wb.dc, self.act, self.dep, self.free,
+                    self.ws, wb._sref, wb._fw, tau_max, wb.torque_weight, wb._Pv, wb._qdyn,
+                    self.B, self.d0, self.T, self.t0, self.P, self.q, self.G, self.h)
+            except np.linalg.LinAlgError:  # E[:, dep] exactly singular
+                status = _kernels.BAD
             if status == _kernels.OK:
                 break
             self.pivot = True  # the columns went singular (a leg stretched): choose again
@@ -278,7 +284,11 @@ class WholeBodyQP(Formulation):
                 self._A, self._b, self._lb, self._ub,
             )
         self._write_modes()
-        self.update(pin.neutral(model), np.zeros(nv))
+        try:
+            self.update(pin.neutral(model), np.zeros(nv))
+        except ProblemError:  # projected: stretched legs at the neutral configuration
+            if not self.projected:
+                raise
 
     @property
     def problem(self) -> qpsolvers.Problem:
