@@ -640,6 +640,44 @@ def wb_torques(Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, x: np.ndarray,
 
 
 @numba.njit(cache=True)
+def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
+    """``B <- A^-1 B`` by Gaussian elimination with partial pivoting (A is overwritten);
+    False where a pivot is below ``1e-12 max |A|`` (singular: rounding leaves 1e-16
+    pivots, not zeros)."""
+    n, k = A.shape[0], B.shape[1]
+    tiny = 1e-12 * np.abs(A).max()
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if not abs(A[p, c]) > tiny:
+            return False
+        if p != c:
+            for j in range(n):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+            for j in range(k):
+                B[c, j], B[p, j] = B[p, j], B[c, j]
+        inv = 1.0 / A[c, c]
+        for r in range(c + 1, n):
+            m = A[r, c] * inv
+            if m == 0.0:
+                continue
+            for j in range(c + 1, n):
+                A[r, j] -= m * A[c, j]
+            for j in range(k):
+                B[r, j] -= m * B[c, j]
+    for c in range(n - 1, -1, -1):
+        inv = 1.0 / A[c, c]
+        for j in range(k):
+            acc = B[c, j]
+            for i in range(c + 1, n):
+                acc -= A[c, i] * B[i, j]
+            B[c, j] = acc * inv
+    return True
+
+
+@numba.njit(cache=True)
 def wb_project(
     Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, act: np.ndarray,
     dep: np.ndarray, free: np.ndarray, ws: np.ndarray, sref: np.ndarray, fw: np.ndarray,
@@ -688,10 +726,9 @@ def wb_project(
             rhs[i, k] = row[free[k]]
     if not np.isfinite(Ed).all():
         return BAD
-    X = np.linalg.solve(Ed, rhs)
-    # a singular E[:, dep] rounds to pivots of 1e-16, not 0: X then grows like 1e16
-    if not np.isfinite(X).all() or np.abs(X).max() > 1e9 * (1.0 + np.abs(rhs).max()):
+    if not _solve_in_place(Ed, rhs):
         return BAD
+    X = rhs
     # B's free rows are [I 0]: every product is taken over the dependent rows only
     ny = nz + nfa
     Bd, x0 = np.empty((r, ny)), np.empty(r)
