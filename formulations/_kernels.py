@@ -643,3 +643,180 @@ def wb_torques(Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, x: np.ndarray,
         for j in range(nf):
             acc -= Jc[j, 6 + r] * x[nv + j]
         tau[r] = acc
+
+
+@numba.njit(cache=True)
+def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
+    """``B <- A^-1 B`` by Gaussian elimination with partial pivoting (A is overwritten);
+    False where a pivot is below ``1e-12 max |A|`` (singular: rounding leaves 1e-16
+    pivots, not zeros)."""
+    n, k = A.shape[0], B.shape[1]
+    tiny = 1e-12 * np.abs(A).max()
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if not abs(A[p, c]) > tiny:
+            return False
+        if p != c:
+            for j in range(n):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+            for j in range(k):
+                B[c, j], B[p, j] = B[p, j], B[c, j]
+        inv = 1.0 / A[c, c]
+        for r in range(c + 1, n):
+            m = A[r, c] * inv
+            if m == 0.0:
+                continue
+            for j in range(c + 1, n):
+                A[r, j] -= m * A[c, j]
+            for j in range(k):
+                B[r, j] -= m * B[c, j]
+    for c in range(n - 1, -1, -1):
+        inv = 1.0 / A[c, c]
+        for j in range(k):
+            acc = B[c, j]
+            for i in range(c + 1, n):
+                acc -= A[c, i] * B[i, j]
+            B[c, j] = acc * inv
+    return True
+
+
+@numba.njit(cache=True)
+def wb_project(
+    Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, act: np.ndarray,
+    dep: np.ndarray, free: np.ndarray, ws: np.ndarray, sref: np.ndarray, fw: np.ndarray,
+    tau_max: np.ndarray, torque_weight: float, Pv: np.ndarray, qv: np.ndarray,
+    B: np.ndarray, d0: np.ndarray, T: np.ndarray, t0: np.ndarray,
+    P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray,
+) -> int:
+    """The projected formulation of :class:`formulations.wbc.WholeBodyQP`: the rigid
+    contacts' rows ``J_a dv = -dJ_a v`` and the floating base's ``M_b dv + h_b = J_b' f``
+    (``E dv = e(f)``, ``r = nfa + 6`` rows) solved for the ``dep`` columns of ``dv``, so
+    that ``dv = d0 + B y`` with ``y = (dv[free], f[act])``; the inactive contacts' slack
+    costs ``ws |J dv + dJ v - s*|^2`` are added to the accelerations' cost ``(Pv, qv)``
+    first. Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv)``, the torques
+    ``tau = T y + t0`` and, with ``tau_max``, G's first ``2 (nv - 6)`` rows
+    ``+-T y <= tau_max -+ t0``; ``torque_weight`` adds ``w |tau|^2``. Returns OK, or BAD
+    where ``E[:, dep]`` is singular (then the caller picks the columns again)."""
+    nv, nf = Msym.shape[0], Jc.shape[0]
+    na, nfa, nz = nv - 6, act.shape[0], free.shape[0]
+    r = nfa + 6
+    for j in range(nf):
+        w = ws[j]
+        if w == 0.0:
+            continue
+        res = w * (dc[j] - sref[j])
+        for a in range(nv):
+            ja = Jc[j, a]
+            if ja == 0.0:
+                continue
+            qv[a] += ja * res
+            for b in range(nv):
+                Pv[a, b] += w * ja * Jc[j, b]
+    Ed = np.empty((r, r))
+    rhs = np.zeros((r, nz + 1 + nfa))
+    for i in range(r):
+        if i < nfa:
+            row = Jc[act[i]]
+            rhs[i, nz] = -dc[act[i]]
+        else:
+            row = Msym[i - nfa]
+            rhs[i, nz] = -nle[i - nfa]
+            for k in range(nfa):
+                rhs[i, nz + 1 + k] = Jc[act[k], i - nfa]
+        for k in range(r):
+            Ed[i, k] = row[dep[k]]
+        for k in range(nz):
+            rhs[i, k] = row[free[k]]
+    if not np.isfinite(Ed).all():
+        return BAD
+    if not _solve_in_place(Ed, rhs):
+        return BAD
+    X = rhs
+    # B's free rows are [I 0]: every product is taken over the dependent rows only
+    ny = nz + nfa
+    Bd, x0 = np.empty((r, ny)), np.empty(r)
+    Pd, Md = np.empty((nv, r)), np.empty((na, r))
+    B[...] = 0.0
+    d0[:] = 0.0
+    for k in range(r):
+        c = dep[k]
+        for j in range(nz):
+            Bd[k, j] = -X[k, j]
+        for j in range(nfa):
+            Bd[k, nz + j] = X[k, nz + 1 + j]
+        x0[k] = X[k, nz]
+        B[c] = Bd[k]
+        d0[c] = x0[k]
+        for a in range(nv):
+            Pd[a, k] = Pv[a, c]
+        for a in range(na):
+            Md[a, k] = Msym[6 + a, c]
+    for k in range(nz):
+        B[free[k], k] = 1.0
+    PB = Pd @ Bd  # Pv B
+    for a in range(nv):
+        for k in range(nz):
+            PB[a, k] += Pv[a, free[k]]
+    PBd = np.empty((r, ny))
+    for k in range(r):
+        PBd[k] = PB[dep[k]]
+    P[...] = Bd.T @ PBd
+    g = Pd @ x0 + qv  # Pv d0 + qv
+    gd = np.empty(r)
+    for k in range(r):
+        gd[k] = g[dep[k]]
+    q[:] = Bd.T @ gd
+    for k in range(nz):
+        P[k] += PB[free[k]]
+        q[k] += g[free[k]]
+    T[...] = Md @ Bd
+    t0[:] = Md @ x0 + nle[6:]
+    for i in range(na):
+        for k in range(nz):
+            T[i, k] += Msym[6 + i, free[k]]
+        for j in range(nfa):
+            T[i, nz + j] -= Jc[act[j], 6 + i]
+    if torque_weight > 0.0:
+        P += torque_weight * (T.T @ T)
+        q += torque_weight * (T.T @ t0)
+    for j in range(nfa):
+        P[nz + j, nz + j] += fw[act[j]]
+    for i in range(ny):  # exactly symmetric (the products round differently)
+        for j in range(i + 1, ny):
+            s = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = s
+            P[j, i] = s
+    if tau_max.shape[0] == 0:
+        return OK
+    for i in range(na):
+        for j in range(ny):
+            G[i, j] = T[i, j]
+            G[na + i, j] = -T[i, j]
+        h[i] = tau_max[i] - t0[i]
+        h[na + i] = tau_max[i] + t0[i]
+    return OK
+
+
+@numba.njit(cache=True)
+def wb_unproject(T: np.ndarray, t0: np.ndarray, B: np.ndarray, d0: np.ndarray, y: np.ndarray,
+                 act: np.ndarray, tau: np.ndarray, dv: np.ndarray, f: np.ndarray) -> None:
+    """The projected formulation's command: ``tau = T y + t0``, ``dv = d0 + B y``, the
+    active forces from ``y``'s last ``act.size`` entries (the others zero)."""
+    ny = y.shape[0]
+    for i in range(tau.shape[0]):
+        acc = t0[i]
+        for j in range(ny):
+            acc += T[i, j] * y[j]
+        tau[i] = acc
+    for i in range(dv.shape[0]):
+        acc = d0[i]
+        for j in range(ny):
+            acc += B[i, j] * y[j]
+        dv[i] = acc
+    f[:] = 0.0
+    nz = ny - act.shape[0]
+    for k in range(act.shape[0]):
+        f[act[k]] = y[nz + k]
