@@ -203,7 +203,7 @@ def leg_kinematics(model: pin.Model, data: pin.Data, fids: list[int], legs: _k.L
     placements already computed)."""
     lwa, oMf = pin.LOCAL_WORLD_ALIGNED, data.oMf
     for i, fid in enumerate(fids):
-        legs.jac[i] = pin.getFrameJacobian(model, data, fid, lwa)[:3]
+        legs.jac[i] = pin.getFrameJacobian(model, data, fid, lwa)
         legs.feet[i] = oMf[fid].translation
 
 
@@ -321,7 +321,7 @@ class RobustWholeBody(Controller):
         self.ikdata = model.createData()
         self.rdata = model.createData()
         cols = leg_columns(model, robot.q0, self.fids)
-        self.legs = _k.Legs(cols, np.zeros((self.nc, 3, self.nv)), np.zeros((self.nc, 3)))
+        self.legs = _k.Legs(cols, np.zeros((self.nc, 6, self.nv)), np.zeros((self.nc, 3)))
         self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
         self._warm = False
         self.q_des = robot.q0.copy()
@@ -333,8 +333,10 @@ class RobustWholeBody(Controller):
             kp=np.r_[np.full(6, g.kp_body), np.full(self.na, g.kp_joint)],
             kd=np.r_[np.full(6, g.kd_body), np.full(self.na, g.kd_joint)],
             Lambda=float(g.Lambda), period=float(period), prev=np.full(n, np.nan),
-            e=np.zeros(n), e_dot=np.zeros(n), a_ff=np.zeros(n), acc=np.zeros(n),
-            r=np.zeros(self.na), nu_dot=np.zeros(self.na),
+            e=np.zeros(n), e_dot=np.zeros(n), a_ff=np.zeros(n),
+            acc_com=self._com_task.acceleration, acc_orientation=self._base_task.acceleration,
+            acc_posture=self._post_task.acceleration, r=np.zeros(self.na),
+            nu_dot=np.zeros(self.na),
         )
         self._Rd = np.eye(3)  # the desired trunk rotation of the tick
         self._a = np.zeros(self.nv)  # the regressor's acceleration
@@ -469,10 +471,6 @@ class RobustWholeBody(Controller):
         RtRd = R.T @ self._Rd
         _k.task_law(law, _k.TrunkState(data.com[0], data.vcom[0], q, v),
                     _k.TrunkState(com_d, vcom_d, qd, vd), pin.log3(RtRd), RtRd)
-        acc = law.acc
-        self._com_task.acceleration[:] = acc[:3]
-        self._base_task.acceleration[:] = acc[3:6]
-        self._post_task.acceleration[:] = acc[6:]
         swing = self.wbid.contact_targets.reshape(self.nc, 3)
         lwa = pin.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.fids):

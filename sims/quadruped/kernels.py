@@ -184,7 +184,8 @@ class Legs(NamedTuple):
 
     Attributes:
         cols: the velocity indices of the three joints that move each foot (nc, 3).
-        jac: each foot's linear LOCAL_WORLD_ALIGNED Jacobian (nc, 3, nv).
+        jac: each foot's LOCAL_WORLD_ALIGNED frame Jacobian (nc, 3, nv), or (nc, 6, nv)
+            with the linear rows first (the angular ones unused).
         feet: the feet's positions (nc, 3) [m].
     """
 
@@ -217,14 +218,18 @@ def leg_ik_step(legs: Legs, feet_ref: np.ndarray, q: np.ndarray) -> None:  # pra
 def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover
     """The legs' joint velocities in place, ``v[cols] = Jl^-1 (feet_vel - Jb v[:6])``."""
     for i in range(legs.cols.shape[0]):
-        rhs = feet_vel[i] - legs.jac[i, :, :6] @ v[:6]
+        rhs = feet_vel[i].copy()
+        for a in range(3):
+            for b in range(6):
+                rhs[a] -= legs.jac[i, a, b] * v[b]
         dv = _leg_solve(legs, i, rhs)
         for b in range(3):
             v[legs.cols[i, b]] = dv[b]
 
 
 class TaskLaw(NamedTuple):
-    """The PD law ``a = a_ff + kp e + kd e_dot`` on (CoM, trunk orientation, joints), n = 6 + na.
+    """The PD law ``a = a_ff + kp e + kd e_dot`` on (CoM, trunk orientation, joints), n = 6 + na,
+    written into the three tasks' acceleration arrays.
 
     Attributes:
         kp: stiffnesses (n,) [1/s^2].
@@ -235,7 +240,9 @@ class TaskLaw(NamedTuple):
         e: out: the errors (CoM [m], orientation [rad], joints [rad]) (n,).
         e_dot: out: their rates (n,).
         a_ff: out: the feed-forward accelerations (n,), zero on the first tick.
-        acc: out: the task accelerations (n,).
+        acc_com: out: the CoM task's acceleration (3,) [m/s^2].
+        acc_orientation: out: the trunk orientation task's (3,) [rad/s^2].
+        acc_posture: out: the posture task's (na,) [rad/s^2].
         r: out: ``e_dot + Lambda e`` of (5) on the joints (na,).
         nu_dot: out: ``a_ff + Lambda e_dot`` on the joints (na,).
     """
@@ -248,7 +255,9 @@ class TaskLaw(NamedTuple):
     e: np.ndarray
     e_dot: np.ndarray
     a_ff: np.ndarray
-    acc: np.ndarray
+    acc_com: np.ndarray
+    acc_orientation: np.ndarray
+    acc_posture: np.ndarray
     r: np.ndarray
     nu_dot: np.ndarray
 
@@ -297,7 +306,13 @@ def task_law(
         now = desired.vcom[i] if i < 3 else desired.v[i]
         a_ff[i] = 0.0 if first else (now - prev[i]) / law.period
         prev[i] = now
-        law.acc[i] = a_ff[i] + law.kp[i] * e[i] + law.kd[i] * e_dot[i]
+        acc = a_ff[i] + law.kp[i] * e[i] + law.kd[i] * e_dot[i]
+        if i < 3:
+            law.acc_com[i] = acc
+        elif i < 6:
+            law.acc_orientation[i - 3] = acc
+        else:
+            law.acc_posture[i - 6] = acc
     for j in range(n - 6):
         law.r[j] = e_dot[6 + j] + law.Lambda * e[6 + j]
         law.nu_dot[j] = a_ff[6 + j] + law.Lambda * e_dot[6 + j]

@@ -256,6 +256,8 @@ class QuadrupedScenario(Scenario):
         self._feet = _k.Feet(self._leg_of_geom, self.foot_geoms,
                              np.asarray(model.geom_bodyid, dtype=np.int64),
                              np.asarray(model.body_rootid, dtype=np.int64))
+        mj = physics.data  # (views of MjData's fixed buffers: valid for the episode)
+        self._motion = _k.Motion(mj.cvel, mj.subtree_com, mj.geom_xpos)
         self._contacts = np.zeros((3, len(self.foot_geoms)))
         self._no_forces = np.zeros((0, 6))
         self._swing_margin = math.nan
@@ -328,7 +330,7 @@ class QuadrupedScenario(Scenario):
             "height": float(qpos[2] - ground),
             "tau": command.ctrl,
             "joint_error": (
-                math.nan if q_des is None else float(np.linalg.norm(q_des - qpos[self._q_idx]))
+                math.nan if q_des is None else _norm(q_des - qpos[self._q_idx])
             ),
             "stance": stance.astype(float),
             "foot_fn": fn,
@@ -358,8 +360,7 @@ class QuadrupedScenario(Scenario):
         out = self._contacts
         contacts = _k.Contacts(con.geom, con.efc_address, con.dim, con.frame, con.pos,
                                data.efc_force, forces)
-        motion = _k.Motion(data.cvel, data.subtree_com, data.geom_xpos)
-        _k.foot_contacts(contacts, self._feet, motion, self._elliptic, self.mu_plant, out)
+        _k.foot_contacts(contacts, self._feet, self._motion, self._elliptic, self.mu_plant, out)
         return out[0].copy(), out[1].copy(), out[2].copy()
 
     # -- metrics ------------------------------------------------------------------------
@@ -594,3 +595,8 @@ def largest_impulse(
         else:
             high = mid
     return low, rows
+
+
+def _norm(x: np.ndarray) -> float:
+    """``|x|`` of a vector (``np.linalg.norm``'s value, without its checks)."""
+    return math.sqrt(x @ x)

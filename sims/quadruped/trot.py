@@ -237,7 +237,7 @@ class TrotController(Controller):
     def _state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The single rigid body's state (12,) and the trunk rotation, from the QP's data."""
         data = self.wb.data
-        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        R = pin.Quaternion(q[3:7]).toRotationMatrix()
         x = np.empty(NX)
         x[0:3] = pin.rpy.matrixToRpy(R)
         x[3:6] = data.com[0]
