@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import NamedTuple
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -207,6 +208,17 @@ def leg_kinematics(model: pin.Model, data: pin.Data, fids: list[int], legs: _k.L
         legs.feet[i] = oMf[fid].translation
 
 
+_XYZW = np.array([1, 2, 3, 0])  # a quaternion w x y z -> x y z w
+_WXYZ = np.array([6, 3, 4, 5])  # q's quaternion in MuJoCo's order w x y z
+
+
+def trunk_rotation(q: np.ndarray) -> np.ndarray:
+    """The floating base's rotation matrix of ``q`` (quaternion ``q[3:7]``, ``x y z w``)."""
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, q[_WXYZ])
+    return mat.reshape(3, 3)
+
+
 def home_jacobians(model: pin.Model, fids: list[int], q0: np.ndarray) -> np.ndarray:
     """Each foot's linear LOCAL_WORLD_ALIGNED Jacobian at ``q0`` (nc, 3, nv)."""
     data = model.createData()
@@ -339,6 +351,7 @@ class RobustWholeBody(Controller):
             nu_dot=np.zeros(self.na),
         )
         self._Rd = np.eye(3)  # the desired trunk rotation of the tick
+        self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
         z = np.zeros(self.nv)
@@ -389,7 +402,8 @@ class RobustWholeBody(Controller):
         model, data, q, v, legs = self.model, self.ikdata, self.q_des, self.v_des, self.legs
         R = self._Rd = pin.rpy.rpyToMatrix(ref.rpy)
         q[:3] = ref.base_pos
-        q[3:7] = pin.Quaternion(R).coeffs()
+        mujoco.mju_euler2Quat(self._wxyz, ref.rpy, "XYZ")  # roll, pitch, yaw: R_z R_y R_x
+        q[3:7] = self._wxyz[_XYZW]
         for _ in range(1 if self._warm else 3):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
@@ -467,8 +481,7 @@ class RobustWholeBody(Controller):
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
-        R = pin.Quaternion(q[3:7]).toRotationMatrix()
-        RtRd = R.T @ self._Rd
+        RtRd = trunk_rotation(q).T @ self._Rd
         _k.task_law(law, _k.TrunkState(data.com[0], data.vcom[0], q, v),
                     _k.TrunkState(com_d, vcom_d, qd, vd), pin.log3(RtRd), RtRd)
         swing = self.wbid.contact_targets.reshape(self.nc, 3)

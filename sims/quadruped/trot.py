@@ -71,6 +71,7 @@ from sims.quadruped.controller import (
     leg_columns,
     robust_torque,
     stance_regressor,
+    trunk_rotation,
 )
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.kernels import Legs, leg_ik_step, leg_velocities
@@ -206,6 +207,7 @@ class TrotController(Controller):
         self.backend = setup.backends()
         self.backend.setup(solvers.QP(self.wb.problem, check_psd=False))
         self.limits = np.asarray(robot.torque_limits, dtype=float)
+        self._lower = -self.limits
         self.plan: MpcPlan | None = None
         self._x0 = np.zeros(NX)
         self._t_plan = 0.0
@@ -237,7 +239,7 @@ class TrotController(Controller):
     def _state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The single rigid body's state (12,) and the trunk rotation, from the QP's data."""
         data = self.wb.data
-        R = pin.Quaternion(q[3:7]).toRotationMatrix()
+        R = trunk_rotation(q)
         x = np.empty(NX)
         x[0:3] = pin.rpy.matrixToRpy(R)
         x[3:6] = data.com[0]
@@ -361,7 +363,7 @@ class TrotController(Controller):
         com.reference[:], com.velocity[:] = xs[3:6], xs[9:12]
         np.divide(f.sum(axis=0), self.mass, out=com.acceleration)
         com.acceleration[2] -= 9.81
-        self.ori_task.rotation_ref[...] = pin.rpy.rpyToMatrix(*xs[0:3])
+        self.ori_task.rotation_ref[...] = pin.rpy.rpyToMatrix(xs[0:3])
         self.ori_task.velocity[:] = R.T @ xs[6:9]
         lwa = pin.LOCAL_WORLD_ALIGNED
         for i in range(4):
@@ -383,7 +385,7 @@ class TrotController(Controller):
                                  sol.primal_residual, sol.dual_residual)
         cmd = wb.command(sol.x)
         if self.robust is RobustMode.OFF:
-            tau = np.clip(cmd.tau, -self.limits, self.limits)
+            tau = np.minimum(np.maximum(cmd.tau, self._lower), self.limits)
             u_rho = u_d = self._zero
             q_des = self._q0_joints
         else:
@@ -412,7 +414,7 @@ class TrotController(Controller):
                              ref.stance)
         layers = self.layers if self.robust is RobustMode.CONTINUOUS else None
         u_rho, u_d = robust_torque(Y, r, self.bounds, q[7:], v[6:], layers)
-        tau = np.clip(tau0 + u_rho + u_d, -self.limits, self.limits)
+        tau = np.minimum(np.maximum(tau0 + u_rho + u_d, self._lower), self.limits)
         return tau, u_rho, u_d, qd[7:]
 
 
