@@ -11,7 +11,8 @@ import robots
 import sims
 import solvers
 from sims.compare import compare
-from sims.quadruped.controller import RobustWholeBody, robust_torque
+from sims.quadruped import kernels
+from sims.quadruped.controller import RobustWholeBody, leg_columns, leg_kinematics, robust_torque
 from sims.quadruped.gait import CrawlGait, PoseSinusoids, closest_in_shrunk_triangle, support_margin
 from sims.quadruped.plant import PAYLOAD_BODY, ModelMismatch, build_plant
 from sims.quadruped.setup import QuadrupedSetup
@@ -20,6 +21,60 @@ from sims.quadruped.trot import TrotController
 from workbench.errors import ScenarioError
 
 # -- plant, bounds, geometry (no closed loop) ----------------------------------------------
+
+
+def test_task_law_is_the_pd_law_and_the_errors_5() -> None:
+    """The compiled PD law against its formula in numpy: e, e_dot, the backward-difference
+    feed-forward (zero on the first tick), the tasks' accelerations, r and nu_dot of (5)."""
+    rng = np.random.default_rng(2)
+    n, na, period, lam = 18, 12, 0.001, 10.0
+    kp, kd = rng.uniform(1, 100, n), rng.uniform(1, 20, n)
+    acc = [np.zeros(3), np.zeros(3), np.zeros(na)]
+    law = kernels.TaskLaw(kp, kd, lam, period, np.full(n, np.nan), np.zeros(n), np.zeros(n),
+                          np.zeros(n), *acc, np.zeros(na), np.zeros(na))
+    prev = None
+    for _ in range(2):
+        m = kernels.TrunkState(*rng.normal(size=(2, 3)), rng.normal(size=19), rng.normal(size=18))
+        d = kernels.TrunkState(*rng.normal(size=(2, 3)), rng.normal(size=19), rng.normal(size=18))
+        rot, RtRd = rng.normal(size=3), pin.rpy.rpyToMatrix(rng.normal(size=3))
+        kernels.task_law(law, m, d, rot, RtRd)
+        e = np.r_[d.com - m.com, rot, d.q[7:] - m.q[7:]]
+        e_dot = np.r_[d.vcom - m.vcom, RtRd @ d.v[3:6] - m.v[3:6], d.v[6:] - m.v[6:]]
+        desired = np.r_[d.vcom, d.v[3:]]
+        a_ff = np.zeros(n) if prev is None else (desired - prev) / period
+        prev = desired
+        np.testing.assert_allclose(law.e, e, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(law.e_dot, e_dot, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(np.concatenate(acc), a_ff + kp * e + kd * e_dot, rtol=1e-12)
+        np.testing.assert_allclose(law.r, e_dot[6:] + lam * e[6:], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(law.nu_dot, a_ff[6:] + lam * e_dot[6:], rtol=1e-12,
+                                   atol=1e-9)
+
+
+def test_leg_ik_kernels_solve_each_leg() -> None:
+    """One Newton step and the leg velocities against ``np.linalg.solve`` per leg, from
+    Pinocchio's frame Jacobians."""
+    robot = robots.load("solo12")
+    model, data = robot.model, robot.model.createData()
+    fids = [model.getFrameId(f) for f in robot.contact_frames]
+    q = pin.integrate(model, robot.q0, np.random.default_rng(4).normal(scale=0.05, size=18))
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    legs = kernels.Legs(leg_columns(model, robot.q0, fids), np.zeros((4, 6, 18)),
+                        np.zeros((4, 3)))
+    leg_kinematics(model, data, fids, legs)
+    target, feet_vel = legs.feet + 0.01, np.ones((4, 3)) * 0.1
+    v = np.r_[np.random.default_rng(5).normal(size=6), np.zeros(12)]
+    q1, v1 = q.copy(), v.copy()
+    kernels.leg_ik_step(legs, target, q1)
+    kernels.leg_velocities(legs, feet_vel, v1)
+    for i, cols in enumerate(legs.cols):
+        J = legs.jac[i, :3]
+        np.testing.assert_allclose(q1[cols + 1] - q[cols + 1],
+                                   np.linalg.solve(J[:, cols], target[i] - legs.feet[i]))
+        rhs = feet_vel[i] - J[:, :6] @ v[:6]
+        np.testing.assert_allclose(v1[cols], np.linalg.solve(J[:, cols], rhs))
+        np.testing.assert_allclose(J[:, cols] @ v1[cols] + J[:, :6] @ v[:6], feet_vel[i])
 
 
 def test_plant_carries_the_mismatch() -> None:
