@@ -122,6 +122,46 @@ def _support_margin(px: float, py: float, pts: np.ndarray) -> float:  # pragma: 
     return best
 
 
+class StanceMargins(NamedTuple):
+    """The CoM's support margins of one tick (:func:`stance_margins`).
+
+    Attributes:
+        planned: the margin [m] in the triangle of the planned stance feet when three are
+            planned (a swing), else NaN.
+        loaded: the margin [m] in the polygon of the planned stance feet that carry load
+            (NaN for fewer than three).
+        n_loaded: how many planned stance feet carry load.
+    """
+
+    planned: float
+    loaded: float
+    n_loaded: int
+
+
+def stance_margins(
+    point: np.ndarray, feet_xy: np.ndarray, stance: np.ndarray, loaded: np.ndarray
+) -> StanceMargins:
+    """:func:`support_margin` of ``point`` (2,) over the planned stance feet (when three)
+    and over those of them that are ``loaded``, in one compiled call (twice a tick)."""
+    return StanceMargins(*_stance_margins(float(point[0]), float(point[1]),
+                                          np.asarray(feet_xy, dtype=np.float64),
+                                          np.asarray(stance, dtype=np.bool_),
+                                          np.asarray(loaded, dtype=np.bool_)))
+
+
+@njit(cache=True)
+def _stance_margins(
+    px: float, py: float, feet_xy: np.ndarray, stance: np.ndarray, loaded: np.ndarray
+) -> tuple[float, float, int]:  # pragma: no cover - numba
+    down = stance & loaded
+    n_down = int(np.count_nonzero(down))
+    planned = math.nan
+    if np.count_nonzero(stance) == 3:
+        planned = _support_margin(px, py, feet_xy[stance])
+    margin = _support_margin(px, py, feet_xy[down]) if n_down >= 3 else math.nan
+    return planned, margin, n_down
+
+
 def closest_in_shrunk_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> np.ndarray:
     """The point of the triangle ``tri`` (3, 2), shrunk inward by ``margin``, closest to ``point``.
 

@@ -62,7 +62,7 @@ from sims.controller import Controller, Observation
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.quadruped import kernels as _k
 from sims.quadruped.controller import RobustMode, RobustWholeBody
-from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids, support_margin
+from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids, stance_margins
 from sims.quadruped.plant import ModelMismatch, build_plant
 from sims.quadruped.plots import torque_figures, tracking_figure
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, QuadrupedSetup
@@ -313,11 +313,9 @@ class QuadrupedScenario(Scenario):
         self._fn, self._fn_time = fn, data.time
         com = data.subtree_com[1]
         stance = ref.stance
-        feet_xy = data.geom_xpos[self.foot_geoms, :2]
-        down = stance & (fn > CONTACT_FORCE)  # support_margin: NaN for fewer than three
-        self._swing_margin = (
-            support_margin(com, feet_xy[stance]) if np.count_nonzero(stance) == 3 else math.nan
-        )
+        margins = stance_margins(com, data.geom_xpos[self.foot_geoms, :2], stance,
+                                 fn > CONTACT_FORCE)
+        self._swing_margin = margins.planned
         qpos = data.qpos
         q_des = info.get("q_des")
         ground = ground_height(physics, qpos[0], qpos[1])
@@ -337,8 +335,8 @@ class QuadrupedScenario(Scenario):
             "friction_use": util,
             "slip_speed": slip,
             "com": com,
-            "support_margin": support_margin(com, feet_xy[down]),
-            "n_stance": float(np.count_nonzero(down)),
+            "support_margin": margins.loaded,
+            "n_stance": float(margins.n_loaded),
         }
 
     def foot_contacts(self, physics: Physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
