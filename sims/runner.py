@@ -97,7 +97,8 @@ def substeps(control_period: float, timestep: float) -> int:
 def _fault(physics: Physics) -> str:
     """The reason the plant state is unusable, or ``""``."""
     data = physics.data
-    raised = [name for name, index in WARNINGS if data.warning[index].number > 0]
+    counts = data.warning.number  # every warning's count in one call
+    raised = [name for name, index in WARNINGS if counts[index] > 0] if counts.any() else []
     if raised:
         also = f" (also {', '.join(raised[1:])})" if len(raised) > 1 else ""
         return f"MuJoCo warning {raised[0]}{also} at t = {data.time:.3f} s"
