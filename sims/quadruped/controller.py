@@ -320,7 +320,8 @@ class RobustWholeBody(Controller):
         contacts = [PointContact(f, mu, fz_min=0.5, fz_max=1e3, swing_weight=w.swing,
                                  force_weight=w.force) for f in robot.contact_frames]
         self.wbid = WholeBodyQP(model, [self._com_task, self._base_task, self._post_task],
-                                contacts, [TorqueLimits()], reg=w.reg)
+                                contacts, [TorqueLimits()], reg=w.reg,
+                                formulation="projected" if form == "matrix" else "reduced")
         self.backend = backends()
         self.nv, self.na, self.nc = model.nv, model.nv - 6, len(robot.contact_frames)
         self._compiled: dict[bytes, tuple[solvers.CvxpyModel, object]] = {}
