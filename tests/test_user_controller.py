@@ -68,3 +68,21 @@ def test_metrics_of_a_controller_without_internals() -> None:
         assert math.isnan(m[name])
     assert m["rms_height_error"] < 0.003
     assert "mpc_time" not in res.columns and "u_rho" not in res.columns
+
+
+def test_compare_and_sweep_take_the_users_file(tmp_path: Path) -> None:
+    """The same ``FILE.py:CLASS`` in a comparison and in a sweep (each worker loads it)."""
+    from workbench import api
+
+    spec = f"{EXAMPLE}:PdForceStand"
+    comp = api.compare("quadruped-push", ["daqp", "quadprog"], controller=spec, duration=0.3,
+                       **PUSH)
+    for backend in ("daqp", "quadprog"):
+        res = comp.results[backend]
+        assert res.status == "ok" and res.controller == "PdForceStand"
+        assert res.metrics["fell"] == 0.0 and res.metrics["fallbacks"] == 0.0
+    res = api.sweep({"scenario": "quadruped-push", "controller": spec, "duration": 0.3,
+                     "robot": "go2", "grid": {"impulse": [0.0, 3.0]}}, tmp_path, workers=2)
+    rows = res.wide()
+    assert res.ran == 2 and all(r["status"] == "ok" for r in rows)
+    assert all(r["controller"] == spec and r["fell"] == 0.0 for r in rows)
