@@ -61,7 +61,7 @@ def run(
         progress: show a progress bar.
         log_format: ``parquet`` (typed columns) or ``csv``.
         backends: the factory the controller obtains its backends from (default: ``backend``
-            with ``settings``); :func:`workbench.recorded.recording` gives a recording one.
+            with ``settings``); :class:`workbench.recorded.RecordingFactory` is a recording one.
         **options: scenario options (fields of its ``Params``).
 
     Returns:

@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -102,13 +102,14 @@ def run(
     kwargs = dict(controller=controller, backend=backend, settings=settings,
                   duration=duration, seed=seed, out=out, plot=plot, video=video,
                   progress=progress, log_format=log_format, **options)
-    if record is not None:
-        return record_run(scenario, record, viewer=viewer, **kwargs)[0]
+    run_: Callable[..., RunResult] = sims.run
     if viewer:
         from workbench.viewer import view
 
-        return view(scenario, **kwargs)
-    return sims.run(scenario, **kwargs)
+        run_ = view
+    if record is not None:
+        return record_run(scenario, record, run_, **kwargs)[0]
+    return run_(scenario, **kwargs)
 
 
 def record(scenario: str, out: Path | str, **kwargs: Any) -> list[Path]:

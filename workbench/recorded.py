@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -185,32 +185,33 @@ class RecordingFactory:
 
 
 def record_run(
-    scenario: str, folder: Path | str, **kwargs: Any
+    scenario: str,
+    folder: Path | str,
+    run: Callable[..., RunResult] | None = None,
+    **kwargs: Any,
 ) -> tuple[RunResult, list[Path]]:
-    """Run a scenario with a :class:`RecordingFactory` and save its sequences into ``out``.
+    """Run a scenario with a :class:`RecordingFactory` and save its sequences into ``folder``.
 
     Args:
         scenario: a scenario name.
         folder: the folder of the ``.npz`` sequences (``<scenario>-seqNNN.npz``).
+        run: what runs it (:func:`sims.run` by default; the viewer's ``view``), called as
+            ``run(scenario, backends=factory, **kwargs)``.
         **kwargs: arguments of :func:`sims.run` (``backend``, ``settings`` are the
-            recorded backends'); a ``viewer=True`` runs it in the viewer.
+            recorded backends').
 
     Returns:
         The run's result and the files written (written also when the run raised).
     """
-    import sims
+    if run is None:
+        import sims
 
-    viewer = kwargs.pop("viewer", False)
+        run = sims.run
     factory = RecordingFactory(
         solvers.Backends(kwargs.get("backend", "daqp"), kwargs.get("settings", "mid"))
     )
     try:
-        if viewer:
-            from workbench.viewer import view
-
-            result = view(scenario, backends=factory, **kwargs)
-        else:
-            result = sims.run(scenario, backends=factory, **kwargs)
+        result = run(scenario, backends=factory, **kwargs)
     finally:
         files = factory.save(folder, prefix=f"{scenario}-")
     return result, files
