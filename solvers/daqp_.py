@@ -1,5 +1,7 @@
 """DAQP (dual active-set, dense): its ``Model`` workspace while the matrices stay, the
-stateless ``solve`` on the QP's own arrays on ticks where they change.
+stateless solve on the QP's own arrays on ticks where they change, through DAQP's C entry
+point (:mod:`solvers.daqp_c`; ``daqp.solve`` where the installed release is not the one
+whose structs it declares).
 
 Measured here: with new matrices every tick (force and whole-body QPs) the stateless
 call is the faster (3.8 vs 5.1 us on the 12-variable force QP); with fixed matrices
@@ -21,12 +23,13 @@ from typing import Any
 import daqp
 import numpy as np
 
-from solvers import kernels
+from solvers import daqp_c, kernels
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
 from solvers.solution import Status
+from workbench.errors import WorkbenchError
 
-EQUALITY = 5
+EQUALITY = daqp_c.EQUALITY
 
 # exit flags of daqp (https://darnstrom.github.io/daqp/parameters)
 _STATUS = {
@@ -132,6 +135,12 @@ class DaqpBackend(Backend):
         opts: dict[str, float] = {} if s.native else {"primal_tol": tol, "iter_limit": s.max_iter}
         if s.time_limit is not None:
             opts["time_limit"] = s.time_limit
+        unknown = sorted(set(self.options) - set(daqp_c.SETTINGS))
+        if unknown:
+            raise WorkbenchError(
+                f"backend 'daqp' has no option {', '.join(map(repr, unknown))}; "
+                f"its options are {', '.join(daqp_c.SETTINGS)}"
+            )
         opts.update(self.options)
         return opts
 
@@ -149,21 +158,32 @@ class DaqpBackend(Backend):
         self.bu = qp.upper if nb else qp.u
         self.bl = qp.lower if nb else qp.l
         self.sense = self._sense(nb, qp)
-        self._stateless = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
-        """``daqp.solve``'s arrays (the QP's own: an update writes into them)."""
         self._model: daqp.Model | None = None
         self._merged: _MergedRows | None = None
         self._matrices_changed = True
         self._opts = self._options()
         self._no_box = np.zeros(n)
+        self._stateless = self._direct_solve(qp)
         if nb:  # workspace of the reduced QP (fixed variables eliminated)
             self._free = np.zeros(n, dtype=np.intp)
             self._Hr = np.zeros(n * n)
             self._Ar = np.zeros(m * n)
             self._vr = np.zeros(3 * n + 2 * m)
             self._senses: dict[int, np.ndarray] = {}
+            self._reduced = (
+                daqp_c.DirectReduced(self._Hr, self._Ar, self._vr, n, m, qp.m_ineq, self._opts)
+                if daqp_c.available() else None
+            )
         self._none_fixed = False
         """No variable is fixed, or all are, at the current bounds (then skip the elimination)."""
+
+    def _direct_solve(self, qp: QP) -> daqp_c.DirectSolve | tuple[np.ndarray, ...]:
+        """DAQP's C call on the QP's own arrays (an update writes into them), or
+        ``daqp.solve``'s arguments where this DAQP release's structs are not known."""
+        args = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
+        if daqp_c.available() and daqp_c.fits(*args):
+            return daqp_c.DirectSolve(*args, self._nb, self._opts)
+        return args
 
     @staticmethod
     def _sense(nb: int, qp: QP) -> np.ndarray:
@@ -178,7 +198,7 @@ class DaqpBackend(Backend):
             if self._sparse:
                 qp = self._work_qp()
                 self.H, self.A = qp.dense("P"), qp.dense("C")
-                self._stateless = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
+                self._stateless = self._direct_solve(qp)
             self._matrices_changed = True
         elif self._model is not None:
             qp = self._work_qp()
@@ -200,11 +220,15 @@ class DaqpBackend(Backend):
                 reduced = self._solve_reduced(self._work_qp())
                 if reduced is not None:
                     return reduced
-            x, _, flag, info = daqp.solve(*self._stateless, **self._opts)
-            lam = info["lam"]
+            solve = self._stateless
+            if isinstance(solve, tuple):
+                x, _, flag, info = daqp.solve(*solve, **self._opts)
+                lam, iters = info["lam"], info["iterations"]
+            else:
+                flag, iters = solve()
+                x, lam = solve.x.copy(), solve.lam.copy()
             return _raw((
-                x, lam[nb:], lam[:nb] if nb else self._no_box,
-                _STATUS.get(flag, _FAILED), info["iterations"],
+                x, lam[nb:], lam[:nb] if nb else self._no_box, _STATUS.get(flag, _FAILED), iters,
             ))
         qp = self._work_qp()
         if self._model is None or not warm_start:
@@ -233,15 +257,21 @@ class DaqpBackend(Backend):
         if nr == n or nr == 0:
             self._none_fixed = True  # until the bounds change
             return None
-        sense = self._senses.get(nr)
-        if sense is None:
-            sense = self._senses[nr] = self._sense(nr, qp)
-        vr = self._vr
-        xr, _, flag, info = daqp.solve(
-            self._Hr[: nr * nr].reshape(nr, nr), vr[:nr], self._Ar[: m * nr].reshape(m, nr),
-            vr[nr : 2 * nr + m], vr[2 * nr + m : 3 * nr + 2 * m], sense, **self._opts,
-        )
-        status = _STATUS.get(flag, _FAILED)
+        direct = self._reduced
+        if direct is not None:
+            direct.shape(nr)
+            flag, iters = direct()
+            xr, lam = direct.x, direct.lam
+        else:
+            sense = self._senses.get(nr)
+            if sense is None:
+                sense = self._senses[nr] = self._sense(nr, qp)
+            vr = self._vr
+            xr, _, flag, info = daqp.solve(
+                self._Hr[: nr * nr].reshape(nr, nr), vr[:nr], self._Ar[: m * nr].reshape(m, nr),
+                vr[nr : 2 * nr + m], vr[2 * nr + m : 3 * nr + 2 * m], sense, **self._opts,
+            )
+            lam, iters = info["lam"], info["iterations"]
         x, y, z = np.empty(n), np.empty(m), np.empty(n)
-        kernels.restore_fixed(P, C, V, free, nr, xr, info["lam"], x, y, z)
-        return RawResult(x, y, z, status, info["iterations"])
+        kernels.restore_fixed(P, C, V, free, nr, xr, lam, x, y, z)
+        return RawResult(x, y, z, _STATUS.get(flag, _FAILED), iters)

@@ -1,0 +1,200 @@
+"""DAQP's C entry point ``daqp_quadprog`` called directly on the QP's own arrays.
+
+``daqp.solve`` builds its C structs from Python arguments on every call: 4.2 us of a
+7-variable solve whose C part takes 1.3 (measured here, AMD EPYC). The arrays a backend
+hands over are the same every tick (the QP's own buffers, updated in place), so the
+structs are built once and each solve is one foreign call, 1.8 us.
+
+The struct layouts are those of DAQP 0.11.0's ``csrc/include/types.h`` and ``api.h``
+(the sdist the wheel is built from). They are used only for that release and only after
+:func:`available` has checked them against the library itself: ``daqp_default_settings``
+must fill the settings struct with DAQP's documented defaults, and a small QP must give
+``daqp.solve``'s answer bit for bit. Any other release keeps ``daqp.solve``.
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+from functools import cache
+from importlib.metadata import version
+from typing import Any
+
+import daqp
+import numpy as np
+
+LAYOUT_VERSION = "0.11.0"
+"""The DAQP release whose structs are declared here."""
+EQUALITY = 5
+"""``sense`` of an equality row."""
+
+
+class _Problem(C.Structure):
+    _fields_ = [
+        ("n", C.c_int), ("m", C.c_int), ("ms", C.c_int),
+        ("H", C.c_void_p), ("f", C.c_void_p), ("A", C.c_void_p),
+        ("bupper", C.c_void_p), ("blower", C.c_void_p), ("sense", C.c_void_p),
+        ("break_points", C.c_void_p), ("nh", C.c_int), ("problem_type", C.c_int),
+    ]
+
+
+_SETTINGS_F = ("primal_tol", "dual_tol", "zero_tol", "pivot_tol", "progress_tol")
+_SETTINGS_G = ("eps_prox", "eta_prox", "rho_soft", "rel_subopt", "abs_subopt", "sing_tol",
+               "refactor_tol", "time_limit", "w_soft")
+
+
+class _Settings(C.Structure):
+    _fields_ = [
+        *((k, C.c_double) for k in _SETTINGS_F),
+        ("cycle_tol", C.c_int), ("iter_limit", C.c_int), ("fval_bound", C.c_double),
+        *((k, C.c_double) for k in _SETTINGS_G),
+        ("eq_reduction", C.c_int), ("presolve", C.c_int),
+    ]
+
+
+SETTINGS = tuple(field[0] for field in _Settings._fields_)
+"""The settings DAQP takes (``daqp.solve``'s keyword arguments)."""
+_INTEGER = {field[0] for field in _Settings._fields_ if field[1] is C.c_int}
+
+_DEFAULTS = {
+    "primal_tol": 1e-6, "dual_tol": 1e-12, "zero_tol": 1e-11, "pivot_tol": 1e-8,
+    "progress_tol": 1e-14, "cycle_tol": 10, "iter_limit": 10000, "fval_bound": 1e30,
+    "eps_prox": -1e-6, "eta_prox": -1.0, "rho_soft": 1e-6, "rel_subopt": 0.0,
+    "abs_subopt": 0.0, "sing_tol": 3.7e-11, "refactor_tol": 1e-9, "time_limit": 0.0,
+    "w_soft": 0.0, "eq_reduction": 0, "presolve": 1,
+}
+"""``daqp_default_settings`` of 0.11.0, as ``daqp.solve``'s keyword defaults give them."""
+
+
+class _Result(C.Structure):
+    _fields_ = [
+        ("x", C.c_void_p), ("lam", C.c_void_p), ("fval", C.c_double),
+        ("soft_slack", C.c_double), ("exitflag", C.c_int), ("iter", C.c_int),
+        ("nodes", C.c_int), ("solve_time", C.c_double), ("setup_time", C.c_double),
+    ]
+
+
+@cache
+def _library() -> C.CDLL:
+    lib = C.CDLL(daqp.__file__)  # the extension module already loaded: the same handle
+    lib.daqp_quadprog.argtypes = [C.c_void_p] * 3
+    lib.daqp_quadprog.restype = None
+    lib.daqp_default_settings.argtypes = [C.c_void_p]
+    lib.daqp_default_settings.restype = None
+    return lib
+
+
+def _address(a: np.ndarray) -> int | None:
+    return None if a.size == 0 else int(a.ctypes.data)
+
+
+_TYPES = (np.float64,) * 5 + (np.intc,)
+"""The element types of ``(H, f, A, bu, bl, sense)``."""
+
+
+def fits(*arrays: np.ndarray) -> bool:
+    """Whether ``(H, f, A, bu, bl, sense)`` can be handed to C as they are (contiguous,
+    of DAQP's element types)."""
+    return all(a.dtype == t and a.flags.c_contiguous for a, t in zip(arrays, _TYPES, strict=True))
+
+
+class DirectSolve:
+    """``daqp_quadprog`` on fixed arrays: ``min 1/2 x'Hx + f'x  s.t.  bl <= [x_b; A x] <= bu``
+    (the first ``nb`` rows bound ``x`` itself; rows flagged 5 in ``sense`` are equalities).
+
+    The arrays must stay alive and in place (they are kept referenced here): an update
+    writes new numbers into them and the next call solves those. ``x`` and ``lam`` hold
+    the latest answer, overwritten by the next call.
+    """
+
+    def __init__(
+        self, H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray,
+        sense: np.ndarray, nb: int, options: dict[str, Any],
+    ) -> None:
+        if not fits(H, f, A, bu, bl, sense):
+            raise ValueError("DAQP's arrays must be C-contiguous, float64 (sense: intc)")
+        self._keep = (H, f, A, bu, bl, sense)
+        n, m = f.size, bu.size
+        self.x = np.empty(n)
+        self.lam = np.empty(m)
+        self._problem = _Problem(
+            n, m, nb, _address(H), _address(f), _address(A), _address(bu), _address(bl),
+            _address(sense), None, 0, 0,
+        )
+        self._settings = settings_struct(options)
+        self._result = _Result(_address(self.x), _address(self.lam))
+        self._args = (C.addressof(self._result), C.addressof(self._problem),
+                      C.addressof(self._settings))
+        self._call = _library().daqp_quadprog
+
+    def __call__(self) -> tuple[int, int]:
+        """Solve; DAQP's (exit flag, iterations). ``x`` and ``lam`` hold the answer."""
+        self._call(*self._args)
+        r = self._result
+        return r.exitflag, r.iter
+
+
+class DirectReduced(DirectSolve):
+    """:class:`DirectSolve` on the buffers of :func:`solvers.kernels.eliminate_fixed`
+    (``Hr``, ``Ar``, ``vr = [f, bu, bl]`` for up to ``n`` free variables and ``m`` rows, the
+    rows from ``m_ineq`` on equalities), whose offsets move with the number of free
+    variables: :meth:`shape` points the problem at them before each call."""
+
+    def __init__(self, Hr: np.ndarray, Ar: np.ndarray, vr: np.ndarray, n: int, m: int,
+                 m_ineq: int, options: dict[str, Any]) -> None:
+        super().__init__(Hr, vr[:n], Ar, vr[: n + m], vr[: n + m],
+                         np.zeros(n + m, dtype=np.intc), n, options)
+        self._vr = int(vr.ctypes.data)
+        self._m, self._m_ineq = m, m_ineq
+        self._senses: dict[int, np.ndarray] = {}
+
+    def shape(self, nr: int) -> None:
+        """Solve the ``nr`` free variables that ``eliminate_fixed`` wrote, next."""
+        m, p = self._m, self._problem
+        sense = self._senses.get(nr)
+        if sense is None:
+            sense = self._senses[nr] = np.zeros(nr + m, dtype=np.intc)
+            sense[nr + self._m_ineq :] = EQUALITY
+        p.n, p.m, p.ms = nr, nr + m, nr
+        p.bupper = self._vr + 8 * nr
+        p.blower = self._vr + 8 * (2 * nr + m)
+        p.sense = sense.ctypes.data
+
+
+def settings_struct(options: dict[str, Any]) -> _Settings:
+    """DAQP's defaults with ``options`` (names from :data:`SETTINGS`) written over them."""
+    s = _Settings()
+    _library().daqp_default_settings(C.byref(s))
+    for key, value in options.items():
+        setattr(s, key, int(value) if key in _INTEGER else float(value))
+    return s
+
+
+@cache
+def available() -> bool:
+    """Whether the installed DAQP is the release declared here and agrees with it."""
+    try:
+        if version("daqp") != LAYOUT_VERSION:
+            return False
+        s = settings_struct({})
+        if {k: getattr(s, k) for k in SETTINGS} != _DEFAULTS:
+            return False
+        return _agrees()
+    except (OSError, AttributeError, ValueError):
+        return False
+
+
+def _agrees() -> bool:
+    """A small QP with a bound, an inequality and an equality row, solved both ways."""
+    H = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]])
+    f = np.array([1.0, -2.0, 0.5])
+    A = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 0.0]])
+    bu = np.array([0.2, 1e30, 1e30, 0.3, 0.1])
+    bl = np.array([-0.2, -1e30, -1e30, -1e30, 0.1])
+    sense = np.array([0, 0, 0, 0, 5], dtype=np.intc)
+    x, fval, flag, info = daqp.solve(H, f, A, bu, bl, sense.copy())
+    direct = DirectSolve(H, f, A, bu, bl, sense.copy(), 3, {})
+    flag_c, iters = direct()
+    return bool(
+        flag == flag_c == 1 and iters == info["iterations"] and direct._result.fval == fval
+        and np.array_equal(direct.x, x) and np.array_equal(direct.lam, info["lam"])
+    )

@@ -1,0 +1,100 @@
+"""DAQP's C entry point called directly (solvers/daqp_c.py) against ``daqp.solve``."""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+import pytest
+import qpsolvers
+
+import solvers
+from solvers import daqp_c
+from workbench.errors import WorkbenchError
+
+pytestmark = pytest.mark.skipif(not daqp_c.available(), reason="DAQP release without known structs")
+
+
+def _random_qp(rng: np.random.Generator, n: int, m_ineq: int, m_eq: int) -> tuple:
+    J = rng.standard_normal((n + 2, n))
+    H = J.T @ J + 1e-3 * np.eye(n)
+    f = rng.standard_normal(n)
+    A = rng.standard_normal((m_ineq + m_eq, n))
+    bu = np.concatenate([np.full(n, 0.4), rng.uniform(0.0, 1.0, m_ineq), np.zeros(m_eq)])
+    bl = np.concatenate([np.full(n, -0.4), np.full(m_ineq, -1e30), np.zeros(m_eq)])
+    bu[n + m_ineq :] = bl[n + m_ineq :] = rng.uniform(-0.2, 0.2, m_eq)
+    sense = np.zeros(n + m_ineq + m_eq, dtype=np.intc)
+    sense[n + m_ineq :] = daqp_c.EQUALITY
+    return H, f, A, bu, bl, sense
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_direct_call_gives_daqp_solve_bit_for_bit(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    H, f, A, bu, bl, sense = _random_qp(rng, int(rng.integers(2, 12)), int(rng.integers(0, 8)),
+                                       int(rng.integers(0, 2)))
+    x, fval, flag, info = daqp.solve(H, f, A, bu, bl, sense.copy(), primal_tol=1e-9)
+    direct = daqp_c.DirectSolve(H, f, A, bu, bl, sense, f.size, {"primal_tol": 1e-9})
+    flag_c, iters = direct()
+    assert (flag_c, iters) == (flag, info["iterations"])
+    np.testing.assert_array_equal(direct.x, x)
+    np.testing.assert_array_equal(direct.lam, info["lam"])
+    # new numbers written into the same arrays are what the next call solves
+    f += 1.0
+    x2, *_ = daqp.solve(H, f, A, bu, bl, sense.copy(), primal_tol=1e-9)
+    direct()
+    np.testing.assert_array_equal(direct.x, x2)
+
+
+def test_backend_paths_agree_with_the_wrapper_including_fixed_variables() -> None:
+    """The backend's direct calls (full and with fixed variables eliminated) give what the
+    ``daqp.solve`` path gives on the same problems."""
+    rng = np.random.default_rng(3)
+    n = 8
+    J = rng.standard_normal((10, n))
+    P = J.T @ J + 1e-2 * np.eye(n)
+    G, h = rng.standard_normal((5, n)), rng.uniform(0.1, 1.0, 5)
+    A, b = rng.standard_normal((1, n)), np.array([0.1])
+    lb, ub = np.full(n, -0.5), np.full(n, 0.5)
+    lb[2] = ub[2] = 0.05  # a fixed variable: the eliminated path
+    problem = qpsolvers.Problem(P, rng.standard_normal(n), G, h, A, b, lb, ub)
+    direct, wrapped = solvers.get_backend("daqp"), solvers.get_backend("daqp")
+    direct.setup(problem)
+    wrapped.setup(problem)
+    assert isinstance(direct._stateless, daqp_c.DirectSolve) and direct._reduced is not None
+    wrapped._stateless = (wrapped.H, wrapped.qp.q, wrapped.A, wrapped.bu, wrapped.bl, wrapped.sense)
+    wrapped._reduced = None
+    for k in range(4):
+        q = rng.standard_normal(n)
+        fields = {"q": q, "P": P + k * np.eye(n)} if k != 2 else {
+            "q": q, "lb": np.full(n, -0.5), "ub": np.full(n, 0.5)}
+        direct.update(**fields)
+        wrapped.update(**fields)
+        a, w = direct.solve(), wrapped.solve()
+        assert a.found and w.found
+        np.testing.assert_array_equal(a.x, w.x)
+        np.testing.assert_array_equal(a.duals, w.duals)
+        np.testing.assert_array_equal(a.z_box, w.z_box)
+
+
+def test_each_solution_owns_its_arrays() -> None:
+    """The direct call overwrites its buffers; a Solution kept from an earlier tick must not
+    change."""
+    b = solvers.get_backend("daqp")
+    P = np.eye(3)
+    b.setup(qpsolvers.Problem(P, np.ones(3), lb=-np.ones(3), ub=np.ones(3)))
+    first = b.solve()
+    kept = first.x.copy()
+    b.update(P=2 * P, q=-np.ones(3))
+    b.solve()
+    np.testing.assert_array_equal(first.x, kept)
+
+
+def test_unknown_option_is_named_with_the_valid_ones() -> None:
+    b = solvers.get_backend("daqp", itr_limit=5)
+    with pytest.raises(WorkbenchError, match="no option 'itr_limit'.*iter_limit"):
+        b.setup(qpsolvers.Problem(np.eye(2), np.ones(2), lb=-np.ones(2), ub=np.ones(2)))
+
+
+def test_integer_settings_take_floats() -> None:
+    s = daqp_c.settings_struct({"iter_limit": 50.0, "primal_tol": 1e-8})
+    assert (s.iter_limit, s.primal_tol) == (50, 1e-8)
