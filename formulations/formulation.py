@@ -49,10 +49,17 @@ class Formulation(ABC):
         suboptimality, bounded by the gap between the cost at ``x`` and the exact dual
         function at the given multipliers (any multipliers give a lower bound on the
         optimum; those of rows slack by more than one unit are dropped), within
-        :meth:`gap_tolerance`. Set ``backend.acceptance = formulation.accepts`` and a
-        backend's ``found`` requires it: what the large terms of a QP (1e4 N force bounds)
-        let the relative residual check pass. Always True without a tolerance; needs P
-        positive definite (the built-in formulations regularise it).
+        :meth:`gap_tolerance`: strong convexity then puts ``x`` within ``acceptance_tol``
+        of the optimum. Set ``backend.acceptance = formulation.accepts`` and a backend's
+        ``found`` requires it: what the large terms of a QP (1e4 N force bounds) let the
+        relative residual check pass. Always True without a tolerance; needs P positive
+        definite (the built-in formulations regularise it).
+
+        An interior point (an interior-point solver's) stays a little inside the rows it
+        should hold, and a large multiplier times that slack can exceed the gap allowed
+        although the point is close: such a point is also accepted where its least-norm
+        step ``dx`` onto its active rows (multiplier positive, slack within the tolerance)
+        plus the distance bound of the snapped point stays within ``acceptance_tol``.
 
         Args:
             x: the point.
@@ -62,8 +69,39 @@ class Formulation(ABC):
         tol = self.acceptance_tol
         if tol is None:
             return True
+        C, d, lam = self._stacked(x.size, duals, z_box)
+        slack = d - C @ x
+        if np.any(slack < -tol):
+            return False
+        P = np.asarray(self.problem.P)
+        allowed = self.gap_tolerance(x)
+        gap = self._gap(P, C, d, lam, x, slack)
+        if gap is None or gap <= allowed:
+            return gap is not None
+        active = (lam > 0.0) & (slack > 0.0) & (slack <= tol)
+        if not active.any():
+            return False
+        CA = C[active]
+        dx = np.linalg.lstsq(CA, slack[active], rcond=None)[0]
+        if np.abs(CA @ dx - slack[active]).max() > 1e-9 * max(1.0, float(np.abs(d).max())):
+            return False  # the active rows cannot all be met at once
+        snapped = x + dx
+        slack = d - C @ snapped
+        if np.any(slack < -tol):
+            return False
+        gap = self._gap(P, C, d, lam, snapped, slack)
+        if gap is None:
+            return False
+        lam_min = 2.0 * allowed / tol**2
+        return bool(lam_min > 0 and float(np.linalg.norm(dx))
+                    + np.sqrt(2.0 * max(gap, 0.0) / lam_min) <= tol)
+
+    def _stacked(
+        self, n: int, duals: np.ndarray, z_box: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every finite row and bound of :attr:`problem` as ``C x <= d``, with its
+        multiplier (>= 0; an equality as two rows)."""
         p = self.problem
-        n = x.size
         rows, rhs, lam = [], [], []
         if p.G is not None and p.h is not None:
             G = np.asarray(p.G)
@@ -86,19 +124,21 @@ class Formulation(ABC):
                 lam.append(np.maximum(z[fin], 0.0))
         C = np.vstack(rows) if rows else np.zeros((0, n))
         d = np.concatenate(rhs) if rhs else np.zeros(0)
-        lam_ = np.concatenate(lam) if lam else np.zeros(0)
-        slack = d - C @ x
-        if np.any(slack < -tol):
-            return False
-        lam_[slack > 1.0] = 0.0
-        P = np.asarray(p.P)
-        g = p.q + C.T @ lam_
+        return C, d, np.concatenate(lam) if lam else np.zeros(0)
+
+    def _gap(
+        self, P: np.ndarray, C: np.ndarray, d: np.ndarray, lam: np.ndarray, x: np.ndarray,
+        slack: np.ndarray,
+    ) -> float | None:
+        """Cost at ``x`` minus the dual function at ``lam`` (rows slack by more than one unit
+        dropped); None where P is singular."""
+        lam = np.where(slack > 1.0, 0.0, lam)
+        g = self.problem.q + C.T @ lam
         try:
-            dual = -0.5 * float(g @ np.linalg.solve(P, g)) - float(d @ lam_)
+            dual = -0.5 * float(g @ np.linalg.solve(P, g)) - float(d @ lam)
         except np.linalg.LinAlgError:
-            return False
-        gap = 0.5 * float(x @ P @ x) + float(p.q @ x) - dual
-        return gap <= self.gap_tolerance(x)
+            return None
+        return 0.5 * float(x @ P @ x) + float(self.problem.q @ x) - dual
 
     def gap_tolerance(self, x: np.ndarray) -> float:
         """The suboptimality :meth:`accepts` allows at ``x``: ``lambda_min(P) tol^2 / 2``,
