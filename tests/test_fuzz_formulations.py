@@ -35,8 +35,7 @@ def test_fuzz(backend, tmp_path):
     assert report.verdicts["infeasible"] > 0  # the infeasible instances were recognised
 
 
-@pytest.mark.parametrize("path", REGRESSIONS, ids=[p.stem for p in REGRESSIONS])
-def test_replay(path):
+def _replay_agrees(path: Path) -> None:
     sol, ref = fuzz.replay(path)
     if sol.found:
         assert ref.found and abs(sol.objective - ref.objective) <= 1e-6 * max(
@@ -44,6 +43,25 @@ def test_replay(path):
         )
     if sol.status in (Status.INFEASIBLE, Status.UNBOUNDED):
         assert sol.status is ref.status
+
+
+if REGRESSIONS:  # failing solves saved by `make fuzz` and kept here
+
+    @pytest.mark.parametrize("path", REGRESSIONS, ids=[p.stem for p in REGRESSIONS])
+    def test_replay(path):
+        _replay_agrees(path)
+
+
+def test_a_saved_solve_replays_on_its_backend_and_preset(tmp_path):
+    """What `make fuzz` saves (the QP's fields, backend, preset) replays as it was solved."""
+    form = fuzz.force_instance(np.random.default_rng(4), 3, False)
+    meta = dict(backend="clarabel", kind="force", seed=4, step=0, settings="high")
+    fuzz._save(tmp_path, form.problem, meta)
+    (path,) = tmp_path.glob("*.npz")
+    sol, ref = fuzz.replay(path)
+    assert sol.backend == "clarabel" and sol.found and ref.found
+    np.testing.assert_allclose(sol.x, ref.x, atol=1e-4)
+    _replay_agrees(path)
 
 
 @pytest.mark.parametrize("backend", ["highs", "qpsolvers:highs"])
