@@ -53,6 +53,31 @@ def test_swing_starts_ends_and_clears() -> None:
     assert swing_point(a, b, 0.06, 0.3, 0.15).vel == pytest.approx(d / (2 * h) / 0.15, rel=1e-6)
 
 
+def test_feet_go_down_early_and_late_as_measured() -> None:
+    """A touch after half the swing ends it (held where it touched); a foot that has not
+    touched at its scheduled touch-down reaches down at ``reach_speed``; lift-off lifts."""
+    g = gait(phase_time=0.15, start_time=0.0, ramp_time=0.0)
+    base, v = np.zeros(2), np.zeros(2)
+    ref = g.step(0.0, FEET, base, 0.0, v, np.ones(4, bool))  # 1, 2 lift (still touching)
+    assert np.array_equal(ref.stance, [1, 0, 0, 1])
+    early = FEET + [0.0, 0.0, 0.01]
+    ref = g.step(0.06, early, base, 0.0, v, np.array([1, 1, 0, 1], bool))  # tau 0.4: ignored
+    assert np.array_equal(ref.stance, [1, 0, 0, 1])
+    ref = g.step(0.09, early, base, 0.0, v, np.array([1, 1, 0, 1], bool))  # tau 0.6: down
+    assert np.array_equal(ref.stance, [1, 1, 0, 1])
+    assert ref.feet[1] == pytest.approx(early[1]) and np.abs(ref.feet_vel[1]).max() == 0.0
+    target = g.target[2].copy()
+    assert target[2] == pytest.approx(FEET[2, 2] - g.touch_depth)  # aimed below the ground
+    ref = g.step(0.18, early, base, 0.0, v, np.array([1, 1, 0, 1], bool))  # next phase
+    assert np.array_equal(ref.stance, [0, 1, 0, 0])  # 0, 3 lift; 2 is late
+    assert ref.feet[2] == pytest.approx(target - [0.0, 0.0, g.reach_speed * 0.03])
+    assert ref.feet_vel[2] == pytest.approx([0.0, 0.0, -g.reach_speed])
+    ref = g.step(0.19, early, base, 0.0, v, np.array([0, 1, 1, 0], bool))
+    assert np.array_equal(ref.stance, [0, 1, 1, 0]) and ref.feet[2] == pytest.approx(early[2])
+    trusted = gait(phase_time=0.15, start_time=0.0, ramp_time=0.0)  # no measurement
+    assert np.array_equal(trusted.step(0.09, early, base, 0.0, v).stance, [1, 0, 0, 1])
+
+
 def test_trot_refuses_bad_options() -> None:
     with pytest.raises(ScenarioError, match="unknown push direction 'up'"):
         sims.scenario_class("quadruped-trot")(push_direction="up")
@@ -62,11 +87,13 @@ def test_trot_refuses_bad_options() -> None:
         sims.scenario_class("quadruped-trot")(mpc_every=0)
     with pytest.raises(ScenarioError, match="phase_time must be > 0"):
         gait(phase_time=0.0)
+    with pytest.raises(ScenarioError, match=r"early_after must be in \[0, 1\]"):
+        gait(early_after=1.5)
 
 
 @pytest.mark.parametrize(("seed", "offset"), [(0, (0.001, 0.0, 0.001)), (1, (0.0, -0.001, -0.001))])
 def test_solo12_trots_at_half_a_metre_per_second(seed: int, offset: tuple[float, ...]) -> None:
-    """3 s at 0.5 m/s: no fall, cycle-mean velocity within 0.03 m/s rms (measured 0.007),
+    """3 s at 0.5 m/s: no fall, cycle-mean velocity within 0.03 m/s rms (measured 0.005),
     MuJoCo's contact forces inside the plant's pyramid, every MPC and whole-body QP solved."""
     res = sims.run("quadruped-trot", duration=3.0, seed=seed, start_offset=offset)
     m = res.metrics
@@ -75,11 +102,30 @@ def test_solo12_trots_at_half_a_metre_per_second(seed: int, offset: tuple[float,
     assert 0.47 < m["mean_speed"] < 0.53
     assert m["pyramid_violations"] == 0.0 and m["max_tangent_ratio"] < 0.45
     assert m["mpc_failures"] == 0.0 and m["fallbacks"] == 0.0
-    assert m["slip_ticks"] < 300  # measured 136-154 of 3000 ticks (touch-downs)
+    assert m["touch_slip_ticks"] < 300  # measured 4 s: 180-192 of 4000 ticks (touch-downs)
     stance = res.log.columns["stance"]
     assert np.array_equal(stance[500], [1.0, 0.0, 0.0, 1.0]) or np.array_equal(
         stance[500], [0.0, 1.0, 1.0, 0.0]
     )
+
+
+@pytest.mark.parametrize("detection", [False, True])
+def test_blind_trot_on_steps_finds_the_ground_with_its_feet(detection: bool) -> None:
+    """Blind on the 2 cm steps (footholds planned on level ground), 2.5 s: with contact
+    detection the scheduled stance feet are on the ground (late ticks measured 4 s: 15-22
+    against 218-261 trusting the schedule) and the trunk height is closer to its reference
+    (measured 4 s, seed 0 and sims.PERTURBATIONS: 4.0 against 7.2 mm rms)."""
+    res = sims.run("quadruped-trot", duration=2.5, terrain="rough", blind=True,
+                   contact_detection=detection)
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["rms_velocity_error"] < 0.03
+    if detection:
+        assert m["late_contact_ticks"] < 40 and m["rms_height_error"] < 0.0055
+    else:
+        assert m["late_contact_ticks"] > 100 and m["rms_height_error"] > 0.0055
+    cols = res.log.columns
+    assert np.array_equal(cols["down"], cols["stance"]) != detection  # trusted: the schedule
 
 
 def test_commanded_pose_integrates_the_turn() -> None:

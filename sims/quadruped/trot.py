@@ -75,8 +75,13 @@ from sims.quadruped.controller import (
 )
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.kernels import Legs, leg_ik_step, leg_velocities
-from sims.quadruped.scenarios import PUSH_DIRECTIONS, QuadrupedParams, QuadrupedScenario
-from sims.quadruped.setup import QuadrupedSetup
+from sims.quadruped.scenarios import (
+    PUSH_DIRECTIONS,
+    SLIP_SPEED,
+    QuadrupedParams,
+    QuadrupedScenario,
+)
+from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, QuadrupedSetup
 from sims.quadruped.trot_gait import TrotGait, TrotReference
 from sims.scenario import LogRow, Physics
 from sims.terrain import ground_height
@@ -140,7 +145,8 @@ class TrotController(Controller):
     :class:`~sims.quadruped.trot_gait.TrotGait` (the schedule and commanded motion of the
     scenario's :class:`~sims.quadruped.trot_gait.TrotReference`). :attr:`Command.info`:
     the robust term's internals (:func:`sims.quadruped.controller.internals`), ``mpc_time``,
-    ``mpc_tick`` [s], ``mpc_failed``, ``f_mpc`` and ``f_wbc`` (12,) [N].
+    ``mpc_tick`` [s], ``mpc_failed``, ``f_mpc`` and ``f_wbc`` (12,) [N], ``down`` (4,)
+    (1.0 for a foot the controller has on the ground).
 
     Args:
         robust: the robust term added to the whole-body torques (off, continuous or
@@ -153,6 +159,12 @@ class TrotController(Controller):
         phase_time: trot phase [s].
         swing_height: swing apex [m].
         capture_gain: foothold capture-point gain [-].
+        contact_detection: take the feet down as the observation's
+            :data:`~sims.quadruped.setup.FOOT_CONTACT` sensor finds them (early and late
+            touch-downs, :class:`~sims.quadruped.trot_gait.TrotGait`) in both QPs; False:
+            the schedule's (``quadruped-trot`` turns it on, option ``contact_detection``).
+        blind: plan the footholds and the trunk height on level ground instead of the
+            setup's height map (the terrain is found by the feet).
 
     Raises:
         ScenarioError: an unsupported robust mode.
@@ -161,7 +173,8 @@ class TrotController(Controller):
     def __init__(self, robust: RobustMode = RobustMode.OFF, gains: TrotGains | None = None,
                  mpc_backend: str = "", velocity: tuple[float, float, float] = (0.5, 0.0, 0.0),
                  phase_time: float = 0.15, swing_height: float = 0.06,
-                 capture_gain: float = 1.0) -> None:
+                 capture_gain: float = 1.0, contact_detection: bool = False,
+                 blind: bool = False) -> None:
         if robust not in (RobustMode.OFF, RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):
             raise ScenarioError(f"the trot's robust term is off, continuous or "
                                 f"discontinuous, not {robust.value!r}")
@@ -170,6 +183,7 @@ class TrotController(Controller):
         self.mpc_backend_name = mpc_backend
         self.velocity, self.phase_time = velocity, phase_time
         self.swing_height, self.capture_gain = swing_height, capture_gain
+        self.contact_detection, self.blind = contact_detection, blind
 
     def reset(self, setup: Setup) -> None:
         """Build the gait, the MPC, the whole-body QP and their backends for ``setup``."""
@@ -177,9 +191,12 @@ class TrotController(Controller):
             raise ScenarioError("the trot controller needs a QuadrupedSetup")
         robot, period, mu = setup.robot, setup.control_period, setup.mu_pyramid
         bounds = setup.bounds
+        if self.contact_detection and FOOT_CONTACT not in setup.observation.sensors:
+            raise ScenarioError(f"contact detection needs the {FOOT_CONTACT!r} sensor; the "
+                                f"observation has {', '.join(setup.observation.sensors)}")
         gait = TrotGait(setup.base0, setup.feet0, self.velocity, self.phase_time,
                         self.swing_height, capture_gain=self.capture_gain,
-                        height_map=setup.height_map)
+                        height_map=None if self.blind else setup.height_map)
         robust, g = self.robust, self.g
         self.robot, self.gait, self.period = robot, gait, period
         model = self.model = robot.model
@@ -254,6 +271,9 @@ class TrotController(Controller):
         gait, N, dt = self.gait, self.g.horizon, self.g.mpc_dt
         ts = t + dt * (np.arange(N) + 0.5)  # the middle of each step
         contacts = np.array([gait.stance(float(s)) for s in ts])
+        if t >= gait.start_time:  # a foot down early stands for the rest of its phase
+            contacts[ts < gait.touchdown_time(t)] |= stance
+        scheduled = gait.stance(t)
         x_ref = np.zeros((N, NX))
         cmd = gait.command(t)
         xy_plan, yaw_plan = gait.pose(t)
@@ -274,11 +294,13 @@ class TrotController(Controller):
         v_xy = x0[9:11]
         world = np.empty((N, 4, 3))
         for i in range(4):
-            held = bool(stance[i])  # a stance foot stays where it is until it lifts
+            # a stance foot stays where it is until it lifts; a late one lands where it reaches
+            held = bool(stance[i] or scheduled[i])
+            at = feet[i] if stance[i] else gait.feet[i]
             t_td = -1.0
             for j in range(N):
                 if contacts[j, i] and held:
-                    world[j, i] = feet[i]
+                    world[j, i] = at
                     continue
                 held = False
                 if contacts[j, i]:
@@ -287,7 +309,7 @@ class TrotController(Controller):
                         p = gait.foothold(i, t, max(t_td, t), base_xy, float(x0[2]), v_xy)
                     world[j, i] = p
                 else:
-                    world[j, i] = feet[i] if stance[i] else gait.feet[i]
+                    world[j, i] = at
                     t_td = -1.0
         rel = world - x_ref[:, None, 3:6]  # lever arms about the CoM moving as commanded
         x_ref[:, 3:5] += err
@@ -323,16 +345,19 @@ class TrotController(Controller):
     # -- the tick ------------------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
         """The torques at ``obs.t`` [s] for the measured ``(q, v)`` (Pinocchio conventions)."""
-        out = self.control(obs.t, obs.q, obs.v)
+        touched = obs.sensors[FOOT_CONTACT] > 0.5 if self.contact_detection else None
+        out = self.control(obs.t, obs.q, obs.v, touched)
         info = internals(out)
         info.update(mpc_time=self.mpc_time, mpc_tick=self.mpc_tick,
                     mpc_failed=float(self.mpc_failed), f_mpc=self.f_ref.reshape(-1),
-                    f_wbc=out.forces.reshape(-1))
+                    f_wbc=out.forces.reshape(-1), down=self.ref.stance.astype(float))
         return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
                        out.primal_residual, out.dual_residual, info=info)
 
-    def control(self, t: float, q: np.ndarray, v: np.ndarray) -> ControlOutput:
-        """The tick at time ``t`` [s] for the measured ``(q, v)`` (Pinocchio conventions)."""
+    def control(self, t: float, q: np.ndarray, v: np.ndarray,
+                touched: np.ndarray | None = None) -> ControlOutput:
+        """The tick at time ``t`` [s] for the measured ``(q, v)`` (Pinocchio conventions) and
+        the measured foot contacts ``touched`` (4,) bool (None: the schedule is trusted)."""
         model, wb, g, gait = self.model, self.wb, self.g, self.gait
         wb.dynamics(q, v)
         data = wb.data
@@ -340,7 +365,7 @@ class TrotController(Controller):
         for i, fid in enumerate(self.fids):
             feet[i] = pin.updateFramePlacement(model, data, fid).translation
         x, R = self._state(q, v)
-        ref = self.ref = gait.step(t, feet, q[:2], float(x[2]), x[9:11])
+        ref = self.ref = gait.step(t, feet, q[:2], float(x[2]), x[9:11], touched)
         stance = ref.stance
         self.mpc_time = 0.0
         self.mpc_tick = 0.0
@@ -451,6 +476,9 @@ class TrotParams(QuadrupedParams):
         push_duration: how long it lasts [s].
         push_direction: ``lateral`` or ``frontal``.
         start_offset: start pose offset (x [m], y [m], yaw [rad]) of the plant.
+        contact_detection: feet down as the foot force sensors find them (early and late
+            touch-downs), not as scheduled.
+        blind: the controller plans on level ground, not on the terrain's height map.
     """
 
     speed: float = 0.5
@@ -468,6 +496,8 @@ class TrotParams(QuadrupedParams):
     push_duration: float = 0.05
     push_direction: str = "lateral"
     start_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    contact_detection: bool = True
+    blind: bool = False
 
 
 class QuadrupedTrot(QuadrupedScenario):
@@ -516,7 +546,7 @@ class QuadrupedTrot(QuadrupedScenario):
             TROT_CONTROLLERS[name],
             TrotGains(horizon=p.horizon, mpc_dt=p.mpc_dt, mpc_every=p.mpc_every),
             p.mpc_backend, (p.speed, p.lateral_speed, p.yaw_rate), p.phase_time,
-            p.swing_height, p.capture_gain,
+            p.swing_height, p.capture_gain, p.contact_detection, p.blind,
         )
         ctl.name = name
         return ctl
@@ -585,6 +615,16 @@ class QuadrupedTrot(QuadrupedScenario):
         else:
             out["rms_velocity_error"] = out["mean_speed"] = out["rms_yaw_rate_error"] = math.nan
         out["max_tangent_ratio"] = out["max_friction_use"] * self.mu_plant
+        # the same on every loaded foot, scheduled in stance or not, and the plant's contacts
+        # against the schedule (feet down early, scheduled stance feet not down)
+        loaded = columns["foot_fn"] > CONTACT_FORCE
+        stance = columns["stance"] > 0.5
+        out["touch_slip_ticks"] = float(np.sum(np.any(loaded & (columns["slip_speed"]
+                                                                > SLIP_SPEED), 1)))
+        out["max_touch_tangent_ratio"] = float(
+            np.max(np.where(loaded, columns["friction_use"], 0.0))) * self.mu_plant
+        out["early_contact_ticks"] = float(np.sum(loaded & ~stance))
+        out["late_contact_ticks"] = float(np.sum(~loaded & stance))
         none = np.zeros(0)
         mpc = columns.get("mpc_time", none)
         mpc = mpc[mpc > 0]

@@ -15,6 +15,13 @@ with ``p_hip(t_td)`` the foot's nominal position under its hip at the touch-down
 ``capture_gain``. A swing goes from the lift-off point to the foothold: min-jerk in x, y
 and z between the two heights, plus a bump of ``swing_height`` in z
 (:func:`sims.quadruped.gait.bump`, flat at both ends).
+
+Contact detection (:meth:`TrotGait.step` given the measured contacts; the event-based
+part of Bledt et al.'s Cheetah 3 contact estimation, on the plant's foot force sensors):
+a swing foot that touches the ground after ``early_after`` of its swing is down early
+(stance from then on, held where it touched); a foot whose stance has begun but that has
+not touched keeps reaching down below its foothold at ``reach_speed`` (at most
+``reach_depth``) until it does. A foot once down stays down until its scheduled lift-off.
 """
 
 from __future__ import annotations
@@ -70,21 +77,26 @@ class SwingPoint(NamedTuple):
 
 
 def swing_point(start: np.ndarray, end: np.ndarray, height: float, tau: float,
-                duration: float) -> SwingPoint:
-    """Min-jerk from ``start`` to ``end`` plus a bump of ``height`` in z at phase ``tau``.
+                duration: float, xy_fraction: float = 1.0) -> SwingPoint:
+    """Min-jerk from ``start`` to ``end`` plus a bump of ``height`` in z at phase ``tau``;
+    x-y arrive at ``xy_fraction`` of the swing (then the foot comes straight down).
 
     (Plain floats on the 3-vectors: it runs for every swing foot each control tick.)
     """
     s, ds, dds = min_jerk(tau)
+    f = xy_fraction
+    sxy, dsxy, ddsxy = min_jerk(min(tau / f, 1.0))
+    dsxy, ddsxy = dsxy / f, ddsxy / (f * f)
     b, db, ddb = bump(tau)
     p0 = start.tolist()
     d = [q - p for p, q in zip(p0, end.tolist(), strict=True)]
-    lift = (0.0, 0.0, height)
     dd = duration * duration
+    x, y, z = p0
+    dx, dy, dz = d
     return SwingPoint(
-        np.array([p0[k] + s * d[k] + b * lift[k] for k in range(3)]),
-        np.array([(ds * d[k] + db * lift[k]) / duration for k in range(3)]),
-        np.array([(dds * d[k] + ddb * lift[k]) / dd for k in range(3)]),
+        np.array([x + sxy * dx, y + sxy * dy, z + s * dz + b * height]),
+        np.array([dsxy * dx / duration, dsxy * dy / duration, (ds * dz + db * height) / duration]),
+        np.array([ddsxy * dx / dd, ddsxy * dy / dd, (dds * dz + ddb * height) / dd]),
     )
 
 
@@ -104,6 +116,9 @@ class TrotGait:
         ramp_time: the commanded velocity ramps from 0 over this time after the start [s].
         capture_gain: multiplies ``sqrt(z0 / g)`` in the foothold correction [-].
         height_map: ground height at (x, y) [m] (flat 0 if None).
+        early_after: fraction of a swing after which a measured touch is a touch-down [-].
+        reach_speed: downward speed of a late foot's target [m/s].
+        reach_depth: how far below its foothold a late foot reaches at most [m].
 
     Raises:
         ScenarioError: a non-positive phase time or a negative swing height.
@@ -118,10 +133,19 @@ class TrotGait:
     ramp_time: float = 0.5
     capture_gain: float = 1.0
     height_map: Callable[[float, float], float] | None = None
+    early_after: float = 0.5
+    reach_speed: float = 0.2
+    reach_depth: float = 0.04
+    touch_depth: float = 0.006
+    xy_fraction: float = 0.8
 
     def __post_init__(self) -> None:
         if not (self.phase_time > 0 and self.swing_height >= 0 and self.ramp_time >= 0):
             raise ScenarioError("phase_time must be > 0, swing_height and ramp_time >= 0")
+        if not (0.0 <= self.early_after <= 1.0 and self.reach_speed >= 0
+                and self.reach_depth >= 0):
+            raise ScenarioError("early_after must be in [0, 1], reach_speed and reach_depth "
+                                ">= 0")
         self.base0 = np.asarray(self.base0, dtype=float)
         self.feet0 = np.asarray(self.feet0, dtype=float)
         self._velocity3 = tuple(float(c) for c in self.velocity)
@@ -132,6 +156,8 @@ class TrotGait:
         self.k_capture = self.capture_gain * math.sqrt(self.z0 / 9.81)
         self.lift = self.feet0.copy()  # every foot's lift-off point (set at lift-off)
         self.feet = self.feet0.copy()  # the current footholds (stance) or targets (swing)
+        self.target = self.feet0.copy()  # every foot's last planned foothold
+        self.down = _ALL.copy()  # feet on the ground (the schedule, or as measured)
         self._last_stance = _ALL
         self._pose = (self.start_time, float(self.base0[0]), float(self.base0[1]))  # last pose()
 
@@ -233,25 +259,50 @@ class TrotGait:
         return np.array([x, y, self._ground(x, y) + self.foot_z])
 
     def step(self, t: float, feet_now: np.ndarray, base_xy: np.ndarray, yaw: float,
-             v_xy: np.ndarray) -> BodyFootReference:
+             v_xy: np.ndarray, touched: np.ndarray | None = None) -> BodyFootReference:
         """The tick's plan: lift-off points recorded, swing targets re-planned from the
-        measured trunk (x-y [m], yaw [rad], x-y velocity [m/s]), stance feet held."""
+        measured trunk (x-y [m], yaw [rad], x-y velocity [m/s]), stance feet held.
+
+        ``touched`` (4,) bool, the measured contacts: feet down early or late as the module
+        docstring says, and the returned ``stance`` is the feet down; None: the schedule's.
+        """
         stance = self._schedule(t)
+        down = self.down
         if stance is not self._last_stance:  # a new phase: a foot lifted or landed
             lifted = self._last_stance & ~stance
-            landed = ~self._last_stance & stance
             self.lift[lifted] = feet_now[lifted]
-            self.feet[landed] = feet_now[landed]
+            down[lifted] = False
+            if touched is None:
+                landed = ~self._last_stance & stance
+                self.feet[landed] = feet_now[landed]
+                down[landed] = True
             self._last_stance = stance
         vel, acc = np.zeros((4, 3)), np.zeros((4, 3))
         tau, t_td = self.phase(t), self.touchdown_time(t)
+        if touched is not None:
+            new = touched & ~down & (stance | (tau >= self.early_after))
+            self.feet[new] = feet_now[new]
+            down |= new
         for i in range(4):
-            if stance[i]:
+            if down[i]:
+                continue
+            if stance[i]:  # late: reach down below the foothold until the foot touches
+                depth = self.reach_speed * tau * self.phase_time
+                self.feet[i] = self.target[i]
+                if depth < self.reach_depth:
+                    self.feet[i, 2] -= depth
+                    vel[i, 2] = -self.reach_speed
+                else:
+                    self.feet[i, 2] -= self.reach_depth
                 continue
             target = self.foothold(i, t, t_td, base_xy, yaw, v_xy)
-            sp = swing_point(self.lift[i], target, self.swing_height, tau, self.phase_time)
+            if touched is not None:  # aim below the ground: the touch ends the swing
+                target[2] -= self.touch_depth
+            self.target[i] = target
+            sp = swing_point(self.lift[i], target, self.swing_height, tau, self.phase_time,
+                             1.0 if touched is None else self.xy_fraction)
             self.feet[i], vel[i], acc[i] = sp
-        return self.reference(t, stance.copy(), vel, acc)
+        return self.reference(t, down.copy(), vel, acc)
 
     def commanded(self, t: float) -> TrotReference:
         """The commanded trunk pose and velocity and the schedule at ``t``."""
