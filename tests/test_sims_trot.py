@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import sims
-from sims.quadruped.trot_gait import PAIRS, TrotGait, swing_point
+from sims.quadruped.trot_gait import GAITS, PAIRS, TrotGait, swing_point
 from workbench.errors import ScenarioError, SolverNotFound
 
 BASE = np.array([0.0, 0.0, 0.24])
@@ -89,6 +89,9 @@ def test_trot_refuses_bad_options() -> None:
         gait(phase_time=0.0)
     with pytest.raises(ScenarioError, match=r"early_after must be in \[0, 1\]"):
         gait(early_after=1.5)
+    with pytest.raises(ScenarioError, match="unknown gait 'gallop'; valid gaits: trot, pace, "
+                                            "bound"):
+        sims.scenario_class("quadruped-trot")(gait="gallop")
 
 
 @pytest.mark.parametrize(("seed", "offset"), [(0, (0.001, 0.0, 0.001)), (1, (0.0, -0.001, -0.001))])
@@ -126,6 +129,26 @@ def test_blind_trot_on_steps_finds_the_ground_with_its_feet(detection: bool) -> 
         assert m["late_contact_ticks"] > 100 and m["rms_height_error"] > 0.0055
     cols = res.log.columns
     assert np.array_equal(cols["down"], cols["stance"]) != detection  # trusted: the schedule
+
+
+PACE = {"gait": "pace", "phase_time": 0.06, "mpc_dt": 0.015, "mpc_every": 15,
+        "swing_height": 0.04}
+BOUND = {"gait": "bound", "phase_time": 0.05, "mpc_dt": 0.01, "mpc_every": 10, "horizon": 12,
+         "swing_height": 0.03}
+
+
+@pytest.mark.parametrize(("options", "error"), [(PACE, 0.05), (BOUND, 0.07)])
+def test_solo12_paces_and_bounds(options: dict, error: float) -> None:
+    """3 s at 0.3 m/s on lateral pairs (pace) or front / hind pairs (bound), short phases
+    (measured 3 s, seed 0 and sims.PERTURBATIONS: velocity error 0.030-0.031 / 0.041-0.047
+    m/s, mean speed 0.327 / 0.254 m/s): no fall, the gait's pairs in the schedule."""
+    res = sims.run("quadruped-trot", duration=3.0, speed=0.3, **options)
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["rms_velocity_error"] < error and m["pyramid_violations"] == 0.0
+    stance = res.log.columns["stance"][200:] > 0.5
+    pairs = {tuple(p) for p in GAITS[options["gait"]]}
+    assert {tuple(s) for s in stance} == pairs
 
 
 def test_commanded_pose_integrates_the_turn() -> None:

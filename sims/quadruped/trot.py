@@ -82,7 +82,7 @@ from sims.quadruped.scenarios import (
     QuadrupedScenario,
 )
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, QuadrupedSetup
-from sims.quadruped.trot_gait import TrotGait, TrotReference
+from sims.quadruped.trot_gait import GAITS, TrotGait, TrotReference
 from sims.scenario import LogRow, Physics
 from sims.terrain import ground_height
 from workbench.errors import ScenarioError
@@ -165,6 +165,7 @@ class TrotController(Controller):
             the schedule's (``quadruped-trot`` turns it on, option ``contact_detection``).
         blind: plan the footholds and the trunk height on level ground instead of the
             setup's height map (the terrain is found by the feet).
+        gait: the two-beat gait, a name in :data:`sims.quadruped.trot_gait.GAITS`.
 
     Raises:
         ScenarioError: an unsupported robust mode.
@@ -174,7 +175,7 @@ class TrotController(Controller):
                  mpc_backend: str = "", velocity: tuple[float, float, float] = (0.5, 0.0, 0.0),
                  phase_time: float = 0.15, swing_height: float = 0.06,
                  capture_gain: float = 1.0, contact_detection: bool = False,
-                 blind: bool = False) -> None:
+                 blind: bool = False, gait: str = "trot") -> None:
         if robust not in (RobustMode.OFF, RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):
             raise ScenarioError(f"the trot's robust term is off, continuous or "
                                 f"discontinuous, not {robust.value!r}")
@@ -184,6 +185,9 @@ class TrotController(Controller):
         self.velocity, self.phase_time = velocity, phase_time
         self.swing_height, self.capture_gain = swing_height, capture_gain
         self.contact_detection, self.blind = contact_detection, blind
+        if gait not in GAITS:
+            raise ScenarioError(f"unknown gait {gait!r}; valid gaits: {', '.join(GAITS)}")
+        self.gait_name = gait
 
     def reset(self, setup: Setup) -> None:
         """Build the gait, the MPC, the whole-body QP and their backends for ``setup``."""
@@ -196,7 +200,8 @@ class TrotController(Controller):
                                 f"observation has {', '.join(setup.observation.sensors)}")
         gait = TrotGait(setup.base0, setup.feet0, self.velocity, self.phase_time,
                         self.swing_height, capture_gain=self.capture_gain,
-                        height_map=None if self.blind else setup.height_map)
+                        height_map=None if self.blind else setup.height_map,
+                        gait=self.gait_name)
         robust, g = self.robust, self.g
         self.robot, self.gait, self.period = robot, gait, period
         model = self.model = robot.model
@@ -479,6 +484,8 @@ class TrotParams(QuadrupedParams):
         contact_detection: feet down as the foot force sensors find them (early and late
             touch-downs), not as scheduled.
         blind: the controller plans on level ground, not on the terrain's height map.
+        gait: ``trot`` (diagonal pairs), ``pace`` (lateral pairs) or ``bound`` (front and
+            hind pairs).
     """
 
     speed: float = 0.5
@@ -498,6 +505,7 @@ class TrotParams(QuadrupedParams):
     start_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     contact_detection: bool = True
     blind: bool = False
+    gait: str = "trot"
 
 
 class QuadrupedTrot(QuadrupedScenario):
@@ -524,6 +532,8 @@ class QuadrupedTrot(QuadrupedScenario):
                 and p.impulse >= 0):
             raise ScenarioError("mpc_every and horizon must be >= 1, mpc_dt and push_duration "
                                 "> 0, impulse >= 0")
+        if p.gait not in GAITS:
+            raise ScenarioError(f"unknown gait {p.gait!r}; valid gaits: {', '.join(GAITS)}")
         if p.mpc_backend:
             solvers.Backends(p.mpc_backend, self.settings)  # SolverNotFound before any work
 
@@ -546,7 +556,7 @@ class QuadrupedTrot(QuadrupedScenario):
             TROT_CONTROLLERS[name],
             TrotGains(horizon=p.horizon, mpc_dt=p.mpc_dt, mpc_every=p.mpc_every),
             p.mpc_backend, (p.speed, p.lateral_speed, p.yaw_rate), p.phase_time,
-            p.swing_height, p.capture_gain, p.contact_detection, p.blind,
+            p.swing_height, p.capture_gain, p.contact_detection, p.blind, p.gait,
         )
         ctl.name = name
         return ctl
@@ -557,7 +567,7 @@ class QuadrupedTrot(QuadrupedScenario):
         return TrotGait(
             self.base0, self.feet0, (p.speed, p.lateral_speed, p.yaw_rate), p.phase_time,
             p.swing_height, capture_gain=p.capture_gain,
-            height_map=lambda x, y: ground_height(physics, x, y),
+            height_map=lambda x, y: ground_height(physics, x, y), gait=p.gait,
         )
 
     def reference_at(self, physics: Physics, t: float, q: np.ndarray) -> TrotReference:

@@ -1,7 +1,8 @@
 """The trot of a quadruped: contact schedule, Raibert footholds, swing trajectories.
 
 Diagonal pairs alternate: FL + HR (contacts 0, 3) stand while FR + HL (1, 2) swing, then
-the other way round, each phase ``phase_time`` long, after ``start_time`` on four feet.
+the other way round, each phase ``phase_time`` long, after ``start_time`` on four feet
+(the pace alternates the lateral pairs, the bound the front and the hind pair: ``gait``).
 The commanded body velocity ``(vx, vy, yaw rate)`` ramps up over ``ramp_time``.
 
 Footholds (Raibert's heuristic with the capture-point correction, as in Di Carlo et al.
@@ -38,6 +39,14 @@ from workbench.errors import ScenarioError
 
 PAIRS = (np.array([True, False, False, True]), np.array([False, True, True, False]))
 """Stance flags of the two trot phases (contacts FL, FR, HL, HR)."""
+
+GAITS = {
+    "trot": PAIRS,
+    "pace": (np.array([True, False, True, False]), np.array([False, True, False, True])),
+    "bound": (np.array([True, True, False, False]), np.array([False, False, True, True])),
+}
+"""The two-beat gaits by name: the stance flags of their two phases (FL, FR, HL, HR):
+diagonal pairs, lateral pairs (left, right), front and hind pairs."""
 
 _ALL = np.ones(4, dtype=bool)  # four feet down, before the trot starts
 
@@ -119,6 +128,9 @@ class TrotGait:
         early_after: fraction of a swing after which a measured touch is a touch-down [-].
         reach_speed: downward speed of a late foot's target [m/s].
         reach_depth: how far below its foothold a late foot reaches at most [m].
+        touch_depth: how far below the ground a swing aims when contacts are measured [m].
+        xy_fraction: the part of such a swing over which the foot moves in x-y [-].
+        gait: the phases' pairs, a name in :data:`GAITS` (``trot``, ``pace``, ``bound``).
 
     Raises:
         ScenarioError: a non-positive phase time or a negative swing height.
@@ -137,11 +149,15 @@ class TrotGait:
     reach_speed: float = 0.2
     reach_depth: float = 0.04
     touch_depth: float = 0.006
+    gait: str = "trot"
     xy_fraction: float = 0.8
 
     def __post_init__(self) -> None:
         if not (self.phase_time > 0 and self.swing_height >= 0 and self.ramp_time >= 0):
             raise ScenarioError("phase_time must be > 0, swing_height and ramp_time >= 0")
+        if self.gait not in GAITS:
+            raise ScenarioError(f"unknown gait {self.gait!r}; valid gaits: {', '.join(GAITS)}")
+        self._pairs = GAITS[self.gait]
         if not (0.0 <= self.early_after <= 1.0 and self.reach_speed >= 0
                 and self.reach_depth >= 0):
             raise ScenarioError("early_after must be in [0, 1], reach_speed and reach_depth "
@@ -178,7 +194,7 @@ class TrotGait:
         if t < self.start_time:
             return _ALL
         k = int(math.floor((t - self.start_time) / self.phase_time + 1e-9))
-        return PAIRS[k % 2]
+        return self._pairs[k % 2]
 
     def phase(self, t: float) -> float:
         """Fraction of the current trot phase elapsed (0 before the start)."""
