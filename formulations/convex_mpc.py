@@ -25,6 +25,13 @@ Two shapes of one problem. ``sparse``: variables ``(U, X)``, the dynamics as equ
 substituted, variables ``U`` only, dense (what DAQP, quadprog and qpOASES prefer). In
 both, the forces come first in ``x`` and the contact schedule changes only the bounds of
 the forces, so the structure is fixed and a backend keeps its workspace.
+
+The QP's states are relative to the measured attitude and CoM position, ``x - o`` with
+``o = (Theta_0, p_0, 0, 0)``: the dynamics do not depend on them (``A o = o``), so the QP
+is the same, and its numbers stay of the size of one horizon's motion wherever the robot
+is. (In absolute coordinates the CoM height and a walked distance of metres, weighted by
+``Q``, dominated the magnitudes a solver's relative tolerance is taken of: OSQP at the
+``mid`` preset stopped with the pyramid rows of a lightly loaded foot 1e-5 N off.)
 """
 
 from __future__ import annotations
@@ -123,8 +130,9 @@ class ConvexMpc(Formulation):
         self.A = np.zeros((N, NX, NX))
         self.B = np.zeros((N, NX, nu))
         self.d = np.zeros((N, NX))
-        self.x0 = np.zeros(NX)
-        self.x_ref = np.zeros((N, NX))
+        self.origin = np.zeros(NX)  # o: the measured attitude and CoM position
+        self.x0 = np.zeros(NX)  # x0 - o, as the QP has it
+        self.x_ref = np.zeros((N, NX))  # x_ref - o
         self._contacts = np.zeros((N, self.n_feet), dtype=bool)
         G = np.kron(np.eye(N * self.n_feet), _pyramid(self.mu))
         h = np.zeros(G.shape[0])
@@ -255,9 +263,10 @@ class ConvexMpc(Formulation):
         if feet.shape == (n, 3):
             feet = np.broadcast_to(feet, (N, n, 3))
         feet = array("feet", feet, (N, n, 3))
-        self.x0[:] = x0
-        self.x_ref[:] = x_ref
         self.A[:], self.B[:], self.d[:] = self.discretise(x_ref[:, 2], feet)
+        self.origin[:6] = x0[:6]
+        np.subtract(x0, self.origin, out=self.x0)
+        np.subtract(x_ref, self.origin, out=self.x_ref)
         changed = self._condensed() if self.shape == "condensed" else self._sparse()
         if not np.array_equal(contacts, self._contacts):
             self._contacts[:] = contacts
@@ -316,14 +325,14 @@ class ConvexMpc(Formulation):
             states = np.asarray(x[self.n_forces :], dtype=float).reshape(self.horizon, NX)
         else:
             states = self._free + (self._Su @ U.reshape(-1)).reshape(self.horizon, NX)
-        return MpcPlan(U.reshape(self.horizon, self.n_feet, 3).copy(), states)
+        return MpcPlan(U.reshape(self.horizon, self.n_feet, 3).copy(), states + self.origin)
 
     # -- reference form --------------------------------------------------------
     def cvxpy_form(self) -> CvxpyForm:
         """The sparse shape in cvxpy; Parameters A_k, B_k, d, x1_free, x_ref, stance.
 
-        ``x`` is ``(U, X)`` stacked as the sparse matrix form's variable; values are those
-        of the last :meth:`update`.
+        ``x`` is ``(U, X - o)`` stacked as the sparse matrix form's variable (states relative
+        to the origin ``o``, module docstring); values are those of the last :meth:`update`.
         """
         import cvxpy as cp
 

@@ -175,6 +175,31 @@ def solve_fp(fp: FrictionPyramid) -> np.ndarray:
     return b.solve().x
 
 
+@pytest.mark.parametrize("shape", ["sparse", "condensed"])
+def test_the_qp_is_the_same_wherever_the_robot_stands(shape: str) -> None:
+    """States relative to the measured attitude and CoM position: the QP of a robot moved
+    by (5, -3, 0.1) m and tilted by 0.1 rad roll (its reference with it) is the same QP
+    (a turn is not: it turns the linearisation's B with feet that did not turn)."""
+    mpc, moved = make(shape), make(shape)
+    args = instance(mpc, 3)
+    mpc.update(**args)
+    shift = np.zeros(NX)
+    shift[0], shift[3:6] = 0.1, [5.0, -3.0, 0.1]
+    moved.update(**(args | {"x0": args["x0"] + shift, "x_ref": args["x_ref"] + shift}))
+    a, b = mpc.problem, moved.problem
+    for field in ("P", "q", "A", "b", "G", "h", "lb", "ub"):
+        x, y = getattr(a, field), getattr(b, field)
+        if x is None:
+            assert y is None
+            continue
+        x, y = (m.toarray() if hasattr(m, "toarray") else m for m in (x, y))
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-9 * max(1.0, np.abs(x).max()),
+                                   err_msg=field)
+    plan, moved_plan = mpc.plan(solve(mpc, "clarabel")), moved.plan(solve(moved, "clarabel"))
+    np.testing.assert_allclose(moved_plan.states - plan.states, np.tile(shift, (HORIZON, 1)),
+                               atol=1e-6)
+
+
 def test_cvxpy_form_has_the_matrix_form_optimum() -> None:
     mpc = make("sparse", horizon=6)
     mpc.update(**instance(mpc, 4))
