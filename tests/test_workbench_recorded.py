@@ -14,6 +14,7 @@ from workbench.recorded import (
     BUILTIN_RUNS,
     RecordingBackend,
     RecordingFactory,
+    builtin_name,
     load,
     record_builtin,
     recorded_problems,
@@ -31,7 +32,8 @@ def builtin(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_builtin_set_records_every_scenario_of_its_list(builtin: Path) -> None:
     names = {f.name.split("-seq")[0] for f in builtin.glob("*.npz")}
-    assert names == {s for s, _, _ in BUILTIN_RUNS}
+    assert names == {builtin_name(s, o) for s, _, _, o in BUILTIN_RUNS}
+    assert "quadruped-trot-piqp_sparse" in names
     skid = load(builtin / "skidsteer-circle-seq000.npz")
     assert skid.backend == "daqp" and skid.settings == "mid"
     assert len(skid.problems) == 83  # 1 s at 12 ms
@@ -45,11 +47,13 @@ def test_a_recorded_sequence_replays_to_the_solutions_it_recorded(builtin: Path)
     assert {r["mode"] for r in report.rows} == {"cold", "warm"}
     n = sum(len(s.problems) for s in sequences(builtin))
     assert len(report.rows) == 2 * n
+    by_daqp = {s.name for s in sequences(builtin) if s.backend == "daqp"}
     for r in report.rows:
         assert r["status"] == r["recorded_status"] == "solved", r
-        assert r["x_error"] <= 1e-9, r
+        # daqp's own: exactly; piqp_sparse's MPC (recorded at mid): to its accuracy
+        assert r["x_error"] <= (1e-9 if r["sequence"] in by_daqp else 1e-4), r
     for s in report.summaries:
-        assert s.found == s.ticks == n and s.x_error_max <= 1e-9
+        assert s.found == s.ticks == n
 
 
 def test_other_backends_replay_to_the_recorded_optimum(builtin: Path, tmp_path: Path) -> None:
@@ -115,3 +119,30 @@ def test_the_trots_mpc_sequence_replays_to_its_plan(builtin: Path, tmp_path: Pat
     for s in report.summaries:
         assert s.found == s.ticks == 16, s
         assert s.x_error_max < (1e-9 if s.backend == "daqp" else 1e-5), s  # forces up to 16 N
+
+
+def test_the_trots_sparse_mpc_sequence_replays_through_sparse_backends(
+    builtin: Path, tmp_path: Path
+) -> None:
+    """The sparse shape (forces and states, dynamics as equalities), recorded with
+    piqp_sparse in the loop: its structure is fixed (the numbers of A, b, q and the bounds
+    change, P and G do not); replayed cold and warm it gives back its plans through
+    piqp_sparse exactly and through OSQP and Clarabel at the recorded ``mid`` to 1e-4
+    (measured 8.3e-6 / 9.7e-6; forces up to 16 N)."""
+    (mpc,) = [s for s in sequences(builtin) if s.name.startswith("quadruped-trot-piqp_sparse")
+              and s.x.shape[1] == 240]  # 120 forces + 10 steps x 12 states
+    assert mpc.backend == "piqp_sparse" and mpc.settings == "mid"
+    assert len(mpc.problems) == 16 and all(mpc.found)
+    assert all(set(c) == {"A", "b", "q", "lb", "ub"} for c in mpc.changed[1:])
+    first = {tuple(np.asarray(p.ub)[:120].reshape(10, 4, 3)[0, :, 2] > 0) for p in mpc.problems}
+    assert first == {(True,) * 4, (True, False, False, True), (False, True, True, False)}
+    seq_dir = tmp_path / "sparse"
+    seq_dir.mkdir()
+    name = f"{mpc.name}.npz"
+    (seq_dir / name).write_bytes((builtin / name).read_bytes())
+    report = replay(seq_dir, backends=["piqp_sparse", "osqp", "clarabel"])
+    assert {(s.backend, s.mode) for s in report.summaries} == {
+        (b, m) for b in ("piqp_sparse", "osqp", "clarabel") for m in ("cold", "warm")}
+    for s in report.summaries:
+        assert s.found == s.ticks == 16, s
+        assert s.x_error_max < (1e-9 if s.backend == "piqp_sparse" else 1e-4), s

@@ -188,15 +188,17 @@ def record_run(
     scenario: str,
     folder: Path | str,
     run: Callable[..., RunResult] | None = None,
+    name: str | None = None,
     **kwargs: Any,
 ) -> tuple[RunResult, list[Path]]:
     """Run a scenario with a :class:`RecordingFactory` and save its sequences into ``folder``.
 
     Args:
         scenario: a scenario name.
-        folder: the folder of the ``.npz`` sequences (``<scenario>-seqNNN.npz``).
+        folder: the folder of the ``.npz`` sequences (``<name>-seqNNN.npz``).
         run: what runs it (:func:`sims.run` by default; the viewer's ``view``), called as
             ``run(scenario, backends=factory, **kwargs)``.
+        name: the files' prefix (default the scenario's name).
         **kwargs: arguments of :func:`sims.run` (``backend``, ``settings`` are the
             recorded backends').
 
@@ -213,7 +215,7 @@ def record_run(
     try:
         result = run(scenario, backends=factory, **kwargs)
     finally:
-        files = factory.save(folder, prefix=f"{scenario}-")
+        files = factory.save(folder, prefix=f"{name or scenario}-")
     return result, files
 
 
@@ -463,15 +465,23 @@ def replay(
     return report
 
 
-BUILTIN_RUNS = (
-    ("skidsteer-circle", "C2", 1.0),
-    ("quadruped-stand", None, 0.1),
-    ("humanoid-walk", None, 0.1),
-    ("lwr-ward-avoid", None, 1.0),
-    ("quadruped-trot", None, 0.5),
+BUILTIN_RUNS: tuple[tuple[str, str | None, float, dict[str, Any]], ...] = (
+    ("skidsteer-circle", "C2", 1.0, {}),
+    ("quadruped-stand", None, 0.1, {}),
+    ("humanoid-walk", None, 0.1, {}),
+    ("lwr-ward-avoid", None, 1.0, {}),
+    ("quadruped-trot", None, 0.5, {}),
+    ("quadruped-trot", None, 0.5, {"mpc_backend": "piqp_sparse"}),
 )
-"""The built-in recorded set: scenario, controller, duration [s] (daqp in the loop; the
-trot's 0.5 s hold its whole-body QP and 16 condensed convex-MPC QPs over the first lift-offs)."""
+"""The built-in recorded set: scenario, controller, duration [s], options (daqp in the
+loop; the trot's 0.5 s hold its whole-body QP and 16 convex-MPC QPs over the first
+lift-offs, condensed on daqp, and with ``mpc_backend`` the sparse shape on piqp_sparse).
+A run with options is saved as ``<scenario>-<option values>-seqNNN.npz``."""
+
+
+def builtin_name(scenario: str, options: dict[str, Any]) -> str:
+    """The files' prefix of a built-in run (:data:`BUILTIN_RUNS`)."""
+    return "-".join([scenario, *map(str, options.values())])
 
 
 def record_builtin(out: Path | str, backend: str = "daqp") -> list[Path]:
@@ -486,7 +496,8 @@ def record_builtin(out: Path | str, backend: str = "daqp") -> list[Path]:
     """
 
     files: list[Path] = []
-    for scenario, controller, duration in BUILTIN_RUNS:
-        files += record_run(scenario, out, controller=controller, backend=backend,
-                            duration=duration)[1]
+    for scenario, controller, duration, options in BUILTIN_RUNS:
+        files += record_run(scenario, out, name=builtin_name(scenario, options),
+                            controller=controller, backend=backend, duration=duration,
+                            **options)[1]
     return files
