@@ -7,7 +7,11 @@ import math
 import numpy as np
 import pytest
 
+import robots
 import sims
+import solvers
+from sims.quadruped.setup import QuadrupedSetup
+from sims.quadruped.trot import TrotController
 from sims.quadruped.trot_gait import GAITS, PAIRS, TrotGait, swing_point
 from workbench.errors import ScenarioError, SolverNotFound
 
@@ -92,6 +96,12 @@ def test_trot_refuses_bad_options() -> None:
     with pytest.raises(ScenarioError, match="unknown gait 'gallop'; valid gaits: trot, pace, "
                                             "bound"):
         sims.scenario_class("quadruped-trot")(gait="gallop")
+    robot = robots.load("solo12")
+    obs = sims.Observation(0.0, robot.q0.copy(), np.zeros(robot.model.nv), {"other": np.ones(1)})
+    setup = QuadrupedSetup.for_robot(robot, solvers.Backends("daqp"), obs, mu_pyramid=0.3)
+    with pytest.raises(ScenarioError, match="contact detection needs the 'foot_contact' "
+                                            "sensor; the observation has other"):
+        TrotController(contact_detection=True).reset(setup)
 
 
 @pytest.mark.parametrize(("seed", "offset"), [(0, (0.001, 0.0, 0.001)), (1, (0.0, -0.001, -0.001))])
