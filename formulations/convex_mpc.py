@@ -20,18 +20,20 @@ and discretised exactly over ``dt`` (zero-order hold; the continuous ``A`` is ni
                 |f_x| <= mu f_z,  |f_y| <= mu f_z,  fz_min <= f_z <= fz_max   (stance feet)
                 f = 0                                                           (swing feet)
 
-Two shapes of one problem. ``sparse``: variables ``(U, X)``, the dynamics as equalities
+Two shapes of one problem. ``sparse``: variables ``(U, E)``, ``E`` the states' errors
+from the reference ``e_k = x_k - x_ref,k`` (the cost ``e' Q e``, no linear term), the
+dynamics as equalities ``e_{k+1} = A_k e_k + B_k u_k + d_k + A_k x_ref,k - x_ref,k+1``
 (what OSQP, PIQP and Clarabel prefer). ``condensed``: ``X = S_x x0 + S_u U + S_d``
 substituted, variables ``U`` only, dense (what DAQP, quadprog and qpOASES prefer). In
 both, the forces come first in ``x`` and the contact schedule changes only the bounds of
 the forces, so the structure is fixed and a backend keeps its workspace.
 
-The QP's states are relative to the measured attitude and CoM position, ``x - o`` with
-``o = (Theta_0, p_0, 0, 0)``: the dynamics do not depend on them (``A o = o``), so the QP
-is the same, and its numbers stay of the size of one horizon's motion wherever the robot
-is. (In absolute coordinates the CoM height and a walked distance of metres, weighted by
-``Q``, dominated the magnitudes a solver's relative tolerance is taken of: OSQP at the
-``mid`` preset stopped with the pyramid rows of a lightly loaded foot 1e-5 N off.)
+The sparse shape's states are the errors so that its numbers are of the size of the
+tracking errors, wherever the robot is and however fast it goes: with the absolute
+states, the CoM height, a walked distance of metres and the CoM velocity, weighted by
+``Q``, were the largest entries of the equilibrated problem by far, which a solver's
+relative tolerance is taken of (OSQP at the ``mid`` preset stopped with the pyramid row
+of a lightly loaded foot 1e-5 N off).
 """
 
 from __future__ import annotations
@@ -130,9 +132,8 @@ class ConvexMpc(Formulation):
         self.A = np.zeros((N, NX, NX))
         self.B = np.zeros((N, NX, nu))
         self.d = np.zeros((N, NX))
-        self.origin = np.zeros(NX)  # o: the measured attitude and CoM position
-        self.x0 = np.zeros(NX)  # x0 - o, as the QP has it
-        self.x_ref = np.zeros((N, NX))  # x_ref - o
+        self.x0 = np.zeros(NX)
+        self.x_ref = np.zeros((N, NX))
         self._contacts = np.zeros((N, self.n_feet), dtype=bool)
         G = np.kron(np.eye(N * self.n_feet), _pyramid(self.mu))
         h = np.zeros(G.shape[0])
@@ -148,7 +149,7 @@ class ConvexMpc(Formulation):
 
     # -- structure -----------------------------------------------------------
     def _build_sparse(self, G_forces: np.ndarray, h: np.ndarray) -> None:
-        """z = (U, X); P = diag(R, Q); equalities X_{k+1} - A_k X_k - B_k U_k = d_k."""
+        """z = (U, E); P = diag(R, Q); equalities E_{k+1} - A_k E_k - B_k U_k = drift_k."""
         N, nu, nf = self.horizon, self.nu, self.n_forces
         nz = nf + N * NX
         diag = np.concatenate([np.full(nf, 2.0 * self.R), np.tile(2.0 * self.Q, N)])
@@ -263,10 +264,9 @@ class ConvexMpc(Formulation):
         if feet.shape == (n, 3):
             feet = np.broadcast_to(feet, (N, n, 3))
         feet = array("feet", feet, (N, n, 3))
+        self.x0[:] = x0
+        self.x_ref[:] = x_ref
         self.A[:], self.B[:], self.d[:] = self.discretise(x_ref[:, 2], feet)
-        self.origin[:6] = x0[:6]
-        np.subtract(x0, self.origin, out=self.x0)
-        np.subtract(x_ref, self.origin, out=self.x_ref)
         changed = self._condensed() if self.shape == "condensed" else self._sparse()
         if not np.array_equal(contacts, self._contacts):
             self._contacts[:] = contacts
@@ -313,26 +313,35 @@ class ConvexMpc(Formulation):
             if k:
                 D[rows, nf + (k - 1) * NX : nf + k * NX] = -self.A[k]
         self._Aeq.data[:] = D[self._gather]
-        self._beq[:] = self.d.reshape(-1)
-        self._beq[:NX] += self.A[0] @ self.x0
-        self._q[nf:] = -2.0 * (np.tile(self.Q, N) * self.x_ref.reshape(-1))
-        return {"q": self._q, "A": self._Aeq, "b": self._beq}
+        self._beq[:] = self._drift().reshape(-1)
+        return {"A": self._Aeq, "b": self._beq}
+
+    def _drift(self) -> np.ndarray:
+        """The sparse shape's right-hand sides in the states' errors ``e_k = x_k - x_ref,k``
+        (N, 12): ``A_0 x_0 + d_0 - x_ref,1`` and ``d_k + A_k x_ref,k - x_ref,k+1``."""
+        xr = self.x_ref
+        out = self.d - xr
+        out[0] += self.A[0] @ self.x0
+        out[1:] += np.einsum("kij,kj->ki", self.A[1:], xr[:-1])
+        return out
 
     def plan(self, x: np.ndarray) -> MpcPlan:
         """The forces and predicted states of a QP solution."""
         U = np.asarray(x[: self.n_forces], dtype=float).reshape(self.horizon, self.nu)
-        if self.shape == "sparse":
+        if self.shape == "sparse":  # the errors from the reference
             states = np.asarray(x[self.n_forces :], dtype=float).reshape(self.horizon, NX)
+            states = states + self.x_ref
         else:
             states = self._free + (self._Su @ U.reshape(-1)).reshape(self.horizon, NX)
-        return MpcPlan(U.reshape(self.horizon, self.n_feet, 3).copy(), states + self.origin)
+        return MpcPlan(U.reshape(self.horizon, self.n_feet, 3).copy(), states)
 
     # -- reference form --------------------------------------------------------
     def cvxpy_form(self) -> CvxpyForm:
-        """The sparse shape in cvxpy; Parameters A_k, B_k, d, x1_free, x_ref, stance.
+        """The sparse shape in cvxpy; Parameters A_k, B_k, drift, stance.
 
-        ``x`` is ``(U, X - o)`` stacked as the sparse matrix form's variable (states relative
-        to the origin ``o``, module docstring); values are those of the last :meth:`update`.
+        ``x`` is ``(U, E)`` stacked as the sparse matrix form's variable, ``E`` the states'
+        errors from the reference (module docstring); values are those of the last
+        :meth:`update`.
         """
         import cvxpy as cp
 
@@ -341,25 +350,24 @@ class ConvexMpc(Formulation):
         X = cp.Variable((N, NX), name="X")
         A = {k: cp.Parameter((NX, NX), name=f"A{k}", value=self.A[k].copy()) for k in range(1, N)}
         B = [cp.Parameter((NX, nu), name=f"B{k}", value=self.B[k].copy()) for k in range(N)]
-        d = cp.Parameter((N, NX), name="d", value=self.d.copy())
-        # A_0 x0 + d_0 in one Parameter: a product of two Parameters is not DPP
-        x1_free = cp.Parameter(NX, name="x1_free", value=self.A[0] @ self.x0 + self.d[0])
-        x_ref = cp.Parameter((N, NX), name="x_ref", value=self.x_ref.copy())
+        # A_0 x0 + d_0 - x_ref,1 and d_k + A_k x_ref,k - x_ref,k+1: products of Parameters
+        # are not DPP
+        drift = cp.Parameter((N, NX), name="drift", value=self._drift())
         # a swing foot's f_z in [0, 0] zeroes its f_x, f_y through the pyramid
         stance = cp.Parameter((N, self.n_feet), name="stance", value=self._contacts * 1.0)
         fz = U[:, 2::3]
         cost = 0
         constraints = [fz >= self.fz_min * stance, fz <= self.fz_max * stance]
         for k in range(N):
-            free = x1_free if k == 0 else A[k] @ X[k - 1] + d[k]
+            free = drift[k] if k == 0 else A[k] @ X[k - 1] + drift[k]
             constraints.append(X[k] == free + B[k] @ U[k])
-            cost += cp.sum(cp.multiply(self.Q, cp.square(X[k] - x_ref[k])))
+            cost += cp.sum(cp.multiply(self.Q, cp.square(X[k])))
             for i in range(self.n_feet):
                 fx, fy, fz = U[k, 3 * i], U[k, 3 * i + 1], U[k, 3 * i + 2]
                 constraints += [cp.abs(fx) <= self.mu * fz, cp.abs(fy) <= self.mu * fz]
         cost += self.R * cp.sum_squares(U)
         z = cp.hstack([cp.vec(U, order="C"), cp.vec(X, order="C")])
-        params = {"d": d, "x1_free": x1_free, "x_ref": x_ref, "stance": stance}
+        params = {"drift": drift, "stance": stance}
         params |= {f"A{k}": A[k] for k in range(1, N)} | {f"B{k}": B[k] for k in range(N)}
         return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), z, params)
 

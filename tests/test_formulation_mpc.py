@@ -177,9 +177,10 @@ def solve_fp(fp: FrictionPyramid) -> np.ndarray:
 
 @pytest.mark.parametrize("shape", ["sparse", "condensed"])
 def test_the_qp_is_the_same_wherever_the_robot_stands(shape: str) -> None:
-    """States relative to the measured attitude and CoM position: the QP of a robot moved
-    by (5, -3, 0.1) m and tilted by 0.1 rad roll (its reference with it) is the same QP
-    (a turn is not: it turns the linearisation's B with feet that did not turn)."""
+    """The sparse shape's states are the errors from the reference: the QP of a robot
+    moved by (5, -3, 0.1) m and tilted by 0.1 rad roll (its reference with it) is the same
+    QP (a turn is not: it turns the linearisation's B with feet that did not turn); the
+    plan's states move with it."""
     mpc, moved = make(shape), make(shape)
     args = instance(mpc, 3)
     mpc.update(**args)

@@ -124,16 +124,16 @@ def test_the_trots_mpc_sequence_replays_to_its_plan(builtin: Path, tmp_path: Pat
 def test_the_trots_sparse_mpc_sequence_replays_through_sparse_backends(
     builtin: Path, tmp_path: Path
 ) -> None:
-    """The sparse shape (forces and states, dynamics as equalities), recorded with
-    piqp_sparse in the loop: its structure is fixed (the numbers of A, b, q and the bounds
-    change, P and G do not); replayed cold and warm it gives back its plans through
-    piqp_sparse exactly and through OSQP and Clarabel at the recorded ``mid`` to 1e-4
-    (measured 8.3e-6 / 9.7e-6; forces up to 16 N)."""
+    """The sparse shape (forces and states' errors, dynamics as equalities), recorded with
+    piqp_sparse in the loop: its structure is fixed (A, b and the bounds change; P, q (no
+    linear term in the errors) and G do not); replayed cold and warm it gives back its
+    plans through piqp_sparse exactly and through OSQP and Clarabel at the recorded ``mid``
+    to 1e-4 (measured 8.3e-6 / 5.2e-6; forces up to 16 N)."""
     (mpc,) = [s for s in sequences(builtin) if s.name.startswith("quadruped-trot-piqp_sparse")
               and s.x.shape[1] == 240]  # 120 forces + 10 steps x 12 states
     assert mpc.backend == "piqp_sparse" and mpc.settings == "mid"
     assert len(mpc.problems) == 16 and all(mpc.found)
-    assert all(set(c) == {"A", "b", "q", "lb", "ub"} for c in mpc.changed[1:])
+    assert all(set(c) == {"A", "b", "lb", "ub"} for c in mpc.changed[1:])
     first = {tuple(np.asarray(p.ub)[:120].reshape(10, 4, 3)[0, :, 2] > 0) for p in mpc.problems}
     assert first == {(True,) * 4, (True, False, False, True), (False, True, True, False)}
     seq_dir = tmp_path / "sparse"
