@@ -125,18 +125,19 @@ def test_solo12_trots_at_half_a_metre_per_second(seed: int, offset: tuple[float,
 @pytest.mark.parametrize("detection", [False, True])
 def test_blind_trot_on_steps_finds_the_ground_with_its_feet(detection: bool) -> None:
     """Blind on the 2 cm steps (footholds planned on level ground), 2.5 s: with contact
-    detection the scheduled stance feet are on the ground (late ticks measured 4 s: 15-22
-    against 218-261 trusting the schedule) and the trunk height is closer to its reference
-    (measured 4 s, seed 0 and sims.PERTURBATIONS: 4.0 against 7.2 mm rms)."""
+    detection the scheduled stance feet are on the ground (unloaded stance foot-ticks
+    measured 4 s: 16-22 against 249-261 trusting the schedule) and the trunk height is
+    closer to its reference (measured 4 s, seed 0 and sims.PERTURBATIONS: 4.0 against
+    7.2 mm rms)."""
     res = sims.run("quadruped-trot", duration=2.5, terrain="rough", blind=True,
                    contact_detection=detection)
     m = res.metrics
     assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
     assert m["rms_velocity_error"] < 0.03
     if detection:
-        assert m["late_contact_ticks"] < 40 and m["rms_height_error"] < 0.0055
+        assert m["unloaded_stance_ticks"] < 40 and m["rms_height_error"] < 0.0055
     else:
-        assert m["late_contact_ticks"] > 100 and m["rms_height_error"] > 0.0055
+        assert m["unloaded_stance_ticks"] > 100 and m["rms_height_error"] > 0.0055
     cols = res.log.columns
     assert np.array_equal(cols["down"], cols["stance"]) != detection  # trusted: the schedule
 

@@ -604,7 +604,11 @@ class QuadrupedTrot(QuadrupedScenario):
         ``mpc_tick_median`` [s] the MPC's whole work on its ticks (schedule, footholds,
         ``ConvexMpc.update``, solve); ``max_tangent_ratio``: the largest
         ``max(|f_tx|, |f_ty|) / f_n`` of a
-        loaded stance foot's MuJoCo contact force.
+        loaded stance foot's MuJoCo contact force. The same over every loaded foot,
+        scheduled in stance or not: ``touch_slip_ticks`` (ticks with one sliding faster
+        than the family's slip speed), ``max_touch_tangent_ratio``; against the schedule
+        (foot-ticks, the plant's contacts): ``early_contact_ticks`` (loaded, scheduled in
+        swing), ``unloaded_stance_ticks`` (scheduled in stance, off the ground).
         """
         out = super().metrics(columns)
         p = self.params
@@ -625,8 +629,6 @@ class QuadrupedTrot(QuadrupedScenario):
         else:
             out["rms_velocity_error"] = out["mean_speed"] = out["rms_yaw_rate_error"] = math.nan
         out["max_tangent_ratio"] = out["max_friction_use"] * self.mu_plant
-        # the same on every loaded foot, scheduled in stance or not, and the plant's contacts
-        # against the schedule (feet down early, scheduled stance feet not down)
         loaded = columns["foot_fn"] > CONTACT_FORCE
         stance = columns["stance"] > 0.5
         out["touch_slip_ticks"] = float(np.sum(np.any(loaded & (columns["slip_speed"]
@@ -634,7 +636,7 @@ class QuadrupedTrot(QuadrupedScenario):
         out["max_touch_tangent_ratio"] = float(
             np.max(np.where(loaded, columns["friction_use"], 0.0))) * self.mu_plant
         out["early_contact_ticks"] = float(np.sum(loaded & ~stance))
-        out["late_contact_ticks"] = float(np.sum(~loaded & stance))
+        out["unloaded_stance_ticks"] = float(np.sum(~loaded & stance))
         none = np.zeros(0)
         mpc = columns.get("mpc_time", none)
         mpc = mpc[mpc > 0]
