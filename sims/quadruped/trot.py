@@ -27,6 +27,12 @@ Controller (:class:`TrotController`), per 1 kHz tick:
    stance foot ``e_dot`` is minus its slip mapped to the joints), and the regressor's
    joint acceleration the whole-body QP's plus ``Lambda e_dot``.
 
+The feet are on the ground as scheduled, or (``contact_detection``, the scenario's default)
+as the observation's ``foot_contact`` sensor finds them: a swing foot that touches down
+early is a stance foot in both QPs from then on, a foot that has not touched at its
+scheduled touch-down a swing foot reaching down (:class:`sims.quadruped.trot_gait.TrotGait`).
+The pairs are the trot's diagonal ones or (``gait``) a pace's or a bound's.
+
 The controller is a :class:`sims.Controller` (:class:`TrotController`, reset with a
 :class:`sims.quadruped.setup.QuadrupedSetup`); the scenario's observation carries a
 :class:`sims.quadruped.trot_gait.TrotReference` (the commanded velocity and trunk pose, the
@@ -82,7 +88,7 @@ from sims.quadruped.scenarios import (
     QuadrupedScenario,
 )
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, QuadrupedSetup
-from sims.quadruped.trot_gait import GAITS, TrotGait, TrotReference
+from sims.quadruped.trot_gait import TrotGait, TrotReference, check_gait
 from sims.scenario import LogRow, Physics
 from sims.terrain import ground_height
 from workbench.errors import ScenarioError
@@ -185,9 +191,7 @@ class TrotController(Controller):
         self.velocity, self.phase_time = velocity, phase_time
         self.swing_height, self.capture_gain = swing_height, capture_gain
         self.contact_detection, self.blind = contact_detection, blind
-        if gait not in GAITS:
-            raise ScenarioError(f"unknown gait {gait!r}; valid gaits: {', '.join(GAITS)}")
-        self.gait_name = gait
+        self.gait_name = check_gait(gait)
 
     def reset(self, setup: Setup) -> None:
         """Build the gait, the MPC, the whole-body QP and their backends for ``setup``."""
@@ -532,8 +536,7 @@ class QuadrupedTrot(QuadrupedScenario):
                 and p.impulse >= 0):
             raise ScenarioError("mpc_every and horizon must be >= 1, mpc_dt and push_duration "
                                 "> 0, impulse >= 0")
-        if p.gait not in GAITS:
-            raise ScenarioError(f"unknown gait {p.gait!r}; valid gaits: {', '.join(GAITS)}")
+        check_gait(p.gait)
         if p.mpc_backend:
             solvers.Backends(p.mpc_backend, self.settings)  # SolverNotFound before any work
 

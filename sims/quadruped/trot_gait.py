@@ -48,6 +48,17 @@ GAITS = {
 """The two-beat gaits by name: the stance flags of their two phases (FL, FR, HL, HR):
 diagonal pairs, lateral pairs (left, right), front and hind pairs."""
 
+
+def check_gait(name: str) -> str:
+    """``name`` if it is in :data:`GAITS`.
+
+    Raises:
+        ScenarioError: an unknown gait (the message lists the valid ones).
+    """
+    if name not in GAITS:
+        raise ScenarioError(f"unknown gait {name!r}; valid gaits: {', '.join(GAITS)}")
+    return name
+
 _ALL = np.ones(4, dtype=bool)  # four feet down, before the trot starts
 
 
@@ -155,9 +166,7 @@ class TrotGait:
     def __post_init__(self) -> None:
         if not (self.phase_time > 0 and self.swing_height >= 0 and self.ramp_time >= 0):
             raise ScenarioError("phase_time must be > 0, swing_height and ramp_time >= 0")
-        if self.gait not in GAITS:
-            raise ScenarioError(f"unknown gait {self.gait!r}; valid gaits: {', '.join(GAITS)}")
-        self._pairs = GAITS[self.gait]
+        self._pairs = GAITS[check_gait(self.gait)]
         if not (0.0 <= self.early_after <= 1.0 and self.reach_speed >= 0
                 and self.reach_depth >= 0):
             raise ScenarioError("early_after must be in [0, 1], reach_speed and reach_depth "
