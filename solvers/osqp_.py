@@ -54,7 +54,7 @@ class OsqpBackend(Backend):
                 max_iter=s.max_iter,
                 eps_prim_inf=1e-9,
                 eps_dual_inf=1e-9,
-                polish=True,
+                polishing=True,
             )
         if s.time_limit is not None:
             opts["time_limit"] = s.time_limit
@@ -76,7 +76,7 @@ class OsqpBackend(Backend):
         self.u = np.concatenate([qp.u, qp.ub if nb else []])
         self.solver = osqp.OSQP()
         opts = self._options()
-        self._quiet = bool(opts.get("polish")) and not opts["verbose"]
+        self._quiet = bool(opts.get("polishing")) and not opts["verbose"]
         self.solver.setup(self.Ppat.csc, qp.q, Afull, self.l, self.u, **opts)
 
     @staticmethod
