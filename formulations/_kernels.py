@@ -562,35 +562,117 @@ def wb_posture_cost(
         q[offset + i] -= w[i] * (a_ref[i] - kp * e[i] - kd * (rate[i] - v_ref[i]))
 
 
+POINT, SURFACE = 0, 1  # contact kinds of wb_contacts
+
+
+@numba.njit(cache=True)
+def wb_contacts(
+    J: np.ndarray, R: np.ndarray, p: np.ndarray, vel: np.ndarray, acc: np.ndarray,
+    placement: np.ndarray, meta: np.ndarray, cols: np.ndarray, M: np.ndarray, reg: float,
+    Jc: np.ndarray, dc: np.ndarray, Msym: np.ndarray, Pv: np.ndarray, qv: np.ndarray,
+) -> None:
+    """Every contact's Jacobian and drift, and the tick's start of the accelerations' cost.
+
+    From Pinocchio's ``computeAllTerms``: ``J`` its joint Jacobians (world frame, 6 x nv),
+    ``R``, ``p`` the joints' placements, ``vel``, ``acc`` their spatial velocities and
+    accelerations at ``dv = 0`` (joint frames; :func:`formulations.wbc.data_views.joint_views`).
+    Contact ``c`` (``meta[c] = kind, joint, first row, first and last index into cols``,
+    ``cols``: the columns of the joint's support) sits at ``placement[c] = (R_f row-major,
+    t_f)`` in its joint's frame, at ``p_f = p + R t_f``:
+
+    - POINT (3 rows, world-aligned): ``J v_c + w_c x p_f`` per column (Pinocchio's
+      ``getFrameJacobian(LOCAL_WORLD_ALIGNED)[:3]``); drift the classical acceleration
+      ``R (a + dw x t_f + w x (v + w x t_f))`` (``getFrameClassicalAcceleration``);
+    - SURFACE (6 rows, the frame's own axes ``R_w = R R_f``): ``R_w' (v_c + w_c x p_f)``,
+      ``R_w' w_c`` (``getFrameJacobian(LOCAL)``); drift the spatial acceleration
+      ``(R_f' (a + dw x t_f), R_f' dw)`` (``getFrameAcceleration(LOCAL)``).
+
+    Also writes ``Msym`` (``M`` from its upper triangle, what CRBA fills), ``Pv = reg I``
+    and ``qv = 0`` (the tasks add to them)."""
+    nv = J.shape[1]
+    for r in range(nv):
+        for c in range(nv):
+            Pv[r, c] = 0.0
+        Pv[r, r] = reg
+        for c in range(r, nv):
+            Msym[r, c] = M[r, c]
+            Msym[c, r] = M[r, c]
+    for r in range(qv.shape[0]):
+        qv[r] = 0.0
+    for k in range(meta.shape[0]):
+        kind, jid, f0, c0, c1 = meta[k, 0], meta[k, 1], meta[k, 2], meta[k, 3], meta[k, 4]
+        Ri, pl = R[jid], placement[k]
+        tx, ty, tz = pl[9], pl[10], pl[11]
+        px = p[jid, 0] + Ri[0, 0] * tx + Ri[0, 1] * ty + Ri[0, 2] * tz
+        py = p[jid, 1] + Ri[1, 0] * tx + Ri[1, 1] * ty + Ri[1, 2] * tz
+        pz = p[jid, 2] + Ri[2, 0] * tx + Ri[2, 1] * ty + Ri[2, 2] * tz
+        v, a = vel[jid], acc[jid]
+        wx, wy, wz = v[3], v[4], v[5]
+        bx, by, bz = a[3], a[4], a[5]
+        # linear acceleration of the frame's origin at dv = 0 (spatial, joint frame)
+        ax = a[0] + by * tz - bz * ty
+        ay = a[1] + bz * tx - bx * tz
+        az = a[2] + bx * ty - by * tx
+        for j in range(Jc.shape[1]):
+            for i in range(3 if kind == POINT else 6):
+                Jc[f0 + i, j] = 0.0
+        if kind == POINT:
+            ux = v[0] + wy * tz - wz * ty  # the frame origin's velocity
+            uy = v[1] + wz * tx - wx * tz
+            uz = v[2] + wx * ty - wy * tx
+            cx = ax + wy * uz - wz * uy
+            cy = ay + wz * ux - wx * uz
+            cz = az + wx * uy - wy * ux
+            for i in range(3):
+                dc[f0 + i] = Ri[i, 0] * cx + Ri[i, 1] * cy + Ri[i, 2] * cz
+            for n in range(c0, c1):
+                j = cols[n]
+                ox, oy, oz = J[3, j], J[4, j], J[5, j]
+                Jc[f0, j] = J[0, j] + oy * pz - oz * py
+                Jc[f0 + 1, j] = J[1, j] + oz * px - ox * pz
+                Jc[f0 + 2, j] = J[2, j] + ox * py - oy * px
+            continue
+        Rw = np.empty((3, 3))
+        for i in range(3):
+            for m in range(3):
+                Rw[i, m] = Ri[i, 0] * pl[m] + Ri[i, 1] * pl[3 + m] + Ri[i, 2] * pl[6 + m]
+        for i in range(3):  # R_f' = columns of the row-major R_f
+            dc[f0 + i] = pl[i] * ax + pl[3 + i] * ay + pl[6 + i] * az
+            dc[f0 + 3 + i] = pl[i] * bx + pl[3 + i] * by + pl[6 + i] * bz
+        for n in range(c0, c1):
+            j = cols[n]
+            ox, oy, oz = J[3, j], J[4, j], J[5, j]
+            ux = J[0, j] + oy * pz - oz * py
+            uy = J[1, j] + oz * px - ox * pz
+            uz = J[2, j] + ox * py - oy * px
+            for i in range(3):
+                Jc[f0 + i, j] = Rw[0, i] * ux + Rw[1, i] * uy + Rw[2, i] * uz
+                Jc[f0 + 3 + i, j] = Rw[0, i] * ox + Rw[1, i] * oy + Rw[2, i] * oz
+
+
 @numba.njit(cache=True)
 def wb_dynamics(
-    M: np.ndarray,
+    Msym: np.ndarray,
     nle: np.ndarray,
     Jc: np.ndarray,
     dc: np.ndarray,
     n_dyn: int,
     tau_max: np.ndarray,
-    reg: float,
-    Msym: np.ndarray,
     A: np.ndarray,
     b: np.ndarray,
     G: np.ndarray,
     h: np.ndarray,
-    P: np.ndarray,
-    q: np.ndarray,
 ) -> int:
-    """The dynamics' and contacts' blocks of :class:`formulations.wbc.WholeBodyQP`.
+    """The dynamics' and contacts' rows of :class:`formulations.wbc.WholeBodyQP`'s reduced
+    and full formulations (after :func:`wb_contacts`).
 
-    ``x = (dv, f, ...)``; ``M`` is read from its upper triangle (what CRBA fills) into
-    ``Msym``. Writes A's first ``n_dyn`` rows ``M dv - Jc' f (- S' tau) = -h`` (6: the
-    floating base only, the reduced formulation; nv: the full one, whose ``-S'`` columns
-    are constant and not touched), the contact rows ``Jc dv - s = -dc`` and, when
+    ``x = (dv, f, ...)``. Writes A's first ``n_dyn`` rows ``M dv - Jc' f (- S' tau) = -h``
+    (6: the floating base only, the reduced formulation; nv: the full one, whose ``-S'``
+    columns are constant and not touched), the contact rows ``Jc dv - s = -dc`` and, when
     ``tau_max`` is not empty, G's first ``2 (nv - 6)`` rows
-    ``+-(M_a dv - J_a' f) <= tau_max -+ h_a``; resets the accelerations' block of ``P`` to
-    ``reg I`` and all of ``q`` to zero (the tasks and contacts add to them). Returns OK,
-    or BAD on sizes that disagree.
+    ``+-(M_a dv - J_a' f) <= tau_max -+ h_a``. Returns OK, or BAD on sizes that disagree.
     """
-    nv = M.shape[0]
+    nv = Msym.shape[0]
     nf = Jc.shape[0]
     na = nv - 6
     ntr = tau_max.shape[0]
@@ -598,14 +680,6 @@ def wb_dynamics(
         return BAD
     if ntr != 0 and G.shape[0] < 2 * na:
         return BAD
-    q[:] = 0.0
-    for r in range(nv):
-        for c in range(nv):
-            P[r, c] = 0.0
-        P[r, r] = reg
-        for c in range(r, nv):
-            Msym[r, c] = M[r, c]
-            Msym[c, r] = M[r, c]
     for r in range(n_dyn):
         for c in range(nv):
             A[r, c] = Msym[r, c]
@@ -649,18 +723,22 @@ def wb_torques(Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, x: np.ndarray,
 def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
     """``B <- A^-1 B`` by Gaussian elimination with partial pivoting (A is overwritten);
     False where a pivot is below ``1e-12 max |A|`` (singular: rounding leaves 1e-16
-    pivots, not zeros)."""
+    pivots, not zeros). Every update runs along rows (contiguous, vectorised)."""
     n, k = A.shape[0], B.shape[1]
-    tiny = 1e-12 * np.abs(A).max()
+    tiny = 0.0
+    for i in range(n):
+        for j in range(n):
+            tiny = max(tiny, abs(A[i, j]))
+    tiny *= 1e-12
     for c in range(n):
-        p = c
+        p, amax = c, abs(A[c, c])
         for r in range(c + 1, n):
-            if abs(A[r, c]) > abs(A[p, c]):
-                p = r
-        if not abs(A[p, c]) > tiny:
+            if abs(A[r, c]) > amax:
+                p, amax = r, abs(A[r, c])
+        if not amax > tiny:
             return False
         if p != c:
-            for j in range(n):
+            for j in range(c, n):
                 A[c, j], A[p, j] = A[p, j], A[c, j]
             for j in range(k):
                 B[c, j], B[p, j] = B[p, j], B[c, j]
@@ -674,35 +752,44 @@ def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
             for j in range(k):
                 B[r, j] -= m * B[c, j]
     for c in range(n - 1, -1, -1):
+        for i in range(c + 1, n):
+            a = A[c, i]
+            if a != 0.0:
+                for j in range(k):
+                    B[c, j] -= a * B[i, j]
         inv = 1.0 / A[c, c]
         for j in range(k):
-            acc = B[c, j]
-            for i in range(c + 1, n):
-                acc -= A[c, i] * B[i, j]
-            B[c, j] = acc * inv
+            B[c, j] *= inv
     return True
 
 
 @numba.njit(cache=True)
 def wb_project(
-    Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, act: np.ndarray,
-    dep: np.ndarray, free: np.ndarray, ws: np.ndarray, sref: np.ndarray, fw: np.ndarray,
-    tau_max: np.ndarray, torque_weight: float, Pv: np.ndarray, qv: np.ndarray,
-    B: np.ndarray, d0: np.ndarray, T: np.ndarray, t0: np.ndarray,
+    Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, sref: np.ndarray,
+    weights: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, torque_weight: float,
+    Pv: np.ndarray, qv: np.ndarray, Bd0: np.ndarray, Tt0: np.ndarray,
     P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray,
 ) -> int:
     """The projected formulation of :class:`formulations.wbc.WholeBodyQP`: the rigid
     contacts' rows ``J_a dv = -dJ_a v`` and the floating base's ``M_b dv + h_b = J_b' f``
     (``E dv = e(f)``, ``r = nfa + 6`` rows) solved for the ``dep`` columns of ``dv``, so
-    that ``dv = d0 + B y`` with ``y = (dv[free], f[act])``; the inactive contacts' slack
-    costs ``ws |J dv + dJ v - s*|^2`` are added to the accelerations' cost ``(Pv, qv)``
-    first. Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv)``, the torques
-    ``tau = T y + t0`` and, with ``tau_max``, G's first ``2 (nv - 6)`` rows
-    ``+-T y <= tau_max -+ t0``; ``torque_weight`` adds ``w |tau|^2``. Returns OK, or BAD
-    where ``E[:, dep]`` is singular (then the caller picks the columns again)."""
+    that ``dv = d0 + B y`` with ``y = (dv[free], f[act])`` (``idx = (act, dep, free)``,
+    ``Bd0 = [B d0]``); the inactive contacts' slack costs ``ws |J dv + dJ v - s*|^2``
+    (``weights = (ws, fw)``) are added to the accelerations' cost ``(Pv, qv)`` first.
+    Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv)``, the torques
+    ``tau = T y + t0`` (``Tt0 = [T t0]``) and, with ``tau_max``, G's first ``2 (nv - 6)``
+    rows ``+-T y <= tau_max -+ t0``; ``torque_weight`` adds ``w |tau|^2``. B's free rows
+    are ``[I 0]``: every product runs over the ``r`` dependent rows only, and skips the
+    zeros of ``Pv`` and ``M`` (a kinematic tree's). Returns OK, or BAD where ``E[:, dep]``
+    is singular (then the caller picks the columns again)."""
     nv, nf = Msym.shape[0], Jc.shape[0]
-    na, nfa, nz = nv - 6, act.shape[0], free.shape[0]
+    na = nv - 6
+    nfa = idx.shape[0] - nv
     r = nfa + 6
+    nz = nv - r
+    ny = nz + nfa
+    act, dep, free = idx[:nfa], idx[nfa : nfa + r], idx[nfa + r :]
+    ws, fw = weights[0], weights[1]
     for j in range(nf):
         w = ws[j]
         if w == 0.0:
@@ -715,106 +802,97 @@ def wb_project(
             qv[a] += ja * res
             for b in range(nv):
                 Pv[a, b] += w * ja * Jc[j, b]
+    # E[:, dep] X = [-E[:, free] | (0; J_b,act') | e0]: X = [B_dep d0_dep]
     Ed = np.empty((r, r))
-    rhs = np.zeros((r, nz + 1 + nfa))
+    X = np.zeros((r, ny + 1))
     for i in range(r):
         if i < nfa:
             row = Jc[act[i]]
-            rhs[i, nz] = -dc[act[i]]
+            X[i, ny] = -dc[act[i]]
         else:
             row = Msym[i - nfa]
-            rhs[i, nz] = -nle[i - nfa]
+            X[i, ny] = -nle[i - nfa]
             for k in range(nfa):
-                rhs[i, nz + 1 + k] = Jc[act[k], i - nfa]
+                X[i, nz + k] = Jc[act[k], i - nfa]
         for k in range(r):
             Ed[i, k] = row[dep[k]]
         for k in range(nz):
-            rhs[i, k] = row[free[k]]
-    if not np.isfinite(Ed).all():
+            X[i, k] = -row[free[k]]
+    if not _finite(Ed):
         return BAD
-    if not _solve_in_place(Ed, rhs):
+    if not _solve_in_place(Ed, X):
         return BAD
-    X = rhs
-    # B's free rows are [I 0]: every product is taken over the dependent rows only
-    ny = nz + nfa
-    Bd, x0 = np.empty((r, ny)), np.empty(r)
+    Bd0[...] = 0.0
+    for k in range(r):
+        Bd0[dep[k]] = X[k]
+    for k in range(nz):
+        Bd0[free[k], k] = 1.0
+    # the products by BLAS on the dependent columns gathered: H = Pv [B d0] + (0 qv),
+    # T = M_a [B d0] + (-J_a,act' h_a)
     Pd, Md = np.empty((nv, r)), np.empty((na, r))
-    B[...] = 0.0
-    d0[:] = 0.0
     for k in range(r):
         c = dep[k]
-        for j in range(nz):
-            Bd[k, j] = -X[k, j]
-        for j in range(nfa):
-            Bd[k, nz + j] = X[k, nz + 1 + j]
-        x0[k] = X[k, nz]
-        B[c] = Bd[k]
-        d0[c] = x0[k]
         for a in range(nv):
             Pd[a, k] = Pv[a, c]
         for a in range(na):
             Md[a, k] = Msym[6 + a, c]
-    for k in range(nz):
-        B[free[k], k] = 1.0
-    PB = Pd @ Bd  # Pv B
+    H = Pd @ X
+    Tt0[...] = Md @ X
     for a in range(nv):
         for k in range(nz):
-            PB[a, k] += Pv[a, free[k]]
-    PBd = np.empty((r, ny))
-    for k in range(r):
-        PBd[k] = PB[dep[k]]
-    P[...] = Bd.T @ PBd
-    g = Pd @ x0 + qv  # Pv d0 + qv
-    gd = np.empty(r)
-    for k in range(r):
-        gd[k] = g[dep[k]]
-    q[:] = Bd.T @ gd
-    for k in range(nz):
-        P[k] += PB[free[k]]
-        q[k] += g[free[k]]
-    T[...] = Md @ Bd
-    t0[:] = Md @ x0 + nle[6:]
-    for i in range(na):
+            H[a, k] += Pv[a, free[k]]
+        H[a, ny] += qv[a]
+    for a in range(na):
         for k in range(nz):
-            T[i, k] += Msym[6 + i, free[k]]
+            Tt0[a, k] += Msym[6 + a, free[k]]
         for j in range(nfa):
-            T[i, nz + j] -= Jc[act[j], 6 + i]
+            Tt0[a, nz + j] -= Jc[act[j], 6 + a]
+        Tt0[a, ny] += nle[6 + a]
+    Hd = np.empty((r, ny + 1))
+    for k in range(r):
+        Hd[k] = H[dep[k]]
+    PQ = X.T @ Hd  # [P q] = B' [H_B g] (and a last row not used)
+    for i in range(nz):
+        PQ[i] += H[free[i]]
     if torque_weight > 0.0:
-        P += torque_weight * (T.T @ T)
-        q += torque_weight * (T.T @ t0)
+        PQ += torque_weight * (Tt0.T @ Tt0)
+    for i in range(ny):
+        for j in range(i, ny):
+            P[i, j] = PQ[i, j]
+        q[i] = PQ[i, ny]
     for j in range(nfa):
         P[nz + j, nz + j] += fw[act[j]]
-    for i in range(ny):  # exactly symmetric (the products round differently)
+    for i in range(ny):
         for j in range(i + 1, ny):
-            s = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = s
-            P[j, i] = s
+            P[j, i] = P[i, j]
     if tau_max.shape[0] == 0:
         return OK
     for i in range(na):
+        t0 = Tt0[i, ny]
         for j in range(ny):
-            G[i, j] = T[i, j]
-            G[na + i, j] = -T[i, j]
-        h[i] = tau_max[i] - t0[i]
-        h[na + i] = tau_max[i] + t0[i]
+            G[i, j] = Tt0[i, j]
+            G[na + i, j] = -Tt0[i, j]
+        h[i] = tau_max[i] - t0
+        h[na + i] = tau_max[i] + t0
     return OK
 
 
 @numba.njit(cache=True)
-def wb_unproject(T: np.ndarray, t0: np.ndarray, B: np.ndarray, d0: np.ndarray, y: np.ndarray,
-                 act: np.ndarray, tau: np.ndarray, dv: np.ndarray, f: np.ndarray) -> None:
-    """The projected formulation's command: ``tau = T y + t0``, ``dv = d0 + B y``, the
-    active forces from ``y``'s last ``act.size`` entries (the others zero)."""
+def wb_unproject(Tt0: np.ndarray, Bd0: np.ndarray, y: np.ndarray, act: np.ndarray,
+                 tau: np.ndarray, dv: np.ndarray, f: np.ndarray) -> None:
+    """The projected formulation's command: ``tau = T y + t0``, ``dv = B y + d0`` (from
+    ``[T t0]``, ``[B d0]``), the active forces from ``y``'s last ``act.size`` entries (the
+    others zero)."""
     ny = y.shape[0]
     for i in range(tau.shape[0]):
-        acc = t0[i]
+        acc = Tt0[i, ny]
         for j in range(ny):
-            acc += T[i, j] * y[j]
+            acc += Tt0[i, j] * y[j]
         tau[i] = acc
     for i in range(dv.shape[0]):
-        acc = d0[i]
+        acc = Bd0[i, ny]
         for j in range(ny):
-            acc += B[i, j] * y[j]
+            acc += Bd0[i, j] * y[j]
         dv[i] = acc
     f[:] = 0.0
     nz = ny - act.shape[0]

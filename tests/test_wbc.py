@@ -21,6 +21,7 @@ from formulations.wbc import (
     TorqueLimits,
     WholeBodyQP,
 )
+from formulations.wbc.data_views import joint_views
 from formulations.whole_body_id import WholeBodyID, pd_tasks
 from workbench.errors import ProblemError
 
@@ -113,6 +114,50 @@ def test_every_task_and_contact_jacobian_and_drift_against_finite_differences(se
         k = len(tasks) + j
         fd = (plus[k][0] - minus[k][0]) / (2 * eps)
         np.testing.assert_allclose(fd, now[k][1], atol=1e-5, err_msg=type(c).__name__)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_contact_rows_are_pinocchios_frame_jacobians_and_accelerations(seed: int) -> None:
+    """wb_contacts (one call for all contacts) against getFrameJacobian and
+    getFrameClassicalAcceleration / getFrameAcceleration, on frames placed at a turn and
+    an offset from their joints (the soles' are translations only)."""
+    model = TALOS.copy()
+    rng = np.random.default_rng(seed)
+    for name, parent in (("tilted_point", "arm_left_7_joint"),
+                         ("tilted_sole", "leg_right_6_joint")):
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(scale=0.1, size=3))
+        model.addFrame(pin.Frame(name, model.getJointId(parent), placement, pin.OP_FRAME))
+    q, v = random_state(model, HALF_SITTING, seed)
+    contacts = [PointContact("tilted_point"), SurfaceContact("tilted_sole", 0.1, 0.05),
+                PointContact("left_sole_link"), SurfaceContact("right_sole_link", 0.1, 0.05)]
+    wb = WholeBodyQP(model, [ComTask()], contacts)
+    wb.update(q, v)
+    data = model.createData()
+    pin.computeAllTerms(model, data, q, v)
+    for c in contacts:
+        if isinstance(c, SurfaceContact):
+            J = pin.getFrameJacobian(model, data, c.frame_id, pin.LOCAL)
+            drift = pin.getFrameAcceleration(model, data, c.frame_id, pin.LOCAL).vector
+        else:
+            J = pin.getFrameJacobian(model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+            drift = pin.getFrameClassicalAcceleration(model, data, c.frame_id,
+                                                      pin.LOCAL_WORLD_ALIGNED).linear
+        np.testing.assert_allclose(c.jacobian, J, atol=1e-12, err_msg=c.frame)
+        np.testing.assert_allclose(c.drift, drift, atol=1e-11, err_msg=c.frame)
+
+
+def test_joint_views_read_what_pinocchios_accessors_read() -> None:
+    model = SOLO.model
+    data = model.createData()
+    views = joint_views(model, data)
+    q, v = random_state(model, SOLO.q0, 3)
+    pin.forwardKinematics(model, data, q, v, np.ones(model.nv))
+    for i in range(model.njoints):
+        np.testing.assert_array_equal(views.rotation[i], data.oMi[i].rotation)
+        np.testing.assert_array_equal(views.translation[i], data.oMi[i].translation)
+        np.testing.assert_array_equal(views.velocity[i], data.v[i].vector)
+        np.testing.assert_array_equal(views.acceleration[i], data.a[i].vector)
+    assert not views.rotation.flags.writeable
 
 
 def old_and_composed(seed: int, stance: tuple[bool, ...],
@@ -210,11 +255,12 @@ def test_projected_picks_its_columns_again_where_they_went_singular() -> None:
     good = wb.command(solve(wb).x).tau
     arms = [TALOS.joints[TALOS.getJointId(f"arm_{s}_{i}_joint")].idx_v
             for s in ("left", "right") for i in range(1, 7)]
-    wb._proj.dep = np.array(list(range(6)) + arms)
-    wb._proj.free = np.setdiff1d(np.arange(TALOS.nv), wb._proj.dep)
+    act, dep = wb._proj.act, np.array(list(range(6)) + arms)  # idx = (act, dep, free)
+    wb._proj.idx = np.concatenate([act, dep, np.setdiff1d(np.arange(TALOS.nv), dep)])
     q, v = wb._state
     wb.update(q, v)
-    assert set(wb._proj.dep) >= set(range(6)) and not set(wb._proj.dep) & set(arms)
+    dep = wb._proj.idx[act.size : 2 * act.size + 6]
+    assert set(dep) >= set(range(6)) and not set(dep) & set(arms)
     np.testing.assert_allclose(wb.command(solve(wb).x).tau, good, atol=1e-6 * np.abs(good).max())
 
 

@@ -8,7 +8,9 @@ variables ``f``, ``k`` acceleration slacks ``s`` and the rows::
     f enters the dynamics as J' f
 
 ``J`` is the frame Jacobian in the frame the force is expressed in (world-aligned for a
-point, local for a surface). Its mode changes only bounds and weights, so the QP's
+point, local for a surface); :class:`formulations.wbc.WholeBodyQP` fills ``J`` and ``dJ v``
+of all its contacts in one call (:func:`formulations._kernels.wb_contacts`, by each
+contact's :attr:`Contact.kind`). Its mode changes only bounds and weights, so the QP's
 structure never changes and a backend keeps its workspace:
 
 - active, rigid: ``s`` fixed at 0 (``lb = ub = 0``; daqp and quadprog eliminate it), the
@@ -29,10 +31,9 @@ import numpy as np
 import pinocchio as pin
 
 from formulations._checks import positive
+from formulations._kernels import POINT, SURFACE
 from formulations.friction_pyramid import pyramid_rows
 from workbench.errors import ProblemError
-
-_LWA, _LOCAL = pin.LOCAL_WORLD_ALIGNED, pin.LOCAL
 
 
 class Contact(ABC):
@@ -56,6 +57,8 @@ class Contact(ABC):
     """
 
     k = 3
+    kind = POINT
+    """How :func:`formulations._kernels.wb_contacts` fills the rows (POINT or SURFACE)."""
 
     def __init__(self, frame: str, mu: float = 0.6, fz_min: float = 1.0, fz_max: float = 1e4,
                  soft_weight: float | None = None, swing_weight: float = 1e-6,
@@ -96,10 +99,6 @@ class Contact(ABC):
     def friction_rows(self) -> np.ndarray:
         """(r, k) ``U`` with ``U f <= 0`` the friction constraint."""
 
-    @abstractmethod
-    def compute(self, model: pin.Model, data: pin.Data) -> None:
-        """Fill :attr:`jacobian` and :attr:`drift` (after the QP's Pinocchio calls)."""
-
 
 class PointContact(Contact):
     """A point force (world frame) in a friction pyramid or a polygonal cone.
@@ -107,8 +106,9 @@ class PointContact(Contact):
     ``faces = 4`` is 000's linearised pyramid (``|fx|, |fy| <= mu fz``, section 2.1);
     ``faces = n > 4`` is Coulomb's cone by the inscribed regular ``n``-gon
     (``cos(t_i) fx + sin(t_i) fy <= mu cos(pi/n) fz``). Flat ground: normal ``+z``.
-    ``J`` is the linear part in ``LOCAL_WORLD_ALIGNED``, ``drift`` the classical
-    acceleration.
+    ``J`` is the linear part in ``LOCAL_WORLD_ALIGNED`` (Pinocchio's
+    ``getFrameJacobian``), ``drift`` the classical acceleration
+    (``getFrameClassicalAcceleration``).
     """
 
     def __init__(self, frame: str, mu: float = 0.6, faces: int = 4, **kwargs: float | None) -> None:
@@ -125,12 +125,6 @@ class PointContact(Contact):
         mu_in = self.mu * np.cos(np.pi / self.faces)
         return np.column_stack([np.cos(t), np.sin(t), np.full(self.faces, -mu_in)])
 
-    def compute(self, model: pin.Model, data: pin.Data) -> None:
-        """``getFrameJacobian`` and ``getFrameClassicalAcceleration`` (world aligned)."""
-        fid = self.frame_id
-        self.jacobian[...] = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
-        self.drift[:] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
-
 
 class SurfaceContact(Contact):
     """A rectangular sole's 6-D wrench (local frame, about its centre) in the contact
@@ -144,7 +138,8 @@ class SurfaceContact(Contact):
     (16 rows; the absolute values expand into sign pairs). It is the set of wrenches that
     four corner forces in their pyramids can exert, with 6 variables instead of 12.
     ``J`` is the frame Jacobian in ``LOCAL``, ``drift`` its spatial acceleration at
-    ``dv = 0`` (the derivative of the body twist ``J v``: a sole that does not move).
+    ``dv = 0`` (``getFrameAcceleration(LOCAL)``: the derivative of the body twist ``J v``,
+    zero for a sole that does not move).
 
     Args:
         frame: the sole frame (its origin at the sole's centre, z along the normal).
@@ -154,6 +149,7 @@ class SurfaceContact(Contact):
     """
 
     k = 6
+    kind = SURFACE
 
     def __init__(self, frame: str, half_length: float, half_width: float, mu: float = 0.6,
                  **kwargs: float | None) -> None:
@@ -175,9 +171,3 @@ class SurfaceContact(Contact):
                 # lower: a (Y fx - mu tx) + b (X fy - mu ty) - tz <= m fz
                 rows.append([a * Y, b * X, -m, -a * mu, -b * mu, -1.0])
         return np.asarray(rows, dtype=float)
-
-    def compute(self, model: pin.Model, data: pin.Data) -> None:
-        """``getFrameJacobian`` and ``getFrameAcceleration`` (local)."""
-        fid = self.frame_id
-        self.jacobian[...] = pin.getFrameJacobian(model, data, fid, _LOCAL)
-        self.drift[:] = pin.getFrameAcceleration(model, data, fid, _LOCAL).vector

@@ -32,9 +32,12 @@ neutral configuration then leaves the QP's numbers to the first :meth:`WholeBody
 
 Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``computeAllTerms`` (``M``, ``h``,
 joint Jacobians, ``Jcom``, ``Ag``; its forward pass leaves ``data.a`` at ``dv = 0``) and
-``centerOfMass`` at the acceleration level; each contact and task fills its rows; then
-:func:`formulations._kernels.wb_dynamics` writes the dynamics and contact blocks and one
-kernel per task type sums the cost, all in place.
+``centerOfMass`` at the acceleration level; :func:`formulations._kernels.wb_contacts`
+fills every contact's rows from the joint Jacobians and the joints' placements,
+velocities and accelerations (one call, on :func:`formulations.wbc.data_views.joint_views`,
+instead of two Pinocchio calls per contact); each task fills its rows and adds its cost;
+then :func:`formulations._kernels.wb_project` (projected) or
+:func:`formulations._kernels.wb_dynamics` (reduced, full) writes the QP, all in place.
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ from formulations._checks import array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
 from formulations.wbc.contacts import Contact
+from formulations.wbc.data_views import joint_views
 from formulations.wbc.limits import JointLimits, TorqueLimits
 from formulations.wbc.tasks import Task
 from workbench.errors import ProblemError
@@ -86,11 +90,12 @@ class _Projected:
         self.P, self.q = np.zeros((ny, ny)), np.zeros(ny)
         self.G, self.h = np.zeros((ng, ny)), np.zeros(ng)
         self.lb, self.ub = np.full(ny, -np.inf), np.full(ny, np.inf)
-        self.B, self.d0 = np.zeros((nv, ny)), np.zeros(nv)
-        self.T, self.t0 = np.zeros((na, ny)), np.zeros(na)
+        self.Bd0, self.Tt0 = np.zeros((nv, ny + 1)), np.zeros((na, ny + 1))  # [B d0], [T t0]
         self.U = [c.friction_rows() for c in contacts]
         self.act = np.zeros(0, dtype=np.intp)
-        self.dep = self.free = self.act
+        self.idx = np.zeros(0, dtype=np.intp)  # (act, dep, free)
+        self.weights = np.zeros((2, nf))  # the slacks' weights by mode, the forces'
+        self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
@@ -99,7 +104,7 @@ class _Projected:
         act = [np.arange(f0, f0 + c.k) for c, (f0, _, _) in zip(contacts, self.layout,
                                                                 strict=True) if c.active]
         self.act = np.concatenate(act) if act else np.zeros(0, dtype=np.intp)
-        self.ws = np.where(np.isin(np.arange(ws.size), self.act), 0.0, ws)
+        self.weights[0] = np.where(np.isin(np.arange(ws.size), self.act), 0.0, ws)
         nz = self.P.shape[0] - self.act.size
         self.lb[:], self.ub[:] = -np.inf, np.inf
         self.G[self.ntr :] = 0.0
@@ -118,7 +123,7 @@ class _Projected:
         E = np.vstack([wb.Jc[self.act], wb._Msym[:6]])
         piv = scipy.linalg.qr(E, mode="r", pivoting=True)[1]
         r = E.shape[0]
-        self.dep, self.free = np.sort(piv[:r]), np.sort(piv[r:])
+        self.idx = np.concatenate([self.act, np.sort(piv[:r]), np.sort(piv[r:])])
         self.pivot = False
 
     def assemble(self, wb: WholeBodyQP, modes: bool) -> dict[str, np.ndarray]:
@@ -129,9 +134,9 @@ class _Projected:
                 self._choose_columns(wb)
             try:
                 status = _kernels.wb_project(
-                    wb._Msym, wb.data.nle, wb.Jc, wb.dc, self.act, self.dep, self.free,
-                    self.ws, wb._sref, wb._fw, tau_max, wb.torque_weight, wb._Pv, wb._qdyn,
-                    self.B, self.d0, self.T, self.t0, self.P, self.q, self.G, self.h)
+                    wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights, tau_max,
+                    self.idx, wb.torque_weight, wb._Pv, wb._qdyn, self.Bd0, self.Tt0,
+                    self.P, self.q, self.G, self.h)
             except np.linalg.LinAlgError:  # E[:, dep] exactly singular
                 status = _kernels.BAD
             if status == _kernels.OK:
@@ -151,9 +156,32 @@ class _Projected:
     def command(self, y: np.ndarray, nf: int,
                 fslices: list[tuple[int, int]]) -> WholeBodySolution:
         """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
-        tau, dv, f = np.empty(self.t0.size), np.empty(self.d0.size), np.empty(nf)
-        _kernels.wb_unproject(self.T, self.t0, self.B, self.d0, y, self.act, tau, dv, f)
+        tau, dv, f = np.empty(self.Tt0.shape[0]), np.empty(self.Bd0.shape[0]), np.empty(nf)
+        _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.act, tau, dv, f)
         return WholeBodySolution(tau, dv, [f[a:b] for a, b in fslices])
+
+
+def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`formulations._kernels.wb_contacts`' description of the contacts: per contact
+    ``(kind, joint, first row, first and last index into cols)``, its frame's placement in
+    the joint's frame ``(R_f row-major, t_f)``, and ``cols``, the velocity indices of the
+    joints that support it."""
+    meta = np.zeros((len(contacts), 5), dtype=np.int64)
+    placement = np.zeros((len(contacts), 12))
+    cols: list[int] = []
+    f0 = 0
+    for i, c in enumerate(contacts):
+        frame = model.frames[c.frame_id]
+        jid = frame.parentJoint
+        support = [k for j in model.supports[jid] if j > 0
+                   for k in range(model.idx_vs[j], model.idx_vs[j] + model.nvs[j])]
+        meta[i] = (c.kind, jid, f0, len(cols), len(cols) + len(support))
+        placement[i, :9] = frame.placement.rotation.ravel()
+        placement[i, 9:] = frame.placement.translation
+        cols += support
+        f0 += c.k
+    return meta, placement, np.array(cols, dtype=np.int64)
 
 
 class WholeBodyQP(Formulation):
@@ -239,6 +267,10 @@ class WholeBodyQP(Formulation):
             rows.append((r0, U, f0))
             self._layout.append((f0, ntr + r0, U.shape[0]))
             f0, r0 = f0 + c.k, r0 + U.shape[0]
+        self._frames = _contact_frames(model, self.contacts)
+        data = self.data  # views of Data's arrays, kept (each attribute access builds one)
+        self._views = joint_views(model, data)
+        self._M, self._nle, self._J = data.M, data.nle, data.J
         for t in self.tasks:
             t.bind(model)
         ng = ntr + r0
@@ -360,20 +392,21 @@ class WholeBodyQP(Formulation):
         :meth:`update`). Returns the fields that changed."""
         model, data = self.model, self.data
         q, v = self._state
-        for c in self.contacts:
-            c.compute(model, data)
-        status = _kernels.wb_dynamics(data.M, data.nle, self.Jc, self.dc, self.n_dyn,
-                                      self._tau_dyn, self.reg, self._Msym, self._A, self._b,
-                                      self._G, self._h, self._Pdyn, self._qdyn)
-        if status != _kernels.OK:
-            raise RuntimeError("WholeBodyQP's arrays no longer match the model")
+        R, p, vel, acc = self._views
+        meta, placement, cols = self._frames
         Pv, qv = self._Pv, self._qdyn
+        _kernels.wb_contacts(self._J, R, p, vel, acc, placement, meta, cols, self._M,
+                             self.reg, self.Jc, self.dc, self._Msym, Pv, qv)
         for t in self.tasks:
             t.compute(model, data, q, v)
             t.add_cost(Pv, qv)
         if self.projected:
             modes, self._modes_written = self._modes_written, False
             return self._proj.assemble(self, modes)
+        status = _kernels.wb_dynamics(self._Msym, self._nle, self.Jc, self.dc, self.n_dyn,
+                                      self._tau_dyn, self._A, self._b, self._G, self._h)
+        if status != _kernels.OK:
+            raise RuntimeError("WholeBodyQP's arrays no longer match the model")
         if self._Tw is not None:
             self._torque_cost()
         self._slack_linear()
