@@ -775,13 +775,13 @@ def wb_project(
     (``E dv = e(f)``, ``r = nfa + 6`` rows) solved for the ``dep`` columns of ``dv``, so
     that ``dv = d0 + B y`` with ``y = (dv[free], f[act])`` (``idx = (act, dep, free)``,
     ``Bd0 = [B d0]``); the inactive contacts' slack costs ``ws |J dv + dJ v - s*|^2``
-    (``weights = (ws, fw)``) are added to the accelerations' cost ``(Pv, qv)`` first.
+    (``weights = (ws, fw)``) are added to the accelerations' cost ``(Pv, qv)``.
     Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv)``, the torques
     ``tau = T y + t0`` (``Tt0 = [T t0]``) and, with ``tau_max``, G's first ``2 (nv - 6)``
     rows ``+-T y <= tau_max -+ t0``; ``torque_weight`` adds ``w |tau|^2``. B's free rows
-    are ``[I 0]``: every product runs over the ``r`` dependent rows only, and skips the
-    zeros of ``Pv`` and ``M`` (a kinematic tree's). Returns OK, or BAD where ``E[:, dep]``
-    is singular (then the caller picks the columns again)."""
+    are ``[I 0]``: every product runs over the ``r`` dependent rows only (BLAS on them gathered).
+    Returns OK, or BAD (nothing written) where ``E[:, dep]`` is singular (then the caller
+    picks the columns again)."""
     nv, nf = Msym.shape[0], Jc.shape[0]
     na = nv - 6
     nfa = idx.shape[0] - nv
@@ -790,18 +790,6 @@ def wb_project(
     ny = nz + nfa
     act, dep, free = idx[:nfa], idx[nfa : nfa + r], idx[nfa + r :]
     ws, fw = weights[0], weights[1]
-    for j in range(nf):
-        w = ws[j]
-        if w == 0.0:
-            continue
-        res = w * (dc[j] - sref[j])
-        for a in range(nv):
-            ja = Jc[j, a]
-            if ja == 0.0:
-                continue
-            qv[a] += ja * res
-            for b in range(nv):
-                Pv[a, b] += w * ja * Jc[j, b]
     # E[:, dep] X = [-E[:, free] | (0; J_b,act') | e0]: X = [B_dep d0_dep]
     Ed = np.empty((r, r))
     X = np.zeros((r, ny + 1))
@@ -822,6 +810,18 @@ def wb_project(
         return BAD
     if not _solve_in_place(Ed, X):
         return BAD
+    for j in range(nf):  # after the solve: nothing written on BAD
+        w = ws[j]
+        if w == 0.0:
+            continue
+        res = w * (dc[j] - sref[j])
+        for a in range(nv):
+            ja = Jc[j, a]
+            if ja == 0.0:
+                continue
+            qv[a] += ja * res
+            for b in range(nv):
+                Pv[a, b] += w * ja * Jc[j, b]
     Bd0[...] = 0.0
     for k in range(r):
         Bd0[dep[k]] = X[k]

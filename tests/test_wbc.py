@@ -256,7 +256,7 @@ def test_projected_picks_its_columns_again_where_they_went_singular() -> None:
     arms = [TALOS.joints[TALOS.getJointId(f"arm_{s}_{i}_joint")].idx_v
             for s in ("left", "right") for i in range(1, 7)]
     act, dep = wb._proj.act, np.array(list(range(6)) + arms)  # idx = (act, dep, free)
-    wb._proj.idx = np.concatenate([act, dep, np.setdiff1d(np.arange(TALOS.nv), dep)])
+    wb._proj.idx[:] = np.concatenate([act, dep, np.setdiff1d(np.arange(TALOS.nv), dep)])
     q, v = wb._state
     wb.update(q, v)
     dep = wb._proj.idx[act.size : 2 * act.size + 6]

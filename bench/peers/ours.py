@@ -7,11 +7,12 @@ torques.
 
 from __future__ import annotations
 
+import math
 import sys
 
 import example_robot_data
 import numpy as np
-from problems import COMMON, PROBLEMS, sway
+from problems import COMMON, PROBLEMS
 from worker import serve
 
 import solvers
@@ -51,14 +52,17 @@ class Built:
                               torque_weight=1e-9 if formulation == "full" else 0.0)
         self.wb.update(self.q, np.zeros(model.nv))
         self.c0 = self.wb.data.com[0].copy()
+        self._amp, self._w = list(p["sway"]), 2 * math.pi * c["frequency"]
+        self._c0 = self.c0.tolist()
 
     def reference(self, t: float) -> None:
-        """The CoM task's reference at time ``t``."""
-        dp, dvel, dacc = sway(self.spec, t)
-        com = self.com
-        com.reference[:] = self.c0 + dp
-        com.velocity[:] = dvel
-        com.acceleration[:] = dacc
+        """The CoM task's reference at time ``t`` (``problems.sway``, entry by entry in place:
+        three numpy calls on 3-vectors cost 2.3 us, nine item writes 0.8)."""
+        w, com = self._w, self.com
+        s, c = math.sin(w * t), math.cos(w * t)
+        ref, vel, acc, c0 = com.reference, com.velocity, com.acceleration, self._c0
+        for i, a in enumerate(self._amp):
+            ref[i], vel[i], acc[i] = c0[i] + a * s, a * w * c, -a * w * w * s
 
     def sizes(self) -> dict[str, int]:
         """Variables (fixed ones eliminated by the backend not counted), rows."""

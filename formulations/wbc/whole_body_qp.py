@@ -97,6 +97,9 @@ class _Projected:
         self.weights = np.zeros((2, nf))  # the slacks' weights by mode, the forces'
         self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
+        self._args: tuple = ()
+        self._fields = {"P": self.P, "q": self.q} | ({"G": self.G, "h": self.h} if ng else {})
+        self._modes = self._fields | {"lb": self.lb, "ub": self.ub}
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
         """Bounds and friction rows of the active contacts' forces (the last ``nfa`` of
@@ -128,37 +131,26 @@ class _Projected:
 
     def assemble(self, wb: WholeBodyQP, modes: bool) -> dict[str, np.ndarray]:
         """Project the reduced QP's blocks of this tick (:func:`_kernels.wb_project`)."""
-        tau_max = wb._tau_max
-        for _ in range(2):
-            if self.pivot:
-                self._choose_columns(wb)
-            try:
-                status = _kernels.wb_project(
-                    wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights, tau_max,
-                    self.idx, wb.torque_weight, wb._Pv, wb._qdyn, self.Bd0, self.Tt0,
-                    self.P, self.q, self.G, self.h)
-            except np.linalg.LinAlgError:  # E[:, dep] exactly singular
-                status = _kernels.BAD
-            if status == _kernels.OK:
-                break
-            self.pivot = True  # the columns went singular (a leg stretched): choose again
-        else:
-            raise ProblemError("projected formulation: the contacts' and the floating base's "
-                               "rows are dependent (rank < 6 + contact forces)",
-                               field="contacts")
-        fields = {"P": self.P, "q": self.q}
-        if self.G.shape[0]:
-            fields["G"], fields["h"] = self.G, self.h
-        if modes:
-            fields["lb"], fields["ub"] = self.lb, self.ub
-        return fields
+        if not self.pivot and _kernels.wb_project(*self._args) == _kernels.OK:
+            return self._modes if modes else self._fields
+        for _ in range(2):  # a mode changed, or the columns went singular (a leg stretched)
+            self._choose_columns(wb)
+            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights,
+                          wb._tau_max, self.idx, wb.torque_weight, wb._Pv, wb._qdyn, self.Bd0,
+                          self.Tt0, self.P, self.q, self.G, self.h)
+            if _kernels.wb_project(*self._args) == _kernels.OK:
+                return self._modes if modes else self._fields
+        raise ProblemError("projected formulation: the contacts' and the floating base's "
+                           "rows are dependent (rank < 6 + contact forces)", field="contacts")
 
     def command(self, y: np.ndarray, nf: int,
                 fslices: list[tuple[int, int]]) -> WholeBodySolution:
         """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
-        tau, dv, f = np.empty(self.Tt0.shape[0]), np.empty(self.Bd0.shape[0]), np.empty(nf)
+        na, nv = self.Tt0.shape[0], self.Bd0.shape[0]
+        out = np.empty(na + nv + nf)
+        tau, dv, f = out[:na], out[na : na + nv], out[na + nv :]
         _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.act, tau, dv, f)
-        return WholeBodySolution(tau, dv, [f[a:b] for a, b in fslices])
+        return tuple.__new__(WholeBodySolution, (tau, dv, [f[a:b] for a, b in fslices]))
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
@@ -267,7 +259,6 @@ class WholeBodyQP(Formulation):
             rows.append((r0, U, f0))
             self._layout.append((f0, ntr + r0, U.shape[0]))
             f0, r0 = f0 + c.k, r0 + U.shape[0]
-        self._frames = _contact_frames(model, self.contacts)
         data = self.data  # views of Data's arrays, kept (each attribute access builds one)
         self._views = joint_views(model, data)
         self._M, self._nle, self._J = data.M, data.nle, data.J
@@ -304,6 +295,10 @@ class WholeBodyQP(Formulation):
         ends = np.cumsum([c.k for c in self.contacts], dtype=int)
         self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
+        meta, placement, cols = _contact_frames(model, self.contacts)
+        self._contact_args = (self._J, *self._views[:2], *self._views[2:], placement, meta,
+                              cols, self._M, self.reg, self.Jc, self.dc, self._Msym,
+                              self._Pv, self._qdyn)  # wb_contacts' (all arrays kept)
         self._modes_written = False
         if self.projected:
             self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
@@ -392,11 +387,8 @@ class WholeBodyQP(Formulation):
         :meth:`update`). Returns the fields that changed."""
         model, data = self.model, self.data
         q, v = self._state
-        R, p, vel, acc = self._views
-        meta, placement, cols = self._frames
         Pv, qv = self._Pv, self._qdyn
-        _kernels.wb_contacts(self._J, R, p, vel, acc, placement, meta, cols, self._M,
-                             self.reg, self.Jc, self.dc, self._Msym, Pv, qv)
+        _kernels.wb_contacts(*self._contact_args)
         for t in self.tasks:
             t.compute(model, data, q, v)
             t.add_cost(Pv, qv)
