@@ -126,7 +126,9 @@ class _Projected:
         E = np.vstack([wb.Jc[self.act], wb._Msym[:6]])
         piv = scipy.linalg.qr(E, mode="r", pivoting=True)[1]
         r = E.shape[0]
-        self.idx = np.concatenate([self.act, np.sort(piv[:r]), np.sort(piv[r:])])
+        dep = np.sort(piv[:r])  # the base's columns last (dense in every row: eliminated
+        dep = np.concatenate([dep[dep >= 6], dep[dep < 6]])  # first, they fill the LU in)
+        self.idx = np.concatenate([self.act, dep, np.sort(piv[r:])])
         self.pivot = False
 
     def assemble(self, wb: WholeBodyQP, modes: bool) -> dict[str, np.ndarray]:
