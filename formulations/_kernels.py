@@ -551,6 +551,20 @@ def wb_task_cost(
 
 
 @numba.njit(cache=True)
+def wb_com_rows(Jcom: np.ndarray, com: np.ndarray, vcom: np.ndarray, acom: np.ndarray,
+                reference: np.ndarray, J: np.ndarray, drift: np.ndarray, e: np.ndarray,
+                rate: np.ndarray) -> None:
+    """:class:`formulations.wbc.ComTask`'s rows from Pinocchio's: ``J = Jcom``,
+    ``drift = acom``, ``e = com - reference``, ``rate = vcom`` (one call, not four)."""
+    for i in range(3):
+        for j in range(Jcom.shape[1]):
+            J[i, j] = Jcom[i, j]
+        drift[i] = acom[i]
+        e[i] = com[i] - reference[i]
+        rate[i] = vcom[i]
+
+
+@numba.njit(cache=True)
 def wb_posture_cost(
     w: np.ndarray, e: np.ndarray, rate: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray,
     kp: float, kd: float, offset: int, P: np.ndarray, q: np.ndarray,

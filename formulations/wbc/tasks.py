@@ -102,11 +102,8 @@ class ComTask(Task):
         if data is not self._data:  # views alias Data's memory (each access builds a new one)
             self._data = data
             self._views = (data.Jcom, data.com[0], data.vcom[0], data.acom[0])
-        Jcom, com, vcom, acom = self._views
-        self.jacobian[...] = Jcom
-        self.drift[:] = acom
-        np.subtract(com, self.reference, out=self.error)
-        self.rate[:] = vcom
+        _kernels.wb_com_rows(*self._views, self.reference, self.jacobian, self.drift,
+                             self.error, self.rate)
 
 
 class FrameTask(Task):
