@@ -780,16 +780,18 @@ def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
 @numba.njit(cache=True)
 def wb_project(
     Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, sref: np.ndarray,
-    weights: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, torque_weight: float,
+    weights: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int,
+    torque_weight: float,
     Pv: np.ndarray, qv: np.ndarray, Bd0: np.ndarray, Tt0: np.ndarray,
     P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray,
 ) -> int:
-    """The projected formulation of :class:`formulations.wbc.WholeBodyQP`: the rigid
+    """The projected formulation of :class:`formulations.wbc.WholeBodyQP`: the active rigid
     contacts' rows ``J_a dv = -dJ_a v`` and the floating base's ``M_b dv + h_b = J_b' f``
-    (``E dv = e(f)``, ``r = nfa + 6`` rows) solved for the ``dep`` columns of ``dv``, so
-    that ``dv = d0 + B y`` with ``y = (dv[free], f[act])`` (``idx = (act, dep, free)``,
-    ``Bd0 = [B d0]``); the inactive contacts' slack costs ``ws |J dv + dJ v - s*|^2``
-    (``weights = (ws, fw)``) are added to the accelerations' cost ``(Pv, qv)``.
+    (``E dv = e(f)``, ``r = nrig + 6`` rows) solved for the ``dep`` columns of ``dv``, so
+    that ``dv = d0 + B y`` with ``y = (dv[free], f[fvar])`` (``idx = (rigid, dep, free,
+    fvar)``, ``nrig`` rigid rows; ``Bd0 = [B d0]``); the soft and the inactive contacts'
+    slack costs ``ws |J dv + dJ v - s*|^2`` (``weights = (ws, fw)``) are added to the
+    accelerations' cost ``(Pv, qv)``.
     Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv)``, the torques
     ``tau = T y + t0`` (``Tt0 = [T t0]``) and, with ``tau_max``, G's first ``2 (nv - 6)``
     rows ``+-T y <= tau_max -+ t0``; ``torque_weight`` adds ``w |tau|^2``. B's free rows
@@ -798,24 +800,25 @@ def wb_project(
     picks the columns again)."""
     nv, nf = Msym.shape[0], Jc.shape[0]
     na = nv - 6
-    nfa = idx.shape[0] - nv
-    r = nfa + 6
+    r = nrig + 6
     nz = nv - r
-    ny = nz + nfa
-    act, dep, free = idx[:nfa], idx[nfa : nfa + r], idx[nfa + r :]
+    nfv = idx.shape[0] - nrig - nv
+    ny = nz + nfv
+    rig, dep = idx[:nrig], idx[nrig : nrig + r]
+    free, fvar = idx[nrig + r : nrig + nv], idx[nrig + nv :]
     ws, fw = weights[0], weights[1]
-    # E[:, dep] X = [-E[:, free] | (0; J_b,act') | e0]: X = [B_dep d0_dep]
+    # E[:, dep] X = [-E[:, free] | (0; J_b,fvar') | e0]: X = [B_dep d0_dep]
     Ed = np.empty((r, r))
     X = np.zeros((r, ny + 1))
     for i in range(r):
-        if i < nfa:
-            row = Jc[act[i]]
-            X[i, ny] = -dc[act[i]]
+        if i < nrig:
+            row = Jc[rig[i]]
+            X[i, ny] = -dc[rig[i]]
         else:
-            row = Msym[i - nfa]
-            X[i, ny] = -nle[i - nfa]
-            for k in range(nfa):
-                X[i, nz + k] = Jc[act[k], i - nfa]
+            row = Msym[i - nrig]
+            X[i, ny] = -nle[i - nrig]
+            for k in range(nfv):
+                X[i, nz + k] = Jc[fvar[k], i - nrig]
         for k in range(r):
             Ed[i, k] = row[dep[k]]
         for k in range(nz):
@@ -859,8 +862,8 @@ def wb_project(
     for a in range(na):
         for k in range(nz):
             Tt0[a, k] += Msym[6 + a, free[k]]
-        for j in range(nfa):
-            Tt0[a, nz + j] -= Jc[act[j], 6 + a]
+        for j in range(nfv):
+            Tt0[a, nz + j] -= Jc[fvar[j], 6 + a]
         Tt0[a, ny] += nle[6 + a]
     Hd = np.empty((r, ny + 1))
     for k in range(r):
@@ -874,8 +877,8 @@ def wb_project(
         for j in range(i, ny):
             P[i, j] = PQ[i, j]
         q[i] = PQ[i, ny]
-    for j in range(nfa):
-        P[nz + j, nz + j] += fw[act[j]]
+    for j in range(nfv):
+        P[nz + j, nz + j] += fw[fvar[j]]
     for i in range(ny):
         for j in range(i + 1, ny):
             P[j, i] = P[i, j]
@@ -892,11 +895,11 @@ def wb_project(
 
 
 @numba.njit(cache=True)
-def wb_unproject(Tt0: np.ndarray, Bd0: np.ndarray, y: np.ndarray, act: np.ndarray,
+def wb_unproject(Tt0: np.ndarray, Bd0: np.ndarray, y: np.ndarray, fvar: np.ndarray,
                  tau: np.ndarray, dv: np.ndarray, f: np.ndarray) -> None:
     """The projected formulation's command: ``tau = T y + t0``, ``dv = B y + d0`` (from
-    ``[T t0]``, ``[B d0]``), the active forces from ``y``'s last ``act.size`` entries (the
-    others zero)."""
+    ``[T t0]``, ``[B d0]``), the forces ``fvar`` from ``y``'s last ``fvar.size`` entries
+    (the others zero)."""
     ny = y.shape[0]
     for i in range(tau.shape[0]):
         acc = Tt0[i, ny]
@@ -909,6 +912,6 @@ def wb_unproject(Tt0: np.ndarray, Bd0: np.ndarray, y: np.ndarray, act: np.ndarra
             acc += Bd0[i, j] * y[j]
         dv[i] = acc
     f[:] = 0.0
-    nz = ny - act.shape[0]
-    for k in range(act.shape[0]):
-        f[act[k]] = y[nz + k]
+    nz = ny - fvar.shape[0]
+    for k in range(fvar.shape[0]):
+        f[fvar[k]] = y[nz + k]

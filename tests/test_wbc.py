@@ -255,13 +255,54 @@ def test_projected_picks_its_columns_again_where_they_went_singular() -> None:
     good = wb.command(solve(wb).x).tau
     arms = [TALOS.joints[TALOS.getJointId(f"arm_{s}_{i}_joint")].idx_v
             for s in ("left", "right") for i in range(1, 7)]
-    act, dep = wb._proj.act, np.array(list(range(6)) + arms)  # idx = (act, dep, free)
-    wb._proj.idx[:] = np.concatenate([act, dep, np.setdiff1d(np.arange(TALOS.nv), dep)])
+    rigid, dep = wb._proj.rigid, np.array(list(range(6)) + arms)  # (rigid, dep, free, fvar)
+    free = np.setdiff1d(np.arange(TALOS.nv), dep)
+    wb._proj.idx[:] = np.concatenate([rigid, dep, free, wb._proj.fvar])
     q, v = wb._state
     wb.update(q, v)
-    dep = wb._proj.idx[act.size : 2 * act.size + 6]
+    dep = wb._proj.idx[rigid.size : 2 * rigid.size + 6]
     assert set(dep) >= set(range(6)) and not set(dep) & set(arms)
     np.testing.assert_allclose(wb.command(solve(wb).x).tau, good, atol=1e-6 * np.abs(good).max())
+
+
+def soft_corner_problem(formulation: str) -> WholeBodyQP:
+    """Talos on its soles' 8 corners, soft (the walking controller's contacts)."""
+    model, corners = TALOS.copy(), []
+    for sole in SOLES:
+        frame = model.frames[model.getFrameId(sole)]
+        for x, y in ((0.1, 0.06), (0.1, -0.06), (-0.1, 0.06), (-0.1, -0.06)):
+            place = frame.placement * pin.SE3(np.eye(3), np.array([x, y, 0.0]))
+            corners.append(f"{sole}_{x}_{y}")
+            model.addFrame(pin.Frame(corners[-1], frame.parentJoint, place, pin.OP_FRAME))
+    com = ComTask(1.0, kp=30.0, kd=11.0)
+    com.set_reference(acceleration=[0.3, 1.5, -0.5])
+    post = PostureTask(1e-2, kp=10.0, kd=6.0, q_ref=HALF_SITTING)
+    contacts = [PointContact(c, mu=0.3, soft_weight=1e2, force_weight=1e-5) for c in corners]
+    return WholeBodyQP(model, [com, post], contacts, [TorqueLimits(model.effortLimit[6:])],
+                       formulation=formulation)
+
+
+@pytest.mark.parametrize("swing", [(), (4, 5, 6, 7)])
+def test_projected_takes_soft_contacts_with_the_reduced_optimum(swing: tuple[int, ...]) -> None:
+    """A soft contact's slack eliminated by its own row, its forces kept in y (fixed at
+    zero while inactive): the reduced formulation's torques, accelerations and forces, on
+    Talos' 8 soft sole corners in double and single support, with a swing target."""
+    q, v = random_state(TALOS, HALF_SITTING, 4)
+    cmds = []
+    for formulation in ("reduced", "projected"):
+        wb = soft_corner_problem(formulation)
+        wb.set_active([i not in swing for i in range(8)])
+        for i in swing:
+            wb.contacts[i].acceleration[:] = (0.0, 0.0, 0.5)
+        wb.update(q, v)
+        cmds.append(wb.command(solve(wb).x))
+    a, c = cmds
+    assert wb.problem.P.shape == (32 + 24, 32 + 24)
+    np.testing.assert_allclose(c.tau, a.tau, atol=1e-6 * np.abs(a.tau).max())
+    np.testing.assert_allclose(c.dv, a.dv, atol=1e-6 * np.abs(a.dv).max())
+    for i, (f, g) in enumerate(zip(c.forces, a.forces, strict=True)):
+        np.testing.assert_allclose(f, g, atol=1e-5 * np.abs(g).max() + 1e-9)
+        assert (i in swing) == (not f.any())
 
 
 def test_projected_switches_contacts_by_bounds_and_keeps_its_shapes() -> None:
@@ -396,9 +437,6 @@ def test_bad_inputs_raise_clear_errors() -> None:
         WholeBodyQP(SOLO.model, [ComTask()], formulation="full")
     with pytest.raises(ProblemError, match="unknown formulation 'half'"):
         WholeBodyQP(SOLO.model, [ComTask()], formulation="half")
-    with pytest.raises(ProblemError, match="rigid contacts only"):
-        WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT", soft_weight=1.0)],
-                    formulation="projected")
     with pytest.raises(ProblemError, match="no JointLimits"):
         WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT")], [JointLimits(1e-3)],
                     formulation="projected")

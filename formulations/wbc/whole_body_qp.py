@@ -18,14 +18,18 @@ and the torque limits as bounds; it needs ``torque_weight > 0`` (the ``tau`` blo
 have the same optimum. Contacts switch by bounds (:mod:`formulations.wbc.contacts`); the
 shapes never change.
 
-The projected formulation (``formulation="projected"``, rigid contacts only) solves the
-equalities of the reduced one for ``r = 6 + nfa`` of the accelerations (``nfa``: the
-active contacts' force components; the columns a pivoted QR picks at each mode change),
-``dv = d0 + B y`` with ``y = (dv_free, f_active)``, as in the orthogonal-decomposition
+The projected formulation (``formulation="projected"``) solves the equalities of the
+reduced one for ``r = 6 + nfa`` of the accelerations (``nfa``: the active rigid contacts'
+force components; the columns a pivoted QR picks at each mode change),
+``dv = d0 + B y`` with ``y = (dv_free, f)``, as in the orthogonal-decomposition
 inverse dynamics of Mistry, Buchli and Schaal (ICRA 2010) but with the floating base's
-rows kept exactly: ``nv - 6`` variables whatever the modes (an inactive contact's forces
-leave ``y``, its accelerations join it), no equality, the torque rows ``+-(T y + t0)``
-and the friction rows on ``f`` alone. Its optimum is the reduced one's. Where those rows
+rows kept exactly: ``nv - 6`` variables whatever the modes (an inactive rigid contact's
+forces leave ``y``, its accelerations join it), no equality, the torque rows
+``+-(T y + t0)`` and the friction rows on ``f`` alone. A soft contact's slack is
+eliminated by its own row, ``s = J dv + dJ v``: its cost ``w_s |J dv + dJ v - s*|^2``
+joins the accelerations' (as an inactive contact's does), and its forces stay in ``y``
+(fixed at zero by their bounds while inactive), ``nv - 6 + n_soft`` variables. Its
+optimum is the reduced one's. Where those rows
 are dependent at the state (legs stretched, as at Pinocchio's neutral configuration)
 :meth:`WholeBodyQP.update` raises ``ProblemError``; the constructor's own update at the
 neutral configuration then leaves the QP's numbers to the first :meth:`WholeBodyQP.update`.
@@ -80,20 +84,23 @@ class WholeBodySolution(NamedTuple):
 
 
 class _Projected:
-    """The projected formulation's QP in ``y = (dv_free, f_active)`` (module docstring) and
-    the map back, ``dv = d0 + B y``, ``tau = T y + t0``."""
+    """The projected formulation's QP in ``y = (dv_free, f)`` (module docstring) and the map
+    back, ``dv = d0 + B y``, ``tau = T y + t0``. ``f`` holds the active rigid contacts'
+    forces and every soft contact's (an inactive one's fixed at zero by its bounds), in
+    the contacts' order: ``nv - 6 + n_soft`` variables whatever the modes."""
 
     def __init__(self, nv: int, nf: int, ng: int, ntr: int, contacts: Sequence[Contact],
                  layout: list[tuple[int, int, int]]) -> None:
-        ny, na = nv - 6, nv - 6
+        na = nv - 6
+        ny = na + sum(c.k for c in contacts if c.soft_weight is not None)
         self.ntr, self.layout = ntr, layout
         self.P, self.q = np.zeros((ny, ny)), np.zeros(ny)
         self.G, self.h = np.zeros((ng, ny)), np.zeros(ng)
         self.lb, self.ub = np.full(ny, -np.inf), np.full(ny, np.inf)
         self.Bd0, self.Tt0 = np.zeros((nv, ny + 1)), np.zeros((na, ny + 1))  # [B d0], [T t0]
         self.U = [c.friction_rows() for c in contacts]
-        self.act = np.zeros(0, dtype=np.intp)
-        self.idx = np.zeros(0, dtype=np.intp)  # (act, dep, free)
+        self.rigid = self.fvar = np.zeros(0, dtype=np.intp)
+        self.idx = np.zeros(0, dtype=np.intp)  # (rigid, dep, free, fvar)
         self.weights = np.zeros((2, nf))  # the slacks' weights by mode, the forces'
         self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
@@ -102,33 +109,41 @@ class _Projected:
         self._modes = self._fields | {"lb": self.lb, "ub": self.ub}
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
-        """Bounds and friction rows of the active contacts' forces (the last ``nfa`` of
-        ``y``); the inactive ones' slack weights ``ws`` become costs."""
-        act = [np.arange(f0, f0 + c.k) for c, (f0, _, _) in zip(contacts, self.layout,
-                                                                strict=True) if c.active]
-        self.act = np.concatenate(act) if act else np.zeros(0, dtype=np.intp)
-        self.weights[0] = np.where(np.isin(np.arange(ws.size), self.act), 0.0, ws)
-        nz = self.P.shape[0] - self.act.size
+        """Bounds and friction rows of the forces in ``y`` (its last entries); the slack
+        weights ``ws`` of the soft and the inactive contacts become costs."""
+        rows = [(c, U, f0, r0, nr) for c, U, (f0, r0, nr) in zip(contacts, self.U, self.layout,
+                                                                 strict=True)]
+        rigid = [np.arange(f0, f0 + c.k) for c, _, f0, _, _ in rows
+                 if c.active and c.soft_weight is None]
+        inside = [np.arange(f0, f0 + c.k) for c, _, f0, _, _ in rows
+                  if c.active or c.soft_weight is not None]
+        none = np.zeros(0, dtype=np.intp)
+        self.rigid = np.concatenate(rigid) if rigid else none
+        self.fvar = np.concatenate(inside) if inside else none
+        self.weights[0] = np.where(np.isin(np.arange(ws.size), self.rigid), 0.0, ws)
+        col = self.P.shape[0] - self.fvar.size
         self.lb[:], self.ub[:] = -np.inf, np.inf
         self.G[self.ntr :] = 0.0
-        col = nz
-        for c, U, (_, r0, nr) in zip(contacts, self.U, self.layout, strict=True):
+        for c, U, _, r0, nr in rows:
             self.h[r0 : r0 + nr] = 0.0 if c.active else 1.0  # inactive: 0 <= 1
             if c.active:
                 self.G[r0 : r0 + nr, col : col + c.k] = U
                 self.lb[col + c.normal_index], self.ub[col + c.normal_index] = c.fz_min, c.fz_max
+            elif c.soft_weight is not None:  # in y, fixed at zero
+                self.lb[col : col + c.k], self.ub[col : col + c.k] = 0.0, 0.0
+            if c.active or c.soft_weight is not None:
                 col += c.k
         self.pivot = True
 
     def _choose_columns(self, wb: WholeBodyQP) -> None:
         """The accelerations the equalities are solved for: a pivoted QR's first ``r``
-        columns of ``E = [J_active; M_b]``."""
-        E = np.vstack([wb.Jc[self.act], wb._Msym[:6]])
+        columns of ``E = [J_rigid; M_b]`` (the active rigid contacts' rows)."""
+        E = np.vstack([wb.Jc[self.rigid], wb._Msym[:6]])
         piv = scipy.linalg.qr(E, mode="r", pivoting=True)[1]
         r = E.shape[0]
         dep = np.sort(piv[:r])  # the base's columns last (dense in every row: eliminated
         dep = np.concatenate([dep[dep >= 6], dep[dep < 6]])  # first, they fill the LU in)
-        self.idx = np.concatenate([self.act, dep, np.sort(piv[r:])])
+        self.idx = np.concatenate([self.rigid, dep, np.sort(piv[r:]), self.fvar])
         self.pivot = False
 
     def assemble(self, wb: WholeBodyQP, modes: bool) -> dict[str, np.ndarray]:
@@ -138,8 +153,8 @@ class _Projected:
         for _ in range(2):  # a mode changed, or the columns went singular (a leg stretched)
             self._choose_columns(wb)
             self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights,
-                          wb._tau_max, self.idx, wb.torque_weight, wb._Pv, wb._qdyn, self.Bd0,
-                          self.Tt0, self.P, self.q, self.G, self.h)
+                          wb._tau_max, self.idx, self.rigid.size, wb.torque_weight, wb._Pv,
+                          wb._qdyn, self.Bd0, self.Tt0, self.P, self.q, self.G, self.h)
             if _kernels.wb_project(*self._args) == _kernels.OK:
                 return self._modes if modes else self._fields
         raise ProblemError("projected formulation: the contacts' and the floating base's "
@@ -151,7 +166,7 @@ class _Projected:
         na, nv = self.Tt0.shape[0], self.Bd0.shape[0]
         out = np.empty(na + nv + nf)
         tau, dv, f = out[:na], out[na : na + nv], out[na + nv :]
-        _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.act, tau, dv, f)
+        _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, tau, dv, f)
         return tuple.__new__(WholeBodySolution, (tau, dv, [f[a:b] for a, b in fslices]))
 
 
@@ -193,7 +208,7 @@ class WholeBodyQP(Formulation):
     Raises:
         ProblemError: no free-flyer, an unknown frame or formulation, a value outside
             its range, the full formulation without ``torque_weight``, or the projected
-            one with a soft contact or joint limits.
+            one with joint limits.
     """
 
     def __init__(
@@ -222,10 +237,6 @@ class WholeBodyQP(Formulation):
                                "positive definite on the torques)",
                                field="torque_weight")
         self.tasks, self.contacts = list(tasks), list(contacts)
-        if self.projected and any(c.soft_weight is not None for c in self.contacts):
-            raise ProblemError("the projected formulation takes rigid contacts only (a soft "
-                               "contact keeps its slack: use formulation='reduced')",
-                               field="contacts")
         self.torque_limits: TorqueLimits | None = None
         self.joint_limits: JointLimits | None = None
         for lim in limits:
