@@ -524,30 +524,26 @@ def wb_task_cost(
     v_ref: np.ndarray, a_ref: np.ndarray, kp: float, kd: float, P: np.ndarray, q: np.ndarray,
 ) -> None:
     """One task's ``P += J' W J``, ``q += J' W (drift - a*)`` with the PD law
-    ``a* = a_ref - kp e - kd (rate - v_ref)``, over ``J``'s nonzero columns (a leg's
-    frame moves a third of a humanoid's joints)."""
+    ``a* = a_ref - kp e - kd (rate - v_ref)``: a row of ``P`` per nonzero entry of ``J``
+    (a leg's frame moves a third of a humanoid's joints), each along the whole row
+    (contiguous, vectorised)."""
     m, n = J.shape
-    cols = np.empty(n, dtype=np.int64)
-    nz = 0
-    for c in range(n):
-        for r in range(m):
-            if J[r, c] != 0.0:
-                cols[nz] = c
-                nz += 1
-                break
     for r in range(m):
         wr = w[r]
         if wr == 0.0:
             continue
         desired = a_ref[r] - kp * e[r] - kd * (rate[r] - v_ref[r])
         res = wr * (drift[r] - desired)
-        for a in range(nz):
-            ca = cols[a]
-            wj = wr * J[r, ca]
-            q[ca] += J[r, ca] * res
-            for b in range(nz):
-                cb = cols[b]
-                P[ca, cb] += wj * J[r, cb]
+        Jr = J[r]
+        for a in range(n):
+            ja = Jr[a]
+            if ja == 0.0:
+                continue
+            q[a] += ja * res
+            wj = wr * ja
+            Pa = P[a]
+            for b in range(n):
+                Pa[b] += wj * Jr[b]
 
 
 @numba.njit(cache=True)
