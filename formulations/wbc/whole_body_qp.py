@@ -284,11 +284,9 @@ class WholeBodyQP(Formulation):
         self._lb, self._ub = np.full(nx, -np.inf), np.full(nx, np.inf)
         self._Msym = np.zeros((nv, nv))
         if self.projected:  # the accelerations' cost alone, contiguous for the products
-            self._Pdyn, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
-            self._Pv = self._Pdyn
-        else:
-            self._Pdyn, self._qdyn = self._P, self._q
-            self._Pv = self._P[:nv, :nv]
+            self._Pv, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
+        else:  # reset by wb_contacts each tick: P's accelerations' block, all of q
+            self._Pv, self._qdyn = self._P[:nv, :nv], self._q
         self._ws = np.zeros(nf)  # the slacks' weights, by mode
         self._qs = self._q[self.is_]
         self._A[nd:, self.is_] = -np.eye(nf)
@@ -309,9 +307,9 @@ class WholeBodyQP(Formulation):
         self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
         meta, placement, cols = _contact_frames(model, self.contacts)
-        self._contact_args = (self._J, *self._views[:2], *self._views[2:], placement, meta,
-                              cols, self._M, self.reg, self.Jc, self.dc, self._Msym,
-                              self._Pv, self._qdyn)  # wb_contacts' (all arrays kept)
+        self._contact_args = (self._J, *self._views, placement, meta, cols, self._M, self.reg,
+                              self.Jc, self.dc, self._Msym, self._Pv,
+                              self._qdyn)  # wb_contacts' (all arrays kept)
         self._modes_written = False
         if self.projected:
             self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
