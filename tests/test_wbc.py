@@ -3,6 +3,10 @@ differences, against today's WholeBodyID, reduced against full, and a user's own
 
 from __future__ import annotations
 
+import copy
+import pickle
+from collections.abc import Callable
+
 import example_robot_data
 import numpy as np
 import pinocchio as pin
@@ -158,6 +162,31 @@ def test_joint_views_read_what_pinocchios_accessors_read() -> None:
         np.testing.assert_array_equal(views.velocity[i], data.v[i].vector)
         np.testing.assert_array_equal(views.acceleration[i], data.a[i].vector)
     assert not views.rotation.flags.writeable
+
+
+@pytest.mark.parametrize("copier", [copy.deepcopy, lambda o: pickle.loads(pickle.dumps(o))])
+@pytest.mark.parametrize("formulation", ["reduced", "projected"])
+def test_a_copy_fills_its_own_problem(formulation: str,
+                                      copier: Callable[[WholeBodyQP], WholeBodyQP]) -> None:
+    """A deep copy or an unpickled QP: its views are of its own data and arrays (a copied
+    view is an array of its own), so it gives the original's QP at a new state and takes a
+    contact target written into the copy."""
+    def make() -> WholeBodyQP:
+        return WholeBodyQP(SOLO.model, [ComTask(kp=1.0), PostureTask(kp=1.0)],
+                           [PointContact(f) for f in FEET], [TorqueLimits(np.full(12, 2.7))],
+                           formulation=formulation)
+    a = make()
+    a.set_active([True, False, True, True])
+    a.update(SOLO.q0, np.zeros(18))
+    b = copier(a)
+    q, v = random_state(SOLO.model, SOLO.q0, 5)
+    for wb in (a, b):
+        wb.contacts[1].acceleration[:] = (0.0, 0.0, 1.0)
+    fa, fb = {k: x.copy() for k, x in a.update(q, v).items()}, b.update(q, v)
+    assert set(fa) == set(fb)
+    for k in fa:
+        np.testing.assert_array_equal(fb[k], fa[k], err_msg=k)
+        assert fb[k] is not a.problem.P
 
 
 def old_and_composed(seed: int, stance: tuple[bool, ...],

@@ -97,6 +97,10 @@ class ComTask(Task):
         super().__init__(3, weight, kp, kd)
         self._data: pin.Data | None = None
 
+    def __getstate__(self) -> dict:
+        """The state without the views of the last ``data`` (a copy makes its own)."""
+        return self.__dict__ | {"_data": None, "_views": ()}
+
     def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
         """From ``computeAllTerms`` (com, vcom, Jcom) and ``centerOfMass`` (acom)."""
         if data is not self._data:  # views alias Data's memory (each access builds a new one)

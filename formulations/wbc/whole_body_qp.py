@@ -272,9 +272,6 @@ class WholeBodyQP(Formulation):
             rows.append((r0, U, f0))
             self._layout.append((f0, ntr + r0, U.shape[0]))
             f0, r0 = f0 + c.k, r0 + U.shape[0]
-        data = self.data  # views of Data's arrays, kept (each attribute access builds one)
-        self._views = joint_views(model, data)
-        self._M, self._nle, self._J = data.M, data.nle, data.J
         for t in self.tasks:
             t.bind(model)
         ng = ntr + r0
@@ -306,10 +303,7 @@ class WholeBodyQP(Formulation):
         ends = np.cumsum([c.k for c in self.contacts], dtype=int)
         self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
-        meta, placement, cols = _contact_frames(model, self.contacts)
-        self._contact_args = (self._J, *self._views, placement, meta, cols, self._M, self.reg,
-                              self.Jc, self.dc, self._Msym, self._Pv,
-                              self._qdyn)  # wb_contacts' (all arrays kept)
+        self._frames = _contact_frames(model, self.contacts)
         self._modes_written = False
         if self.projected:
             self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
@@ -321,12 +315,42 @@ class WholeBodyQP(Formulation):
                 self._P, self._q, self._G if ng else None, self._h if ng else None,
                 self._A, self._b, self._lb, self._ub,
             )
+        self._bind_data()
         self._write_modes()
         try:
             self.update(pin.neutral(model), np.zeros(nv))
         except ProblemError:  # projected: stretched legs at the neutral configuration
             if not self.projected:
                 raise
+
+    def _bind_data(self) -> None:
+        """Views of :attr:`data`'s arrays, kept (each attribute access builds one), and
+        :func:`formulations._kernels.wb_contacts`' arguments."""
+        data, (meta, placement, cols) = self.data, self._frames
+        self._views = joint_views(self.model, data)
+        self._M, self._nle, self._J = data.M, data.nle, data.J
+        self._contact_args = (self._J, *self._views, placement, meta, cols, self._M, self.reg,
+                              self.Jc, self.dc, self._Msym, self._Pv, self._qdyn)
+        if self.projected:
+            self._proj.pivot = True  # its kernel's arguments hold data.nle
+
+    def __getstate__(self) -> dict:
+        """The state without the views of :attr:`data` (a copy makes its own)."""
+        state = self.__dict__.copy()
+        for k in ("_views", "_M", "_nle", "_J", "_contact_args"):
+            del state[k]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """A copy's state, its views made again (a copied view is an array of its own)."""
+        self.__dict__.update(state)
+        if not self.projected:
+            self._Pv = self._P[: self.nv, : self.nv]
+        self._qs = self._q[self.is_]
+        for c, (f0, _, _) in zip(self.contacts, self._layout, strict=True):
+            rows = slice(f0, f0 + c.k)
+            c.jacobian, c.drift, c.acceleration = self.Jc[rows], self.dc[rows], self._sref[rows]
+        self._bind_data()
 
     @property
     def problem(self) -> qpsolvers.Problem:
