@@ -3,6 +3,10 @@ differences, against today's WholeBodyID, reduced against full, and a user's own
 
 from __future__ import annotations
 
+import copy
+import pickle
+from collections.abc import Callable
+
 import example_robot_data
 import numpy as np
 import pinocchio as pin
@@ -21,6 +25,7 @@ from formulations.wbc import (
     TorqueLimits,
     WholeBodyQP,
 )
+from formulations.wbc.data_views import joint_views
 from formulations.whole_body_id import WholeBodyID, pd_tasks
 from workbench.errors import ProblemError
 
@@ -113,6 +118,75 @@ def test_every_task_and_contact_jacobian_and_drift_against_finite_differences(se
         k = len(tasks) + j
         fd = (plus[k][0] - minus[k][0]) / (2 * eps)
         np.testing.assert_allclose(fd, now[k][1], atol=1e-5, err_msg=type(c).__name__)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_contact_rows_are_pinocchios_frame_jacobians_and_accelerations(seed: int) -> None:
+    """wb_contacts (one call for all contacts) against getFrameJacobian and
+    getFrameClassicalAcceleration / getFrameAcceleration, on frames placed at a turn and
+    an offset from their joints (the soles' are translations only)."""
+    model = TALOS.copy()
+    rng = np.random.default_rng(seed)
+    for name, parent in (("tilted_point", "arm_left_7_joint"),
+                         ("tilted_sole", "leg_right_6_joint")):
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(scale=0.1, size=3))
+        model.addFrame(pin.Frame(name, model.getJointId(parent), placement, pin.OP_FRAME))
+    q, v = random_state(model, HALF_SITTING, seed)
+    contacts = [PointContact("tilted_point"), SurfaceContact("tilted_sole", 0.1, 0.05),
+                PointContact("left_sole_link"), SurfaceContact("right_sole_link", 0.1, 0.05)]
+    wb = WholeBodyQP(model, [ComTask()], contacts)
+    wb.update(q, v)
+    data = model.createData()
+    pin.computeAllTerms(model, data, q, v)
+    for c in contacts:
+        if isinstance(c, SurfaceContact):
+            J = pin.getFrameJacobian(model, data, c.frame_id, pin.LOCAL)
+            drift = pin.getFrameAcceleration(model, data, c.frame_id, pin.LOCAL).vector
+        else:
+            J = pin.getFrameJacobian(model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+            drift = pin.getFrameClassicalAcceleration(model, data, c.frame_id,
+                                                      pin.LOCAL_WORLD_ALIGNED).linear
+        np.testing.assert_allclose(c.jacobian, J, atol=1e-12, err_msg=c.frame)
+        np.testing.assert_allclose(c.drift, drift, atol=1e-11, err_msg=c.frame)
+
+
+def test_joint_views_read_what_pinocchios_accessors_read() -> None:
+    model = SOLO.model
+    data = model.createData()
+    views = joint_views(model, data)
+    q, v = random_state(model, SOLO.q0, 3)
+    pin.forwardKinematics(model, data, q, v, np.ones(model.nv))
+    for i in range(model.njoints):
+        np.testing.assert_array_equal(views.rotation[i], data.oMi[i].rotation)
+        np.testing.assert_array_equal(views.translation[i], data.oMi[i].translation)
+        np.testing.assert_array_equal(views.velocity[i], data.v[i].vector)
+        np.testing.assert_array_equal(views.acceleration[i], data.a[i].vector)
+    assert not views.rotation.flags.writeable
+
+
+@pytest.mark.parametrize("copier", [copy.deepcopy, lambda o: pickle.loads(pickle.dumps(o))])
+@pytest.mark.parametrize("formulation", ["reduced", "projected"])
+def test_a_copy_fills_its_own_problem(formulation: str,
+                                      copier: Callable[[WholeBodyQP], WholeBodyQP]) -> None:
+    """A deep copy or an unpickled QP: its views are of its own data and arrays (a copied
+    view is an array of its own), so it gives the original's QP at a new state and takes a
+    contact target written into the copy."""
+    def make() -> WholeBodyQP:
+        return WholeBodyQP(SOLO.model, [ComTask(kp=1.0), PostureTask(kp=1.0)],
+                           [PointContact(f) for f in FEET], [TorqueLimits(np.full(12, 2.7))],
+                           formulation=formulation)
+    a = make()
+    a.set_active([True, False, True, True])
+    a.update(SOLO.q0, np.zeros(18))
+    b = copier(a)
+    q, v = random_state(SOLO.model, SOLO.q0, 5)
+    for wb in (a, b):
+        wb.contacts[1].acceleration[:] = (0.0, 0.0, 1.0)
+    fa, fb = {k: x.copy() for k, x in a.update(q, v).items()}, b.update(q, v)
+    assert set(fa) == set(fb)
+    for k in fa:
+        np.testing.assert_array_equal(fb[k], fa[k], err_msg=k)
+        assert fb[k] is not a.problem.P
 
 
 def old_and_composed(seed: int, stance: tuple[bool, ...],
@@ -210,12 +284,54 @@ def test_projected_picks_its_columns_again_where_they_went_singular() -> None:
     good = wb.command(solve(wb).x).tau
     arms = [TALOS.joints[TALOS.getJointId(f"arm_{s}_{i}_joint")].idx_v
             for s in ("left", "right") for i in range(1, 7)]
-    wb._proj.dep = np.array(list(range(6)) + arms)
-    wb._proj.free = np.setdiff1d(np.arange(TALOS.nv), wb._proj.dep)
+    rigid, dep = wb._proj.rigid, np.array(list(range(6)) + arms)  # (rigid, dep, free, fvar)
+    free = np.setdiff1d(np.arange(TALOS.nv), dep)
+    wb._proj.idx[:] = np.concatenate([rigid, dep, free, wb._proj.fvar])
     q, v = wb._state
     wb.update(q, v)
-    assert set(wb._proj.dep) >= set(range(6)) and not set(wb._proj.dep) & set(arms)
+    dep = wb._proj.idx[rigid.size : 2 * rigid.size + 6]
+    assert set(dep) >= set(range(6)) and not set(dep) & set(arms)
     np.testing.assert_allclose(wb.command(solve(wb).x).tau, good, atol=1e-6 * np.abs(good).max())
+
+
+def soft_corner_problem(formulation: str) -> WholeBodyQP:
+    """Talos on its soles' 8 corners, soft (the walking controller's contacts)."""
+    model, corners = TALOS.copy(), []
+    for sole in SOLES:
+        frame = model.frames[model.getFrameId(sole)]
+        for x, y in ((0.1, 0.06), (0.1, -0.06), (-0.1, 0.06), (-0.1, -0.06)):
+            place = frame.placement * pin.SE3(np.eye(3), np.array([x, y, 0.0]))
+            corners.append(f"{sole}_{x}_{y}")
+            model.addFrame(pin.Frame(corners[-1], frame.parentJoint, place, pin.OP_FRAME))
+    com = ComTask(1.0, kp=30.0, kd=11.0)
+    com.set_reference(acceleration=[0.3, 1.5, -0.5])
+    post = PostureTask(1e-2, kp=10.0, kd=6.0, q_ref=HALF_SITTING)
+    contacts = [PointContact(c, mu=0.3, soft_weight=1e2, force_weight=1e-5) for c in corners]
+    return WholeBodyQP(model, [com, post], contacts, [TorqueLimits(model.effortLimit[6:])],
+                       formulation=formulation)
+
+
+@pytest.mark.parametrize("swing", [(), (4, 5, 6, 7)])
+def test_projected_takes_soft_contacts_with_the_reduced_optimum(swing: tuple[int, ...]) -> None:
+    """A soft contact's slack eliminated by its own row, its forces kept in y (fixed at
+    zero while inactive): the reduced formulation's torques, accelerations and forces, on
+    Talos' 8 soft sole corners in double and single support, with a swing target."""
+    q, v = random_state(TALOS, HALF_SITTING, 4)
+    cmds = []
+    for formulation in ("reduced", "projected"):
+        wb = soft_corner_problem(formulation)
+        wb.set_active([i not in swing for i in range(8)])
+        for i in swing:
+            wb.contacts[i].acceleration[:] = (0.0, 0.0, 0.5)
+        wb.update(q, v)
+        cmds.append(wb.command(solve(wb).x))
+    a, c = cmds
+    assert wb.problem.P.shape == (32 + 24, 32 + 24)
+    np.testing.assert_allclose(c.tau, a.tau, atol=1e-6 * np.abs(a.tau).max())
+    np.testing.assert_allclose(c.dv, a.dv, atol=1e-6 * np.abs(a.dv).max())
+    for i, (f, g) in enumerate(zip(c.forces, a.forces, strict=True)):
+        np.testing.assert_allclose(f, g, atol=1e-5 * np.abs(g).max() + 1e-9)
+        assert (i in swing) == (not f.any())
 
 
 def test_projected_switches_contacts_by_bounds_and_keeps_its_shapes() -> None:
@@ -350,9 +466,6 @@ def test_bad_inputs_raise_clear_errors() -> None:
         WholeBodyQP(SOLO.model, [ComTask()], formulation="full")
     with pytest.raises(ProblemError, match="unknown formulation 'half'"):
         WholeBodyQP(SOLO.model, [ComTask()], formulation="half")
-    with pytest.raises(ProblemError, match="rigid contacts only"):
-        WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT", soft_weight=1.0)],
-                    formulation="projected")
     with pytest.raises(ProblemError, match="no JointLimits"):
         WholeBodyQP(SOLO.model, [], [PointContact("FL_FOOT")], [JointLimits(1e-3)],
                     formulation="projected")

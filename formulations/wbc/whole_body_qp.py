@@ -18,23 +18,30 @@ and the torque limits as bounds; it needs ``torque_weight > 0`` (the ``tau`` blo
 have the same optimum. Contacts switch by bounds (:mod:`formulations.wbc.contacts`); the
 shapes never change.
 
-The projected formulation (``formulation="projected"``, rigid contacts only) solves the
-equalities of the reduced one for ``r = 6 + nfa`` of the accelerations (``nfa``: the
-active contacts' force components; the columns a pivoted QR picks at each mode change),
-``dv = d0 + B y`` with ``y = (dv_free, f_active)``, as in the orthogonal-decomposition
+The projected formulation (``formulation="projected"``) solves the equalities of the
+reduced one for ``r = 6 + nfa`` of the accelerations (``nfa``: the active rigid contacts'
+force components; the columns a pivoted QR picks at each mode change),
+``dv = d0 + B y`` with ``y = (dv_free, f)``, as in the orthogonal-decomposition
 inverse dynamics of Mistry, Buchli and Schaal (ICRA 2010) but with the floating base's
-rows kept exactly: ``nv - 6`` variables whatever the modes (an inactive contact's forces
-leave ``y``, its accelerations join it), no equality, the torque rows ``+-(T y + t0)``
-and the friction rows on ``f`` alone. Its optimum is the reduced one's. Where those rows
+rows kept exactly: ``nv - 6`` variables whatever the modes (an inactive rigid contact's
+forces leave ``y``, its accelerations join it), no equality, the torque rows
+``+-(T y + t0)`` and the friction rows on ``f`` alone. A soft contact's slack is
+eliminated by its own row, ``s = J dv + dJ v``: its cost ``w_s |J dv + dJ v - s*|^2``
+joins the accelerations' (as an inactive contact's does), and its forces stay in ``y``
+(fixed at zero by their bounds while inactive), ``nv - 6 + n_soft`` variables. Its
+optimum is the reduced one's. Where those rows
 are dependent at the state (legs stretched, as at Pinocchio's neutral configuration)
 :meth:`WholeBodyQP.update` raises ``ProblemError``; the constructor's own update at the
 neutral configuration then leaves the QP's numbers to the first :meth:`WholeBodyQP.update`.
 
 Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``computeAllTerms`` (``M``, ``h``,
 joint Jacobians, ``Jcom``, ``Ag``; its forward pass leaves ``data.a`` at ``dv = 0``) and
-``centerOfMass`` at the acceleration level; each contact and task fills its rows; then
-:func:`formulations._kernels.wb_dynamics` writes the dynamics and contact blocks and one
-kernel per task type sums the cost, all in place.
+``centerOfMass`` at the acceleration level; :func:`formulations._kernels.wb_contacts`
+fills every contact's rows from the joint Jacobians and the joints' placements,
+velocities and accelerations (one call, on :func:`formulations.wbc.data_views.joint_views`,
+instead of two Pinocchio calls per contact); each task fills its rows and adds its cost;
+then :func:`formulations._kernels.wb_project` (projected) or
+:func:`formulations._kernels.wb_dynamics` (reduced, full) writes the QP, all in place.
 """
 
 from __future__ import annotations
@@ -52,6 +59,7 @@ from formulations._checks import array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
 from formulations.wbc.contacts import Contact
+from formulations.wbc.data_views import joint_views
 from formulations.wbc.limits import JointLimits, TorqueLimits
 from formulations.wbc.tasks import Task
 from workbench.errors import ProblemError
@@ -76,84 +84,113 @@ class WholeBodySolution(NamedTuple):
 
 
 class _Projected:
-    """The projected formulation's QP in ``y = (dv_free, f_active)`` (module docstring) and
-    the map back, ``dv = d0 + B y``, ``tau = T y + t0``."""
+    """The projected formulation's QP in ``y = (dv_free, f)`` (module docstring) and the map
+    back, ``dv = d0 + B y``, ``tau = T y + t0``. ``f`` holds the active rigid contacts'
+    forces and every soft contact's (an inactive one's fixed at zero by its bounds), in
+    the contacts' order: ``nv - 6 + n_soft`` variables whatever the modes."""
 
     def __init__(self, nv: int, nf: int, ng: int, ntr: int, contacts: Sequence[Contact],
                  layout: list[tuple[int, int, int]]) -> None:
-        ny, na = nv - 6, nv - 6
+        na = nv - 6
+        ny = na + sum(c.k for c in contacts if c.soft_weight is not None)
         self.ntr, self.layout = ntr, layout
         self.P, self.q = np.zeros((ny, ny)), np.zeros(ny)
         self.G, self.h = np.zeros((ng, ny)), np.zeros(ng)
         self.lb, self.ub = np.full(ny, -np.inf), np.full(ny, np.inf)
-        self.B, self.d0 = np.zeros((nv, ny)), np.zeros(nv)
-        self.T, self.t0 = np.zeros((na, ny)), np.zeros(na)
+        self.Bd0, self.Tt0 = np.zeros((nv, ny + 1)), np.zeros((na, ny + 1))  # [B d0], [T t0]
         self.U = [c.friction_rows() for c in contacts]
-        self.act = np.zeros(0, dtype=np.intp)
-        self.dep = self.free = self.act
+        self.rigid = self.fvar = np.zeros(0, dtype=np.intp)
+        self.idx = np.zeros(0, dtype=np.intp)  # (rigid, dep, free, fvar)
+        self.weights = np.zeros((2, nf))  # the slacks' weights by mode, the forces'
+        self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
+        self._args: tuple = ()
+        self._fields = {"P": self.P, "q": self.q} | ({"G": self.G, "h": self.h} if ng else {})
+        self._modes = self._fields | {"lb": self.lb, "ub": self.ub}
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
-        """Bounds and friction rows of the active contacts' forces (the last ``nfa`` of
-        ``y``); the inactive ones' slack weights ``ws`` become costs."""
-        act = [np.arange(f0, f0 + c.k) for c, (f0, _, _) in zip(contacts, self.layout,
-                                                                strict=True) if c.active]
-        self.act = np.concatenate(act) if act else np.zeros(0, dtype=np.intp)
-        self.ws = np.where(np.isin(np.arange(ws.size), self.act), 0.0, ws)
-        nz = self.P.shape[0] - self.act.size
+        """Bounds and friction rows of the forces in ``y`` (its last entries); the slack
+        weights ``ws`` of the soft and the inactive contacts become costs."""
+        rows = [(c, U, f0, r0, nr) for c, U, (f0, r0, nr) in zip(contacts, self.U, self.layout,
+                                                                 strict=True)]
+        rigid = [np.arange(f0, f0 + c.k) for c, _, f0, _, _ in rows
+                 if c.active and c.soft_weight is None]
+        inside = [np.arange(f0, f0 + c.k) for c, _, f0, _, _ in rows
+                  if c.active or c.soft_weight is not None]
+        none = np.zeros(0, dtype=np.intp)
+        self.rigid = np.concatenate(rigid) if rigid else none
+        self.fvar = np.concatenate(inside) if inside else none
+        self.weights[0] = np.where(np.isin(np.arange(ws.size), self.rigid), 0.0, ws)
+        col = self.P.shape[0] - self.fvar.size
         self.lb[:], self.ub[:] = -np.inf, np.inf
         self.G[self.ntr :] = 0.0
-        col = nz
-        for c, U, (_, r0, nr) in zip(contacts, self.U, self.layout, strict=True):
+        for c, U, _, r0, nr in rows:
             self.h[r0 : r0 + nr] = 0.0 if c.active else 1.0  # inactive: 0 <= 1
             if c.active:
                 self.G[r0 : r0 + nr, col : col + c.k] = U
                 self.lb[col + c.normal_index], self.ub[col + c.normal_index] = c.fz_min, c.fz_max
+            elif c.soft_weight is not None:  # in y, fixed at zero
+                self.lb[col : col + c.k], self.ub[col : col + c.k] = 0.0, 0.0
+            if c.active or c.soft_weight is not None:
                 col += c.k
         self.pivot = True
 
     def _choose_columns(self, wb: WholeBodyQP) -> None:
         """The accelerations the equalities are solved for: a pivoted QR's first ``r``
-        columns of ``E = [J_active; M_b]``."""
-        E = np.vstack([wb.Jc[self.act], wb._Msym[:6]])
+        columns of ``E = [J_rigid; M_b]`` (the active rigid contacts' rows)."""
+        E = np.vstack([wb.Jc[self.rigid], wb._Msym[:6]])
         piv = scipy.linalg.qr(E, mode="r", pivoting=True)[1]
         r = E.shape[0]
-        self.dep, self.free = np.sort(piv[:r]), np.sort(piv[r:])
+        dep = np.sort(piv[:r])  # the base's columns last (dense in every row: eliminated
+        dep = np.concatenate([dep[dep >= 6], dep[dep < 6]])  # first, they fill the LU in)
+        self.idx = np.concatenate([self.rigid, dep, np.sort(piv[r:]), self.fvar])
         self.pivot = False
 
     def assemble(self, wb: WholeBodyQP, modes: bool) -> dict[str, np.ndarray]:
         """Project the reduced QP's blocks of this tick (:func:`_kernels.wb_project`)."""
-        tau_max = wb._tau_max
-        for _ in range(2):
-            if self.pivot:
-                self._choose_columns(wb)
-            try:
-                status = _kernels.wb_project(
-                    wb._Msym, wb.data.nle, wb.Jc, wb.dc, self.act, self.dep, self.free,
-                    self.ws, wb._sref, wb._fw, tau_max, wb.torque_weight, wb._Pv, wb._qdyn,
-                    self.B, self.d0, self.T, self.t0, self.P, self.q, self.G, self.h)
-            except np.linalg.LinAlgError:  # E[:, dep] exactly singular
-                status = _kernels.BAD
-            if status == _kernels.OK:
-                break
-            self.pivot = True  # the columns went singular (a leg stretched): choose again
-        else:
-            raise ProblemError("projected formulation: the contacts' and the floating base's "
-                               "rows are dependent (rank < 6 + contact forces)",
-                               field="contacts")
-        fields = {"P": self.P, "q": self.q}
-        if self.G.shape[0]:
-            fields["G"], fields["h"] = self.G, self.h
-        if modes:
-            fields["lb"], fields["ub"] = self.lb, self.ub
-        return fields
+        if not self.pivot and _kernels.wb_project(*self._args) == _kernels.OK:
+            return self._modes if modes else self._fields
+        for _ in range(2):  # a mode changed, or the columns went singular (a leg stretched)
+            self._choose_columns(wb)
+            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights,
+                          wb._tau_max, self.idx, self.rigid.size, wb.torque_weight, wb._Pv,
+                          wb._qdyn, self.Bd0, self.Tt0, self.P, self.q, self.G, self.h)
+            if _kernels.wb_project(*self._args) == _kernels.OK:
+                return self._modes if modes else self._fields
+        raise ProblemError("projected formulation: the contacts' and the floating base's "
+                           "rows are dependent (rank < 6 + contact forces)", field="contacts")
 
     def command(self, y: np.ndarray, nf: int,
                 fslices: list[tuple[int, int]]) -> WholeBodySolution:
         """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
-        tau, dv, f = np.empty(self.t0.size), np.empty(self.d0.size), np.empty(nf)
-        _kernels.wb_unproject(self.T, self.t0, self.B, self.d0, y, self.act, tau, dv, f)
-        return WholeBodySolution(tau, dv, [f[a:b] for a, b in fslices])
+        na, nv = self.Tt0.shape[0], self.Bd0.shape[0]
+        out = np.empty(na + nv + nf)
+        tau, dv, f = out[:na], out[na : na + nv], out[na + nv :]
+        _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, tau, dv, f)
+        return tuple.__new__(WholeBodySolution, (tau, dv, [f[a:b] for a, b in fslices]))
+
+
+def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`formulations._kernels.wb_contacts`' description of the contacts: per contact
+    ``(kind, joint, first row, first and last index into cols)``, its frame's placement in
+    the joint's frame ``(R_f row-major, t_f)``, and ``cols``, the velocity indices of the
+    joints that support it."""
+    meta = np.zeros((len(contacts), 5), dtype=np.int64)
+    placement = np.zeros((len(contacts), 12))
+    cols: list[int] = []
+    f0 = 0
+    for i, c in enumerate(contacts):
+        frame = model.frames[c.frame_id]
+        jid = frame.parentJoint
+        support = [k for j in model.supports[jid] if j > 0
+                   for k in range(model.idx_vs[j], model.idx_vs[j] + model.nvs[j])]
+        meta[i] = (c.kind, jid, f0, len(cols), len(cols) + len(support))
+        placement[i, :9] = frame.placement.rotation.ravel()
+        placement[i, 9:] = frame.placement.translation
+        cols += support
+        f0 += c.k
+    return meta, placement, np.array(cols, dtype=np.int64)
 
 
 class WholeBodyQP(Formulation):
@@ -171,7 +208,7 @@ class WholeBodyQP(Formulation):
     Raises:
         ProblemError: no free-flyer, an unknown frame or formulation, a value outside
             its range, the full formulation without ``torque_weight``, or the projected
-            one with a soft contact or joint limits.
+            one with joint limits.
     """
 
     def __init__(
@@ -200,10 +237,6 @@ class WholeBodyQP(Formulation):
                                "positive definite on the torques)",
                                field="torque_weight")
         self.tasks, self.contacts = list(tasks), list(contacts)
-        if self.projected and any(c.soft_weight is not None for c in self.contacts):
-            raise ProblemError("the projected formulation takes rigid contacts only (a soft "
-                               "contact keeps its slack: use formulation='reduced')",
-                               field="contacts")
         self.torque_limits: TorqueLimits | None = None
         self.joint_limits: JointLimits | None = None
         for lim in limits:
@@ -248,11 +281,9 @@ class WholeBodyQP(Formulation):
         self._lb, self._ub = np.full(nx, -np.inf), np.full(nx, np.inf)
         self._Msym = np.zeros((nv, nv))
         if self.projected:  # the accelerations' cost alone, contiguous for the products
-            self._Pdyn, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
-            self._Pv = self._Pdyn
-        else:
-            self._Pdyn, self._qdyn = self._P, self._q
-            self._Pv = self._P[:nv, :nv]
+            self._Pv, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
+        else:  # reset by wb_contacts each tick: P's accelerations' block, all of q
+            self._Pv, self._qdyn = self._P[:nv, :nv], self._q
         self._ws = np.zeros(nf)  # the slacks' weights, by mode
         self._qs = self._q[self.is_]
         self._A[nd:, self.is_] = -np.eye(nf)
@@ -272,6 +303,7 @@ class WholeBodyQP(Formulation):
         ends = np.cumsum([c.k for c in self.contacts], dtype=int)
         self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
+        self._frames = _contact_frames(model, self.contacts)
         self._modes_written = False
         if self.projected:
             self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
@@ -283,12 +315,42 @@ class WholeBodyQP(Formulation):
                 self._P, self._q, self._G if ng else None, self._h if ng else None,
                 self._A, self._b, self._lb, self._ub,
             )
+        self._bind_data()
         self._write_modes()
         try:
             self.update(pin.neutral(model), np.zeros(nv))
         except ProblemError:  # projected: stretched legs at the neutral configuration
             if not self.projected:
                 raise
+
+    def _bind_data(self) -> None:
+        """Views of :attr:`data`'s arrays, kept (each attribute access builds one), and
+        :func:`formulations._kernels.wb_contacts`' arguments."""
+        data, (meta, placement, cols) = self.data, self._frames
+        self._views = joint_views(self.model, data)
+        self._M, self._nle, self._J = data.M, data.nle, data.J
+        self._contact_args = (self._J, *self._views, placement, meta, cols, self._M, self.reg,
+                              self.Jc, self.dc, self._Msym, self._Pv, self._qdyn)
+        if self.projected:
+            self._proj.pivot = True  # its kernel's arguments hold data.nle
+
+    def __getstate__(self) -> dict:
+        """The state without the views of :attr:`data` (a copy makes its own)."""
+        state = self.__dict__.copy()
+        for k in ("_views", "_M", "_nle", "_J", "_contact_args"):
+            del state[k]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """A copy's state, its views made again (a copied view is an array of its own)."""
+        self.__dict__.update(state)
+        if not self.projected:
+            self._Pv = self._P[: self.nv, : self.nv]
+        self._qs = self._q[self.is_]
+        for c, (f0, _, _) in zip(self.contacts, self._layout, strict=True):
+            rows = slice(f0, f0 + c.k)
+            c.jacobian, c.drift, c.acceleration = self.Jc[rows], self.dc[rows], self._sref[rows]
+        self._bind_data()
 
     @property
     def problem(self) -> qpsolvers.Problem:
@@ -360,20 +422,18 @@ class WholeBodyQP(Formulation):
         :meth:`update`). Returns the fields that changed."""
         model, data = self.model, self.data
         q, v = self._state
-        for c in self.contacts:
-            c.compute(model, data)
-        status = _kernels.wb_dynamics(data.M, data.nle, self.Jc, self.dc, self.n_dyn,
-                                      self._tau_dyn, self.reg, self._Msym, self._A, self._b,
-                                      self._G, self._h, self._Pdyn, self._qdyn)
-        if status != _kernels.OK:
-            raise RuntimeError("WholeBodyQP's arrays no longer match the model")
         Pv, qv = self._Pv, self._qdyn
+        _kernels.wb_contacts(*self._contact_args)
         for t in self.tasks:
             t.compute(model, data, q, v)
             t.add_cost(Pv, qv)
         if self.projected:
             modes, self._modes_written = self._modes_written, False
             return self._proj.assemble(self, modes)
+        status = _kernels.wb_dynamics(self._Msym, self._nle, self.Jc, self.dc, self.n_dyn,
+                                      self._tau_dyn, self._A, self._b, self._G, self._h)
+        if status != _kernels.OK:
+            raise RuntimeError("WholeBodyQP's arrays no longer match the model")
         if self._Tw is not None:
             self._torque_cost()
         self._slack_linear()
