@@ -97,7 +97,7 @@ def substeps(control_period: float, timestep: float) -> int:
 def _fault(physics: Physics) -> str:
     """The reason the plant state is unusable, or ``""``."""
     data = physics.data
-    counts = data.warning.number  # every warning's count in one call
+    counts = data.warning.number  # every warning's count in one call (a view of MjData's)
     raised = [name for name, index in WARNINGS if counts[index] > 0] if counts.any() else []
     if raised:
         also = f" (also {', '.join(raised[1:])})" if len(raised) > 1 else ""
@@ -179,6 +179,31 @@ def run_scenario(
     )
 
 
+class _Health:
+    """The per-tick test of :func:`_fault` in two C calls on views of the plant's buffers;
+    :func:`_fault` names the reason only where the test fails.
+
+    The test: no warning counted, and ``qpos . qpos + qvel . qvel`` finite (NaN or inf in
+    either makes it so; a finite state above 1e154 makes it overflow, and :func:`_fault`
+    then finds nothing wrong).
+    """
+
+    def __init__(self, physics: Physics) -> None:
+        data = physics.data
+        self.physics = physics
+        self.counts = data.warning.number  # views of MjData's fixed buffers
+        self.qpos, self.qvel = data.qpos, data.qvel
+
+    def fault(self) -> str:
+        """The reason the plant state is unusable, or ``""``."""
+        qpos, qvel = self.qpos, self.qvel
+        if np.count_nonzero(self.counts) == 0 and math.isfinite(
+            np.dot(qpos, qpos) + np.dot(qvel, qvel)
+        ):
+            return ""
+        return _fault(self.physics)
+
+
 class _Episode:
     """One episode: the plant built and started, the controller reset, the ticks stepped."""
 
@@ -210,43 +235,45 @@ class _Episode:
         scenario, physics, controller, rng = self.scenario, self.physics, self.controller, self.rng
         data = physics.data
         log = Log(self.n_ticks)
-        last_ctrl = data.ctrl.copy()
+        ctrl_now = data.ctrl  # a view: the command of the tick, logged (copied) by the log
+        last_ctrl = ctrl_now.copy()
         reason = ""
-        t_wall = time.perf_counter()
+        model, n_sub, period = physics.model, self.n_sub, scenario.control_period
+        hold = scenario.fallback is Fallback.HOLD
+        health = _Health(physics)
+        clock = time.perf_counter
+        t_wall = clock()
         for k in range(self.n_ticks):
             t = data.time
             scenario.advance(physics, rng, k)
-            obs = scenario.observe(physics, k * scenario.control_period)
-            t0 = time.perf_counter()
+            obs = scenario.observe(physics, k * period)
+            t0 = clock()
             command = controller.step(obs)
-            compute_time = time.perf_counter() - t0
-            fell_back = not command.qp_found
-            if fell_back:
-                ctrl = last_ctrl if scenario.fallback is Fallback.HOLD else scenario.safe_command(
-                    physics
-                )
+            compute_time = clock() - t0
+            found = command.qp_found
+            if found:
+                ctrl_now[:] = command.ctrl
             else:
-                ctrl = command.ctrl
-            data.ctrl[:] = ctrl
-            last_ctrl = data.ctrl.copy()
+                ctrl_now[:] = last_ctrl if hold else scenario.safe_command(physics)
+            last_ctrl[:] = ctrl_now
             scenario.disturb(physics, rng)
-            mujoco.mj_step(physics.model, data, self.n_sub)
-            reason = _fault(physics)
+            mujoco.mj_step(model, data, n_sub)
+            reason = health.fault()
             if reason:
                 break
             row = {
                 "t": t,
                 "ctrl": last_ctrl,
-                "qp_found": float(command.qp_found),
+                "qp_found": 1.0 if found else 0.0,
                 "qp_status": command.qp_status,
                 "iterations": float(command.iterations),
                 "solve_time": command.solve_time,
                 "primal_residual": command.primal_residual,
                 "dual_residual": command.dual_residual,
                 "compute_time": compute_time,
-                "fallback": float(fell_back),
+                "fallback": 0.0 if found else 1.0,
+                **command.info,
             }
-            row.update(command.info)
             row.update(scenario.after_step(physics, rng, command))
             log.append(row)
             if recorder is not None:

@@ -37,6 +37,7 @@ them are NaN for a controller that does not log them.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -240,6 +241,9 @@ class HumanoidWalk(Scenario):
             for j in r.actuated_joints
         ])
         self.torso = int(model.jnt_bodyid[0])  # the free-floating base
+        plan = self.plan  # per planning tick: the reference ZMP and the support interval
+        self._zmp_ref = np.stack([plan.x_ref, plan.y_ref], axis=1)
+        self._support = np.stack([plan.x_min, plan.x_max, plan.y_min, plan.y_max], axis=1)
         self.ratio = int(round(w.plan_period / self.control_period))
         # the sensors of the last physics step: none before the first
         na = r.model.nv - 6
@@ -277,8 +281,7 @@ class HumanoidWalk(Scenario):
         sensors = {"zmp": self.meas.zmp, "corner_forces": self.corner_forces}
         if self.servo:
             sensors["servo_torque"] = self.tau
-        ref = np.array([self.plan.x_ref[self.k], self.plan.y_ref[self.k]])
-        return Observation(t, self.q.copy(), self.v.copy(), sensors, ref)
+        return Observation(t, self.q.copy(), self.v.copy(), sensors, self._zmp_ref[self.k].copy())
 
     def disturb(self, physics: Physics, random_state: np.random.Generator) -> None:
         """The push on the torso; on servos, the dead zone of their position error."""
@@ -297,24 +300,25 @@ class HumanoidWalk(Scenario):
 
         ``com`` is the CoM of the tick's observed configuration (Pinocchio).
         """
-        data, plan, k = physics.data, self.plan, self.k
+        data, k = physics.data, self.k
         meas = self.meas = self.sensors.measure(data)
-        self.corner_forces = self.sensors.corner_forces(data).copy()
+        self.corner_forces = self.sensors.corner_forces(data)  # (a new array)
         check = self.contact_zmp.measure(physics.model, data)
         corners = (data.site_xpos[self.corner_sites] @ self.Rg)[:, :2]
-        tau = self.tau = data.sensordata[self.tau_adr].copy()
+        tau = self.tau = data.sensordata[self.tau_adr]  # (a new array)
         com = pin.centerOfMass(self.pin_model, self.pin_data, self.q)
         R = self.Rg @ data.xmat[1].reshape(3, 3)
+        # (the log copies every value into its own columns: views are enough here)
         return {
             "zmp": meas.zmp,
             "zmp_contact": check,
-            "zmp_ref": np.array([plan.x_ref[k], plan.y_ref[k]]),
-            "support": np.array([plan.x_min[k], plan.x_max[k], plan.y_min[k], plan.y_max[k]]),
+            "zmp_ref": self._zmp_ref[k],
+            "support": self._support[k],
             "corners": corners.reshape(-1),
-            "com": com.copy(),
+            "com": com,
             "foot_force": meas.force,
             "tau": tau,
-            "tilt": float(np.arccos(np.clip(R[2, 2], -1.0, 1.0))),
+            "tilt": math.acos(min(max(float(R[2, 2]), -1.0), 1.0)),
         }
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:

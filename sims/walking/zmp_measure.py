@@ -13,6 +13,9 @@ the form above is the one the sum of moments about ``o`` gives for that numberin
 In double support the two feet's local ZMPs are combined, weighted by their normal
 forces, into one point in the ground frame (the standard two-foot ZMP). The plant's
 contact forces (``mj_contactForce``) give the same point as an independent check.
+
+Both are summed per tick in compiled loops (:func:`_sole_sums`, :func:`_cop_sums`, numba):
+in Python, walking the handful of sensors and contacts cost about 50 us a tick.
 """
 
 from __future__ import annotations
@@ -20,8 +23,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import NamedTuple
 
+import math
+
 import mujoco
 import numpy as np
+from numba import njit
 
 from workbench.errors import ScenarioError
 
@@ -116,34 +122,48 @@ class SoleSensors:
     def measure(self, data: mujoco.MjData) -> ZmpMeasurement:
         """The measured ZMP (12) of every sole and their force-weighted combination.
 
-        :func:`zmp_eq12` per sole in plain floats (a handful of numbers: numpy's per-call
-        overhead would dominate), then the force-weighted mean of the soles' points.
+        :func:`zmp_eq12` per sole and the force-weighted sums of the soles' points in one
+        compiled pass (:func:`_sole_sums`), then their mean in the ground frame.
         """
-        f = self.corner_forces(data).tolist()
-        xpos = data.site_xpos[self.sole_sites].tolist()
-        xmat = data.site_xmat[self.sole_sites].tolist()
         local = np.zeros((self.n_feet, 2))
         force = np.zeros(self.n_feet)
-        sx = sy = sz = total = 0.0
-        for k in range(self.n_feet):
-            f0, f1, f2, f3 = f[k]
-            fk = f0 + f1 + f2 + f3
-            px = py = 0.0
-            if fk > 0.0:
-                px = self.l1[k] * (f1 + f3 - f0 - f2) / fk
-                py = self.l2[k] * (f0 + f1 - f2 - f3) / fk
-            local[k] = px, py
-            force[k] = fk
-            o, R = xpos[k], xmat[k]  # R row-major: columns 0 and 1 are R[0::3], R[1::3]
-            sx += fk * (o[0] + R[0] * px + R[1] * py)
-            sy += fk * (o[1] + R[3] * px + R[4] * py)
-            sz += fk * (o[2] + R[6] * px + R[7] * py)
-            total += fk
+        sx, sy, sz, total = _sole_sums(data.sensordata, self.adr, self.sole_sites,
+                                       data.site_xpos, data.site_xmat, self.l1, self.l2,
+                                       local, force)
         if total > 0.0:
             zmp = (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
         else:
             zmp = np.full(2, np.nan)
         return ZmpMeasurement(zmp, local, force)
+
+
+@njit(cache=True)
+def _sole_sums(
+    sensordata: np.ndarray, adr: np.ndarray, sites: np.ndarray, site_xpos: np.ndarray,
+    site_xmat: np.ndarray, l1: np.ndarray, l2: np.ndarray, local: np.ndarray,
+    force: np.ndarray,
+) -> tuple[float, float, float, float]:  # pragma: no cover - numba
+    """Each sole's ZMP (12) into ``local`` and its force into ``force``; returns the
+    force-weighted sums of the soles' points in the world ``(sx, sy, sz)`` and the total
+    force (the order of operations of the plain-float loop it replaces)."""
+    sx = sy = sz = total = 0.0
+    for k in range(adr.shape[0]):
+        f0, f1 = sensordata[adr[k, 0]], sensordata[adr[k, 1]]
+        f2, f3 = sensordata[adr[k, 2]], sensordata[adr[k, 3]]
+        fk = f0 + f1 + f2 + f3
+        px = py = 0.0
+        if fk > 0.0:
+            px = l1[k] * (f1 + f3 - f0 - f2) / fk
+            py = l2[k] * (f0 + f1 - f2 - f3) / fk
+        local[k, 0] = px
+        local[k, 1] = py
+        force[k] = fk
+        o, R = site_xpos[sites[k]], site_xmat[sites[k]]  # R row-major
+        sx += fk * (o[0] + R[0] * px + R[1] * py)
+        sy += fk * (o[1] + R[3] * px + R[4] * py)
+        sz += fk * (o[2] + R[6] * px + R[7] * py)
+        total += fk
+    return sx, sy, sz, total
 
 
 class ContactZmp:
@@ -163,7 +183,7 @@ class ContactZmp:
         self._is_robot[self.geoms] = True
         self.Rg = np.asarray(ground_rotation, dtype=float)
         self._f6 = np.zeros(6)
-        self._edges = np.arange(4)  # a condim-3 pyramid's four efc rows
+        self._fn = np.zeros(0)  # the contacts' normal forces off the pyramid path
 
     def measure(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(2,) the CoP of the contacts on the robot's contact geoms [m] (NaN without contact).
@@ -176,30 +196,54 @@ class ContactZmp:
         if n == 0:
             return np.full(2, np.nan)
         con = data.contact
-        normal = self.Rg[:, 2]
-        cos = (con.frame[:n, :3] @ normal).tolist()  # contact normal . ground normal
-        if model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and np.all(con.dim[:n] == 3):
-            fn = data.efc_force[con.efc_address[:n, None] + self._edges].sum(axis=1).tolist()
-        else:
-            fn = []
+        normal = self.Rg[:, 2].copy()
+        if self._fn.shape[0] < n:
+            self._fn = np.zeros(2 * n)
+        fn = self._fn
+        pyramid = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and bool(
+            np.all(con.dim[:n] == 3)
+        )
+        if not pyramid:
+            cos = con.frame[:n, :3] @ normal
             for i in range(n):
                 mujoco.mj_contactForce(model, data, i, self._f6)
                 frame = con.frame[i].reshape(3, 3)  # rows: contact normal, tangents (world)
-                fn.append(float(normal @ (frame.T @ self._f6[:3])) / (cos[i] or 1.0))
-        robot = self._is_robot[con.geom[:n]].any(axis=1).tolist()
-        pos = con.pos[:n].tolist()
-        sx = sy = sz = total = 0.0
-        for i in range(n):
-            if robot[i]:
-                fz = abs(fn[i] * cos[i])
-                p = pos[i]
-                sx += fz * p[0]
-                sy += fz * p[1]
-                sz += fz * p[2]
-                total += fz
+                fn[i] = float(normal @ (frame.T @ self._f6[:3])) / (float(cos[i]) or 1.0)
+        sx, sy, sz, total = _cop_sums(n, con.frame, con.efc_address, con.geom, con.pos,
+                                      data.efc_force, self._is_robot, normal, pyramid, fn)
         if total <= 0.0:
             return np.full(2, np.nan)
         return (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
+
+
+@njit(cache=True)
+def _cop_sums(
+    n: int, frame: np.ndarray, efc_address: np.ndarray, geom: np.ndarray, pos: np.ndarray,
+    efc_force: np.ndarray, is_robot: np.ndarray, normal: np.ndarray, pyramid: bool,
+    fn: np.ndarray,
+) -> tuple[float, float, float, float]:  # pragma: no cover - numba
+    """The ground-normal force ``|f_n cos|`` of each of the first ``n`` contacts that touch
+    a robot geom, summed and weighted by the contact points ``(sx, sy, sz, total)``.
+
+    ``f_n``: with ``pyramid`` (condim-3 pyramids) the sum of the contact's four
+    pyramid-edge forces in ``efc_force``, else ``fn[i]``; ``cos`` the contact normal's
+    component along the ground ``normal``.
+    """
+    sx = sy = sz = total = 0.0
+    for i in range(n):
+        if not (is_robot[geom[i, 0]] or is_robot[geom[i, 1]]):
+            continue
+        cos = frame[i, 0] * normal[0] + frame[i, 1] * normal[1] + frame[i, 2] * normal[2]
+        f = fn[i]
+        if pyramid:
+            a = efc_address[i]
+            f = efc_force[a] + efc_force[a + 1] + efc_force[a + 2] + efc_force[a + 3]
+        fz = math.fabs(f * cos)
+        sx += fz * pos[i, 0]
+        sy += fz * pos[i, 1]
+        sz += fz * pos[i, 2]
+        total += fz
+    return sx, sy, sz, total
 
 
 def support_margin(points: np.ndarray, zmp: np.ndarray) -> float:
