@@ -351,6 +351,12 @@ class RobustWholeBody(Controller):
             acc_posture=self._post_task.acceleration, r=np.zeros(self.na),
             nu_dot=np.zeros(self.na),
         )
+        # the task law's states: views of the CoM and CoM velocity in Pinocchio's data
+        # (live: refilled by its calls), the measured (q, v) copied in each tick
+        self._q, self._v = np.zeros(model.nq), np.zeros(self.nv)
+        wd, ik = self.wbid.data, self.ikdata
+        self._measured = _k.TrunkState(wd.com[0], wd.vcom[0], self._q, self._v)
+        self._desired = _k.TrunkState(ik.com[0], ik.vcom[0], self.q_des, self.v_des)
         self._Rd = np.eye(3)  # the desired trunk rotation of the tick
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         self._a = np.zeros(self.nv)  # the regressor's acceleration
@@ -426,13 +432,12 @@ class RobustWholeBody(Controller):
     def control(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
         """The tick for the measured state ``(q, v)`` (Pinocchio conventions)."""
         qd, vd = self.desired(ref)
-        ik = self.ikdata
-        pin.centerOfMass(self.model, ik, qd, vd)
+        pin.centerOfMass(self.model, self.ikdata, qd, vd)  # (self._desired's CoM)
         # the QP at this state first, then the tasks from its kinematics (CoM, feet)
         wb, stance = self.wbid, ref.stance
         wb.set_active(stance)
         wb.dynamics(q, v)
-        errors = self._set_tasks(q, v, qd, vd, ik.com[0], ik.vcom[0], ref)
+        errors = self._set_tasks(q, v, ref)
         fields = wb.assemble()
         if self.form == "cvxpy":
             fields = self._cvxpy_fields(stance)
@@ -472,19 +477,18 @@ class RobustWholeBody(Controller):
                              sol.status.value, iterations, solve_time, clf_failed,
                              rp, rd)
 
-    def _set_tasks(
-        self, q: np.ndarray, v: np.ndarray, qd: np.ndarray, vd: np.ndarray,
-        com_d: np.ndarray, vcom_d: np.ndarray, ref: BodyFootReference,
-    ) -> JointErrors:
+    def _set_tasks(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> JointErrors:
         """The task accelerations (PD plus feed-forward by backward differences of the
-        desired velocities; zero on the first tick) and the joint errors (5)."""
+        desired velocities; zero on the first tick) and the joint errors (5), for the
+        measured ``(q, v)``, after :meth:`desired` and the CoM of its ``(q_d, v_d)``."""
         g, data, model, law = self.g, self.wbid.data, self.model, self.law
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
         RtRd = trunk_rotation(q).T @ self._Rd
-        _k.task_law(law, _k.TrunkState(data.com[0], data.vcom[0], q, v),
-                    _k.TrunkState(com_d, vcom_d, qd, vd), pin.log3(RtRd), RtRd)
+        self._q[:] = q
+        self._v[:] = v
+        _k.task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)
         swing = self.wbid.contact_targets.reshape(self.nc, 3)
         lwa = pin.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.fids):

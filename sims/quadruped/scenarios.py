@@ -258,7 +258,6 @@ class QuadrupedScenario(Scenario):
                              np.asarray(model.body_rootid, dtype=np.int64))
         mj = physics.data  # (views of MjData's fixed buffers: valid for the episode)
         self._motion = _k.Motion(mj.cvel, mj.subtree_com, mj.geom_xpos)
-        self._contacts = np.zeros((3, len(self.foot_geoms)))
         self._no_forces = np.zeros((0, 6))
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
@@ -313,7 +312,7 @@ class QuadrupedScenario(Scenario):
         self._fn, self._fn_time = fn, data.time
         com = data.subtree_com[1]
         stance = ref.stance
-        margins = stance_margins(com, data.geom_xpos[self.foot_geoms, :2], stance,
+        margins = stance_margins(com, data.geom_xpos[self.foot_geoms], stance,
                                  fn > CONTACT_FORCE)
         self._swing_margin = margins.planned
         qpos = data.qpos
@@ -355,11 +354,11 @@ class QuadrupedScenario(Scenario):
             forces = np.zeros((data.ncon, 6))
             for i in range(data.ncon):
                 mujoco.mj_contactForce(model, data, i, forces[i])
-        out = self._contacts
+        out = np.empty((3, self.foot_geoms.shape[0]))  # the kernel writes every entry
         contacts = _k.Contacts(con.geom, con.efc_address, con.dim, con.frame, con.pos,
                                data.efc_force, forces)
         _k.foot_contacts(contacts, self._feet, self._motion, self._elliptic, self.mu_plant, out)
-        return out[0].copy(), out[1].copy(), out[2].copy()
+        return out[0], out[1], out[2]
 
     # -- metrics ------------------------------------------------------------------------
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:

@@ -184,33 +184,36 @@ class ContactZmp:
         self.Rg = np.asarray(ground_rotation, dtype=float)
         self._f6 = np.zeros(6)
         self._fn = np.zeros(0)  # the contacts' normal forces off the pyramid path
+        self._normal = self.Rg[:, 2].copy()  # the ground normal in the world
+        self._pyramidal = int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
 
     def measure(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(2,) the CoP of the contacts on the robot's contact geoms [m] (NaN without contact).
 
         With pyramidal friction cones (MuJoCo's default) and condim 3 the normal force of a
-        contact is the sum of its four pyramid-edge forces, read from ``efc_force`` for all
-        contacts at once; otherwise :func:`mujoco.mj_contactForce` per contact.
+        contact is the sum of its four pyramid-edge forces in ``efc_force`` (summed in
+        :func:`_cop_sums`); otherwise :func:`mujoco.mj_contactForce` per contact.
         """
         n = data.ncon
         if n == 0:
             return np.full(2, np.nan)
         con = data.contact
-        normal = self.Rg[:, 2].copy()
+        normal = self._normal
         if self._fn.shape[0] < n:
             self._fn = np.zeros(2 * n)
         fn = self._fn
-        pyramid = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and bool(
-            np.all(con.dim[:n] == 3)
-        )
-        if not pyramid:
+        pyramid = model.opt.cone == self._pyramidal
+        sums = _cop_sums(n, con.frame, con.efc_address, con.geom, con.dim, con.pos,
+                         data.efc_force, self._is_robot, normal, pyramid, fn)
+        if sums[4] < 0.0:  # not the pyramid path: each contact's force from MuJoCo
             cos = con.frame[:n, :3] @ normal
             for i in range(n):
                 mujoco.mj_contactForce(model, data, i, self._f6)
                 frame = con.frame[i].reshape(3, 3)  # rows: contact normal, tangents (world)
                 fn[i] = float(normal @ (frame.T @ self._f6[:3])) / (float(cos[i]) or 1.0)
-        sx, sy, sz, total = _cop_sums(n, con.frame, con.efc_address, con.geom, con.pos,
-                                      data.efc_force, self._is_robot, normal, pyramid, fn)
+            sums = _cop_sums(n, con.frame, con.efc_address, con.geom, con.dim, con.pos,
+                             data.efc_force, self._is_robot, normal, False, fn)
+        sx, sy, sz, total, _ = sums
         if total <= 0.0:
             return np.full(2, np.nan)
         return (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
@@ -218,17 +221,22 @@ class ContactZmp:
 
 @njit(cache=True)
 def _cop_sums(
-    n: int, frame: np.ndarray, efc_address: np.ndarray, geom: np.ndarray, pos: np.ndarray,
-    efc_force: np.ndarray, is_robot: np.ndarray, normal: np.ndarray, pyramid: bool,
-    fn: np.ndarray,
-) -> tuple[float, float, float, float]:  # pragma: no cover - numba
+    n: int, frame: np.ndarray, efc_address: np.ndarray, geom: np.ndarray, dim: np.ndarray,
+    pos: np.ndarray, efc_force: np.ndarray, is_robot: np.ndarray, normal: np.ndarray,
+    pyramid: bool, fn: np.ndarray,
+) -> tuple[float, float, float, float, float]:  # pragma: no cover - numba
     """The ground-normal force ``|f_n cos|`` of each of the first ``n`` contacts that touch
-    a robot geom, summed and weighted by the contact points ``(sx, sy, sz, total)``.
+    a robot geom, summed and weighted by the contact points: ``(sx, sy, sz, total, 1)``.
 
-    ``f_n``: with ``pyramid`` (condim-3 pyramids) the sum of the contact's four
-    pyramid-edge forces in ``efc_force``, else ``fn[i]``; ``cos`` the contact normal's
-    component along the ground ``normal``.
+    ``f_n``: with ``pyramid`` (pyramidal cones) the sum of the contact's four pyramid-edge
+    forces in ``efc_force``, else ``fn[i]``; ``cos`` the contact normal's component along
+    the ground ``normal``. With ``pyramid`` and a contact of other than three dimensions,
+    ``(0, 0, 0, 0, -1)``: then call again with the forces in ``fn``.
     """
+    if pyramid:
+        for i in range(n):
+            if dim[i] != 3:
+                return 0.0, 0.0, 0.0, 0.0, -1.0
     sx = sy = sz = total = 0.0
     for i in range(n):
         if not (is_robot[geom[i, 0]] or is_robot[geom[i, 1]]):
@@ -243,7 +251,7 @@ def _cop_sums(
         sy += fz * pos[i, 1]
         sz += fz * pos[i, 2]
         total += fz
-    return sx, sy, sz, total
+    return sx, sy, sz, total, 1.0
 
 
 def support_margin(points: np.ndarray, zmp: np.ndarray) -> float:
