@@ -411,14 +411,17 @@ class RobustWholeBody(Controller):
         q[:3] = ref.base_pos
         mujoco.mju_euler2Quat(self._wxyz, ref.rpy, "XYZ")  # roll, pitch, yaw: R_z R_y R_x
         q[3:7] = self._wxyz[_XYZW]
-        for _ in range(1 if self._warm else 3):
+        v[:3] = R.T @ ref.base_vel
+        v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
+        steps = 1 if self._warm else 3
+        for i in range(steps):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
             leg_kinematics(model, data, self.fids, legs)
-            _k.leg_ik_step(legs, ref.feet, q)
-        v[:3] = R.T @ ref.base_vel
-        v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
-        _k.leg_velocities(legs, ref.feet_vel, v)
+            if i < steps - 1:
+                _k.leg_ik_step(legs, ref.feet, q)
+            else:  # and the velocities through the Jacobians before the last step
+                _k.leg_step(legs, ref.feet, ref.feet_vel, q, v)
         self._warm = True
         return q, v
 

@@ -398,13 +398,9 @@ class CrawlGait:
     def _pose(
         self, base: list[float], dbase: list[float], leg: int, tau: float, ph: _Phase
     ) -> BodyFootReference:
-        # one new buffer a tick, the reference's arrays views of it: base_pos, base_vel,
-        # rpy, rpy_rate (3 each), then feet, feet_vel, feet_acc (4 x 3 each)
-        buf = np.zeros(48)
-        buf[:12] = (base[0], base[1], base[2], dbase[0], dbase[1], dbase[2],
-                    0.0, 0.0, base[3], 0.0, 0.0, dbase[3])
-        feet, vel, acc = buf[12:24].reshape(4, 3), buf[24:36].reshape(4, 3), buf[36:].reshape(4, 3)
-        feet[:] = ph.feet
+        feet = ph.feet.copy()
+        vel = np.zeros((4, 3))
+        acc = np.zeros((4, 3))
         stance = np.ones(4, dtype=bool)
         if leg >= 0:
             dur = ph.t1 - ph.t0
@@ -417,4 +413,7 @@ class CrawlGait:
             vel[leg] = [kv * d[0], kv * d[1], kv * d[2] + h * db / dur]
             acc[leg] = [ka * d[0], ka * d[1], ka * d[2] + h * ddb / dur**2]
             stance[leg] = False
-        return BodyFootReference(buf[0:3], buf[3:6], buf[6:9], buf[9:12], feet, vel, acc, stance)
+        return BodyFootReference(
+            np.array(base[:3]), np.array(dbase[:3]), np.array([0.0, 0.0, base[3]]),
+            np.array([0.0, 0.0, dbase[3]]), feet, vel, acc, stance,
+        )

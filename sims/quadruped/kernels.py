@@ -6,8 +6,9 @@
   those per contact from Python costs tens of microseconds a tick;
 - :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
   (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
-- :func:`leg_ik_step`, :func:`leg_velocities`: each leg's 3 x 3 system
-  (``np.linalg.solve`` per leg) on a :class:`Legs` filled from Pinocchio's Jacobians;
+- :func:`leg_ik_step`, :func:`leg_velocities` (both: :func:`leg_step`): each leg's
+  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs` filled from Pinocchio's
+  Jacobians;
 - :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
   errors (5) of 000, one call instead of some thirty small numpy operations a tick.
 
@@ -225,6 +226,15 @@ def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # 
         dv = _leg_solve(legs, i, rhs)
         for b in range(3):
             v[legs.cols[i, b]] = dv[b]
+
+
+@njit(cache=True)
+def leg_step(
+    legs: Legs, feet_ref: np.ndarray, feet_vel: np.ndarray, q: np.ndarray, v: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """:func:`leg_ik_step` and :func:`leg_velocities` on the same legs in one call."""
+    leg_ik_step(legs, feet_ref, q)
+    leg_velocities(legs, feet_vel, v)
 
 
 class TaskLaw(NamedTuple):

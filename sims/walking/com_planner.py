@@ -103,6 +103,11 @@ class TerminalDcmQP(PreviewZmpQP):
         return out
 
 
+def _held(series: tuple[np.ndarray, ...], n: int) -> tuple[np.ndarray, ...]:
+    """Each series followed by ``n`` copies of its last value."""
+    return tuple(np.concatenate([x, np.full(n, x[-1])]) for x in series)
+
+
 class CartState(NamedTuple):
     """The planned cart-table state of both axes after a planning tick.
 
@@ -166,9 +171,11 @@ class ComPlanner:
         self.offset = zc * g[:2] / self.g_normal
         self.model = cart_table(zc, self.g_normal, T)
         self.R = jerk_weight(T)
-        self.refs = (plan.x_ref, plan.y_ref)
-        self.lows = (plan.x_min + margin, plan.y_min + margin)
-        self.highs = (plan.x_max - margin, plan.y_max - margin)
+        # per axis, the plan held at its last value for a horizon past its end: a
+        # preview window is then a slice (a view) of these
+        self.refs = _held((plan.x_ref, plan.y_ref), horizon + 1)
+        self.lows = _held((plan.x_min + margin, plan.y_min + margin), horizon + 1)
+        self.highs = _held((plan.x_max - margin, plan.y_max - margin), horizon + 1)
         self.x = np.zeros((2, 3))
         self.jerk = np.zeros(2)
         self._last = len(plan.t) - 1
@@ -185,8 +192,6 @@ class ComPlanner:
         self.failures = 0
         self._zmp = np.zeros(2)
 
-    def _window(self, k: int, n: int, first: int) -> np.ndarray:
-        return np.minimum(np.arange(k + first, k + first + n), self._last)
 
     def step(
         self, k: int, com: np.ndarray, vcom: np.ndarray, zmp_measured: np.ndarray
@@ -204,22 +209,23 @@ class ComPlanner:
         """
         found = True
         A, B, C = self.model.A, self.model.B, self.model.C
+        k = min(k, self._last)  # (the plan holds its last sample beyond its end)
         for a in range(2):
             x = self.x[a]
             if self.feedback:
                 x[0] = com[a] + self.offset[a]
                 x[1] = vcom[a]
             if self.kind == "lq":
-                idx = self._window(k, self.horizon + 1, 0)
                 p = float(zmp_measured[a])  # the ZMP of the shifted cart is the real one
                 if not (self.feedback and np.isfinite(p)):
                     p = float(C @ x)
-                u = self.lq[a].control(x, p, self.refs[a][idx])
+                # (a copy: a BLAS dot may round differently at another alignment)
+                u = self.lq[a].control(x, p, self.refs[a][k : k + self.horizon + 1].copy())
             else:
-                idx = self._window(k, self.horizon, 1)
+                w = slice(k + 1, k + 1 + self.horizon)  # p(k+1..k+N)
                 qp, b = self.qp[a], self.backends[a]
-                changed = qp.update(x, self.jerk[a], self.refs[a][idx], self.lows[a][idx],
-                                    self.highs[a][idx])
+                changed = qp.update(x, self.jerk[a], self.refs[a][w], self.lows[a][w],
+                                    self.highs[a][w])
                 b.update(**changed)
                 sol = b.solve()
                 if sol.found:
