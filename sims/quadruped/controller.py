@@ -33,6 +33,7 @@ acceleration with ``nu_dot = qdd_d + Lambda e_dot`` on the joints: the extracted
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import NamedTuple
@@ -358,6 +359,7 @@ class RobustWholeBody(Controller):
         self._measured = _k.TrunkState(wd.com[0], wd.vcom[0], self._q, self._v)
         self._desired = _k.TrunkState(ik.com[0], ik.vcom[0], self.q_des, self.v_des)
         self._Rd = np.eye(3)  # the desired trunk rotation of the tick
+        self._task_law: Callable[..., None] | None = None  # its entry point, at the first tick
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
@@ -491,7 +493,10 @@ class RobustWholeBody(Controller):
         RtRd = trunk_rotation(q).T @ self._Rd
         self._q[:] = q
         self._v[:] = v
-        _k.task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)
+        args = (law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
+        if self._task_law is None:
+            self._task_law = _k.compiled(_k.task_law, *args)
+        self._task_law(*args)
         swing = self.wbid.contact_targets.reshape(self.nc, 3)
         lwa = pin.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.fids):
