@@ -250,9 +250,10 @@ class ComPlanner:
         """
         # self.x is the state at the end of the period; step back by T - tau
         s = tau - self.T
-        for a in range(2):
-            x, u = self.x[a], self.jerk[a]
-            out[a, 2] = x[2] + u * s
-            out[a, 1] = x[1] + x[2] * s + u * s * s / 2.0
-            out[a, 0] = x[0] + x[1] * s + x[2] * s * s / 2.0 + u * s**3 / 6.0 - self.offset[a]
+        rows = []
+        for x, u, off in zip(self.x.tolist(), self.jerk.tolist(), self.offset.tolist(),
+                             strict=True):  # plain floats: a handful of numbers
+            rows.append((x[0] + x[1] * s + x[2] * s * s / 2.0 + u * s**3 / 6.0 - off,
+                         x[1] + x[2] * s + u * s * s / 2.0, x[2] + u * s))
+        out[:] = rows
         return out

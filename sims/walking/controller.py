@@ -128,22 +128,19 @@ def swing_point(sw: Swing, t: float, height: float) -> tuple[np.ndarray, np.ndar
     """Sole-centre position, velocity, acceleration of a swing foot at ``t`` (ground frame)."""
     d = sw.t1 - sw.t0
     s = min(max((t - sw.t0) / d, 0.0), 1.0)
-    # minimum jerk along the ground
+    # minimum jerk along the ground (plain floats: a handful of numbers)
     m = s**3 * (10 - 15 * s + 6 * s * s)
     md = (30 * s * s - 60 * s**3 + 30 * s**4) / d
     mdd = (60 * s - 180 * s * s + 120 * s**3) / (d * d)
-    delta = sw.end - sw.start
-    p = np.zeros(3)
-    v = np.zeros(3)
-    a = np.zeros(3)
-    p[:2] = sw.start + m * delta
-    v[:2] = md * delta
-    a[:2] = mdd * delta
+    (x0, y0), (x1, y1) = sw.start.tolist(), sw.end.tolist()
+    dx, dy = x1 - x0, y1 - y0
     # lift: 64 h s^3 (1-s)^3, zero velocity and acceleration at both ends
-    p[2] = 64 * height * s**3 * (1 - s) ** 3
-    v[2] = 64 * height * (3 * s * s * (1 - s) ** 3 - 3 * s**3 * (1 - s) ** 2) / d
-    a[2] = 64 * height * (6 * s * (1 - s) ** 3 - 18 * s * s * (1 - s) ** 2
-                          + 6 * s**3 * (1 - s)) / (d * d)
+    p = np.array([x0 + m * dx, y0 + m * dy, 64 * height * s**3 * (1 - s) ** 3])
+    v = np.array([md * dx, md * dy,
+                  64 * height * (3 * s * s * (1 - s) ** 3 - 3 * s**3 * (1 - s) ** 2) / d])
+    a = np.array([mdd * dx, mdd * dy,
+                  64 * height * (6 * s * (1 - s) ** 3 - 18 * s * s * (1 - s) ** 2
+                                 + 6 * s**3 * (1 - s)) / (d * d)])
     return p, v, a
 
 
@@ -364,6 +361,7 @@ class WalkingQP:
         self.backend = backends(check_psd=False)
         self.backend.setup(self.wbid.problem)
         self.stance = np.ones(8, dtype=bool)
+        self._corner_pos, self._corner_vel = np.zeros((4, 3)), np.zeros((4, 3))
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
         """Joint torques holding configuration ``q`` at rest on both feet (zero tasks).
@@ -424,11 +422,13 @@ class WalkingQP:
                 position, velocity, acceleration; None in double support.
         """
         g, wb, data = self.gains, self.wbid, self.wbid.data
-        com, vcom = data.com[0], data.vcom[0]
-        a_com = self.com_task.acceleration
+        (cx, cy, cz), (vx, vy, vz) = data.com[0].tolist(), data.vcom[0].tolist()
+        (px, pvx, pax), (py, pvy, pay) = com_ref.tolist()  # plain floats: six numbers
         kp, kd = g.com
-        a_com[:2] = com_ref[:, 2] + kp * (com_ref[:, 0] - com[:2]) + kd * (com_ref[:, 1] - vcom[:2])
-        a_com[2] = kp * (self.walker.com_height - com[2]) - kd * vcom[2]
+        self.com_task.acceleration[:] = (
+            pax + kp * (px - cx) + kd * (pvx - vx), pay + kp * (py - cy) + kd * (pvy - vy),
+            kp * (self.walker.com_height - cz) - kd * vz,
+        )
         R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         kp, kd = g.orientation
         self.base_task.acceleration[:] = kp * pin.log3(R.T @ base_rotation) - kd * v[3:6]
@@ -436,23 +436,22 @@ class WalkingQP:
         post = self.posture_task.acceleration
         np.multiply(pin.difference(self.model, q, q_stand)[6:], kp, out=post)
         post -= kd * v[6:]
-        active = self.stance[::4] if self.soles else self.stance
-        for contact, stance in zip(wb.contacts, active, strict=True):
-            if stance:
-                contact.acceleration[:] = 0.0
+        # every contact's slack target, one row each (the contacts' acceleration arrays)
+        targets = wb.contact_targets.reshape(len(wb.contacts), -1)
+        targets[self.stance[::4] if self.soles else self.stance] = 0.0
         if swing is not None:
             foot, p, pv, pa = swing
             kp, kd = g.swing
-            lwa = pin.LOCAL_WORLD_ALIGNED
             if self.soles:
                 self._sole_swing(foot, p, pv, pa, kp, kd)
-            for i in range(0 if self.soles else 4):
-                c = 4 * foot + i
-                fid = self.contact_ids[c]
-                pos = pin.updateFramePlacement(self.model, data, fid).translation
-                vel = pin.getFrameVelocity(self.model, data, fid, lwa).linear
-                target = pa + kp * (p + self.offsets[foot, i] - pos) + kd * (pv - vel)
-                wb.contacts[c].acceleration[:] = target
+            else:  # the swing foot's four corners at once
+                lwa, pos, vel = pin.LOCAL_WORLD_ALIGNED, self._corner_pos, self._corner_vel
+                for i, fid in enumerate(self.contact_ids[4 * foot : 4 * foot + 4]):
+                    pos[i] = pin.updateFramePlacement(self.model, data, fid).translation
+                    vel[i] = pin.getFrameVelocity(self.model, data, fid, lwa).linear
+                targets[4 * foot : 4 * foot + 4] = (
+                    pa + kp * (p + self.offsets[foot] - pos) + kd * (pv - vel)
+                )
         fields = wb.assemble()
         self.backend.update(**fields)
         return self.backend.solve()
@@ -576,7 +575,9 @@ class WalkingController(Controller):
         data = self.qp.dynamics(q, v, sw)
         if tick % self.ratio == 0:
             k = min(tick // self.ratio, self.plan.t.shape[0] - 1)
-            zmp = obs.sensors.get("zmp", np.full(2, np.nan))
+            zmp = obs.sensors.get("zmp")
+            if zmp is None:
+                zmp = np.full(2, np.nan)
             self.cart = self.com_planner.step(k, data.com[0][:2], data.vcom[0][:2], zmp)
         ref = self.com_planner.com_reference((tick % self.ratio + 1) * self.dt, self.com_ref)
         swing = None
