@@ -256,8 +256,8 @@ def internals(out: ControlOutput) -> dict[str, float | np.ndarray]:
     """The controller internals logged each tick (:attr:`sims.Command.info`)."""
     return {
         "tau_nominal": out.tau_nominal,
-        "u_rho": math.sqrt(out.u_rho @ out.u_rho),
-        "u_d": math.sqrt(out.u_d @ out.u_d),
+        "u_rho": math.sqrt(np.dot(out.u_rho, out.u_rho)),
+        "u_d": math.sqrt(np.dot(out.u_d, out.u_d)),
         "q_des": out.q_des,
         "clf_failed": float(out.clf_failed),
     }
@@ -412,7 +412,7 @@ class RobustWholeBody(Controller):
         R = self._Rd = pin.rpy.rpyToMatrix(ref.rpy)
         q[:3] = ref.base_pos
         mujoco.mju_euler2Quat(self._wxyz, ref.rpy, "XYZ")  # roll, pitch, yaw: R_z R_y R_x
-        q[3:7] = self._wxyz[_XYZW]
+        np.take(self._wxyz, _XYZW, out=q[3:7])
         v[:3] = R.T @ ref.base_vel
         v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
         steps = 1 if self._warm else 3
@@ -499,9 +499,10 @@ class RobustWholeBody(Controller):
         self._task_law(*args)
         swing = self.wbid.contact_targets.reshape(self.nc, 3)
         lwa = pin.LOCAL_WORLD_ALIGNED
-        for i, fid in enumerate(self.fids):
-            if ref.stance[i]:
-                swing[i] = 0.0
+        stance = np.asarray(ref.stance, dtype=bool)
+        swing[stance] = 0.0
+        for i, (fid, down) in enumerate(zip(self.fids, stance.tolist(), strict=True)):
+            if down:
                 continue
             pos = pin.updateFramePlacement(model, data, fid).translation
             vel = pin.getFrameVelocity(model, data, fid, lwa).linear
