@@ -329,6 +329,7 @@ class CrawlGait:
                                   feet[0].copy(), 0.0))
         self.end_time = t + shift_time
         self._starts = [ph.t0 for ph in self.phases]
+        self._tabulate()
         self.distance = float(np.linalg.norm(final[:2] - self.phases[0].base0[:2]))
 
     def phase_index(self, t: float) -> int:
@@ -357,15 +358,29 @@ class CrawlGait:
         leg = -1 if nxt is None else nxt.leg
         target = self._shift_target(feet, [i for i in range(4) if i != leg], float(ph.base1[3]))
         self.phases[k] = ph._replace(base1=target, feet=feet.copy())
-        if nxt is None:
-            return
-        h = self.swing_height + max(0.0, float(nxt.foot1[2] - feet[leg, 2]))
-        self.phases[k + 1] = nxt._replace(base0=target, base1=target, feet=feet.copy(), height=h)
-        if k + 2 < len(self.phases):
-            after = self.phases[k + 2]
-            landed = feet.copy()
-            landed[leg] = nxt.foot1
-            self.phases[k + 2] = after._replace(base0=target, feet=landed)
+        if nxt is not None:
+            h = self.swing_height + max(0.0, float(nxt.foot1[2] - feet[leg, 2]))
+            self.phases[k + 1] = nxt._replace(base0=target, base1=target, feet=feet.copy(),
+                                              height=h)
+            if k + 2 < len(self.phases):
+                after = self.phases[k + 2]
+                landed = feet.copy()
+                landed[leg] = nxt.foot1
+                self.phases[k + 2] = after._replace(base0=target, feet=landed)
+        self._tabulate()
+
+    def _tabulate(self) -> None:
+        """The phases as arrays, for :func:`_crawl_reference` (after every change of them)."""
+        phases = self.phases
+        self._table = _PhaseTable(
+            np.array([ph.t0 for ph in phases]), np.array([ph.t1 for ph in phases]),
+            np.array([ph.leg for ph in phases], dtype=np.int64),
+            np.array([ph.base0 for ph in phases], dtype=float),
+            np.array([ph.base1 for ph in phases], dtype=float),
+            np.array([ph.feet for ph in phases], dtype=float),
+            np.array([ph.foot1 for ph in phases], dtype=float),
+            np.array([ph.height for ph in phases], dtype=float),
+        )
 
     def _shift_target(self, feet: np.ndarray, stance: list[int], yaw: float) -> np.ndarray:
         """Trunk (x, y, z, yaw) putting the CoM in the stance triangle (or quad), with margin."""
@@ -380,40 +395,105 @@ class CrawlGait:
         return np.array([xy[0], xy[1], ground + self.foot_z + self.height, yaw])
 
     def __call__(self, t: float) -> BodyFootReference:
-        """The reference at ``t`` [s] (holds the first pose before the start, the last after)."""
-        k = self.phase_index(t)
-        if k < 0:
-            ph = self.phases[0]
-            return self._pose(ph.base0.tolist(), [0.0] * 4, -1, 0.0, ph)
-        ph = self.phases[k]
-        dur = ph.t1 - ph.t0
-        tau = (t - ph.t0) / dur
-        s, ds, _ = min_jerk(tau)
-        # plain floats on the (x, y, z, yaw) 4-vectors: the same IEEE operations as numpy's
-        b0, b1 = ph.base0.tolist(), ph.base1.tolist()
-        base = [p + s * (q - p) for p, q in zip(b0, b1, strict=True)]
-        dbase = [ds / dur * (q - p) for p, q in zip(b0, b1, strict=True)]
-        return self._pose(base, dbase, ph.leg if t < ph.t1 else -1, tau, ph)
+        """The reference at ``t`` [s] (holds the first pose before the start, the last after).
 
-    def _pose(
-        self, base: list[float], dbase: list[float], leg: int, tau: float, ph: _Phase
-    ) -> BodyFootReference:
-        feet = ph.feet.copy()
-        vel = np.zeros((4, 3))
-        acc = np.zeros((4, 3))
-        stance = np.ones(4, dtype=bool)
-        if leg >= 0:
-            dur = ph.t1 - ph.t0
-            s, ds, dds = min_jerk(tau)
-            b, db, ddb = bump(tau)
-            h, kv, ka = ph.height, ds / dur, dds / dur**2
-            d = [q - p for p, q in zip(ph.feet[leg].tolist(), ph.foot1.tolist(), strict=True)]
-            p0 = ph.feet[leg].tolist()
-            feet[leg] = [p0[0] + s * d[0], p0[1] + s * d[1], p0[2] + s * d[2] + h * b]
-            vel[leg] = [kv * d[0], kv * d[1], kv * d[2] + h * db / dur]
-            acc[leg] = [ka * d[0], ka * d[1], ka * d[2] + h * ddb / dur**2]
-            stance[leg] = False
-        return BodyFootReference(
-            np.array(base[:3]), np.array(dbase[:3]), np.array([0.0, 0.0, base[3]]),
-            np.array([0.0, 0.0, dbase[3]]), feet, vel, acc, stance,
-        )
+        One compiled call (:func:`_crawl_reference`) fills one new buffer; the reference's
+        arrays are views of it.
+        """
+        buf = np.empty(48)
+        stance = np.empty(4, dtype=np.bool_)
+        _crawl_reference(float(t), *self._table, 2.0, 3.0, buf, stance)  # (flat: see _PhaseTable)
+        return BodyFootReference(buf[0:3], buf[3:6], buf[6:9], buf[9:12], buf[12:24].reshape(4, 3),
+                                 buf[24:36].reshape(4, 3), buf[36:48].reshape(4, 3), stance)
+
+
+class _PhaseTable(NamedTuple):
+    """The crawl's phases (:class:`_Phase`) as arrays over the phases (passed to numba as
+    separate arrays: its dispatcher types a named tuple's fields in Python, microseconds)."""
+
+    t0: np.ndarray
+    t1: np.ndarray
+    leg: np.ndarray
+    base0: np.ndarray
+    base1: np.ndarray
+    feet: np.ndarray
+    foot1: np.ndarray
+    height: np.ndarray
+
+
+@njit(cache=True)
+def _min_jerk(tau: float, two: float, three: float) -> tuple[float, float, float]:  # pragma: no cover
+    """:func:`min_jerk` (``x ** n`` as ``pow(x, n)`` on an exponent numba cannot fold, so the
+    same libm call as Python's)."""
+    tau = min(max(tau, 0.0), 1.0)
+    s = math.pow(tau, three) * (10.0 - 15.0 * tau + 6.0 * math.pow(tau, two))
+    ds = 30.0 * math.pow(tau, two) * math.pow(1.0 - tau, two)
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    return s, ds, dds
+
+
+@njit(cache=True)
+def _bump(tau: float, two: float, three: float) -> tuple[float, float, float]:  # pragma: no cover
+    """:func:`bump`, powers as in :func:`_min_jerk`."""
+    tau = min(max(tau, 0.0), 1.0)
+    u = 1.0 - tau
+    b = 64.0 * math.pow(tau, three) * math.pow(u, three)
+    db = 192.0 * math.pow(tau, two) * math.pow(u, two) * (u - tau)
+    ddb = 384.0 * tau * u * (u * u - 3.0 * tau * u + tau * tau)
+    return b, db, ddb
+
+
+@njit(cache=True)
+def _crawl_reference(
+    t: float, t0s: np.ndarray, t1s: np.ndarray, legs: np.ndarray, base0: np.ndarray,
+    base1: np.ndarray, feet_of: np.ndarray, foot1: np.ndarray, height: np.ndarray,
+    two: float, three: float, buf: np.ndarray, stance: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """The crawl's reference at ``t`` into ``buf`` (base position, velocity, rpy, rpy rate,
+    then feet, their velocities and accelerations, (4, 3) each, row-major) and ``stance``;
+    the phases are the fields of :class:`_PhaseTable`.
+
+    The operations, in their order, of the plain-float code it replaced; ``two``, ``three``
+    the exponents 2.0 and 3.0 (see :func:`_min_jerk`).
+    """
+    k = np.searchsorted(t0s, t, side="right") - 1
+    buf[:] = 0.0
+    stance[:] = True
+    leg, tau, j = -1, 0.0, max(k, 0)
+    if k < 0:
+        for i in range(3):
+            buf[i] = base0[0, i]
+        buf[8] = base0[0, 3]
+    else:
+        t0, t1 = t0s[k], t1s[k]
+        dur = t1 - t0
+        tau = (t - t0) / dur
+        s, ds, _ = _min_jerk(tau, two, three)
+        for i in range(4):
+            p, q = base0[k, i], base1[k, i]
+            base, dbase = p + s * (q - p), ds / dur * (q - p)
+            if i < 3:
+                buf[i], buf[3 + i] = base, dbase
+            else:
+                buf[8], buf[11] = base, dbase
+        if t < t1:
+            leg = legs[k]
+    feet = feet_of[j]
+    for a in range(4):
+        for i in range(3):
+            buf[12 + 3 * a + i] = feet[a, i]
+    if leg >= 0:
+        dur = t1s[k] - t0s[k]
+        s, ds, dds = _min_jerk(tau, two, three)
+        b, db, ddb = _bump(tau, two, three)
+        h, kv, ka = height[k], ds / dur, dds / math.pow(dur, two)
+        d0 = foot1[k, 0] - feet[leg, 0]
+        d1 = foot1[k, 1] - feet[leg, 1]
+        d2 = foot1[k, 2] - feet[leg, 2]
+        f, v, a = 12 + 3 * leg, 24 + 3 * leg, 36 + 3 * leg
+        buf[f], buf[f + 1] = feet[leg, 0] + s * d0, feet[leg, 1] + s * d1
+        buf[f + 2] = feet[leg, 2] + s * d2 + h * b
+        buf[v], buf[v + 1], buf[v + 2] = kv * d0, kv * d1, kv * d2 + h * db / dur
+        buf[a], buf[a + 1] = ka * d0, ka * d1
+        buf[a + 2] = ka * d2 + h * ddb / math.pow(dur, two)
+        stance[leg] = False
