@@ -3,7 +3,8 @@
 - :func:`foot_contacts`: MuJoCo's contacts aggregated per foot in one pass over the
   contact arrays (normal force, friction-pyramid use, slip speed), with the formulas of
   ``mj_contactForce`` and ``mj_objectVelocity`` (tested against them per contact): calling
-  those per contact from Python costs tens of microseconds a tick;
+  those per contact from Python costs tens of microseconds a tick; :func:`foot_row`: it
+  and the CoM's support margins, the quadruped scenarios' per-tick log;
 - :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
   (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
 - :func:`leg_ik_step`, :func:`leg_velocities` (both: :func:`leg_step`): each leg's
@@ -28,6 +29,8 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 from numba import njit
+
+from sims.quadruped.gait import _stance_margins
 
 
 def compiled(kernel: Any, *args: Any) -> Callable[..., Any]:
@@ -171,6 +174,22 @@ def foot_contacts(
         fn = out[0, leg]
         ft = max(abs(tx[leg]), abs(ty[leg]))
         out[1, leg] = ft / (mu * max(fn, 1e-6)) if fn > 1e-6 else 0.0
+
+
+@njit(cache=True)
+def foot_row(
+    geom: np.ndarray, efc_address: np.ndarray, dim: np.ndarray, frame: np.ndarray,
+    pos: np.ndarray, efc_force: np.ndarray, forces: np.ndarray, feet: Feet, motion: Motion,
+    elliptic: bool, mu: float, com: np.ndarray, stance: np.ndarray, threshold: float,
+    out: np.ndarray,
+) -> tuple[float, float, int]:  # pragma: no cover - numba
+    """:func:`foot_contacts` into ``out`` and the CoM's support margins
+    (:func:`sims.quadruped.gait.stance_margins` of ``com``, the feet loaded above
+    ``threshold`` [N]) in one call; the contact arrays are those of :class:`Contacts`."""
+    foot_contacts(Contacts(geom, efc_address, dim, frame, pos, efc_force, forces), feet,
+                  motion, elliptic, mu, out)
+    xy = motion.geom_xpos[feet.geoms]
+    return _stance_margins(com[0], com[1], xy, stance, out[0] > threshold)
 
 
 @njit(cache=True)

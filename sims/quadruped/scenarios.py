@@ -62,7 +62,7 @@ from sims.controller import Controller, Observation
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.quadruped import kernels as _k
 from sims.quadruped.controller import RobustMode, RobustWholeBody
-from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids, stance_margins
+from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids, StanceMargins
 from sims.quadruped.plant import ModelMismatch, build_plant
 from sims.quadruped.plots import torque_figures, tracking_figure
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, QuadrupedSetup
@@ -308,12 +308,10 @@ class QuadrupedScenario(Scenario):
         """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin."""
         data, ref, info = physics.data, self._ref, command.info
         rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
-        fn, util, slip = self.foot_contacts(physics)
-        self._fn, self._fn_time = fn, data.time
         com = data.subtree_com[1]
-        stance = ref.stance
-        margins = stance_margins(com, data.geom_xpos[self.foot_geoms], stance,
-                                 fn > CONTACT_FORCE)
+        stance = np.asarray(ref.stance, dtype=bool)
+        (fn, util, slip), margins = self._foot_row(physics, com, stance)
+        self._fn, self._fn_time = fn, data.time
         self._swing_margin = margins.planned
         qpos = data.qpos
         q_des = info.get("q_des")
@@ -338,6 +336,30 @@ class QuadrupedScenario(Scenario):
             "n_stance": float(margins.n_loaded),
         }
 
+    def _foot_row(
+        self, physics: Physics, com: np.ndarray, stance: np.ndarray
+    ) -> tuple[np.ndarray, StanceMargins]:
+        """:meth:`foot_contacts` (3, nc) and :func:`~sims.quadruped.gait.stance_margins` of
+        ``com`` on the loaded ``stance`` feet, in one compiled call
+        (:func:`sims.quadruped.kernels.foot_row`)."""
+        data = physics.data
+        con = data.contact
+        out = np.empty((3, self.foot_geoms.shape[0]))
+        margins = _k.foot_row(con.geom, con.efc_address, con.dim, con.frame, con.pos,
+                              data.efc_force, self._forces(physics), self._feet, self._motion,
+                              self._elliptic, self.mu_plant, com, stance, CONTACT_FORCE, out)
+        return out, StanceMargins(*margins)
+
+    def _forces(self, physics: Physics) -> np.ndarray:
+        """``mj_contactForce`` of every contact for pyramidal cones, else (0, 6)."""
+        if self._elliptic:
+            return self._no_forces
+        model, data = physics.model, physics.data
+        forces = np.zeros((data.ncon, 6))
+        for i in range(data.ncon):
+            mujoco.mj_contactForce(model, data, i, forces[i])
+        return forces
+
     def foot_contacts(self, physics: Physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per foot, from MuJoCo's contacts: normal force [N], pyramid use, slip speed [m/s].
 
@@ -347,16 +369,11 @@ class QuadrupedScenario(Scenario):
         contacts that involve a foot (:func:`sims.quadruped.kernels.foot_contacts`); the
         contact force is ``mj_contactForce``'s, the velocity ``mj_objectVelocity``'s.
         """
-        model, data = physics.model, physics.data
+        data = physics.data
         con = data.contact
-        forces = self._no_forces
-        if not self._elliptic:  # pyramidal cones: MuJoCo decodes the forces
-            forces = np.zeros((data.ncon, 6))
-            for i in range(data.ncon):
-                mujoco.mj_contactForce(model, data, i, forces[i])
         out = np.empty((3, self.foot_geoms.shape[0]))  # the kernel writes every entry
         contacts = _k.Contacts(con.geom, con.efc_address, con.dim, con.frame, con.pos,
-                               data.efc_force, forces)
+                               data.efc_force, self._forces(physics))
         _k.foot_contacts(contacts, self._feet, self._motion, self._elliptic, self.mu_plant, out)
         return out[0], out[1], out[2]
 
