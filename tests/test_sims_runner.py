@@ -14,7 +14,7 @@ import sims
 import solvers
 from sims import log as simlog
 from sims.metrics import chattering_index, max_abs, rms, solver_metrics, wrap_angle
-from sims.runner import run_scenario, substeps
+from sims.runner import _Health, run_scenario, substeps
 from sims.scenario import Fallback, Physics
 from sims.skidsteer.controllers import adapt
 from sims.skidsteer.scenarios import SkidsteerCircle
@@ -155,6 +155,25 @@ def test_nan_command_ends_the_run_as_failed() -> None:
     assert result.reason.startswith("MuJoCo warning BADCTRL at t = 0.0")
 
 
+def test_health_test_names_non_finite_states_and_passes_huge_finite_ones() -> None:
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>"
+    )
+    physics = Physics(model, mujoco.MjData(model))
+    health = _Health(physics)
+    assert health.fault() == ""
+    physics.data.qpos[0] = 1e200  # qpos . qpos overflows: the exact test finds nothing
+    assert health.fault() == ""
+    physics.data.qvel[4] = np.inf
+    assert health.fault().startswith("non-finite state (NaN or inf in qpos/qvel)")
+    physics.data.qvel[4] = 0.0
+    physics.data.qpos[2] = np.nan
+    assert health.fault().startswith("non-finite state")
+    physics.data.qpos[2] = 0.0
+    physics.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 1  # the view is live
+    assert health.fault() == "MuJoCo warning BADQACC at t = 0.000 s"
+
+
 @pytest.mark.parametrize("perturbation", ["", "start -1 mm, -1 mrad", "timestep +1%"])
 def test_failed_qp_triggers_the_hold_fallback_and_is_counted(perturbation: str) -> None:
     # Friction bounds of 0.2 * N_i without clipping the request: many ticks ask for more
@@ -217,6 +236,18 @@ def test_csv_log_round_trip(tmp_path) -> None:
     back = simlog.load(path)
     np.testing.assert_allclose(back["v[1]"], [0, -1, -2])
     assert list(back["status"]) == ["solved"] * 3
+
+
+def test_log_rows_in_another_order_are_stored_by_name() -> None:
+    log = simlog.Log(4)
+    log.append({"t": 0.0, "v": np.array([1.0, 2.0]), "s": "a"})
+    log.append({"v": np.array([3.0, 4.0]), "s": "b", "t": 0.5})  # written by name
+    log.append({"t": 1.0, "v": np.array([5.0, 6.0]), "s": "c"})
+    np.testing.assert_array_equal(log.columns["t"], [0.0, 0.5, 1.0])
+    np.testing.assert_array_equal(log.columns["v"], [[1, 2], [3, 4], [5, 6]])
+    assert list(log.columns["s"]) == ["a", "b", "c"]
+    with pytest.raises(KeyError):
+        log.append({"t": 2.0, "w": 1.0})  # a name the first row did not have
 
 
 def test_plot_without_out_is_refused() -> None:

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 from functools import cache
 
+import mujoco
 import numpy as np
 import pytest
 
 import robots
 import sims
 import solvers
+from sims.runner import run_scenario
 from sims.walking.com_planner import ComPlanner, jerk_weight
 from sims.walking.controller import (
     Gains,
@@ -38,6 +40,58 @@ def test_eq12_puts_the_zmp_at_the_loaded_corner_and_at_the_centre_when_even():
     assert zmp_eq12(np.array([0.0, 0.0, 3.0, 0.0]), l1, l2) == pytest.approx((-l1, -l2))
     # front pair 3:1 over the rear pair: px = l1 (3 - 1) / 4
     assert zmp_eq12(np.array([0.5, 1.5, 0.5, 1.5]), l1, l2) == pytest.approx((l1 / 2, 0.0))
+
+
+@pytest.mark.parametrize("cone", ["pyramidal", "elliptic"])
+def test_measured_zmps_match_the_plant_forces_summed_here(cone):
+    """The compiled sums of the sole sensors (12) and of the contact CoP against the same
+    points summed here from the sensor readings and ``mj_contactForce``, mid-walk (single
+    and double support), on MuJoCo's pyramidal cones and on elliptic ones (the CoP's
+    per-contact path)."""
+    scenario = sims.SCENARIOS["humanoid-walk"](controller="lq", duration=0.8,
+                                               robot="minihumanoid")
+    plants = []
+
+    def check(physics: sims.Physics) -> bool:
+        model, data = physics.model, physics.data
+        if cone == "elliptic":
+            model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+            mujoco.mj_forward(model, data)
+        sensors, cop = scenario.sensors, scenario.contact_zmp
+        Rg = scenario.Rg
+        # eq. (12) per sole, combined by the soles' forces
+        f = data.sensordata[sensors.adr]
+        total, point = 0.0, np.zeros(3)
+        for k in range(sensors.n_feet):
+            px, py = zmp_eq12(f[k], sensors.l1[k], sensors.l2[k])
+            R = data.site_xmat[sensors.sole_sites[k]].reshape(3, 3)
+            point += f[k].sum() * (data.site_xpos[sensors.sole_sites[k]] + R[:, :2] @ [px, py])
+            total += f[k].sum()
+        meas = sensors.measure(data)
+        np.testing.assert_allclose(meas.force, f.sum(axis=1), rtol=1e-12)
+        np.testing.assert_allclose(meas.zmp, (Rg.T @ point / total)[:2], rtol=1e-9, atol=1e-12)
+        # the CoP of the contacts on the robot's sole geoms
+        f6, weight, moment = np.zeros(6), 0.0, np.zeros(3)
+        for i in range(data.ncon):
+            if not np.isin(data.contact.geom[i], cop.geoms).any():
+                continue
+            mujoco.mj_contactForce(model, data, i, f6)
+            fz = abs(Rg[:, 2] @ (data.contact.frame[i].reshape(3, 3).T @ f6[:3]))
+            weight += fz
+            moment += fz * data.contact.pos[i]
+        np.testing.assert_allclose(cop.measure(model, data), (Rg.T @ moment / weight)[:2],
+                                   rtol=1e-9, atol=1e-12)
+        plants.append(data.time)
+        if cone == "elliptic":
+            model.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+            mujoco.mj_forward(model, data)
+        return True
+
+    def every_100(physics: sims.Physics) -> bool:
+        return check(physics) if round(physics.data.time * 1000) % 100 == 0 else True
+
+    result = run_scenario(scenario, on_tick=every_100)
+    assert result.status == "ok" and len(plants) == 8
 
 
 def test_support_margin_of_a_rectangle():

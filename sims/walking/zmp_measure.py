@@ -202,9 +202,10 @@ class ContactZmp:
         if self._fn.shape[0] < n:
             self._fn = np.zeros(2 * n)
         fn = self._fn
-        pyramid = model.opt.cone == self._pyramidal
-        sums = _cop_sums(n, con.frame, con.efc_address, con.geom, con.dim, con.pos,
-                         data.efc_force, self._is_robot, normal, pyramid, fn)
+        sums = (0.0, 0.0, 0.0, 0.0, -1.0)
+        if model.opt.cone == self._pyramidal:
+            sums = _cop_sums(n, con.frame, con.efc_address, con.geom, con.dim, con.pos,
+                             data.efc_force, self._is_robot, normal, True, fn)
         if sums[4] < 0.0:  # not the pyramid path: each contact's force from MuJoCo
             cos = con.frame[:n, :3] @ normal
             for i in range(n):
