@@ -13,7 +13,15 @@ import solvers
 from sims.compare import compare
 from sims.quadruped import kernels
 from sims.quadruped.controller import RobustWholeBody, leg_columns, leg_kinematics, robust_torque
-from sims.quadruped.gait import CrawlGait, PoseSinusoids, closest_in_shrunk_triangle, support_margin
+from sims.quadruped.gait import (
+    CrawlGait,
+    PoseSinusoids,
+    bump,
+    closest_in_shrunk_triangle,
+    min_jerk,
+    stance_margins,
+    support_margin,
+)
 from sims.quadruped.plant import PAYLOAD_BODY, ModelMismatch, build_plant
 from sims.quadruped.setup import QuadrupedSetup
 from sims.quadruped.terrain import Terrain
@@ -23,9 +31,11 @@ from workbench.errors import ScenarioError
 # -- plant, bounds, geometry (no closed loop) ----------------------------------------------
 
 
-def test_task_law_is_the_pd_law_and_the_errors_5() -> None:
+@pytest.mark.parametrize("entry", [False, True])
+def test_task_law_is_the_pd_law_and_the_errors_5(entry: bool) -> None:
     """The compiled PD law against its formula in numpy: e, e_dot, the backward-difference
-    feed-forward (zero on the first tick), the tasks' accelerations, r and nu_dot of (5)."""
+    feed-forward (zero on the first tick), the tasks' accelerations, r and nu_dot of (5);
+    called through numba's dispatcher and through its entry point (kernels.compiled)."""
     rng = np.random.default_rng(2)
     n, na, period, lam = 18, 12, 0.001, 10.0
     kp, kd = rng.uniform(1, 100, n), rng.uniform(1, 20, n)
@@ -37,7 +47,9 @@ def test_task_law_is_the_pd_law_and_the_errors_5() -> None:
         m = kernels.TrunkState(*rng.normal(size=(2, 3)), rng.normal(size=19), rng.normal(size=18))
         d = kernels.TrunkState(*rng.normal(size=(2, 3)), rng.normal(size=19), rng.normal(size=18))
         rot, RtRd = rng.normal(size=3), pin.rpy.rpyToMatrix(rng.normal(size=3))
-        kernels.task_law(law, m, d, rot, RtRd)
+        law_fn = kernels.compiled(kernels.task_law, law, m, d, rot, RtRd) if entry else None
+        assert entry == (law_fn is not kernels.task_law and law_fn is not None)
+        (law_fn or kernels.task_law)(law, m, d, rot, RtRd)
         e = np.r_[d.com - m.com, rot, d.q[7:] - m.q[7:]]
         e_dot = np.r_[d.vcom - m.vcom, RtRd @ d.v[3:6] - m.v[3:6], d.v[6:] - m.v[6:]]
         desired = np.r_[d.vcom, d.v[3:]]
@@ -477,3 +489,54 @@ def test_plant_contact_kernel_matches_mujoco_calls() -> None:
     use = np.maximum(np.abs(want[1]), np.abs(want[2])) / (sc.mu_plant * np.maximum(want[0], 1e-6))
     np.testing.assert_allclose(util, np.where(want[0] > 1e-6, use, 0.0), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(slip, want[3], rtol=1e-8, atol=1e-12)
+    # the per-tick log's one call: the same three rows and the support margins
+    com, stance = data.subtree_com[1], np.array([True, False, True, True])
+    rows, margins = sc._foot_row(physics, com, stance)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(rows, np.array([fn, util, slip]))
+    assert margins == stance_margins(com, data.geom_xpos[sc.foot_geoms, :2], stance, fn > 0.5)
+    assert np.isfinite(margins.planned) and margins.n_loaded >= 2
+
+
+def test_crawl_reference_is_the_phase_formulas() -> None:
+    """The compiled crawl reference against its definition from the phases, min_jerk and
+    bump (exactly: the same operations), before, in and after the plan, on rough ground
+    and after re-anchoring shift phases on displaced feet."""
+    base0 = np.array([0.0, 0.0, 0.25])
+    feet0 = np.array([[0.2, 0.15, 0.02], [0.2, -0.15, 0.02], [-0.2, 0.15, 0.02],
+                      [-0.2, -0.15, 0.02]])
+    gait = CrawlGait(base0, feet0, np.array([0.01, -0.005]), (0.06, 0.02, 0.1), cycles=2,
+                     height_map=lambda x, y: 0.01 * np.sin(7 * x) * np.cos(5 * y))
+    rng = np.random.default_rng(3)
+    swings = 0
+    for t in np.linspace(-0.2, gait.end_time + 0.2, 3001):
+        k = gait.phase_index(t)
+        if k >= 0 and gait.phases[k].leg < 0 and rng.random() < 0.02:
+            gait.anchor(k, feet0 + rng.normal(scale=0.005, size=(4, 3)))
+        ph = gait.phases[max(k, 0)]
+        base, dbase, leg, tau = ph.base0.tolist(), [0.0] * 4, -1, 0.0
+        if k >= 0:
+            dur = ph.t1 - ph.t0
+            tau = (t - ph.t0) / dur
+            s, ds, _ = min_jerk(tau)
+            base = [p + s * (q - p) for p, q in zip(ph.base0, ph.base1, strict=True)]
+            dbase = [ds / dur * (q - p) for p, q in zip(ph.base0, ph.base1, strict=True)]
+            leg = ph.leg if t < ph.t1 else -1
+        feet, vel, acc = ph.feet.copy(), np.zeros((4, 3)), np.zeros((4, 3))
+        if leg >= 0:
+            swings += 1
+            s, ds, dds = min_jerk(tau)
+            b, db, ddb = bump(tau)
+            d = ph.foot1 - ph.feet[leg]
+            feet[leg] = ph.feet[leg] + s * d + np.array([0.0, 0.0, ph.height * b])
+            vel[leg] = ds / dur * d + np.array([0.0, 0.0, ph.height * db / dur])
+            acc[leg] = dds / dur**2 * d + np.array([0.0, 0.0, ph.height * ddb / dur**2])
+        ref = gait(float(t))
+        np.testing.assert_array_equal(ref.base_pos, base[:3])
+        np.testing.assert_array_equal(ref.base_vel, dbase[:3])
+        np.testing.assert_array_equal(ref.rpy, [0.0, 0.0, base[3]])
+        np.testing.assert_array_equal(ref.rpy_rate, [0.0, 0.0, dbase[3]])
+        np.testing.assert_array_equal(ref.feet, feet)
+        np.testing.assert_array_equal(ref.feet_vel, vel)
+        np.testing.assert_array_equal(ref.feet_acc, acc)
+        np.testing.assert_array_equal(ref.stance, np.arange(4) != leg)
+    assert swings > 1000
