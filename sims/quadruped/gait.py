@@ -422,7 +422,9 @@ class _PhaseTable(NamedTuple):
 
 
 @njit(cache=True)
-def _min_jerk(tau: float, two: float, three: float) -> tuple[float, float, float]:  # pragma: no cover
+def _min_jerk(
+    tau: float, two: float, three: float
+) -> tuple[float, float, float]:  # pragma: no cover - numba
     """:func:`min_jerk` (``x ** n`` as ``pow(x, n)`` on an exponent numba cannot fold, so the
     same libm call as Python's)."""
     tau = min(max(tau, 0.0), 1.0)
@@ -433,7 +435,9 @@ def _min_jerk(tau: float, two: float, three: float) -> tuple[float, float, float
 
 
 @njit(cache=True)
-def _bump(tau: float, two: float, three: float) -> tuple[float, float, float]:  # pragma: no cover
+def _bump(
+    tau: float, two: float, three: float
+) -> tuple[float, float, float]:  # pragma: no cover - numba
     """:func:`bump`, powers as in :func:`_min_jerk`."""
     tau = min(max(tau, 0.0), 1.0)
     u = 1.0 - tau
@@ -456,7 +460,7 @@ def _crawl_reference(
     The operations, in their order, of the plain-float code it replaced; ``two``, ``three``
     the exponents 2.0 and 3.0 (see :func:`_min_jerk`).
     """
-    k = np.searchsorted(t0s, t, side="right") - 1
+    k = int(np.searchsorted(t0s, t, side="right")) - 1
     buf[:] = 0.0
     stance[:] = True
     leg, tau, j = -1, 0.0, max(k, 0)

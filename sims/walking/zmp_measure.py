@@ -20,10 +20,9 @@ in Python, walking the handful of sensors and contacts cost about 50 us a tick.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
-
-import math
 
 import mujoco
 import numpy as np
