@@ -39,32 +39,19 @@ class Log:
         self.capacity = capacity
         self.n = 0
         self._cols: dict[str, np.ndarray] = {}
-        self._keys: list[str] = []  # the first row's names in order
-        self._order: list[np.ndarray] = []  # their columns in that order
 
     def append(self, row: Mapping[str, float | str | np.ndarray]) -> None:
-        """Store one tick; the first row fixes the names, widths and types of the columns.
-
-        A row with the first row's names in its order is written column by column in that
-        order, without a lookup per name; any other order is written by name.
-        """
-        cols = self._cols
-        if not cols:
+        """Store one tick; the first row fixes the names, widths and types of the columns."""
+        if not self._cols:
             for key, value in row.items():
                 if isinstance(value, str):
-                    cols[key] = np.empty(self.capacity, dtype=object)
+                    self._cols[key] = np.empty(self.capacity, dtype=object)
                 else:
                     shape = np.shape(value)
-                    cols[key] = np.full((self.capacity, *shape), np.nan)
-            self._keys = list(cols)
-            self._order = list(cols.values())
+                    self._cols[key] = np.full((self.capacity, *shape), np.nan)
         i = self.n
-        if list(row) == self._keys:
-            for col, value in zip(self._order, row.values(), strict=True):
-                col[i] = value
-        else:
-            for key, value in row.items():
-                cols[key][i] = value
+        for key, value in row.items():
+            self._cols[key][i] = value
         self.n += 1
 
     @property

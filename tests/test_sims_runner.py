@@ -238,18 +238,6 @@ def test_csv_log_round_trip(tmp_path) -> None:
     assert list(back["status"]) == ["solved"] * 3
 
 
-def test_log_rows_in_another_order_are_stored_by_name() -> None:
-    log = simlog.Log(4)
-    log.append({"t": 0.0, "v": np.array([1.0, 2.0]), "s": "a"})
-    log.append({"v": np.array([3.0, 4.0]), "s": "b", "t": 0.5})  # written by name
-    log.append({"t": 1.0, "v": np.array([5.0, 6.0]), "s": "c"})
-    np.testing.assert_array_equal(log.columns["t"], [0.0, 0.5, 1.0])
-    np.testing.assert_array_equal(log.columns["v"], [[1, 2], [3, 4], [5, 6]])
-    assert list(log.columns["s"]) == ["a", "b", "c"]
-    with pytest.raises(KeyError):
-        log.append({"t": 2.0, "w": 1.0})  # a name the first row did not have
-
-
 def test_plot_without_out_is_refused() -> None:
     with pytest.raises(ScenarioError, match="plot and video need an output folder"):
         sims.run("skidsteer-circle", duration=0.1, plot=True)

@@ -412,7 +412,7 @@ class RobustWholeBody(Controller):
         R = self._Rd = pin.rpy.rpyToMatrix(ref.rpy)
         q[:3] = ref.base_pos
         mujoco.mju_euler2Quat(self._wxyz, ref.rpy, "XYZ")  # roll, pitch, yaw: R_z R_y R_x
-        np.take(self._wxyz, _XYZW, out=q[3:7])
+        q[3:7] = self._wxyz[_XYZW]
         v[:3] = R.T @ ref.base_vel
         v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
         steps = 1 if self._warm else 3
