@@ -241,11 +241,13 @@ class _Episode:
         model, n_sub, period = physics.model, self.n_sub, scenario.control_period
         hold = scenario.fallback is Fallback.HOLD
         health = _Health(physics)
+        advance, disturb = _hook(scenario, "advance"), _hook(scenario, "disturb")
         clock = time.perf_counter
         t_wall = clock()
         for k in range(self.n_ticks):
             t = data.time
-            scenario.advance(physics, rng, k)
+            if advance is not None:
+                advance(physics, rng, k)
             obs = scenario.observe(physics, k * period)
             t0 = clock()
             command = controller.step(obs)
@@ -256,7 +258,8 @@ class _Episode:
             else:
                 ctrl_now[:] = last_ctrl if hold else scenario.safe_command(physics)
             last_ctrl[:] = ctrl_now
-            scenario.disturb(physics, rng)
+            if disturb is not None:
+                disturb(physics, rng)
             mujoco.mj_step(model, data, n_sub)
             reason = health.fault()
             if reason:
@@ -283,6 +286,12 @@ class _Episode:
             if on_tick is not None and not on_tick(physics):
                 break
         return log, reason, time.perf_counter() - t_wall
+
+
+def _hook(scenario: Scenario, name: str) -> Callable[..., None] | None:
+    """The scenario's hook ``name``, None where it is :class:`Scenario`'s (which does nothing)."""
+    method = getattr(scenario, name)
+    return None if getattr(method, "__func__", None) is getattr(Scenario, name) else method
 
 
 def _metrics(scenario: Scenario, log: Log, period: float, wall: float) -> dict[str, float]:

@@ -492,7 +492,7 @@ def test_plant_contact_kernel_matches_mujoco_calls() -> None:
     # the per-tick log's one call: the same three rows and the support margins
     com, stance = data.subtree_com[1], np.array([True, False, True, True])
     rows, margins = sc._foot_row(physics, com, stance)  # type: ignore[arg-type]
-    np.testing.assert_array_equal(rows, np.array([fn, util, slip]))
+    np.testing.assert_array_equal(rows, np.array([fn, util, slip, fn > 0.5]))
     assert margins == stance_margins(com, data.geom_xpos[sc.foot_geoms, :2], stance, fn > 0.5)
     assert np.isfinite(margins.planned) and margins.n_loaded >= 2
 

@@ -337,9 +337,12 @@ class RobustWholeBody(Controller):
         cols = leg_columns(model, robot.q0, self.fids)
         self.legs = _k.Legs(cols, np.zeros((self.nc, 6, self.nv)), np.zeros((self.nc, 3)))
         self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
+        self._feet_ref, self._feet_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
         self._warm = False
         self.q_des = robot.q0.copy()
         self.v_des = np.zeros(self.nv)
+        self._leg_step = _k.compiled(_k.leg_step, self.legs, self._feet_ref, self._feet_vel,
+                                     self.q_des, self.v_des)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
         g, n = self.g, self.nv  # the PD law on (CoM, trunk orientation, joints)
@@ -423,7 +426,9 @@ class RobustWholeBody(Controller):
             if i < steps - 1:
                 _k.leg_ik_step(legs, ref.feet, q)
             else:  # and the velocities through the Jacobians before the last step
-                _k.leg_step(legs, ref.feet, ref.feet_vel, q, v)
+                self._feet_ref[:] = ref.feet  # (fixed types: the kernel's entry point)
+                self._feet_vel[:] = ref.feet_vel
+                self._leg_step(legs, self._feet_ref, self._feet_vel, q, v)
         self._warm = True
         return q, v
 

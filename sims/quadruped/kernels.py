@@ -179,17 +179,23 @@ def foot_contacts(
 @njit(cache=True)
 def foot_row(
     geom: np.ndarray, efc_address: np.ndarray, dim: np.ndarray, frame: np.ndarray,
-    pos: np.ndarray, efc_force: np.ndarray, forces: np.ndarray, feet: Feet, motion: Motion,
-    elliptic: bool, mu: float, com: np.ndarray, stance: np.ndarray, threshold: float,
-    out: np.ndarray,
+    pos: np.ndarray, efc_force: np.ndarray, forces: np.ndarray, leg_of: np.ndarray,
+    geoms: np.ndarray, geom_body: np.ndarray, body_root: np.ndarray, cvel: np.ndarray,
+    subtree_com: np.ndarray, geom_xpos: np.ndarray, elliptic: bool, mu: float,
+    com: np.ndarray, stance: np.ndarray, threshold: float, out: np.ndarray,
 ) -> tuple[float, float, int]:  # pragma: no cover - numba
-    """:func:`foot_contacts` into ``out`` and the CoM's support margins
-    (:func:`sims.quadruped.gait.stance_margins` of ``com``, the feet loaded above
-    ``threshold`` [N]) in one call; the contact arrays are those of :class:`Contacts`."""
-    foot_contacts(Contacts(geom, efc_address, dim, frame, pos, efc_force, forces), feet,
-                  motion, elliptic, mu, out)
-    xy = motion.geom_xpos[feet.geoms]
-    return _stance_margins(com[0], com[1], xy, stance, out[0] > threshold)
+    """:func:`foot_contacts` into ``out[:3]``, 1.0 in ``out[3]`` for a foot loaded above
+    ``threshold`` [N] (else 0.0), and the CoM's support margins
+    (:func:`sims.quadruped.gait.stance_margins` of ``com`` on the loaded feet) in one call.
+    The arrays are the fields of :class:`Contacts`, :class:`Feet` and :class:`Motion` in
+    order, passed flat: the dispatcher types a named tuple's fields in Python."""
+    foot_contacts(Contacts(geom, efc_address, dim, frame, pos, efc_force, forces),
+                  Feet(leg_of, geoms, geom_body, body_root),
+                  Motion(cvel, subtree_com, geom_xpos), elliptic, mu, out[:3])
+    loaded = out[0] > threshold
+    for leg in range(out.shape[1]):
+        out[3, leg] = 1.0 if loaded[leg] else 0.0
+    return _stance_margins(com[0], com[1], geom_xpos[geoms], stance, loaded)
 
 
 @njit(cache=True)

@@ -261,6 +261,7 @@ class QuadrupedScenario(Scenario):
         self._no_forces = np.zeros((0, 6))
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
+        self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
@@ -292,10 +293,10 @@ class QuadrupedScenario(Scenario):
         """``q``, ``v`` (Pinocchio), the feet's normal forces, the reference at ``t``."""
         q, v = self.plant_state(physics)
         if physics.data.time != self._fn_time:  # else after_step's (nothing moved since)
-            self._fn = self.foot_contacts(physics)[0]
-        fn = self._fn
+            fn = self.foot_contacts(physics)[0]
+            self._fn, self._contact = fn, (fn > CONTACT_FORCE).astype(float)
         self._ref = self.reference_at(physics, t, q)
-        sensors = {FOOT_FORCE: fn, FOOT_CONTACT: (fn > CONTACT_FORCE).astype(float)}
+        sensors = {FOOT_FORCE: self._fn, FOOT_CONTACT: self._contact}
         return Observation(t, q, v, sensors, self._ref)
 
     def reference_at(self, physics: Physics, t: float, q: np.ndarray) -> Any:
@@ -310,7 +311,7 @@ class QuadrupedScenario(Scenario):
         rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
         com = data.subtree_com[1]
         stance = np.asarray(ref.stance, dtype=bool)
-        (fn, util, slip), margins = self._foot_row(physics, com, stance)
+        (fn, util, slip, self._contact), margins = self._foot_row(physics, com, stance)
         self._fn, self._fn_time = fn, data.time
         self._swing_margin = margins.planned
         qpos = data.qpos
@@ -339,14 +340,14 @@ class QuadrupedScenario(Scenario):
     def _foot_row(
         self, physics: Physics, com: np.ndarray, stance: np.ndarray
     ) -> tuple[np.ndarray, StanceMargins]:
-        """:meth:`foot_contacts` (3, nc) and :func:`~sims.quadruped.gait.stance_margins` of
-        ``com`` on the loaded ``stance`` feet, in one compiled call
-        (:func:`sims.quadruped.kernels.foot_row`)."""
+        """:meth:`foot_contacts` and the contact flags (1.0 above :data:`CONTACT_FORCE`) as
+        (4, nc), and :func:`~sims.quadruped.gait.stance_margins` of ``com`` on the loaded
+        ``stance`` feet, in one compiled call (:func:`sims.quadruped.kernels.foot_row`)."""
         data = physics.data
         con = data.contact
-        out = np.empty((3, self.foot_geoms.shape[0]))
+        out = np.empty((4, self.foot_geoms.shape[0]))
         margins = _k.foot_row(con.geom, con.efc_address, con.dim, con.frame, con.pos,
-                              data.efc_force, self._forces(physics), self._feet, self._motion,
+                              data.efc_force, self._forces(physics), *self._feet, *self._motion,
                               self._elliptic, self.mu_plant, com, stance, CONTACT_FORCE, out)
         return out, StanceMargins(*margins)
 
