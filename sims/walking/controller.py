@@ -587,14 +587,14 @@ class WalkingController(Controller):
         sol = self.qp.solve(q, v, ref, self.base_rotation, self.q_stand, swing)
         if sol.found:
             self.tau[:] = self.qp.wbid.command(sol.x).tau + self.damping * v[6:]
-        ctrl = self.tau.copy()
+        tau_d = ctrl = self.tau.copy()
         if conv is not None:
             ctrl = conv.command(self.tau, q[7:], v[6:]).copy()
             self._sent = (ctrl, q[7:].copy(), v[6:].copy())
         info: dict[str, float | np.ndarray] = {
             "zmp_plan": self.cart.zmp,
             "com_ref": ref[:, 0].copy(),
-            "tau_d": self.tau.copy(),
+            "tau_d": tau_d,
             "plan_found": float(self.cart.qp_found),
         }
         return Command.from_solution(ctrl, sol, info)
