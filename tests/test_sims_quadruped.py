@@ -493,8 +493,9 @@ def test_plant_contact_kernel_matches_mujoco_calls() -> None:
     com, stance = data.subtree_com[1], np.array([True, False, True, True])
     rows, margins = sc._foot_row(physics, com, stance)  # type: ignore[arg-type]
     np.testing.assert_array_equal(rows, np.array([fn, util, slip, fn > 0.5]))
-    assert margins == stance_margins(com, data.geom_xpos[sc.foot_geoms, :2], stance, fn > 0.5)
-    assert np.isfinite(margins.planned) and margins.n_loaded >= 2
+    assert margins == tuple(stance_margins(com, data.geom_xpos[sc.foot_geoms, :2], stance,
+                                           fn > 0.5))
+    assert np.isfinite(margins[0]) and margins[2] >= 2
 
 
 def test_crawl_reference_is_the_phase_formulas() -> None:

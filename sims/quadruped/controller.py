@@ -361,6 +361,8 @@ class RobustWholeBody(Controller):
         wd, ik = self.wbid.data, self.ikdata
         self._measured = _k.TrunkState(wd.com[0], wd.vcom[0], self._q, self._v)
         self._desired = _k.TrunkState(ik.com[0], ik.vcom[0], self.q_des, self.v_des)
+        self._errors = JointErrors(self.law.e[6:], self.law.e_dot[6:], self.law.a_ff[6:],
+                                   self.law.r)  # (views of the law's outputs)
         self._Rd = np.eye(3)  # the desired trunk rotation of the tick
         self._task_law: Callable[..., None] | None = None  # its entry point, at the first tick
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
@@ -513,7 +515,7 @@ class RobustWholeBody(Controller):
             vel = pin.getFrameVelocity(model, data, fid, lwa).linear
             swing[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - pos)
                         + g.kd_swing * (ref.feet_vel[i] - vel))
-        return JointErrors(law.e[6:], law.e_dot[6:], law.a_ff[6:], law.r)
+        return self._errors
 
     def regressor(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray

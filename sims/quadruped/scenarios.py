@@ -62,7 +62,7 @@ from sims.controller import Controller, Observation
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.quadruped import kernels as _k
 from sims.quadruped.controller import RobustMode, RobustWholeBody
-from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids, StanceMargins
+from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids
 from sims.quadruped.plant import ModelMismatch, build_plant
 from sims.quadruped.plots import torque_figures, tracking_figure
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, QuadrupedSetup
@@ -258,6 +258,8 @@ class QuadrupedScenario(Scenario):
                              np.asarray(model.body_rootid, dtype=np.int64))
         mj = physics.data  # (views of MjData's fixed buffers: valid for the episode)
         self._motion = _k.Motion(mj.cvel, mj.subtree_com, mj.geom_xpos)
+        self._views = (mj.qpos, mj.xmat[1].reshape(3, 3), mj.subtree_com[1])  # trunk: body 1
+        self._flat = model.nhfield == 0  # (ground_height's flat case)
         self._no_forces = np.zeros((0, 6))
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
@@ -308,15 +310,16 @@ class QuadrupedScenario(Scenario):
     ) -> LogRow:
         """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin."""
         data, ref, info = physics.data, self._ref, command.info
-        rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
-        com = data.subtree_com[1]
+        qpos, trunk, com = self._views  # (MjData's fixed buffers)
+        rpy = pin.rpy.matrixToRpy(trunk)
         stance = np.asarray(ref.stance, dtype=bool)
-        (fn, util, slip, self._contact), margins = self._foot_row(physics, com, stance)
+        (fn, util, slip, self._contact), (planned, loaded, n_loaded) = self._foot_row(
+            physics, com, stance
+        )
         self._fn, self._fn_time = fn, data.time
-        self._swing_margin = margins.planned
-        qpos = data.qpos
+        self._swing_margin = planned
         q_des = info.get("q_des")
-        ground = ground_height(physics, qpos[0], qpos[1])
+        ground = 0.0 if self._flat else ground_height(physics, qpos[0], qpos[1])
         # (the log copies every value into its own columns: views are enough here)
         return {
             "base_pos": qpos[:3],
@@ -333,23 +336,25 @@ class QuadrupedScenario(Scenario):
             "friction_use": util,
             "slip_speed": slip,
             "com": com,
-            "support_margin": margins.loaded,
-            "n_stance": float(margins.n_loaded),
+            "support_margin": loaded,
+            "n_stance": float(n_loaded),
         }
 
     def _foot_row(
         self, physics: Physics, com: np.ndarray, stance: np.ndarray
-    ) -> tuple[np.ndarray, StanceMargins]:
+    ) -> tuple[np.ndarray, tuple[float, float, int]]:
         """:meth:`foot_contacts` and the contact flags (1.0 above :data:`CONTACT_FORCE`) as
         (4, nc), and :func:`~sims.quadruped.gait.stance_margins` of ``com`` on the loaded
-        ``stance`` feet, in one compiled call (:func:`sims.quadruped.kernels.foot_row`)."""
+        ``stance`` feet (:class:`~sims.quadruped.gait.StanceMargins`' fields), in one
+        compiled call (:func:`sims.quadruped.kernels.foot_row`)."""
         data = physics.data
         con = data.contact
         out = np.empty((4, self.foot_geoms.shape[0]))
+        forces = self._no_forces if self._elliptic else self._forces(physics)
         margins = _k.foot_row(con.geom, con.efc_address, con.dim, con.frame, con.pos,
-                              data.efc_force, self._forces(physics), *self._feet, *self._motion,
+                              data.efc_force, forces, *self._feet, *self._motion,
                               self._elliptic, self.mu_plant, com, stance, CONTACT_FORCE, out)
-        return out, StanceMargins(*margins)
+        return out, margins
 
     def _forces(self, physics: Physics) -> np.ndarray:
         """``mj_contactForce`` of every contact for pyramidal cones, else (0, 6)."""
