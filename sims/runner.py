@@ -235,7 +235,7 @@ class _Episode:
         scenario, physics, controller, rng = self.scenario, self.physics, self.controller, self.rng
         data = physics.data
         log = Log(self.n_ticks)
-        ctrl_now = data.ctrl  # a view: the command of the tick, logged (copied) by the log
+        ctrl_now = data.ctrl  # (a view of MjData's) written each tick; last_ctrl its copy, logged
         last_ctrl = ctrl_now.copy()
         reason = ""
         model, n_sub, period = physics.model, self.n_sub, scenario.control_period
