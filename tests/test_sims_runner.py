@@ -14,7 +14,7 @@ import sims
 import solvers
 from sims import log as simlog
 from sims.metrics import chattering_index, max_abs, rms, solver_metrics, wrap_angle
-from sims.runner import run_scenario, substeps
+from sims.runner import _Health, run_scenario, substeps
 from sims.scenario import Fallback, Physics
 from sims.skidsteer.controllers import adapt
 from sims.skidsteer.scenarios import SkidsteerCircle
@@ -153,6 +153,25 @@ def test_nan_command_ends_the_run_as_failed() -> None:
     result = run_scenario(NanTorque(controller="C2", duration=1.0))
     assert result.status == "failed"
     assert result.reason.startswith("MuJoCo warning BADCTRL at t = 0.0")
+
+
+def test_health_test_names_non_finite_states_and_passes_huge_finite_ones() -> None:
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>"
+    )
+    physics = Physics(model, mujoco.MjData(model))
+    health = _Health(physics)
+    assert health.fault() == ""
+    physics.data.qpos[0] = 1e200  # qpos . qpos overflows: the exact test finds nothing
+    assert health.fault() == ""
+    physics.data.qvel[4] = np.inf
+    assert health.fault().startswith("non-finite state (NaN or inf in qpos/qvel)")
+    physics.data.qvel[4] = 0.0
+    physics.data.qpos[2] = np.nan
+    assert health.fault().startswith("non-finite state")
+    physics.data.qpos[2] = 0.0
+    physics.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 1  # the view is live
+    assert health.fault() == "MuJoCo warning BADQACC at t = 0.000 s"
 
 
 @pytest.mark.parametrize("perturbation", ["", "start -1 mm, -1 mrad", "timestep +1%"])

@@ -33,6 +33,7 @@ acceleration with ``nu_dot = qdd_d + Lambda e_dot`` on the joints: the extracted
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import NamedTuple
@@ -255,8 +256,8 @@ def internals(out: ControlOutput) -> dict[str, float | np.ndarray]:
     """The controller internals logged each tick (:attr:`sims.Command.info`)."""
     return {
         "tau_nominal": out.tau_nominal,
-        "u_rho": math.sqrt(out.u_rho @ out.u_rho),
-        "u_d": math.sqrt(out.u_d @ out.u_d),
+        "u_rho": math.sqrt(np.dot(out.u_rho, out.u_rho)),
+        "u_d": math.sqrt(np.dot(out.u_d, out.u_d)),
         "q_des": out.q_des,
         "clf_failed": float(out.clf_failed),
     }
@@ -336,9 +337,12 @@ class RobustWholeBody(Controller):
         cols = leg_columns(model, robot.q0, self.fids)
         self.legs = _k.Legs(cols, np.zeros((self.nc, 6, self.nv)), np.zeros((self.nc, 3)))
         self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
+        self._feet_ref, self._feet_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
         self._warm = False
         self.q_des = robot.q0.copy()
         self.v_des = np.zeros(self.nv)
+        self._leg_step = _k.compiled(_k.leg_step, self.legs, self._feet_ref, self._feet_vel,
+                                     self.q_des, self.v_des)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
         g, n = self.g, self.nv  # the PD law on (CoM, trunk orientation, joints)
@@ -351,7 +355,16 @@ class RobustWholeBody(Controller):
             acc_posture=self._post_task.acceleration, r=np.zeros(self.na),
             nu_dot=np.zeros(self.na),
         )
+        # the task law's states: views of the CoM and CoM velocity in Pinocchio's data
+        # (live: refilled by its calls), the measured (q, v) copied in each tick
+        self._q, self._v = np.zeros(model.nq), np.zeros(self.nv)
+        wd, ik = self.wbid.data, self.ikdata
+        self._measured = _k.TrunkState(wd.com[0], wd.vcom[0], self._q, self._v)
+        self._desired = _k.TrunkState(ik.com[0], ik.vcom[0], self.q_des, self.v_des)
+        self._errors = JointErrors(self.law.e[6:], self.law.e_dot[6:], self.law.a_ff[6:],
+                                   self.law.r)  # (views of the law's outputs)
         self._Rd = np.eye(3)  # the desired trunk rotation of the tick
+        self._task_law: Callable[..., None] | None = None  # its entry point, at the first tick
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
@@ -405,14 +418,19 @@ class RobustWholeBody(Controller):
         q[:3] = ref.base_pos
         mujoco.mju_euler2Quat(self._wxyz, ref.rpy, "XYZ")  # roll, pitch, yaw: R_z R_y R_x
         q[3:7] = self._wxyz[_XYZW]
-        for _ in range(1 if self._warm else 3):
+        v[:3] = R.T @ ref.base_vel
+        v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
+        steps = 1 if self._warm else 3
+        for i in range(steps):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
             leg_kinematics(model, data, self.fids, legs)
-            _k.leg_ik_step(legs, ref.feet, q)
-        v[:3] = R.T @ ref.base_vel
-        v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
-        _k.leg_velocities(legs, ref.feet_vel, v)
+            if i < steps - 1:
+                _k.leg_ik_step(legs, ref.feet, q)
+            else:  # and the velocities through the Jacobians before the last step
+                self._feet_ref[:] = ref.feet  # (fixed types: the kernel's entry point)
+                self._feet_vel[:] = ref.feet_vel
+                self._leg_step(legs, self._feet_ref, self._feet_vel, q, v)
         self._warm = True
         return q, v
 
@@ -426,13 +444,12 @@ class RobustWholeBody(Controller):
     def control(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
         """The tick for the measured state ``(q, v)`` (Pinocchio conventions)."""
         qd, vd = self.desired(ref)
-        ik = self.ikdata
-        pin.centerOfMass(self.model, ik, qd, vd)
+        pin.centerOfMass(self.model, self.ikdata, qd, vd)  # (self._desired's CoM)
         # the QP at this state first, then the tasks from its kinematics (CoM, feet)
         wb, stance = self.wbid, ref.stance
         wb.set_active(stance)
         wb.dynamics(q, v)
-        errors = self._set_tasks(q, v, qd, vd, ik.com[0], ik.vcom[0], ref)
+        errors = self._set_tasks(q, v, ref)
         fields = wb.assemble()
         if self.form == "cvxpy":
             fields = self._cvxpy_fields(stance)
@@ -472,30 +489,33 @@ class RobustWholeBody(Controller):
                              sol.status.value, iterations, solve_time, clf_failed,
                              rp, rd)
 
-    def _set_tasks(
-        self, q: np.ndarray, v: np.ndarray, qd: np.ndarray, vd: np.ndarray,
-        com_d: np.ndarray, vcom_d: np.ndarray, ref: BodyFootReference,
-    ) -> JointErrors:
+    def _set_tasks(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> JointErrors:
         """The task accelerations (PD plus feed-forward by backward differences of the
-        desired velocities; zero on the first tick) and the joint errors (5)."""
+        desired velocities; zero on the first tick) and the joint errors (5), for the
+        measured ``(q, v)``, after :meth:`desired` and the CoM of its ``(q_d, v_d)``."""
         g, data, model, law = self.g, self.wbid.data, self.model, self.law
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
         RtRd = trunk_rotation(q).T @ self._Rd
-        _k.task_law(law, _k.TrunkState(data.com[0], data.vcom[0], q, v),
-                    _k.TrunkState(com_d, vcom_d, qd, vd), pin.log3(RtRd), RtRd)
+        self._q[:] = q
+        self._v[:] = v
+        args = (law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
+        if self._task_law is None:
+            self._task_law = _k.compiled(_k.task_law, *args)
+        self._task_law(*args)
         swing = self.wbid.contact_targets.reshape(self.nc, 3)
         lwa = pin.LOCAL_WORLD_ALIGNED
-        for i, fid in enumerate(self.fids):
-            if ref.stance[i]:
-                swing[i] = 0.0
+        stance = np.asarray(ref.stance, dtype=bool)
+        swing[stance] = 0.0
+        for i, (fid, down) in enumerate(zip(self.fids, stance.tolist(), strict=True)):
+            if down:
                 continue
             pos = pin.updateFramePlacement(model, data, fid).translation
             vel = pin.getFrameVelocity(model, data, fid, lwa).linear
             swing[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - pos)
                         + g.kd_swing * (ref.feet_vel[i] - vel))
-        return JointErrors(law.e[6:], law.e_dot[6:], law.a_ff[6:], law.r)
+        return self._errors
 
     def regressor(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: np.ndarray

@@ -3,24 +3,49 @@
 - :func:`foot_contacts`: MuJoCo's contacts aggregated per foot in one pass over the
   contact arrays (normal force, friction-pyramid use, slip speed), with the formulas of
   ``mj_contactForce`` and ``mj_objectVelocity`` (tested against them per contact): calling
-  those per contact from Python costs tens of microseconds a tick;
+  those per contact from Python costs tens of microseconds a tick; :func:`foot_row`: it
+  and the CoM's support margins, the quadruped scenarios' per-tick log;
 - :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
   (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
-- :func:`leg_ik_step`, :func:`leg_velocities`: each leg's 3 x 3 system
-  (``np.linalg.solve`` per leg) on a :class:`Legs` filled from Pinocchio's Jacobians;
+- :func:`leg_ik_step`, :func:`leg_velocities` (both: :func:`leg_step`): each leg's
+  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs` filled from Pinocchio's
+  Jacobians;
 - :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
   errors (5) of 000, one call instead of some thirty small numpy operations a tick.
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
+
+:func:`compiled` gives a kernel's compiled entry point for fixed argument types: numba's
+dispatcher types every argument of every call, named tuples in Python (2.8 of the 3.7 us
+of a :func:`task_law` call).
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
+import numba
 import numpy as np
 from numba import njit
+
+from sims.quadruped.gait import _stance_margins
+
+
+def compiled(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """``kernel`` compiled (or loaded from the cache) for the types of ``args``, as its
+    entry point: a call of it skips the dispatcher's typing of the arguments.
+
+    Call it only with arguments of the types of ``args`` (layout, dtype, dimensions,
+    tuple fields): the entry point does not check them (an array that is contiguous at
+    one call and strided at another, as MuJoCo's contact arrays are by their count, does
+    not qualify). Where this numba has no entry point for them, ``kernel`` itself.
+    """
+    sig = tuple(numba.typeof(a) for a in args)
+    kernel.compile(sig)
+    result = getattr(kernel, "overloads", {}).get(sig)
+    return getattr(result, "entry_point", kernel)
 
 
 class Contacts(NamedTuple):
@@ -152,6 +177,28 @@ def foot_contacts(
 
 
 @njit(cache=True)
+def foot_row(
+    geom: np.ndarray, efc_address: np.ndarray, dim: np.ndarray, frame: np.ndarray,
+    pos: np.ndarray, efc_force: np.ndarray, forces: np.ndarray, leg_of: np.ndarray,
+    geoms: np.ndarray, geom_body: np.ndarray, body_root: np.ndarray, cvel: np.ndarray,
+    subtree_com: np.ndarray, geom_xpos: np.ndarray, elliptic: bool, mu: float,
+    com: np.ndarray, stance: np.ndarray, threshold: float, out: np.ndarray,
+) -> tuple[float, float, int]:  # pragma: no cover - numba
+    """:func:`foot_contacts` into ``out[:3]``, 1.0 in ``out[3]`` for a foot loaded above
+    ``threshold`` [N] (else 0.0), and the CoM's support margins
+    (:func:`sims.quadruped.gait.stance_margins` of ``com`` on the loaded feet) in one call.
+    The arrays are the fields of :class:`Contacts`, :class:`Feet` and :class:`Motion` in
+    order, passed flat: the dispatcher types a named tuple's fields in Python."""
+    foot_contacts(Contacts(geom, efc_address, dim, frame, pos, efc_force, forces),
+                  Feet(leg_of, geoms, geom_body, body_root),
+                  Motion(cvel, subtree_com, geom_xpos), elliptic, mu, out[:3])
+    loaded = out[0] > threshold
+    for leg in range(out.shape[1]):
+        out[3, leg] = 1.0 if loaded[leg] else 0.0
+    return _stance_margins(com[0], com[1], geom_xpos[geoms], stance, loaded)
+
+
+@njit(cache=True)
 def stance_joint_regressor(
     Yf: np.ndarray, scale: np.ndarray, Jc: np.ndarray, stance: np.ndarray
 ) -> np.ndarray:  # pragma: no cover - numba
@@ -225,6 +272,15 @@ def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # 
         dv = _leg_solve(legs, i, rhs)
         for b in range(3):
             v[legs.cols[i, b]] = dv[b]
+
+
+@njit(cache=True)
+def leg_step(
+    legs: Legs, feet_ref: np.ndarray, feet_vel: np.ndarray, q: np.ndarray, v: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """:func:`leg_ik_step` and :func:`leg_velocities` on the same legs in one call."""
+    leg_ik_step(legs, feet_ref, q)
+    leg_velocities(legs, feet_vel, v)
 
 
 class TaskLaw(NamedTuple):

@@ -62,7 +62,7 @@ from sims.controller import Controller, Observation
 from sims.metrics import chattering_index, max_abs, rms, wrap_angle
 from sims.quadruped import kernels as _k
 from sims.quadruped.controller import RobustMode, RobustWholeBody
-from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids, stance_margins
+from sims.quadruped.gait import BodyFootReference, CrawlGait, PoseSinusoids
 from sims.quadruped.plant import ModelMismatch, build_plant
 from sims.quadruped.plots import torque_figures, tracking_figure
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, QuadrupedSetup
@@ -258,10 +258,12 @@ class QuadrupedScenario(Scenario):
                              np.asarray(model.body_rootid, dtype=np.int64))
         mj = physics.data  # (views of MjData's fixed buffers: valid for the episode)
         self._motion = _k.Motion(mj.cvel, mj.subtree_com, mj.geom_xpos)
-        self._contacts = np.zeros((3, len(self.foot_geoms)))
+        self._views = (mj.qpos, mj.xmat[1].reshape(3, 3), mj.subtree_com[1])  # trunk: body 1
+        self._flat = model.nhfield == 0  # (ground_height's flat case)
         self._no_forces = np.zeros((0, 6))
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
+        self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
@@ -293,10 +295,10 @@ class QuadrupedScenario(Scenario):
         """``q``, ``v`` (Pinocchio), the feet's normal forces, the reference at ``t``."""
         q, v = self.plant_state(physics)
         if physics.data.time != self._fn_time:  # else after_step's (nothing moved since)
-            self._fn = self.foot_contacts(physics)[0]
-        fn = self._fn
+            fn = self.foot_contacts(physics)[0]
+            self._fn, self._contact = fn, (fn > CONTACT_FORCE).astype(float)
         self._ref = self.reference_at(physics, t, q)
-        sensors = {FOOT_FORCE: fn, FOOT_CONTACT: (fn > CONTACT_FORCE).astype(float)}
+        sensors = {FOOT_FORCE: self._fn, FOOT_CONTACT: self._contact}
         return Observation(t, q, v, sensors, self._ref)
 
     def reference_at(self, physics: Physics, t: float, q: np.ndarray) -> Any:
@@ -308,17 +310,16 @@ class QuadrupedScenario(Scenario):
     ) -> LogRow:
         """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin."""
         data, ref, info = physics.data, self._ref, command.info
-        rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
-        fn, util, slip = self.foot_contacts(physics)
+        qpos, trunk, com = self._views  # (MjData's fixed buffers)
+        rpy = pin.rpy.matrixToRpy(trunk)
+        stance = np.asarray(ref.stance, dtype=bool)
+        (fn, util, slip, self._contact), (planned, loaded, n_loaded) = self._foot_row(
+            physics, com, stance
+        )
         self._fn, self._fn_time = fn, data.time
-        com = data.subtree_com[1]
-        stance = ref.stance
-        margins = stance_margins(com, data.geom_xpos[self.foot_geoms, :2], stance,
-                                 fn > CONTACT_FORCE)
-        self._swing_margin = margins.planned
-        qpos = data.qpos
+        self._swing_margin = planned
         q_des = info.get("q_des")
-        ground = ground_height(physics, qpos[0], qpos[1])
+        ground = 0.0 if self._flat else ground_height(physics, qpos[0], qpos[1])
         # (the log copies every value into its own columns: views are enough here)
         return {
             "base_pos": qpos[:3],
@@ -335,9 +336,35 @@ class QuadrupedScenario(Scenario):
             "friction_use": util,
             "slip_speed": slip,
             "com": com,
-            "support_margin": margins.loaded,
-            "n_stance": float(margins.n_loaded),
+            "support_margin": loaded,
+            "n_stance": float(n_loaded),
         }
+
+    def _foot_row(
+        self, physics: Physics, com: np.ndarray, stance: np.ndarray
+    ) -> tuple[np.ndarray, tuple[float, float, int]]:
+        """:meth:`foot_contacts` and the contact flags (1.0 above :data:`CONTACT_FORCE`) as
+        (4, nc), and :func:`~sims.quadruped.gait.stance_margins` of ``com`` on the loaded
+        ``stance`` feet (:class:`~sims.quadruped.gait.StanceMargins`' fields), in one
+        compiled call (:func:`sims.quadruped.kernels.foot_row`)."""
+        data = physics.data
+        con = data.contact
+        out = np.empty((4, self.foot_geoms.shape[0]))
+        forces = self._no_forces if self._elliptic else self._forces(physics)
+        margins = _k.foot_row(con.geom, con.efc_address, con.dim, con.frame, con.pos,
+                              data.efc_force, forces, *self._feet, *self._motion,
+                              self._elliptic, self.mu_plant, com, stance, CONTACT_FORCE, out)
+        return out, margins
+
+    def _forces(self, physics: Physics) -> np.ndarray:
+        """``mj_contactForce`` of every contact for pyramidal cones, else (0, 6)."""
+        if self._elliptic:
+            return self._no_forces
+        model, data = physics.model, physics.data
+        forces = np.zeros((data.ncon, 6))
+        for i in range(data.ncon):
+            mujoco.mj_contactForce(model, data, i, forces[i])
+        return forces
 
     def foot_contacts(self, physics: Physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per foot, from MuJoCo's contacts: normal force [N], pyramid use, slip speed [m/s].
@@ -348,18 +375,13 @@ class QuadrupedScenario(Scenario):
         contacts that involve a foot (:func:`sims.quadruped.kernels.foot_contacts`); the
         contact force is ``mj_contactForce``'s, the velocity ``mj_objectVelocity``'s.
         """
-        model, data = physics.model, physics.data
+        data = physics.data
         con = data.contact
-        forces = self._no_forces
-        if not self._elliptic:  # pyramidal cones: MuJoCo decodes the forces
-            forces = np.zeros((data.ncon, 6))
-            for i in range(data.ncon):
-                mujoco.mj_contactForce(model, data, i, forces[i])
-        out = self._contacts
+        out = np.empty((3, self.foot_geoms.shape[0]))  # the kernel writes every entry
         contacts = _k.Contacts(con.geom, con.efc_address, con.dim, con.frame, con.pos,
-                               data.efc_force, forces)
+                               data.efc_force, self._forces(physics))
         _k.foot_contacts(contacts, self._feet, self._motion, self._elliptic, self.mu_plant, out)
-        return out[0].copy(), out[1].copy(), out[2].copy()
+        return out[0], out[1], out[2]
 
     # -- metrics ------------------------------------------------------------------------
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:
