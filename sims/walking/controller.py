@@ -355,7 +355,7 @@ class WalkingQP:
                                 force_weight=w.force)
                    for foot in walker.corners for c in foot]
         self.wbid = WholeBodyQP(model, tasks, cts, [TorqueLimits(robot.torque_limits)],
-                                reg=w.reg)
+                                reg=w.reg, formulation="projected")
         self.contact_ids = [c.frame_id for c in cts]
         # P = J'J + diag > 0 by construction: skip the per-tick eigenvalue check
         self.backend = backends(check_psd=False)
