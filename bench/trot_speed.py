@@ -4,7 +4,9 @@ Run: ``PYTHONPATH=. OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/trot_speed.py
 [--duration 3] [--robot solo12] [--backends daqp,quadprog,clarabel]``.
 
 Dense backends solve the condensed MPC, sparse ones the sparse MPC (``TrotController``);
-the whole-body QP runs on DAQP. One run per backend, seed 0; times are medians [us].
+the whole-body QP runs on DAQP. One run per backend, seed 0, after a 0.3 s warm-up run
+(numba's first-call compiling would otherwise land in the first row); times are medians
+[us]; ``mpc fail``: MPC solves not found (the last plan kept).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import argparse
 from sims.api import run
 from workbench.machine import describe
 
-BACKENDS = "daqp,quadprog,proxqp,piqp,clarabel,piqp_sparse,osqp"
+BACKENDS = "daqp,quadprog,proxqp,piqp,osqp,proxqp_sparse,piqp_sparse,clarabel"
 
 
 def main() -> None:
@@ -26,7 +28,9 @@ def main() -> None:
     args = ap.parse_args()
     names = args.backends.split(",")
     print(describe(("daqp", *names)))
-    print(f"{'mpc backend':12s} {'fell':>4s} {'v err':>7s} {'speed':>6s} {'mpc solve':>9s} "
+    run("quadruped-trot", duration=0.3, robot=args.robot)  # warm-up
+    print(f"{'mpc backend':13s} {'fell':>4s} {'v err':>7s} {'speed':>6s} {'mpc fail':>8s} "
+          f"{'mpc solve':>9s} "
           f"{'mpc max':>8s} {'mpc tick':>8s} {'wbc solve':>9s} {'tick':>6s} {'tick p95':>8s} "
           f"{'rt':>5s}")
     for b in names:
@@ -35,7 +39,8 @@ def main() -> None:
         us = {k: 1e6 * m[k] for k in ("mpc_solve_median", "mpc_solve_max", "mpc_tick_median",
                                       "wbc_solve_median", "compute_time_median",
                                       "compute_time_p95")}
-        print(f"{b:12s} {m['fell']:4.0f} {m['rms_velocity_error']:7.4f} {m['mean_speed']:6.3f} "
+        print(f"{b:13s} {m['fell']:4.0f} {m['rms_velocity_error']:7.4f} {m['mean_speed']:6.3f} "
+              f"{m['mpc_failures']:8.0f} "
               f"{us['mpc_solve_median']:9.0f} {us['mpc_solve_max']:8.0f} "
               f"{us['mpc_tick_median']:8.0f} {us['wbc_solve_median']:9.0f} "
               f"{us['compute_time_median']:6.0f} {us['compute_time_p95']:8.0f} "

@@ -107,13 +107,15 @@ def test_trot_refuses_bad_options() -> None:
 @pytest.mark.parametrize(("seed", "offset"), [(0, (0.001, 0.0, 0.001)), (1, (0.0, -0.001, -0.001))])
 def test_solo12_trots_at_half_a_metre_per_second(seed: int, offset: tuple[float, ...]) -> None:
     """3 s at 0.5 m/s: no fall, cycle-mean velocity within 0.03 m/s rms (measured 0.005),
-    MuJoCo's contact forces inside the plant's pyramid, every MPC and whole-body QP solved."""
+    MuJoCo's contact forces inside the plant's pyramid (stance feet and feet down early),
+    every MPC and whole-body QP solved."""
     res = sims.run("quadruped-trot", duration=3.0, seed=seed, start_offset=offset)
     m = res.metrics
     assert res.status == "ok" and m["fell"] == 0.0
     assert m["rms_velocity_error"] < 0.03
     assert 0.47 < m["mean_speed"] < 0.53
     assert m["pyramid_violations"] == 0.0 and m["max_tangent_ratio"] < 0.45
+    assert m["max_touch_tangent_ratio"] <= 0.45 * (1.0 + 1e-3)  # every loaded foot
     assert m["mpc_failures"] == 0.0 and m["fallbacks"] == 0.0
     assert m["touch_slip_ticks"] < 300  # measured 4 s: 180-192 of 4000 ticks (touch-downs)
     stance = res.log.columns["stance"]
@@ -173,7 +175,8 @@ def test_commanded_pose_integrates_the_turn() -> None:
 
 
 def test_solo12_trot_survives_a_lateral_push() -> None:
-    """1 N s sideways at 1.2 s while trotting (2 N s survived, 3 N s falls, measured)."""
+    """1 N s sideways at 1.2 s while trotting (at 1.5 s: 2 N s survived, 2.5 N s falls,
+    measured)."""
     res = sims.run("quadruped-trot", duration=2.5, impulse=1.0, push_time=1.2)
     m = res.metrics
     assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
@@ -185,7 +188,7 @@ def test_solo12_trot_survives_a_lateral_push() -> None:
                                                  (0.3, (0.001, -0.001, 0.001))])
 def test_solo12_trots_with_the_robust_term(payload: float, offset: tuple[float, ...]) -> None:
     """``mpc+continuous`` ((24)-(25) on the whole-body torques) trots 2.5 s at 0.5 m/s, with
-    and without the +30% payload (measured over 3 s: 0.004 m/s rms error both)."""
+    and without the +30% payload (measured over 3 s: 0.005 / 0.013 m/s rms error)."""
     res = sims.run("quadruped-trot", controller="mpc+continuous", duration=2.5,
                    payload=payload, start_offset=offset)
     m = res.metrics
