@@ -144,6 +144,18 @@ def test_blind_trot_on_steps_finds_the_ground_with_its_feet(detection: bool) -> 
     assert np.array_equal(cols["down"], cols["stance"]) != detection  # trusted: the schedule
 
 
+def test_go2_late_feet_reach_the_ground_fast() -> None:
+    """go2, 2.5 s at 0.5 m/s with contact detection: its feet land late, and reaching down at
+    ``reach_speed`` 1 m/s keeps the trunk up (measured 2.5 s, seed 0 / timestep -1%: height
+    error 4.2 / 4.6 mm, unloaded stance 196 / 219 foot-ticks; at 0.2 m/s 7.9 / 8.3 mm,
+    433 / 476)."""
+    res = sims.run("quadruped-trot", duration=2.5, robot="go2")
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["rms_velocity_error"] < 0.03 and m["pyramid_violations"] == 0.0
+    assert m["rms_height_error"] < 0.006 and m["unloaded_stance_ticks"] < 330
+
+
 PACE = {"gait": "pace", "phase_time": 0.06, "mpc_dt": 0.015, "mpc_every": 15,
         "swing_height": 0.04}
 BOUND = {"gait": "bound", "phase_time": 0.05, "mpc_dt": 0.01, "mpc_every": 10, "horizon": 12,

@@ -157,7 +157,7 @@ class TrotGait:
     capture_gain: float = 1.0
     height_map: Callable[[float, float], float] | None = None
     early_after: float = 0.5
-    reach_speed: float = 0.2
+    reach_speed: float = 1.0
     reach_depth: float = 0.04
     touch_depth: float = 0.006
     gait: str = "trot"
