@@ -124,6 +124,27 @@ def test_solo12_trots_at_half_a_metre_per_second(seed: int, offset: tuple[float,
     )
 
 
+@pytest.fixture(scope="module")
+def condensed_trot() -> sims.RunResult:
+    """2 s at 0.5 m/s, the MPC condensed on daqp (the scenario's backend)."""
+    return sims.run("quadruped-trot", duration=2.0)
+
+
+@pytest.mark.parametrize("backend", ["osqp", "piqp_sparse"])
+def test_the_sparse_mpc_on_a_sparse_backend_trots_as_the_condensed_one(
+    condensed_trot: sims.RunResult, backend: str,
+) -> None:
+    """Issue 19's compare in the loop: the sparse shape on a sparse backend (at ``mid``) plans
+    the condensed shape's forces (measured 2 s: within 1.9e-6 N on osqp, 8.3e-6 N on
+    piqp_sparse, of forces up to 19 N) and the trunk takes the same path (2.5e-9 m)."""
+    res = sims.run("quadruped-trot", duration=2.0, mpc_backend=backend)
+    assert res.status == "ok" and res.metrics["mpc_failures"] == 0.0
+    a, b = condensed_trot.log.columns, res.log.columns
+    assert np.abs(a["f_mpc"]).max() > 10.0
+    np.testing.assert_allclose(b["f_mpc"], a["f_mpc"], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(b["base_pos"], a["base_pos"], rtol=0, atol=1e-6)
+
+
 @pytest.mark.parametrize("detection", [False, True])
 def test_blind_trot_on_steps_finds_the_ground_with_its_feet(detection: bool) -> None:
     """Blind on the 2 cm steps (footholds planned on level ground), 2.5 s: with contact
