@@ -107,19 +107,42 @@ def test_trot_refuses_bad_options() -> None:
 @pytest.mark.parametrize(("seed", "offset"), [(0, (0.001, 0.0, 0.001)), (1, (0.0, -0.001, -0.001))])
 def test_solo12_trots_at_half_a_metre_per_second(seed: int, offset: tuple[float, ...]) -> None:
     """3 s at 0.5 m/s: no fall, cycle-mean velocity within 0.03 m/s rms (measured 0.005),
-    MuJoCo's contact forces inside the plant's pyramid, every MPC and whole-body QP solved."""
+    MuJoCo's contact forces inside the plant's pyramid (stance feet and feet down early),
+    every MPC and whole-body QP solved."""
     res = sims.run("quadruped-trot", duration=3.0, seed=seed, start_offset=offset)
     m = res.metrics
     assert res.status == "ok" and m["fell"] == 0.0
     assert m["rms_velocity_error"] < 0.03
     assert 0.47 < m["mean_speed"] < 0.53
     assert m["pyramid_violations"] == 0.0 and m["max_tangent_ratio"] < 0.45
+    assert m["max_touch_tangent_ratio"] <= 0.45 * (1.0 + 1e-3)  # every loaded foot
     assert m["mpc_failures"] == 0.0 and m["fallbacks"] == 0.0
     assert m["touch_slip_ticks"] < 300  # measured 4 s: 180-192 of 4000 ticks (touch-downs)
     stance = res.log.columns["stance"]
     assert np.array_equal(stance[500], [1.0, 0.0, 0.0, 1.0]) or np.array_equal(
         stance[500], [0.0, 1.0, 1.0, 0.0]
     )
+
+
+@pytest.fixture(scope="module")
+def condensed_trot() -> sims.RunResult:
+    """2 s at 0.5 m/s, the MPC condensed on daqp (the scenario's backend)."""
+    return sims.run("quadruped-trot", duration=2.0)
+
+
+@pytest.mark.parametrize("backend", ["osqp", "piqp_sparse"])
+def test_the_sparse_mpc_on_a_sparse_backend_trots_as_the_condensed_one(
+    condensed_trot: sims.RunResult, backend: str,
+) -> None:
+    """Issue 19's compare in the loop: the sparse shape on a sparse backend (at ``mid``) plans
+    the condensed shape's forces (measured 2 s: within 1.9e-6 N on osqp, 8.3e-6 N on
+    piqp_sparse, of forces up to 19 N) and the trunk takes the same path (2.5e-9 m)."""
+    res = sims.run("quadruped-trot", duration=2.0, mpc_backend=backend)
+    assert res.status == "ok" and res.metrics["mpc_failures"] == 0.0
+    a, b = condensed_trot.log.columns, res.log.columns
+    assert np.abs(a["f_mpc"]).max() > 10.0
+    np.testing.assert_allclose(b["f_mpc"], a["f_mpc"], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(b["base_pos"], a["base_pos"], rtol=0, atol=1e-6)
 
 
 @pytest.mark.parametrize("detection", [False, True])
@@ -140,6 +163,18 @@ def test_blind_trot_on_steps_finds_the_ground_with_its_feet(detection: bool) -> 
         assert m["unloaded_stance_ticks"] > 100 and m["rms_height_error"] > 0.0055
     cols = res.log.columns
     assert np.array_equal(cols["down"], cols["stance"]) != detection  # trusted: the schedule
+
+
+def test_go2_late_feet_reach_the_ground_fast() -> None:
+    """go2, 2.5 s at 0.5 m/s with contact detection: its feet land late, and reaching down at
+    ``reach_speed`` 1 m/s keeps the trunk up (measured 2.5 s, seed 0 / timestep -1%: height
+    error 4.2 / 4.6 mm, unloaded stance 196 / 219 foot-ticks; at 0.2 m/s 7.9 / 8.3 mm,
+    433 / 476)."""
+    res = sims.run("quadruped-trot", duration=2.5, robot="go2")
+    m = res.metrics
+    assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
+    assert m["rms_velocity_error"] < 0.03 and m["pyramid_violations"] == 0.0
+    assert m["rms_height_error"] < 0.006 and m["unloaded_stance_ticks"] < 330
 
 
 PACE = {"gait": "pace", "phase_time": 0.06, "mpc_dt": 0.015, "mpc_every": 15,
@@ -173,7 +208,8 @@ def test_commanded_pose_integrates_the_turn() -> None:
 
 
 def test_solo12_trot_survives_a_lateral_push() -> None:
-    """1 N s sideways at 1.2 s while trotting (2 N s survived, 3 N s falls, measured)."""
+    """1 N s sideways at 1.2 s while trotting (at 1.5 s: 2 N s survived, 2.5 N s falls,
+    measured)."""
     res = sims.run("quadruped-trot", duration=2.5, impulse=1.0, push_time=1.2)
     m = res.metrics
     assert res.status == "ok" and m["fell"] == 0.0 and m["fallbacks"] == 0.0
@@ -185,7 +221,7 @@ def test_solo12_trot_survives_a_lateral_push() -> None:
                                                  (0.3, (0.001, -0.001, 0.001))])
 def test_solo12_trots_with_the_robust_term(payload: float, offset: tuple[float, ...]) -> None:
     """``mpc+continuous`` ((24)-(25) on the whole-body torques) trots 2.5 s at 0.5 m/s, with
-    and without the +30% payload (measured over 3 s: 0.004 m/s rms error both)."""
+    and without the +30% payload (measured over 3 s: 0.005 / 0.013 m/s rms error)."""
     res = sims.run("quadruped-trot", controller="mpc+continuous", duration=2.5,
                    payload=payload, start_offset=offset)
     m = res.metrics
