@@ -47,11 +47,13 @@ def test_a_recorded_sequence_replays_to_the_solutions_it_recorded(builtin: Path)
     assert {r["mode"] for r in report.rows} == {"cold", "warm"}
     n = sum(len(s.problems) for s in sequences(builtin))
     assert len(report.rows) == 2 * n
-    by_daqp = {s.name for s in sequences(builtin) if s.backend == "daqp"}
+    exact = {s.name for s in sequences(builtin) if s.backend == "daqp" and not s.equilibrated}
+    assert exact and any(s.equilibrated for s in sequences(builtin))  # walking's soft corners
     for r in report.rows:
         assert r["status"] == r["recorded_status"] == "solved", r
-        # daqp's own: exactly; piqp_sparse's MPC (recorded at mid): to its accuracy
-        assert r["x_error"] <= (1e-9 if r["sequence"] in by_daqp else 1e-4), r
+        # daqp's own unscaled: exactly; equilibrated ones (scale factors of their own set-up)
+        # and piqp_sparse's MPC (recorded at mid): to the solver's accuracy
+        assert r["x_error"] <= (1e-9 if r["sequence"] in exact else 1e-4), r
     for s in report.summaries:
         assert s.found == s.ticks == n
 

@@ -63,6 +63,7 @@ class _Sequence:
         self.settings = backend.settings.name
         self.check_psd = qp.check_psd
         self.has_bounds = qp.has_bounds
+        self.equilibrated = backend.scaling is not None
         self.pattern = {
             f: (M.indices.copy(), M.indptr.copy(), M.shape)
             for f in ("P", "G", "A")
@@ -98,6 +99,7 @@ class _Sequence:
             "settings": self.settings,
             "check_psd": self.check_psd,
             "has_bounds": self.has_bounds,
+            "equilibrated": self.equilibrated,
             "fields": sorted(self.values),
             "sparse": {f: list(p[2]) for f, p in self.pattern.items()},
         }
@@ -228,6 +230,9 @@ class Recorded:
         backend: the backend that solved it in the loop.
         settings: that backend's preset name.
         check_psd: whether the loop's QP checked P for positive semidefiniteness.
+        equilibrated: whether the loop's backend worked on the equilibrated QP (its scale
+            factors from the problem it was set up with; a replay equilibrates from its
+            own first problem, so it agrees to the solver's accuracy, not bit for bit).
         problems: the full problem of every tick.
         changed: per tick the fields that changed since the previous tick.
         x: the recorded solutions (n_ticks, n).
@@ -239,6 +244,7 @@ class Recorded:
     backend: str
     settings: str
     check_psd: bool
+    equilibrated: bool
     problems: tuple[qpsolvers.Problem, ...]
     changed: tuple[tuple[str, ...], ...]
     x: np.ndarray
@@ -286,6 +292,7 @@ def load(path: Path | str) -> Recorded:
         backend=meta["backend"],
         settings=meta["settings"],
         check_psd=bool(meta["check_psd"]),
+        equilibrated=bool(meta.get("equilibrated", False)),
         problems=tuple(problems),
         changed=tuple(changed),
         x=data["x"],
