@@ -143,6 +143,8 @@ class ConvexMpc(Formulation):
             self._P = np.eye(self.n_forces)
             self._q = np.zeros(self.n_forces)
             self._G = G
+            self._Su = np.zeros((N * NX, self.n_forces))
+            self._free = np.zeros((N, NX))
             self._problem = qpsolvers.Problem(self._P, self._q, G, h, lb=self._lb, ub=self._ub)
         else:
             self._build_sparse(G, h)
@@ -336,41 +338,74 @@ class ConvexMpc(Formulation):
         return MpcPlan(U.reshape(self.horizon, self.n_feet, 3).copy(), states)
 
     # -- reference form --------------------------------------------------------
-    def cvxpy_form(self) -> CvxpyForm:
-        """The sparse shape in cvxpy; Parameters A_k, B_k, drift, stance.
+    def cvxpy_values(self) -> dict[str, np.ndarray]:
+        """The cvxpy form's Parameter values after the last :meth:`update`, by name."""
+        values = {"stance": self._contacts * 1.0}
+        N, nu = self.horizon, self.nu
+        if self.shape == "condensed":
+            values |= {"free": self._free, "x_ref": self.x_ref}
+            values |= {
+                f"Su{k}": self._Su[k * NX : (k + 1) * NX, : (k + 1) * nu] for k in range(N)
+            }
+        else:
+            values["drift"] = self._drift()
+            values |= {f"A{k}": self.A[k] for k in range(1, N)}
+            values |= {f"B{k}": self.B[k] for k in range(N)}
+        return values
 
-        ``x`` is ``(U, E)`` stacked as the sparse matrix form's variable, ``E`` the states'
-        errors from the reference (module docstring); values are those of the last
-        :meth:`update`.
+    def cvxpy_form(self) -> CvxpyForm:
+        """The shape's QP in cvxpy (DPP), ``x`` ordered as the matrix form's; Parameter
+        values those of the last :meth:`update` (:meth:`cvxpy_values`).
+
+        ``sparse``: variables ``(U, E)``, Parameters ``A_k``, ``B_k``, ``drift``, ``stance``.
+        ``condensed``: variable ``U``, Parameters ``Su{k}`` (block row ``k`` of ``S_u`` up
+        to its diagonal, (12, 3n(k+1)): the yaw's and the feet's input map), ``free``
+        (``S_x x0 + S_d``), ``x_ref``, ``stance``. The cost is the matrix form's up to a
+        constant. In both, a swing foot's ``f_z`` in ``[0, 0]`` (``stance``) zeroes its
+        ``f_x``, ``f_y`` through the pyramid, so the structure is fixed.
         """
         import cvxpy as cp
 
         N, nu = self.horizon, self.nu
         U = cp.Variable((N, nu), name="U")
-        X = cp.Variable((N, NX), name="X")
-        A = {k: cp.Parameter((NX, NX), name=f"A{k}", value=self.A[k].copy()) for k in range(1, N)}
-        B = [cp.Parameter((NX, nu), name=f"B{k}", value=self.B[k].copy()) for k in range(N)]
-        # A_0 x0 + d_0 - x_ref,1 and d_k + A_k x_ref,k - x_ref,k+1: products of Parameters
-        # are not DPP
-        drift = cp.Parameter((N, NX), name="drift", value=self._drift())
-        # a swing foot's f_z in [0, 0] zeroes its f_x, f_y through the pyramid
         stance = cp.Parameter((N, self.n_feet), name="stance", value=self._contacts * 1.0)
         fz = U[:, 2::3]
-        cost = 0
         constraints = [fz >= self.fz_min * stance, fz <= self.fz_max * stance]
         for k in range(N):
-            free = drift[k] if k == 0 else A[k] @ X[k - 1] + drift[k]
-            constraints.append(X[k] == free + B[k] @ U[k])
-            cost += cp.sum(cp.multiply(self.Q, cp.square(X[k])))
             for i in range(self.n_feet):
-                fx, fy, fz = U[k, 3 * i], U[k, 3 * i + 1], U[k, 3 * i + 2]
-                constraints += [cp.abs(fx) <= self.mu * fz, cp.abs(fy) <= self.mu * fz]
-        cost += self.R * cp.sum_squares(U)
+                fx, fy, fz_ = U[k, 3 * i], U[k, 3 * i + 1], U[k, 3 * i + 2]
+                constraints += [cp.abs(fx) <= self.mu * fz_, cp.abs(fy) <= self.mu * fz_]
+        cost = self.R * cp.sum_squares(U)
+        params: dict[str, object] = {"stance": stance}
+        v = self.cvxpy_values()
+        if self.shape == "condensed":
+            u = cp.vec(U, order="C")
+            free = cp.Parameter((N, NX), name="free", value=v["free"].copy())
+            x_ref = cp.Parameter((N, NX), name="x_ref", value=v["x_ref"].copy())
+            Su = [
+                cp.Parameter((NX, (k + 1) * nu), name=f"Su{k}", value=v[f"Su{k}"].copy())
+                for k in range(N)
+            ]
+            sq = np.sqrt(self.Q)
+            for k in range(N):  # x_k - x_ref,k = Su_k U_{0..k} + free_k - x_ref,k
+                err = Su[k] @ u[: (k + 1) * nu] + free[k] - x_ref[k]
+                cost += cp.sum_squares(cp.multiply(sq, err))
+            params |= {"free": free, "x_ref": x_ref} | {f"Su{k}": Su[k] for k in range(N)}
+            return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), u, params)
+        X = cp.Variable((N, NX), name="X")
+        A = {k: cp.Parameter((NX, NX), name=f"A{k}", value=v[f"A{k}"].copy()) for k in range(1, N)}
+        B = [cp.Parameter((NX, nu), name=f"B{k}", value=v[f"B{k}"].copy()) for k in range(N)]
+        # A_0 x0 + d_0 - x_ref,1 and d_k + A_k x_ref,k - x_ref,k+1: products of Parameters
+        # are not DPP
+        drift = cp.Parameter((N, NX), name="drift", value=v["drift"])
+        for k in range(N):
+            prior = drift[k] if k == 0 else A[k] @ X[k - 1] + drift[k]
+            constraints.append(X[k] == prior + B[k] @ U[k])
+            cost += cp.sum(cp.multiply(self.Q, cp.square(X[k])))
         z = cp.hstack([cp.vec(U, order="C"), cp.vec(X, order="C")])
-        params = {"drift": drift, "stance": stance}
-        params |= {f"A{k}": A[k] for k in range(1, N)} | {f"B{k}": B[k] for k in range(N)}
+        params |= {"drift": drift} | {f"A{k}": A[k] for k in range(1, N)}
+        params |= {f"B{k}": B[k] for k in range(N)}
         return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), z, params)
-
 
 def _pyramid(mu: float) -> np.ndarray:
     """Four rows ``C f <= 0`` of one foot's pyramid on flat ground: |f_x|, |f_y| <= mu f_z."""
