@@ -361,25 +361,26 @@ class ConvexMpc(Formulation):
         ``condensed``: variable ``U``, Parameters ``Su{k}`` (block row ``k`` of ``S_u`` up
         to its diagonal, (12, 3n(k+1)): the yaw's and the feet's input map), ``free``
         (``S_x x0 + S_d``), ``x_ref``, ``stance``. The cost is the matrix form's up to a
-        constant. In both, a swing foot's ``f_z`` in ``[0, 0]`` (``stance``) zeroes its
-        ``f_x``, ``f_y`` through the pyramid, so the structure is fixed.
+        constant. In both, the schedule is in the forces' bounds (``stance``: a swing foot's
+        forces in ``[0, 0]``), so the structure is fixed.
         """
         import cvxpy as cp
 
         N, nu = self.horizon, self.nu
-        U = cp.Variable((N, nu), name="U")
+        U = cp.Variable(N * nu, name="U")  # (f_x, f_y, f_z) of foot i at step k: 3 (k n + i)
         stance = cp.Parameter((N, self.n_feet), name="stance", value=self._contacts * 1.0)
-        fz = U[:, 2::3]
-        constraints = [fz >= self.fz_min * stance, fz <= self.fz_max * stance]
-        for k in range(N):
-            for i in range(self.n_feet):
-                fx, fy, fz_ = U[k, 3 * i], U[k, 3 * i + 1], U[k, 3 * i + 2]
-                constraints += [cp.abs(fx) <= self.mu * fz_, cp.abs(fy) <= self.mu * fz_]
+        on = cp.vec(stance, order="C")
+        fx, fy, fz = U[0::3], U[1::3], U[2::3]
+        constraints = [fz >= self.fz_min * on, fz <= self.fz_max * on]
+        constraints += [cp.abs(fx) <= self.mu * fz, cp.abs(fy) <= self.mu * fz]  # pyramids
+        # |f_t| <= mu fz_max: implied in stance, [0, 0] in swing as the matrix form's bounds
+        # (else the pyramid rows alone zero f_t, a degenerate vertex quadprog refuses)
+        t_max = self.mu * self.fz_max * on
+        constraints += [c for f in (fx, fy) for c in (f >= -t_max, f <= t_max)]
         cost = self.R * cp.sum_squares(U)
         params: dict[str, object] = {"stance": stance}
         v = self.cvxpy_values()
         if self.shape == "condensed":
-            u = cp.vec(U, order="C")
             free = cp.Parameter((N, NX), name="free", value=v["free"].copy())
             x_ref = cp.Parameter((N, NX), name="x_ref", value=v["x_ref"].copy())
             Su = [
@@ -388,10 +389,10 @@ class ConvexMpc(Formulation):
             ]
             sq = np.sqrt(self.Q)
             for k in range(N):  # x_k - x_ref,k = Su_k U_{0..k} + free_k - x_ref,k
-                err = Su[k] @ u[: (k + 1) * nu] + free[k] - x_ref[k]
+                err = Su[k] @ U[: (k + 1) * nu] + free[k] - x_ref[k]
                 cost += cp.sum_squares(cp.multiply(sq, err))
             params |= {"free": free, "x_ref": x_ref} | {f"Su{k}": Su[k] for k in range(N)}
-            return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), u, params)
+            return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), U, params)
         X = cp.Variable((N, NX), name="X")
         A = {k: cp.Parameter((NX, NX), name=f"A{k}", value=v[f"A{k}"].copy()) for k in range(1, N)}
         B = [cp.Parameter((NX, nu), name=f"B{k}", value=v[f"B{k}"].copy()) for k in range(N)]
@@ -400,9 +401,9 @@ class ConvexMpc(Formulation):
         drift = cp.Parameter((N, NX), name="drift", value=v["drift"])
         for k in range(N):
             prior = drift[k] if k == 0 else A[k] @ X[k - 1] + drift[k]
-            constraints.append(X[k] == prior + B[k] @ U[k])
+            constraints.append(X[k] == prior + B[k] @ U[k * nu : (k + 1) * nu])
             cost += cp.sum(cp.multiply(self.Q, cp.square(X[k])))
-        z = cp.hstack([cp.vec(U, order="C"), cp.vec(X, order="C")])
+        z = cp.hstack([U, cp.vec(X, order="C")])
         params |= {"drift": drift} | {f"A{k}": A[k] for k in range(1, N)}
         params |= {f"B{k}": B[k] for k in range(N)}
         return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), z, params)
