@@ -201,14 +201,70 @@ def test_the_qp_is_the_same_wherever_the_robot_stands(shape: str) -> None:
                                atol=1e-6)
 
 
-def test_cvxpy_form_has_the_matrix_form_optimum() -> None:
-    mpc = make("sparse", horizon=6)
+@pytest.mark.parametrize("shape", ["sparse", "condensed"])
+def test_cvxpy_form_has_the_matrix_form_optimum(shape: str) -> None:
+    mpc = make(shape, horizon=6)
     mpc.update(**instance(mpc, 4))
     form = mpc.cvxpy_form()
     assert form.problem.is_dpp()
+    assert set(form.params) == set(mpc.cvxpy_values())
     form.problem.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
     z = solve(mpc, "clarabel")
     np.testing.assert_allclose(form.x.value[: mpc.n_forces], z[: mpc.n_forces], atol=1e-4)
+
+
+def test_condensed_cvxpy_form_compiles_to_the_matrix_forms_qp() -> None:
+    """Unscaled, tick after tick (new state, reference, feet and schedule through the
+    Parameters): the matrix form's P, q, pyramid rows and bounds, no equality; a stance
+    foot's f_x, f_y bounded by mu fz_max (implied by its pyramid) where the matrix form has
+    none."""
+    mpc = make("condensed")
+    mpc.update(**instance(mpc, 0))
+    form = mpc.cvxpy_form()
+    model = solvers.CvxpyModel(form.problem, keep=form.x, scale=False)
+    np.testing.assert_array_equal(model.columns(form.x), np.arange(mpc.n_forces))
+    qp, ref = model.problem, mpc.problem
+    assert qp.A is None and qp.P.shape == ref.P.shape == (120, 120)
+    for seed in (1, 2, 3):
+        mpc.update(**instance(mpc, seed))
+        changed = model.update(mpc.cvxpy_values())
+        assert {"P", "q", "ub"} <= set(changed)
+        np.testing.assert_allclose(qp.P, ref.P, rtol=0, atol=1e-12 * np.abs(ref.P).max())
+        np.testing.assert_allclose(qp.q, ref.q, rtol=0, atol=1e-12 * np.abs(ref.q).max())
+        np.testing.assert_array_equal(np.unique(qp.G, axis=0), np.unique(ref.G, axis=0))
+        np.testing.assert_array_equal(qp.h, ref.h)
+        for got, want, sign in ((qp.lb, ref.lb, -1.0), (qp.ub, ref.ub, 1.0)):
+            np.testing.assert_array_equal(got, np.where(np.isinf(want), sign * 0.6 * 60.0, want))
+
+
+@pytest.mark.parametrize(("backend", "settings", "tol"), [
+    ("daqp", "mid", 1e-8), ("quadprog", "mid", 1e-8), ("clarabel", "high", 1e-5),
+])
+def test_compiled_condensed_cvxpy_form_plans_the_matrix_forms_forces(
+    backend: str, settings: str, tol: float,
+) -> None:
+    """One compiled model and one backend workspace over ticks of new states and
+    schedules: the forces of the matrix form solved by DAQP, to ``tol`` [N] (measured
+    3e-10 N on daqp and quadprog, 5e-7 N on clarabel)."""
+    mpc = make("condensed")
+    mpc.update(**instance(mpc, 0))
+    form = mpc.cvxpy_form()
+    model = solvers.CvxpyModel(form.problem, keep=form.x)
+    b = solvers.get_backend(backend, settings)
+    b.setup(model.problem)
+    for seed in range(5):
+        args = instance(mpc, seed) | {"contacts": trot(HORIZON, 3 * seed)}
+        mpc.update(**args)
+        changed = model.update(mpc.cvxpy_values())
+        assert bool(changed) == (seed > 0)  # seed 0: the values compiled with
+        if changed:  # clarabel's update() with no field panics (clarabel 0.11.1)
+            b.update(**changed)
+        sol = b.solve()
+        assert sol.found, (seed, sol.status)
+        want = solve(mpc, "daqp", "high")
+        assert np.abs(want).max() > 5.0
+        np.testing.assert_allclose(model.value(form.x, sol.x), want, rtol=0, atol=tol,
+                                   err_msg=str(seed))
 
 
 def test_bad_input_names_what_is_wrong() -> None:
