@@ -408,6 +408,7 @@ class ConvexMpc(Formulation):
         params |= {f"B{k}": B[k] for k in range(N)}
         return CvxpyForm(cp.Problem(cp.Minimize(cost), constraints), z, params)
 
+
 def _pyramid(mu: float) -> np.ndarray:
     """Four rows ``C f <= 0`` of one foot's pyramid on flat ground: |f_x|, |f_y| <= mu f_z."""
     return np.array(
