@@ -147,6 +147,8 @@ class Backend(ABC):
         """
         qp = self.qp if self.qp is not None else self._require_qp()
         changed = qp.write(fields)
+        if not changed:  # nothing to hand on (clarabel 0.11 panics on an empty update)
+            return
         t0 = time.perf_counter()
         if self.scaling is not None:
             self.scaling.refresh(changed)

@@ -67,6 +67,11 @@ _FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub", "gM", "gc")
 _GRAM = 1 | 2 | 256 | 512  # P, q, gM, gc: refilled together, then the Gram terms added
 
 
+_GRAM_BLAS = 20_000
+"""``k g^2`` above which the Gram product goes to BLAS (numba's ``np.dot``): on the
+condensed MPC's (100 x 120) ``M``, 1.5 ms in the loops against 0.14 ms."""
+
+
 @numba.njit(cache=True)
 def gram_update(
     buf: np.ndarray, m_off: int, c_off: int, k: int, g: int, D: np.ndarray, ppos: np.ndarray,
@@ -74,6 +79,16 @@ def gram_update(
 ) -> None:
     """``P[gcols, gcols] += M' D M``, ``q[gcols] += M' D c`` in the buffer, with ``M``
     (k, g) row-major at ``m_off`` and ``c`` at ``c_off`` (:class:`solvers.cvxpy_canon.Gram`)."""
+    if k * g * g > _GRAM_BLAS:
+        M = buf[m_off : m_off + k * g].reshape((k, g))
+        W = M * D.reshape((k, 1))
+        G = np.dot(M.T, W)
+        qv = np.dot(W.T, buf[c_off : c_off + k])
+        for a in range(g):
+            buf[qpos[a]] += qv[a]
+            for b in range(g):
+                buf[ppos[a * g + b]] += G[a, b]
+        return
     for a in range(g):
         sq = 0.0
         for r in range(k):

@@ -88,6 +88,20 @@ SINGULAR = qpsolvers.Problem(
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_an_empty_update_changes_nothing(backend):
+    """``update()`` with no field (a compiled cvxpy model whose Parameters kept their
+    values) is a no-op on every backend: clarabel 0.11 panicked in Rust on it."""
+    b = solvers.get_backend(backend, "mid")
+    b.setup(qpsolvers.Problem(np.diag([2.0, 1.0]), np.array([-2.0, -1.0]),
+                              np.array([[1.0, 0.0]]), np.array([0.5])))
+    first = b.solve()
+    b.update()
+    again = b.solve()
+    assert first.found and again.found
+    np.testing.assert_allclose(again.x, [0.5, 1.0], atol=1e-5)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_unconstrained_qp_is_solved(backend):
     sol = solvers.solve(UNCONSTRAINED, backend, "mid")
     assert sol.found, sol.status
