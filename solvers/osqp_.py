@@ -46,6 +46,11 @@ class OsqpBackend(Backend):
             # file descriptor 1 on /dev/null. Termination checked every 10 iterations, not
             # 25: a warm-started control-loop re-solve converges in a few tens (solo12
             # whole-body QP: median 30 instead of 50 iterations, 453 instead of 556 us).
+            # The polish refines its reduced KKT solve 8 times, not 3 (OSQP's default), at
+            # `mid` and `high`: on the trot's whole-body QP (P's diagonal 1e-3 to 10) each step
+            # cuts the stationarity error of the flat joint accelerations about 30x, and after
+            # 3 the polished point missed the check on 78 of 1000 recorded solves (OSQP's own
+            # dual tolerance, relative to the largest term, accepts it); after 8, 0.
             eps_abs, eps_rel = s.solver_tolerances(0.01)
             opts.update(
                 eps_abs=eps_abs,
@@ -55,6 +60,7 @@ class OsqpBackend(Backend):
                 eps_prim_inf=1e-9,
                 eps_dual_inf=1e-9,
                 polishing=True,
+                polish_refine_iter=8 if s.eps_abs <= 1e-6 else 3,
             )
         if s.time_limit is not None:
             opts["time_limit"] = s.time_limit
