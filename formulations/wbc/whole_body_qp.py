@@ -3,7 +3,7 @@
 Reduced formulation (default), variables ``x = (dv, f, s)``::
 
     minimise    1/2 sum_tasks |J_t dv + drift_t - a*_t|^2_W  + 1/2 reg |dv|^2
-                + 1/2 sum_contacts (w_f |f_c|^2 + w_s |s_c - s*_c|^2)
+                + 1/2 sum_contacts (w_f |f_c|^2 + w_s |s_c - s*_c|^2)  - w_r f_ref' f
     subject to  M_b dv + h_b = J_b' f                 (the floating base's 6 rows only)
                 J_c dv + dJ_c v = s_c                 (every contact; s_c = 0 if rigid)
                 U_c f_c <= 0                          (friction pyramid / wrench cone)
@@ -15,7 +15,8 @@ The full formulation (``formulation="full"``) carries them as variables
 ``x = (dv, f, s, tau)`` with all ``nv`` rows ``M dv + h = J' f + S' tau`` as equalities
 and the torque limits as bounds; it needs ``torque_weight > 0`` (the ``tau`` block of
 ``P``), which the reduced one then adds as ``w |M_a dv + h_a - J_a' f|^2`` so that both
-have the same optimum. Contacts switch by bounds (:mod:`formulations.wbc.contacts`); the
+have the same optimum. The force tracking ``- w_r f_ref' f`` (:meth:`WholeBodyQP.track_forces`,
+zero unless set) pulls each force toward ``(w_r / w_f) f_ref``. Contacts switch by bounds (:mod:`formulations.wbc.contacts`); the
 shapes never change.
 
 The projected formulation (``formulation="projected"``) solves the equalities of the
@@ -296,6 +297,7 @@ class WholeBodyQP(Formulation):
         for r0, U, f0 in rows:
             self._G[ntr + r0 : ntr + r0 + U.shape[0], nv + f0 : nv + f0 + U.shape[1]] = U
         self._fw = np.array([c.force_weight for c in self.contacts for _ in range(c.k)])
+        self._fq = np.zeros(nf)  # track_forces' linear term on the forces, -w f_ref
         np.fill_diagonal(self._P[self.if_, self.if_], self._fw)
         reduced_tw = self.torque_weight > 0 and not (self.full or self.projected)
         self._Tw = np.zeros((na, nv + nf)) if reduced_tw else None
@@ -363,6 +365,32 @@ class WholeBodyQP(Formulation):
         writable in place)."""
         return self._sref
 
+    def track_forces(self, f_ref: np.ndarray, weight: float | np.ndarray) -> None:
+        """Add ``-weight * f_ref' f`` to the QP's linear term on the contacts' forces, from
+        the next :meth:`assemble` on (until called again; ``weight = 0`` removes it).
+
+        With the contacts' regularisation ``1/2 w_f |f|^2`` (``force_weight``, on ``P``'s
+        diagonal) a contact's force cost is ``1/2 w_f |f - (weight / w_f) f_ref|^2`` plus a
+        constant: ``weight = w_f`` tracks ``f_ref`` (as in the convex-MPC + WBC of Di Carlo
+        et al. 2018). The same in every formulation; inactive contacts' entries are ignored
+        (their forces are zero).
+
+        Args:
+            f_ref: (nf,) the contacts' stacked reference forces / wrenches.
+            weight: >= 0, a scalar or (nf,) one per force component.
+
+        Raises:
+            ProblemError: a wrong shape, a non-finite entry or a negative weight.
+        """
+        f_ref = array("f_ref", f_ref, (self.nf,))
+        w = array("weight", np.broadcast_to(weight, (self.nf,)) if np.ndim(weight) == 0
+                  else weight, (self.nf,))
+        if np.any(w < 0):
+            raise ProblemError(f"weight has negative entries {w[w < 0]}; it must be >= 0",
+                               field="weight")
+        np.multiply(f_ref, w, out=self._fq)
+        np.negative(self._fq, out=self._fq)
+
     # -- contact modes ------------------------------------------------------------------
     def set_active(self, active: Sequence[bool] | np.ndarray) -> bool:
         """Switch the contacts (one flag each); True if a mode changed (then the next
@@ -429,7 +457,10 @@ class WholeBodyQP(Formulation):
             t.add_cost(Pv, qv)
         if self.projected:
             modes, self._modes_written = self._modes_written, False
-            return self._proj.assemble(self, modes)
+            fields = self._proj.assemble(self, modes)
+            pr = self._proj
+            pr.q[pr.q.size - pr.fvar.size :] += self._fq[pr.fvar]
+            return fields
         status = _kernels.wb_dynamics(self._Msym, self._nle, self.Jc, self.dc, self.n_dyn,
                                       self._tau_dyn, self._A, self._b, self._G, self._h)
         if status != _kernels.OK:
@@ -437,6 +468,7 @@ class WholeBodyQP(Formulation):
         if self._Tw is not None:
             self._torque_cost()
         self._slack_linear()
+        self._q[self.if_] += self._fq
         fields = {"P": self._P, "q": self._q, "A": self._A, "b": self._b}
         if self._G.shape[0]:
             fields["G"], fields["h"] = self._G, self._h
@@ -557,4 +589,5 @@ class WholeBodyQP(Formulation):
             if c.soft_weight is None:
                 cons.append(sc == 0)
         x = cp.hstack([dv, f, s] + ([tau] if self.full else []))
-        return CvxpyForm(cp.Problem(cp.Minimize(0.5 * cost), cons), x, params)
+        objective = 0.5 * cost + (self._fq @ f if self._fq.any() else 0.0)  # track_forces
+        return CvxpyForm(cp.Problem(cp.Minimize(objective), cons), x, params)

@@ -13,7 +13,8 @@ Controller (:class:`TrotController`), per 1 kHz tick:
    and the trunk orientation along the MPC's predicted states (PD plus the plan's CoM
    acceleration ``sum f / m + g`` as feed-forward), the stance forces pulled to the
    MPC's forces (``1/2 w_f |f - f_mpc|^2``: the contacts' force regularisation
-   ``1/2 w_f |f|^2`` plus ``-w_f f_mpc'f`` in ``q``), the swing feet along their
+   ``1/2 w_f |f|^2`` plus :meth:`~formulations.wbc.WholeBodyQP.track_forces`'
+   ``-w_f f_mpc'f``), the swing feet along their
    trajectories (the swing contacts' acceleration slacks), a posture task, the friction
    pyramids and the torque limits;
 3. optionally (controllers ``mpc+continuous`` / ``mpc+discontinuous``) the robust term of
@@ -228,7 +229,7 @@ class TrotController(Controller):
         contacts = [PointContact(f, mu, fz_min=0.0, fz_max=1e3, swing_weight=g.w_swing,
                                  force_weight=g.w_track) for f in robot.contact_frames]
         self.wb = WholeBodyQP(model, [self.com_task, self.ori_task, self.post_task], contacts,
-                              [TorqueLimits()])
+                              [TorqueLimits()], formulation="projected")
         self.fids = [c.frame_id for c in contacts]
         self.backend = setup.backends()
         self.backend.setup(solvers.QP(self.wb.problem, check_psd=False))
@@ -408,8 +409,8 @@ class TrotController(Controller):
             self._targets[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - feet[i])
                                 + g.kd_swing * (ref.feet_vel[i] - vel))
         wb.set_active(stance)
+        wb.track_forces(f.reshape(-1), g.w_track)
         fields = wb.assemble()
-        fields["q"][wb.if_] -= g.w_track * f.reshape(-1)
         self.backend.update(**fields)
         sol = self.backend.solve()
         if not sol.found:
