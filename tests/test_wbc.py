@@ -26,6 +26,7 @@ from formulations.wbc import (
     WholeBodyQP,
 )
 from formulations.wbc.data_views import joint_views
+from formulations.wbc.whole_body_qp import FORMULATIONS, WholeBodySolution
 from formulations.whole_body_id import WholeBodyID, pd_tasks
 from workbench.errors import ProblemError
 
@@ -520,6 +521,7 @@ def test_cvxpy_form_reaches_the_same_optimum(formulation: str) -> None:
     wb = talos_problem(formulation, np.maximum(0.5 * np.abs(TALOS.effortLimit[6:]), 1.0))
     wb.set_active([True, False])
     wb.contacts[1].acceleration[:] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]  # lift the swing sole
+    wb.track_forces(np.tile([5.0, -3.0, 400.0, 1.0, 2.0, 0.5], 2), 1e-7)  # cvxpy's term too
     q, v = wb._state
     wb.update(q, v)
     form = wb.cvxpy_form()
@@ -528,3 +530,47 @@ def test_cvxpy_form_reaches_the_same_optimum(formulation: str) -> None:
     scale = np.abs(a.tau).max()
     np.testing.assert_allclose(b.tau, a.tau, atol=1e-4 * scale)
     np.testing.assert_allclose(b.dv, a.dv, atol=1e-4 * np.abs(a.dv).max())
+
+
+def tracking_problem(formulation: str, weight: float, f_ref: np.ndarray) -> WholeBodySolution:
+    """Solo12 in three-leg stance, weak tasks, the force regularisation ``w_f = 1`` and
+    ``track_forces(f_ref, weight)``: the solution on daqp."""
+    q, v = random_state(SOLO.model, SOLO.q0, 3)
+    tasks = [ComTask(1e-6, kp=10.0, kd=5.0), PostureTask(1e-7, kp=10.0, kd=5.0, q_ref=SOLO.q0)]
+    contacts = [PointContact(f, 0.8, fz_min=0.0, fz_max=1e3, force_weight=1.0) for f in FEET]
+    wb = WholeBodyQP(SOLO.model, tasks, contacts, [TorqueLimits(np.full(12, 50.0))],
+                     formulation=formulation, torque_weight=1e-6)
+    wb.set_active([True, False, True, True])
+    wb.track_forces(f_ref, weight)
+    wb.update(q, v)
+    return wb.command(solve(wb).x)
+
+
+def test_track_forces_gives_one_optimum_in_every_formulation_and_pulls_the_forces() -> None:
+    """``-weight f_ref' f`` in the linear term: the reduced, full and projected forms give
+    the same torques and forces; the forces go to ``weight / w_f * f_ref`` (the tasks are
+    weak, the reference inside the pyramids), the swing foot's reference is ignored."""
+    f_ref = np.array([[1.0, -0.5, 8.0], [3.0, 3.0, 30.0], [-1.0, 0.5, 9.0], [0.5, 0.0, 10.0]])
+    sols = {fm: tracking_problem(fm, 1.0, f_ref.ravel()) for fm in FORMULATIONS}
+    red = sols["reduced"]
+    for fm in ("full", "projected"):
+        np.testing.assert_allclose(sols[fm].tau, red.tau, atol=1e-6 * np.abs(red.tau).max())
+        np.testing.assert_allclose(np.array(sols[fm].forces), np.array(red.forces), atol=1e-5)
+    forces = np.array(red.forces)
+    assert not forces[1].any()  # the swing foot: zero whatever its reference
+    stance = [0, 2, 3]
+    np.testing.assert_allclose(forces[stance], f_ref[stance], atol=0.05)
+    half = np.array(tracking_problem("projected", 0.5, f_ref.ravel()).forces)
+    np.testing.assert_allclose(half[stance], 0.5 * f_ref[stance], atol=0.05)
+    none = np.array(tracking_problem("projected", 0.0, f_ref.ravel()).forces)
+    assert np.abs(none[stance] - f_ref[stance]).max() > 1.0  # without the term: elsewhere
+
+
+def test_track_forces_rejects_bad_input() -> None:
+    wb = WholeBodyQP(SOLO.model, [ComTask()], [PointContact(f) for f in FEET])
+    with pytest.raises(ProblemError, match=r"f_ref has shape \(3,\)"):
+        wb.track_forces(np.zeros(3), 1.0)
+    with pytest.raises(ProblemError, match="weight has negative entries"):
+        wb.track_forces(np.zeros(12), -1.0)
+    with pytest.raises(ProblemError, match="weight"):
+        wb.track_forces(np.zeros(12), np.ones(5))

@@ -15,8 +15,9 @@ The full formulation (``formulation="full"``) carries them as variables
 ``x = (dv, f, s, tau)`` with all ``nv`` rows ``M dv + h = J' f + S' tau`` as equalities
 and the torque limits as bounds; it needs ``torque_weight > 0`` (the ``tau`` block of
 ``P``), which the reduced one then adds as ``w |M_a dv + h_a - J_a' f|^2`` so that both
-have the same optimum. The force tracking ``- w_r f_ref' f`` (:meth:`WholeBodyQP.track_forces`,
-zero unless set) pulls each force toward ``(w_r / w_f) f_ref``. Contacts switch by bounds (:mod:`formulations.wbc.contacts`); the
+have the same optimum. The force tracking ``- w_r f_ref' f``
+(:meth:`WholeBodyQP.track_forces`, zero unless set) pulls each force toward
+``(w_r / w_f) f_ref``. Contacts switch by bounds (:mod:`formulations.wbc.contacts`); the
 shapes never change.
 
 The projected formulation (``formulation="projected"``) solves the equalities of the
