@@ -229,3 +229,22 @@ def test_solo12_trots_with_the_robust_term(payload: float, offset: tuple[float, 
     assert m["rms_velocity_error"] < 0.03 and 0.45 < m["mean_speed"] < 0.55
     assert m["pyramid_violations"] == 0.0
     assert m["rms_u_rho"] > 1e-3  # the term acts
+
+
+def test_the_whole_body_qp_is_projected_and_tracks_the_mpc_forces(
+    condensed_trot: sims.RunResult,
+) -> None:
+    """The trot's whole-body QP in the projected formulation (nv - 6 variables, no equality)
+    with ``track_forces``: its stance forces follow the MPC's (measured 2 s: median
+    component error 0.12 N of forces up to 19 N; without the term the trot falls, 2.7 N)."""
+    robot = robots.load("solo12")
+    obs = sims.Observation(0.0, robot.q0.copy(), np.zeros(robot.model.nv), {})
+    ctl = TrotController()
+    ctl.reset(QuadrupedSetup.for_robot(robot, solvers.Backends("daqp"), obs, mu_pyramid=0.3))
+    assert ctl.wb.projected and ctl.wb.problem.P.shape == (12, 12)
+    assert ctl.wb.problem.A is None
+    c = condensed_trot.log.columns
+    late = c["t"] > 0.5
+    err = np.abs(c["f_wbc"] - c["f_mpc"])[late]
+    assert np.abs(c["f_mpc"]).max() > 10.0
+    assert np.median(err) < 0.5

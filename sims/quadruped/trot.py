@@ -9,7 +9,8 @@ Controller (:class:`TrotController`), per 1 kHz tick:
    schedule over the horizon and the feet (measured for stance feet, the Raibert
    footholds of :class:`sims.quadruped.trot_gait.TrotGait` for feet that will land) and
    solved on its own backend (condensed on dense backends, sparse on sparse ones);
-2. the whole-body QP of :class:`formulations.wbc.WholeBodyQP` tracks the plan: the CoM
+2. the whole-body QP of :class:`formulations.wbc.WholeBodyQP` (its projected formulation,
+   as the stand's and the crawl's) tracks the plan: the CoM
    and the trunk orientation along the MPC's predicted states (PD plus the plan's CoM
    acceleration ``sum f / m + g`` as feed-forward), the stance forces pulled to the
    MPC's forces (``1/2 w_f |f - f_mpc|^2``: the contacts' force regularisation
