@@ -63,9 +63,12 @@ class _Piqp(Backend):
         st.verbose = False
         s = self.settings
         if not s.native:
-            # 100x tighter than the check, at least 1e-12 (at 1e-10, ``high``'s check
-            # failed 2 of 3 sparse ConvexMpc answers; at mid 23 instead of 24 fuzz misses)
-            st.eps_abs, st.eps_rel = s.solver_tolerances(0.01, floor=1e-12)
+            # absolute 100x tighter than the check, at least 1e-12 (at 1e-10, ``high``'s
+            # check failed 2 of 3 sparse ConvexMpc answers); relative 1000x: PIQP's dual
+            # test is relative to its largest term, the check's to each variable's own
+            # (at 100x, 22 of 3000 whole-body QPs of the solo12 trot missed in the forces)
+            st.eps_abs = s.solver_tolerances(0.01, floor=1e-12)[0]
+            st.eps_rel = s.solver_tolerances(0.001, floor=1e-12)[1]
             st.max_iter = min(s.max_iter, 500)
         for k, v in self.options.items():
             setattr(st, k, v)
