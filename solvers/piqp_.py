@@ -64,11 +64,12 @@ class _Piqp(Backend):
         s = self.settings
         if not s.native:
             # absolute 100x tighter than the check, at least 1e-12 (at 1e-10, ``high``'s
-            # check failed 2 of 3 sparse ConvexMpc answers); relative 1000x: PIQP's dual
-            # test is relative to its largest term, the check's to each variable's own
-            # (at 100x, 22 of 3000 whole-body QPs of the solo12 trot missed in the forces)
+            # check failed 2 of 3 sparse ConvexMpc answers); relative 300x: PIQP's dual
+            # test is relative to its largest term, the check's to each variable's own (at
+            # 100x, 22 of 3000 solo12 trot whole-body QPs missed in the forces, at 200x 1;
+            # beyond 700x, test_solvers_scaling's diagonal QP is found 2.7e-4 off)
             st.eps_abs = s.solver_tolerances(0.01, floor=1e-12)[0]
-            st.eps_rel = s.solver_tolerances(0.001, floor=1e-12)[1]
+            st.eps_rel = s.solver_tolerances(1 / 300, floor=1e-12)[1]
             st.max_iter = min(s.max_iter, 500)
         for k, v in self.options.items():
             setattr(st, k, v)
