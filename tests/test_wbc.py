@@ -574,3 +574,7 @@ def test_track_forces_rejects_bad_input() -> None:
         wb.track_forces(np.zeros(12), -1.0)
     with pytest.raises(ProblemError, match="weight"):
         wb.track_forces(np.zeros(12), np.ones(5))
+    with pytest.raises(ProblemError, match="f_ref has a non-finite entry"):
+        wb.track_forces(np.full(12, np.nan), 1.0)  # the scalar-weight fast path too
+    with pytest.raises(ProblemError, match="weight"):
+        wb.track_forces(np.zeros(12), float("nan"))

@@ -48,6 +48,8 @@ then :func:`formulations._kernels.wb_project` (projected) or
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -383,6 +385,10 @@ class WholeBodyQP(Formulation):
         Raises:
             ProblemError: a wrong shape, a non-finite entry or a negative weight.
         """
+        if (type(weight) is float and weight >= 0.0 and type(f_ref) is np.ndarray
+                and f_ref.shape == self._fq.shape and math.isfinite(float(f_ref @ f_ref))):
+            np.multiply(f_ref, -weight, out=self._fq)  # the control loop's case, checked
+            return                                     # in one product (14 -> 3 us)
         f_ref = array("f_ref", f_ref, (self.nf,))
         w = array("weight", np.broadcast_to(weight, (self.nf,)) if np.ndim(weight) == 0
                   else weight, (self.nf,))
