@@ -49,7 +49,6 @@ then :func:`formulations._kernels.wb_project` (projected) or
 from __future__ import annotations
 
 import math
-
 from collections.abc import Sequence
 from typing import NamedTuple
 
