@@ -92,9 +92,8 @@ class Formulation(ABC):
         gap = self._gap(P, C, d, lam, snapped, slack)
         if gap is None:
             return False
-        lam_min = 2.0 * allowed / tol**2
-        return bool(lam_min > 0 and float(np.linalg.norm(dx))
-                    + np.sqrt(2.0 * max(gap, 0.0) / lam_min) <= tol)
+        left = tol - float(np.linalg.norm(dx))  # the snapped point's share of the tolerance
+        return left > 0.0 and gap <= allowed * (left / tol) ** 2
 
     def _stacked(
         self, n: int, duals: np.ndarray, z_box: np.ndarray

@@ -171,7 +171,7 @@ class DaqpBackend(Backend):
             self._vr = np.zeros(3 * n + 2 * m)
             self._senses: dict[int, np.ndarray] = {}
             self._reduced = (
-                daqp_c.DirectReduced(self._Hr, self._Ar, self._vr, n, m, qp.m_ineq, self._opts)
+                daqp_c.DirectReduced(self._Hr, self._Ar, self._vr, n, m, self._opts)
                 if daqp_c.available() else None
             )
         self._none_fixed = False
@@ -257,15 +257,15 @@ class DaqpBackend(Backend):
         if nr == n or nr == 0:
             self._none_fixed = True  # until the bounds change
             return None
+        sense = self._senses.get(nr)
+        if sense is None:
+            sense = self._senses[nr] = self._sense(nr, qp)
         direct = self._reduced
         if direct is not None:
-            direct.shape(nr)
+            direct.shape(nr, sense)
             flag, iters = direct()
             xr, lam = direct.x, direct.lam
         else:
-            sense = self._senses.get(nr)
-            if sense is None:
-                sense = self._senses[nr] = self._sense(nr, qp)
             vr = self._vr
             xr, _, flag, info = daqp.solve(
                 self._Hr[: nr * nr].reshape(nr, nr), vr[:nr], self._Ar[: m * nr].reshape(m, nr),

@@ -135,25 +135,21 @@ class DirectSolve:
 
 class DirectReduced(DirectSolve):
     """:class:`DirectSolve` on the buffers of :func:`solvers.kernels.eliminate_fixed`
-    (``Hr``, ``Ar``, ``vr = [f, bu, bl]`` for up to ``n`` free variables and ``m`` rows, the
-    rows from ``m_ineq`` on equalities), whose offsets move with the number of free
-    variables: :meth:`shape` points the problem at them before each call."""
+    (``Hr``, ``Ar``, ``vr = [f, bu, bl]`` for up to ``n`` free variables and ``m`` rows),
+    whose offsets move with the number of free variables: :meth:`shape` points the problem
+    at them before each call."""
 
     def __init__(self, Hr: np.ndarray, Ar: np.ndarray, vr: np.ndarray, n: int, m: int,
-                 m_ineq: int, options: dict[str, Any]) -> None:
+                 options: dict[str, Any]) -> None:
         super().__init__(Hr, vr[:n], Ar, vr[: n + m], vr[: n + m],
                          np.zeros(n + m, dtype=np.intc), n, options)
         self._vr = int(vr.ctypes.data)
-        self._m, self._m_ineq = m, m_ineq
-        self._senses: dict[int, np.ndarray] = {}
+        self._m = m
 
-    def shape(self, nr: int) -> None:
-        """Solve the ``nr`` free variables that ``eliminate_fixed`` wrote, next."""
+    def shape(self, nr: int, sense: np.ndarray) -> None:
+        """Solve the ``nr`` free variables that ``eliminate_fixed`` wrote, next, with the
+        rows' ``sense`` (``nr + m``; kept alive by the caller)."""
         m, p = self._m, self._problem
-        sense = self._senses.get(nr)
-        if sense is None:
-            sense = self._senses[nr] = np.zeros(nr + m, dtype=np.intc)
-            sense[nr + self._m_ineq :] = EQUALITY
         p.n, p.m, p.ms = nr, nr + m, nr
         p.bupper = self._vr + 8 * nr
         p.blower = self._vr + 8 * (2 * nr + m)
