@@ -63,6 +63,7 @@ from sims.quadruped import kernels as _k
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.plant import RobustBounds, nominal_parameters
 from sims.quadruped.setup import QuadrupedSetup
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
 
 
@@ -341,7 +342,7 @@ class RobustWholeBody(Controller):
         self._warm = False
         self.q_des = robot.q0.copy()
         self.v_des = np.zeros(self.nv)
-        self._leg_step = _k.compiled(_k.leg_step, self.legs, self._feet_ref, self._feet_vel,
+        self._leg_step = entry_point(_k.leg_step, self.legs, self._feet_ref, self._feet_vel,
                                      self.q_des, self.v_des)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
@@ -502,7 +503,7 @@ class RobustWholeBody(Controller):
         self._v[:] = v
         args = (law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         if self._task_law is None:
-            self._task_law = _k.compiled(_k.task_law, *args)
+            self._task_law = entry_point(_k.task_law, *args)
         self._task_law(*args)
         swing = self.wbid.contact_targets.reshape(self.nc, 3)
         lwa = pin.LOCAL_WORLD_ALIGNED

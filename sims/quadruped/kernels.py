@@ -15,37 +15,20 @@
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 
-:func:`compiled` gives a kernel's compiled entry point for fixed argument types: numba's
-dispatcher types every argument of every call, named tuples in Python (2.8 of the 3.7 us
-of a :func:`task_law` call).
+The controller calls :func:`leg_step` and :func:`task_law` through their compiled entry
+points (:func:`workbench.compiled.entry_point`): numba's dispatcher types every argument
+of every call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
-import numba
 import numpy as np
 from numba import njit
 
 from sims.quadruped.gait import _stance_margins
-
-
-def compiled(kernel: Any, *args: Any) -> Callable[..., Any]:
-    """``kernel`` compiled (or loaded from the cache) for the types of ``args``, as its
-    entry point: a call of it skips the dispatcher's typing of the arguments.
-
-    Call it only with arguments of the types of ``args`` (layout, dtype, dimensions,
-    tuple fields): the entry point does not check them (an array that is contiguous at
-    one call and strided at another, as MuJoCo's contact arrays are by their count, does
-    not qualify). Where this numba has no entry point for them, ``kernel`` itself.
-    """
-    sig = tuple(numba.typeof(a) for a in args)
-    kernel.compile(sig)
-    result = getattr(kernel, "overloads", {}).get(sig)
-    return getattr(result, "entry_point", kernel)
 
 
 class Contacts(NamedTuple):

@@ -1,0 +1,28 @@
+"""Compiled kernels called without numba's dispatcher, for arguments of fixed types.
+
+numba's dispatcher types every argument of every call (about 0.1 us an array here, more
+for named tuples); a control loop that calls a kernel on the same arrays every tick can
+call the kernel's compiled entry point instead.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numba
+
+
+def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """``kernel`` compiled (or loaded from the cache) for the types of ``args``, as its
+    entry point: a call of it skips the dispatcher's typing of the arguments.
+
+    Call it only with arguments of the types of ``args`` (layout, dtype, dimensions,
+    tuple fields): the entry point does not check them (an array that is contiguous at
+    one call and strided at another, as MuJoCo's contact arrays are by their count, does
+    not qualify). Where this numba has no entry point for them, ``kernel`` itself.
+    """
+    sig = tuple(numba.typeof(a) for a in args)
+    kernel.compile(sig)
+    result = getattr(kernel, "overloads", {}).get(sig)
+    return getattr(result, "entry_point", kernel)
