@@ -27,6 +27,7 @@ from workbench.errors import WorkbenchError
 
 _CERTIFIED = (Status.INFEASIBLE, Status.UNBOUNDED)
 _SOLVED = Status.SOLVED  # a module constant: an Enum member lookup costs 0.4 us (3.11)
+_clock = time.perf_counter
 
 Acceptance = Callable[[np.ndarray, np.ndarray, np.ndarray], bool]
 """A formulation's own test of a point ``(x, duals, z_box)`` (``Formulation.accepts``)."""
@@ -132,8 +133,9 @@ class Backend(ABC):
         self._prev = None
         self.scaling = Equilibration.of(qp) if self.equilibrate else None
         work = qp if self.scaling is None else self.scaling.scaled
-        self._setup(work)
         self._residuals = ResidualCheck(qp)
+        self._lent: tuple[np.ndarray, ...] = ()
+        self._setup(work)
         self._x_shape = (qp.n,)
         self.qp, self._work = qp, work
         self._setup_time = time.perf_counter() - t0
@@ -149,11 +151,11 @@ class Backend(ABC):
         changed = qp.write(fields)
         if not changed:  # nothing to hand on (clarabel 0.11 panics on an empty update)
             return
-        t0 = time.perf_counter()
+        t0 = _clock()
         if self.scaling is not None:
             self.scaling.refresh(changed)
         self._update(changed)
-        self._setup_time = time.perf_counter() - t0
+        self._setup_time = _clock() - t0
 
     def solve(self, warm_start: bool = True) -> Solution:
         """Solve the set-up problem and check the answer against its residuals.
@@ -162,7 +164,7 @@ class Backend(ABC):
             warm_start: start from the previous solution where the backend can.
         """
         qp = self.qp if self.qp is not None else self._require_qp()
-        t0 = time.perf_counter()
+        t0 = _clock()
         try:
             raw = self._solve(warm_start and self._prev is not None)
         except WorkbenchError:
@@ -173,12 +175,13 @@ class Backend(ABC):
         if self.scaling is not None:
             x, duals, z_box = self.scaling.unscale(raw.x, raw.duals, raw.z_box)
             raw = raw._replace(x=x, duals=duals, z_box=z_box)
-        solve_time = time.perf_counter() - t0
+        solve_time = _clock() - t0
         sol = self._check(qp, raw, solve_time)
-        if not sol.found:
-            sol = sol._replace(status=self._failure(qp, sol.status, solve_time))
-        self._prev = own if sol.found else None
-        return sol
+        if sol[4]:  # found
+            self._prev = own
+            return sol
+        self._prev = None
+        return sol._replace(status=self._failure(qp, sol.status, solve_time))
 
     def _failure(self, qp: QP, status: Status, solve_time: float) -> Status:
         """The status of a failed solve: a backend's INFEASIBLE or UNBOUNDED only where the
@@ -211,6 +214,14 @@ class Backend(ABC):
         self._setup(self._work_qp())
 
     # -- helpers ---------------------------------------------------------------
+    def _lend(self, x: np.ndarray, duals: np.ndarray, z_box: np.ndarray) -> None:
+        """Declare the buffers that ``_solve`` writes its answer into and returns, every
+        solve (call it from ``_setup``): the check reads them through a compiled call on
+        fixed arrays and the Solution gets copies. Without equilibration only (unscaling
+        gives new arrays)."""
+        if self.scaling is None and self._residuals.lend(x, duals, z_box):
+            self._lent = (x, duals, z_box)
+
     def _require_qp(self) -> QP:
         """The problem as set up (and updated)."""
         if self.qp is None:
@@ -250,9 +261,12 @@ class Backend(ABC):
 
     def _check(self, qp: QP, raw: RawResult, solve_time: float) -> Solution:
         """Compute residuals from the problem data and decide ``found``."""
-        status = raw.status
-        x = raw.x
-        if x is None or x.shape != self._x_shape:
+        x, duals, z_box, status, iterations = raw
+        lent = self._lent
+        if lent and x is lent[0] and duals is lent[1] and z_box is lent[2]:
+            res = self._residuals.of_lent()  # before the next solve overwrites them
+            x, duals, z_box = x.copy(), duals.copy(), z_box.copy()
+        elif x is None or x.shape != self._x_shape:
             n, m = qp.n, qp.m
             return _solution((
                 np.full(n, np.nan),
@@ -264,15 +278,16 @@ class Backend(ABC):
                 np.inf,
                 np.inf,
                 np.inf,
-                raw.iterations,
+                iterations,
                 self._setup_time,
                 solve_time,
                 self.name,
                 qp.m_ineq,
             ))
-        duals = raw.duals if raw.duals is not None else np.zeros(qp.m)
-        z_box = raw.z_box if raw.z_box is not None else np.zeros(qp.n)
-        res = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
+        else:
+            duals = duals if duals is not None else np.zeros(qp.m)
+            z_box = z_box if z_box is not None else np.zeros(qp.n)
+            res = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
         rp, rd, gap, obj = res
         found = False
         if status is _SOLVED:
@@ -294,20 +309,8 @@ class Backend(ABC):
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
         return _solution((
-            x,
-            duals,
-            z_box,
-            status,
-            found,
-            obj,
-            rp,
-            rd,
-            gap,
-            raw.iterations,
-            self._setup_time,
-            solve_time,
-            self.name,
-            qp.m_ineq,
+            x, duals, z_box, status, found, obj, rp, rd, gap, iterations, self._setup_time,
+            solve_time, self.name, qp.m_ineq,
         ))
 
 

@@ -18,8 +18,6 @@ instead of 41 us. The workbench's residuals are still those of the full QP.
 
 from __future__ import annotations
 
-from typing import Any
-
 import daqp
 import numpy as np
 
@@ -44,6 +42,8 @@ _STATUS = {
 }
 
 _FAILED = Status.NUMERICAL_ERROR  # a module constant: an Enum member lookup costs 0.4 us
+_NEW = tuple.__new__
+"""A named tuple of its fields in order, without the generated ``__new__``'s Python frame."""
 
 
 class _MergedRows:
@@ -107,11 +107,6 @@ class _MergedRows:
         return y
 
 
-def _raw(fields: tuple[Any, ...]) -> RawResult:
-    """A :class:`RawResult` of its five fields, without the generated ``__new__``'s frame."""
-    return tuple.__new__(RawResult, fields)
-
-
 class DaqpBackend(Backend):
     """DAQP on ``[bounds; C]`` rows with two-sided limits; equality rows flagged in ``sense``."""
 
@@ -163,7 +158,7 @@ class DaqpBackend(Backend):
         self._matrices_changed = True
         self._opts = self._options()
         self._no_box = np.zeros(n)
-        self._stateless = self._direct_solve(qp)
+        self._direct(qp)
         if nb:  # workspace of the reduced QP (fixed variables eliminated)
             self._free = np.zeros(n, dtype=np.intp)
             self._Hr = np.zeros(n * n)
@@ -177,13 +172,25 @@ class DaqpBackend(Backend):
         self._none_fixed = False
         """No variable is fixed, or all are, at the current bounds (then skip the elimination)."""
 
-    def _direct_solve(self, qp: QP) -> daqp_c.DirectSolve | tuple[np.ndarray, ...]:
+    def _direct(self, qp: QP) -> None:
         """DAQP's C call on the QP's own arrays (an update writes into them), or
-        ``daqp.solve``'s arguments where this DAQP release's structs are not known."""
+        ``daqp.solve``'s arguments where this DAQP release's structs are not known.
+
+        The call's answer buffers (x, row multipliers, bound multipliers) are lent to the
+        check (:meth:`Backend._lend`), which copies them into the Solution; the reduced
+        path restores its answers into them too. Where they cannot be lent (an equilibrated
+        or sparse QP) ``_answer`` is None and each solve returns new arrays."""
         args = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
-        if daqp_c.available() and daqp_c.fits(*args):
-            return daqp_c.DirectSolve(*args, self._nb, self._opts)
-        return args
+        self._answer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        if not (daqp_c.available() and daqp_c.fits(*args)):
+            self._stateless: daqp_c.DirectSolve | tuple[np.ndarray, ...] = args
+            return
+        nb = self._nb
+        solve = self._stateless = daqp_c.DirectSolve(*args, nb, self._opts)
+        answer = (solve.x, solve.lam[nb:], solve.lam[:nb] if nb else self._no_box)
+        self._lend(*answer)
+        if self._lent:
+            self._answer = answer
 
     @staticmethod
     def _sense(nb: int, qp: QP) -> np.ndarray:
@@ -198,7 +205,7 @@ class DaqpBackend(Backend):
             if self._sparse:
                 qp = self._work_qp()
                 self.H, self.A = qp.dense("P"), qp.dense("C")
-                self._stateless = self._direct_solve(qp)
+                self._direct(qp)
             self._matrices_changed = True
         elif self._model is not None:
             qp = self._work_qp()
@@ -212,25 +219,29 @@ class DaqpBackend(Backend):
             self._model.update(**kw)
 
     def _solve(self, warm_start: bool) -> RawResult:
-        nb = self._nb
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later
             self._model = None
             self._matrices_changed = False
+            nb = self._nb
             if nb and not self._none_fixed:
                 reduced = self._solve_reduced(self._work_qp())
                 if reduced is not None:
                     return reduced
             solve = self._stateless
+            answer = self._answer
+            if answer is not None:  # lent: the check copies them
+                flag, iters = solve()  # type: ignore[operator]
+                return _NEW(RawResult, (*answer, _STATUS.get(flag, _FAILED), iters))
             if isinstance(solve, tuple):
                 x, _, flag, info = daqp.solve(*solve, **self._opts)
                 lam, iters = info["lam"], info["iterations"]
             else:
                 flag, iters = solve()
                 x, lam = solve.x.copy(), solve.lam.copy()
-            return _raw((
+            return _NEW(RawResult, (
                 x, lam[nb:], lam[:nb] if nb else self._no_box, _STATUS.get(flag, _FAILED), iters,
             ))
-        qp = self._work_qp()
+        qp, nb = self._work_qp(), self._nb
         if self._model is None or not warm_start:
             self._merged = _MergedRows.of(qp, nb)
             m = self._merged
@@ -272,6 +283,7 @@ class DaqpBackend(Backend):
                 vr[nr : 2 * nr + m], vr[2 * nr + m : 3 * nr + 2 * m], sense, **self._opts,
             )
             lam, iters = info["lam"], info["iterations"]
-        x, y, z = np.empty(n), np.empty(m), np.empty(n)
+        answer = self._answer
+        x, y, z = answer if answer is not None else (np.empty(n), np.empty(m), np.empty(n))
         kernels.restore_fixed(P, C, V, free, nr, xr, lam, x, y, z)
         return RawResult(x, y, z, _STATUS.get(flag, _FAILED), iters)

@@ -18,6 +18,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from solvers import kernels
+from workbench.compiled import entry_point
 from workbench.errors import ProblemError
 
 Matrix: TypeAlias = np.ndarray | sp.csc_matrix
@@ -26,6 +27,7 @@ FIELDS = ("P", "q", "G", "h", "A", "b", "lb", "ub")
 _FIELD_BIT = {name: i for i, name in enumerate(FIELDS)}
 _NDIM = (2, 1, 2, 1, 2, 1, 1, 1)
 _F64 = np.dtype(np.float64)
+_NDARRAY = np.ndarray
 
 
 def _flat_to_index(shape: tuple[int, ...], i: int) -> Any:
@@ -329,32 +331,34 @@ class QP:
         the names written. None where the plain path must run, which then writes the update
         or names what is wrong.
 
-        What a set of field names needs (the kernel's field bits, each value's slot and
-        rank, the PSD scratch) is worked out once per set and kept.
+        What a set of field names needs is worked out once per set and kept
+        (:meth:`_plan`); contiguous values go to the kernel's compiled entry point, which
+        skips the dispatcher's typing of its 14 arguments (0.5 us of 2).
         """
         names = tuple(fields)
-        plan = self._plans.get(names)
-        if plan is None:
+        plan = self._plans.get(names, False)
+        if plan is False:
             plan = self._plans[names] = self._plan(names)
         if plan is None:
             return None
-        bits, slots, psd_work = plan
-        args = self._own.copy()
-        for (i, ndim), value in zip(slots, fields.values(), strict=True):
-            if type(value) is not np.ndarray or value.dtype is not _F64 or value.ndim != ndim:
+        slots, args, entry = plan
+        args = args.copy()
+        for (i, ndim), value in zip(slots, fields.values()):  # noqa: B905 (sizes agree)
+            if type(value) is not _NDARRAY or value.dtype is not _F64 or value.ndim != ndim:
                 return None
+            if not value.flags.c_contiguous:
+                entry = kernels.update_dense
             args[i] = value
-        status: int = kernels.update_dense(  # type: ignore[call-arg]
-            bits, *args, self.P, self.C, self.V, self.m_ineq, psd_work  # type: ignore[arg-type]
-        )
+        status: int = entry(*args)
         return names if status < 0 else None
 
-    def _plan(
-        self, names: tuple[str, ...]
-    ) -> tuple[int, tuple[tuple[int, int], ...], np.ndarray] | None:
-        """(field bits, (slot, rank) per name, PSD scratch) for :meth:`_fast_update`, or None
-        where the plain path runs: a sparse QP, a name outside the structure, or a single
-        field other than P (for one field the call's 14 arguments cost more than it saves)."""
+    def _plan(self, names: tuple[str, ...]) -> tuple[tuple[tuple[int, int], ...], list[Any],
+                                                     Any] | None:
+        """((argument index, rank) per name, the kernel's arguments with the QP's own arrays
+        in the fields' places, its entry point for contiguous values) for
+        :meth:`_fast_update`, or None where the plain path runs: a sparse QP, a name outside
+        the structure, or a single field other than P (for one field the call's 14
+        arguments cost more than it saves)."""
         psd = self.check_psd and "P" in names
         if self.sparse or (len(names) < 2 and not psd):
             return None
@@ -364,9 +368,11 @@ class QP:
             i = _FIELD_BIT.get(name)
             if i is None or not self._present >> i & 1:
                 return None
-            slots.append((i, _NDIM[i]))
+            slots.append((i + 1, _NDIM[i]))
             bits |= 1 << i
-        return bits, tuple(slots), self._psd_work if psd else self._no_psd
+        psd_work = self._psd_work if psd else self._no_psd
+        args = [bits, *self._own, self.P, self.C, self.V, self.m_ineq, psd_work]
+        return tuple(slots), args, entry_point(kernels.update_dense, *args)
 
     def _refuse(self, name: str) -> NoReturn:
         if name not in FIELDS:

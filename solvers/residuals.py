@@ -19,6 +19,7 @@ from scipy.optimize import nnls
 
 from solvers import kernels
 from solvers.qp import QP
+from workbench.compiled import entry_point
 
 
 class Residuals(NamedTuple):
@@ -44,6 +45,35 @@ class ResidualCheck:
         self._dense = not qp.sparse
         self._P, self._C, self._V, self._bounds = qp.P, qp.C, qp.V, qp.has_bounds
         """A dense QP's arrays, fixed (an update writes into them)."""
+        self._lent: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._lent_args: tuple[object, ...] = ()
+
+    def lend(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> bool:
+        """Take a backend's own answer buffers, which it writes every solve: :meth:`of_lent`
+        then checks them through the kernel's compiled entry point, without the dispatcher's
+        typing of nine arguments (0.9 of 1.5 us on a 7-variable QP). False (nothing lent)
+        for a sparse QP or buffers that are not contiguous float64 of the QP's sizes."""
+        qp = self.qp
+        ok = self._dense and all(
+            type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous
+            and a.shape == (k,)
+            for a, k in ((x, qp.n), (y, qp.m), (z_box, qp.n))
+        )
+        if not ok:
+            return False
+        args = (self._P, self._C, self._V, self._bounds, x, y, z_box, self._work, self._out)
+        self._lent = (x, y, z_box)
+        self._lent_call, self._lent_args = entry_point(kernels.residuals_dense, *args), args
+        return True
+
+    @property
+    def lent(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The buffers :meth:`lend` took, or None."""
+        return self._lent
+
+    def of_lent(self) -> Residuals:
+        """:meth:`__call__` of the lent buffers as they stand."""
+        return tuple.__new__(Residuals, self._lent_call(*self._lent_args))  # type: ignore[no-any-return]
 
     def __call__(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> Residuals:
         """Residuals of the point (NaN or inf anywhere in it gives NaN residuals)."""

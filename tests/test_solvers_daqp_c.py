@@ -62,7 +62,7 @@ def test_backend_paths_agree_with_the_wrapper_including_fixed_variables() -> Non
     wrapped.setup(problem)
     assert isinstance(direct._stateless, daqp_c.DirectSolve) and direct._reduced is not None
     wrapped._stateless = (wrapped.H, wrapped.qp.q, wrapped.A, wrapped.bu, wrapped.bl, wrapped.sense)
-    wrapped._reduced = None
+    wrapped._reduced = wrapped._answer = None
     for k in range(4):
         q = rng.standard_normal(n)
         fields = {"q": q, "P": P + k * np.eye(n)} if k != 2 else {
@@ -76,17 +76,27 @@ def test_backend_paths_agree_with_the_wrapper_including_fixed_variables() -> Non
         np.testing.assert_array_equal(a.z_box, w.z_box)
 
 
-def test_each_solution_owns_its_arrays() -> None:
-    """The direct call overwrites its buffers; a Solution kept from an earlier tick must not
-    change."""
+@pytest.mark.parametrize("path", ["full", "fixed variable", "equilibrated"])
+def test_each_solution_owns_its_arrays(path: str) -> None:
+    """The direct call overwrites its buffers (lent to the check, which copies them); a
+    Solution kept from an earlier tick must not change, on the full path, the path with a
+    fixed variable eliminated (restored into the same buffers) and an equilibrated QP (not
+    lent)."""
     b = solvers.get_backend("daqp")
-    P = np.eye(3)
-    b.setup(qpsolvers.Problem(P, np.ones(3), lb=-np.ones(3), ub=np.ones(3)))
+    P = np.diag([1.0, 1.0, 1.0]) if path != "equilibrated" else np.diag([1e-4, 1.0, 1e4])
+    lb = -np.ones(3)
+    if path == "fixed variable":
+        lb[1] = 1.0
+    b.setup(qpsolvers.Problem(P, np.ones(3), lb=lb, ub=np.ones(3)))
+    assert (b.scaling is not None) == (path == "equilibrated")
+    assert bool(b._lent) == (path != "equilibrated")
     first = b.solve()
-    kept = first.x.copy()
+    kept = [a.copy() for a in (first.x, first.duals, first.z_box)]
     b.update(P=2 * P, q=-np.ones(3))
-    b.solve()
-    np.testing.assert_array_equal(first.x, kept)
+    second = b.solve()
+    assert first.found and second.found and not np.array_equal(first.x, second.x)
+    for a, k in zip((first.x, first.duals, first.z_box), kept, strict=True):
+        np.testing.assert_array_equal(a, k)
 
 
 def test_unknown_option_is_named_with_the_valid_ones() -> None:
