@@ -28,6 +28,9 @@ from workbench.errors import WorkbenchError
 _CERTIFIED = (Status.INFEASIBLE, Status.UNBOUNDED)
 _SOLVED = Status.SOLVED  # a module constant: an Enum member lookup costs 0.4 us (3.11)
 _clock = time.perf_counter
+_NEW = tuple.__new__
+"""A named tuple of its fields in order, without the generated ``__new__``'s Python frame
+(a microsecond of a 7-variable DAQP tick)."""
 
 Acceptance = Callable[[np.ndarray, np.ndarray, np.ndarray], bool]
 """A formulation's own test of a point ``(x, duals, z_box)`` (``Formulation.accepts``)."""
@@ -148,7 +151,7 @@ class Backend(ABC):
             WorkbenchError: no problem has been set up.
         """
         qp = self.qp if self.qp is not None else self._require_qp()
-        changed = qp.write(fields)
+        changed = qp._fast_update(fields) or qp._write_checked(fields)  # QP.write, one frame less
         if not changed:  # nothing to hand on (clarabel 0.11 panics on an empty update)
             return
         t0 = _clock()
@@ -221,6 +224,7 @@ class Backend(ABC):
         gives new arrays)."""
         if self.scaling is None and self._residuals.lend(x, duals, z_box):
             self._lent = (x, duals, z_box)
+            self._check_lent = self._residuals.of_lent
 
     def _require_qp(self) -> QP:
         """The problem as set up (and updated)."""
@@ -244,7 +248,9 @@ class Backend(ABC):
         res = self._residuals(x, duals, z_box)  # compiled: no warnings on NaN
         return self._judge(res, x, duals, z_box), res
 
-    def _judge(self, res: Residuals, x: np.ndarray, duals: np.ndarray, z_box: np.ndarray) -> bool:
+    def _judge(
+        self, res: tuple[float, ...], x: np.ndarray, duals: np.ndarray, z_box: np.ndarray
+    ) -> bool:
         """Whether residuals ``res`` of a point pass: absolute first, each row and variable at
         its own magnitude only where that fails (NaN fails both)."""
         rp, rd, gap, obj = res
@@ -264,11 +270,11 @@ class Backend(ABC):
         x, duals, z_box, status, iterations = raw
         lent = self._lent
         if lent and x is lent[0] and duals is lent[1] and z_box is lent[2]:
-            res = self._residuals.of_lent()  # before the next solve overwrites them
+            res = self._check_lent()  # before the next solve overwrites them
             x, duals, z_box = x.copy(), duals.copy(), z_box.copy()
         elif x is None or x.shape != self._x_shape:
             n, m = qp.n, qp.m
-            return _solution((
+            return _NEW(Solution, (
                 np.full(n, np.nan),
                 np.full(m, np.nan),
                 np.full(n, np.nan),
@@ -308,13 +314,7 @@ class Backend(ABC):
                         found, (duals, z_box), (rp, rd, gap, obj) = True, better, res
             if not found:
                 status = Status.INACCURATE if obj == obj else Status.NUMERICAL_ERROR
-        return _solution((
+        return _NEW(Solution, (
             x, duals, z_box, status, found, obj, rp, rd, gap, iterations, self._setup_time,
             solve_time, self.name, qp.m_ineq,
         ))
-
-
-def _solution(fields: tuple[Any, ...]) -> Solution:
-    """A :class:`Solution` of its 14 fields in order, without the generated ``__new__``'s
-    Python frame (a microsecond of a 7-variable DAQP tick)."""
-    return tuple.__new__(Solution, fields)

@@ -293,9 +293,10 @@ class QP:
 
     def write(self, fields: dict[str, Any]) -> tuple[str, ...]:
         """:meth:`update` with the fields in a dict (what ``Backend.update`` passes on)."""
-        names = self._fast_update(fields)
-        if names is not None:
-            return names
+        return self._fast_update(fields) or self._write_checked(fields)
+
+    def _write_checked(self, fields: dict[str, Any]) -> tuple[str, ...]:
+        """:meth:`write` field by field in Python: any input, and what is wrong named."""
         staged: list[tuple[str, Any, Any]] = []
         slots = self._slots
         for name, value in fields.items():
@@ -341,38 +342,41 @@ class QP:
             plan = self._plans[names] = self._plan(names)
         if plan is None:
             return None
-        slots, args, entry = plan
+        index, ndims, args, entry = plan
         args = args.copy()
-        for (i, ndim), value in zip(slots, fields.values()):  # noqa: B905 (sizes agree)
-            if type(value) is not _NDARRAY or value.dtype is not _F64 or value.ndim != ndim:
+        k = 0
+        for value in fields.values():  # an index, not zip: 0.2 us of a two-field update
+            if type(value) is not _NDARRAY or value.dtype is not _F64 or value.ndim != ndims[k]:
                 return None
             if not value.flags.c_contiguous:
                 entry = kernels.update_dense
-            args[i] = value
+            args[index[k]] = value
+            k += 1
         status: int = entry(*args)
         return names if status < 0 else None
 
-    def _plan(self, names: tuple[str, ...]) -> tuple[tuple[tuple[int, int], ...], list[Any],
-                                                     Any] | None:
-        """((argument index, rank) per name, the kernel's arguments with the QP's own arrays
-        in the fields' places, its entry point for contiguous values) for
+    def _plan(
+        self, names: tuple[str, ...]
+    ) -> tuple[tuple[int, ...], tuple[int, ...], list[Any], Any] | None:
+        """(argument index per name, rank per name, the kernel's arguments with the QP's own
+        arrays in the fields' places, its entry point for contiguous values) for
         :meth:`_fast_update`, or None where the plain path runs: a sparse QP, a name outside
         the structure, or a single field other than P (for one field the call's 14
         arguments cost more than it saves)."""
         psd = self.check_psd and "P" in names
         if self.sparse or (len(names) < 2 and not psd):
             return None
-        slots = []
         bits = 0
         for name in names:
             i = _FIELD_BIT.get(name)
             if i is None or not self._present >> i & 1:
                 return None
-            slots.append((i + 1, _NDIM[i]))
             bits |= 1 << i
         psd_work = self._psd_work if psd else self._no_psd
         args = [bits, *self._own, self.P, self.C, self.V, self.m_ineq, psd_work]
-        return tuple(slots), args, entry_point(kernels.update_dense, *args)
+        index = tuple(_FIELD_BIT[name] + 1 for name in names)
+        ndims = tuple(_NDIM[_FIELD_BIT[name]] for name in names)
+        return index, ndims, args, entry_point(kernels.update_dense, *args)
 
     def _refuse(self, name: str) -> NoReturn:
         if name not in FIELDS:

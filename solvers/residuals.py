@@ -71,9 +71,9 @@ class ResidualCheck:
         """The buffers :meth:`lend` took, or None."""
         return self._lent
 
-    def of_lent(self) -> Residuals:
-        """:meth:`__call__` of the lent buffers as they stand."""
-        return tuple.__new__(Residuals, self._lent_call(*self._lent_args))  # type: ignore[no-any-return]
+    def of_lent(self) -> tuple[float, float, float, float]:
+        """:meth:`__call__` of the lent buffers as they stand, as a plain tuple."""
+        return self._lent_call(*self._lent_args)  # type: ignore[no-any-return]
 
     def __call__(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> Residuals:
         """Residuals of the point (NaN or inf anywhere in it gives NaN residuals)."""
