@@ -141,13 +141,19 @@ def test_update_of_p_and_q_in_one_call_refuses_bad_numbers(fault):
 
 def test_update_of_other_dtypes_and_orders_is_written():
     """Values the compiled path does not take (float32, lists, fields in another order)
-    go through the plain path and give the same QP."""
+    go through the plain path, and strided, Fortran-ordered or read-only arrays past the
+    kernel's entry point (compiled for contiguous ones) through its dispatcher: the same QP."""
     b = solvers.get_backend("daqp")
     b.setup(with_())
-    P, q = np.diag([2.0, 4.0, 1.0]), np.array([1.0, -2.0, 0.5])
+    P, q = np.array([[2.0, 0.5, 0.0], [0.5, 4.0, 0.0], [0.0, 0.0, 1.0]]), np.array([1.0, -2.0, 0.5])
     b.update(P=P, q=q)
     want = b.solve()
-    for P_, q_ in ((P.astype(np.float32), q), (P.tolist(), q.tolist()), (P, q)):
+    wide, long = np.zeros((6, 6)), np.zeros(6)
+    wide[::2, ::2], long[::2] = P, q
+    frozen_P, frozen_q = P.copy(), q.copy()
+    frozen_P.flags.writeable = frozen_q.flags.writeable = False
+    for P_, q_ in ((P.astype(np.float32), q), (P.tolist(), q.tolist()), (P, q),
+                   (wide[::2, ::2], long[::2]), (np.asfortranarray(P), q), (frozen_P, frozen_q)):
         b.update(P=np.eye(3), q=np.zeros(3))
         b.update(q=q_, P=P_)
         np.testing.assert_array_equal(b.qp.P, P)
