@@ -10,7 +10,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("robots", "solvers", "formulations", "sims", "workbench")
-LEAVES = {"workbench.errors", "workbench.machine"}  # import nothing of ours at module level
+LEAVES = {"workbench.compiled", "workbench.errors", "workbench.machine"}  # import nothing of ours at module level
 ALLOWED = {
     "robots": {"robots"},
     "solvers": {"solvers"},
