@@ -10,7 +10,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("robots", "solvers", "formulations", "sims", "workbench")
-LEAVES = {"workbench.compiled", "workbench.errors", "workbench.machine"}  # import nothing of ours at module level
+# import nothing of ours at module level
+LEAVES = {"workbench.compiled", "workbench.errors", "workbench.machine"}
 ALLOWED = {
     "robots": {"robots"},
     "solvers": {"solvers"},

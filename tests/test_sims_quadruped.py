@@ -26,6 +26,7 @@ from sims.quadruped.plant import PAYLOAD_BODY, ModelMismatch, build_plant
 from sims.quadruped.setup import QuadrupedSetup
 from sims.quadruped.terrain import Terrain
 from sims.quadruped.trot import TrotController
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
 
 # -- plant, bounds, geometry (no closed loop) ----------------------------------------------
@@ -35,7 +36,7 @@ from workbench.errors import ScenarioError
 def test_task_law_is_the_pd_law_and_the_errors_5(entry: bool) -> None:
     """The compiled PD law against its formula in numpy: e, e_dot, the backward-difference
     feed-forward (zero on the first tick), the tasks' accelerations, r and nu_dot of (5);
-    called through numba's dispatcher and through its entry point (kernels.compiled)."""
+    called through numba's dispatcher and through its entry point (entry_point)."""
     rng = np.random.default_rng(2)
     n, na, period, lam = 18, 12, 0.001, 10.0
     kp, kd = rng.uniform(1, 100, n), rng.uniform(1, 20, n)
@@ -47,7 +48,7 @@ def test_task_law_is_the_pd_law_and_the_errors_5(entry: bool) -> None:
         m = kernels.TrunkState(*rng.normal(size=(2, 3)), rng.normal(size=19), rng.normal(size=18))
         d = kernels.TrunkState(*rng.normal(size=(2, 3)), rng.normal(size=19), rng.normal(size=18))
         rot, RtRd = rng.normal(size=3), pin.rpy.rpyToMatrix(rng.normal(size=3))
-        law_fn = kernels.compiled(kernels.task_law, law, m, d, rot, RtRd) if entry else None
+        law_fn = entry_point(kernels.task_law, law, m, d, rot, RtRd) if entry else None
         assert entry == (law_fn is not kernels.task_law and law_fn is not None)
         (law_fn or kernels.task_law)(law, m, d, rot, RtRd)
         e = np.r_[d.com - m.com, rot, d.q[7:] - m.q[7:]]
