@@ -20,8 +20,11 @@ def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
     Call it only with arguments of the types of ``args`` (layout, dtype, dimensions,
     tuple fields): the entry point does not check them (an array that is contiguous at
     one call and strided at another, as MuJoCo's contact arrays are by their count, does
-    not qualify). Where this numba has no entry point for them, ``kernel`` itself.
+    not qualify). Where this numba has no entry point for them, or the kernel is not
+    compiled (``NUMBA_DISABLE_JIT``), ``kernel`` itself.
     """
+    if not hasattr(kernel, "compile"):
+        return kernel  # type: ignore[no-any-return]
     sig = tuple(numba.typeof(a) for a in args)
     kernel.compile(sig)
     result = getattr(kernel, "overloads", {}).get(sig)
