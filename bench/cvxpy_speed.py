@@ -232,11 +232,10 @@ def velocity_ik(ticks: int) -> tuple[float, float, float]:
         b.update(**seq[k % 200])
         return b.solve()
 
-    H, A, bu, bl, sense = b.H, b.A, b.bu, b.bl, b.sense
+    A, bu, bl, sense = b.A, b.bu, b.bl, b.sense
 
-    def native(k: int) -> object:
-        np.copyto(H, seq[k % 200]["P"])
-        return daqp.solve(H, seq[k % 200]["q"], A, bu, bl, sense)
+    def native(k: int) -> object:  # the tick's own P, as a native loop passes it (no copy)
+        return daqp.solve(seq[k % 200]["P"], seq[k % 200]["q"], A, bu, bl, sense)
 
     up, total, t_native = paired_us([update, both, native], ticks)
     return up, total - up, t_native

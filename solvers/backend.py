@@ -67,13 +67,21 @@ class Capabilities:
 
 
 class RawResult(NamedTuple):
-    """A backend's own answer, before the workbench checks it."""
+    """A backend's own answer, before the workbench checks it.
+
+    ``residuals``: only with the buffers a backend lent (:meth:`Backend._lend`), the
+    workbench's residuals of them, where the backend ran
+    :func:`solvers.kernels.residuals_dense` on the lent arguments
+    (:attr:`ResidualCheck.lent_args`) in the same compiled call as its solve; None: the
+    check computes them.
+    """
 
     x: np.ndarray | None
     duals: np.ndarray | None
     z_box: np.ndarray | None
     status: Status
     iterations: int = -1
+    residuals: tuple[float, ...] | None = None
 
 
 class Backend(ABC):
@@ -267,10 +275,11 @@ class Backend(ABC):
 
     def _check(self, qp: QP, raw: RawResult, solve_time: float) -> Solution:
         """Compute residuals from the problem data and decide ``found``."""
-        x, duals, z_box, status, iterations = raw
+        x, duals, z_box, status, iterations, res = raw
         lent = self._lent
         if lent and x is lent[0] and duals is lent[1] and z_box is lent[2]:
-            res = self._check_lent()  # before the next solve overwrites them
+            if res is None:
+                res = self._check_lent()  # before the next solve overwrites them
             x, duals, z_box = x.copy(), duals.copy(), z_box.copy()
         elif x is None or x.shape != self._x_shape:
             n, m = qp.n, qp.m

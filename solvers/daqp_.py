@@ -191,6 +191,8 @@ class DaqpBackend(Backend):
         self._lend(*answer)
         if self._lent:
             self._answer = answer
+            self._checked = solve.checked(self._residuals.lent_args)
+            self._c_result = solve.result
 
     @staticmethod
     def _sense(nb: int, qp: QP) -> np.ndarray:
@@ -229,18 +231,19 @@ class DaqpBackend(Backend):
                     return reduced
             solve = self._stateless
             answer = self._answer
-            if answer is not None:  # lent: the check copies them
-                flag, iters = solve()  # type: ignore[operator]
-                return _NEW(RawResult, (*answer, _STATUS.get(flag, _FAILED), iters))
+            if answer is not None:  # lent: solved and checked in one call; the check copies
+                res = self._checked()
+                r = self._c_result
+                return _NEW(RawResult, (*answer, _STATUS.get(r.exitflag, _FAILED), r.iter, res))
             if isinstance(solve, tuple):
                 x, _, flag, info = daqp.solve(*solve, **self._opts)
                 lam, iters = info["lam"], info["iterations"]
             else:
                 flag, iters = solve()
                 x, lam = solve.x.copy(), solve.lam.copy()
-            return _NEW(RawResult, (
+            return RawResult(
                 x, lam[nb:], lam[:nb] if nb else self._no_box, _STATUS.get(flag, _FAILED), iters,
-            ))
+            )
         qp, nb = self._work_qp(), self._nb
         if self._model is None or not warm_start:
             self._merged = _MergedRows.of(qp, nb)

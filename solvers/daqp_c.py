@@ -15,12 +15,20 @@ must fill the settings struct with DAQP's documented defaults, and a small QP mu
 from __future__ import annotations
 
 import ctypes as C
-from functools import cache
+from collections.abc import Callable
+from functools import cache, partial
 from importlib.metadata import version
 from typing import Any
 
 import daqp
+import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+from solvers import kernels
+from workbench.compiled import entry_point
 
 LAYOUT_VERSION = "0.11.0"
 """The DAQP release whose structs are declared here."""
@@ -121,16 +129,25 @@ class DirectSolve:
             _address(sense), None, 0, 0,
         )
         self._settings = settings_struct(options)
-        self._result = _Result(_address(self.x), _address(self.lam))
-        self._args = (C.addressof(self._result), C.addressof(self._problem),
+        self.result = _Result(_address(self.x), _address(self.lam))
+        """DAQP's result struct of the latest call (``exitflag``, ``iter``, ``fval``)."""
+        self._args = (C.addressof(self.result), C.addressof(self._problem),
                       C.addressof(self._settings))
         self._call = _library().daqp_quadprog
 
     def __call__(self) -> tuple[int, int]:
         """Solve; DAQP's (exit flag, iterations). ``x`` and ``lam`` hold the answer."""
         self._call(*self._args)
-        r = self._result
+        r = self.result
         return r.exitflag, r.iter
+
+    def checked(self, residual_args: tuple[Any, ...]) -> Callable[[], tuple[float, ...]]:
+        """This solve and the workbench's residual check of its answer in one compiled call
+        (:func:`solve_and_check`): ``residual_args`` are :func:`solvers.kernels.residuals_dense`'s
+        arguments, fixed arrays that include ``x`` and ``lam``'s views; the call returns the
+        residuals and leaves DAQP's exit flag and iterations in :attr:`result`."""
+        args = (_function_address(), *self._args, *residual_args)
+        return partial(entry_point(solve_and_check, *args), *args)
 
 
 class DirectReduced(DirectSolve):
@@ -154,6 +171,39 @@ class DirectReduced(DirectSolve):
         p.bupper = self._vr + 8 * nr
         p.blower = self._vr + 8 * (2 * nr + m)
         p.sense = sense.ctypes.data
+
+
+@cache
+def _function_address() -> int:
+    return int(C.cast(_library().daqp_quadprog, C.c_void_p).value or 0)
+
+
+@intrinsic
+def _call_quadprog(typingctx: Any, fn: Any, result: Any, problem: Any, settings: Any) -> Any:
+    """``daqp_quadprog(result, problem, settings)`` called at the address ``fn`` (all four
+    integers), from compiled code: the address is an argument, so the caller caches."""
+    sig = types.void(types.intp, types.intp, types.intp, types.intp)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        ptr = ir.IntType(8).as_pointer()
+        function = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [ptr] * 3).as_pointer())
+        builder.call(function, [builder.inttoptr(a, ptr) for a in args[1:]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def solve_and_check(
+    fn: int, result: int, problem: int, settings: int, P: np.ndarray, Cm: np.ndarray,
+    V: np.ndarray, has_bounds: bool, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+    work: np.ndarray, out: np.ndarray,
+) -> tuple[float, float, float, float]:
+    """DAQP's solve on its structs, then :func:`solvers.kernels.residuals_dense` of the answer
+    it wrote into ``x``, ``y``, ``z`` (views of its buffers): one call instead of a foreign
+    call and a compiled one (2.5 -> 1.9 us on the 7-variable QP)."""
+    _call_quadprog(fn, result, problem, settings)  # type: ignore[call-arg]
+    return kernels.residuals_dense(P, Cm, V, has_bounds, x, y, z, work, out)
 
 
 def settings_struct(options: dict[str, Any]) -> _Settings:
@@ -191,6 +241,6 @@ def _agrees() -> bool:
     direct = DirectSolve(H, f, A, bu, bl, sense.copy(), 3, {})
     flag_c, iters = direct()
     return bool(
-        flag == flag_c == 1 and iters == info["iterations"] and direct._result.fval == fval
+        flag == flag_c == 1 and iters == info["iterations"] and direct.result.fval == fval
         and np.array_equal(direct.x, x) and np.array_equal(direct.lam, info["lam"])
     )

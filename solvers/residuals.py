@@ -67,9 +67,10 @@ class ResidualCheck:
         return True
 
     @property
-    def lent(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """The buffers :meth:`lend` took, or None."""
-        return self._lent
+    def lent_args(self) -> tuple[object, ...]:
+        """:func:`solvers.kernels.residuals_dense`'s arguments for the lent buffers (empty
+        where nothing is lent): for a backend that runs the check in its own compiled call."""
+        return self._lent_args
 
     def of_lent(self) -> tuple[float, float, float, float]:
         """:meth:`__call__` of the lent buffers as they stand, as a plain tuple."""

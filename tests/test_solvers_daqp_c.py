@@ -74,6 +74,34 @@ def test_backend_paths_agree_with_the_wrapper_including_fixed_variables() -> Non
         np.testing.assert_array_equal(a.x, w.x)
         np.testing.assert_array_equal(a.duals, w.duals)
         np.testing.assert_array_equal(a.z_box, w.z_box)
+        # the fused solve-and-check call's residuals: the check's own kernel on the same data
+        assert (a.primal_residual, a.dual_residual, a.duality_gap, a.objective) == (
+            w.primal_residual, w.dual_residual, w.duality_gap, w.objective)
+
+
+def test_the_fused_call_solves_and_checks_what_the_two_calls_do() -> None:
+    """``DirectSolve.checked`` (DAQP called from compiled code, then the residual kernel)
+    against the ctypes call followed by the residual check: the same answer, exit flag,
+    iterations and residuals, bit for bit, on random QPs."""
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        n = int(rng.integers(2, 9))
+        J = rng.standard_normal((n + 2, n))
+        G, h = rng.standard_normal((3, n)), rng.uniform(0.0, 1.0, 3)
+        problem = qpsolvers.Problem(J.T @ J + 1e-3 * np.eye(n), rng.standard_normal(n), G, h,
+                                    lb=np.full(n, -0.4), ub=np.full(n, 0.4))
+        b = solvers.get_backend("daqp")
+        b.setup(problem)
+        solve, answer = b._stateless, b._answer
+        assert isinstance(solve, daqp_c.DirectSolve) and answer is not None
+        res = b._checked()
+        fused = [a.copy() for a in answer], solve.result.exitflag, solve.result.iter, res
+        solve.x[:] = solve.lam[:] = np.nan
+        flag, iters = solve()
+        assert fused[1:3] == (flag, iters) and flag == 1
+        for got, want in zip(fused[0], answer, strict=True):
+            np.testing.assert_array_equal(got, want)
+        assert fused[3] == b._residuals(*answer)
 
 
 @pytest.mark.parametrize("path", ["full", "fixed variable", "equilibrated"])
