@@ -12,6 +12,9 @@ validation (which it runs only on failure) and leaves the QP untouched.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numba
 import numpy as np
 
@@ -572,20 +575,61 @@ def wb_posture_cost(
         q[offset + i] -= w[i] * (a_ref[i] - kp * e[i] - kd * (rate[i] - v_ref[i]))
 
 
-POINT, SURFACE = 0, 1  # contact kinds of wb_contacts
+@numba.njit(cache=True)
+def wb_com_task(
+    kp: float, kd: float, Jcom: np.ndarray, com: np.ndarray, vcom: np.ndarray,
+    acom: np.ndarray, reference: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray,
+    w: np.ndarray, J: np.ndarray, drift: np.ndarray, e: np.ndarray, rate: np.ndarray,
+    P: np.ndarray, q: np.ndarray,
+) -> None:
+    """:class:`formulations.wbc.ComTask` in one call: :func:`wb_com_rows`, then
+    :func:`wb_task_cost`."""
+    wb_com_rows(Jcom, com, vcom, acom, reference, J, drift, e, rate)
+    wb_task_cost(J, w, drift, e, rate, v_ref, a_ref, kp, kd, P, q)
 
 
 @numba.njit(cache=True)
-def wb_contacts(
-    J: np.ndarray, R: np.ndarray, p: np.ndarray, vel: np.ndarray, acc: np.ndarray,
-    placement: np.ndarray, meta: np.ndarray, cols: np.ndarray, M: np.ndarray, reg: float,
-    Jc: np.ndarray, dc: np.ndarray, Msym: np.ndarray, Pv: np.ndarray, qv: np.ndarray,
+def wb_posture_task(
+    kp: float, kd: float, qs: np.ndarray, vs: np.ndarray, vector: bool, q_ref: np.ndarray,
+    w: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray, e: np.ndarray, rate: np.ndarray,
+    P: np.ndarray, q: np.ndarray,
 ) -> None:
-    """Every contact's Jacobian and drift, and the tick's start of the accelerations' cost.
+    """:class:`formulations.wbc.PostureTask` in one call: the joints' error ``e = qs - q_ref``
+    (``vector``: every joint after the free-flyer's 7 coordinates a vector space; else
+    the caller wrote ``e``) with ``kp > 0``, ``rate = vs[6:]``, then
+    :func:`wb_posture_cost`."""
+    for i in range(w.shape[0]):
+        if vector and kp > 0.0:
+            e[i] = qs[7 + i] - q_ref[7 + i]
+        rate[i] = vs[6 + i]
+    wb_posture_cost(w, e, rate, v_ref, a_ref, kp, kd, 6, P, q)
 
-    From Pinocchio's ``computeAllTerms``: ``J`` its joint Jacobians (world frame, 6 x nv),
-    ``R``, ``p`` the joints' placements, ``vel``, ``acc`` their spatial velocities and
-    accelerations at ``dv = 0`` (joint frames; :func:`formulations.wbc.data_views.joint_views`).
+
+POINT, SURFACE = 0, 1  # contact kinds of wb_terms
+
+
+@numba.njit(cache=True)
+def wb_terms(
+    v: np.ndarray, J: np.ndarray, R: np.ndarray, p: np.ndarray, vel: np.ndarray,
+    acc: np.ndarray, acc_gf: np.ndarray, gravity: np.ndarray, light: bool,
+    placement: np.ndarray, meta: np.ndarray, cols: np.ndarray, M: np.ndarray, nle: np.ndarray,
+    reg: float, Jc: np.ndarray, dc: np.ndarray, Msym: np.ndarray, Pv: np.ndarray,
+    qv: np.ndarray, com: np.ndarray, vcom: np.ndarray, acom: np.ndarray, Jcom: np.ndarray,
+) -> None:
+    """The CoM's terms (``light``), every contact's Jacobian and drift, and the tick's
+    start of the accelerations' cost.
+
+    From Pinocchio's ``computeAllTerms`` and ``centerOfMass`` (``light`` False), or from
+    ``crba`` (world convention: ``M``'s upper triangle, the joint Jacobians ``J`` and
+    placements ``R``, ``p``) and ``nonLinearEffects`` (``nle``, the joints' velocities
+    ``vel`` and accelerations at ``dv = 0`` with gravity, ``acc_gf``) (``light``). Then
+    this writes into ``data`` what those two leave out: ``acc = acc_gf + (R' g, 0)``
+    (``data.a`` as ``computeAllTerms`` leaves it) and, the whole robot being the
+    free-flyer's subtree (``M``'s linear rows are ``m R_b' Jcom``, ``h``'s linear rows
+    ``m R_b' (acom - g)``), ``Jcom = R_b M[:3] / m``, ``com = p_b + R_b c_b`` with
+    ``m [c_b]x = M[3:6, :3]``, ``vcom = Jcom v``, ``acom = g + R_b h[:3] / m``
+    (at ``dv = 0``). Arrays of joints: :func:`formulations.wbc.data_views.joint_views`.
+
     Contact ``c`` (``meta[c] = kind, joint, first row, first and last index into cols``,
     ``cols``: the columns of the joint's support) sits at ``placement[c] = (R_f row-major,
     t_f)`` in its joint's frame, at ``p_f = p + R t_f``:
@@ -609,6 +653,24 @@ def wb_contacts(
             Msym[c, r] = M[r, c]
     for r in range(qv.shape[0]):
         qv[r] = 0.0
+    if light:
+        for i in range(1, acc.shape[0]):
+            for k in range(3):
+                acc[i, k] = acc_gf[i, k] + (R[i, 0, k] * gravity[0] + R[i, 1, k] * gravity[1]
+                                            + R[i, 2, k] * gravity[2])
+                acc[i, 3 + k] = acc_gf[i, 3 + k]
+        inv_m = 1.0 / Msym[0, 0]
+        cb0, cb1, cb2 = Msym[1, 5] * inv_m, -Msym[0, 5] * inv_m, Msym[0, 4] * inv_m
+        for i in range(3):
+            Rb = R[1, i]
+            com[i] = p[1, i] + Rb[0] * cb0 + Rb[1] * cb1 + Rb[2] * cb2
+            acom[i] = gravity[i] + (Rb[0] * nle[0] + Rb[1] * nle[1] + Rb[2] * nle[2]) * inv_m
+            s = 0.0
+            for j in range(nv):
+                jc = (Rb[0] * Msym[0, j] + Rb[1] * Msym[1, j] + Rb[2] * Msym[2, j]) * inv_m
+                Jcom[i, j] = jc
+                s += jc * v[j]
+            vcom[i] = s
     for k in range(meta.shape[0]):
         kind, jid, f0, c0, c1 = meta[k, 0], meta[k, 1], meta[k, 2], meta[k, 3], meta[k, 4]
         Ri, pl = R[jid], placement[k]
@@ -674,7 +736,7 @@ def wb_dynamics(
     h: np.ndarray,
 ) -> int:
     """The dynamics' and contacts' rows of :class:`formulations.wbc.WholeBodyQP`'s reduced
-    and full formulations (after :func:`wb_contacts`).
+    and full formulations (after :func:`wb_terms`).
 
     ``x = (dv, f, ...)``. Writes A's first ``n_dyn`` rows ``M dv - Jc' f (- S' tau) = -h``
     (6: the floating base only, the reduced formulation; nv: the full one, whose ``-S'``
@@ -911,3 +973,18 @@ def wb_unproject(Tt0: np.ndarray, Bd0: np.ndarray, y: np.ndarray, fvar: np.ndarr
     nz = ny - fvar.shape[0]
     for k in range(fvar.shape[0]):
         f[fvar[k]] = y[nz + k]
+
+
+def compiled(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """``kernel`` compiled (or loaded from the cache) for the types of ``args``, as its
+    entry point: a call of it skips the dispatcher's typing of the arguments (about
+    0.1 us an array).
+
+    Call it only with arguments of the types of ``args`` (layout, dtype, dimensions,
+    tuple fields): the entry point does not check them. Where this numba has no entry
+    point for them, ``kernel`` itself.
+    """
+    sig = tuple(numba.typeof(a) for a in args)
+    kernel.compile(sig)
+    result = getattr(kernel, "overloads", {}).get(sig)
+    return getattr(result, "entry_point", kernel)

@@ -9,7 +9,7 @@ variables ``f``, ``k`` acceleration slacks ``s`` and the rows::
 
 ``J`` is the frame Jacobian in the frame the force is expressed in (world-aligned for a
 point, local for a surface); :class:`formulations.wbc.WholeBodyQP` fills ``J`` and ``dJ v``
-of all its contacts in one call (:func:`formulations._kernels.wb_contacts`, by each
+of all its contacts in one call (:func:`formulations._kernels.wb_terms`, by each
 contact's :attr:`Contact.kind`). Its mode changes only bounds and weights, so the QP's
 structure never changes and a backend keeps its workspace:
 
@@ -58,7 +58,7 @@ class Contact(ABC):
 
     k = 3
     kind = POINT
-    """How :func:`formulations._kernels.wb_contacts` fills the rows (POINT or SURFACE)."""
+    """How :func:`formulations._kernels.wb_terms` fills the rows (POINT or SURFACE)."""
 
     def __init__(self, frame: str, mu: float = 0.6, fz_min: float = 1.0, fz_max: float = 1e4,
                  soft_weight: float | None = None, swing_weight: float = 1e-6,

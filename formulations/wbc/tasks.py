@@ -10,15 +10,18 @@ acceleration of a PD law around the task's reference::
 (``-`` taken on the manifold for orientations and configurations). A user's task is one
 subclass that fills :attr:`Task.jacobian`, :attr:`Task.drift`, :attr:`Task.error` and
 :attr:`Task.rate` in :meth:`Task.compute` (``tests/test_wbc.py::HeadLevel`` keeps a head
-level). The whole-body QP calls :meth:`Task.compute` after Pinocchio's
-``computeAllTerms`` and ``centerOfMass`` at the acceleration level on its ``data``, so
-``data`` holds ``M``, the joint Jacobians, ``Jcom``, ``Ag`` and the joints' accelerations
-at ``dv = 0`` (``data.a``): a task reads what it needs from there.
+level). The whole-body QP calls :meth:`Task.compute` after
+:meth:`~formulations.wbc.WholeBodyQP.dynamics` on its ``data``, so ``data`` holds ``M``,
+``nle``, the joint Jacobians and placements, the joints' velocities and accelerations at
+``dv = 0`` (``data.a``), ``com``, ``vcom``, ``acom`` and ``Jcom``, and, if a task
+:attr:`~Task.needs_all_terms` (a user's task by default), all of Pinocchio's
+``computeAllTerms`` (``Ag``, ``hg`` ...): a task reads what it needs from there.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -28,6 +31,10 @@ from formulations._checks import array, positive
 from workbench.errors import ProblemError
 
 _LWA, _LOCAL = pin.LOCAL_WORLD_ALIGNED, pin.LOCAL
+# joints whose configuration is a vector space (pinocchio.difference is q1 - q0)
+_VECTOR_JOINTS = {f"JointModel{k}" for k in ("RX", "RY", "RZ", "RevoluteUnaligned", "PX", "PY",
+                                             "PZ", "PrismaticUnaligned", "Translation")}
+TaskCall = Callable[[np.ndarray, np.ndarray], None]
 
 
 class Task(ABC):
@@ -48,7 +55,14 @@ class Task(ABC):
         reference: (dim,) ``y_ref`` where the task has a vector reference.
         velocity: (dim,) ``v_ref``.
         acceleration: (dim,) ``a_ref`` (feedforward).
+
+    The whole-body QP binds a task's arrays once (:meth:`attach`): write into them in place
+    (as :meth:`set_reference` does), do not replace them.
     """
+
+    needs_all_terms = True
+    """Whether :meth:`compute` reads ``data`` beyond the terms every update leaves there
+    (module docstring); a built-in task that does not sets it False."""
 
     def __init__(self, dim: int, weight: float | np.ndarray, kp: float = 0.0, kd: float = 0.0,
                  name: str = "") -> None:
@@ -89,9 +103,21 @@ class Task(ABC):
         _kernels.wb_task_cost(self.jacobian, self.weight, self.drift, self.error, self.rate,
                               self.velocity, self.acceleration, self.kp, self.kd, P, q)
 
+    def attach(self, model: pin.Model, data: pin.Data, P: np.ndarray, q: np.ndarray) -> TaskCall:
+        """The QP's call of this task at a state ``(q, v)``: :meth:`compute` on ``data``, then
+        :meth:`add_cost` to ``P``, ``q`` (a built-in task returns one compiled call)."""
+
+        def call(qs: np.ndarray, vs: np.ndarray) -> None:
+            self.compute(model, data, qs, vs)
+            self.add_cost(P, q)
+
+        return call
+
 
 class ComTask(Task):
     """The centre of mass [m] in the world frame: ``J = Jcom``, ``drift = acom(dv = 0)``."""
+
+    needs_all_terms = False
 
     def __init__(self, weight: float | np.ndarray = 1.0, kp: float = 0.0, kd: float = 0.0) -> None:
         super().__init__(3, weight, kp, kd)
@@ -102,12 +128,29 @@ class ComTask(Task):
         return self.__dict__ | {"_data": None, "_views": ()}
 
     def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
-        """From ``computeAllTerms`` (com, vcom, Jcom) and ``centerOfMass`` (acom)."""
+        """From ``data``'s com, vcom, acom and Jcom."""
         if data is not self._data:  # views alias Data's memory (each access builds a new one)
             self._data = data
             self._views = (data.Jcom, data.com[0], data.vcom[0], data.acom[0])
         _kernels.wb_com_rows(*self._views, self.reference, self.jacobian, self.drift,
                              self.error, self.rate)
+
+    def attach(self, model: pin.Model, data: pin.Data, P: np.ndarray, q: np.ndarray) -> TaskCall:
+        """One compiled call (:func:`formulations._kernels.wb_com_task`, its entry point)."""
+        J = self.jacobian
+        args = (data.Jcom, data.com[0], data.vcom[0], data.acom[0], self.reference,
+                self.velocity, self.acceleration, self.weight, J, self.drift, self.error,
+                self.rate, P, q)
+        kernel = _kernels.compiled(_kernels.wb_com_task, 0.0, 0.0, *args)
+        generic = super().attach(model, data, P, q)
+
+        def call(qs: np.ndarray, vs: np.ndarray) -> None:
+            if self.jacobian is not J:  # bound again (by another QP): attribute by attribute
+                return generic(qs, vs)
+            kernel(self.kp, self.kd, *args)
+            return None
+
+        return call
 
 
 class FrameTask(Task):
@@ -129,6 +172,7 @@ class FrameTask(Task):
     """
 
     MODES = {"position": (0, 3), "orientation": (3, 6), "pose": (0, 6)}
+    needs_all_terms = False  # data.J, oMi, v and a
 
     def __init__(self, frame: str, mode: str = "pose", weight: float | np.ndarray = 1.0,
                  kp: float = 0.0, kd: float = 0.0) -> None:
@@ -185,6 +229,8 @@ class PostureTask(Task):
         q_ref: (nq,) the reference configuration (its base part is ignored).
     """
 
+    needs_all_terms = False
+
     def __init__(self, weight: float | np.ndarray = 1e-2, kp: float = 0.0, kd: float = 0.0,
                  q_ref: np.ndarray | None = None) -> None:
         self._w0, self._kp0, self._kd0 = weight, kp, kd
@@ -210,6 +256,27 @@ class PostureTask(Task):
         """Diagonal: ``W`` on the joints' block of ``P``, ``-W a*`` in ``q``."""
         _kernels.wb_posture_cost(self.weight, self.error, self.rate, self.velocity,
                                  self.acceleration, self.kp, self.kd, 6, P, q)
+
+    def attach(self, model: pin.Model, data: pin.Data, P: np.ndarray, q: np.ndarray) -> TaskCall:
+        """One compiled call (:func:`formulations._kernels.wb_posture_task`, its entry point;
+        the error in it where every joint but the free-flyer is a vector space, else by
+        ``pinocchio.difference`` first)."""
+        vector = all(j.shortname() in _VECTOR_JOINTS for j in model.joints[2:])
+        w = self.weight
+        args = (self.q_ref, w, self.velocity, self.acceleration, self.error, self.rate, P, q)
+        z = np.zeros(model.nq), np.zeros(model.nv)
+        kernel = _kernels.compiled(_kernels.wb_posture_task, 0.0, 0.0, *z, vector, *args)
+        generic = super().attach(model, data, P, q)
+
+        def call(qs: np.ndarray, vs: np.ndarray) -> None:
+            if self.weight is not w:  # bound again (by another QP): attribute by attribute
+                return generic(qs, vs)
+            if not vector and self.kp > 0.0:
+                self.error[:] = pin.difference(model, self.q_ref, qs)[6:]
+            kernel(self.kp, self.kd, qs, vs, vector, *args)
+            return None
+
+        return call
 
 
 class MomentumTask(Task):

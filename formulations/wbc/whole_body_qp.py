@@ -38,7 +38,7 @@ neutral configuration then leaves the QP's numbers to the first :meth:`WholeBody
 
 Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``computeAllTerms`` (``M``, ``h``,
 joint Jacobians, ``Jcom``, ``Ag``; its forward pass leaves ``data.a`` at ``dv = 0``) and
-``centerOfMass`` at the acceleration level; :func:`formulations._kernels.wb_contacts`
+``centerOfMass`` at the acceleration level; :func:`formulations._kernels.wb_terms`
 fills every contact's rows from the joint Jacobians and the joints' placements,
 velocities and accelerations (one call, on :func:`formulations.wbc.data_views.joint_views`,
 instead of two Pinocchio calls per contact); each task fills its rows and adds its cost;
@@ -67,7 +67,7 @@ from formulations.wbc.limits import JointLimits, TorqueLimits
 from formulations.wbc.tasks import Task
 from workbench.errors import ProblemError
 
-_ACC = pin.KinematicLevel.ACCELERATION
+_ACC, _WORLD = pin.KinematicLevel.ACCELERATION, pin.Convention.WORLD
 _ND, _F64 = np.ndarray, np.dtype(np.float64)
 FORMULATIONS = ("reduced", "full", "projected")
 
@@ -175,7 +175,7 @@ class _Projected:
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`formulations._kernels.wb_contacts`' description of the contacts: per contact
+    """:func:`formulations._kernels.wb_terms`' description of the contacts: per contact
     ``(kind, joint, first row, first and last index into cols)``, its frame's placement in
     the joint's frame ``(R_f row-major, t_f)``, and ``cols``, the velocity indices of the
     joints that support it."""
@@ -285,7 +285,7 @@ class WholeBodyQP(Formulation):
         self._Msym = np.zeros((nv, nv))
         if self.projected:  # the accelerations' cost alone, contiguous for the products
             self._Pv, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
-        else:  # reset by wb_contacts each tick: P's accelerations' block, all of q
+        else:  # reset by wb_terms each tick: P's accelerations' block, all of q
             self._Pv, self._qdyn = self._P[:nv, :nv], self._q
         self._ws = np.zeros(nf)  # the slacks' weights, by mode
         self._qs = self._q[self.is_]
@@ -308,6 +308,12 @@ class WholeBodyQP(Formulation):
         self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
         self._frames = _contact_frames(model, self.contacts)
+        # crba + nonLinearEffects (and wb_terms) instead of computeAllTerms + centerOfMass
+        # when no task reads more and the whole robot hangs from the free-flyer
+        self._light = (not any(t.needs_all_terms for t in self.tasks)
+                       and all(model.parents[j] >= 1 for j in range(2, model.njoints)))
+        self._gravity = np.array(model.gravity.linear)
+        self._assembled = False
         self._modes_written = False
         if self.projected:
             self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
@@ -329,19 +335,23 @@ class WholeBodyQP(Formulation):
 
     def _bind_data(self) -> None:
         """Views of :attr:`data`'s arrays, kept (each attribute access builds one), and
-        :func:`formulations._kernels.wb_contacts`' arguments."""
+        :func:`formulations._kernels.wb_terms`' arguments and entry point."""
         data, (meta, placement, cols) = self.data, self._frames
         self._views = joint_views(self.model, data)
         self._M, self._nle, self._J = data.M, data.nle, data.J
-        self._contact_args = (self._J, *self._views, placement, meta, cols, self._M, self.reg,
-                              self.Jc, self.dc, self._Msym, self._Pv, self._qdyn)
+        self._terms_args = (self._J, *self._views, self._gravity, self._light, placement,
+                            meta, cols, self._M, self._nle, self.reg, self.Jc, self.dc,
+                            self._Msym, self._Pv, self._qdyn, data.com[0], data.vcom[0],
+                            data.acom[0], data.Jcom)
+        self._terms = _kernels.compiled(_kernels.wb_terms, np.zeros(self.nv), *self._terms_args)
+        self._task_calls = [t.attach(self.model, data, self._Pv, self._qdyn) for t in self.tasks]
         if self.projected:
             self._proj.pivot = True  # its kernel's arguments hold data.nle
 
     def __getstate__(self) -> dict:
         """The state without the views of :attr:`data` (a copy makes its own)."""
         state = self.__dict__.copy()
-        for k in ("_views", "_M", "_nle", "_J", "_contact_args"):
+        for k in ("_views", "_M", "_nle", "_J", "_terms_args", "_terms", "_task_calls"):
             del state[k]
         return state
 
@@ -439,28 +449,43 @@ class WholeBodyQP(Formulation):
     # -- the tick -------------------------------------------------------------------------
     def dynamics(self, q: np.ndarray, v: np.ndarray) -> None:
         """Pinocchio's terms at ``(q, v)`` into :attr:`data` (the first half of :meth:`update`;
-        call it alone to read ``data.com``, ``data.oMf`` ... before setting references)."""
-        if type(q) is not _ND or q.dtype is not _F64 or q.shape != self._qv_shape[0]:
-            q = array("q", q, self._qv_shape[0])
-        if type(v) is not _ND or v.dtype is not _F64 or v.shape != self._qv_shape[1]:
-            v = array("v", v, self._qv_shape[1])
+        call it alone to read ``data.com``, ``data.oMf`` ... before setting references).
+
+        ``data`` then holds ``M`` (upper triangle), ``nle``, the joint Jacobians ``J``,
+        the joints' placements, velocities and accelerations at ``dv = 0`` (``data.a``),
+        ``com``, ``vcom``, ``acom`` (at ``dv = 0``) and ``Jcom``; with a task that
+        :attr:`~formulations.wbc.tasks.Task.needs_all_terms`, all of ``computeAllTerms``
+        (``Ag``, ``hg`` ...), else those from ``crba`` and ``nonLinearEffects``
+        (:func:`formulations._kernels.wb_terms`; 2.5 us less on solo12)."""
+        # the compiled entry points of wb_terms and of the tasks read q, v contiguous
+        if (type(q) is not _ND or q.dtype is not _F64 or q.shape != self._qv_shape[0]
+                or not q.flags.c_contiguous):
+            q = np.ascontiguousarray(array("q", q, self._qv_shape[0]))
+        if (type(v) is not _ND or v.dtype is not _F64 or v.shape != self._qv_shape[1]
+                or not v.flags.c_contiguous):
+            v = np.ascontiguousarray(array("v", v, self._qv_shape[1]))
         if not _kernels.finite2(q, v):
             array("q", q, self._qv_shape[0])
             array("v", v, self._qv_shape[1])
         self._state = (q, v)
-        pin.computeAllTerms(self.model, self.data, q, v)
-        pin.centerOfMass(self.model, self.data, _ACC, False)
+        if self._light:
+            pin.crba(self.model, self.data, q, _WORLD)
+            pin.nonLinearEffects(self.model, self.data, q, v)
+        else:
+            pin.computeAllTerms(self.model, self.data, q, v)
+            pin.centerOfMass(self.model, self.data, _ACC, False)
+        self._terms(v, *self._terms_args)
+        self._assembled = False
 
     def assemble(self) -> dict[str, np.ndarray]:
         """Fill the QP at the state of the last :meth:`dynamics` (the second half of
         :meth:`update`). Returns the fields that changed."""
-        model, data = self.model, self.data
         q, v = self._state
-        Pv, qv = self._Pv, self._qdyn
-        _kernels.wb_contacts(*self._contact_args)
-        for t in self.tasks:
-            t.compute(model, data, q, v)
-            t.add_cost(Pv, qv)
+        if self._assembled:  # again at the same state: the tasks' costs start again
+            self._terms(v, *self._terms_args)
+        self._assembled = True
+        for call in self._task_calls:
+            call(q, v)
         if self.projected:
             modes, self._modes_written = self._modes_written, False
             fields = self._proj.assemble(self, modes)
