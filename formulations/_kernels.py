@@ -838,7 +838,7 @@ def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
 @numba.njit(cache=True)
 def wb_project(
     Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, sref: np.ndarray,
-    weights: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int,
+    weights: np.ndarray, fq: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int,
     torque_weight: float,
     Pv: np.ndarray, qv: np.ndarray, Bd0: np.ndarray, Tt0: np.ndarray,
     P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray,
@@ -850,7 +850,8 @@ def wb_project(
     fvar)``, ``nrig`` rigid rows; ``Bd0 = [B d0]``); the soft and the inactive contacts'
     slack costs ``ws |J dv + dJ v - s*|^2`` (``weights = (ws, fw)``) are added to the
     accelerations' cost ``(Pv, qv)``.
-    Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv)``, the torques
+    Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv) + (0, fq[fvar])`` (``fq``:
+    the forces' linear term), the torques
     ``tau = T y + t0`` (``Tt0 = [T t0]``) and, with ``tau_max``, G's first ``2 (nv - 6)``
     rows ``+-T y <= tau_max -+ t0``; ``torque_weight`` adds ``w |tau|^2``. B's free rows
     are ``[I 0]``: every product runs over the ``r`` dependent rows only (BLAS on them gathered).
@@ -937,6 +938,7 @@ def wb_project(
         q[i] = PQ[i, ny]
     for j in range(nfv):
         P[nz + j, nz + j] += fw[fvar[j]]
+        q[nz + j] += fq[fvar[j]]
     for i in range(ny):
         for j in range(i + 1, ny):
             P[j, i] = P[i, j]
@@ -954,26 +956,26 @@ def wb_project(
 
 @numba.njit(cache=True)
 def wb_unproject(Tt0: np.ndarray, Bd0: np.ndarray, y: np.ndarray, fvar: np.ndarray,
-                 tau: np.ndarray, dv: np.ndarray, f: np.ndarray) -> None:
-    """The projected formulation's command: ``tau = T y + t0``, ``dv = B y + d0`` (from
-    ``[T t0]``, ``[B d0]``), the forces ``fvar`` from ``y``'s last ``fvar.size`` entries
-    (the others zero)."""
-    ny = y.shape[0]
-    for i in range(tau.shape[0]):
+                 out: np.ndarray) -> None:
+    """The projected formulation's command into ``out = (tau, dv, f)``: ``tau = T y + t0``,
+    ``dv = B y + d0`` (from ``[T t0]``, ``[B d0]``), the forces ``fvar`` from ``y``'s last
+    ``fvar.size`` entries (the others zero)."""
+    ny, na, nv = y.shape[0], Tt0.shape[0], Bd0.shape[0]
+    for i in range(na):
         acc = Tt0[i, ny]
         for j in range(ny):
             acc += Tt0[i, j] * y[j]
-        tau[i] = acc
-    for i in range(dv.shape[0]):
+        out[i] = acc
+    for i in range(nv):
         acc = Bd0[i, ny]
         for j in range(ny):
             acc += Bd0[i, j] * y[j]
-        dv[i] = acc
-    f[:] = 0.0
+        out[na + i] = acc
+    for i in range(na + nv, out.shape[0]):
+        out[i] = 0.0
     nz = ny - fvar.shape[0]
     for k in range(fvar.shape[0]):
-        f[fvar[k]] = y[nz + k]
-
+        out[na + nv + fvar[k]] = y[nz + k]
 
 def compiled(kernel: Any, *args: Any) -> Callable[..., Any]:
     """``kernel`` compiled (or loaded from the cache) for the types of ``args``, as its

@@ -108,8 +108,16 @@ class _Projected:
         self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
         self._args: tuple = ()
+        self._kernel = _kernels.wb_project  # its entry point for _args' types
+        self._unproject = _kernels.compiled(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
+                                            self.fvar, np.zeros(na + nv + nf))
         self._fields = {"P": self.P, "q": self.q} | ({"G": self.G, "h": self.h} if ng else {})
         self._modes = self._fields | {"lb": self.lb, "ub": self.ub}
+
+    def __getstate__(self) -> dict:
+        """The state without the kernel's entry point and arguments (made again)."""
+        return self.__dict__ | {"_kernel": _kernels.wb_project, "_args": (), "pivot": True,
+                                "_unproject": _kernels.wb_unproject}
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
         """Bounds and friction rows of the forces in ``y`` (its last entries); the slack
@@ -151,14 +159,15 @@ class _Projected:
 
     def assemble(self, wb: WholeBodyQP, modes: bool) -> dict[str, np.ndarray]:
         """Project the reduced QP's blocks of this tick (:func:`_kernels.wb_project`)."""
-        if not self.pivot and _kernels.wb_project(*self._args) == _kernels.OK:
+        if not self.pivot and self._kernel(*self._args) == _kernels.OK:
             return self._modes if modes else self._fields
         for _ in range(2):  # a mode changed, or the columns went singular (a leg stretched)
             self._choose_columns(wb)
-            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights,
+            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights, wb._fq,
                           wb._tau_max, self.idx, self.rigid.size, wb.torque_weight, wb._Pv,
                           wb._qdyn, self.Bd0, self.Tt0, self.P, self.q, self.G, self.h)
-            if _kernels.wb_project(*self._args) == _kernels.OK:
+            self._kernel = _kernels.compiled(_kernels.wb_project, *self._args)
+            if self._kernel(*self._args) == _kernels.OK:
                 return self._modes if modes else self._fields
         raise ProblemError("projected formulation: the contacts' and the floating base's "
                            "rows are dependent (rank < 6 + contact forces)", field="contacts")
@@ -168,9 +177,14 @@ class _Projected:
         """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
         na, nv = self.Tt0.shape[0], self.Bd0.shape[0]
         out = np.empty(na + nv + nf)
-        tau, dv, f = out[:na], out[na : na + nv], out[na + nv :]
-        _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, tau, dv, f)
-        return tuple.__new__(WholeBodySolution, (tau, dv, [f[a:b] for a, b in fslices]))
+        if (type(y) is _ND and y.dtype is _F64 and y.flags.c_contiguous  # the entry point's
+                and y.shape == self.q.shape):                             # types
+            self._unproject(self.Tt0, self.Bd0, y, self.fvar, out)
+        else:
+            _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, out)
+        f = out[na + nv :]
+        return tuple.__new__(WholeBodySolution, (out[:na], out[na : na + nv],
+                                                 [f[a:b] for a, b in fslices]))
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
@@ -488,10 +502,7 @@ class WholeBodyQP(Formulation):
             call(q, v)
         if self.projected:
             modes, self._modes_written = self._modes_written, False
-            fields = self._proj.assemble(self, modes)
-            pr = self._proj
-            pr.q[pr.q.size - pr.fvar.size :] += self._fq[pr.fvar]
-            return fields
+            return self._proj.assemble(self, modes)
         status = _kernels.wb_dynamics(self._Msym, self._nle, self.Jc, self.dc, self.n_dyn,
                                       self._tau_dyn, self._A, self._b, self._G, self._h)
         if status != _kernels.OK:
