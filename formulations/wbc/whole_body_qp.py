@@ -49,7 +49,7 @@ then :func:`formulations._kernels.wb_project` (projected) or
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -108,7 +108,7 @@ class _Projected:
         self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
         self._args: tuple = ()
-        self._kernel = _kernels.wb_project  # its entry point for _args' types
+        self._kernel: Callable[..., int] = _kernels.wb_project  # the entry point for _args
         self._unproject = _kernels.compiled(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
                                             self.fvar, np.zeros(na + nv + nf))
         self._fields = {"P": self.P, "q": self.q} | ({"G": self.G, "h": self.h} if ng else {})
