@@ -163,6 +163,78 @@ def test_joint_views_read_what_pinocchios_accessors_read() -> None:
         np.testing.assert_array_equal(views.velocity[i], data.v[i].vector)
         np.testing.assert_array_equal(views.acceleration[i], data.a[i].vector)
     assert not views.rotation.flags.writeable
+    np.testing.assert_array_equal(views.acceleration_gf[2], data.a_gf[2].vector)
+
+
+class Zero(Task):
+    """A user's task of weight zero: it changes no number of the QP, but (a user's task by
+    default) it needs all of computeAllTerms."""
+
+    def __init__(self) -> None:
+        super().__init__(1, 0.0)
+
+    def compute(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+        self.jacobian[...] = 0.0
+
+
+@pytest.mark.parametrize("robot", ["talos", "solo12"])
+def test_light_terms_are_compute_all_terms(robot: str) -> None:
+    """With built-in tasks only, crba + nonLinearEffects and wb_terms leave in data what
+    computeAllTerms and centerOfMass do (M, nle, J, the joints' placements, velocities
+    and accelerations at dv = 0, com, vcom, acom, Jcom), and the QP's numbers are those
+    of the all-terms path (a user's task of weight zero switches to it)."""
+    model, q0 = (TALOS, HALF_SITTING) if robot == "talos" else (SOLO.model, SOLO.q0)
+    frame = "left_sole_link" if robot == "talos" else "FL_FOOT"
+    q, v = random_state(model, q0, 7)
+
+    def tasks() -> list[Task]:
+        return [ComTask(kp=1.0, kd=2.0), FrameTask(frame, "pose", kp=1.0, kd=1.0),
+                PostureTask(q_ref=q0, kp=3.0, kd=1.0)]
+    light = WholeBodyQP(model, tasks(), formulation="reduced")
+    full = WholeBodyQP(model, [*tasks(), Zero()], formulation="reduced")
+    assert light._light and not full._light
+    assert not WholeBodyQP(model, [MomentumTask()])._light
+    for t in light.tasks[:1] + full.tasks[:1]:
+        t.reference[:] = (0.1, -0.2, 0.3)
+    light.update(q, v)
+    full.update(q, v)
+    d, ref = light.data, model.createData()
+    pin.computeAllTerms(model, ref, q, v)
+    pin.centerOfMass(model, ref, pin.KinematicLevel.ACCELERATION, False)
+    np.testing.assert_allclose(np.triu(d.M), np.triu(ref.M), rtol=0, atol=1e-12)
+    for name in ("nle", "J", "Jcom"):
+        np.testing.assert_allclose(getattr(d, name), getattr(ref, name), rtol=0, atol=1e-12,
+                                   err_msg=name)
+    for name in ("com", "vcom", "acom"):
+        np.testing.assert_allclose(getattr(d, name)[0], getattr(ref, name)[0], rtol=0,
+                                   atol=1e-12, err_msg=name)
+    for i in range(1, model.njoints):
+        np.testing.assert_allclose(d.a[i].vector, ref.a[i].vector, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(d.v[i].vector, ref.v[i].vector, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(d.oMi[i].homogeneous, ref.oMi[i].homogeneous, atol=1e-14)
+    assert np.abs(d.acom[0]).max() > 0.01 and np.abs(d.vcom[0]).max() > 0.01  # not zeros
+    for k in ("P", "q", "A", "b"):
+        np.testing.assert_allclose(getattr(light.problem, k), getattr(full.problem, k),
+                                   rtol=0, atol=1e-9, err_msg=k)
+
+
+def test_posture_error_is_pinocchios_difference_on_any_joint() -> None:
+    """The compiled posture error (vector-space joints) and the pinocchio.difference one
+    (a spherical joint) against pinocchio.difference."""
+    sphere = pin.Model()
+    j = sphere.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+    sphere.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+    j = sphere.addJoint(j, pin.JointModelSpherical(), pin.SE3.Random(), "ball")
+    sphere.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+    j = sphere.addJoint(j, pin.JointModelRY(), pin.SE3.Random(), "elbow")
+    sphere.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+    for model, q0 in ((SOLO.model, SOLO.q0), (sphere, pin.neutral(sphere))):
+        q, v = random_state(model, q0, 2)
+        post = PostureTask(kp=1.0, q_ref=q0)
+        WholeBodyQP(model, [post]).update(q, v)
+        np.testing.assert_allclose(post.error, pin.difference(model, q0, q)[6:], atol=1e-15)
+        np.testing.assert_array_equal(post.rate, v[6:])
+        assert np.abs(post.error).max() > 1e-3
 
 
 @pytest.mark.parametrize("copier", [copy.deepcopy, lambda o: pickle.loads(pickle.dumps(o))])
@@ -497,6 +569,9 @@ def test_update_refills_the_same_problem_at_the_same_state(formulation: str) -> 
     q, v = wb._state
     for _ in range(3):
         wb.update(q, v)
+    for k, a in first.items():
+        np.testing.assert_array_equal(getattr(wb.problem, k), a, err_msg=k)
+    wb.assemble()  # again without dynamics: the tasks' costs start again, not add up
     for k, a in first.items():
         np.testing.assert_array_equal(getattr(wb.problem, k), a, err_msg=k)
 
