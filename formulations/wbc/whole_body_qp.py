@@ -173,7 +173,7 @@ class _Projected:
                            "rows are dependent (rank < 6 + contact forces)", field="contacts")
 
     def command(self, y: np.ndarray, nf: int,
-                fslices: list[tuple[int, int]]) -> WholeBodySolution:
+                fslices: list[slice]) -> WholeBodySolution:
         """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
         na, nv = self.Tt0.shape[0], self.Bd0.shape[0]
         out = np.empty(na + nv + nf)
@@ -184,7 +184,7 @@ class _Projected:
             _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, out)
         f = out[na + nv :]
         return tuple.__new__(WholeBodySolution, (out[:na], out[na : na + nv],
-                                                 [f[a:b] for a, b in fslices]))
+                                                 [f[s] for s in fslices]))
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
@@ -319,7 +319,8 @@ class WholeBodyQP(Formulation):
         self._Tw = np.zeros((na, nv + nf)) if reduced_tw else None
         self._jl = (np.zeros(na), np.zeros(na))
         ends = np.cumsum([c.k for c in self.contacts], dtype=int)
-        self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
+        self._fslices = [slice(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts,
+                                                                     strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
         self._frames = _contact_frames(model, self.contacts)
         # crba + nonLinearEffects (and wb_terms) instead of computeAllTerms + centerOfMass
@@ -572,7 +573,7 @@ class WholeBodyQP(Formulation):
         else:
             tau = np.empty(self.na)
             _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, tau)
-        return WholeBodySolution(tau, dv, [f[a:b] for a, b in self._fslices])
+        return WholeBodySolution(tau, dv, [f[s] for s in self._fslices])
 
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values at the last :meth:`update`, by name."""
