@@ -36,13 +36,16 @@ are dependent at the state (legs stretched, as at Pinocchio's neutral configurat
 :meth:`WholeBodyQP.update` raises ``ProblemError``; the constructor's own update at the
 neutral configuration then leaves the QP's numbers to the first :meth:`WholeBodyQP.update`.
 
-Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``computeAllTerms`` (``M``, ``h``,
-joint Jacobians, ``Jcom``, ``Ag``; its forward pass leaves ``data.a`` at ``dv = 0``) and
-``centerOfMass`` at the acceleration level; :func:`formulations._kernels.wb_terms`
-fills every contact's rows from the joint Jacobians and the joints' placements,
-velocities and accelerations (one call, on :func:`formulations.wbc.data_views.joint_views`,
-instead of two Pinocchio calls per contact); each task fills its rows and adds its cost;
-then :func:`formulations._kernels.wb_project` (projected) or
+Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``crba`` (world convention: ``M``,
+the joint Jacobians) and ``nonLinearEffects`` (``h``), from which
+:func:`formulations._kernels.wb_terms` completes ``data`` (``data.a`` at ``dv = 0``, the
+CoM's position, velocity, acceleration and Jacobian, from ``M`` and ``h``), or, when a
+task :attr:`~formulations.wbc.tasks.Task.needs_all_terms`, ``computeAllTerms`` and
+``centerOfMass`` at the acceleration level; the same call fills every contact's rows
+from the joint Jacobians and the joints' placements, velocities and accelerations (on
+:func:`formulations.wbc.data_views.joint_views`, instead of two Pinocchio calls per
+contact); each task fills its rows and adds its cost (:meth:`Task.attach`: one compiled
+call for a built-in task); then :func:`formulations._kernels.wb_project` (projected) or
 :func:`formulations._kernels.wb_dynamics` (reduced, full) writes the QP, all in place.
 """
 
