@@ -610,14 +610,15 @@ POINT, SURFACE = 0, 1  # contact kinds of wb_terms
 
 @numba.njit(cache=True)
 def wb_terms(
-    v: np.ndarray, J: np.ndarray, R: np.ndarray, p: np.ndarray, vel: np.ndarray,
+    q: np.ndarray, v: np.ndarray, J: np.ndarray, R: np.ndarray, p: np.ndarray, vel: np.ndarray,
     acc: np.ndarray, acc_gf: np.ndarray, gravity: np.ndarray, light: bool,
     placement: np.ndarray, meta: np.ndarray, cols: np.ndarray, M: np.ndarray, nle: np.ndarray,
     reg: float, Jc: np.ndarray, dc: np.ndarray, Msym: np.ndarray, Pv: np.ndarray,
     qv: np.ndarray, com: np.ndarray, vcom: np.ndarray, acom: np.ndarray, Jcom: np.ndarray,
-) -> None:
+) -> int:
     """The CoM's terms (``light``), every contact's Jacobian and drift, and the tick's
-    start of the accelerations' cost.
+    start of the accelerations' cost, at the state ``(q, v)``; BAD (nothing written) if
+    ``q`` or ``v`` has a non-finite entry.
 
     From Pinocchio's ``computeAllTerms`` and ``centerOfMass`` (``light`` False), or from
     ``crba`` (world convention: ``M``'s upper triangle, the joint Jacobians ``J`` and
@@ -643,6 +644,8 @@ def wb_terms(
 
     Also writes ``Msym`` (``M`` from its upper triangle, what CRBA fills), ``Pv = reg I``
     and ``qv = 0`` (the tasks add to them)."""
+    if not (_finite(q) and _finite(v)):
+        return BAD
     nv = J.shape[1]
     for r in range(nv):
         for c in range(nv):
@@ -720,6 +723,7 @@ def wb_terms(
             for i in range(3):
                 Jc[f0 + i, j] = Rw[0, i] * ux + Rw[1, i] * uy + Rw[2, i] * uz
                 Jc[f0 + 3 + i, j] = Rw[0, i] * ox + Rw[1, i] * oy + Rw[2, i] * oz
+    return OK
 
 
 @numba.njit(cache=True)

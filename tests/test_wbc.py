@@ -558,6 +558,19 @@ def test_bad_inputs_raise_clear_errors() -> None:
         wb.set_active([True] * 3)
     with pytest.raises(ProblemError, match=r"q has shape \(3,\)"):
         wb.update(np.zeros(3), np.zeros(18))
+    wb.update(SOLO.q0, np.zeros(18))
+    before = {k: np.array(getattr(wb.problem, k)) for k in ("P", "q", "A", "b")}
+    for name, q, v in (("q", np.r_[SOLO.q0[:-1], np.nan], np.zeros(18)),
+                       ("v", SOLO.q0, np.r_[np.zeros(17), np.inf])):
+        with pytest.raises(ProblemError, match=f"{name} has a non-finite entry"):
+            wb.update(q, v)
+    for k, a in before.items():  # the QP as it was
+        np.testing.assert_array_equal(getattr(wb.problem, k), a, err_msg=k)
+    strided = np.zeros((19, 2))
+    strided[:, 0] = SOLO.q0
+    wb.update(strided[:, 0], np.zeros(36)[::2])  # strided views: the compiled calls take copies
+    for k, a in before.items():
+        np.testing.assert_array_equal(getattr(wb.problem, k), a, err_msg=k)
 
 
 @pytest.mark.parametrize("formulation", ["reduced", "full", "projected"])

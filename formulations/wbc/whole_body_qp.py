@@ -361,7 +361,8 @@ class WholeBodyQP(Formulation):
                             meta, cols, self._M, self._nle, self.reg, self.Jc, self.dc,
                             self._Msym, self._Pv, self._qdyn, data.com[0], data.vcom[0],
                             data.acom[0], data.Jcom)
-        self._terms = _kernels.compiled(_kernels.wb_terms, np.zeros(self.nv), *self._terms_args)
+        self._terms = _kernels.compiled(_kernels.wb_terms, np.zeros(self.model.nq),
+                                        np.zeros(self.nv), *self._terms_args)
         self._task_calls = [t.attach(self.model, data, self._Pv, self._qdyn) for t in self.tasks]
         if self.projected:
             self._proj.pivot = True  # its kernel's arguments hold data.nle
@@ -476,23 +477,24 @@ class WholeBodyQP(Formulation):
         (``Ag``, ``hg`` ...), else those from ``crba`` and ``nonLinearEffects``
         (:func:`formulations._kernels.wb_terms`; 2.5 us less on solo12)."""
         # the compiled entry points of wb_terms and of the tasks read q, v contiguous
-        if (type(q) is not _ND or q.dtype is not _F64 or q.shape != self._qv_shape[0]
+        sq, sv = self._qv_shape
+        if (type(q) is not _ND or q.dtype is not _F64 or q.shape != sq
                 or not q.flags.c_contiguous):
-            q = np.ascontiguousarray(array("q", q, self._qv_shape[0]))
-        if (type(v) is not _ND or v.dtype is not _F64 or v.shape != self._qv_shape[1]
+            q = np.ascontiguousarray(array("q", q, sq))
+        if (type(v) is not _ND or v.dtype is not _F64 or v.shape != sv
                 or not v.flags.c_contiguous):
-            v = np.ascontiguousarray(array("v", v, self._qv_shape[1]))
-        if not _kernels.finite2(q, v):
-            array("q", q, self._qv_shape[0])
-            array("v", v, self._qv_shape[1])
-        self._state = (q, v)
+            v = np.ascontiguousarray(array("v", v, sv))
+        model, data = self.model, self.data
         if self._light:
-            pin.crba(self.model, self.data, q, _WORLD)
-            pin.nonLinearEffects(self.model, self.data, q, v)
+            pin.crba(model, data, q, _WORLD)
+            pin.nonLinearEffects(model, data, q, v)
         else:
-            pin.computeAllTerms(self.model, self.data, q, v)
-            pin.centerOfMass(self.model, self.data, _ACC, False)
-        self._terms(v, *self._terms_args)
+            pin.computeAllTerms(model, data, q, v)
+            pin.centerOfMass(model, data, _ACC, False)
+        if self._terms(q, v, *self._terms_args) != _kernels.OK:  # the QP's arrays untouched
+            array("q", q, sq)
+            array("v", v, sv)
+        self._state = (q, v)
         self._assembled = False
 
     def assemble(self) -> dict[str, np.ndarray]:
@@ -500,7 +502,7 @@ class WholeBodyQP(Formulation):
         :meth:`update`). Returns the fields that changed."""
         q, v = self._state
         if self._assembled:  # again at the same state: the tasks' costs start again
-            self._terms(v, *self._terms_args)
+            self._terms(q, v, *self._terms_args)
         self._assembled = True
         for call in self._task_calls:
             call(q, v)
