@@ -578,26 +578,27 @@ def wb_posture_cost(
 @numba.njit(cache=True)
 def wb_com_task(
     kp: float, kd: float, Jcom: np.ndarray, com: np.ndarray, vcom: np.ndarray,
-    acom: np.ndarray, reference: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray,
-    w: np.ndarray, J: np.ndarray, drift: np.ndarray, e: np.ndarray, rate: np.ndarray,
-    P: np.ndarray, q: np.ndarray,
+    acom: np.ndarray, rows: np.ndarray, J: np.ndarray, P: np.ndarray, q: np.ndarray,
 ) -> None:
     """:class:`formulations.wbc.ComTask` in one call: :func:`wb_com_rows`, then
-    :func:`wb_task_cost`."""
-    wb_com_rows(Jcom, com, vcom, acom, reference, J, drift, e, rate)
+    :func:`wb_task_cost`; ``rows``: the task's reference, velocity, acceleration, weight,
+    error, rate and drift."""
+    ref, v_ref, a_ref, w, e, rate, drift = (rows[0], rows[1], rows[2], rows[3], rows[4],
+                                            rows[5], rows[6])
+    wb_com_rows(Jcom, com, vcom, acom, ref, J, drift, e, rate)
     wb_task_cost(J, w, drift, e, rate, v_ref, a_ref, kp, kd, P, q)
 
 
 @numba.njit(cache=True)
 def wb_posture_task(
     kp: float, kd: float, qs: np.ndarray, vs: np.ndarray, vector: bool, q_ref: np.ndarray,
-    w: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray, e: np.ndarray, rate: np.ndarray,
-    P: np.ndarray, q: np.ndarray,
+    rows: np.ndarray, P: np.ndarray, q: np.ndarray,
 ) -> None:
     """:class:`formulations.wbc.PostureTask` in one call: the joints' error ``e = qs - q_ref``
     (``vector``: every joint after the free-flyer's 7 coordinates a vector space; else
     the caller wrote ``e``) with ``kp > 0``, ``rate = vs[6:]``, then
-    :func:`wb_posture_cost`."""
+    :func:`wb_posture_cost`; ``rows`` as :func:`wb_com_task`'s."""
+    v_ref, a_ref, w, e, rate = rows[1], rows[2], rows[3], rows[4], rows[5]
     for i in range(w.shape[0]):
         if vector and kp > 0.0:
             e[i] = qs[7 + i] - q_ref[7 + i]

@@ -243,7 +243,7 @@ def test_a_copy_fills_its_own_problem(formulation: str,
                                       copier: Callable[[WholeBodyQP], WholeBodyQP]) -> None:
     """A deep copy or an unpickled QP: its views are of its own data and arrays (a copied
     view is an array of its own), so it gives the original's QP at a new state and takes a
-    contact target written into the copy."""
+    contact target and a task reference written into the copy."""
     def make() -> WholeBodyQP:
         return WholeBodyQP(SOLO.model, [ComTask(kp=1.0), PostureTask(kp=1.0)],
                            [PointContact(f) for f in FEET], [TorqueLimits(np.full(12, 2.7))],
@@ -255,6 +255,7 @@ def test_a_copy_fills_its_own_problem(formulation: str,
     q, v = random_state(SOLO.model, SOLO.q0, 5)
     for wb in (a, b):
         wb.contacts[1].acceleration[:] = (0.0, 0.0, 1.0)
+        wb.tasks[0].reference[:] = (0.1, 0.0, 0.3)  # read by the copy's compiled call too
     fa, fb = {k: x.copy() for k, x in a.update(q, v).items()}, b.update(q, v)
     assert set(fa) == set(fb)
     for k in fa:

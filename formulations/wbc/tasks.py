@@ -35,6 +35,8 @@ _LWA, _LOCAL = pin.LOCAL_WORLD_ALIGNED, pin.LOCAL
 _VECTOR_JOINTS = {f"JointModel{k}" for k in ("RX", "RY", "RZ", "RevoluteUnaligned", "PX", "PY",
                                              "PZ", "PrismaticUnaligned", "Translation")}
 TaskCall = Callable[[np.ndarray, np.ndarray], None]
+# a task's vectors, the rows of one array (one argument of a compiled call)
+_ROWS = ("reference", "velocity", "acceleration", "weight", "error", "rate", "drift")
 
 
 class Task(ABC):
@@ -68,18 +70,24 @@ class Task(ABC):
                  name: str = "") -> None:
         self.dim = int(dim)
         self.name = name or type(self).__name__
-        self.weight = np.broadcast_to(np.asarray(weight, dtype=float), (self.dim,)).copy()
+        self._link(np.zeros((len(_ROWS), self.dim)))
+        self.weight[:] = np.broadcast_to(np.asarray(weight, dtype=float), (self.dim,))
         if not np.isfinite(self.weight).all() or (self.weight < 0).any():
             raise ProblemError(f"{self.name}: weights must be finite and >= 0", field="weight")
         self.kp = positive(f"{self.name} kp", kp, allow_zero=True)
         self.kd = positive(f"{self.name} kd", kd, allow_zero=True)
-        self.reference = np.zeros(self.dim)
-        self.velocity = np.zeros(self.dim)
-        self.acceleration = np.zeros(self.dim)
-        self.error = np.zeros(self.dim)
-        self.rate = np.zeros(self.dim)
-        self.drift = np.zeros(self.dim)
         self.jacobian = np.zeros((self.dim, 0))
+
+    def _link(self, rows: np.ndarray) -> None:
+        """``reference`` ... ``drift`` as the rows of ``rows`` (in the order of ``_ROWS``)."""
+        self._rows = rows
+        for name, row in zip(_ROWS, rows, strict=True):
+            setattr(self, name, row)
+
+    def __setstate__(self, state: dict) -> None:
+        """A copy's state, its vectors one array again (a copied view is an array of its own)."""
+        self.__dict__.update(state)
+        self._link(np.array([state[name] for name in _ROWS]))
 
     def bind(self, model: pin.Model) -> None:
         """Allocate for ``model`` and check the task fits it (the QP calls this once)."""
@@ -137,15 +145,13 @@ class ComTask(Task):
 
     def attach(self, model: pin.Model, data: pin.Data, P: np.ndarray, q: np.ndarray) -> TaskCall:
         """One compiled call (:func:`formulations._kernels.wb_com_task`, its entry point)."""
-        J = self.jacobian
-        args = (data.Jcom, data.com[0], data.vcom[0], data.acom[0], self.reference,
-                self.velocity, self.acceleration, self.weight, J, self.drift, self.error,
-                self.rate, P, q)
+        J, rows = self.jacobian, self._rows
+        args = (data.Jcom, data.com[0], data.vcom[0], data.acom[0], rows, J, P, q)
         kernel = _kernels.compiled(_kernels.wb_com_task, 0.0, 0.0, *args)
         generic = super().attach(model, data, P, q)
 
         def call(qs: np.ndarray, vs: np.ndarray) -> None:
-            if self.jacobian is not J:  # bound again (by another QP): attribute by attribute
+            if self.jacobian is not J or self._rows is not rows:  # bound again: by attribute
                 return generic(qs, vs)
             kernel(self.kp, self.kd, *args)
             return None
@@ -262,14 +268,14 @@ class PostureTask(Task):
         the error in it where every joint but the free-flyer is a vector space, else by
         ``pinocchio.difference`` first)."""
         vector = all(j.shortname() in _VECTOR_JOINTS for j in model.joints[2:])
-        w = self.weight
-        args = (self.q_ref, w, self.velocity, self.acceleration, self.error, self.rate, P, q)
+        q_ref, rows = self.q_ref, self._rows
+        args = (q_ref, rows, P, q)
         z = np.zeros(model.nq), np.zeros(model.nv)
         kernel = _kernels.compiled(_kernels.wb_posture_task, 0.0, 0.0, *z, vector, *args)
         generic = super().attach(model, data, P, q)
 
         def call(qs: np.ndarray, vs: np.ndarray) -> None:
-            if self.weight is not w:  # bound again (by another QP): attribute by attribute
+            if self._rows is not rows or self.q_ref is not q_ref:  # bound again: by attribute
                 return generic(qs, vs)
             if not vector and self.kp > 0.0:
                 self.error[:] = pin.difference(model, self.q_ref, qs)[6:]
