@@ -81,8 +81,8 @@ class Task(ABC):
     def _link(self, rows: np.ndarray) -> None:
         """``reference`` ... ``drift`` as the rows of ``rows`` (in the order of ``_ROWS``)."""
         self._rows = rows
-        for name, row in zip(_ROWS, rows, strict=True):
-            setattr(self, name, row)
+        self.reference, self.velocity, self.acceleration = rows[0], rows[1], rows[2]
+        self.weight, self.error, self.rate, self.drift = rows[3], rows[4], rows[5], rows[6]
 
     def __setstate__(self, state: dict) -> None:
         """A copy's state, its vectors one array again (a copied view is an array of its own)."""
