@@ -263,6 +263,26 @@ def test_a_copy_fills_its_own_problem(formulation: str,
         assert fb[k] is not a.problem.P
 
 
+def test_a_task_vector_assigned_reaches_the_compiled_call() -> None:
+    """``task.reference = x`` writes into the array the compiled call holds: the QP is the
+    one of ``task.reference[:] = x``, and differs from the reference's default."""
+    q, v = random_state(SOLO.model, SOLO.q0, 4)
+    qps = []
+    for how in ("default", "assign", "in place"):
+        com = ComTask(kp=10.0)
+        wb = WholeBodyQP(SOLO.model, [com, PostureTask(kp=1.0)], [PointContact(f) for f in FEET])
+        if how == "assign":
+            com.reference = np.array([0.1, -0.1, 0.3])
+            com.weight = 2.0
+        elif how == "in place":
+            com.reference[:] = (0.1, -0.1, 0.3)
+            com.weight[:] = 2.0
+        wb.update(q, v)
+        qps.append(wb.problem.q.copy())
+    np.testing.assert_array_equal(qps[1], qps[2])
+    assert np.abs(qps[1] - qps[0]).max() > 1e-3
+
+
 def old_and_composed(seed: int, stance: tuple[bool, ...],
                      formulation: str = "reduced") -> tuple[np.ndarray, np.ndarray]:
     """Today's WholeBodyID and the same tasks composed; their torques on daqp."""

@@ -37,6 +37,7 @@ _VECTOR_JOINTS = {f"JointModel{k}" for k in ("RX", "RY", "RZ", "RevoluteUnaligne
 TaskCall = Callable[[np.ndarray, np.ndarray], None]
 # a task's vectors, the rows of one array (one argument of a compiled call)
 _ROWS = ("reference", "velocity", "acceleration", "weight", "error", "rate", "drift")
+_ROW_NAMES = frozenset(_ROWS)
 
 
 class Task(ABC):
@@ -58,13 +59,23 @@ class Task(ABC):
         velocity: (dim,) ``v_ref``.
         acceleration: (dim,) ``a_ref`` (feedforward).
 
-    The whole-body QP binds a task's arrays once (:meth:`attach`): write into them in place
-    (as :meth:`set_reference` does), do not replace them.
+    The whole-body QP binds a task's arrays once (:meth:`attach`): an assignment to one of
+    the seven vectors (``task.reference = ...``) writes into it, as :meth:`set_reference`
+    does.
     """
 
     needs_all_terms = True
     """Whether :meth:`compute` reads ``data`` beyond the terms every update leaves there
     (module docstring); a built-in task that does not sets it False."""
+    # the seven vectors, rows of one array (instance attributes, set by _link)
+    _rows: np.ndarray
+    reference: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    weight: np.ndarray
+    error: np.ndarray
+    rate: np.ndarray
+    drift: np.ndarray
 
     def __init__(self, dim: int, weight: float | np.ndarray, kp: float = 0.0, kd: float = 0.0,
                  name: str = "") -> None:
@@ -80,9 +91,14 @@ class Task(ABC):
 
     def _link(self, rows: np.ndarray) -> None:
         """``reference`` ... ``drift`` as the rows of ``rows`` (in the order of ``_ROWS``)."""
-        self._rows = rows
-        self.reference, self.velocity, self.acceleration = rows[0], rows[1], rows[2]
-        self.weight, self.error, self.rate, self.drift = rows[3], rows[4], rows[5], rows[6]
+        self.__dict__.update(zip(_ROWS, rows, strict=True), _rows=rows)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        """One of the seven vectors is written in place (compiled calls hold its array)."""
+        if name in _ROW_NAMES and "_rows" in self.__dict__:
+            self.__dict__[name][...] = value
+        else:
+            super().__setattr__(name, value)
 
     def __setstate__(self, state: dict) -> None:
         """A copy's state, its vectors one array again (a copied view is an array of its own)."""
