@@ -36,20 +36,23 @@ are dependent at the state (legs stretched, as at Pinocchio's neutral configurat
 :meth:`WholeBodyQP.update` raises ``ProblemError``; the constructor's own update at the
 neutral configuration then leaves the QP's numbers to the first :meth:`WholeBodyQP.update`.
 
-Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``computeAllTerms`` (``M``, ``h``,
-joint Jacobians, ``Jcom``, ``Ag``; its forward pass leaves ``data.a`` at ``dv = 0``) and
-``centerOfMass`` at the acceleration level; :func:`formulations._kernels.wb_contacts`
-fills every contact's rows from the joint Jacobians and the joints' placements,
-velocities and accelerations (one call, on :func:`formulations.wbc.data_views.joint_views`,
-instead of two Pinocchio calls per contact); each task fills its rows and adds its cost;
-then :func:`formulations._kernels.wb_project` (projected) or
+Per tick (:meth:`WholeBodyQP.update`): Pinocchio's ``crba`` (world convention: ``M``,
+the joint Jacobians) and ``nonLinearEffects`` (``h``), from which
+:func:`formulations._kernels.wb_terms` completes ``data`` (``data.a`` at ``dv = 0``, the
+CoM's position, velocity, acceleration and Jacobian, from ``M`` and ``h``), or, when a
+task :attr:`~formulations.wbc.tasks.Task.needs_all_terms`, ``computeAllTerms`` and
+``centerOfMass`` at the acceleration level; the same call fills every contact's rows
+from the joint Jacobians and the joints' placements, velocities and accelerations (on
+:func:`formulations.wbc.data_views.joint_views`, instead of two Pinocchio calls per
+contact); each task fills its rows and adds its cost (:meth:`Task.attach`: one compiled
+call for a built-in task); then :func:`formulations._kernels.wb_project` (projected) or
 :func:`formulations._kernels.wb_dynamics` (reduced, full) writes the QP, all in place.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -67,7 +70,7 @@ from formulations.wbc.limits import JointLimits, TorqueLimits
 from formulations.wbc.tasks import Task
 from workbench.errors import ProblemError
 
-_ACC = pin.KinematicLevel.ACCELERATION
+_ACC, _WORLD = pin.KinematicLevel.ACCELERATION, pin.Convention.WORLD
 _ND, _F64 = np.ndarray, np.dtype(np.float64)
 FORMULATIONS = ("reduced", "full", "projected")
 
@@ -108,8 +111,16 @@ class _Projected:
         self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
         self._args: tuple = ()
+        self._kernel: Callable[..., int] = _kernels.wb_project  # the entry point for _args
+        self._unproject = _kernels.compiled(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
+                                            self.fvar, np.zeros(na + nv + nf))
         self._fields = {"P": self.P, "q": self.q} | ({"G": self.G, "h": self.h} if ng else {})
         self._modes = self._fields | {"lb": self.lb, "ub": self.ub}
+
+    def __getstate__(self) -> dict:
+        """The state without the kernel's entry point and arguments (made again)."""
+        return self.__dict__ | {"_kernel": _kernels.wb_project, "_args": (), "pivot": True,
+                                "_unproject": _kernels.wb_unproject}
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
         """Bounds and friction rows of the forces in ``y`` (its last entries); the slack
@@ -151,31 +162,37 @@ class _Projected:
 
     def assemble(self, wb: WholeBodyQP, modes: bool) -> dict[str, np.ndarray]:
         """Project the reduced QP's blocks of this tick (:func:`_kernels.wb_project`)."""
-        if not self.pivot and _kernels.wb_project(*self._args) == _kernels.OK:
+        if not self.pivot and self._kernel(*self._args) == _kernels.OK:
             return self._modes if modes else self._fields
         for _ in range(2):  # a mode changed, or the columns went singular (a leg stretched)
             self._choose_columns(wb)
-            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights,
+            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights, wb._fq,
                           wb._tau_max, self.idx, self.rigid.size, wb.torque_weight, wb._Pv,
                           wb._qdyn, self.Bd0, self.Tt0, self.P, self.q, self.G, self.h)
-            if _kernels.wb_project(*self._args) == _kernels.OK:
+            self._kernel = _kernels.compiled(_kernels.wb_project, *self._args)
+            if self._kernel(*self._args) == _kernels.OK:
                 return self._modes if modes else self._fields
         raise ProblemError("projected formulation: the contacts' and the floating base's "
                            "rows are dependent (rank < 6 + contact forces)", field="contacts")
 
     def command(self, y: np.ndarray, nf: int,
-                fslices: list[tuple[int, int]]) -> WholeBodySolution:
+                fslices: list[slice]) -> WholeBodySolution:
         """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
         na, nv = self.Tt0.shape[0], self.Bd0.shape[0]
         out = np.empty(na + nv + nf)
-        tau, dv, f = out[:na], out[na : na + nv], out[na + nv :]
-        _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, tau, dv, f)
-        return tuple.__new__(WholeBodySolution, (tau, dv, [f[a:b] for a, b in fslices]))
+        if (type(y) is _ND and y.dtype is _F64 and y.flags.c_contiguous  # the entry point's
+                and y.shape == self.q.shape):                             # types
+            self._unproject(self.Tt0, self.Bd0, y, self.fvar, out)
+        else:
+            _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, out)
+        f = out[na + nv :]
+        return tuple.__new__(WholeBodySolution, (out[:na], out[na : na + nv],
+                                                 [f[s] for s in fslices]))
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`formulations._kernels.wb_contacts`' description of the contacts: per contact
+    """:func:`formulations._kernels.wb_terms`' description of the contacts: per contact
     ``(kind, joint, first row, first and last index into cols)``, its frame's placement in
     the joint's frame ``(R_f row-major, t_f)``, and ``cols``, the velocity indices of the
     joints that support it."""
@@ -285,7 +302,7 @@ class WholeBodyQP(Formulation):
         self._Msym = np.zeros((nv, nv))
         if self.projected:  # the accelerations' cost alone, contiguous for the products
             self._Pv, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
-        else:  # reset by wb_contacts each tick: P's accelerations' block, all of q
+        else:  # reset by wb_terms each tick: P's accelerations' block, all of q
             self._Pv, self._qdyn = self._P[:nv, :nv], self._q
         self._ws = np.zeros(nf)  # the slacks' weights, by mode
         self._qs = self._q[self.is_]
@@ -305,9 +322,16 @@ class WholeBodyQP(Formulation):
         self._Tw = np.zeros((na, nv + nf)) if reduced_tw else None
         self._jl = (np.zeros(na), np.zeros(na))
         ends = np.cumsum([c.k for c in self.contacts], dtype=int)
-        self._fslices = [(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts, strict=True)]
+        self._fslices = [slice(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts,
+                                                                     strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
         self._frames = _contact_frames(model, self.contacts)
+        # crba + nonLinearEffects (and wb_terms) instead of computeAllTerms + centerOfMass
+        # when no task reads more and the whole robot hangs from the free-flyer
+        self._light = (not any(t.needs_all_terms for t in self.tasks)
+                       and all(model.parents[j] >= 1 for j in range(2, model.njoints)))
+        self._gravity = np.array(model.gravity.linear)
+        self._assembled = False
         self._modes_written = False
         if self.projected:
             self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
@@ -329,19 +353,24 @@ class WholeBodyQP(Formulation):
 
     def _bind_data(self) -> None:
         """Views of :attr:`data`'s arrays, kept (each attribute access builds one), and
-        :func:`formulations._kernels.wb_contacts`' arguments."""
+        :func:`formulations._kernels.wb_terms`' arguments and entry point."""
         data, (meta, placement, cols) = self.data, self._frames
         self._views = joint_views(self.model, data)
         self._M, self._nle, self._J = data.M, data.nle, data.J
-        self._contact_args = (self._J, *self._views, placement, meta, cols, self._M, self.reg,
-                              self.Jc, self.dc, self._Msym, self._Pv, self._qdyn)
+        self._terms_args = (self._J, *self._views, self._gravity, self._light, placement,
+                            meta, cols, self._M, self._nle, self.reg, self.Jc, self.dc,
+                            self._Msym, self._Pv, self._qdyn, data.com[0], data.vcom[0],
+                            data.acom[0], data.Jcom)
+        self._terms = _kernels.compiled(_kernels.wb_terms, np.zeros(self.model.nq),
+                                        np.zeros(self.nv), *self._terms_args)
+        self._task_calls = [t.attach(self.model, data, self._Pv, self._qdyn) for t in self.tasks]
         if self.projected:
             self._proj.pivot = True  # its kernel's arguments hold data.nle
 
     def __getstate__(self) -> dict:
         """The state without the views of :attr:`data` (a copy makes its own)."""
         state = self.__dict__.copy()
-        for k in ("_views", "_M", "_nle", "_J", "_contact_args"):
+        for k in ("_views", "_M", "_nle", "_J", "_terms_args", "_terms", "_task_calls"):
             del state[k]
         return state
 
@@ -439,34 +468,47 @@ class WholeBodyQP(Formulation):
     # -- the tick -------------------------------------------------------------------------
     def dynamics(self, q: np.ndarray, v: np.ndarray) -> None:
         """Pinocchio's terms at ``(q, v)`` into :attr:`data` (the first half of :meth:`update`;
-        call it alone to read ``data.com``, ``data.oMf`` ... before setting references)."""
-        if type(q) is not _ND or q.dtype is not _F64 or q.shape != self._qv_shape[0]:
-            q = array("q", q, self._qv_shape[0])
-        if type(v) is not _ND or v.dtype is not _F64 or v.shape != self._qv_shape[1]:
-            v = array("v", v, self._qv_shape[1])
-        if not _kernels.finite2(q, v):
-            array("q", q, self._qv_shape[0])
-            array("v", v, self._qv_shape[1])
+        call it alone to read ``data.com``, ``data.oMf`` ... before setting references).
+
+        ``data`` then holds ``M`` (upper triangle), ``nle``, the joint Jacobians ``J``,
+        the joints' placements, velocities and accelerations at ``dv = 0`` (``data.a``),
+        ``com``, ``vcom``, ``acom`` (at ``dv = 0``) and ``Jcom``; with a task that
+        :attr:`~formulations.wbc.tasks.Task.needs_all_terms`, all of ``computeAllTerms``
+        (``Ag``, ``hg`` ...), else those from ``crba`` and ``nonLinearEffects``
+        (:func:`formulations._kernels.wb_terms`; 2.5 us less on solo12)."""
+        # the compiled entry points of wb_terms and of the tasks read q, v contiguous
+        sq, sv = self._qv_shape
+        if (type(q) is not _ND or q.dtype is not _F64 or q.shape != sq
+                or not q.flags.c_contiguous):
+            q = np.ascontiguousarray(array("q", q, sq))
+        if (type(v) is not _ND or v.dtype is not _F64 or v.shape != sv
+                or not v.flags.c_contiguous):
+            v = np.ascontiguousarray(array("v", v, sv))
+        model, data = self.model, self.data
+        if self._light:
+            pin.crba(model, data, q, _WORLD)
+            pin.nonLinearEffects(model, data, q, v)
+        else:
+            pin.computeAllTerms(model, data, q, v)
+            pin.centerOfMass(model, data, _ACC, False)
+        if self._terms(q, v, *self._terms_args) != _kernels.OK:  # the QP's arrays untouched
+            array("q", q, sq)
+            array("v", v, sv)
         self._state = (q, v)
-        pin.computeAllTerms(self.model, self.data, q, v)
-        pin.centerOfMass(self.model, self.data, _ACC, False)
+        self._assembled = False
 
     def assemble(self) -> dict[str, np.ndarray]:
         """Fill the QP at the state of the last :meth:`dynamics` (the second half of
         :meth:`update`). Returns the fields that changed."""
-        model, data = self.model, self.data
         q, v = self._state
-        Pv, qv = self._Pv, self._qdyn
-        _kernels.wb_contacts(*self._contact_args)
-        for t in self.tasks:
-            t.compute(model, data, q, v)
-            t.add_cost(Pv, qv)
+        if self._assembled:  # again at the same state: the tasks' costs start again
+            self._terms(q, v, *self._terms_args)
+        self._assembled = True
+        for call in self._task_calls:
+            call(q, v)
         if self.projected:
             modes, self._modes_written = self._modes_written, False
-            fields = self._proj.assemble(self, modes)
-            pr = self._proj
-            pr.q[pr.q.size - pr.fvar.size :] += self._fq[pr.fvar]
-            return fields
+            return self._proj.assemble(self, modes)
         status = _kernels.wb_dynamics(self._Msym, self._nle, self.Jc, self.dc, self.n_dyn,
                                       self._tau_dyn, self._A, self._b, self._G, self._h)
         if status != _kernels.OK:
@@ -536,7 +578,7 @@ class WholeBodyQP(Formulation):
         else:
             tau = np.empty(self.na)
             _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, tau)
-        return WholeBodySolution(tau, dv, [f[a:b] for a, b in self._fslices])
+        return WholeBodySolution(tau, dv, [f[s] for s in self._fslices])
 
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values at the last :meth:`update`, by name."""
