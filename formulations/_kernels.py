@@ -12,9 +12,6 @@ validation (which it runs only on failure) and leaves the QP untouched.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any
-
 import numba
 import numpy as np
 
@@ -982,16 +979,3 @@ def wb_unproject(Tt0: np.ndarray, Bd0: np.ndarray, y: np.ndarray, fvar: np.ndarr
     for k in range(fvar.shape[0]):
         out[na + nv + fvar[k]] = y[nz + k]
 
-def compiled(kernel: Any, *args: Any) -> Callable[..., Any]:
-    """``kernel`` compiled (or loaded from the cache) for the types of ``args``, as its
-    entry point: a call of it skips the dispatcher's typing of the arguments (about
-    0.1 us an array).
-
-    Call it only with arguments of the types of ``args`` (layout, dtype, dimensions,
-    tuple fields): the entry point does not check them. Where this numba has no entry
-    point for them, ``kernel`` itself.
-    """
-    sig = tuple(numba.typeof(a) for a in args)
-    kernel.compile(sig)
-    result = getattr(kernel, "overloads", {}).get(sig)
-    return getattr(result, "entry_point", kernel)

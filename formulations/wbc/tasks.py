@@ -28,6 +28,7 @@ import pinocchio as pin
 
 from formulations import _kernels
 from formulations._checks import array, positive
+from workbench.compiled import entry_point
 from workbench.errors import ProblemError
 
 _LWA, _LOCAL = pin.LOCAL_WORLD_ALIGNED, pin.LOCAL
@@ -163,7 +164,7 @@ class ComTask(Task):
         """One compiled call (:func:`formulations._kernels.wb_com_task`, its entry point)."""
         J, rows = self.jacobian, self._rows
         args = (data.Jcom, data.com[0], data.vcom[0], data.acom[0], rows, J, P, q)
-        kernel = _kernels.compiled(_kernels.wb_com_task, 0.0, 0.0, *args)
+        kernel = entry_point(_kernels.wb_com_task, 0.0, 0.0, *args)
         generic = super().attach(model, data, P, q)
 
         def call(qs: np.ndarray, vs: np.ndarray) -> None:
@@ -287,7 +288,7 @@ class PostureTask(Task):
         q_ref, rows = self.q_ref, self._rows
         args = (q_ref, rows, P, q)
         z = np.zeros(model.nq), np.zeros(model.nv)
-        kernel = _kernels.compiled(_kernels.wb_posture_task, 0.0, 0.0, *z, vector, *args)
+        kernel = entry_point(_kernels.wb_posture_task, 0.0, 0.0, *z, vector, *args)
         generic = super().attach(model, data, P, q)
 
         def call(qs: np.ndarray, vs: np.ndarray) -> None:

@@ -68,6 +68,7 @@ from formulations.wbc.contacts import Contact
 from formulations.wbc.data_views import joint_views
 from formulations.wbc.limits import JointLimits, TorqueLimits
 from formulations.wbc.tasks import Task
+from workbench.compiled import entry_point
 from workbench.errors import ProblemError
 
 _ACC, _WORLD = pin.KinematicLevel.ACCELERATION, pin.Convention.WORLD
@@ -112,7 +113,7 @@ class _Projected:
         self.pivot = True
         self._args: tuple = ()
         self._kernel: Callable[..., int] = _kernels.wb_project  # the entry point for _args
-        self._unproject = _kernels.compiled(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
+        self._unproject = entry_point(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
                                             self.fvar, np.zeros(na + nv + nf))
         self._fields = {"P": self.P, "q": self.q} | ({"G": self.G, "h": self.h} if ng else {})
         self._modes = self._fields | {"lb": self.lb, "ub": self.ub}
@@ -169,7 +170,7 @@ class _Projected:
             self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights, wb._fq,
                           wb._tau_max, self.idx, self.rigid.size, wb.torque_weight, wb._Pv,
                           wb._qdyn, self.Bd0, self.Tt0, self.P, self.q, self.G, self.h)
-            self._kernel = _kernels.compiled(_kernels.wb_project, *self._args)
+            self._kernel = entry_point(_kernels.wb_project, *self._args)
             if self._kernel(*self._args) == _kernels.OK:
                 return self._modes if modes else self._fields
         raise ProblemError("projected formulation: the contacts' and the floating base's "
@@ -361,7 +362,7 @@ class WholeBodyQP(Formulation):
                             meta, cols, self._M, self._nle, self.reg, self.Jc, self.dc,
                             self._Msym, self._Pv, self._qdyn, data.com[0], data.vcom[0],
                             data.acom[0], data.Jcom)
-        self._terms = _kernels.compiled(_kernels.wb_terms, np.zeros(self.model.nq),
+        self._terms = entry_point(_kernels.wb_terms, np.zeros(self.model.nq),
                                         np.zeros(self.nv), *self._terms_args)
         self._task_calls = [t.attach(self.model, data, self._Pv, self._qdyn) for t in self.tasks]
         if self.projected:
