@@ -250,10 +250,11 @@ class ComPlanner:
         """
         # self.x is the state at the end of the period; step back by T - tau
         s = tau - self.T
-        rows = []
-        for x, u, off in zip(self.x.tolist(), self.jerk.tolist(), self.offset.tolist(),
-                             strict=True):  # plain floats: a handful of numbers
-            rows.append((x[0] + x[1] * s + x[2] * s * s / 2.0 + u * s**3 / 6.0 - off,
-                         x[1] + x[2] * s + u * s * s / 2.0, x[2] + u * s))
-        out[:] = rows
+        (x, xd, xdd), (y, yd, ydd) = self.x.tolist()  # plain floats: a handful of numbers
+        ux, uy = self.jerk.tolist()
+        ox, oy = self.offset.tolist()
+        out[0] = (x + xd * s + xdd * s * s / 2.0 + ux * s**3 / 6.0 - ox,
+                  xd + xdd * s + ux * s * s / 2.0, xdd + ux * s)
+        out[1] = (y + yd * s + ydd * s * s / 2.0 + uy * s**3 / 6.0 - oy,
+                  yd + ydd * s + uy * s * s / 2.0, ydd + uy * s)
         return out

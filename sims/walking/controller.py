@@ -431,7 +431,8 @@ class WalkingQP:
         )
         R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         kp, kd = g.orientation
-        self.base_task.acceleration[:] = kp * pin.log3(R.T @ base_rotation) - kd * v[3:6]
+        (ex, ey, ez), (wx, wy, wz) = pin.log3(R.T @ base_rotation).tolist(), v[3:6].tolist()
+        self.base_task.acceleration[:] = (kp * ex - kd * wx, kp * ey - kd * wy, kp * ez - kd * wz)
         kp, kd = g.posture
         post = self.posture_task.acceleration
         np.multiply(pin.difference(self.model, q, q_stand)[6:], kp, out=post)

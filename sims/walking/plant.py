@@ -104,6 +104,12 @@ def ground_rotation(slope_deg: float) -> np.ndarray:
     return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
 
 
+def is_level(rotation: np.ndarray) -> bool:
+    """Whether a world-from-ground rotation is the identity (level ground): products with it
+    return their operands exactly (but for the sign of a zero), so they can be skipped."""
+    return bool(np.array_equal(rotation, np.eye(3)))
+
+
 def sole_sites(walker: WalkerSpec) -> tuple[str, str]:
     """Names of the MuJoCo sites at the sole centres ``o``."""
     return (SOLE_SITE_PREFIX + "left", SOLE_SITE_PREFIX + "right")
@@ -190,6 +196,7 @@ class GroundFrame:
     def __init__(self, robot: Robot, rotation: np.ndarray) -> None:
         self.robot = robot
         self.R = np.asarray(rotation, dtype=float)
+        self.level = is_level(self.R)
         self._qpos = np.zeros(robot.mj_model.nq)
         self._qvel = np.zeros(robot.mj_model.nv)
         self._rot = np.zeros(9)
@@ -201,7 +208,10 @@ class GroundFrame:
         self._ground_quat = ground_quat
 
     def to_pin(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """MuJoCo world state to Pinocchio ``(q, v)`` in the ground frame."""
+        """MuJoCo world state to Pinocchio ``(q, v)`` in the ground frame (on level ground the
+        world's: no rotation, the same numbers)."""
+        if self.level:
+            return self.robot.mj_to_pin(qpos, qvel)
         qp, qv = self._qpos, self._qvel
         np.copyto(qp, qpos)
         np.copyto(qv, qvel)

@@ -304,10 +304,14 @@ class HumanoidWalk(Scenario):
         meas = self.meas = self.sensors.measure(data)
         self.corner_forces = self.sensors.corner_forces(data)  # (a new array)
         check = self.contact_zmp.measure(physics.model, data)
-        corners = (data.site_xpos[self.corner_sites] @ self.Rg)[:, :2]
         tau = self.tau = data.sensordata[self.tau_adr]  # (a new array)
         com = pin.centerOfMass(self.pin_model, self.pin_data, self.q)
-        R = self.Rg @ data.xmat[1].reshape(3, 3)
+        if self.frame.level:  # the ground frame is the world's (the products are exact)
+            corners = data.site_xpos[self.corner_sites, :2]
+            up = float(data.xmat[1, 8])
+        else:
+            corners = (data.site_xpos[self.corner_sites] @ self.Rg)[:, :2]
+            up = float((self.Rg @ data.xmat[1].reshape(3, 3))[2, 2])
         # (the log copies every value into its own columns: views are enough here)
         return {
             "zmp": meas.zmp,
@@ -318,7 +322,7 @@ class HumanoidWalk(Scenario):
             "com": com,
             "foot_force": meas.force,
             "tau": tau,
-            "tilt": math.acos(min(max(float(R[2, 2]), -1.0), 1.0)),
+            "tilt": math.acos(min(max(up, -1.0), 1.0)),
         }
 
     def metrics(self, columns: Mapping[str, np.ndarray]) -> dict[str, float]:

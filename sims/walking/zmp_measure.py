@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
+from sims.walking.plant import is_level
 from workbench.errors import ScenarioError
 
 
@@ -113,6 +114,7 @@ class SoleSensors:
                 )
             self.l1[k], self.l2[k] = half
         self.Rg = np.asarray(ground_rotation, dtype=float)
+        self._level = is_level(self.Rg)
 
     def corner_forces(self, data: mujoco.MjData) -> np.ndarray:
         """(n_feet, 4) corner normal forces f1..f4 [N]."""
@@ -129,10 +131,12 @@ class SoleSensors:
         sx, sy, sz, total = _sole_sums(data.sensordata, self.adr, self.sole_sites,
                                        data.site_xpos, data.site_xmat, self.l1, self.l2,
                                        local, force)
-        if total > 0.0:
-            zmp = (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
-        else:
+        if total <= 0.0:
             zmp = np.full(2, np.nan)
+        elif self._level:
+            zmp = np.array([sx / total, sy / total])
+        else:
+            zmp = (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
         return ZmpMeasurement(zmp, local, force)
 
 
@@ -181,6 +185,7 @@ class ContactZmp:
         self._is_robot = np.zeros(model.ngeom, dtype=bool)
         self._is_robot[self.geoms] = True
         self.Rg = np.asarray(ground_rotation, dtype=float)
+        self._level = is_level(self.Rg)
         self._f6 = np.zeros(6)
         self._fn = np.zeros(0)  # the contacts' normal forces off the pyramid path
         self._normal = self.Rg[:, 2].copy()  # the ground normal in the world
@@ -216,6 +221,8 @@ class ContactZmp:
         sx, sy, sz, total, _ = sums
         if total <= 0.0:
             return np.full(2, np.nan)
+        if self._level:
+            return np.array([sx / total, sy / total])
         return (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
 
 
