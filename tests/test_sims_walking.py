@@ -94,6 +94,37 @@ def test_measured_zmps_match_the_plant_forces_summed_here(cone):
     assert result.status == "ok" and len(plants) == 8
 
 
+def test_level_ground_skips_the_rotations_with_the_same_numbers():
+    """On level ground the ground frame is the world's: the state conversion and both ZMPs
+    skip their products with the identity and give the rotated path's numbers to the bit,
+    mid-walk (double and single support)."""
+    scenario = sims.SCENARIOS["humanoid-walk"](controller="lq", duration=0.8,
+                                               robot="minihumanoid")
+    checked = []
+
+    def both_ways(physics: sims.Physics) -> bool:
+        if round(physics.data.time * 1000) % 200:
+            return True
+        model, data = physics.model, physics.data
+        frame, sensors, cop = scenario.frame, scenario.sensors, scenario.contact_zmp
+        assert frame.level and sensors._level and cop._level
+        level = [*frame.to_pin(data.qpos, data.qvel), sensors.measure(data).zmp,
+                 cop.measure(model, data)]
+        frame.level = sensors._level = cop._level = False
+        try:
+            rotated = [*frame.to_pin(data.qpos, data.qvel), sensors.measure(data).zmp,
+                       cop.measure(model, data)]
+        finally:
+            frame.level = sensors._level = cop._level = True
+        for a, b in zip(level, rotated, strict=True):
+            assert np.array_equal(a, b, equal_nan=True)
+        checked.append(data.time)
+        return True
+
+    result = run_scenario(scenario, on_tick=both_ways)
+    assert result.status == "ok" and len(checked) == 4
+
+
 def test_support_margin_of_a_rectangle():
     rect = np.array([[-0.035, -0.025], [0.035, -0.025], [0.035, 0.025], [-0.035, 0.025]])
     assert support_margin(rect, np.zeros(2)) == pytest.approx(0.025)
