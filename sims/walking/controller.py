@@ -361,6 +361,7 @@ class WalkingQP:
         self.backend = backends(check_psd=False)
         self.backend.setup(self.wbid.problem)
         self.stance = np.ones(8, dtype=bool)
+        self._swinging: int | None = -1  # the swing foot of the stance last set (-1: none set)
         self._corner_pos, self._corner_vel = np.zeros((4, 3)), np.zeros((4, 3))
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
@@ -374,16 +375,23 @@ class WalkingQP:
         for c in wb.contacts:
             c.acceleration[:] = 0.0
         fields = wb.update(q, np.zeros(self.model.nv), active=np.ones(len(wb.contacts), bool))
+        self._swinging = -1
         self.backend.update(**fields)
         sol = self.backend.solve()
         return wb.command(sol.x).tau if sol.found else np.zeros(wb.na)
 
     def dynamics(self, q: np.ndarray, v: np.ndarray, sw: Swing | None) -> pin.Data:
-        """The tick's stance (both feet but the swinging one) and dynamics; the model's data."""
-        self.stance[:] = True
-        if sw is not None:
-            self.stance[4 * sw.foot : 4 * sw.foot + 4] = False
-        self.wbid.set_active(self.stance[::4] if self.soles else self.stance)
+        """The tick's stance (both feet but the swinging one) and dynamics; the model's data.
+
+        The contacts are switched only when the swinging foot changes (the flags of the
+        other ticks are those set)."""
+        foot = None if sw is None else sw.foot
+        if foot != self._swinging:
+            self.stance[:] = True
+            if foot is not None:
+                self.stance[4 * foot : 4 * foot + 4] = False
+            self.wbid.set_active(self.stance[::4] if self.soles else self.stance)
+            self._swinging = foot
         self.wbid.dynamics(q, v)
         return self.wbid.data
 
