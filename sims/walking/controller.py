@@ -414,7 +414,7 @@ class WalkingQP:
         q: np.ndarray,
         v: np.ndarray,
         com_ref: np.ndarray,
-        base_rotation: np.ndarray,
+        base_rotation: np.ndarray | None,
         q_stand: np.ndarray,
         swing: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None,
     ) -> solvers.Solution:
@@ -424,7 +424,8 @@ class WalkingQP:
             q: configuration (ground frame, Pinocchio convention).
             v: velocity.
             com_ref: (2, 3) the planned CoM ``(c, cd, cdd)`` per axis (height held at ``zc``).
-            base_rotation: (3, 3) the base's target orientation.
+            base_rotation: (3, 3) the base's target orientation; None: the identity (level
+                ground; its product skipped, which is exact).
             q_stand: the posture target.
             swing: ``(foot, p, pv, pa)``: the swinging foot and its sole centre's target
                 position, velocity, acceleration; None in double support.
@@ -439,7 +440,8 @@ class WalkingQP:
         )
         R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         kp, kd = g.orientation
-        (ex, ey, ez), (wx, wy, wz) = pin.log3(R.T @ base_rotation).tolist(), v[3:6].tolist()
+        Re = R.T if base_rotation is None else R.T @ base_rotation
+        (ex, ey, ez), (wx, wy, wz) = pin.log3(Re).tolist(), v[3:6].tolist()
         self.base_task.acceleration[:] = (kp * ex - kd * wx, kp * ey - kd * wy, kp * ez - kd * wz)
         kp, kd = g.posture
         post = self.posture_task.acceleration
@@ -542,6 +544,8 @@ class WalkingController(Controller):
                             self.tuning, self.gains, self.contact_weight)
         self.swings = gait_schedule(plan)
         self.base_rotation = np.asarray(setup.base_rotation, dtype=float)
+        upright = np.array_equal(self.base_rotation, np.eye(3))
+        self._base_target = None if upright else self.base_rotation
         self.q_stand = setup.q_stand.copy()
         self.damping = np.asarray(setup.damping, dtype=float)
         self.com_ref = np.zeros((2, 3))
@@ -593,7 +597,7 @@ class WalkingController(Controller):
         if sw is not None:
             p, pv, pa = swing_point(sw, t + self.dt, self.walker.swing_height)
             swing = (sw.foot, p, pv, pa)
-        sol = self.qp.solve(q, v, ref, self.base_rotation, self.q_stand, swing)
+        sol = self.qp.solve(q, v, ref, self._base_target, self.q_stand, swing)
         if sol.found:
             self.tau[:] = self.qp.wbid.command(sol.x).tau + self.damping * v[6:]
         tau_d = ctrl = self.tau.copy()
