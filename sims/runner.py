@@ -25,6 +25,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from sims.log import FORMATS, Log
 from sims.metrics import solver_metrics
@@ -180,13 +181,8 @@ def run_scenario(
 
 
 class _Health:
-    """The per-tick test of :func:`_fault` in two C calls on views of the plant's buffers;
-    :func:`_fault` names the reason only where the test fails.
-
-    The test: no warning counted, and ``qpos . qpos + qvel . qvel`` finite (NaN or inf in
-    either makes it so; a finite state above 1e154 makes it overflow, and :func:`_fault`
-    then finds nothing wrong).
-    """
+    """The per-tick test of :func:`_fault` in one compiled call (:func:`_healthy`) on views of
+    the plant's buffers; :func:`_fault` names the reason only where the test fails."""
 
     def __init__(self, physics: Physics) -> None:
         data = physics.data
@@ -196,12 +192,25 @@ class _Health:
 
     def fault(self) -> str:
         """The reason the plant state is unusable, or ``""``."""
-        qpos, qvel = self.qpos, self.qvel
-        if np.count_nonzero(self.counts) == 0 and math.isfinite(
-            np.dot(qpos, qpos) + np.dot(qvel, qvel)
-        ):
+        if _healthy(self.counts, self.qpos, self.qvel):
             return ""
         return _fault(self.physics)
+
+
+@njit(cache=True)
+def _healthy(counts: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> bool:  # pragma: no cover
+    """No warning counted and every ``qpos``, ``qvel`` finite: :func:`_fault`'s test, whose
+    three numpy calls cost a few microseconds a tick."""
+    for c in counts:
+        if c != 0:
+            return False
+    for x in qpos:
+        if not math.isfinite(x):
+            return False
+    for x in qvel:
+        if not math.isfinite(x):
+            return False
+    return True
 
 
 class _Episode:

@@ -327,6 +327,7 @@ class RobustWholeBody(Controller):
         self.nv, self.na, self.nc = model.nv, model.nv - 6, len(robot.contact_frames)
         self._compiled: dict[bytes, tuple[solvers.CvxpyModel, object]] = {}
         self._stance_key = b""
+        self._active = b""  # the stance flags last set on the whole-body QP (bytes)
         self.fids = [c.frame_id for c in contacts]
         if form == "matrix":
             self.backend.setup(solvers.QP(self.wbid.problem, check_psd=False))
@@ -447,7 +448,10 @@ class RobustWholeBody(Controller):
         pin.centerOfMass(self.model, self.ikdata, qd, vd)  # (self._desired's CoM)
         # the QP at this state first, then the tasks from its kinematics (CoM, feet)
         wb, stance = self.wbid, ref.stance
-        wb.set_active(stance)
+        active = np.asarray(stance, dtype=bool).tobytes()
+        if active != self._active:  # (the same flags again change nothing)
+            wb.set_active(stance)
+            self._active = active
         wb.dynamics(q, v)
         errors = self._set_tasks(q, v, ref)
         fields = wb.assemble()
