@@ -189,6 +189,7 @@ class _Health:
         self.physics = physics
         self.counts = data.warning.number  # views of MjData's fixed buffers
         self.qpos, self.qvel = data.qpos, data.qvel
+        _healthy(self.counts, self.qpos, self.qvel)  # compiled or loaded here, not in the loop
 
     def fault(self) -> str:
         """The reason the plant state is unusable, or ``""``."""

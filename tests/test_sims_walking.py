@@ -16,6 +16,7 @@ from sims.runner import run_scenario
 from sims.walking.com_planner import ComPlanner, jerk_weight
 from sims.walking.controller import (
     Gains,
+    Swing,
     Tuning,
     WalkingController,
     WalkingQP,
@@ -352,6 +353,30 @@ def test_walking_controller_runs_on_observations_only(planner):
     assert set(cmd.info) == {"zmp_plan", "com_ref", "tau_d", "plan_found"}
     np.testing.assert_allclose(cmd.info["zmp_plan"], 0.0, atol=1e-3)
     np.testing.assert_array_equal(cmd.info["tau_d"], cmd.ctrl)
+
+
+def test_walking_qp_switches_the_contacts_of_the_swinging_foot():
+    """Double support, a left swing, a right swing, double support again, and the standing
+    solve in between: each tick's contact flags are its own (the QP switches them only when
+    the swinging foot changes)."""
+    setup = minihumanoid_setup()
+    robot, q, nv = setup.robot, setup.q_stand, setup.robot.model.nv
+    qp = WalkingQP(robot.model.copy(), robot, setup.walker, q, solvers.Backends("daqp"),
+                   Tuning(), Gains())
+    swing = {foot: Swing(0.0, 1.0, foot, np.zeros(2), np.zeros(2)) for foot in (0, 1)}
+
+    def flags() -> list[bool]:
+        return [c.active for c in qp.wbid.contacts]
+
+    for sw, left, right in [(None, True, True), (swing[0], False, True), (swing[0], False, True),
+                            (swing[1], True, False), (None, True, True)]:
+        qp.dynamics(q, np.zeros(nv), sw)
+        assert flags() == [left] * 4 + [right] * 4
+    qp.dynamics(q, np.zeros(nv), swing[1])
+    qp.standing_torques(q)  # both feet down
+    assert flags() == [True] * 8
+    qp.dynamics(q, np.zeros(nv), swing[1])
+    assert flags() == [True] * 4 + [False] * 4
 
 
 def test_walking_controller_refuses_what_it_cannot_run():

@@ -365,7 +365,10 @@ class RobustWholeBody(Controller):
         self._errors = JointErrors(self.law.e[6:], self.law.e_dot[6:], self.law.a_ff[6:],
                                    self.law.r)  # (views of the law's outputs)
         self._Rd = np.eye(3)  # the desired trunk rotation of the tick
-        self._task_law: Callable[..., None] | None = None  # its entry point, at the first tick
+        # the task law's entry point (its rotation arguments: log3's (3,), a 3 x 3 product)
+        self._task_law: Callable[..., None] = _k.compiled(
+            _k.task_law, self.law, self._measured, self._desired, np.zeros(3), np.eye(3))
+        _k.load(_k.leg_ik_step, self.legs, self._feet_ref, self.q_des)  # the first tick's
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
@@ -373,6 +376,9 @@ class RobustWholeBody(Controller):
         y0 = stance_regressor(model, self.rdata, home_jacobians(model, self.fids, robot.q0),
                               self.scale, robot.q0, z, z, np.ones(self.nc, bool))
         self.layers = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
+        if self.mode in (RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):  # its kernels, now
+            layers = self.layers if self.mode is RobustMode.CONTINUOUS else None
+            robust_torque(y0, np.zeros(self.na), bounds, robot.q0[7:], z[6:], layers)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -504,10 +510,7 @@ class RobustWholeBody(Controller):
         RtRd = trunk_rotation(q).T @ self._Rd
         self._q[:] = q
         self._v[:] = v
-        args = (law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
-        if self._task_law is None:
-            self._task_law = _k.compiled(_k.task_law, *args)
-        self._task_law(*args)
+        self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         swing = self.wbid.contact_targets.reshape(self.nc, 3)
         lwa = pin.LOCAL_WORLD_ALIGNED
         stance = np.asarray(ref.stance, dtype=bool)

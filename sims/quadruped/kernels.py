@@ -48,6 +48,19 @@ def compiled(kernel: Any, *args: Any) -> Callable[..., Any]:
     return getattr(result, "entry_point", kernel)
 
 
+def load(kernel: Any, *args: Any, strided: tuple[int, ...] = ()) -> None:
+    """Compile (or load from the cache) ``kernel`` for the types of ``args`` before a run,
+    so that its first call in the control loop does not (loading a cached kernel takes
+    milliseconds); with both layouts ('C' and 'A') of the arrays at positions ``strided``
+    (MuJoCo's contact arrays are contiguous for up to one contact, strided beyond)."""
+    sig = tuple(numba.typeof(a) for a in args)
+    kernel.compile(sig)
+    if strided:
+        for layout in ("C", "A"):
+            kernel.compile(tuple(t.copy(layout=layout) if i in strided else t
+                                 for i, t in enumerate(sig)))
+
+
 class Contacts(NamedTuple):
     """One step's MuJoCo contacts (``data.contact``'s arrays) and their forces.
 

@@ -264,6 +264,12 @@ class QuadrupedScenario(Scenario):
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
         self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
+        con, nc = mj.contact, len(self.foot_geoms)  # the log's kernel, loaded before the run
+        _k.load(_k.foot_row, con.geom, con.efc_address, con.dim, con.frame, con.pos,
+                mj.efc_force, self._no_forces if self._elliptic else np.zeros((0, 6)),
+                *self._feet, *self._motion, self._elliptic, self.mu_plant, self._views[2],
+                np.ones(nc, dtype=bool), CONTACT_FORCE, np.empty((4, nc)),
+                strided=(0, 1, 2, 3, 4))
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""

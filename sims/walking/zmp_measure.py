@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import mujoco
+import numba
 import numpy as np
 from numba import njit
 
@@ -115,6 +116,7 @@ class SoleSensors:
             self.l1[k], self.l2[k] = half
         self.Rg = np.asarray(ground_rotation, dtype=float)
         self._level = is_level(self.Rg)
+        self.measure(data)  # its kernel compiled or loaded now, not at a run's first tick
 
     def corner_forces(self, data: mujoco.MjData) -> np.ndarray:
         """(n_feet, 4) corner normal forces f1..f4 [N]."""
@@ -190,6 +192,16 @@ class ContactZmp:
         self._fn = np.zeros(0)  # the contacts' normal forces off the pyramid path
         self._normal = self.Rg[:, 2].copy()  # the ground normal in the world
         self._pyramidal = int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
+        # the kernel compiled or loaded now, for both layouts of the contact arrays
+        # (contiguous up to one contact, strided beyond), not at a run's first ticks
+        data = mujoco.MjData(model)
+        con = data.contact
+        sig = tuple(numba.typeof(a) for a in (
+            0, con.frame, con.efc_address, con.geom, con.dim, con.pos, data.efc_force,
+            self._is_robot, self._normal, True, self._fn))
+        for layout in ("C", "A"):
+            _cop_sums.compile(tuple(t.copy(layout=layout) if 1 <= i <= 5 else t
+                                    for i, t in enumerate(sig)))
 
     def measure(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(2,) the CoP of the contacts on the robot's contact geoms [m] (NaN without contact).
