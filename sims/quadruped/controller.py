@@ -368,7 +368,7 @@ class RobustWholeBody(Controller):
         # the task law's entry point (its rotation arguments: log3's (3,), a 3 x 3 product)
         self._task_law: Callable[..., None] = _k.compiled(
             _k.task_law, self.law, self._measured, self._desired, np.zeros(3), np.eye(3))
-        _k.load(_k.leg_ik_step, self.legs, self._feet_ref, self.q_des)  # the first tick's
+        _k.load(_k.leg_ik_step, self.legs, self._feet_ref, self.q_des)  # (first tick: 3 steps)
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
