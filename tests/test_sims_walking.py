@@ -16,6 +16,7 @@ from sims.runner import run_scenario
 from sims.walking.com_planner import ComPlanner, jerk_weight
 from sims.walking.controller import (
     Gains,
+    Swing,
     Tuning,
     WalkingController,
     WalkingQP,
@@ -92,6 +93,37 @@ def test_measured_zmps_match_the_plant_forces_summed_here(cone):
 
     result = run_scenario(scenario, on_tick=every_100)
     assert result.status == "ok" and len(plants) == 8
+
+
+def test_level_ground_skips_the_rotations_with_the_same_numbers():
+    """On level ground the ground frame is the world's: the state conversion and both ZMPs
+    skip their products with the identity and give the rotated path's numbers to the bit,
+    mid-walk (double and single support)."""
+    scenario = sims.SCENARIOS["humanoid-walk"](controller="lq", duration=0.8,
+                                               robot="minihumanoid")
+    checked = []
+
+    def both_ways(physics: sims.Physics) -> bool:
+        if round(physics.data.time * 1000) % 200:
+            return True
+        model, data = physics.model, physics.data
+        frame, sensors, cop = scenario.frame, scenario.sensors, scenario.contact_zmp
+        assert frame.level and sensors._level and cop._level
+        level = [*frame.to_pin(data.qpos, data.qvel), sensors.measure(data).zmp,
+                 cop.measure(model, data)]
+        frame.level = sensors._level = cop._level = False
+        try:
+            rotated = [*frame.to_pin(data.qpos, data.qvel), sensors.measure(data).zmp,
+                       cop.measure(model, data)]
+        finally:
+            frame.level = sensors._level = cop._level = True
+        for a, b in zip(level, rotated, strict=True):
+            assert np.array_equal(a, b, equal_nan=True)
+        checked.append(data.time)
+        return True
+
+    result = run_scenario(scenario, on_tick=both_ways)
+    assert result.status == "ok" and len(checked) == 4
 
 
 def test_support_margin_of_a_rectangle():
@@ -321,6 +353,30 @@ def test_walking_controller_runs_on_observations_only(planner):
     assert set(cmd.info) == {"zmp_plan", "com_ref", "tau_d", "plan_found"}
     np.testing.assert_allclose(cmd.info["zmp_plan"], 0.0, atol=1e-3)
     np.testing.assert_array_equal(cmd.info["tau_d"], cmd.ctrl)
+
+
+def test_walking_qp_switches_the_contacts_of_the_swinging_foot():
+    """Double support, a left swing, a right swing, double support again, and the standing
+    solve in between: each tick's contact flags are its own (the QP switches them only when
+    the swinging foot changes)."""
+    setup = minihumanoid_setup()
+    robot, q, nv = setup.robot, setup.q_stand, setup.robot.model.nv
+    qp = WalkingQP(robot.model.copy(), robot, setup.walker, q, solvers.Backends("daqp"),
+                   Tuning(), Gains())
+    swing = {foot: Swing(0.0, 1.0, foot, np.zeros(2), np.zeros(2)) for foot in (0, 1)}
+
+    def flags() -> list[bool]:
+        return [c.active for c in qp.wbid.contacts]
+
+    for sw, left, right in [(None, True, True), (swing[0], False, True), (swing[0], False, True),
+                            (swing[1], True, False), (None, True, True)]:
+        qp.dynamics(q, np.zeros(nv), sw)
+        assert flags() == [left] * 4 + [right] * 4
+    qp.dynamics(q, np.zeros(nv), swing[1])
+    qp.standing_torques(q)  # both feet down
+    assert flags() == [True] * 8
+    qp.dynamics(q, np.zeros(nv), swing[1])
+    assert flags() == [True] * 4 + [False] * 4
 
 
 def test_walking_controller_refuses_what_it_cannot_run():

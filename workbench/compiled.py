@@ -29,3 +29,17 @@ def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
     kernel.compile(sig)
     result = getattr(kernel, "overloads", {}).get(sig)
     return getattr(result, "entry_point", kernel)
+
+
+def preload(kernel: Any, *args: Any, strided: tuple[int, ...] = ()) -> None:
+    """Compile (or load from the cache) ``kernel`` for the types of ``args`` before a run,
+    so that its first call in the control loop does not (loading a cached kernel takes
+    milliseconds); with both layouts ('C' and 'A') of the arrays at positions ``strided``
+    (MuJoCo's contact arrays are contiguous for up to one contact, strided beyond)."""
+    if not hasattr(kernel, "compile"):
+        return
+    sig = tuple(numba.typeof(a) for a in args)
+    kernel.compile(sig)
+    for layout in ("C", "A") if strided else ():
+        kernel.compile(tuple(t.copy(layout=layout) if i in strided else t
+                             for i, t in enumerate(sig)))

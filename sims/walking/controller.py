@@ -361,6 +361,7 @@ class WalkingQP:
         self.backend = backends(check_psd=False)
         self.backend.setup(self.wbid.problem)
         self.stance = np.ones(8, dtype=bool)
+        self._swinging: int | None = -1  # the swing foot of the stance last set (-1: none set)
         self._corner_pos, self._corner_vel = np.zeros((4, 3)), np.zeros((4, 3))
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
@@ -374,16 +375,23 @@ class WalkingQP:
         for c in wb.contacts:
             c.acceleration[:] = 0.0
         fields = wb.update(q, np.zeros(self.model.nv), active=np.ones(len(wb.contacts), bool))
+        self._swinging = -1
         self.backend.update(**fields)
         sol = self.backend.solve()
         return wb.command(sol.x).tau if sol.found else np.zeros(wb.na)
 
     def dynamics(self, q: np.ndarray, v: np.ndarray, sw: Swing | None) -> pin.Data:
-        """The tick's stance (both feet but the swinging one) and dynamics; the model's data."""
-        self.stance[:] = True
-        if sw is not None:
-            self.stance[4 * sw.foot : 4 * sw.foot + 4] = False
-        self.wbid.set_active(self.stance[::4] if self.soles else self.stance)
+        """The tick's stance (both feet but the swinging one) and dynamics; the model's data.
+
+        The contacts are switched only when the swinging foot changes (the flags of the
+        other ticks are those set)."""
+        foot = None if sw is None else sw.foot
+        if foot != self._swinging:
+            self.stance[:] = True
+            if foot is not None:
+                self.stance[4 * foot : 4 * foot + 4] = False
+            self.wbid.set_active(self.stance[::4] if self.soles else self.stance)
+            self._swinging = foot
         self.wbid.dynamics(q, v)
         return self.wbid.data
 
@@ -406,7 +414,7 @@ class WalkingQP:
         q: np.ndarray,
         v: np.ndarray,
         com_ref: np.ndarray,
-        base_rotation: np.ndarray,
+        base_rotation: np.ndarray | None,
         q_stand: np.ndarray,
         swing: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None,
     ) -> solvers.Solution:
@@ -416,7 +424,8 @@ class WalkingQP:
             q: configuration (ground frame, Pinocchio convention).
             v: velocity.
             com_ref: (2, 3) the planned CoM ``(c, cd, cdd)`` per axis (height held at ``zc``).
-            base_rotation: (3, 3) the base's target orientation.
+            base_rotation: (3, 3) the base's target orientation; None: the identity (level
+                ground; its product skipped, which is exact).
             q_stand: the posture target.
             swing: ``(foot, p, pv, pa)``: the swinging foot and its sole centre's target
                 position, velocity, acceleration; None in double support.
@@ -431,7 +440,9 @@ class WalkingQP:
         )
         R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         kp, kd = g.orientation
-        self.base_task.acceleration[:] = kp * pin.log3(R.T @ base_rotation) - kd * v[3:6]
+        Re = R.T if base_rotation is None else R.T @ base_rotation
+        (ex, ey, ez), (wx, wy, wz) = pin.log3(Re).tolist(), v[3:6].tolist()
+        self.base_task.acceleration[:] = (kp * ex - kd * wx, kp * ey - kd * wy, kp * ez - kd * wz)
         kp, kd = g.posture
         post = self.posture_task.acceleration
         np.multiply(pin.difference(self.model, q, q_stand)[6:], kp, out=post)
@@ -533,6 +544,8 @@ class WalkingController(Controller):
                             self.tuning, self.gains, self.contact_weight)
         self.swings = gait_schedule(plan)
         self.base_rotation = np.asarray(setup.base_rotation, dtype=float)
+        upright = np.array_equal(self.base_rotation, np.eye(3))
+        self._base_target = None if upright else self.base_rotation
         self.q_stand = setup.q_stand.copy()
         self.damping = np.asarray(setup.damping, dtype=float)
         self.com_ref = np.zeros((2, 3))
@@ -584,7 +597,7 @@ class WalkingController(Controller):
         if sw is not None:
             p, pv, pa = swing_point(sw, t + self.dt, self.walker.swing_height)
             swing = (sw.foot, p, pv, pa)
-        sol = self.qp.solve(q, v, ref, self.base_rotation, self.q_stand, swing)
+        sol = self.qp.solve(q, v, ref, self._base_target, self.q_stand, swing)
         if sol.found:
             self.tau[:] = self.qp.wbid.command(sol.x).tau + self.damping * v[6:]
         tau_d = ctrl = self.tau.copy()

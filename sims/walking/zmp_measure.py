@@ -28,6 +28,8 @@ import mujoco
 import numpy as np
 from numba import njit
 
+from sims.walking.plant import is_level
+from workbench.compiled import preload
 from workbench.errors import ScenarioError
 
 
@@ -113,6 +115,8 @@ class SoleSensors:
                 )
             self.l1[k], self.l2[k] = half
         self.Rg = np.asarray(ground_rotation, dtype=float)
+        self._level = is_level(self.Rg)
+        self.measure(data)  # its kernel compiled or loaded now, not at a run's first tick
 
     def corner_forces(self, data: mujoco.MjData) -> np.ndarray:
         """(n_feet, 4) corner normal forces f1..f4 [N]."""
@@ -129,10 +133,12 @@ class SoleSensors:
         sx, sy, sz, total = _sole_sums(data.sensordata, self.adr, self.sole_sites,
                                        data.site_xpos, data.site_xmat, self.l1, self.l2,
                                        local, force)
-        if total > 0.0:
-            zmp = (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
-        else:
+        if total <= 0.0:
             zmp = np.full(2, np.nan)
+        elif self._level:
+            zmp = np.array([sx / total, sy / total])
+        else:
+            zmp = (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
         return ZmpMeasurement(zmp, local, force)
 
 
@@ -181,10 +187,18 @@ class ContactZmp:
         self._is_robot = np.zeros(model.ngeom, dtype=bool)
         self._is_robot[self.geoms] = True
         self.Rg = np.asarray(ground_rotation, dtype=float)
+        self._level = is_level(self.Rg)
         self._f6 = np.zeros(6)
         self._fn = np.zeros(0)  # the contacts' normal forces off the pyramid path
         self._normal = self.Rg[:, 2].copy()  # the ground normal in the world
         self._pyramidal = int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
+        # the kernel compiled or loaded now, for both layouts of the contact arrays
+        # (contiguous up to one contact, strided beyond), not at a run's first ticks
+        data = mujoco.MjData(model)
+        con = data.contact
+        preload(_cop_sums, 0, con.frame, con.efc_address, con.geom, con.dim, con.pos,
+                data.efc_force, self._is_robot, self._normal, True, self._fn,
+                strided=(1, 2, 3, 4, 5))
 
     def measure(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(2,) the CoP of the contacts on the robot's contact geoms [m] (NaN without contact).
@@ -216,6 +230,8 @@ class ContactZmp:
         sx, sy, sz, total, _ = sums
         if total <= 0.0:
             return np.full(2, np.nan)
+        if self._level:
+            return np.array([sx / total, sy / total])
         return (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
 
 
