@@ -25,6 +25,7 @@ from solvers import daqp_c, kernels
 from solvers.backend import Backend, Capabilities, RawResult
 from solvers.qp import QP
 from solvers.solution import Status
+from workbench.compiled import preload
 from workbench.errors import WorkbenchError
 
 EQUALITY = daqp_c.EQUALITY
@@ -169,8 +170,22 @@ class DaqpBackend(Backend):
                 daqp_c.DirectReduced(self._Hr, self._Ar, self._vr, n, m, self._opts)
                 if daqp_c.available() else None
             )
+            self._preload(qp)
         self._none_fixed = False
         """No variable is fixed, or all are, at the current bounds (then skip the elimination)."""
+
+    def _preload(self, qp: QP) -> None:
+        """Load the elimination's kernels now, for the arrays they will be called on, not
+        at a control loop's first tick with a fixed variable (5-9 ms each from the cache)."""
+        if qp.sparse:
+            return
+        n, m = qp.n, qp.m
+        P, C, V, free = qp.P, qp.C, qp.V, self._free
+        preload(kernels.eliminate_fixed, P, C, V, free, self._Hr, self._Ar, self._vr)
+        direct = self._reduced
+        xr, lam = (direct.x, direct.lam) if direct is not None else (np.zeros(n), np.zeros(n + m))
+        x, y, z = self._answer if self._answer is not None else (xr, np.zeros(m), xr)
+        preload(kernels.restore_fixed, P, C, V, free, 0, xr, lam, x, y, z)
 
     def _direct(self, qp: QP) -> None:
         """DAQP's C call on the QP's own arrays (an update writes into them), or

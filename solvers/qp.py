@@ -18,7 +18,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from solvers import kernels
-from workbench.compiled import entry_point
+from workbench.compiled import entry_point, preload
 from workbench.errors import ProblemError
 
 Matrix: TypeAlias = np.ndarray | sp.csc_matrix
@@ -242,6 +242,9 @@ class QP:
             for name in FIELDS
         ]
         self._plans: dict[tuple[str, ...], Any] = {}
+        if not self.sparse:  # the update's kernel loaded now, not at a loop's first tick
+            preload(kernels.update_dense, 0, *self._own, self.P, self.C, self.V, mi,
+                    self._psd_work if self.check_psd else self._no_psd)
 
     def _stack_sparse(self) -> None:
         blocks = [sp.csc_matrix(M) for M in (self.G, self.A) if M is not None]
