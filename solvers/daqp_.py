@@ -206,7 +206,8 @@ class DaqpBackend(Backend):
         self._lend(*answer)
         if self._lent:
             self._answer = answer
-            self._checked = solve.checked(self._residuals.lent_args)
+            self._checked = (solve.checked(self._residuals.lent_args)
+                             if daqp_c.fused_agrees() else None)
             self._c_result = solve.result
 
     @staticmethod
@@ -247,7 +248,11 @@ class DaqpBackend(Backend):
             solve = self._stateless
             answer = self._answer
             if answer is not None:  # lent: solved and checked in one call; the check copies
-                res = self._checked()
+                checked = self._checked
+                if checked is None:
+                    flag, iters = solve()  # type: ignore[operator]
+                    return _NEW(RawResult, (*answer, _STATUS.get(flag, _FAILED), iters, None))
+                res = checked()
                 r = self._c_result
                 return _NEW(RawResult, (*answer, _STATUS.get(r.exitflag, _FAILED), r.iter, res))
             if isinstance(solve, tuple):

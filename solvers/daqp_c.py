@@ -206,6 +206,40 @@ def solve_and_check(
     return kernels.residuals_dense(P, Cm, V, has_bounds, x, y, z, work, out)
 
 
+@cache
+def fused_agrees() -> bool:
+    """Whether :meth:`DirectSolve.checked` gives the ctypes call's answer and the residual
+    kernel's residuals bit for bit on a small QP (checked once, before any backend uses it)."""
+    import qpsolvers
+
+    from solvers.qp import QP
+    from solvers.residuals import ResidualCheck
+
+    H = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]])
+    problem = qpsolvers.Problem(H, np.array([1.0, -2.0, 0.5]), np.array([[1.0, 1.0, 1.0]]),
+                                np.array([0.3]), np.array([[1.0, -1.0, 0.0]]), np.array([0.1]),
+                                np.full(3, -0.2), np.full(3, 0.2))
+    qp = QP(problem)
+    sense = np.zeros(3 + qp.m, dtype=np.intc)
+    sense[3 + qp.m_ineq :] = EQUALITY
+    direct = DirectSolve(qp.P, qp.q, qp.C, qp.upper, qp.lower, sense, 3, {})
+    check = ResidualCheck(qp)
+    answer = (direct.x, direct.lam[3:], direct.lam[:3])
+    if not check.lend(*answer):
+        return False
+    try:
+        res = direct.checked(check.lent_args)()
+    except Exception:  # any failure of the compiled path keeps the two calls
+        return False
+    fused = [a.copy() for a in answer], direct.result.exitflag, direct.result.iter, tuple(res)
+    flag, iters = direct()
+    return bool(
+        fused[1:3] == (flag, iters) and flag == 1
+        and all(np.array_equal(a, b) for a, b in zip(fused[0], answer, strict=True))
+        and fused[3] == tuple(check(*answer))
+    )
+
+
 def settings_struct(options: dict[str, Any]) -> _Settings:
     """DAQP's defaults with ``options`` (names from :data:`SETTINGS`) written over them."""
     s = _Settings()

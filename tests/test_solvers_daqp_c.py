@@ -136,3 +136,34 @@ def test_unknown_option_is_named_with_the_valid_ones() -> None:
 def test_integer_settings_take_floats() -> None:
     s = daqp_c.settings_struct({"iter_limit": 50.0, "primal_tol": 1e-8})
     assert (s.iter_limit, s.primal_tol) == (50, 1e-8)
+
+
+def test_without_the_fused_call_the_two_calls_give_the_same_solutions(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The fused call is used only after its own check at first use (``fused_agrees``);
+    where that fails the backend makes the ctypes call and the residual check separately,
+    with the same Solutions."""
+    assert daqp_c.fused_agrees()
+    rng = np.random.default_rng(11)
+    n = 6
+    J = rng.standard_normal((8, n))
+    problem = qpsolvers.Problem(J.T @ J + 1e-2 * np.eye(n), rng.standard_normal(n),
+                                rng.standard_normal((4, n)), rng.uniform(0.1, 1.0, 4),
+                                lb=np.full(n, -0.3), ub=np.full(n, 0.3))
+    fused = solvers.get_backend("daqp")
+    fused.setup(problem)
+    monkeypatch.setattr(daqp_c, "fused_agrees", lambda: False)
+    split = solvers.get_backend("daqp")
+    split.setup(problem)
+    assert fused._checked is not None and split._checked is None
+    for k in range(3):
+        fields = {"P": J.T @ J + (k + 1) * 1e-2 * np.eye(n), "q": rng.standard_normal(n)}
+        fused.update(**fields)
+        split.update(**fields)
+        a, b = fused.solve(), split.solve()
+        assert a.found and b.found
+        for f in ("x", "duals", "z_box"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+        assert (a.primal_residual, a.dual_residual, a.duality_gap, a.objective) == (
+            b.primal_residual, b.dual_residual, b.duality_gap, b.objective)
