@@ -35,6 +35,13 @@ _NEW = tuple.__new__
 Acceptance = Callable[[np.ndarray, np.ndarray, np.ndarray], bool]
 """A formulation's own test of a point ``(x, duals, z_box)`` (``Formulation.accepts``)."""
 
+LentSolve = Callable[[], tuple[float, float, float, float, Status, int]]
+"""A backend's next solve as one compiled call that also runs the workbench's residual
+kernel on its lent buffers: (primal, dual, gap, objective, status, iterations). A backend
+sets ``_lent_solve`` to one where its next solve takes that path (and to None where not);
+:meth:`Backend.solve` then builds the Solution without ``_solve`` and ``_check`` where the
+residuals pass their absolute test and no acceptance is set."""
+
 
 @dataclass(frozen=True)
 class Capabilities:
@@ -146,6 +153,7 @@ class Backend(ABC):
         work = qp if self.scaling is None else self.scaling.scaled
         self._residuals = ResidualCheck(qp)
         self._lent: tuple[np.ndarray, ...] = ()
+        self._lent_solve: LentSolve | None = None
         self._setup(work)
         self._x_shape = (qp.n,)
         self.qp, self._work = qp, work
@@ -176,6 +184,21 @@ class Backend(ABC):
         """
         qp = self.qp if self.qp is not None else self._require_qp()
         t0 = _clock()
+        lent = self._lent_solve
+        if lent is not None:  # solved and checked in one compiled call, on the lent buffers
+            rp, rd, gap, obj, status, iterations = lent()
+            solve_time = _clock() - t0
+            tol = self.settings.eps_abs
+            if (status is _SOLVED and rp <= tol and rd <= tol and gap <= tol
+                    and self.acceptance is None):  # the common case, without _check
+                lx, ly, lz = self._lent
+                self._prev = self._lent_raw
+                return _NEW(Solution, (
+                    lx.copy(), ly.copy(), lz.copy(), status, True, obj, rp, rd, gap,
+                    iterations, self._setup_time, solve_time, self.name, qp.m_ineq,
+                ))
+            raw = _NEW(RawResult, (*self._lent, status, iterations, (rp, rd, gap, obj)))
+            return self._finish(qp, raw, raw, solve_time)
         try:
             raw = self._solve(warm_start and self._prev is not None)
         except WorkbenchError:
@@ -186,7 +209,11 @@ class Backend(ABC):
         if self.scaling is not None:
             x, duals, z_box = self.scaling.unscale(raw.x, raw.duals, raw.z_box)
             raw = raw._replace(x=x, duals=duals, z_box=z_box)
-        solve_time = _clock() - t0
+        return self._finish(qp, raw, own, _clock() - t0)
+
+    def _finish(self, qp: QP, raw: RawResult, own: RawResult, solve_time: float) -> Solution:
+        """The checked Solution of ``raw``; ``own`` (the backend's own variables) kept for
+        the next warm start where it is found."""
         sol = self._check(qp, raw, solve_time)
         if sol[4]:  # found
             self._prev = own
@@ -233,6 +260,7 @@ class Backend(ABC):
         if self.scaling is None and self._residuals.lend(x, duals, z_box):
             self._lent = (x, duals, z_box)
             self._check_lent = self._residuals.of_lent
+            self._lent_raw = RawResult(x, duals, z_box, Status.SOLVED)
 
     def _require_qp(self) -> QP:
         """The problem as set up (and updated)."""

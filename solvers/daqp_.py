@@ -18,6 +18,8 @@ instead of 41 us. The workbench's residuals are still those of the full QP.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import daqp
 import numpy as np
 
@@ -197,6 +199,7 @@ class DaqpBackend(Backend):
         or sparse QP) ``_answer`` is None and each solve returns new arrays."""
         args = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
         self._answer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._checked: Callable[[], tuple[float, ...]] | None = None
         if not (daqp_c.available() and daqp_c.fits(*args)):
             self._stateless: daqp_c.DirectSolve | tuple[np.ndarray, ...] = args
             return
@@ -206,8 +209,8 @@ class DaqpBackend(Backend):
         self._lend(*answer)
         if self._lent:
             self._answer = answer
-            self._checked = (solve.checked(self._residuals.lent_args)
-                             if daqp_c.fused_agrees() else None)
+            if daqp_c.fused_agrees():
+                self._checked = solve.checked(self._residuals.lent_args)
             self._c_result = solve.result
 
     @staticmethod
@@ -218,13 +221,16 @@ class DaqpBackend(Backend):
 
     def _update(self, changed: tuple[str, ...]) -> None:
         if "lb" in changed or "ub" in changed:
-            self._none_fixed = False
+            self._none_fixed = False  # until the elimination has looked again
+            self._lent_solve = None
         if "P" in changed or "G" in changed or "A" in changed:
             if self._sparse:
                 qp = self._work_qp()
                 self.H, self.A = qp.dense("P"), qp.dense("C")
                 self._direct(qp)
             self._matrices_changed = True
+            if self._checked is not None and (not self._nb or self._none_fixed):
+                self._lent_solve = self._solve_lent  # the next solve: the fused call
         elif self._model is not None:
             qp = self._work_qp()
             kw = {"f": qp.q} if "q" in changed else {}
@@ -235,6 +241,17 @@ class DaqpBackend(Backend):
                     self._merged.fill(qp)
                     kw.update(bupper=self._merged.bu, blower=self._merged.bl)
             self._model.update(**kw)
+
+    def _solve_lent(self) -> tuple[float, float, float, float, Status, int]:
+        """The stateless solve and the residual check of its answer in one compiled call
+        (:data:`solvers.backend.LentSolve`), after an update of the matrices with no
+        variable to eliminate."""
+        self._model = None
+        self._matrices_changed = False
+        self._lent_solve = None
+        rp, rd, gap, obj = self._checked()  # type: ignore[misc]
+        r = self._c_result
+        return rp, rd, gap, obj, _STATUS.get(r.exitflag, _FAILED), r.iter
 
     def _solve(self, warm_start: bool) -> RawResult:
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later

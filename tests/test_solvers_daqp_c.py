@@ -8,7 +8,7 @@ import pytest
 import qpsolvers
 
 import solvers
-from solvers import daqp_c
+from solvers import Status, daqp_c
 from workbench.errors import WorkbenchError
 
 pytestmark = pytest.mark.skipif(not daqp_c.available(), reason="DAQP release without known structs")
@@ -167,3 +167,45 @@ def test_without_the_fused_call_the_two_calls_give_the_same_solutions(
             np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
         assert (a.primal_residual, a.dual_residual, a.duality_gap, a.objective) == (
             b.primal_residual, b.dual_residual, b.duality_gap, b.objective)
+
+
+def _qp(n: int = 4) -> qpsolvers.Problem:
+    return qpsolvers.Problem(np.eye(n), -np.ones(n), np.ones((1, n)), np.array([1.0]),
+                             lb=np.full(n, -1.0), ub=np.full(n, 1.0))
+
+
+def test_the_fused_path_hands_a_failure_to_the_check_that_certifies_it() -> None:
+    """After a matrix update the next solve is the fused call (``_lent_solve``); an
+    infeasible QP there still ends certified INFEASIBLE, and the next good update solves."""
+    b = solvers.get_backend("daqp")
+    b.setup(_qp())
+    assert b.solve().found
+    b.update(P=2 * np.eye(4), h=np.array([-5.0]))  # sum x <= -5 with |x_i| <= 1
+    assert b._lent_solve is not None
+    sol = b.solve()
+    assert not sol.found and sol.status is Status.INFEASIBLE
+    b.update(P=np.eye(4), h=np.array([1.0]))
+    sol = b.solve()
+    assert sol.found and sol.primal_residual <= 1e-9
+    np.testing.assert_allclose(sol.x, 0.25, atol=1e-9)  # min |x - 1|^2 / 2 on sum x <= 1
+
+
+def test_the_fused_path_keeps_an_acceptance_and_a_new_fixed_variable() -> None:
+    """A formulation's acceptance still judges the fused path's answer; bounds that fix a
+    variable after a matrix update turn the fused path off for the elimination."""
+    b = solvers.get_backend("daqp")
+    b.setup(_qp())
+    b.solve()
+    b.acceptance = lambda x, y, z: False
+    b.update(P=2 * np.eye(4))
+    sol = b.solve()
+    assert not sol.found and sol.status is Status.INACCURATE
+    b.acceptance = None
+    b.update(P=3 * np.eye(4))
+    assert b._lent_solve is not None
+    lb = np.full(4, -1.0)
+    lb[0] = 0.8
+    b.update(lb=lb, ub=np.where(np.arange(4) == 0, 0.8, 1.0))
+    assert b._lent_solve is None
+    sol = b.solve()
+    assert sol.found and sol.x[0] == 0.8
