@@ -264,14 +264,12 @@ class DaqpBackend(Backend):
                     return reduced
             solve = self._stateless
             answer = self._answer
-            if answer is not None:  # lent: solved and checked in one call; the check copies
-                checked = self._checked
-                if checked is None:
+            if answer is not None:  # lent: the check copies them
+                if self._checked is None:
                     flag, iters = solve()  # type: ignore[operator]
                     return _NEW(RawResult, (*answer, _STATUS.get(flag, _FAILED), iters, None))
-                res = checked()
-                r = self._c_result
-                return _NEW(RawResult, (*answer, _STATUS.get(r.exitflag, _FAILED), r.iter, res))
+                rp, rd, gap, obj, status, iters = self._solve_lent()
+                return _NEW(RawResult, (*answer, status, iters, (rp, rd, gap, obj)))
             if isinstance(solve, tuple):
                 x, _, flag, info = daqp.solve(*solve, **self._opts)
                 lam, iters = info["lam"], info["iterations"]

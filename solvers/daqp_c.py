@@ -23,11 +23,14 @@ from typing import Any
 import daqp
 import numba
 import numpy as np
+import qpsolvers
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
 from solvers import kernels
+from solvers.qp import QP
+from solvers.residuals import ResidualCheck
 from workbench.compiled import entry_point
 
 LAYOUT_VERSION = "0.11.0"
@@ -210,11 +213,6 @@ def solve_and_check(
 def fused_agrees() -> bool:
     """Whether :meth:`DirectSolve.checked` gives the ctypes call's answer and the residual
     kernel's residuals bit for bit on a small QP (checked once, before any backend uses it)."""
-    import qpsolvers
-
-    from solvers.qp import QP
-    from solvers.residuals import ResidualCheck
-
     H = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]])
     problem = qpsolvers.Problem(H, np.array([1.0, -2.0, 0.5]), np.array([[1.0, 1.0, 1.0]]),
                                 np.array([0.3]), np.array([[1.0, -1.0, 0.0]]), np.array([0.1]),

@@ -45,7 +45,6 @@ class ResidualCheck:
         self._dense = not qp.sparse
         self._P, self._C, self._V, self._bounds = qp.P, qp.C, qp.V, qp.has_bounds
         """A dense QP's arrays, fixed (an update writes into them)."""
-        self._lent: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._lent_args: tuple[object, ...] = ()
 
     def lend(self, x: np.ndarray, y: np.ndarray, z_box: np.ndarray) -> bool:
@@ -62,7 +61,6 @@ class ResidualCheck:
         if not ok:
             return False
         args = (self._P, self._C, self._V, self._bounds, x, y, z_box, self._work, self._out)
-        self._lent = (x, y, z_box)
         self._lent_call, self._lent_args = entry_point(kernels.residuals_dense, *args), args
         return True
 
