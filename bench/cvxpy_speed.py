@@ -135,7 +135,7 @@ def hand_tick(case: Case, backend: str) -> tuple[Callable[[int], np.ndarray], An
     b.setup(f.problem)
 
     def tick(k: int) -> np.ndarray:
-        b.update(**f.update(*case.inputs(k)))
+        b.update(f.update(*case.inputs(k)))
         x = b.solve().x
         f.command(x)
         return x
@@ -154,7 +154,7 @@ def cvxpy_tick(case: Case, backend: str) -> tuple[Callable[[int], np.ndarray], f
     b.setup(model.problem)
 
     def tick(k: int) -> np.ndarray:
-        b.update(**model.update(case.values(f, k)))
+        b.update(model.update(case.values(f, k)))
         x = model.value(form.x, b.solve().x)
         f.command(x)  # the same work as the matrix form's tick (its numbers may be stale)
         return x
@@ -204,11 +204,11 @@ def torque_limited(ticks: int, backend: str) -> tuple[float, float, float, float
     W = np.zeros((6, 12))
 
     def hand(k: int) -> np.ndarray:
-        hb.update(**fp.update(w[k], feet[k], T))
+        hb.update(fp.update(w[k], feet[k], T))
         return fp.command(hb.solve().x).forces
 
     def cvx(k: int) -> np.ndarray:
-        cb.update(**model.update(W=wrench_map(feet[k], W), w_des=w[k], T=T))
+        cb.update(model.update(W=wrench_map(feet[k], W), w_des=w[k], T=T))
         return model.value(form.x, cb.solve().x)
 
     diff = max(float(np.abs(hand(k).ravel() - cvx(k)).max()) for k in range(5))
@@ -226,10 +226,10 @@ def velocity_ik(ticks: int) -> tuple[float, float, float]:
     b.setup(ik.problem)
 
     def update(k: int) -> object:
-        return b.update(**seq[k % 200])
+        return b.update(seq[k % 200])
 
     def both(k: int) -> object:
-        b.update(**seq[k % 200])
+        b.update(seq[k % 200])
         return b.solve()
 
     A, bu, bl, sense = b.A, b.bu, b.bl, b.sense

@@ -78,7 +78,7 @@ def run(
         t0 = time.perf_counter()
         changed = form.update(*a)
         t1 = time.perf_counter()
-        backend.update(**changed)
+        backend.update(changed)
         sol = backend.solve()
         t_total[k] = time.perf_counter() - t0
         t_form[k] = t1 - t0

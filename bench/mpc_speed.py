@@ -62,7 +62,7 @@ def run(shape: str, backend: str, horizon: int, ticks: int) -> tuple[float, floa
         t0 = time.perf_counter()
         changed = mpc.update(**args)
         t1 = time.perf_counter()
-        b.update(**changed)
+        b.update(changed)
         sol = b.solve(warm_start=True)
         t2 = time.perf_counter()
         upd.append(t1 - t0)

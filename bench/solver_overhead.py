@@ -10,7 +10,7 @@ Per tick and per backend it times
 - native: the solver's own fastest re-solve path, given the numbers already in its
   own format (daqp: ``daqp.solve`` on preallocated arrays; osqp: set up once, then
   ``update`` + ``solve``; proxqp: ``init`` once, then ``update`` + ``solve``);
-- workbench: ``Backend.update(**changed)`` + ``Backend.solve()``, which also validates
+- workbench: ``Backend.update(changed)`` + ``Backend.solve()``, which also validates
   the new numbers and computes the residuals that decide ``found``;
 - qpsolvers: the stateless ``qpsolvers.solve_problem`` (rebuilds the solver each call).
 
@@ -212,7 +212,7 @@ def workbench(name: str, first: qpsolvers.Problem, seq: list[dict]) -> Callable[
     stats = {"found": 0}
 
     def tick(k: int) -> object:
-        b.update(**seq[k])
+        b.update(seq[k])
         sol = b.solve()
         stats["found"] += sol.found
         return sol

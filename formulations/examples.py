@@ -13,7 +13,7 @@ same math in cvxpy with Parameters. Either one goes to any backend::
     ik = VelocityIK(n=6, damping=1e-3, dq_max=np.full(6, 1.0))
     backend = solvers.get_backend("daqp")
     backend.setup(ik.problem)
-    backend.update(**ik.update(J, v_des))
+    backend.update(ik.update(J, v_des))
     dq = backend.solve().x
 """
 

@@ -3,7 +3,7 @@
 A formulation never imports a solver. It owns a preallocated
 :class:`qpsolvers.Problem` whose arrays it refills in place each tick, and says
 which fields changed so that a backend with a persistent workspace updates only
-those (``Backend.update(**changed)``).
+those (``Backend.update(changed)``).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class Formulation(ABC):
 
         Returns:
             The fields that changed, by qpsolvers name (``P, q, G, h, A, b, lb, ub``),
-            ready for ``Backend.update(**changed)``.
+            ready for ``Backend.update(changed)``.
         """
 
     acceptance_tol: float | None = None

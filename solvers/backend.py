@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
@@ -27,6 +27,7 @@ from workbench.errors import WorkbenchError
 
 _CERTIFIED = (Status.INFEASIBLE, Status.UNBOUNDED)
 _SOLVED = Status.SOLVED  # a module constant: an Enum member lookup costs 0.4 us (3.11)
+_FAILED = Status.NUMERICAL_ERROR
 _clock = time.perf_counter
 _NEW = tuple.__new__
 """A named tuple of its fields in order, without the generated ``__new__``'s Python frame
@@ -35,10 +36,11 @@ _NEW = tuple.__new__
 Acceptance = Callable[[np.ndarray, np.ndarray, np.ndarray], bool]
 """A formulation's own test of a point ``(x, duals, z_box)`` (``Formulation.accepts``)."""
 
-LentSolve = Callable[[], tuple[float, float, float, float, Status, int]]
+LentSolve = Callable[[], tuple[float, float, float, float, int, int]]
 """A backend's next solve as one compiled call that also runs the workbench's residual
-kernel on its lent buffers: (primal, dual, gap, objective, status, iterations). A backend
-sets ``_lent_solve`` to one where its next solve takes that path (and to None where not);
+kernel on its lent buffers: (primal, dual, gap, objective, the solver's exit flag,
+iterations). A backend sets ``_lent_solve`` to one where its next solve takes that path
+(and to None where not) and maps its exit flags to a Status in ``_lent_status``;
 :meth:`Backend.solve` then builds the Solution without ``_solve`` and ``_check`` where the
 residuals pass their absolute test and no acceptance is set."""
 
@@ -117,6 +119,8 @@ class Backend(ABC):
     name: ClassVar[str]
     capabilities: ClassVar[Capabilities]
     package: ClassVar[str]
+    _lent_status: ClassVar[dict[int, Status]] = {}
+    """The Status of each exit flag of the backend's :data:`LentSolve` (others: failed)."""
 
     def __init__(
         self,
@@ -159,14 +163,22 @@ class Backend(ABC):
         self.qp, self._work = qp, work
         self._setup_time = time.perf_counter() - t0
 
-    def update(self, **fields: Any) -> None:
+    def update(self, fields: Mapping[str, Any] | None = None, /, **named: Any) -> None:
         """Change numbers of the set-up problem, keeping its structure.
+
+        The fields (P, q, G, h, A, b, lb, ub) come as keywords or as one mapping, e.g. a
+        formulation's ``update()`` as it returns them (``backend.update(wb.update(q, v))``:
+        no keyword dict is built, and the same arrays again skip most type checks).
 
         Raises:
             ProblemError: a field that fails validation or changes the structure.
-            WorkbenchError: no problem has been set up.
+            WorkbenchError: no problem has been set up, or ``fields`` is not a mapping.
         """
         qp = self.qp if self.qp is not None else self._require_qp()
+        if fields is None:
+            fields = named
+        elif named or type(fields) is not dict:
+            fields = self._merged_fields(fields, named)
         changed = qp._fast_update(fields) or qp._write_checked(fields)  # QP.write, one frame less
         if not changed:  # nothing to hand on (clarabel 0.11 panics on an empty update)
             return
@@ -175,6 +187,19 @@ class Backend(ABC):
             self.scaling.refresh(changed)
         self._update(changed)
         self._setup_time = _clock() - t0
+
+    @staticmethod
+    def _merged_fields(fields: Any, named: dict[str, Any]) -> dict[str, Any]:
+        """A mapping of fields and keyword fields as one dict (a keyword given twice or a
+        positional argument that is not a mapping: WorkbenchError)."""
+        if not isinstance(fields, Mapping):
+            raise WorkbenchError(f"update takes the fields as keywords or one mapping of "
+                                 f"them, not a {type(fields).__name__}")
+        twice = sorted(set(fields) & set(named))
+        if twice:
+            raise WorkbenchError(f"update got {', '.join(twice)} both in the mapping and as "
+                                 "keywords")
+        return {**fields, **named}
 
     def solve(self, warm_start: bool = True) -> Solution:
         """Solve the set-up problem and check the answer against its residuals.
@@ -186,8 +211,10 @@ class Backend(ABC):
         t0 = _clock()
         lent = self._lent_solve
         if lent is not None:  # solved and checked in one compiled call, on the lent buffers
-            rp, rd, gap, obj, status, iterations = lent()
+            rp, rd, gap, obj, flag, iterations = lent()
             solve_time = _clock() - t0
+            self._lent_solve = None
+            status = self._lent_status.get(flag, _FAILED)
             tol = self.settings.eps_abs
             if (status is _SOLVED and rp <= tol and rd <= tol and gap <= tol
                     and self.acceptance is None):  # the common case, without _check

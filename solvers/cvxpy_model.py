@@ -8,7 +8,7 @@ field's fixed sparsity pattern, after a presolve that gives the hand-written for
 equilibration). :meth:`CvxpyModel.update` validates the new Parameter
 values, writes them into the parameter vector ``p = [parameters; 1]`` and refills each field
 that depends on them with one compiled sparse product, in place, returning those fields for
-``Backend.update(**changed)``. Values and duals map back to the model's variables and
+``Backend.update(changed)``. Values and duals map back to the model's variables and
 constraints by index arrays.
 """
 
@@ -215,7 +215,7 @@ class CvxpyModel:
         model = CvxpyModel(form.problem)            # compile once
         backend.setup(model.problem)
         changed = model.update(W=W, w_des=w)        # per tick: no cvxpy call
-        backend.update(**changed)
+        backend.update(changed)
         sol = backend.solve()
         f = model.value(form.x, sol.x)              # duals: model.duals(sol)
     """
@@ -421,7 +421,7 @@ class CvxpyModel:
 
         Returns:
             The QP fields that changed (those that a Parameter whose value differs from
-            the last one reaches), for ``Backend.update(**changed)``.
+            the last one reaches), for ``Backend.update(changed)``.
 
         Raises:
             ProblemError: an unknown Parameter, a value of another shape, a NaN or inf, or a

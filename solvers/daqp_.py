@@ -18,8 +18,6 @@ instead of 41 us. The workbench's residuals are still those of the full QP.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import daqp
 import numpy as np
 
@@ -115,6 +113,7 @@ class DaqpBackend(Backend):
 
     name = "daqp"
     package = "daqp"
+    _lent_status = _STATUS
     capabilities = Capabilities(
         dense=True,
         sparse=False,
@@ -199,7 +198,7 @@ class DaqpBackend(Backend):
         or sparse QP) ``_answer`` is None and each solve returns new arrays."""
         args = (self.H, qp.q, self.A, self.bu, self.bl, self.sense)
         self._answer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._checked: Callable[[], tuple[float, ...]] | None = None
+        self._checked: daqp_c.Fused | None = None
         if not (daqp_c.available() and daqp_c.fits(*args)):
             self._stateless: daqp_c.DirectSolve | tuple[np.ndarray, ...] = args
             return
@@ -211,7 +210,6 @@ class DaqpBackend(Backend):
             self._answer = answer
             if daqp_c.fused_agrees():
                 self._checked = solve.checked(self._residuals.lent_args)
-            self._c_result = solve.result
 
     @staticmethod
     def _sense(nb: int, qp: QP) -> np.ndarray:
@@ -222,7 +220,9 @@ class DaqpBackend(Backend):
     def _update(self, changed: tuple[str, ...]) -> None:
         if "lb" in changed or "ub" in changed:
             self._none_fixed = False  # until the elimination has looked again
-            self._lent_solve = None
+            if self._lent_solve is not None:  # disarmed: the next solve is _solve's
+                self._lent_solve = None
+                self._matrices_changed = True
         if "P" in changed or "G" in changed or "A" in changed:
             if self._sparse:
                 qp = self._work_qp()
@@ -230,7 +230,11 @@ class DaqpBackend(Backend):
                 self._direct(qp)
             self._matrices_changed = True
             if self._checked is not None and (not self._nb or self._none_fixed):
-                self._lent_solve = self._solve_lent  # the next solve: the fused call
+                # the next solve: the fused call, stateless as _solve would be after a
+                # matrix update (what _solve resets, reset here: no Python frame then)
+                self._lent_solve = self._checked
+                self._model = None
+                self._matrices_changed = False
         elif self._model is not None:
             qp = self._work_qp()
             kw = {"f": qp.q} if "q" in changed else {}
@@ -241,17 +245,6 @@ class DaqpBackend(Backend):
                     self._merged.fill(qp)
                     kw.update(bupper=self._merged.bu, blower=self._merged.bl)
             self._model.update(**kw)
-
-    def _solve_lent(self) -> tuple[float, float, float, float, Status, int]:
-        """The stateless solve and the residual check of its answer in one compiled call
-        (:data:`solvers.backend.LentSolve`), after an update of the matrices with no
-        variable to eliminate."""
-        self._model = None
-        self._matrices_changed = False
-        self._lent_solve = None
-        rp, rd, gap, obj = self._checked()  # type: ignore[misc]
-        r = self._c_result
-        return rp, rd, gap, obj, _STATUS.get(r.exitflag, _FAILED), r.iter
 
     def _solve(self, warm_start: bool) -> RawResult:
         if self._matrices_changed:  # stateless on these ticks; a model only pays off later
@@ -268,8 +261,9 @@ class DaqpBackend(Backend):
                 if self._checked is None:
                     flag, iters = solve()  # type: ignore[operator]
                     return _NEW(RawResult, (*answer, _STATUS.get(flag, _FAILED), iters, None))
-                rp, rd, gap, obj, status, iters = self._solve_lent()
-                return _NEW(RawResult, (*answer, status, iters, (rp, rd, gap, obj)))
+                rp, rd, gap, obj, flag, iters = self._checked()
+                return _NEW(RawResult, (*answer, _STATUS.get(flag, _FAILED), iters,
+                                        (rp, rd, gap, obj)))
             if isinstance(solve, tuple):
                 x, _, flag, info = daqp.solve(*solve, **self._opts)
                 lam, iters = info["lam"], info["iterations"]

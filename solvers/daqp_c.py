@@ -108,6 +108,10 @@ def fits(*arrays: np.ndarray) -> bool:
     return all(a.dtype == t and a.flags.c_contiguous for a, t in zip(arrays, _TYPES, strict=True))
 
 
+Fused = Callable[[], tuple[float, float, float, float, int, int]]
+""":meth:`DirectSolve.checked`'s call: (primal, dual, gap, objective, exit flag, iterations)."""
+
+
 class DirectSolve:
     """``daqp_quadprog`` on fixed arrays: ``min 1/2 x'Hx + f'x  s.t.  bl <= [x_b; A x] <= bu``
     (the first ``nb`` rows bound ``x`` itself; rows flagged 5 in ``sense`` are equalities).
@@ -144,12 +148,16 @@ class DirectSolve:
         r = self.result
         return r.exitflag, r.iter
 
-    def checked(self, residual_args: tuple[Any, ...]) -> Callable[[], tuple[float, ...]]:
+    def checked(self, residual_args: tuple[Any, ...]) -> Fused:
         """This solve and the workbench's residual check of its answer in one compiled call
         (:func:`solve_and_check`): ``residual_args`` are :func:`solvers.kernels.residuals_dense`'s
         arguments, fixed arrays that include ``x`` and ``lam``'s views; the call returns the
-        residuals and leaves DAQP's exit flag and iterations in :attr:`result`."""
-        args = (_function_address(), *self._args, *residual_args)
+        residuals (primal, dual, gap, objective), DAQP's exit flag and its iterations (read
+        from :attr:`result` in the same call)."""
+        words = np.ctypeslib.as_array((C.c_int32 * (C.sizeof(_Result) // 4)).from_buffer(
+            self.result))
+        args = (_function_address(), *self._args, words, _Result.exitflag.offset // 4,
+                *residual_args)
         return partial(entry_point(solve_and_check, *args), *args)
 
 
@@ -198,15 +206,18 @@ def _call_quadprog(typingctx: Any, fn: Any, result: Any, problem: Any, settings:
 
 @numba.njit(cache=True)
 def solve_and_check(
-    fn: int, result: int, problem: int, settings: int, P: np.ndarray, Cm: np.ndarray,
-    V: np.ndarray, has_bounds: bool, x: np.ndarray, y: np.ndarray, z: np.ndarray,
-    work: np.ndarray, out: np.ndarray,
-) -> tuple[float, float, float, float]:
+    fn: int, result: int, problem: int, settings: int, words: np.ndarray, flag: int,
+    P: np.ndarray, Cm: np.ndarray, V: np.ndarray, has_bounds: bool, x: np.ndarray,
+    y: np.ndarray, z: np.ndarray, work: np.ndarray, out: np.ndarray,
+) -> tuple[float, float, float, float, int, int]:
     """DAQP's solve on its structs, then :func:`solvers.kernels.residuals_dense` of the answer
     it wrote into ``x``, ``y``, ``z`` (views of its buffers): one call instead of a foreign
-    call and a compiled one (2.5 -> 1.9 us on the 7-variable QP)."""
+    call and a compiled one (2.5 -> 1.9 us on the 7-variable QP). Returns the residuals,
+    the exit flag and the iterations (the result struct as 32-bit ``words``, the flag at
+    ``flag``, the iterations next to it)."""
     _call_quadprog(fn, result, problem, settings)  # type: ignore[call-arg]
-    return kernels.residuals_dense(P, Cm, V, has_bounds, x, y, z, work, out)
+    rp, rd, gap, obj = kernels.residuals_dense(P, Cm, V, has_bounds, x, y, z, work, out)
+    return rp, rd, gap, obj, int(words[flag]), int(words[flag + 1])
 
 
 @cache
@@ -229,12 +240,12 @@ def fused_agrees() -> bool:
         res = direct.checked(check.lent_args)()
     except Exception:  # any failure of the compiled path keeps the two calls
         return False
-    fused = [a.copy() for a in answer], direct.result.exitflag, direct.result.iter, tuple(res)
+    fused = [a.copy() for a in answer], tuple(res[4:]), tuple(res[:4])
     flag, iters = direct()
     return bool(
-        fused[1:3] == (flag, iters) and flag == 1
+        fused[1] == (flag, iters) == (direct.result.exitflag, direct.result.iter) and flag == 1
         and all(np.array_equal(a, b) for a, b in zip(fused[0], answer, strict=True))
-        and fused[3] == tuple(check(*answer))
+        and fused[2] == tuple(check(*answer))
     )
 
 

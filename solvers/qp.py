@@ -11,6 +11,7 @@ up to date when the numbers change with the structure fixed.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, NoReturn, TypeAlias
 
 import numpy as np
@@ -294,11 +295,11 @@ class QP:
         """
         return self.write(fields)
 
-    def write(self, fields: dict[str, Any]) -> tuple[str, ...]:
+    def write(self, fields: Mapping[str, Any]) -> tuple[str, ...]:
         """:meth:`update` with the fields in a dict (what ``Backend.update`` passes on)."""
         return self._fast_update(fields) or self._write_checked(fields)
 
-    def _write_checked(self, fields: dict[str, Any]) -> tuple[str, ...]:
+    def _write_checked(self, fields: Mapping[str, Any]) -> tuple[str, ...]:
         """:meth:`write` field by field in Python: any input, and what is wrong named."""
         staged: list[tuple[str, Any, Any]] = []
         slots = self._slots
@@ -329,7 +330,7 @@ class QP:
             self.l[self.m_ineq :] = self.b
         return tuple(fields)
 
-    def _fast_update(self, fields: dict[str, Any]) -> tuple[str, ...] | None:
+    def _fast_update(self, fields: Mapping[str, Any]) -> tuple[str, ...] | None:
         """The control loop's case in one compiled call (:func:`kernels.update_dense`): a
         dense QP, numpy arrays (a new P checked for PSD there by a Cholesky attempt); returns
         the names written. None where the plain path must run, which then writes the update
@@ -337,7 +338,10 @@ class QP:
 
         What a set of field names needs is worked out once per set and kept
         (:meth:`_plan`); contiguous values go to the kernel's compiled entry point, which
-        skips the dispatcher's typing of its 14 arguments (0.5 us of 2).
+        skips the dispatcher's typing of its 14 arguments (0.5 us of 2). The plan keeps
+        the last contiguous values in its arguments: the same arrays again (a formulation's
+        own buffers, every tick) are checked for their dtype and rank only (an array's
+        type and layout stay; its shape and dtype can be reassigned in place).
         """
         names = tuple(fields)
         plan = self._plans.get(names, False)
@@ -346,17 +350,31 @@ class QP:
         if plan is None:
             return None
         index, ndims, args, entry = plan
-        args = args.copy()
         k = 0
         for value in fields.values():  # an index, not zip: 0.2 us of a two-field update
-            if type(value) is not _NDARRAY or value.dtype is not _F64 or value.ndim != ndims[k]:
+            i = index[k]
+            if value is not args[i]:
+                if type(value) is not _NDARRAY or value.dtype is not _F64 or value.ndim != ndims[k]:
+                    return None
+                if not value.flags.c_contiguous:  # numba's dispatcher, on a copy of them
+                    return self._strided_update(fields, plan)
+                args[i] = value
+            elif value.dtype is not _F64 or value.ndim != ndims[k]:
                 return None
-            if not value.flags.c_contiguous:
-                entry = kernels.update_dense
-            args[index[k]] = value
             k += 1
         status: int = entry(*args)
         return names if status < 0 else None
+
+    def _strided_update(self, fields: Mapping[str, Any], plan: Any) -> tuple[str, ...] | None:
+        """:meth:`_fast_update` through numba's dispatcher (a value not C-contiguous)."""
+        index, ndims, args, _ = plan
+        args = args.copy()
+        for k, value in enumerate(fields.values()):
+            if type(value) is not _NDARRAY or value.dtype is not _F64 or value.ndim != ndims[k]:
+                return None
+            args[index[k]] = value
+        status: int = kernels.update_dense(*args)
+        return tuple(fields) if status < 0 else None
 
     def _plan(
         self, names: tuple[str, ...]

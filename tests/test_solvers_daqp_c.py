@@ -95,13 +95,15 @@ def test_the_fused_call_solves_and_checks_what_the_two_calls_do() -> None:
         solve, answer = b._stateless, b._answer
         assert isinstance(solve, daqp_c.DirectSolve) and answer is not None
         res = b._checked()
-        fused = [a.copy() for a in answer], solve.result.exitflag, solve.result.iter, res
+        fused = [a.copy() for a in answer], res[4:], res[:4]
+        assert res[4:] == (solve.result.exitflag, solve.result.iter)
         solve.x[:] = solve.lam[:] = np.nan
+        solve.result.exitflag = solve.result.iter = -99
         flag, iters = solve()
-        assert fused[1:3] == (flag, iters) and flag == 1
+        assert fused[1] == (flag, iters) and flag == 1
         for got, want in zip(fused[0], answer, strict=True):
             np.testing.assert_array_equal(got, want)
-        assert fused[3] == b._residuals(*answer)
+        assert fused[2] == b._residuals(*answer)
 
 
 @pytest.mark.parametrize("path", ["full", "fixed variable", "equilibrated"])

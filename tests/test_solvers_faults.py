@@ -7,7 +7,7 @@ import pytest
 import qpsolvers
 
 import solvers
-from workbench.errors import ProblemError
+from workbench.errors import ProblemError, WorkbenchError
 
 BACKENDS = solvers.installed_backends() + ["qpsolvers:daqp"]
 
@@ -161,3 +161,37 @@ def test_update_of_other_dtypes_and_orders_is_written():
         sol = b.solve()
         assert sol.found
         np.testing.assert_allclose(sol.x, want.x, atol=1e-12)
+
+
+def test_update_takes_one_mapping_and_the_same_arrays_again():
+    """``update(fields)`` (a formulation's dict) writes what ``update(**fields)`` does; the
+    same arrays passed again with new numbers are read again (their type checks skipped,
+    not their values), one reshaped in place to another rank goes to the plain path, which
+    names it, and a mapping mixed with keywords merges them."""
+    b, ref = solvers.get_backend("daqp"), solvers.get_backend("daqp")
+    b.setup(with_())
+    ref.setup(with_())
+    fields = {"P": np.diag([2.0, 3.0, 4.0]), "q": np.array([0.5, 0.5, -1.0])}
+    for scale in (1.0, 2.0, 3.0):  # the same two arrays, refilled
+        fields["P"][0, 0] = 2.0 * scale
+        fields["q"][:] = [0.5 * scale, -0.5, 1.0]
+        b.update(fields)
+        ref.update(**{k: v.copy() for k, v in fields.items()})
+        np.testing.assert_array_equal(b.qp.P, ref.qp.P)
+        np.testing.assert_array_equal(b.qp.q, ref.qp.q)
+        np.testing.assert_array_equal(b.solve().x, ref.solve().x)
+    fields["q"][1] = np.nan
+    with pytest.raises(ProblemError, match="q"):
+        b.update(fields)
+    fields["q"][1] = 0.0
+    fields["P"].shape = (9,)  # the same object, now of rank 1: not the compiled path's type
+    with pytest.raises(ProblemError, match="shape"):
+        b.update(fields)
+    fields["P"].shape = (3, 3)
+    b.update(fields, h=np.array([-0.5, 1.0]))
+    np.testing.assert_array_equal(b.qp.h, [-0.5, 1.0])
+    np.testing.assert_array_equal(b.qp.P, fields["P"])
+    with pytest.raises(WorkbenchError, match="both"):
+        b.update(fields, q=np.zeros(3))
+    with pytest.raises(WorkbenchError, match="mapping"):
+        b.update([("q", np.zeros(3))])

@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -140,11 +140,12 @@ class RecordingBackend:
         self._current = _Sequence(self.inner, self.inner._require_qp())
         self._sequences.append(self._current)
 
-    def update(self, **fields: Any) -> None:
-        """Update the inner backend; the fields are saved with the next solve."""
-        self.inner.update(**fields)
+    def update(self, fields: Mapping[str, Any] | None = None, /, **named: Any) -> None:
+        """Update the inner backend (:meth:`solvers.Backend.update`'s arguments); the fields
+        are saved with the next solve."""
+        self.inner.update(fields, **named)
         if self._current is not None:
-            self._current.changed |= fields.keys()
+            self._current.changed |= named.keys() | (fields or {}).keys()
 
     def solve(self, warm_start: bool = True) -> Solution:
         """Solve with the inner backend and keep the problem and the solution."""

@@ -85,7 +85,7 @@ def main(name: str, formulation: str = "projected") -> None:
 
     def tick(t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         b.reference(t)
-        backend.update(**wb.update(q, v))
+        backend.update(wb.update(q, v))
         sol = backend.solve()
         if not sol.found:
             raise SystemExit(f"QP failed: {sol.status}")

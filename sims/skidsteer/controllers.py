@@ -524,7 +524,7 @@ class SkidSteerController(Controller):
                     lateral_forces=fy, feedforward=ff,
                 )
                 u_d = u_sat
-        self.backend.update(**changed)
+        self.backend.update(changed)
         sol = self.backend.solve()
         tau = np.zeros(4)
         if sol.found:

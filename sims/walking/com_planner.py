@@ -226,7 +226,7 @@ class ComPlanner:
                 qp, b = self.qp[a], self.backends[a]
                 changed = qp.update(x, self.jerk[a], self.refs[a][w], self.lows[a][w],
                                     self.highs[a][w])
-                b.update(**changed)
+                b.update(changed)
                 sol = b.solve()
                 if sol.found:
                     self._U[a][:] = sol.x

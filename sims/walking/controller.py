@@ -376,7 +376,7 @@ class WalkingQP:
             c.acceleration[:] = 0.0
         fields = wb.update(q, np.zeros(self.model.nv), active=np.ones(len(wb.contacts), bool))
         self._swinging = -1
-        self.backend.update(**fields)
+        self.backend.update(fields)
         sol = self.backend.solve()
         return wb.command(sol.x).tau if sol.found else np.zeros(wb.na)
 
@@ -464,7 +464,7 @@ class WalkingQP:
                     pa + kp * (p + self.offsets[foot] - pos) + kd * (pv - vel)
                 )
         fields = wb.assemble()
-        self.backend.update(**fields)
+        self.backend.update(fields)
         return self.backend.solve()
 
 
