@@ -837,10 +837,17 @@ def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
     return True
 
 
+def wb_project_work(nv: int, nf: int, ny: int) -> int:
+    """The length of :func:`wb_project`'s ``W`` (the weights, then the work arrays at their
+    largest, ``r = nv`` dependent columns)."""
+    na, m1 = nv - 6, ny + 1
+    return 2 * nf + nv * nv + 3 * nv * m1 + nv * nv + na * nv + m1 * m1
+
+
 @numba.njit(cache=True)
 def wb_project(
     Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, sref: np.ndarray,
-    weights: np.ndarray, fq: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int,
+    W: np.ndarray, fq: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int,
     torque_weight: float,
     Pv: np.ndarray, qv: np.ndarray, Bd0: np.ndarray, Tt0: np.ndarray,
     P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray,
@@ -850,8 +857,9 @@ def wb_project(
     (``E dv = e(f)``, ``r = nrig + 6`` rows) solved for the ``dep`` columns of ``dv``, so
     that ``dv = d0 + B y`` with ``y = (dv[free], f[fvar])`` (``idx = (rigid, dep, free,
     fvar)``, ``nrig`` rigid rows; ``Bd0 = [B d0]``); the soft and the inactive contacts'
-    slack costs ``ws |J dv + dJ v - s*|^2`` (``weights = (ws, fw)``) are added to the
-    accelerations' cost ``(Pv, qv)``.
+    slack costs ``ws |J dv + dJ v - s*|^2`` (``W[:2 nf] = (ws, fw)``) are added to the
+    accelerations' cost ``(Pv, qv)``; the rest of ``W`` is the work arrays
+    (:func:`wb_project_work`: no allocation per call).
     Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv) + (0, fq[fvar])`` (``fq``:
     the forces' linear term), the torques
     ``tau = T y + t0`` (``Tt0 = [T t0]``) and, with ``tau_max``, G's first ``2 (nv - 6)``
@@ -867,10 +875,24 @@ def wb_project(
     ny = nz + nfv
     rig, dep = idx[:nrig], idx[nrig : nrig + r]
     free, fvar = idx[nrig + r : nrig + nv], idx[nrig + nv :]
-    ws, fw = weights[0], weights[1]
+    ws, fw = W[:nf], W[nf : 2 * nf]
+    m1 = ny + 1
+    o = 2 * nf  # the work arrays, W's rest
+    Ed = W[o : o + r * r].reshape((r, r))
+    o += r * r
+    X = W[o : o + r * m1].reshape((r, m1))
+    o += r * m1
+    Pd = W[o : o + nv * r].reshape((nv, r))
+    o += nv * r
+    Md = W[o : o + na * r].reshape((na, r))
+    o += na * r
+    H = W[o : o + nv * m1].reshape((nv, m1))
+    o += nv * m1
+    Hd = W[o : o + r * m1].reshape((r, m1))
+    o += r * m1
+    PQ = W[o : o + m1 * m1].reshape((m1, m1))
     # E[:, dep] X = [-E[:, free] | (0; J_b,fvar') | e0]: X = [B_dep d0_dep]
-    Ed = np.empty((r, r))
-    X = np.zeros((r, ny + 1))
+    X[...] = 0.0
     for i in range(r):
         if i < nrig:
             row = Jc[rig[i]]
@@ -907,15 +929,14 @@ def wb_project(
         Bd0[free[k], k] = 1.0
     # the products by BLAS on the dependent columns gathered: H = Pv [B d0] + (0 qv),
     # T = M_a [B d0] + (-J_a,act' h_a)
-    Pd, Md = np.empty((nv, r)), np.empty((na, r))
     for k in range(r):
         c = dep[k]
         for a in range(nv):
             Pd[a, k] = Pv[a, c]
         for a in range(na):
             Md[a, k] = Msym[6 + a, c]
-    H = Pd @ X
-    Tt0[...] = Md @ X
+    np.dot(Pd, X, H)
+    np.dot(Md, X, Tt0)
     for a in range(nv):
         for k in range(nz):
             H[a, k] += Pv[a, free[k]]
@@ -926,10 +947,9 @@ def wb_project(
         for j in range(nfv):
             Tt0[a, nz + j] -= Jc[fvar[j], 6 + a]
         Tt0[a, ny] += nle[6 + a]
-    Hd = np.empty((r, ny + 1))
     for k in range(r):
         Hd[k] = H[dep[k]]
-    PQ = X.T @ Hd  # [P q] = B' [H_B g] (and a last row not used)
+    np.dot(X.T, Hd, PQ)  # [P q] = B' [H_B g] (and a last row not used)
     for i in range(nz):
         PQ[i] += H[free[i]]
     if torque_weight > 0.0:

@@ -52,7 +52,7 @@ call for a built-in task); then :func:`formulations._kernels.wb_project` (projec
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -76,18 +76,53 @@ _ND, _F64 = np.ndarray, np.dtype(np.float64)
 FORMULATIONS = ("reduced", "full", "projected")
 
 
+class ContactForces(Sequence[np.ndarray]):
+    """Per contact its force (3,) [N] (world) or wrench (6,) [N, N m] (local): views of
+    one array of the command's own, each made when indexed (building the list of views
+    costs more than the rest of the projected formulation's command)."""
+
+    __slots__ = ("_f", "_slices")
+    _f: np.ndarray
+    _slices: list[slice]
+
+    def __getitem__(self, i):  # type: ignore[no-untyped-def, override]
+        """Contact ``i``'s force (a list of them for a slice of contacts)."""
+        if isinstance(i, slice):
+            return [self._f[s] for s in self._slices[i]]
+        return self._f[self._slices[i]]
+
+    def __len__(self) -> int:
+        return len(self._slices)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        f = self._f
+        return (f[s] for s in self._slices)
+
+    def __repr__(self) -> str:
+        return f"ContactForces({list(self)})"
+
+
+def _forces(f: np.ndarray, slices: list[slice], new: Callable = object.__new__) -> ContactForces:
+    """The :class:`ContactForces` of the stacked forces ``f``."""
+    out = new(ContactForces)
+    out._f, out._slices = f, slices
+    return out  # type: ignore[no-any-return]
+
+
 class WholeBodySolution(NamedTuple):
-    """The QP's answer as a command.
+    """The QP's answer as a command (arrays of its own: the next command does not write
+    them).
 
     Attributes:
         tau: actuated joint torques (nv - 6,) [N m].
         dv: generalised accelerations (nv,).
-        forces: per contact its force (3,) [N] (world) or wrench (6,) [N, N m] (local).
+        forces: per contact its force (3,) [N] (world) or wrench (6,) [N, N m] (local)
+            (:class:`ContactForces`, a sequence of views of one array).
     """
 
     tau: np.ndarray
     dv: np.ndarray
-    forces: list[np.ndarray]
+    forces: ContactForces
 
 
 class _Projected:
@@ -108,7 +143,8 @@ class _Projected:
         self.U = [c.friction_rows() for c in contacts]
         self.rigid = self.fvar = np.zeros(0, dtype=np.intp)
         self.idx = np.zeros(0, dtype=np.intp)  # (rigid, dep, free, fvar)
-        self.weights = np.zeros((2, nf))  # the slacks' weights by mode, the forces'
+        # the slacks' weights by mode, the forces', then wb_project's work arrays
+        self._nf, self._W = nf, np.zeros(_kernels.wb_project_work(nv, nf, ny))
         self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
         self._args: tuple = ()
@@ -122,6 +158,11 @@ class _Projected:
         """The state without the kernel's entry point and arguments (made again)."""
         return self.__dict__ | {"_kernel": _kernels.wb_project, "_args": (), "pivot": True,
                                 "_unproject": _kernels.wb_unproject}
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(2, nf) the slacks' weights by mode (a cost where not rigid), the forces'."""
+        return self._W[: 2 * self._nf].reshape(2, self._nf)
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
         """Bounds and friction rows of the forces in ``y`` (its last entries); the slack
@@ -167,7 +208,7 @@ class _Projected:
             return self._modes if modes else self._fields
         for _ in range(2):  # a mode changed, or the columns went singular (a leg stretched)
             self._choose_columns(wb)
-            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights, wb._fq,
+            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self._W, wb._fq,
                           wb._tau_max, self.idx, self.rigid.size, wb.torque_weight, wb._Pv,
                           wb._qdyn, self.Bd0, self.Tt0, self.P, self.q, self.G, self.h)
             self._kernel = entry_point(_kernels.wb_project, *self._args)
@@ -186,9 +227,8 @@ class _Projected:
             self._unproject(self.Tt0, self.Bd0, y, self.fvar, out)
         else:
             _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, out)
-        f = out[na + nv :]
         return tuple.__new__(WholeBodySolution, (out[:na], out[na : na + nv],
-                                                 [f[s] for s in fslices]))
+                                                 _forces(out[na + nv :], fslices)))
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
@@ -579,7 +619,7 @@ class WholeBodyQP(Formulation):
         else:
             tau = np.empty(self.na)
             _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, tau)
-        return WholeBodySolution(tau, dv, [f[s] for s in self._fslices])
+        return WholeBodySolution(tau, dv, _forces(f, self._fslices))
 
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values at the last :meth:`update`, by name."""
