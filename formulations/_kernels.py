@@ -607,12 +607,35 @@ POINT, SURFACE = 0, 1  # contact kinds of wb_terms
 
 
 @numba.njit(cache=True)
+def wb_layout(nv: int, nf: int, nc: int) -> tuple[int, int, int, int, int, int, int, int]:
+    """Offsets in :class:`formulations.wbc.WholeBodyQP`'s float array ``F`` (one kernel
+    argument instead of seven): Msym (nv, nv), Jc (nf, nv), dc, sref, fq (nf each), gravity
+    (3), the contacts' placements (nc, 12), end. Its int array ``ints``: nf, nc, then the
+    contacts' meta (nc, 5) and cols (:func:`wb_terms`)."""
+    o1 = nv * nv
+    o2 = o1 + nf * nv
+    o3 = o2 + nf
+    o4 = o3 + nf
+    o5 = o4 + nf
+    o6 = o5 + 3
+    return 0, o1, o2, o3, o4, o5, o6, o6 + 12 * nc
+
+
+@numba.njit(cache=True)
+def _blocks(F: np.ndarray, nv: int, nf: int, nc: int) -> tuple:
+    """Views of ``F`` (:func:`wb_layout`): Msym, Jc, dc, sref, fq, gravity, placement."""
+    o = wb_layout(nv, nf, nc)
+    return (F[o[0] : o[1]].reshape((nv, nv)), F[o[1] : o[2]].reshape((nf, nv)), F[o[2] : o[3]],
+            F[o[3] : o[4]], F[o[4] : o[5]], F[o[5] : o[6]],
+            F[o[6] : o[7]].reshape((nc, 12)))
+
+
+@numba.njit(cache=True)
 def wb_terms(
     q: np.ndarray, v: np.ndarray, J: np.ndarray, R: np.ndarray, p: np.ndarray, vel: np.ndarray,
-    acc: np.ndarray, acc_gf: np.ndarray, gravity: np.ndarray, light: bool,
-    placement: np.ndarray, meta: np.ndarray, cols: np.ndarray, M: np.ndarray, nle: np.ndarray,
-    reg: float, Jc: np.ndarray, dc: np.ndarray, Msym: np.ndarray, Pv: np.ndarray,
-    qv: np.ndarray, com: np.ndarray, vcom: np.ndarray, acom: np.ndarray, Jcom: np.ndarray,
+    acc: np.ndarray, acc_gf: np.ndarray, light: bool, M: np.ndarray, nle: np.ndarray,
+    reg: float, Pv: np.ndarray, qv: np.ndarray, com: np.ndarray, vcom: np.ndarray,
+    acom: np.ndarray, Jcom: np.ndarray, F: np.ndarray, ints: np.ndarray,
 ) -> int:
     """The CoM's terms (``light``), every contact's Jacobian and drift, and the tick's
     start of the accelerations' cost, at the state ``(q, v)``; BAD (nothing written) if
@@ -630,8 +653,8 @@ def wb_terms(
     (at ``dv = 0``). Arrays of joints: :func:`formulations.wbc.data_views.joint_views`.
 
     Contact ``c`` (``meta[c] = kind, joint, first row, first and last index into cols``,
-    ``cols``: the columns of the joint's support) sits at ``placement[c] = (R_f row-major,
-    t_f)`` in its joint's frame, at ``p_f = p + R t_f``:
+    ``cols``: the columns of the joint's support; in ``ints``, :func:`wb_layout`) sits at
+    ``placement[c] = (R_f row-major, t_f)`` in its joint's frame, at ``p_f = p + R t_f``:
 
     - POINT (3 rows, world-aligned): ``J v_c + w_c x p_f`` per column (Pinocchio's
       ``getFrameJacobian(LOCAL_WORLD_ALIGNED)[:3]``); drift the classical acceleration
@@ -641,10 +664,15 @@ def wb_terms(
       ``(R_f' (a + dw x t_f), R_f' dw)`` (``getFrameAcceleration(LOCAL)``).
 
     Also writes ``Msym`` (``M`` from its upper triangle, what CRBA fills), ``Pv = reg I``
-    and ``qv = 0`` (the tasks add to them)."""
+    and ``qv = 0`` (the tasks add to them). ``Msym``, ``Jc``, ``dc``, ``gravity`` and
+    ``placement`` are blocks of ``F`` (:func:`wb_layout`)."""
     if not (_finite(q) and _finite(v)):
         return BAD
     nv = J.shape[1]
+    nf, nc = ints[0], ints[1]
+    Msym, Jc, dc, _, _, gravity, placement = _blocks(F, nv, nf, nc)
+    meta = ints[2 : 2 + 5 * nc].reshape((nc, 5))
+    cols = ints[2 + 5 * nc :]
     for r in range(nv):
         for c in range(nv):
             Pv[r, c] = 0.0
@@ -837,20 +865,27 @@ def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
     return True
 
 
-def wb_project_work(nv: int, nf: int, ny: int) -> int:
-    """The length of :func:`wb_project`'s ``W`` (the weights, then the work arrays at their
-    largest, ``r = nv`` dependent columns)."""
+@numba.njit(cache=True)
+def wb_project_layout(nv: int, nf: int, ny: int, ng: int
+                      ) -> tuple[int, int, int, int, int, int, int, int]:
+    """Offsets in :func:`wb_project`'s ``W`` after the weights ``(2, nf)``: P (ny, ny), q,
+    G (ng, ny), h, ``[B d0]`` (nv, ny + 1), ``[T t0]`` (nv - 6, ny + 1), the work arrays
+    (at their largest, ``r = nv`` dependent columns), end."""
     na, m1 = nv - 6, ny + 1
-    return 2 * nf + nv * nv + 3 * nv * m1 + nv * nv + na * nv + m1 * m1
+    o0 = 2 * nf
+    o1 = o0 + ny * ny
+    o2 = o1 + ny
+    o3 = o2 + ng * ny
+    o4 = o3 + ng
+    o5 = o4 + nv * m1
+    o6 = o5 + na * m1
+    return o0, o1, o2, o3, o4, o5, o6, o6 + 2 * nv * nv + 3 * nv * m1 + na * nv + m1 * m1
 
 
 @numba.njit(cache=True)
 def wb_project(
-    Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, sref: np.ndarray,
-    W: np.ndarray, fq: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int,
-    torque_weight: float,
-    Pv: np.ndarray, qv: np.ndarray, Bd0: np.ndarray, Tt0: np.ndarray,
-    P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray,
+    nle: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int, torque_weight: float,
+    F: np.ndarray, ints: np.ndarray, Pv: np.ndarray, qv: np.ndarray, W: np.ndarray, ng: int,
 ) -> int:
     """The projected formulation of :class:`formulations.wbc.WholeBodyQP`: the active rigid
     contacts' rows ``J_a dv = -dJ_a v`` and the floating base's ``M_b dv + h_b = J_b' f``
@@ -858,8 +893,8 @@ def wb_project(
     that ``dv = d0 + B y`` with ``y = (dv[free], f[fvar])`` (``idx = (rigid, dep, free,
     fvar)``, ``nrig`` rigid rows; ``Bd0 = [B d0]``); the soft and the inactive contacts'
     slack costs ``ws |J dv + dJ v - s*|^2`` (``W[:2 nf] = (ws, fw)``) are added to the
-    accelerations' cost ``(Pv, qv)``; the rest of ``W`` is the work arrays
-    (:func:`wb_project_work`: no allocation per call).
+    accelerations' cost ``(Pv, qv)``. ``W`` also holds the outputs and the work arrays
+    (:func:`wb_project_layout`: no allocation per call); ``F``, ``ints``: :func:`wb_layout`.
     Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv) + (0, fq[fvar])`` (``fq``:
     the forces' linear term), the torques
     ``tau = T y + t0`` (``Tt0 = [T t0]``) and, with ``tau_max``, G's first ``2 (nv - 6)``
@@ -867,17 +902,22 @@ def wb_project(
     are ``[I 0]``: every product runs over the ``r`` dependent rows only (BLAS on them gathered).
     Returns OK, or BAD (nothing written) where ``E[:, dep]`` is singular (then the caller
     picks the columns again)."""
-    nv, nf = Msym.shape[0], Jc.shape[0]
+    nv, nf, nc = nle.shape[0], ints[0], ints[1]
     na = nv - 6
     r = nrig + 6
     nz = nv - r
     nfv = idx.shape[0] - nrig - nv
     ny = nz + nfv
+    m1 = ny + 1
+    Msym, Jc, dc, sref, fq, _, _ = _blocks(F, nv, nf, nc)
     rig, dep = idx[:nrig], idx[nrig : nrig + r]
     free, fvar = idx[nrig + r : nrig + nv], idx[nrig + nv :]
     ws, fw = W[:nf], W[nf : 2 * nf]
-    m1 = ny + 1
-    o = 2 * nf  # the work arrays, W's rest
+    lay = wb_project_layout(nv, nf, ny, ng)
+    P, q = W[lay[0] : lay[1]].reshape((ny, ny)), W[lay[1] : lay[2]]
+    G, h = W[lay[2] : lay[3]].reshape((ng, ny)), W[lay[3] : lay[4]]
+    Bd0, Tt0 = W[lay[4] : lay[5]].reshape((nv, m1)), W[lay[5] : lay[6]].reshape((na, m1))
+    o = lay[6]  # the work arrays
     Ed = W[o : o + r * r].reshape((r, r))
     o += r * r
     X = W[o : o + r * m1].reshape((r, m1))

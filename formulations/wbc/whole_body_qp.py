@@ -133,36 +133,49 @@ class _Projected:
 
     def __init__(self, nv: int, nf: int, ng: int, ntr: int, contacts: Sequence[Contact],
                  layout: list[tuple[int, int, int]]) -> None:
-        na = nv - 6
-        ny = na + sum(c.k for c in contacts if c.soft_weight is not None)
+        ny = nv - 6 + sum(c.k for c in contacts if c.soft_weight is not None)
         self.ntr, self.layout = ntr, layout
-        self.P, self.q = np.zeros((ny, ny)), np.zeros(ny)
-        self.G, self.h = np.zeros((ng, ny)), np.zeros(ng)
+        self._dims = (nv, nf, ny, ng)
+        # the slacks' weights by mode, the forces', then P, q, G, h, [B d0], [T t0] and
+        # wb_project's work arrays: one argument (_kernels.wb_project_layout)
+        self._W = np.zeros(_kernels.wb_project_layout(*self._dims)[7])
+        self._carve()
+        self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.lb, self.ub = np.full(ny, -np.inf), np.full(ny, np.inf)
-        self.Bd0, self.Tt0 = np.zeros((nv, ny + 1)), np.zeros((na, ny + 1))  # [B d0], [T t0]
         self.U = [c.friction_rows() for c in contacts]
         self.rigid = self.fvar = np.zeros(0, dtype=np.intp)
         self.idx = np.zeros(0, dtype=np.intp)  # (rigid, dep, free, fvar)
-        # the slacks' weights by mode, the forces', then wb_project's work arrays
-        self._nf, self._W = nf, np.zeros(_kernels.wb_project_work(nv, nf, ny))
-        self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
         self._args: tuple = ()
         self._kernel: Callable[..., int] = _kernels.wb_project  # the entry point for _args
         self._unproject = entry_point(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
-                                            self.fvar, np.zeros(na + nv + nf))
+                                            self.fvar, np.zeros(nv - 6 + nv + nf))
+
+    def _carve(self) -> None:
+        """The views of ``_W``: weights, P, q, G, h, Bd0, Tt0."""
+        nv, nf, ny, ng = self._dims
+        o, W = _kernels.wb_project_layout(nv, nf, ny, ng), self._W
+        self.weights = W[: 2 * nf].reshape(2, nf)  # the slacks' weights by mode, the forces'
+        self.P, self.q = W[o[0] : o[1]].reshape(ny, ny), W[o[1] : o[2]]
+        self.G, self.h = W[o[2] : o[3]].reshape(ng, ny), W[o[3] : o[4]]
+        self.Bd0 = W[o[4] : o[5]].reshape(nv, ny + 1)  # [B d0]
+        self.Tt0 = W[o[5] : o[6]].reshape(nv - 6, ny + 1)  # [T t0]
         self._fields = {"P": self.P, "q": self.q} | ({"G": self.G, "h": self.h} if ng else {})
-        self._modes = self._fields | {"lb": self.lb, "ub": self.ub}
+
+    @property
+    def _modes(self) -> dict[str, np.ndarray]:
+        """The fields after a mode change."""
+        return self._fields | {"lb": self.lb, "ub": self.ub}
 
     def __getstate__(self) -> dict:
         """The state without the kernel's entry point and arguments (made again)."""
         return self.__dict__ | {"_kernel": _kernels.wb_project, "_args": (), "pivot": True,
                                 "_unproject": _kernels.wb_unproject}
 
-    @property
-    def weights(self) -> np.ndarray:
-        """(2, nf) the slacks' weights by mode (a cost where not rigid), the forces'."""
-        return self._W[: 2 * self._nf].reshape(2, self._nf)
+    def __setstate__(self, state: dict) -> None:
+        """A copy's state, the views of its ``_W`` made again."""
+        self.__dict__.update(state)
+        self._carve()
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
         """Bounds and friction rows of the forces in ``y`` (its last entries); the slack
@@ -208,9 +221,8 @@ class _Projected:
             return self._modes if modes else self._fields
         for _ in range(2):  # a mode changed, or the columns went singular (a leg stretched)
             self._choose_columns(wb)
-            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self._W, wb._fq,
-                          wb._tau_max, self.idx, self.rigid.size, wb.torque_weight, wb._Pv,
-                          wb._qdyn, self.Bd0, self.Tt0, self.P, self.q, self.G, self.h)
+            self._args = (wb._nle, wb._tau_max, self.idx, self.rigid.size, wb.torque_weight,
+                          wb._F, wb._I, wb._Pv, wb._qdyn, self._W, self._dims[3])
             self._kernel = entry_point(_kernels.wb_project, *self._args)
             if self._kernel(*self._args) == _kernels.OK:
                 return self._modes if modes else self._fields
@@ -323,7 +335,13 @@ class WholeBodyQP(Formulation):
         ntr = 2 * na if tau_rows else 0
         self._tau_max = self.torque_limits.tau_max if tau_rows else np.zeros(0)  # type: ignore[union-attr]
         self._tau_dyn = np.zeros(0) if self.projected else self._tau_max  # reduced's G rows
-        self.Jc, self.dc, self._sref = np.zeros((nf, nv)), np.zeros(nf), np.zeros(nf)
+        # Msym, Jc, dc, the contact targets, fq, gravity and the contacts' placements in one
+        # array, meta and cols in another (_kernels.wb_layout: two kernel arguments)
+        nc = len(self.contacts)
+        lay = _kernels.wb_layout(nv, nf, nc)
+        self._F = np.zeros(lay[7])
+        self._F[lay[5] : lay[6]] = model.gravity.linear
+        self._carve()
         rows, self._layout = [], []
         f0 = r0 = 0
         for c in self.contacts:
@@ -333,6 +351,9 @@ class WholeBodyQP(Formulation):
             rows.append((r0, U, f0))
             self._layout.append((f0, ntr + r0, U.shape[0]))
             f0, r0 = f0 + c.k, r0 + U.shape[0]
+        meta, placement, cols = _contact_frames(model, self.contacts)
+        self._F[lay[6] : lay[7]] = placement.ravel()
+        self._I = np.concatenate([[nf, nc], meta.ravel(), cols]).astype(np.int64)
         for t in self.tasks:
             t.bind(model)
         ng = ntr + r0
@@ -340,7 +361,6 @@ class WholeBodyQP(Formulation):
         self._A, self._b = np.zeros((nd + nf, nx)), np.zeros(nd + nf)
         self._G, self._h = np.zeros((ng, nx)), np.zeros(ng)
         self._lb, self._ub = np.full(nx, -np.inf), np.full(nx, np.inf)
-        self._Msym = np.zeros((nv, nv))
         if self.projected:  # the accelerations' cost alone, contiguous for the products
             self._Pv, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
         else:  # reset by wb_terms each tick: P's accelerations' block, all of q
@@ -357,7 +377,6 @@ class WholeBodyQP(Formulation):
         for r0, U, f0 in rows:
             self._G[ntr + r0 : ntr + r0 + U.shape[0], nv + f0 : nv + f0 + U.shape[1]] = U
         self._fw = np.array([c.force_weight for c in self.contacts for _ in range(c.k)])
-        self._fq = np.zeros(nf)  # track_forces' linear term on the forces, -w f_ref
         np.fill_diagonal(self._P[self.if_, self.if_], self._fw)
         reduced_tw = self.torque_weight > 0 and not (self.full or self.projected)
         self._Tw = np.zeros((na, nv + nf)) if reduced_tw else None
@@ -366,24 +385,15 @@ class WholeBodyQP(Formulation):
         self._fslices = [slice(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts,
                                                                      strict=True)]
         self._qv_shape = ((model.nq,), (nv,))
-        self._frames = _contact_frames(model, self.contacts)
         # crba + nonLinearEffects (and wb_terms) instead of computeAllTerms + centerOfMass
         # when no task reads more and the whole robot hangs from the free-flyer
         self._light = (not any(t.needs_all_terms for t in self.tasks)
                        and all(model.parents[j] >= 1 for j in range(2, model.njoints)))
-        self._gravity = np.array(model.gravity.linear)
         self._assembled = False
         self._modes_written = False
         if self.projected:
             self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
-            pr = self._proj
-            self._problem = qpsolvers.Problem(pr.P, pr.q, pr.G if ng else None,
-                                              pr.h if ng else None, None, None, pr.lb, pr.ub)
-        else:
-            self._problem = qpsolvers.Problem(
-                self._P, self._q, self._G if ng else None, self._h if ng else None,
-                self._A, self._b, self._lb, self._ub,
-            )
+        self._problem = self._make_problem()
         self._bind_data()
         self._write_modes()
         try:
@@ -392,16 +402,33 @@ class WholeBodyQP(Formulation):
             if not self.projected:
                 raise
 
+    def _make_problem(self) -> qpsolvers.Problem:
+        """The QP on this object's arrays."""
+        ng = self._G.shape[0]
+        if self.projected:
+            pr = self._proj
+            return qpsolvers.Problem(pr.P, pr.q, pr.G if ng else None, pr.h if ng else None,
+                                     None, None, pr.lb, pr.ub)
+        return qpsolvers.Problem(self._P, self._q, self._G if ng else None,
+                                 self._h if ng else None, self._A, self._b, self._lb, self._ub)
+
+    def _carve(self) -> None:
+        """Msym, Jc, dc, the contact targets and ``track_forces``' linear term on the
+        forces (-w f_ref) as views of ``_F`` (:func:`formulations._kernels.wb_layout`)."""
+        nv, nf, F = self.nv, self.nf, self._F
+        o = _kernels.wb_layout(nv, nf, len(self.contacts))
+        self._Msym, self.Jc = F[o[0] : o[1]].reshape(nv, nv), F[o[1] : o[2]].reshape(nf, nv)
+        self.dc, self._sref, self._fq = F[o[2] : o[3]], F[o[3] : o[4]], F[o[4] : o[5]]
+
     def _bind_data(self) -> None:
         """Views of :attr:`data`'s arrays, kept (each attribute access builds one), and
         :func:`formulations._kernels.wb_terms`' arguments and entry point."""
-        data, (meta, placement, cols) = self.data, self._frames
+        data = self.data
         self._views = joint_views(self.model, data)
         self._M, self._nle, self._J = data.M, data.nle, data.J
-        self._terms_args = (self._J, *self._views, self._gravity, self._light, placement,
-                            meta, cols, self._M, self._nle, self.reg, self.Jc, self.dc,
-                            self._Msym, self._Pv, self._qdyn, data.com[0], data.vcom[0],
-                            data.acom[0], data.Jcom)
+        self._terms_args = (self._J, *self._views, self._light, self._M, self._nle, self.reg,
+                            self._Pv, self._qdyn, data.com[0], data.vcom[0], data.acom[0],
+                            data.Jcom, self._F, self._I)
         self._terms = entry_point(_kernels.wb_terms, np.zeros(self.model.nq),
                                         np.zeros(self.nv), *self._terms_args)
         self._task_calls = [t.attach(self.model, data, self._Pv, self._qdyn) for t in self.tasks]
@@ -418,8 +445,10 @@ class WholeBodyQP(Formulation):
     def __setstate__(self, state: dict) -> None:
         """A copy's state, its views made again (a copied view is an array of its own)."""
         self.__dict__.update(state)
+        self._carve()
         if not self.projected:
             self._Pv = self._P[: self.nv, : self.nv]
+        self._problem = self._make_problem()
         self._qs = self._q[self.is_]
         for c, (f0, _, _) in zip(self.contacts, self._layout, strict=True):
             rows = slice(f0, f0 + c.k)
