@@ -526,7 +526,7 @@ def wb_task_cost(
     """One task's ``P += J' W J``, ``q += J' W (drift - a*)`` with the PD law
     ``a* = a_ref - kp e - kd (rate - v_ref)``: a row of ``P`` per nonzero entry of ``J``
     (a leg's frame moves a third of a humanoid's joints), each along the whole row
-    (contiguous, vectorised)."""
+    (contiguous, vectorised; no row views: each costs a reference count)."""
     m, n = J.shape
     for r in range(m):
         wr = w[r]
@@ -534,16 +534,14 @@ def wb_task_cost(
             continue
         desired = a_ref[r] - kp * e[r] - kd * (rate[r] - v_ref[r])
         res = wr * (drift[r] - desired)
-        Jr = J[r]
         for a in range(n):
-            ja = Jr[a]
+            ja = J[r, a]
             if ja == 0.0:
                 continue
             q[a] += ja * res
             wj = wr * ja
-            Pa = P[a]
             for b in range(n):
-                Pa[b] += wj * Jr[b]
+                P[a, b] += wj * J[r, b]
 
 
 @numba.njit(cache=True)
@@ -691,41 +689,40 @@ def wb_terms(
         inv_m = 1.0 / Msym[0, 0]
         cb0, cb1, cb2 = Msym[1, 5] * inv_m, -Msym[0, 5] * inv_m, Msym[0, 4] * inv_m
         for i in range(3):
-            Rb = R[1, i]
-            com[i] = p[1, i] + Rb[0] * cb0 + Rb[1] * cb1 + Rb[2] * cb2
-            acom[i] = gravity[i] + (Rb[0] * nle[0] + Rb[1] * nle[1] + Rb[2] * nle[2]) * inv_m
+            r0, r1, r2 = R[1, i, 0], R[1, i, 1], R[1, i, 2]  # R_b's row i
+            com[i] = p[1, i] + r0 * cb0 + r1 * cb1 + r2 * cb2
+            acom[i] = gravity[i] + (r0 * nle[0] + r1 * nle[1] + r2 * nle[2]) * inv_m
             s = 0.0
             for j in range(nv):
-                jc = (Rb[0] * Msym[0, j] + Rb[1] * Msym[1, j] + Rb[2] * Msym[2, j]) * inv_m
+                jc = (r0 * Msym[0, j] + r1 * Msym[1, j] + r2 * Msym[2, j]) * inv_m
                 Jcom[i, j] = jc
                 s += jc * v[j]
             vcom[i] = s
+    Rw = np.empty((3, 3))  # a sole's axes (no row views in the loops)
     for k in range(meta.shape[0]):
         kind, jid, f0, c0, c1 = meta[k, 0], meta[k, 1], meta[k, 2], meta[k, 3], meta[k, 4]
-        Ri, pl = R[jid], placement[k]
-        tx, ty, tz = pl[9], pl[10], pl[11]
-        px = p[jid, 0] + Ri[0, 0] * tx + Ri[0, 1] * ty + Ri[0, 2] * tz
-        py = p[jid, 1] + Ri[1, 0] * tx + Ri[1, 1] * ty + Ri[1, 2] * tz
-        pz = p[jid, 2] + Ri[2, 0] * tx + Ri[2, 1] * ty + Ri[2, 2] * tz
-        v, a = vel[jid], acc[jid]
-        wx, wy, wz = v[3], v[4], v[5]
-        bx, by, bz = a[3], a[4], a[5]
+        tx, ty, tz = placement[k, 9], placement[k, 10], placement[k, 11]
+        px = p[jid, 0] + R[jid, 0, 0] * tx + R[jid, 0, 1] * ty + R[jid, 0, 2] * tz
+        py = p[jid, 1] + R[jid, 1, 0] * tx + R[jid, 1, 1] * ty + R[jid, 1, 2] * tz
+        pz = p[jid, 2] + R[jid, 2, 0] * tx + R[jid, 2, 1] * ty + R[jid, 2, 2] * tz
+        wx, wy, wz = vel[jid, 3], vel[jid, 4], vel[jid, 5]
+        bx, by, bz = acc[jid, 3], acc[jid, 4], acc[jid, 5]
         # linear acceleration of the frame's origin at dv = 0 (spatial, joint frame)
-        ax = a[0] + by * tz - bz * ty
-        ay = a[1] + bz * tx - bx * tz
-        az = a[2] + bx * ty - by * tx
+        ax = acc[jid, 0] + by * tz - bz * ty
+        ay = acc[jid, 1] + bz * tx - bx * tz
+        az = acc[jid, 2] + bx * ty - by * tx
         for j in range(Jc.shape[1]):
             for i in range(3 if kind == POINT else 6):
                 Jc[f0 + i, j] = 0.0
         if kind == POINT:
-            ux = v[0] + wy * tz - wz * ty  # the frame origin's velocity
-            uy = v[1] + wz * tx - wx * tz
-            uz = v[2] + wx * ty - wy * tx
+            ux = vel[jid, 0] + wy * tz - wz * ty  # the frame origin's velocity
+            uy = vel[jid, 1] + wz * tx - wx * tz
+            uz = vel[jid, 2] + wx * ty - wy * tx
             cx = ax + wy * uz - wz * uy
             cy = ay + wz * ux - wx * uz
             cz = az + wx * uy - wy * ux
             for i in range(3):
-                dc[f0 + i] = Ri[i, 0] * cx + Ri[i, 1] * cy + Ri[i, 2] * cz
+                dc[f0 + i] = R[jid, i, 0] * cx + R[jid, i, 1] * cy + R[jid, i, 2] * cz
             for n in range(c0, c1):
                 j = cols[n]
                 ox, oy, oz = J[3, j], J[4, j], J[5, j]
@@ -733,13 +730,12 @@ def wb_terms(
                 Jc[f0 + 1, j] = J[1, j] + oz * px - ox * pz
                 Jc[f0 + 2, j] = J[2, j] + ox * py - oy * px
             continue
-        Rw = np.empty((3, 3))
-        for i in range(3):
-            for m in range(3):
-                Rw[i, m] = Ri[i, 0] * pl[m] + Ri[i, 1] * pl[3 + m] + Ri[i, 2] * pl[6 + m]
-        for i in range(3):  # R_f' = columns of the row-major R_f
-            dc[f0 + i] = pl[i] * ax + pl[3 + i] * ay + pl[6 + i] * az
-            dc[f0 + 3 + i] = pl[i] * bx + pl[3 + i] * by + pl[6 + i] * bz
+        for m in range(3):  # column m of R_f (row-major): the sole's axis m
+            f0m, f1m, f2m = placement[k, m], placement[k, 3 + m], placement[k, 6 + m]
+            for i in range(3):
+                Rw[i, m] = R[jid, i, 0] * f0m + R[jid, i, 1] * f1m + R[jid, i, 2] * f2m
+            dc[f0 + m] = f0m * ax + f1m * ay + f2m * az  # R_f' (a + dw x t_f), R_f' dw
+            dc[f0 + 3 + m] = f0m * bx + f1m * by + f2m * bz
         for n in range(c0, c1):
             j = cols[n]
             ox, oy, oz = J[3, j], J[4, j], J[5, j]
@@ -933,19 +929,22 @@ def wb_project(
     PQ = W[o : o + m1 * m1].reshape((m1, m1))
     # E[:, dep] X = [-E[:, free] | (0; J_b,fvar') | e0]: X = [B_dep d0_dep]
     X[...] = 0.0
-    for i in range(r):
-        if i < nrig:
-            row = Jc[rig[i]]
-            X[i, ny] = -dc[rig[i]]
-        else:
-            row = Msym[i - nrig]
-            X[i, ny] = -nle[i - nrig]
-            for k in range(nfv):
-                X[i, nz + k] = Jc[fvar[k], i - nrig]
+    for i in range(nrig):  # (no row views in the loops: each costs a reference count)
+        ri = rig[i]
+        X[i, ny] = -dc[ri]
         for k in range(r):
-            Ed[i, k] = row[dep[k]]
+            Ed[i, k] = Jc[ri, dep[k]]
         for k in range(nz):
-            X[i, k] = -row[free[k]]
+            X[i, k] = -Jc[ri, free[k]]
+    for i in range(nrig, r):
+        b = i - nrig
+        X[i, ny] = -nle[b]
+        for k in range(nfv):
+            X[i, nz + k] = Jc[fvar[k], b]
+        for k in range(r):
+            Ed[i, k] = Msym[b, dep[k]]
+        for k in range(nz):
+            X[i, k] = -Msym[b, free[k]]
     if not _finite(Ed):
         return BAD
     if not _solve_in_place(Ed, X):
@@ -964,7 +963,9 @@ def wb_project(
                 Pv[a, b] += w * ja * Jc[j, b]
     Bd0[...] = 0.0
     for k in range(r):
-        Bd0[dep[k]] = X[k]
+        d = dep[k]
+        for j in range(m1):
+            Bd0[d, j] = X[k, j]
     for k in range(nz):
         Bd0[free[k], k] = 1.0
     # the products by BLAS on the dependent columns gathered: H = Pv [B d0] + (0 qv),
@@ -988,10 +989,14 @@ def wb_project(
             Tt0[a, nz + j] -= Jc[fvar[j], 6 + a]
         Tt0[a, ny] += nle[6 + a]
     for k in range(r):
-        Hd[k] = H[dep[k]]
+        d = dep[k]
+        for j in range(m1):
+            Hd[k, j] = H[d, j]
     np.dot(X.T, Hd, PQ)  # [P q] = B' [H_B g] (and a last row not used)
     for i in range(nz):
-        PQ[i] += H[free[i]]
+        fi = free[i]
+        for j in range(m1):
+            PQ[i, j] += H[fi, j]
     if torque_weight > 0.0:
         PQ += torque_weight * (Tt0.T @ Tt0)
     for i in range(ny):

@@ -150,6 +150,10 @@ class _Projected:
         self._kernel: Callable[..., int] = _kernels.wb_project  # the entry point for _args
         self._unproject = entry_point(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
                                             self.fvar, np.zeros(nv - 6 + nv + nf))
+        nav = 2 * nv - 6  # command's array (tau, dv, f): the ends of tau and dv, its size
+        self._cuts = (nv - 6, nav, nav + nf)
+        ends = np.cumsum([c.k for c in contacts], dtype=int) + nav
+        self._fslices = [slice(int(e) - c.k, int(e)) for e, c in zip(ends, contacts, strict=True)]
 
     def _carve(self) -> None:
         """The views of ``_W``: weights, P, q, G, h, Bd0, Tt0."""
@@ -229,18 +233,17 @@ class _Projected:
         raise ProblemError("projected formulation: the contacts' and the floating base's "
                            "rows are dependent (rank < 6 + contact forces)", field="contacts")
 
-    def command(self, y: np.ndarray, nf: int,
-                fslices: list[slice]) -> WholeBodySolution:
+    def command(self, y: np.ndarray) -> WholeBodySolution:
         """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
-        na, nv = self.Tt0.shape[0], self.Bd0.shape[0]
-        out = np.empty(na + nv + nf)
+        na, nav, n = self._cuts
+        out = np.empty(n)
         if (type(y) is _ND and y.dtype is _F64 and y.flags.c_contiguous  # the entry point's
                 and y.shape == self.q.shape):                             # types
             self._unproject(self.Tt0, self.Bd0, y, self.fvar, out)
         else:
             _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, out)
-        return tuple.__new__(WholeBodySolution, (out[:na], out[na : na + nv],
-                                                 _forces(out[na + nv :], fslices)))
+        return tuple.__new__(WholeBodySolution, (out[:na], out[na:nav],
+                                                 _forces(out, self._fslices)))
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
@@ -640,7 +643,7 @@ class WholeBodyQP(Formulation):
     def command(self, x: np.ndarray) -> WholeBodySolution:
         """Torques, accelerations and contact forces of a QP solution ``x``."""
         if self.projected:
-            return self._proj.command(x, self.nf, self._fslices)
+            return self._proj.command(x)
         dv = np.array(x[: self.nv])
         f = np.array(x[self.if_])
         if self.full:
