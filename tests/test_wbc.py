@@ -446,6 +446,31 @@ def test_projected_switches_contacts_by_bounds_and_keeps_its_shapes() -> None:
     assert min(cmd.forces[i][2] for i in (0, 2, 3)) >= 0.5 - 1e-7
 
 
+@pytest.mark.parametrize("formulation", ["reduced", "projected"])
+def test_a_command_owns_its_arrays_and_its_forces_index_like_a_list(formulation: str) -> None:
+    """The forces are views of the command's own array, made on access: indexing, slicing,
+    iteration and numpy give each contact's force; the next command writes none of them."""
+    wb = WholeBodyQP(SOLO.model, [ComTask(kp=10.0), PostureTask()],
+                     [PointContact(f) for f in FEET], [TorqueLimits(np.full(12, 2.7))],
+                     formulation=formulation)
+    wb.update(SOLO.q0, np.zeros(18))
+    a = wb.command(solve(wb).x)
+    kept = [a.tau.copy(), a.dv.copy(), np.array(a.forces)]
+    assert kept[2].shape == (4, 3) and len(a.forces) == 4 and kept[2][:, 2].min() > 1.0
+    for i, f in enumerate(a.forces):
+        np.testing.assert_array_equal(f, a.forces[i])
+        np.testing.assert_array_equal(a.forces[i - 4], f)
+    np.testing.assert_array_equal(np.array(a.forces[1:3]), kept[2][1:3])
+    with pytest.raises(IndexError):
+        a.forces[4]
+    q, v = random_state(SOLO.model, SOLO.q0, 6)
+    wb.update(q, v)
+    b = wb.command(solve(wb).x)
+    assert np.abs(b.tau - kept[0]).max() > 1e-3  # a new command ...
+    for x, y in zip((a.tau, a.dv, np.array(a.forces)), kept, strict=True):
+        np.testing.assert_array_equal(x, y)  # ... the first one's arrays untouched
+
+
 def test_sole_wrenches_stay_in_the_contact_wrench_cone_and_the_dynamics_hold() -> None:
     wb = talos_problem("reduced", TALOS.effortLimit[6:] * 100)
     cmd = wb.command(solve(wb).x)
