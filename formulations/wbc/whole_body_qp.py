@@ -148,10 +148,10 @@ class _Projected:
         self.pivot = True
         self._args: tuple = ()
         self._kernel: Callable[..., int] = _kernels.wb_project  # the entry point for _args
-        self._unproject = entry_point(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
-                                            self.fvar, np.zeros(nv - 6 + nv + nf))
         nav = 2 * nv - 6  # command's array (tau, dv, f): the ends of tau and dv, its size
         self._cuts = (nv - 6, nav, nav + nf)
+        self._unproject = entry_point(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
+                                      self.fvar, np.zeros(nav + nf))
         ends = np.cumsum([c.k for c in contacts], dtype=int) + nav
         self._fslices = [slice(int(e) - c.k, int(e)) for e, c in zip(ends, contacts, strict=True)]
 
