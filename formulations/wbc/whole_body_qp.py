@@ -76,36 +76,61 @@ _ND, _F64 = np.ndarray, np.dtype(np.float64)
 FORMULATIONS = ("reduced", "full", "projected")
 
 
+class _ForceLayout(NamedTuple):
+    """Where the contacts' forces are in a command's array."""
+
+    slices: list[slice]  # each contact's entries
+    block: slice  # all of them
+    shape: tuple[int, int] | None  # (contacts, k) when every contact has k entries
+
+
+def _force_layout(ks: Sequence[int], start: int) -> _ForceLayout:
+    """The layout of forces of ``ks`` entries each, stacked from ``start``."""
+    ends = np.cumsum(ks, dtype=int) + start
+    slices = [slice(int(e) - k, int(e)) for e, k in zip(ends, ks, strict=True)]
+    same = len(set(ks)) == 1
+    return _ForceLayout(slices, slice(start, start + sum(ks)),
+                        (len(ks), ks[0]) if same else None)
+
+
 class ContactForces(Sequence[np.ndarray]):
     """Per contact its force (3,) [N] (world) or wrench (6,) [N, N m] (local): views of
     one array of the command's own, each made when indexed (building the list of views
-    costs more than the rest of the projected formulation's command)."""
+    costs more than the rest of the projected formulation's command); ``np.array`` of it
+    stacks them (contacts, k), as of the list."""
 
-    __slots__ = ("_f", "_slices")
+    __slots__ = ("_f", "_layout")
     _f: np.ndarray
-    _slices: list[slice]
+    _layout: _ForceLayout
 
     def __getitem__(self, i):  # type: ignore[no-untyped-def, override]
         """Contact ``i``'s force (a list of them for a slice of contacts)."""
         if isinstance(i, slice):
-            return [self._f[s] for s in self._slices[i]]
-        return self._f[self._slices[i]]
+            return [self._f[s] for s in self._layout.slices[i]]
+        return self._f[self._layout.slices[i]]
 
     def __len__(self) -> int:
-        return len(self._slices)
+        return len(self._layout.slices)
 
     def __iter__(self) -> Iterator[np.ndarray]:
-        f = self._f
-        return (f[s] for s in self._slices)
+        return map(self._f.__getitem__, self._layout.slices)
+
+    def __array__(self, dtype: object = None, copy: object = None) -> np.ndarray:
+        """The forces stacked (contacts, k), a new array (ragged: numpy's error)."""
+        lay = self._layout
+        if lay.shape is None:
+            return np.array(list(self), dtype=dtype)  # type: ignore[call-overload]
+        return np.array(self._f[lay.block].reshape(lay.shape), dtype=dtype)  # type: ignore[call-overload]
 
     def __repr__(self) -> str:
         return f"ContactForces({list(self)})"
 
 
-def _forces(f: np.ndarray, slices: list[slice], new: Callable = object.__new__) -> ContactForces:
-    """The :class:`ContactForces` of the stacked forces ``f``."""
+def _forces(f: np.ndarray, layout: _ForceLayout, new: Callable = object.__new__
+            ) -> ContactForces:
+    """The :class:`ContactForces` of a command's array ``f``."""
     out = new(ContactForces)
-    out._f, out._slices = f, slices
+    out._f, out._layout = f, layout
     return out  # type: ignore[no-any-return]
 
 
@@ -152,8 +177,7 @@ class _Projected:
         self._cuts = (nv - 6, nav, nav + nf)
         self._unproject = entry_point(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
                                       self.fvar, np.zeros(nav + nf))
-        ends = np.cumsum([c.k for c in contacts], dtype=int) + nav
-        self._fslices = [slice(int(e) - c.k, int(e)) for e, c in zip(ends, contacts, strict=True)]
+        self._flayout = _force_layout([c.k for c in contacts], nav)
 
     def _carve(self) -> None:
         """The views of ``_W``: weights, P, q, G, h, Bd0, Tt0."""
@@ -243,7 +267,7 @@ class _Projected:
         else:
             _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, out)
         return tuple.__new__(WholeBodySolution, (out[:na], out[na:nav],
-                                                 _forces(out, self._fslices)))
+                                                 _forces(out, self._flayout)))
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
@@ -384,9 +408,7 @@ class WholeBodyQP(Formulation):
         reduced_tw = self.torque_weight > 0 and not (self.full or self.projected)
         self._Tw = np.zeros((na, nv + nf)) if reduced_tw else None
         self._jl = (np.zeros(na), np.zeros(na))
-        ends = np.cumsum([c.k for c in self.contacts], dtype=int)
-        self._fslices = [slice(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts,
-                                                                     strict=True)]
+        self._flayout = _force_layout([c.k for c in self.contacts], 0)
         self._qv_shape = ((model.nq,), (nv,))
         # crba + nonLinearEffects (and wb_terms) instead of computeAllTerms + centerOfMass
         # when no task reads more and the whole robot hangs from the free-flyer
@@ -651,7 +673,7 @@ class WholeBodyQP(Formulation):
         else:
             tau = np.empty(self.na)
             _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, tau)
-        return WholeBodySolution(tau, dv, _forces(f, self._fslices))
+        return WholeBodySolution(tau, dv, _forces(f, self._flayout))
 
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values at the last :meth:`update`, by name."""
