@@ -526,7 +526,7 @@ def wb_task_cost(
     """One task's ``P += J' W J``, ``q += J' W (drift - a*)`` with the PD law
     ``a* = a_ref - kp e - kd (rate - v_ref)``: a row of ``P`` per nonzero entry of ``J``
     (a leg's frame moves a third of a humanoid's joints), each along the whole row
-    (contiguous, vectorised)."""
+    (contiguous, vectorised; no row views: each costs a reference count)."""
     m, n = J.shape
     for r in range(m):
         wr = w[r]
@@ -534,16 +534,14 @@ def wb_task_cost(
             continue
         desired = a_ref[r] - kp * e[r] - kd * (rate[r] - v_ref[r])
         res = wr * (drift[r] - desired)
-        Jr = J[r]
         for a in range(n):
-            ja = Jr[a]
+            ja = J[r, a]
             if ja == 0.0:
                 continue
             q[a] += ja * res
             wj = wr * ja
-            Pa = P[a]
             for b in range(n):
-                Pa[b] += wj * Jr[b]
+                P[a, b] += wj * J[r, b]
 
 
 @numba.njit(cache=True)
@@ -607,12 +605,35 @@ POINT, SURFACE = 0, 1  # contact kinds of wb_terms
 
 
 @numba.njit(cache=True)
+def wb_layout(nv: int, nf: int, nc: int) -> tuple[int, int, int, int, int, int, int, int]:
+    """Offsets in :class:`formulations.wbc.WholeBodyQP`'s float array ``F`` (one kernel
+    argument instead of seven): Msym (nv, nv), Jc (nf, nv), dc, sref, fq (nf each), gravity
+    (3), the contacts' placements (nc, 12), end. Its int array ``ints``: nf, nc, then the
+    contacts' meta (nc, 5) and cols (:func:`wb_terms`)."""
+    o1 = nv * nv
+    o2 = o1 + nf * nv
+    o3 = o2 + nf
+    o4 = o3 + nf
+    o5 = o4 + nf
+    o6 = o5 + 3
+    return 0, o1, o2, o3, o4, o5, o6, o6 + 12 * nc
+
+
+@numba.njit(cache=True)
+def _blocks(F: np.ndarray, nv: int, nf: int, nc: int) -> tuple:
+    """Views of ``F`` (:func:`wb_layout`): Msym, Jc, dc, sref, fq, gravity, placement."""
+    o = wb_layout(nv, nf, nc)
+    return (F[o[0] : o[1]].reshape((nv, nv)), F[o[1] : o[2]].reshape((nf, nv)), F[o[2] : o[3]],
+            F[o[3] : o[4]], F[o[4] : o[5]], F[o[5] : o[6]],
+            F[o[6] : o[7]].reshape((nc, 12)))
+
+
+@numba.njit(cache=True)
 def wb_terms(
     q: np.ndarray, v: np.ndarray, J: np.ndarray, R: np.ndarray, p: np.ndarray, vel: np.ndarray,
-    acc: np.ndarray, acc_gf: np.ndarray, gravity: np.ndarray, light: bool,
-    placement: np.ndarray, meta: np.ndarray, cols: np.ndarray, M: np.ndarray, nle: np.ndarray,
-    reg: float, Jc: np.ndarray, dc: np.ndarray, Msym: np.ndarray, Pv: np.ndarray,
-    qv: np.ndarray, com: np.ndarray, vcom: np.ndarray, acom: np.ndarray, Jcom: np.ndarray,
+    acc: np.ndarray, acc_gf: np.ndarray, light: bool, M: np.ndarray, nle: np.ndarray,
+    reg: float, Pv: np.ndarray, qv: np.ndarray, com: np.ndarray, vcom: np.ndarray,
+    acom: np.ndarray, Jcom: np.ndarray, F: np.ndarray, ints: np.ndarray,
 ) -> int:
     """The CoM's terms (``light``), every contact's Jacobian and drift, and the tick's
     start of the accelerations' cost, at the state ``(q, v)``; BAD (nothing written) if
@@ -630,8 +651,8 @@ def wb_terms(
     (at ``dv = 0``). Arrays of joints: :func:`formulations.wbc.data_views.joint_views`.
 
     Contact ``c`` (``meta[c] = kind, joint, first row, first and last index into cols``,
-    ``cols``: the columns of the joint's support) sits at ``placement[c] = (R_f row-major,
-    t_f)`` in its joint's frame, at ``p_f = p + R t_f``:
+    ``cols``: the columns of the joint's support; in ``ints``, :func:`wb_layout`) sits at
+    ``placement[c] = (R_f row-major, t_f)`` in its joint's frame, at ``p_f = p + R t_f``:
 
     - POINT (3 rows, world-aligned): ``J v_c + w_c x p_f`` per column (Pinocchio's
       ``getFrameJacobian(LOCAL_WORLD_ALIGNED)[:3]``); drift the classical acceleration
@@ -641,10 +662,15 @@ def wb_terms(
       ``(R_f' (a + dw x t_f), R_f' dw)`` (``getFrameAcceleration(LOCAL)``).
 
     Also writes ``Msym`` (``M`` from its upper triangle, what CRBA fills), ``Pv = reg I``
-    and ``qv = 0`` (the tasks add to them)."""
+    and ``qv = 0`` (the tasks add to them). ``Msym``, ``Jc``, ``dc``, ``gravity`` and
+    ``placement`` are blocks of ``F`` (:func:`wb_layout`)."""
     if not (_finite(q) and _finite(v)):
         return BAD
     nv = J.shape[1]
+    nf, nc = ints[0], ints[1]
+    Msym, Jc, dc, _, _, gravity, placement = _blocks(F, nv, nf, nc)
+    meta = ints[2 : 2 + 5 * nc].reshape((nc, 5))
+    cols = ints[2 + 5 * nc :]
     for r in range(nv):
         for c in range(nv):
             Pv[r, c] = 0.0
@@ -663,41 +689,40 @@ def wb_terms(
         inv_m = 1.0 / Msym[0, 0]
         cb0, cb1, cb2 = Msym[1, 5] * inv_m, -Msym[0, 5] * inv_m, Msym[0, 4] * inv_m
         for i in range(3):
-            Rb = R[1, i]
-            com[i] = p[1, i] + Rb[0] * cb0 + Rb[1] * cb1 + Rb[2] * cb2
-            acom[i] = gravity[i] + (Rb[0] * nle[0] + Rb[1] * nle[1] + Rb[2] * nle[2]) * inv_m
+            r0, r1, r2 = R[1, i, 0], R[1, i, 1], R[1, i, 2]  # R_b's row i
+            com[i] = p[1, i] + r0 * cb0 + r1 * cb1 + r2 * cb2
+            acom[i] = gravity[i] + (r0 * nle[0] + r1 * nle[1] + r2 * nle[2]) * inv_m
             s = 0.0
             for j in range(nv):
-                jc = (Rb[0] * Msym[0, j] + Rb[1] * Msym[1, j] + Rb[2] * Msym[2, j]) * inv_m
+                jc = (r0 * Msym[0, j] + r1 * Msym[1, j] + r2 * Msym[2, j]) * inv_m
                 Jcom[i, j] = jc
                 s += jc * v[j]
             vcom[i] = s
+    Rw = np.empty((3, 3))  # a sole's axes (no row views in the loops)
     for k in range(meta.shape[0]):
         kind, jid, f0, c0, c1 = meta[k, 0], meta[k, 1], meta[k, 2], meta[k, 3], meta[k, 4]
-        Ri, pl = R[jid], placement[k]
-        tx, ty, tz = pl[9], pl[10], pl[11]
-        px = p[jid, 0] + Ri[0, 0] * tx + Ri[0, 1] * ty + Ri[0, 2] * tz
-        py = p[jid, 1] + Ri[1, 0] * tx + Ri[1, 1] * ty + Ri[1, 2] * tz
-        pz = p[jid, 2] + Ri[2, 0] * tx + Ri[2, 1] * ty + Ri[2, 2] * tz
-        v, a = vel[jid], acc[jid]
-        wx, wy, wz = v[3], v[4], v[5]
-        bx, by, bz = a[3], a[4], a[5]
+        tx, ty, tz = placement[k, 9], placement[k, 10], placement[k, 11]
+        px = p[jid, 0] + R[jid, 0, 0] * tx + R[jid, 0, 1] * ty + R[jid, 0, 2] * tz
+        py = p[jid, 1] + R[jid, 1, 0] * tx + R[jid, 1, 1] * ty + R[jid, 1, 2] * tz
+        pz = p[jid, 2] + R[jid, 2, 0] * tx + R[jid, 2, 1] * ty + R[jid, 2, 2] * tz
+        wx, wy, wz = vel[jid, 3], vel[jid, 4], vel[jid, 5]
+        bx, by, bz = acc[jid, 3], acc[jid, 4], acc[jid, 5]
         # linear acceleration of the frame's origin at dv = 0 (spatial, joint frame)
-        ax = a[0] + by * tz - bz * ty
-        ay = a[1] + bz * tx - bx * tz
-        az = a[2] + bx * ty - by * tx
+        ax = acc[jid, 0] + by * tz - bz * ty
+        ay = acc[jid, 1] + bz * tx - bx * tz
+        az = acc[jid, 2] + bx * ty - by * tx
         for j in range(Jc.shape[1]):
             for i in range(3 if kind == POINT else 6):
                 Jc[f0 + i, j] = 0.0
         if kind == POINT:
-            ux = v[0] + wy * tz - wz * ty  # the frame origin's velocity
-            uy = v[1] + wz * tx - wx * tz
-            uz = v[2] + wx * ty - wy * tx
+            ux = vel[jid, 0] + wy * tz - wz * ty  # the frame origin's velocity
+            uy = vel[jid, 1] + wz * tx - wx * tz
+            uz = vel[jid, 2] + wx * ty - wy * tx
             cx = ax + wy * uz - wz * uy
             cy = ay + wz * ux - wx * uz
             cz = az + wx * uy - wy * ux
             for i in range(3):
-                dc[f0 + i] = Ri[i, 0] * cx + Ri[i, 1] * cy + Ri[i, 2] * cz
+                dc[f0 + i] = R[jid, i, 0] * cx + R[jid, i, 1] * cy + R[jid, i, 2] * cz
             for n in range(c0, c1):
                 j = cols[n]
                 ox, oy, oz = J[3, j], J[4, j], J[5, j]
@@ -705,13 +730,12 @@ def wb_terms(
                 Jc[f0 + 1, j] = J[1, j] + oz * px - ox * pz
                 Jc[f0 + 2, j] = J[2, j] + ox * py - oy * px
             continue
-        Rw = np.empty((3, 3))
-        for i in range(3):
-            for m in range(3):
-                Rw[i, m] = Ri[i, 0] * pl[m] + Ri[i, 1] * pl[3 + m] + Ri[i, 2] * pl[6 + m]
-        for i in range(3):  # R_f' = columns of the row-major R_f
-            dc[f0 + i] = pl[i] * ax + pl[3 + i] * ay + pl[6 + i] * az
-            dc[f0 + 3 + i] = pl[i] * bx + pl[3 + i] * by + pl[6 + i] * bz
+        for m in range(3):  # column m of R_f (row-major): the sole's axis m
+            f0m, f1m, f2m = placement[k, m], placement[k, 3 + m], placement[k, 6 + m]
+            for i in range(3):
+                Rw[i, m] = R[jid, i, 0] * f0m + R[jid, i, 1] * f1m + R[jid, i, 2] * f2m
+            dc[f0 + m] = f0m * ax + f1m * ay + f2m * az  # R_f' (a + dw x t_f), R_f' dw
+            dc[f0 + 3 + m] = f0m * bx + f1m * by + f2m * bz
         for n in range(c0, c1):
             j = cols[n]
             ox, oy, oz = J[3, j], J[4, j], J[5, j]
@@ -838,20 +862,35 @@ def _solve_in_place(A: np.ndarray, B: np.ndarray) -> bool:
 
 
 @numba.njit(cache=True)
+def wb_project_layout(nv: int, nf: int, ny: int, ng: int
+                      ) -> tuple[int, int, int, int, int, int, int, int]:
+    """Offsets in :func:`wb_project`'s ``W`` after the weights ``(2, nf)``: P (ny, ny), q,
+    G (ng, ny), h, ``[B d0]`` (nv, ny + 1), ``[T t0]`` (nv - 6, ny + 1), the work arrays
+    (at their largest, ``r = nv`` dependent columns), end."""
+    na, m1 = nv - 6, ny + 1
+    o0 = 2 * nf
+    o1 = o0 + ny * ny
+    o2 = o1 + ny
+    o3 = o2 + ng * ny
+    o4 = o3 + ng
+    o5 = o4 + nv * m1
+    o6 = o5 + na * m1
+    return o0, o1, o2, o3, o4, o5, o6, o6 + 2 * nv * nv + 3 * nv * m1 + na * nv + m1 * m1
+
+
+@numba.njit(cache=True)
 def wb_project(
-    Msym: np.ndarray, nle: np.ndarray, Jc: np.ndarray, dc: np.ndarray, sref: np.ndarray,
-    weights: np.ndarray, fq: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int,
-    torque_weight: float,
-    Pv: np.ndarray, qv: np.ndarray, Bd0: np.ndarray, Tt0: np.ndarray,
-    P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray,
+    nle: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int, torque_weight: float,
+    F: np.ndarray, ints: np.ndarray, Pv: np.ndarray, qv: np.ndarray, W: np.ndarray, ng: int,
 ) -> int:
     """The projected formulation of :class:`formulations.wbc.WholeBodyQP`: the active rigid
     contacts' rows ``J_a dv = -dJ_a v`` and the floating base's ``M_b dv + h_b = J_b' f``
     (``E dv = e(f)``, ``r = nrig + 6`` rows) solved for the ``dep`` columns of ``dv``, so
     that ``dv = d0 + B y`` with ``y = (dv[free], f[fvar])`` (``idx = (rigid, dep, free,
     fvar)``, ``nrig`` rigid rows; ``Bd0 = [B d0]``); the soft and the inactive contacts'
-    slack costs ``ws |J dv + dJ v - s*|^2`` (``weights = (ws, fw)``) are added to the
-    accelerations' cost ``(Pv, qv)``.
+    slack costs ``ws |J dv + dJ v - s*|^2`` (``W[:2 nf] = (ws, fw)``) are added to the
+    accelerations' cost ``(Pv, qv)``. ``W`` also holds the outputs and the work arrays
+    (:func:`wb_project_layout`: no allocation per call); ``F``, ``ints``: :func:`wb_layout`.
     Writes ``P = B' Pv B + diag(fw)``, ``q = B' (Pv d0 + qv) + (0, fq[fvar])`` (``fq``:
     the forces' linear term), the torques
     ``tau = T y + t0`` (``Tt0 = [T t0]``) and, with ``tau_max``, G's first ``2 (nv - 6)``
@@ -859,31 +898,53 @@ def wb_project(
     are ``[I 0]``: every product runs over the ``r`` dependent rows only (BLAS on them gathered).
     Returns OK, or BAD (nothing written) where ``E[:, dep]`` is singular (then the caller
     picks the columns again)."""
-    nv, nf = Msym.shape[0], Jc.shape[0]
+    nv, nf, nc = nle.shape[0], ints[0], ints[1]
     na = nv - 6
     r = nrig + 6
     nz = nv - r
     nfv = idx.shape[0] - nrig - nv
     ny = nz + nfv
+    m1 = ny + 1
+    Msym, Jc, dc, sref, fq, _, _ = _blocks(F, nv, nf, nc)
     rig, dep = idx[:nrig], idx[nrig : nrig + r]
     free, fvar = idx[nrig + r : nrig + nv], idx[nrig + nv :]
-    ws, fw = weights[0], weights[1]
+    ws, fw = W[:nf], W[nf : 2 * nf]
+    lay = wb_project_layout(nv, nf, ny, ng)
+    P, q = W[lay[0] : lay[1]].reshape((ny, ny)), W[lay[1] : lay[2]]
+    G, h = W[lay[2] : lay[3]].reshape((ng, ny)), W[lay[3] : lay[4]]
+    Bd0, Tt0 = W[lay[4] : lay[5]].reshape((nv, m1)), W[lay[5] : lay[6]].reshape((na, m1))
+    o = lay[6]  # the work arrays
+    Ed = W[o : o + r * r].reshape((r, r))
+    o += r * r
+    X = W[o : o + r * m1].reshape((r, m1))
+    o += r * m1
+    Pd = W[o : o + nv * r].reshape((nv, r))
+    o += nv * r
+    Md = W[o : o + na * r].reshape((na, r))
+    o += na * r
+    H = W[o : o + nv * m1].reshape((nv, m1))
+    o += nv * m1
+    Hd = W[o : o + r * m1].reshape((r, m1))
+    o += r * m1
+    PQ = W[o : o + m1 * m1].reshape((m1, m1))
     # E[:, dep] X = [-E[:, free] | (0; J_b,fvar') | e0]: X = [B_dep d0_dep]
-    Ed = np.empty((r, r))
-    X = np.zeros((r, ny + 1))
-    for i in range(r):
-        if i < nrig:
-            row = Jc[rig[i]]
-            X[i, ny] = -dc[rig[i]]
-        else:
-            row = Msym[i - nrig]
-            X[i, ny] = -nle[i - nrig]
-            for k in range(nfv):
-                X[i, nz + k] = Jc[fvar[k], i - nrig]
+    X[...] = 0.0
+    for i in range(nrig):  # (no row views in the loops: each costs a reference count)
+        ri = rig[i]
+        X[i, ny] = -dc[ri]
         for k in range(r):
-            Ed[i, k] = row[dep[k]]
+            Ed[i, k] = Jc[ri, dep[k]]
         for k in range(nz):
-            X[i, k] = -row[free[k]]
+            X[i, k] = -Jc[ri, free[k]]
+    for i in range(nrig, r):
+        b = i - nrig
+        X[i, ny] = -nle[b]
+        for k in range(nfv):
+            X[i, nz + k] = Jc[fvar[k], b]
+        for k in range(r):
+            Ed[i, k] = Msym[b, dep[k]]
+        for k in range(nz):
+            X[i, k] = -Msym[b, free[k]]
     if not _finite(Ed):
         return BAD
     if not _solve_in_place(Ed, X):
@@ -902,20 +963,21 @@ def wb_project(
                 Pv[a, b] += w * ja * Jc[j, b]
     Bd0[...] = 0.0
     for k in range(r):
-        Bd0[dep[k]] = X[k]
+        d = dep[k]
+        for j in range(m1):
+            Bd0[d, j] = X[k, j]
     for k in range(nz):
         Bd0[free[k], k] = 1.0
     # the products by BLAS on the dependent columns gathered: H = Pv [B d0] + (0 qv),
     # T = M_a [B d0] + (-J_a,act' h_a)
-    Pd, Md = np.empty((nv, r)), np.empty((na, r))
     for k in range(r):
         c = dep[k]
         for a in range(nv):
             Pd[a, k] = Pv[a, c]
         for a in range(na):
             Md[a, k] = Msym[6 + a, c]
-    H = Pd @ X
-    Tt0[...] = Md @ X
+    np.dot(Pd, X, H)
+    np.dot(Md, X, Tt0)
     for a in range(nv):
         for k in range(nz):
             H[a, k] += Pv[a, free[k]]
@@ -926,12 +988,15 @@ def wb_project(
         for j in range(nfv):
             Tt0[a, nz + j] -= Jc[fvar[j], 6 + a]
         Tt0[a, ny] += nle[6 + a]
-    Hd = np.empty((r, ny + 1))
     for k in range(r):
-        Hd[k] = H[dep[k]]
-    PQ = X.T @ Hd  # [P q] = B' [H_B g] (and a last row not used)
+        d = dep[k]
+        for j in range(m1):
+            Hd[k, j] = H[d, j]
+    np.dot(X.T, Hd, PQ)  # [P q] = B' [H_B g] (and a last row not used)
     for i in range(nz):
-        PQ[i] += H[free[i]]
+        fi = free[i]
+        for j in range(m1):
+            PQ[i, j] += H[fi, j]
     if torque_weight > 0.0:
         PQ += torque_weight * (Tt0.T @ Tt0)
     for i in range(ny):

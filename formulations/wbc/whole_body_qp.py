@@ -52,7 +52,7 @@ call for a built-in task); then :func:`formulations._kernels.wb_project` (projec
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -76,18 +76,78 @@ _ND, _F64 = np.ndarray, np.dtype(np.float64)
 FORMULATIONS = ("reduced", "full", "projected")
 
 
+class _ForceLayout(NamedTuple):
+    """Where the contacts' forces are in a command's array."""
+
+    slices: list[slice]  # each contact's entries
+    block: slice  # all of them
+    shape: tuple[int, int] | None  # (contacts, k) when every contact has k entries
+
+
+def _force_layout(ks: Sequence[int], start: int) -> _ForceLayout:
+    """The layout of forces of ``ks`` entries each, stacked from ``start``."""
+    ends = np.cumsum(ks, dtype=int) + start
+    slices = [slice(int(e) - k, int(e)) for e, k in zip(ends, ks, strict=True)]
+    same = len(set(ks)) == 1
+    return _ForceLayout(slices, slice(start, start + sum(ks)),
+                        (len(ks), ks[0]) if same else None)
+
+
+class ContactForces(Sequence[np.ndarray]):
+    """Per contact its force (3,) [N] (world) or wrench (6,) [N, N m] (local): views of
+    one array of the command's own, each made when indexed (building the list of views
+    costs more than the rest of the projected formulation's command); ``np.array`` of it
+    stacks them (contacts, k), as of the list."""
+
+    __slots__ = ("_f", "_layout")
+    _f: np.ndarray
+    _layout: _ForceLayout
+
+    def __getitem__(self, i):  # type: ignore[no-untyped-def, override]
+        """Contact ``i``'s force (a list of them for a slice of contacts)."""
+        if isinstance(i, slice):
+            return [self._f[s] for s in self._layout.slices[i]]
+        return self._f[self._layout.slices[i]]
+
+    def __len__(self) -> int:
+        return len(self._layout.slices)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        return map(self._f.__getitem__, self._layout.slices)
+
+    def __array__(self, dtype: object = None, copy: object = None) -> np.ndarray:
+        """The forces stacked (contacts, k), a new array (ragged: numpy's error)."""
+        lay = self._layout
+        if lay.shape is None:
+            return np.array(list(self), dtype=dtype)  # type: ignore[call-overload]
+        return np.array(self._f[lay.block].reshape(lay.shape), dtype=dtype)  # type: ignore[call-overload]
+
+    def __repr__(self) -> str:
+        return f"ContactForces({list(self)})"
+
+
+def _forces(f: np.ndarray, layout: _ForceLayout, new: Callable = object.__new__
+            ) -> ContactForces:
+    """The :class:`ContactForces` of a command's array ``f``."""
+    out = new(ContactForces)
+    out._f, out._layout = f, layout
+    return out  # type: ignore[no-any-return]
+
+
 class WholeBodySolution(NamedTuple):
-    """The QP's answer as a command.
+    """The QP's answer as a command (arrays of its own: the next command does not write
+    them).
 
     Attributes:
         tau: actuated joint torques (nv - 6,) [N m].
         dv: generalised accelerations (nv,).
-        forces: per contact its force (3,) [N] (world) or wrench (6,) [N, N m] (local).
+        forces: per contact its force (3,) [N] (world) or wrench (6,) [N, N m] (local)
+            (:class:`ContactForces`, a sequence of views of one array).
     """
 
     tau: np.ndarray
     dv: np.ndarray
-    forces: list[np.ndarray]
+    forces: ContactForces
 
 
 class _Projected:
@@ -98,30 +158,52 @@ class _Projected:
 
     def __init__(self, nv: int, nf: int, ng: int, ntr: int, contacts: Sequence[Contact],
                  layout: list[tuple[int, int, int]]) -> None:
-        na = nv - 6
-        ny = na + sum(c.k for c in contacts if c.soft_weight is not None)
+        ny = nv - 6 + sum(c.k for c in contacts if c.soft_weight is not None)
         self.ntr, self.layout = ntr, layout
-        self.P, self.q = np.zeros((ny, ny)), np.zeros(ny)
-        self.G, self.h = np.zeros((ng, ny)), np.zeros(ng)
+        self._dims = (nv, nf, ny, ng)
+        # the slacks' weights by mode, the forces', then P, q, G, h, [B d0], [T t0] and
+        # wb_project's work arrays: one argument (_kernels.wb_project_layout)
+        self._W = np.zeros(_kernels.wb_project_layout(*self._dims)[7])
+        self._carve()
+        self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.lb, self.ub = np.full(ny, -np.inf), np.full(ny, np.inf)
-        self.Bd0, self.Tt0 = np.zeros((nv, ny + 1)), np.zeros((na, ny + 1))  # [B d0], [T t0]
         self.U = [c.friction_rows() for c in contacts]
         self.rigid = self.fvar = np.zeros(0, dtype=np.intp)
         self.idx = np.zeros(0, dtype=np.intp)  # (rigid, dep, free, fvar)
-        self.weights = np.zeros((2, nf))  # the slacks' weights by mode, the forces'
-        self.weights[1] = [c.force_weight for c in contacts for _ in range(c.k)]
         self.pivot = True
         self._args: tuple = ()
         self._kernel: Callable[..., int] = _kernels.wb_project  # the entry point for _args
+        nav = 2 * nv - 6  # command's array (tau, dv, f): the ends of tau and dv, its size
+        self._cuts = (nv - 6, nav, nav + nf)
         self._unproject = entry_point(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
-                                            self.fvar, np.zeros(na + nv + nf))
+                                      self.fvar, np.zeros(nav + nf))
+        self._flayout = _force_layout([c.k for c in contacts], nav)
+
+    def _carve(self) -> None:
+        """The views of ``_W``: weights, P, q, G, h, Bd0, Tt0."""
+        nv, nf, ny, ng = self._dims
+        o, W = _kernels.wb_project_layout(nv, nf, ny, ng), self._W
+        self.weights = W[: 2 * nf].reshape(2, nf)  # the slacks' weights by mode, the forces'
+        self.P, self.q = W[o[0] : o[1]].reshape(ny, ny), W[o[1] : o[2]]
+        self.G, self.h = W[o[2] : o[3]].reshape(ng, ny), W[o[3] : o[4]]
+        self.Bd0 = W[o[4] : o[5]].reshape(nv, ny + 1)  # [B d0]
+        self.Tt0 = W[o[5] : o[6]].reshape(nv - 6, ny + 1)  # [T t0]
         self._fields = {"P": self.P, "q": self.q} | ({"G": self.G, "h": self.h} if ng else {})
-        self._modes = self._fields | {"lb": self.lb, "ub": self.ub}
+
+    @property
+    def _modes(self) -> dict[str, np.ndarray]:
+        """The fields after a mode change."""
+        return self._fields | {"lb": self.lb, "ub": self.ub}
 
     def __getstate__(self) -> dict:
         """The state without the kernel's entry point and arguments (made again)."""
         return self.__dict__ | {"_kernel": _kernels.wb_project, "_args": (), "pivot": True,
                                 "_unproject": _kernels.wb_unproject}
+
+    def __setstate__(self, state: dict) -> None:
+        """A copy's state, the views of its ``_W`` made again."""
+        self.__dict__.update(state)
+        self._carve()
 
     def write_modes(self, contacts: Sequence[Contact], ws: np.ndarray) -> None:
         """Bounds and friction rows of the forces in ``y`` (its last entries); the slack
@@ -167,28 +249,25 @@ class _Projected:
             return self._modes if modes else self._fields
         for _ in range(2):  # a mode changed, or the columns went singular (a leg stretched)
             self._choose_columns(wb)
-            self._args = (wb._Msym, wb._nle, wb.Jc, wb.dc, wb._sref, self.weights, wb._fq,
-                          wb._tau_max, self.idx, self.rigid.size, wb.torque_weight, wb._Pv,
-                          wb._qdyn, self.Bd0, self.Tt0, self.P, self.q, self.G, self.h)
+            self._args = (wb._nle, wb._tau_max, self.idx, self.rigid.size, wb.torque_weight,
+                          wb._F, wb._I, wb._Pv, wb._qdyn, self._W, self._dims[3])
             self._kernel = entry_point(_kernels.wb_project, *self._args)
             if self._kernel(*self._args) == _kernels.OK:
                 return self._modes if modes else self._fields
         raise ProblemError("projected formulation: the contacts' and the floating base's "
                            "rows are dependent (rank < 6 + contact forces)", field="contacts")
 
-    def command(self, y: np.ndarray, nf: int,
-                fslices: list[slice]) -> WholeBodySolution:
+    def command(self, y: np.ndarray) -> WholeBodySolution:
         """``dv = d0 + B y``, ``tau = T y + t0``, the forces (zero where inactive)."""
-        na, nv = self.Tt0.shape[0], self.Bd0.shape[0]
-        out = np.empty(na + nv + nf)
+        na, nav, n = self._cuts
+        out = np.empty(n)
         if (type(y) is _ND and y.dtype is _F64 and y.flags.c_contiguous  # the entry point's
                 and y.shape == self.q.shape):                             # types
             self._unproject(self.Tt0, self.Bd0, y, self.fvar, out)
         else:
             _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, out)
-        f = out[na + nv :]
-        return tuple.__new__(WholeBodySolution, (out[:na], out[na : na + nv],
-                                                 [f[s] for s in fslices]))
+        return tuple.__new__(WholeBodySolution, (out[:na], out[na:nav],
+                                                 _forces(out, self._flayout)))
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
@@ -283,7 +362,13 @@ class WholeBodyQP(Formulation):
         ntr = 2 * na if tau_rows else 0
         self._tau_max = self.torque_limits.tau_max if tau_rows else np.zeros(0)  # type: ignore[union-attr]
         self._tau_dyn = np.zeros(0) if self.projected else self._tau_max  # reduced's G rows
-        self.Jc, self.dc, self._sref = np.zeros((nf, nv)), np.zeros(nf), np.zeros(nf)
+        # Msym, Jc, dc, the contact targets, fq, gravity and the contacts' placements in one
+        # array, meta and cols in another (_kernels.wb_layout: two kernel arguments)
+        nc = len(self.contacts)
+        lay = _kernels.wb_layout(nv, nf, nc)
+        self._F = np.zeros(lay[7])
+        self._F[lay[5] : lay[6]] = model.gravity.linear
+        self._carve()
         rows, self._layout = [], []
         f0 = r0 = 0
         for c in self.contacts:
@@ -293,6 +378,9 @@ class WholeBodyQP(Formulation):
             rows.append((r0, U, f0))
             self._layout.append((f0, ntr + r0, U.shape[0]))
             f0, r0 = f0 + c.k, r0 + U.shape[0]
+        meta, placement, cols = _contact_frames(model, self.contacts)
+        self._F[lay[6] : lay[7]] = placement.ravel()
+        self._I = np.concatenate([[nf, nc], meta.ravel(), cols]).astype(np.int64)
         for t in self.tasks:
             t.bind(model)
         ng = ntr + r0
@@ -300,7 +388,6 @@ class WholeBodyQP(Formulation):
         self._A, self._b = np.zeros((nd + nf, nx)), np.zeros(nd + nf)
         self._G, self._h = np.zeros((ng, nx)), np.zeros(ng)
         self._lb, self._ub = np.full(nx, -np.inf), np.full(nx, np.inf)
-        self._Msym = np.zeros((nv, nv))
         if self.projected:  # the accelerations' cost alone, contiguous for the products
             self._Pv, self._qdyn = np.zeros((nv, nv)), np.zeros(nv)
         else:  # reset by wb_terms each tick: P's accelerations' block, all of q
@@ -317,33 +404,21 @@ class WholeBodyQP(Formulation):
         for r0, U, f0 in rows:
             self._G[ntr + r0 : ntr + r0 + U.shape[0], nv + f0 : nv + f0 + U.shape[1]] = U
         self._fw = np.array([c.force_weight for c in self.contacts for _ in range(c.k)])
-        self._fq = np.zeros(nf)  # track_forces' linear term on the forces, -w f_ref
         np.fill_diagonal(self._P[self.if_, self.if_], self._fw)
         reduced_tw = self.torque_weight > 0 and not (self.full or self.projected)
         self._Tw = np.zeros((na, nv + nf)) if reduced_tw else None
         self._jl = (np.zeros(na), np.zeros(na))
-        ends = np.cumsum([c.k for c in self.contacts], dtype=int)
-        self._fslices = [slice(int(e - c.k), int(e)) for e, c in zip(ends, self.contacts,
-                                                                     strict=True)]
+        self._flayout = _force_layout([c.k for c in self.contacts], 0)
         self._qv_shape = ((model.nq,), (nv,))
-        self._frames = _contact_frames(model, self.contacts)
         # crba + nonLinearEffects (and wb_terms) instead of computeAllTerms + centerOfMass
         # when no task reads more and the whole robot hangs from the free-flyer
         self._light = (not any(t.needs_all_terms for t in self.tasks)
                        and all(model.parents[j] >= 1 for j in range(2, model.njoints)))
-        self._gravity = np.array(model.gravity.linear)
         self._assembled = False
         self._modes_written = False
         if self.projected:
             self._proj = _Projected(nv, nf, ng, ntr, self.contacts, self._layout)
-            pr = self._proj
-            self._problem = qpsolvers.Problem(pr.P, pr.q, pr.G if ng else None,
-                                              pr.h if ng else None, None, None, pr.lb, pr.ub)
-        else:
-            self._problem = qpsolvers.Problem(
-                self._P, self._q, self._G if ng else None, self._h if ng else None,
-                self._A, self._b, self._lb, self._ub,
-            )
+        self._problem = self._make_problem()
         self._bind_data()
         self._write_modes()
         try:
@@ -352,16 +427,33 @@ class WholeBodyQP(Formulation):
             if not self.projected:
                 raise
 
+    def _make_problem(self) -> qpsolvers.Problem:
+        """The QP on this object's arrays."""
+        ng = self._G.shape[0]
+        if self.projected:
+            pr = self._proj
+            return qpsolvers.Problem(pr.P, pr.q, pr.G if ng else None, pr.h if ng else None,
+                                     None, None, pr.lb, pr.ub)
+        return qpsolvers.Problem(self._P, self._q, self._G if ng else None,
+                                 self._h if ng else None, self._A, self._b, self._lb, self._ub)
+
+    def _carve(self) -> None:
+        """Msym, Jc, dc, the contact targets and ``track_forces``' linear term on the
+        forces (-w f_ref) as views of ``_F`` (:func:`formulations._kernels.wb_layout`)."""
+        nv, nf, F = self.nv, self.nf, self._F
+        o = _kernels.wb_layout(nv, nf, len(self.contacts))
+        self._Msym, self.Jc = F[o[0] : o[1]].reshape(nv, nv), F[o[1] : o[2]].reshape(nf, nv)
+        self.dc, self._sref, self._fq = F[o[2] : o[3]], F[o[3] : o[4]], F[o[4] : o[5]]
+
     def _bind_data(self) -> None:
         """Views of :attr:`data`'s arrays, kept (each attribute access builds one), and
         :func:`formulations._kernels.wb_terms`' arguments and entry point."""
-        data, (meta, placement, cols) = self.data, self._frames
+        data = self.data
         self._views = joint_views(self.model, data)
         self._M, self._nle, self._J = data.M, data.nle, data.J
-        self._terms_args = (self._J, *self._views, self._gravity, self._light, placement,
-                            meta, cols, self._M, self._nle, self.reg, self.Jc, self.dc,
-                            self._Msym, self._Pv, self._qdyn, data.com[0], data.vcom[0],
-                            data.acom[0], data.Jcom)
+        self._terms_args = (self._J, *self._views, self._light, self._M, self._nle, self.reg,
+                            self._Pv, self._qdyn, data.com[0], data.vcom[0], data.acom[0],
+                            data.Jcom, self._F, self._I)
         self._terms = entry_point(_kernels.wb_terms, np.zeros(self.model.nq),
                                         np.zeros(self.nv), *self._terms_args)
         self._task_calls = [t.attach(self.model, data, self._Pv, self._qdyn) for t in self.tasks]
@@ -378,8 +470,10 @@ class WholeBodyQP(Formulation):
     def __setstate__(self, state: dict) -> None:
         """A copy's state, its views made again (a copied view is an array of its own)."""
         self.__dict__.update(state)
+        self._carve()
         if not self.projected:
             self._Pv = self._P[: self.nv, : self.nv]
+        self._problem = self._make_problem()
         self._qs = self._q[self.is_]
         for c, (f0, _, _) in zip(self.contacts, self._layout, strict=True):
             rows = slice(f0, f0 + c.k)
@@ -571,7 +665,7 @@ class WholeBodyQP(Formulation):
     def command(self, x: np.ndarray) -> WholeBodySolution:
         """Torques, accelerations and contact forces of a QP solution ``x``."""
         if self.projected:
-            return self._proj.command(x, self.nf, self._fslices)
+            return self._proj.command(x)
         dv = np.array(x[: self.nv])
         f = np.array(x[self.if_])
         if self.full:
@@ -579,7 +673,7 @@ class WholeBodyQP(Formulation):
         else:
             tau = np.empty(self.na)
             _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, tau)
-        return WholeBodySolution(tau, dv, [f[s] for s in self._fslices])
+        return WholeBodySolution(tau, dv, _forces(f, self._flayout))
 
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values at the last :meth:`update`, by name."""
