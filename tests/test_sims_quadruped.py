@@ -12,7 +12,12 @@ import sims
 import solvers
 from sims.compare import compare
 from sims.quadruped import kernels
-from sims.quadruped.controller import RobustWholeBody, leg_columns, leg_kinematics, robust_torque
+from sims.quadruped.controller import (
+    RobustWholeBody,
+    leg_columns,
+    pinocchio_views,
+    robust_torque,
+)
 from sims.quadruped.gait import (
     CrawlGait,
     PoseSinusoids,
@@ -64,6 +69,27 @@ def test_task_law_is_the_pd_law_and_the_errors_5(entry: bool) -> None:
                                    atol=1e-9)
 
 
+def test_leg_frames_is_pinocchios_frame_jacobian_bit_for_bit() -> None:
+    """The kernel's LOCAL_WORLD_ALIGNED linear rows from ``data.J`` and the live views of
+    ``data.oMf`` equal ``pin.getFrameJacobian``'s exactly, at several configurations."""
+    robot = robots.load("solo12")
+    model, data = robot.model, robot.model.createData()
+    fids = [model.getFrameId(f) for f in robot.contact_frames]
+    J, feet = pinocchio_views(data, fids)
+    legs = kernels.Legs(leg_columns(model, robot.q0, fids), np.zeros((4, 3, 18)),
+                        np.zeros((4, 3)))
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = pin.integrate(model, robot.q0, rng.normal(scale=0.5, size=18))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        kernels.leg_frames(J, feet, legs)
+        for i, fid in enumerate(fids):
+            ref = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            np.testing.assert_array_equal(legs.jac[i], ref)
+            np.testing.assert_array_equal(legs.feet[i], data.oMf[fid].translation)
+
+
 def test_leg_ik_kernels_solve_each_leg() -> None:
     """One Newton step and the leg velocities against ``np.linalg.solve`` per leg, from
     Pinocchio's frame Jacobians."""
@@ -73,9 +99,9 @@ def test_leg_ik_kernels_solve_each_leg() -> None:
     q = pin.integrate(model, robot.q0, np.random.default_rng(4).normal(scale=0.05, size=18))
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    legs = kernels.Legs(leg_columns(model, robot.q0, fids), np.zeros((4, 6, 18)),
+    legs = kernels.Legs(leg_columns(model, robot.q0, fids), np.zeros((4, 3, 18)),
                         np.zeros((4, 3)))
-    leg_kinematics(model, data, fids, legs)
+    kernels.leg_frames(*pinocchio_views(data, fids), legs)
     target, feet_vel = legs.feet + 0.01, np.ones((4, 3)) * 0.1
     v = np.r_[np.random.default_rng(5).normal(size=6), np.zeros(12)]
     q1, v1 = q.copy(), v.copy()

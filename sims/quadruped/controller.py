@@ -63,7 +63,7 @@ from sims.quadruped import kernels as _k
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.plant import RobustBounds, nominal_parameters
 from sims.quadruped.setup import QuadrupedSetup
-from workbench.compiled import entry_point, preload
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
 
 
@@ -201,13 +201,25 @@ def leg_columns(model: pin.Model, q0: np.ndarray, fids: list[int]) -> np.ndarray
     return np.array(cols)
 
 
-def leg_kinematics(model: pin.Model, data: pin.Data, fids: list[int], legs: _k.Legs) -> None:
-    """Fill ``legs.jac`` and ``legs.feet`` from ``data`` (joint Jacobians and frame
-    placements already computed)."""
-    lwa, oMf = pin.LOCAL_WORLD_ALIGNED, data.oMf
-    for i, fid in enumerate(fids):
-        legs.jac[i] = pin.getFrameJacobian(model, data, fid, lwa)
-        legs.feet[i] = oMf[fid].translation
+def pinocchio_views(data: pin.Data, fids: list[int]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """Views of ``data.J`` and of the frames' positions in ``data.oMf`` (live: Pinocchio's
+    calls refill them; valid while ``data`` lives), for
+    :func:`sims.quadruped.kernels.leg_frames`.
+
+    Raises:
+        ScenarioError: this Pinocchio returns copies, not views.
+    """
+    views = [(data.J, lambda: data.J)]
+    views += [(data.oMf[f].translation, lambda f=f: data.oMf[f].translation) for f in fids]
+    for view, read in views:
+        saved = view.copy()
+        view += 1.0
+        live = bool(np.array_equal(read(), view))
+        view[...] = saved
+        if not live:
+            raise ScenarioError("this Pinocchio returns copies of data.J and data.oMf[i]'s "
+                                "translation, not views")
+    return views[0][0], tuple(view for view, _ in views[1:])
 
 
 _XYZW = np.array([1, 2, 3, 0])  # a quaternion w x y z -> x y z w
@@ -337,14 +349,16 @@ class RobustWholeBody(Controller):
         self.ikdata = model.createData()
         self.rdata = model.createData()
         cols = leg_columns(model, robot.q0, self.fids)
-        self.legs = _k.Legs(cols, np.zeros((self.nc, 6, self.nv)), np.zeros((self.nc, 3)))
+        self.legs = _k.Legs(cols, np.zeros((self.nc, 3, self.nv)), np.zeros((self.nc, 3)))
         self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
         self._feet_ref, self._feet_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
         self._warm = False
         self.q_des = robot.q0.copy()
         self.v_des = np.zeros(self.nv)
-        self._leg_step = entry_point(_k.leg_step, self.legs, self._feet_ref, self._feet_vel,
-                                     self.q_des, self.v_des)
+        self._ikJ, self._ikfeet = pinocchio_views(self.ikdata, self.fids)
+        self._leg_step = entry_point(_k.leg_step, self._ikJ, self._ikfeet, self.legs,
+                                     self._feet_ref, self._feet_vel, self.q_des, self.v_des,
+                                     True)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
         g, n = self.g, self.nv  # the PD law on (CoM, trunk orientation, joints)
@@ -369,7 +383,6 @@ class RobustWholeBody(Controller):
         # the task law's entry point (its rotation arguments: log3's (3,), a 3 x 3 product)
         self._task_law: Callable[..., None] = entry_point(
             _k.task_law, self.law, self._measured, self._desired, np.zeros(3), np.eye(3))
-        preload(_k.leg_ik_step, self.legs, self._feet_ref, self.q_des)  # (first tick: 3 steps)
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
@@ -429,16 +442,13 @@ class RobustWholeBody(Controller):
         v[:3] = R.T @ ref.base_vel
         v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
         steps = 1 if self._warm else 3
-        for i in range(steps):
+        self._feet_ref[:] = ref.feet  # (fixed types: the kernel's entry point)
+        self._feet_vel[:] = ref.feet_vel
+        for i in range(steps):  # the velocities through the Jacobians before the last step
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
-            leg_kinematics(model, data, self.fids, legs)
-            if i < steps - 1:
-                _k.leg_ik_step(legs, ref.feet, q)
-            else:  # and the velocities through the Jacobians before the last step
-                self._feet_ref[:] = ref.feet  # (fixed types: the kernel's entry point)
-                self._feet_vel[:] = ref.feet_vel
-                self._leg_step(legs, self._feet_ref, self._feet_vel, q, v)
+            self._leg_step(self._ikJ, self._ikfeet, legs, self._feet_ref, self._feet_vel, q, v,
+                           i == steps - 1)
         self._warm = True
         return q, v
 

@@ -7,9 +7,10 @@
   and the CoM's support margins, the quadruped scenarios' per-tick log;
 - :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
   (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
-- :func:`leg_ik_step`, :func:`leg_velocities` (both: :func:`leg_step`): each leg's
-  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs` filled from Pinocchio's
-  Jacobians;
+- :func:`leg_frames`: the feet's LOCAL_WORLD_ALIGNED linear Jacobians from Pinocchio's
+  joint Jacobians (``pin.getFrameJacobian`` allocates a 6 x nv array per foot and call);
+  :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
+  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`;
 - :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
   errors (5) of 000, one call instead of some thirty small numpy operations a tick.
 
@@ -258,12 +259,38 @@ def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # 
 
 
 @njit(cache=True)
+def leg_frames(J: np.ndarray, feet: tuple[np.ndarray, ...], legs: Legs) -> None:  # pragma: no cover
+    """``legs.jac``'s linear rows and ``legs.feet`` from Pinocchio's joint Jacobians.
+
+    ``J`` is ``data.J`` after ``computeJointJacobians`` (6, nv, WORLD), ``feet`` each
+    foot's position (``data.oMf[fid].translation`` after ``updateFramePlacements``): the
+    foot's LOCAL_WORLD_ALIGNED linear Jacobian is ``J_lin - p x J_ang`` on the columns that
+    move it (the floating base's and ``legs.cols``), as ``pin.getFrameJacobian`` computes it
+    (the same operations: bit for bit); the other columns are left as they are (zero).
+    """
+    for i in range(legs.cols.shape[0]):
+        p = feet[i]
+        for k in range(9):
+            c = k if k < 6 else legs.cols[i, k - 6]
+            wx, wy, wz = J[3, c], J[4, c], J[5, c]
+            legs.jac[i, 0, c] = J[0, c] - (p[1] * wz - p[2] * wy)
+            legs.jac[i, 1, c] = J[1, c] - (p[2] * wx - p[0] * wz)
+            legs.jac[i, 2, c] = J[2, c] - (p[0] * wy - p[1] * wx)
+        for a in range(3):
+            legs.feet[i, a] = p[a]
+
+
+@njit(cache=True)
 def leg_step(
-    legs: Legs, feet_ref: np.ndarray, feet_vel: np.ndarray, q: np.ndarray, v: np.ndarray
+    J: np.ndarray, feet: tuple[np.ndarray, ...], legs: Legs, feet_ref: np.ndarray,
+    feet_vel: np.ndarray, q: np.ndarray, v: np.ndarray, velocities: bool,
 ) -> None:  # pragma: no cover - numba
-    """:func:`leg_ik_step` and :func:`leg_velocities` on the same legs in one call."""
+    """:func:`leg_frames`, then :func:`leg_ik_step` and, for ``velocities``,
+    :func:`leg_velocities` (through the Jacobians before the step) in one call."""
+    leg_frames(J, feet, legs)
     leg_ik_step(legs, feet_ref, q)
-    leg_velocities(legs, feet_vel, v)
+    if velocities:
+        leg_velocities(legs, feet_vel, v)
 
 
 class TaskLaw(NamedTuple):
