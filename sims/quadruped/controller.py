@@ -390,6 +390,11 @@ class RobustWholeBody(Controller):
         y0 = stance_regressor(model, self.rdata, home_jacobians(model, self.fids, robot.q0),
                               self.scale, robot.q0, z, z, np.ones(self.nc, bool))
         self.layers = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
+        flags = np.zeros((2, self.nc), dtype=bool)[:, 0]  # (any layout of the stance flags)
+        self._joint_regressor: Callable[..., np.ndarray] = entry_point(
+            _k.stance_joint_regressor, pin.computeJointTorqueRegressor(model, self.rdata,
+                                                                       robot.q0, z, z),
+            self.scale, self._Jc, flags)
         if self.mode in (RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):  # its kernels, now
             layers = self.layers if self.mode is RobustMode.CONTINUOUS else None
             robust_torque(y0, np.zeros(self.na), bounds, robot.q0[7:], z[6:], layers)
@@ -543,7 +548,8 @@ class RobustWholeBody(Controller):
         Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped.plant.RobustBounds`); uses
         the contact Jacobians of the whole-body QP's last update. Returns a new array.
         """
-        return stance_regressor(self.model, self.rdata, self._Jc, self.scale, q, v, a, stance)
+        Yf = pin.computeJointTorqueRegressor(self.model, self.rdata, q, v, a)
+        return self._joint_regressor(Yf, self.scale, self._Jc, np.asarray(stance, dtype=bool))
 
     def _clf(
         self, clf: RobustClfQP, tau0: np.ndarray, e: np.ndarray, ed: np.ndarray,

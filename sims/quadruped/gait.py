@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
 
 SEQUENCE = (3, 1, 2, 0)
@@ -330,6 +331,9 @@ class CrawlGait:
         self.end_time = t + shift_time
         self._starts = [ph.t0 for ph in self.phases]
         self._tabulate()
+        # the kernel's entry point (the table's arrays keep their types when re-planned)
+        self._reference = entry_point(_crawl_reference, 0.0, *self._table, 2.0, 3.0,
+                                      np.empty(48), np.empty(4, dtype=np.bool_))
         self.distance = float(np.linalg.norm(final[:2] - self.phases[0].base0[:2]))
 
     def phase_index(self, t: float) -> int:
@@ -402,7 +406,7 @@ class CrawlGait:
         """
         buf = np.empty(48)
         stance = np.empty(4, dtype=np.bool_)
-        _crawl_reference(float(t), *self._table, 2.0, 3.0, buf, stance)  # (flat: see _PhaseTable)
+        self._reference(float(t), *self._table, 2.0, 3.0, buf, stance)  # (flat: _PhaseTable)
         return BodyFootReference(buf[0:3], buf[3:6], buf[6:9], buf[9:12], buf[12:24].reshape(4, 3),
                                  buf[24:36].reshape(4, 3), buf[36:48].reshape(4, 3), stance)
 

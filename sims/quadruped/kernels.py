@@ -196,18 +196,35 @@ def stance_joint_regressor(
             ``J_b`` first.
         stance: (nc,) bool: the feet whose rows count (``Y_a`` alone for fewer than three).
     """
-    nv = Yf.shape[0]
-    Ys = Yf * scale
-    down = np.flatnonzero(stance)
-    if down.size < 3:
-        return Ys[6:].copy()
-    J = np.empty((3 * down.size, nv))
-    for k in range(down.size):
-        J[3 * k : 3 * k + 3] = Jc[down[k]]
-    Jb = np.ascontiguousarray(J[:, :6])
-    Ja = np.ascontiguousarray(J[:, 6:])
+    nv, m = Yf.shape
+    Y = np.empty((nv - 6, m))  # Ys[6:], then minus X' Ys[:6]
+    for r in range(6, nv):
+        for c in range(m):
+            Y[r - 6, c] = Yf[r, c] * scale[c]
+    n = 0
+    for k in range(stance.shape[0]):
+        n += 1 if stance[k] else 0
+    if n < 3:
+        return Y
+    Yb = np.empty((6, m))
+    for r in range(6):
+        for c in range(m):
+            Yb[r, c] = Yf[r, c] * scale[c]
+    Jb = np.empty((3 * n, 6))  # the stance feet's rows, trunk and joint columns
+    Ja = np.empty((3 * n, nv - 6))
+    row = 0
+    for k in range(stance.shape[0]):
+        if not stance[k]:
+            continue
+        for a in range(3):
+            for c in range(6):
+                Jb[row, c] = Jc[k, a, c]
+            for c in range(6, nv):
+                Ja[row, c - 6] = Jc[k, a, c]
+            row += 1
     X = np.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
-    return np.ascontiguousarray(Ys[6:]) - X.T @ np.ascontiguousarray(Ys[:6])
+    Y -= X.T @ Yb
+    return Y
 
 
 class Legs(NamedTuple):

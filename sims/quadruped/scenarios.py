@@ -69,7 +69,7 @@ from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, Quadru
 from sims.quadruped.terrain import Terrain
 from sims.scenario import Command, LogRow, Physics, Scenario
 from sims.terrain import ground_height
-from workbench.compiled import preload
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
 
 CONTROLLERS = {
@@ -265,12 +265,15 @@ class QuadrupedScenario(Scenario):
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
         self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
-        con, nc = mj.contact, len(self.foot_geoms)  # the log's kernel, loaded before the run
-        preload(_k.foot_row, con.geom, con.efc_address, con.dim, con.frame, con.pos,
-                mj.efc_force, self._no_forces if self._elliptic else np.zeros((0, 6)),
-                *self._feet, *self._motion, self._elliptic, self.mu_plant, self._views[2],
-                np.ones(nc, dtype=bool), CONTACT_FORCE, np.empty((4, nc)),
-                strided=(0, 1, 2, 3, 4))
+        # the log's kernel, as its entry point for MuJoCo's contact arrays and the stance
+        # flags strided (MuJoCo's of more than one contact; contiguous ones are taken too)
+        con, nc = mj.contact, len(self.foot_geoms)
+        self._foot_row_kernel = entry_point(
+            _k.foot_row, *(_strided(a) for a in (con.geom, con.efc_address, con.dim,
+                                                  con.frame, con.pos)),
+            np.zeros(0), np.zeros((0, 6)), *self._feet, *self._motion, self._elliptic,
+            float(self.mu_plant), self._views[2], _strided(np.ones(nc, dtype=bool)),
+            CONTACT_FORCE, np.empty((4, nc)))
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
@@ -358,9 +361,10 @@ class QuadrupedScenario(Scenario):
         con = data.contact
         out = np.empty((4, self.foot_geoms.shape[0]))
         forces = self._no_forces if self._elliptic else self._forces(physics)
-        margins = _k.foot_row(con.geom, con.efc_address, con.dim, con.frame, con.pos,
-                              data.efc_force, forces, *self._feet, *self._motion,
-                              self._elliptic, self.mu_plant, com, stance, CONTACT_FORCE, out)
+        margins = self._foot_row_kernel(
+            con.geom, con.efc_address, con.dim, con.frame, con.pos, data.efc_force, forces,
+            *self._feet, *self._motion, self._elliptic, self.mu_plant, com, stance,
+            CONTACT_FORCE, out)
         return out, margins
 
     def _forces(self, physics: Physics) -> np.ndarray:
@@ -622,6 +626,12 @@ def largest_impulse(
         else:
             high = mid
     return low, rows
+
+
+def _strided(a: np.ndarray) -> np.ndarray:
+    """An array of ``a``'s dtype and dimensions that is not contiguous (numba's layout 'A',
+    as MuJoCo's contact arrays of more than one contact)."""
+    return np.zeros((4, *a.shape[1:]), dtype=a.dtype)[::2]
 
 
 def _norm(x: np.ndarray) -> float:
