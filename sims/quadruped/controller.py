@@ -44,12 +44,7 @@ import pinocchio as pin
 
 import solvers
 from formulations import RobustClfQP, TaskWeights
-from formulations.laws.robust_terms import (
-    RobustTerms,
-    boundary_layer_terms,
-    discontinuous_terms,
-    disturbance_bound,
-)
+from formulations.laws.robust_terms import RobustTerms
 from formulations.wbc import (
     ComTask,
     FrameTask,
@@ -249,10 +244,12 @@ def robust_torque(
     """``u_rho``, ``u_d`` of 000: (24)-(25) with the boundary layers ``(eps, delta)``, or
     (10)-(11) for ``layers`` None (:mod:`formulations.laws.robust_terms`), with
     ``w'Q = w'(1, |q_j|, |v_j|)`` of (3)-(4)."""
-    wQ = disturbance_bound(bounds.w, qj, vj)
-    if layers is None:
-        return discontinuous_terms(Y, r, bounds.rho, wQ)
-    return boundary_layer_terms(Y, r, bounds.rho, wQ, *layers)
+    eps, delta = (0.0, 0.0) if layers is None else layers
+    f64 = np.float64
+    return RobustTerms(*_k.robust_terms(
+        np.asarray(Y, dtype=f64), np.asarray(r, dtype=f64), np.asarray(bounds.w, dtype=f64),
+        np.asarray(qj, dtype=f64), np.asarray(vj, dtype=f64), float(bounds.rho),
+        float(eps), float(delta)))
 
 
 def boundary_layers(
@@ -352,6 +349,14 @@ class RobustWholeBody(Controller):
         self.legs = _k.Legs(cols, np.zeros((self.nc, 3, self.nv)), np.zeros((self.nc, 3)))
         self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
         self._feet_ref, self._feet_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
+        self._feet_acc = np.zeros((self.nc, 3))
+        self._swing_pos, self._swing_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
+        self._targets = self.wbid.contact_targets.reshape(self.nc, 3)  # (a view)
+        self._swing_gains = (float(self.g.kp_swing), float(self.g.kd_swing))
+        self._swing_targets = entry_point(
+            _k.swing_targets, self._targets, np.zeros((2, self.nc), dtype=bool)[:, 0],
+            self._feet_acc, self._feet_ref, self._feet_vel, self._swing_pos, self._swing_vel,
+            *self._swing_gains)
         self._warm = False
         self.q_des = robot.q0.copy()
         self.v_des = np.zeros(self.nv)
@@ -395,9 +400,14 @@ class RobustWholeBody(Controller):
             _k.stance_joint_regressor, pin.computeJointTorqueRegressor(model, self.rdata,
                                                                        robot.q0, z, z),
             self.scale, self._Jc, flags)
-        if self.mode in (RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):  # its kernels, now
-            layers = self.layers if self.mode is RobustMode.CONTINUOUS else None
-            robust_torque(y0, np.zeros(self.na), bounds, robot.q0[7:], z[6:], layers)
+        # the robust terms' entry point (the joint states of any layout); (eps, delta) of
+        # (24)-(25), zero for (10)-(11)
+        self._layers = self.layers if self.mode is RobustMode.CONTINUOUS else (0.0, 0.0)
+        self._w, self._rho = np.asarray(bounds.w, dtype=float), float(bounds.rho)
+        joints = np.zeros(2 * self.na)[::2]
+        self._robust_terms: Callable[..., tuple[np.ndarray, np.ndarray]] = entry_point(
+            _k.robust_terms, y0, self.law.r, self._w, joints, joints, self._rho,
+            *self._layers)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -466,6 +476,7 @@ class RobustWholeBody(Controller):
 
     def control(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
         """The tick for the measured state ``(q, v)`` (Pinocchio conventions)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)  # (the entry points')
         qd, vd = self.desired(ref)
         pin.centerOfMass(self.model, self.ikdata, qd, vd)  # (self._desired's CoM)
         # the QP at this state first, then the tasks from its kinematics (CoM, feet)
@@ -500,8 +511,8 @@ class RobustWholeBody(Controller):
             a[6:] = self.law.nu_dot
             Y = self.regressor(q, v, a, stance)
             if self.clf is None:
-                layers = self.layers if self.mode is RobustMode.CONTINUOUS else None
-                u_rho, u_d = robust_torque(Y, errors.r, self.bounds, q[7:], v[6:], layers)
+                u_rho, u_d = self._robust_terms(Y, errors.r, self._w, q[7:], v[6:], self._rho,
+                                                *self._layers)  # robust_torque's
             else:
                 tau_f, ok, csol = self._clf(self.clf, tau0, errors.e, errors.e_dot, Y, q, v)
                 solve_time += csol.solve_time
@@ -519,7 +530,7 @@ class RobustWholeBody(Controller):
         """The task accelerations (PD plus feed-forward by backward differences of the
         desired velocities; zero on the first tick) and the joint errors (5), for the
         measured ``(q, v)``, after :meth:`desired` and the CoM of its ``(q_d, v_d)``."""
-        g, data, model, law = self.g, self.wbid.data, self.model, self.law
+        data, model, law = self.wbid.data, self.model, self.law
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
@@ -527,17 +538,16 @@ class RobustWholeBody(Controller):
         self._q[:] = q
         self._v[:] = v
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
-        swing = self.wbid.contact_targets.reshape(self.nc, 3)
-        lwa = pin.LOCAL_WORLD_ALIGNED
+        # the swing feet's PD accelerations (the feet's targets as desired() copied them)
+        lwa, pos, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_pos, self._swing_vel
         stance = np.asarray(ref.stance, dtype=bool)
-        swing[stance] = 0.0
         for i, (fid, down) in enumerate(zip(self.fids, stance.tolist(), strict=True)):
-            if down:
-                continue
-            pos = pin.updateFramePlacement(model, data, fid).translation
-            vel = pin.getFrameVelocity(model, data, fid, lwa).linear
-            swing[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - pos)
-                        + g.kd_swing * (ref.feet_vel[i] - vel))
+            if not down:
+                pos[i] = pin.updateFramePlacement(model, data, fid).translation
+                vel[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
+                self._feet_acc[i] = ref.feet_acc[i]
+        self._swing_targets(self._targets, stance, self._feet_acc, self._feet_ref,
+                            self._feet_vel, pos, vel, *self._swing_gains)
         return self._errors
 
     def regressor(

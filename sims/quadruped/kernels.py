@@ -12,13 +12,16 @@
   :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
   3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`;
 - :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
-  errors (5) of 000, one call instead of some thirty small numpy operations a tick.
+  errors (5) of 000, one call instead of some thirty small numpy operations a tick;
+  :func:`swing_targets`: the swing feet's PD accelerations;
+- :func:`robust_terms`: the robust terms of 000 (:mod:`formulations.laws.robust_terms`'
+  kernels) in one call.
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 
-The controller calls :func:`leg_step` and :func:`task_law` through their compiled entry
-points (:func:`workbench.compiled.entry_point`): numba's dispatcher types every argument
-of every call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
+The controller and the scenarios call these through their compiled entry points
+(:func:`workbench.compiled.entry_point`): numba's dispatcher types every argument of every
+call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from formulations.laws.robust_terms import _terms, disturbance_bound
 from sims.quadruped.gait import _stance_margins
 
 
@@ -399,3 +403,31 @@ def task_law(
     for j in range(n - 6):
         law.r[j] = e_dot[6 + j] + law.Lambda * e[6 + j]
         law.nu_dot[j] = a_ff[6 + j] + law.Lambda * e_dot[6 + j]
+
+
+@njit(cache=True)
+def robust_terms(
+    Y: np.ndarray, r: np.ndarray, w: np.ndarray, qj: np.ndarray, vj: np.ndarray, rho: float,
+    eps: float, delta: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - numba
+    """``(u_rho, u_d)`` of (24)-(25) of 000 (``eps = delta = 0``: (10)-(11)) with
+    ``w'Q = w'(1, |q_j|, |v_j|)`` of (3)-(4): :mod:`formulations.laws.robust_terms`'
+    kernels in one call."""
+    return _terms(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta)
+
+
+@njit(cache=True)
+def swing_targets(
+    targets: np.ndarray, stance: np.ndarray, acc: np.ndarray, feet: np.ndarray,
+    feet_vel: np.ndarray, pos: np.ndarray, vel: np.ndarray, kp: float, kd: float,
+) -> None:  # pragma: no cover - numba
+    """The swing feet's accelerations ``acc + kp (feet - pos) + kd (feet_vel - vel)`` into
+    ``targets`` (nc, 3), zero for the stance feet (``pos``, ``vel``: the feet's measured
+    positions and LOCAL_WORLD_ALIGNED velocities, read on the swing feet only)."""
+    for i in range(targets.shape[0]):
+        for a in range(3):
+            if stance[i]:
+                targets[i, a] = 0.0
+            else:
+                targets[i, a] = (acc[i, a] + kp * (feet[i, a] - pos[i, a])
+                                 + kd * (feet_vel[i, a] - vel[i, a]))
