@@ -30,10 +30,15 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.np.linalg import _LAPACK, F_INT_nptype
 
 from formulations.laws.robust_terms import _terms, disturbance_bound
 from sims.quadruped.gait import _stance_margins
+
+_xgesv = _LAPACK().numba_xgesv(types.float64)  # the LAPACK dgesv np.linalg.solve calls
+_KIND = ord("d")
+_F_INT = F_INT_nptype
 
 
 class Contacts(NamedTuple):
@@ -248,12 +253,26 @@ class Legs(NamedTuple):
 
 @njit(cache=True)
 def _leg_solve(legs: Legs, i: int, rhs: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """``Jl^-1 rhs`` on leg ``i``'s three joints."""
-    Jl = np.empty((3, 3))
-    for a in range(3):
-        for b in range(3):
-            Jl[a, b] = legs.jac[i, a, legs.cols[i, b]]
-    return np.linalg.solve(Jl, rhs)
+    """``Jl^-1 rhs`` on leg ``i``'s three joints: ``np.linalg.solve``'s LAPACK call (dgesv on
+    the matrix in column order: bit for bit) and its errors, without its copies and
+    checks of the general case (a third of a call's time).
+
+    Raises:
+        LinAlgError: a NaN or inf in the system, or a singular ``Jl``.
+    """
+    a = np.empty(9)  # Jl in column order
+    x = np.empty(3)
+    for r in range(3):
+        x[r] = rhs[r]
+        for c in range(3):
+            a[3 * c + r] = legs.jac[i, r, legs.cols[i, c]]
+    for k in range(9):
+        if not np.isfinite(a[k]) or (k < 3 and not np.isfinite(x[k])):
+            raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    pivots = np.empty(3, dtype=_F_INT)
+    if _xgesv(_KIND, 3, 1, a.ctypes, 3, pivots.ctypes, x.ctypes, 3) != 0:
+        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+    return x
 
 
 @njit(cache=True)
