@@ -32,6 +32,7 @@ from sims.metrics import solver_metrics
 from sims.scenario import Fallback, Physics, Scenario
 from sims.video import VideoRecorder
 from solvers.factory import BackendFactory
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
 
 OK = "ok"
@@ -189,11 +190,12 @@ class _Health:
         self.physics = physics
         self.counts = data.warning.number  # views of MjData's fixed buffers
         self.qpos, self.qvel = data.qpos, data.qvel
-        _healthy(self.counts, self.qpos, self.qvel)  # compiled or loaded here, not in the loop
+        # compiled or loaded here, not in the loop; its entry point (the same arrays each tick)
+        self._healthy = entry_point(_healthy, self.counts, self.qpos, self.qvel)
 
     def fault(self) -> str:
         """The reason the plant state is unusable, or ``""``."""
-        if _healthy(self.counts, self.qpos, self.qvel):
+        if self._healthy(self.counts, self.qpos, self.qvel):
             return ""
         return _fault(self.physics)
 

@@ -204,17 +204,17 @@ def pinocchio_views(data: pin.Data, fids: list[int]) -> tuple[np.ndarray, tuple[
     Raises:
         ScenarioError: this Pinocchio returns copies, not views.
     """
-    views = [(data.J, lambda: data.J)]
-    views += [(data.oMf[f].translation, lambda f=f: data.oMf[f].translation) for f in fids]
-    for view, read in views:
+    J, feet = data.J, tuple(data.oMf[f].translation for f in fids)
+    for k, view in enumerate((J, *feet)):
         saved = view.copy()
         view += 1.0
-        live = bool(np.array_equal(read(), view))
+        live = bool(np.array_equal(data.J if k == 0 else data.oMf[fids[k - 1]].translation,
+                                   view))
         view[...] = saved
         if not live:
             raise ScenarioError("this Pinocchio returns copies of data.J and data.oMf[i]'s "
                                 "translation, not views")
-    return views[0][0], tuple(view for view, _ in views[1:])
+    return J, feet
 
 
 _XYZW = np.array([1, 2, 3, 0])  # a quaternion w x y z -> x y z w

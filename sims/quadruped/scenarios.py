@@ -67,7 +67,7 @@ from sims.quadruped.plant import ModelMismatch, build_plant
 from sims.quadruped.plots import torque_figures, tracking_figure
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, QuadrupedSetup
 from sims.quadruped.terrain import Terrain
-from sims.scenario import Command, LogRow, Physics, Scenario
+from sims.scenario import Command, Physics, Scenario
 from sims.terrain import ground_height
 from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
@@ -317,8 +317,9 @@ class QuadrupedScenario(Scenario):
 
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
-    ) -> LogRow:
-        """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin."""
+    ) -> dict[str, float | np.ndarray]:
+        """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin
+        (a new dict: the subclasses add their columns to it)."""
         data, ref, info = physics.data, self._ref, command.info
         qpos, trunk, com = self._views  # (MjData's fixed buffers)
         rpy = pin.rpy.matrixToRpy(trunk)
@@ -543,9 +544,9 @@ class QuadrupedCrawl(QuadrupedScenario):
 
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
-    ) -> LogRow:
+    ) -> dict[str, float | np.ndarray]:
         """The shared row plus the plant CoM's margin in the triangle of the swing phase."""
-        row = dict(super().after_step(physics, random_state, command))
+        row = super().after_step(physics, random_state, command)
         row["swing_margin"] = self._swing_margin  # computed with the shared row
         return row
 

@@ -91,7 +91,7 @@ from sims.quadruped.scenarios import (
 )
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, QuadrupedSetup
 from sims.quadruped.trot_gait import TrotGait, TrotReference, check_gait
-from sims.scenario import LogRow, Physics
+from sims.scenario import Physics
 from sims.terrain import ground_height
 from workbench.errors import ScenarioError
 
@@ -587,9 +587,9 @@ class QuadrupedTrot(QuadrupedScenario):
         data.xfrc_applied[1, :3] = force
 
     def after_step(self, physics: Physics, random_state: np.random.Generator,
-                   command: Command) -> LogRow:
+                   command: Command) -> dict[str, float | np.ndarray]:
         """The family's row plus trunk velocity, command, MPC solve time."""
-        row = dict(super().after_step(physics, random_state, command))
+        row = super().after_step(physics, random_state, command)
         data = physics.data
         yaw = float(np.asarray(row["base_rpy"])[2])
         c, s = math.cos(yaw), math.sin(yaw)
