@@ -400,14 +400,14 @@ class RobustWholeBody(Controller):
             _k.stance_joint_regressor, pin.computeJointTorqueRegressor(model, self.rdata,
                                                                        robot.q0, z, z),
             self.scale, self._Jc, flags)
-        # the robust terms' entry point (the joint states of any layout); (eps, delta) of
+        # the robust command's entry point (the joint states of any layout); (eps, delta) of
         # (24)-(25), zero for (10)-(11)
         self._layers = self.layers if self.mode is RobustMode.CONTINUOUS else (0.0, 0.0)
         self._w, self._rho = np.asarray(bounds.w, dtype=float), float(bounds.rho)
-        joints = np.zeros(2 * self.na)[::2]
-        self._robust_terms: Callable[..., tuple[np.ndarray, np.ndarray]] = entry_point(
-            _k.robust_terms, y0, self.law.r, self._w, joints, joints, self._rho,
-            *self._layers)
+        joints = np.zeros(2 * self.na)[::2]  # (and the QP's torques: any layout)
+        self._robust_command: Callable[..., tuple[np.ndarray, ...]] = entry_point(
+            _k.robust_command, joints, y0, self.law.r, self._w, joints, joints,
+            self._rho, *self._layers, self.limits)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -510,16 +510,19 @@ class RobustWholeBody(Controller):
             a[:6] = cmd.dv[:6]
             a[6:] = self.law.nu_dot
             Y = self.regressor(q, v, a, stance)
-            if self.clf is None:
-                u_rho, u_d = self._robust_terms(Y, errors.r, self._w, q[7:], v[6:], self._rho,
-                                                *self._layers)  # robust_torque's
-            else:
-                tau_f, ok, csol = self._clf(self.clf, tau0, errors.e, errors.e_dot, Y, q, v)
-                solve_time += csol.solve_time
-                iterations += max(csol.iterations, 0)
-                rp, rd = max(rp, csol.primal_residual), max(rd, csol.dual_residual)
-                clf_failed = not ok
-                u_rho = tau_f - tau0
+            if self.clf is None:  # robust_torque's terms, their sum clipped
+                tau, u_rho, u_d = self._robust_command(
+                    tau0, Y, errors.r, self._w, q[7:], v[6:], self._rho, *self._layers,
+                    self.limits)
+                return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces),
+                                     qd[7:].copy(), True, sol.status.value, iterations,
+                                     solve_time, False, rp, rd)
+            tau_f, ok, csol = self._clf(self.clf, tau0, errors.e, errors.e_dot, Y, q, v)
+            solve_time += csol.solve_time
+            iterations += max(csol.iterations, 0)
+            rp, rd = max(rp, csol.primal_residual), max(rd, csol.dual_residual)
+            clf_failed = not ok
+            u_rho = tau_f - tau0
         tau = tau0 + u_rho + u_d
         np.minimum(np.maximum(tau, self._lower, out=tau), self.limits, out=tau)
         return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,

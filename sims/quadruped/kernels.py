@@ -436,6 +436,26 @@ def robust_terms(
 
 
 @njit(cache=True)
+def robust_command(
+    tau0: np.ndarray, Y: np.ndarray, r: np.ndarray, w: np.ndarray, qj: np.ndarray,
+    vj: np.ndarray, rho: float, eps: float, delta: float, limits: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - numba
+    """``(tau, u_rho, u_d)``: :func:`robust_terms` and ``tau = tau0 + u_rho + u_d`` of (9)
+    clipped to ``[-limits, limits]`` (a NaN stays NaN, as ``np.clip``)."""
+    u_rho, u_d = robust_terms(Y, r, w, qj, vj, rho, eps, delta)
+    tau = np.empty(tau0.shape[0])
+    for i in range(tau0.shape[0]):
+        x = tau0[i] + u_rho[i] + u_d[i]
+        lo, hi = -limits[i], limits[i]
+        if x < lo:
+            x = lo
+        if x > hi:
+            x = hi
+        tau[i] = x
+    return tau, u_rho, u_d
+
+
+@njit(cache=True)
 def swing_targets(
     targets: np.ndarray, stance: np.ndarray, acc: np.ndarray, feet: np.ndarray,
     feet_vel: np.ndarray, pos: np.ndarray, vel: np.ndarray, kp: float, kd: float,
