@@ -480,8 +480,8 @@ class RobustWholeBody(Controller):
         qd, vd = self.desired(ref)
         pin.centerOfMass(self.model, self.ikdata, qd, vd)  # (self._desired's CoM)
         # the QP at this state first, then the tasks from its kinematics (CoM, feet)
-        wb, stance = self.wbid, ref.stance
-        active = np.asarray(stance, dtype=bool).tobytes()
+        wb, stance = self.wbid, np.asarray(ref.stance, dtype=bool)
+        active = stance.tobytes()
         if active != self._active:  # (the same flags again change nothing)
             wb.set_active(stance)
             self._active = active
@@ -543,7 +543,7 @@ class RobustWholeBody(Controller):
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         # the swing feet's PD accelerations (the feet's targets as desired() copied them)
         lwa, pos, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_pos, self._swing_vel
-        stance = np.asarray(ref.stance, dtype=bool)
+        stance = np.asarray(ref.stance, dtype=bool)  # (no copy of control()'s)
         for i, (fid, down) in enumerate(zip(self.fids, stance.tolist(), strict=True)):
             if not down:
                 pos[i] = pin.updateFramePlacement(model, data, fid).translation

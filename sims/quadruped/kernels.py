@@ -231,9 +231,35 @@ def stance_joint_regressor(
             for c in range(6, nv):
                 Ja[row, c - 6] = Jc[k, a, c]
             row += 1
-    X = np.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
+    X = _solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
     Y -= X.T @ Yb
     return Y
+
+
+@njit(cache=True)
+def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - numba
+    """``np.linalg.solve(A, B)`` for ``B`` (n, k): its copies in column order, its LAPACK
+    dgesv call (bit for bit) and errors, its result (column order), without the checks of
+    the general case.
+
+    Raises:
+        LinAlgError: a NaN or inf in the system, or a singular ``A``.
+    """
+    n, k = B.shape
+    a = np.empty(n * n)
+    X = np.empty((k, n)).T  # (n, k), column order
+    for c in range(n):
+        for r in range(n):
+            a[n * c + r] = A[r, c]
+    for c in range(k):
+        for r in range(n):
+            X[r, c] = B[r, c]
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(X))):
+        raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    pivots = np.empty(n, dtype=_F_INT)
+    if _xgesv(_KIND, n, k, a.ctypes, n, pivots.ctypes, X.ctypes, n) != 0:
+        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+    return X
 
 
 class Legs(NamedTuple):

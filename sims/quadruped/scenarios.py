@@ -342,7 +342,7 @@ class QuadrupedScenario(Scenario):
             "joint_error": (
                 math.nan if q_des is None else _norm(q_des - qpos[self._q_idx])
             ),
-            "stance": stance.astype(float),
+            "stance": stance,  # (logged as 0.0 / 1.0)
             "foot_fn": fn,
             "friction_use": util,
             "slip_speed": slip,
