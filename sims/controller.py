@@ -15,7 +15,7 @@ import importlib.util
 import sys
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, NamedTuple
@@ -30,9 +30,9 @@ NO_INFO: Mapping[str, float | np.ndarray] = MappingProxyType({})
 """The empty :attr:`Command.info`."""
 
 
-@dataclass(frozen=True)
-class Observation:
-    """What a controller sees at one tick.
+class Observation(NamedTuple):
+    """What a controller sees at one tick (immutable; a named tuple: built every tick, five
+    times faster than a frozen dataclass).
 
     Attributes:
         t: the controller's clock [s]: tick number times the nominal control period (the
@@ -49,7 +49,7 @@ class Observation:
     t: float
     q: np.ndarray
     v: np.ndarray
-    sensors: Mapping[str, np.ndarray] = field(default_factory=dict)
+    sensors: Mapping[str, np.ndarray] = MappingProxyType({})
     reference: Any = None
 
 

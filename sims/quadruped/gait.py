@@ -407,8 +407,9 @@ class CrawlGait:
         buf = np.empty(48)
         stance = np.empty(4, dtype=np.bool_)
         self._reference(float(t), *self._table, 2.0, 3.0, buf, stance)  # (flat: _PhaseTable)
-        return BodyFootReference(buf[0:3], buf[3:6], buf[6:9], buf[9:12], buf[12:24].reshape(4, 3),
-                                 buf[24:36].reshape(4, 3), buf[36:48].reshape(4, 3), stance)
+        feet = buf[12:].reshape(3, 4, 3)  # (positions, velocities, accelerations)
+        return BodyFootReference(buf[0:3], buf[3:6], buf[6:9], buf[9:12], feet[0], feet[1],
+                                 feet[2], stance)
 
 
 class _PhaseTable(NamedTuple):
