@@ -266,8 +266,8 @@ def internals(out: ControlOutput) -> dict[str, float | np.ndarray]:
     """The controller internals logged each tick (:attr:`sims.Command.info`)."""
     return {
         "tau_nominal": out.tau_nominal,
-        "u_rho": math.sqrt(np.dot(out.u_rho, out.u_rho)),
-        "u_d": math.sqrt(np.dot(out.u_d, out.u_d)),
+        "u_rho": math.sqrt(out.u_rho.dot(out.u_rho)),  # (np.dot's, a cheaper call)
+        "u_d": math.sqrt(out.u_d.dot(out.u_d)),
         "q_des": out.q_des,
         "clf_failed": float(out.clf_failed),
     }
