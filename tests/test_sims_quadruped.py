@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from numba import njit
 
 import robots
 import sims
@@ -114,6 +115,57 @@ def test_leg_ik_kernels_solve_each_leg() -> None:
         rhs = feet_vel[i] - J[:, :6] @ v[:6]
         np.testing.assert_allclose(v1[cols], np.linalg.solve(J[:, cols], rhs))
         np.testing.assert_allclose(J[:, cols] @ v1[cols] + J[:, :6] @ v[:6], feet_vel[i])
+
+
+def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
+    """The kernels' direct dgesv calls give numba's np.linalg.solve's answer exactly (the
+    kernels' before; numpy's own LAPACK may differ in the last bits), and its errors on a
+    singular or non-finite system."""
+    solve = njit(lambda a, b: np.linalg.solve(a, b))
+    rng = np.random.default_rng(11)
+    cols = np.array([[6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17]])
+    for _ in range(200):
+        jac, rhs = rng.normal(size=(4, 3, 18)), rng.normal(size=3)
+        legs = kernels.Legs(cols, jac, np.zeros((4, 3)))
+        for i in range(4):
+            want = solve(np.ascontiguousarray(jac[i][:, cols[i]]), rhs)
+            np.testing.assert_array_equal(kernels._leg_solve(legs, i, rhs), want)
+        Jb = rng.normal(size=(9, 6))
+        A, B = Jb.T @ Jb + 1e-9 * np.eye(6), rng.normal(size=(6, 12))
+        np.testing.assert_array_equal(kernels._solve(A, B), solve(A, B))
+    jac[0][:, cols[0]] = 0.0
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        kernels._leg_solve(kernels.Legs(cols, jac, np.zeros((4, 3))), 0, rhs)
+    with pytest.raises(np.linalg.LinAlgError, match="infs or NaNs"):
+        kernels._solve(np.full((6, 6), np.nan), B)
+
+
+def test_robust_command_and_swing_kernels_match_numpy() -> None:
+    """robust_command: robust_torque's terms and their clipped sum; swing_targets: the swing
+    feet's PD law, zero on the stance feet (both bit for bit)."""
+    robot = robots.load("solo12")
+    bounds = ModelMismatch().bounds(robot)
+    rng = np.random.default_rng(12)
+    limits = np.full(12, 0.5)
+    for layers in (None, (0.3, 0.2)):
+        Y, r, tau0 = rng.normal(size=(12, 130)), rng.normal(size=12), rng.normal(size=12)
+        qj, vj = rng.normal(size=12), rng.normal(size=12)
+        terms = robust_torque(Y, r, bounds, qj, vj, layers)
+        tau, u_rho, u_d = kernels.robust_command(
+            tau0, Y, r, np.asarray(bounds.w, float), qj, vj, float(bounds.rho),
+            *(layers or (0.0, 0.0)), limits)
+        np.testing.assert_array_equal(u_rho, terms.u_rho)
+        np.testing.assert_array_equal(u_d, terms.u_d)
+        np.testing.assert_array_equal(tau, np.clip(tau0 + terms.u_rho + terms.u_d, -limits,
+                                                   limits))
+        assert np.any(np.abs(tau) == 0.5) and np.any(np.abs(tau) < 0.5)  # both cases met
+    acc, feet, feet_vel, pos, vel = (rng.normal(size=(4, 3)) for _ in range(5))
+    stance = np.array([True, False, True, False])
+    targets = np.full((4, 3), np.nan)
+    kernels.swing_targets(targets, stance, acc, feet, feet_vel, pos, vel, 600.0, 50.0)
+    want = acc + 600.0 * (feet - pos) + 50.0 * (feet_vel - vel)
+    np.testing.assert_array_equal(targets[~stance], want[~stance])
+    assert not targets[stance].any()
 
 
 def test_plant_carries_the_mismatch() -> None:
