@@ -241,7 +241,7 @@ class QuadrupedScenario(Scenario):
         )
         self._leg_of_geom = np.full(model.ngeom, -1, dtype=int)
         self._leg_of_geom[self.foot_geoms] = np.arange(len(self.foot_geoms))
-        self.mu_plant = p.mu * p.friction_scale
+        self.mu_plant = float(p.mu * p.friction_scale)  # (a float: the log kernel's type)
         data = robot.model.createData()
         pin.framesForwardKinematics(robot.model, data, robot.q0)
         self.feet0 = np.array(
@@ -272,7 +272,7 @@ class QuadrupedScenario(Scenario):
             _k.foot_row, *(_strided(a) for a in (con.geom, con.efc_address, con.dim,
                                                   con.frame, con.pos)),
             np.zeros(0), np.zeros((0, 6)), *self._feet, *self._motion, self._elliptic,
-            float(self.mu_plant), self._views[2], _strided(np.ones(nc, dtype=bool)),
+            self.mu_plant, self._views[2], _strided(np.ones(nc, dtype=bool)),
             CONTACT_FORCE, np.empty((4, nc)))
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
