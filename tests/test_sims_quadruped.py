@@ -6,13 +6,19 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from numba import njit
 
 import robots
 import sims
 import solvers
 from sims.compare import compare
 from sims.quadruped import kernels
-from sims.quadruped.controller import RobustWholeBody, leg_columns, leg_kinematics, robust_torque
+from sims.quadruped.controller import (
+    RobustWholeBody,
+    leg_columns,
+    pinocchio_views,
+    robust_torque,
+)
 from sims.quadruped.gait import (
     CrawlGait,
     PoseSinusoids,
@@ -64,6 +70,27 @@ def test_task_law_is_the_pd_law_and_the_errors_5(entry: bool) -> None:
                                    atol=1e-9)
 
 
+def test_leg_frames_is_pinocchios_frame_jacobian_bit_for_bit() -> None:
+    """The kernel's LOCAL_WORLD_ALIGNED linear rows from ``data.J`` and the live views of
+    ``data.oMf`` equal ``pin.getFrameJacobian``'s exactly, at several configurations."""
+    robot = robots.load("solo12")
+    model, data = robot.model, robot.model.createData()
+    fids = [model.getFrameId(f) for f in robot.contact_frames]
+    J, feet = pinocchio_views(data, fids)
+    legs = kernels.Legs(leg_columns(model, robot.q0, fids), np.zeros((4, 3, 18)),
+                        np.zeros((4, 3)))
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = pin.integrate(model, robot.q0, rng.normal(scale=0.5, size=18))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        kernels.leg_frames(J, feet, legs)
+        for i, fid in enumerate(fids):
+            ref = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            np.testing.assert_array_equal(legs.jac[i], ref)
+            np.testing.assert_array_equal(legs.feet[i], data.oMf[fid].translation)
+
+
 def test_leg_ik_kernels_solve_each_leg() -> None:
     """One Newton step and the leg velocities against ``np.linalg.solve`` per leg, from
     Pinocchio's frame Jacobians."""
@@ -73,9 +100,9 @@ def test_leg_ik_kernels_solve_each_leg() -> None:
     q = pin.integrate(model, robot.q0, np.random.default_rng(4).normal(scale=0.05, size=18))
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    legs = kernels.Legs(leg_columns(model, robot.q0, fids), np.zeros((4, 6, 18)),
+    legs = kernels.Legs(leg_columns(model, robot.q0, fids), np.zeros((4, 3, 18)),
                         np.zeros((4, 3)))
-    leg_kinematics(model, data, fids, legs)
+    kernels.leg_frames(*pinocchio_views(data, fids), legs)
     target, feet_vel = legs.feet + 0.01, np.ones((4, 3)) * 0.1
     v = np.r_[np.random.default_rng(5).normal(size=6), np.zeros(12)]
     q1, v1 = q.copy(), v.copy()
@@ -88,6 +115,57 @@ def test_leg_ik_kernels_solve_each_leg() -> None:
         rhs = feet_vel[i] - J[:, :6] @ v[:6]
         np.testing.assert_allclose(v1[cols], np.linalg.solve(J[:, cols], rhs))
         np.testing.assert_allclose(J[:, cols] @ v1[cols] + J[:, :6] @ v[:6], feet_vel[i])
+
+
+def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
+    """The kernels' direct dgesv calls give numba's np.linalg.solve's answer exactly (the
+    kernels' before; numpy's own LAPACK may differ in the last bits), and its errors on a
+    singular or non-finite system."""
+    solve = njit(lambda a, b: np.linalg.solve(a, b))
+    rng = np.random.default_rng(11)
+    cols = np.array([[6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17]])
+    for _ in range(200):
+        jac, rhs = rng.normal(size=(4, 3, 18)), rng.normal(size=3)
+        legs = kernels.Legs(cols, jac, np.zeros((4, 3)))
+        for i in range(4):
+            want = solve(np.ascontiguousarray(jac[i][:, cols[i]]), rhs)
+            np.testing.assert_array_equal(kernels._leg_solve(legs, i, rhs), want)
+        Jb = rng.normal(size=(9, 6))
+        A, B = Jb.T @ Jb + 1e-9 * np.eye(6), rng.normal(size=(6, 12))
+        np.testing.assert_array_equal(kernels._solve(A, B), solve(A, B))
+    jac[0][:, cols[0]] = 0.0
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        kernels._leg_solve(kernels.Legs(cols, jac, np.zeros((4, 3))), 0, rhs)
+    with pytest.raises(np.linalg.LinAlgError, match="infs or NaNs"):
+        kernels._solve(np.full((6, 6), np.nan), B)
+
+
+def test_robust_command_and_swing_kernels_match_numpy() -> None:
+    """robust_command: robust_torque's terms and their clipped sum; swing_targets: the swing
+    feet's PD law, zero on the stance feet (both bit for bit)."""
+    robot = robots.load("solo12")
+    bounds = ModelMismatch().bounds(robot)
+    rng = np.random.default_rng(12)
+    limits = np.full(12, 0.5)
+    for layers in (None, (0.3, 0.2)):
+        Y, r, tau0 = rng.normal(size=(12, 130)), rng.normal(size=12), rng.normal(size=12)
+        qj, vj = rng.normal(size=12), rng.normal(size=12)
+        terms = robust_torque(Y, r, bounds, qj, vj, layers)
+        tau, u_rho, u_d = kernels.robust_command(
+            tau0, Y, r, np.asarray(bounds.w, float), qj, vj, float(bounds.rho),
+            *(layers or (0.0, 0.0)), limits)
+        np.testing.assert_array_equal(u_rho, terms.u_rho)
+        np.testing.assert_array_equal(u_d, terms.u_d)
+        np.testing.assert_array_equal(tau, np.clip(tau0 + terms.u_rho + terms.u_d, -limits,
+                                                   limits))
+        assert np.any(np.abs(tau) == 0.5) and np.any(np.abs(tau) < 0.5)  # both cases met
+    acc, feet, feet_vel, pos, vel = (rng.normal(size=(4, 3)) for _ in range(5))
+    stance = np.array([True, False, True, False])
+    targets = np.full((4, 3), np.nan)
+    kernels.swing_targets(targets, stance, acc, feet, feet_vel, pos, vel, 600.0, 50.0)
+    want = acc + 600.0 * (feet - pos) + 50.0 * (feet_vel - vel)
+    np.testing.assert_array_equal(targets[~stance], want[~stance])
+    assert not targets[stance].any()
 
 
 def test_plant_carries_the_mismatch() -> None:

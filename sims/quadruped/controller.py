@@ -44,12 +44,7 @@ import pinocchio as pin
 
 import solvers
 from formulations import RobustClfQP, TaskWeights
-from formulations.laws.robust_terms import (
-    RobustTerms,
-    boundary_layer_terms,
-    discontinuous_terms,
-    disturbance_bound,
-)
+from formulations.laws.robust_terms import RobustTerms
 from formulations.wbc import (
     ComTask,
     FrameTask,
@@ -63,7 +58,7 @@ from sims.quadruped import kernels as _k
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.plant import RobustBounds, nominal_parameters
 from sims.quadruped.setup import QuadrupedSetup
-from workbench.compiled import entry_point, preload
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
 
 
@@ -201,13 +196,25 @@ def leg_columns(model: pin.Model, q0: np.ndarray, fids: list[int]) -> np.ndarray
     return np.array(cols)
 
 
-def leg_kinematics(model: pin.Model, data: pin.Data, fids: list[int], legs: _k.Legs) -> None:
-    """Fill ``legs.jac`` and ``legs.feet`` from ``data`` (joint Jacobians and frame
-    placements already computed)."""
-    lwa, oMf = pin.LOCAL_WORLD_ALIGNED, data.oMf
-    for i, fid in enumerate(fids):
-        legs.jac[i] = pin.getFrameJacobian(model, data, fid, lwa)
-        legs.feet[i] = oMf[fid].translation
+def pinocchio_views(data: pin.Data, fids: list[int]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """Views of ``data.J`` and of the frames' positions in ``data.oMf`` (live: Pinocchio's
+    calls refill them; valid while ``data`` lives), for
+    :func:`sims.quadruped.kernels.leg_frames`.
+
+    Raises:
+        ScenarioError: this Pinocchio returns copies, not views.
+    """
+    J, feet = data.J, tuple(data.oMf[f].translation for f in fids)
+    for k, view in enumerate((J, *feet)):
+        saved = view.copy()
+        view += 1.0
+        live = bool(np.array_equal(data.J if k == 0 else data.oMf[fids[k - 1]].translation,
+                                   view))
+        view[...] = saved
+        if not live:
+            raise ScenarioError("this Pinocchio returns copies of data.J and data.oMf[i]'s "
+                                "translation, not views")
+    return J, feet
 
 
 _XYZW = np.array([1, 2, 3, 0])  # a quaternion w x y z -> x y z w
@@ -237,10 +244,12 @@ def robust_torque(
     """``u_rho``, ``u_d`` of 000: (24)-(25) with the boundary layers ``(eps, delta)``, or
     (10)-(11) for ``layers`` None (:mod:`formulations.laws.robust_terms`), with
     ``w'Q = w'(1, |q_j|, |v_j|)`` of (3)-(4)."""
-    wQ = disturbance_bound(bounds.w, qj, vj)
-    if layers is None:
-        return discontinuous_terms(Y, r, bounds.rho, wQ)
-    return boundary_layer_terms(Y, r, bounds.rho, wQ, *layers)
+    eps, delta = (0.0, 0.0) if layers is None else layers
+    f64 = np.float64
+    return RobustTerms(*_k.robust_terms(
+        np.asarray(Y, dtype=f64), np.asarray(r, dtype=f64), np.asarray(bounds.w, dtype=f64),
+        np.asarray(qj, dtype=f64), np.asarray(vj, dtype=f64), float(bounds.rho),
+        float(eps), float(delta)))
 
 
 def boundary_layers(
@@ -257,8 +266,8 @@ def internals(out: ControlOutput) -> dict[str, float | np.ndarray]:
     """The controller internals logged each tick (:attr:`sims.Command.info`)."""
     return {
         "tau_nominal": out.tau_nominal,
-        "u_rho": math.sqrt(np.dot(out.u_rho, out.u_rho)),
-        "u_d": math.sqrt(np.dot(out.u_d, out.u_d)),
+        "u_rho": math.sqrt(out.u_rho.dot(out.u_rho)),  # (np.dot's, a cheaper call)
+        "u_d": math.sqrt(out.u_d.dot(out.u_d)),
         "q_des": out.q_des,
         "clf_failed": float(out.clf_failed),
     }
@@ -337,14 +346,24 @@ class RobustWholeBody(Controller):
         self.ikdata = model.createData()
         self.rdata = model.createData()
         cols = leg_columns(model, robot.q0, self.fids)
-        self.legs = _k.Legs(cols, np.zeros((self.nc, 6, self.nv)), np.zeros((self.nc, 3)))
+        self.legs = _k.Legs(cols, np.zeros((self.nc, 3, self.nv)), np.zeros((self.nc, 3)))
         self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
         self._feet_ref, self._feet_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
+        self._feet_acc = np.zeros((self.nc, 3))
+        self._swing_pos, self._swing_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
+        self._targets = self.wbid.contact_targets.reshape(self.nc, 3)  # (a view)
+        self._swing_gains = (float(self.g.kp_swing), float(self.g.kd_swing))
+        self._swing_targets = entry_point(
+            _k.swing_targets, self._targets, np.zeros((2, self.nc), dtype=bool)[:, 0],
+            self._feet_acc, self._feet_ref, self._feet_vel, self._swing_pos, self._swing_vel,
+            *self._swing_gains)
         self._warm = False
         self.q_des = robot.q0.copy()
         self.v_des = np.zeros(self.nv)
-        self._leg_step = entry_point(_k.leg_step, self.legs, self._feet_ref, self._feet_vel,
-                                     self.q_des, self.v_des)
+        self._ikJ, self._ikfeet = pinocchio_views(self.ikdata, self.fids)
+        self._leg_step = entry_point(_k.leg_step, self._ikJ, self._ikfeet, self.legs,
+                                     self._feet_ref, self._feet_vel, self.q_des, self.v_des,
+                                     True)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
         g, n = self.g, self.nv  # the PD law on (CoM, trunk orientation, joints)
@@ -369,7 +388,6 @@ class RobustWholeBody(Controller):
         # the task law's entry point (its rotation arguments: log3's (3,), a 3 x 3 product)
         self._task_law: Callable[..., None] = entry_point(
             _k.task_law, self.law, self._measured, self._desired, np.zeros(3), np.eye(3))
-        preload(_k.leg_ik_step, self.legs, self._feet_ref, self.q_des)  # (first tick: 3 steps)
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
@@ -377,9 +395,19 @@ class RobustWholeBody(Controller):
         y0 = stance_regressor(model, self.rdata, home_jacobians(model, self.fids, robot.q0),
                               self.scale, robot.q0, z, z, np.ones(self.nc, bool))
         self.layers = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
-        if self.mode in (RobustMode.CONTINUOUS, RobustMode.DISCONTINUOUS):  # its kernels, now
-            layers = self.layers if self.mode is RobustMode.CONTINUOUS else None
-            robust_torque(y0, np.zeros(self.na), bounds, robot.q0[7:], z[6:], layers)
+        flags = np.zeros((2, self.nc), dtype=bool)[:, 0]  # (any layout of the stance flags)
+        self._joint_regressor: Callable[..., np.ndarray] = entry_point(
+            _k.stance_joint_regressor, pin.computeJointTorqueRegressor(model, self.rdata,
+                                                                       robot.q0, z, z),
+            self.scale, self._Jc, flags)
+        # the robust command's entry point (the joint states of any layout); (eps, delta) of
+        # (24)-(25), zero for (10)-(11)
+        self._layers = self.layers if self.mode is RobustMode.CONTINUOUS else (0.0, 0.0)
+        self._w, self._rho = np.asarray(bounds.w, dtype=float), float(bounds.rho)
+        joints = np.zeros(2 * self.na)[::2]  # (and the QP's torques: any layout)
+        self._robust_command: Callable[..., tuple[np.ndarray, ...]] = entry_point(
+            _k.robust_command, joints, y0, self.law.r, self._w, joints, joints,
+            self._rho, *self._layers, self.limits)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -429,16 +457,13 @@ class RobustWholeBody(Controller):
         v[:3] = R.T @ ref.base_vel
         v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
         steps = 1 if self._warm else 3
-        for i in range(steps):
+        self._feet_ref[:] = ref.feet  # (fixed types: the kernel's entry point)
+        self._feet_vel[:] = ref.feet_vel
+        for i in range(steps):  # the velocities through the Jacobians before the last step
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
-            leg_kinematics(model, data, self.fids, legs)
-            if i < steps - 1:
-                _k.leg_ik_step(legs, ref.feet, q)
-            else:  # and the velocities through the Jacobians before the last step
-                self._feet_ref[:] = ref.feet  # (fixed types: the kernel's entry point)
-                self._feet_vel[:] = ref.feet_vel
-                self._leg_step(legs, self._feet_ref, self._feet_vel, q, v)
+            self._leg_step(self._ikJ, self._ikfeet, legs, self._feet_ref, self._feet_vel, q, v,
+                           i == steps - 1)
         self._warm = True
         return q, v
 
@@ -451,11 +476,12 @@ class RobustWholeBody(Controller):
 
     def control(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
         """The tick for the measured state ``(q, v)`` (Pinocchio conventions)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)  # (the entry points')
         qd, vd = self.desired(ref)
         pin.centerOfMass(self.model, self.ikdata, qd, vd)  # (self._desired's CoM)
         # the QP at this state first, then the tasks from its kinematics (CoM, feet)
-        wb, stance = self.wbid, ref.stance
-        active = np.asarray(stance, dtype=bool).tobytes()
+        wb, stance = self.wbid, np.asarray(ref.stance, dtype=bool)
+        active = stance.tobytes()
         if active != self._active:  # (the same flags again change nothing)
             wb.set_active(stance)
             self._active = active
@@ -484,16 +510,19 @@ class RobustWholeBody(Controller):
             a[:6] = cmd.dv[:6]
             a[6:] = self.law.nu_dot
             Y = self.regressor(q, v, a, stance)
-            if self.clf is None:
-                layers = self.layers if self.mode is RobustMode.CONTINUOUS else None
-                u_rho, u_d = robust_torque(Y, errors.r, self.bounds, q[7:], v[6:], layers)
-            else:
-                tau_f, ok, csol = self._clf(self.clf, tau0, errors.e, errors.e_dot, Y, q, v)
-                solve_time += csol.solve_time
-                iterations += max(csol.iterations, 0)
-                rp, rd = max(rp, csol.primal_residual), max(rd, csol.dual_residual)
-                clf_failed = not ok
-                u_rho = tau_f - tau0
+            if self.clf is None:  # robust_torque's terms, their sum clipped
+                tau, u_rho, u_d = self._robust_command(
+                    tau0, Y, errors.r, self._w, q[7:], v[6:], self._rho, *self._layers,
+                    self.limits)
+                return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces),
+                                     qd[7:].copy(), True, sol.status.value, iterations,
+                                     solve_time, False, rp, rd)
+            tau_f, ok, csol = self._clf(self.clf, tau0, errors.e, errors.e_dot, Y, q, v)
+            solve_time += csol.solve_time
+            iterations += max(csol.iterations, 0)
+            rp, rd = max(rp, csol.primal_residual), max(rd, csol.dual_residual)
+            clf_failed = not ok
+            u_rho = tau_f - tau0
         tau = tau0 + u_rho + u_d
         np.minimum(np.maximum(tau, self._lower, out=tau), self.limits, out=tau)
         return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
@@ -504,7 +533,7 @@ class RobustWholeBody(Controller):
         """The task accelerations (PD plus feed-forward by backward differences of the
         desired velocities; zero on the first tick) and the joint errors (5), for the
         measured ``(q, v)``, after :meth:`desired` and the CoM of its ``(q_d, v_d)``."""
-        g, data, model, law = self.g, self.wbid.data, self.model, self.law
+        data, model, law = self.wbid.data, self.model, self.law
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
@@ -512,17 +541,16 @@ class RobustWholeBody(Controller):
         self._q[:] = q
         self._v[:] = v
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
-        swing = self.wbid.contact_targets.reshape(self.nc, 3)
-        lwa = pin.LOCAL_WORLD_ALIGNED
-        stance = np.asarray(ref.stance, dtype=bool)
-        swing[stance] = 0.0
+        # the swing feet's PD accelerations (the feet's targets as desired() copied them)
+        lwa, pos, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_pos, self._swing_vel
+        stance = np.asarray(ref.stance, dtype=bool)  # (no copy of control()'s)
         for i, (fid, down) in enumerate(zip(self.fids, stance.tolist(), strict=True)):
-            if down:
-                continue
-            pos = pin.updateFramePlacement(model, data, fid).translation
-            vel = pin.getFrameVelocity(model, data, fid, lwa).linear
-            swing[i] = (ref.feet_acc[i] + g.kp_swing * (ref.feet[i] - pos)
-                        + g.kd_swing * (ref.feet_vel[i] - vel))
+            if not down:
+                pos[i] = pin.updateFramePlacement(model, data, fid).translation
+                vel[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
+                self._feet_acc[i] = ref.feet_acc[i]
+        self._swing_targets(self._targets, stance, self._feet_acc, self._feet_ref,
+                            self._feet_vel, pos, vel, *self._swing_gains)
         return self._errors
 
     def regressor(
@@ -533,7 +561,8 @@ class RobustWholeBody(Controller):
         Scaled, ``Y_s = Y diag(scale)`` (:class:`sims.quadruped.plant.RobustBounds`); uses
         the contact Jacobians of the whole-body QP's last update. Returns a new array.
         """
-        return stance_regressor(self.model, self.rdata, self._Jc, self.scale, q, v, a, stance)
+        Yf = pin.computeJointTorqueRegressor(self.model, self.rdata, q, v, a)
+        return self._joint_regressor(Yf, self.scale, self._Jc, np.asarray(stance, dtype=bool))
 
     def _clf(
         self, clf: RobustClfQP, tau0: np.ndarray, e: np.ndarray, ed: np.ndarray,

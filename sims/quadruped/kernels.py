@@ -7,17 +7,21 @@
   and the CoM's support margins, the quadruped scenarios' per-tick log;
 - :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
   (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
-- :func:`leg_ik_step`, :func:`leg_velocities` (both: :func:`leg_step`): each leg's
-  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs` filled from Pinocchio's
-  Jacobians;
+- :func:`leg_frames`: the feet's LOCAL_WORLD_ALIGNED linear Jacobians from Pinocchio's
+  joint Jacobians (``pin.getFrameJacobian`` allocates a 6 x nv array per foot and call);
+  :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
+  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`;
 - :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
-  errors (5) of 000, one call instead of some thirty small numpy operations a tick.
+  errors (5) of 000, one call instead of some thirty small numpy operations a tick;
+  :func:`swing_targets`: the swing feet's PD accelerations;
+- :func:`robust_terms`: the robust terms of 000 (:mod:`formulations.laws.robust_terms`'
+  kernels) in one call.
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 
-The controller calls :func:`leg_step` and :func:`task_law` through their compiled entry
-points (:func:`workbench.compiled.entry_point`): numba's dispatcher types every argument
-of every call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
+The controller and the scenarios call these through their compiled entry points
+(:func:`workbench.compiled.entry_point`): numba's dispatcher types every argument of every
+call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
 """
 
 from __future__ import annotations
@@ -26,9 +30,15 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.np.linalg import _LAPACK, F_INT_nptype
 
+from formulations.laws.robust_terms import _terms, disturbance_bound
 from sims.quadruped.gait import _stance_margins
+
+_xgesv = _LAPACK().numba_xgesv(types.float64)  # the LAPACK dgesv np.linalg.solve calls
+_KIND = ord("d")
+_F_INT = F_INT_nptype
 
 
 class Contacts(NamedTuple):
@@ -195,18 +205,61 @@ def stance_joint_regressor(
             ``J_b`` first.
         stance: (nc,) bool: the feet whose rows count (``Y_a`` alone for fewer than three).
     """
-    nv = Yf.shape[0]
-    Ys = Yf * scale
-    down = np.flatnonzero(stance)
-    if down.size < 3:
-        return Ys[6:].copy()
-    J = np.empty((3 * down.size, nv))
-    for k in range(down.size):
-        J[3 * k : 3 * k + 3] = Jc[down[k]]
-    Jb = np.ascontiguousarray(J[:, :6])
-    Ja = np.ascontiguousarray(J[:, 6:])
-    X = np.linalg.solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
-    return np.ascontiguousarray(Ys[6:]) - X.T @ np.ascontiguousarray(Ys[:6])
+    nv, m = Yf.shape
+    Y = np.empty((nv - 6, m))  # Ys[6:], then minus X' Ys[:6]
+    for r in range(6, nv):
+        for c in range(m):
+            Y[r - 6, c] = Yf[r, c] * scale[c]
+    n = 0
+    for k in range(stance.shape[0]):
+        n += 1 if stance[k] else 0
+    if n < 3:
+        return Y
+    Yb = np.empty((6, m))
+    for r in range(6):
+        for c in range(m):
+            Yb[r, c] = Yf[r, c] * scale[c]
+    Jb = np.empty((3 * n, 6))  # the stance feet's rows, trunk and joint columns
+    Ja = np.empty((3 * n, nv - 6))
+    row = 0
+    for k in range(stance.shape[0]):
+        if not stance[k]:
+            continue
+        for a in range(3):
+            for c in range(6):
+                Jb[row, c] = Jc[k, a, c]
+            for c in range(6, nv):
+                Ja[row, c - 6] = Jc[k, a, c]
+            row += 1
+    X = _solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
+    Y -= X.T @ Yb
+    return Y
+
+
+@njit(cache=True)
+def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - numba
+    """``np.linalg.solve(A, B)`` for ``B`` (n, k): its copies in column order, its LAPACK
+    dgesv call (bit for bit) and errors, its result (column order), without the checks of
+    the general case.
+
+    Raises:
+        LinAlgError: a NaN or inf in the system, or a singular ``A``.
+    """
+    n, k = B.shape
+    a = np.empty(n * n)
+    X = np.empty((k, n)).T  # (n, k), column order
+    for c in range(n):
+        for r in range(n):
+            a[n * c + r] = A[r, c]
+    for c in range(k):
+        for r in range(n):
+            X[r, c] = B[r, c]
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(X))):
+        raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    pivots = np.empty(n, dtype=_F_INT)
+    if _xgesv(_KIND, n, k, a.ctypes, n, pivots.ctypes, X.ctypes, n) != 0:
+        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+    return X
 
 
 class Legs(NamedTuple):
@@ -226,12 +279,26 @@ class Legs(NamedTuple):
 
 @njit(cache=True)
 def _leg_solve(legs: Legs, i: int, rhs: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """``Jl^-1 rhs`` on leg ``i``'s three joints."""
-    Jl = np.empty((3, 3))
-    for a in range(3):
-        for b in range(3):
-            Jl[a, b] = legs.jac[i, a, legs.cols[i, b]]
-    return np.linalg.solve(Jl, rhs)
+    """``Jl^-1 rhs`` on leg ``i``'s three joints: ``np.linalg.solve``'s LAPACK call (dgesv on
+    the matrix in column order: bit for bit) and its errors, without its copies and
+    checks of the general case (a third of a call's time).
+
+    Raises:
+        LinAlgError: a NaN or inf in the system, or a singular ``Jl``.
+    """
+    a = np.empty(9)  # Jl in column order
+    x = np.empty(3)
+    for r in range(3):
+        x[r] = rhs[r]
+        for c in range(3):
+            a[3 * c + r] = legs.jac[i, r, legs.cols[i, c]]
+    for k in range(9):
+        if not np.isfinite(a[k]) or (k < 3 and not np.isfinite(x[k])):
+            raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    pivots = np.empty(3, dtype=_F_INT)
+    if _xgesv(_KIND, 3, 1, a.ctypes, 3, pivots.ctypes, x.ctypes, 3) != 0:
+        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+    return x
 
 
 @njit(cache=True)
@@ -258,12 +325,38 @@ def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # 
 
 
 @njit(cache=True)
+def leg_frames(J: np.ndarray, feet: tuple[np.ndarray, ...], legs: Legs) -> None:  # pragma: no cover
+    """``legs.jac``'s linear rows and ``legs.feet`` from Pinocchio's joint Jacobians.
+
+    ``J`` is ``data.J`` after ``computeJointJacobians`` (6, nv, WORLD), ``feet`` each
+    foot's position (``data.oMf[fid].translation`` after ``updateFramePlacements``): the
+    foot's LOCAL_WORLD_ALIGNED linear Jacobian is ``J_lin - p x J_ang`` on the columns that
+    move it (the floating base's and ``legs.cols``), as ``pin.getFrameJacobian`` computes it
+    (the same operations: bit for bit); the other columns are left as they are (zero).
+    """
+    for i in range(legs.cols.shape[0]):
+        p = feet[i]
+        for k in range(9):
+            c = k if k < 6 else legs.cols[i, k - 6]
+            wx, wy, wz = J[3, c], J[4, c], J[5, c]
+            legs.jac[i, 0, c] = J[0, c] - (p[1] * wz - p[2] * wy)
+            legs.jac[i, 1, c] = J[1, c] - (p[2] * wx - p[0] * wz)
+            legs.jac[i, 2, c] = J[2, c] - (p[0] * wy - p[1] * wx)
+        for a in range(3):
+            legs.feet[i, a] = p[a]
+
+
+@njit(cache=True)
 def leg_step(
-    legs: Legs, feet_ref: np.ndarray, feet_vel: np.ndarray, q: np.ndarray, v: np.ndarray
+    J: np.ndarray, feet: tuple[np.ndarray, ...], legs: Legs, feet_ref: np.ndarray,
+    feet_vel: np.ndarray, q: np.ndarray, v: np.ndarray, velocities: bool,
 ) -> None:  # pragma: no cover - numba
-    """:func:`leg_ik_step` and :func:`leg_velocities` on the same legs in one call."""
+    """:func:`leg_frames`, then :func:`leg_ik_step` and, for ``velocities``,
+    :func:`leg_velocities` (through the Jacobians before the step) in one call."""
+    leg_frames(J, feet, legs)
     leg_ik_step(legs, feet_ref, q)
-    leg_velocities(legs, feet_vel, v)
+    if velocities:
+        leg_velocities(legs, feet_vel, v)
 
 
 class TaskLaw(NamedTuple):
@@ -355,3 +448,51 @@ def task_law(
     for j in range(n - 6):
         law.r[j] = e_dot[6 + j] + law.Lambda * e[6 + j]
         law.nu_dot[j] = a_ff[6 + j] + law.Lambda * e_dot[6 + j]
+
+
+@njit(cache=True)
+def robust_terms(
+    Y: np.ndarray, r: np.ndarray, w: np.ndarray, qj: np.ndarray, vj: np.ndarray, rho: float,
+    eps: float, delta: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - numba
+    """``(u_rho, u_d)`` of (24)-(25) of 000 (``eps = delta = 0``: (10)-(11)) with
+    ``w'Q = w'(1, |q_j|, |v_j|)`` of (3)-(4): :mod:`formulations.laws.robust_terms`'
+    kernels in one call."""
+    return _terms(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta)
+
+
+@njit(cache=True)
+def robust_command(
+    tau0: np.ndarray, Y: np.ndarray, r: np.ndarray, w: np.ndarray, qj: np.ndarray,
+    vj: np.ndarray, rho: float, eps: float, delta: float, limits: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - numba
+    """``(tau, u_rho, u_d)``: :func:`robust_terms` and ``tau = tau0 + u_rho + u_d`` of (9)
+    clipped to ``[-limits, limits]`` (a NaN stays NaN, as ``np.clip``)."""
+    u_rho, u_d = robust_terms(Y, r, w, qj, vj, rho, eps, delta)
+    tau = np.empty(tau0.shape[0])
+    for i in range(tau0.shape[0]):
+        x = tau0[i] + u_rho[i] + u_d[i]
+        lo, hi = -limits[i], limits[i]
+        if x < lo:
+            x = lo
+        if x > hi:
+            x = hi
+        tau[i] = x
+    return tau, u_rho, u_d
+
+
+@njit(cache=True)
+def swing_targets(
+    targets: np.ndarray, stance: np.ndarray, acc: np.ndarray, feet: np.ndarray,
+    feet_vel: np.ndarray, pos: np.ndarray, vel: np.ndarray, kp: float, kd: float,
+) -> None:  # pragma: no cover - numba
+    """The swing feet's accelerations ``acc + kp (feet - pos) + kd (feet_vel - vel)`` into
+    ``targets`` (nc, 3), zero for the stance feet (``pos``, ``vel``: the feet's measured
+    positions and LOCAL_WORLD_ALIGNED velocities, read on the swing feet only)."""
+    for i in range(targets.shape[0]):
+        for a in range(3):
+            if stance[i]:
+                targets[i, a] = 0.0
+            else:
+                targets[i, a] = (acc[i, a] + kp * (feet[i, a] - pos[i, a])
+                                 + kd * (feet_vel[i, a] - vel[i, a]))

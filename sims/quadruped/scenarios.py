@@ -67,9 +67,9 @@ from sims.quadruped.plant import ModelMismatch, build_plant
 from sims.quadruped.plots import torque_figures, tracking_figure
 from sims.quadruped.setup import CONTACT_FORCE, FOOT_CONTACT, FOOT_FORCE, QuadrupedSetup
 from sims.quadruped.terrain import Terrain
-from sims.scenario import Command, LogRow, Physics, Scenario
+from sims.scenario import Command, Physics, Scenario
 from sims.terrain import ground_height
-from workbench.compiled import preload
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
 
 CONTROLLERS = {
@@ -241,7 +241,7 @@ class QuadrupedScenario(Scenario):
         )
         self._leg_of_geom = np.full(model.ngeom, -1, dtype=int)
         self._leg_of_geom[self.foot_geoms] = np.arange(len(self.foot_geoms))
-        self.mu_plant = p.mu * p.friction_scale
+        self.mu_plant = float(p.mu * p.friction_scale)  # (a float: the log kernel's type)
         data = robot.model.createData()
         pin.framesForwardKinematics(robot.model, data, robot.q0)
         self.feet0 = np.array(
@@ -265,12 +265,15 @@ class QuadrupedScenario(Scenario):
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
         self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
-        con, nc = mj.contact, len(self.foot_geoms)  # the log's kernel, loaded before the run
-        preload(_k.foot_row, con.geom, con.efc_address, con.dim, con.frame, con.pos,
-                mj.efc_force, self._no_forces if self._elliptic else np.zeros((0, 6)),
-                *self._feet, *self._motion, self._elliptic, self.mu_plant, self._views[2],
-                np.ones(nc, dtype=bool), CONTACT_FORCE, np.empty((4, nc)),
-                strided=(0, 1, 2, 3, 4))
+        # the log's kernel, as its entry point for MuJoCo's contact arrays and the stance
+        # flags strided (MuJoCo's of more than one contact; contiguous ones are taken too)
+        con, nc = mj.contact, len(self.foot_geoms)
+        self._foot_row_kernel = entry_point(
+            _k.foot_row, *(_strided(a) for a in (con.geom, con.efc_address, con.dim,
+                                                  con.frame, con.pos)),
+            np.zeros(0), np.zeros((0, 6)), *self._feet, *self._motion, self._elliptic,
+            self.mu_plant, self._views[2], _strided(np.ones(nc, dtype=bool)),
+            CONTACT_FORCE, np.empty((4, nc)))
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
@@ -314,8 +317,9 @@ class QuadrupedScenario(Scenario):
 
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
-    ) -> LogRow:
-        """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin."""
+    ) -> dict[str, float | np.ndarray]:
+        """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin
+        (a new dict: the subclasses add their columns to it)."""
         data, ref, info = physics.data, self._ref, command.info
         qpos, trunk, com = self._views  # (MjData's fixed buffers)
         rpy = pin.rpy.matrixToRpy(trunk)
@@ -338,7 +342,7 @@ class QuadrupedScenario(Scenario):
             "joint_error": (
                 math.nan if q_des is None else _norm(q_des - qpos[self._q_idx])
             ),
-            "stance": stance.astype(float),
+            "stance": stance,  # (logged as 0.0 / 1.0)
             "foot_fn": fn,
             "friction_use": util,
             "slip_speed": slip,
@@ -358,9 +362,10 @@ class QuadrupedScenario(Scenario):
         con = data.contact
         out = np.empty((4, self.foot_geoms.shape[0]))
         forces = self._no_forces if self._elliptic else self._forces(physics)
-        margins = _k.foot_row(con.geom, con.efc_address, con.dim, con.frame, con.pos,
-                              data.efc_force, forces, *self._feet, *self._motion,
-                              self._elliptic, self.mu_plant, com, stance, CONTACT_FORCE, out)
+        margins = self._foot_row_kernel(
+            con.geom, con.efc_address, con.dim, con.frame, con.pos, data.efc_force, forces,
+            *self._feet, *self._motion, self._elliptic, self.mu_plant, com, stance,
+            CONTACT_FORCE, out)
         return out, margins
 
     def _forces(self, physics: Physics) -> np.ndarray:
@@ -539,9 +544,9 @@ class QuadrupedCrawl(QuadrupedScenario):
 
     def after_step(
         self, physics: Physics, random_state: np.random.Generator, command: Command
-    ) -> LogRow:
+    ) -> dict[str, float | np.ndarray]:
         """The shared row plus the plant CoM's margin in the triangle of the swing phase."""
-        row = dict(super().after_step(physics, random_state, command))
+        row = super().after_step(physics, random_state, command)
         row["swing_margin"] = self._swing_margin  # computed with the shared row
         return row
 
@@ -624,6 +629,13 @@ def largest_impulse(
     return low, rows
 
 
+def _strided(a: np.ndarray) -> np.ndarray:
+    """An array of ``a``'s dtype and dimensions that is not contiguous (numba's layout 'A',
+    as MuJoCo's contact arrays of more than one contact)."""
+    return np.zeros((4, *a.shape[1:]), dtype=a.dtype)[::2]
+
+
 def _norm(x: np.ndarray) -> float:
-    """``|x|`` of a vector (``np.linalg.norm``'s value, without its checks)."""
-    return math.sqrt(x @ x)
+    """``|x|`` of a vector (``np.linalg.norm``'s value, without its checks; ``x.dot``: the
+    BLAS dot of ``x @ x`` at half its call's cost)."""
+    return math.sqrt(x.dot(x))
