@@ -490,7 +490,7 @@ class RobustWholeBody(Controller):
         fields = wb.assemble()
         if self.form == "cvxpy":
             fields = self._cvxpy_fields(stance)
-        self.backend.update(**fields)
+        self.backend.update(fields)
         sol = self.backend.solve()
         solve_time, iterations = sol.solve_time, max(sol.iterations, 0)
         if not sol.found:
@@ -572,7 +572,7 @@ class RobustWholeBody(Controller):
         M = self.wbid.data.M
         Maa = np.triu(M[6:, 6:]) + np.triu(M[6:, 6:], 1).T
         fields = clf.update(tau0, e, ed, Maa, Y, q[7:], v[6:])
-        self.clf_backend.update(**fields)
+        self.clf_backend.update(fields)
         sol = self.clf_backend.solve()
         if not sol.found:
             return tau0, False, sol

@@ -330,7 +330,7 @@ class TrotController(Controller):
             b.setup(solvers.QP(self.mpc.problem, check_psd=False))
             self._mpc_ready = True
         else:
-            b.update(**fields)
+            b.update(fields)
         sol = b.solve(warm_start=True)
         self.mpc_time = sol.solve_time
         if not sol.found:  # keep the last plan (shifted by the tick's time)
@@ -412,7 +412,7 @@ class TrotController(Controller):
         wb.set_active(stance)
         wb.track_forces(f.reshape(-1), g.w_track)
         fields = wb.assemble()
-        self.backend.update(**fields)
+        self.backend.update(fields)
         sol = self.backend.solve()
         if not sol.found:
             z = self._zero
