@@ -276,21 +276,22 @@ class _Episode:
             reason = health.fault()
             if reason:
                 break
-            row = {
-                "t": t,
-                "ctrl": last_ctrl,
-                "qp_found": 1.0 if found else 0.0,
-                "qp_status": command.qp_status,
-                "iterations": float(command.iterations),
-                "solve_time": command.solve_time,
-                "primal_residual": command.primal_residual,
-                "dual_residual": command.dual_residual,
-                "compute_time": compute_time,
-                "fallback": 0.0 if found else 1.0,
-                **command.info,
-            }
-            row.update(scenario.after_step(physics, rng, command))
-            log.append(row)
+            log.append(  # (three rows: as one merged in this order, without the merge)
+                {
+                    "t": t,
+                    "ctrl": last_ctrl,
+                    "qp_found": 1.0 if found else 0.0,
+                    "qp_status": command.qp_status,
+                    "iterations": float(command.iterations),
+                    "solve_time": command.solve_time,
+                    "primal_residual": command.primal_residual,
+                    "dual_residual": command.dual_residual,
+                    "compute_time": compute_time,
+                    "fallback": 0.0 if found else 1.0,
+                },
+                command.info,
+                scenario.after_step(physics, rng, command),
+            )
             if recorder is not None:
                 recorder.capture(physics)
             if bar is not None:

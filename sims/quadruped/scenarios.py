@@ -267,6 +267,10 @@ class QuadrupedScenario(Scenario):
         self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
         # the log's kernel, as its entry point for MuJoCo's contact arrays and the stance
         # flags strided (MuJoCo's of more than one contact; contiguous ones are taken too)
+        # MuJoCo keeps its contacts at the start of the data's arena (its efc arrays after
+        # them, ``arenaAllocEfc``): the views of ``data.contact``'s fields for ``ncon``
+        # contacts are the same every step with that many (efc_force is taken each step)
+        self._contact_views: dict[int, tuple[np.ndarray, ...]] = {}
         con, nc = mj.contact, len(self.foot_geoms)
         self._foot_row_kernel = entry_point(
             _k.foot_row, *(_strided(a) for a in (con.geom, con.efc_address, con.dim,
@@ -359,13 +363,14 @@ class QuadrupedScenario(Scenario):
         ``stance`` feet (:class:`~sims.quadruped.gait.StanceMargins`' fields), in one
         compiled call (:func:`sims.quadruped.kernels.foot_row`)."""
         data = physics.data
-        con = data.contact
+        contacts = self._contact_views.get(data.ncon)
+        if contacts is None:
+            contacts = self._contact_views[data.ncon] = _contact_fields(data)
         out = np.empty((4, self.foot_geoms.shape[0]))
         forces = self._no_forces if self._elliptic else self._forces(physics)
         margins = self._foot_row_kernel(
-            con.geom, con.efc_address, con.dim, con.frame, con.pos, data.efc_force, forces,
-            *self._feet, *self._motion, self._elliptic, self.mu_plant, com, stance,
-            CONTACT_FORCE, out)
+            *contacts, data.efc_force, forces, *self._feet, *self._motion, self._elliptic,
+            self.mu_plant, com, stance, CONTACT_FORCE, out)
         return out, margins
 
     def _forces(self, physics: Physics) -> np.ndarray:
@@ -627,6 +632,12 @@ def largest_impulse(
         else:
             high = mid
     return low, rows
+
+
+def _contact_fields(data: mujoco.MjData) -> tuple[np.ndarray, ...]:
+    """``data.contact``'s geom, efc_address, dim, frame and pos (views of MjData's arena)."""
+    con = data.contact
+    return con.geom, con.efc_address, con.dim, con.frame, con.pos
 
 
 def _strided(a: np.ndarray) -> np.ndarray:
