@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -572,9 +574,19 @@ def test_plant_contact_kernel_matches_mujoco_calls() -> None:
     com, stance = data.subtree_com[1], np.array([True, False, True, True])
     rows, margins = sc._foot_row(physics, com, stance)  # type: ignore[arg-type]
     np.testing.assert_array_equal(rows, np.array([fn, util, slip, fn > 0.5]))
-    assert margins == tuple(stance_margins(com, data.geom_xpos[sc.foot_geoms, :2], stance,
-                                           fn > 0.5))
+    assert margins[:3] == tuple(stance_margins(com, data.geom_xpos[sc.foot_geoms, :2], stance,
+                                               fn > 0.5))
     assert np.isfinite(margins[0]) and margins[2] >= 2
+    assert math.isnan(margins[3])  # no q_des: no joint error
+    # the joint error: numpy's norm of q_des - q_joints bit for bit, a list computed aside
+    q_joints = data.qpos[sc._q_idx]
+    q_des = q_joints + np.linspace(-0.2, 0.3, q_joints.size)
+    want = float(np.linalg.norm(q_des - q_joints))
+    assert want > 0.1
+    assert sc._foot_row(physics, com, stance, q_des)[1][3] == want  # type: ignore[arg-type]
+    assert sc._foot_row(physics, com, stance, list(q_des))[1][3] == want  # type: ignore
+    with pytest.raises(ValueError, match="differ in length"):
+        sc._foot_row(physics, com, stance, q_des[:-1])  # type: ignore[arg-type]
 
 
 def test_crawl_reference_is_the_phase_formulas() -> None:

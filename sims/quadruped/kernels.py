@@ -175,20 +175,38 @@ def foot_row(
     pos: np.ndarray, efc_force: np.ndarray, forces: np.ndarray, leg_of: np.ndarray,
     geoms: np.ndarray, geom_body: np.ndarray, body_root: np.ndarray, cvel: np.ndarray,
     subtree_com: np.ndarray, geom_xpos: np.ndarray, elliptic: bool, mu: float,
-    com: np.ndarray, stance: np.ndarray, threshold: float, out: np.ndarray,
-) -> tuple[float, float, int]:  # pragma: no cover - numba
+    com: np.ndarray, stance: np.ndarray, threshold: float, qpos: np.ndarray,
+    q_idx: np.ndarray, q_des: np.ndarray, out: np.ndarray,
+) -> tuple[float, float, int, float]:  # pragma: no cover - numba
     """:func:`foot_contacts` into ``out[:3]``, 1.0 in ``out[3]`` for a foot loaded above
-    ``threshold`` [N] (else 0.0), and the CoM's support margins
-    (:func:`sims.quadruped.gait.stance_margins` of ``com`` on the loaded feet) in one call.
-    The arrays are the fields of :class:`Contacts`, :class:`Feet` and :class:`Motion` in
-    order, passed flat: the dispatcher types a named tuple's fields in Python."""
+    ``threshold`` [N] (else 0.0), the CoM's support margins
+    (:func:`sims.quadruped.gait.stance_margins` of ``com`` on the loaded feet) and the joint
+    error ``|q_des - qpos[q_idx]|`` (NaN for an empty ``q_des``; ``np.dot``'s BLAS call, as
+    numpy's) in one call. The arrays are the fields of :class:`Contacts`, :class:`Feet` and
+    :class:`Motion` in order, passed flat: the dispatcher types a named tuple's fields in
+    Python.
+
+    Raises:
+        ValueError: ``q_des`` and ``q_idx`` differ in length.
+    """
     foot_contacts(Contacts(geom, efc_address, dim, frame, pos, efc_force, forces),
                   Feet(leg_of, geoms, geom_body, body_root),
                   Motion(cvel, subtree_com, geom_xpos), elliptic, mu, out[:3])
     loaded = out[0] > threshold
     for leg in range(out.shape[1]):
         out[3, leg] = 1.0 if loaded[leg] else 0.0
-    return _stance_margins(com[0], com[1], geom_xpos[geoms], stance, loaded)
+    planned, support, n_loaded = _stance_margins(com[0], com[1], geom_xpos[geoms], stance,
+                                                 loaded)
+    error = math.nan
+    n = q_des.shape[0]
+    if n:
+        if n != q_idx.shape[0]:
+            raise ValueError("q_des and the joints' positions differ in length")
+        d = np.empty(n)
+        for j in range(n):
+            d[j] = q_des[j] - qpos[q_idx[j]]
+        error = math.sqrt(np.dot(d, d))
+    return planned, support, n_loaded, error
 
 
 @njit(cache=True)

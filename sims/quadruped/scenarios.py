@@ -262,6 +262,7 @@ class QuadrupedScenario(Scenario):
         self._views = (mj.qpos, mj.xmat[1].reshape(3, 3), mj.subtree_com[1])  # trunk: body 1
         self._flat = model.nhfield == 0  # (ground_height's flat case)
         self._no_forces = np.zeros((0, 6))
+        self._no_q = np.zeros(0)  # (the kernel's q_des where there is none)
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
         self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
@@ -277,7 +278,7 @@ class QuadrupedScenario(Scenario):
                                                   con.frame, con.pos)),
             np.zeros(0), np.zeros((0, 6)), *self._feet, *self._motion, self._elliptic,
             self.mu_plant, self._views[2], _strided(np.ones(nc, dtype=bool)),
-            CONTACT_FORCE, np.empty((4, nc)))
+            CONTACT_FORCE, mj.qpos, self._q_idx, _strided(np.zeros(nc)), np.empty((4, nc)))
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
@@ -328,12 +329,11 @@ class QuadrupedScenario(Scenario):
         qpos, trunk, com = self._views  # (MjData's fixed buffers)
         rpy = pin.rpy.matrixToRpy(trunk)
         stance = np.asarray(ref.stance, dtype=bool)
-        (fn, util, slip, self._contact), (planned, loaded, n_loaded) = self._foot_row(
-            physics, com, stance
+        (fn, util, slip, self._contact), (planned, loaded, n_loaded, joint_error) = (
+            self._foot_row(physics, com, stance, info.get("q_des"))
         )
         self._fn, self._fn_time = fn, data.time
         self._swing_margin = planned
-        q_des = info.get("q_des")
         ground = 0.0 if self._flat else ground_height(physics, qpos[0], qpos[1])
         # (the log copies every value into its own columns: views are enough here)
         return {
@@ -343,9 +343,7 @@ class QuadrupedScenario(Scenario):
             "ref_rpy": ref.rpy,
             "height": float(qpos[2] - ground),
             "tau": command.ctrl,
-            "joint_error": (
-                math.nan if q_des is None else _norm(q_des - qpos[self._q_idx])
-            ),
+            "joint_error": joint_error,
             "stance": stance,  # (logged as 0.0 / 1.0)
             "foot_fn": fn,
             "friction_use": util,
@@ -356,22 +354,32 @@ class QuadrupedScenario(Scenario):
         }
 
     def _foot_row(
-        self, physics: Physics, com: np.ndarray, stance: np.ndarray
-    ) -> tuple[np.ndarray, tuple[float, float, int]]:
+        self, physics: Physics, com: np.ndarray, stance: np.ndarray,
+        q_des: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, tuple[float, float, int, float]]:
         """:meth:`foot_contacts` and the contact flags (1.0 above :data:`CONTACT_FORCE`) as
-        (4, nc), and :func:`~sims.quadruped.gait.stance_margins` of ``com`` on the loaded
-        ``stance`` feet (:class:`~sims.quadruped.gait.StanceMargins`' fields), in one
-        compiled call (:func:`sims.quadruped.kernels.foot_row`)."""
+        (4, nc), :func:`~sims.quadruped.gait.stance_margins` of ``com`` on the loaded
+        ``stance`` feet (:class:`~sims.quadruped.gait.StanceMargins`' fields) and the joint
+        error ``|q_des - q_joints|`` (NaN without ``q_des``) in one compiled call
+        (:func:`sims.quadruped.kernels.foot_row`)."""
         data = physics.data
         contacts = self._contact_views.get(data.ncon)
         if contacts is None:
             contacts = self._contact_views[data.ncon] = _contact_fields(data)
         out = np.empty((4, self.foot_geoms.shape[0]))
         forces = self._no_forces if self._elliptic else self._forces(physics)
-        margins = self._foot_row_kernel(
+        error = None  # (a q_des of another type than the kernel's: computed here)
+        if q_des is None:
+            q_des = self._no_q
+        elif not (isinstance(q_des, np.ndarray) and q_des.dtype == np.float64
+                  and q_des.ndim == 1):
+            error = _norm(np.asarray(q_des, dtype=float) - self._views[0][self._q_idx])
+            q_des = self._no_q
+        planned, support, n_loaded, joint_error = self._foot_row_kernel(
             *contacts, data.efc_force, forces, *self._feet, *self._motion, self._elliptic,
-            self.mu_plant, com, stance, CONTACT_FORCE, out)
-        return out, margins
+            self.mu_plant, com, stance, CONTACT_FORCE, self._views[0], self._q_idx, q_des,
+            out)
+        return out, (planned, support, n_loaded, joint_error if error is None else error)
 
     def _forces(self, physics: Physics) -> np.ndarray:
         """``mj_contactForce`` of every contact for pyramidal cones, else (0, 6)."""
