@@ -578,6 +578,8 @@ def test_plant_contact_kernel_matches_mujoco_calls() -> None:
                                                fn > 0.5))
     assert np.isfinite(margins[0]) and margins[2] >= 2
     assert math.isnan(margins[3])  # no q_des: no joint error
+    trunk_rpy = pin.rpy.matrixToRpy(data.xmat[1].reshape(3, 3))
+    np.testing.assert_array_equal(sc._rpy, trunk_rpy)  # the same call wrote the trunk's rpy
     # the joint error: numpy's norm of q_des - q_joints bit for bit, a list computed aside
     q_joints = data.qpos[sc._q_idx]
     q_des = q_joints + np.linspace(-0.2, 0.3, q_joints.size)
@@ -587,6 +589,27 @@ def test_plant_contact_kernel_matches_mujoco_calls() -> None:
     assert sc._foot_row(physics, com, stance, list(q_des))[1][3] == want  # type: ignore
     with pytest.raises(ValueError, match="differ in length"):
         sc._foot_row(physics, com, stance, q_des[:-1])  # type: ignore[arg-type]
+
+
+def test_matrix_to_rpy_is_pinocchios_bit_for_bit() -> None:
+    """The foot-row kernel's roll, pitch, yaw against ``pin.rpy.matrixToRpy`` exactly, on
+    rotations of every orientation (both of Eigen's yaw branches, Pinocchio's pitch shift)
+    and on slightly non-orthonormal ones (MuJoCo's xmat)."""
+    rng = np.random.default_rng(7)
+    out = np.empty(3)
+    flips = 0
+    for k in range(3000):
+        quat = rng.standard_normal(4)
+        quat /= np.linalg.norm(quat)
+        R = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).toRotationMatrix()
+        if k % 2:
+            R = R + 1e-7 * rng.standard_normal((3, 3))
+        R = np.ascontiguousarray(R)
+        kernels._matrix_to_rpy(R, out)
+        want = pin.rpy.matrixToRpy(R)
+        assert out.tobytes() == want.tobytes(), (R, out, want)
+        flips += int(R[1, 0] < 0.0)  # (Eigen's yaw shifted by pi, then Pinocchio's back)
+    assert 1000 < flips < 2000
 
 
 def test_crawl_reference_is_the_phase_formulas() -> None:

@@ -176,13 +176,15 @@ def foot_row(
     geoms: np.ndarray, geom_body: np.ndarray, body_root: np.ndarray, cvel: np.ndarray,
     subtree_com: np.ndarray, geom_xpos: np.ndarray, elliptic: bool, mu: float,
     com: np.ndarray, stance: np.ndarray, threshold: float, qpos: np.ndarray,
-    q_idx: np.ndarray, q_des: np.ndarray, out: np.ndarray,
+    q_idx: np.ndarray, q_des: np.ndarray, trunk: np.ndarray, rpy: np.ndarray,
+    out: np.ndarray,
 ) -> tuple[float, float, int, float]:  # pragma: no cover - numba
     """:func:`foot_contacts` into ``out[:3]``, 1.0 in ``out[3]`` for a foot loaded above
     ``threshold`` [N] (else 0.0), the CoM's support margins
-    (:func:`sims.quadruped.gait.stance_margins` of ``com`` on the loaded feet) and the joint
+    (:func:`sims.quadruped.gait.stance_margins` of ``com`` on the loaded feet), the joint
     error ``|q_des - qpos[q_idx]|`` (NaN for an empty ``q_des``; ``np.dot``'s BLAS call, as
-    numpy's) in one call. The arrays are the fields of :class:`Contacts`, :class:`Feet` and
+    numpy's) and the roll, pitch, yaw of the ``trunk`` rotation into ``rpy``
+    (:func:`_matrix_to_rpy`) in one call. The arrays are the fields of :class:`Contacts`, :class:`Feet` and
     :class:`Motion` in order, passed flat: the dispatcher types a named tuple's fields in
     Python.
 
@@ -206,7 +208,32 @@ def foot_row(
         for j in range(n):
             d[j] = q_des[j] - qpos[q_idx[j]]
         error = math.sqrt(np.dot(d, d))
+    _matrix_to_rpy(trunk, rpy)
     return planned, support, n_loaded, error
+
+
+@njit(cache=True)
+def _matrix_to_rpy(R: np.ndarray, rpy: np.ndarray) -> None:  # pragma: no cover - numba
+    """``pin.rpy.matrixToRpy(R)`` into ``rpy`` with its operations (Eigen's
+    ``eulerAngles(2, 1, 0)`` reversed, then Pinocchio's shift of the pitch into
+    [-pi/2, pi/2]): bit for bit, without a call into Pinocchio."""
+    pi = math.pi
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c2 = math.sqrt(R[2, 2] * R[2, 2] + R[2, 1] * R[2, 1])
+    if yaw < 0.0:
+        yaw += pi
+        pitch = math.atan2(-R[2, 0], -c2)
+    else:
+        pitch = math.atan2(-R[2, 0], c2)
+    s1, c1 = math.sin(yaw), math.cos(yaw)
+    roll = math.atan2(s1 * R[0, 2] - c1 * R[1, 2], c1 * R[1, 1] - s1 * R[0, 1])
+    if pitch < -pi / 2:
+        pitch += 2 * pi
+    if pitch > pi / 2:
+        pitch = pi - pitch
+        roll = roll + pi if roll < 0.0 else roll - pi
+        yaw -= pi
+    rpy[0], rpy[1], rpy[2] = roll, pitch, yaw
 
 
 @njit(cache=True)

@@ -263,6 +263,7 @@ class QuadrupedScenario(Scenario):
         self._flat = model.nhfield == 0  # (ground_height's flat case)
         self._no_forces = np.zeros((0, 6))
         self._no_q = np.zeros(0)  # (the kernel's q_des where there is none)
+        self._rpy = np.zeros(3)  # the trunk's roll, pitch, yaw (the kernel's, each tick)
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
         self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
@@ -278,7 +279,8 @@ class QuadrupedScenario(Scenario):
                                                   con.frame, con.pos)),
             np.zeros(0), np.zeros((0, 6)), *self._feet, *self._motion, self._elliptic,
             self.mu_plant, self._views[2], _strided(np.ones(nc, dtype=bool)),
-            CONTACT_FORCE, mj.qpos, self._q_idx, _strided(np.zeros(nc)), np.empty((4, nc)))
+            CONTACT_FORCE, mj.qpos, self._q_idx, _strided(np.zeros(nc)), self._views[1],
+            self._rpy, np.empty((4, nc)))
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
@@ -326,8 +328,7 @@ class QuadrupedScenario(Scenario):
         """Trunk pose and reference, torques, robust terms, plant contact forces, CoM margin
         (a new dict: the subclasses add their columns to it)."""
         data, ref, info = physics.data, self._ref, command.info
-        qpos, trunk, com = self._views  # (MjData's fixed buffers)
-        rpy = pin.rpy.matrixToRpy(trunk)
+        qpos, com = self._views[0], self._views[2]  # (MjData's fixed buffers)
         stance = np.asarray(ref.stance, dtype=bool)
         (fn, util, slip, self._contact), (planned, loaded, n_loaded, joint_error) = (
             self._foot_row(physics, com, stance, info.get("q_des"))
@@ -338,7 +339,7 @@ class QuadrupedScenario(Scenario):
         # (the log copies every value into its own columns: views are enough here)
         return {
             "base_pos": qpos[:3],
-            "base_rpy": rpy,
+            "base_rpy": self._rpy,  # (_foot_row's)
             "ref_pos": ref.base_pos,
             "ref_rpy": ref.rpy,
             "height": float(qpos[2] - ground),
@@ -361,7 +362,8 @@ class QuadrupedScenario(Scenario):
         (4, nc), :func:`~sims.quadruped.gait.stance_margins` of ``com`` on the loaded
         ``stance`` feet (:class:`~sims.quadruped.gait.StanceMargins`' fields) and the joint
         error ``|q_des - q_joints|`` (NaN without ``q_des``) in one compiled call
-        (:func:`sims.quadruped.kernels.foot_row`)."""
+        (:func:`sims.quadruped.kernels.foot_row`), which also writes the trunk's roll, pitch,
+        yaw (``pin.rpy.matrixToRpy``'s, bit for bit) into ``self._rpy``."""
         data = physics.data
         contacts = self._contact_views.get(data.ncon)
         if contacts is None:
@@ -378,7 +380,7 @@ class QuadrupedScenario(Scenario):
         planned, support, n_loaded, joint_error = self._foot_row_kernel(
             *contacts, data.efc_force, forces, *self._feet, *self._motion, self._elliptic,
             self.mu_plant, com, stance, CONTACT_FORCE, self._views[0], self._q_idx, q_des,
-            out)
+            self._views[1], self._rpy, out)
         return out, (planned, support, n_loaded, joint_error if error is None else error)
 
     def _forces(self, physics: Physics) -> np.ndarray:
