@@ -10,7 +10,6 @@ zstd-compressed).
 from __future__ import annotations
 
 import csv
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -40,43 +39,30 @@ class Log:
         self.capacity = capacity
         self.n = 0
         self._cols: dict[str, np.ndarray] = {}
-        self._built: tuple[int, dict[str, np.ndarray]] = (0, {})
 
     def append(self, *rows: Mapping[str, float | str | np.ndarray]) -> None:
         """Store one tick: the rows' values by name (a name in a later row overrides the
-        same name in an earlier one, as merging the rows into one dict would); the first
-        tick fixes the names, widths and types of the columns."""
+        same name in an earlier one, as merging the rows into one dict would; the runner's,
+        the controller's and the scenario's without the merge); the first tick fixes the
+        names, widths and types of the columns."""
         cols = self._cols
         if not cols:
-            self._allocate({k: v for row in rows for k, v in row.items()})
+            for key, value in {k: v for row in rows for k, v in row.items()}.items():
+                if isinstance(value, str):
+                    cols[key] = np.empty(self.capacity, dtype=object)
+                else:
+                    shape = np.shape(value)
+                    cols[key] = np.full((self.capacity, *shape), np.nan)
         i = self.n
         for row in rows:
             for key, value in row.items():
                 cols[key][i] = value
         self.n += 1
 
-    def _allocate(self, row: Mapping[str, float | str | np.ndarray]) -> None:
-        """The columns of ``row``'s names and shapes: strings an object array each, numbers
-        views of one row-major float block (a tick's values side by side in memory)."""
-        shapes = {k: np.shape(v) for k, v in row.items() if not isinstance(v, str)}
-        widths = {k: math.prod(shape) for k, shape in shapes.items()}
-        block = np.full((self.capacity, sum(widths.values())), np.nan)
-        offset = 0
-        for key, value in row.items():
-            if isinstance(value, str):
-                self._cols[key] = np.empty(self.capacity, dtype=object)
-                continue
-            view = block[:, offset : offset + widths[key]]  # (a view: copy=False raises else)
-            self._cols[key] = np.reshape(view, (self.capacity, *shapes[key]), copy=False)
-            offset += widths[key]
-
     @property
     def columns(self) -> dict[str, np.ndarray]:
-        """The filled part of every column (contiguous copies, made once per length)."""
-        if self._built[0] != self.n:
-            self._built = (self.n, {key: np.ascontiguousarray(col[: self.n])
-                                    for key, col in self._cols.items()})
-        return dict(self._built[1])
+        """The filled part of every column (views)."""
+        return {key: col[: self.n] for key, col in self._cols.items()}
 
     def flat(self) -> dict[str, np.ndarray]:
         """Columns with vectors split into ``name[j]`` scalar columns."""

@@ -238,6 +238,23 @@ def test_csv_log_round_trip(tmp_path) -> None:
     assert list(back["status"]) == ["solved"] * 3
 
 
+def test_log_rows_of_one_tick_are_one_merged_row() -> None:
+    """Log.append(a, b, c) stores what Log.append({**a, **b, **c}) does: the first tick's
+    columns in the merged order, a later row's value of a name over an earlier one's."""
+    merged, rows = simlog.Log(2), simlog.Log(2)
+    for k in range(2):
+        runner = {"t": 0.1 * k, "ctrl": np.array([k, 2.0 * k]), "status": "solved"}
+        info = {"u": float(k), "t": -1.0}  # (a name of the runner's: the later row wins)
+        scenario = {"pos": np.arange(3.0) + k, "u": 5.0 + k}
+        merged.append({**runner, **info, **scenario})
+        rows.append(runner, info, scenario)
+    assert list(rows.columns) == ["t", "ctrl", "status", "u", "pos"]
+    for key, col in merged.columns.items():
+        np.testing.assert_array_equal(rows.columns[key], col)
+    np.testing.assert_array_equal(rows.columns["t"], [-1.0, -1.0])
+    np.testing.assert_array_equal(rows.columns["u"], [5.0, 6.0])
+
+
 def test_plot_without_out_is_refused() -> None:
     with pytest.raises(ScenarioError, match="plot and video need an output folder"):
         sims.run("skidsteer-circle", duration=0.1, plot=True)

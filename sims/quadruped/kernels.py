@@ -172,21 +172,21 @@ def foot_contacts(
 @njit(cache=True)
 def foot_row(
     geom: np.ndarray, efc_address: np.ndarray, dim: np.ndarray, frame: np.ndarray,
-    pos: np.ndarray, efc_force: np.ndarray, forces: np.ndarray, leg_of: np.ndarray,
+    pos: np.ndarray, efc_force: np.ndarray, forces: np.ndarray, stance: np.ndarray,
+    q_des: np.ndarray, com: np.ndarray, out: np.ndarray, leg_of: np.ndarray,
     geoms: np.ndarray, geom_body: np.ndarray, body_root: np.ndarray, cvel: np.ndarray,
     subtree_com: np.ndarray, geom_xpos: np.ndarray, elliptic: bool, mu: float,
-    com: np.ndarray, stance: np.ndarray, threshold: float, qpos: np.ndarray,
-    q_idx: np.ndarray, q_des: np.ndarray, trunk: np.ndarray, rpy: np.ndarray,
-    out: np.ndarray,
+    threshold: float, qpos: np.ndarray, q_idx: np.ndarray, trunk: np.ndarray,
+    rpy: np.ndarray,
 ) -> tuple[float, float, int, float]:  # pragma: no cover - numba
     """:func:`foot_contacts` into ``out[:3]``, 1.0 in ``out[3]`` for a foot loaded above
     ``threshold`` [N] (else 0.0), the CoM's support margins
     (:func:`sims.quadruped.gait.stance_margins` of ``com`` on the loaded feet), the joint
     error ``|q_des - qpos[q_idx]|`` (NaN for an empty ``q_des``; ``np.dot``'s BLAS call, as
     numpy's) and the roll, pitch, yaw of the ``trunk`` rotation into ``rpy``
-    (:func:`_matrix_to_rpy`) in one call. The arrays are the fields of :class:`Contacts`, :class:`Feet` and
-    :class:`Motion` in order, passed flat: the dispatcher types a named tuple's fields in
-    Python.
+    (:func:`_matrix_to_rpy`) in one call. The arrays that change with the step come first,
+    then those fixed for an episode (the fields of :class:`Feet` and :class:`Motion` in
+    order, passed flat: the dispatcher types a named tuple's fields in Python).
 
     Raises:
         ValueError: ``q_des`` and ``q_idx`` differ in length.

@@ -267,20 +267,21 @@ class QuadrupedScenario(Scenario):
         self._swing_margin = math.nan
         self._fn, self._fn_time = np.zeros(len(self.foot_geoms)), math.nan
         self._contact = np.zeros(len(self.foot_geoms))  # 1.0 for a foot in contact
-        # the log's kernel, as its entry point for MuJoCo's contact arrays and the stance
-        # flags strided (MuJoCo's of more than one contact; contiguous ones are taken too)
         # MuJoCo keeps its contacts at the start of the data's arena (its efc arrays after
         # them, ``arenaAllocEfc``): the views of ``data.contact``'s fields for ``ncon``
         # contacts are the same every step with that many (efc_force is taken each step)
         self._contact_views: dict[int, tuple[np.ndarray, ...]] = {}
+        # the log's kernel, as its entry point for MuJoCo's contact arrays and the stance
+        # flags strided (MuJoCo's of more than one contact; contiguous ones are taken too),
+        # and its arguments fixed for the episode
+        self._row_fixed = (*self._feet, *self._motion, self._elliptic, self.mu_plant,
+                           CONTACT_FORCE, mj.qpos, self._q_idx, self._views[1], self._rpy)
         con, nc = mj.contact, len(self.foot_geoms)
         self._foot_row_kernel = entry_point(
             _k.foot_row, *(_strided(a) for a in (con.geom, con.efc_address, con.dim,
                                                   con.frame, con.pos)),
-            np.zeros(0), np.zeros((0, 6)), *self._feet, *self._motion, self._elliptic,
-            self.mu_plant, self._views[2], _strided(np.ones(nc, dtype=bool)),
-            CONTACT_FORCE, mj.qpos, self._q_idx, _strided(np.zeros(nc)), self._views[1],
-            self._rpy, np.empty((4, nc)))
+            np.zeros(0), np.zeros((0, 6)), _strided(np.ones(nc, dtype=bool)),
+            _strided(np.zeros(nc)), self._views[2], np.empty((4, nc)), *self._row_fixed)
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
@@ -365,22 +366,20 @@ class QuadrupedScenario(Scenario):
         (:func:`sims.quadruped.kernels.foot_row`), which also writes the trunk's roll, pitch,
         yaw (``pin.rpy.matrixToRpy``'s, bit for bit) into ``self._rpy``."""
         data = physics.data
-        contacts = self._contact_views.get(data.ncon)
+        ncon = data.ncon
+        contacts = self._contact_views.get(ncon)
         if contacts is None:
-            contacts = self._contact_views[data.ncon] = _contact_fields(data)
+            contacts = self._contact_views[ncon] = _contact_fields(data)
         out = np.empty((4, self.foot_geoms.shape[0]))
         forces = self._no_forces if self._elliptic else self._forces(physics)
         error = None  # (a q_des of another type than the kernel's: computed here)
         if q_des is None:
             q_des = self._no_q
-        elif not (isinstance(q_des, np.ndarray) and q_des.dtype == np.float64
-                  and q_des.ndim == 1):
+        elif not (isinstance(q_des, np.ndarray) and q_des.dtype is _F64 and q_des.ndim == 1):
             error = _norm(np.asarray(q_des, dtype=float) - self._views[0][self._q_idx])
             q_des = self._no_q
         planned, support, n_loaded, joint_error = self._foot_row_kernel(
-            *contacts, data.efc_force, forces, *self._feet, *self._motion, self._elliptic,
-            self.mu_plant, com, stance, CONTACT_FORCE, self._views[0], self._q_idx, q_des,
-            self._views[1], self._rpy, out)
+            *contacts, data.efc_force, forces, stance, q_des, com, out, *self._row_fixed)
         return out, (planned, support, n_loaded, joint_error if error is None else error)
 
     def _forces(self, physics: Physics) -> np.ndarray:
@@ -642,6 +641,9 @@ def largest_impulse(
         else:
             high = mid
     return low, rows
+
+
+_F64 = np.dtype(np.float64)
 
 
 def _contact_fields(data: mujoco.MjData) -> tuple[np.ndarray, ...]:
