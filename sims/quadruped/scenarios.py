@@ -357,7 +357,7 @@ class QuadrupedScenario(Scenario):
 
     def _foot_row(
         self, physics: Physics, com: np.ndarray, stance: np.ndarray,
-        q_des: np.ndarray | None = None,
+        q_des: float | np.ndarray | None = None,
     ) -> tuple[np.ndarray, tuple[float, float, int, float]]:
         """:meth:`foot_contacts` and the contact flags (1.0 above :data:`CONTACT_FORCE`) as
         (4, nc), :func:`~sims.quadruped.gait.stance_margins` of ``com`` on the loaded
