@@ -591,6 +591,28 @@ def test_plant_contact_kernel_matches_mujoco_calls() -> None:
         sc._foot_row(physics, com, stance, q_des[:-1])  # type: ignore[arg-type]
 
 
+def test_kept_contact_views_are_mujocos_contacts() -> None:
+    """The contact field views the log keeps per contact count read what ``data.contact``
+    holds at every tick (the same memory), on rough ground where the count changes."""
+    sc = sims.api.scenario_class("quadruped-crawl")(duration=0.6, terrain="rough")
+    counts: set[int] = set()
+
+    def check(physics: object) -> bool:
+        data = physics.data  # type: ignore[attr-defined]
+        kept = sc._contact_views.get(data.ncon)
+        if kept is not None:
+            con = data.contact
+            for view, fresh in zip(kept, (con.geom, con.efc_address, con.dim, con.frame,
+                                          con.pos), strict=True):
+                assert np.shares_memory(view, fresh) or view.size == 0
+                np.testing.assert_array_equal(view, fresh)
+            counts.add(data.ncon)
+        return True
+
+    sims.runner.run_scenario(sc, on_tick=check)
+    assert len(counts) >= 2
+
+
 def test_matrix_to_rpy_is_pinocchios_bit_for_bit() -> None:
     """The foot-row kernel's roll, pitch, yaw against ``pin.rpy.matrixToRpy`` exactly, on
     rotations of every orientation (both of Eigen's yaw branches, Pinocchio's pitch shift)
