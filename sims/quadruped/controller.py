@@ -396,18 +396,19 @@ class RobustWholeBody(Controller):
                               self.scale, robot.q0, z, z, np.ones(self.nc, bool))
         self.layers = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
         flags = np.zeros((2, self.nc), dtype=bool)[:, 0]  # (any layout of the stance flags)
+        yf = pin.computeJointTorqueRegressor(model, self.rdata, robot.q0, z, z)
         self._joint_regressor: Callable[..., np.ndarray] = entry_point(
-            _k.stance_joint_regressor, pin.computeJointTorqueRegressor(model, self.rdata,
-                                                                       robot.q0, z, z),
-            self.scale, self._Jc, flags)
+            _k.stance_joint_regressor, yf, self.scale, self._Jc, flags)
         # the robust command's entry point (the joint states of any layout); (eps, delta) of
-        # (24)-(25), zero for (10)-(11)
+        # (24)-(25), zero for (10)-(11); its regressor's work array
         self._layers = self.layers if self.mode is RobustMode.CONTINUOUS else (0.0, 0.0)
         self._w, self._rho = np.asarray(bounds.w, dtype=float), float(bounds.rho)
+        self._Y = np.empty_like(y0)
         joints = np.zeros(2 * self.na)[::2]  # (and the QP's torques: any layout)
-        self._robust_command: Callable[..., tuple[np.ndarray, ...]] = entry_point(
-            _k.robust_command, joints, y0, self.law.r, self._w, joints, joints,
-            self._rho, *self._layers, self.limits)
+        self._robust_command: Callable[..., None] = entry_point(
+            _k.robust_command, yf, self.scale, self._Jc, flags, joints, self.law.r, self._w,
+            joints, joints, self._rho, *self._layers, self.limits, self._Y,
+            np.empty((3, self.na)))
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -509,14 +510,16 @@ class RobustWholeBody(Controller):
             a = self._a
             a[:6] = cmd.dv[:6]
             a[6:] = self.law.nu_dot
-            Y = self.regressor(q, v, a, stance)
-            if self.clf is None:  # robust_torque's terms, their sum clipped
-                tau, u_rho, u_d = self._robust_command(
-                    tau0, Y, errors.r, self._w, q[7:], v[6:], self._rho, *self._layers,
-                    self.limits)
-                return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces),
+            if self.clf is None:  # the regressor, robust_torque's terms, their sum clipped
+                out = np.empty((3, self.na))  # (tau, u_rho, u_d: new arrays each tick)
+                self._robust_command(
+                    pin.computeJointTorqueRegressor(self.model, self.rdata, q, v, a),
+                    self.scale, self._Jc, stance, tau0, errors.r, self._w, q[7:], v[6:],
+                    self._rho, *self._layers, self.limits, self._Y, out)
+                return ControlOutput(out[0], tau0, out[1], out[2], np.array(cmd.forces),
                                      qd[7:].copy(), True, sol.status.value, iterations,
                                      solve_time, False, rp, rd)
+            Y = self.regressor(q, v, a, stance)
             tau_f, ok, csol = self._clf(self.clf, tau0, errors.e, errors.e_dot, Y, q, v)
             solve_time += csol.solve_time
             iterations += max(csol.iterations, 0)

@@ -205,16 +205,25 @@ def stance_joint_regressor(
             ``J_b`` first.
         stance: (nc,) bool: the feet whose rows count (``Y_a`` alone for fewer than three).
     """
+    Y = np.empty((Yf.shape[0] - 6, Yf.shape[1]))
+    _joint_rows(Yf, scale, Jc, stance, Y)
+    return Y
+
+
+@njit(cache=True)
+def _joint_rows(
+    Yf: np.ndarray, scale: np.ndarray, Jc: np.ndarray, stance: np.ndarray, Y: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """:func:`stance_joint_regressor` into ``Y`` (nv - 6, m)."""
     nv, m = Yf.shape
-    Y = np.empty((nv - 6, m))  # Ys[6:], then minus X' Ys[:6]
-    for r in range(6, nv):
+    for r in range(6, nv):  # Ys[6:], then minus X' Ys[:6]
         for c in range(m):
             Y[r - 6, c] = Yf[r, c] * scale[c]
     n = 0
     for k in range(stance.shape[0]):
         n += 1 if stance[k] else 0
     if n < 3:
-        return Y
+        return
     Yb = np.empty((6, m))
     for r in range(6):
         for c in range(m):
@@ -233,7 +242,6 @@ def stance_joint_regressor(
             row += 1
     X = _solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
     Y -= X.T @ Yb
-    return Y
 
 
 @njit(cache=True)
@@ -462,14 +470,48 @@ def robust_terms(
 
 
 @njit(cache=True)
+def _robust_terms_into(
+    Y: np.ndarray, r: np.ndarray, rho: float, wQ: float, eps: float, delta: float,
+    u_rho: np.ndarray, u_d: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """``formulations.laws.robust_terms._terms`` into ``u_rho``, ``u_d`` (bit for bit: each
+    row's sum ``Y[i] . Y'r`` in the same order, the rows interleaved, which a strict
+    floating-point sum of one row at a time cannot pipeline)."""
+    n, m = Y.shape
+    Ytr = np.zeros(m)
+    for i in range(n):
+        for j in range(m):
+            Ytr[j] += Y[i, j] * r[i]
+    den_rho = max(np.sqrt(np.sum(Ytr * Ytr)), eps)
+    den_d = max(np.sqrt(np.sum(r * r)), delta)
+    for i in range(n):
+        u_rho[i] = 0.0
+        u_d[i] = 0.0
+    if den_rho > 0.0:
+        for j in range(m):
+            y = Ytr[j]
+            for i in range(n):
+                u_rho[i] += Y[i, j] * y
+        for i in range(n):
+            u_rho[i] = rho * u_rho[i] / den_rho
+    if den_d > 0.0:
+        for i in range(n):
+            u_d[i] = wQ * r[i] / den_d
+
+
+@njit(cache=True)
 def robust_command(
-    tau0: np.ndarray, Y: np.ndarray, r: np.ndarray, w: np.ndarray, qj: np.ndarray,
-    vj: np.ndarray, rho: float, eps: float, delta: float, limits: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - numba
-    """``(tau, u_rho, u_d)``: :func:`robust_terms` and ``tau = tau0 + u_rho + u_d`` of (9)
-    clipped to ``[-limits, limits]`` (a NaN stays NaN, as ``np.clip``)."""
-    u_rho, u_d = robust_terms(Y, r, w, qj, vj, rho, eps, delta)
-    tau = np.empty(tau0.shape[0])
+    Yf: np.ndarray, scale: np.ndarray, Jc: np.ndarray, stance: np.ndarray, tau0: np.ndarray,
+    r: np.ndarray, w: np.ndarray, qj: np.ndarray, vj: np.ndarray, rho: float, eps: float,
+    delta: float, limits: np.ndarray, Y: np.ndarray, out: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """The stance regressor ``Y`` of ``Yf`` (:func:`stance_joint_regressor`, into ``Y``),
+    :func:`robust_terms` of it and ``tau = tau0 + u_rho + u_d`` of (9) clipped to
+    ``[-limits, limits]`` (a NaN stays NaN, as ``np.clip``), into the rows of ``out``
+    (3, na): ``tau``, ``u_rho``, ``u_d``."""
+    _joint_rows(Yf, scale, Jc, stance, Y)
+    tau, u_rho, u_d = out[0], out[1], out[2]
+    _robust_terms_into(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta, u_rho, u_d)
     for i in range(tau0.shape[0]):
         x = tau0[i] + u_rho[i] + u_d[i]
         lo, hi = -limits[i], limits[i]
@@ -478,7 +520,6 @@ def robust_command(
         if x > hi:
             x = hi
         tau[i] = x
-    return tau, u_rho, u_d
 
 
 @njit(cache=True)
