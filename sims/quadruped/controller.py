@@ -58,7 +58,7 @@ from sims.quadruped import kernels as _k
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.plant import RobustBounds, nominal_parameters
 from sims.quadruped.setup import QuadrupedSetup
-from workbench.compiled import entry_point
+from workbench.compiled import entry_point, preload
 from workbench.errors import ScenarioError
 
 
@@ -217,7 +217,6 @@ def pinocchio_views(data: pin.Data, fids: list[int]) -> tuple[np.ndarray, tuple[
     return J, feet
 
 
-_XYZW = np.array([1, 2, 3, 0])  # a quaternion w x y z -> x y z w
 _WXYZ = np.array([6, 3, 4, 5])  # q's quaternion in MuJoCo's order w x y z
 
 
@@ -389,6 +388,16 @@ class RobustWholeBody(Controller):
         self._task_law: Callable[..., None] = entry_point(
             _k.task_law, self.law, self._measured, self._desired, np.zeros(3), np.eye(3))
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
+        rpy0 = np.zeros(3)  # (desired()'s kernel takes the plan's arrays: the dispatcher's
+        preload(_k.trunk_reference, pin.rpy.rpyToMatrix(rpy0),  # checks, the gaits' types)
+                pin.rpy.computeRpyJacobian(rpy0), self._wxyz, rpy0, rpy0, rpy0,
+                self._feet_ref, self._feet_vel, self.q_des, self.v_des, self._feet_ref,
+                self._feet_vel)
+        # the measured trunk rotation (MuJoCo's quaternion order, its matrix), R' R_d
+        self._wxyz_m, self._mat, self._RtRd = np.zeros(4), np.zeros(9), np.zeros((3, 3))
+        self._R = self._mat.reshape(3, 3)  # (a view)
+        self._trunk_error = entry_point(_k.trunk_error, self._R, self._Rd, self._RtRd,
+                                        *(np.zeros(2 * n)[::2],) * 2, self._q, self._v)
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
         z = np.zeros(self.nv)
@@ -452,14 +461,12 @@ class RobustWholeBody(Controller):
         """
         model, data, q, v, legs = self.model, self.ikdata, self.q_des, self.v_des, self.legs
         R = self._Rd = pin.rpy.rpyToMatrix(ref.rpy)
-        q[:3] = ref.base_pos
         mujoco.mju_euler2Quat(self._wxyz, ref.rpy, "XYZ")  # roll, pitch, yaw: R_z R_y R_x
-        q[3:7] = self._wxyz[_XYZW]
-        v[:3] = R.T @ ref.base_vel
-        v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
+        # q[:7], v[:6] (base frame), the feet's targets copied (for leg_step's entry point)
+        _k.trunk_reference(R, pin.rpy.computeRpyJacobian(ref.rpy), self._wxyz, ref.base_pos,
+                           ref.base_vel, ref.rpy_rate, ref.feet, ref.feet_vel, q, v,
+                           self._feet_ref, self._feet_vel)
         steps = 1 if self._warm else 3
-        self._feet_ref[:] = ref.feet  # (fixed types: the kernel's entry point)
-        self._feet_vel[:] = ref.feet_vel
         for i in range(steps):  # the velocities through the Jacobians before the last step
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
@@ -540,9 +547,10 @@ class RobustWholeBody(Controller):
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
-        RtRd = trunk_rotation(q).T @ self._Rd
-        self._q[:] = q
-        self._v[:] = v
+        wxyz, RtRd = self._wxyz_m, self._RtRd
+        wxyz[0], wxyz[1:] = q[6], q[3:6]  # (trunk_rotation's, without its copies)
+        mujoco.mju_quat2Mat(self._mat, wxyz)
+        self._trunk_error(self._R, self._Rd, RtRd, q, v, self._q, self._v)
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         # the swing feet's PD accelerations (the feet's targets as desired() copied them)
         lwa, pos, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_pos, self._swing_vel

@@ -10,8 +10,9 @@
 - :func:`leg_frames`: the feet's LOCAL_WORLD_ALIGNED linear Jacobians from Pinocchio's
   joint Jacobians (``pin.getFrameJacobian`` allocates a 6 x nv array per foot and call);
   :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
-  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`;
-- :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
+  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`; :func:`trunk_reference`:
+  the desired trunk's state and the feet's targets;
+- :func:`trunk_error`: the trunk's rotation error matrix; :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
   errors (5) of 000, one call instead of some thirty small numpy operations a tick;
   :func:`swing_targets`: the swing feet's PD accelerations;
 - :func:`robust_terms`: the robust terms of 000 (:mod:`formulations.laws.robust_terms`'
@@ -365,6 +366,49 @@ def leg_step(
     leg_ik_step(legs, feet_ref, q)
     if velocities:
         leg_velocities(legs, feet_vel, v)
+
+
+@njit(cache=True)
+def trunk_reference(
+    R: np.ndarray, Jrpy: np.ndarray, wxyz: np.ndarray, base_pos: np.ndarray,
+    base_vel: np.ndarray, rpy_rate: np.ndarray, feet: np.ndarray, feet_vel: np.ndarray,
+    q: np.ndarray, v: np.ndarray, feet_ref: np.ndarray, feet_vel_ref: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """The desired trunk's ``q[:7]`` (``base_pos``, the quaternion ``wxyz`` as ``x y z w``),
+    ``v[:6]`` (``R' base_vel``, ``Jrpy rpy_rate``: the plan's twist in the trunk frame,
+    ``R``, ``Jrpy`` Pinocchio's rotation and rpy Jacobian of the plan's rpy) and copies of
+    the plan's feet and their velocities, in one call. The products are numba's (BLAS,
+    as numpy's ``@``: bit for bit on these shapes, tested)."""
+    bv = np.empty(3)
+    rr = np.empty(3)
+    for i in range(3):
+        q[i] = base_pos[i]
+        bv[i] = base_vel[i]
+        rr[i] = rpy_rate[i]
+    q[3], q[4], q[5], q[6] = wxyz[1], wxyz[2], wxyz[3], wxyz[0]
+    lin = R.T @ bv
+    ang = Jrpy @ rr
+    for i in range(3):
+        v[i] = lin[i]
+        v[3 + i] = ang[i]
+    for k in range(feet.shape[0]):
+        for a in range(3):
+            feet_ref[k, a] = feet[k, a]
+            feet_vel_ref[k, a] = feet_vel[k, a]
+
+
+@njit(cache=True)
+def trunk_error(
+    R: np.ndarray, Rd: np.ndarray, RtRd: np.ndarray, q: np.ndarray, v: np.ndarray,
+    q_out: np.ndarray, v_out: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """``RtRd = R' Rd`` (numba's product, as numpy's ``@`` bit for bit, tested) and copies of
+    the measured ``(q, v)`` into ``q_out``, ``v_out``, in one call."""
+    RtRd[:] = R.T @ Rd
+    for i in range(q.shape[0]):
+        q_out[i] = q[i]
+    for i in range(v.shape[0]):
+        v_out[i] = v[i]
 
 
 class TaskLaw(NamedTuple):
