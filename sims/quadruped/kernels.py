@@ -288,49 +288,66 @@ class Legs(NamedTuple):
 
 @njit(cache=True)
 def _leg_solve(legs: Legs, i: int, rhs: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """``Jl^-1 rhs`` on leg ``i``'s three joints: ``np.linalg.solve``'s LAPACK call (dgesv on
-    the matrix in column order: bit for bit) and its errors, without its copies and
-    checks of the general case (a third of a call's time).
+    """``Jl^-1 rhs`` on leg ``i``'s three joints (a new array; :func:`_leg_solve_into`).
 
     Raises:
         LinAlgError: a NaN or inf in the system, or a singular ``Jl``.
     """
-    a = np.empty(9)  # Jl in column order
     x = np.empty(3)
     for r in range(3):
         x[r] = rhs[r]
+    _leg_solve_into(legs, i, x, np.empty(9), np.empty(3, dtype=_F_INT))
+    return x
+
+
+@njit(cache=True)
+def _leg_solve_into(
+    legs: Legs, i: int, x: np.ndarray, a: np.ndarray, pivots: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """``x = Jl^-1 x`` on leg ``i``'s three joints, ``a`` (9,) and ``pivots`` (3,) work
+    arrays: ``np.linalg.solve``'s LAPACK call (dgesv on the matrix in column order: bit for
+    bit) and its errors, without its copies and checks of the general case (a third of a
+    call's time).
+
+    Raises:
+        LinAlgError: a NaN or inf in the system, or a singular ``Jl``.
+    """
+    for r in range(3):  # Jl in column order
         for c in range(3):
             a[3 * c + r] = legs.jac[i, r, legs.cols[i, c]]
     for k in range(9):
         if not np.isfinite(a[k]) or (k < 3 and not np.isfinite(x[k])):
             raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-    pivots = np.empty(3, dtype=_F_INT)
     if _xgesv(_KIND, 3, 1, a.ctypes, 3, pivots.ctypes, x.ctypes, 3) != 0:
         raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-    return x
 
 
 @njit(cache=True)
 def leg_ik_step(legs: Legs, feet_ref: np.ndarray, q: np.ndarray) -> None:  # pragma: no cover
     """One Newton step of every leg's IK in place, ``q[cols + 1] += Jl^-1 (feet_ref - feet)``
     (revolute joints: a leg joint's ``q`` index is its ``v`` index plus one)."""
+    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=_F_INT)
     for i in range(legs.cols.shape[0]):
-        dq = _leg_solve(legs, i, feet_ref[i] - legs.feet[i])
+        for r in range(3):
+            x[r] = feet_ref[i, r] - legs.feet[i, r]
+        _leg_solve_into(legs, i, x, a, pivots)
         for b in range(3):
-            q[legs.cols[i, b] + 1] += dq[b]
+            q[legs.cols[i, b] + 1] += x[b]
 
 
 @njit(cache=True)
 def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover
     """The legs' joint velocities in place, ``v[cols] = Jl^-1 (feet_vel - Jb v[:6])``."""
+    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=_F_INT)
     for i in range(legs.cols.shape[0]):
-        rhs = feet_vel[i].copy()
-        for a in range(3):
+        for r in range(3):
+            x[r] = feet_vel[i, r]
+        for r in range(3):
             for b in range(6):
-                rhs[a] -= legs.jac[i, a, b] * v[b]
-        dv = _leg_solve(legs, i, rhs)
+                x[r] -= legs.jac[i, r, b] * v[b]
+        _leg_solve_into(legs, i, x, a, pivots)
         for b in range(3):
-            v[legs.cols[i, b]] = dv[b]
+            v[legs.cols[i, b]] = x[b]
 
 
 @njit(cache=True)
