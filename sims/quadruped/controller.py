@@ -349,7 +349,11 @@ class RobustWholeBody(Controller):
         self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
         self._feet_ref, self._feet_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
         self._feet_acc = np.zeros((self.nc, 3))
-        self._swing_pos, self._swing_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
+        # the feet's positions in the QP's data (live views, refilled by
+        # updateFramePlacement), their velocities; the swing feet of each stance
+        self._swing_pos = pinocchio_views(self.wbid.data, self.fids)[1]
+        self._swing_vel = np.zeros((self.nc, 3))
+        self._swing_feet: dict[bytes, list[tuple[int, int]]] = {}
         self._targets = self.wbid.contact_targets.reshape(self.nc, 3)  # (a view)
         self._swing_gains = (float(self.g.kp_swing), float(self.g.kd_swing))
         self._swing_targets = entry_point(
@@ -389,10 +393,10 @@ class RobustWholeBody(Controller):
             _k.task_law, self.law, self._measured, self._desired, np.zeros(3), np.eye(3))
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
         rpy0 = np.zeros(3)  # (desired()'s kernel takes the plan's arrays: the dispatcher's
+        feet = (self._feet_ref, self._feet_vel, self._feet_acc)
         preload(_k.trunk_reference, pin.rpy.rpyToMatrix(rpy0),  # checks, the gaits' types)
-                pin.rpy.computeRpyJacobian(rpy0), self._wxyz, rpy0, rpy0, rpy0,
-                self._feet_ref, self._feet_vel, self.q_des, self.v_des, self._feet_ref,
-                self._feet_vel)
+                pin.rpy.computeRpyJacobian(rpy0), self._wxyz, rpy0, rpy0, rpy0, *feet,
+                self.q_des, self.v_des, *feet)
         # the measured trunk rotation (MuJoCo's quaternion order, its matrix), R' R_d
         self._wxyz_m, self._mat, self._RtRd = np.zeros(4), np.zeros(9), np.zeros((3, 3))
         self._R = self._mat.reshape(3, 3)  # (a view)
@@ -462,10 +466,10 @@ class RobustWholeBody(Controller):
         model, data, q, v, legs = self.model, self.ikdata, self.q_des, self.v_des, self.legs
         R = self._Rd = pin.rpy.rpyToMatrix(ref.rpy)
         mujoco.mju_euler2Quat(self._wxyz, ref.rpy, "XYZ")  # roll, pitch, yaw: R_z R_y R_x
-        # q[:7], v[:6] (base frame), the feet's targets copied (for leg_step's entry point)
+        # q[:7], v[:6] (base frame), the feet's targets copied (for the entry points)
         _k.trunk_reference(R, pin.rpy.computeRpyJacobian(ref.rpy), self._wxyz, ref.base_pos,
-                           ref.base_vel, ref.rpy_rate, ref.feet, ref.feet_vel, q, v,
-                           self._feet_ref, self._feet_vel)
+                           ref.base_vel, ref.rpy_rate, ref.feet, ref.feet_vel, ref.feet_acc,
+                           q, v, self._feet_ref, self._feet_vel, self._feet_acc)
         steps = 1 if self._warm else 3
         for i in range(steps):  # the velocities through the Jacobians before the last step
             pin.computeJointJacobians(model, data, q)
@@ -553,15 +557,18 @@ class RobustWholeBody(Controller):
         self._trunk_error(self._R, self._Rd, RtRd, q, v, self._q, self._v)
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         # the swing feet's PD accelerations (the feet's targets as desired() copied them)
-        lwa, pos, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_pos, self._swing_vel
+        lwa, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_vel
         stance = np.asarray(ref.stance, dtype=bool)  # (no copy of control()'s)
-        for i, (fid, down) in enumerate(zip(self.fids, stance.tolist(), strict=True)):
-            if not down:
-                pos[i] = pin.updateFramePlacement(model, data, fid).translation
-                vel[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
-                self._feet_acc[i] = ref.feet_acc[i]
+        key = stance.tobytes()
+        swing = self._swing_feet.get(key)
+        if swing is None:
+            swing = self._swing_feet[key] = [(i, f) for i, (f, down) in enumerate(
+                zip(self.fids, stance.tolist(), strict=True)) if not down]
+        for i, fid in swing:
+            pin.updateFramePlacement(model, data, fid)  # (into the view self._swing_pos[i])
+            vel[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
         self._swing_targets(self._targets, stance, self._feet_acc, self._feet_ref,
-                            self._feet_vel, pos, vel, *self._swing_gains)
+                            self._feet_vel, self._swing_pos, vel, *self._swing_gains)
         return self._errors
 
     def regressor(

@@ -389,13 +389,14 @@ def leg_step(
 def trunk_reference(
     R: np.ndarray, Jrpy: np.ndarray, wxyz: np.ndarray, base_pos: np.ndarray,
     base_vel: np.ndarray, rpy_rate: np.ndarray, feet: np.ndarray, feet_vel: np.ndarray,
-    q: np.ndarray, v: np.ndarray, feet_ref: np.ndarray, feet_vel_ref: np.ndarray,
+    feet_acc: np.ndarray, q: np.ndarray, v: np.ndarray, feet_ref: np.ndarray,
+    feet_vel_ref: np.ndarray, feet_acc_ref: np.ndarray,
 ) -> None:  # pragma: no cover - numba
     """The desired trunk's ``q[:7]`` (``base_pos``, the quaternion ``wxyz`` as ``x y z w``),
     ``v[:6]`` (``R' base_vel``, ``Jrpy rpy_rate``: the plan's twist in the trunk frame,
     ``R``, ``Jrpy`` Pinocchio's rotation and rpy Jacobian of the plan's rpy) and copies of
-    the plan's feet and their velocities, in one call. The products are numba's (BLAS,
-    as numpy's ``@``: bit for bit on these shapes, tested)."""
+    the plan's feet, their velocities and accelerations, in one call. The products are
+    numba's (BLAS, as numpy's ``@``: bit for bit on these shapes, tested)."""
     bv = np.empty(3)
     rr = np.empty(3)
     for i in range(3):
@@ -412,6 +413,7 @@ def trunk_reference(
         for a in range(3):
             feet_ref[k, a] = feet[k, a]
             feet_vel_ref[k, a] = feet_vel[k, a]
+            feet_acc_ref[k, a] = feet_acc[k, a]
 
 
 @njit(cache=True)
@@ -586,15 +588,17 @@ def robust_command(
 @njit(cache=True)
 def swing_targets(
     targets: np.ndarray, stance: np.ndarray, acc: np.ndarray, feet: np.ndarray,
-    feet_vel: np.ndarray, pos: np.ndarray, vel: np.ndarray, kp: float, kd: float,
+    feet_vel: np.ndarray, pos: np.ndarray | tuple[np.ndarray, ...], vel: np.ndarray, kp: float,
+    kd: float,
 ) -> None:  # pragma: no cover - numba
     """The swing feet's accelerations ``acc + kp (feet - pos) + kd (feet_vel - vel)`` into
     ``targets`` (nc, 3), zero for the stance feet (``pos``, ``vel``: the feet's measured
-    positions and LOCAL_WORLD_ALIGNED velocities, read on the swing feet only)."""
+    positions and LOCAL_WORLD_ALIGNED velocities, read on the swing feet only; ``pos`` an
+    (nc, 3) array or a tuple of nc (3,) arrays)."""
     for i in range(targets.shape[0]):
         for a in range(3):
             if stance[i]:
                 targets[i, a] = 0.0
             else:
-                targets[i, a] = (acc[i, a] + kp * (feet[i, a] - pos[i, a])
+                targets[i, a] = (acc[i, a] + kp * (feet[i, a] - pos[i][a])
                                  + kd * (feet_vel[i, a] - vel[i, a]))
