@@ -141,31 +141,66 @@ def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
 
 
 def test_robust_command_and_swing_kernels_match_numpy() -> None:
-    """robust_command: robust_torque's terms and their clipped sum; swing_targets: the swing
-    feet's PD law, zero on the stance feet (both bit for bit)."""
+    """robust_command: the stance regressor, robust_torque's terms and their clipped sum;
+    swing_targets: the swing feet's PD law, zero on the stance feet (all bit for bit)."""
     robot = robots.load("solo12")
     bounds = ModelMismatch().bounds(robot)
     rng = np.random.default_rng(12)
-    limits = np.full(12, 0.5)
-    for layers in (None, (0.3, 0.2)):
-        Y, r, tau0 = rng.normal(size=(12, 130)), rng.normal(size=12), rng.normal(size=12)
+    for layers, stance in ((None, [True, True, True, False]), ((0.3, 0.2), [True] * 4),
+                           ((0.3, 0.2), [True, False, True, False])):
+        Yf, Jc = rng.normal(size=(18, 130)), rng.normal(size=(4, 3, 18))
+        scale, down = rng.uniform(0.5, 2.0, 130), np.array(stance)
+        r, tau0 = rng.normal(size=12), rng.normal(size=12)
         qj, vj = rng.normal(size=12), rng.normal(size=12)
+        Y = kernels.stance_joint_regressor(Yf, scale, Jc, down)
         terms = robust_torque(Y, r, bounds, qj, vj, layers)
-        tau, u_rho, u_d = kernels.robust_command(
-            tau0, Y, r, np.asarray(bounds.w, float), qj, vj, float(bounds.rho),
-            *(layers or (0.0, 0.0)), limits)
+        limits = np.full(12, np.median(np.abs(tau0 + terms.u_rho + terms.u_d)))
+        Yk, out = np.full((12, 130), np.nan), np.full((3, 12), np.nan)
+        kernels.robust_command(Yf, scale, Jc, down, tau0, r, np.asarray(bounds.w, float), qj,
+                               vj, float(bounds.rho), *(layers or (0.0, 0.0)), limits, Yk, out)
+        tau, u_rho, u_d = out
+        np.testing.assert_array_equal(Yk, Y)
         np.testing.assert_array_equal(u_rho, terms.u_rho)
         np.testing.assert_array_equal(u_d, terms.u_d)
         np.testing.assert_array_equal(tau, np.clip(tau0 + terms.u_rho + terms.u_d, -limits,
                                                    limits))
-        assert np.any(np.abs(tau) == 0.5) and np.any(np.abs(tau) < 0.5)  # both cases met
+        assert np.any(np.abs(tau) == limits) and np.any(np.abs(tau) < limits)  # both cases
     acc, feet, feet_vel, pos, vel = (rng.normal(size=(4, 3)) for _ in range(5))
     stance = np.array([True, False, True, False])
-    targets = np.full((4, 3), np.nan)
-    kernels.swing_targets(targets, stance, acc, feet, feet_vel, pos, vel, 600.0, 50.0)
     want = acc + 600.0 * (feet - pos) + 50.0 * (feet_vel - vel)
-    np.testing.assert_array_equal(targets[~stance], want[~stance])
-    assert not targets[stance].any()
+    for p in (pos, tuple(pos)):  # (the feet's positions an array or views of Pinocchio's)
+        targets = np.full((4, 3), np.nan)
+        kernels.swing_targets(targets, stance, acc, feet, feet_vel, p, vel, 600.0, 50.0)
+        np.testing.assert_array_equal(targets[~stance], want[~stance])
+        assert not targets[stance].any()
+
+
+def test_trunk_kernels_are_numpy_bit_for_bit() -> None:
+    """trunk_reference and trunk_error: the products numpy's ``@`` gives (bit for bit) on
+    Pinocchio's rotations and rpy Jacobians, the quaternion reordered, the arrays copied."""
+    rng = np.random.default_rng(13)
+    for _ in range(300):
+        rpy, rpy_d = rng.uniform(-1.0, 1.0, 3), rng.uniform(-1.0, 1.0, 3)
+        R, Rd = pin.rpy.rpyToMatrix(rpy), pin.rpy.rpyToMatrix(rpy_d)
+        J, wxyz = pin.rpy.computeRpyJacobian(rpy), rng.normal(size=4)
+        pos, vel, rate = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        plan = [rng.normal(size=(4, 3)) for _ in range(3)]
+        q, v = np.full(19, np.nan), np.full(18, np.nan)
+        out = [np.full((4, 3), np.nan) for _ in range(3)]
+        kernels.trunk_reference(R, J, wxyz, pos, vel, rate, *plan, q, v, *out)
+        np.testing.assert_array_equal(q[:7], np.r_[pos, wxyz[[1, 2, 3, 0]]])
+        np.testing.assert_array_equal(v[:3], R.T @ vel)
+        np.testing.assert_array_equal(v[3:6], J @ rate)
+        assert np.isnan(q[7:]).all() and np.isnan(v[6:]).all()
+        for got, want in zip(out, plan, strict=True):
+            np.testing.assert_array_equal(got, want)
+        mat, RtRd = np.empty(9), np.full((3, 3), np.nan)
+        mujoco.mju_quat2Mat(mat, wxyz / np.linalg.norm(wxyz))
+        qm, vm, q_out, v_out = rng.normal(size=19), rng.normal(size=18), q.copy(), v.copy()
+        kernels.trunk_error(mat.reshape(3, 3), Rd, RtRd, qm, vm, q_out, v_out)
+        np.testing.assert_array_equal(RtRd, mat.reshape(3, 3).T @ Rd)
+        np.testing.assert_array_equal(q_out, qm)
+        np.testing.assert_array_equal(v_out, vm)
 
 
 def test_plant_carries_the_mismatch() -> None:

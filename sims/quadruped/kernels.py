@@ -12,11 +12,14 @@
   :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
   3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`; :func:`trunk_reference`:
   the desired trunk's state and the feet's targets;
-- :func:`trunk_error`: the trunk's rotation error matrix; :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
-  errors (5) of 000, one call instead of some thirty small numpy operations a tick;
-  :func:`swing_targets`: the swing feet's PD accelerations;
+- :func:`trunk_error`: the trunk's rotation error matrix; :func:`task_law`: the crawl's PD
+  law on (CoM, trunk orientation, joints) and the joint errors (5) of 000, one call
+  instead of some thirty small numpy operations a tick; :func:`swing_targets`: the swing
+  feet's PD accelerations;
 - :func:`robust_terms`: the robust terms of 000 (:mod:`formulations.laws.robust_terms`'
-  kernels) in one call.
+  kernels) in one call; :func:`robust_command`: the stance regressor, those terms and the
+  clipped torques in one call, into preallocated arrays (a returned array costs numba
+  an unpickle of its type a call).
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 
