@@ -498,7 +498,7 @@ class RobustWholeBody(Controller):
             wb.set_active(stance)
             self._active = active
         wb.dynamics(q, v)
-        errors = self._set_tasks(q, v, ref)
+        errors = self._set_tasks(q, v, stance, active)
         fields = wb.assemble()
         if self.form == "cvxpy":
             fields = self._cvxpy_fields(stance)
@@ -543,10 +543,13 @@ class RobustWholeBody(Controller):
                              sol.status.value, iterations, solve_time, clf_failed,
                              rp, rd)
 
-    def _set_tasks(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> JointErrors:
+    def _set_tasks(
+        self, q: np.ndarray, v: np.ndarray, stance: np.ndarray, key: bytes
+    ) -> JointErrors:
         """The task accelerations (PD plus feed-forward by backward differences of the
         desired velocities; zero on the first tick) and the joint errors (5), for the
-        measured ``(q, v)``, after :meth:`desired` and the CoM of its ``(q_d, v_d)``."""
+        measured ``(q, v)``, after :meth:`desired` (the plan's feet copied) and the CoM of
+        its ``(q_d, v_d)``; ``stance`` the plan's flags (bool), ``key`` their bytes."""
         data, model, law = self.wbid.data, self.model, self.law
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
@@ -558,8 +561,6 @@ class RobustWholeBody(Controller):
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         # the swing feet's PD accelerations (the feet's targets as desired() copied them)
         lwa, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_vel
-        stance = np.asarray(ref.stance, dtype=bool)  # (no copy of control()'s)
-        key = stance.tobytes()
         swing = self._swing_feet.get(key)
         if swing is None:
             swing = self._swing_feet[key] = [(i, f) for i, (f, down) in enumerate(
