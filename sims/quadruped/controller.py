@@ -58,7 +58,7 @@ from sims.quadruped import kernels as _k
 from sims.quadruped.gait import BodyFootReference
 from sims.quadruped.plant import RobustBounds, nominal_parameters
 from sims.quadruped.setup import QuadrupedSetup
-from workbench.compiled import entry_point
+from workbench.compiled import entry_point, preload
 from workbench.errors import ScenarioError
 
 
@@ -217,7 +217,6 @@ def pinocchio_views(data: pin.Data, fids: list[int]) -> tuple[np.ndarray, tuple[
     return J, feet
 
 
-_XYZW = np.array([1, 2, 3, 0])  # a quaternion w x y z -> x y z w
 _WXYZ = np.array([6, 3, 4, 5])  # q's quaternion in MuJoCo's order w x y z
 
 
@@ -350,7 +349,11 @@ class RobustWholeBody(Controller):
         self._Jc = self.wbid.Jc.reshape(self.nc, 3, self.nv)  # the QP's contact Jacobians
         self._feet_ref, self._feet_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
         self._feet_acc = np.zeros((self.nc, 3))
-        self._swing_pos, self._swing_vel = np.zeros((self.nc, 3)), np.zeros((self.nc, 3))
+        # the feet's positions in the QP's data (live views, refilled by
+        # updateFramePlacement), their velocities; the swing feet of each stance
+        self._swing_pos = pinocchio_views(self.wbid.data, self.fids)[1]
+        self._swing_vel = np.zeros((self.nc, 3))
+        self._swing_feet: dict[bytes, list[tuple[int, int]]] = {}
         self._targets = self.wbid.contact_targets.reshape(self.nc, 3)  # (a view)
         self._swing_gains = (float(self.g.kp_swing), float(self.g.kd_swing))
         self._swing_targets = entry_point(
@@ -389,6 +392,16 @@ class RobustWholeBody(Controller):
         self._task_law: Callable[..., None] = entry_point(
             _k.task_law, self.law, self._measured, self._desired, np.zeros(3), np.eye(3))
         self._wxyz = np.zeros(4)  # its quaternion, MuJoCo's order
+        rpy0 = np.zeros(3)  # (desired()'s kernel takes the plan's arrays: the dispatcher's
+        feet = (self._feet_ref, self._feet_vel, self._feet_acc)
+        preload(_k.trunk_reference, pin.rpy.rpyToMatrix(rpy0),  # checks, the gaits' types)
+                pin.rpy.computeRpyJacobian(rpy0), self._wxyz, rpy0, rpy0, rpy0, *feet,
+                self.q_des, self.v_des, *feet)
+        # the measured trunk rotation (MuJoCo's quaternion order, its matrix), R' R_d
+        self._wxyz_m, self._mat, self._RtRd = np.zeros(4), np.zeros(9), np.zeros((3, 3))
+        self._R = self._mat.reshape(3, 3)  # (a view)
+        self._trunk_error = entry_point(_k.trunk_error, self._R, self._Rd, self._RtRd,
+                                        *(np.zeros(2 * n)[::2],) * 2, self._q, self._v)
         self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
         z = np.zeros(self.nv)
@@ -396,18 +409,19 @@ class RobustWholeBody(Controller):
                               self.scale, robot.q0, z, z, np.ones(self.nc, bool))
         self.layers = boundary_layers(y0, bounds, self.g.layer_gain, self.limits)
         flags = np.zeros((2, self.nc), dtype=bool)[:, 0]  # (any layout of the stance flags)
+        yf = pin.computeJointTorqueRegressor(model, self.rdata, robot.q0, z, z)
         self._joint_regressor: Callable[..., np.ndarray] = entry_point(
-            _k.stance_joint_regressor, pin.computeJointTorqueRegressor(model, self.rdata,
-                                                                       robot.q0, z, z),
-            self.scale, self._Jc, flags)
+            _k.stance_joint_regressor, yf, self.scale, self._Jc, flags)
         # the robust command's entry point (the joint states of any layout); (eps, delta) of
-        # (24)-(25), zero for (10)-(11)
+        # (24)-(25), zero for (10)-(11); its regressor's work array
         self._layers = self.layers if self.mode is RobustMode.CONTINUOUS else (0.0, 0.0)
         self._w, self._rho = np.asarray(bounds.w, dtype=float), float(bounds.rho)
+        self._Y = np.empty_like(y0)
         joints = np.zeros(2 * self.na)[::2]  # (and the QP's torques: any layout)
-        self._robust_command: Callable[..., tuple[np.ndarray, ...]] = entry_point(
-            _k.robust_command, joints, y0, self.law.r, self._w, joints, joints,
-            self._rho, *self._layers, self.limits)
+        self._robust_command: Callable[..., None] = entry_point(
+            _k.robust_command, yf, self.scale, self._Jc, flags, joints, self.law.r, self._w,
+            joints, joints, self._rho, *self._layers, self.limits, self._Y,
+            np.empty((3, self.na)))
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -451,14 +465,12 @@ class RobustWholeBody(Controller):
         """
         model, data, q, v, legs = self.model, self.ikdata, self.q_des, self.v_des, self.legs
         R = self._Rd = pin.rpy.rpyToMatrix(ref.rpy)
-        q[:3] = ref.base_pos
         mujoco.mju_euler2Quat(self._wxyz, ref.rpy, "XYZ")  # roll, pitch, yaw: R_z R_y R_x
-        q[3:7] = self._wxyz[_XYZW]
-        v[:3] = R.T @ ref.base_vel
-        v[3:6] = pin.rpy.computeRpyJacobian(ref.rpy) @ ref.rpy_rate  # base frame
+        # q[:7], v[:6] (base frame), the feet's targets copied (for the entry points)
+        _k.trunk_reference(R, pin.rpy.computeRpyJacobian(ref.rpy), self._wxyz, ref.base_pos,
+                           ref.base_vel, ref.rpy_rate, ref.feet, ref.feet_vel, ref.feet_acc,
+                           q, v, self._feet_ref, self._feet_vel, self._feet_acc)
         steps = 1 if self._warm else 3
-        self._feet_ref[:] = ref.feet  # (fixed types: the kernel's entry point)
-        self._feet_vel[:] = ref.feet_vel
         for i in range(steps):  # the velocities through the Jacobians before the last step
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
@@ -486,7 +498,7 @@ class RobustWholeBody(Controller):
             wb.set_active(stance)
             self._active = active
         wb.dynamics(q, v)
-        errors = self._set_tasks(q, v, ref)
+        errors = self._set_tasks(q, v, stance, active)
         fields = wb.assemble()
         if self.form == "cvxpy":
             fields = self._cvxpy_fields(stance)
@@ -509,14 +521,16 @@ class RobustWholeBody(Controller):
             a = self._a
             a[:6] = cmd.dv[:6]
             a[6:] = self.law.nu_dot
-            Y = self.regressor(q, v, a, stance)
-            if self.clf is None:  # robust_torque's terms, their sum clipped
-                tau, u_rho, u_d = self._robust_command(
-                    tau0, Y, errors.r, self._w, q[7:], v[6:], self._rho, *self._layers,
-                    self.limits)
-                return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces),
+            if self.clf is None:  # the regressor, robust_torque's terms, their sum clipped
+                out = np.empty((3, self.na))  # (tau, u_rho, u_d: new arrays each tick)
+                self._robust_command(
+                    pin.computeJointTorqueRegressor(self.model, self.rdata, q, v, a),
+                    self.scale, self._Jc, stance, tau0, errors.r, self._w, q[7:], v[6:],
+                    self._rho, *self._layers, self.limits, self._Y, out)
+                return ControlOutput(out[0], tau0, out[1], out[2], np.array(cmd.forces),
                                      qd[7:].copy(), True, sol.status.value, iterations,
                                      solve_time, False, rp, rd)
+            Y = self.regressor(q, v, a, stance)
             tau_f, ok, csol = self._clf(self.clf, tau0, errors.e, errors.e_dot, Y, q, v)
             solve_time += csol.solve_time
             iterations += max(csol.iterations, 0)
@@ -529,28 +543,33 @@ class RobustWholeBody(Controller):
                              sol.status.value, iterations, solve_time, clf_failed,
                              rp, rd)
 
-    def _set_tasks(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> JointErrors:
+    def _set_tasks(
+        self, q: np.ndarray, v: np.ndarray, stance: np.ndarray, key: bytes
+    ) -> JointErrors:
         """The task accelerations (PD plus feed-forward by backward differences of the
         desired velocities; zero on the first tick) and the joint errors (5), for the
-        measured ``(q, v)``, after :meth:`desired` and the CoM of its ``(q_d, v_d)``."""
+        measured ``(q, v)``, after :meth:`desired` (the plan's feet copied) and the CoM of
+        its ``(q_d, v_d)``; ``stance`` the plan's flags (bool), ``key`` their bytes."""
         data, model, law = self.wbid.data, self.model, self.law
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
-        RtRd = trunk_rotation(q).T @ self._Rd
-        self._q[:] = q
-        self._v[:] = v
+        wxyz, RtRd = self._wxyz_m, self._RtRd
+        wxyz[0], wxyz[1:] = q[6], q[3:6]  # (trunk_rotation's, without its copies)
+        mujoco.mju_quat2Mat(self._mat, wxyz)
+        self._trunk_error(self._R, self._Rd, RtRd, q, v, self._q, self._v)
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         # the swing feet's PD accelerations (the feet's targets as desired() copied them)
-        lwa, pos, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_pos, self._swing_vel
-        stance = np.asarray(ref.stance, dtype=bool)  # (no copy of control()'s)
-        for i, (fid, down) in enumerate(zip(self.fids, stance.tolist(), strict=True)):
-            if not down:
-                pos[i] = pin.updateFramePlacement(model, data, fid).translation
-                vel[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
-                self._feet_acc[i] = ref.feet_acc[i]
+        lwa, vel = pin.LOCAL_WORLD_ALIGNED, self._swing_vel
+        swing = self._swing_feet.get(key)
+        if swing is None:
+            swing = self._swing_feet[key] = [(i, f) for i, (f, down) in enumerate(
+                zip(self.fids, stance.tolist(), strict=True)) if not down]
+        for i, fid in swing:
+            pin.updateFramePlacement(model, data, fid)  # (into the view self._swing_pos[i])
+            vel[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
         self._swing_targets(self._targets, stance, self._feet_acc, self._feet_ref,
-                            self._feet_vel, pos, vel, *self._swing_gains)
+                            self._feet_vel, self._swing_pos, vel, *self._swing_gains)
         return self._errors
 
     def regressor(

@@ -10,12 +10,16 @@
 - :func:`leg_frames`: the feet's LOCAL_WORLD_ALIGNED linear Jacobians from Pinocchio's
   joint Jacobians (``pin.getFrameJacobian`` allocates a 6 x nv array per foot and call);
   :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
-  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`;
-- :func:`task_law`: the crawl's PD law on (CoM, trunk orientation, joints) and the joint
-  errors (5) of 000, one call instead of some thirty small numpy operations a tick;
-  :func:`swing_targets`: the swing feet's PD accelerations;
+  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`; :func:`trunk_reference`:
+  the desired trunk's state and the feet's targets;
+- :func:`trunk_error`: the trunk's rotation error matrix; :func:`task_law`: the crawl's PD
+  law on (CoM, trunk orientation, joints) and the joint errors (5) of 000, one call
+  instead of some thirty small numpy operations a tick; :func:`swing_targets`: the swing
+  feet's PD accelerations;
 - :func:`robust_terms`: the robust terms of 000 (:mod:`formulations.laws.robust_terms`'
-  kernels) in one call.
+  kernels) in one call; :func:`robust_command`: the stance regressor, those terms and the
+  clipped torques in one call, into preallocated arrays (a returned array costs numba
+  an unpickle of its type a call).
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 
@@ -250,16 +254,25 @@ def stance_joint_regressor(
             ``J_b`` first.
         stance: (nc,) bool: the feet whose rows count (``Y_a`` alone for fewer than three).
     """
+    Y = np.empty((Yf.shape[0] - 6, Yf.shape[1]))
+    _joint_rows(Yf, scale, Jc, stance, Y)
+    return Y
+
+
+@njit(cache=True)
+def _joint_rows(
+    Yf: np.ndarray, scale: np.ndarray, Jc: np.ndarray, stance: np.ndarray, Y: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """:func:`stance_joint_regressor` into ``Y`` (nv - 6, m)."""
     nv, m = Yf.shape
-    Y = np.empty((nv - 6, m))  # Ys[6:], then minus X' Ys[:6]
-    for r in range(6, nv):
+    for r in range(6, nv):  # Ys[6:], then minus X' Ys[:6]
         for c in range(m):
             Y[r - 6, c] = Yf[r, c] * scale[c]
     n = 0
     for k in range(stance.shape[0]):
         n += 1 if stance[k] else 0
     if n < 3:
-        return Y
+        return
     Yb = np.empty((6, m))
     for r in range(6):
         for c in range(m):
@@ -278,7 +291,6 @@ def stance_joint_regressor(
             row += 1
     X = _solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
     Y -= X.T @ Yb
-    return Y
 
 
 @njit(cache=True)
@@ -324,49 +336,66 @@ class Legs(NamedTuple):
 
 @njit(cache=True)
 def _leg_solve(legs: Legs, i: int, rhs: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """``Jl^-1 rhs`` on leg ``i``'s three joints: ``np.linalg.solve``'s LAPACK call (dgesv on
-    the matrix in column order: bit for bit) and its errors, without its copies and
-    checks of the general case (a third of a call's time).
+    """``Jl^-1 rhs`` on leg ``i``'s three joints (a new array; :func:`_leg_solve_into`).
 
     Raises:
         LinAlgError: a NaN or inf in the system, or a singular ``Jl``.
     """
-    a = np.empty(9)  # Jl in column order
     x = np.empty(3)
     for r in range(3):
         x[r] = rhs[r]
+    _leg_solve_into(legs, i, x, np.empty(9), np.empty(3, dtype=_F_INT))
+    return x
+
+
+@njit(cache=True)
+def _leg_solve_into(
+    legs: Legs, i: int, x: np.ndarray, a: np.ndarray, pivots: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """``x = Jl^-1 x`` on leg ``i``'s three joints, ``a`` (9,) and ``pivots`` (3,) work
+    arrays: ``np.linalg.solve``'s LAPACK call (dgesv on the matrix in column order: bit for
+    bit) and its errors, without its copies and checks of the general case (a third of a
+    call's time).
+
+    Raises:
+        LinAlgError: a NaN or inf in the system, or a singular ``Jl``.
+    """
+    for r in range(3):  # Jl in column order
         for c in range(3):
             a[3 * c + r] = legs.jac[i, r, legs.cols[i, c]]
     for k in range(9):
         if not np.isfinite(a[k]) or (k < 3 and not np.isfinite(x[k])):
             raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-    pivots = np.empty(3, dtype=_F_INT)
     if _xgesv(_KIND, 3, 1, a.ctypes, 3, pivots.ctypes, x.ctypes, 3) != 0:
         raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-    return x
 
 
 @njit(cache=True)
 def leg_ik_step(legs: Legs, feet_ref: np.ndarray, q: np.ndarray) -> None:  # pragma: no cover
     """One Newton step of every leg's IK in place, ``q[cols + 1] += Jl^-1 (feet_ref - feet)``
     (revolute joints: a leg joint's ``q`` index is its ``v`` index plus one)."""
+    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=_F_INT)
     for i in range(legs.cols.shape[0]):
-        dq = _leg_solve(legs, i, feet_ref[i] - legs.feet[i])
+        for r in range(3):
+            x[r] = feet_ref[i, r] - legs.feet[i, r]
+        _leg_solve_into(legs, i, x, a, pivots)
         for b in range(3):
-            q[legs.cols[i, b] + 1] += dq[b]
+            q[legs.cols[i, b] + 1] += x[b]
 
 
 @njit(cache=True)
 def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover
     """The legs' joint velocities in place, ``v[cols] = Jl^-1 (feet_vel - Jb v[:6])``."""
+    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=_F_INT)
     for i in range(legs.cols.shape[0]):
-        rhs = feet_vel[i].copy()
-        for a in range(3):
+        for r in range(3):
+            x[r] = feet_vel[i, r]
+        for r in range(3):
             for b in range(6):
-                rhs[a] -= legs.jac[i, a, b] * v[b]
-        dv = _leg_solve(legs, i, rhs)
+                x[r] -= legs.jac[i, r, b] * v[b]
+        _leg_solve_into(legs, i, x, a, pivots)
         for b in range(3):
-            v[legs.cols[i, b]] = dv[b]
+            v[legs.cols[i, b]] = x[b]
 
 
 @njit(cache=True)
@@ -402,6 +431,51 @@ def leg_step(
     leg_ik_step(legs, feet_ref, q)
     if velocities:
         leg_velocities(legs, feet_vel, v)
+
+
+@njit(cache=True)
+def trunk_reference(
+    R: np.ndarray, Jrpy: np.ndarray, wxyz: np.ndarray, base_pos: np.ndarray,
+    base_vel: np.ndarray, rpy_rate: np.ndarray, feet: np.ndarray, feet_vel: np.ndarray,
+    feet_acc: np.ndarray, q: np.ndarray, v: np.ndarray, feet_ref: np.ndarray,
+    feet_vel_ref: np.ndarray, feet_acc_ref: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """The desired trunk's ``q[:7]`` (``base_pos``, the quaternion ``wxyz`` as ``x y z w``),
+    ``v[:6]`` (``R' base_vel``, ``Jrpy rpy_rate``: the plan's twist in the trunk frame,
+    ``R``, ``Jrpy`` Pinocchio's rotation and rpy Jacobian of the plan's rpy) and copies of
+    the plan's feet, their velocities and accelerations, in one call. The products are
+    numba's (BLAS, as numpy's ``@``: bit for bit on these shapes, tested)."""
+    bv = np.empty(3)
+    rr = np.empty(3)
+    for i in range(3):
+        q[i] = base_pos[i]
+        bv[i] = base_vel[i]
+        rr[i] = rpy_rate[i]
+    q[3], q[4], q[5], q[6] = wxyz[1], wxyz[2], wxyz[3], wxyz[0]
+    lin = R.T @ bv
+    ang = Jrpy @ rr
+    for i in range(3):
+        v[i] = lin[i]
+        v[3 + i] = ang[i]
+    for k in range(feet.shape[0]):
+        for a in range(3):
+            feet_ref[k, a] = feet[k, a]
+            feet_vel_ref[k, a] = feet_vel[k, a]
+            feet_acc_ref[k, a] = feet_acc[k, a]
+
+
+@njit(cache=True)
+def trunk_error(
+    R: np.ndarray, Rd: np.ndarray, RtRd: np.ndarray, q: np.ndarray, v: np.ndarray,
+    q_out: np.ndarray, v_out: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """``RtRd = R' Rd`` (numba's product, as numpy's ``@`` bit for bit, tested) and copies of
+    the measured ``(q, v)`` into ``q_out``, ``v_out``, in one call."""
+    RtRd[:] = R.T @ Rd
+    for i in range(q.shape[0]):
+        q_out[i] = q[i]
+    for i in range(v.shape[0]):
+        v_out[i] = v[i]
 
 
 class TaskLaw(NamedTuple):
@@ -507,14 +581,48 @@ def robust_terms(
 
 
 @njit(cache=True)
+def _robust_terms_into(
+    Y: np.ndarray, r: np.ndarray, rho: float, wQ: float, eps: float, delta: float,
+    u_rho: np.ndarray, u_d: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """``formulations.laws.robust_terms._terms`` into ``u_rho``, ``u_d`` (bit for bit: each
+    row's sum ``Y[i] . Y'r`` in the same order, the rows interleaved, which a strict
+    floating-point sum of one row at a time cannot pipeline)."""
+    n, m = Y.shape
+    Ytr = np.zeros(m)
+    for i in range(n):
+        for j in range(m):
+            Ytr[j] += Y[i, j] * r[i]
+    den_rho = max(np.sqrt(np.sum(Ytr * Ytr)), eps)
+    den_d = max(np.sqrt(np.sum(r * r)), delta)
+    for i in range(n):
+        u_rho[i] = 0.0
+        u_d[i] = 0.0
+    if den_rho > 0.0:
+        for j in range(m):
+            y = Ytr[j]
+            for i in range(n):
+                u_rho[i] += Y[i, j] * y
+        for i in range(n):
+            u_rho[i] = rho * u_rho[i] / den_rho
+    if den_d > 0.0:
+        for i in range(n):
+            u_d[i] = wQ * r[i] / den_d
+
+
+@njit(cache=True)
 def robust_command(
-    tau0: np.ndarray, Y: np.ndarray, r: np.ndarray, w: np.ndarray, qj: np.ndarray,
-    vj: np.ndarray, rho: float, eps: float, delta: float, limits: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - numba
-    """``(tau, u_rho, u_d)``: :func:`robust_terms` and ``tau = tau0 + u_rho + u_d`` of (9)
-    clipped to ``[-limits, limits]`` (a NaN stays NaN, as ``np.clip``)."""
-    u_rho, u_d = robust_terms(Y, r, w, qj, vj, rho, eps, delta)
-    tau = np.empty(tau0.shape[0])
+    Yf: np.ndarray, scale: np.ndarray, Jc: np.ndarray, stance: np.ndarray, tau0: np.ndarray,
+    r: np.ndarray, w: np.ndarray, qj: np.ndarray, vj: np.ndarray, rho: float, eps: float,
+    delta: float, limits: np.ndarray, Y: np.ndarray, out: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """The stance regressor ``Y`` of ``Yf`` (:func:`stance_joint_regressor`, into ``Y``),
+    :func:`robust_terms` of it and ``tau = tau0 + u_rho + u_d`` of (9) clipped to
+    ``[-limits, limits]`` (a NaN stays NaN, as ``np.clip``), into the rows of ``out``
+    (3, na): ``tau``, ``u_rho``, ``u_d``."""
+    _joint_rows(Yf, scale, Jc, stance, Y)
+    tau, u_rho, u_d = out[0], out[1], out[2]
+    _robust_terms_into(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta, u_rho, u_d)
     for i in range(tau0.shape[0]):
         x = tau0[i] + u_rho[i] + u_d[i]
         lo, hi = -limits[i], limits[i]
@@ -523,21 +631,22 @@ def robust_command(
         if x > hi:
             x = hi
         tau[i] = x
-    return tau, u_rho, u_d
 
 
 @njit(cache=True)
 def swing_targets(
     targets: np.ndarray, stance: np.ndarray, acc: np.ndarray, feet: np.ndarray,
-    feet_vel: np.ndarray, pos: np.ndarray, vel: np.ndarray, kp: float, kd: float,
+    feet_vel: np.ndarray, pos: np.ndarray | tuple[np.ndarray, ...], vel: np.ndarray, kp: float,
+    kd: float,
 ) -> None:  # pragma: no cover - numba
     """The swing feet's accelerations ``acc + kp (feet - pos) + kd (feet_vel - vel)`` into
     ``targets`` (nc, 3), zero for the stance feet (``pos``, ``vel``: the feet's measured
-    positions and LOCAL_WORLD_ALIGNED velocities, read on the swing feet only)."""
+    positions and LOCAL_WORLD_ALIGNED velocities, read on the swing feet only; ``pos`` an
+    (nc, 3) array or a tuple of nc (3,) arrays)."""
     for i in range(targets.shape[0]):
         for a in range(3):
             if stance[i]:
                 targets[i, a] = 0.0
             else:
-                targets[i, a] = (acc[i, a] + kp * (feet[i, a] - pos[i, a])
+                targets[i, a] = (acc[i, a] + kp * (feet[i, a] - pos[i][a])
                                  + kd * (feet_vel[i, a] - vel[i, a]))
