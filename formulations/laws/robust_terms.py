@@ -56,11 +56,15 @@ def disturbance_bound(w: np.ndarray, q: np.ndarray, qd: np.ndarray) -> float:  #
 
 
 @njit(cache=True)
-def _terms(
-    Y: np.ndarray, r: np.ndarray, rho: float, wQ: float, eps: float, delta: float
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - numba
-    """``u_rho = rho Y Y'r / max(|Y'r|, eps)``, ``u_d = w'Q r / max(|r|, delta)``, each zero
-    where its denominator is; ``eps = delta = 0`` gives (10)-(11), positive ones (24)-(25)."""
+def terms_into(
+    Y: np.ndarray, r: np.ndarray, rho: float, wQ: float, eps: float, delta: float,
+    u_rho: np.ndarray, u_d: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """``u_rho = rho Y Y'r / max(|Y'r|, eps)``, ``u_d = w'Q r / max(|r|, delta)`` into
+    ``u_rho``, ``u_d`` (n,), each zero where its denominator is; ``eps = delta = 0`` gives
+    (10)-(11), positive ones (24)-(25). Each row's sum ``Y[i] . Y'r`` runs in column order,
+    the rows interleaved (a strict floating-point sum of one row at a time cannot
+    pipeline; the same bits)."""
     n, m = Y.shape
     Ytr = np.zeros(m)
     for i in range(n):
@@ -68,17 +72,28 @@ def _terms(
             Ytr[j] += Y[i, j] * r[i]
     den_rho = max(np.sqrt(np.sum(Ytr * Ytr)), eps)
     den_d = max(np.sqrt(np.sum(r * r)), delta)
-    u_rho = np.zeros(n)
-    u_d = np.zeros(n)
+    for i in range(n):
+        u_rho[i] = 0.0
+        u_d[i] = 0.0
     if den_rho > 0.0:
+        for j in range(m):
+            y = Ytr[j]
+            for i in range(n):
+                u_rho[i] += Y[i, j] * y
         for i in range(n):
-            acc = 0.0
-            for j in range(m):
-                acc += Y[i, j] * Ytr[j]
-            u_rho[i] = rho * acc / den_rho
+            u_rho[i] = rho * u_rho[i] / den_rho
     if den_d > 0.0:
         for i in range(n):
             u_d[i] = wQ * r[i] / den_d
+
+
+@njit(cache=True)
+def _terms(
+    Y: np.ndarray, r: np.ndarray, rho: float, wQ: float, eps: float, delta: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - numba
+    """:func:`terms_into` into new arrays."""
+    u_rho, u_d = np.empty(Y.shape[0]), np.empty(Y.shape[0])
+    terms_into(Y, r, rho, wQ, eps, delta, u_rho, u_d)
     return u_rho, u_d
 
 

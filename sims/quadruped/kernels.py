@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit, types
 from numba.np.linalg import _LAPACK, F_INT_nptype
 
-from formulations.laws.robust_terms import _terms, disturbance_bound
+from formulations.laws.robust_terms import disturbance_bound, terms_into
 from sims.quadruped.gait import _stance_margins
 
 _xgesv = _LAPACK().numba_xgesv(types.float64)  # the LAPACK dgesv np.linalg.solve calls
@@ -577,37 +577,9 @@ def robust_terms(
     """``(u_rho, u_d)`` of (24)-(25) of 000 (``eps = delta = 0``: (10)-(11)) with
     ``w'Q = w'(1, |q_j|, |v_j|)`` of (3)-(4): :mod:`formulations.laws.robust_terms`'
     kernels in one call."""
-    return _terms(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta)
-
-
-@njit(cache=True)
-def _robust_terms_into(
-    Y: np.ndarray, r: np.ndarray, rho: float, wQ: float, eps: float, delta: float,
-    u_rho: np.ndarray, u_d: np.ndarray,
-) -> None:  # pragma: no cover - numba
-    """``formulations.laws.robust_terms._terms`` into ``u_rho``, ``u_d`` (bit for bit: each
-    row's sum ``Y[i] . Y'r`` in the same order, the rows interleaved, which a strict
-    floating-point sum of one row at a time cannot pipeline)."""
-    n, m = Y.shape
-    Ytr = np.zeros(m)
-    for i in range(n):
-        for j in range(m):
-            Ytr[j] += Y[i, j] * r[i]
-    den_rho = max(np.sqrt(np.sum(Ytr * Ytr)), eps)
-    den_d = max(np.sqrt(np.sum(r * r)), delta)
-    for i in range(n):
-        u_rho[i] = 0.0
-        u_d[i] = 0.0
-    if den_rho > 0.0:
-        for j in range(m):
-            y = Ytr[j]
-            for i in range(n):
-                u_rho[i] += Y[i, j] * y
-        for i in range(n):
-            u_rho[i] = rho * u_rho[i] / den_rho
-    if den_d > 0.0:
-        for i in range(n):
-            u_d[i] = wQ * r[i] / den_d
+    u_rho, u_d = np.empty(Y.shape[0]), np.empty(Y.shape[0])
+    terms_into(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta, u_rho, u_d)
+    return u_rho, u_d
 
 
 @njit(cache=True)
@@ -622,7 +594,7 @@ def robust_command(
     (3, na): ``tau``, ``u_rho``, ``u_d``."""
     _joint_rows(Yf, scale, Jc, stance, Y)
     tau, u_rho, u_d = out[0], out[1], out[2]
-    _robust_terms_into(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta, u_rho, u_d)
+    terms_into(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta, u_rho, u_d)
     for i in range(tau0.shape[0]):
         x = tau0[i] + u_rho[i] + u_d[i]
         lo, hi = -limits[i], limits[i]
