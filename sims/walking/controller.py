@@ -59,6 +59,7 @@ from formulations.whole_body_id import TaskWeights
 from robots import Robot
 from sims.controller import Command, Controller, Observation, Setup
 from sims.walking.com_planner import PLANNERS, CartState, ComPlanner
+from sims.walking.kernels import task_accelerations
 from sims.walking.plant import WalkerSpec
 from sims.walking.servo_converter import AdaptiveTorqueConverter
 from solvers.factory import BackendFactory
@@ -361,7 +362,16 @@ class WalkingQP:
         self.backend = backends(check_psd=False)
         self.backend.setup(self.wbid.problem)
         self.stance = np.ones(8, dtype=bool)
+        self._active = np.ones(2 if self.soles else 8, dtype=bool)  # the contacts in stance
         self._swinging: int | None = -1  # the swing foot of the stance last set (-1: none set)
+        # the tasks' PD laws in one compiled call (sims.walking.kernels), whose posture
+        # error is Pinocchio's difference for one-dof joints
+        if any(j.nq != 1 or j.nv != 1 for j in model.joints[2:]) or model.joints[1].nq != 7:
+            raise ScenarioError("the walking controller needs a free-flyer base and one-dof "
+                                "joints (revolute or prismatic)")
+        self._Re = np.zeros((3, 3))  # the base's rotation error
+        self._gains = np.array([*gains.com, *gains.orientation, *gains.posture], dtype=float)
+        self._tasks = task_accelerations
         self._corner_pos, self._corner_vel = np.zeros((4, 3)), np.zeros((4, 3))
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
@@ -390,7 +400,8 @@ class WalkingQP:
             self.stance[:] = True
             if foot is not None:
                 self.stance[4 * foot : 4 * foot + 4] = False
-            self.wbid.set_active(self.stance[::4] if self.soles else self.stance)
+            self._active[:] = self.stance[::4] if self.soles else self.stance
+            self.wbid.set_active(self._active)
             self._swinging = foot
         self.wbid.dynamics(q, v)
         return self.wbid.data
@@ -431,25 +442,16 @@ class WalkingQP:
                 position, velocity, acceleration; None in double support.
         """
         g, wb, data = self.gains, self.wbid, self.wbid.data
-        (cx, cy, cz), (vx, vy, vz) = data.com[0].tolist(), data.vcom[0].tolist()
-        (px, pvx, pax), (py, pvy, pay) = com_ref.tolist()  # plain floats: six numbers
-        kp, kd = g.com
-        self.com_task.acceleration[:] = (
-            pax + kp * (px - cx) + kd * (pvx - vx), pay + kp * (py - cy) + kd * (pvy - vy),
-            kp * (self.walker.com_height - cz) - kd * vz,
-        )
-        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-        kp, kd = g.orientation
-        Re = R.T if base_rotation is None else R.T @ base_rotation
-        (ex, ey, ez), (wx, wy, wz) = pin.log3(Re).tolist(), v[3:6].tolist()
-        self.base_task.acceleration[:] = (kp * ex - kd * wx, kp * ey - kd * wy, kp * ez - kd * wz)
-        kp, kd = g.posture
-        post = self.posture_task.acceleration
-        np.multiply(pin.difference(self.model, q, q_stand)[6:], kp, out=post)
-        post -= kd * v[6:]
-        # every contact's slack target, one row each (the contacts' acceleration arrays)
+        Re, level = self._Re, base_rotation is None
+        if not level:  # (numpy's product, as before: BLAS may round otherwise)
+            Re[:] = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix().T @ base_rotation
         targets = wb.contact_targets.reshape(len(wb.contacts), -1)
-        targets[self.stance[::4] if self.soles else self.stance] = 0.0
+        if not self._tasks(data.com[0], data.vcom[0], com_ref, self.walker.com_height, q, v,
+                           q_stand, Re, level, self._gains, self.com_task.acceleration,
+                           self.base_task.acceleration, self.posture_task.acceleration,
+                           targets, self._active):  # a rotation error near pi
+            kp, kd = g.orientation
+            self.base_task.acceleration[:] = kp * pin.log3(Re) - kd * v[3:6]
         if swing is not None:
             foot, p, pv, pa = swing
             kp, kd = g.swing

@@ -1,0 +1,116 @@
+"""The walking controller's per-tick task accelerations in one compiled call (numba).
+
+:meth:`sims.walking.controller.WalkingQP.solve` wrote its CoM, base-orientation, posture
+and contact targets with about fifteen Pinocchio and numpy calls a tick (40-50 us in the
+loop, where each call meets cold caches). :func:`task_accelerations` does the same
+arithmetic in the same order, bit for bit: the base rotation from the quaternion as
+Eigen's ``toRotationMatrix``, its error as Pinocchio's ``log3`` (:func:`log3`), the
+posture error as Pinocchio's ``difference`` for one-dof joints (``q1 - q0``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_EPS = float(np.finfo(float).eps)
+_PREC = _EPS ** (1.0 / 3.0)
+"""Pinocchio's ``TaylorSeriesExpansion<double>::precision<2>()``: ``eps^(1/3)``."""
+
+
+@njit(cache=True)
+def log3(R: np.ndarray, out: np.ndarray) -> bool:  # pragma: no cover - numba
+    """Pinocchio's ``log3`` of rotation ``R`` (3, 3) into ``out`` (3,), its operations in its
+    order (``pinocchio/src/spatial/log.hxx``: renormalised columns, ``acos`` or its
+    expansion near the identity, ``theta / sin(theta)`` or its series).
+
+    Returns False (``out`` untouched) for an angle within ``eps^(1/3)`` of pi, the branch
+    not ported: then call ``pinocchio.log3``.
+    """
+    n0 = math.sqrt(R[0, 0] * R[0, 0] + R[1, 0] * R[1, 0] + R[2, 0] * R[2, 0])
+    n1 = math.sqrt(R[0, 1] * R[0, 1] + R[1, 1] * R[1, 1] + R[2, 1] * R[2, 1])
+    a0, a1, a2 = R[0, 0] / n0, R[1, 0] / n0, R[2, 0] / n0
+    b0, b1, b2 = R[0, 1] / n1, R[1, 1] / n1, R[2, 1] / n1
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0  # col 2 = col 0 x col 1
+    a0, a1, a2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0  # col 0 = col 1 x col 2
+    tr = a0 + (b1 + c2)  # (Eigen's unrolled sum: first, then the other two)
+    cos_value = (tr - 1.0) / 2.0
+    if not cos_value >= -1.0 + _PREC:
+        return False
+    expansion = math.sqrt(2.0 * (1.0 - cos_value) + _EPS * _EPS)
+    theta = math.acos(cos_value) if tr <= 3.0 - _PREC else expansion
+    w0, w1, w2 = 0.5 * (b2 - c1), 0.5 * (c0 - a2), 0.5 * (a1 - b0)  # unSkew
+    nsq = w0 * w0 + w1 * w1 + w2 * w2
+    if theta >= _PREC:
+        t = theta / math.sin(theta)
+    else:
+        t = 1.0 + nsq / 6.0 + nsq * nsq * 3.0 / 40.0
+    out[0], out[1], out[2] = t * w0, t * w1, t * w2
+    return True
+
+
+@njit(cache=True)
+def quaternion_transpose(q: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """The transpose of the rotation of the free flyer's quaternion ``q[3:7]`` (x, y, z, w)
+    into ``out`` (3, 3): Eigen's ``toRotationMatrix``, transposed."""
+    x, y, z, w = q[3], q[4], q[5], q[6]
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz = tx * x, ty * x, tz * x
+    tyy, tyz, tzz = ty * y, tz * y, tz * z
+    out[0, 0] = 1.0 - (tyy + tzz)
+    out[1, 0] = txy - twz
+    out[2, 0] = txz + twy
+    out[0, 1] = txy + twz
+    out[1, 1] = 1.0 - (txx + tzz)
+    out[2, 1] = tyz - twx
+    out[0, 2] = txz - twy
+    out[1, 2] = tyz + twx
+    out[2, 2] = 1.0 - (txx + tyy)
+
+
+@njit(cache=True)
+def task_accelerations(
+    com: np.ndarray, vcom: np.ndarray, ref: np.ndarray, zc: float, q: np.ndarray,
+    v: np.ndarray, q_stand: np.ndarray, Re: np.ndarray, level: bool, gains: np.ndarray,
+    acc_com: np.ndarray, acc_base: np.ndarray, acc_post: np.ndarray,
+    targets: np.ndarray, stance: np.ndarray,
+) -> bool:  # pragma: no cover - numba
+    """The tasks' accelerations of :meth:`sims.walking.controller.WalkingQP.solve` (PD laws).
+
+    Args:
+        com, vcom: (3,) the CoM and its velocity; ``ref`` (2, 3) the planned ``(c, cd, cdd)``
+            of x and y; ``zc`` the height held.
+        q, v, q_stand: configuration, velocity, posture target (one-dof joints after the
+            free flyer).
+        Re: (3, 3) the base's rotation error; with ``level``, written here as the transpose
+            of ``q``'s rotation, else given (``R' R_target``).
+        gains: (6,) ``kp, kd`` of the CoM, the orientation and the posture.
+        acc_com, acc_base, acc_post: the tasks' accelerations, written.
+        targets: (n_contacts, k) the contacts' slack targets; the rows of ``stance`` zeroed.
+
+    Returns:
+        False where :func:`log3` does not cover ``Re`` (``acc_base`` untouched).
+    """
+    kp, kd = gains[0], gains[1]
+    acc_com[0] = ref[0, 2] + kp * (ref[0, 0] - com[0]) + kd * (ref[0, 1] - vcom[0])
+    acc_com[1] = ref[1, 2] + kp * (ref[1, 0] - com[1]) + kd * (ref[1, 1] - vcom[1])
+    acc_com[2] = kp * (zc - com[2]) - kd * vcom[2]
+    if level:
+        quaternion_transpose(q, Re)
+    e = np.empty(3)
+    ok = log3(Re, e)
+    if ok:
+        kp, kd = gains[2], gains[3]
+        for i in range(3):
+            acc_base[i] = kp * e[i] - kd * v[3 + i]
+    kp, kd = gains[4], gains[5]
+    for i in range(acc_post.shape[0]):
+        acc_post[i] = (q_stand[7 + i] - q[7 + i]) * kp
+        acc_post[i] = acc_post[i] - kd * v[6 + i]
+    for i in range(stance.shape[0]):
+        if stance[i]:
+            targets[i, :] = 0.0
+    return ok
