@@ -247,8 +247,8 @@ class HumanoidWalk(Scenario):
         self.ratio = int(round(w.plan_period / self.control_period))
         # the sensors of the last physics step: none before the first
         na = r.model.nv - 6
-        self.meas = ZmpMeasurement(np.full(2, np.nan), np.full((2, 2), np.nan), np.full(2, np.nan))
-        self.corner_forces = np.full((2, 4), np.nan)
+        self.meas = ZmpMeasurement(np.full(2, np.nan), np.full((2, 2), np.nan),
+                                   np.full(2, np.nan), np.full((2, 4), np.nan))
         self.tau = np.full(na, np.nan)
         self._dz = np.zeros(na)
 
@@ -278,7 +278,7 @@ class HumanoidWalk(Scenario):
         self.q, self.v = self.frame.to_pin(data.qpos, data.qvel)
         tick = int(round(t / self.control_period))
         self.k = min(tick // self.ratio, self.plan.t.shape[0] - 1)
-        sensors = {"zmp": self.meas.zmp, "corner_forces": self.corner_forces}
+        sensors = {"zmp": self.meas.zmp, "corner_forces": self.meas.corners}
         if self.servo:
             sensors["servo_torque"] = self.tau
         return Observation(t, self.q.copy(), self.v.copy(), sensors, self._zmp_ref[self.k].copy())
@@ -301,8 +301,7 @@ class HumanoidWalk(Scenario):
         ``com`` is the CoM of the tick's observed configuration (Pinocchio).
         """
         data, k = physics.data, self.k
-        meas = self.meas = self.sensors.measure(data)
-        self.corner_forces = self.sensors.corner_forces(data)  # (a new array)
+        meas = self.meas = self.sensors.measure(data)  # (new arrays, corner forces too)
         check = self.contact_zmp.measure(physics.model, data)
         tau = self.tau = data.sensordata[self.tau_adr]  # (a new array)
         com = pin.centerOfMass(self.pin_model, self.pin_data, self.q)

@@ -58,11 +58,13 @@ class ZmpMeasurement(NamedTuple):
         zmp: (2,) the combined ZMP in the ground frame [m] (NaN when nothing is loaded).
         local: (n_feet, 2) each sole's ZMP (12) in its own frame [m].
         force: (n_feet,) each sole's summed normal force [N].
+        corners: (n_feet, 4) the corner sensors' forces f1..f4 [N].
     """
 
     zmp: np.ndarray
     local: np.ndarray
     force: np.ndarray
+    corners: np.ndarray
 
 
 class SoleSensors:
@@ -118,10 +120,6 @@ class SoleSensors:
         self._level = is_level(self.Rg)
         self.measure(data)  # its kernel compiled or loaded now, not at a run's first tick
 
-    def corner_forces(self, data: mujoco.MjData) -> np.ndarray:
-        """(n_feet, 4) corner normal forces f1..f4 [N]."""
-        return data.sensordata[self.adr]
-
     def measure(self, data: mujoco.MjData) -> ZmpMeasurement:
         """The measured ZMP (12) of every sole and their force-weighted combination.
 
@@ -130,31 +128,34 @@ class SoleSensors:
         """
         local = np.zeros((self.n_feet, 2))
         force = np.zeros(self.n_feet)
+        corners = np.empty((self.n_feet, 4))
         sx, sy, sz, total = _sole_sums(data.sensordata, self.adr, self.sole_sites,
                                        data.site_xpos, data.site_xmat, self.l1, self.l2,
-                                       local, force)
+                                       local, force, corners)
         if total <= 0.0:
             zmp = np.full(2, np.nan)
         elif self._level:
             zmp = np.array([sx / total, sy / total])
         else:
             zmp = (self.Rg.T @ np.array([sx, sy, sz]) / total)[:2]
-        return ZmpMeasurement(zmp, local, force)
+        return ZmpMeasurement(zmp, local, force, corners)
 
 
 @njit(cache=True)
 def _sole_sums(
     sensordata: np.ndarray, adr: np.ndarray, sites: np.ndarray, site_xpos: np.ndarray,
     site_xmat: np.ndarray, l1: np.ndarray, l2: np.ndarray, local: np.ndarray,
-    force: np.ndarray,
+    force: np.ndarray, corners: np.ndarray,
 ) -> tuple[float, float, float, float]:  # pragma: no cover - numba
-    """Each sole's ZMP (12) into ``local`` and its force into ``force``; returns the
-    force-weighted sums of the soles' points in the world ``(sx, sy, sz)`` and the total
-    force (the order of operations of the plain-float loop it replaces)."""
+    """Each sole's ZMP (12) into ``local``, its force into ``force`` and its corner forces
+    into ``corners``; returns the force-weighted sums of the soles' points in the world
+    ``(sx, sy, sz)`` and the total force (the order of operations of the plain-float loop
+    it replaces)."""
     sx = sy = sz = total = 0.0
     for k in range(adr.shape[0]):
         f0, f1 = sensordata[adr[k, 0]], sensordata[adr[k, 1]]
         f2, f3 = sensordata[adr[k, 2]], sensordata[adr[k, 3]]
+        corners[k, 0], corners[k, 1], corners[k, 2], corners[k, 3] = f0, f1, f2, f3
         fk = f0 + f1 + f2 + f3
         px = py = 0.0
         if fk > 0.0:
