@@ -74,7 +74,12 @@ from sims.walking.plant import (
     sole_sites,
     torque_sensor,
 )
-from sims.walking.zmp_measure import ContactZmp, SoleSensors, ZmpMeasurement, support_margin
+from sims.walking.zmp_measure import (
+    ContactZmp,
+    SoleSensors,
+    ZmpMeasurement,
+    support_margins_kernel,
+)
 from workbench.errors import ScenarioError
 
 FALL_HEIGHT = 0.6
@@ -440,13 +445,10 @@ def support_margins(corners: np.ndarray, force: np.ndarray, zmp: np.ndarray) -> 
         force: (n, 2) each foot's normal force [N]; a foot under 5 % of the total is unloaded.
         zmp: (n, 2) the measured ZMP.
     """
-    out = np.full(corners.shape[0], np.nan)
-    pts = corners.reshape(-1, 8, 2)
+    out = np.empty(corners.shape[0])
     loaded = force > LOADED * force.sum(axis=1, keepdims=True)
-    for i in range(corners.shape[0]):
-        sel = np.repeat(loaded[i], 4)
-        if sel.any():
-            out[i] = support_margin(pts[i, sel], zmp[i])
+    support_margins_kernel(np.ascontiguousarray(corners, dtype=float).reshape(-1, 2, 4, 2),
+                           loaded, np.ascontiguousarray(zmp, dtype=float), out)
     return out[np.isfinite(out)]
 
 

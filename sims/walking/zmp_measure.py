@@ -278,34 +278,91 @@ def support_margin(points: np.ndarray, zmp: np.ndarray) -> float:
         points: (n, 2) the loaded soles' corners, n >= 3.
         zmp: (2,) the point.
     """
-    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
-    if len(pts) < 3 or not np.all(np.isfinite(zmp)):
+    pts = np.ascontiguousarray(points, dtype=float)
+    p = np.asarray(zmp, dtype=float)
+    if pts.shape[0] < 3 or not np.all(np.isfinite(p)):
         return float("nan")
+    return float(_margin(pts, float(p[0]), float(p[1]), np.empty((2 * pts.shape[0], 2))))
 
-    def cross(o: tuple, a: tuple, b: tuple) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
-    lower: list[tuple] = []
-    upper: list[tuple] = []
-    for p in pts:  # Andrew's monotone chain, counter-clockwise
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    hull = np.array(lower[:-1] + upper[:-1])
-    edges = np.roll(hull, -1, axis=0) - hull
-    lengths = np.linalg.norm(edges, axis=1)
-    rel = zmp - hull
-    inside = (edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]) / lengths  # left of each edge
-    if np.all(inside >= 0.0):
-        return float(inside.min())
-    # outside: distance to the nearest edge segment
-    s = np.clip(np.einsum("ij,ij->i", rel, edges) / lengths**2, 0.0, 1.0)
-    nearest = hull + s[:, None] * edges
-    return -float(np.min(np.linalg.norm(zmp - nearest, axis=1)))
+@njit(cache=True, error_model="numpy")
+def _margin(
+    points: np.ndarray, px: float, py: float, hull: np.ndarray
+) -> float:  # pragma: no cover - numba
+    """:func:`support_margin` of ``(px, py)``: the points sorted (x, then y), Andrew's
+    monotone chain (counter-clockwise) into ``hull`` (2 n, 2), then the signed distance
+    to its edges (the operations of the numpy version it replaces, in its order)."""
+    n = points.shape[0]
+    pts = points.copy()
+    for i in range(1, n):  # insertion sort, lexicographic as Python's tuples
+        x, y = pts[i, 0], pts[i, 1]
+        j = i - 1
+        while j >= 0 and (pts[j, 0] > x or (pts[j, 0] == x and pts[j, 1] > y)):
+            pts[j + 1, 0], pts[j + 1, 1] = pts[j, 0], pts[j, 1]
+            j -= 1
+        pts[j + 1, 0], pts[j + 1, 1] = x, y
+    h = 0
+    for i in range(n):  # lower chain
+        while h >= 2 and _cross(hull[h - 2], hull[h - 1], pts[i]) <= 0:
+            h -= 1
+        hull[h, 0], hull[h, 1] = pts[i, 0], pts[i, 1]
+        h += 1
+    low = h  # the lower chain's last point is the upper chain's first
+    for i in range(n - 2, -1, -1):  # upper chain, its first point the lower's last
+        while h - low >= 1 and _cross(hull[h - 2], hull[h - 1], pts[i]) <= 0:
+            h -= 1
+        hull[h, 0], hull[h, 1] = pts[i, 0], pts[i, 1]
+        h += 1
+    h -= 1  # the last point is the first
+    inside = np.inf
+    for i in range(h):
+        k = (i + 1) % h
+        ex, ey = hull[k, 0] - hull[i, 0], hull[k, 1] - hull[i, 1]
+        rx, ry = px - hull[i, 0], py - hull[i, 1]
+        d = (ex * ry - ey * rx) / math.sqrt(ex * ex + ey * ey)
+        if not d >= 0.0:
+            inside = -np.inf
+            break
+        inside = min(inside, d)
+    if inside >= 0.0:
+        return inside
+    nearest = np.inf  # outside: the distance to the nearest edge segment
+    for i in range(h):
+        k = (i + 1) % h
+        ex, ey = hull[k, 0] - hull[i, 0], hull[k, 1] - hull[i, 1]
+        rx, ry = px - hull[i, 0], py - hull[i, 1]
+        length = math.sqrt(ex * ex + ey * ey)
+        s = min(max((rx * ex + ry * ey) / (length * length), 0.0), 1.0)
+        dx, dy = px - (hull[i, 0] + s * ex), py - (hull[i, 1] + s * ey)
+        nearest = min(nearest, math.sqrt(dx * dx + dy * dy))
+    return -nearest
+
+
+@njit(cache=True)
+def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover - numba
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+@njit(cache=True)
+def support_margins_kernel(
+    points: np.ndarray, loaded: np.ndarray, zmp: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """Per tick ``i``, :func:`_margin` of ``zmp[i]`` over the corners ``points[i]`` (n, f, 4,
+    2) of the feet ``loaded[i]`` into ``out[i]`` (NaN where none is loaded)."""
+    n_feet = loaded.shape[1]
+    sel = np.empty((4 * n_feet, 2))
+    hull = np.empty((8 * n_feet, 2))
+    for i in range(points.shape[0]):
+        m = 0
+        for f in range(n_feet):
+            if loaded[i, f]:
+                for c in range(4):
+                    sel[m, 0], sel[m, 1] = points[i, f, c, 0], points[i, f, c, 1]
+                    m += 1
+        if m < 3 or not (math.isfinite(zmp[i, 0]) and math.isfinite(zmp[i, 1])):
+            out[i] = np.nan
+        else:
+            out[i] = _margin(sel[:m], zmp[i, 0], zmp[i, 1], hull)
 
 
 def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
