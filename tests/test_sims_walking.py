@@ -7,7 +7,9 @@ from functools import cache
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
+from scipy.spatial import ConvexHull
 
 import robots
 import sims
@@ -26,8 +28,9 @@ from sims.walking.controller import (
     standing_pose,
     swing_point,
 )
+from sims.walking.kernels import log3, quaternion_transpose, task_accelerations
 from sims.walking.plant import WALKERS, dead_zone
-from sims.walking.scenarios import KNEE_BEND, WalkingParams
+from sims.walking.scenarios import KNEE_BEND, WalkingParams, support_margins
 from sims.walking.servo_converter import AdaptiveTorqueConverter
 from sims.walking.zmp_measure import support_margin, zmp_eq12
 from workbench.errors import ScenarioError
@@ -69,6 +72,7 @@ def test_measured_zmps_match_the_plant_forces_summed_here(cone):
             point += f[k].sum() * (data.site_xpos[sensors.sole_sites[k]] + R[:, :2] @ [px, py])
             total += f[k].sum()
         meas = sensors.measure(data)
+        assert np.array_equal(meas.corners, f)  # the corner sensors read in the same pass
         np.testing.assert_allclose(meas.force, f.sum(axis=1), rtol=1e-12)
         np.testing.assert_allclose(meas.zmp, (Rg.T @ point / total)[:2], rtol=1e-9, atol=1e-12)
         # the CoP of the contacts on the robot's sole geoms
@@ -131,6 +135,67 @@ def test_support_margin_of_a_rectangle():
     assert support_margin(rect, np.zeros(2)) == pytest.approx(0.025)
     assert support_margin(rect, np.array([0.045, 0.0])) == pytest.approx(-0.01)
     assert support_margin(rect, np.array([0.0, 0.02])) == pytest.approx(0.005)
+
+
+def _hull_distance(points: np.ndarray, p: np.ndarray) -> float:
+    """The signed distance of ``p`` to the convex hull of ``points`` from scipy's hull."""
+    hull = points[ConvexHull(points).vertices]  # counter-clockwise
+    e = np.roll(hull, -1, axis=0) - hull
+    r = p - hull
+    inside = (e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]) / np.linalg.norm(e, axis=1)
+    if np.all(inside >= 0.0):
+        return float(inside.min())
+    s = np.clip(np.sum(r * e, axis=1) / np.sum(e * e, axis=1), 0.0, 1.0)
+    return -float(np.min(np.linalg.norm(r - s[:, None] * e, axis=1)))
+
+
+def test_support_margins_match_scipy_hulls_and_skip_unloaded_ticks():
+    """The compiled monotone chain against scipy's hull on random point sets (inside and
+    outside, with repeated and collinear points); per tick only the loaded feet's corners,
+    and no margin without a loaded foot or a finite ZMP."""
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        pts = np.round(rng.normal(size=(int(rng.integers(4, 9)), 2)) * 0.05, 2)
+        pts = np.vstack([pts, pts[:1]])  # a repeated point
+        if np.linalg.matrix_rank(pts - pts[0]) < 2:
+            continue
+        p = rng.normal(size=2) * 0.05
+        assert support_margin(pts, p) == pytest.approx(_hull_distance(pts, p), abs=1e-12)
+    left = np.array([[-0.035, 0.075], [0.035, 0.075], [-0.035, 0.025], [0.035, 0.025]])
+    right = left - [0.0, 0.1]
+    corners = np.tile(np.concatenate([left, right]).reshape(1, 16), (4, 1))
+    force = np.array([[100.0, 100.0], [100.0, 1.0], [0.0, 0.0], [100.0, 100.0]])
+    zmp = np.array([[0.0, 0.0], [0.0, 0.03], [0.0, 0.0], [np.nan, 0.0]])
+    margins = support_margins(corners, force, zmp)
+    # both feet: 0.035 to the soles' front and rear edges; the left alone: 0.005 inside
+    np.testing.assert_allclose(margins, [0.035, 0.005], atol=1e-15)
+
+
+def test_task_kernels_give_pinocchios_numbers_to_the_bit():
+    """Eigen's quaternion matrix and Pinocchio's log3, as ported, on rotations from 1e-9
+    rad to pi (unnormalised quaternions too); no answer within eps^(1/3) of pi."""
+    rng = np.random.default_rng(5)
+    out, Rt = np.empty(3), np.empty((3, 3))
+    for scale in (1e-9, 3e-6, 1e-5, 1e-3, 0.1, 1.0, 3.0):
+        for _ in range(400):
+            axis = rng.normal(size=3)
+            quat = pin.Quaternion(pin.exp3(axis * scale / np.linalg.norm(axis)))
+            q = np.array([0.0, 0.0, 0.0, quat.x, quat.y, quat.z, quat.w]) * (1 + 1e-9)
+            quaternion_transpose(q, Rt)
+            R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+            assert np.array_equal(Rt, R.T)
+            assert log3(Rt, out) and np.array_equal(out, pin.log3(Rt))
+    assert not log3(pin.exp3(np.array([0.0, 0.0, np.pi])), out)
+    # the PD laws: posture error q_stand - q on one-dof joints, stance rows zeroed
+    q, v, q_stand = np.r_[np.zeros(6), 1.0, 0.2, -0.1], np.r_[np.zeros(6), 1.0, 2.0], np.zeros(9)
+    acc = [np.zeros(3), np.zeros(3), np.zeros(2)]
+    targets, stance = np.ones((3, 2)), np.array([True, False, True])
+    ok = task_accelerations(np.zeros(3), np.zeros(3), np.zeros((2, 3)), 0.5, q, v, q_stand,
+                            np.zeros((3, 3)), True, np.array([1.0, 0.0, 1.0, 0.0, 10.0, 1.0]),
+                            *acc, targets, stance)
+    assert ok and acc[0].tolist() == [0.0, 0.0, 0.5] and acc[1].tolist() == [0.0, 0.0, 0.0]
+    assert acc[2].tolist() == [-2.0 - 1.0, 1.0 - 2.0]
+    assert targets.tolist() == [[0.0, 0.0], [1.0, 1.0], [0.0, 0.0]]
 
 
 def test_gait_schedule_alternates_feet_and_swing_ends_on_the_footstep():
