@@ -28,7 +28,12 @@ from sims.walking.controller import (
     standing_pose,
     swing_point,
 )
-from sims.walking.kernels import log3, quaternion_transpose, task_accelerations
+from sims.walking.kernels import (
+    corner_targets,
+    log3,
+    quaternion_transpose,
+    task_accelerations,
+)
 from sims.walking.plant import WALKERS, dead_zone
 from sims.walking.scenarios import KNEE_BEND, WalkingParams, support_margins
 from sims.walking.servo_converter import AdaptiveTorqueConverter
@@ -196,6 +201,31 @@ def test_task_kernels_give_pinocchios_numbers_to_the_bit():
     assert ok and acc[0].tolist() == [0.0, 0.0, 0.5] and acc[1].tolist() == [0.0, 0.0, 0.0]
     assert acc[2].tolist() == [-2.0 - 1.0, 1.0 - 2.0]
     assert targets.tolist() == [[0.0, 0.0], [1.0, 1.0], [0.0, 0.0]]
+
+
+def test_corner_targets_give_pinocchios_frame_motion_to_the_bit():
+    """The swing corners' targets from their joint's motion against the same PD law on
+    Pinocchio's updateFramePlacement and getFrameVelocity (world-aligned), on random talos
+    states."""
+    robot = robots.load("talos")
+    model = robot.model
+    data = model.createData()
+    fids = [model.getFrameId(c) for c in WALKERS["talos"].corners[1]]
+    joint = model.frames[fids[0]].parentJoint
+    placements = np.array([model.frames[f].placement.translation for f in fids])
+    rng = np.random.default_rng(7)
+    offsets, p, pv, pa = rng.normal(size=(4, 3)), *rng.normal(size=(3, 3))
+    out = np.empty((4, 3))
+    for _ in range(50):
+        q = pin.randomConfiguration(model, -0.5 * np.ones(model.nq), 0.5 * np.ones(model.nq))
+        pin.forwardKinematics(model, data, q, rng.normal(size=model.nv))
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        pos = np.array([pin.updateFramePlacement(model, data, f).translation for f in fids])
+        vel = np.array([pin.getFrameVelocity(model, data, f, lwa).linear for f in fids])
+        M, v = data.oMi[joint], data.v[joint]
+        corner_targets(M.rotation, M.translation, v.linear, v.angular, placements, offsets,
+                       p, pv, pa, 900.0, 60.0, out)
+        assert np.array_equal(out, pa + 900.0 * (p + offsets - pos) + 60.0 * (pv - vel))
 
 
 def test_gait_schedule_alternates_feet_and_swing_ends_on_the_footstep():

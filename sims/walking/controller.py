@@ -59,7 +59,7 @@ from formulations.whole_body_id import TaskWeights
 from robots import Robot
 from sims.controller import Command, Controller, Observation, Setup
 from sims.walking.com_planner import PLANNERS, CartState, ComPlanner
-from sims.walking.kernels import task_accelerations
+from sims.walking.kernels import corner_targets, task_accelerations
 from sims.walking.plant import WalkerSpec
 from sims.walking.servo_converter import AdaptiveTorqueConverter
 from solvers.factory import BackendFactory
@@ -372,7 +372,14 @@ class WalkingQP:
         self._Re = np.zeros((3, 3))  # the base's rotation error
         self._gains = np.array([*gains.com, *gains.orientation, *gains.posture], dtype=float)
         self._tasks = task_accelerations
-        self._corner_pos, self._corner_vel = np.zeros((4, 3)), np.zeros((4, 3))
+        # each sole's corners in their joint's frame (one joint per sole)
+        frames = [[model.frames[fid] for fid in self.contact_ids[4 * k : 4 * k + 4]]
+                  for k in range(2)] if not self.soles else []
+        if any(len({f.parentJoint for f in foot}) != 1 for foot in frames):
+            raise ScenarioError("the corners of each sole must be on one joint's body")
+        self._ankles = [foot[0].parentJoint for foot in frames]
+        self._placements = np.array([[f.placement.translation for f in foot]
+                                     for foot in frames]).reshape(-1, 4, 3)
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
         """Joint torques holding configuration ``q`` at rest on both feet (zero tasks).
@@ -457,14 +464,11 @@ class WalkingQP:
             kp, kd = g.swing
             if self.soles:
                 self._sole_swing(foot, p, pv, pa, kp, kd)
-            else:  # the swing foot's four corners at once
-                lwa, pos, vel = pin.LOCAL_WORLD_ALIGNED, self._corner_pos, self._corner_vel
-                for i, fid in enumerate(self.contact_ids[4 * foot : 4 * foot + 4]):
-                    pos[i] = pin.updateFramePlacement(self.model, data, fid).translation
-                    vel[i] = pin.getFrameVelocity(self.model, data, fid, lwa).linear
-                targets[4 * foot : 4 * foot + 4] = (
-                    pa + kp * (p + self.offsets[foot] - pos) + kd * (pv - vel)
-                )
+            else:  # the swing foot's four corners at once, from their joint's motion
+                M, vel = data.oMi[self._ankles[foot]], data.v[self._ankles[foot]]
+                corner_targets(M.rotation, M.translation, vel.linear, vel.angular,
+                               self._placements[foot], self.offsets[foot], p, pv, pa, kp, kd,
+                               targets[4 * foot : 4 * foot + 4])
         fields = wb.assemble()
         self.backend.update(fields)
         return self.backend.solve()

@@ -114,3 +114,41 @@ def task_accelerations(
         if stance[i]:
             targets[i, :] = 0.0
     return ok
+
+
+@njit(cache=True)
+def _rotate(R: np.ndarray, x0: float, x1: float, x2: float, out: np.ndarray) -> None:
+    """``out = R x`` as Eigen sums a fixed 3 x 3 product on SSE2 (``pinocchio`` as built):
+    rows 0 and 1 as a packet, ``(a0 + a1) + a2``, row 2 alone, ``a0 + (a1 + a2)``."""
+    out[0] = (R[0, 0] * x0 + R[0, 1] * x1) + R[0, 2] * x2
+    out[1] = (R[1, 0] * x0 + R[1, 1] * x1) + R[1, 2] * x2
+    out[2] = R[2, 0] * x0 + (R[2, 1] * x1 + R[2, 2] * x2)
+
+
+@njit(cache=True)
+def corner_targets(
+    R: np.ndarray, t: np.ndarray, v_lin: np.ndarray, v_ang: np.ndarray, placements: np.ndarray,
+    offsets: np.ndarray, p: np.ndarray, pv: np.ndarray, pa: np.ndarray, kp: float, kd: float,
+    targets: np.ndarray,
+) -> None:  # pragma: no cover - numba
+    """The swing corners' PD targets ``pa + kp (p + offset - pos) + kd (pv - vel)`` into
+    ``targets`` (4, 3).
+
+    ``pos`` and ``vel`` (world-aligned) of each corner from its parent joint's placement
+    ``(R, t)`` and velocity ``(v_lin, v_ang)`` (local) and the corner's offset
+    ``placements[i]`` in the joint frame: Pinocchio's ``updateFramePlacement``
+    (``t + R p``) and ``getFrameVelocity(LOCAL_WORLD_ALIGNED)`` (``R (v + w x p)``), bit
+    for bit.
+    """
+    pos, vel = np.empty(3), np.empty(3)
+    for i in range(4):
+        x0, x1, x2 = placements[i, 0], placements[i, 1], placements[i, 2]
+        _rotate(R, x0, x1, x2, pos)
+        for j in range(3):
+            pos[j] = t[j] + pos[j]
+        w0, w1, w2 = v_ang[0], v_ang[1], v_ang[2]
+        _rotate(R, v_lin[0] + (w1 * x2 - w2 * x1), v_lin[1] + (w2 * x0 - w0 * x2),
+                v_lin[2] + (w0 * x1 - w1 * x0), vel)
+        for j in range(3):
+            targets[i, j] = (pa[j] + kp * ((p[j] + offsets[i, j]) - pos[j])
+                             + kd * (pv[j] - vel[j]))
