@@ -63,6 +63,7 @@ from sims.walking.kernels import corner_targets, task_accelerations
 from sims.walking.plant import WalkerSpec
 from sims.walking.servo_converter import AdaptiveTorqueConverter
 from solvers.factory import BackendFactory
+from workbench.compiled import preload
 from workbench.errors import ScenarioError
 
 
@@ -380,6 +381,18 @@ class WalkingQP:
         self._ankles = [foot[0].parentJoint for foot in frames]
         self._placements = np.array([[f.placement.translation for f in foot]
                                      for foot in frames]).reshape(-1, 4, 3)
+        # the kernels compiled or loaded now, not at a run's first (swing) tick
+        d = self.wbid.data
+        preload(task_accelerations, d.com[0], d.vcom[0], np.zeros((2, 3)), 0.0, q_stand,
+                np.zeros(model.nv), q_stand, self._Re, True, self._gains,
+                self.com_task.acceleration, self.base_task.acceleration,
+                self.posture_task.acceleration,
+                self.wbid.contact_targets.reshape(len(self.wbid.contacts), -1), self._active)
+        if not self.soles:
+            M, vel = d.oMi[self._ankles[0]], d.v[self._ankles[0]]
+            preload(corner_targets, M.rotation, M.translation, vel.linear, vel.angular,
+                    self._placements[0], self.offsets[0], *np.zeros((3, 3)), 0.0, 0.0,
+                    self.wbid.contact_targets.reshape(len(self.wbid.contacts), -1)[:4])
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
         """Joint torques holding configuration ``q`` at rest on both feet (zero tasks).
