@@ -879,6 +879,12 @@ def wb_project_layout(nv: int, nf: int, ny: int, ng: int
 
 
 @numba.njit(cache=True)
+def _carve(W: np.ndarray, o: int, rows: int, cols: int) -> tuple[np.ndarray, int]:
+    """``W[o : o + rows cols]`` as a (rows, cols) view, and the offset after it."""
+    return W[o : o + rows * cols].reshape((rows, cols)), o + rows * cols
+
+
+@numba.njit(cache=True)
 def wb_project(
     nle: np.ndarray, tau_max: np.ndarray, idx: np.ndarray, nrig: int, torque_weight: float,
     F: np.ndarray, ints: np.ndarray, Pv: np.ndarray, qv: np.ndarray, W: np.ndarray, ng: int,
@@ -913,20 +919,13 @@ def wb_project(
     P, q = W[lay[0] : lay[1]].reshape((ny, ny)), W[lay[1] : lay[2]]
     G, h = W[lay[2] : lay[3]].reshape((ng, ny)), W[lay[3] : lay[4]]
     Bd0, Tt0 = W[lay[4] : lay[5]].reshape((nv, m1)), W[lay[5] : lay[6]].reshape((na, m1))
-    o = lay[6]  # the work arrays
-    Ed = W[o : o + r * r].reshape((r, r))
-    o += r * r
-    X = W[o : o + r * m1].reshape((r, m1))
-    o += r * m1
-    Pd = W[o : o + nv * r].reshape((nv, r))
-    o += nv * r
-    Md = W[o : o + na * r].reshape((na, r))
-    o += na * r
-    H = W[o : o + nv * m1].reshape((nv, m1))
-    o += nv * m1
-    Hd = W[o : o + r * m1].reshape((r, m1))
-    o += r * m1
-    PQ = W[o : o + m1 * m1].reshape((m1, m1))
+    Ed, o = _carve(W, lay[6], r, r)  # the work arrays
+    X, o = _carve(W, o, r, m1)
+    Pd, o = _carve(W, o, nv, r)
+    Md, o = _carve(W, o, na, r)
+    H, o = _carve(W, o, nv, m1)
+    Hd, o = _carve(W, o, r, m1)
+    PQ, _ = _carve(W, o, m1, m1)
     # E[:, dep] X = [-E[:, free] | (0; J_b,fvar') | e0]: X = [B_dep d0_dep]
     X[...] = 0.0
     for i in range(nrig):  # (no row views in the loops: each costs a reference count)
