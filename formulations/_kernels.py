@@ -264,6 +264,49 @@ def zmp_update(
 
 
 @numba.njit(cache=True)
+def zmp_update_bounds(
+    x: np.ndarray,
+    u_prev: float,
+    p_ref: np.ndarray,
+    p_min: np.ndarray,
+    p_max: np.ndarray,
+    Z: np.ndarray,
+    q_scale: np.ndarray,
+    r0: np.ndarray,
+    row_scale: np.ndarray,
+    x0: np.ndarray,
+    ref: np.ndarray,
+    p_free: np.ndarray,
+    q: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+) -> int:
+    """:meth:`PreviewZmpQP.update` in the ZMP variables ``W = s (p - p_free)``:
+    ``q = q_scale (p_free - p_ref) - r0 u_prev`` and the bounds ``s (p_min - p_free) <= W
+    <= s (p_max - p_free)``, all ``O(N)``. Returns BAD (nothing written) on a wrong shape,
+    a non-finite entry or ``p_min > p_max``."""
+    N = q.shape[0]
+    if x.shape[0] != 3 or p_ref.shape[0] != N or p_min.shape[0] != N or p_max.shape[0] != N:
+        return BAD
+    if not (_finite(x) and _finite(p_ref) and _finite(p_min) and _finite(p_max)):
+        return BAD
+    for i in range(N):
+        if p_min[i] > p_max[i]:
+            return BAD
+    for k in range(3):
+        x0[k] = x[k]
+    for i in range(N):
+        ref[i] = p_ref[i]
+        p = Z[i, 0] * x0[0] + Z[i, 1] * x0[1] + Z[i, 2] * x0[2]
+        p_free[i] = p
+        s = row_scale[i]
+        lb[i] = (p_min[i] - p) * s
+        ub[i] = (p_max[i] - p) * s
+        q[i] = q_scale[i] * (p - p_ref[i]) - r0[i] * u_prev
+    return OK
+
+
+@numba.njit(cache=True)
 def finite2(a: np.ndarray, b: np.ndarray) -> bool:
     """Both arrays finite."""
     return _finite(a) and _finite(b)

@@ -16,6 +16,14 @@ active this is the index (15) behind the LQ law (16) truncated at ``N`` steps, s
 LQ law's. ``P`` is positive definite (the jerk increments' weight ``R D'D`` is), so
 no regularisation is needed. One axis per instance; the x and y axes of the
 cart-table model are independent, as are their per-axis support intervals.
+
+``variables="zmp"`` poses the same QP in the predicted ZMPs instead of the jerks:
+``W = s (p - p_free) = s Zu U`` (``s`` the row scales below; ``Zu`` is lower triangular
+with ``C B != 0`` on its diagonal, so the map is invertible), and the support rows
+become bounds on ``W``. ``P_W = Si' P Si`` (``Si = Zu^-1 diag(1/s)``) is formed once;
+per tick ``q_W = Si' q`` and the bounds cost ``O(N)`` (``Si' Zu' = diag(1/s)``), and a
+backend works on ``N`` bounds instead of ``2N`` dense rows, so DAQP's update, its warm
+solve and the workbench's check read a third of the memory.
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 import qpsolvers
+import scipy.linalg
 
 from formulations import _kernels
 from formulations._checks import array, positive
@@ -31,6 +40,14 @@ from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
 from formulations.laws.preview_control import CartTable
 from workbench.errors import ProblemError
+
+VARIABLES = ("jerk", "zmp")
+"""The QP's selectable decision variables (:class:`PreviewZmpQP`)."""
+
+
+def _symmetric(P: np.ndarray) -> np.ndarray:
+    """``(P + P') / 2``, contiguous."""
+    return np.ascontiguousarray(0.5 * (P + P.T))
 
 
 class ZmpCommand(NamedTuple):
@@ -80,16 +97,23 @@ class PreviewZmpQP(Formulation):
         horizon: ``N`` steps (160 = 1.6 s at 10 ms).
         Qe: weight on the ZMP error [1/m^2].
         R: weight on the jerk increments [s^6/m^2].
+        variables: ``"jerk"`` (``x = U``, the support as ``2N`` rows ``G x <= h``) or
+            ``"zmp"`` (``x = W``, the support as bounds ``lb <= x <= ub``; module docstring).
 
     Raises:
-        ProblemError: a horizon or weight outside its valid range.
+        ProblemError: a horizon, weight or variables name outside its valid range.
     """
 
     def __init__(
-        self, model: CartTable, horizon: int = 160, Qe: float = 1.0, R: float = 1e-6
+        self, model: CartTable, horizon: int = 160, Qe: float = 1.0, R: float = 1e-6,
+        variables: str = "jerk",
     ) -> None:
         if horizon < 1:
             raise ProblemError(f"horizon = {horizon}; need at least 1 step", field="horizon")
+        if variables not in VARIABLES:
+            raise ProblemError(f"variables = {variables!r}; valid: {', '.join(VARIABLES)}",
+                               field="variables")
+        self.variables = variables
         self.model = model
         self.horizon = N = int(horizon)
         self.Qe, self.R = positive("Qe", Qe), positive("R", R)
@@ -113,15 +137,42 @@ class PreviewZmpQP(Formulation):
         self._q = np.zeros(N)
         # Rows of G scaled to unit norm (h likewise in update): Zu's entries are
         # 1e-4..1e-2 m per m/s^3, which some backends mistake for infeasibility.
-        self._row_scale = 1.0 / np.linalg.norm(self._Zu, axis=1)
-        s2 = np.concatenate([self._row_scale, self._row_scale])
-        self._G = s2[:, None] * np.vstack([self._Zu, -self._Zu])
-        self._h = np.zeros(2 * N)
+        self._row_scale = s = 1.0 / np.linalg.norm(self._Zu, axis=1)
         self._p_free = np.zeros(N)
-        self._problem = qpsolvers.Problem(self._P, self._q, self._G, self._h)
         self._ref = np.zeros(N)
         self._x0 = np.zeros(3)
         self._u_prev = 0.0
+        if variables == "zmp":
+            self._Si = scipy.linalg.solve_triangular(self._Zu, np.diag(1.0 / s), lower=True)
+            self._P = _symmetric(self._Si.T @ self._P @ self._Si)
+            self._q_scale = self._qscale / s  # Si' Zu' = diag(1/s)
+            self._r0 = self._Si.T @ self._RD0
+            self._lb, self._ub = np.zeros(N), np.zeros(N)
+            self._problem = qpsolvers.Problem(self._P, self._q, lb=self._lb, ub=self._ub)
+            self._fields = {"q": self._q, "lb": self._lb, "ub": self._ub}
+            return
+        s2 = np.concatenate([s, s])
+        self._G = s2[:, None] * np.vstack([self._Zu, -self._Zu])
+        self._h = np.zeros(2 * N)
+        self._problem = qpsolvers.Problem(self._P, self._q, self._G, self._h)
+        self._fields = {"q": self._q, "h": self._h}
+
+    def add_rank_one(self, weight: float, g: np.ndarray) -> np.ndarray:
+        """Add ``weight/2 (g' U)^2`` to the cost (``g`` on the jerks, whatever
+        :attr:`variables` are); returns ``g`` on this QP's variables (``Si' g`` for
+        ``"zmp"``), the direction of the linear term a subclass adds with it."""
+        gx = g if self.variables == "jerk" else self._Si.T @ g
+        self._P += weight * np.outer(gx, gx)
+        return gx
+
+    def first_jerk(self, x: np.ndarray) -> float:
+        """``u(k)`` of a QP solution ``x`` (``Si[0, 0] x[0]`` for ``"zmp"``: ``Si`` is
+        lower triangular)."""
+        return float(x[0]) if self.variables == "jerk" else float(self._Si[0, 0] * x[0])
+
+    def jerks(self, x: np.ndarray) -> np.ndarray:
+        """The planned jerks ``U`` of a QP solution ``x`` (a new array)."""
+        return np.array(x, dtype=float) if self.variables == "jerk" else self._Si @ x
 
     @property
     def problem(self) -> qpsolvers.Problem:
@@ -146,7 +197,8 @@ class PreviewZmpQP(Formulation):
             p_max: upper support bound [m], shape (N,).
 
         Returns:
-            ``{"q": ..., "h": ...}``.
+            ``{"q": ..., "h": ...}`` (``{"q", "lb", "ub"}`` for ``variables="zmp"``): this
+            object's own arrays, the same every tick.
 
         Raises:
             ProblemError: shapes that disagree with the horizon, or ``p_min > p_max``.
@@ -159,15 +211,22 @@ class PreviewZmpQP(Formulation):
         ):
             x, p_ref, p_min, p_max = self._validate(x, p_ref, p_min, p_max)
         u = float(u_prev)
-        status = _kernels.zmp_update(
-            x, u, p_ref, p_min, p_max, self._A, self._B, self._C, self._qscale, self._Z,
-            self._RD0, self._row_scale, self._x0, self._ref, self._p_free, self._q, self._h,
-        )
+        if self.variables == "jerk":
+            status = _kernels.zmp_update(
+                x, u, p_ref, p_min, p_max, self._A, self._B, self._C, self._qscale, self._Z,
+                self._RD0, self._row_scale, self._x0, self._ref, self._p_free, self._q,
+                self._h,
+            )
+        else:
+            status = _kernels.zmp_update_bounds(
+                x, u, p_ref, p_min, p_max, self._Z, self._q_scale, self._r0, self._row_scale,
+                self._x0, self._ref, self._p_free, self._q, self._lb, self._ub,
+            )
         if status != _kernels.OK:
             self._validate(x, p_ref, p_min, p_max)  # raises the error
             raise AssertionError("zmp_update rejected inputs that the validation accepts")
         self._u_prev = u
-        return {"q": self._q, "h": self._h}
+        return self._fields
 
     def _validate(
         self, x: np.ndarray, p_ref: np.ndarray, p_min: np.ndarray, p_max: np.ndarray
@@ -186,25 +245,28 @@ class PreviewZmpQP(Formulation):
         return x, p_ref, lo, hi
 
     def command(self, x: np.ndarray) -> ZmpCommand:
-        """The first jerk and the predicted ZMP and states of a QP solution ``x`` (= U)."""
-        states = (self._Sx @ self._x0 + self._Su @ x).reshape(self.horizon, 3)
-        return ZmpCommand(float(x[0]), self._p_free + self._Zu @ x, states)
+        """The first jerk and the predicted ZMP and states of a QP solution ``x``."""
+        U = self.jerks(x)
+        states = (self._Sx @ self._x0 + self._Su @ U).reshape(self.horizon, 3)
+        return ZmpCommand(float(U[0]), self._p_free + self._Zu @ U, states)
 
     def cvxpy_values(self) -> dict[str, np.ndarray | float]:
         """The cvxpy form's Parameter values after the last :meth:`update`, by name."""
-        N = self.horizon
-        return {
-            "x0": self._x0, "u_prev": self._u_prev, "p_ref": self._ref,
-            "p_min": self._p_free - self._h[N:] / self._row_scale,
-            "p_max": self._h[:N] / self._row_scale + self._p_free,
-        }
+        N, s = self.horizon, self._row_scale
+        if self.variables == "zmp":
+            lo, hi = self._lb / s + self._p_free, self._ub / s + self._p_free
+        else:
+            lo, hi = self._p_free - self._h[N:] / s, self._h[:N] / s + self._p_free
+        return {"x0": self._x0, "u_prev": self._u_prev, "p_ref": self._ref, "p_min": lo,
+                "p_max": hi}
 
     def cvxpy_form(self) -> CvxpyForm:
         """The same QP in cvxpy, written on the dynamics (14) as constraints (not condensed).
 
         Parameters ``x0``, ``u_prev``, ``p_ref``, ``p_min``, ``p_max`` take the values of
         the last :meth:`update`. The cost carries a constant offset relative to the
-        matrix form's ``1/2 U'PU + q'U``.
+        matrix form's ``1/2 x'Px + q'x``. For ``variables="zmp"`` the form's ``x`` is the
+        variable ``W``, tied to the dynamics by ``W = s (p - Z x0)``.
         """
         import cvxpy as cp
 
@@ -225,4 +287,8 @@ class PreviewZmpQP(Formulation):
             X[1:] == X[:-1] @ m.A.T + cp.reshape(U, (N, 1), order="C") @ m.B[None, :]
         ]  # (14)
         params = {"x0": x0, "u_prev": u_prev, "p_ref": p_ref, "p_min": lo, "p_max": hi}
-        return CvxpyForm(cp.Problem(cp.Minimize(0.5 * cost), constraints), U, params)
+        x = U
+        if self.variables == "zmp":
+            x = cp.Variable(N, name="W")
+            constraints.append(x == cp.multiply(self._row_scale, p - self._Z @ x0))
+        return CvxpyForm(cp.Problem(cp.Minimize(0.5 * cost), constraints), x, params)

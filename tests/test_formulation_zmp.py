@@ -158,10 +158,34 @@ def test_footstep_plan_reference_inside_its_support():
     assert plan.x_ref[-1] == pytest.approx(0.25) and plan.y_ref[-1] == pytest.approx(0.0)
 
 
+def test_zmp_variables_give_the_jerk_forms_optimum():
+    """``variables="zmp"``: N bounds instead of 2N rows, the same plan (upper bound active)."""
+    N = 60
+    a, b = PreviewZmpQP(MODEL, N), PreviewZmpQP(MODEL, N, variables="zmp")
+    x0, ref = np.array([0.0, 0.15, 0.0]), np.linspace(0.0, 0.02, N)
+    lo, hi = np.full(N, -SOLE), np.full(N, 0.01)
+    a.update(x0, 0.2, ref, lo, hi)
+    assert set(b.update(x0, 0.2, ref, lo, hi)) == {"q", "lb", "ub"}
+    assert b.problem.G is None and b.problem.lb.shape == (N,)
+    sa, sb = backend_for(a.problem).solve(), backend_for(b.problem).solve()
+    assert sa.found and sb.found
+    ca, cb = a.command(sa.x), b.command(sb.x)
+    assert b.first_jerk(sb.x) == pytest.approx(ca.jerk, rel=1e-8) == cb.jerk
+    np.testing.assert_allclose(cb.zmp, ca.zmp, atol=1e-9)
+    np.testing.assert_allclose(cb.states, ca.states, rtol=1e-8, atol=1e-10)
+    assert np.max(cb.zmp) == pytest.approx(0.01, abs=1e-9)
+    # the same cost of the same jerks: W = s Zu U
+    W = b._row_scale * (b._Zu @ sa.x)
+    np.testing.assert_allclose(b.jerks(W), sa.x, rtol=1e-9, atol=1e-12)
+    cost = [0.5 * x @ f.problem.P @ x + f.problem.q @ x for f, x in ((a, sa.x), (b, W))]
+    assert cost[1] == pytest.approx(cost[0], rel=1e-9)
+
+
+@pytest.mark.parametrize("variables", ["jerk", "zmp"])
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_cvxpy_form_reaches_the_same_optimum(backend):
+def test_cvxpy_form_reaches_the_same_optimum(backend, variables):
     N = 40
-    qp = PreviewZmpQP(MODEL, N)
+    qp = PreviewZmpQP(MODEL, N, variables=variables)
     x0 = np.array([0.0, 0.15, 0.0])
     ref = np.linspace(0.0, 0.02, N)
     qp.update(x0, 0.0, ref, np.full(N, -SOLE), np.full(N, 0.01))  # upper bound active
@@ -174,6 +198,8 @@ def test_cvxpy_form_reaches_the_same_optimum(backend):
 
 
 def test_bad_inputs_raise_clear_errors():
+    with pytest.raises(ProblemError, match="variables = 'zmps'; valid: jerk, zmp"):
+        PreviewZmpQP(MODEL, 10, variables="zmps")
     qp = PreviewZmpQP(MODEL, 10)
     with pytest.raises(ProblemError, match=r"p_ref has shape \(9,\); expected \(10,\)"):
         qp.update(np.zeros(3), 0.0, np.zeros(9), np.zeros(10), np.ones(10))

@@ -14,8 +14,9 @@ from scipy.spatial import ConvexHull
 import robots
 import sims
 import solvers
+from formulations.laws.preview_control import cart_table
 from sims.runner import run_scenario
-from sims.walking.com_planner import ComPlanner, jerk_weight
+from sims.walking.com_planner import ComPlanner, TerminalDcmQP, jerk_weight
 from sims.walking.controller import (
     Gains,
     Swing,
@@ -382,6 +383,25 @@ def test_talos_cart_plan_stays_bounded_and_tracks_the_reference(kind):
     assert np.abs(err).max() < 0.025
     assert np.abs(np.array(com)[:, 1]).max() < 0.07  # between the feet (+-0.085 m)
     assert np.array(com)[-1, 0] == pytest.approx(plan.x_ref[-1], abs=0.01)
+
+
+def test_terminal_dcm_qp_plans_the_same_jerk_in_either_variables():
+    """The planner's QP in the ZMPs (bounds) and in the jerks (rows): one optimum."""
+    walker = WALKERS["talos"]
+    T, N = walker.plan_period, int(round(walker.preview / walker.plan_period))
+    model = cart_table(walker.com_height, 9.81, T)
+    qps = [TerminalDcmQP(model, N, R=jerk_weight(T), variables=v) for v in ("jerk", "zmp")]
+    ref = 0.05 * np.sin(np.arange(N) * T * 2 * np.pi)  # the upper bound active on the peaks
+    sols = []
+    for qp in qps:
+        qp.update(np.array([0.01, 0.05, 0.2]), 0.3, ref, ref - 0.03, np.minimum(ref, 0.03))
+        b = solvers.get_backend("daqp", settings="mid")
+        b.setup(qp.problem)
+        sols.append(b.solve())
+        assert sols[-1].found
+    jerks = [qp.first_jerk(s.x) for qp, s in zip(qps, sols, strict=True)]
+    assert jerks[1] == pytest.approx(jerks[0], rel=1e-8)
+    np.testing.assert_allclose(qps[1].jerks(sols[1].x), sols[0].x, rtol=1e-6, atol=1e-6)
 
 
 def test_jerk_weight_keeps_the_documents_trade_off_at_other_periods():

@@ -81,16 +81,17 @@ class TerminalDcmQP(PreviewZmpQP):
         model: the cart-table model.
         horizon: ``N`` steps.
         terminal_weight: ``Wt / Qe``.
+        R: the jerk increments' weight.
+        variables: the QP's variables (:class:`PreviewZmpQP`).
     """
 
     def __init__(self, model: CartTable, horizon: int, terminal_weight: float = TERMINAL_WEIGHT,
-                 R: float = 1e-6) -> None:
-        super().__init__(model, horizon, R=R)
+                 R: float = 1e-6, variables: str = "zmp") -> None:
+        super().__init__(model, horizon, R=R, variables=variables)
         e = np.array([1.0, 1.0 / np.sqrt(model.g / model.zc), 0.0])
         self._gx = e @ self._Sx[-3:]
-        self._gu = e @ self._Su[-3:]
         self._wt = self.cost_scale * terminal_weight * self.Qe
-        self._P += self._wt * np.outer(self._gu, self._gu)
+        self._gu = self.add_rank_one(self._wt, e @ self._Su[-3:])
 
     def update(
         self, x: np.ndarray, u_prev: float, p_ref: np.ndarray, p_min: np.ndarray,
@@ -185,7 +186,9 @@ class ComPlanner:
         else:
             self.qp = [TerminalDcmQP(self.model, horizon, R=self.R) for _ in range(2)]
             self.backends = [backends() for _ in range(2)]
-            self._U = [np.zeros(horizon) for _ in range(2)]
+            self._U = [np.zeros(horizon) for _ in range(2)]  # the jerks a failure holds
+            self._last_x = [np.zeros(horizon) for _ in range(2)]  # each QP's last solution
+            self._fresh = [False, False]  # _last_x newer than _U (its jerks not formed yet)
             for qp, b in zip(self.qp, self.backends, strict=True):
                 qp.update(np.zeros(3), 0.0, np.zeros(horizon), -np.ones(horizon), np.ones(horizon))
                 b.setup(qp.problem)
@@ -229,11 +232,15 @@ class ComPlanner:
                 b.update(changed)
                 sol = b.solve()
                 if sol.found:
-                    self._U[a][:] = sol.x
-                    u = float(sol.x[0])
+                    self._last_x[a][:] = sol.x
+                    self._fresh[a] = True
+                    u = qp.first_jerk(sol.x)
                 else:  # hold the previous plan, shifted by one tick
                     found = False
                     self.failures += 1
+                    if self._fresh[a]:
+                        self._U[a][:] = qp.jerks(self._last_x[a])
+                        self._fresh[a] = False
                     self._U[a][:-1] = self._U[a][1:]
                     u = float(self._U[a][0])
             self.jerk[a] = u
