@@ -221,14 +221,18 @@ def zmp_update(
     Z: np.ndarray,
     RD0: np.ndarray,
     row_scale: np.ndarray,
+    gx: np.ndarray,
+    gt: np.ndarray,
+    wt: float,
     x0: np.ndarray,
     ref: np.ndarray,
     p_free: np.ndarray,
     q: np.ndarray,
     h: np.ndarray,
 ) -> int:
-    """:meth:`PreviewZmpQP.update`: ``q = scale Zu' (Z x0 - p_ref) - RD0 u_prev`` and the
-    scaled support rows of ``h``.
+    """:meth:`PreviewZmpQP.update`: ``q = scale Zu' (Z x0 - p_ref) - RD0 u_prev
+    + wt (gx' x0 - p_ref[-1]) gt`` (the terminal cost's share, :meth:`add_terminal`) and
+    the scaled support rows of ``h``.
 
     ``Zu[j, i] = C A^(j-i) B`` (``j >= i``, zero above the diagonal) is never formed: with
     ``e = p_free - p_ref``, ``(Zu' e)_i = B' y_i`` where ``y_i = sum_{j>=i} (A')^(j-i) C' e_j``
@@ -260,7 +264,20 @@ def zmp_update(
         n2 = C[2] * e + A[0, 2] * y0 + A[1, 2] * y1 + A[2, 2] * y2
         y0, y1, y2 = n0, n1, n2
         q[i] = scale * (B[0] * y0 + B[1] * y1 + B[2] * y2) - RD0[i] * u_prev
+    _add_terminal(x0, p_ref, gx, gt, wt, q)
     return OK
+
+
+@numba.njit(cache=True)
+def _add_terminal(
+    x0: np.ndarray, p_ref: np.ndarray, gx: np.ndarray, gt: np.ndarray, wt: float, q: np.ndarray
+) -> None:
+    """``q += wt (gx' x0 - p_ref[-1]) gt`` (nothing for ``wt = 0``)."""
+    if wt == 0.0:
+        return
+    c = wt * ((gx[0] * x0[0] + gx[1] * x0[1] + gx[2] * x0[2]) - p_ref[p_ref.shape[0] - 1])
+    for i in range(q.shape[0]):
+        q[i] += c * gt[i]
 
 
 @numba.njit(cache=True)
@@ -274,6 +291,9 @@ def zmp_update_bounds(
     q_scale: np.ndarray,
     r0: np.ndarray,
     row_scale: np.ndarray,
+    gx: np.ndarray,
+    gt: np.ndarray,
+    wt: float,
     x0: np.ndarray,
     ref: np.ndarray,
     p_free: np.ndarray,
@@ -282,8 +302,9 @@ def zmp_update_bounds(
     ub: np.ndarray,
 ) -> int:
     """:meth:`PreviewZmpQP.update` in the ZMP variables ``W = s (p - p_free)``:
-    ``q = q_scale (p_free - p_ref) - r0 u_prev`` and the bounds ``s (p_min - p_free) <= W
-    <= s (p_max - p_free)``, all ``O(N)``. Returns BAD (nothing written) on a wrong shape,
+    ``q = q_scale (p_free - p_ref) - r0 u_prev`` plus the terminal cost's share (as
+    :func:`zmp_update`) and the bounds ``s (p_min - p_free) <= W <= s (p_max - p_free)``,
+    all ``O(N)``. Returns BAD (nothing written) on a wrong shape,
     a non-finite entry or ``p_min > p_max``."""
     N = q.shape[0]
     if x.shape[0] != 3 or p_ref.shape[0] != N or p_min.shape[0] != N or p_max.shape[0] != N:
@@ -303,6 +324,7 @@ def zmp_update_bounds(
         lb[i] = (p_min[i] - p) * s
         ub[i] = (p_max[i] - p) * s
         q[i] = q_scale[i] * (p - p_ref[i]) - r0[i] * u_prev
+    _add_terminal(x0, p_ref, gx, gt, wt, q)
     return OK
 
 

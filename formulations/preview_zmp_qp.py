@@ -39,7 +39,10 @@ from formulations._checks import array, positive
 from formulations.cvxpy_form import CvxpyForm
 from formulations.formulation import Formulation
 from formulations.laws.preview_control import CartTable
+from workbench.compiled import entry_point
 from workbench.errors import ProblemError
+
+_ND, _F64 = np.ndarray, np.dtype(np.float64)
 
 VARIABLES = ("jerk", "zmp")
 """The QP's selectable decision variables (:class:`PreviewZmpQP`)."""
@@ -134,6 +137,7 @@ class PreviewZmpQP(Formulation):
         self._B = np.ascontiguousarray(model.B, dtype=float).reshape(3)
         self._C = np.ascontiguousarray(model.C, dtype=float).reshape(3)
         self._RD0 = self.cost_scale * self.R * D[0]  # D' e1 = first row of D
+        self._gx, self._gt, self._wt = np.zeros(3), np.zeros(N), 0.0  # (no add_terminal)
         self._q = np.zeros(N)
         # Rows of G scaled to unit norm (h likewise in update): Zu's entries are
         # 1e-4..1e-2 m per m/s^3, which some backends mistake for infeasibility.
@@ -150,20 +154,41 @@ class PreviewZmpQP(Formulation):
             self._lb, self._ub = np.zeros(N), np.zeros(N)
             self._problem = qpsolvers.Problem(self._P, self._q, lb=self._lb, ub=self._ub)
             self._fields = {"q": self._q, "lb": self._lb, "ub": self._ub}
-            return
-        s2 = np.concatenate([s, s])
-        self._G = s2[:, None] * np.vstack([self._Zu, -self._Zu])
-        self._h = np.zeros(2 * N)
-        self._problem = qpsolvers.Problem(self._P, self._q, self._G, self._h)
-        self._fields = {"q": self._q, "h": self._h}
+        else:
+            s2 = np.concatenate([s, s])
+            self._G = s2[:, None] * np.vstack([self._Zu, -self._Zu])
+            self._h = np.zeros(2 * N)
+            self._problem = qpsolvers.Problem(self._P, self._q, self._G, self._h)
+            self._fields = {"q": self._q, "h": self._h}
+        self._kernel = _kernels.zmp_update if variables == "jerk" else _kernels.zmp_update_bounds
+        self._tail()
+        self._entry = entry_point(self._kernel, self._x0, 0.0, self._ref, self._ref, self._ref,
+                                  *self._args)
 
-    def add_rank_one(self, weight: float, g: np.ndarray) -> np.ndarray:
-        """Add ``weight/2 (g' U)^2`` to the cost (``g`` on the jerks, whatever
-        :attr:`variables` are); returns ``g`` on this QP's variables (``Si' g`` for
-        ``"zmp"``), the direction of the linear term a subclass adds with it."""
-        gx = g if self.variables == "jerk" else self._Si.T @ g
-        self._P += weight * np.outer(gx, gx)
-        return gx
+    def _tail(self) -> None:
+        """The update kernel's arguments after the caller's five."""
+        self._args = (
+            (self._A, self._B, self._C, self._qscale, self._Z, self._RD0, self._row_scale,
+             self._gx, self._gt, self._wt, self._x0, self._ref, self._p_free, self._q, self._h)
+            if self.variables == "jerk" else
+            (self._Z, self._q_scale, self._r0, self._row_scale, self._gx, self._gt, self._wt,
+             self._x0, self._ref, self._p_free, self._q, self._lb, self._ub)
+        )
+
+    def add_terminal(self, weight: float, e: np.ndarray) -> None:
+        """Add ``weight (e' x(k+N) - p_ref(k+N))^2`` to the index (15): a terminal cost on a
+        linear function of the last predicted state (same scale as ``Qe``). ``P`` gets
+        ``weight g g'`` once (``g`` the jerks' share of ``e' x(k+N)``, on this QP's
+        variables), each :meth:`update` ``q`` its state- and reference-dependent share.
+        A second call replaces the first's linear term, not its ``P`` share."""
+        e = array("e", e, (3,))
+        g = e @ self._Su[-3:]
+        if self.variables == "zmp":
+            g = self._Si.T @ g
+        wt = self.cost_scale * positive("weight", weight)
+        self._P += wt * np.outer(g, g)
+        self._gx, self._gt, self._wt = e @ self._Sx[-3:], g, wt
+        self._tail()
 
     def first_jerk(self, x: np.ndarray) -> float:
         """``u(k)`` of a QP solution ``x`` (``Si[0, 0] x[0]`` for ``"zmp"``: ``Si`` is
@@ -203,25 +228,20 @@ class PreviewZmpQP(Formulation):
         Raises:
             ProblemError: shapes that disagree with the horizon, or ``p_min > p_max``.
         """
-        f = np.float64
         if not (
-            type(x) is np.ndarray and x.dtype == f and type(p_ref) is np.ndarray
-            and p_ref.dtype == f and type(p_min) is np.ndarray and p_min.dtype == f
-            and type(p_max) is np.ndarray and p_max.dtype == f
+            type(x) is _ND and x.dtype is _F64 and type(p_ref) is _ND and p_ref.dtype is _F64
+            and type(p_min) is _ND and p_min.dtype is _F64 and type(p_max) is _ND
+            and p_max.dtype is _F64
         ):
             x, p_ref, p_min, p_max = self._validate(x, p_ref, p_min, p_max)
         u = float(u_prev)
-        if self.variables == "jerk":
-            status = _kernels.zmp_update(
-                x, u, p_ref, p_min, p_max, self._A, self._B, self._C, self._qscale, self._Z,
-                self._RD0, self._row_scale, self._x0, self._ref, self._p_free, self._q,
-                self._h,
-            )
-        else:
-            status = _kernels.zmp_update_bounds(
-                x, u, p_ref, p_min, p_max, self._Z, self._q_scale, self._r0, self._row_scale,
-                self._x0, self._ref, self._p_free, self._q, self._lb, self._ub,
-            )
+        # the entry point (no typing of 20 arguments) for what it is compiled for
+        kernel = self._entry if (
+            x.ndim == p_ref.ndim == p_min.ndim == p_max.ndim == 1 and x.flags.c_contiguous
+            and p_ref.flags.c_contiguous and p_min.flags.c_contiguous
+            and p_max.flags.c_contiguous
+        ) else self._kernel
+        status = kernel(x, u, p_ref, p_min, p_max, *self._args)
         if status != _kernels.OK:
             self._validate(x, p_ref, p_min, p_max)  # raises the error
             raise AssertionError("zmp_update rejected inputs that the validation accepts")

@@ -88,20 +88,8 @@ class TerminalDcmQP(PreviewZmpQP):
     def __init__(self, model: CartTable, horizon: int, terminal_weight: float = TERMINAL_WEIGHT,
                  R: float = 1e-6, variables: str = "zmp") -> None:
         super().__init__(model, horizon, R=R, variables=variables)
-        e = np.array([1.0, 1.0 / np.sqrt(model.g / model.zc), 0.0])
-        self._gx = e @ self._Sx[-3:]
-        self._wt = self.cost_scale * terminal_weight * self.Qe
-        self._gu = self.add_rank_one(self._wt, e @ self._Su[-3:])
-
-    def update(
-        self, x: np.ndarray, u_prev: float, p_ref: np.ndarray, p_min: np.ndarray,
-        p_max: np.ndarray,
-    ) -> dict[str, np.ndarray]:
-        """:meth:`PreviewZmpQP.update` plus the terminal term's share of ``q``."""
-        out = super().update(x, u_prev, p_ref, p_min, p_max)
-        xi_free = float(self._gx @ self._x0)
-        self._q += (self._wt * (xi_free - float(p_ref[-1]))) * self._gu
-        return out
+        self.add_terminal(terminal_weight * self.Qe,
+                          np.array([1.0, 1.0 / np.sqrt(model.g / model.zc), 0.0]))
 
 
 def _held(series: tuple[np.ndarray, ...], n: int) -> tuple[np.ndarray, ...]:
