@@ -182,6 +182,30 @@ def test_zmp_variables_give_the_jerk_forms_optimum():
 
 
 @pytest.mark.parametrize("variables", ["jerk", "zmp"])
+def test_terminal_cost_adds_its_square_to_the_objective(variables):
+    """add_terminal(w, e): the QP's objective grows by cs w/2 (e' x(k+N) - p_ref(k+N))^2 for
+    every plan, up to a constant."""
+    N, w, e = 30, 50.0, np.array([1.0, 0.3, 0.0])
+    plain = PreviewZmpQP(MODEL, N, variables=variables)
+    term = PreviewZmpQP(MODEL, N, variables=variables)
+    term.add_terminal(w, e)
+    rng = np.random.default_rng(3)
+    x0, ref = rng.normal(size=3) * 0.05, rng.normal(size=N) * 0.02
+    for qp in (plain, term):
+        qp.update(x0, 0.1, ref, np.full(N, -1.0), np.full(N, 1.0))
+    gaps = []
+    for _ in range(4):
+        U = rng.normal(size=N)
+        x = U if variables == "jerk" else term._row_scale * (term._Zu @ U)
+        obj = [0.5 * x @ qp.problem.P @ x + qp.problem.q @ x for qp in (plain, term)]
+        xN = (term._Sx @ x0 + term._Su @ U)[-3:]
+        gaps.append(obj[1] - obj[0] - 0.5 * term.cost_scale * w * (e @ xN - ref[-1]) ** 2)
+    np.testing.assert_allclose(gaps, gaps[0], rtol=1e-9, atol=1e-12)
+    with pytest.raises(ProblemError, match="e has shape"):
+        term.add_terminal(w, np.ones(2))
+
+
+@pytest.mark.parametrize("variables", ["jerk", "zmp"])
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_cvxpy_form_reaches_the_same_optimum(backend, variables):
     N = 40
