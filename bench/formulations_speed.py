@@ -40,6 +40,7 @@ TARGETS_US = {
     "whole-body QP solo12": 60.0,
     "whole-body QP talos": 120.0,
     "preview ZMP QP 160 steps (warm)": 60.0,
+    "  same, variables=zmp (bounds)": 60.0,
     "wheel allocation (4 wheels)": 10.0,
 }
 
@@ -144,10 +145,10 @@ def pinocchio_floor(name: str, feet: list[str], ticks: int) -> float:
     return float(np.median(t) * 1e6)
 
 
-def bench_zmp(ticks: int) -> Timing:
+def bench_zmp(ticks: int, variables: str = "jerk") -> Timing:
     model = cart_table()
     N = 160
-    qp = PreviewZmpQP(model, N)
+    qp = PreviewZmpQP(model, N, variables=variables)
     plan = footstep_plan(8)
     state = {"x": np.zeros(3), "u": 0.0}
 
@@ -156,7 +157,7 @@ def bench_zmp(ticks: int) -> Timing:
         return state["x"], state["u"], w.x_ref, w.x_min, w.x_max
 
     def step(x: np.ndarray) -> None:
-        state["u"] = float(x[0])
+        state["u"] = qp.first_jerk(x)
         state["x"] = model.A @ state["x"] + model.B * state["u"]
 
     return run(qp, args, min(ticks, plan.t.shape[0] - 1), step)
@@ -181,6 +182,7 @@ def main() -> None:
         ),
         "whole-body QP talos": bench_wholebody("talos", ["left_sole_link", "right_sole_link"], n),
         "preview ZMP QP 160 steps (warm)": bench_zmp(n),
+        "  same, variables=zmp (bounds)": bench_zmp(n, "zmp"),
         "wheel allocation (4 wheels)": bench_allocation(n),
     }
     print(describe(("daqp",)))
