@@ -23,7 +23,11 @@ with ``C B != 0`` on its diagonal, so the map is invertible), and the support ro
 become bounds on ``W``. ``P_W = Si' P Si`` (``Si = Zu^-1 diag(1/s)``) is formed once;
 per tick ``q_W = Si' q`` and the bounds cost ``O(N)`` (``Si' Zu' = diag(1/s)``), and a
 backend works on ``N`` bounds instead of ``2N`` dense rows, so DAQP's update, its warm
-solve and the workbench's check read a third of the memory.
+solve and the workbench's check read a third of the memory. ``Zu^-1`` carries the cart's
+unstable mode ``exp(w T)`` per step, so the map can condition ``P_W`` far worse than ``P``:
+talos' 240 steps at 5 ms give 1.1e5 against 1.7e5, the 0.165 m minihumanoid's 160 at
+10 ms 1.3e11 against 4.3e6. ``variables="auto"`` takes the zmp form where its ``P`` is not
+worse conditioned than the jerks'.
 """
 
 from __future__ import annotations
@@ -44,13 +48,19 @@ from workbench.errors import ProblemError
 
 _ND, _F64 = np.ndarray, np.dtype(np.float64)
 
-VARIABLES = ("jerk", "zmp")
+VARIABLES = ("jerk", "zmp", "auto")
 """The QP's selectable decision variables (:class:`PreviewZmpQP`)."""
 
 
 def _symmetric(P: np.ndarray) -> np.ndarray:
     """``(P + P') / 2``, contiguous."""
     return np.ascontiguousarray(0.5 * (P + P.T))
+
+
+def _condition(P: np.ndarray) -> float:
+    """The 2-norm condition number of a symmetric positive definite ``P``."""
+    w = np.linalg.eigvalsh(P)
+    return float(w[-1] / w[0]) if w[0] > 0.0 else np.inf
 
 
 class ZmpCommand(NamedTuple):
@@ -100,8 +110,14 @@ class PreviewZmpQP(Formulation):
         horizon: ``N`` steps (160 = 1.6 s at 10 ms).
         Qe: weight on the ZMP error [1/m^2].
         R: weight on the jerk increments [s^6/m^2].
-        variables: ``"jerk"`` (``x = U``, the support as ``2N`` rows ``G x <= h``) or
-            ``"zmp"`` (``x = W``, the support as bounds ``lb <= x <= ub``; module docstring).
+        variables: ``"jerk"`` (``x = U``, the support as ``2N`` rows ``G x <= h``),
+            ``"zmp"`` (``x = W``, the support as bounds ``lb <= x <= ub``) or ``"auto"``
+            (the better conditioned of the two; module docstring). :attr:`variables` is
+            the one chosen.
+        terminal: ``(weight, e)``: ``weight (e' x(k+N) - p_ref(k+N))^2`` added to the
+            index (15), a terminal cost on a linear function of the last predicted state
+            (``weight`` on the scale of ``Qe``; ``P`` gets its constant share once, each
+            :meth:`update` ``q`` its state- and reference-dependent one). None: none.
 
     Raises:
         ProblemError: a horizon, weight or variables name outside its valid range.
@@ -109,14 +125,13 @@ class PreviewZmpQP(Formulation):
 
     def __init__(
         self, model: CartTable, horizon: int = 160, Qe: float = 1.0, R: float = 1e-6,
-        variables: str = "jerk",
+        variables: str = "jerk", terminal: tuple[float, np.ndarray] | None = None,
     ) -> None:
         if horizon < 1:
             raise ProblemError(f"horizon = {horizon}; need at least 1 step", field="horizon")
         if variables not in VARIABLES:
             raise ProblemError(f"variables = {variables!r}; valid: {', '.join(VARIABLES)}",
                                field="variables")
-        self.variables = variables
         self.model = model
         self.horizon = N = int(horizon)
         self.Qe, self.R = positive("Qe", Qe), positive("R", R)
@@ -137,7 +152,12 @@ class PreviewZmpQP(Formulation):
         self._B = np.ascontiguousarray(model.B, dtype=float).reshape(3)
         self._C = np.ascontiguousarray(model.C, dtype=float).reshape(3)
         self._RD0 = self.cost_scale * self.R * D[0]  # D' e1 = first row of D
-        self._gx, self._gt, self._wt = np.zeros(3), np.zeros(N), 0.0  # (no add_terminal)
+        self._gx, self._gt, self._wt = np.zeros(3), np.zeros(N), 0.0  # no terminal cost
+        if terminal is not None:
+            e = array("terminal's e", terminal[1], (3,))
+            self._wt = self.cost_scale * positive("terminal weight", terminal[0])
+            self._gx, self._gt = e @ Sx[-3:], e @ Su[-3:]
+            self._P += self._wt * np.outer(self._gt, self._gt)
         self._q = np.zeros(N)
         # Rows of G scaled to unit norm (h likewise in update): Zu's entries are
         # 1e-4..1e-2 m per m/s^3, which some backends mistake for infeasibility.
@@ -146,11 +166,17 @@ class PreviewZmpQP(Formulation):
         self._ref = np.zeros(N)
         self._x0 = np.zeros(3)
         self._u_prev = 0.0
+        if variables != "jerk":
+            Si = scipy.linalg.solve_triangular(self._Zu, np.diag(1.0 / s), lower=True)
+            PW = _symmetric(Si.T @ self._P @ Si)
+            if variables == "auto":
+                variables = "zmp" if _condition(PW) <= _condition(self._P) else "jerk"
+        self.variables = variables
         if variables == "zmp":
-            self._Si = scipy.linalg.solve_triangular(self._Zu, np.diag(1.0 / s), lower=True)
-            self._P = _symmetric(self._Si.T @ self._P @ self._Si)
+            self._Si, self._P = Si, PW
             self._q_scale = self._qscale / s  # Si' Zu' = diag(1/s)
-            self._r0 = self._Si.T @ self._RD0
+            self._r0 = Si.T @ self._RD0
+            self._gt = Si.T @ self._gt
             self._lb, self._ub = np.zeros(N), np.zeros(N)
             self._problem = qpsolvers.Problem(self._P, self._q, lb=self._lb, ub=self._ub)
             self._fields = {"q": self._q, "lb": self._lb, "ub": self._ub}
@@ -161,34 +187,16 @@ class PreviewZmpQP(Formulation):
             self._problem = qpsolvers.Problem(self._P, self._q, self._G, self._h)
             self._fields = {"q": self._q, "h": self._h}
         self._kernel = _kernels.zmp_update if variables == "jerk" else _kernels.zmp_update_bounds
-        self._tail()
+        # the update kernel's arguments after the caller's five
+        self._args = (
+            (self._A, self._B, self._C, self._qscale, self._Z, self._RD0, s, self._gx,
+             self._gt, self._wt, self._x0, self._ref, self._p_free, self._q, self._h)
+            if variables == "jerk" else
+            (self._Z, self._q_scale, self._r0, s, self._gx, self._gt, self._wt, self._x0,
+             self._ref, self._p_free, self._q, self._lb, self._ub)
+        )
         self._entry = entry_point(self._kernel, self._x0, 0.0, self._ref, self._ref, self._ref,
                                   *self._args)
-
-    def _tail(self) -> None:
-        """The update kernel's arguments after the caller's five."""
-        self._args = (
-            (self._A, self._B, self._C, self._qscale, self._Z, self._RD0, self._row_scale,
-             self._gx, self._gt, self._wt, self._x0, self._ref, self._p_free, self._q, self._h)
-            if self.variables == "jerk" else
-            (self._Z, self._q_scale, self._r0, self._row_scale, self._gx, self._gt, self._wt,
-             self._x0, self._ref, self._p_free, self._q, self._lb, self._ub)
-        )
-
-    def add_terminal(self, weight: float, e: np.ndarray) -> None:
-        """Add ``weight (e' x(k+N) - p_ref(k+N))^2`` to the index (15): a terminal cost on a
-        linear function of the last predicted state (same scale as ``Qe``). ``P`` gets
-        ``weight g g'`` once (``g`` the jerks' share of ``e' x(k+N)``, on this QP's
-        variables), each :meth:`update` ``q`` its state- and reference-dependent share.
-        A second call replaces the first's linear term, not its ``P`` share."""
-        e = array("e", e, (3,))
-        g = e @ self._Su[-3:]
-        if self.variables == "zmp":
-            g = self._Si.T @ g
-        wt = self.cost_scale * positive("weight", weight)
-        self._P += wt * np.outer(g, g)
-        self._gx, self._gt, self._wt = e @ self._Sx[-3:], g, wt
-        self._tail()
 
     def first_jerk(self, x: np.ndarray) -> float:
         """``u(k)`` of a QP solution ``x`` (``Si[0, 0] x[0]`` for ``"zmp"``: ``Si`` is

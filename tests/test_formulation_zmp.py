@@ -183,12 +183,11 @@ def test_zmp_variables_give_the_jerk_forms_optimum():
 
 @pytest.mark.parametrize("variables", ["jerk", "zmp"])
 def test_terminal_cost_adds_its_square_to_the_objective(variables):
-    """add_terminal(w, e): the QP's objective grows by cs w/2 (e' x(k+N) - p_ref(k+N))^2 for
+    """terminal=(w, e): the QP's objective grows by cs w/2 (e' x(k+N) - p_ref(k+N))^2 for
     every plan, up to a constant."""
     N, w, e = 30, 50.0, np.array([1.0, 0.3, 0.0])
     plain = PreviewZmpQP(MODEL, N, variables=variables)
-    term = PreviewZmpQP(MODEL, N, variables=variables)
-    term.add_terminal(w, e)
+    term = PreviewZmpQP(MODEL, N, variables=variables, terminal=(w, e))
     rng = np.random.default_rng(3)
     x0, ref = rng.normal(size=3) * 0.05, rng.normal(size=N) * 0.02
     for qp in (plain, term):
@@ -201,8 +200,8 @@ def test_terminal_cost_adds_its_square_to_the_objective(variables):
         xN = (term._Sx @ x0 + term._Su @ U)[-3:]
         gaps.append(obj[1] - obj[0] - 0.5 * term.cost_scale * w * (e @ xN - ref[-1]) ** 2)
     np.testing.assert_allclose(gaps, gaps[0], rtol=1e-9, atol=1e-12)
-    with pytest.raises(ProblemError, match="e has shape"):
-        term.add_terminal(w, np.ones(2))
+    with pytest.raises(ProblemError, match="terminal's e has shape"):
+        PreviewZmpQP(MODEL, N, terminal=(w, np.ones(2)))
 
 
 @pytest.mark.parametrize("variables", ["jerk", "zmp"])
@@ -222,7 +221,7 @@ def test_cvxpy_form_reaches_the_same_optimum(backend, variables):
 
 
 def test_bad_inputs_raise_clear_errors():
-    with pytest.raises(ProblemError, match="variables = 'zmps'; valid: jerk, zmp"):
+    with pytest.raises(ProblemError, match="variables = .zmps.; valid: jerk, zmp, auto"):
         PreviewZmpQP(MODEL, 10, variables="zmps")
     qp = PreviewZmpQP(MODEL, 10)
     with pytest.raises(ProblemError, match=r"p_ref has shape \(9,\); expected \(10,\)"):

@@ -402,6 +402,12 @@ def test_terminal_dcm_qp_plans_the_same_jerk_in_either_variables():
     jerks = [qp.first_jerk(s.x) for qp, s in zip(qps, sols, strict=True)]
     assert jerks[1] == pytest.approx(jerks[0], rel=1e-8)
     np.testing.assert_allclose(qps[1].jerks(sols[1].x), sols[0].x, rtol=1e-6, atol=1e-6)
+    # "auto": talos' zmp form is the better conditioned, the minihumanoid's is not (1e11)
+    mini = WALKERS["minihumanoid"]
+    assert TerminalDcmQP(model, N, R=jerk_weight(T)).variables == "zmp"
+    assert TerminalDcmQP(cart_table(mini.com_height, 9.81, mini.plan_period),
+                         int(round(mini.preview / mini.plan_period)),
+                         R=jerk_weight(mini.plan_period)).variables == "jerk"
 
 
 def test_jerk_weight_keeps_the_documents_trade_off_at_other_periods():

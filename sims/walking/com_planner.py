@@ -73,9 +73,8 @@ class TerminalDcmQP(PreviewZmpQP):
     """:class:`PreviewZmpQP` plus ``1/2 Wt (xi(k+N) - p_ref(k+N))^2`` on the DCM at the horizon.
 
     ``xi = x + xd / w`` (``w = sqrt(g/zc)``) is the cart's divergent component; keeping it
-    on the last reference ZMP bounds the plan (module docstring). ``P`` gets the constant
-    ``Wt g g'`` once, ``q`` the state- and reference-dependent ``Wt g (xi_free - p_ref)``
-    each tick (same cost scale as the base class).
+    on the last reference ZMP bounds the plan (module docstring): the base class's
+    ``terminal`` cost on ``e' x = xi``.
 
     Args:
         model: the cart-table model.
@@ -86,10 +85,10 @@ class TerminalDcmQP(PreviewZmpQP):
     """
 
     def __init__(self, model: CartTable, horizon: int, terminal_weight: float = TERMINAL_WEIGHT,
-                 R: float = 1e-6, variables: str = "zmp") -> None:
-        super().__init__(model, horizon, R=R, variables=variables)
-        self.add_terminal(terminal_weight * self.Qe,
-                          np.array([1.0, 1.0 / np.sqrt(model.g / model.zc), 0.0]))
+                 R: float = 1e-6, variables: str = "auto") -> None:
+        xi = np.array([1.0, 1.0 / np.sqrt(model.g / model.zc), 0.0])
+        super().__init__(model, horizon, R=R, variables=variables,
+                         terminal=(terminal_weight, xi))  # (Wt = terminal_weight Qe, Qe = 1)
 
 
 def _held(series: tuple[np.ndarray, ...], n: int) -> tuple[np.ndarray, ...]:
