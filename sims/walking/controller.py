@@ -63,8 +63,10 @@ from sims.walking.kernels import corner_targets, task_accelerations
 from sims.walking.plant import WalkerSpec
 from sims.walking.servo_converter import AdaptiveTorqueConverter
 from solvers.factory import BackendFactory
-from workbench.compiled import preload
+from workbench.compiled import entry_point
 from workbench.errors import ScenarioError
+
+_F64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -372,7 +374,6 @@ class WalkingQP:
                                 "joints (revolute or prismatic)")
         self._Re = np.zeros((3, 3))  # the base's rotation error
         self._gains = np.array([*gains.com, *gains.orientation, *gains.posture], dtype=float)
-        self._tasks = task_accelerations
         # each sole's corners in their joint's frame (one joint per sole)
         frames = [[model.frames[fid] for fid in self.contact_ids[4 * k : 4 * k + 4]]
                   for k in range(2)] if not self.soles else []
@@ -381,18 +382,30 @@ class WalkingQP:
         self._ankles = [foot[0].parentJoint for foot in frames]
         self._placements = np.array([[f.placement.translation for f in foot]
                                      for foot in frames]).reshape(-1, 4, 3)
-        # the kernels compiled or loaded now, not at a run's first (swing) tick
+        # the kernels' entry points (compiled or loaded now, not at a run's first swing
+        # tick) on the arrays they write every tick: Data's CoM views, the tasks' and the
+        # contacts' targets, and per foot its ankle's placement and velocity (views of
+        # Data's fixed vectors)
         d = self.wbid.data
-        preload(task_accelerations, d.com[0], d.vcom[0], np.zeros((2, 3)), 0.0, q_stand,
-                np.zeros(model.nv), q_stand, self._Re, True, self._gains,
-                self.com_task.acceleration, self.base_task.acceleration,
-                self.posture_task.acceleration,
-                self.wbid.contact_targets.reshape(len(self.wbid.contacts), -1), self._active)
+        targets = self.wbid.contact_targets.reshape(len(self.wbid.contacts), -1)
+        self._task_out = (self._gains, self.com_task.acceleration,
+                          self.base_task.acceleration, self.posture_task.acceleration,
+                          targets, self._active)
+        self._com = (d.com[0], d.vcom[0])
+        self._qv = ((model.nq,), (model.nv,))
+        self._tasks = entry_point(task_accelerations, *self._com, np.zeros((2, 3)), 0.0,
+                                  q_stand, np.zeros(model.nv), q_stand, self._Re, True,
+                                  *self._task_out)
+        self._swing_args = [
+            (d.oMi[j].rotation, d.oMi[j].translation, d.v[j].linear, d.v[j].angular,
+             self._placements[k], self.offsets[k], targets[4 * k : 4 * k + 4])
+            for k, j in enumerate(self._ankles)
+        ]
+        self._swing_gains = tuple(float(g) for g in gains.swing)
         if not self.soles:
-            M, vel = d.oMi[self._ankles[0]], d.v[self._ankles[0]]
-            preload(corner_targets, M.rotation, M.translation, vel.linear, vel.angular,
-                    self._placements[0], self.offsets[0], *np.zeros((3, 3)), 0.0, 0.0,
-                    self.wbid.contact_targets.reshape(len(self.wbid.contacts), -1)[:4])
+            R, t, vl, va, pl, off, tg = self._swing_args[0]
+            self._corners = entry_point(corner_targets, R, t, vl, va, pl, off,
+                                        *np.zeros((3, 3)), 0.0, 0.0, tg)
 
     def standing_torques(self, q: np.ndarray) -> np.ndarray:
         """Joint torques holding configuration ``q`` at rest on both feet (zero tasks).
@@ -461,15 +474,16 @@ class WalkingQP:
             swing: ``(foot, p, pv, pa)``: the swinging foot and its sole centre's target
                 position, velocity, acceleration; None in double support.
         """
-        g, wb, data = self.gains, self.wbid, self.wbid.data
+        g, wb = self.gains, self.wbid
         Re, level = self._Re, base_rotation is None
         if not level:  # (numpy's product, as before: BLAS may round otherwise)
             Re[:] = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix().T @ base_rotation
-        targets = wb.contact_targets.reshape(len(wb.contacts), -1)
-        if not self._tasks(data.com[0], data.vcom[0], com_ref, self.walker.com_height, q, v,
-                           q_stand, Re, level, self._gains, self.com_task.acceleration,
-                           self.base_task.acceleration, self.posture_task.acceleration,
-                           targets, self._active):  # a rotation error near pi
+        tasks, (sq, sv) = self._tasks, self._qv
+        if not (_vector(q, sq) and _vector(v, sv) and _vector(q_stand, sq)
+                and _vector(com_ref, (2, 3))):  # the entry point's types, or numba's dispatcher
+            tasks = task_accelerations
+        if not tasks(*self._com, com_ref, self.walker.com_height, q, v, q_stand, Re, level,
+                     *self._task_out):  # a rotation error near pi
             kp, kd = g.orientation
             self.base_task.acceleration[:] = kp * pin.log3(Re) - kd * v[3:6]
         if swing is not None:
@@ -478,13 +492,20 @@ class WalkingQP:
             if self.soles:
                 self._sole_swing(foot, p, pv, pa, kp, kd)
             else:  # the swing foot's four corners at once, from their joint's motion
-                M, vel = data.oMi[self._ankles[foot]], data.v[self._ankles[foot]]
-                corner_targets(M.rotation, M.translation, vel.linear, vel.angular,
-                               self._placements[foot], self.offsets[foot], p, pv, pa, kp, kd,
-                               targets[4 * foot : 4 * foot + 4])
+                R, t, vl, va, pl, off, tg = self._swing_args[foot]
+                corners = self._corners
+                if not (_vector(p, (3,)) and _vector(pv, (3,)) and _vector(pa, (3,))):
+                    corners = corner_targets
+                corners(R, t, vl, va, pl, off, p, pv, pa, *self._swing_gains, tg)
         fields = wb.assemble()
         self.backend.update(fields)
         return self.backend.solve()
+
+
+def _vector(a: np.ndarray, shape: tuple[int, ...]) -> bool:
+    """``a`` is a C-contiguous float64 array of ``shape`` (the kernels' entry points' type)."""
+    return (type(a) is np.ndarray and a.dtype is _F64 and a.shape == shape
+            and a.flags.c_contiguous)
 
 
 CONVERTERS = ("open", "adaptive")
