@@ -76,6 +76,7 @@ from sims.walking.plant import (
 )
 from sims.walking.zmp_measure import (
     ContactZmp,
+    PlantReadings,
     SoleSensors,
     ZmpMeasurement,
     support_margins_kernel,
@@ -246,6 +247,10 @@ class HumanoidWalk(Scenario):
             for j in r.actuated_joints
         ])
         self.torso = int(model.jnt_bodyid[0])  # the free-floating base
+        self.readings = None  # on level ground: the sensors, contacts, torques in one call
+        if self.frame.level:
+            self.readings = PlantReadings(model, self.sensors, self.contact_zmp, self.tau_adr,
+                                          self.corner_sites)
         plan = self.plan  # per planning tick: the reference ZMP and the support interval
         self._zmp_ref = np.stack([plan.x_ref, plan.y_ref], axis=1)
         self._support = np.stack([plan.x_min, plan.x_max, plan.y_min, plan.y_max], axis=1)
@@ -306,23 +311,24 @@ class HumanoidWalk(Scenario):
         ``com`` is the CoM of the tick's observed configuration (Pinocchio).
         """
         data, k = physics.data, self.k
-        meas = self.meas = self.sensors.measure(data)  # (new arrays, corner forces too)
-        check = self.contact_zmp.measure(physics.model, data)
-        tau = self.tau = data.sensordata[self.tau_adr]  # (a new array)
-        com = pin.centerOfMass(self.pin_model, self.pin_data, self.q)
-        if self.frame.level:  # the ground frame is the world's (the products are exact)
-            corners = data.site_xpos[self.corner_sites, :2]
+        if self.readings is not None:  # the ground frame is the world's (the products are exact)
+            meas, check, tau, corners = self.readings.read(physics.model, data)
+            self.meas, self.tau = meas, tau  # (new arrays, corner forces too)
             up = float(data.xmat[1, 8])
         else:
-            corners = (data.site_xpos[self.corner_sites] @ self.Rg)[:, :2]
+            meas = self.meas = self.sensors.measure(data)  # (new arrays, corner forces too)
+            check = self.contact_zmp.measure(physics.model, data)
+            tau = self.tau = data.sensordata[self.tau_adr]  # (a new array)
+            corners = (data.site_xpos[self.corner_sites] @ self.Rg)[:, :2].reshape(-1)
             up = float((self.Rg @ data.xmat[1].reshape(3, 3))[2, 2])
+        com = pin.centerOfMass(self.pin_model, self.pin_data, self.q)
         # (the log copies every value into its own columns: views are enough here)
         return {
             "zmp": meas.zmp,
             "zmp_contact": check,
             "zmp_ref": self._zmp_ref[k],
             "support": self._support[k],
-            "corners": corners.reshape(-1),
+            "corners": corners,
             "com": com,
             "foot_force": meas.force,
             "tau": tau,
