@@ -601,6 +601,24 @@ def wb_posture_task(
     wb_posture_cost(w, e, rate, v_ref, a_ref, kp, kd, 6, P, q)
 
 
+@numba.njit(cache=True)
+def wb_momentum_task(
+    r0: int, r1: int, kp: float, kd: float, Ag: np.ndarray, hg: np.ndarray, dhg: np.ndarray,
+    rows: np.ndarray, J: np.ndarray, P: np.ndarray, q: np.ndarray,
+) -> None:
+    """:class:`formulations.wbc.MomentumTask` in one call: ``J = Ag[r0:r1]``,
+    ``rate = hg[r0:r1]``, ``drift = dhg[r0:r1]``, ``e = 0``, then :func:`wb_task_cost`;
+    ``rows`` as :func:`wb_com_task`'s."""
+    v_ref, a_ref, w, e, rate, drift = rows[1], rows[2], rows[3], rows[4], rows[5], rows[6]
+    for i in range(r1 - r0):
+        for j in range(Ag.shape[1]):
+            J[i, j] = Ag[r0 + i, j]
+        rate[i] = hg[r0 + i]
+        drift[i] = dhg[r0 + i]
+        e[i] = 0.0
+    wb_task_cost(J, w, drift, e, rate, v_ref, a_ref, kp, kd, P, q)
+
+
 POINT, SURFACE = 0, 1  # contact kinds of wb_terms
 
 
@@ -1021,17 +1039,25 @@ def wb_project(
 
 
 @numba.njit(cache=True)
+def wb_project_torques(Tt0: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
+    """The projected formulation's torques ``tau = T y + t0`` (from ``[T t0]``) into
+    ``out[:nv - 6]``."""
+    ny = y.shape[0]
+    for i in range(Tt0.shape[0]):
+        acc = Tt0[i, ny]
+        for j in range(ny):
+            acc += Tt0[i, j] * y[j]
+        out[i] = acc
+
+
+@numba.njit(cache=True)
 def wb_unproject(Tt0: np.ndarray, Bd0: np.ndarray, y: np.ndarray, fvar: np.ndarray,
                  out: np.ndarray) -> None:
     """The projected formulation's command into ``out = (tau, dv, f)``: ``tau = T y + t0``,
     ``dv = B y + d0`` (from ``[T t0]``, ``[B d0]``), the forces ``fvar`` from ``y``'s last
     ``fvar.size`` entries (the others zero)."""
     ny, na, nv = y.shape[0], Tt0.shape[0], Bd0.shape[0]
-    for i in range(na):
-        acc = Tt0[i, ny]
-        for j in range(ny):
-            acc += Tt0[i, j] * y[j]
-        out[i] = acc
+    wb_project_torques(Tt0, y, out)
     for i in range(nv):
         acc = Bd0[i, ny]
         for j in range(ny):

@@ -37,7 +37,7 @@ from sims.walking.kernels import (
 from sims.walking.plant import WALKERS, dead_zone
 from sims.walking.scenarios import KNEE_BEND, WalkingParams, support_margins
 from sims.walking.servo_converter import AdaptiveTorqueConverter
-from sims.walking.zmp_measure import support_margin, zmp_eq12
+from sims.walking.zmp_measure import PlantReadings, support_margin, zmp_eq12
 from workbench.errors import ScenarioError
 
 
@@ -133,6 +133,50 @@ def test_level_ground_skips_the_rotations_with_the_same_numbers():
 
     result = run_scenario(scenario, on_tick=both_ways)
     assert result.status == "ok" and len(checked) == 4
+
+
+@pytest.mark.parametrize("cone", ["pyramidal", "elliptic"])
+def test_plant_readings_are_the_sensors_the_contacts_and_the_sites_to_the_bit(cone):
+    """One compiled call (PlantReadings) reads what SoleSensors.measure, ContactZmp.measure,
+    the torque sensors' and the corner sites' gathers read, to the bit, mid-walk on talos
+    (double and single support, several contacts: MuJoCo's strided contact arrays), on
+    pyramidal cones and on elliptic ones (the CoP's own per-contact path); a sloped
+    ground is refused."""
+    scenario = sims.SCENARIOS["humanoid-walk"](controller="qp", duration=2.1, robot="talos",
+                                               n_steps=2)
+    checked = []
+
+    def both(physics: sims.Physics) -> bool:
+        if round(physics.data.time * 1000) % 300:
+            return True
+        model, data = physics.model, physics.data
+        if cone == "elliptic":
+            model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+            mujoco.mj_forward(model, data)
+        meas, check, tau, corners = scenario.readings.read(model, data)
+        ref = scenario.sensors.measure(data)
+        for a, b in zip(meas, ref, strict=True):
+            assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+        assert np.array_equal(check, scenario.contact_zmp.measure(model, data))
+        assert np.isfinite(check).all() and data.ncon >= 4
+        assert np.array_equal(tau, data.sensordata[scenario.tau_adr])
+        assert np.array_equal(corners, data.site_xpos[scenario.corner_sites, :2].reshape(-1))
+        checked.append(data.time)
+        if cone == "elliptic":
+            model.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+            mujoco.mj_forward(model, data)
+        return True
+
+    result = run_scenario(scenario, on_tick=both)
+    assert result.status == "ok" and len(checked) == 7
+    slope = sims.SCENARIOS["humanoid-slope"](controller="lq")
+    rng = np.random.default_rng(0)
+    plant = slope.build_physics(rng)
+    slope.initialize_episode(plant, rng)
+    assert slope.readings is None
+    with pytest.raises(ScenarioError, match="level plants only"):
+        PlantReadings(plant.model, slope.sensors, slope.contact_zmp, slope.tau_adr,
+                      slope.corner_sites)
 
 
 def test_support_margin_of_a_rectangle():

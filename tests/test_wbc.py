@@ -471,6 +471,50 @@ def test_a_command_owns_its_arrays_and_its_forces_index_like_a_list(formulation:
         np.testing.assert_array_equal(x, y)  # ... the first one's arrays untouched
 
 
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+def test_torques_are_the_commands_and_check_their_output(formulation: str) -> None:
+    """``torques(x, out)`` writes ``command(x).tau`` bit for bit into ``out`` (also from a
+    strided solution); an ``out`` of the wrong shape or type is refused by name."""
+    kw = {"torque_weight": 1e-4} if formulation == "full" else {}
+    wb = WholeBodyQP(SOLO.model, [ComTask(kp=10.0), PostureTask()],
+                     [PointContact(f) for f in FEET], [TorqueLimits(np.full(12, 2.7))],
+                     formulation=formulation, **kw)
+    q, v = random_state(SOLO.model, SOLO.q0, 3)
+    wb.update(q, v)
+    x = solve(wb).x
+    out = np.full(12, np.nan)
+    assert wb.torques(x, out) is out
+    tau = wb.command(x).tau
+    assert np.abs(tau).max() > 0.1
+    np.testing.assert_array_equal(out, tau)
+    strided = np.repeat(x, 2)[::2]
+    np.testing.assert_array_equal(wb.torques(strided, np.zeros(12)), tau)
+    for bad in (np.zeros(11), np.zeros(12, dtype=np.float32), np.zeros(24)[::2], [0.0] * 12):
+        with pytest.raises(ProblemError, match="out must be"):
+            wb.torques(x, bad)  # type: ignore[arg-type]
+
+
+def test_momentum_tasks_compiled_call_is_compute_then_add_cost() -> None:
+    """The attached MomentumTask (one compiled call on views of Data's ``Ag``, ``hg``,
+    ``dhg``) adds to P and q what ``compute`` then ``add_cost`` add, bit for bit, at two
+    states (the views follow Data)."""
+    for part in ("angular", "both"):
+        task = MomentumTask(part, weight=2.0, kd=3.0)
+        wb = WholeBodyQP(TALOS, [ComTask(), task], [SurfaceContact(f, 0.1, 0.06) for f in SOLES])
+        model, data = wb.model, wb.data
+        for seed in (0, 1):
+            q, v = random_state(TALOS, HALF_SITTING, seed)
+            wb.dynamics(q, v)
+            P, qv = np.zeros((TALOS.nv,) * 2), np.zeros(TALOS.nv)
+            task.attach(model, data, P, qv)(q, v)
+            P2, q2 = np.zeros_like(P), np.zeros_like(qv)
+            task.compute(model, data, q, v)
+            task.add_cost(P2, q2)
+            assert np.abs(P).max() > 1e-3 and np.abs(qv).max() > 1e-3
+            np.testing.assert_array_equal(P, P2)
+            np.testing.assert_array_equal(qv, q2)
+
+
 def test_sole_wrenches_stay_in_the_contact_wrench_cone_and_the_dynamics_hold() -> None:
     wb = talos_problem("reduced", TALOS.effortLimit[6:] * 100)
     cmd = wb.command(solve(wb).x)

@@ -136,7 +136,21 @@ class Task(ABC):
             self.compute(model, data, qs, vs)
             self.add_cost(P, q)
 
-        return call
+        if type(self).add_cost is not Task.add_cost:
+            return call
+        # Task.add_cost through its kernel's entry point on the arrays bound now
+        J, rows = self.jacobian, self._rows
+        args = (rows[3], rows[6], rows[4], rows[5], rows[1], rows[2])  # w, drift, e, rate, v, a
+        cost = entry_point(_kernels.wb_task_cost, J, *args, 0.0, 0.0, P, q)
+
+        def fast(qs: np.ndarray, vs: np.ndarray) -> None:
+            self.compute(model, data, qs, vs)
+            if self.jacobian is not J or self._rows is not rows:  # bound again: by attribute
+                return self.add_cost(P, q)
+            cost(J, *args, self.kp, self.kd, P, q)
+            return None
+
+        return fast
 
 
 class ComTask(Task):
@@ -330,3 +344,22 @@ class MomentumTask(Task):
         self.rate[:] = data.hg.vector[r0:r1]
         self.drift[:] = dh.vector[r0:r1]
         self.error[:] = 0.0
+
+    def attach(self, model: pin.Model, data: pin.Data, P: np.ndarray, q: np.ndarray) -> TaskCall:
+        """Pinocchio's ``computeCentroidalMomentumTimeVariation``, then one compiled call
+        (:func:`formulations._kernels.wb_momentum_task`, its entry point) on views of
+        ``data.Ag``, ``data.hg`` and ``data.dhg``."""
+        J, rows = self.jacobian, self._rows
+        args = (data.Ag, data.hg.vector, data.dhg.vector, rows, J, P, q)
+        kernel = entry_point(_kernels.wb_momentum_task, 0, 0, 0.0, 0.0, *args)
+        generic = super().attach(model, data, P, q)
+        moments = pin.computeCentroidalMomentumTimeVariation
+
+        def call(qs: np.ndarray, vs: np.ndarray) -> None:
+            if self.jacobian is not J or self._rows is not rows:  # bound again: by attribute
+                return generic(qs, vs)
+            moments(model, data)
+            kernel(self._r0, self._r1, self.kp, self.kd, *args)
+            return None
+
+        return call

@@ -177,6 +177,8 @@ class _Projected:
         self._cuts = (nv - 6, nav, nav + nf)
         self._unproject = entry_point(_kernels.wb_unproject, self.Tt0, self.Bd0, self.q,
                                       self.fvar, np.zeros(nav + nf))
+        self._torques = entry_point(_kernels.wb_project_torques, self.Tt0, self.q,
+                                    np.zeros(nv - 6))
         self._flayout = _force_layout([c.k for c in contacts], nav)
 
     def _carve(self) -> None:
@@ -198,7 +200,8 @@ class _Projected:
     def __getstate__(self) -> dict:
         """The state without the kernel's entry point and arguments (made again)."""
         return self.__dict__ | {"_kernel": _kernels.wb_project, "_args": (), "pivot": True,
-                                "_unproject": _kernels.wb_unproject}
+                                "_unproject": _kernels.wb_unproject,
+                                "_torques": _kernels.wb_project_torques}
 
     def __setstate__(self, state: dict) -> None:
         """A copy's state, the views of its ``_W`` made again."""
@@ -268,6 +271,14 @@ class _Projected:
             _kernels.wb_unproject(self.Tt0, self.Bd0, y, self.fvar, out)
         return tuple.__new__(WholeBodySolution, (out[:na], out[na:nav],
                                                  _forces(out, self._flayout)))
+
+    def torques(self, y: np.ndarray, out: np.ndarray) -> None:
+        """``tau = T y + t0`` into ``out`` (nv - 6,), C float64 (:meth:`WholeBodyQP.torques`)."""
+        if (type(y) is _ND and y.dtype is _F64 and y.flags.c_contiguous  # the entry point's
+                and y.shape == self.q.shape):                             # types
+            self._torques(self.Tt0, y, out)
+        else:
+            _kernels.wb_project_torques(self.Tt0, y, out)
 
 
 def _contact_frames(model: pin.Model, contacts: Sequence[Contact]
@@ -674,6 +685,26 @@ class WholeBodyQP(Formulation):
             tau = np.empty(self.na)
             _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, tau)
         return WholeBodySolution(tau, dv, _forces(f, self._flayout))
+
+    def torques(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The torques of a QP solution ``x`` (:meth:`command`'s ``tau``, without its
+        accelerations and forces) into ``out``; returns ``out``.
+
+        Raises:
+            ProblemError: ``out`` is not a C-contiguous float64 array of shape (nv - 6,).
+        """
+        if not (type(out) is _ND and out.dtype is _F64 and out.shape == (self.na,)
+                and out.flags.c_contiguous):
+            raise ProblemError(f"out must be a C-contiguous float64 array of shape "
+                               f"({self.na},), got {getattr(out, 'shape', type(out))}",
+                               field="out")
+        if self.projected:
+            self._proj.torques(x, out)
+        elif self.full:
+            out[:] = x[self.itau]
+        else:
+            _kernels.wb_torques(self._Msym, self.data.nle, self.Jc, x, out)
+        return out
 
     def cvxpy_values(self) -> dict[str, np.ndarray]:
         """The cvxpy form's Parameter values at the last :meth:`update`, by name."""

@@ -592,6 +592,7 @@ class WalkingController(Controller):
         self.cart = CartState(np.zeros((2, 3)), np.zeros(2), np.zeros(2), True)
         self.swing_index = 0
         self.tau = np.zeros(self.qp.wbid.na)
+        self._tau_qp, self._damped = np.zeros_like(self.tau), np.zeros_like(self.tau)
         self.converter: AdaptiveTorqueConverter | None = None
         if self.converter_kind is not None:
             if setup.servo_kp is None:
@@ -639,7 +640,9 @@ class WalkingController(Controller):
             swing = (sw.foot, p, pv, pa)
         sol = self.qp.solve(q, v, ref, self._base_target, self.q_stand, swing)
         if sol.found:
-            self.tau[:] = self.qp.wbid.command(sol.x).tau + self.damping * v[6:]
+            tau = self.qp.wbid.torques(sol.x, self._tau_qp)
+            np.multiply(self.damping, v[6:], out=self._damped)
+            np.add(tau, self._damped, out=self.tau)  # tau + damping v
         tau_d = ctrl = self.tau.copy()
         if conv is not None:
             ctrl = conv.command(self.tau, q[7:], v[6:]).copy()
