@@ -619,6 +619,35 @@ def wb_momentum_task(
     wb_task_cost(J, w, drift, e, rate, v_ref, a_ref, kp, kd, P, q)
 
 
+@numba.njit(cache=True)
+def wb_orientation_task(
+    R: np.ndarray, t: np.ndarray, Jw: np.ndarray, dw: np.ndarray, cols: np.ndarray,
+    Rf: np.ndarray, tf: np.ndarray, rows: np.ndarray, J: np.ndarray, P: np.ndarray,
+    q: np.ndarray,
+) -> None:
+    """:class:`formulations.wbc.FrameTask`'s orientation of a frame at its joint's origin
+    (the joint's placement ``R``, ``t``), without gains, in one call: Pinocchio's
+    ``getFrameJacobian(LOCAL)[3:]`` (``R' w`` of the world Jacobian ``Jw``'s angular
+    rows on the support ``cols``, in Eigen's order; zero elsewhere), which also writes the
+    frame's placement ``Rf``, ``tf``; ``drift`` its ``getFrameAcceleration(LOCAL)``'s
+    angular part (the joint's ``dw``); then :func:`wb_task_cost` (``kp = kd = 0``);
+    ``rows`` as :func:`wb_com_task`'s."""
+    v_ref, a_ref, w, e, rate, drift = rows[1], rows[2], rows[3], rows[4], rows[5], rows[6]
+    for i in range(3):
+        for j in range(J.shape[1]):
+            J[i, j] = 0.0
+        for j in range(3):
+            Rf[i, j] = R[i, j]
+        tf[i] = t[i]
+        drift[i] = dw[i]
+    for k in range(cols.shape[0]):
+        c = cols[k]
+        w0, w1, w2 = Jw[3, c], Jw[4, c], Jw[5, c]
+        for i in range(3):
+            J[i, c] = (R[0, i] * w0 + R[1, i] * w1) + R[2, i] * w2
+    wb_task_cost(J, w, drift, e, rate, v_ref, a_ref, 0.0, 0.0, P, q)
+
+
 POINT, SURFACE = 0, 1  # contact kinds of wb_terms
 
 

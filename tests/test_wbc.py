@@ -515,6 +515,40 @@ def test_momentum_tasks_compiled_call_is_compute_then_add_cost() -> None:
             np.testing.assert_array_equal(qv, q2)
 
 
+@pytest.mark.parametrize(("robot", "frame"), [("talos", 1), ("solo12", 1),
+                                             ("talos", "arm_left_4_joint")])
+def test_joint_frame_orientation_tasks_compiled_call_is_pinocchios(robot: str,
+                                                                   frame: int | str) -> None:
+    """The attached orientation task of a frame at its joint's origin (the free flyer's, an
+    arm joint's) without gains (one compiled call) adds to P and q what ``compute``
+    (Pinocchio's getFrameJacobian and getFrameAcceleration) then ``add_cost`` add, bit
+    for bit, and leaves ``data.oMf`` as Pinocchio does, at two states; with ``kd`` set it
+    is the generic path."""
+    model, q0 = (TALOS, HALF_SITTING) if robot == "talos" else (SOLO.model, SOLO.q0)
+    name = model.frames[frame].name if isinstance(frame, int) else frame
+    task = FrameTask(name, "orientation", weight=[1.0, 2.0, 3.0])
+    task.set_reference(acceleration=[0.5, -1.0, 2.0])  # (the base's drift is zero)
+    wb = WholeBodyQP(model, [ComTask(), task], [])
+    data, fid = wb.data, model.getFrameId(name)
+    assert model.frames[fid].placement == pin.SE3.Identity()  # (the compiled call's case)
+    for seed, kd in ((0, 0.0), (1, 0.0), (2, 5.0)):
+        task.kd = kd
+        q, v = random_state(model, q0, seed)
+        wb.dynamics(q, v)
+        P, qv = np.zeros((model.nv,) * 2), np.zeros(model.nv)
+        task.attach(model, data, P, qv)(q, v)
+        oMf, drift = data.oMf[fid].copy(), task.drift.copy()
+        P2, q2 = np.zeros_like(P), np.zeros_like(qv)
+        task.compute(model, data, q, v)
+        task.add_cost(P2, q2)
+        assert np.abs(P).max() > 0.5 and np.abs(qv).max() > 1e-3
+        np.testing.assert_array_equal(P, P2)
+        np.testing.assert_array_equal(qv, q2)
+        np.testing.assert_array_equal(drift, task.drift)
+        assert oMf == data.oMf[fid] and oMf != pin.SE3.Identity()
+        assert (np.abs(drift).max() > 1e-3) == (frame != 1)
+
+
 def test_sole_wrenches_stay_in_the_contact_wrench_cone_and_the_dynamics_hold() -> None:
     wb = talos_problem("reduced", TALOS.effortLimit[6:] * 100)
     cmd = wb.command(solve(wb).x)

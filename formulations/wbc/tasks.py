@@ -257,6 +257,37 @@ class FrameTask(Task):
             np.matmul(self.jacobian, v, out=self.rate)
 
 
+    def attach(self, model: pin.Model, data: pin.Data, P: np.ndarray, q: np.ndarray) -> TaskCall:
+        """An orientation task of a frame at its joint's origin (the identity placement, as
+        a free flyer's own frame), without PD gains: one compiled call
+        (:func:`formulations._kernels.wb_orientation_task`, its entry point) on views of
+        ``data``; otherwise, or with ``kp`` or ``kd`` set, :meth:`compute` then the cost."""
+        generic = super().attach(model, data, P, q)
+        frame = model.frames[self.frame_id]
+        M = frame.placement
+        if (self.mode != "orientation" or not np.array_equal(M.rotation, np.eye(3))
+                or M.translation.any()):
+            return generic
+        jid = frame.parentJoint
+        joints = model.joints
+        cols = np.array([k for j in model.supports[jid] if j > 0
+                         for k in range(joints[j].idx_v, joints[j].idx_v + joints[j].nv)],
+                        dtype=np.int64)
+        oMi, oMf = data.oMi[jid], data.oMf[self.frame_id]
+        J, rows = self.jacobian, self._rows
+        args = (oMi.rotation, oMi.translation, data.J, data.a[jid].angular, cols,
+                oMf.rotation, oMf.translation, rows, J, P, q)
+        kernel = entry_point(_kernels.wb_orientation_task, *args)
+
+        def call(qs: np.ndarray, vs: np.ndarray) -> None:
+            if self.kp or self.kd or self.jacobian is not J or self._rows is not rows:
+                return generic(qs, vs)
+            kernel(*args)
+            return None
+
+        return call
+
+
 class PostureTask(Task):
     """The actuated joints: ``e = q ominus q_ref`` on the joints, ``J = [0 I]``, no drift.
 
