@@ -278,8 +278,9 @@ class PlantReadings:
     Python the calls, views and gathers cost about 30 us a tick in the loop).
 
     Args:
-        sensors: the sole sensors (level ground).
-        contact_zmp: the check on the plant's contacts (level ground).
+        model: the compiled plant.
+        sensors: its sole sensors (level ground).
+        contact_zmp: its check on the contacts (level ground).
         tau_adr: the torque sensors' addresses in ``sensordata``.
         corner_sites: the sole corners' site ids.
 
@@ -295,7 +296,6 @@ class PlantReadings:
         self.tau_adr = np.ascontiguousarray(tau_adr)
         self.corner_sites = np.ascontiguousarray(corner_sites)
         self.corners = np.zeros(2 * self.corner_sites.shape[0])  # (x, y) per corner
-        self._sums = np.zeros(9)
         n = sensors.n_feet
         self._shapes = ((n, 2), (n,), (n, 4), (self.tau_adr.shape[0],))
         data = mujoco.MjData(model)
@@ -307,34 +307,28 @@ class PlantReadings:
         self._kernel = entry_point(
             _readings, data.sensordata, sensors.adr, sensors.sole_sites, data.site_xpos,
             data.site_xmat, sensors.l1, sensors.l2, *(np.zeros(s) for s in self._shapes[:3]),
-            0, *strided, data.efc_force, contact_zmp._is_robot, contact_zmp._normal,
-            contact_zmp._fn, self.tau_adr, np.zeros(self._shapes[3]), self.corner_sites,
-            self.corners, self._sums)
+            np.zeros(2), 0, *strided, data.efc_force, contact_zmp._is_robot,
+            contact_zmp._normal, contact_zmp._fn, np.zeros(2), self.tau_adr,
+            np.zeros(self._shapes[3]), self.corner_sites, self.corners)
 
     def read(self, model: mujoco.MjModel, data: mujoco.MjData
              ) -> tuple[ZmpMeasurement, np.ndarray, np.ndarray, np.ndarray]:
         """``(SoleSensors.measure(data), ContactZmp.measure(model, data), tau, corners)`` of
         the plant ``model``, ``data`` it was built for: new arrays but ``corners`` (2 n,),
         this object's (rewritten each call)."""
-        s, cz = self.sensors, self.contact_zmp
-        local, force = np.zeros(self._shapes[0]), np.zeros(self._shapes[1])
-        corners, tau = np.empty(self._shapes[2]), np.empty(self._shapes[3])
-        con = data.contact
-        n = data.ncon
+        s, cz, shapes = self.sensors, self.contact_zmp, self._shapes
+        local, force, corners = np.empty(shapes[0]), np.empty(shapes[1]), np.empty(shapes[2])
+        zmp, check, tau = np.empty(2), np.empty(2), np.empty(shapes[3])
+        con, n = data.contact, data.ncon
         if cz._fn.shape[0] < n:
             cz._fn = np.zeros(2 * n)
-        self._kernel(data.sensordata, s.adr, s.sole_sites, data.site_xpos, data.site_xmat,
-                     s.l1, s.l2, local, force, corners, n, con.frame, con.efc_address,
-                     con.geom, con.dim, con.pos, data.efc_force, cz._is_robot, cz._normal,
-                     cz._fn, self.tau_adr, tau, self.corner_sites, self.corners, self._sums)
-        sx, sy, _, total, cx, cy, _, ctotal, path = self._sums.tolist()
-        zmp = np.full(2, np.nan) if total <= 0.0 else np.array([sx / total, sy / total])
-        if model.opt.cone != cz._pyramidal or path < 0.0:  # not the pyramid path
+        if (not self._kernel(data.sensordata, s.adr, s.sole_sites, data.site_xpos,
+                             data.site_xmat, s.l1, s.l2, local, force, corners, zmp, n,
+                             con.frame, con.efc_address, con.geom, con.dim, con.pos,
+                             data.efc_force, cz._is_robot, cz._normal, cz._fn, check,
+                             self.tau_adr, tau, self.corner_sites, self.corners)
+                or model.opt.cone != cz._pyramidal):  # not the pyramid path
             check = cz.measure(model, data)
-        elif n == 0 or ctotal <= 0.0:
-            check = np.full(2, np.nan)
-        else:
-            check = np.array([cx / ctotal, cy / ctotal])
         return ZmpMeasurement(zmp, local, force, corners), check, tau, self.corners
 
 
@@ -342,24 +336,35 @@ class PlantReadings:
 def _readings(
     sensordata: np.ndarray, adr: np.ndarray, sites: np.ndarray, site_xpos: np.ndarray,
     site_xmat: np.ndarray, l1: np.ndarray, l2: np.ndarray, local: np.ndarray,
-    force: np.ndarray, corners: np.ndarray, n: int, frame: np.ndarray,
+    force: np.ndarray, corners: np.ndarray, zmp: np.ndarray, n: int, frame: np.ndarray,
     efc_address: np.ndarray, geom: np.ndarray, dim: np.ndarray, pos: np.ndarray,
     efc_force: np.ndarray, is_robot: np.ndarray, normal: np.ndarray, fn: np.ndarray,
-    tau_adr: np.ndarray, tau: np.ndarray, corner_sites: np.ndarray, corner_xy: np.ndarray,
-    sums: np.ndarray,
-) -> None:  # pragma: no cover - numba
-    """:class:`PlantReadings`' tick: :func:`_sole_sums` into ``sums[:4]``, the pyramid
-    path of :func:`_cop_sums` into ``sums[4:]``, the torque sensors into ``tau`` and the
-    corner sites' (x, y) into ``corner_xy``."""
-    sums[0], sums[1], sums[2], sums[3] = _sole_sums(sensordata, adr, sites, site_xpos,
-                                                    site_xmat, l1, l2, local, force, corners)
-    sums[4], sums[5], sums[6], sums[7], sums[8] = _cop_sums(
-        n, frame, efc_address, geom, dim, pos, efc_force, is_robot, normal, True, fn)
+    check: np.ndarray, tau_adr: np.ndarray, tau: np.ndarray, corner_sites: np.ndarray,
+    corner_xy: np.ndarray,
+) -> bool:  # pragma: no cover - numba
+    """:class:`PlantReadings`' tick on level ground: :func:`_sole_sums` and their ZMP into
+    ``zmp``, the pyramid path of :func:`_cop_sums` and its CoP into ``check`` (NaN where
+    nothing is loaded, as :class:`SoleSensors` and :class:`ContactZmp` give), the torque
+    sensors into ``tau``, the corner sites' (x, y) into ``corner_xy``. Returns False
+    where the pyramid path does not apply (a contact of other than three dimensions)."""
+    sx, sy, _, total = _sole_sums(sensordata, adr, sites, site_xpos, site_xmat, l1, l2,
+                                  local, force, corners)
+    if total <= 0.0:
+        zmp[0], zmp[1] = np.nan, np.nan
+    else:
+        zmp[0], zmp[1] = sx / total, sy / total
+    sx, sy, _, total, path = _cop_sums(n, frame, efc_address, geom, dim, pos, efc_force,
+                                       is_robot, normal, True, fn)
+    if n == 0 or total <= 0.0:
+        check[0], check[1] = np.nan, np.nan
+    else:
+        check[0], check[1] = sx / total, sy / total
     for i in range(tau_adr.shape[0]):
         tau[i] = sensordata[tau_adr[i]]
     for i in range(corner_sites.shape[0]):
         corner_xy[2 * i] = site_xpos[corner_sites[i], 0]
         corner_xy[2 * i + 1] = site_xpos[corner_sites[i], 1]
+    return path >= 0.0
 
 
 def support_margin(points: np.ndarray, zmp: np.ndarray) -> float:
