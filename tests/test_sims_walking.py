@@ -34,7 +34,7 @@ from sims.walking.kernels import (
     quaternion_transpose,
     task_accelerations,
 )
-from sims.walking.plant import WALKERS, dead_zone
+from sims.walking.plant import WALKERS, GroundFrame, dead_zone
 from sims.walking.scenarios import KNEE_BEND, WalkingParams, support_margins
 from sims.walking.servo_converter import AdaptiveTorqueConverter
 from sims.walking.zmp_measure import PlantReadings, support_margin, zmp_eq12
@@ -177,6 +177,32 @@ def test_plant_readings_are_the_sensors_the_contacts_and_the_sites_to_the_bit(co
     with pytest.raises(ScenarioError, match="level plants only"):
         PlantReadings(plant.model, slope.sensors, slope.contact_zmp, slope.tau_adr,
                       slope.corner_sites)
+
+
+def test_level_ground_frame_converts_as_the_robots_state_map_to_the_bit():
+    """On level ground GroundFrame.to_pin (one compiled call) gives robots' mj_to_pin
+    (MuJoCo's quaternion functions) to the bit: random states with unnormalised, nearly
+    unit and identity quaternions, zero root velocities; new arrays each call."""
+    robot = robots.load("talos")
+    frame = GroundFrame(robot, np.eye(3))
+    rng = np.random.default_rng(3)
+    nq, nv = robot.mj_model.nq, robot.mj_model.nv
+    for i in range(400):
+        qpos, qvel = rng.normal(size=nq), rng.normal(size=nv)
+        quat = qpos[3:7]
+        if i % 2:
+            quat /= np.linalg.norm(quat)
+            quat += rng.normal(size=4) * 1e-13 * (i % 3)
+        if i % 5 == 0:
+            quat[:] = (1.0, 0.0, 0.0, 0.0)
+        if i % 7 == 0:
+            qvel[:3] = 0.0
+        q, v = frame.to_pin(qpos, qvel)
+        q0, v0 = robot.mj_to_pin(qpos, qvel)
+        assert np.array_equal(q, q0) and np.array_equal(v, v0)
+        assert frame.to_pin(qpos, qvel)[0] is not q
+    strided = np.repeat(qpos, 2)[::2]  # (numpy's path)
+    assert np.array_equal(frame.to_pin(strided, qvel)[1], robot.mj_to_pin(qpos, qvel)[1])
 
 
 def test_support_margin_of_a_rectangle():

@@ -18,6 +18,8 @@ from numba import njit
 _EPS = float(np.finfo(float).eps)
 _PREC = _EPS ** (1.0 / 3.0)
 """Pinocchio's ``TaylorSeriesExpansion<double>::precision<2>()``: ``eps^(1/3)``."""
+_MINVAL = 1e-15
+"""MuJoCo's ``mjMINVAL``."""
 
 
 @njit(cache=True)
@@ -152,3 +154,37 @@ def corner_targets(
         for j in range(3):
             targets[i, j] = (pa[j] + kp * ((p[j] + offsets[i, j]) - pos[j])
                              + kd * (pv[j] - vel[j]))
+
+
+@njit(cache=True)
+def mj_to_pin_floating(qpos: np.ndarray, qvel: np.ndarray, gather_q: np.ndarray,
+                       gather_v: np.ndarray, q: np.ndarray, v: np.ndarray
+                       ) -> None:  # pragma: no cover - numba
+    """:meth:`robots.StateMap.mj_to_pin` of a free-flyer robot in one call, bit for bit:
+    ``q = qpos[gather_q]``, ``v = qvel[gather_v]``, then the root's linear velocity into
+    its frame by the normalised conjugate of its quaternion, MuJoCo's ``mju_negQuat``,
+    ``mju_normalize4`` and ``mju_rotVecQuat`` in their order (``engine_util_blas.c``,
+    ``engine_util_spatial.c``: pairwise norm, no scaling within ``mjMINVAL`` of 1)."""
+    for i in range(gather_q.shape[0]):
+        q[i] = qpos[gather_q[i]]
+    for i in range(gather_v.shape[0]):
+        v[i] = qvel[gather_v[i]]
+    c0, c1, c2, c3 = qpos[3], -qpos[4], -qpos[5], -qpos[6]
+    norm = math.sqrt((c0 * c0 + c1 * c1) + (c2 * c2 + c3 * c3))
+    if norm < _MINVAL:
+        c0, c1, c2, c3 = 1.0, 0.0, 0.0, 0.0
+    elif abs(norm - 1.0) > _MINVAL:
+        inv = 1.0 / norm
+        c0, c1, c2, c3 = c0 * inv, c1 * inv, c2 * inv, c3 * inv
+    x0, x1, x2 = qvel[0], qvel[1], qvel[2]
+    if x0 == 0.0 and x1 == 0.0 and x2 == 0.0:
+        v[0], v[1], v[2] = 0.0, 0.0, 0.0
+    elif c0 == 1.0 and c1 == 0.0 and c2 == 0.0 and c3 == 0.0:
+        v[0], v[1], v[2] = x0, x1, x2
+    else:
+        t0 = c0 * x0 + c2 * x2 - c3 * x1
+        t1 = c0 * x1 + c3 * x0 - c1 * x2
+        t2 = c0 * x2 + c1 * x1 - c2 * x0
+        v[0] = x0 + 2.0 * (c2 * t2 - c3 * t1)
+        v[1] = x1 + 2.0 * (c3 * t0 - c1 * t2)
+        v[2] = x2 + 2.0 * (c1 * t1 - c2 * t0)

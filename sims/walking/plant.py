@@ -25,6 +25,8 @@ import numpy as np
 
 from robots import Robot, actuators
 from sims.scenario import Physics
+from sims.walking.kernels import mj_to_pin_floating
+from workbench.compiled import entry_point
 
 AX12_NO_LOAD_SPEED = 59.0 * 2.0 * np.pi / 60.0
 """AX-12 no-load speed at 12 V [rad/s] (59 rpm, ROBOTIS datasheet; not in 001)."""
@@ -206,11 +208,29 @@ class GroundFrame:
         self._ground_quat_inv = np.zeros(4)
         mujoco.mju_negQuat(self._ground_quat_inv, ground_quat)
         self._ground_quat = ground_quat
+        # on level ground a free flyer's conversion in one compiled call (its entry point
+        # on MuJoCo's qpos, qvel): the gathers of robots.StateMap, root first
+        sm = robot.state_map
+        self._fast = None
+        if sm.floating:
+            gq = np.array([0, 1, 2, 4, 5, 6, 3, *sm.q_from_qpos], dtype=np.intp)
+            gv = np.array([*range(6), *sm.v_from_qvel], dtype=np.intp)
+            self._fast = (entry_point(mj_to_pin_floating, self._qpos, self._qvel, gq, gv,
+                                      np.zeros(sm.nq), np.zeros(sm.nv)), gq, gv)
 
     def to_pin(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """MuJoCo world state to Pinocchio ``(q, v)`` in the ground frame (on level ground the
-        world's: no rotation, the same numbers)."""
+        world's: no rotation, the same numbers); new arrays."""
         if self.level:
+            fast, qp, qv = self._fast, self._qpos, self._qvel
+            if (fast is not None and type(qpos) is np.ndarray and type(qvel) is np.ndarray
+                    and qpos.dtype == qp.dtype and qvel.dtype == qv.dtype
+                    and qpos.shape == qp.shape and qvel.shape == qv.shape
+                    and qpos.flags.c_contiguous and qvel.flags.c_contiguous):
+                kernel, gq, gv = fast
+                q, v = np.empty(gq.shape[0]), np.empty(gv.shape[0])
+                kernel(qpos, qvel, gq, gv, q, v)
+                return q, v
             return self.robot.mj_to_pin(qpos, qvel)
         qp, qv = self._qpos, self._qvel
         np.copyto(qp, qpos)
