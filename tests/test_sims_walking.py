@@ -3,6 +3,7 @@ also on a perturbed run (:data:`sims.PERTURBATIONS`)."""
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 
 import mujoco
@@ -551,6 +552,9 @@ def test_walking_controller_refuses_what_it_cannot_run():
         WalkingController("qp", "pid")
     with pytest.raises(ScenarioError, match="converter 'adaptive' needs position servos"):
         WalkingController("qp", "adaptive").reset(minihumanoid_setup())
+    short = dataclasses.replace(minihumanoid_setup(), damping=np.zeros(3))
+    with pytest.raises(ScenarioError, match=r"damping has shape \(3,\); expected \(12,\)"):
+        WalkingController("qp").reset(short)
 
 
 def test_servo_controller_sends_positions_that_give_the_torques():

@@ -59,7 +59,7 @@ from formulations.whole_body_id import TaskWeights
 from robots import Robot
 from sims.controller import Command, Controller, Observation, Setup
 from sims.walking.com_planner import PLANNERS, CartState, ComPlanner
-from sims.walking.kernels import corner_targets, task_accelerations
+from sims.walking.kernels import corner_targets, damped_torques, task_accelerations
 from sims.walking.plant import WalkerSpec
 from sims.walking.servo_converter import AdaptiveTorqueConverter
 from solvers.factory import BackendFactory
@@ -533,8 +533,9 @@ class WalkingController(Controller):
 
     Raises:
         ScenarioError: an unknown planner or converter; at :meth:`reset`, a setup that is not
-            a :class:`WalkingSetup`, a converter without servos or a plan period that is
-            not a multiple of the control period.
+            a :class:`WalkingSetup`, a converter without servos, a plan period that is
+            not a multiple of the control period or a damping not of one entry per
+            actuated joint.
     """
 
     def __init__(
@@ -587,12 +588,18 @@ class WalkingController(Controller):
         upright = np.array_equal(self.base_rotation, np.eye(3))
         self._base_target = None if upright else self.base_rotation
         self.q_stand = setup.q_stand.copy()
-        self.damping = np.asarray(setup.damping, dtype=float)
+        self.damping = np.ascontiguousarray(setup.damping, dtype=float)
         self.com_ref = np.zeros((2, 3))
         self.cart = CartState(np.zeros((2, 3)), np.zeros(2), np.zeros(2), True)
         self.swing_index = 0
         self.tau = np.zeros(self.qp.wbid.na)
-        self._tau_qp, self._damped = np.zeros_like(self.tau), np.zeros_like(self.tau)
+        if self.damping.shape != self.tau.shape:
+            raise ScenarioError(f"damping has shape {self.damping.shape}; expected "
+                                f"{self.tau.shape}, one per actuated joint")
+        self._tau_qp = np.zeros_like(self.tau)
+        self._v_shape = (self.model.nv,)
+        self._damped = entry_point(damped_torques, self._tau_qp, self.damping,
+                                   np.zeros(self.model.nv), self._tau_qp, self.tau)
         self.converter: AdaptiveTorqueConverter | None = None
         if self.converter_kind is not None:
             if setup.servo_kp is None:
@@ -639,11 +646,13 @@ class WalkingController(Controller):
             p, pv, pa = swing_point(sw, t + self.dt, self.walker.swing_height)
             swing = (sw.foot, p, pv, pa)
         sol = self.qp.solve(q, v, ref, self._base_target, self.q_stand, swing)
-        if sol.found:
-            tau = self.qp.wbid.torques(sol.x, self._tau_qp)
-            np.multiply(self.damping, v[6:], out=self._damped)
-            np.add(tau, self._damped, out=self.tau)  # tau + damping v
-        tau_d = ctrl = self.tau.copy()
+        if sol.found:  # the QP's torques and the joints' damping, into a new array and tau
+            tau_d = np.empty(self.tau.shape[0])
+            damped = self._damped if _vector(v, self._v_shape) else damped_torques
+            damped(self.qp.wbid.torques(sol.x, self._tau_qp), self.damping, v, tau_d, self.tau)
+        else:
+            tau_d = self.tau.copy()
+        ctrl = tau_d
         if conv is not None:
             ctrl = conv.command(self.tau, q[7:], v[6:]).copy()
             self._sent = (ctrl, q[7:].copy(), v[6:].copy())

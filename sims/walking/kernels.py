@@ -188,3 +188,14 @@ def mj_to_pin_floating(qpos: np.ndarray, qvel: np.ndarray, gather_q: np.ndarray,
         v[0] = x0 + 2.0 * (c2 * t2 - c3 * t1)
         v[1] = x1 + 2.0 * (c3 * t0 - c1 * t2)
         v[2] = x2 + 2.0 * (c1 * t1 - c2 * t0)
+
+
+@njit(cache=True)
+def damped_torques(tau: np.ndarray, damping: np.ndarray, v: np.ndarray, out: np.ndarray,
+                   kept: np.ndarray) -> None:  # pragma: no cover - numba
+    """``tau + damping * v[6:]`` (the joints' viscous damping added to the QP's torques,
+    numpy's operations) into ``out`` and ``kept``."""
+    for i in range(tau.shape[0]):
+        x = tau[i] + damping[i] * v[6 + i]
+        out[i] = x
+        kept[i] = x
