@@ -3,6 +3,7 @@ also on a perturbed run (:data:`sims.PERTURBATIONS`)."""
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 
 import mujoco
@@ -35,10 +36,10 @@ from sims.walking.kernels import (
     quaternion_transpose,
     task_accelerations,
 )
-from sims.walking.plant import WALKERS, dead_zone
+from sims.walking.plant import WALKERS, GroundFrame, dead_zone
 from sims.walking.scenarios import KNEE_BEND, WalkingParams, support_margins
 from sims.walking.servo_converter import AdaptiveTorqueConverter
-from sims.walking.zmp_measure import support_margin, zmp_eq12
+from sims.walking.zmp_measure import PlantReadings, support_margin, zmp_eq12
 from workbench.errors import ScenarioError
 
 
@@ -134,6 +135,76 @@ def test_level_ground_skips_the_rotations_with_the_same_numbers():
 
     result = run_scenario(scenario, on_tick=both_ways)
     assert result.status == "ok" and len(checked) == 4
+
+
+@pytest.mark.parametrize("cone", ["pyramidal", "elliptic"])
+def test_plant_readings_are_the_sensors_the_contacts_and_the_sites_to_the_bit(cone):
+    """One compiled call (PlantReadings) reads what SoleSensors.measure, ContactZmp.measure,
+    the torque sensors' and the corner sites' gathers read, to the bit, mid-walk on talos
+    (double and single support, several contacts: MuJoCo's strided contact arrays), on
+    pyramidal cones and on elliptic ones (the CoP's own per-contact path); a sloped
+    ground is refused."""
+    scenario = sims.SCENARIOS["humanoid-walk"](controller="qp", duration=2.1, robot="talos",
+                                               n_steps=2)
+    checked = []
+
+    def both(physics: sims.Physics) -> bool:
+        if round(physics.data.time * 1000) % 300:
+            return True
+        model, data = physics.model, physics.data
+        if cone == "elliptic":
+            model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+            mujoco.mj_forward(model, data)
+        meas, check, tau, corners = scenario.readings.read(model, data)
+        ref = scenario.sensors.measure(data)
+        for a, b in zip(meas, ref, strict=True):
+            assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+        assert np.array_equal(check, scenario.contact_zmp.measure(model, data))
+        assert np.isfinite(check).all() and data.ncon >= 4
+        assert np.array_equal(tau, data.sensordata[scenario.tau_adr])
+        assert np.array_equal(corners, data.site_xpos[scenario.corner_sites, :2].reshape(-1))
+        checked.append(data.time)
+        if cone == "elliptic":
+            model.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+            mujoco.mj_forward(model, data)
+        return True
+
+    result = run_scenario(scenario, on_tick=both)
+    assert result.status == "ok" and len(checked) == 7
+    slope = sims.SCENARIOS["humanoid-slope"](controller="lq")
+    rng = np.random.default_rng(0)
+    plant = slope.build_physics(rng)
+    slope.initialize_episode(plant, rng)
+    assert slope.readings is None
+    with pytest.raises(ScenarioError, match="level plants only"):
+        PlantReadings(plant.model, slope.sensors, slope.contact_zmp, slope.tau_adr,
+                      slope.corner_sites)
+
+
+def test_level_ground_frame_converts_as_the_robots_state_map_to_the_bit():
+    """On level ground GroundFrame.to_pin (one compiled call) gives robots' mj_to_pin
+    (MuJoCo's quaternion functions) to the bit: random states with unnormalised, nearly
+    unit and identity quaternions, zero root velocities; new arrays each call."""
+    robot = robots.load("talos")
+    frame = GroundFrame(robot, np.eye(3))
+    rng = np.random.default_rng(3)
+    nq, nv = robot.mj_model.nq, robot.mj_model.nv
+    for i in range(400):
+        qpos, qvel = rng.normal(size=nq), rng.normal(size=nv)
+        quat = qpos[3:7]
+        if i % 2:
+            quat /= np.linalg.norm(quat)
+            quat += rng.normal(size=4) * 1e-13 * (i % 3)
+        if i % 5 == 0:
+            quat[:] = (1.0, 0.0, 0.0, 0.0)
+        if i % 7 == 0:
+            qvel[:3] = 0.0
+        q, v = frame.to_pin(qpos, qvel)
+        q0, v0 = robot.mj_to_pin(qpos, qvel)
+        assert np.array_equal(q, q0) and np.array_equal(v, v0)
+        assert frame.to_pin(qpos, qvel)[0] is not q
+    strided = np.repeat(qpos, 2)[::2]  # (numpy's path)
+    assert np.array_equal(frame.to_pin(strided, qvel)[1], robot.mj_to_pin(qpos, qvel)[1])
 
 
 def test_support_margin_of_a_rectangle():
@@ -507,6 +578,9 @@ def test_walking_controller_refuses_what_it_cannot_run():
         WalkingController("qp", "pid")
     with pytest.raises(ScenarioError, match="converter 'adaptive' needs position servos"):
         WalkingController("qp", "adaptive").reset(minihumanoid_setup())
+    short = dataclasses.replace(minihumanoid_setup(), damping=np.zeros(3))
+    with pytest.raises(ScenarioError, match=r"damping has shape \(3,\); expected \(12,\)"):
+        WalkingController("qp").reset(short)
 
 
 def test_servo_controller_sends_positions_that_give_the_torques():

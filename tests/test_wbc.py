@@ -471,6 +471,84 @@ def test_a_command_owns_its_arrays_and_its_forces_index_like_a_list(formulation:
         np.testing.assert_array_equal(x, y)  # ... the first one's arrays untouched
 
 
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+def test_torques_are_the_commands_and_check_their_output(formulation: str) -> None:
+    """``torques(x, out)`` writes ``command(x).tau`` bit for bit into ``out`` (also from a
+    strided solution); an ``out`` of the wrong shape or type is refused by name."""
+    kw = {"torque_weight": 1e-4} if formulation == "full" else {}
+    wb = WholeBodyQP(SOLO.model, [ComTask(kp=10.0), PostureTask()],
+                     [PointContact(f) for f in FEET], [TorqueLimits(np.full(12, 2.7))],
+                     formulation=formulation, **kw)
+    q, v = random_state(SOLO.model, SOLO.q0, 3)
+    wb.update(q, v)
+    x = solve(wb).x
+    out = np.full(12, np.nan)
+    assert wb.torques(x, out) is out
+    tau = wb.command(x).tau
+    assert np.abs(tau).max() > 0.1
+    np.testing.assert_array_equal(out, tau)
+    strided = np.repeat(x, 2)[::2]
+    np.testing.assert_array_equal(wb.torques(strided, np.zeros(12)), tau)
+    for bad in (np.zeros(11), np.zeros(12, dtype=np.float32), np.zeros(24)[::2], [0.0] * 12):
+        with pytest.raises(ProblemError, match="out must be"):
+            wb.torques(x, bad)  # type: ignore[arg-type]
+
+
+def test_momentum_tasks_compiled_call_is_compute_then_add_cost() -> None:
+    """The attached MomentumTask (one compiled call on views of Data's ``Ag``, ``hg``,
+    ``dhg``) adds to P and q what ``compute`` then ``add_cost`` add, bit for bit, at two
+    states (the views follow Data)."""
+    for part in ("angular", "both"):
+        task = MomentumTask(part, weight=2.0, kd=3.0)
+        wb = WholeBodyQP(TALOS, [ComTask(), task], [SurfaceContact(f, 0.1, 0.06) for f in SOLES])
+        model, data = wb.model, wb.data
+        for seed in (0, 1):
+            q, v = random_state(TALOS, HALF_SITTING, seed)
+            wb.dynamics(q, v)
+            P, qv = np.zeros((TALOS.nv,) * 2), np.zeros(TALOS.nv)
+            task.attach(model, data, P, qv)(q, v)
+            P2, q2 = np.zeros_like(P), np.zeros_like(qv)
+            task.compute(model, data, q, v)
+            task.add_cost(P2, q2)
+            assert np.abs(P).max() > 1e-3 and np.abs(qv).max() > 1e-3
+            np.testing.assert_array_equal(P, P2)
+            np.testing.assert_array_equal(qv, q2)
+
+
+@pytest.mark.parametrize(("robot", "frame"), [("talos", 1), ("solo12", 1),
+                                             ("talos", "arm_left_4_joint")])
+def test_joint_frame_orientation_tasks_compiled_call_is_pinocchios(robot: str,
+                                                                   frame: int | str) -> None:
+    """The attached orientation task of a frame at its joint's origin (the free flyer's, an
+    arm joint's) without gains (one compiled call) adds to P and q what ``compute``
+    (Pinocchio's getFrameJacobian and getFrameAcceleration) then ``add_cost`` add, bit
+    for bit, and leaves ``data.oMf`` as Pinocchio does, at two states; with ``kd`` set it
+    is the generic path."""
+    model, q0 = (TALOS, HALF_SITTING) if robot == "talos" else (SOLO.model, SOLO.q0)
+    name = model.frames[frame].name if isinstance(frame, int) else frame
+    task = FrameTask(name, "orientation", weight=[1.0, 2.0, 3.0])
+    task.set_reference(acceleration=[0.5, -1.0, 2.0])  # (the base's drift is zero)
+    wb = WholeBodyQP(model, [ComTask(), task], [])
+    data, fid = wb.data, model.getFrameId(name)
+    assert model.frames[fid].placement == pin.SE3.Identity()  # (the compiled call's case)
+    for seed, kd in ((0, 0.0), (1, 0.0), (2, 5.0)):
+        task.kd = kd
+        q, v = random_state(model, q0, seed)
+        wb.dynamics(q, v)
+        P, qv = np.zeros((model.nv,) * 2), np.zeros(model.nv)
+        task.attach(model, data, P, qv)(q, v)
+        oMf, drift = data.oMf[fid].copy(), task.drift.copy()
+        P2, q2 = np.zeros_like(P), np.zeros_like(qv)
+        task.compute(model, data, q, v)
+        task.add_cost(P2, q2)
+        assert np.abs(P).max() > 0.5 and np.abs(qv).max() > 1e-3
+        np.testing.assert_array_equal(P, P2)
+        np.testing.assert_array_equal(qv, q2)
+        np.testing.assert_array_equal(drift, task.drift)
+        assert oMf == data.oMf[fid] and oMf != pin.SE3.Identity()
+        assert (np.abs(drift).max() > 1e-3) == (frame != 1)
+
+
 def test_sole_wrenches_stay_in_the_contact_wrench_cone_and_the_dynamics_hold() -> None:
     wb = talos_problem("reduced", TALOS.effortLimit[6:] * 100)
     cmd = wb.command(solve(wb).x)
