@@ -231,7 +231,7 @@ def zmp_update(
     h: np.ndarray,
 ) -> int:
     """:meth:`PreviewZmpQP.update`: ``q = scale Zu' (Z x0 - p_ref) - RD0 u_prev
-    + wt (gx' x0 - p_ref[-1]) gt`` (the terminal cost's share, :meth:`add_terminal`) and
+    + wt (gx' x0 - p_ref[-1]) gt`` (the share of ``PreviewZmpQP``'s ``terminal`` cost) and
     the scaled support rows of ``h``.
 
     ``Zu[j, i] = C A^(j-i) B`` (``j >= i``, zero above the diagonal) is never formed: with
@@ -241,19 +241,11 @@ def zmp_update(
     Returns BAD (nothing written) on a wrong shape, a non-finite entry or ``p_min > p_max``.
     """
     N = q.shape[0]
-    if x.shape[0] != 3 or p_ref.shape[0] != N or p_min.shape[0] != N or p_max.shape[0] != N:
+    if not _zmp_inputs(x, p_ref, p_min, p_max, N):
         return BAD
-    if not (_finite(x) and _finite(p_ref) and _finite(p_min) and _finite(p_max)):
-        return BAD
+    _free_response(x, p_ref, Z, x0, ref, p_free)
     for i in range(N):
-        if p_min[i] > p_max[i]:
-            return BAD
-    for k in range(3):
-        x0[k] = x[k]
-    for i in range(N):
-        ref[i] = p_ref[i]
-        p = Z[i, 0] * x0[0] + Z[i, 1] * x0[1] + Z[i, 2] * x0[2]
-        p_free[i] = p
+        p = p_free[i]
         h[i] = (p_max[i] - p) * row_scale[i]
         h[N + i] = (p - p_min[i]) * row_scale[i]
     y0 = y1 = y2 = 0.0
@@ -266,6 +258,35 @@ def zmp_update(
         q[i] = scale * (B[0] * y0 + B[1] * y1 + B[2] * y2) - RD0[i] * u_prev
     _add_terminal(x0, p_ref, gx, gt, wt, q)
     return OK
+
+
+@numba.njit(cache=True)
+def _zmp_inputs(
+    x: np.ndarray, p_ref: np.ndarray, p_min: np.ndarray, p_max: np.ndarray, N: int
+) -> bool:
+    """The ZMP QP's update inputs of the horizon's shapes, finite, ``p_min <= p_max``."""
+    if x.shape[0] != 3 or p_ref.shape[0] != N or p_min.shape[0] != N or p_max.shape[0] != N:
+        return False
+    if not (_finite(x) and _finite(p_ref) and _finite(p_min) and _finite(p_max)):
+        return False
+    for i in range(N):
+        if p_min[i] > p_max[i]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _free_response(
+    x: np.ndarray, p_ref: np.ndarray, Z: np.ndarray, x0: np.ndarray, ref: np.ndarray,
+    p_free: np.ndarray,
+) -> None:
+    """The state and the reference kept (``x0``, ``ref``) and the ZMPs without jerks,
+    ``p_free = Z x0``."""
+    for k in range(3):
+        x0[k] = x[k]
+    for i in range(p_free.shape[0]):
+        ref[i] = p_ref[i]
+        p_free[i] = Z[i, 0] * x0[0] + Z[i, 1] * x0[1] + Z[i, 2] * x0[2]
 
 
 @numba.njit(cache=True)
@@ -307,19 +328,11 @@ def zmp_update_bounds(
     all ``O(N)``. Returns BAD (nothing written) on a wrong shape,
     a non-finite entry or ``p_min > p_max``."""
     N = q.shape[0]
-    if x.shape[0] != 3 or p_ref.shape[0] != N or p_min.shape[0] != N or p_max.shape[0] != N:
+    if not _zmp_inputs(x, p_ref, p_min, p_max, N):
         return BAD
-    if not (_finite(x) and _finite(p_ref) and _finite(p_min) and _finite(p_max)):
-        return BAD
+    _free_response(x, p_ref, Z, x0, ref, p_free)
     for i in range(N):
-        if p_min[i] > p_max[i]:
-            return BAD
-    for k in range(3):
-        x0[k] = x[k]
-    for i in range(N):
-        ref[i] = p_ref[i]
-        p = Z[i, 0] * x0[0] + Z[i, 1] * x0[1] + Z[i, 2] * x0[2]
-        p_free[i] = p
+        p = p_free[i]
         s = row_scale[i]
         lb[i] = (p_min[i] - p) * s
         ub[i] = (p_max[i] - p) * s
