@@ -272,6 +272,17 @@ def internals(out: ControlOutput) -> dict[str, float | np.ndarray]:
     }
 
 
+_NEW = tuple.__new__  # (a named tuple of all its fields without its constructor's call)
+
+
+def _output(command: bool, out: ControlOutput) -> ControlOutput | Command:
+    """``out``, or for ``command`` its :class:`sims.Command` (:func:`internals` its info)."""
+    if not command:
+        return out
+    return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
+                   out.primal_residual, out.dual_residual, info=internals(out))
+
+
 class RobustWholeBody(Controller):
     """Whole-body QP + robust term (see the module docstring), a :class:`sims.Controller`.
 
@@ -481,13 +492,20 @@ class RobustWholeBody(Controller):
 
     # -- the tick -----------------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
-        """The torques for the measured ``(q, v)`` and the reference of ``obs``."""
-        out = self.control(obs.q, obs.v, obs.reference)
-        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
-                       out.primal_residual, out.dual_residual, info=internals(out))
+        """The torques for the measured ``(q, v)`` and the reference of ``obs``: the
+        :class:`sims.Command` of :meth:`control`'s output, :func:`internals` as its info."""
+        return self._tick(obs.q, obs.v, obs.reference, True)  # type: ignore[return-value]
 
     def control(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
         """The tick for the measured state ``(q, v)`` (Pinocchio conventions)."""
+        return self._tick(q, v, ref, False)  # type: ignore[return-value]
+
+    def _tick(
+        self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference, command: bool
+    ) -> ControlOutput | Command:
+        """:meth:`control`'s tick, as its :class:`ControlOutput` or, for ``command``, as
+        :meth:`step`'s :class:`sims.Command` (the robust terms' tick builds that without
+        the output: its stacked forces, a named tuple's constructor)."""
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)  # (the entry points')
         qd, vd = self.desired(ref)
         pin.centerOfMass(self.model, self.ikdata, qd, vd)  # (self._desired's CoM)
@@ -507,11 +525,11 @@ class RobustWholeBody(Controller):
         solve_time, iterations = sol.solve_time, max(sol.iterations, 0)
         if not sol.found:
             zero = self._zero_na
-            return ControlOutput(
+            return _output(command, ControlOutput(
                 zero, zero, zero, zero, np.zeros((self.nc, 3)), qd[7:].copy(), False,
                 sol.status.value, sol.iterations, solve_time, False,
                 sol.primal_residual, sol.dual_residual,
-            )
+            ))
         cmd = wb.command(sol.x if self.form == "matrix" else self._x_of(sol.x))
         tau0 = cmd.tau
         clf_failed = False
@@ -527,6 +545,16 @@ class RobustWholeBody(Controller):
                     pin.computeJointTorqueRegressor(self.model, self.rdata, q, v, a),
                     self.scale, self._Jc, stance, tau0, errors.r, self._w, q[7:], v[6:],
                     self._rho, *self._layers, self.limits, self._Y, out)
+                if command:  # (internals' row, in its order)
+                    u_rho, u_d = out[1], out[2]
+                    return _NEW(Command, (out[0], True, sol.status.value, iterations,
+                                          solve_time, rp, rd, {
+                        "tau_nominal": tau0,
+                        "u_rho": math.sqrt(u_rho.dot(u_rho)),
+                        "u_d": math.sqrt(u_d.dot(u_d)),
+                        "q_des": qd[7:].copy(),
+                        "clf_failed": 0.0,
+                    }))
                 return ControlOutput(out[0], tau0, out[1], out[2], np.array(cmd.forces),
                                      qd[7:].copy(), True, sol.status.value, iterations,
                                      solve_time, False, rp, rd)
@@ -539,9 +567,9 @@ class RobustWholeBody(Controller):
             u_rho = tau_f - tau0
         tau = tau0 + u_rho + u_d
         np.minimum(np.maximum(tau, self._lower, out=tau), self.limits, out=tau)
-        return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
-                             sol.status.value, iterations, solve_time, clf_failed,
-                             rp, rd)
+        return _output(command, ControlOutput(
+            tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
+            sol.status.value, iterations, solve_time, clf_failed, rp, rd))
 
     def _set_tasks(
         self, q: np.ndarray, v: np.ndarray, stance: np.ndarray, key: bytes

@@ -36,6 +36,9 @@ SEQUENCE = (3, 1, 2, 0)
 """Swing order as contact indices (FL, FR, HL, HR = 0..3): HR, FR, HL, FL (lateral sequence)."""
 
 
+_NEW = tuple.__new__  # (a named tuple of all its fields without its constructor's call)
+
+
 class BodyFootReference(NamedTuple):
     """The plan at one instant (world frame).
 
@@ -408,8 +411,8 @@ class CrawlGait:
         stance = np.empty(4, dtype=np.bool_)
         self._reference(float(t), *self._table, 2.0, 3.0, buf, stance)  # (flat: _PhaseTable)
         feet = buf[12:].reshape(3, 4, 3)  # (positions, velocities, accelerations)
-        return BodyFootReference(buf[0:3], buf[3:6], buf[6:9], buf[9:12], feet[0], feet[1],
-                                 feet[2], stance)
+        return _NEW(BodyFootReference, (buf[0:3], buf[3:6], buf[6:9], buf[9:12], feet[0],
+                                        feet[1], feet[2], stance))
 
 
 class _PhaseTable(NamedTuple):

@@ -317,7 +317,7 @@ class QuadrupedScenario(Scenario):
             self._fn, self._contact = fn, (fn > CONTACT_FORCE).astype(float)
         self._ref = self.reference_at(physics, t, q)
         sensors = {FOOT_FORCE: self._fn, FOOT_CONTACT: self._contact}
-        return Observation(t, q, v, sensors, self._ref)
+        return _NEW(Observation, (t, q, v, sensors, self._ref))  # (all its fields)
 
     def reference_at(self, physics: Physics, t: float, q: np.ndarray) -> Any:
         """The reference at ``t`` [s] for the measured configuration ``q``."""
@@ -644,6 +644,7 @@ def largest_impulse(
 
 
 _F64 = np.dtype(np.float64)
+_NEW = tuple.__new__  # (a named tuple of all its fields without its constructor's call)
 
 
 def _contact_fields(data: mujoco.MjData) -> tuple[np.ndarray, ...]:
