@@ -15,6 +15,7 @@ mapped; anything else is refused by :meth:`StateMap.from_models`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -147,6 +148,37 @@ class StateMap:
             mujoco.mju_normalize4(conj)
             mujoco.mju_rotVecQuat(v[0:3], qvel[0:3], conj)
         return q, v
+
+    def reader(
+        self, qpos: np.ndarray, qvel: np.ndarray
+    ) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
+        """:meth:`mj_to_pin` of two fixed float64 buffers (MjData's ``qpos``, ``qvel``) as a
+        function of no argument, their views bound once (the same operations: bit for bit;
+        a control loop's reading of the plant a tick, a microsecond less).
+
+        Raises:
+            ModelError: the buffers are not float64 arrays of sizes ``nq`` and ``nv``.
+        """
+        if not (isinstance(qpos, np.ndarray) and isinstance(qvel, np.ndarray)
+                and qpos.dtype == np.float64 and qvel.dtype == np.float64
+                and qpos.shape == (self.nq,) and qvel.shape == (self.nv,)):
+            raise ModelError(f"reader needs float64 qpos ({self.nq},) and qvel ({self.nv},) "
+                             "arrays")
+        gq, gv = self._q_gather, self._v_gather
+        if not self.floating:
+            return lambda: (qpos[gq], qvel[gv])
+        quat, lin, empty = qpos[3:7], qvel[0:3], np.empty
+        neg, unit, rotate = mujoco.mju_negQuat, mujoco.mju_normalize4, mujoco.mju_rotVecQuat
+
+        def read() -> tuple[np.ndarray, np.ndarray]:
+            q, v = qpos[gq], qvel[gv]
+            conj = empty(4)
+            neg(conj, quat)
+            unit(conj)
+            rotate(v[0:3], lin, conj)
+            return q, v
+
+        return read
 
     def pin_to_mj(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Convert a Pinocchio state to MuJoCo's conventions; the inverse of :meth:`mj_to_pin`.

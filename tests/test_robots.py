@@ -214,3 +214,17 @@ def test_catalogue_table() -> None:
         assert row["dof"] == robot.model.nv == robot.mj_model.nv
         assert row["mass"] == pytest.approx(float(robot.mj_model.body_mass.sum()))
         assert row["contact_frames"] == list(robot.contact_frames)
+
+
+def test_reader_is_mj_to_pin(robot: robots.Robot) -> None:
+    d = robot.make_mj_data()
+    read = robot.state_map.reader(d.qpos, d.qvel)
+    for qpos, qvel in _states(robot):
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        q, v = read()
+        q0, v0 = robot.mj_to_pin(qpos, qvel)
+        np.testing.assert_array_equal(q, q0)  # bit for bit
+        np.testing.assert_array_equal(v, v0)
+        assert not np.shares_memory(q, d.qpos) and not np.shares_memory(v, d.qvel)
+    with pytest.raises(ModelError, match="float64 qpos"):
+        robot.state_map.reader(d.qpos[:-1], d.qvel)

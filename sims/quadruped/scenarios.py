@@ -212,6 +212,7 @@ class QuadrupedScenario(Scenario):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        self._reader: tuple[Any, Any] = (None, None)  # an episode's plant and its reader
         p = self.params
         if p.robot not in ROBOTS:
             raise ScenarioError(f"unknown robot {p.robot!r}; valid robots: {', '.join(ROBOTS)}")
@@ -260,6 +261,7 @@ class QuadrupedScenario(Scenario):
         mj = physics.data  # (views of MjData's fixed buffers: valid for the episode)
         self._motion = _k.Motion(mj.cvel, mj.subtree_com, mj.geom_xpos)
         self._views = (mj.qpos, mj.xmat[1].reshape(3, 3), mj.subtree_com[1])  # trunk: body 1
+        self._reader = (mj, robot.state_map.reader(mj.qpos, mj.qvel))  # (plant_state's)
         self._flat = model.nhfield == 0  # (ground_height's flat case)
         self._no_forces = np.zeros((0, 6))
         self._no_q = np.zeros(0)  # (the kernel's q_des where there is none)
@@ -284,8 +286,12 @@ class QuadrupedScenario(Scenario):
             _strided(np.zeros(nc)), self._views[2], np.empty((4, nc)), *self._row_fixed)
 
     def plant_state(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
-        """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`)."""
-        return self.robot.state_map.mj_to_pin(physics.data.qpos, physics.data.qvel)
+        """The plant's state in Pinocchio's conventions (:meth:`robots.StateMap.mj_to_pin`;
+        the episode's plant through its :meth:`~robots.StateMap.reader`)."""
+        data = physics.data
+        if data is self._reader[0]:
+            return self._reader[1]()
+        return self.robot.state_map.mj_to_pin(data.qpos, data.qvel)
 
     def make_controller(self, name: str) -> Controller:
         """The whole-body QP with the robust term ``name`` (:data:`CONTROLLERS`)."""
