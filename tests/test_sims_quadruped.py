@@ -157,13 +157,15 @@ def test_robust_command_and_swing_kernels_match_numpy() -> None:
         Y = kernels.stance_joint_regressor(Yf, scale, Jc, down)
         terms = robust_torque(Y, r, bounds, qj, vj, layers)
         limits = np.full(12, np.median(np.abs(tau0 + terms.u_rho + terms.u_d)))
-        Yk, out = np.full((12, 130), np.nan), np.full((3, 12), np.nan)
+        Yk, out, norms = np.full((12, 130), np.nan), np.full((3, 12), np.nan), np.full(2, np.nan)
         kernels.robust_command(Yf, scale, Jc, down, tau0, r, np.asarray(bounds.w, float), qj,
-                               vj, float(bounds.rho), *(layers or (0.0, 0.0)), limits, Yk, out)
+                               vj, float(bounds.rho), *(layers or (0.0, 0.0)), limits, Yk, out,
+                               norms)
         tau, u_rho, u_d = out
         np.testing.assert_array_equal(Yk, Y)
         np.testing.assert_array_equal(u_rho, terms.u_rho)
         np.testing.assert_array_equal(u_d, terms.u_d)
+        assert norms.tolist() == [math.sqrt(u_rho.dot(u_rho)), math.sqrt(u_d.dot(u_d))]
         np.testing.assert_array_equal(tau, np.clip(tau0 + terms.u_rho + terms.u_d, -limits,
                                                    limits))
         assert np.any(np.abs(tau) == limits) and np.any(np.abs(tau) < limits)  # both cases

@@ -428,11 +428,12 @@ class RobustWholeBody(Controller):
         self._layers = self.layers if self.mode is RobustMode.CONTINUOUS else (0.0, 0.0)
         self._w, self._rho = np.asarray(bounds.w, dtype=float), float(bounds.rho)
         self._Y = np.empty_like(y0)
+        self._norms = np.zeros(2)  # the robust command's |u_rho|, |u_d|
         joints = np.zeros(2 * self.na)[::2]  # (and the QP's torques: any layout)
         self._robust_command: Callable[..., None] = entry_point(
             _k.robust_command, yf, self.scale, self._Jc, flags, joints, self.law.r, self._w,
             joints, joints, self._rho, *self._layers, self.limits, self._Y,
-            np.empty((3, self.na)))
+            np.empty((3, self.na)), self._norms)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -544,14 +545,14 @@ class RobustWholeBody(Controller):
                 self._robust_command(
                     pin.computeJointTorqueRegressor(self.model, self.rdata, q, v, a),
                     self.scale, self._Jc, stance, tau0, errors.r, self._w, q[7:], v[6:],
-                    self._rho, *self._layers, self.limits, self._Y, out)
-                if command:  # (internals' row, in its order)
-                    u_rho, u_d = out[1], out[2]
+                    self._rho, *self._layers, self.limits, self._Y, out, self._norms)
+                if command:  # (internals' row, in its order; the kernel's norms)
+                    n_rho, n_d = self._norms.tolist()
                     return _NEW(Command, (out[0], True, sol.status.value, iterations,
                                           solve_time, rp, rd, {
                         "tau_nominal": tau0,
-                        "u_rho": math.sqrt(u_rho.dot(u_rho)),
-                        "u_d": math.sqrt(u_d.dot(u_d)),
+                        "u_rho": n_rho,
+                        "u_d": n_d,
                         "q_des": qd[7:].copy(),
                         "clf_failed": 0.0,
                     }))

@@ -586,15 +586,18 @@ def robust_terms(
 def robust_command(
     Yf: np.ndarray, scale: np.ndarray, Jc: np.ndarray, stance: np.ndarray, tau0: np.ndarray,
     r: np.ndarray, w: np.ndarray, qj: np.ndarray, vj: np.ndarray, rho: float, eps: float,
-    delta: float, limits: np.ndarray, Y: np.ndarray, out: np.ndarray,
+    delta: float, limits: np.ndarray, Y: np.ndarray, out: np.ndarray, norms: np.ndarray,
 ) -> None:  # pragma: no cover - numba
     """The stance regressor ``Y`` of ``Yf`` (:func:`stance_joint_regressor`, into ``Y``),
     :func:`robust_terms` of it and ``tau = tau0 + u_rho + u_d`` of (9) clipped to
     ``[-limits, limits]`` (a NaN stays NaN, as ``np.clip``), into the rows of ``out``
-    (3, na): ``tau``, ``u_rho``, ``u_d``."""
+    (3, na): ``tau``, ``u_rho``, ``u_d``; the norms of ``u_rho`` and ``u_d`` into ``norms``
+    (2,) (``np.dot``'s BLAS call, as numpy's ``x.dot(x)``: bit for bit, tested)."""
     _joint_rows(Yf, scale, Jc, stance, Y)
     tau, u_rho, u_d = out[0], out[1], out[2]
     terms_into(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta, u_rho, u_d)
+    norms[0] = math.sqrt(np.dot(u_rho, u_rho))
+    norms[1] = math.sqrt(np.dot(u_d, u_d))
     for i in range(tau0.shape[0]):
         x = tau0[i] + u_rho[i] + u_d[i]
         lo, hi = -limits[i], limits[i]
