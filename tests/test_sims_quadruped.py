@@ -120,14 +120,18 @@ def test_leg_ik_kernels_solve_each_leg() -> None:
 
 
 def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
-    """The kernels' direct dgesv calls give numba's np.linalg.solve's answer exactly (the
-    kernels' before; numpy's own LAPACK may differ in the last bits), and its errors on a
-    singular or non-finite system."""
+    """The kernels' direct dgesv calls and the legs' inlined dgesv (its operations in its
+    order, FMA hardware) give numba's np.linalg.solve's answer exactly (the kernels'
+    before; numpy's own LAPACK may differ in the last bits), and its errors on a singular
+    or non-finite system."""
     solve = njit(lambda a, b: np.linalg.solve(a, b))
     rng = np.random.default_rng(11)
     cols = np.array([[6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17]])
-    for _ in range(200):
-        jac, rhs = rng.normal(size=(4, 3, 18)), rng.normal(size=3)
+    for k in range(400):
+        jac, rhs = rng.normal(size=(4, 3, 18)) * 10.0 ** rng.uniform(-3, 2), rng.normal(size=3)
+        if k % 2:  # (an exact zero in each leg's matrix: the zeros' signs)
+            legs4 = np.arange(4)
+            jac[legs4, rng.integers(0, 3, 4), cols[legs4, rng.integers(0, 3, 4)]] = 0.0
         legs = kernels.Legs(cols, jac, np.zeros((4, 3)))
         for i in range(4):
             want = solve(np.ascontiguousarray(jac[i][:, cols[i]]), rhs)

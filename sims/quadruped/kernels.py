@@ -10,8 +10,9 @@
 - :func:`leg_frames`: the feet's LOCAL_WORLD_ALIGNED linear Jacobians from Pinocchio's
   joint Jacobians (``pin.getFrameJacobian`` allocates a 6 x nv array per foot and call);
   :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
-  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`; :func:`trunk_reference`:
-  the desired trunk's state and the feet's targets;
+  3 x 3 system (``np.linalg.solve``'s dgesv per leg, its operations inlined: :func:`_gesv3`)
+  on a :class:`Legs`; :func:`trunk_reference`: the desired trunk's state and the feet's
+  targets;
 - :func:`trunk_error`: the trunk's rotation error matrix; :func:`task_law`: the crawl's PD
   law on (CoM, trunk orientation, joints) and the joint errors (5) of 000, one call
   instead of some thirty small numpy operations a tick; :func:`swing_targets`: the swing
@@ -31,10 +32,12 @@ call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple, cast
 
 import numpy as np
 from numba import njit, types
+from numba.extending import intrinsic
 from numba.np.linalg import _LAPACK, F_INT_nptype
 
 from formulations.laws.robust_terms import disturbance_bound, terms_into
@@ -42,6 +45,7 @@ from sims.quadruped.gait import _stance_margins
 
 _xgesv = _LAPACK().numba_xgesv(types.float64)  # the LAPACK dgesv np.linalg.solve calls
 _KIND = ord("d")
+_DBL_MIN = 2.2250738585072014e-308  # (getf2's test for dividing rather than scaling)
 _F_INT = F_INT_nptype
 
 
@@ -353,9 +357,8 @@ def _leg_solve_into(
     legs: Legs, i: int, x: np.ndarray, a: np.ndarray, pivots: np.ndarray
 ) -> None:  # pragma: no cover - numba
     """``x = Jl^-1 x`` on leg ``i``'s three joints, ``a`` (9,) and ``pivots`` (3,) work
-    arrays: ``np.linalg.solve``'s LAPACK call (dgesv on the matrix in column order: bit for
-    bit) and its errors, without its copies and checks of the general case (a third of a
-    call's time).
+    arrays: ``np.linalg.solve``'s answer (its dgesv's operations, :func:`_gesv3`: bit for
+    bit) and its errors, without its copies, checks and LAPACK call.
 
     Raises:
         LinAlgError: a NaN or inf in the system, or a singular ``Jl``.
@@ -366,8 +369,86 @@ def _leg_solve_into(
     for k in range(9):
         if not np.isfinite(a[k]) or (k < 3 and not np.isfinite(x[k])):
             raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-    if _xgesv(_KIND, 3, 1, a.ctypes, 3, pivots.ctypes, x.ctypes, 3) != 0:
-        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+    _gesv3(a, x, pivots)
+
+
+def _fma_intrinsic(typingctx, a, b, c):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """``a b + c`` rounded once (LLVM's ``fma``: the fused multiply-add of OpenBLAS's
+    kernels), numba's intrinsic :data:`_fma`."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+_fma = cast(Callable[[float, float, float], float], intrinsic(_fma_intrinsic))
+
+
+@njit(cache=True)
+def _gesv3(a: np.ndarray, x: np.ndarray, pivots: np.ndarray) -> None:  # pragma: no cover
+    """``x = A^-1 x`` for ``A`` (3, 3) in column order ``a`` (9,) (overwritten by its LU
+    factors, ``pivots`` (3,) by the pivots): OpenBLAS's dgesv for one right-hand side with
+    its operations in its order (getf2's left-looking LU with partial pivoting, its
+    column updates as fused multiply-add dots, the pivot's reciprocal; getrs' row swaps,
+    unit-lower and upper trsv as fused axpys, the diagonal's division), bit for bit its
+    answer on FMA hardware (tested), without a LAPACK call's overhead (a third of a
+    microsecond a solve).
+
+    Raises:
+        LinAlgError: a zero pivot (a singular ``A``), as dgesv's ``info > 0``.
+    """
+    for j in range(3):
+        for i in range(j):  # the previous rows' swaps on column j
+            ip = pivots[i]
+            if ip != i:
+                t = a[3 * j + i]
+                a[3 * j + i] = a[3 * j + ip]
+                a[3 * j + ip] = t
+        for i in range(1, j):  # the rows above the diagonal: minus their dot with U
+            s = 0.0
+            for k in range(i):
+                s += a[3 * k + i] * a[3 * j + k]
+            a[3 * j + i] -= s
+        for r in range(j, 3):  # the rest: minus the fused dot of L's row and U's column
+            s = 0.0
+            for k in range(j):
+                s = _fma(a[3 * k + r], a[3 * j + k], s)
+            a[3 * j + r] = a[3 * j + r] - s
+        jp, big = j, abs(a[3 * j + j])  # the first largest magnitude (idamax)
+        for r in range(j + 1, 3):
+            if abs(a[3 * j + r]) > big:
+                jp, big = r, abs(a[3 * j + r])
+        pivots[j] = jp
+        p = a[3 * j + jp]
+        if p == 0.0:
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+        if jp != j:  # rows j and jp swapped on the columns so far
+            for c in range(j + 1):
+                t = a[3 * c + j]
+                a[3 * c + j] = a[3 * c + jp]
+                a[3 * c + jp] = t
+        if abs(p) >= _DBL_MIN:
+            inv = 1.0 / p
+            for r in range(j + 1, 3):
+                a[3 * j + r] *= inv
+        else:
+            for r in range(j + 1, 3):
+                a[3 * j + r] /= p
+    for i in range(3):  # getrs: the swaps, then L (unit) and U, column by column
+        ip = pivots[i]
+        if ip != i:
+            t = x[i]
+            x[i] = x[ip]
+            x[ip] = t
+    for i in range(3):
+        for r in range(i + 1, 3):
+            x[r] = _fma(-x[i], a[3 * i + r], x[r])
+    for i in range(2, -1, -1):
+        x[i] = x[i] / a[3 * i + i]
+        for r in range(i):
+            x[r] = _fma(-x[i], a[3 * i + r], x[r])
 
 
 @njit(cache=True)
