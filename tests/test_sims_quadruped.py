@@ -120,11 +120,13 @@ def test_leg_ik_kernels_solve_each_leg() -> None:
 
 
 def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
-    """The kernels' direct dgesv calls and the legs' inlined dgesv (its operations in its
-    order, FMA hardware) give numba's np.linalg.solve's answer exactly (the kernels'
-    before; numpy's own LAPACK may differ in the last bits), and its errors on a singular
-    or non-finite system."""
+    """The kernels' inlined dgesv (the legs' 3 x 3, the stance regressor's 6 x 6 with 12
+    right-hand sides: OpenBLAS's operations in its order, FMA hardware) and their products
+    give numba's np.linalg.solve's and A.T @ B's answers exactly (the kernels' before;
+    numpy's own LAPACK may differ in the last bits), and its errors on a singular or
+    non-finite system."""
     solve = njit(lambda a, b: np.linalg.solve(a, b))
+    tn = njit(lambda a, b: a.T @ b)
     rng = np.random.default_rng(11)
     cols = np.array([[6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17]])
     for k in range(400):
@@ -136,14 +138,22 @@ def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
         for i in range(4):
             want = solve(np.ascontiguousarray(jac[i][:, cols[i]]), rhs)
             np.testing.assert_array_equal(kernels._leg_solve(legs, i, rhs), want)
-        Jb = rng.normal(size=(9, 6))
-        A, B = Jb.T @ Jb + 1e-9 * np.eye(6), rng.normal(size=(6, 12))
-        np.testing.assert_array_equal(kernels._solve(A, B), solve(A, B))
+        Jb, Ja = rng.normal(size=(3 * (3 + k % 2), 6)), rng.normal(size=(3 * (3 + k % 2), 12))
+        G, X = np.empty((6, 6)), np.empty((6, 12))
+        kernels._tn_product(Jb, Jb, G)
+        kernels._tn_product(Jb, Ja, X)
+        np.testing.assert_array_equal(G, tn(Jb, Jb))
+        np.testing.assert_array_equal(X, tn(Jb, Ja))
+        A, B = G + 1e-9 * np.eye(6), X.copy()
+        kernels._gesv6(A.copy(), X)
+        np.testing.assert_array_equal(X, solve(A, B))
     jac[0][:, cols[0]] = 0.0
     with pytest.raises(np.linalg.LinAlgError, match="singular"):
         kernels._leg_solve(kernels.Legs(cols, jac, np.zeros((4, 3))), 0, rhs)
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        kernels._gesv6(np.zeros((6, 6)), B.copy())
     with pytest.raises(np.linalg.LinAlgError, match="infs or NaNs"):
-        kernels._solve(np.full((6, 6), np.nan), B)
+        kernels._gesv6(np.full((6, 6), np.nan), B.copy())
 
 
 def test_robust_command_and_swing_kernels_match_numpy() -> None:

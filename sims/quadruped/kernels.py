@@ -6,7 +6,8 @@
   those per contact from Python costs tens of microseconds a tick; :func:`foot_row`: it
   and the CoM's support margins, the quadruped scenarios' per-tick log;
 - :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
-  (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
+  (:func:`sims.quadruped.controller.stance_regressor`), its products and its 6 x 6
+  ``np.linalg.solve`` inlined (:func:`_tn_product`, :func:`_gesv6`);
 - :func:`leg_frames`: the feet's LOCAL_WORLD_ALIGNED linear Jacobians from Pinocchio's
   joint Jacobians (``pin.getFrameJacobian`` allocates a 6 x nv array per foot and call);
   :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
@@ -24,6 +25,12 @@
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 
+The inlined solves and products repeat OpenBLAS's operations in its order on these sizes
+(its SKYLAKEX kernels, fused multiply-adds), so that the controller's torques are the bits
+LAPACK and BLAS gave (tested against numba's ``np.linalg.solve`` and ``@``); on a CPU whose
+OpenBLAS kernels sum otherwise they differ from those in the last bits (the same
+solutions to rounding), and those tests say so.
+
 The controller and the scenarios call these through their compiled entry points
 (:func:`workbench.compiled.entry_point`): numba's dispatcher types every argument of every
 call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
@@ -38,15 +45,11 @@ from typing import NamedTuple, cast
 import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
-from numba.np.linalg import _LAPACK, F_INT_nptype
 
 from formulations.laws.robust_terms import disturbance_bound, terms_into
 from sims.quadruped.gait import _stance_margins
 
-_xgesv = _LAPACK().numba_xgesv(types.float64)  # the LAPACK dgesv np.linalg.solve calls
-_KIND = ord("d")
 _DBL_MIN = 2.2250738585072014e-308  # (getf2's test for dividing rather than scaling)
-_F_INT = F_INT_nptype
 
 
 class Contacts(NamedTuple):
@@ -293,34 +296,140 @@ def _joint_rows(
             for c in range(6, nv):
                 Ja[row, c - 6] = Jc[k, a, c]
             row += 1
-    X = _solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
-    Y -= X.T @ Yb
+    A, X = np.empty((6, 6)), np.empty((6, nv - 6))  # Jb' Jb + 1e-9 I, Jb' Ja
+    _tn_product(Jb, Jb, A)
+    _tn_product(Jb, Ja, X)
+    for i in range(6):
+        for j in range(6):
+            A[i, j] += 1e-9 if i == j else 0.0  # (the sum with 1e-9 np.eye(6): the same bits)
+    _gesv6(A, X)
+    for r in range(nv - 6):  # Y -= X' Yb
+        for c in range(m):
+            s = 0.0
+            for k in range(6):
+                s = _fma(X[k, r], Yb[k, c], s)
+            Y[r, c] -= s
 
 
 @njit(cache=True)
-def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - numba
-    """``np.linalg.solve(A, B)`` for ``B`` (n, k): its copies in column order, its LAPACK
-    dgesv call (bit for bit) and errors, its result (column order), without the checks of
-    the general case.
+def _tn_product(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """``out = A' B`` as numba's ``A.T @ B`` of these small shapes computes it (OpenBLAS's
+    small-matrix dgemm: each entry a fused multiply-add chain over the rows in order, from
+    zero; bit for bit on FMA hardware, tested)."""
+    for i in range(A.shape[1]):
+        for j in range(B.shape[1]):
+            s = 0.0
+            for k in range(A.shape[0]):
+                s = _fma(A[k, i], B[k, j], s)
+            out[i, j] = s
+
+
+@njit(cache=True)
+def _gesv6(A: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover - numba
+    """``X = A^-1 X`` for ``A`` (6, 6) (overwritten by its LU factors) and ``X`` (6, k):
+    ``np.linalg.solve``'s OpenBLAS dgesv with its operations in its order on this size, bit
+    for bit on FMA hardware (tested): getf2's left-looking LU with partial pivoting (the
+    dots above the diagonal as the ddot kernel sums four terms, the columns below as the
+    dgemv kernels sum their 4-row blocks and the rest, the pivot's reciprocal), getrs'
+    row swaps and its trsm kernels' 4 + 2 row blocks (fused axpys inside a block, a fused
+    dot between them, the diagonal's reciprocal).
 
     Raises:
-        LinAlgError: a NaN or inf in the system, or a singular ``A``.
+        LinAlgError: a NaN or inf in ``A`` or ``X``, or a zero pivot (a singular ``A``).
     """
-    n, k = B.shape
-    a = np.empty(n * n)
-    X = np.empty((k, n)).T  # (n, k), column order
-    for c in range(n):
-        for r in range(n):
-            a[n * c + r] = A[r, c]
-    for c in range(k):
-        for r in range(n):
-            X[r, c] = B[r, c]
-    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(X))):
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(X))):
         raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-    pivots = np.empty(n, dtype=_F_INT)
-    if _xgesv(_KIND, n, k, a.ctypes, n, pivots.ctypes, X.ctypes, n) != 0:
-        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-    return X
+    pivots = np.empty(6, dtype=np.int64)
+    for j in range(6):
+        for i in range(j):  # the previous rows' swaps on column j
+            ip = pivots[i]
+            if ip != i:
+                A[i, j], A[ip, j] = A[ip, j], A[i, j]
+        for i in range(1, j):  # above the diagonal: minus L's row i dot U's column
+            if i >= 4:  # (ddot: (m1 + m3) + (m2 + m4), m1 and m3 fused)
+                t1 = _fma(A[i, 0], A[0, j], A[i, 2] * A[2, j])
+                t2 = _fma(A[i, 1], A[1, j], A[i, 3] * A[3, j])
+                for k in range(4, i):
+                    t1 = _fma(A[i, k], A[k, j], t1)
+                A[i, j] -= (0.0 + t1) + (0.0 + t2)
+            else:
+                s = 0.0
+                for k in range(i):
+                    s = _fma(A[i, k], A[k, j], s)
+                A[i, j] -= s
+        for r in range(j, 6):  # below: minus L's row r dot U's column (dgemv)
+            if j == 2 and r < j + 4:  # (its 4 x 2 kernel: the second product, then fused)
+                A[r, j] = A[r, j] - _fma(A[r, 0], A[0, j], A[r, 1] * A[1, j])
+            else:
+                s = 0.0
+                for k in range(j):
+                    s = _fma(A[r, k], A[k, j], s)
+                A[r, j] = A[r, j] - s
+        jp, big = j, abs(A[j, j])  # the first largest magnitude (idamax)
+        for r in range(j + 1, 6):
+            if abs(A[r, j]) > big:
+                jp, big = r, abs(A[r, j])
+        pivots[j] = jp
+        p = A[jp, j]
+        if p == 0.0:
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+        if jp != j:  # rows j and jp swapped on the columns so far
+            for c in range(j + 1):
+                A[j, c], A[jp, c] = A[jp, c], A[j, c]
+        if abs(p) >= _DBL_MIN:
+            inv = 1.0 / p
+            for r in range(j + 1, 6):
+                A[r, j] *= inv
+        else:
+            for r in range(j + 1, 6):
+                A[r, j] /= p
+    for i in range(6):  # getrs: the row swaps
+        ip = pivots[i]
+        if ip != i:
+            for c in range(X.shape[1]):
+                X[i, c], X[ip, c] = X[ip, c], X[i, c]
+    inv_u = np.empty(6)
+    for i in range(6):
+        inv_u[i] = 1.0 / A[i, i]
+    for c in range(X.shape[1]):  # L (unit): rows 0-3, then 4-5; U: rows 5-4, then 3-0
+        _trsm_rows(A, X, c, 0, 4, -1.0, inv_u)
+        _trsm_gemm(A, X, c, 4, 6, 0, 4)
+        _trsm_rows(A, X, c, 4, 6, -1.0, inv_u)
+        _trsm_rows(A, X, c, 4, 6, 1.0, inv_u)
+        _trsm_gemm(A, X, c, 0, 4, 4, 6)
+        _trsm_rows(A, X, c, 0, 4, 1.0, inv_u)
+
+
+@njit(cache=True)
+def _trsm_rows(
+    LU: np.ndarray, X: np.ndarray, c: int, lo: int, hi: int, upper: float, inv_u: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """One trsm block: rows ``lo:hi`` of column ``c`` solved with ``L`` (unit, forward;
+    ``upper`` < 0) or ``U`` (backward, times the diagonal's reciprocal), fused axpys."""
+    if upper < 0.0:
+        for i in range(lo, hi):
+            b = X[i, c]
+            for k in range(i + 1, hi):
+                X[k, c] = _fma(-b, LU[k, i], X[k, c])
+    else:
+        for i in range(hi - 1, lo - 1, -1):
+            b = X[i, c] * inv_u[i]
+            X[i, c] = b
+            for k in range(lo, i):
+                X[k, c] = _fma(-b, LU[k, i], X[k, c])
+
+
+@njit(cache=True)
+def _trsm_gemm(
+    LU: np.ndarray, X: np.ndarray, c: int, lo: int, hi: int, k0: int, k1: int
+) -> None:  # pragma: no cover - numba
+    """Between trsm blocks: rows ``lo:hi`` of column ``c`` minus ``LU[lo:hi, k0:k1]`` times
+    the solved rows ``k0:k1`` (the gemm kernel's fused dot, then the difference)."""
+    for r in range(lo, hi):
+        s = 0.0
+        for k in range(k0, k1):
+            s = _fma(LU[r, k], X[k, c], s)
+        X[r, c] = X[r, c] - s
 
 
 class Legs(NamedTuple):
@@ -348,7 +457,7 @@ def _leg_solve(legs: Legs, i: int, rhs: np.ndarray) -> np.ndarray:  # pragma: no
     x = np.empty(3)
     for r in range(3):
         x[r] = rhs[r]
-    _leg_solve_into(legs, i, x, np.empty(9), np.empty(3, dtype=_F_INT))
+    _leg_solve_into(legs, i, x, np.empty(9), np.empty(3, dtype=np.int64))
     return x
 
 
@@ -455,7 +564,7 @@ def _gesv3(a: np.ndarray, x: np.ndarray, pivots: np.ndarray) -> None:  # pragma:
 def leg_ik_step(legs: Legs, feet_ref: np.ndarray, q: np.ndarray) -> None:  # pragma: no cover
     """One Newton step of every leg's IK in place, ``q[cols + 1] += Jl^-1 (feet_ref - feet)``
     (revolute joints: a leg joint's ``q`` index is its ``v`` index plus one)."""
-    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=_F_INT)
+    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=np.int64)
     for i in range(legs.cols.shape[0]):
         for r in range(3):
             x[r] = feet_ref[i, r] - legs.feet[i, r]
@@ -467,7 +576,7 @@ def leg_ik_step(legs: Legs, feet_ref: np.ndarray, q: np.ndarray) -> None:  # pra
 @njit(cache=True)
 def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover
     """The legs' joint velocities in place, ``v[cols] = Jl^-1 (feet_vel - Jb v[:6])``."""
-    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=_F_INT)
+    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=np.int64)
     for i in range(legs.cols.shape[0]):
         for r in range(3):
             x[r] = feet_vel[i, r]
