@@ -197,7 +197,7 @@ def test_trunk_kernels_are_numpy_bit_for_bit() -> None:
     """trunk_reference and trunk_error: the products numpy's ``@`` gives (bit for bit) on
     Pinocchio's rotations and rpy Jacobians, the quaternion reordered, the arrays copied."""
     rng = np.random.default_rng(13)
-    for _ in range(300):
+    for _ in range(3000):
         rpy, rpy_d = rng.uniform(-1.0, 1.0, 3), rng.uniform(-1.0, 1.0, 3)
         R, Rd = pin.rpy.rpyToMatrix(rpy), pin.rpy.rpyToMatrix(rpy_d)
         J, wxyz = pin.rpy.computeRpyJacobian(rpy), rng.normal(size=4)

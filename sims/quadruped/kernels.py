@@ -633,20 +633,17 @@ def trunk_reference(
     """The desired trunk's ``q[:7]`` (``base_pos``, the quaternion ``wxyz`` as ``x y z w``),
     ``v[:6]`` (``R' base_vel``, ``Jrpy rpy_rate``: the plan's twist in the trunk frame,
     ``R``, ``Jrpy`` Pinocchio's rotation and rpy Jacobian of the plan's rpy) and copies of
-    the plan's feet, their velocities and accelerations, in one call. The products are
-    numba's (BLAS, as numpy's ``@``: bit for bit on these shapes, tested)."""
-    bv = np.empty(3)
-    rr = np.empty(3)
+    the plan's feet, their velocities and accelerations, in one call. The products sum as
+    OpenBLAS's dgemv kernels do for numpy's ``@`` on these (C-ordered) 3 x 3 matrices: bit
+    for bit on FMA hardware, tested."""
+    b0, b1, b2 = base_vel[0], base_vel[1], base_vel[2]
+    r0, r1, r2 = rpy_rate[0], rpy_rate[1], rpy_rate[2]
     for i in range(3):
         q[i] = base_pos[i]
-        bv[i] = base_vel[i]
-        rr[i] = rpy_rate[i]
     q[3], q[4], q[5], q[6] = wxyz[1], wxyz[2], wxyz[3], wxyz[0]
-    lin = R.T @ bv
-    ang = Jrpy @ rr
-    for i in range(3):
-        v[i] = lin[i]
-        v[3 + i] = ang[i]
+    for i in range(3):  # R' b: a fused chain; Jrpy r: the second product, then fused
+        v[i] = _fma(R[2, i], b2, _fma(R[1, i], b1, _fma(R[0, i], b0, 0.0)))
+        v[3 + i] = _fma(Jrpy[i, 2], r2, _fma(Jrpy[i, 0], r0, Jrpy[i, 1] * r1))
     for k in range(feet.shape[0]):
         for a in range(3):
             feet_ref[k, a] = feet[k, a]
@@ -659,9 +656,9 @@ def trunk_error(
     R: np.ndarray, Rd: np.ndarray, RtRd: np.ndarray, q: np.ndarray, v: np.ndarray,
     q_out: np.ndarray, v_out: np.ndarray,
 ) -> None:  # pragma: no cover - numba
-    """``RtRd = R' Rd`` (numba's product, as numpy's ``@`` bit for bit, tested) and copies of
-    the measured ``(q, v)`` into ``q_out``, ``v_out``, in one call."""
-    RtRd[:] = R.T @ Rd
+    """``RtRd = R' Rd`` (:func:`_tn_product`: numpy's ``@`` bit for bit on FMA hardware,
+    tested) and copies of the measured ``(q, v)`` into ``q_out``, ``v_out``, in one call."""
+    _tn_product(R, Rd, RtRd)
     for i in range(q.shape[0]):
         q_out[i] = q[i]
     for i in range(v.shape[0]):
