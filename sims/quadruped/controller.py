@@ -380,6 +380,7 @@ class RobustWholeBody(Controller):
                                      True)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
+        self._a = np.zeros(self.nv)  # the regressor's acceleration (its joints: the law's)
         g, n = self.g, self.nv  # the PD law on (CoM, trunk orientation, joints)
         self.law = _k.TaskLaw(
             kp=np.r_[np.full(6, g.kp_body), np.full(self.na, g.kp_joint)],
@@ -388,7 +389,7 @@ class RobustWholeBody(Controller):
             e=np.zeros(n), e_dot=np.zeros(n), a_ff=np.zeros(n),
             acc_com=self._com_task.acceleration, acc_orientation=self._base_task.acceleration,
             acc_posture=self._post_task.acceleration, r=np.zeros(self.na),
-            nu_dot=np.zeros(self.na),
+            nu_dot=self._a[6:],  # (written into the regressor's acceleration)
         )
         # the task law's states: views of the CoM and CoM velocity in Pinocchio's data
         # (live: refilled by its calls), the measured (q, v) copied in each tick
@@ -408,12 +409,11 @@ class RobustWholeBody(Controller):
         preload(_k.trunk_reference, pin.rpy.rpyToMatrix(rpy0),  # checks, the gaits' types)
                 pin.rpy.computeRpyJacobian(rpy0), self._wxyz, rpy0, rpy0, rpy0, *feet,
                 self.q_des, self.v_des, *feet)
-        # the measured trunk rotation (MuJoCo's quaternion order, its matrix), R' R_d
-        self._wxyz_m, self._mat, self._RtRd = np.zeros(4), np.zeros(9), np.zeros((3, 3))
+        # the measured trunk rotation (its matrix from MuJoCo's quaternion order), R' R_d
+        self._mat, self._RtRd = np.zeros(9), np.zeros((3, 3))
         self._R = self._mat.reshape(3, 3)  # (a view)
         self._trunk_error = entry_point(_k.trunk_error, self._R, self._Rd, self._RtRd,
                                         *(np.zeros(2 * n)[::2],) * 2, self._q, self._v)
-        self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
         z = np.zeros(self.nv)
         y0 = stance_regressor(model, self.rdata, home_jacobians(model, self.fids, robot.q0),
@@ -538,8 +538,7 @@ class RobustWholeBody(Controller):
         u_rho = u_d = self._zero_na
         if self.mode is not RobustMode.OFF:
             a = self._a
-            a[:6] = cmd.dv[:6]
-            a[6:] = self.law.nu_dot
+            a[:6] = cmd.dv[:6]  # (a[6:]: the law's nu_dot)
             if self.clf is None:  # the regressor, robust_torque's terms, their sum clipped
                 out = np.empty((3, self.na))  # (tau, u_rho, u_d: new arrays each tick)
                 self._robust_command(
@@ -583,9 +582,8 @@ class RobustWholeBody(Controller):
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
-        wxyz, RtRd = self._wxyz_m, self._RtRd
-        wxyz[0], wxyz[1:] = q[6], q[3:6]  # (trunk_rotation's, without its copies)
-        mujoco.mju_quat2Mat(self._mat, wxyz)
+        RtRd = self._RtRd
+        mujoco.mju_quat2Mat(self._mat, q[_WXYZ])  # (trunk_rotation's, without its copies)
         self._trunk_error(self._R, self._Rd, RtRd, q, v, self._q, self._v)
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         # the swing feet's PD accelerations (the feet's targets as desired() copied them)
