@@ -346,12 +346,10 @@ def _gesv6(A: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover - numba
             if ip != i:
                 A[i, j], A[ip, j] = A[ip, j], A[i, j]
         for i in range(1, j):  # above the diagonal: minus L's row i dot U's column
-            if i >= 4:  # (ddot: (m1 + m3) + (m2 + m4), m1 and m3 fused)
-                t1 = _fma(A[i, 0], A[0, j], A[i, 2] * A[2, j])
-                t2 = _fma(A[i, 1], A[1, j], A[i, 3] * A[3, j])
-                for k in range(4, i):
-                    t1 = _fma(A[i, k], A[k, j], t1)
-                A[i, j] -= (0.0 + t1) + (0.0 + t2)
+            if i == 4:  # (ddot's 4-term block: (m1 + m3) + (m2 + m4), m1 and m2 fused)
+                t1 = _fma(A[4, 0], A[0, j], A[4, 2] * A[2, j])
+                t2 = _fma(A[4, 1], A[1, j], A[4, 3] * A[3, j])
+                A[4, j] -= (0.0 + t1) + (0.0 + t2)
             else:
                 s = 0.0
                 for k in range(i):
@@ -392,21 +390,21 @@ def _gesv6(A: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover - numba
     for i in range(6):
         inv_u[i] = 1.0 / A[i, i]
     for c in range(X.shape[1]):  # L (unit): rows 0-3, then 4-5; U: rows 5-4, then 3-0
-        _trsm_rows(A, X, c, 0, 4, -1.0, inv_u)
+        _trsm_rows(A, X, c, 0, 4, False, inv_u)
         _trsm_gemm(A, X, c, 4, 6, 0, 4)
-        _trsm_rows(A, X, c, 4, 6, -1.0, inv_u)
-        _trsm_rows(A, X, c, 4, 6, 1.0, inv_u)
+        _trsm_rows(A, X, c, 4, 6, False, inv_u)
+        _trsm_rows(A, X, c, 4, 6, True, inv_u)
         _trsm_gemm(A, X, c, 0, 4, 4, 6)
-        _trsm_rows(A, X, c, 0, 4, 1.0, inv_u)
+        _trsm_rows(A, X, c, 0, 4, True, inv_u)
 
 
 @njit(cache=True)
 def _trsm_rows(
-    LU: np.ndarray, X: np.ndarray, c: int, lo: int, hi: int, upper: float, inv_u: np.ndarray
+    LU: np.ndarray, X: np.ndarray, c: int, lo: int, hi: int, upper: bool, inv_u: np.ndarray
 ) -> None:  # pragma: no cover - numba
-    """One trsm block: rows ``lo:hi`` of column ``c`` solved with ``L`` (unit, forward;
-    ``upper`` < 0) or ``U`` (backward, times the diagonal's reciprocal), fused axpys."""
-    if upper < 0.0:
+    """One trsm block: rows ``lo:hi`` of column ``c`` solved with ``L`` (unit, forward) or,
+    for ``upper``, ``U`` (backward, times the diagonal's reciprocal ``inv_u``), fused axpys."""
+    if not upper:
         for i in range(lo, hi):
             b = X[i, c]
             for k in range(i + 1, hi):
