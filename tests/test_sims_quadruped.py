@@ -120,26 +120,40 @@ def test_leg_ik_kernels_solve_each_leg() -> None:
 
 
 def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
-    """The kernels' direct dgesv calls give numba's np.linalg.solve's answer exactly (the
-    kernels' before; numpy's own LAPACK may differ in the last bits), and its errors on a
-    singular or non-finite system."""
+    """The kernels' inlined dgesv (the legs' 3 x 3, the stance regressor's 6 x 6 with 12
+    right-hand sides: OpenBLAS's operations in its order, FMA hardware) and their products
+    give numba's np.linalg.solve's and A.T @ B's answers exactly (the kernels' before;
+    numpy's own LAPACK may differ in the last bits), and its errors on a singular or
+    non-finite system."""
     solve = njit(lambda a, b: np.linalg.solve(a, b))
+    tn = njit(lambda a, b: a.T @ b)
     rng = np.random.default_rng(11)
     cols = np.array([[6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17]])
-    for _ in range(200):
-        jac, rhs = rng.normal(size=(4, 3, 18)), rng.normal(size=3)
+    for k in range(400):
+        jac, rhs = rng.normal(size=(4, 3, 18)) * 10.0 ** rng.uniform(-3, 2), rng.normal(size=3)
+        if k % 2:  # (an exact zero in each leg's matrix: the zeros' signs)
+            legs4 = np.arange(4)
+            jac[legs4, rng.integers(0, 3, 4), cols[legs4, rng.integers(0, 3, 4)]] = 0.0
         legs = kernels.Legs(cols, jac, np.zeros((4, 3)))
         for i in range(4):
             want = solve(np.ascontiguousarray(jac[i][:, cols[i]]), rhs)
             np.testing.assert_array_equal(kernels._leg_solve(legs, i, rhs), want)
-        Jb = rng.normal(size=(9, 6))
-        A, B = Jb.T @ Jb + 1e-9 * np.eye(6), rng.normal(size=(6, 12))
-        np.testing.assert_array_equal(kernels._solve(A, B), solve(A, B))
+        Jb, Ja = rng.normal(size=(3 * (3 + k % 2), 6)), rng.normal(size=(3 * (3 + k % 2), 12))
+        G, X = np.empty((6, 6)), np.empty((6, 12))
+        kernels._tn_product(Jb, Jb, G)
+        kernels._tn_product(Jb, Ja, X)
+        np.testing.assert_array_equal(G, tn(Jb, Jb))
+        np.testing.assert_array_equal(X, tn(Jb, Ja))
+        A, B = G + 1e-9 * np.eye(6), X.copy()
+        kernels._gesv6(A.copy(), X)
+        np.testing.assert_array_equal(X, solve(A, B))
     jac[0][:, cols[0]] = 0.0
     with pytest.raises(np.linalg.LinAlgError, match="singular"):
         kernels._leg_solve(kernels.Legs(cols, jac, np.zeros((4, 3))), 0, rhs)
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        kernels._gesv6(np.zeros((6, 6)), B.copy())
     with pytest.raises(np.linalg.LinAlgError, match="infs or NaNs"):
-        kernels._solve(np.full((6, 6), np.nan), B)
+        kernels._gesv6(np.full((6, 6), np.nan), B.copy())
 
 
 def test_robust_command_and_swing_kernels_match_numpy() -> None:
@@ -157,13 +171,15 @@ def test_robust_command_and_swing_kernels_match_numpy() -> None:
         Y = kernels.stance_joint_regressor(Yf, scale, Jc, down)
         terms = robust_torque(Y, r, bounds, qj, vj, layers)
         limits = np.full(12, np.median(np.abs(tau0 + terms.u_rho + terms.u_d)))
-        Yk, out = np.full((12, 130), np.nan), np.full((3, 12), np.nan)
+        Yk, out, norms = np.full((12, 130), np.nan), np.full((3, 12), np.nan), np.full(2, np.nan)
         kernels.robust_command(Yf, scale, Jc, down, tau0, r, np.asarray(bounds.w, float), qj,
-                               vj, float(bounds.rho), *(layers or (0.0, 0.0)), limits, Yk, out)
+                               vj, float(bounds.rho), *(layers or (0.0, 0.0)), limits, Yk, out,
+                               norms)
         tau, u_rho, u_d = out
         np.testing.assert_array_equal(Yk, Y)
         np.testing.assert_array_equal(u_rho, terms.u_rho)
         np.testing.assert_array_equal(u_d, terms.u_d)
+        assert norms.tolist() == [math.sqrt(u_rho.dot(u_rho)), math.sqrt(u_d.dot(u_d))]
         np.testing.assert_array_equal(tau, np.clip(tau0 + terms.u_rho + terms.u_d, -limits,
                                                    limits))
         assert np.any(np.abs(tau) == limits) and np.any(np.abs(tau) < limits)  # both cases
@@ -181,7 +197,7 @@ def test_trunk_kernels_are_numpy_bit_for_bit() -> None:
     """trunk_reference and trunk_error: the products numpy's ``@`` gives (bit for bit) on
     Pinocchio's rotations and rpy Jacobians, the quaternion reordered, the arrays copied."""
     rng = np.random.default_rng(13)
-    for _ in range(300):
+    for _ in range(3000):
         rpy, rpy_d = rng.uniform(-1.0, 1.0, 3), rng.uniform(-1.0, 1.0, 3)
         R, Rd = pin.rpy.rpyToMatrix(rpy), pin.rpy.rpyToMatrix(rpy_d)
         J, wxyz = pin.rpy.computeRpyJacobian(rpy), rng.normal(size=4)

@@ -272,6 +272,17 @@ def internals(out: ControlOutput) -> dict[str, float | np.ndarray]:
     }
 
 
+_NEW = tuple.__new__  # (a named tuple of all its fields without its constructor's call)
+
+
+def _output(command: bool, out: ControlOutput) -> ControlOutput | Command:
+    """``out``, or for ``command`` its :class:`sims.Command` (:func:`internals` its info)."""
+    if not command:
+        return out
+    return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
+                   out.primal_residual, out.dual_residual, info=internals(out))
+
+
 class RobustWholeBody(Controller):
     """Whole-body QP + robust term (see the module docstring), a :class:`sims.Controller`.
 
@@ -369,6 +380,7 @@ class RobustWholeBody(Controller):
                                      True)
         self.scale = bounds.scale
         self.K0 = nominal_parameters(model) / self.scale
+        self._a = np.zeros(self.nv)  # the regressor's acceleration (its joints: the law's)
         g, n = self.g, self.nv  # the PD law on (CoM, trunk orientation, joints)
         self.law = _k.TaskLaw(
             kp=np.r_[np.full(6, g.kp_body), np.full(self.na, g.kp_joint)],
@@ -377,7 +389,7 @@ class RobustWholeBody(Controller):
             e=np.zeros(n), e_dot=np.zeros(n), a_ff=np.zeros(n),
             acc_com=self._com_task.acceleration, acc_orientation=self._base_task.acceleration,
             acc_posture=self._post_task.acceleration, r=np.zeros(self.na),
-            nu_dot=np.zeros(self.na),
+            nu_dot=self._a[6:],  # (written into the regressor's acceleration)
         )
         # the task law's states: views of the CoM and CoM velocity in Pinocchio's data
         # (live: refilled by its calls), the measured (q, v) copied in each tick
@@ -397,12 +409,11 @@ class RobustWholeBody(Controller):
         preload(_k.trunk_reference, pin.rpy.rpyToMatrix(rpy0),  # checks, the gaits' types)
                 pin.rpy.computeRpyJacobian(rpy0), self._wxyz, rpy0, rpy0, rpy0, *feet,
                 self.q_des, self.v_des, *feet)
-        # the measured trunk rotation (MuJoCo's quaternion order, its matrix), R' R_d
-        self._wxyz_m, self._mat, self._RtRd = np.zeros(4), np.zeros(9), np.zeros((3, 3))
+        # the measured trunk rotation (its matrix from MuJoCo's quaternion order), R' R_d
+        self._mat, self._RtRd = np.zeros(9), np.zeros((3, 3))
         self._R = self._mat.reshape(3, 3)  # (a view)
         self._trunk_error = entry_point(_k.trunk_error, self._R, self._Rd, self._RtRd,
                                         *(np.zeros(2 * n)[::2],) * 2, self._q, self._v)
-        self._a = np.zeros(self.nv)  # the regressor's acceleration
         self._zero_na = np.zeros(self.na)
         z = np.zeros(self.nv)
         y0 = stance_regressor(model, self.rdata, home_jacobians(model, self.fids, robot.q0),
@@ -417,11 +428,12 @@ class RobustWholeBody(Controller):
         self._layers = self.layers if self.mode is RobustMode.CONTINUOUS else (0.0, 0.0)
         self._w, self._rho = np.asarray(bounds.w, dtype=float), float(bounds.rho)
         self._Y = np.empty_like(y0)
+        self._norms = np.zeros(2)  # the robust command's |u_rho|, |u_d|
         joints = np.zeros(2 * self.na)[::2]  # (and the QP's torques: any layout)
         self._robust_command: Callable[..., None] = entry_point(
             _k.robust_command, yf, self.scale, self._Jc, flags, joints, self.law.r, self._w,
             joints, joints, self._rho, *self._layers, self.limits, self._Y,
-            np.empty((3, self.na)))
+            np.empty((3, self.na)), self._norms)
         self.clf: RobustClfQP | None = None
         if self.mode is RobustMode.CLF:
             pin.crba(model, self.rdata, robot.q0)
@@ -481,13 +493,20 @@ class RobustWholeBody(Controller):
 
     # -- the tick -----------------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
-        """The torques for the measured ``(q, v)`` and the reference of ``obs``."""
-        out = self.control(obs.q, obs.v, obs.reference)
-        return Command(out.tau, out.found, out.status, out.iterations, out.solve_time,
-                       out.primal_residual, out.dual_residual, info=internals(out))
+        """The torques for the measured ``(q, v)`` and the reference of ``obs``: the
+        :class:`sims.Command` of :meth:`control`'s output, :func:`internals` as its info."""
+        return self._tick(obs.q, obs.v, obs.reference, True)  # type: ignore[return-value]
 
     def control(self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference) -> ControlOutput:
         """The tick for the measured state ``(q, v)`` (Pinocchio conventions)."""
+        return self._tick(q, v, ref, False)  # type: ignore[return-value]
+
+    def _tick(
+        self, q: np.ndarray, v: np.ndarray, ref: BodyFootReference, command: bool
+    ) -> ControlOutput | Command:
+        """:meth:`control`'s tick, as its :class:`ControlOutput` or, for ``command``, as
+        :meth:`step`'s :class:`sims.Command` (the robust terms' tick builds that without
+        the output: its stacked forces, a named tuple's constructor)."""
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)  # (the entry points')
         qd, vd = self.desired(ref)
         pin.centerOfMass(self.model, self.ikdata, qd, vd)  # (self._desired's CoM)
@@ -507,11 +526,11 @@ class RobustWholeBody(Controller):
         solve_time, iterations = sol.solve_time, max(sol.iterations, 0)
         if not sol.found:
             zero = self._zero_na
-            return ControlOutput(
+            return _output(command, ControlOutput(
                 zero, zero, zero, zero, np.zeros((self.nc, 3)), qd[7:].copy(), False,
                 sol.status.value, sol.iterations, solve_time, False,
                 sol.primal_residual, sol.dual_residual,
-            )
+            ))
         cmd = wb.command(sol.x if self.form == "matrix" else self._x_of(sol.x))
         tau0 = cmd.tau
         clf_failed = False
@@ -519,14 +538,23 @@ class RobustWholeBody(Controller):
         u_rho = u_d = self._zero_na
         if self.mode is not RobustMode.OFF:
             a = self._a
-            a[:6] = cmd.dv[:6]
-            a[6:] = self.law.nu_dot
+            a[:6] = cmd.dv[:6]  # (a[6:]: the law's nu_dot)
             if self.clf is None:  # the regressor, robust_torque's terms, their sum clipped
                 out = np.empty((3, self.na))  # (tau, u_rho, u_d: new arrays each tick)
                 self._robust_command(
                     pin.computeJointTorqueRegressor(self.model, self.rdata, q, v, a),
                     self.scale, self._Jc, stance, tau0, errors.r, self._w, q[7:], v[6:],
-                    self._rho, *self._layers, self.limits, self._Y, out)
+                    self._rho, *self._layers, self.limits, self._Y, out, self._norms)
+                if command:  # (internals' row, in its order; the kernel's norms)
+                    n_rho, n_d = self._norms.tolist()
+                    return _NEW(Command, (out[0], True, sol.status.value, iterations,
+                                          solve_time, rp, rd, {
+                        "tau_nominal": tau0,
+                        "u_rho": n_rho,
+                        "u_d": n_d,
+                        "q_des": qd[7:].copy(),
+                        "clf_failed": 0.0,
+                    }))
                 return ControlOutput(out[0], tau0, out[1], out[2], np.array(cmd.forces),
                                      qd[7:].copy(), True, sol.status.value, iterations,
                                      solve_time, False, rp, rd)
@@ -539,9 +567,9 @@ class RobustWholeBody(Controller):
             u_rho = tau_f - tau0
         tau = tau0 + u_rho + u_d
         np.minimum(np.maximum(tau, self._lower, out=tau), self.limits, out=tau)
-        return ControlOutput(tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
-                             sol.status.value, iterations, solve_time, clf_failed,
-                             rp, rd)
+        return _output(command, ControlOutput(
+            tau, tau0, u_rho, u_d, np.array(cmd.forces), qd[7:].copy(), True,
+            sol.status.value, iterations, solve_time, clf_failed, rp, rd))
 
     def _set_tasks(
         self, q: np.ndarray, v: np.ndarray, stance: np.ndarray, key: bytes
@@ -554,9 +582,8 @@ class RobustWholeBody(Controller):
         # one PD law on (CoM [m], trunk orientation [rad], joints [rad]): a = a_ff + kp e
         # + kd e_dot, the trunk's orientation error log3(R' R_d) and angular velocities in
         # its frame; a_ff the backward difference of the desired velocities
-        wxyz, RtRd = self._wxyz_m, self._RtRd
-        wxyz[0], wxyz[1:] = q[6], q[3:6]  # (trunk_rotation's, without its copies)
-        mujoco.mju_quat2Mat(self._mat, wxyz)
+        RtRd = self._RtRd
+        mujoco.mju_quat2Mat(self._mat, q[_WXYZ])  # (trunk_rotation's, without its copies)
         self._trunk_error(self._R, self._Rd, RtRd, q, v, self._q, self._v)
         self._task_law(law, self._measured, self._desired, pin.log3(RtRd), RtRd)  # fixed types
         # the swing feet's PD accelerations (the feet's targets as desired() copied them)

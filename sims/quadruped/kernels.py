@@ -6,12 +6,14 @@
   those per contact from Python costs tens of microseconds a tick; :func:`foot_row`: it
   and the CoM's support margins, the quadruped scenarios' per-tick log;
 - :func:`stance_joint_regressor`: the stance regressor's elimination of the trunk rows
-  (:func:`sims.quadruped.controller.stance_regressor`) around ``np.linalg.solve``;
+  (:func:`sims.quadruped.controller.stance_regressor`), its products and its 6 x 6
+  ``np.linalg.solve`` inlined (:func:`_tn_product`, :func:`_gesv6`);
 - :func:`leg_frames`: the feet's LOCAL_WORLD_ALIGNED linear Jacobians from Pinocchio's
   joint Jacobians (``pin.getFrameJacobian`` allocates a 6 x nv array per foot and call);
   :func:`leg_ik_step`, :func:`leg_velocities` (all three: :func:`leg_step`): each leg's
-  3 x 3 system (``np.linalg.solve`` per leg) on a :class:`Legs`; :func:`trunk_reference`:
-  the desired trunk's state and the feet's targets;
+  3 x 3 system (``np.linalg.solve``'s dgesv per leg, its operations inlined: :func:`_gesv3`)
+  on a :class:`Legs`; :func:`trunk_reference`: the desired trunk's state and the feet's
+  targets;
 - :func:`trunk_error`: the trunk's rotation error matrix; :func:`task_law`: the crawl's PD
   law on (CoM, trunk orientation, joints) and the joint errors (5) of 000, one call
   instead of some thirty small numpy operations a tick; :func:`swing_targets`: the swing
@@ -23,6 +25,12 @@
 
 Everything else of the family calls Pinocchio, MuJoCo, numpy or scipy.
 
+The inlined solves and products repeat OpenBLAS's operations in its order on these sizes
+(its SKYLAKEX kernels, fused multiply-adds), so that the controller's torques are the bits
+LAPACK and BLAS gave (tested against numba's ``np.linalg.solve`` and ``@``); on a CPU whose
+OpenBLAS kernels sum otherwise they differ from those in the last bits (the same
+solutions to rounding), and those tests say so.
+
 The controller and the scenarios call these through their compiled entry points
 (:func:`workbench.compiled.entry_point`): numba's dispatcher types every argument of every
 call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
@@ -31,18 +39,17 @@ call, named tuples in Python (2.8 of the 3.7 us of a :func:`task_law` call).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple, cast
 
 import numpy as np
 from numba import njit, types
-from numba.np.linalg import _LAPACK, F_INT_nptype
+from numba.extending import intrinsic
 
 from formulations.laws.robust_terms import disturbance_bound, terms_into
 from sims.quadruped.gait import _stance_margins
 
-_xgesv = _LAPACK().numba_xgesv(types.float64)  # the LAPACK dgesv np.linalg.solve calls
-_KIND = ord("d")
-_F_INT = F_INT_nptype
+_DBL_MIN = 2.2250738585072014e-308  # (getf2's test for dividing rather than scaling)
 
 
 class Contacts(NamedTuple):
@@ -289,34 +296,138 @@ def _joint_rows(
             for c in range(6, nv):
                 Ja[row, c - 6] = Jc[k, a, c]
             row += 1
-    X = _solve(Jb.T @ Jb + 1e-9 * np.eye(6), Jb.T @ Ja)
-    Y -= X.T @ Yb
+    A, X = np.empty((6, 6)), np.empty((6, nv - 6))  # Jb' Jb + 1e-9 I, Jb' Ja
+    _tn_product(Jb, Jb, A)
+    _tn_product(Jb, Ja, X)
+    for i in range(6):
+        for j in range(6):
+            A[i, j] += 1e-9 if i == j else 0.0  # (the sum with 1e-9 np.eye(6): the same bits)
+    _gesv6(A, X)
+    for r in range(nv - 6):  # Y -= X' Yb
+        for c in range(m):
+            s = 0.0
+            for k in range(6):
+                s = _fma(X[k, r], Yb[k, c], s)
+            Y[r, c] -= s
 
 
 @njit(cache=True)
-def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - numba
-    """``np.linalg.solve(A, B)`` for ``B`` (n, k): its copies in column order, its LAPACK
-    dgesv call (bit for bit) and errors, its result (column order), without the checks of
-    the general case.
+def _tn_product(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """``out = A' B`` as numba's ``A.T @ B`` of these small shapes computes it (OpenBLAS's
+    small-matrix dgemm: each entry a fused multiply-add chain over the rows in order, from
+    zero; bit for bit on FMA hardware, tested)."""
+    for i in range(A.shape[1]):
+        for j in range(B.shape[1]):
+            s = 0.0
+            for k in range(A.shape[0]):
+                s = _fma(A[k, i], B[k, j], s)
+            out[i, j] = s
+
+
+@njit(cache=True)
+def _gesv6(A: np.ndarray, X: np.ndarray) -> None:  # pragma: no cover - numba
+    """``X = A^-1 X`` for ``A`` (6, 6) (overwritten by its LU factors) and ``X`` (6, k):
+    ``np.linalg.solve``'s OpenBLAS dgesv with its operations in its order on this size, bit
+    for bit on FMA hardware (tested): getf2's left-looking LU with partial pivoting (the
+    dots above the diagonal as the ddot kernel sums four terms, the columns below as the
+    dgemv kernels sum their 4-row blocks and the rest, the pivot's reciprocal), getrs'
+    row swaps and its trsm kernels' 4 + 2 row blocks (fused axpys inside a block, a fused
+    dot between them, the diagonal's reciprocal).
 
     Raises:
-        LinAlgError: a NaN or inf in the system, or a singular ``A``.
+        LinAlgError: a NaN or inf in ``A`` or ``X``, or a zero pivot (a singular ``A``).
     """
-    n, k = B.shape
-    a = np.empty(n * n)
-    X = np.empty((k, n)).T  # (n, k), column order
-    for c in range(n):
-        for r in range(n):
-            a[n * c + r] = A[r, c]
-    for c in range(k):
-        for r in range(n):
-            X[r, c] = B[r, c]
-    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(X))):
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(X))):
         raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-    pivots = np.empty(n, dtype=_F_INT)
-    if _xgesv(_KIND, n, k, a.ctypes, n, pivots.ctypes, X.ctypes, n) != 0:
-        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-    return X
+    pivots = np.empty(6, dtype=np.int64)
+    for j in range(6):
+        for i in range(j):  # the previous rows' swaps on column j
+            ip = pivots[i]
+            if ip != i:
+                A[i, j], A[ip, j] = A[ip, j], A[i, j]
+        for i in range(1, j):  # above the diagonal: minus L's row i dot U's column
+            if i == 4:  # (ddot's 4-term block: (m1 + m3) + (m2 + m4), m1 and m2 fused)
+                t1 = _fma(A[4, 0], A[0, j], A[4, 2] * A[2, j])
+                t2 = _fma(A[4, 1], A[1, j], A[4, 3] * A[3, j])
+                A[4, j] -= (0.0 + t1) + (0.0 + t2)
+            else:
+                s = 0.0
+                for k in range(i):
+                    s = _fma(A[i, k], A[k, j], s)
+                A[i, j] -= s
+        for r in range(j, 6):  # below: minus L's row r dot U's column (dgemv)
+            if j == 2 and r < j + 4:  # (its 4 x 2 kernel: the second product, then fused)
+                A[r, j] = A[r, j] - _fma(A[r, 0], A[0, j], A[r, 1] * A[1, j])
+            else:
+                s = 0.0
+                for k in range(j):
+                    s = _fma(A[r, k], A[k, j], s)
+                A[r, j] = A[r, j] - s
+        jp, big = j, abs(A[j, j])  # the first largest magnitude (idamax)
+        for r in range(j + 1, 6):
+            if abs(A[r, j]) > big:
+                jp, big = r, abs(A[r, j])
+        pivots[j] = jp
+        p = A[jp, j]
+        if p == 0.0:
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+        if jp != j:  # rows j and jp swapped on the columns so far
+            for c in range(j + 1):
+                A[j, c], A[jp, c] = A[jp, c], A[j, c]
+        if abs(p) >= _DBL_MIN:
+            inv = 1.0 / p
+            for r in range(j + 1, 6):
+                A[r, j] *= inv
+        else:
+            for r in range(j + 1, 6):
+                A[r, j] /= p
+    for i in range(6):  # getrs: the row swaps
+        ip = pivots[i]
+        if ip != i:
+            for c in range(X.shape[1]):
+                X[i, c], X[ip, c] = X[ip, c], X[i, c]
+    inv_u = np.empty(6)
+    for i in range(6):
+        inv_u[i] = 1.0 / A[i, i]
+    for c in range(X.shape[1]):  # L (unit): rows 0-3, then 4-5; U: rows 5-4, then 3-0
+        _trsm_rows(A, X, c, 0, 4, False, inv_u)
+        _trsm_gemm(A, X, c, 4, 6, 0, 4)
+        _trsm_rows(A, X, c, 4, 6, False, inv_u)
+        _trsm_rows(A, X, c, 4, 6, True, inv_u)
+        _trsm_gemm(A, X, c, 0, 4, 4, 6)
+        _trsm_rows(A, X, c, 0, 4, True, inv_u)
+
+
+@njit(cache=True)
+def _trsm_rows(
+    LU: np.ndarray, X: np.ndarray, c: int, lo: int, hi: int, upper: bool, inv_u: np.ndarray
+) -> None:  # pragma: no cover - numba
+    """One trsm block: rows ``lo:hi`` of column ``c`` solved with ``L`` (unit, forward) or,
+    for ``upper``, ``U`` (backward, times the diagonal's reciprocal ``inv_u``), fused axpys."""
+    if not upper:
+        for i in range(lo, hi):
+            b = X[i, c]
+            for k in range(i + 1, hi):
+                X[k, c] = _fma(-b, LU[k, i], X[k, c])
+    else:
+        for i in range(hi - 1, lo - 1, -1):
+            b = X[i, c] * inv_u[i]
+            X[i, c] = b
+            for k in range(lo, i):
+                X[k, c] = _fma(-b, LU[k, i], X[k, c])
+
+
+@njit(cache=True)
+def _trsm_gemm(
+    LU: np.ndarray, X: np.ndarray, c: int, lo: int, hi: int, k0: int, k1: int
+) -> None:  # pragma: no cover - numba
+    """Between trsm blocks: rows ``lo:hi`` of column ``c`` minus ``LU[lo:hi, k0:k1]`` times
+    the solved rows ``k0:k1`` (the gemm kernel's fused dot, then the difference)."""
+    for r in range(lo, hi):
+        s = 0.0
+        for k in range(k0, k1):
+            s = _fma(LU[r, k], X[k, c], s)
+        X[r, c] = X[r, c] - s
 
 
 class Legs(NamedTuple):
@@ -344,7 +455,7 @@ def _leg_solve(legs: Legs, i: int, rhs: np.ndarray) -> np.ndarray:  # pragma: no
     x = np.empty(3)
     for r in range(3):
         x[r] = rhs[r]
-    _leg_solve_into(legs, i, x, np.empty(9), np.empty(3, dtype=_F_INT))
+    _leg_solve_into(legs, i, x, np.empty(9), np.empty(3, dtype=np.int64))
     return x
 
 
@@ -353,9 +464,8 @@ def _leg_solve_into(
     legs: Legs, i: int, x: np.ndarray, a: np.ndarray, pivots: np.ndarray
 ) -> None:  # pragma: no cover - numba
     """``x = Jl^-1 x`` on leg ``i``'s three joints, ``a`` (9,) and ``pivots`` (3,) work
-    arrays: ``np.linalg.solve``'s LAPACK call (dgesv on the matrix in column order: bit for
-    bit) and its errors, without its copies and checks of the general case (a third of a
-    call's time).
+    arrays: ``np.linalg.solve``'s answer (its dgesv's operations, :func:`_gesv3`: bit for
+    bit) and its errors, without its copies, checks and LAPACK call.
 
     Raises:
         LinAlgError: a NaN or inf in the system, or a singular ``Jl``.
@@ -366,15 +476,93 @@ def _leg_solve_into(
     for k in range(9):
         if not np.isfinite(a[k]) or (k < 3 and not np.isfinite(x[k])):
             raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-    if _xgesv(_KIND, 3, 1, a.ctypes, 3, pivots.ctypes, x.ctypes, 3) != 0:
-        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+    _gesv3(a, x, pivots)
+
+
+def _fma_intrinsic(typingctx, a, b, c):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """``a b + c`` rounded once (LLVM's ``fma``: the fused multiply-add of OpenBLAS's
+    kernels), numba's intrinsic :data:`_fma`."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+_fma = cast(Callable[[float, float, float], float], intrinsic(_fma_intrinsic))
+
+
+@njit(cache=True)
+def _gesv3(a: np.ndarray, x: np.ndarray, pivots: np.ndarray) -> None:  # pragma: no cover
+    """``x = A^-1 x`` for ``A`` (3, 3) in column order ``a`` (9,) (overwritten by its LU
+    factors, ``pivots`` (3,) by the pivots): OpenBLAS's dgesv for one right-hand side with
+    its operations in its order (getf2's left-looking LU with partial pivoting, its
+    column updates as fused multiply-add dots, the pivot's reciprocal; getrs' row swaps,
+    unit-lower and upper trsv as fused axpys, the diagonal's division), bit for bit its
+    answer on FMA hardware (tested), without a LAPACK call's overhead (a third of a
+    microsecond a solve).
+
+    Raises:
+        LinAlgError: a zero pivot (a singular ``A``), as dgesv's ``info > 0``.
+    """
+    for j in range(3):
+        for i in range(j):  # the previous rows' swaps on column j
+            ip = pivots[i]
+            if ip != i:
+                t = a[3 * j + i]
+                a[3 * j + i] = a[3 * j + ip]
+                a[3 * j + ip] = t
+        for i in range(1, j):  # the rows above the diagonal: minus their dot with U
+            s = 0.0
+            for k in range(i):
+                s += a[3 * k + i] * a[3 * j + k]
+            a[3 * j + i] -= s
+        for r in range(j, 3):  # the rest: minus the fused dot of L's row and U's column
+            s = 0.0
+            for k in range(j):
+                s = _fma(a[3 * k + r], a[3 * j + k], s)
+            a[3 * j + r] = a[3 * j + r] - s
+        jp, big = j, abs(a[3 * j + j])  # the first largest magnitude (idamax)
+        for r in range(j + 1, 3):
+            if abs(a[3 * j + r]) > big:
+                jp, big = r, abs(a[3 * j + r])
+        pivots[j] = jp
+        p = a[3 * j + jp]
+        if p == 0.0:
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+        if jp != j:  # rows j and jp swapped on the columns so far
+            for c in range(j + 1):
+                t = a[3 * c + j]
+                a[3 * c + j] = a[3 * c + jp]
+                a[3 * c + jp] = t
+        if abs(p) >= _DBL_MIN:
+            inv = 1.0 / p
+            for r in range(j + 1, 3):
+                a[3 * j + r] *= inv
+        else:
+            for r in range(j + 1, 3):
+                a[3 * j + r] /= p
+    for i in range(3):  # getrs: the swaps, then L (unit) and U, column by column
+        ip = pivots[i]
+        if ip != i:
+            t = x[i]
+            x[i] = x[ip]
+            x[ip] = t
+    for i in range(3):
+        for r in range(i + 1, 3):
+            x[r] = _fma(-x[i], a[3 * i + r], x[r])
+    for i in range(2, -1, -1):
+        x[i] = x[i] / a[3 * i + i]
+        for r in range(i):
+            x[r] = _fma(-x[i], a[3 * i + r], x[r])
 
 
 @njit(cache=True)
 def leg_ik_step(legs: Legs, feet_ref: np.ndarray, q: np.ndarray) -> None:  # pragma: no cover
     """One Newton step of every leg's IK in place, ``q[cols + 1] += Jl^-1 (feet_ref - feet)``
     (revolute joints: a leg joint's ``q`` index is its ``v`` index plus one)."""
-    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=_F_INT)
+    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=np.int64)
     for i in range(legs.cols.shape[0]):
         for r in range(3):
             x[r] = feet_ref[i, r] - legs.feet[i, r]
@@ -386,7 +574,7 @@ def leg_ik_step(legs: Legs, feet_ref: np.ndarray, q: np.ndarray) -> None:  # pra
 @njit(cache=True)
 def leg_velocities(legs: Legs, feet_vel: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover
     """The legs' joint velocities in place, ``v[cols] = Jl^-1 (feet_vel - Jb v[:6])``."""
-    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=_F_INT)
+    x, a, pivots = np.empty(3), np.empty(9), np.empty(3, dtype=np.int64)
     for i in range(legs.cols.shape[0]):
         for r in range(3):
             x[r] = feet_vel[i, r]
@@ -443,20 +631,17 @@ def trunk_reference(
     """The desired trunk's ``q[:7]`` (``base_pos``, the quaternion ``wxyz`` as ``x y z w``),
     ``v[:6]`` (``R' base_vel``, ``Jrpy rpy_rate``: the plan's twist in the trunk frame,
     ``R``, ``Jrpy`` Pinocchio's rotation and rpy Jacobian of the plan's rpy) and copies of
-    the plan's feet, their velocities and accelerations, in one call. The products are
-    numba's (BLAS, as numpy's ``@``: bit for bit on these shapes, tested)."""
-    bv = np.empty(3)
-    rr = np.empty(3)
+    the plan's feet, their velocities and accelerations, in one call. The products sum as
+    OpenBLAS's dgemv kernels do for numpy's ``@`` on these (C-ordered) 3 x 3 matrices: bit
+    for bit on FMA hardware, tested."""
+    b0, b1, b2 = base_vel[0], base_vel[1], base_vel[2]
+    r0, r1, r2 = rpy_rate[0], rpy_rate[1], rpy_rate[2]
     for i in range(3):
         q[i] = base_pos[i]
-        bv[i] = base_vel[i]
-        rr[i] = rpy_rate[i]
     q[3], q[4], q[5], q[6] = wxyz[1], wxyz[2], wxyz[3], wxyz[0]
-    lin = R.T @ bv
-    ang = Jrpy @ rr
-    for i in range(3):
-        v[i] = lin[i]
-        v[3 + i] = ang[i]
+    for i in range(3):  # R' b: a fused chain; Jrpy r: the second product, then fused
+        v[i] = _fma(R[2, i], b2, _fma(R[1, i], b1, _fma(R[0, i], b0, 0.0)))
+        v[3 + i] = _fma(Jrpy[i, 2], r2, _fma(Jrpy[i, 0], r0, Jrpy[i, 1] * r1))
     for k in range(feet.shape[0]):
         for a in range(3):
             feet_ref[k, a] = feet[k, a]
@@ -469,9 +654,9 @@ def trunk_error(
     R: np.ndarray, Rd: np.ndarray, RtRd: np.ndarray, q: np.ndarray, v: np.ndarray,
     q_out: np.ndarray, v_out: np.ndarray,
 ) -> None:  # pragma: no cover - numba
-    """``RtRd = R' Rd`` (numba's product, as numpy's ``@`` bit for bit, tested) and copies of
-    the measured ``(q, v)`` into ``q_out``, ``v_out``, in one call."""
-    RtRd[:] = R.T @ Rd
+    """``RtRd = R' Rd`` (:func:`_tn_product`: numpy's ``@`` bit for bit on FMA hardware,
+    tested) and copies of the measured ``(q, v)`` into ``q_out``, ``v_out``, in one call."""
+    _tn_product(R, Rd, RtRd)
     for i in range(q.shape[0]):
         q_out[i] = q[i]
     for i in range(v.shape[0]):
@@ -586,15 +771,18 @@ def robust_terms(
 def robust_command(
     Yf: np.ndarray, scale: np.ndarray, Jc: np.ndarray, stance: np.ndarray, tau0: np.ndarray,
     r: np.ndarray, w: np.ndarray, qj: np.ndarray, vj: np.ndarray, rho: float, eps: float,
-    delta: float, limits: np.ndarray, Y: np.ndarray, out: np.ndarray,
+    delta: float, limits: np.ndarray, Y: np.ndarray, out: np.ndarray, norms: np.ndarray,
 ) -> None:  # pragma: no cover - numba
     """The stance regressor ``Y`` of ``Yf`` (:func:`stance_joint_regressor`, into ``Y``),
     :func:`robust_terms` of it and ``tau = tau0 + u_rho + u_d`` of (9) clipped to
     ``[-limits, limits]`` (a NaN stays NaN, as ``np.clip``), into the rows of ``out``
-    (3, na): ``tau``, ``u_rho``, ``u_d``."""
+    (3, na): ``tau``, ``u_rho``, ``u_d``; the norms of ``u_rho`` and ``u_d`` into ``norms``
+    (2,) (``np.dot``'s BLAS call, as numpy's ``x.dot(x)``: bit for bit, tested)."""
     _joint_rows(Yf, scale, Jc, stance, Y)
     tau, u_rho, u_d = out[0], out[1], out[2]
     terms_into(Y, r, rho, disturbance_bound(w, qj, vj), eps, delta, u_rho, u_d)
+    norms[0] = math.sqrt(np.dot(u_rho, u_rho))
+    norms[1] = math.sqrt(np.dot(u_d, u_d))
     for i in range(tau0.shape[0]):
         x = tau0[i] + u_rho[i] + u_d[i]
         lo, hi = -limits[i], limits[i]
