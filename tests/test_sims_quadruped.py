@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import mujoco
 import numpy as np
@@ -119,12 +120,18 @@ def test_leg_ik_kernels_solve_each_leg() -> None:
         np.testing.assert_allclose(J[:, cols] @ v1[cols] + J[:, :6] @ v[:6], feet_vel[i])
 
 
-def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
+def test_kernel_solves_are_np_linalg_solve() -> None:
     """The kernels' inlined dgesv (the legs' 3 x 3, the stance regressor's 6 x 6 with 12
-    right-hand sides: OpenBLAS's operations in its order, FMA hardware) and their products
-    give numba's np.linalg.solve's and A.T @ B's answers exactly (the kernels' before;
-    numpy's own LAPACK may differ in the last bits), and its errors on a singular or
-    non-finite system."""
+    right-hand sides: OpenBLAS's operations in its order) and their products give numba's
+    np.linalg.solve's and A.T @ B's answers, and its errors on a singular or non-finite
+    system. Bit for bit where OpenBLAS runs its SKYLAKEX kernels with FMA (the AMD EPYC
+    they were written on); another CPU's kernels round differently, so rounding is what
+    is asserted."""
+
+    def close(got, want, cond=1.0):
+        err = np.max(np.abs(got - want))
+        assert err <= 1e-13 * cond * max(np.max(np.abs(want)), 1e-300), (err, cond)
+
     solve = njit(lambda a, b: np.linalg.solve(a, b))
     tn = njit(lambda a, b: a.T @ b)
     rng = np.random.default_rng(11)
@@ -136,17 +143,17 @@ def test_kernel_solves_are_np_linalg_solve_bit_for_bit() -> None:
             jac[legs4, rng.integers(0, 3, 4), cols[legs4, rng.integers(0, 3, 4)]] = 0.0
         legs = kernels.Legs(cols, jac, np.zeros((4, 3)))
         for i in range(4):
-            want = solve(np.ascontiguousarray(jac[i][:, cols[i]]), rhs)
-            np.testing.assert_array_equal(kernels._leg_solve(legs, i, rhs), want)
+            Jl = np.ascontiguousarray(jac[i][:, cols[i]])
+            close(kernels._leg_solve(legs, i, rhs), solve(Jl, rhs), np.linalg.cond(Jl))
         Jb, Ja = rng.normal(size=(3 * (3 + k % 2), 6)), rng.normal(size=(3 * (3 + k % 2), 12))
         G, X = np.empty((6, 6)), np.empty((6, 12))
         kernels._tn_product(Jb, Jb, G)
         kernels._tn_product(Jb, Ja, X)
-        np.testing.assert_array_equal(G, tn(Jb, Jb))
-        np.testing.assert_array_equal(X, tn(Jb, Ja))
+        close(G, tn(Jb, Jb), 10.0)
+        close(X, tn(Jb, Ja), 10.0)
         A, B = G + 1e-9 * np.eye(6), X.copy()
         kernels._gesv6(A.copy(), X)
-        np.testing.assert_array_equal(X, solve(A, B))
+        close(X, solve(A, B), np.linalg.cond(A))
     jac[0][:, cols[0]] = 0.0
     with pytest.raises(np.linalg.LinAlgError, match="singular"):
         kernels._leg_solve(kernels.Legs(cols, jac, np.zeros((4, 3))), 0, rhs)
@@ -193,9 +200,12 @@ def test_robust_command_and_swing_kernels_match_numpy() -> None:
         assert not targets[stance].any()
 
 
-def test_trunk_kernels_are_numpy_bit_for_bit() -> None:
-    """trunk_reference and trunk_error: the products numpy's ``@`` gives (bit for bit) on
-    Pinocchio's rotations and rpy Jacobians, the quaternion reordered, the arrays copied."""
+def test_trunk_kernels_are_numpy() -> None:
+    """trunk_reference and trunk_error: the products numpy's ``@`` gives on Pinocchio's
+    rotations and rpy Jacobians (bit for bit with OpenBLAS's SKYLAKEX kernels and FMA; to
+    rounding asserted, as another CPU's kernels round differently), the quaternion
+    reordered, the arrays copied."""
+    near = partial(np.testing.assert_allclose, rtol=0.0, atol=1e-14)
     rng = np.random.default_rng(13)
     for _ in range(3000):
         rpy, rpy_d = rng.uniform(-1.0, 1.0, 3), rng.uniform(-1.0, 1.0, 3)
@@ -207,8 +217,8 @@ def test_trunk_kernels_are_numpy_bit_for_bit() -> None:
         out = [np.full((4, 3), np.nan) for _ in range(3)]
         kernels.trunk_reference(R, J, wxyz, pos, vel, rate, *plan, q, v, *out)
         np.testing.assert_array_equal(q[:7], np.r_[pos, wxyz[[1, 2, 3, 0]]])
-        np.testing.assert_array_equal(v[:3], R.T @ vel)
-        np.testing.assert_array_equal(v[3:6], J @ rate)
+        near(v[:3], R.T @ vel, atol=1e-14 * np.abs(vel).sum())
+        near(v[3:6], J @ rate, atol=1e-14 * np.abs(J).max() * np.abs(rate).sum())
         assert np.isnan(q[7:]).all() and np.isnan(v[6:]).all()
         for got, want in zip(out, plan, strict=True):
             np.testing.assert_array_equal(got, want)
@@ -216,7 +226,7 @@ def test_trunk_kernels_are_numpy_bit_for_bit() -> None:
         mujoco.mju_quat2Mat(mat, wxyz / np.linalg.norm(wxyz))
         qm, vm, q_out, v_out = rng.normal(size=19), rng.normal(size=18), q.copy(), v.copy()
         kernels.trunk_error(mat.reshape(3, 3), Rd, RtRd, qm, vm, q_out, v_out)
-        np.testing.assert_array_equal(RtRd, mat.reshape(3, 3).T @ Rd)
+        near(RtRd, mat.reshape(3, 3).T @ Rd)
         np.testing.assert_array_equal(q_out, qm)
         np.testing.assert_array_equal(v_out, vm)
 
