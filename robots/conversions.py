@@ -149,6 +149,12 @@ class StateMap:
             mujoco.mju_rotVecQuat(v[0:3], qvel[0:3], conj)
         return q, v
 
+    @property
+    def gathers(self) -> tuple[np.ndarray, np.ndarray]:
+        """The indices of :meth:`mj_to_pin`'s ``q = qpos[gq]``, ``v = qvel[gv]`` (root first,
+        its quaternion reordered; the root's linear velocity is then rotated)."""
+        return self._q_gather, self._v_gather
+
     def reader(
         self, qpos: np.ndarray, qvel: np.ndarray
     ) -> Callable[[], tuple[np.ndarray, np.ndarray]]:

@@ -481,6 +481,32 @@ def test_terminal_dcm_qp_plans_the_same_jerk_in_either_variables():
                          R=jerk_weight(mini.plan_period)).variables == "jerk"
 
 
+def test_a_failed_planning_tick_holds_the_last_plan_shifted():
+    """The QP planner's fallback: a failed solve applies the last found plan's next jerk
+    (its jerks formed from the zmp form's solution only then), one more each failed tick."""
+    walker = WALKERS["talos"]
+    T = walker.plan_period
+    cp = ComPlanner(make_plan(walker, 2), "qp", walker.com_height, np.array([0.0, 0.0, -9.81]),
+                    T, int(round(walker.preview / T)), solvers.Backends("daqp"))
+    assert cp.qp[0].variables == "zmp"
+    com, vcom, nan = np.array([0.02, 0.01]), np.array([0.05, -0.03]), np.full(2, np.nan)
+    first = cp.step(0, com, vcom, nan)
+    assert first.qp_found
+    backends = [solvers.get_backend("daqp") for _ in range(2)]
+    plans = []
+    for qp, b in zip(cp.qp, backends, strict=True):  # tick 0's QPs solved again: its plans
+        b.setup(qp.problem)
+        plans.append(qp.jerks(b.solve().x))
+    np.testing.assert_allclose([u[0] for u in plans], first.jerk, rtol=1e-9)
+    for a in range(2):  # OSQP stopped after one iteration: its answer fails the check
+        cp.backends[a] = solvers.get_backend("osqp", max_iter=1)
+        cp.backends[a].setup(cp.qp[a].problem)
+    for k in (1, 2):
+        st = cp.step(k, com, vcom, nan)
+        assert not st.qp_found and cp.failures == 2 * k
+        np.testing.assert_allclose(st.jerk, [u[k] for u in plans], rtol=1e-9)
+
+
 def test_jerk_weight_keeps_the_documents_trade_off_at_other_periods():
     assert jerk_weight(0.01) == pytest.approx(1e-6)
     assert jerk_weight(0.005) == pytest.approx(4e-6)

@@ -209,12 +209,11 @@ class GroundFrame:
         mujoco.mju_negQuat(self._ground_quat_inv, ground_quat)
         self._ground_quat = ground_quat
         # on level ground a free flyer's conversion in one compiled call (its entry point
-        # on MuJoCo's qpos, qvel): the gathers of robots.StateMap, root first
+        # on MuJoCo's qpos, qvel) on robots.StateMap's gathers
         sm = robot.state_map
         self._fast = None
         if sm.floating:
-            gq = np.array([0, 1, 2, 4, 5, 6, 3, *sm.q_from_qpos], dtype=np.intp)
-            gv = np.array([*range(6), *sm.v_from_qvel], dtype=np.intp)
+            gq, gv = sm.gathers
             self._fast = (entry_point(mj_to_pin_floating, self._qpos, self._qvel, gq, gv,
                                       np.zeros(sm.nq), np.zeros(sm.nv)), gq, gv)
 
